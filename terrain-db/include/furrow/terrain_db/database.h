@@ -1,0 +1,120 @@
+#pragma once
+// TerrainDb: one world in one SQLite file (WAL mode).
+//
+// Thread safety: a TerrainDb is used by one thread at a time. Open one per thread; opening is
+// cheap. Any number of readers (threads or processes) run beside one writer; a reader sees
+// whole transactions only. Writes are transactions: a process killed at any moment leaves a
+// database that opens and verifies, holding every transaction committed before the kill.
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/height_codec.h"
+#include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/tile_id.h"
+#include "furrow/terrain_db/world.h"
+
+namespace furrow::tdb {
+
+enum class OpenMode { kReadOnly, kReadWrite };
+
+enum class Durability {
+  kNormal,  // WAL, synchronous=NORMAL: survives a process kill; a power cut may lose the last commits
+  kFull,    // synchronous=FULL: each commit is on disk before it returns
+};
+
+struct CreateOptions {
+  bool overwrite = false;  // replace an existing file (otherwise creating over one fails)
+  Durability durability = Durability::kNormal;
+};
+
+// One tile's row in the index, without its blob.
+struct TileInfo {
+  Layer layer = Layer::kHeight;
+  TileId id;
+  TileKind kind = TileKind::kTerrain;
+  double min_m = 0.0;
+  double max_m = 0.0;
+  std::uint64_t blob_bytes = 0;
+};
+
+struct TileWrite {
+  Layer layer = Layer::kHeight;
+  TileId id;
+  TileKind kind = TileKind::kTerrain;
+  double min_m = 0.0;
+  double max_m = 0.0;
+  std::vector<std::uint8_t> blob;
+};
+
+struct TileCounts {
+  std::uint64_t terrain = 0;
+  std::uint64_t ocean = 0;
+  std::uint64_t coast = 0;
+  std::uint64_t total() const { return terrain + ocean + coast; }
+};
+
+class TerrainDb {
+ public:
+  // Creates a new world file with its schema and metadata, in one transaction.
+  static Result<TerrainDb> create(const std::filesystem::path& path, const WorldMeta& meta,
+                                  const CreateOptions& options = {});
+  // Opens an existing world. Refuses files that are not furrow worlds and format versions
+  // this build does not read.
+  static Result<TerrainDb> open(const std::filesystem::path& path, OpenMode mode = OpenMode::kReadOnly,
+                                Durability durability = Durability::kNormal);
+
+  TerrainDb(TerrainDb&&) noexcept;
+  TerrainDb& operator=(TerrainDb&&) noexcept;
+  ~TerrainDb();
+
+  const WorldMeta& meta() const;
+  const std::filesystem::path& path() const;
+  LevelGrid grid(std::uint32_t level) const { return level_grid(meta(), level); }
+
+  // The raw blob of a tile; kNotFound when the tile is absent.
+  Result<std::vector<std::uint8_t>> read_blob(Layer layer, TileId id);
+  // The blob into caller memory (resized); kNotFound when absent.
+  Status read_blob_into(Layer layer, TileId id, std::vector<std::uint8_t>& out);
+  Result<TileInfo> tile_info(Layer layer, TileId id);
+  // Decoded height tile; checks that its size matches the level grid.
+  Result<HeightTile> read_height(TileId id);
+
+  // Writes tiles in one transaction (all or nothing); replaces tiles that exist.
+  Status write_tiles(std::span<const TileWrite> tiles);
+  // Marks the world complete (all levels written) or not.
+  Status set_complete(bool complete);
+  Status set_meta_value(const std::string& key, const std::string& value);
+  Result<std::optional<std::string>> meta_value(const std::string& key);
+
+  Result<TileCounts> count_tiles(Layer layer, std::optional<std::uint32_t> level = std::nullopt);
+  // Calls visit for every tile of a layer (and level, when given), in key order.
+  // Stops early and returns the error if visit returns one.
+  Status for_each_tile(Layer layer, std::optional<std::uint32_t> level,
+                       const std::function<Status(const TileInfo&)>& visit);
+
+  // SQLite's own structural check of the file (PRAGMA quick_check).
+  Status check_structure();
+  // Bytes of the database file plus its WAL.
+  std::uint64_t file_bytes() const;
+
+  // Surface height at local position (x_m, y_m) from level 0, interpolated on the mesh's
+  // triangles (each cell split along its south-west to north-east diagonal).
+  Result<double> height_at(double x_m, double y_m);
+
+ private:
+  struct Impl;
+  explicit TerrainDb(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Kind from a tile's height range against sea level.
+TileKind classify(double min_m, double max_m, double sea_level_m);
+
+}  // namespace furrow::tdb

@@ -1,0 +1,32 @@
+#pragma once
+// Verification of a whole world: SQLite's structure check, every tile decoded with its
+// checksums, its size against the level grid, its min/max and kind against its samples, and
+// each coarse tile against the fine samples it decimates.
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::tdb {
+
+struct VerifyReport {
+  bool ok = false;
+  bool complete = false;           // the world says all its levels were written
+  std::uint64_t tiles_checked = 0;
+  std::uint64_t tiles_missing = 0; // absent from a complete world (each is also an error)
+  std::vector<std::string> errors; // one line per problem, naming the tile
+};
+
+struct VerifyOptions {
+  unsigned threads = 0;  // 0: one per hardware thread
+  std::function<void(std::uint64_t, std::uint64_t)> progress;
+};
+
+// Fails only when the file cannot be opened at all; problems inside are in the report.
+Result<VerifyReport> verify_world(const std::filesystem::path& path, const VerifyOptions& options = {});
+
+}  // namespace furrow::tdb

@@ -1,0 +1,273 @@
+#include "furrow/terrain_db/height_codec.h"
+
+#include <zlib.h>
+#include <zstd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <string>
+
+#include "furrow/terrain_db/format.h"
+
+namespace furrow::tdb {
+namespace {
+
+void put_u16(std::uint8_t* p, std::uint16_t v) { p[0] = std::uint8_t(v); p[1] = std::uint8_t(v >> 8); }
+void put_u32(std::uint8_t* p, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) p[i] = std::uint8_t(v >> (8 * i));
+}
+void put_i32(std::uint8_t* p, std::int32_t v) { put_u32(p, static_cast<std::uint32_t>(v)); }
+void put_f64(std::uint8_t* p, double v) {
+  std::uint64_t bits;
+  std::memcpy(&bits, &v, 8);
+  for (int i = 0; i < 8; ++i) p[i] = std::uint8_t(bits >> (8 * i));
+}
+std::uint16_t get_u16(const std::uint8_t* p) { return std::uint16_t(p[0] | (p[1] << 8)); }
+std::uint32_t get_u32(const std::uint8_t* p) {
+  return std::uint32_t{p[0]} | (std::uint32_t{p[1]} << 8) | (std::uint32_t{p[2]} << 16) | (std::uint32_t{p[3]} << 24);
+}
+std::int32_t get_i32(const std::uint8_t* p) { return static_cast<std::int32_t>(get_u32(p)); }
+double get_f64(const std::uint8_t* p) {
+  std::uint64_t bits = 0;
+  for (int i = 0; i < 8; ++i) bits |= std::uint64_t{p[i]} << (8 * i);
+  double v;
+  std::memcpy(&v, &bits, 8);
+  return v;
+}
+
+std::uint32_t crc32_of(const std::uint8_t* p, std::size_t n) {
+  return static_cast<std::uint32_t>(::crc32(0L, p, static_cast<uInt>(n)));
+}
+
+// Residual arithmetic is modular (uint32) so that no input, however corrupt, overflows.
+std::uint32_t zigzag(std::uint32_t r) { return (r << 1) ^ (0u - (r >> 31)); }
+std::uint32_t unzigzag(std::uint32_t z) { return (z >> 1) ^ (0u - (z & 1u)); }
+
+bool quantum_ok(double quantum_m) { return std::isfinite(quantum_m) && quantum_m >= 1e-6 && quantum_m <= 100.0; }
+
+Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, "height tile: " + what); }
+
+}  // namespace
+
+Result<std::vector<std::int32_t>> quantize(std::span<const float> heights_m, double quantum_m) {
+  if (!quantum_ok(quantum_m))
+    return make_error(ErrorCode::kInvalidArgument, "quantum must be in [1e-6, 100] m, got " + std::to_string(quantum_m));
+  std::vector<std::int32_t> q(heights_m.size());
+  const double inv = 1.0 / quantum_m;
+  constexpr double kLimit = 2147483000.0;
+  for (std::size_t k = 0; k < heights_m.size(); ++k) {
+    const double h = static_cast<double>(heights_m[k]);
+    if (!std::isfinite(h))
+      return make_error(ErrorCode::kInvalidArgument, std::string(std::isnan(h) ? "NaN" : "infinite") +
+                                                         " height at sample " + std::to_string(k));
+    const double v = std::nearbyint(h * inv);
+    if (std::fabs(v) > kLimit)
+      return make_error(ErrorCode::kInvalidArgument,
+                        "height " + std::to_string(h) + " m at sample " + std::to_string(k) + " is out of range for quantum");
+    q[k] = static_cast<std::int32_t>(v);
+  }
+  return q;
+}
+
+Result<std::vector<std::uint8_t>> encode_height_tile(std::span<const std::int32_t> q, std::uint32_t width,
+                                                     std::uint32_t height, double quantum_m,
+                                                     const EncodeOptions& options) {
+  if (width < 1 || height < 1 || width > kMaxTileSamples || height > kMaxTileSamples)
+    return make_error(ErrorCode::kInvalidArgument, "tile size " + std::to_string(width) + "x" + std::to_string(height) +
+                                                       " outside 1.." + std::to_string(kMaxTileSamples));
+  const std::size_t n = std::size_t{width} * height;
+  if (q.size() != n) return make_error(ErrorCode::kInvalidArgument, "sample count does not match tile size");
+  if (!quantum_ok(quantum_m)) return make_error(ErrorCode::kInvalidArgument, "bad quantum");
+
+  const auto [mn, mx] = std::minmax_element(q.begin(), q.end());
+  const std::uint32_t anchor = static_cast<std::uint32_t>(q[0]);
+
+  // Residuals, zigzagged, and the widest one.
+  std::vector<std::uint32_t> z(n);
+  std::uint32_t zmax = 0;
+  auto at = [&](std::size_t i, std::size_t j) { return static_cast<std::uint32_t>(q[j * width + i]); };
+  for (std::size_t j = 0; j < height; ++j) {
+    for (std::size_t i = 0; i < width; ++i) {
+      std::uint32_t pred;
+      switch (options.predictor) {
+        case Predictor::kNone: pred = anchor; break;
+        case Predictor::kRow: pred = i > 0 ? at(i - 1, j) : (j > 0 ? at(0, j - 1) : anchor); break;
+        case Predictor::kLorenzo:
+        default:
+          if (i > 0 && j > 0) pred = at(i - 1, j) + at(i, j - 1) - at(i - 1, j - 1);
+          else if (i > 0) pred = at(i - 1, j);
+          else if (j > 0) pred = at(i, j - 1);
+          else pred = anchor;
+          break;
+      }
+      const std::uint32_t v = zigzag(at(i, j) - pred);
+      z[j * width + i] = v;
+      zmax = std::max(zmax, v);
+    }
+  }
+  const std::uint8_t bytes = zmax == 0 ? 0 : zmax < (1u << 8) ? 1 : zmax < (1u << 16) ? 2 : zmax < (1u << 24) ? 3 : 4;
+
+  // Byte planes, low bytes first: the high planes are mostly zero and compress to almost nothing.
+  std::vector<std::uint8_t> planes(n * bytes);
+  for (std::size_t b = 0; b < bytes; ++b)
+    for (std::size_t k = 0; k < n; ++k) planes[b * n + k] = std::uint8_t(z[k] >> (8 * b));
+
+  std::vector<std::uint8_t> blob(kHeightHeaderBytes + ZSTD_compressBound(planes.size()));
+  ZSTD_CCtx* cctx = ZSTD_createCCtx();
+  if (!cctx) return make_error(ErrorCode::kIo, "zstd: out of memory");
+  ZSTD_CCtx_setParameter(cctx, ZSTD_c_compressionLevel, options.zstd_level);
+  ZSTD_CCtx_setParameter(cctx, ZSTD_c_checksumFlag, 1);
+  const std::size_t csize = ZSTD_compress2(cctx, blob.data() + kHeightHeaderBytes, blob.size() - kHeightHeaderBytes,
+                                           planes.data(), planes.size());
+  ZSTD_freeCCtx(cctx);
+  if (ZSTD_isError(csize)) return make_error(ErrorCode::kIo, std::string("zstd: ") + ZSTD_getErrorName(csize));
+  blob.resize(kHeightHeaderBytes + csize);
+
+  std::uint8_t* h = blob.data();
+  std::memcpy(h, format::kHeightMagic, 4);
+  h[4] = format::kHeightCodecVersion;
+  h[5] = static_cast<std::uint8_t>(options.predictor);
+  h[6] = bytes;
+  h[7] = 0;
+  put_u16(h + 8, static_cast<std::uint16_t>(width));
+  put_u16(h + 10, static_cast<std::uint16_t>(height));
+  put_u32(h + 12, 0);
+  put_f64(h + 16, quantum_m);
+  put_i32(h + 24, *mn);
+  put_i32(h + 28, *mx);
+  put_i32(h + 32, q[0]);
+  put_u32(h + 36, static_cast<std::uint32_t>(csize));
+  put_u32(h + 40, crc32_of(h, 40));
+  return blob;
+}
+
+Result<HeightTileHeader> read_height_header(std::span<const std::uint8_t> blob) {
+  if (blob.size() < kHeightHeaderBytes)
+    return corrupt("blob of " + std::to_string(blob.size()) + " bytes is shorter than its header");
+  const std::uint8_t* h = blob.data();
+  if (std::memcmp(h, format::kHeightMagic, 4) != 0) return corrupt("bad magic (not a height tile)");
+  if (crc32_of(h, 40) != get_u32(h + 40)) return corrupt("header checksum mismatch");
+  if (h[4] != format::kHeightCodecVersion)
+    return make_error(ErrorCode::kUnsupported,
+                      "height tile codec version " + std::to_string(h[4]) + " is not supported by this build (reads " +
+                          std::to_string(format::kHeightCodecVersion) + ")");
+  HeightTileHeader hdr;
+  if (h[5] > static_cast<std::uint8_t>(Predictor::kLorenzo)) return corrupt("unknown predictor " + std::to_string(h[5]));
+  hdr.predictor = static_cast<Predictor>(h[5]);
+  hdr.residual_bytes = h[6];
+  if (hdr.residual_bytes > 4) return corrupt("residual width " + std::to_string(h[6]) + " > 4");
+  hdr.width = get_u16(h + 8);
+  hdr.height = get_u16(h + 10);
+  if (hdr.width < 1 || hdr.height < 1 || hdr.width > kMaxTileSamples || hdr.height > kMaxTileSamples)
+    return corrupt("tile size " + std::to_string(hdr.width) + "x" + std::to_string(hdr.height) + " out of range");
+  hdr.quantum_m = get_f64(h + 16);
+  if (!quantum_ok(hdr.quantum_m)) return corrupt("quantum out of range");
+  hdr.min_q = get_i32(h + 24);
+  hdr.max_q = get_i32(h + 28);
+  hdr.anchor_q = get_i32(h + 32);
+  if (hdr.min_q > hdr.max_q || hdr.anchor_q < hdr.min_q || hdr.anchor_q > hdr.max_q) return corrupt("min/max/anchor inconsistent");
+  hdr.payload_bytes = get_u32(h + 36);
+  if (blob.size() != kHeightHeaderBytes + std::size_t{hdr.payload_bytes})
+    return corrupt("blob is " + std::to_string(blob.size()) + " bytes, header says " +
+                   std::to_string(kHeightHeaderBytes + std::size_t{hdr.payload_bytes}));
+  return hdr;
+}
+
+Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> blob, std::span<std::int32_t> out,
+                                                 std::vector<std::uint8_t>& scratch) {
+  auto header = read_height_header(blob);
+  if (!header) return std::move(header).error();
+  const HeightTileHeader& hdr = *header;
+  const std::size_t w = hdr.width, hgt = hdr.height, n = w * hgt;
+  if (out.size() != n) return make_error(ErrorCode::kInvalidArgument, "output span does not match tile size");
+
+  const std::size_t plane_bytes = n * hdr.residual_bytes;
+  const std::uint8_t* payload = blob.data() + kHeightHeaderBytes;
+  const unsigned long long content = ZSTD_getFrameContentSize(payload, hdr.payload_bytes);
+  if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN || content != plane_bytes)
+    return corrupt("payload size does not match the header");
+  scratch.resize(plane_bytes);
+  if (plane_bytes > 0 || hdr.payload_bytes > 0) {
+    // One decompression context per thread, reused: creating one per tile costs more than a decode.
+    thread_local std::unique_ptr<ZSTD_DCtx, decltype(&ZSTD_freeDCtx)> dctx(ZSTD_createDCtx(), &ZSTD_freeDCtx);
+    if (!dctx) return make_error(ErrorCode::kIo, "zstd: out of memory");
+    const std::size_t got = ZSTD_decompressDCtx(dctx.get(), scratch.data(), scratch.size(), payload, hdr.payload_bytes);
+    if (ZSTD_isError(got)) return corrupt(std::string("zstd: ") + ZSTD_getErrorName(got));
+    if (got != plane_bytes) return corrupt("payload decompressed to the wrong size");
+  }
+
+  const std::uint8_t* p0 = scratch.data();
+  const std::uint8_t* p1 = p0 + n;
+  const std::uint8_t* p2 = p1 + n;
+  const std::uint8_t* p3 = p2 + n;
+  const unsigned nb = hdr.residual_bytes;
+  auto residual = [&](std::size_t k) -> std::uint32_t {
+    std::uint32_t z = 0;
+    if (nb > 0) z |= p0[k];
+    if (nb > 1) z |= std::uint32_t{p1[k]} << 8;
+    if (nb > 2) z |= std::uint32_t{p2[k]} << 16;
+    if (nb > 3) z |= std::uint32_t{p3[k]} << 24;
+    return unzigzag(z);
+  };
+
+  // Reconstruction in modular uint32 arithmetic. Lorenzo: q[j] = q[j-1] + prefix(r[j]), a row
+  // scan and a vectorisable row add.
+  auto* o = reinterpret_cast<std::uint32_t*>(out.data());
+  const std::uint32_t anchor = static_cast<std::uint32_t>(hdr.anchor_q);
+  switch (hdr.predictor) {
+    case Predictor::kNone:
+      for (std::size_t k = 0; k < n; ++k) o[k] = anchor + residual(k);
+      break;
+    case Predictor::kRow: {
+      std::uint32_t start = anchor;
+      for (std::size_t j = 0; j < hgt; ++j) {
+        std::uint32_t acc = start + residual(j * w);
+        o[j * w] = acc;
+        start = acc;
+        for (std::size_t i = 1; i < w; ++i) o[j * w + i] = acc = acc + residual(j * w + i);
+      }
+      break;
+    }
+    case Predictor::kLorenzo: {
+      std::uint32_t acc = anchor;
+      for (std::size_t i = 0; i < w; ++i) o[i] = acc = acc + residual(i);
+      for (std::size_t j = 1; j < hgt; ++j) {
+        std::uint32_t* row = o + j * w;
+        const std::uint32_t* prev = row - w;
+        acc = 0;
+        for (std::size_t i = 0; i < w; ++i) row[i] = acc = acc + residual(j * w + i);
+        for (std::size_t i = 0; i < w; ++i) row[i] += prev[i];
+      }
+      break;
+    }
+  }
+
+  std::int32_t mn = out[0], mx = out[0];
+  for (std::size_t k = 1; k < n; ++k) {
+    mn = std::min(mn, out[k]);
+    mx = std::max(mx, out[k]);
+  }
+  if (mn != hdr.min_q || mx != hdr.max_q) return corrupt("decoded samples do not match the stored min/max");
+  return header;
+}
+
+Result<HeightTile> decode_height_tile(std::span<const std::uint8_t> blob) {
+  auto header = read_height_header(blob);
+  if (!header) return std::move(header).error();
+  HeightTile tile;
+  tile.width = header->width;
+  tile.height = header->height;
+  tile.quantum_m = header->quantum_m;
+  tile.q.resize(std::size_t{tile.width} * tile.height);
+  std::vector<std::uint8_t> scratch;
+  auto decoded = decode_height_tile_into(blob, tile.q, scratch);
+  if (!decoded) return std::move(decoded).error();
+  tile.min_q = decoded->min_q;
+  tile.max_q = decoded->max_q;
+  return tile;
+}
+
+}  // namespace furrow::tdb

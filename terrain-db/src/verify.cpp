@@ -1,0 +1,158 @@
+#include "furrow/terrain_db/verify.h"
+
+#include <atomic>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/pipeline.h"
+#include "furrow/terrain_db/pyramid.h"
+
+namespace furrow::tdb {
+namespace {
+
+constexpr std::size_t kMaxErrors = 1000;
+
+struct Item {
+  TileId id;
+};
+
+// Checks one height tile; appends problems to `errors`. Returns false when the tile is absent.
+bool check_tile(TerrainDb& db, TileId id, std::vector<std::string>& errors) {
+  const WorldMeta& meta = db.meta();
+  const std::string name = "height tile " + id.to_string();
+  auto info = db.tile_info(Layer::kHeight, id);
+  if (!info) {
+    if (info.error().code == ErrorCode::kNotFound) return false;
+    errors.push_back(name + ": " + info.error().message);
+    return true;
+  }
+  auto tile = db.read_height(id);
+  if (!tile) {
+    errors.push_back(tile.error().message.starts_with("tile ") ? "height " + tile.error().message : name + ": " + tile.error().message);
+    return true;
+  }
+  if (info->min_m != tile->min_m() || info->max_m != tile->max_m())
+    errors.push_back(name + ": index min/max " + std::to_string(info->min_m) + "/" + std::to_string(info->max_m) +
+                     " m disagree with its samples " + std::to_string(tile->min_m()) + "/" + std::to_string(tile->max_m()) + " m");
+  if (id.level == 0) {
+    const TileKind expect = classify(tile->min_m(), tile->max_m(), meta.sea_level_m);
+    if (info->kind != expect)
+      errors.push_back(name + ": kind " + to_string(info->kind) + " but its samples make it " + to_string(expect));
+    return true;
+  }
+  // Pyramid: every sample equals the fine sample it decimates; the kind combines the children's.
+  const LevelGrid fine = level_grid(meta, id.level - 1);
+  const std::uint32_t T = meta.tile_size;
+  std::array<std::optional<TileKind>, 4> kinds;
+  const auto children = id.children();
+  for (std::size_t c = 0; c < 4; ++c) {
+    const TileId child = children[c];
+    if (!fine.contains(child)) continue;
+    auto ci = db.tile_info(Layer::kHeight, child);
+    if (!ci) return true;  // reported when the child itself is checked
+    kinds[c] = ci->kind;
+    auto kid = db.read_height(child);
+    if (!kid) return true;
+    const std::uint32_t ox = (child.x - 2 * id.x) * T, oy = (child.y - 2 * id.y) * T;  // child origin, fine samples
+    std::uint64_t mismatches = 0;
+    for (std::uint32_t lj = 0; lj < kid->height; lj += 2) {
+      for (std::uint32_t li = 0; li < kid->width; li += 2) {
+        const std::uint32_t ci2 = (ox + li) / 2, cj2 = (oy + lj) / 2;
+        if (ci2 >= tile->width || cj2 >= tile->height) continue;
+        if (tile->q[std::size_t{cj2} * tile->width + ci2] != kid->q[std::size_t{lj} * kid->width + li]) ++mismatches;
+      }
+    }
+    if (mismatches > 0)
+      errors.push_back(name + ": " + std::to_string(mismatches) + " samples differ from child " + child.to_string());
+  }
+  const TileKind expect = combine_kinds(kinds);
+  if (info->kind != expect)
+    errors.push_back(name + ": kind " + to_string(info->kind) + " but its children make it " + to_string(expect));
+  return true;
+}
+
+}  // namespace
+
+Result<VerifyReport> verify_world(const std::filesystem::path& path, const VerifyOptions& options) {
+  auto opened = TerrainDb::open(path, OpenMode::kReadOnly);
+  if (!opened) return std::move(opened).error();
+  TerrainDb& db = *opened;
+  const WorldMeta meta = db.meta();
+  VerifyReport report;
+  report.complete = meta.complete;
+
+  if (auto s = db.check_structure(); !s) {
+    report.errors.push_back(s.error().message);
+    return report;  // the file itself is damaged: tile checks would only repeat it
+  }
+
+  // Tiles in the index that no level grid holds.
+  std::uint64_t other_layers = 0;
+  for (Layer layer : {Layer::kHeight, Layer::kTracks, Layer::kSoil, Layer::kDust, Layer::kOcean}) {
+    auto s = db.for_each_tile(layer, std::nullopt, [&](const TileInfo& info) -> Status {
+      if (info.id.level >= meta.levels || !level_grid(meta, info.id.level).contains(info.id))
+        report.errors.push_back(std::string(to_string(layer)) + " tile " + info.id.to_string() + " lies outside the world");
+      if (layer != Layer::kHeight) ++other_layers;
+      return Status::Ok();
+    });
+    if (!s) report.errors.push_back(s.error().message);
+  }
+  if (other_layers > 0)
+    report.errors.push_back(std::to_string(other_layers) + " tiles in layers this build has no checker for");
+
+  std::vector<TileId> ids;
+  for (std::uint32_t level = 0; level < meta.levels; ++level) {
+    const LevelGrid g = level_grid(meta, level);
+    for (std::uint32_t y = 0; y < g.tiles_y; ++y)
+      for (std::uint32_t x = 0; x < g.tiles_x; ++x) ids.push_back({level, x, y});
+  }
+
+  const unsigned threads = options.threads == 0 ? default_threads() : options.threads;
+  std::atomic<std::size_t> next{0};
+  std::atomic<std::uint64_t> checked{0}, missing{0};
+  std::mutex mu;
+  std::vector<std::string> errors;
+  std::optional<Error> open_failure;
+  auto worker = [&](unsigned index) {
+    auto reader = TerrainDb::open(path, OpenMode::kReadOnly);
+    if (!reader) {
+      std::lock_guard lock(mu);
+      open_failure = std::move(reader).error();
+      return;
+    }
+    std::vector<std::string> local;
+    for (std::size_t k; (k = next.fetch_add(1)) < ids.size();) {
+      if (check_tile(*reader, ids[k], local)) {
+        checked.fetch_add(1);
+      } else {
+        missing.fetch_add(1);
+        if (meta.complete) local.push_back("height tile " + ids[k].to_string() + " is missing");
+      }
+      if (index == 0 && options.progress && (k & 63) == 0) options.progress(k, ids.size());
+    }
+    std::lock_guard lock(mu);
+    errors.insert(errors.end(), local.begin(), local.end());
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker, t);
+  worker(0);
+  for (auto& t : pool) t.join();
+  if (options.progress) options.progress(ids.size(), ids.size());
+  if (open_failure) return std::move(*open_failure);
+
+  std::sort(errors.begin(), errors.end());
+  report.errors.insert(report.errors.end(), errors.begin(), errors.end());
+  if (report.errors.size() > kMaxErrors) {
+    const std::size_t more = report.errors.size() - kMaxErrors;
+    report.errors.resize(kMaxErrors);
+    report.errors.push_back("... and " + std::to_string(more) + " more");
+  }
+  report.tiles_checked = checked;
+  report.tiles_missing = missing;
+  report.ok = report.errors.empty();
+  return report;
+}
+
+}  // namespace furrow::tdb

@@ -1,0 +1,107 @@
+#include "furrow/terrain_db/world.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace furrow {
+
+const char* to_string(ErrorCode code) noexcept {
+  switch (code) {
+    case ErrorCode::kInvalidArgument: return "invalid argument";
+    case ErrorCode::kNotFound: return "not found";
+    case ErrorCode::kCorrupt: return "corrupt";
+    case ErrorCode::kUnsupported: return "unsupported";
+    case ErrorCode::kIo: return "I/O error";
+    case ErrorCode::kBusy: return "busy";
+  }
+  return "unknown";
+}
+
+namespace tdb {
+
+std::string TileId::to_string() const {
+  return std::to_string(level) + "/" + std::to_string(x) + "/" + std::to_string(y);
+}
+
+const char* to_string(Layer layer) noexcept {
+  switch (layer) {
+    case Layer::kHeight: return "height";
+    case Layer::kTracks: return "tracks";
+    case Layer::kSoil: return "soil";
+    case Layer::kDust: return "dust";
+    case Layer::kOcean: return "ocean";
+  }
+  return "unknown";
+}
+
+const char* to_string(TileKind kind) noexcept {
+  switch (kind) {
+    case TileKind::kTerrain: return "terrain";
+    case TileKind::kOcean: return "ocean";
+    case TileKind::kCoast: return "coast";
+  }
+  return "unknown";
+}
+
+Status validate(const WorldMeta& m) {
+  auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidArgument, what); };
+  if (m.width < kMinWorldSamples || m.height < kMinWorldSamples || m.width > kMaxWorldSamples ||
+      m.height > kMaxWorldSamples)
+    return bad("world size " + std::to_string(m.width) + "x" + std::to_string(m.height) + " samples is outside " +
+               std::to_string(kMinWorldSamples) + ".." + std::to_string(kMaxWorldSamples) + " per side");
+  auto spacing_ok = [](double s) { return std::isfinite(s) && s > 0.0 && s <= 100000.0; };
+  if (!spacing_ok(m.spacing_x_m) || !spacing_ok(m.spacing_y_m))
+    return bad("spacing must be positive and finite, got " + std::to_string(m.spacing_x_m) + " x " +
+               std::to_string(m.spacing_y_m) + " m");
+  if (!std::isfinite(m.crs_spacing_x) || !std::isfinite(m.crs_spacing_y) || m.crs_spacing_x <= 0 || m.crs_spacing_y <= 0)
+    return bad("CRS spacing must be positive and finite");
+  if (!std::isfinite(m.origin_x) || !std::isfinite(m.origin_y)) return bad("origin must be finite");
+  if (m.tile_size < 16 || m.tile_size > kMaxTileSamples - 1 || (m.tile_size & (m.tile_size - 1)) != 0)
+    return bad("tile size must be a power of two in 16.." + std::to_string(kMaxTileSamples - 1) + ", got " +
+               std::to_string(m.tile_size));
+  if (!std::isfinite(m.quantum_m) || m.quantum_m < 1e-6 || m.quantum_m > 100.0)
+    return bad("height quantum must be in [1e-6, 100] m, got " + std::to_string(m.quantum_m));
+  if (!std::isfinite(m.sea_level_m) || std::fabs(m.sea_level_m) > 1e6) return bad("sea level must be finite");
+  if (m.levels != count_levels(m.width, m.height, m.tile_size))
+    return bad("levels " + std::to_string(m.levels) + " does not match the size (expected " +
+               std::to_string(count_levels(m.width, m.height, m.tile_size)) + ")");
+  if (static_cast<std::uint8_t>(m.predictor) > static_cast<std::uint8_t>(Predictor::kLorenzo)) return bad("unknown predictor");
+  return Status::Ok();
+}
+
+std::uint32_t count_levels(std::uint32_t width, std::uint32_t height, std::uint32_t tile_size) {
+  std::uint32_t levels = 1;
+  while (width > tile_size + 1 || height > tile_size + 1) {
+    width = (width - 1) / 2 + 1;
+    height = (height - 1) / 2 + 1;
+    ++levels;
+  }
+  return levels;
+}
+
+std::uint32_t LevelGrid::tile_width(std::uint32_t x) const {
+  return std::min(tile_size + 1, width - tile_first(x));
+}
+std::uint32_t LevelGrid::tile_height(std::uint32_t y) const {
+  return std::min(tile_size + 1, height - tile_first(y));
+}
+
+LevelGrid level_grid(const WorldMeta& meta, std::uint32_t level) {
+  LevelGrid g;
+  g.level = level;
+  g.tile_size = meta.tile_size;
+  g.width = meta.width;
+  g.height = meta.height;
+  for (std::uint32_t k = 0; k < level; ++k) {
+    g.width = (g.width - 1) / 2 + 1;
+    g.height = (g.height - 1) / 2 + 1;
+  }
+  auto tiles = [&](std::uint32_t samples) { return std::max<std::uint32_t>(1, (samples - 1 + g.tile_size - 1) / g.tile_size); };
+  g.tiles_x = tiles(g.width);
+  g.tiles_y = tiles(g.height);
+  return g;
+}
+
+}  // namespace tdb
+}  // namespace furrow

@@ -1,0 +1,12 @@
+add_executable(furrow_tests
+  test_height_codec.cpp
+  test_database.cpp
+  test_preprocess.cpp
+  test_cli.cpp)
+target_link_libraries(furrow_tests PRIVATE furrow::terrain_db furrow::preprocess GTest::gtest_main)
+target_compile_definitions(furrow_tests PRIVATE
+  FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
+  FURROW_BINARY="$<TARGET_FILE:furrow>")
+add_dependencies(furrow_tests furrow)
+furrow_target_warnings(furrow_tests)
+gtest_discover_tests(furrow_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

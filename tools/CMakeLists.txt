@@ -1,0 +1,24 @@
+find_package(GDAL CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+
+# preprocess: synthetic worlds and the GDAL adapters (the only module that sees GDAL).
+add_library(furrow_preprocess
+  preprocess/src/synth.cpp
+  preprocess/src/raster.cpp)
+add_library(furrow::preprocess ALIAS furrow_preprocess)
+set_target_properties(furrow_preprocess PROPERTIES EXPORT_NAME preprocess)
+target_include_directories(furrow_preprocess PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/preprocess/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(furrow_preprocess PUBLIC furrow::terrain_db PRIVATE GDAL::GDAL)
+furrow_target_warnings(furrow_preprocess)
+
+# The furrow program.
+add_executable(furrow furrow/main.cpp furrow/commands_db.cpp furrow/commands_demo.cpp)
+target_link_libraries(furrow PRIVATE furrow::preprocess furrow::terrain_db CLI11::CLI11 nlohmann_json::nlohmann_json)
+furrow_target_warnings(furrow)
+
+install(TARGETS furrow_preprocess EXPORT furrowTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY preprocess/include/furrow DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS furrow RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,33 @@
+#pragma once
+// The furrow program's subcommands. Each registers itself on the CLI11 app and runs through
+// a callback that returns the process exit code.
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <functional>
+#include <string>
+
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::cli {
+
+// Set by a subcommand's callback; main returns it.
+struct Outcome {
+  int exit_code = 0;
+};
+
+// The one-line error every command prints on failure.
+int fail(const std::string& message);
+int fail(const Error& error);
+void print_json(const nlohmann::json& j);
+std::uint64_t peak_rss_bytes();
+
+void add_db_commands(CLI::App& app, Outcome& outcome);
+void add_height_command(CLI::App& app, Outcome& outcome);
+void add_demo_command(CLI::App& app, Outcome& outcome);
+
+nlohmann::json world_info_json(const std::string& db_path, Error* error);
+
+}  // namespace furrow::cli

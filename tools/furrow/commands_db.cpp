@@ -1,0 +1,299 @@
+// furrow db synth | import | info | verify | export, and furrow height.
+
+#include <cmath>
+#include <memory>
+#include <optional>
+
+#include "commands.h"
+#include "furrow/preprocess/raster.h"
+#include "furrow/preprocess/synth.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/format.h"
+#include "furrow/terrain_db/verify.h"
+#include "progress.h"
+
+namespace furrow::cli {
+
+using nlohmann::json;
+
+nlohmann::json world_info_json(const std::string& db_path, Error* error) {
+  auto db = tdb::TerrainDb::open(db_path);
+  if (!db) {
+    *error = db.error();
+    return {};
+  }
+  const tdb::WorldMeta& m = db->meta();
+  json j;
+  j["path"] = db_path;
+  j["format_version"] = m.format_version;
+  j["width"] = m.width;
+  j["height"] = m.height;
+  j["spacing_m"] = m.spacing_x_m;
+  j["spacing_y_m"] = m.spacing_y_m;
+  j["extent_m"] = {(m.width - 1) * m.spacing_x_m, (m.height - 1) * m.spacing_y_m};
+  j["origin"] = {m.origin_x, m.origin_y};
+  j["crs_spacing"] = {m.crs_spacing_x, m.crs_spacing_y};
+  j["crs_wkt"] = m.crs_wkt;
+  j["levels"] = m.levels;
+  j["tile_size"] = m.tile_size;
+  j["height_encoding"] = "quantized-int32-zstd";
+  j["predictor"] = m.predictor == tdb::Predictor::kLorenzo ? "lorenzo" : m.predictor == tdb::Predictor::kRow ? "row" : "none";
+  j["quantum_m"] = m.quantum_m;
+  j["sea_level_m"] = m.sea_level_m;
+  j["default_soil"] = m.default_soil;
+  j["source"] = m.source;
+  j["complete"] = m.complete;
+  auto counts = db->count_tiles(tdb::Layer::kHeight);
+  if (!counts) {
+    *error = counts.error();
+    return {};
+  }
+  j["tiles"] = {{"terrain", counts->terrain}, {"ocean", counts->ocean}, {"coast", counts->coast}};
+  json layers = json::object();
+  for (tdb::Layer layer : {tdb::Layer::kHeight, tdb::Layer::kTracks, tdb::Layer::kSoil, tdb::Layer::kDust, tdb::Layer::kOcean}) {
+    auto c = db->count_tiles(layer);
+    layers[tdb::to_string(layer)] = c ? c->total() : 0;
+  }
+  j["layers"] = layers;
+  json per_level = json::array();
+  for (std::uint32_t l = 0; l < m.levels; ++l) {
+    const auto g = db->grid(l);
+    auto c = db->count_tiles(tdb::Layer::kHeight, l);
+    per_level.push_back({{"level", l}, {"width", g.width}, {"height", g.height}, {"tiles_x", g.tiles_x},
+                         {"tiles_y", g.tiles_y}, {"tiles_stored", c ? c->total() : 0}});
+  }
+  j["per_level"] = per_level;
+  j["file_bytes"] = db->file_bytes();
+  const double samples = static_cast<double>(m.width) * m.height;
+  j["bytes_per_sample"] = static_cast<double>(db->file_bytes()) / samples;
+  return j;
+}
+
+namespace {
+
+void print_info_text(const json& j) {
+  std::printf("%s\n", j["path"].get<std::string>().c_str());
+  std::printf("  format version  %u%s\n", j["format_version"].get<unsigned>(), j["complete"].get<bool>() ? "" : "  (INCOMPLETE: a build did not finish)");
+  std::printf("  size            %u x %u samples, spacing %.4g x %.4g m, extent %.3f x %.3f km\n", j["width"].get<unsigned>(),
+              j["height"].get<unsigned>(), j["spacing_m"].get<double>(), j["spacing_y_m"].get<double>(),
+              j["extent_m"][0].get<double>() / 1000, j["extent_m"][1].get<double>() / 1000);
+  std::printf("  levels          %u, tiles of %u intervals\n", j["levels"].get<unsigned>(), j["tile_size"].get<unsigned>());
+  std::printf("  heights         %s, %s predictor, quantum %.4g m\n", j["height_encoding"].get<std::string>().c_str(),
+              j["predictor"].get<std::string>().c_str(), j["quantum_m"].get<double>());
+  std::printf("  sea level       %.3f m\n", j["sea_level_m"].get<double>());
+  std::printf("  tiles           %llu terrain, %llu ocean, %llu coast\n",
+              j["tiles"]["terrain"].get<unsigned long long>(), j["tiles"]["ocean"].get<unsigned long long>(),
+              j["tiles"]["coast"].get<unsigned long long>());
+  std::printf("  layers          ");
+  for (auto& [k, v] : j["layers"].items()) std::printf("%s %llu  ", k.c_str(), v.get<unsigned long long>());
+  std::printf("\n  CRS             %s\n", j["crs_wkt"].get<std::string>().empty() ? "(local metric frame)" : j["crs_wkt"].get<std::string>().substr(0, 60).c_str());
+  std::printf("  source          %s\n", j["source"].get<std::string>().c_str());
+  std::printf("  file            %.1f MB, %.3f bytes per sample\n", j["file_bytes"].get<double>() / 1e6, j["bytes_per_sample"].get<double>());
+}
+
+struct SynthArgs {
+  std::string out;
+  std::uint32_t size = 0;
+  double spacing = 2.0;
+  std::uint64_t seed = 1;
+  double sea_level = 0.0;
+  double quantum = 0.01;
+  unsigned threads = 0;
+  bool force = false, json = false;
+};
+
+struct ImportArgs {
+  std::string raster, out;
+  std::optional<double> spacing;
+  double quantum = 0.01, sea_level = 0.0;
+  int band = 1;
+  unsigned threads = 0;
+  std::size_t cache_mb = 256;
+  bool force = false, json = false;
+};
+
+}  // namespace
+
+void add_db_commands(CLI::App& app, Outcome& outcome) {
+  CLI::App* db = app.add_subcommand("db", "Build, inspect and check world databases");
+  db->require_subcommand(1);
+
+  // synth
+  auto sa = std::make_shared<SynthArgs>();
+  CLI::App* synth = db->add_subcommand("synth", "A synthetic world: fBm with ridges, valleys, plains and a sea");
+  synth->add_option("OUT", sa->out, "Output database")->required();
+  synth->add_option("--size", sa->size, "Samples per side (2..131073; 2^k*256+1 fills whole tiles)")->required();
+  synth->add_option("--spacing", sa->spacing, "Sample spacing [m]")->capture_default_str();
+  synth->add_option("--seed", sa->seed, "Random seed")->capture_default_str();
+  synth->add_option("--sea-level", sa->sea_level, "Sea level [m]")->capture_default_str();
+  synth->add_option("--quantum", sa->quantum, "Height quantum [m]")->capture_default_str();
+  synth->add_option("--threads", sa->threads, "Worker threads (0: all cores)")->capture_default_str();
+  synth->add_flag("--force", sa->force, "Replace OUT if it exists");
+  synth->add_flag("--json", sa->json, "Print figures as JSON");
+  synth->callback([sa, &outcome] {
+    pre::SynthParams p;
+    p.size = sa->size;
+    p.spacing_m = sa->spacing;
+    p.seed = sa->seed;
+    p.sea_level_m = sa->sea_level;
+    p.quantum_m = sa->quantum;
+    if (!(std::isfinite(sa->spacing) && sa->spacing > 0))
+      return void(outcome.exit_code = fail("--spacing must be a positive number of metres, got " + std::to_string(sa->spacing)));
+    Progress bar("synth");
+    pre::SynthOptions o;
+    o.overwrite = sa->force;
+    o.threads = sa->threads;
+    o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
+    auto r = pre::synth_world(sa->out, p, o);
+    bar.finish();
+    if (!r) return void(outcome.exit_code = fail(r.error()));
+    Error err;
+    json info = world_info_json(sa->out, &err);
+    if (info.is_null()) return void(outcome.exit_code = fail(err));
+    info["seconds"] = r->seconds;
+    info["tiles_written"] = r->tiles_written;
+    info["samples_per_s"] = static_cast<double>(p.size) * p.size / r->seconds;
+    info["peak_rss_bytes"] = peak_rss_bytes();
+    if (sa->json) print_json(info);
+    else std::printf("wrote %s: %u x %u samples, %llu tiles, %.1f MB in %.1f s\n", sa->out.c_str(), p.size, p.size,
+                     static_cast<unsigned long long>(r->tiles_written), info["file_bytes"].get<double>() / 1e6, r->seconds);
+  });
+
+  // import
+  auto ia = std::make_shared<ImportArgs>();
+  CLI::App* imp = db->add_subcommand("import", "A world from any raster GDAL reads (GeoTIFF, ...)");
+  imp->add_option("RASTER", ia->raster, "Input raster")->required();
+  imp->add_option("OUT", ia->out, "Output database")->required();
+  imp->add_option("--spacing", ia->spacing, "Override the sample spacing [m]");
+  imp->add_option("--quantum", ia->quantum, "Height quantum [m]")->capture_default_str();
+  imp->add_option("--sea-level", ia->sea_level, "Sea level [m]")->capture_default_str();
+  imp->add_option("--band", ia->band, "Raster band")->capture_default_str();
+  imp->add_option("--threads", ia->threads, "Worker threads (0: all cores)")->capture_default_str();
+  imp->add_option("--gdal-cache-mb", ia->cache_mb, "GDAL block cache [MiB]")->capture_default_str();
+  imp->add_flag("--force", ia->force, "Replace OUT if it exists");
+  imp->add_flag("--json", ia->json, "Print figures as JSON");
+  imp->callback([ia, &outcome] {
+    pre::ImportOptions o;
+    o.spacing_m = ia->spacing;
+    o.quantum_m = ia->quantum;
+    o.sea_level_m = ia->sea_level;
+    o.band = ia->band;
+    o.overwrite = ia->force;
+    o.threads = ia->threads;
+    o.gdal_cache_mb = ia->cache_mb;
+    Progress bar("import");
+    o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
+    auto r = pre::import_raster(ia->raster, ia->out, o);
+    bar.finish();
+    if (!r) return void(outcome.exit_code = fail(r.error()));
+    Error err;
+    json info = world_info_json(ia->out, &err);
+    if (info.is_null()) return void(outcome.exit_code = fail(err));
+    info["seconds"] = r->seconds;
+    info["data_type"] = r->data_type;
+    info["geographic"] = r->geographic;
+    info["nodata_filled"] = r->nodata_filled;
+    info["notes"] = r->notes;
+    info["peak_rss_bytes"] = peak_rss_bytes();
+    if (ia->json) {
+      print_json(info);
+    } else {
+      for (const auto& n : r->notes) std::fprintf(stderr, "furrow: note: %s\n", n.c_str());
+      std::printf("wrote %s: %u x %u samples (%s), %.1f MB in %.1f s\n", ia->out.c_str(), r->width, r->height,
+                  r->data_type.c_str(), info["file_bytes"].get<double>() / 1e6, r->seconds);
+    }
+  });
+
+  // info
+  auto info_db = std::make_shared<std::string>();
+  auto info_json = std::make_shared<bool>(false);
+  CLI::App* info = db->add_subcommand("info", "Extent, spacing, levels, tile counts by kind and layer, sizes");
+  info->add_option("DB", *info_db, "World database")->required();
+  info->add_flag("--json", *info_json, "Print as JSON");
+  info->callback([info_db, info_json, &outcome] {
+    Error err;
+    json j = world_info_json(*info_db, &err);
+    if (j.is_null()) return void(outcome.exit_code = fail(err));
+    if (*info_json) print_json(j);
+    else print_info_text(j);
+  });
+
+  // verify
+  auto vdb = std::make_shared<std::string>();
+  auto vjson = std::make_shared<bool>(false);
+  auto vthreads = std::make_shared<unsigned>(0);
+  CLI::App* verify = db->add_subcommand("verify", "Decode and check every tile, its checksums and the pyramid");
+  verify->add_option("DB", *vdb, "World database")->required();
+  verify->add_option("--threads", *vthreads, "Worker threads (0: all cores)");
+  verify->add_flag("--json", *vjson, "Print as JSON");
+  verify->callback([vdb, vjson, vthreads, &outcome] {
+    Progress bar("verify");
+    tdb::VerifyOptions o;
+    o.threads = *vthreads;
+    o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
+    auto r = tdb::verify_world(*vdb, o);
+    bar.finish();
+    if (!r) return void(outcome.exit_code = fail(r.error()));
+    if (*vjson) {
+      print_json({{"ok", r->ok}, {"complete", r->complete}, {"tiles_checked", r->tiles_checked},
+                  {"tiles_missing", r->tiles_missing}, {"errors", r->errors}});
+    } else {
+      for (const auto& e : r->errors) std::fprintf(stderr, "furrow: bad: %s\n", e.c_str());
+      std::printf("%s: %s, %llu tiles checked%s\n", vdb->c_str(), r->ok ? "ok" : "FAILED",
+                  static_cast<unsigned long long>(r->tiles_checked),
+                  r->complete ? "" : " (the world is incomplete: a build did not finish)");
+    }
+    if (!r->ok) outcome.exit_code = 1;
+  });
+
+  // export
+  struct ExportArgs { std::string db, out; std::uint32_t level = 0; bool with_tracks = false, json = false; };
+  auto ea = std::make_shared<ExportArgs>();
+  CLI::App* exp = db->add_subcommand("export", "A GeoTIFF of one level, georeferenced");
+  exp->add_option("DB", ea->db, "World database")->required();
+  exp->add_option("OUT", ea->out, "Output GeoTIFF")->required();
+  exp->add_option("--level", ea->level, "Pyramid level (0 is the finest)")->capture_default_str();
+  exp->add_flag("--with-tracks", ea->with_tracks, "Burn track depressions in (needs the tracks layer)");
+  exp->add_flag("--json", ea->json, "Print figures as JSON");
+  exp->callback([ea, &outcome] {
+    if (ea->with_tracks) {
+      // The tracks layer does not exist in this build yet: say so rather than export without them.
+      return void(outcome.exit_code = fail("--with-tracks: this build has no tracks layer yet"));
+    }
+    Progress bar("export");
+    pre::ExportOptions o;
+    o.level = ea->level;
+    o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
+    auto s = pre::export_geotiff(ea->db, ea->out, o);
+    bar.finish();
+    if (!s) return void(outcome.exit_code = fail(s.error()));
+    if (ea->json) print_json({{"path", ea->out}, {"level", ea->level}});
+  });
+}
+
+void add_height_command(CLI::App& app, Outcome& outcome) {
+  struct Args { std::string db; double x = 0, y = 0; bool crs = false, json = false; };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("height", "Surface height at a world point");
+  cmd->add_option("DB", a->db, "World database")->required();
+  cmd->add_option("X", a->x, "East [m] from the world's south-west sample (or CRS x with --crs)")->required();
+  cmd->add_option("Y", a->y, "North [m] from the world's south-west sample (or CRS y with --crs)")->required();
+  cmd->add_flag("--crs", a->crs, "X and Y are coordinates in the world's CRS");
+  cmd->add_flag("--json", a->json, "Print as JSON");
+  cmd->callback([a, &outcome] {
+    auto db = tdb::TerrainDb::open(a->db);
+    if (!db) return void(outcome.exit_code = fail(db.error()));
+    double x = a->x, y = a->y;
+    if (a->crs) {
+      const auto& m = db->meta();
+      x = (a->x - m.origin_x) / m.crs_spacing_x * m.spacing_x_m;
+      y = (a->y - m.origin_y) / m.crs_spacing_y * m.spacing_y_m;
+    }
+    auto hgt = db->height_at(x, y);
+    if (!hgt) return void(outcome.exit_code = fail(hgt.error()));
+    if (a->json) print_json({{"x_m", x}, {"y_m", y}, {"height_m", *hgt}});
+    else std::printf("%.4f\n", *hgt);
+  });
+}
+
+}  // namespace furrow::cli

@@ -1,0 +1,58 @@
+#pragma once
+// GDAL adapters: rasters in (import), GeoTIFF out (export), shaded relief PNG. GDAL's types
+// stay behind this header.
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::pre {
+
+struct ImportOptions {
+  std::optional<double> spacing_m;  // override the raster's spacing [m]
+  double quantum_m = 0.01;          // [m]
+  double sea_level_m = 0.0;         // [m]
+  int band = 1;
+  bool overwrite = false;
+  unsigned threads = 0;
+  std::size_t gdal_cache_mb = 256;  // GDAL's block cache: import memory stays bounded by it
+  std::function<void(std::uint64_t, std::uint64_t)> progress;
+};
+
+struct ImportReport {
+  std::uint32_t width = 0, height = 0;
+  double spacing_x_m = 0, spacing_y_m = 0;
+  bool geographic = false;          // spacing converted from degrees at the raster's centre
+  double centre_latitude_deg = 0;
+  std::uint64_t nodata_filled = 0;  // samples that were nodata, filled by GDALFillNodata
+  std::string data_type;            // GDAL's name (Int16, UInt16, Float32, ...)
+  std::vector<std::string> notes;   // what a user should know (conversions, fills)
+  double seconds = 0;
+};
+
+Result<ImportReport> import_raster(const std::filesystem::path& raster, const std::filesystem::path& out,
+                                   const ImportOptions& options = {});
+
+struct ExportOptions {
+  std::uint32_t level = 0;
+  std::function<void(std::uint64_t, std::uint64_t)> progress;
+};
+
+// A Float32 GeoTIFF (tiled, DEFLATE) of one level, georeferenced when the world has a CRS.
+Status export_geotiff(const std::filesystem::path& db, const std::filesystem::path& out_tif,
+                      const ExportOptions& options = {});
+
+struct ReliefOptions {
+  std::uint32_t max_pixels = 1024;  // the longer side of the picture
+};
+// A shaded-relief picture (GDAL's hillshade over a hypsometric colour ramp) of the coarsest
+// level that is at least max_pixels wide.
+Status write_relief_png(const std::filesystem::path& db, const std::filesystem::path& out_png,
+                        const ReliefOptions& options = {});
+
+}  // namespace furrow::pre
