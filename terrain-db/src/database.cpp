@@ -300,8 +300,9 @@ Result<TerrainDb> TerrainDb::open(const fs::path& path, OpenMode mode, Durabilit
   auto impl = std::make_unique<Impl>();
   impl->db = std::move(db);
   impl->path = path;
-  FURROW_TRY(impl->configure(durability));
   sqlite3* d = impl->db.get();
+  sqlite3_busy_timeout(d, 10000);
+  // The header first: any other statement on a file that is not a database fails less clearly.
   auto app = pragma_int(d, "PRAGMA application_id");
   if (!app) {
     Error e = std::move(app).error();
@@ -309,6 +310,7 @@ Result<TerrainDb> TerrainDb::open(const fs::path& path, OpenMode mode, Durabilit
     return e;
   }
   if (*app != format::kApplicationId) return make_error(ErrorCode::kInvalidArgument, path.string() + " is not a furrow world");
+  FURROW_TRY(impl->configure(durability));
   auto version = pragma_int(d, "PRAGMA user_version");
   if (!version) return std::move(version).error();
   if (*version > format::kVersion || *version < format::kOldestReadable)
