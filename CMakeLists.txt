@@ -29,6 +29,7 @@ find_package(ZLIB REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(terrain-db)
+add_subdirectory(streaming)
 add_subdirectory(tools)
 
 if(FURROW_BUILD_TESTS)

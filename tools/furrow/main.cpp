@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   Outcome outcome;
   add_db_commands(app, outcome);
   add_height_command(app, outcome);
+  add_fly_command(app, outcome);
   add_demo_command(app, outcome);
   try {
     app.parse(argc, argv);

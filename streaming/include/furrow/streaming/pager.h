@@ -1,0 +1,148 @@
+#pragma once
+// The quadtree tile pager: keeps the height tiles that viewers and vehicles need resident,
+// under a byte budget, loading and decoding on worker threads.
+//
+// Threading contract (ARCHITECTURE.md): workers read, decode and encode tiles and never touch
+// the caller's state; everything in this class's public interface is called from one thread,
+// the main (frame) thread. The main thread only swaps finished tiles in, under a per-frame
+// budget, so a burst of arrivals does not stall a frame.
+//
+// Tile state machine (TileState):
+//   unloaded -> queued -> loading -> resident <-> dirty -> writing -> resident
+//                 |          |          \-> (evicted) unloaded
+//                 \----------\-> failed (corrupt or unreadable: reported once, never retried)
+// A queued request that is no longer wanted is cancelled (back to unloaded) when viewers turn.
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/height_codec.h"
+#include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/tile_id.h"
+
+namespace furrow::stream {
+
+using tdb::TileId;
+
+enum class TileState : std::uint8_t { kUnloaded, kQueued, kLoading, kResident, kDirty, kWriting, kFailed };
+const char* to_string(TileState state) noexcept;
+
+struct PagerConfig {
+  std::uint64_t budget_bytes = 256ull << 20;   // resident tiles, decoded [bytes]
+  unsigned workers = 0;                        // load/decode threads; 0: one per core
+  double swap_budget_ms = 2.0;                 // main-thread time per frame for swapping tiles in [ms]
+  double writeback_interval_s = 5.0;           // dirty tiles are written at least this often [s]
+  double prefetch_horizon_s = 2.0;             // how far ahead along a viewer's motion to prefetch [s]
+  double pixel_error = 2.0;                    // screen-space error a viewer tolerates [px]
+  std::uint32_t max_queue = 4096;              // requests kept queued at once
+};
+
+// A camera: position and velocity in local metres (x east, y north, z up).
+struct Viewer {
+  double x_m = 0, y_m = 0, z_m = 0;
+  double vx_mps = 0, vy_mps = 0, vz_mps = 0;
+  double dir_x = 1, dir_y = 0, dir_z = 0;  // view direction (need not be unit)
+  double fov_y_rad = 1.0;
+  double screen_height_px = 720;
+};
+
+// A vehicle needs the finest level under its footprint, now and along its motion.
+struct VehicleRequest {
+  double x_m = 0, y_m = 0;
+  double vx_mps = 0, vy_mps = 0;
+  double footprint_radius_m = 5;
+};
+
+// A resident tile: decoded samples. Pointers stay valid until the next update() call.
+struct ResidentTile {
+  TileId id;
+  tdb::HeightTile tile;
+  TileState state = TileState::kResident;
+};
+
+struct PagerStats {
+  std::uint64_t hits = 0;                   // height queries answered by the finest wanted level
+  std::uint64_t misses = 0;                 // tiles requested that were not resident
+  std::uint64_t ancestor_fallbacks = 0;     // queries answered by a coarser resident ancestor
+  std::uint64_t tiles_loaded = 0;
+  std::uint64_t tiles_evicted = 0;
+  std::uint64_t tiles_written = 0;
+  std::uint64_t tiles_failed = 0;
+  std::uint64_t requests_cancelled = 0;
+  std::uint64_t bytes_read = 0;             // blob bytes read from the database
+  std::uint64_t bytes_decoded = 0;          // decoded sample bytes
+  std::uint64_t resident_bytes = 0;
+  std::uint64_t peak_resident_bytes = 0;
+  std::uint64_t pinned_bytes = 0;
+  bool pinned_over_budget = false;          // the pinned set alone exceeds the budget
+  std::uint32_t queue_depth = 0;
+  std::uint32_t loading = 0;
+  double load_latency_ms_p50 = 0;           // request to resident
+  double load_latency_ms_p99 = 0;
+  double worker_busy_s = 0;                 // time workers spent reading and decoding
+  double last_update_ms = 0;                // main-thread time of the last update()
+  double max_update_ms = 0;
+  std::vector<std::string> failures;        // one line per failed tile, reported once
+};
+
+// One height query's answer.
+struct HeightSample {
+  double height_m = 0;
+  std::uint32_t level = 0;   // the level that answered
+  bool fallback = false;     // a coarser level than wanted answered
+};
+
+class Pager {
+ public:
+  static Result<std::unique_ptr<Pager>> open(const std::filesystem::path& db, const PagerConfig& config = {});
+  ~Pager();
+  Pager(const Pager&) = delete;
+  Pager& operator=(const Pager&) = delete;
+
+  const tdb::WorldMeta& meta() const;
+
+  // Called once per frame: computes what is wanted from the viewers and vehicles, queues and
+  // cancels requests, swaps finished tiles in (under swap_budget_ms), evicts least recently
+  // used tiles over budget, and starts write-back of dirty tiles when due.
+  void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles = {});
+
+  // The tile if resident (or dirty/writing), else nullptr. Touches it for the LRU.
+  const ResidentTile* find(TileId id);
+  TileState state(TileId id) const;
+
+  // Pinned tiles are never evicted. Pins nest.
+  void pin(TileId id);
+  void unpin(TileId id);
+
+  // Surface height from the finest resident level at or above `want_level`.
+  Result<HeightSample> height_at(double x_m, double y_m, std::uint32_t want_level = 0);
+
+  // Replaces a resident tile's samples and marks it dirty: it is written back in a batched
+  // transaction before it can be evicted, and at least every writeback_interval_s.
+  Status edit(TileId id, const tdb::HeightTile& tile);
+  // Writes every dirty tile now and waits (for shutdown and tests).
+  Status flush();
+
+  // Waits until nothing is queued or loading (for tests and benchmarks), then swaps in everything.
+  void drain();
+
+  const PagerStats& stats() const;
+
+ private:
+  struct Impl;
+  explicit Pager(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Geometric error of a level [m]: the largest height error of level `level` against level 0
+// is bounded by its sample spacing times a slope factor; the pager uses this to choose levels.
+double level_error_m(const tdb::WorldMeta& meta, std::uint32_t level);
+
+}  // namespace furrow::stream

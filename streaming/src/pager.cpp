@@ -1,0 +1,620 @@
+#include "furrow/streaming/pager.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "furrow/terrain_db/pipeline.h"
+#include "furrow/terrain_db/pyramid.h"
+
+namespace furrow::stream {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+std::uint64_t tile_bytes(const tdb::HeightTile& t) { return t.q.size() * sizeof(std::int32_t) + sizeof(ResidentTile); }
+
+}  // namespace
+
+const char* to_string(TileState s) noexcept {
+  switch (s) {
+    case TileState::kUnloaded: return "unloaded";
+    case TileState::kQueued: return "queued";
+    case TileState::kLoading: return "loading";
+    case TileState::kResident: return "resident";
+    case TileState::kDirty: return "dirty";
+    case TileState::kWriting: return "writing";
+    case TileState::kFailed: return "failed";
+  }
+  return "unknown";
+}
+
+double level_error_m(const tdb::WorldMeta& meta, std::uint32_t level) {
+  // Decimating by 2^level on terrain of slope up to ~1 misplaces the surface by at most about
+  // half the coarse spacing; level 0 is the truth.
+  const double spacing = std::max(meta.spacing_x_m, meta.spacing_y_m);
+  return 0.5 * spacing * (std::ldexp(1.0, static_cast<int>(level)) - 1.0);
+}
+
+struct Pager::Impl {
+  // --- owned by the main thread
+  tdb::WorldMeta meta;
+  std::filesystem::path path;
+  PagerConfig config;
+  struct Entry {
+    TileState state = TileState::kUnloaded;
+    std::unique_ptr<ResidentTile> resident;  // stable address while resident
+    std::uint64_t bytes = 0;
+    std::uint64_t last_use = 0;               // frame counter
+    int pins = 0;
+    std::uint64_t edit_generation = 0;        // bumped by edit(); a finished write of an older one leaves it dirty
+    Clock::time_point requested{};
+    std::uint64_t requested_frame = 0;       // the frame that first queued it
+    bool wanted = false;
+  };
+  std::unordered_map<TileId, Entry> entries;
+  std::uint64_t frame = 0;
+  PagerStats stats;
+  std::vector<double> latencies_ms;
+  Clock::time_point last_writeback = Clock::now();
+  std::unordered_set<TileId> reported_failures;
+
+  // --- shared with the workers, under mu
+  std::mutex mu;
+  std::condition_variable work_cv, done_cv;
+  struct Request { TileId id; double priority; };
+  std::vector<Request> queue;  // sorted ascending by priority: workers take the back
+  struct Loaded { TileId id; Result<tdb::HeightTile> tile; std::uint64_t blob_bytes; double busy_s; };
+  std::deque<Loaded> loaded;
+  unsigned loading = 0;
+  bool stopping = false;
+
+  // --- the writer thread, under mu
+  struct WriteJob { TileId id; std::uint64_t generation; tdb::HeightTile tile; };
+  std::vector<WriteJob> write_jobs;
+  struct Written { std::vector<std::pair<TileId, std::uint64_t>> tiles; Status status; };
+  std::deque<Written> written;
+  bool writer_busy = false;
+  std::condition_variable write_cv;
+
+  std::vector<std::thread> workers;
+  std::thread writer;
+
+  ~Impl() {
+    {
+      std::lock_guard lock(mu);
+      stopping = true;
+    }
+    work_cv.notify_all();
+    write_cv.notify_all();
+    for (auto& t : workers) t.join();
+    if (writer.joinable()) writer.join();
+  }
+
+  // -- worker threads: read, decode; never touch `entries`.
+  void worker_loop() {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);
+    std::vector<std::uint8_t> blob;
+    for (;;) {
+      Request req;
+      {
+        std::unique_lock lock(mu);
+        work_cv.wait(lock, [&] { return stopping || !queue.empty(); });
+        if (stopping) return;
+        req = queue.back();
+        queue.pop_back();
+        ++loading;
+      }
+      const auto t0 = Clock::now();
+      Loaded out{req.id, make_error(ErrorCode::kIo, ""), 0, 0};
+      if (!db) {
+        out.tile = db.error();
+      } else if (auto s = db->read_blob_into(tdb::Layer::kHeight, req.id, blob); !s) {
+        out.tile = std::move(s).error();
+      } else {
+        out.blob_bytes = blob.size();
+        out.tile = db->read_height(req.id);  // decode with the grid and quantum checks
+      }
+      out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count();
+      {
+        std::lock_guard lock(mu);
+        --loading;
+        loaded.push_back(std::move(out));
+      }
+      done_cv.notify_all();
+    }
+  }
+
+  // -- the writer thread: encodes and writes dirty tiles in one transaction per batch.
+  void writer_loop() {
+    std::optional<tdb::TerrainDb> db;
+    for (;;) {
+      std::vector<WriteJob> jobs;
+      {
+        std::unique_lock lock(mu);
+        write_cv.wait(lock, [&] { return stopping || !write_jobs.empty(); });
+        if (write_jobs.empty() && stopping) return;
+        jobs.swap(write_jobs);
+        writer_busy = true;
+      }
+      Written result;
+      if (!db) {
+        auto opened = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+        if (opened) db.emplace(std::move(*opened));
+        else result.status = std::move(opened).error();
+      }
+      std::vector<tdb::TileWrite> writes;
+      if (db) {
+        for (auto& j : jobs) {
+          auto tw = tdb::make_height_write(meta, j.id, j.tile.q, j.tile.width, j.tile.height);
+          if (!tw) { result.status = std::move(tw).error(); break; }
+          writes.push_back(std::move(*tw));
+        }
+        if (result.status) result.status = db->write_tiles(writes);
+      }
+      for (auto& j : jobs) result.tiles.emplace_back(j.id, j.generation);
+      {
+        std::lock_guard lock(mu);
+        written.push_back(std::move(result));
+        writer_busy = false;
+      }
+      done_cv.notify_all();
+    }
+  }
+
+  // -- main thread
+
+  tdb::LevelGrid grid(std::uint32_t level) const { return tdb::level_grid(meta, level); }
+
+  // The tile of `level` holding local point (x, y).
+  TileId tile_at(std::uint32_t level, double x_m, double y_m) const {
+    const tdb::LevelGrid g = grid(level);
+    const double f = std::ldexp(1.0, static_cast<int>(level));
+    const double u = x_m / (meta.spacing_x_m * f), v = y_m / (meta.spacing_y_m * f);
+    auto clampi = [](double s, std::uint32_t n) {
+      return static_cast<std::uint32_t>(std::clamp(s, 0.0, static_cast<double>(n - 1)));
+    };
+    return {level, clampi(std::floor(u / meta.tile_size), g.tiles_x), clampi(std::floor(v / meta.tile_size), g.tiles_y)};
+  }
+
+  // Tile extent in local metres: x0, y0, x1, y1.
+  std::array<double, 4> extent(TileId id) const {
+    const tdb::LevelGrid g = grid(id.level);
+    const double f = std::ldexp(1.0, static_cast<int>(id.level));
+    const double sx = meta.spacing_x_m * f, sy = meta.spacing_y_m * f;
+    return {g.tile_first(id.x) * sx, g.tile_first(id.y) * sy, (g.tile_first(id.x) + g.tile_width(id.x) - 1) * sx,
+            (g.tile_first(id.y) + g.tile_height(id.y) - 1) * sy};
+  }
+
+  bool is_resident(const Entry& e) const {
+    return e.state == TileState::kResident || e.state == TileState::kDirty || e.state == TileState::kWriting;
+  }
+
+  // The height range of the finest resident ancestor (or the tile itself), for distances.
+  std::pair<double, double> z_range(TileId id) const {
+    for (TileId t = id; t.level < meta.levels; t = t.parent()) {
+      auto it = entries.find(t);
+      if (it != entries.end() && it->second.resident) return {it->second.resident->tile.min_m(), it->second.resident->tile.max_m()};
+    }
+    return {meta.sea_level_m, meta.sea_level_m};
+  }
+
+  void want(std::unordered_map<TileId, double>& wanted, TileId id, double priority) {
+    auto [it, inserted] = wanted.emplace(id, priority);
+    if (!inserted) it->second = std::max(it->second, priority);
+  }
+
+  // Refines the quadtree for one viewer position; priorities are the tiles' screen-space errors.
+  void traverse(const Viewer& v, double px, double py, double pz, double weight, std::unordered_map<TileId, double>& wanted) {
+    const double k = v.screen_height_px / (2.0 * std::tan(v.fov_y_rad / 2.0));
+    const double dir_len = std::sqrt(v.dir_x * v.dir_x + v.dir_y * v.dir_y + v.dir_z * v.dir_z);
+    std::vector<TileId> stack;
+    const tdb::LevelGrid top = grid(meta.levels - 1);
+    for (std::uint32_t y = 0; y < top.tiles_y; ++y)
+      for (std::uint32_t x = 0; x < top.tiles_x; ++x) stack.push_back({meta.levels - 1, x, y});
+    while (!stack.empty()) {
+      const TileId id = stack.back();
+      stack.pop_back();
+      const auto e = extent(id);
+      const auto [zmin, zmax] = z_range(id);
+      const double dx = std::max({e[0] - px, 0.0, px - e[2]});
+      const double dy = std::max({e[1] - py, 0.0, py - e[3]});
+      const double dz = std::max({zmin - pz, 0.0, pz - zmax});
+      const double d = std::max(1.0, std::sqrt(dx * dx + dy * dy + dz * dz));
+      const double err_px = level_error_m(meta, id.level) * k / d;
+      // Tiles behind the viewer matter less (it may turn, so they are demoted, not dropped).
+      double facing = 1.0;
+      if (dir_len > 0 && d > 1.0) {
+        const double cx = 0.5 * (e[0] + e[2]) - px, cy = 0.5 * (e[1] + e[3]) - py, cz = 0.5 * (zmin + zmax) - pz;
+        const double cl = std::sqrt(cx * cx + cy * cy + cz * cz);
+        const double cosang = cl > 0 ? (cx * v.dir_x + cy * v.dir_y + cz * v.dir_z) / (cl * dir_len) : 1.0;
+        const double radius = 0.5 * std::hypot(e[2] - e[0], e[3] - e[1]);
+        if (cl > radius && cosang < std::cos(std::min(3.14159, v.fov_y_rad))) facing = 0.3;
+      }
+      // Coarser levels first: a tile outranks its descendants, so there are no holes.
+      want(wanted, id, weight * facing * (err_px + 1.0) + static_cast<double>(id.level) * 1e-3);
+      if (id.level > 0 && err_px > config.pixel_error) {
+        const tdb::LevelGrid fine = grid(id.level - 1);
+        for (TileId c : id.children())
+          if (fine.contains(c)) stack.push_back(c);
+      }
+    }
+  }
+
+  void want_vehicle(const VehicleRequest& r, std::unordered_map<TileId, double>& wanted) {
+    const double horizon = config.prefetch_horizon_s;
+    for (int step = 0; step <= 4; ++step) {
+      const double t = horizon * step / 4.0;
+      const double x = r.x_m + r.vx_mps * t, y = r.y_m + r.vy_mps * t;
+      const double priority = 1e6 / (1.0 + step);  // what the wheels touch now comes first
+      for (double ox : {-r.footprint_radius_m, r.footprint_radius_m})
+        for (double oy : {-r.footprint_radius_m, r.footprint_radius_m})
+          for (TileId id = tile_at(0, x + ox, y + oy); id.level < meta.levels; id = id.parent())
+            want(wanted, id, priority + id.level);
+    }
+  }
+
+  void evict_for(std::uint64_t incoming) {
+    if (stats.resident_bytes + incoming <= config.budget_bytes) return;
+    std::vector<std::pair<std::uint64_t, TileId>> candidates;  // (rank, id): unwanted first, then oldest
+    for (auto& [id, e] : entries)
+      if (e.state == TileState::kResident && e.pins == 0)
+        candidates.emplace_back((e.wanted ? (1ull << 62) : 0) + e.last_use, id);
+    std::sort(candidates.begin(), candidates.end());
+    for (const auto& [rank, id] : candidates) {
+      if (stats.resident_bytes + incoming <= config.budget_bytes) break;
+      Entry& e = entries[id];
+      stats.resident_bytes -= e.bytes;
+      e.resident.reset();
+      e.bytes = 0;
+      e.state = TileState::kUnloaded;
+      ++stats.tiles_evicted;
+    }
+  }
+
+  void swap_in(Loaded&& l) {
+    Entry& e = entries[l.id];
+    stats.bytes_read += l.blob_bytes;
+    stats.worker_busy_s += l.busy_s;
+    if (e.state != TileState::kLoading && e.state != TileState::kQueued) return;  // a stale answer
+    if (!l.tile) {
+      e.state = TileState::kFailed;
+      ++stats.tiles_failed;
+      if (reported_failures.insert(l.id).second)
+        stats.failures.push_back("height tile " + l.id.to_string() + ": " + l.tile.error().message);
+      return;
+    }
+    auto resident = std::make_unique<ResidentTile>();
+    resident->id = l.id;
+    resident->tile = std::move(*l.tile);
+    const std::uint64_t bytes = tile_bytes(resident->tile);
+    stats.bytes_decoded += resident->tile.q.size() * sizeof(std::int32_t);
+    evict_for(bytes);
+    if (stats.resident_bytes + bytes > config.budget_bytes && e.pins == 0) {
+      e.state = TileState::kUnloaded;  // no room without evicting something more wanted: drop it
+      return;
+    }
+    resident->state = TileState::kResident;
+    e.resident = std::move(resident);
+    e.bytes = bytes;
+    e.state = TileState::kResident;
+    e.last_use = frame;
+    stats.resident_bytes += bytes;
+    stats.peak_resident_bytes = std::max(stats.peak_resident_bytes, stats.resident_bytes);
+    ++stats.tiles_loaded;
+    latencies_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - e.requested).count());
+  }
+
+  void finish_writes(Written&& w) {
+    if (!w.status && reported_failures.insert(TileId{~0u, 0, 0}).second)
+      stats.failures.push_back("write-back: " + w.status.error().message);
+    for (const auto& [id, generation] : w.tiles) {
+      Entry& e = entries[id];
+      if (e.state != TileState::kWriting) continue;
+      const bool clean = w.status && generation == e.edit_generation;
+      e.state = clean ? TileState::kResident : TileState::kDirty;
+      if (e.resident) e.resident->state = e.state;
+      if (clean) ++stats.tiles_written;
+    }
+  }
+
+  void start_writeback() {
+    std::vector<WriteJob> jobs;
+    for (auto& [id, e] : entries) {
+      if (e.state != TileState::kDirty || !e.resident) continue;
+      jobs.push_back({id, e.edit_generation, e.resident->tile});
+      e.state = TileState::kWriting;
+      e.resident->state = TileState::kWriting;
+    }
+    last_writeback = Clock::now();
+    if (jobs.empty()) return;
+    {
+      std::lock_guard lock(mu);
+      for (auto& j : jobs) write_jobs.push_back(std::move(j));
+    }
+    write_cv.notify_one();
+  }
+
+  void collect(double budget_ms, Clock::time_point t0) {
+    for (;;) {
+      std::deque<Loaded> got;
+      std::deque<Written> wrote;
+      {
+        std::lock_guard lock(mu);
+        wrote.swap(written);
+        // Swap in a few at a time so the frame budget is checked between them.
+        for (int k = 0; k < 4 && !loaded.empty(); ++k) {
+          got.push_back(std::move(loaded.front()));
+          loaded.pop_front();
+        }
+      }
+      for (auto& w : wrote) finish_writes(std::move(w));
+      if (got.empty()) break;
+      for (auto& l : got) swap_in(std::move(l));
+      if (ms_since(t0) > budget_ms) break;
+    }
+  }
+
+  void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles) {
+    const auto t0 = Clock::now();
+    ++frame;
+    collect(config.swap_budget_ms, t0);
+
+    // What is wanted now, and along each viewer's motion.
+    std::unordered_map<TileId, double> wanted;
+    for (const Viewer& v : viewers) {
+      traverse(v, v.x_m, v.y_m, v.z_m, 1.0, wanted);
+      const double h = config.prefetch_horizon_s;
+      if (v.vx_mps != 0 || v.vy_mps != 0 || v.vz_mps != 0)
+        traverse(v, v.x_m + v.vx_mps * h, v.y_m + v.vy_mps * h, v.z_m + v.vz_mps * h, 0.5, wanted);
+    }
+    for (const VehicleRequest& r : vehicles) want_vehicle(r, wanted);
+
+    // Keep the wanted set inside the budget (most wanted first), so loads never thrash.
+    std::vector<std::pair<double, TileId>> order;
+    order.reserve(wanted.size());
+    for (const auto& [id, p] : wanted) order.emplace_back(p, id);
+    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    const std::uint64_t full_tile = (std::uint64_t{meta.tile_size} + 1) * (meta.tile_size + 1) * 4 + sizeof(ResidentTile);
+    stats.pinned_bytes = 0;
+    for (auto& [id, e] : entries) {
+      e.wanted = false;
+      if (e.pins > 0) stats.pinned_bytes += e.bytes;
+    }
+    std::uint64_t planned = stats.pinned_bytes;
+    std::vector<Request> requests;
+    for (const auto& [p, id] : order) {
+      if (planned + full_tile > config.budget_bytes * 9 / 10) break;
+      planned += full_tile;
+      Entry& e = entries[id];
+      e.wanted = true;
+      if (is_resident(e)) {
+        e.last_use = frame;
+        continue;
+      }
+      if (e.state == TileState::kFailed || e.state == TileState::kLoading) continue;
+      if (e.state == TileState::kUnloaded) {
+        e.requested = Clock::now();
+        e.requested_frame = frame;
+        ++stats.misses;
+        e.state = TileState::kQueued;
+      }
+      if (requests.size() < config.max_queue) requests.push_back({id, p});
+    }
+    // Replace the queue: requests no longer wanted are cancelled, the rest reprioritised. A
+    // request that a worker took since the last frame (queued here, absent from the queue)
+    // is loading and is not asked for again.
+    std::vector<Request> old;
+    {
+      std::lock_guard lock(mu);
+      std::unordered_set<TileId> still_queued;
+      for (const auto& r : queue) still_queued.insert(r.id);
+      std::erase_if(requests, [&](const Request& r) {
+        Entry& e = entries[r.id];
+        if (e.state == TileState::kQueued && !still_queued.count(r.id) && e.requested_frame < frame) {
+          e.state = TileState::kLoading;
+          return true;
+        }
+        return false;
+      });
+      std::sort(requests.begin(), requests.end(), [](const Request& a, const Request& b) { return a.priority < b.priority; });
+      old.swap(queue);
+      queue = requests;
+      for (auto& [id, e] : entries)
+        if (e.state == TileState::kQueued && e.requested_frame < frame && !still_queued.count(id)) e.state = TileState::kLoading;
+    }
+    std::unordered_set<TileId> requested;
+    for (const auto& r : requests) requested.insert(r.id);
+    for (const auto& r : old) {
+      if (requested.count(r.id)) continue;
+      Entry& e = entries[r.id];
+      if (e.state == TileState::kQueued) {
+        e.state = TileState::kUnloaded;
+        ++stats.requests_cancelled;
+      }
+    }
+    if (!requests.empty()) work_cv.notify_all();
+
+    // Write back when due; a dirty tile that must be evicted is written first.
+    const bool due = std::chrono::duration<double>(Clock::now() - last_writeback).count() >= config.writeback_interval_s;
+    bool over = stats.resident_bytes > config.budget_bytes * 9 / 10;
+    if (due || over) start_writeback();
+
+    // Pinned set over budget: say so.
+    stats.pinned_over_budget = stats.pinned_bytes > config.budget_bytes;
+    {
+      std::lock_guard lock(mu);
+      stats.queue_depth = static_cast<std::uint32_t>(queue.size());
+      stats.loading = loading;
+    }
+    stats.last_update_ms = ms_since(t0);
+    stats.max_update_ms = std::max(stats.max_update_ms, stats.last_update_ms);
+  }
+
+  void mark_taken_as_loading() {
+    std::unordered_set<TileId> still;
+    {
+      std::lock_guard lock(mu);
+      for (const auto& r : queue) still.insert(r.id);
+    }
+    for (auto& [id, e] : entries)
+      if (e.state == TileState::kQueued && !still.count(id)) e.state = TileState::kLoading;
+  }
+
+
+  void drain() {
+    for (;;) {
+      {
+        std::unique_lock lock(mu);
+        done_cv.wait(lock, [&] { return (queue.empty() && loading == 0 && !writer_busy && write_jobs.empty()) || !loaded.empty() || !written.empty(); });
+      }
+      mark_taken_as_loading();
+      collect(1e9, Clock::now());
+      std::lock_guard lock(mu);
+      if (queue.empty() && loading == 0 && loaded.empty() && !writer_busy && write_jobs.empty() && written.empty()) break;
+    }
+  }
+
+  void compute_latency_stats() {
+    if (latencies_ms.empty()) return;
+    auto pct = [&](double p) {
+      std::vector<double> v = latencies_ms;
+      const auto k = static_cast<std::size_t>(p * static_cast<double>(v.size() - 1));
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+      return v[k];
+    };
+    stats.load_latency_ms_p50 = pct(0.5);
+    stats.load_latency_ms_p99 = pct(0.99);
+  }
+};
+
+Pager::Pager(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Pager::~Pager() {
+  if (impl_) (void)flush();
+}
+
+Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path, const PagerConfig& config) {
+  if (config.budget_bytes == 0) return make_error(ErrorCode::kInvalidArgument, "pager budget must be positive");
+  auto db = tdb::TerrainDb::open(db_path, tdb::OpenMode::kReadOnly);
+  if (!db) return std::move(db).error();
+  auto impl = std::make_unique<Impl>();
+  impl->meta = db->meta();
+  impl->path = db_path;
+  impl->config = config;
+  // The coarsest level is loaded now and pinned: every height query has an answer from the
+  // first frame on, however far the viewer is from what has streamed in.
+  const tdb::LevelGrid top = impl->grid(impl->meta.levels - 1);
+  for (std::uint32_t y = 0; y < top.tiles_y; ++y)
+    for (std::uint32_t x = 0; x < top.tiles_x; ++x) {
+      const TileId id{impl->meta.levels - 1, x, y};
+      auto tile = db->read_height(id);
+      if (!tile) return std::move(tile).error();
+      auto& e = impl->entries[id];
+      e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), TileState::kResident});
+      e.bytes = tile_bytes(e.resident->tile);
+      e.state = TileState::kResident;
+      e.pins = 1;
+      impl->stats.resident_bytes += e.bytes;
+    }
+  impl->stats.peak_resident_bytes = impl->stats.resident_bytes;
+  const unsigned n = config.workers == 0 ? tdb::default_threads() : config.workers;
+  for (unsigned k = 0; k < n; ++k) impl->workers.emplace_back([p = impl.get()] { p->worker_loop(); });
+  impl->writer = std::thread([p = impl.get()] { p->writer_loop(); });
+  return std::unique_ptr<Pager>(new Pager(std::move(impl)));
+}
+
+const tdb::WorldMeta& Pager::meta() const { return impl_->meta; }
+
+void Pager::update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles) {
+  impl_->update(viewers, vehicles);
+}
+
+const ResidentTile* Pager::find(TileId id) {
+  auto it = impl_->entries.find(id);
+  if (it == impl_->entries.end() || !it->second.resident) return nullptr;
+  it->second.last_use = impl_->frame;
+  return it->second.resident.get();
+}
+
+TileState Pager::state(TileId id) const {
+  auto it = impl_->entries.find(id);
+  return it == impl_->entries.end() ? TileState::kUnloaded : it->second.state;
+}
+
+void Pager::pin(TileId id) { ++impl_->entries[id].pins; }
+
+void Pager::unpin(TileId id) {
+  auto it = impl_->entries.find(id);
+  const bool pinned = it != impl_->entries.end() && it->second.pins > 0;
+  assert(pinned && "unpin without pin");
+  if (pinned) --it->second.pins;
+}
+
+Result<HeightSample> Pager::height_at(double x_m, double y_m, std::uint32_t want_level) {
+  const tdb::WorldMeta& m = impl_->meta;
+  const double u0 = x_m / m.spacing_x_m, v0 = y_m / m.spacing_y_m;
+  if (!std::isfinite(u0) || !std::isfinite(v0) || u0 < 0 || v0 < 0 || u0 > m.width - 1 || v0 > m.height - 1)
+    return make_error(ErrorCode::kInvalidArgument, "point (" + std::to_string(x_m) + ", " + std::to_string(y_m) + ") m is outside the world");
+  for (std::uint32_t level = std::min(want_level, m.levels - 1); level < m.levels; ++level) {
+    const TileId id = impl_->tile_at(level, x_m, y_m);
+    const ResidentTile* r = find(id);
+    if (!r) continue;
+    const tdb::LevelGrid g = impl_->grid(level);
+    const double f = std::ldexp(1.0, static_cast<int>(level));
+    // Level samples; the last level sample may lie short of the world's edge: clamp onto it.
+    const double u = std::min(u0 / f, static_cast<double>(g.width - 1)), v = std::min(v0 / f, static_cast<double>(g.height - 1));
+    const tdb::HeightTile& t = r->tile;
+    const double lu = std::clamp(u - g.tile_first(id.x), 0.0, static_cast<double>(t.width - 1));
+    const double lv = std::clamp(v - g.tile_first(id.y), 0.0, static_cast<double>(t.height - 1));
+    const auto i = std::min(static_cast<std::uint32_t>(lu), t.width >= 2 ? t.width - 2 : 0u);
+    const auto j = std::min(static_cast<std::uint32_t>(lv), t.height >= 2 ? t.height - 2 : 0u);
+    const double fu = t.width >= 2 ? lu - i : 0, fv = t.height >= 2 ? lv - j : 0;
+    const std::uint32_t i1 = std::min(i + 1, t.width - 1), j1 = std::min(j + 1, t.height - 1);
+    const double h00 = t.height_m(i, j), h10 = t.height_m(i1, j), h01 = t.height_m(i, j1), h11 = t.height_m(i1, j1);
+    const double h = fu >= fv ? h00 + fu * (h10 - h00) + fv * (h11 - h10) : h00 + fv * (h01 - h00) + fu * (h11 - h01);
+    HeightSample s{h, level, level > want_level};
+    if (s.fallback) ++impl_->stats.ancestor_fallbacks;
+    else ++impl_->stats.hits;
+    return s;
+  }
+  return make_error(ErrorCode::kNotFound, "no resident tile covers the point");
+}
+
+Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
+  auto it = impl_->entries.find(id);
+  if (it == impl_->entries.end() || !it->second.resident)
+    return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not resident");
+  auto& e = it->second;
+  if (tile.width != e.resident->tile.width || tile.height != e.resident->tile.height)
+    return make_error(ErrorCode::kInvalidArgument, "edited tile " + id.to_string() + " changes size");
+  e.resident->tile = tile;
+  ++e.edit_generation;
+  e.state = TileState::kDirty;
+  e.resident->state = TileState::kDirty;
+  return Status::Ok();
+}
+
+Status Pager::flush() {
+  impl_->start_writeback();
+  impl_->drain();
+  for (const auto& [id, e] : impl_->entries)
+    if (e.state == TileState::kDirty) return make_error(ErrorCode::kIo, "tile " + id.to_string() + " could not be written back");
+  return Status::Ok();
+}
+
+void Pager::drain() { impl_->drain(); }
+
+const PagerStats& Pager::stats() const {
+  impl_->compute_latency_stats();
+  return impl_->stats;
+}
+
+}  // namespace furrow::stream

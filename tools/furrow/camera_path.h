@@ -1,0 +1,53 @@
+#pragma once
+// Camera paths for flythroughs: orbit, straight, low pass, high pass. A path gives the
+// horizontal position and heading at a distance flown; the height above ground is the path's.
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <optional>
+#include <string>
+
+namespace furrow::cli {
+
+struct PathPoint {
+  double x_m, y_m;      // local metres
+  double dx, dy;        // unit heading
+  double agl_m;         // height above ground [m]
+  double pitch_rad;     // view pitch (negative looks down)
+};
+
+class CameraPath {
+ public:
+  static std::optional<CameraPath> make(const std::string& name, double extent_x_m, double extent_y_m) {
+    if (name != "orbit" && name != "straight" && name != "low" && name != "high") return std::nullopt;
+    return CameraPath(name, extent_x_m, extent_y_m);
+  }
+  const std::string& name() const { return name_; }
+
+  PathPoint at(double s_m) const {
+    const double cx = ex_ / 2, cy = ey_ / 2;
+    if (name_ == "orbit") {
+      const double r = 0.35 * std::min(ex_, ey_);
+      const double a = s_m / r;
+      return {cx + r * std::cos(a), cy + r * std::sin(a), -std::sin(a), std::cos(a), 400.0, -0.35};
+    }
+    // Straight lines cross the world corner to corner and bounce back, so any length fits.
+    const double x0 = 0.05 * ex_, y0 = 0.1 * ey_, x1 = 0.95 * ex_, y1 = 0.9 * ey_;
+    const double len = std::hypot(x1 - x0, y1 - y0);
+    double t = std::fmod(s_m, 2 * len);
+    double dir = 1;
+    if (t > len) { t = 2 * len - t; dir = -1; }
+    const double ux = (x1 - x0) / len, uy = (y1 - y0) / len;
+    const double agl = name_ == "low" ? 15.0 : name_ == "high" ? 3000.0 : 250.0;
+    const double pitch = name_ == "low" ? -0.08 : name_ == "high" ? -0.9 : -0.3;
+    return {x0 + ux * t, y0 + uy * t, ux * dir, uy * dir, agl, pitch};
+  }
+
+ private:
+  CameraPath(std::string name, double ex, double ey) : name_(std::move(name)), ex_(ex), ey_(ey) {}
+  std::string name_;
+  double ex_, ey_;
+};
+
+}  // namespace furrow::cli
