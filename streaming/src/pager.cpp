@@ -216,6 +216,10 @@ struct Pager::Impl {
   void traverse(const Viewer& v, double px, double py, double pz, double weight, std::unordered_map<TileId, double>& wanted) {
     const double k = v.screen_height_px / (2.0 * std::tan(v.fov_y_rad / 2.0));
     const double dir_len = std::sqrt(v.dir_x * v.dir_x + v.dir_y * v.dir_y + v.dir_z * v.dir_z);
+    // A tile's priority is the screen-space error that loading it removes: the error of the
+    // level above, seen from the tile's own distance. A parent is never farther than its child
+    // and has the larger error, so it always outranks it (coarse first: no holes), and nearer
+    // tiles outrank farther ones of the same level.
     std::vector<TileId> stack;
     const tdb::LevelGrid top = grid(meta.levels - 1);
     for (std::uint32_t y = 0; y < top.tiles_y; ++y)
@@ -239,8 +243,7 @@ struct Pager::Impl {
         const double radius = 0.5 * std::hypot(e[2] - e[0], e[3] - e[1]);
         if (cl > radius && cosang < std::cos(std::min(3.14159, v.fov_y_rad))) facing = 0.3;
       }
-      // Coarser levels first: a tile outranks its descendants, so there are no holes.
-      want(wanted, id, weight * facing * (err_px + 1.0) + static_cast<double>(id.level) * 1e-3);
+      want(wanted, id, weight * facing * level_error_m(meta, id.level + 1) * k / d);
       if (id.level > 0 && err_px > config.pixel_error) {
         const tdb::LevelGrid fine = grid(id.level - 1);
         for (TileId c : id.children())

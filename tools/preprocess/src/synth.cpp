@@ -50,17 +50,25 @@ double noise(double x, double y, std::uint64_t seed) {
   return a + v * (b - a);
 }
 
-double fbm(double x, double y, int octaves, std::uint64_t seed, double gain = 0.5) {
-  double sum = 0, amp = 1, norm = 0;
-  for (int o = 0; o < octaves; ++o) {
-    sum += amp * noise(x, y, seed + static_cast<std::uint64_t>(o) * 7919);
-    norm += amp;
+// Octaves [first, first + count) of an fBm of `total` octaves, normalised as the whole sum, so
+// that splitting the octaves between two calls adds up to the same field.
+double fbm_part(double x, double y, int first, int count, int total, std::uint64_t seed, double gain = 0.5) {
+  double norm = 0, amp = 1;
+  for (int o = 0; o < total; ++o, amp *= gain) norm += amp;
+  double sum = 0;
+  amp = 1;
+  for (int o = 0; o < first + count; ++o) {
+    if (o >= first) sum += amp * noise(x, y, seed + static_cast<std::uint64_t>(o) * 7919);
     amp *= gain;
-    // Rotate each octave slightly so lattice artefacts do not line up.
+    // Rotate each octave (and double its frequency) so lattice artefacts do not line up.
     const double nx = 1.6 * x + 1.2 * y, ny = -1.2 * x + 1.6 * y;
     x = nx; y = ny;
   }
   return sum / norm;
+}
+
+double fbm(double x, double y, int octaves, std::uint64_t seed, double gain = 0.5) {
+  return fbm_part(x, y, 0, octaves, octaves, seed, gain);
 }
 
 // Musgrave's ridged multifractal, in [0, ~1].
@@ -87,13 +95,32 @@ double smoothstep(double a, double b, double x) {
 
 }  // namespace
 
+namespace {
+// Octaves whose wavelength is at least this many samples go on the lattice.
+constexpr double kSplitSamples = 16.0;
+int octaves_down_to(double base_wavelength_m, double min_wavelength_m) {
+  return std::clamp(static_cast<int>(std::floor(std::log2(base_wavelength_m / min_wavelength_m))) + 1, 0, 16);
+}
+}  // namespace
+
 SynthField::SynthField(const SynthParams& params) : p_(params) {
   extent_m_ = (params.size - 1) * params.spacing_m;
-  // Detail octaves down to about four samples per wavelength, starting at 2 km.
-  detail_octaves_ = std::clamp(static_cast<int>(std::log2(1500.0 / (4.0 * params.spacing_m))) + 1, 1, 14);
+  // Octaves run down to about four samples per wavelength.
+  const int hills = std::max(1, octaves_down_to(1500.0, 4.0 * params.spacing_m));
+  hill_octaves_low_ = std::min(hills, std::max(1, octaves_down_to(1500.0, kSplitSamples * params.spacing_m)));
+  hill_octaves_high_ = hills - hill_octaves_low_;
+  const int rough = std::max(1, octaves_down_to(80.0, 4.0 * params.spacing_m));
+  rough_octaves_low_ = std::min(rough, octaves_down_to(80.0, kSplitSamples * params.spacing_m));
+  rough_octaves_high_ = rough - rough_octaves_low_;
 }
 
-double SynthField::height_m(double x_m, double y_m) const {
+namespace {
+// The shape of the land: continents, coasts, mountain ranges and valleys. Returns the weights
+// the detail octaves need along with the large-scale height.
+struct Shape { double base_m, land, range_mask; };
+}  // namespace
+
+double SynthField::low_m(double x_m, double y_m) const {
   const std::uint64_t s = p_.seed * 0x100000001B3ULL;
   // World-relative coordinates for the continents, so every world, small or large, has both
   // sea and land; the rest is in metres so that detail has a physical size.
@@ -111,7 +138,8 @@ double SynthField::height_m(double x_m, double y_m) const {
   // Mountain ranges where a second low-frequency field is high, away from the coast.
   const double range_mask = smoothstep(0.05, 0.45, fbm(u * 1.7 - 3.3, v * 1.7 + 8.8, 3, s + 2)) * land;
   const double mountain_scale_m = std::min(6000.0, L / 2.5);
-  const double mountains = range_mask > 0.0 ? range_mask * ridged(x_m / mountain_scale_m + 5.1, y_m / mountain_scale_m - 2.7, 7, s + 3) : 0.0;
+  const double mountains =
+      range_mask > 0.0 ? range_mask * ridged(x_m / mountain_scale_m + 5.1, y_m / mountain_scale_m - 2.7, 7, s + 3) : 0.0;
 
   // River valleys: where a warped noise crosses zero, carved into land (not into the sea).
   const double valley_scale_m = std::min(3000.0, L / 3.0);
@@ -120,20 +148,68 @@ double SynthField::height_m(double x_m, double y_m) const {
   const double river = std::fabs(noise(wx, wy, s + 6));
   const double valley = (1.0 - smoothstep(0.0, 0.12, river)) * land;
 
-  // Rolling hills everywhere on land, rougher in the ranges, and metre-scale roughness that a
-  // vehicle feels. Octaves run down to about four samples per wavelength.
-  const double hills = fbm(x_m / 1500.0 + 0.37, y_m / 1500.0 - 0.71, detail_octaves_, s + 7, 0.5);
-  const double rough = fbm(x_m / 80.0 + 3.1, y_m / 80.0 + 1.9, std::max(1, detail_octaves_ - 4), s + 8, 0.55);
+  // Rolling hills, rougher in the ranges, and metre-scale roughness that a vehicle feels:
+  // here only their long octaves.
+  const double hill_amp = 10.0 + 140.0 * range_mask + 30.0 * land;
+  const double rough_amp = 0.3 + 1.5 * land + 6.0 * range_mask;
+  const int hills_total = hill_octaves_low_ + hill_octaves_high_, rough_total = rough_octaves_low_ + rough_octaves_high_;
+  const double hills = fbm_part(x_m / 1500.0 + 0.37, y_m / 1500.0 - 0.71, 0, hill_octaves_low_, hills_total, s + 7);
+  const double rough = rough_octaves_low_ > 0
+                           ? fbm_part(x_m / 80.0 + 3.1, y_m / 80.0 + 1.9, 0, rough_octaves_low_, rough_total, s + 8, 0.55)
+                           : 0.0;
 
-  double h = land * (4.0 + 90.0 * smoothstep(0.0, 1.0, continent))  // plains climbing inland
-             + mountains * 1200.0                                    // ranges up to ~1200 m
-             + hills * (10.0 + 140.0 * range_mask + 30.0 * land)    // hills, rougher in the ranges
-             + rough * (0.3 + 1.5 * land + 6.0 * range_mask)         // metre-scale roughness
-             - valley * (20.0 + 160.0 * range_mask)                  // valleys, deeper in the ranges
-             + (1.0 - land) * sea_floor;
-  // Valleys never cut below the shore.
-  if (land > 0.5 && h < 0.5) h = 0.5 + 0.1 * h;
-  return h + p_.sea_level_m;
+  return land * (4.0 + 90.0 * smoothstep(0.0, 1.0, continent))  // plains climbing inland
+         + mountains * 1200.0                                    // ranges up to ~1200 m
+         + hills * hill_amp + rough * rough_amp                  // long octaves of the detail
+         - valley * (20.0 + 160.0 * range_mask)                  // valleys, deeper in the ranges
+         + (1.0 - land) * sea_floor + p_.sea_level_m;
+}
+
+double SynthField::high_m(double x_m, double y_m) const {
+  // The short octaves of hills and roughness, with fixed amplitudes: their large-scale
+  // modulation is small next to their own variation.
+  const std::uint64_t s = p_.seed * 0x100000001B3ULL;
+  const int hills_total = hill_octaves_low_ + hill_octaves_high_, rough_total = rough_octaves_low_ + rough_octaves_high_;
+  double h = 0;
+  if (hill_octaves_high_ > 0)
+    h += 40.0 * fbm_part(x_m / 1500.0 + 0.37, y_m / 1500.0 - 0.71, hill_octaves_low_, hill_octaves_high_, hills_total, s + 7);
+  if (rough_octaves_high_ > 0)
+    h += 1.8 * fbm_part(x_m / 80.0 + 3.1, y_m / 80.0 + 1.9, rough_octaves_low_, rough_octaves_high_, rough_total, s + 8, 0.55);
+  return h;
+}
+
+double SynthField::sample_m(std::uint32_t i, std::uint32_t j) const {
+  std::vector<double> out;
+  tile_into(i, j, 1, 1, out);
+  return out[0];
+}
+
+void SynthField::tile_into(std::uint32_t i0, std::uint32_t j0, std::uint32_t w, std::uint32_t h, std::vector<double>& out) const {
+  const double sp = p_.spacing_m;
+  // The lattice points around the tile, every kLattice samples from the world's origin.
+  const std::uint32_t li0 = i0 / kLattice, lj0 = j0 / kLattice;
+  const std::uint32_t li1 = (i0 + w - 1) / kLattice + 1, lj1 = (j0 + h - 1) / kLattice + 1;
+  const std::uint32_t lw = li1 - li0 + 1, lh = lj1 - lj0 + 1;
+  std::vector<double> lattice(std::size_t{lw} * lh);
+  for (std::uint32_t b = 0; b < lh; ++b)
+    for (std::uint32_t a = 0; a < lw; ++a)
+      lattice[std::size_t{b} * lw + a] = low_m((li0 + a) * kLattice * sp, (lj0 + b) * kLattice * sp);
+  out.resize(std::size_t{w} * h);
+  constexpr double inv = 1.0 / kLattice;
+  for (std::uint32_t j = 0; j < h; ++j) {
+    const std::uint32_t gj = j0 + j;
+    const std::uint32_t b = gj / kLattice - lj0;
+    const double fy = (gj % kLattice) * inv;
+    for (std::uint32_t i = 0; i < w; ++i) {
+      const std::uint32_t gi = i0 + i;
+      const std::uint32_t a = gi / kLattice - li0;
+      const double fx = (gi % kLattice) * inv;
+      const double* r0 = &lattice[std::size_t{b} * lw + a];
+      const double* r1 = r0 + lw;
+      const double low = (r0[0] * (1 - fx) + r0[1] * fx) * (1 - fy) + (r1[0] * (1 - fx) + r1[1] * fx) * fy;
+      out[std::size_t{j} * w + i] = low + high_m(gi * sp, gj * sp);
+    }
+  }
 }
 
 Result<SynthReport> synth_world(const std::filesystem::path& out, const SynthParams& params, const SynthOptions& options) {
@@ -171,12 +247,11 @@ Result<SynthReport> synth_world(const std::filesystem::path& out, const SynthPar
         const tdb::TileId id{0, static_cast<std::uint32_t>(item % g0.tiles_x), static_cast<std::uint32_t>(item / g0.tiles_x)};
         const std::uint32_t w = g0.tile_width(id.x), h = g0.tile_height(id.y);
         const std::uint32_t i0 = g0.tile_first(id.x), j0 = g0.tile_first(id.y);
-        std::vector<std::int32_t> q(std::size_t{w} * h);
+        std::vector<double> heights;
+        field.tile_into(i0, j0, w, h, heights);
+        std::vector<std::int32_t> q(heights.size());
         const double inv_q = 1.0 / params.quantum_m;
-        for (std::uint32_t j = 0; j < h; ++j)
-          for (std::uint32_t i = 0; i < w; ++i)
-            q[std::size_t{j} * w + i] = static_cast<std::int32_t>(
-                std::nearbyint(field.height_m((i0 + i) * params.spacing_m, (j0 + j) * params.spacing_m) * inv_q));
+        for (std::size_t k = 0; k < q.size(); ++k) q[k] = static_cast<std::int32_t>(std::nearbyint(heights[k] * inv_q));
         auto tw = tdb::make_height_write(meta, id, q, w, h);
         if (!tw) return std::move(tw).error();
         std::vector<tdb::TileWrite> v;

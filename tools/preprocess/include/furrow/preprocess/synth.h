@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <vector>
 
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/result.h"
@@ -27,15 +28,28 @@ struct SynthParams {
 };
 
 // The height field itself [m] at local position (x_m, y_m), for a world of extent_m.
+//
+// For speed the field is split by wavelength: everything longer than about 16 samples is
+// evaluated on a global lattice every kLattice samples and interpolated bilinearly; the short
+// octaves are evaluated at every sample. The lattice is global, so the result is still a pure
+// function of the sample's position.
 class SynthField {
  public:
-  SynthField(const SynthParams& params);
-  double height_m(double x_m, double y_m) const;
+  static constexpr std::uint32_t kLattice = 4;  // samples between lattice points
+
+  explicit SynthField(const SynthParams& params);
+  // Height [m] of level-0 sample (i, j).
+  double sample_m(std::uint32_t i, std::uint32_t j) const;
+  // Heights [m] of the w x h samples starting at (i0, j0), row-major, into `out`.
+  void tile_into(std::uint32_t i0, std::uint32_t j0, std::uint32_t w, std::uint32_t h, std::vector<double>& out) const;
 
  private:
+  double low_m(double x_m, double y_m) const;   // wavelengths longer than the split
+  double high_m(double x_m, double y_m) const;  // wavelengths shorter than the split
   SynthParams p_;
   double extent_m_;
-  int detail_octaves_;
+  int hill_octaves_low_, hill_octaves_high_;
+  int rough_octaves_low_, rough_octaves_high_;
 };
 
 struct SynthOptions {

@@ -1,0 +1,289 @@
+// streaming: the pager's budget, eviction, priorities, cancellation, ancestor fallback,
+// write-back and failure handling, on small synthetic worlds. Run under tsan for races.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "furrow/preprocess/synth.h"
+#include "furrow/streaming/pager.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/pyramid.h"
+#include "furrow/terrain_db/verify.h"
+
+namespace furrow::stream {
+namespace {
+
+namespace fs = std::filesystem;
+
+class PagerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("furrow_pager_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+    pre::SynthParams p;
+    p.size = 2049;  // 8 x 8 tiles at level 0, 4 levels
+    p.spacing_m = 2.0;
+    p.seed = 3;
+    pre::SynthOptions o;
+    o.overwrite = true;
+    auto r = pre::synth_world(dir_ / "w.furrow", p, o);
+    ASSERT_TRUE(r) << r.error().message;
+  }
+  static void TearDownTestSuite() { std::error_code ec; fs::remove_all(dir_, ec); }
+
+  fs::path copy_world(const std::string& name) {
+    const fs::path p = dir_ / name;
+    fs::copy_file(dir_ / "w.furrow", p, fs::copy_options::overwrite_existing);
+    return p;
+  }
+
+  static Viewer viewer_at(double x, double y, double z) {
+    Viewer v;
+    v.x_m = x;
+    v.y_m = y;
+    v.z_m = z;
+    v.dir_x = 1;
+    v.dir_z = -0.3;
+    return v;
+  }
+
+  static fs::path dir_;
+};
+fs::path PagerTest::dir_;
+
+constexpr std::uint64_t kTileBytes = 257ull * 257 * 4;
+
+TEST_F(PagerTest, CoarsestLevelIsResidentFromTheStart) {
+  auto pager = Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager) << pager.error().message;
+  EXPECT_EQ((*pager)->state({3, 0, 0}), TileState::kResident);
+  // Any point has an answer before anything streamed: the pinned top level.
+  auto s = (*pager)->height_at(1234.5, 2345.5, 0);
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->fallback);
+  EXPECT_EQ(s->level, 3u);
+}
+
+TEST_F(PagerTest, LoadsWhatAViewerNeedsAndAnswersExactly) {
+  auto pager = Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(2000, 2000, 30);
+  p.update({&v, 1});
+  p.drain();
+  p.update({&v, 1});
+  EXPECT_EQ(p.state({0, 3, 3}), TileState::kResident);  // under the viewer
+  auto db = tdb::TerrainDb::open(dir_ / "w.furrow");
+  ASSERT_TRUE(db);
+  for (const auto& [x, y] : {std::pair{2000.0, 2000.0}, std::pair{1900.25, 2101.5}, std::pair{2047.9, 1950.0}}) {
+    auto s = p.height_at(x, y, 0);
+    ASSERT_TRUE(s);
+    EXPECT_FALSE(s->fallback);
+    EXPECT_NEAR(s->height_m, *db->height_at(x, y), 1e-9);  // the same triangles as the database
+  }
+  EXPECT_GT(p.stats().tiles_loaded, 0u);
+  EXPECT_GT(p.stats().bytes_read, 0u);
+}
+
+TEST_F(PagerTest, BudgetHoldsWhileTheViewerCrossesTheWorld) {
+  PagerConfig config;
+  config.budget_bytes = 12 * kTileBytes;  // far less than the 85 tiles of the world
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  for (int f = 0; f < 200; ++f) {
+    Viewer v = viewer_at(50.0 + f * 20.0, 100.0 + f * 19.0, 20);
+    v.vx_mps = 600;
+    v.vy_mps = 570;
+    p.update({&v, 1});
+    if (f % 10 == 0) p.drain();
+    ASSERT_LE(p.stats().resident_bytes, config.budget_bytes) << "frame " << f;
+  }
+  EXPECT_LE(p.stats().peak_resident_bytes, config.budget_bytes);
+  EXPECT_GT(p.stats().tiles_evicted, 0u);
+  EXPECT_FALSE(p.stats().pinned_over_budget);
+}
+
+TEST_F(PagerTest, PinnedTilesAreNotEvictedAndOverBudgetIsReported) {
+  PagerConfig config;
+  config.budget_bytes = 8 * kTileBytes;
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  Viewer v = viewer_at(300, 300, 10);
+  p.update({&v, 1});
+  p.drain();
+  p.update({&v, 1});
+  ASSERT_NE(p.find({0, 0, 0}), nullptr);
+  p.pin({0, 0, 0});
+  for (int f = 0; f < 40; ++f) {
+    v = viewer_at(3500, 3500 - f * 50.0, 10);
+    p.update({&v, 1});
+    p.drain();
+  }
+  EXPECT_NE(p.find({0, 0, 0}), nullptr) << "a pinned tile was evicted";
+  p.unpin({0, 0, 0});
+  // Pin more than the budget holds: the pager says so.
+  PagerConfig tiny;
+  tiny.budget_bytes = kTileBytes / 4;
+  auto small = Pager::open(dir_ / "w.furrow", tiny);
+  ASSERT_TRUE(small);
+  (*small)->update({});
+  EXPECT_TRUE((*small)->stats().pinned_over_budget);
+}
+
+TEST_F(PagerTest, TurningAwayCancelsQueuedRequests) {
+  PagerConfig config;
+  config.workers = 1;
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  // Jump between far corners every frame without waiting: queued work for the old corner is
+  // cancelled rather than loaded.
+  for (int f = 0; f < 30; ++f) {
+    const Viewer v = f % 2 ? viewer_at(100, 100, 10) : viewer_at(4000, 4000, 10);
+    p.update({&v, 1});
+  }
+  p.drain();
+  EXPECT_GT(p.stats().requests_cancelled, 0u);
+}
+
+TEST_F(PagerTest, NoHolesAncestorsAnswerUntilTheFineTileArrives) {
+  auto pager = Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(3000, 1000, 15);
+  p.update({&v, 1});
+  // Before draining, every query has an answer; afterwards it comes from level 0.
+  for (double x = 2900; x < 3100; x += 13) ASSERT_TRUE(p.height_at(x, 1000, 0));
+  p.drain();
+  p.update({&v, 1});
+  auto s = p.height_at(3000, 1000, 0);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->level, 0u);
+  EXPECT_GT(p.stats().ancestor_fallbacks, 0u);
+}
+
+TEST_F(PagerTest, DirtyTilesAreWrittenBackBeforeEvictionAndSurviveReopen) {
+  const fs::path path = copy_world("edit.furrow");
+  PagerConfig config;
+  config.budget_bytes = 10 * kTileBytes;
+  config.writeback_interval_s = 1000;  // only eviction pressure or flush writes
+  {
+    auto pager = Pager::open(path, config);
+    ASSERT_TRUE(pager);
+    Pager& p = **pager;
+    Viewer v = viewer_at(200, 200, 5);
+    p.update({&v, 1});
+    p.drain();
+    p.update({&v, 1});
+    const ResidentTile* r = p.find({0, 0, 0});
+    ASSERT_NE(r, nullptr);
+    tdb::HeightTile edited = r->tile;
+    for (auto& q : edited.q) q -= 25;  // a 25 cm rut everywhere
+    edited.min_q -= 25;
+    edited.max_q -= 25;
+    ASSERT_TRUE(p.edit({0, 0, 0}, edited));
+    EXPECT_EQ(p.state({0, 0, 0}), TileState::kDirty);
+    // Drive far away: the dirty tile must be written before it goes.
+    for (int f = 0; f < 60; ++f) {
+      v = viewer_at(200 + f * 60.0, 200 + f * 60.0, 5);
+      p.update({&v, 1});
+      p.drain();
+    }
+    EXPECT_GE(p.stats().tiles_written, 1u);
+  }
+  auto db = tdb::TerrainDb::open(path);
+  ASSERT_TRUE(db);
+  auto original = tdb::TerrainDb::open(dir_ / "w.furrow");
+  auto a = db->read_height({0, 0, 0});
+  auto b = original->read_height({0, 0, 0});
+  ASSERT_TRUE(a && b);
+  for (std::size_t k = 0; k < a->q.size(); k += 97) ASSERT_EQ(a->q[k], b->q[k] - 25);
+}
+
+TEST_F(PagerTest, FlushWritesEveryDirtyTile) {
+  const fs::path path = copy_world("flush.furrow");
+  auto pager = Pager::open(path);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(1000, 1000, 5);
+  p.update({&v, 1});
+  p.drain();
+  p.update({&v, 1});
+  const ResidentTile* r = p.find({0, 1, 1});
+  ASSERT_NE(r, nullptr);
+  tdb::HeightTile edited = r->tile;
+  edited.q[0] += 1;
+  edited.min_q = *std::min_element(edited.q.begin(), edited.q.end());
+  edited.max_q = *std::max_element(edited.q.begin(), edited.q.end());
+  ASSERT_TRUE(p.edit({0, 1, 1}, edited));
+  ASSERT_TRUE(p.flush());
+  EXPECT_EQ(p.state({0, 1, 1}), TileState::kResident);
+  auto db = tdb::TerrainDb::open(path);
+  EXPECT_EQ(db->read_height({0, 1, 1})->q[0], edited.q[0]);
+}
+
+TEST_F(PagerTest, ACorruptTileFailsOnceAndTheRestStreams) {
+  const fs::path path = copy_world("corrupt.furrow");
+  {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    auto blob = db->read_blob(tdb::Layer::kHeight, {0, 2, 2});
+    auto info = db->tile_info(tdb::Layer::kHeight, {0, 2, 2});
+    (*blob)[blob->size() - 10] ^= 0x42;
+    std::vector<tdb::TileWrite> w = {{tdb::Layer::kHeight, {0, 2, 2}, info->kind, info->min_m, info->max_m, *blob}};
+    ASSERT_TRUE(db->write_tiles(w));
+  }
+  auto pager = Pager::open(path);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(2.5 * 512, 2.5 * 512, 5);
+  for (int f = 0; f < 5; ++f) {
+    p.update({&v, 1});
+    p.drain();
+  }
+  EXPECT_EQ(p.state({0, 2, 2}), TileState::kFailed);
+  ASSERT_EQ(p.stats().failures.size(), 1u);
+  EXPECT_NE(p.stats().failures[0].find("height tile 0/2/2"), std::string::npos) << p.stats().failures[0];
+  EXPECT_EQ(p.stats().tiles_failed, 1u) << "a failed tile was retried";
+  // Its neighbours streamed, and a query on it falls back to its ancestor.
+  EXPECT_EQ(p.state({0, 3, 2}), TileState::kResident);
+  auto s = p.height_at(2.5 * 512, 2.5 * 512, 0);
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->fallback);
+}
+
+TEST_F(PagerTest, VehiclesGetTheFinestLevelUnderTheirFootprint) {
+  PagerConfig config;
+  config.budget_bytes = 16 * kTileBytes;
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  VehicleRequest car;
+  car.x_m = 3800;
+  car.y_m = 600;
+  car.vx_mps = -20;
+  p.update({}, {&car, 1});
+  p.drain();
+  p.update({}, {&car, 1});
+  auto s = p.height_at(3800, 600, 0);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->level, 0u);
+  // Prefetch along its motion: 40 m ahead in 2 s.
+  EXPECT_NE(p.find(tdb::TileId{0, static_cast<std::uint32_t>((3800 - 40) / 512), 1}), nullptr);
+}
+
+TEST(PagerOpen, BadInput) {
+  EXPECT_FALSE(Pager::open("/nonexistent/world.furrow"));
+  PagerConfig zero;
+  zero.budget_bytes = 0;
+  EXPECT_FALSE(Pager::open("/nonexistent/world.furrow", zero));
+}
+
+}  // namespace
+}  // namespace furrow::stream
