@@ -366,7 +366,8 @@ struct Pager::Impl {
     }
   }
 
-  void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles) {
+  void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles,
+              std::span<const RegionRequest> regions) {
     const auto t0 = Clock::now();
     ++frame;
     collect(config.swap_budget_ms, t0);
@@ -380,6 +381,14 @@ struct Pager::Impl {
         traverse(v, v.x_m + v.vx_mps * h, v.y_m + v.vy_mps * h, v.z_m + v.vz_mps * h, 0.5, wanted);
     }
     for (const VehicleRequest& r : vehicles) want_vehicle(r, wanted);
+    for (const RegionRequest& r : regions) {
+      if (r.level >= meta.levels) continue;
+      const TileId a = tile_at(r.level, std::min(r.x0_m, r.x1_m), std::min(r.y0_m, r.y1_m));
+      const TileId b = tile_at(r.level, std::max(r.x0_m, r.x1_m), std::max(r.y0_m, r.y1_m));
+      for (std::uint32_t y = a.y; y <= b.y; ++y)
+        for (std::uint32_t x = a.x; x <= b.x; ++x)
+          for (TileId id{r.level, x, y}; id.level < meta.levels; id = id.parent()) want(wanted, id, r.priority + id.level);
+    }
 
     // Keep the wanted set inside the budget (most wanted first), so loads never thrash.
     std::vector<std::pair<double, TileId>> order;
@@ -536,8 +545,9 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
 
 const tdb::WorldMeta& Pager::meta() const { return impl_->meta; }
 
-void Pager::update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles) {
-  impl_->update(viewers, vehicles);
+void Pager::update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles,
+                   std::span<const RegionRequest> regions) {
+  impl_->update(viewers, vehicles, regions);
 }
 
 const ResidentTile* Pager::find(TileId id) {

@@ -60,6 +60,13 @@ struct VehicleRequest {
   double footprint_radius_m = 5;
 };
 
+// A rectangle of one pyramid level that must be resident (the clipmap's level windows).
+struct RegionRequest {
+  std::uint32_t level = 0;
+  double x0_m = 0, y0_m = 0, x1_m = 0, y1_m = 0;
+  double priority = 1e5;  // viewers' tiles rank by screen-space error [px], vehicles' at 1e6
+};
+
 // A resident tile: decoded samples. Pointers stay valid until the next update() call.
 struct ResidentTile {
   TileId id;
@@ -111,7 +118,8 @@ class Pager {
   // Called once per frame: computes what is wanted from the viewers and vehicles, queues and
   // cancels requests, swaps finished tiles in (under swap_budget_ms), evicts least recently
   // used tiles over budget, and starts write-back of dirty tiles when due.
-  void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles = {});
+  void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles = {},
+              std::span<const RegionRequest> regions = {});
 
   // The tile if resident (or dirty/writing), else nullptr. Touches it for the LRU.
   const ResidentTile* find(TileId id);
