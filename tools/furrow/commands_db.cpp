@@ -238,12 +238,18 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
       print_json({{"ok", r->ok}, {"complete", r->complete}, {"tiles_checked", r->tiles_checked},
                   {"tiles_missing", r->tiles_missing}, {"errors", r->errors}});
     } else {
-      for (const auto& e : r->errors) std::fprintf(stderr, "furrow: bad: %s\n", e.c_str());
+      // The report (one line per bad tile) is output; stderr gets the one-line reason below.
+      for (const auto& e : r->errors) std::printf("bad: %s\n", e.c_str());
       std::printf("%s: %s, %llu tiles checked%s\n", vdb->c_str(), r->ok ? "ok" : "FAILED",
                   static_cast<unsigned long long>(r->tiles_checked),
                   r->complete ? "" : " (the world is incomplete: a build did not finish)");
     }
-    if (!r->ok) outcome.exit_code = 1;
+    if (!r->ok) {
+      std::fflush(stdout);
+      const std::string first = r->errors.empty() ? std::string("unknown problem") : r->errors.front();
+      outcome.exit_code = fail(*vdb + " failed verification: " + std::to_string(r->errors.size()) +
+                               (r->errors.size() == 1 ? " problem: " : " problems, the first: ") + first);
+    }
   });
 
   // export

@@ -59,7 +59,7 @@ Result<Dataset> open_raster(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) return make_error(ErrorCode::kNotFound, path.string() + ": no such file");
   QuietGdal quiet;
-  GDALDatasetH ds = GDALOpenEx(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY, nullptr, nullptr, nullptr);
+  GDALDatasetH ds = GDALOpenEx(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, nullptr, nullptr, nullptr);
   if (!ds) return make_error(ErrorCode::kInvalidArgument, path.string() + ": GDAL cannot read it as a raster (" + gdal_message() + ")");
   return Dataset(ds);
 }

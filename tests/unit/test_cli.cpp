@@ -1,0 +1,652 @@
+// The furrow program as scripts see it (ARCHITECTURE.md, the command-line contract): every
+// subcommand has --help; --json prints the figures the issue names; bad input of every kind
+// gives a non-zero exit, exactly one line on stderr, no crash, and a good world stays good.
+//
+// Runs the real binary (FURROW_BINARY) through /bin/sh with stdout and stderr in files.
+
+#include <cpl_conv.h>
+#include <gdal.h>
+#include <ogr_srs_api.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "furrow/preprocess/synth.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/height_codec.h"
+#include "furrow/terrain_db/verify.h"
+
+#ifndef FURROW_BINARY
+#error "FURROW_BINARY must name the furrow executable"
+#endif
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace furrow;
+using nlohmann::json;
+
+// ---- tolerances -------------------------------------------------------------------------------
+constexpr double kTextHeightTol = 5e-5;  // `furrow height` prints %.4f
+constexpr int kFirstSignalExit = 128;    // a shell reports death by signal N as 128 + N
+
+// ---- temp directories and files ---------------------------------------------------------------
+class TempDir {
+ public:
+  TempDir() {
+    static std::atomic<int> counter{0};
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    std::string name = "furrow_cli_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
+                       std::to_string(::getpid()) + "_" + std::to_string(counter++);
+    std::replace(name.begin(), name.end(), '/', '_');
+    path_ = fs::temp_directory_path() / name;
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const fs::path& path() const { return path_; }
+  fs::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  fs::path path_;
+};
+
+std::string read_file(const fs::path& p) {
+  std::error_code ec;
+  const auto n = fs::file_size(p, ec);
+  if (ec) return {};
+  std::ifstream in(p, std::ios::binary);
+  std::string s(static_cast<std::size_t>(n), '\0');
+  in.read(s.data(), static_cast<std::streamsize>(s.size()));
+  return s;
+}
+
+// A world file and its WAL, so a copy is the same world.
+void copy_world(const fs::path& from, const fs::path& to) {
+  fs::copy_file(from, to, fs::copy_options::overwrite_existing);
+  if (fs::exists(from.string() + "-wal"))
+    fs::copy_file(from.string() + "-wal", to.string() + "-wal", fs::copy_options::overwrite_existing);
+}
+
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// ---- running the program ----------------------------------------------------------------------
+struct RunResult {
+  std::string command;
+  int code = -1;  // exit status, or 128 + signal
+  std::string out, err;
+};
+
+std::ostream& operator<<(std::ostream& os, const RunResult& r) {
+  return os << "$ " << r.command << "\n  exit " << r.code << "\n  stdout: " << r.out.substr(0, 2000) << "\n  stderr: " << r.err;
+}
+
+RunResult run_shell(const std::string& command, const fs::path& dir) {
+  static std::atomic<int> n{0};
+  const int k = n++;
+  const fs::path out = dir / ("stdout." + std::to_string(k)), err = dir / ("stderr." + std::to_string(k));
+  const std::string full = command + " </dev/null >" + shell_quote(out.string()) + " 2>" + shell_quote(err.string());
+  const int status = std::system(full.c_str());
+  RunResult r;
+  r.command = command;
+  if (status != -1 && WIFEXITED(status)) r.code = WEXITSTATUS(status);
+  else if (status != -1 && WIFSIGNALED(status)) r.code = kFirstSignalExit + WTERMSIG(status);
+  r.out = read_file(out);
+  r.err = read_file(err);
+  std::error_code ec;
+  fs::remove(out, ec);
+  fs::remove(err, ec);
+  return r;
+}
+
+RunResult furrow_cmd(const std::string& args, const fs::path& dir) { return run_shell(shell_quote(FURROW_BINARY) + " " + args, dir); }
+
+json parse_json(const RunResult& r) {
+  json j = json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+  EXPECT_FALSE(j.is_discarded()) << "stdout is not one JSON object\n" << r;
+  EXPECT_TRUE(j.is_object()) << r;
+  return j;
+}
+
+::testing::AssertionResult one_line(const std::string& err) {
+  if (err.empty()) return ::testing::AssertionFailure() << "stderr is empty";
+  const auto lines = std::count(err.begin(), err.end(), '\n');
+  if (lines != 1 || err.back() != '\n')
+    return ::testing::AssertionFailure() << "stderr has " << lines << " line breaks, expected exactly one line:\n" << err;
+  return ::testing::AssertionSuccess();
+}
+
+// A failure as the contract says: non-zero, not a crash, exactly one line on stderr.
+::testing::AssertionResult clean_failure(const RunResult& r) {
+  if (r.code == 0) return ::testing::AssertionFailure() << "succeeded\n" << r;
+  if (r.code < 0 || r.code >= kFirstSignalExit) return ::testing::AssertionFailure() << "crashed or was killed\n" << r;
+  if (auto ol = one_line(r.err); !ol) return ::testing::AssertionFailure() << ol.message() << "\n" << r;
+  return ::testing::AssertionSuccess();
+}
+
+::testing::AssertionResult verifies(const fs::path& p) {
+  auto r = tdb::verify_world(p);
+  if (!r) return ::testing::AssertionFailure() << p << ": " << r.error().message;
+  if (!r->ok) {
+    auto f = ::testing::AssertionFailure() << p << " does not verify";
+    for (const auto& e : r->errors) f << "\n  " << e;
+    return f;
+  }
+  return ::testing::AssertionSuccess();
+}
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::uint64_t tile_total(tdb::TerrainDb& db) {
+  std::uint64_t total = 0;
+  for (std::uint32_t l = 0; l < db.meta().levels; ++l) total += db.grid(l).tile_count();
+  return total;
+}
+
+// A good 600 x 600 world made in-process, its bytes remembered so that each test can show it
+// was left alone.
+class Cli : public ::testing::Test {
+ protected:
+  static constexpr std::uint32_t kSize = 600;
+
+  void SetUp() override {
+    good_ = dir_ / "good.furrow";
+    pre::SynthParams p;
+    p.size = kSize;
+    p.seed = 4;
+    pre::SynthOptions o;
+    o.threads = 2;
+    auto r = pre::synth_world(good_, p, o);
+    ASSERT_TRUE(r) << r.error().message;
+    good_bytes_ = read_file(good_);
+    ASSERT_FALSE(good_bytes_.empty());
+  }
+
+  void expect_good_untouched() {
+    EXPECT_TRUE(read_file(good_) == good_bytes_) << "the good world's file changed";
+    EXPECT_TRUE(verifies(good_));
+  }
+
+  RunResult furrow(const std::string& args) { return furrow_cmd(args, dir_.path()); }
+
+  TempDir dir_;
+  fs::path good_;
+  std::string good_bytes_;
+};
+
+// =============================================================================================
+// --help everywhere
+// =============================================================================================
+
+class Help : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(Help, ReturnsZeroAndPrintsUsage) {
+  TempDir dir;
+  const RunResult r = furrow_cmd(GetParam(), dir.path());
+  EXPECT_EQ(r.code, 0) << r;
+  EXPECT_NE(lower(r.out).find("usage"), std::string::npos) << r;
+  EXPECT_TRUE(r.err.empty()) << r;
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, Help,
+                         ::testing::Values("--help", "db --help", "db synth --help", "db import --help", "db info --help",
+                                           "db verify --help", "db export --help", "height --help", "demo --help"),
+                         [](const auto& p) {
+                           std::string n = p.param;
+                           std::string out;
+                           for (char c : n) out += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+                           return out;
+                         });
+
+// =============================================================================================
+// figures as JSON
+// =============================================================================================
+
+void expect_info_keys(const json& j) {
+  for (const char* key : {"width", "height", "spacing_m", "levels", "tile_size", "quantum_m", "sea_level_m", "tiles", "file_bytes"})
+    EXPECT_TRUE(j.contains(key)) << "missing key " << key << " in " << j.dump();
+  ASSERT_TRUE(j.contains("tiles") && j["tiles"].is_object()) << j.dump();
+  for (const char* kind : {"terrain", "ocean", "coast"}) EXPECT_TRUE(j["tiles"].contains(kind)) << "tiles has no " << kind;
+}
+
+// The figures against the world itself.
+void expect_info_matches(const json& j, const fs::path& path) {
+  expect_info_keys(j);
+  auto db = tdb::TerrainDb::open(path);
+  ASSERT_TRUE(db) << db.error().message;
+  const auto& m = db->meta();
+  EXPECT_EQ(j["width"].get<std::uint32_t>(), m.width);
+  EXPECT_EQ(j["height"].get<std::uint32_t>(), m.height);
+  EXPECT_DOUBLE_EQ(j["spacing_m"].get<double>(), m.spacing_x_m);
+  EXPECT_EQ(j["levels"].get<std::uint32_t>(), m.levels);
+  EXPECT_EQ(j["tile_size"].get<std::uint32_t>(), m.tile_size);
+  EXPECT_DOUBLE_EQ(j["quantum_m"].get<double>(), m.quantum_m);
+  EXPECT_DOUBLE_EQ(j["sea_level_m"].get<double>(), m.sea_level_m);
+  auto counts = db->count_tiles(tdb::Layer::kHeight);
+  ASSERT_TRUE(counts);
+  EXPECT_EQ(j["tiles"]["terrain"].get<std::uint64_t>(), counts->terrain);
+  EXPECT_EQ(j["tiles"]["ocean"].get<std::uint64_t>(), counts->ocean);
+  EXPECT_EQ(j["tiles"]["coast"].get<std::uint64_t>(), counts->coast);
+  EXPECT_EQ(counts->total(), tile_total(*db));
+  EXPECT_EQ(j["file_bytes"].get<std::uint64_t>(), fs::file_size(path));
+}
+
+struct SynthJsonCase {
+  const char* name;
+  const char* options;
+  double spacing_m, sea_level_m;
+};
+void PrintTo(const SynthJsonCase& c, std::ostream* os) { *os << c.name; }
+
+class SynthJson : public ::testing::TestWithParam<SynthJsonCase> {};
+
+TEST_P(SynthJson, PrintsTheInfoFigures) {
+  const SynthJsonCase& c = GetParam();
+  TempDir dir;
+  const fs::path out = dir / "s.furrow";
+  const RunResult r = furrow_cmd("db synth " + shell_quote(out.string()) + " --size 600 --json " + c.options, dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_TRUE(r.err.empty()) << r;
+  const json j = parse_json(r);
+  expect_info_matches(j, out);
+  EXPECT_EQ(j["width"].get<int>(), 600);
+  EXPECT_EQ(j["height"].get<int>(), 600);
+  EXPECT_EQ(j["levels"].get<int>(), 3);  // 600 -> 300 -> 150 samples
+  EXPECT_EQ(j["tile_size"].get<int>(), 256);
+  EXPECT_DOUBLE_EQ(j["quantum_m"].get<double>(), 0.01);
+  EXPECT_DOUBLE_EQ(j["spacing_m"].get<double>(), c.spacing_m);
+  EXPECT_DOUBLE_EQ(j["sea_level_m"].get<double>(), c.sea_level_m);
+  const auto& t = j["tiles"];
+  EXPECT_EQ(t["terrain"].get<std::uint64_t>() + t["ocean"].get<std::uint64_t>() + t["coast"].get<std::uint64_t>(), 9u + 4u + 1u);
+  EXPECT_TRUE(verifies(out));
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, SynthJson,
+                         ::testing::Values(SynthJsonCase{"defaults", "", 2.0, 0.0},
+                                           SynthJsonCase{"options", "--spacing 4 --seed 3 --sea-level 5", 4.0, 5.0}),
+                         [](const auto& p) { return std::string(p.param.name); });
+
+TEST_F(Cli, InfoJsonHasTheFiguresWithTheWorldsValues) {
+  const RunResult r = furrow("db info " + shell_quote(good_.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_TRUE(r.err.empty()) << r;
+  expect_info_matches(parse_json(r), good_);
+  const RunResult text = furrow("db info " + shell_quote(good_.string()));
+  EXPECT_EQ(text.code, 0) << text;
+  EXPECT_NE(text.out.find("600 x 600"), std::string::npos) << text;
+  expect_good_untouched();
+}
+
+TEST_F(Cli, VerifyJsonSaysOkAndCountsEveryTile) {
+  const RunResult r = furrow("db verify " + shell_quote(good_.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_TRUE(r.err.empty()) << r;
+  const json j = parse_json(r);
+  ASSERT_TRUE(j.contains("ok") && j.contains("tiles_checked") && j.contains("errors")) << j.dump();
+  EXPECT_TRUE(j["ok"].get<bool>());
+  auto db = tdb::TerrainDb::open(good_);
+  ASSERT_TRUE(db);
+  EXPECT_EQ(j["tiles_checked"].get<std::uint64_t>(), tile_total(*db));
+  EXPECT_EQ(j["tiles_checked"].get<std::uint64_t>(), 14u);
+  EXPECT_TRUE(j["errors"].is_array() && j["errors"].empty()) << j.dump();
+}
+
+TEST_F(Cli, HeightJsonIsTheDatabasesHeight) {
+  auto db = tdb::TerrainDb::open(good_);
+  ASSERT_TRUE(db);
+  // Between samples (interpolated) and on a sample (exactly the stored sample).
+  struct Point { double x, y; };
+  for (const Point p : {Point{123.4, 567.8}, Point{1001.1, 13.7}, Point{0.0, 0.0}, Point{1198.0, 1198.0}}) {
+    auto want = db->height_at(p.x, p.y);
+    ASSERT_TRUE(want) << want.error().message;
+    const std::string xy = std::to_string(p.x) + " " + std::to_string(p.y);
+    const RunResult r = furrow("height " + shell_quote(good_.string()) + " " + xy + " --json");
+    ASSERT_EQ(r.code, 0) << r;
+    const json j = parse_json(r);
+    ASSERT_TRUE(j.contains("height_m")) << j.dump();
+    EXPECT_DOUBLE_EQ(j["height_m"].get<double>(), *want) << "at " << xy;
+    const RunResult text = furrow("height " + shell_quote(good_.string()) + " " + xy);
+    ASSERT_EQ(text.code, 0) << text;
+    EXPECT_NEAR(std::stod(text.out), *want, kTextHeightTol) << text;
+  }
+  constexpr std::uint32_t kI = 300, kJ = 200;  // tile 0/1/0, local sample (44, 200)
+  const double spacing = db->meta().spacing_x_m;
+  auto tile = db->read_height({0, 1, 0});
+  ASSERT_TRUE(tile);
+  const double sample = tile->height_m(kI - 256, kJ);
+  const RunResult r = furrow("height " + shell_quote(good_.string()) + " " + std::to_string(kI * spacing) + " " +
+                       std::to_string(kJ * spacing) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_DOUBLE_EQ(parse_json(r)["height_m"].get<double>(), sample);
+}
+
+// =============================================================================================
+// bad input, as a table
+// =============================================================================================
+
+// What is done to {bad} before the command runs.
+enum class Damage { kNone, kMissing, kTruncatedHalf, kTruncated100, kVersion99, kVersion0, kForeignSqlite, kTextFile };
+
+struct BadCliCase {
+  const char* name;
+  Damage damage;
+  const char* args;          // {good}, {bad} and {dir} are replaced by quoted paths
+  const char* stderr_has;    // a piece of the message ("" for any)
+  const char* not_created;   // a file (under {dir}) the failed command must not leave, or ""
+};
+void PrintTo(const BadCliCase& c, std::ostream* os) { *os << c.name; }
+
+void set_user_version(const fs::path& p, int version) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(p.c_str(), &db, SQLITE_OPEN_READWRITE, nullptr), SQLITE_OK);
+  const std::string sql = "PRAGMA user_version=" + std::to_string(version);
+  EXPECT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+  sqlite3_close(db);
+}
+
+void damage(Damage d, const fs::path& good, const fs::path& bad) {
+  switch (d) {
+    case Damage::kNone:
+    case Damage::kMissing: return;
+    case Damage::kTruncatedHalf:
+    case Damage::kTruncated100:
+      copy_world(good, bad);
+      ASSERT_FALSE(fs::exists(bad.string() + "-wal") && fs::file_size(bad.string() + "-wal") > 0);
+      fs::resize_file(bad, d == Damage::kTruncated100 ? 100 : fs::file_size(bad) / 2);
+      return;
+    case Damage::kVersion99:
+    case Damage::kVersion0:
+      copy_world(good, bad);
+      set_user_version(bad, d == Damage::kVersion99 ? 99 : 0);
+      return;
+    case Damage::kForeignSqlite: {
+      sqlite3* db = nullptr;
+      ASSERT_EQ(sqlite3_open_v2(bad.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr), SQLITE_OK);
+      EXPECT_EQ(sqlite3_exec(db, "CREATE TABLE notes(x TEXT); INSERT INTO notes VALUES('not a world')", nullptr, nullptr, nullptr),
+                SQLITE_OK);
+      sqlite3_close(db);
+      return;
+    }
+    case Damage::kTextFile:
+      std::ofstream(bad) << "this is not a raster\nnor a world\n";
+      return;
+  }
+}
+
+std::string substitute(std::string s, const std::string& key, const std::string& value) {
+  for (std::size_t at; (at = s.find(key)) != std::string::npos;) s.replace(at, key.size(), value);
+  return s;
+}
+
+const BadCliCase kBadCases[] = {
+    // missing files
+    {"missing_db_info", Damage::kMissing, "db info {bad}", "no such file", ""},
+    {"missing_db_verify", Damage::kMissing, "db verify {bad} --json", "no such file", ""},
+    {"missing_db_height", Damage::kMissing, "height {bad} 10 10", "no such file", ""},
+    {"missing_db_export", Damage::kMissing, "db export {bad} {dir}/out.tif", "no such file", "out.tif"},
+    {"missing_raster_import", Damage::kMissing, "db import {bad} {dir}/imp.furrow", "no such file", "imp.furrow"},
+    {"directory_as_db", Damage::kNone, "db info {dir}", "not a regular file", ""},
+    // damaged files
+    {"truncated_half_info", Damage::kTruncatedHalf, "db info {bad}", "", ""},
+    {"truncated_half_verify", Damage::kTruncatedHalf, "db verify {bad} --json", "", ""},
+    {"truncated_half_height", Damage::kTruncatedHalf, "height {bad} 1100 1100", "", ""},
+    {"truncated_half_export", Damage::kTruncatedHalf, "db export {bad} {dir}/out.tif", "", "out.tif"},
+    {"truncated_100_info", Damage::kTruncated100, "db info {bad}", "", ""},
+    {"truncated_100_verify", Damage::kTruncated100, "db verify {bad}", "", ""},
+    {"truncated_100_height", Damage::kTruncated100, "height {bad} 10 10", "", ""},
+    {"format_version_99_info", Damage::kVersion99, "db info {bad}", "format version", ""},
+    {"format_version_99_verify", Damage::kVersion99, "db verify {bad} --json", "format version", ""},
+    {"format_version_99_height", Damage::kVersion99, "height {bad} 10 10", "format version", ""},
+    {"format_version_0_info", Damage::kVersion0, "db info {bad}", "format version", ""},
+    {"foreign_sqlite_info", Damage::kForeignSqlite, "db info {bad}", "not a furrow world", ""},
+    {"foreign_sqlite_verify", Damage::kForeignSqlite, "db verify {bad} --json", "not a furrow world", ""},
+    {"text_file_info", Damage::kTextFile, "db info {bad}", "not a furrow world", ""},
+    {"text_file_import", Damage::kTextFile, "db import {bad} {dir}/imp.furrow", "GDAL cannot read", "imp.furrow"},
+    // absurd requests
+    {"synth_size_million", Damage::kNone, "db synth {dir}/big.furrow --size 1000000", "--size", "big.furrow"},
+    {"synth_size_overflow", Damage::kNone, "db synth {dir}/big.furrow --size 99999999999", "--size", "big.furrow"},
+    {"synth_size_zero", Damage::kNone, "db synth {dir}/zero.furrow --size 0", "--size", "zero.furrow"},
+    {"synth_size_one", Damage::kNone, "db synth {dir}/one.furrow --size 1", "--size", "one.furrow"},
+    {"synth_size_negative", Damage::kNone, "db synth {dir}/neg.furrow --size -5", "--size", "neg.furrow"},
+    {"synth_size_missing", Damage::kNone, "db synth {dir}/nosize.furrow", "--size", "nosize.furrow"},
+    {"synth_spacing_negative", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing -1", "--spacing", "s.furrow"},
+    {"synth_spacing_zero", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing 0", "--spacing", "s.furrow"},
+    {"synth_spacing_nan", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing nan", "--spacing", "s.furrow"},
+    {"synth_spacing_inf", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing inf", "--spacing", "s.furrow"},
+    {"synth_sea_level_nan", Damage::kNone, "db synth {dir}/s.furrow --size 65 --sea-level nan", "sea level", "s.furrow"},
+    {"synth_quantum_zero", Damage::kNone, "db synth {dir}/s.furrow --size 65 --quantum 0", "quantum", "s.furrow"},
+    {"synth_over_existing", Damage::kNone, "db synth {good} --size 65", "already exists", ""},
+    {"height_east_of_world", Damage::kNone, "height {good} 1e7 5", "outside the world", ""},
+    {"height_south_of_world", Damage::kNone, "height {good} 5 -1", "outside the world", ""},
+    {"height_nan", Damage::kNone, "height {good} nan 5", "outside the world", ""},
+    {"height_not_a_number", Damage::kNone, "height {good} east 5", "", ""},
+    // usage
+    {"no_subcommand", Damage::kNone, "", "", ""},
+    {"unknown_subcommand", Damage::kNone, "frobnicate", "", ""},
+    {"unknown_db_subcommand", Damage::kNone, "db frobnicate {good}", "", ""},
+    {"unknown_option", Damage::kNone, "db info {good} --frobnicate", "", ""},
+    // export
+    {"export_unwritable", Damage::kNone, "db export {good} /proc/forbidden.tif", "/proc/forbidden.tif", ""},
+    {"export_level_beyond", Damage::kNone, "db export {good} {dir}/l.tif --level 3", "--level 3", "l.tif"},
+    {"export_with_tracks", Damage::kNone, "db export {good} {dir}/t.tif --with-tracks", "tracks", "t.tif"},
+};
+
+class CliRejects : public Cli, public ::testing::WithParamInterface<BadCliCase> {};
+
+TEST_P(CliRejects, WithOneLineAndNoCrashAndTheGoodWorldStaysGood) {
+  const BadCliCase& c = GetParam();
+  const fs::path bad = dir_ / "bad.furrow";
+  damage(c.damage, good_, bad);
+  std::string args = c.args;
+  args = substitute(args, "{good}", shell_quote(good_.string()));
+  args = substitute(args, "{bad}", shell_quote(bad.string()));
+  args = substitute(args, "{dir}", dir_.path().string());
+  const RunResult r = furrow(args);
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find(c.stderr_has), std::string::npos) << "stderr should mention \"" << c.stderr_has << "\"\n" << r;
+  if (*c.not_created) {
+    EXPECT_FALSE(fs::exists(dir_ / c.not_created)) << c.not_created << " was left behind\n" << r;
+  }
+  expect_good_untouched();
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, CliRejects, ::testing::ValuesIn(kBadCases),
+                         [](const auto& p) { return std::string(p.param.name); });
+
+// =============================================================================================
+// damage that only verify sees
+// =============================================================================================
+
+// Random bytes over the middle of the file: inside tile payloads, where only decoding notices.
+TEST_F(Cli, VerifyNamesTheTileUnderOverwrittenBytes) {
+  const fs::path bad = dir_ / "scribbled.furrow";
+  copy_world(good_, bad);
+  {
+    constexpr std::size_t kPage = 4096, kBytes = 256;
+    const auto size = fs::file_size(bad);
+    const std::size_t at = (size / 2) / kPage * kPage + 1024;  // mid-page: overflow payload, not b-tree links
+    std::mt19937 rng(12345);
+    std::string junk(kBytes, '\0');
+    for (char& ch : junk) ch = static_cast<char>(rng() & 0xff);
+    std::fstream f(bad, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(at));
+    f.write(junk.data(), static_cast<std::streamsize>(junk.size()));
+  }
+  const RunResult r = furrow("db verify " + shell_quote(bad.string()) + " --json");
+  EXPECT_TRUE(clean_failure(r));
+  const json j = parse_json(r);
+  EXPECT_FALSE(j.value("ok", true));
+  ASSERT_TRUE(j.contains("errors") && j["errors"].is_array() && !j["errors"].empty()) << r;
+  for (const auto& e : j["errors"]) EXPECT_NE(e.get<std::string>().find("tile "), std::string::npos) << e;
+  expect_good_untouched();
+}
+
+// Stores `id`'s blob with flipped payload bytes through the library, as if a writer had a bad day.
+void corrupt_blob(const fs::path& world, tdb::TileId id) {
+  auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db) << db.error().message;
+  auto blob = db->read_blob(tdb::Layer::kHeight, id);
+  ASSERT_TRUE(blob);
+  auto info = db->tile_info(tdb::Layer::kHeight, id);
+  ASSERT_TRUE(info);
+  ASSERT_GT(blob->size(), tdb::kHeightHeaderBytes + 64);
+  for (std::size_t k = tdb::kHeightHeaderBytes + 16; k < tdb::kHeightHeaderBytes + 24; ++k) (*blob)[k] ^= 0xff;
+  const tdb::TileWrite w{tdb::Layer::kHeight, id, info->kind, info->min_m, info->max_m, *blob};
+  ASSERT_TRUE(db->write_tiles({&w, 1}));
+}
+
+TEST_F(Cli, VerifyNamesExactlyTheTileWithACorruptBlob) {
+  const fs::path bad = dir_ / "blob.furrow";
+  copy_world(good_, bad);
+  const tdb::TileId victim{0, 1, 1};
+  corrupt_blob(bad, victim);
+  const std::string name = "height tile " + victim.to_string();
+  const RunResult r = furrow("db verify " + shell_quote(bad.string()) + " --json");
+  EXPECT_TRUE(clean_failure(r));
+  const json j = parse_json(r);
+  EXPECT_FALSE(j.value("ok", true));
+  EXPECT_EQ(j.value("tiles_checked", std::uint64_t{0}), 14u);
+  ASSERT_TRUE(j.contains("errors") && j["errors"].is_array() && !j["errors"].empty()) << r;
+  for (const auto& e : j["errors"]) EXPECT_TRUE(e.get<std::string>().starts_with(name + ":")) << e << " does not name " << name;
+
+  // The text report names it too, with the one line on stderr.
+  const RunResult text = furrow("db verify " + shell_quote(bad.string()));
+  EXPECT_TRUE(clean_failure(text));
+  EXPECT_NE((text.out + text.err).find(name), std::string::npos) << text;
+
+  // Reading a height inside it fails cleanly; outside it works.
+  const double s = 2.0;  // spacing
+  EXPECT_TRUE(clean_failure(furrow("height " + shell_quote(bad.string()) + " " + std::to_string(300 * s) + " " + std::to_string(300 * s))));
+  EXPECT_EQ(furrow("height " + shell_quote(bad.string()) + " 10 10").code, 0);
+  expect_good_untouched();
+}
+
+TEST_F(Cli, VerifyNamesEveryBadTileButKeepsStderrToOneLine) {
+  const fs::path bad = dir_ / "blobs.furrow";
+  copy_world(good_, bad);
+  const std::vector<tdb::TileId> victims{{0, 0, 0}, {0, 2, 1}, {1, 1, 0}};
+  for (const auto& id : victims) corrupt_blob(bad, id);
+  const RunResult j = furrow("db verify " + shell_quote(bad.string()) + " --json");
+  EXPECT_TRUE(clean_failure(j));
+  const std::string errors = parse_json(j)["errors"].dump();
+  const RunResult text = furrow("db verify " + shell_quote(bad.string()));
+  EXPECT_TRUE(clean_failure(text));
+  for (const auto& id : victims) {
+    const std::string name = "height tile " + id.to_string();
+    EXPECT_NE(errors.find(name), std::string::npos) << name << " missing from " << errors;
+    EXPECT_NE((text.out + text.err).find(name), std::string::npos) << name << " missing from the text report\n" << text;
+  }
+  expect_good_untouched();
+}
+
+// =============================================================================================
+// a full disk
+// =============================================================================================
+
+TEST_F(Cli, FullDiskIsOneLineAndExitOne) {
+  const fs::path out = dir_ / "full.furrow";
+  // 200 KiB of file size; the 600 x 600 world needs about 320 KiB. SIGXFSZ is ignored so that
+  // write() returns EFBIG, as on a full disk.
+  const std::string inner = "trap '' XFSZ; ulimit -f 200; exec " + shell_quote(FURROW_BINARY) + " db synth " +
+                            shell_quote(out.string()) + " --size 600";
+  const RunResult r = run_shell("bash -c " + shell_quote(inner), dir_.path());
+  EXPECT_EQ(r.code, 1) << r;
+  EXPECT_TRUE(clean_failure(r));
+  const std::string msg = lower(r.err);
+  EXPECT_TRUE(msg.find("disk") != std::string::npos || msg.find("file size") != std::string::npos ||
+              msg.find("too large") != std::string::npos)
+      << "the message does not say the disk or file size is the problem\n" << r;
+  // What it committed before the failure is a world that opens and verifies (incomplete).
+  if (fs::exists(out)) {
+    auto v = tdb::verify_world(out);
+    ASSERT_TRUE(v) << v.error().message;
+    EXPECT_TRUE(v->ok);
+    EXPECT_FALSE(v->complete);
+  }
+  expect_good_untouched();
+}
+
+// =============================================================================================
+// import and demo end to end
+// =============================================================================================
+
+TEST_F(Cli, ImportJsonReportsTypeAndNodata) {
+  GDALAllRegister();
+  const fs::path tif = dir_ / "in.tif", out = dir_ / "imp.furrow";
+  constexpr int kW = 300, kH = 280, kHole = 6;
+  {
+    GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), tif.c_str(), kW, kH, 1, GDT_Float32, nullptr);
+    ASSERT_NE(ds, nullptr);
+    double gt[6] = {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0};
+    GDALSetGeoTransform(ds, gt);
+    OGRSpatialReferenceH srs = OSRNewSpatialReference(nullptr);
+    ASSERT_EQ(OSRImportFromEPSG(srs, 32633), OGRERR_NONE);
+    char* wkt = nullptr;
+    OSRExportToWkt(srs, &wkt);
+    GDALSetProjection(ds, wkt);
+    CPLFree(wkt);
+    OSRDestroySpatialReference(srs);
+    GDALRasterBandH band = GDALGetRasterBand(ds, 1);
+    GDALSetRasterNoDataValue(band, -9999.0);
+    std::vector<float> v(static_cast<std::size_t>(kW) * kH);
+    for (int r = 0; r < kH; ++r)
+      for (int c = 0; c < kW; ++c)
+        v[static_cast<std::size_t>(r) * kW + static_cast<std::size_t>(c)] = static_cast<float>(20.0 + 0.1 * c - 0.05 * r);
+    for (int k = 0; k < kHole; ++k) v[static_cast<std::size_t>(kH / 2) * kW + 100 + static_cast<std::size_t>(k)] = -9999.0f;
+    ASSERT_EQ(GDALRasterIO(band, GF_Write, 0, 0, kW, kH, v.data(), kW, kH, GDT_Float32, 0, 0), CE_None);
+    GDALClose(ds);
+  }
+  const RunResult r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(out.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  expect_info_matches(j, out);
+  EXPECT_EQ(j.value("data_type", ""), "Float32");
+  EXPECT_EQ(j.value("nodata_filled", 0), kHole);
+  EXPECT_FALSE(j.value("geographic", true));
+  EXPECT_DOUBLE_EQ(j["spacing_m"].get<double>(), 5.0);
+  EXPECT_TRUE(verifies(out));
+  // Importing over it again without --force refuses and leaves it.
+  const std::string before = read_file(out);
+  EXPECT_TRUE(clean_failure(furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(out.string()))));
+  EXPECT_TRUE(read_file(out) == before);
+}
+
+TEST(CliDemo, SmallDemoRunsEndToEnd) {
+  TempDir dir;
+  const fs::path out = dir / "demo";
+  const RunResult r = furrow_cmd("demo --out " + shell_quote(out.string()) + " --size 257 --json", dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  ASSERT_TRUE(j.contains("verify")) << j.dump();
+  EXPECT_TRUE(j["verify"].value("ok", false));
+  for (const char* f : {"world.furrow", "world.tif", "relief.png", "report.json"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+}
+
+}  // namespace
