@@ -48,7 +48,7 @@ std::uint32_t unzigzag(std::uint32_t z) { return (z >> 1) ^ (0u - (z & 1u)); }
 
 bool quantum_ok(double quantum_m) { return std::isfinite(quantum_m) && quantum_m >= 1e-6 && quantum_m <= 100.0; }
 
-Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, "height tile: " + what); }
+Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, what); }
 
 }  // namespace
 

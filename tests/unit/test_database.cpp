@@ -354,6 +354,7 @@ TEST(Database, ReadersSeeWholeTransactionsWhileOneWriterWrites) {
 // A write transaction in a child process killed with SIGKILL at random moments: the database
 // opens, verifies, and holds every batch the child reported committed.
 TEST(Database, SurvivesSigkillDuringWrites) {
+  constexpr std::int32_t kBatchQ = 10000000;  // a batch's samples start at batch * kBatchQ quanta
   TempDir dir;
   const WorldMeta m = small_meta(1100, 700);
   std::mt19937 rng(42);
@@ -369,17 +370,18 @@ TEST(Database, SurvivesSigkillDuringWrites) {
       auto db = TerrainDb::open(path, OpenMode::kReadWrite);
       if (!db) _exit(3);
       const LevelGrid g = db->grid(0);
-      for (std::int32_t batch = 1;; ++batch) {
+      for (std::int32_t batch = 1; batch < 200; ++batch) {  // 200 * kBatchQ stays inside int32
         std::vector<TileWrite> writes;
         for (std::uint32_t y = 0; y < g.tiles_y; ++y)
           for (std::uint32_t x = 0; x < g.tiles_x; ++x) {
             std::vector<std::int32_t> q(std::size_t{g.tile_width(x)} * g.tile_height(y));
-            for (std::size_t k = 0; k < q.size(); ++k) q[k] = batch * 1000 + static_cast<std::int32_t>(k % 997);
+            for (std::size_t k = 0; k < q.size(); ++k) q[k] = batch * kBatchQ + static_cast<std::int32_t>(k % 997);
             writes.push_back(*make_height_write(db->meta(), {0, x, y}, q, g.tile_width(x), g.tile_height(y)));
           }
         if (!db->write_tiles(writes)) _exit(4);
         if (write(fds[1], &batch, sizeof batch) != sizeof batch) _exit(5);
       }
+      pause();  // wait for the kill
     }
     close(fds[1]);
     std::this_thread::sleep_for(std::chrono::milliseconds(20 + rng() % 300));
@@ -399,7 +401,8 @@ TEST(Database, SurvivesSigkillDuringWrites) {
       for (std::uint32_t x = 0; x < 5; ++x) {
         auto t = db->read_height({0, x, y});
         ASSERT_TRUE(t) << t.error().message;
-        const std::int32_t batch = t->q[0] / 1000;
+        // The original plane's samples are far below kBatchQ: batch 0.
+        const std::int32_t batch = t->q[0] >= kBatchQ ? t->q[0] / kBatchQ : 0;
         if (seen < 0) seen = batch;
         EXPECT_EQ(batch, seen) << "tile " << x << "," << y << " is from another transaction";
       }

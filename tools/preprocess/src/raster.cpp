@@ -20,6 +20,7 @@
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/pipeline.h"
 #include "furrow/terrain_db/pyramid.h"
+#include "staged_output.h"
 
 namespace furrow::pre {
 namespace {
@@ -239,7 +240,9 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   meta.levels = tdb::count_levels(meta.width, meta.height, meta.tile_size);
   FURROW_TRY(tdb::validate(meta));
 
-  auto created = tdb::TerrainDb::create(out, meta, tdb::CreateOptions{options.overwrite, tdb::Durability::kNormal});
+  StagedOutput staged(out);
+  FURROW_TRY(staged.prepare(options.overwrite));
+  auto created = tdb::TerrainDb::create(staged.temp(), meta, tdb::CreateOptions{true, tdb::Durability::kNormal});
   if (!created) return std::move(created).error();
   tdb::TerrainDb& db = *created;
   const tdb::LevelGrid g0 = db.grid(0);
@@ -304,14 +307,8 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
     status = tdb::build_pyramid(db, pyr);
   }
   if (status) status = db.set_complete(true);
-  if (!status) {
-    // The output was made by this call and is incomplete: remove it rather than leave a trap.
-    const fs::path p = db.path();
-    { tdb::TerrainDb closing = std::move(db); }
-    std::error_code ec;
-    for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(p.string() + suffix, ec);
-    return std::move(status).error();
-  }
+  if (status) status = staged.commit(std::move(db));
+  if (!status) return std::move(status).error();  // the staged file is removed; OUT is untouched
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

@@ -8,6 +8,7 @@
 
 #include "furrow/terrain_db/pipeline.h"
 #include "furrow/terrain_db/pyramid.h"
+#include "staged_output.h"
 
 namespace furrow::pre {
 namespace {
@@ -229,7 +230,9 @@ Result<SynthReport> synth_world(const std::filesystem::path& out, const SynthPar
   meta.levels = tdb::count_levels(meta.width, meta.height, meta.tile_size);
   FURROW_TRY(tdb::validate(meta));
 
-  auto created = tdb::TerrainDb::create(out, meta, tdb::CreateOptions{options.overwrite, tdb::Durability::kNormal});
+  StagedOutput staged(out);
+  FURROW_TRY(staged.prepare(options.overwrite));
+  auto created = tdb::TerrainDb::create(staged.temp(), meta, tdb::CreateOptions{true, tdb::Durability::kNormal});
   if (!created) return std::move(created).error();
   tdb::TerrainDb& db = *created;
 
@@ -265,6 +268,7 @@ Result<SynthReport> synth_world(const std::filesystem::path& out, const SynthPar
     pyr.progress = [&](std::uint64_t done, std::uint64_t) { options.progress(g0.tile_count() + done, total); };
   FURROW_TRY(tdb::build_pyramid(db, pyr));
   FURROW_TRY(db.set_complete(true));
+  FURROW_TRY(staged.commit(std::move(db)));
   SynthReport report;
   report.tiles_written = total;
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
