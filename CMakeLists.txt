@@ -31,6 +31,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(terrain-db)
 add_subdirectory(streaming)
 add_subdirectory(lod)
+add_subdirectory(src)
 add_subdirectory(tools)
 
 if(FURROW_BUILD_TESTS)

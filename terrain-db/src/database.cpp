@@ -172,7 +172,10 @@ struct TerrainDb::Impl {
     std::map<std::string, MetaValue> rows;
     int rc;
     while ((rc = sqlite3_step(st->get())) == SQLITE_ROW) {
-      std::string key(reinterpret_cast<const char*>(sqlite3_column_text(st->get(), 0)));
+      const unsigned char* k = sqlite3_column_text(st->get(), 0);
+      if (!k || sqlite3_column_type(st->get(), 0) != SQLITE_TEXT)
+        return make_error(ErrorCode::kCorrupt, "metadata holds a row without a key");
+      std::string key(reinterpret_cast<const char*>(k));
       switch (sqlite3_column_type(st->get(), 1)) {
         case SQLITE_INTEGER: rows[key] = std::int64_t{sqlite3_column_int64(st->get(), 1)}; break;
         case SQLITE_FLOAT: rows[key] = sqlite3_column_double(st->get(), 1); break;

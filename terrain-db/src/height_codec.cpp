@@ -50,6 +50,71 @@ bool quantum_ok(double quantum_m) { return std::isfinite(quantum_m) && quantum_m
 
 Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, what); }
 
+// Residuals of row j, unzigzagged, into `row`: B byte planes of n samples each. Vectorisable.
+template <int B>
+void load_residuals(const std::uint8_t* planes, std::size_t n, std::size_t first, std::size_t count, std::uint32_t* row) {
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::size_t k = first + i;
+    std::uint32_t z = 0;
+    if constexpr (B > 0) z |= planes[k];
+    if constexpr (B > 1) z |= std::uint32_t{planes[n + k]} << 8;
+    if constexpr (B > 2) z |= std::uint32_t{planes[2 * n + k]} << 16;
+    if constexpr (B > 3) z |= std::uint32_t{planes[3 * n + k]} << 24;
+    row[i] = unzigzag(z);
+  }
+}
+
+// Undoes the predictor in modular uint32 arithmetic (no input, however corrupt, overflows).
+// Lorenzo: q[j] = q[j-1] + prefix(r[j]): one dependent add per sample, the rest vectorises.
+// Returns the min and max sample, computed on the way (one pass less over the tile).
+template <int B>
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// AVX2 where the CPU has it (chosen at load time), the x86-64 baseline elsewhere.
+__attribute__((target_clones("avx2", "default")))
+#endif
+std::pair<std::int32_t, std::int32_t> reconstruct(const std::uint8_t* planes, const HeightTileHeader& hdr, std::uint32_t* o) {
+  std::int32_t mn = std::numeric_limits<std::int32_t>::max(), mx = std::numeric_limits<std::int32_t>::min();
+  const std::size_t w = hdr.width, h = hdr.height, n = w * h;
+  const auto anchor = static_cast<std::uint32_t>(hdr.anchor_q);
+  for (std::size_t j = 0; j < h; ++j) {
+    std::uint32_t* row = o + j * w;
+    load_residuals<B>(planes, n, j * w, w, row);
+    switch (hdr.predictor) {
+      case Predictor::kNone:
+        for (std::size_t i = 0; i < w; ++i) row[i] += anchor;
+        break;
+      case Predictor::kRow: {
+        std::uint32_t acc = j == 0 ? anchor : row[-static_cast<std::ptrdiff_t>(w)];
+        for (std::size_t i = 0; i < w; ++i) row[i] = acc = acc + row[i];
+        break;
+      }
+      case Predictor::kLorenzo: {
+        if (j == 0) {
+          std::uint32_t acc = anchor;
+          for (std::size_t i = 0; i < w; ++i) row[i] = acc = acc + row[i];
+        } else {
+          const std::uint32_t* prev = row - w;
+          std::uint32_t acc = 0;
+          for (std::size_t i = 0; i < w; ++i) {
+            acc += row[i];
+            const std::uint32_t v = acc + prev[i];
+            row[i] = v;
+            mn = std::min(mn, static_cast<std::int32_t>(v));
+            mx = std::max(mx, static_cast<std::int32_t>(v));
+          }
+          continue;  // min/max done
+        }
+        break;
+      }
+    }
+    for (std::size_t i = 0; i < w; ++i) {
+      mn = std::min(mn, static_cast<std::int32_t>(row[i]));
+      mx = std::max(mx, static_cast<std::int32_t>(row[i]));
+    }
+  }
+  return {mn, mx};
+}
+
 }  // namespace
 
 Result<std::vector<std::int32_t>> quantize(std::span<const float> heights_m, double quantum_m) {
@@ -199,57 +264,16 @@ Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> b
     if (got != plane_bytes) return corrupt("payload decompressed to the wrong size");
   }
 
-  const std::uint8_t* p0 = scratch.data();
-  const std::uint8_t* p1 = p0 + n;
-  const std::uint8_t* p2 = p1 + n;
-  const std::uint8_t* p3 = p2 + n;
-  const unsigned nb = hdr.residual_bytes;
-  auto residual = [&](std::size_t k) -> std::uint32_t {
-    std::uint32_t z = 0;
-    if (nb > 0) z |= p0[k];
-    if (nb > 1) z |= std::uint32_t{p1[k]} << 8;
-    if (nb > 2) z |= std::uint32_t{p2[k]} << 16;
-    if (nb > 3) z |= std::uint32_t{p3[k]} << 24;
-    return unzigzag(z);
-  };
-
-  // Reconstruction in modular uint32 arithmetic. Lorenzo: q[j] = q[j-1] + prefix(r[j]), a row
-  // scan and a vectorisable row add.
   auto* o = reinterpret_cast<std::uint32_t*>(out.data());
-  const std::uint32_t anchor = static_cast<std::uint32_t>(hdr.anchor_q);
-  switch (hdr.predictor) {
-    case Predictor::kNone:
-      for (std::size_t k = 0; k < n; ++k) o[k] = anchor + residual(k);
-      break;
-    case Predictor::kRow: {
-      std::uint32_t start = anchor;
-      for (std::size_t j = 0; j < hgt; ++j) {
-        std::uint32_t acc = start + residual(j * w);
-        o[j * w] = acc;
-        start = acc;
-        for (std::size_t i = 1; i < w; ++i) o[j * w + i] = acc = acc + residual(j * w + i);
-      }
-      break;
-    }
-    case Predictor::kLorenzo: {
-      std::uint32_t acc = anchor;
-      for (std::size_t i = 0; i < w; ++i) o[i] = acc = acc + residual(i);
-      for (std::size_t j = 1; j < hgt; ++j) {
-        std::uint32_t* row = o + j * w;
-        const std::uint32_t* prev = row - w;
-        acc = 0;
-        for (std::size_t i = 0; i < w; ++i) row[i] = acc = acc + residual(j * w + i);
-        for (std::size_t i = 0; i < w; ++i) row[i] += prev[i];
-      }
-      break;
-    }
+  std::pair<std::int32_t, std::int32_t> range;
+  switch (hdr.residual_bytes) {
+    case 0: range = reconstruct<0>(scratch.data(), hdr, o); break;
+    case 1: range = reconstruct<1>(scratch.data(), hdr, o); break;
+    case 2: range = reconstruct<2>(scratch.data(), hdr, o); break;
+    case 3: range = reconstruct<3>(scratch.data(), hdr, o); break;
+    default: range = reconstruct<4>(scratch.data(), hdr, o); break;
   }
-
-  std::int32_t mn = out[0], mx = out[0];
-  for (std::size_t k = 1; k < n; ++k) {
-    mn = std::min(mn, out[k]);
-    mx = std::max(mx, out[k]);
-  }
+  const auto [mn, mx] = range;
   if (mn != hdr.min_q || mx != hdr.max_q) return corrupt("decoded samples do not match the stored min/max");
   return header;
 }
@@ -257,6 +281,11 @@ Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> b
 Result<HeightTile> decode_height_tile(std::span<const std::uint8_t> blob) {
   auto header = read_height_header(blob);
   if (!header) return std::move(header).error();
+  // The payload must promise the right size before the samples are allocated, so a forged
+  // header cannot make a small blob cost a large allocation.
+  const unsigned long long content = ZSTD_getFrameContentSize(blob.data() + kHeightHeaderBytes, header->payload_bytes);
+  if (content != std::uint64_t{header->width} * header->height * header->residual_bytes)
+    return corrupt("payload size does not match the header");
   HeightTile tile;
   tile.width = header->width;
   tile.height = header->height;

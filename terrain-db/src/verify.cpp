@@ -111,7 +111,7 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
 
   const unsigned threads = options.threads == 0 ? default_threads() : options.threads;
   std::atomic<std::size_t> next{0};
-  std::atomic<std::uint64_t> checked{0}, missing{0};
+  std::atomic<std::uint64_t> checked{0}, missing{0}, suppressed{0};
   std::mutex mu;
   std::vector<std::string> errors;
   std::optional<Error> open_failure;
@@ -122,13 +122,20 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
       open_failure = std::move(reader).error();
       return;
     }
-    std::vector<std::string> local;
+    // Errors are kept up to a cap and counted beyond it: memory stays bounded on a world
+    // that is damaged everywhere.
+    std::vector<std::string> local, tile_errors;
     for (std::size_t k; (k = next.fetch_add(1)) < ids.size();) {
-      if (check_tile(*reader, ids[k], local)) {
+      tile_errors.clear();
+      if (check_tile(*reader, ids[k], tile_errors)) {
         checked.fetch_add(1);
       } else {
         missing.fetch_add(1);
-        if (meta.complete) local.push_back("height tile " + ids[k].to_string() + " is missing");
+        if (meta.complete) tile_errors.push_back("height tile " + ids[k].to_string() + " is missing");
+      }
+      for (auto& e : tile_errors) {
+        if (local.size() < kMaxErrors) local.push_back(std::move(e));
+        else suppressed.fetch_add(1);
       }
       if (index == 0 && options.progress && (k & 63) == 0) options.progress(k, ids.size());
     }
@@ -144,11 +151,12 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
 
   std::sort(errors.begin(), errors.end());
   report.errors.insert(report.errors.end(), errors.begin(), errors.end());
+  std::uint64_t more = suppressed.load();
   if (report.errors.size() > kMaxErrors) {
-    const std::size_t more = report.errors.size() - kMaxErrors;
+    more += report.errors.size() - kMaxErrors;
     report.errors.resize(kMaxErrors);
-    report.errors.push_back("... and " + std::to_string(more) + " more");
   }
+  if (more > 0) report.errors.push_back("... and " + std::to_string(more) + " more");
   report.tiles_checked = checked;
   report.tiles_missing = missing;
   report.ok = report.errors.empty();

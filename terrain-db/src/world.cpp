@@ -66,6 +66,12 @@ Status validate(const WorldMeta& m) {
   if (m.levels != count_levels(m.width, m.height, m.tile_size))
     return bad("levels " + std::to_string(m.levels) + " does not match the size (expected " +
                std::to_string(count_levels(m.width, m.height, m.tile_size)) + ")");
+  // Small tiles on a large world would mean tens of millions of tiles: refuse what no
+  // reader could page or verify in bounded memory.
+  std::uint64_t tiles = 0;
+  for (std::uint32_t l = 0; l < m.levels; ++l) tiles += level_grid(m, l).tile_count();
+  if (tiles > kMaxTiles)
+    return bad(std::to_string(tiles) + " tiles is more than " + std::to_string(kMaxTiles) + ": use larger tiles");
   if (static_cast<std::uint8_t>(m.predictor) > static_cast<std::uint8_t>(Predictor::kLorenzo)) return bad("unknown predictor");
   return Status::Ok();
 }

@@ -18,6 +18,7 @@ namespace furrow::tdb {
 inline constexpr std::uint32_t kDefaultTileSize = 256;      // intervals per tile side
 inline constexpr std::uint32_t kMaxWorldSamples = 131073;   // per side: 512 tiles of 256
 inline constexpr std::uint32_t kMinWorldSamples = 2;
+inline constexpr std::uint64_t kMaxTiles = 8u << 20;        // all levels together
 
 struct WorldMeta {
   std::uint32_t format_version = 0;  // filled by the database

@@ -1,0 +1,74 @@
+#version 450 core
+// Clipmap terrain (Losasso and Hoppe 2004; Asirvatham and Hoppe, GPU Gems 2 ch. 2).
+// The CPU reference of this shader is lod::Clipmap::vertex_height and lod::relative_xy; a GL
+// test compares the two through transform feedback.
+
+layout(location = 0) in ivec2 a_half;  // half-units relative to the level's window origin
+
+uniform sampler2D u_level;   // this level's heights [m], toroidal, n x n
+uniform sampler2D u_parent;  // the coarser level's heights
+uniform ivec2 u_origin;      // window origin [level samples]
+uniform int u_n;
+uniform int u_half;          // (n - 1) / 2
+uniform int u_tw;            // transition width [level samples]
+uniform int u_level_index;
+uniform int u_has_parent;
+uniform vec2 u_level_spacing;  // [m]
+uniform ivec2 u_cam_h;         // camera, finest half-units (integer part)
+uniform vec2 u_cam_frac;       // camera remainder [m]
+uniform vec2 u_half_spacing;   // finest half spacing [m]
+uniform float u_cam_z;
+uniform float u_sea_level;
+uniform mat4 u_view_proj;      // camera-relative
+
+out vec3 v_rel;       // position relative to the camera [m]
+out vec3 v_normal;
+out float v_height;   // terrain height [m] (below the sea surface where it is drawn flat)
+
+int imod(int a, int n) {
+  int m = a - n * (a / n);
+  return m < 0 ? m + n : m;
+}
+
+float fetch(sampler2D t, ivec2 g) { return texelFetch(t, ivec2(imod(g.x, u_n), imod(g.y, u_n)), 0).r; }
+
+// Samples at even half-units, the mean of two on an edge midpoint, the south-west/north-east
+// mean at a cell centre: the same as lod::Clipmap::height_half.
+float height_half(sampler2D t, ivec2 h) {
+  bool ox = (h.x & 1) != 0, oy = (h.y & 1) != 0;
+  if (!ox && !oy) return fetch(t, h >> 1);
+  if (ox && !oy) return 0.5 * (fetch(t, ivec2((h.x - 1) >> 1, h.y >> 1)) + fetch(t, ivec2((h.x + 1) >> 1, h.y >> 1)));
+  if (!ox && oy) return 0.5 * (fetch(t, ivec2(h.x >> 1, (h.y - 1) >> 1)) + fetch(t, ivec2(h.x >> 1, (h.y + 1) >> 1)));
+  return 0.5 * (fetch(t, ivec2((h.x - 1) >> 1, (h.y - 1) >> 1)) + fetch(t, ivec2((h.x + 1) >> 1, (h.y + 1) >> 1)));
+}
+
+vec3 level_normal(sampler2D t, ivec2 h, vec2 spacing) {
+  float dzdx = (height_half(t, h + ivec2(2, 0)) - height_half(t, h - ivec2(2, 0))) / (2.0 * spacing.x);
+  float dzdy = (height_half(t, h + ivec2(0, 2)) - height_half(t, h - ivec2(0, 2))) / (2.0 * spacing.y);
+  return normalize(vec3(-dzdx, -dzdy, 1.0));
+}
+
+void main() {
+  ivec2 h = 2 * u_origin + a_half;
+  precise float zf = height_half(u_level, h);
+  precise float z = zf;
+  vec3 n = level_normal(u_level, h, u_level_spacing);
+  if (u_has_parent != 0) {
+    ivec2 c2 = 2 * (u_origin + ivec2(u_half));
+    int d2 = max(abs(h.x - c2.x), abs(h.y - c2.y));
+    precise float a = clamp((float(d2) - float(2 * (u_half - u_tw))) / float(2 * u_tw), 0.0, 1.0);
+    if (a > 0.0) {
+      // Near the border the level bends toward its parent: exactly the parent on the border.
+      precise float zc = height_half(u_parent, h >> 1);
+      z = zf * (1.0 - a) + zc * a;
+      n = normalize(mix(n, level_normal(u_parent, h >> 1, 2.0 * u_level_spacing), a));
+    }
+  }
+  ivec2 fh = h << u_level_index;  // finest half-units, exact
+  vec2 rel = vec2(fh - u_cam_h) * u_half_spacing - u_cam_frac;
+  v_height = z;
+  v_normal = n;
+  v_rel = vec3(rel, z - u_cam_z);
+  // The sea is drawn as a flat surface at sea level over the terrain below it.
+  gl_Position = u_view_proj * vec4(rel, max(z, u_sea_level) - u_cam_z, 1.0);
+}

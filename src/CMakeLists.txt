@@ -1,0 +1,2 @@
+# The world model: each part is its own module and target.
+add_subdirectory(render)

@@ -1,0 +1,29 @@
+# render: headless OpenGL 4.5 through EGL, the clipmap terrain renderer, PNG frames and plots.
+find_package(OpenGL REQUIRED COMPONENTS EGL OpenGL)
+find_package(PNG REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+# Shaders are baked into the binary at build time (and can be overridden with $FURROW_SHADER_DIR).
+set(FURROW_SHADERS terrain.vert terrain.frag mesh.vert)
+set(baked ${CMAKE_CURRENT_BINARY_DIR}/baked_shaders.cpp)
+set(shader_files)
+foreach(s ${FURROW_SHADERS})
+  list(APPEND shader_files ${PROJECT_SOURCE_DIR}/shaders/${s})
+endforeach()
+string(REPLACE ";" "," shader_names "${FURROW_SHADERS}")
+add_custom_command(OUTPUT ${baked}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${baked} -DDIR=${PROJECT_SOURCE_DIR}/shaders -DNAMES=${shader_names}
+          -P ${PROJECT_SOURCE_DIR}/cmake/BakeShaders.cmake
+  DEPENDS ${shader_files} ${PROJECT_SOURCE_DIR}/cmake/BakeShaders.cmake
+  COMMENT "Baking shaders")
+
+add_library(furrow_render src/context.cpp src/image.cpp src/terrain_renderer.cpp ${baked})
+add_library(furrow::render ALIAS furrow_render)
+set_target_properties(furrow_render PROPERTIES EXPORT_NAME render)
+target_include_directories(furrow_render PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(furrow_render PUBLIC furrow::lod PRIVATE OpenGL::EGL OpenGL::OpenGL PNG::PNG Eigen3::Eigen)
+furrow_target_warnings(furrow_render)
+install(TARGETS furrow_render EXPORT furrowTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/furrow DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

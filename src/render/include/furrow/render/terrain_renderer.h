@@ -1,0 +1,67 @@
+#pragma once
+// Draws a clipmap: one draw per active level, heights fetched from each level's toroidal
+// texture in the vertex shader, blended toward the coarser level near the level's border,
+// lit and shaded by height, slope and soil. Positions are camera-relative (integers on the
+// GPU), so nothing jitters far from the origin.
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "furrow/lod/clipmap.h"
+#include "furrow/render/image.h"
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::render {
+
+struct Camera {
+  double x_m = 0, y_m = 0, z_m = 0;   // local metres
+  double yaw_rad = 0;                 // heading, counter-clockwise from east
+  double pitch_rad = -0.3;            // negative looks down
+  double fov_y_rad = 1.0;
+  std::uint32_t width = 1280, height = 720;
+};
+
+struct FrameStats {
+  std::uint64_t triangles = 0;
+  std::uint32_t draws = 0;
+  double render_ms = 0;  // CPU side of submission plus glFinish
+  double upload_ms = 0;
+};
+
+class TerrainRenderer {
+ public:
+  // Needs a current GlContext. Fails if the shaders do not compile (with the GL log).
+  static Result<std::unique_ptr<TerrainRenderer>> create(const lod::Clipmap& clipmap, std::uint32_t width,
+                                                         std::uint32_t height);
+  ~TerrainRenderer();
+
+  // The world's highest terrain [m], for the height colour ramp.
+  void set_max_height(double max_m);
+
+  // Uploads what changed in the clipmap since the last call.
+  void upload(lod::Clipmap& clipmap);
+  FrameStats render(const lod::Clipmap& clipmap, const Camera& camera);
+  Image read_pixels() const;
+
+  // Runs the terrain vertex shader for every vertex of level `level` and returns the
+  // camera-relative positions it computed (x, y, z triples), through transform feedback:
+  // the GPU side of the CPU reference test.
+  std::vector<float> capture_level_positions(const lod::Clipmap& clipmap, const Camera& camera, std::uint32_t level,
+                                             std::vector<std::int32_t>* half_units = nullptr);
+
+  // Draws a full-resolution mesh (brute force): positions relative to the camera, triangles.
+  FrameStats render_mesh(const std::vector<float>& positions, const std::vector<std::uint32_t>& indices,
+                         const Camera& camera);
+
+ private:
+  struct Impl;
+  explicit TerrainRenderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The source of a shader: the copy baked in at build time, or the file of the same name in
+// $FURROW_SHADER_DIR when that is set (for development).
+std::string shader_source(const std::string& name);
+
+}  // namespace furrow::render

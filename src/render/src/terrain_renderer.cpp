@@ -1,0 +1,333 @@
+#include "furrow/render/terrain_renderer.h"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "gl.h"
+
+namespace furrow::render {
+
+// Generated at build time from shaders/: the baked sources.
+const char* baked_shader(const std::string& name);
+
+std::string shader_source(const std::string& name) {
+  if (const char* dir = std::getenv("FURROW_SHADER_DIR")) {
+    std::ifstream in(std::string(dir) + "/" + name);
+    if (in) {
+      std::stringstream ss;
+      ss << in.rdbuf();
+      return ss.str();
+    }
+  }
+  const char* baked = baked_shader(name);
+  return baked ? baked : "";
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Camera-relative view-projection: eye at the origin, z up, reversed-Z infinite projection
+// (depth = near / distance, with glClipControl zero-to-one): depth precision where it matters.
+Eigen::Matrix4f view_projection(const Camera& c) {
+  const double cp = std::cos(c.pitch_rad), sp = std::sin(c.pitch_rad);
+  const Eigen::Vector3d f(cp * std::cos(c.yaw_rad), cp * std::sin(c.yaw_rad), sp);
+  const Eigen::Vector3d s = f.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d u = s.cross(f);
+  Eigen::Matrix4d view = Eigen::Matrix4d::Identity();
+  view.block<1, 3>(0, 0) = s.transpose();
+  view.block<1, 3>(1, 0) = u.transpose();
+  view.block<1, 3>(2, 0) = -f.transpose();
+  const double aspect = static_cast<double>(c.width) / c.height;
+  const double g = 1.0 / std::tan(c.fov_y_rad / 2);
+  const double near_m = 0.5;
+  Eigen::Matrix4d proj = Eigen::Matrix4d::Zero();
+  proj(0, 0) = g / aspect;
+  proj(1, 1) = g;
+  proj(2, 3) = near_m;
+  proj(3, 2) = -1.0;
+  return (proj * view).cast<float>();
+}
+
+struct MeshBuffers {
+  gl::VertexArray vao;
+  gl::Buffer vbo, ibo;
+  GLsizei vertices = 0, indices = 0;
+};
+
+}  // namespace
+
+struct TerrainRenderer::Impl {
+  std::uint32_t width = 0, height = 0, n = 0;
+  gl::Framebuffer fbo;
+  gl::Renderbuffer colour, depth;
+  gl::Program terrain, capture, mesh_program;
+  std::vector<gl::Texture> textures;
+  std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
+  MeshBuffers brute;
+  std::vector<bool> uploaded_once;
+  float max_height = 1000;
+  tdb::WorldMeta meta;
+
+  MeshBuffers& mesh_for(const std::optional<lod::IRect>& hole) {
+    const auto key = std::make_tuple(hole.has_value(), hole ? hole->x0 : 0, hole ? hole->y0 : 0);
+    auto it = meshes.find(key);
+    if (it != meshes.end()) return it->second;
+    const lod::LevelMesh m = lod::build_level_mesh(n, hole);
+    MeshBuffers b;
+    b.vao = gl::make_vertex_array();
+    b.vbo = gl::make_buffer();
+    b.ibo = gl::make_buffer();
+    glNamedBufferStorage(b.vbo.get(), static_cast<GLsizeiptr>(m.vertices.size() * sizeof(std::int32_t)), m.vertices.data(), 0);
+    glNamedBufferStorage(b.ibo.get(), static_cast<GLsizeiptr>(m.indices.size() * sizeof(std::uint32_t)), m.indices.data(), 0);
+    glVertexArrayVertexBuffer(b.vao.get(), 0, b.vbo.get(), 0, 2 * sizeof(std::int32_t));
+    glVertexArrayElementBuffer(b.vao.get(), b.ibo.get());
+    glEnableVertexArrayAttrib(b.vao.get(), 0);
+    glVertexArrayAttribIFormat(b.vao.get(), 0, 2, GL_INT, 0);
+    glVertexArrayAttribBinding(b.vao.get(), 0, 0);
+    b.vertices = static_cast<GLsizei>(m.vertices.size() / 2);
+    b.indices = static_cast<GLsizei>(m.indices.size());
+    return meshes.emplace(key, std::move(b)).first->second;
+  }
+
+  void set_level_uniforms(GLuint p, const lod::Clipmap& c, std::uint32_t l, const Camera& cam) {
+    const lod::ClipLevel& lv = c.level(l);
+    const tdb::WorldMeta& m = c.meta();
+    const lod::CameraOrigin origin = lod::camera_origin(m, cam.x_m, cam.y_m);
+    const bool parent = l + 1 < c.levels() && c.level(l + 1).valid;
+    glBindTextureUnit(0, textures[l].get());
+    glBindTextureUnit(1, textures[parent ? l + 1 : l].get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_level"), 0);
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent"), 1);
+    glProgramUniform2i(p, glGetUniformLocation(p, "u_origin"), static_cast<GLint>(lv.origin_i), static_cast<GLint>(lv.origin_j));
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_n"), static_cast<GLint>(c.n()));
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_half"), static_cast<GLint>(c.half()));
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_tw"), static_cast<GLint>(c.transition_width()));
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_level_index"), static_cast<GLint>(l));
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_has_parent"), parent ? 1 : 0);
+    const double f = std::ldexp(1.0, static_cast<int>(l));
+    glProgramUniform2f(p, glGetUniformLocation(p, "u_level_spacing"), static_cast<float>(m.spacing_x_m * f),
+                       static_cast<float>(m.spacing_y_m * f));
+    glProgramUniform2i(p, glGetUniformLocation(p, "u_cam_h"), static_cast<GLint>(origin.hx), static_cast<GLint>(origin.hy));
+    glProgramUniform2f(p, glGetUniformLocation(p, "u_cam_frac"), static_cast<float>(origin.fx_m), static_cast<float>(origin.fy_m));
+    glProgramUniform2f(p, glGetUniformLocation(p, "u_half_spacing"), static_cast<float>(m.spacing_x_m / 2),
+                       static_cast<float>(m.spacing_y_m / 2));
+    glProgramUniform1f(p, glGetUniformLocation(p, "u_cam_z"), static_cast<float>(cam.z_m));
+    glProgramUniform1f(p, glGetUniformLocation(p, "u_sea_level"), static_cast<float>(m.sea_level_m));
+    const Eigen::Matrix4f vp = view_projection(cam);
+    glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, vp.data());
+  }
+
+  void set_shading_uniforms(GLuint p, const tdb::WorldMeta& m) {
+    glProgramUniform1f(p, glGetUniformLocation(p, "u_sea_level"), static_cast<float>(m.sea_level_m));
+    glProgramUniform1f(p, glGetUniformLocation(p, "u_max_height"), max_height);
+    const Eigen::Vector3f sun = Eigen::Vector3f(0.55f, 0.35f, 0.6f).normalized();
+    glProgramUniform3f(p, glGetUniformLocation(p, "u_sun"), sun.x(), sun.y(), sun.z());
+    glProgramUniform3f(p, glGetUniformLocation(p, "u_sky"), 0.62f, 0.74f, 0.88f);
+    glProgramUniform1f(p, glGetUniformLocation(p, "u_fog_distance"), 60000.0f);
+    const int soil = m.default_soil == "mud" ? 1 : m.default_soil == "sand" ? 2 : m.default_soil == "snow" ? 3 : 0;
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_soil"), soil);
+  }
+
+  void begin_frame() {
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo.get());
+    glViewport(0, 0, static_cast<GLsizei>(width), static_cast<GLsizei>(height));
+    glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_GREATER);
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_BACK);
+    glClearColor(0.62f, 0.74f, 0.88f, 1.0f);
+    glClearDepth(0.0);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  }
+};
+
+TerrainRenderer::TerrainRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+TerrainRenderer::~TerrainRenderer() = default;
+
+Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clipmap& clipmap, std::uint32_t width,
+                                                                 std::uint32_t height) {
+  if (width == 0 || height == 0 || width > 16384 || height > 16384)
+    return make_error(ErrorCode::kInvalidArgument, "frame size must be 1..16384 on each side");
+  auto impl = std::make_unique<Impl>();
+  impl->width = width;
+  impl->height = height;
+  impl->n = clipmap.n();
+  impl->meta = clipmap.meta();
+  auto vs = gl::compile(GL_VERTEX_SHADER, shader_source("terrain.vert"), "terrain.vert");
+  if (!vs) return std::move(vs).error();
+  auto fs = gl::compile(GL_FRAGMENT_SHADER, shader_source("terrain.frag"), "terrain.frag");
+  if (!fs) return std::move(fs).error();
+  auto mvs = gl::compile(GL_VERTEX_SHADER, shader_source("mesh.vert"), "mesh.vert");
+  if (!mvs) return std::move(mvs).error();
+  auto terrain = gl::link({&*vs, &*fs});
+  if (!terrain) return std::move(terrain).error();
+  auto capture = gl::link({&*vs}, {"v_rel"});
+  if (!capture) return std::move(capture).error();
+  auto mesh = gl::link({&*mvs, &*fs});
+  if (!mesh) return std::move(mesh).error();
+  impl->terrain = std::move(*terrain);
+  impl->capture = std::move(*capture);
+  impl->mesh_program = std::move(*mesh);
+
+  impl->fbo = gl::make_framebuffer();
+  impl->colour = gl::make_renderbuffer();
+  impl->depth = gl::make_renderbuffer();
+  glNamedRenderbufferStorage(impl->colour.get(), GL_RGBA8, static_cast<GLsizei>(width), static_cast<GLsizei>(height));
+  glNamedRenderbufferStorage(impl->depth.get(), GL_DEPTH_COMPONENT32F, static_cast<GLsizei>(width), static_cast<GLsizei>(height));
+  glNamedFramebufferRenderbuffer(impl->fbo.get(), GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, impl->colour.get());
+  glNamedFramebufferRenderbuffer(impl->fbo.get(), GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, impl->depth.get());
+  if (glCheckNamedFramebufferStatus(impl->fbo.get(), GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    return make_error(ErrorCode::kIo, "the framebuffer is incomplete");
+
+  for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
+    gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
+    glTextureStorage2D(t.get(), 1, GL_R32F, static_cast<GLsizei>(impl->n), static_cast<GLsizei>(impl->n));
+    glTextureParameteri(t.get(), GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTextureParameteri(t.get(), GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    impl->textures.push_back(std::move(t));
+  }
+  impl->uploaded_once.assign(clipmap.levels(), false);
+  return std::unique_ptr<TerrainRenderer>(new TerrainRenderer(std::move(impl)));
+}
+
+void TerrainRenderer::set_max_height(double max_m) { impl_->max_height = static_cast<float>(max_m); }
+
+void TerrainRenderer::upload(lod::Clipmap& clipmap) {
+  const std::int64_t N = impl_->n;
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, static_cast<GLint>(N));
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+  auto mod = [N](std::int64_t a) { const std::int64_t m = a % N; return m < 0 ? m + N : m; };
+  for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
+    const std::vector<lod::IRect> dirty = clipmap.take_dirty(l);
+    const float* data = clipmap.level(l).heights.data();
+    for (const lod::IRect& r : dirty) {
+      // A rect in level samples lands in up to four texel rects of the toroidal texture.
+      for (std::int64_t y = r.y0; y <= r.y1;) {
+        const std::int64_t ty = mod(y), h = std::min(r.y1 - y + 1, N - ty);
+        for (std::int64_t x = r.x0; x <= r.x1;) {
+          const std::int64_t tx = mod(x), w = std::min(r.x1 - x + 1, N - tx);
+          glTextureSubImage2D(impl_->textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
+                              static_cast<GLsizei>(h), GL_RED, GL_FLOAT, data + ty * N + tx);
+          x += w;
+        }
+        y += h;
+      }
+    }
+  }
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+}
+
+FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
+  const auto t0 = Clock::now();
+  FrameStats st;
+  impl_->begin_frame();
+  const GLuint p = impl_->terrain.get();
+  glUseProgram(p);
+  const tdb::WorldMeta& m = c.meta();
+  impl_->set_shading_uniforms(p, m);
+  for (std::uint32_t l = c.levels(); l-- > 0;) {
+    if (!c.level(l).active) break;
+    std::optional<lod::IRect> hole;
+    if (l > 0 && c.level(l - 1).active) hole = lod::hole_of(c.level(l - 1), c.level(l), c.n());
+    MeshBuffers& mesh = impl_->mesh_for(hole);
+    impl_->set_level_uniforms(p, c, l, cam);
+    glBindVertexArray(mesh.vao.get());
+    glDrawElements(GL_TRIANGLES, mesh.indices, GL_UNSIGNED_INT, nullptr);
+    st.triangles += static_cast<std::uint64_t>(mesh.indices / 3);
+    ++st.draws;
+  }
+  glFinish();
+  st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  return st;
+}
+
+Image TerrainRenderer::read_pixels() const {
+  Image img;
+  img.width = impl_->width;
+  img.height = impl_->height;
+  std::vector<std::uint8_t> rgba(std::size_t{img.width} * img.height * 4);
+  glBindFramebuffer(GL_FRAMEBUFFER, impl_->fbo.get());
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, static_cast<GLsizei>(img.width), static_cast<GLsizei>(img.height), GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  img.rgb.resize(std::size_t{img.width} * img.height * 3);
+  for (std::uint32_t y = 0; y < img.height; ++y)  // GL's rows run bottom to top
+    for (std::uint32_t x = 0; x < img.width; ++x)
+      for (int ch = 0; ch < 3; ++ch)
+        img.rgb[(std::size_t{y} * img.width + x) * 3 + static_cast<std::size_t>(ch)] =
+            rgba[(std::size_t{img.height - 1 - y} * img.width + x) * 4 + static_cast<std::size_t>(ch)];
+  return img;
+}
+
+std::vector<float> TerrainRenderer::capture_level_positions(const lod::Clipmap& c, const Camera& cam, std::uint32_t level,
+                                                            std::vector<std::int32_t>* half_units) {
+  std::optional<lod::IRect> hole;
+  if (level > 0 && c.level(level - 1).valid) hole = lod::hole_of(c.level(level - 1), c.level(level), c.n());
+  MeshBuffers& mesh = impl_->mesh_for(hole);
+  const GLuint p = impl_->capture.get();
+  glUseProgram(p);
+  impl_->set_level_uniforms(p, c, level, cam);
+  gl::Buffer out = gl::make_buffer();
+  const auto bytes = static_cast<GLsizeiptr>(std::size_t(mesh.vertices) * 3 * sizeof(float));
+  glNamedBufferStorage(out.get(), bytes, nullptr, GL_MAP_READ_BIT);
+  glBindBufferBase(GL_TRANSFORM_FEEDBACK_BUFFER, 0, out.get());
+  glBindFramebuffer(GL_FRAMEBUFFER, impl_->fbo.get());  // a surfaceless context has no default framebuffer
+  glEnable(GL_RASTERIZER_DISCARD);
+  glBindVertexArray(mesh.vao.get());
+  glBeginTransformFeedback(GL_POINTS);
+  glDrawArrays(GL_POINTS, 0, mesh.vertices);
+  glEndTransformFeedback();
+  glDisable(GL_RASTERIZER_DISCARD);
+  std::vector<float> result(std::size_t(mesh.vertices) * 3);
+  glGetNamedBufferSubData(out.get(), 0, bytes, result.data());
+  if (half_units) {
+    half_units->resize(std::size_t(mesh.vertices) * 2);
+    glGetNamedBufferSubData(mesh.vbo.get(), 0, static_cast<GLsizeiptr>(half_units->size() * sizeof(std::int32_t)), half_units->data());
+  }
+  return result;
+}
+
+FrameStats TerrainRenderer::render_mesh(const std::vector<float>& positions, const std::vector<std::uint32_t>& indices,
+                                        const Camera& cam) {
+  const auto t0 = Clock::now();
+  FrameStats st;
+  MeshBuffers& b = impl_->brute;
+  b.vao = gl::make_vertex_array();
+  b.vbo = gl::make_buffer();
+  b.ibo = gl::make_buffer();
+  glNamedBufferStorage(b.vbo.get(), static_cast<GLsizeiptr>(positions.size() * sizeof(float)), positions.data(), 0);
+  glNamedBufferStorage(b.ibo.get(), static_cast<GLsizeiptr>(indices.size() * sizeof(std::uint32_t)), indices.data(), 0);
+  glVertexArrayVertexBuffer(b.vao.get(), 0, b.vbo.get(), 0, 6 * sizeof(float));
+  glVertexArrayElementBuffer(b.vao.get(), b.ibo.get());
+  for (GLuint a = 0; a < 2; ++a) {
+    glEnableVertexArrayAttrib(b.vao.get(), a);
+    glVertexArrayAttribFormat(b.vao.get(), a, 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+    glVertexArrayAttribBinding(b.vao.get(), a, 0);
+  }
+  st.upload_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  const auto t1 = Clock::now();
+  impl_->begin_frame();
+  const GLuint p = impl_->mesh_program.get();
+  glUseProgram(p);
+  glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, view_projection(cam).data());
+  glProgramUniform1f(p, glGetUniformLocation(p, "u_cam_z"), static_cast<float>(cam.z_m));
+  impl_->set_shading_uniforms(p, impl_->meta);
+  glProgramUniform1f(p, glGetUniformLocation(p, "u_sea_level_rel"), static_cast<float>(impl_->meta.sea_level_m - cam.z_m));
+  glBindVertexArray(b.vao.get());
+  glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(indices.size()), GL_UNSIGNED_INT, nullptr);
+  glFinish();
+  st.triangles = indices.size() / 3;
+  st.draws = 1;
+  st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
+  return st;
+}
+
+}  // namespace furrow::render

@@ -1,0 +1,9 @@
+# furrow_bench: decode throughput against the raw decode limit (SQLite read + zstd alone),
+# encode and synth throughput. tests/bench/run_benchmarks.sh runs it and the end-to-end figures.
+find_package(benchmark REQUIRED)
+
+add_executable(furrow_bench bench_decode.cpp)
+# zstd directly: the baseline loop decompresses the blobs' payload itself.
+target_link_libraries(furrow_bench PRIVATE furrow::terrain_db furrow::preprocess benchmark::benchmark
+                                           zstd::libzstd_shared)
+furrow_target_warnings(furrow_bench)

@@ -1,0 +1,250 @@
+#!/usr/bin/env bash
+# Reproduces the README's benchmark figures in one command:
+#
+#   tests/bench/run_benchmarks.sh [OUT_DIR] [--large]
+#
+# OUT_DIR (default: bench-out/ at the repository root) receives
+#   decode.json   furrow_bench, Google Benchmark JSON (medians of 5 repetitions): height decode
+#                 against the decode limit (SQLite read + zstd alone), encode, synth
+#   synth.json    `furrow db synth` of a 16385^2 world (--large: also 65537^2): wall time, peak
+#                 RSS (GNU time's "Maximum resident set size") and file size
+#   import.json   `furrow db import` of the 16385^2 world exported to GeoTIFF, against
+#                 `gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES` + `gdaladdo`
+#                 on the same input: times (the GDAL pair timed together) and file sizes
+#   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
+# and prints a summary table at the end.
+#
+# Environment:
+#   FURROW_BUILD        build directory (default build/release): tools/furrow, tests/bench/furrow_bench
+#   FURROW_BENCH_ARGS   extra furrow_bench arguments (e.g. --benchmark_min_time=0.1)
+#   FURROW_BENCH_REPS   furrow_bench repetitions (default 5)
+#   FURROW_BENCH_KEEP=1 keep the worlds and rasters in OUT_DIR/work (several GB)
+#   FURROW_BENCH_WORLD  the synth and import world's size (default 16385; smaller for a smoke test)
+set -euo pipefail
+
+die() { echo "run_benchmarks.sh: $*" >&2; exit 1; }
+trap 'echo "run_benchmarks.sh: failed at line $LINENO: $BASH_COMMAND" >&2' ERR
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+out=""
+large=0
+for arg in "$@"; do
+  case "$arg" in
+    --large) large=1 ;;
+    -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -*) die "unknown option $arg (usage: run_benchmarks.sh [OUT_DIR] [--large])" ;;
+    *) [[ -z "$out" ]] || die "more than one OUT_DIR given"; out="$arg" ;;
+  esac
+done
+out="${out:-$root/bench-out}"
+
+build="${FURROW_BUILD:-$root/build/release}"
+furrow="$build/tools/furrow"
+bench="$build/tests/bench/furrow_bench"
+for bin in "$furrow" "$bench"; do
+  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench -j2 (or set FURROW_BUILD)"
+done
+for tool in python3 gdal_translate gdaladdo; do
+  command -v "$tool" >/dev/null || die "$tool not found on PATH"
+done
+timebin=/usr/bin/time
+"$timebin" -v true 2>/dev/null || die "$timebin -v does not work: install GNU time (apt-get install time)"
+
+mkdir -p "$out/raw" "$out/work"
+out="$(cd "$out" && pwd)"
+raw="$out/raw"
+work="$out/work"
+
+world_size="${FURROW_BENCH_WORLD:-16385}"
+[[ "$world_size" =~ ^[0-9]+$ ]] || die "FURROW_BENCH_WORLD must be a number of samples, got $world_size"
+sizes=("$world_size")
+((large)) && sizes+=(65537)
+
+# Rough disk need: ~1 GB per 16385^2 raster or world, a few GB for 65537^2.
+need_gb=$(( large ? 12 : 4 ))
+avail_gb=$(( $(df -Pk "$work" | awk 'NR==2 {print $4}') / 1024 / 1024 ))
+if (( avail_gb < need_gb )); then
+  echo "run_benchmarks.sh: warning: $avail_gb GB free in $work, about $need_gb GB needed" >&2
+fi
+
+# timed NAME CMD...: runs CMD under GNU time -v, its report in raw/NAME.time.
+timed() {
+  local name="$1"; shift
+  local cmd="$*"
+  echo "== $name: $(tr -s ' \n' ' ' <<<"$cmd" | cut -c1-160)" >&2
+  "$timebin" -v -o "$raw/$name.time" "$@"
+}
+
+py() { python3 - "$@"; }
+
+# --- the machine
+py "$out/env.json" "$root" <<'EOF'
+import json, os, platform, subprocess, sys, datetime
+out, root = sys.argv[1:3]
+def run(*cmd):
+    try:
+        return subprocess.run(cmd, cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+    except Exception:
+        return ""
+cpu = ""
+try:
+    for line in open("/proc/cpuinfo"):
+        if line.startswith("model name"):
+            cpu = line.split(":", 1)[1].strip()
+            break
+except OSError:
+    pass
+mem_kb = 0
+try:
+    for line in open("/proc/meminfo"):
+        if line.startswith("MemTotal"):
+            mem_kb = int(line.split()[1])
+except OSError:
+    pass
+json.dump({"date": datetime.datetime.now().isoformat(timespec="seconds"),
+           "commit": run("git", "rev-parse", "HEAD"), "dirty": bool(run("git", "status", "--porcelain")),
+           "cpu": cpu, "cores": os.cpu_count(), "memory_bytes": mem_kb * 1024,
+           "kernel": platform.release(), "gdal": run("gdal_translate", "--version")},
+          open(out, "w"), indent=2)
+EOF
+
+# --- 1. decode, encode and synth throughput (furrow_bench)
+reps="${FURROW_BENCH_REPS:-5}"
+echo "== furrow_bench ($reps repetitions)" >&2
+# shellcheck disable=SC2086  # FURROW_BENCH_ARGS is a list of arguments
+"$bench" --benchmark_format=json --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true \
+  ${FURROW_BENCH_ARGS:-} >"$out/decode.json"
+
+# --- 2. synth: time, peak memory, size
+for size in "${sizes[@]}"; do
+  rm -f "$work/synth-$size.furrow"*
+  timed "synth-$size" "$furrow" db synth "$work/synth-$size.furrow" --size "$size" --force --json >"$raw/synth-$size.json"
+done
+py "$out/synth.json" "$raw" "$work" "${sizes[@]}" <<'EOF'
+import json, os, re, sys
+out, raw, work, *sizes = sys.argv[1:]
+def gnu_time(path):
+    t = open(path).read()
+    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", t).group(1)
+    s = 0.0
+    for part in wall.split(":"):
+        s = s * 60 + float(part)
+    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1)) * 1024
+    user = float(re.search(r"User time \(seconds\): (\S+)", t).group(1))
+    syst = float(re.search(r"System time \(seconds\): (\S+)", t).group(1))
+    return {"wall_s": s, "peak_rss_bytes": rss, "cpu_s": user + syst}
+def file_bytes(path):
+    return sum(os.path.getsize(path + s) for s in ("", "-wal") if os.path.exists(path + s))
+runs = []
+for size in sizes:
+    n = int(size)
+    t = gnu_time(f"{raw}/synth-{size}.time")
+    info = json.load(open(f"{raw}/synth-{size}.json"))
+    fb = file_bytes(f"{work}/synth-{size}.furrow")
+    runs.append({"size": n, "samples": n * n, **t, "samples_per_s": n * n / t["wall_s"],
+                 "file_bytes": fb, "bytes_per_sample": fb / (n * n), "levels": info["levels"],
+                 "tiles_written": info["tiles_written"], "furrow_seconds": info["seconds"],
+                 "furrow_peak_rss_bytes": info["peak_rss_bytes"]})
+json.dump({"command": "furrow db synth OUT --size N --force --json", "runs": runs}, open(out, "w"), indent=2)
+EOF
+if ((large)) && [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work/synth-65537.furrow"*; fi
+
+# --- 3. import against GDAL on the same GeoTIFF
+world="$work/synth-$world_size.furrow"
+intif="$work/in.tif"
+rm -f "$intif" "$work/import.furrow"* "$work/gdal.tif"*
+timed export "$furrow" db export "$world" "$intif" >"$raw/export.log"
+timed import "$furrow" db import "$intif" "$work/import.furrow" --force --json >"$raw/import.json"
+"$furrow" db verify "$work/import.furrow" --json >"$raw/import-verify.json" || true
+# The GDAL pair, timed together; each step's own span goes to raw/gdal.steps.
+# shellcheck disable=SC2016  # the script's $1.. are bash -c's arguments
+timed gdal bash -c '
+  set -e
+  t0=$(date +%s.%N)
+  gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES "$1" "$2"
+  t1=$(date +%s.%N)
+  gdaladdo "$2"
+  t2=$(date +%s.%N)
+  echo "$t0 $t1 $t2" >"$3"
+' gdal "$intif" "$work/gdal.tif" "$raw/gdal.steps" >"$raw/gdal.log"
+py "$out/import.json" "$raw" "$work" "$world_size" <<'EOF'
+import json, os, re, sys
+out, raw, work, size = sys.argv[1:]
+def gnu_time(path):
+    t = open(path).read()
+    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", t).group(1)
+    s = 0.0
+    for part in wall.split(":"):
+        s = s * 60 + float(part)
+    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1)) * 1024
+    user = float(re.search(r"User time \(seconds\): (\S+)", t).group(1))
+    syst = float(re.search(r"System time \(seconds\): (\S+)", t).group(1))
+    return {"wall_s": s, "peak_rss_bytes": rss, "cpu_s": user + syst}
+def file_bytes(path):
+    return sum(os.path.getsize(path + s) for s in ("", "-wal", ".ovr") if os.path.exists(path + s))
+info = json.load(open(f"{raw}/import.json"))
+verify = json.load(open(f"{raw}/import-verify.json"))
+samples = info["width"] * info["height"]
+t0, t1, t2 = (float(x) for x in open(f"{raw}/gdal.steps").read().split())
+furrow = {"command": "furrow db import in.tif out.furrow --force --json", **gnu_time(f"{raw}/import.time"),
+          "file_bytes": file_bytes(f"{work}/import.furrow"), "levels": info["levels"],
+          "furrow_seconds": info["seconds"], "verify_ok": verify.get("ok", False)}
+furrow["bytes_per_sample"] = furrow["file_bytes"] / samples
+gdal = {"command": "gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES in.tif gdal.tif && gdaladdo gdal.tif",
+        **gnu_time(f"{raw}/gdal.time"), "gdal_translate_s": t1 - t0, "gdaladdo_s": t2 - t1,
+        "file_bytes": file_bytes(f"{work}/gdal.tif")}
+gdal["bytes_per_sample"] = gdal["file_bytes"] / samples
+result = {"input": {"path": f"in.tif (furrow db export of the {size}^2 synth world: Float32, tiled, DEFLATE)",
+                    "width": info["width"], "height": info["height"], "file_bytes": file_bytes(f"{work}/in.tif"),
+                    "export": gnu_time(f"{raw}/export.time")},
+          "furrow": furrow, "gdal": gdal,
+          "ratios": {"time_furrow_over_gdal": furrow["wall_s"] / gdal["wall_s"],
+                     "size_furrow_over_gdal": furrow["file_bytes"] / gdal["file_bytes"]}}
+json.dump(result, open(out, "w"), indent=2)
+EOF
+if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif*; rmdir "$work" 2>/dev/null || true; fi
+
+# --- summary
+py "$out" <<'EOF' | tee "$out/summary.txt"
+import json, sys
+out = sys.argv[1]
+def mb(b): return f"{b / 1e6:,.1f} MB"
+d = json.load(open(f"{out}/decode.json"))
+med = {b["run_name"]: b for b in d["benchmarks"] if b.get("aggregate_name") == "median"}
+if not med:  # a run without repetitions
+    med = {b["name"]: b for b in d["benchmarks"] if b.get("run_type", "iteration") == "iteration"}
+env = json.load(open(f"{out}/env.json"))
+print(f"furrow benchmarks, {env['cpu']} ({env['cores']} cores), commit {env['commit'][:12]}{' (dirty)' if env['dirty'] else ''}")
+print()
+print("Decode (furrow_bench, medians)           Msamples/s    GB/s   ratio vs limit")
+names = [("BM_DecodeLimit", "limit: SQLite read + zstd"), ("BM_DecodeFull", "furrow: SQLite read + full decode"),
+         ("BM_DecodeInMemoryLimit", "limit: zstd, blobs in memory"), ("BM_DecodeInMemoryFull", "furrow: full decode, in memory"),
+         ("BM_Encode", "encode"), ("BM_Synth", "synth, one tile per iteration, 1 thread"),
+         ("BM_SynthWorld/1025/real_time", "synth_world 1025^2, all threads")]
+for key, label in names:
+    b = med.get(key)
+    if not b:
+        continue
+    ratio = b.get("ratio_vs_limit")
+    print(f"  {label:<38} {b['items_per_second'] / 1e6:>10.1f} {b['bytes_per_second'] / 1e9:>7.2f}   "
+          + (f"{ratio:.2f}x" if ratio else ""))
+bps = med.get("BM_DecodeFull", {}).get("bytes_per_sample")
+if bps:
+    print(f"  stored height blobs: {bps:.3f} bytes per sample ({32 / (8 * bps):.1f}:1 against int32)")
+print()
+s = json.load(open(f"{out}/synth.json"))
+print("furrow db synth            wall      samples/s    peak RSS     file         bytes/sample")
+for r in s["runs"]:
+    print(f"  {r['size']}^2{'':<{11 - len(str(r['size']))}} {r['wall_s']:>8.1f} s {r['samples_per_s'] / 1e6:>8.2f} M "
+          f"{mb(r['peak_rss_bytes']):>12} {mb(r['file_bytes']):>12}   {r['bytes_per_sample']:.3f}")
+print()
+i = json.load(open(f"{out}/import.json"))
+print(f"Import of a {i['input']['width']}^2 GeoTIFF ({mb(i['input']['file_bytes'])}, Float32 DEFLATE)")
+print("                                           wall      peak RSS      file         bytes/sample")
+for key, label in (("furrow", "furrow db import (with pyramid)"), ("gdal", "gdal_translate ZSTD + gdaladdo")):
+    r = i[key]
+    print(f"  {label:<36} {r['wall_s']:>8.1f} s {mb(r['peak_rss_bytes']):>12} {mb(r['file_bytes']):>12}   {r['bytes_per_sample']:.3f}")
+print(f"  furrow / GDAL: {i['ratios']['time_furrow_over_gdal']:.2f}x the time, {i['ratios']['size_furrow_over_gdal']:.2f}x the size"
+      f"; imported world verifies: {'ok' if i['furrow']['verify_ok'] else 'FAILED'}")
+EOF
+echo "run_benchmarks.sh: results in $out" >&2

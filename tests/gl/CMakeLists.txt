@@ -1,0 +1,6 @@
+# GL tests: headless EGL on llvmpipe, small frames.
+add_executable(furrow_gl_tests test_render.cpp)
+target_link_libraries(furrow_gl_tests PRIVATE furrow::render furrow::lod furrow::preprocess GTest::gtest_main)
+target_compile_definitions(furrow_gl_tests PRIVATE FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+furrow_target_warnings(furrow_gl_tests)
+gtest_discover_tests(furrow_gl_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS gl)

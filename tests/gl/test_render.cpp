@@ -1,0 +1,154 @@
+// GL tests on llvmpipe (headless EGL): the terrain vertex shader against its CPU reference
+// through transform feedback, and a golden image under max/mean thresholds.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "furrow/lod/clipmap.h"
+#include "furrow/preprocess/synth.h"
+#include "furrow/render/context.h"
+#include "furrow/render/image.h"
+#include "furrow/render/terrain_renderer.h"
+
+namespace furrow::render {
+namespace {
+
+namespace fs = std::filesystem;
+
+class GlTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("furrow_gl_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+    pre::SynthParams p;
+    p.size = 2049;
+    p.spacing_m = 4.0;
+    p.seed = 7;
+    pre::SynthOptions o;
+    o.overwrite = true;
+    ASSERT_TRUE(pre::synth_world(dir_ / "w.furrow", p, o));
+    auto ctx = GlContext::create_headless();
+    ASSERT_TRUE(ctx) << ctx.error().message;
+    context_ = new GlContext(std::move(*ctx));
+  }
+  static void TearDownTestSuite() {
+    delete context_;
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  // A clipmap streamed and filled around (x, y).
+  static std::unique_ptr<lod::Clipmap> filled(stream::Pager& pager, double x, double y, double agl) {
+    lod::ClipmapConfig cfg;
+    cfg.levels = 7;
+    cfg.n = 63;
+    cfg.fill_budget_samples = 1u << 30;
+    auto c = std::make_unique<lod::Clipmap>(pager.meta(), cfg);
+    std::vector<stream::RegionRequest> regions;
+    for (const auto& r : c->needed_regions(x, y, agl)) regions.push_back({r.pyramid_level, r.x0_m, r.y0_m, r.x1_m, r.y1_m, r.priority});
+    pager.update({}, {}, regions);
+    pager.drain();
+    pager.update({}, {}, regions);
+    c->update(x, y, agl, pager);
+    return c;
+  }
+
+  static fs::path dir_;
+  static GlContext* context_;
+};
+fs::path GlTest::dir_;
+GlContext* GlTest::context_ = nullptr;
+
+TEST_F(GlTest, ContextIsOpenGl45Core) {
+  EXPECT_FALSE(context_->renderer().empty());
+  RecordProperty("renderer", context_->renderer());
+  RecordProperty("platform", context_->platform());
+}
+
+TEST_F(GlTest, VertexShaderMatchesItsCpuReference) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  auto c = filled(**pager, 4100.3, 3900.7, 40);
+  auto r = TerrainRenderer::create(*c, 64, 64);
+  ASSERT_TRUE(r) << r.error().message;
+  (*r)->upload(*c);
+  Camera cam;
+  cam.x_m = 4100.3;
+  cam.y_m = 3900.7;
+  cam.z_m = 250;
+  const auto& meta = (*pager)->meta();
+  const lod::CameraOrigin origin = lod::camera_origin(meta, cam.x_m, cam.y_m);
+  constexpr double kTolerance_m = 1e-3;
+  std::size_t compared = 0;
+  for (std::uint32_t l = 0; l < c->levels(); ++l) {
+    ASSERT_TRUE(c->level(l).active) << l;
+    std::vector<std::int32_t> half;
+    const std::vector<float> gpu = (*r)->capture_level_positions(*c, cam, l, &half);
+    ASSERT_EQ(gpu.size() / 3, half.size() / 2);
+    double worst = 0;
+    for (std::size_t v = 0; v < half.size() / 2; ++v) {
+      const std::int64_t hx = 2 * c->level(l).origin_i + half[2 * v], hy = 2 * c->level(l).origin_j + half[2 * v + 1];
+      const auto [rx, ry] = lod::relative_xy(meta, origin, hx << l, hy << l);
+      const double rz = static_cast<double>(c->vertex_height(l, hx, hy)) - cam.z_m;
+      const double gx = gpu[3 * v], gy = gpu[3 * v + 1], gz = gpu[3 * v + 2];
+      worst = std::max({worst, std::fabs(gx - static_cast<double>(rx)), std::fabs(gy - static_cast<double>(ry)), std::fabs(gz - rz)});
+      ++compared;
+    }
+    EXPECT_LT(worst, kTolerance_m) << "level " << l;
+  }
+  EXPECT_GT(compared, 7u * 63 * 63);
+}
+
+TEST_F(GlTest, FrameMatchesTheGoldenImage) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  auto c = filled(**pager, 3000, 2500, 150);
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r) << r.error().message;
+  (*r)->set_max_height(400);
+  (*r)->upload(*c);
+  Camera cam;
+  cam.x_m = 3000;
+  cam.y_m = 2500;
+  cam.z_m = 300;
+  cam.yaw_rad = 0.8;
+  cam.pitch_rad = -0.35;
+  cam.width = 160;
+  cam.height = 96;
+  const FrameStats st = (*r)->render(*c, cam);
+  EXPECT_GT(st.triangles, 10000u);
+  const Image frame = (*r)->read_pixels();
+  // Not all sky: the terrain covers most of the lower half.
+  std::size_t terrain = 0;
+  for (std::size_t k = 0; k < frame.rgb.size(); k += 3)
+    if (std::abs(frame.rgb[k] - 158) + std::abs(frame.rgb[k + 1] - 189) + std::abs(frame.rgb[k + 2] - 224) > 30) ++terrain;
+  EXPECT_GT(terrain, frame.rgb.size() / 3 / 4);
+  const fs::path golden = fs::path(FURROW_TEST_DATA_DIR) / "golden_render_v1.png";
+  if (std::getenv("FURROW_WRITE_GOLDEN")) {
+    ASSERT_TRUE(write_png(golden, frame));
+  }
+  auto want = read_png(golden);
+  ASSERT_TRUE(want) << want.error().message;
+  auto diff = compare(frame, *want);
+  ASSERT_TRUE(diff);
+  constexpr double kMaxDiff = 64, kMeanDiff = 1.5;  // llvmpipe versions may round a few pixels differently
+  EXPECT_LE(diff->max, kMaxDiff);
+  EXPECT_LE(diff->mean, kMeanDiff);
+  if (diff->mean > kMeanDiff) (void)write_png(fs::temp_directory_path() / "furrow_render_actual.png", frame);
+}
+
+TEST(GlPlot, WritesALinePlot) {
+  const fs::path p = fs::temp_directory_path() / ("furrow_plot_" + std::to_string(::getpid()) + ".png");
+  PlotSeries a{"CLIPMAP", {1, 3, 2, 5, 4}, 200, 40, 40};
+  ASSERT_TRUE(write_line_plot(p, "FRAME TIMES", "MS", {a}, 300, 200));
+  auto img = read_png(p);
+  ASSERT_TRUE(img);
+  EXPECT_EQ(img->width, 300u);
+  fs::remove(p);
+}
+
+}  // namespace
+}  // namespace furrow::render
