@@ -6,11 +6,17 @@ uniform mat4 u_view_proj;
 uniform float u_sea_level_rel;  // sea level minus camera height [m]
 uniform float u_cam_z;
 out vec3 v_rel;
-out vec3 v_normal;
+out vec3 v_normal_in;
+out vec2 v_uv;
+out vec2 v_parent_uv;
+out float v_alpha;
 out float v_height;
 void main() {
   v_rel = a_rel;
-  v_normal = a_normal;
+  v_normal_in = a_normal;
+  v_uv = vec2(0.0);
+  v_parent_uv = vec2(0.0);
+  v_alpha = 0.0;
   v_height = a_rel.z + u_cam_z;
   gl_Position = u_view_proj * vec4(a_rel.xy, max(a_rel.z, u_sea_level_rel), 1.0);
 }

@@ -13,7 +13,6 @@ uniform int u_half;          // (n - 1) / 2
 uniform int u_tw;            // transition width [level samples]
 uniform int u_level_index;
 uniform int u_has_parent;
-uniform vec2 u_level_spacing;  // [m]
 uniform ivec2 u_cam_h;         // camera, finest half-units (integer part)
 uniform vec2 u_cam_frac;       // camera remainder [m]
 uniform vec2 u_half_spacing;   // finest half spacing [m]
@@ -22,8 +21,11 @@ uniform float u_sea_level;
 uniform mat4 u_view_proj;      // camera-relative
 
 out vec3 v_rel;       // position relative to the camera [m]
-out vec3 v_normal;
+out vec2 v_uv;        // this level's texture coordinates (the texture repeats: toroidal)
+out vec2 v_parent_uv;
+out float v_alpha;    // blend toward the parent
 out float v_height;   // terrain height [m] (below the sea surface where it is drawn flat)
+out vec3 v_normal_in; // unused here (the mesh path's)
 
 int imod(int a, int n) {
   int m = a - n * (a / n);
@@ -42,17 +44,11 @@ float height_half(sampler2D t, ivec2 h) {
   return 0.5 * (fetch(t, ivec2((h.x - 1) >> 1, (h.y - 1) >> 1)) + fetch(t, ivec2((h.x + 1) >> 1, (h.y + 1) >> 1)));
 }
 
-vec3 level_normal(sampler2D t, ivec2 h, vec2 spacing) {
-  float dzdx = (height_half(t, h + ivec2(2, 0)) - height_half(t, h - ivec2(2, 0))) / (2.0 * spacing.x);
-  float dzdy = (height_half(t, h + ivec2(0, 2)) - height_half(t, h - ivec2(0, 2))) / (2.0 * spacing.y);
-  return normalize(vec3(-dzdx, -dzdy, 1.0));
-}
-
 void main() {
   ivec2 h = 2 * u_origin + a_half;
   precise float zf = height_half(u_level, h);
   precise float z = zf;
-  vec3 n = level_normal(u_level, h, u_level_spacing);
+  float blend = 0.0;
   if (u_has_parent != 0) {
     ivec2 c2 = 2 * (u_origin + ivec2(u_half));
     int d2 = max(abs(h.x - c2.x), abs(h.y - c2.y));
@@ -61,13 +57,17 @@ void main() {
       // Near the border the level bends toward its parent: exactly the parent on the border.
       precise float zc = height_half(u_parent, h >> 1);
       z = zf * (1.0 - a) + zc * a;
-      n = normalize(mix(n, level_normal(u_parent, h >> 1, 2.0 * u_level_spacing), a));
+      blend = a;
     }
   }
   ivec2 fh = h << u_level_index;  // finest half-units, exact
   vec2 rel = vec2(fh - u_cam_h) * u_half_spacing - u_cam_frac;
   v_height = z;
-  v_normal = n;
+  // Normals are the fragment shader's (texture fetches there run on every rasteriser thread).
+  v_uv = (vec2(h) * 0.5 + 0.5) / float(u_n);
+  v_parent_uv = (vec2(h) * 0.25 + 0.5) / float(u_n);
+  v_alpha = blend;
+  v_normal_in = vec3(0.0, 0.0, 1.0);
   v_rel = vec3(rel, z - u_cam_z);
   // The sea is drawn as a flat surface at sea level over the terrain below it.
   gl_Position = u_view_proj * vec4(rel, max(z, u_sea_level) - u_cam_z, 1.0);

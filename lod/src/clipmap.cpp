@@ -64,13 +64,20 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
   const std::int64_t T = meta_.tile_size, N = n();
   ClipLevel& lv = levels_[level];
   const stream::ResidentTile* tile = nullptr;
+  // Outside the world there is sea, a little below sea level: the world ends at a coast
+  // rather than in a plateau that runs to the horizon.
+  const auto outside = static_cast<float>(meta_.sea_level_m - 20.0);
   for (std::int64_t gj = r.y0; gj <= r.y1; ++gj) {
-    // Outside the world the edge sample continues (a flat skirt).
+    const bool row_out = gj * st < 0 || gj * st > g.height - 1;
     const std::int64_t pj = std::clamp<std::int64_t>(gj * st, 0, g.height - 1);
     const auto ty = static_cast<std::uint32_t>(std::min<std::int64_t>(pj / T, g.tiles_y - 1));
     const std::int64_t lj = pj - std::int64_t{ty} * T;
     float* row = &lv.heights[static_cast<std::size_t>(mod(gj, N) * N)];
     for (std::int64_t gi = r.x0; gi <= r.x1; ++gi) {
+      if (row_out || gi * st < 0 || gi * st > g.width - 1) {
+        row[mod(gi, N)] = outside;
+        continue;
+      }
       const std::int64_t pi = std::clamp<std::int64_t>(gi * st, 0, g.width - 1);
       const auto tx = static_cast<std::uint32_t>(std::min<std::int64_t>(pi / T, g.tiles_x - 1));
       if (!tile || tile->id.x != tx || tile->id.y != ty) tile = pager.find({p, tx, ty});

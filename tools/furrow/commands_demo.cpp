@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "commands.h"
+#include "flythrough.h"
 #include "furrow/preprocess/raster.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/terrain_db/verify.h"
@@ -16,13 +17,21 @@ namespace furrow::cli {
 using nlohmann::json;
 
 void add_demo_command(CLI::App& app, Outcome& outcome) {
-  struct Args { std::string out = "demo-out"; std::uint32_t size = 2049; double spacing = 4.0; std::uint64_t seed = 7; bool json = false; };
+  struct Args {
+    std::string out = "demo-out";
+    std::uint32_t size = 2049;
+    double spacing = 4.0;
+    std::uint64_t seed = 7;
+    std::uint32_t frames = 90;
+    bool json = false;
+  };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("demo", "The main job end to end on a small synthetic world");
   cmd->add_option("--out", a->out, "Output folder")->capture_default_str();
   cmd->add_option("--size", a->size, "World samples per side")->capture_default_str();
   cmd->add_option("--spacing", a->spacing, "Sample spacing [m]")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Random seed")->capture_default_str();
+  cmd->add_option("--frames", a->frames, "Frames of the flythrough")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->callback([a, &outcome] {
     namespace fs = std::filesystem;
@@ -79,6 +88,31 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
     report["geotiff"] = tif.string();
     report["pictures"] = {png.string()};
     if (!a->json) std::printf("   %s\n   %s\n", tif.c_str(), png.c_str());
+
+    step("flying over it: streaming, clipmap, EGL rendering (and a brute-force comparison)");
+    FlyOptions fly;
+    fly.db = world.string();
+    fly.path = "orbit";
+    fly.frames = a->frames;
+    fly.speed_mps = 150;
+    fly.width = 640;
+    fly.height = 360;
+    fly.n = 127;
+    fly.out = (dir / "fly").string();
+    fly.frames_to_write = 3;
+    fly.brute_max_triangles = 2'000'000;
+    fly.progress = !a->json;
+    auto flown = run_flythrough(fly);
+    if (!flown) return void(outcome.exit_code = fail(flown.error()));
+    report["fly"] = *flown;
+    if (!a->json) {
+      std::printf("   %u frames at %.2f fps, %.0f triangles per frame, CPU update p50 %.2f ms\n", fly.frames,
+                  (*flown)["fps"].get<double>(), (*flown)["triangles_p50"].get<double>(), (*flown)["cpu_update_ms_p50"].get<double>());
+      for (const auto& f : (*flown)["frames_written"]) std::printf("   %s\n", f.get<std::string>().c_str());
+      if (flown->contains("plot")) std::printf("   %s\n", (*flown)["plot"].get<std::string>().c_str());
+    }
+    for (const auto& f : (*flown)["frames_written"]) report["pictures"].push_back(f);
+    if (flown->contains("plot")) report["pictures"].push_back((*flown)["plot"]);
 
     report["peak_rss_bytes"] = peak_rss_bytes();
     const fs::path report_path = dir / "report.json";

@@ -3,6 +3,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -112,6 +113,7 @@ struct TerrainRenderer::Impl {
     glProgramUniform1i(p, glGetUniformLocation(p, "u_tw"), static_cast<GLint>(c.transition_width()));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_level_index"), static_cast<GLint>(l));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_has_parent"), parent ? 1 : 0);
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_mesh"), 0);
     const double f = std::ldexp(1.0, static_cast<int>(l));
     glProgramUniform2f(p, glGetUniformLocation(p, "u_level_spacing"), static_cast<float>(m.spacing_x_m * f),
                        static_cast<float>(m.spacing_y_m * f));
@@ -131,7 +133,9 @@ struct TerrainRenderer::Impl {
     const Eigen::Vector3f sun = Eigen::Vector3f(0.55f, 0.35f, 0.6f).normalized();
     glProgramUniform3f(p, glGetUniformLocation(p, "u_sun"), sun.x(), sun.y(), sun.z());
     glProgramUniform3f(p, glGetUniformLocation(p, "u_sky"), 0.62f, 0.74f, 0.88f);
-    glProgramUniform1f(p, glGetUniformLocation(p, "u_fog_distance"), 60000.0f);
+    // Aerial perspective scaled to the world: far terrain fades into the sky.
+    const double extent = std::max((m.width - 1) * m.spacing_x_m, (m.height - 1) * m.spacing_y_m);
+    glProgramUniform1f(p, glGetUniformLocation(p, "u_fog_distance"), static_cast<float>(std::clamp(1.2 * extent, 6000.0, 80000.0)));
     const int soil = m.default_soil == "mud" ? 1 : m.default_soil == "sand" ? 2 : m.default_soil == "snow" ? 3 : 0;
     glProgramUniform1i(p, glGetUniformLocation(p, "u_soil"), soil);
   }
@@ -191,8 +195,12 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
     gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
     glTextureStorage2D(t.get(), 1, GL_R32F, static_cast<GLsizei>(impl->n), static_cast<GLsizei>(impl->n));
-    glTextureParameteri(t.get(), GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-    glTextureParameteri(t.get(), GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    // texelFetch (heights, exact) ignores these; the fragment shader's normals filter, and the
+    // repeat wrap makes the toroidal addressing free.
+    glTextureParameteri(t.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTextureParameteri(t.get(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTextureParameteri(t.get(), GL_TEXTURE_WRAP_S, GL_REPEAT);
+    glTextureParameteri(t.get(), GL_TEXTURE_WRAP_T, GL_REPEAT);
     impl->textures.push_back(std::move(t));
   }
   impl->uploaded_once.assign(clipmap.levels(), false);
@@ -320,6 +328,7 @@ FrameStats TerrainRenderer::render_mesh(const std::vector<float>& positions, con
   glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, view_projection(cam).data());
   glProgramUniform1f(p, glGetUniformLocation(p, "u_cam_z"), static_cast<float>(cam.z_m));
   impl_->set_shading_uniforms(p, impl_->meta);
+  glProgramUniform1i(p, glGetUniformLocation(p, "u_mesh"), 1);
   glProgramUniform1f(p, glGetUniformLocation(p, "u_sea_level_rel"), static_cast<float>(impl_->meta.sea_level_m - cam.z_m));
   glBindVertexArray(b.vao.get());
   glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(indices.size()), GL_UNSIGNED_INT, nullptr);

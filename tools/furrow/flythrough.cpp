@@ -1,0 +1,354 @@
+#include "flythrough.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <thread>
+
+#include "camera_path.h"
+#include "commands.h"
+#include "furrow/lod/clipmap.h"
+#include "furrow/render/context.h"
+#include "furrow/render/image.h"
+#include "furrow/render/terrain_renderer.h"
+#include "furrow/streaming/pager.h"
+#include "progress.h"
+
+namespace furrow::cli {
+
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  const auto k = static_cast<std::size_t>(p * static_cast<double>(v.size() - 1));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+// Single-thread read + decode rate on the same tiles [decoded bytes/s]: the limit a pager
+// worker could reach.
+double read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids) {
+  auto db = tdb::TerrainDb::open(db_path);
+  if (!db || ids.empty()) return 0;
+  std::vector<std::uint8_t> blob, scratch;
+  std::vector<std::int32_t> out;
+  std::uint64_t bytes = 0;
+  const auto t0 = Clock::now();
+  for (const auto& id : ids) {
+    if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
+    auto hdr = tdb::read_height_header(blob);
+    if (!hdr) continue;
+    out.resize(std::size_t{hdr->width} * hdr->height);
+    if (tdb::decode_height_tile_into(blob, out, scratch)) bytes += out.size() * 4;
+  }
+  const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+  return s > 0 ? static_cast<double>(bytes) / s : 0;
+}
+
+// Clipmap levels: as many as asked, but none whose whole window lies far outside the world.
+std::uint32_t useful_levels(const tdb::WorldMeta& m, std::uint32_t asked, std::uint32_t n) {
+  const double extent = std::max((m.width - 1) * m.spacing_x_m, (m.height - 1) * m.spacing_y_m);
+  std::uint32_t l = 1;
+  while (l < asked && (n - 1) * m.spacing_x_m * std::ldexp(1.0, static_cast<int>(l - 1)) < 2 * extent) ++l;
+  return l;
+}
+
+struct BruteMesh {
+  std::vector<float> vertices;  // position relative to the camera, normal
+  std::vector<std::uint32_t> indices;
+  double region_m = 0;
+};
+
+// The full-resolution level-0 mesh of the square around the camera that fits the triangle cap.
+Result<BruteMesh> brute_mesh(tdb::TerrainDb& db, const render::Camera& cam, std::uint64_t max_triangles) {
+  const tdb::WorldMeta& m = db.meta();
+  const auto side = static_cast<std::int64_t>(std::min<double>(std::sqrt(static_cast<double>(max_triangles) / 2.0),
+                                                               std::max(m.width, m.height)));
+  const auto ci = static_cast<std::int64_t>(cam.x_m / m.spacing_x_m), cj = static_cast<std::int64_t>(cam.y_m / m.spacing_y_m);
+  const std::int64_t i0 = std::clamp<std::int64_t>(ci - side / 2, 0, std::max<std::int64_t>(0, m.width - side));
+  const std::int64_t j0 = std::clamp<std::int64_t>(cj - side / 2, 0, std::max<std::int64_t>(0, m.height - side));
+  const std::int64_t w = std::min<std::int64_t>(side, m.width - i0), h = std::min<std::int64_t>(side, m.height - j0);
+  std::vector<float> z(static_cast<std::size_t>(w * h));
+  const tdb::LevelGrid g = db.grid(0);
+  const std::int64_t T = m.tile_size;
+  for (std::int64_t ty = j0 / T; ty <= std::min<std::int64_t>((j0 + h - 1) / T, g.tiles_y - 1); ++ty)
+    for (std::int64_t tx = i0 / T; tx <= std::min<std::int64_t>((i0 + w - 1) / T, g.tiles_x - 1); ++tx) {
+      auto t = db.read_height({0, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)});
+      if (!t) return std::move(t).error();
+      for (std::uint32_t lj = 0; lj < t->height; ++lj)
+        for (std::uint32_t li = 0; li < t->width; ++li) {
+          const std::int64_t gi = tx * T + li - i0, gj = ty * T + lj - j0;
+          if (gi >= 0 && gj >= 0 && gi < w && gj < h) z[static_cast<std::size_t>(gj * w + gi)] = static_cast<float>(t->height_m(li, lj));
+        }
+    }
+  BruteMesh out;
+  out.region_m = static_cast<double>(side) * m.spacing_x_m;
+  out.vertices.resize(static_cast<std::size_t>(w * h) * 6);
+  auto at = [&](std::int64_t i, std::int64_t j) {
+    return z[static_cast<std::size_t>(std::clamp<std::int64_t>(j, 0, h - 1) * w + std::clamp<std::int64_t>(i, 0, w - 1))];
+  };
+  for (std::int64_t j = 0; j < h; ++j)
+    for (std::int64_t i = 0; i < w; ++i) {
+      float* v = &out.vertices[static_cast<std::size_t>(j * w + i) * 6];
+      v[0] = static_cast<float>((static_cast<double>(i0 + i)) * m.spacing_x_m - cam.x_m);
+      v[1] = static_cast<float>((static_cast<double>(j0 + j)) * m.spacing_y_m - cam.y_m);
+      v[2] = static_cast<float>(static_cast<double>(at(i, j)) - cam.z_m);
+      const double dzdx = static_cast<double>(at(i + 1, j) - at(i - 1, j)) / (2 * m.spacing_x_m);
+      const double dzdy = static_cast<double>(at(i, j + 1) - at(i, j - 1)) / (2 * m.spacing_y_m);
+      const double len = std::sqrt(dzdx * dzdx + dzdy * dzdy + 1);
+      v[3] = static_cast<float>(-dzdx / len);
+      v[4] = static_cast<float>(-dzdy / len);
+      v[5] = static_cast<float>(1 / len);
+    }
+  out.indices.reserve(static_cast<std::size_t>((w - 1) * (h - 1) * 6));
+  for (std::int64_t j = 0; j + 1 < h; ++j)
+    for (std::int64_t i = 0; i + 1 < w; ++i) {
+      const auto sw = static_cast<std::uint32_t>(j * w + i), se = sw + 1, nw = static_cast<std::uint32_t>((j + 1) * w + i), ne = nw + 1;
+      out.indices.insert(out.indices.end(), {sw, se, ne, sw, ne, nw});
+    }
+  return out;
+}
+
+}  // namespace
+
+Result<json> run_flythrough(const FlyOptions& o) {
+  namespace fs = std::filesystem;
+  stream::PagerConfig config;
+  config.budget_bytes = static_cast<std::uint64_t>(o.cache_mb * 1024 * 1024);
+  auto opened = stream::Pager::open(o.db, config);
+  if (!opened) return std::move(opened).error();
+  stream::Pager& pager = **opened;
+  const tdb::WorldMeta& m = pager.meta();
+  const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
+  auto path = CameraPath::make(o.path, ex, ey);
+  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low or high, got '" + o.path + "'");
+  if (!o.out.empty()) {
+    std::error_code ec;
+    fs::create_directories(o.out, ec);
+    if (ec) return make_error(ErrorCode::kIo, "cannot create " + o.out + ": " + ec.message());
+  }
+
+  lod::ClipmapConfig ccfg;
+  ccfg.n = o.n;
+  ccfg.levels = useful_levels(m, o.levels, o.n);
+  lod::Clipmap clipmap(m, ccfg);
+
+  std::optional<render::GlContext> gl;
+  std::unique_ptr<render::TerrainRenderer> renderer;
+  std::optional<render::AsyncPngWriter> png;
+  if (o.render) {
+    auto ctx = render::GlContext::create_headless();
+    if (!ctx) return std::move(ctx).error();
+    gl.emplace(std::move(*ctx));
+    auto r = render::TerrainRenderer::create(clipmap, o.width, o.height);
+    if (!r) return std::move(r).error();
+    renderer = std::move(*r);
+    const auto top = pager.find({m.levels - 1, 0, 0});
+    if (top) renderer->set_max_height(top->tile.max_m());
+    png.emplace();
+  }
+
+  const double dt = 1.0 / o.fps;
+  const double fov = 1.0;
+  std::vector<double> cpu_ms, render_ms, tris, clip_ms;
+  std::uint64_t fallback_frames = 0, cropped_frames = 0;
+  json frames_written = json::array();
+  std::vector<std::pair<std::uint32_t, render::Camera>> sample_views;
+  Progress bar("fly", o.progress);
+  const auto loop_start = Clock::now();
+  auto next = loop_start;
+  const double k = o.height / (2.0 * std::tan(fov / 2));
+  for (std::uint32_t f = 0; f < o.frames; ++f) {
+    const PathPoint pt = path->at(o.speed_mps * dt * f);
+    auto ground = pager.height_at(pt.x_m, pt.y_m, 0);
+    const double gz = ground ? std::max(ground->height_m, m.sea_level_m) : m.sea_level_m;
+    render::Camera cam;
+    cam.x_m = pt.x_m;
+    cam.y_m = pt.y_m;
+    cam.z_m = gz + pt.agl_m;
+    cam.yaw_rad = std::atan2(pt.dy, pt.dx);
+    cam.pitch_rad = pt.pitch_rad;
+    cam.fov_y_rad = fov;
+    cam.width = o.width;
+    cam.height = o.height;
+
+    // CPU update: streaming requests, swap-ins and the clipmap's strips.
+    const auto t0 = Clock::now();
+    stream::Viewer v;
+    v.x_m = cam.x_m;
+    v.y_m = cam.y_m;
+    v.z_m = cam.z_m;
+    v.vx_mps = pt.dx * o.speed_mps;
+    v.vy_mps = pt.dy * o.speed_mps;
+    v.dir_x = pt.dx * std::cos(pt.pitch_rad);
+    v.dir_y = pt.dy * std::cos(pt.pitch_rad);
+    v.dir_z = std::sin(pt.pitch_rad);
+    v.fov_y_rad = fov;
+    v.screen_height_px = o.height;
+    std::vector<stream::RegionRequest> regions;
+    // What the clipmap needs now and a little ahead (it moves by strips toward its prediction).
+    for (double ahead : {0.0, 1.0}) {
+      for (const auto& r : clipmap.needed_regions(cam.x_m + v.vx_mps * ahead, cam.y_m + v.vy_mps * ahead, pt.agl_m))
+        regions.push_back({r.pyramid_level, r.x0_m, r.y0_m, r.x1_m, r.y1_m, r.priority * (ahead > 0 ? 0.5 : 1.0)});
+    }
+    pager.update({&v, 1}, {}, regions);
+    const auto tc = Clock::now();
+    const lod::ClipmapStats cs = clipmap.update(cam.x_m, cam.y_m, pt.agl_m, pager);
+    clip_ms.push_back(ms_since(tc));
+    if (cs.cropped > 0) ++cropped_frames;
+    if (renderer) renderer->upload(clipmap);
+    cpu_ms.push_back(ms_since(t0));
+
+    // The ground the viewer sees, asked at the level the error metric wants: a coarser answer
+    // is a fallback.
+    bool fell_back = false;
+    for (int r = 0; r < 8 && !fell_back; ++r) {
+      const double d = 20.0 * std::pow(2.0, r);
+      const double qx = std::clamp(pt.x_m + pt.dx * d, 0.0, ex), qy = std::clamp(pt.y_m + pt.dy * d, 0.0, ey);
+      const double dist = std::hypot(d, pt.agl_m);
+      std::uint32_t level = 0;
+      while (level + 1 < m.levels && stream::level_error_m(m, level + 1) * k / dist <= config.pixel_error) ++level;
+      auto s = pager.height_at(qx, qy, level);
+      if (s && s->fallback) fell_back = true;
+    }
+    if (fell_back) ++fallback_frames;
+
+    if (renderer) {
+      const render::FrameStats fs_ = renderer->render(clipmap, cam);
+      render_ms.push_back(fs_.render_ms);
+      tris.push_back(static_cast<double>(fs_.triangles));
+      const std::uint32_t every = std::max<std::uint32_t>(1, o.frames / std::max<std::uint32_t>(1, o.frames_to_write));
+      if (!o.out.empty() && o.frames_to_write > 0 && f % every == every / 2 && frames_written.size() < o.frames_to_write) {
+        const fs::path p = fs::path(o.out) / ("frame_" + std::to_string(f) + ".png");
+        png->write(p, renderer->read_pixels());  // encoded off the frame loop
+        frames_written.push_back(p.string());
+        sample_views.emplace_back(f, cam);
+      }
+    }
+    bar.update(f + 1, o.frames);
+    if (o.pacing && !renderer) {
+      next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(dt));
+      std::this_thread::sleep_until(next);
+    }
+  }
+  bar.finish();
+  const double loop_s = std::chrono::duration<double>(Clock::now() - loop_start).count();
+  const stream::PagerStats& st = pager.stats();
+  std::vector<tdb::TileId> sample;
+  const auto g0 = tdb::level_grid(m, 0);
+  for (std::uint32_t y = 0; y < g0.tiles_y && sample.size() < 200; ++y)
+    for (std::uint32_t x = 0; x < g0.tiles_x && sample.size() < 200; ++x) sample.push_back({0, x, y});
+  const double limit = read_decode_limit(o.db, sample);
+  const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
+
+  json j = {
+      {"frames", o.frames},
+      {"path", o.path},
+      {"speed_mps", o.speed_mps},
+      {"size", std::to_string(o.width) + "x" + std::to_string(o.height)},
+      {"rendered", o.render},
+      {"renderer", gl ? gl->renderer() : ""},
+      {"clipmap_levels", ccfg.levels},
+      {"clipmap_n", ccfg.n},
+      {"budget_bytes", config.budget_bytes},
+      {"peak_resident_bytes", st.peak_resident_bytes},
+      {"peak_rss_bytes", peak_rss_bytes()},
+      {"ancestor_fallback_frames", fallback_frames},
+      {"ancestor_fallbacks", st.ancestor_fallbacks},
+      {"cropped_frames", cropped_frames},
+      {"max_main_thread_stall_ms", percentile(cpu_ms, 1.0)},
+      {"cpu_update_ms_p50", percentile(cpu_ms, 0.5)},
+      {"cpu_update_ms_max", percentile(cpu_ms, 1.0)},
+      {"clipmap_update_ms_p50", percentile(clip_ms, 0.5)},
+      {"render_ms_p50", percentile(render_ms, 0.5)},
+      {"triangles_p50", percentile(tris, 0.5)},
+      {"fps", loop_s > 0 ? o.frames / loop_s : 0},
+      {"tiles_loaded", st.tiles_loaded},
+      {"tiles_evicted", st.tiles_evicted},
+      {"tiles_failed", st.tiles_failed},
+      {"requests_cancelled", st.requests_cancelled},
+      {"bytes_read", st.bytes_read},
+      {"bytes_decoded", st.bytes_decoded},
+      {"load_latency_ms_p50", st.load_latency_ms_p50},
+      {"load_latency_ms_p99", st.load_latency_ms_p99},
+      {"pagein_bytes_per_s_per_worker", pager_rate},
+      {"limit_bytes_per_s", limit},
+      {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
+      {"pinned_over_budget", st.pinned_over_budget},
+      {"failures", st.failures},
+      {"frames_written", frames_written},
+  };
+
+  // Brute force: the same sampled views, drawn from a full-resolution mesh of the region
+  // around the camera that fits the triangle cap.
+  if (renderer && o.brute_force && !sample_views.empty()) {
+    auto db = tdb::TerrainDb::open(o.db);
+    std::vector<double> b_render, b_build, b_tris;
+    double region_m = 0;
+    json b_frames = json::array();
+    for (const auto& [f, cam] : sample_views) {
+      const auto t0 = Clock::now();
+      auto mesh = brute_mesh(*db, cam, o.brute_max_triangles);
+      if (!mesh) {
+        j["brute_force"] = {{"reason", mesh.error().message}};
+        break;
+      }
+      b_build.push_back(ms_since(t0));
+      region_m = mesh->region_m;
+      const render::FrameStats bs = renderer->render_mesh(mesh->vertices, mesh->indices, cam);
+      b_render.push_back(bs.render_ms);
+      b_tris.push_back(static_cast<double>(bs.triangles));
+      if (!o.out.empty()) {
+        const fs::path p = fs::path(o.out) / ("frame_" + std::to_string(f) + "_brute.png");
+        png->write(p, renderer->read_pixels());
+        b_frames.push_back(p.string());
+      }
+    }
+    if (!b_render.empty()) {
+      const double clip_frame = percentile(cpu_ms, 0.5) + percentile(render_ms, 0.5);
+      const double brute_frame = percentile(b_build, 0.5) + percentile(b_render, 0.5);
+      j["brute_force"] = {
+          {"frames", b_render.size()},
+          {"region_m", region_m},
+          {"cpu_update_ms_p50", percentile(b_build, 0.5)},
+          {"cpu_update_ms_max", percentile(b_build, 1.0)},
+          {"render_ms_p50", percentile(b_render, 0.5)},
+          {"triangles_p50", percentile(b_tris, 0.5)},
+          {"fps", brute_frame > 0 ? 1000.0 / brute_frame : 0},
+          {"frames_written", b_frames},
+          {"render_ratio_clipmap_vs_brute", percentile(b_render, 0.5) > 0 ? percentile(render_ms, 0.5) / percentile(b_render, 0.5) : 0},
+          {"frame_ratio_clipmap_vs_brute", brute_frame > 0 ? clip_frame / brute_frame : 0},
+          {"triangle_ratio_clipmap_vs_brute", percentile(b_tris, 0.5) > 0 ? percentile(tris, 0.5) / percentile(b_tris, 0.5) : 0},
+      };
+    }
+  } else if (renderer && o.brute_force) {
+    j["brute_force"] = {{"reason", "no frames were sampled (use --out)"}};
+  } else {
+    j["brute_force"] = {{"reason", o.render ? "disabled" : "--no-render"}};
+  }
+
+  if (!o.out.empty()) {
+    std::vector<render::PlotSeries> series = {{"CPU UPDATE", cpu_ms, 40, 90, 200}};
+    if (!render_ms.empty()) series.push_back({"RENDER", render_ms, 210, 70, 40});
+    const fs::path plot = fs::path(o.out) / "frame_times.png";
+    if (auto s = render::write_line_plot(plot, "FRAME TIMES " + o.path + " " + std::to_string(static_cast<int>(o.speed_mps)) + " M/S",
+                                         "MS", series);
+        s)
+      j["plot"] = plot.string();
+    std::ofstream(fs::path(o.out) / "fly.json") << j.dump(2) << "\n";
+  }
+  if (png) {
+    if (auto s = png->finish(); !s) return std::move(s).error();
+  }
+  return j;
+}
+
+}  // namespace furrow::cli

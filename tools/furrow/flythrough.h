@@ -1,0 +1,35 @@
+#pragma once
+// The flythrough benchmark behind `furrow fly` and the demo's flight: a camera path over a
+// world, streaming through the pager, clipmap updates, and (unless no_render) EGL rendering,
+// plus the same views drawn with a brute-force full-resolution mesh for comparison.
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <string>
+
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::cli {
+
+struct FlyOptions {
+  std::string db;
+  std::string path = "orbit";     // orbit, straight, low, high
+  std::uint32_t frames = 600;
+  double speed_mps = 300;
+  double fps = 60;                // simulation rate: the camera advances speed / fps per frame
+  std::uint32_t width = 1280, height = 720;
+  double cache_mb = 256;
+  std::string out;                // folder for fly.json, frames and the plot ("" = none)
+  bool render = true;
+  bool pacing = false;            // wait for each frame's deadline (only without rendering)
+  std::uint32_t levels = 11, n = 255;
+  std::uint32_t frames_to_write = 4;
+  std::uint64_t brute_max_triangles = 4'000'000;
+  bool brute_force = true;
+  bool progress = true;
+};
+
+Result<nlohmann::json> run_flythrough(const FlyOptions& options);
+
+}  // namespace furrow::cli
