@@ -3,6 +3,10 @@
 #include <zlib.h>
 #include <zstd.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -66,7 +70,33 @@ void load_residuals(const std::uint8_t* planes, std::size_t n, std::size_t first
 
 // Undoes the predictor in modular uint32 arithmetic (no input, however corrupt, overflows).
 // Lorenzo: q[j] = q[j-1] + prefix(r[j]): one dependent add per sample, the rest vectorises.
-// Returns the min and max sample, computed on the way (one pass less over the tile).
+// One Lorenzo row: row[i] = prefix(r)[i] + prev[i], in place over the residuals. The prefix
+// sum is the decoder's only serial step; with SSE2 it runs four lanes at a time (a log-step
+// scan in the register plus a carried total): one dependent add per four samples. (A version
+// fused with the plane loads and min/max was slower: the separate passes vectorise wider.)
+inline void lorenzo_row(std::uint32_t* row, const std::uint32_t* prev, std::size_t w) {
+  std::size_t i = 0;
+  std::uint32_t acc = 0;
+#if defined(__SSE2__)
+  __m128i carry = _mm_setzero_si128();
+  for (; i + 4 <= w; i += 4) {
+    __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + i));
+    x = _mm_add_epi32(x, _mm_slli_si128(x, 4));
+    x = _mm_add_epi32(x, _mm_slli_si128(x, 8));
+    x = _mm_add_epi32(x, carry);
+    carry = _mm_shuffle_epi32(x, _MM_SHUFFLE(3, 3, 3, 3));
+    const __m128i p = _mm_loadu_si128(reinterpret_cast<const __m128i*>(prev + i));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(row + i), _mm_add_epi32(x, p));
+  }
+  acc = static_cast<std::uint32_t>(_mm_cvtsi128_si32(carry));
+#endif
+  for (; i < w; ++i) {
+    acc += row[i];
+    row[i] = acc + prev[i];
+  }
+}
+
+// Returns the min and max sample.
 template <int B>
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 // AVX2 where the CPU has it (chosen at load time), the x86-64 baseline elsewhere.
@@ -93,16 +123,7 @@ std::pair<std::int32_t, std::int32_t> reconstruct(const std::uint8_t* planes, co
           std::uint32_t acc = anchor;
           for (std::size_t i = 0; i < w; ++i) row[i] = acc = acc + row[i];
         } else {
-          const std::uint32_t* prev = row - w;
-          std::uint32_t acc = 0;
-          for (std::size_t i = 0; i < w; ++i) {
-            acc += row[i];
-            const std::uint32_t v = acc + prev[i];
-            row[i] = v;
-            mn = std::min(mn, static_cast<std::int32_t>(v));
-            mx = std::max(mx, static_cast<std::int32_t>(v));
-          }
-          continue;  // min/max done
+          lorenzo_row(row, row - w, w);
         }
         break;
       }

@@ -3,7 +3,8 @@
 // The limit is the least any reader of this format must do: read each blob from SQLite and
 // zstd-decompress its payload (with its checksum, as furrow does). furrow's full decode adds the
 // header checks, the byte-plane merge, the un-zigzag, the Lorenzo reconstruction and the min/max
-// check. ratio_vs_limit = full decode time / limit time (1.0 would be free reconstruction).
+// check. ratio_vs_limit = full decode throughput / limit throughput (1.0: reconstruction is free;
+// the goal is 0.8 or better).
 //
 // The world: a synthetic FURROW_BENCH_SIZE^2 world (default 4097^2 samples at 2 m, 256 tiles of
 // level 0) written once to a temporary file. Every benchmark checks its result after the loop.
@@ -263,7 +264,7 @@ const Ratios& ratios() {
         tf[k] = time_passes(full);
       }
       const double ml = median5(tl), mf = median5(tf);
-      (sqlite ? out.sqlite : out.memory) = mf / ml;
+      (sqlite ? out.sqlite : out.memory) = ml / mf;  // throughput against the limit: 1.0 is free reconstruction
       (sqlite ? out.limit_sqlite_ns : out.limit_memory_ns) = ml * per_sample_ns;
       (sqlite ? out.full_sqlite_ns : out.full_memory_ns) = mf * per_sample_ns;
     }

@@ -217,7 +217,8 @@ TEST_P(Help, ReturnsZeroAndPrintsUsage) {
 
 INSTANTIATE_TEST_SUITE_P(Table, Help,
                          ::testing::Values("--help", "db --help", "db synth --help", "db import --help", "db info --help",
-                                           "db verify --help", "db export --help", "height --help", "demo --help"),
+                                           "db verify --help", "db export --help", "height --help", "demo --help",
+                                           "fly --help"),
                          [](const auto& p) {
                            std::string n = p.param;
                            std::string out;
@@ -456,6 +457,15 @@ const BadCliCase kBadCases[] = {
     {"export_unwritable", Damage::kNone, "db export {good} /proc/forbidden.tif", "/proc/forbidden.tif", ""},
     {"export_level_beyond", Damage::kNone, "db export {good} {dir}/l.tif --level 3", "--level 3", "l.tif"},
     {"export_with_tracks", Damage::kNone, "db export {good} {dir}/t.tif --with-tracks", "tracks", "t.tif"},
+    // fly
+    {"fly_missing_db", Damage::kMissing, "fly {bad} --no-render --frames 3", "no such file", ""},
+    {"fly_truncated_db", Damage::kTruncated100, "fly {bad} --no-render --frames 3", "", ""},
+    {"fly_bad_path", Damage::kNone, "fly {good} --no-render --frames 3 --path sideways", "--path", ""},
+    {"fly_zero_cache", Damage::kNone, "fly {good} --no-render --frames 3 --cache-mb 0", "--cache-mb", ""},
+    {"fly_bad_size", Damage::kNone, "fly {good} --frames 3 --size 640", "--size", ""},
+    {"fly_zero_frames", Damage::kNone, "fly {good} --no-render --frames 0", "--frames", ""},
+    {"fly_bad_n", Damage::kNone, "fly {good} --no-render --frames 3 --n 100", "--n", ""},
+    {"fly_nan_speed", Damage::kNone, "fly {good} --no-render --frames 3 --speed nan", "--speed", ""},
 };
 
 class CliRejects : public Cli, public ::testing::WithParamInterface<BadCliCase> {};
@@ -646,7 +656,45 @@ TEST(CliDemo, SmallDemoRunsEndToEnd) {
   const json j = parse_json(r);
   ASSERT_TRUE(j.contains("verify")) << j.dump();
   EXPECT_TRUE(j["verify"].value("ok", false));
-  for (const char* f : {"world.furrow", "world.tif", "relief.png", "report.json"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  for (const char* f : {"world.furrow", "world.tif", "relief.png", "report.json", "fly/fly.json", "fly/frame_times.png"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  ASSERT_TRUE(j.contains("fly"));
+  EXPECT_TRUE(j["fly"].value("rendered", false));
+  EXPECT_GT(j["fly"].value("triangles_p50", 0.0), 0.0);
+  for (const auto& f : j["fly"]["frames_written"]) EXPECT_TRUE(fs::exists(f.get<std::string>())) << f;
+}
+
+// The pager's figures, with streaming and clipmap updates but no drawing.
+TEST_F(Cli, FlyNoRenderJsonHasThePagerFigures) {
+  const RunResult r = furrow("fly " + shell_quote(good_.string()) + " --no-render --frames 40 --cache-mb 2 --path straight --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  for (const char* k : {"frames", "budget_bytes", "peak_resident_bytes", "peak_rss_bytes", "ancestor_fallback_frames",
+                        "max_main_thread_stall_ms", "tiles_loaded", "load_latency_ms_p50", "load_latency_ms_p99",
+                        "pagein_ratio_vs_limit", "fps", "cpu_update_ms_p50", "cpu_update_ms_max", "render_ms_p50",
+                        "triangles_p50", "frames_written", "brute_force"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_EQ(j["frames"].get<int>(), 40);
+  EXPECT_EQ(j["budget_bytes"].get<std::uint64_t>(), 2u << 20);
+  EXPECT_LE(j["peak_resident_bytes"].get<std::uint64_t>(), 2u << 20);
+  EXPECT_GT(j["tiles_loaded"].get<int>(), 0);
+  EXPECT_FALSE(j["rendered"].get<bool>());
+  EXPECT_TRUE(j["brute_force"].contains("reason"));
+}
+
+TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
+  const fs::path out = dir_ / "fly";
+  const RunResult r = furrow("fly " + shell_quote(good_.string()) + " --frames 8 --size 160x90 --n 63 --write-frames 2 --out " +
+                             shell_quote(out.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_TRUE(j["rendered"].get<bool>());
+  EXPECT_EQ(j["frames_written"].size(), 2u);
+  for (const auto& f : j["frames_written"]) EXPECT_TRUE(fs::exists(f.get<std::string>())) << f;
+  EXPECT_TRUE(fs::exists(out / "frame_times.png"));
+  EXPECT_TRUE(fs::exists(out / "fly.json"));
+  ASSERT_TRUE(j["brute_force"].contains("fps")) << j["brute_force"].dump();
+  EXPECT_GT(j["brute_force"]["triangles_p50"].get<double>(), 0);
 }
 
 }  // namespace
