@@ -100,9 +100,45 @@ struct Pager::Impl {
   }
 
   // -- worker threads: read, decode; never touch `entries`.
+  // Sample buffers of evicted tiles, reused by the workers: no allocation (and no page
+  // faults on fresh memory) per loaded tile once the cache is warm. Under mu.
+  std::vector<std::vector<std::int32_t>> free_buffers;
+  static constexpr std::size_t kMaxFreeBuffers = 64;
+
+  // Decodes a blob into a recycled buffer, with the database's grid and quantum checks.
+  Result<tdb::HeightTile> decode(TileId id, std::span<const std::uint8_t> blob, std::vector<std::uint8_t>& scratch) {
+    auto hdr = tdb::read_height_header(blob);
+    if (!hdr) return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + ": " + hdr.error().message);
+    const tdb::LevelGrid g = grid(id.level);
+    if (hdr->width != g.tile_width(id.x) || hdr->height != g.tile_height(id.y) || hdr->quantum_m != meta.quantum_m)
+      return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + " does not match the world's grid or quantum");
+    tdb::HeightTile t;
+    {
+      std::lock_guard lock(mu);
+      if (!free_buffers.empty()) {
+        t.q = std::move(free_buffers.back());
+        free_buffers.pop_back();
+      }
+    }
+    t.q.resize(std::size_t{hdr->width} * hdr->height);
+    auto decoded = tdb::decode_height_tile_into(blob, t.q, scratch);
+    if (!decoded) return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + ": " + decoded.error().message);
+    t.width = hdr->width;
+    t.height = hdr->height;
+    t.quantum_m = hdr->quantum_m;
+    t.min_q = hdr->min_q;
+    t.max_q = hdr->max_q;
+    return t;
+  }
+
+  void recycle(std::vector<std::int32_t>&& q) {
+    std::lock_guard lock(mu);
+    if (free_buffers.size() < kMaxFreeBuffers) free_buffers.push_back(std::move(q));
+  }
+
   void worker_loop() {
     auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);
-    std::vector<std::uint8_t> blob;
+    std::vector<std::uint8_t> blob, scratch;
     for (;;) {
       Request req;
       {
@@ -121,7 +157,7 @@ struct Pager::Impl {
         out.tile = std::move(s).error();
       } else {
         out.blob_bytes = blob.size();
-        out.tile = db->read_height(req.id);  // decode with the grid and quantum checks
+        out.tile = decode(req.id, blob, scratch);
       }
       out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count();
       {
@@ -276,6 +312,7 @@ struct Pager::Impl {
       if (stats.resident_bytes + incoming <= config.budget_bytes) break;
       Entry& e = entries[id];
       stats.resident_bytes -= e.bytes;
+      recycle(std::move(e.resident->tile.q));
       e.resident.reset();
       e.bytes = 0;
       e.state = TileState::kUnloaded;
@@ -287,7 +324,12 @@ struct Pager::Impl {
     Entry& e = entries[l.id];
     stats.bytes_read += l.blob_bytes;
     stats.worker_busy_s += l.busy_s;
-    if (e.state != TileState::kLoading && e.state != TileState::kQueued) return;  // a stale answer
+    if (l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
+    if (e.state != TileState::kLoading && e.state != TileState::kQueued) {  // a stale answer
+      ++stats.stale_loads;
+      if (l.tile) recycle(std::move(l.tile->q));
+      return;
+    }
     if (!l.tile) {
       e.state = TileState::kFailed;
       ++stats.tiles_failed;
@@ -299,7 +341,6 @@ struct Pager::Impl {
     resident->id = l.id;
     resident->tile = std::move(*l.tile);
     const std::uint64_t bytes = tile_bytes(resident->tile);
-    stats.bytes_decoded += resident->tile.q.size() * sizeof(std::int32_t);
     evict_for(bytes);
     if (stats.resident_bytes + bytes > config.budget_bytes && e.pins == 0) {
       e.state = TileState::kUnloaded;  // no room without evicting something more wanted: drop it
@@ -560,6 +601,14 @@ const ResidentTile* Pager::find(TileId id) {
 TileState Pager::state(TileId id) const {
   auto it = impl_->entries.find(id);
   return it == impl_->entries.end() ? TileState::kUnloaded : it->second.state;
+}
+
+std::vector<TileId> Pager::resident_tiles() const {
+  std::vector<TileId> out;
+  for (const auto& [id, e] : impl_->entries)
+    if (e.resident) out.push_back(id);
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 void Pager::pin(TileId id) { ++impl_->entries[id].pins; }

@@ -387,11 +387,17 @@ Result<TileInfo> TerrainDb::tile_info(Layer layer, TileId id) {
 }
 
 Result<HeightTile> TerrainDb::read_height(TileId id) {
-  const LevelGrid g = grid(id.level);
-  if (id.level >= meta().levels || !g.contains(id))
+  if (id.level >= meta().levels || !grid(id.level).contains(id))
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is outside the world");
   std::vector<std::uint8_t> blob;
   FURROW_TRY(read_blob_into(Layer::kHeight, id, blob));
+  return decode_height(id, blob);
+}
+
+Result<HeightTile> TerrainDb::decode_height(TileId id, std::span<const std::uint8_t> blob) const {
+  if (id.level >= meta().levels || !grid(id.level).contains(id))
+    return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is outside the world");
+  const LevelGrid g = grid(id.level);
   auto tile = decode_height_tile(blob);
   if (!tile) {
     Error e = std::move(tile).error();

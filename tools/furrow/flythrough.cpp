@@ -242,10 +242,9 @@ Result<json> run_flythrough(const FlyOptions& o) {
   bar.finish();
   const double loop_s = std::chrono::duration<double>(Clock::now() - loop_start).count();
   const stream::PagerStats& st = pager.stats();
-  std::vector<tdb::TileId> sample;
-  const auto g0 = tdb::level_grid(m, 0);
-  for (std::uint32_t y = 0; y < g0.tiles_y && sample.size() < 200; ++y)
-    for (std::uint32_t x = 0; x < g0.tiles_x && sample.size() < 200; ++x) sample.push_back({0, x, y});
+  // The limit on the same tiles the pager holds now (the same mix of levels and terrain).
+  std::vector<tdb::TileId> sample = pager.resident_tiles();
+  if (sample.size() > 400) sample.resize(400);
   const double limit = read_decode_limit(o.db, sample);
   const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
 
@@ -275,6 +274,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"tiles_evicted", st.tiles_evicted},
       {"tiles_failed", st.tiles_failed},
       {"requests_cancelled", st.requests_cancelled},
+      {"stale_loads", st.stale_loads},
       {"bytes_read", st.bytes_read},
       {"bytes_decoded", st.bytes_decoded},
       {"load_latency_ms_p50", st.load_latency_ms_p50},

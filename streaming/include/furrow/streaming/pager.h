@@ -83,6 +83,7 @@ struct PagerStats {
   std::uint64_t tiles_written = 0;
   std::uint64_t tiles_failed = 0;
   std::uint64_t requests_cancelled = 0;
+  std::uint64_t stale_loads = 0;            // loads that finished after the tile stopped being wanted
   std::uint64_t bytes_read = 0;             // blob bytes read from the database
   std::uint64_t bytes_decoded = 0;          // decoded sample bytes
   std::uint64_t resident_bytes = 0;
@@ -124,6 +125,8 @@ class Pager {
   // The tile if resident (or dirty/writing), else nullptr. Touches it for the LRU.
   const ResidentTile* find(TileId id);
   TileState state(TileId id) const;
+  // Every tile with samples in memory now.
+  std::vector<TileId> resident_tiles() const;
 
   // Pinned tiles are never evicted. Pins nest.
   void pin(TileId id);

@@ -85,6 +85,8 @@ class TerrainDb {
   Result<TileInfo> tile_info(Layer layer, TileId id);
   // Decoded height tile; checks that its size matches the level grid.
   Result<HeightTile> read_height(TileId id);
+  // Decodes a height blob already read (by read_blob) with the same checks as read_height.
+  Result<HeightTile> decode_height(TileId id, std::span<const std::uint8_t> blob) const;
 
   // Writes tiles in one transaction (all or nothing); replaces tiles that exist.
   Status write_tiles(std::span<const TileWrite> tiles);
