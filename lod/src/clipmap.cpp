@@ -263,8 +263,14 @@ LevelMesh build_level_mesh(std::uint32_t n, const std::optional<IRect>& hole) {
     return static_cast<std::uint32_t>(m.vertices.size() / 2 - 1);
   };
   auto tri = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) { m.indices.insert(m.indices.end(), {a, b, c}); };
-  for (std::int64_t j = 0; j + 1 < N; ++j)
-    for (std::int64_t i = 0; i + 1 < N; ++i) {
+  const std::int64_t cells = N - 1, B = LevelMesh::kBlocks;
+  for (std::int64_t by = 0; by < B; ++by)
+    for (std::int64_t bx = 0; bx < B; ++bx) {
+      LevelMesh::Block block;
+      block.first = static_cast<std::uint32_t>(m.indices.size());
+      block.cells = {bx * cells / B, by * cells / B, (bx + 1) * cells / B, (by + 1) * cells / B};
+      for (std::int64_t j = block.cells.y0; j < block.cells.y1; ++j)
+        for (std::int64_t i = block.cells.x0; i < block.cells.x1; ++i) {
       const std::uint32_t sw = grid(i, j), se = grid(i + 1, j), ne = grid(i + 1, j + 1), nw = grid(i, j + 1);
       if (hole) {
         const IRect& h = *hole;
@@ -294,6 +300,9 @@ LevelMesh build_level_mesh(std::uint32_t n, const std::optional<IRect>& hole) {
       }
       tri(sw, se, ne);
       tri(sw, ne, nw);
+        }
+      block.count = static_cast<std::uint32_t>(m.indices.size()) - block.first;
+      m.blocks.push_back(block);
     }
   return m;
 }

@@ -61,7 +61,24 @@ struct MeshBuffers {
   gl::VertexArray vao;
   gl::Buffer vbo, ibo;
   GLsizei vertices = 0, indices = 0;
+  std::vector<lod::LevelMesh::Block> blocks;
 };
+
+// Whether a box (camera-relative corners) can be seen: not all corners outside one clip plane.
+bool box_visible(const Eigen::Matrix4f& vp, const float lo[3], const float hi[3]) {
+  int outside[5] = {0, 0, 0, 0, 0};
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector4f p = vp * Eigen::Vector4f(c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2], 1.0f);
+    outside[0] += p.x() < -p.w();
+    outside[1] += p.x() > p.w();
+    outside[2] += p.y() < -p.w();
+    outside[3] += p.y() > p.w();
+    outside[4] += p.z() > p.w();  // behind the near plane (reversed-Z: depth = near / distance)
+  }
+  for (int k : outside)
+    if (k == 8) return false;
+  return true;
+}
 
 }  // namespace
 
@@ -95,6 +112,7 @@ struct TerrainRenderer::Impl {
     glVertexArrayAttribBinding(b.vao.get(), 0, 0);
     b.vertices = static_cast<GLsizei>(m.vertices.size() / 2);
     b.indices = static_cast<GLsizei>(m.indices.size());
+    b.blocks = m.blocks;
     return meshes.emplace(key, std::move(b)).first->second;
   }
 
@@ -242,6 +260,8 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   glUseProgram(p);
   const tdb::WorldMeta& m = c.meta();
   impl_->set_shading_uniforms(p, m);
+  const lod::CameraOrigin origin = lod::camera_origin(m, cam.x_m, cam.y_m);
+  const Eigen::Matrix4f vp = view_projection(cam);
   for (std::uint32_t l = c.levels(); l-- > 0;) {
     if (!c.level(l).active) break;
     std::optional<lod::IRect> hole;
@@ -249,9 +269,25 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
     MeshBuffers& mesh = impl_->mesh_for(hole);
     impl_->set_level_uniforms(p, c, l, cam);
     glBindVertexArray(mesh.vao.get());
-    glDrawElements(GL_TRIANGLES, mesh.indices, GL_UNSIGNED_INT, nullptr);
-    st.triangles += static_cast<std::uint64_t>(mesh.indices / 3);
-    ++st.draws;
+    // Only the blocks in the view frustum (tested on the CPU, conservatively in height).
+    const lod::ClipLevel& lv = c.level(l);
+    std::vector<GLsizei> counts;
+    std::vector<const void*> offsets;
+    const float zlo = static_cast<float>(m.sea_level_m - 500.0 - cam.z_m), zhi = impl_->max_height + 10.0f - static_cast<float>(cam.z_m);
+    for (const auto& b : mesh.blocks) {
+      if (b.count == 0) continue;
+      const auto [x0, y0] = lod::relative_xy(m, origin, (2 * (lv.origin_i + b.cells.x0)) << l, (2 * (lv.origin_j + b.cells.y0)) << l);
+      const auto [x1, y1] = lod::relative_xy(m, origin, (2 * (lv.origin_i + b.cells.x1)) << l, (2 * (lv.origin_j + b.cells.y1)) << l);
+      const float lo[3] = {x0, y0, zlo}, hi[3] = {x1, y1, zhi};
+      if (!box_visible(vp, lo, hi)) continue;
+      counts.push_back(static_cast<GLsizei>(b.count));
+      offsets.push_back(reinterpret_cast<const void*>(static_cast<std::uintptr_t>(b.first) * sizeof(std::uint32_t)));
+      st.triangles += b.count / 3;
+    }
+    if (!counts.empty()) {
+      glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
+      ++st.draws;
+    }
   }
   glFinish();
   st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

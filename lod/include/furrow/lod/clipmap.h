@@ -128,9 +128,18 @@ std::pair<float, float> relative_xy(const tdb::WorldMeta& meta, const CameraOrig
 // plus the midpoints of the edges along the hole where the finer level sits, so that every
 // edge on the seam is shared with exactly one finer triangle edge. Triangles are
 // counter-clockwise seen from above; cells split along their south-west to north-east diagonal.
+//
+// Triangles are grouped in kBlocks x kBlocks blocks of cells (Asirvatham and Hoppe's blocks),
+// so a renderer can skip the blocks outside the view frustum.
 struct LevelMesh {
+  static constexpr std::uint32_t kBlocks = 4;
   std::vector<std::int32_t> vertices;  // pairs (hx, hy), half-units from the window origin
-  std::vector<std::uint32_t> indices;  // triangles
+  std::vector<std::uint32_t> indices;  // triangles, block by block
+  struct Block {
+    std::uint32_t first = 0, count = 0;  // index range
+    IRect cells;                         // cell rect, window-relative samples (x1, y1 exclusive corners)
+  };
+  std::vector<Block> blocks;
 };
 
 // hole: the finer window in this level's samples relative to this origin (inclusive corner
