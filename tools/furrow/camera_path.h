@@ -32,8 +32,9 @@ class CameraPath {
       const double a = s_m / r;
       return {cx + r * std::cos(a), cy + r * std::sin(a), -std::sin(a), std::cos(a), 400.0, -0.35};
     }
-    // Straight lines cross the world corner to corner and bounce back, so any length fits.
-    const double x0 = 0.05 * ex_, y0 = 0.1 * ey_, x1 = 0.95 * ex_, y1 = 0.9 * ey_;
+    // Straight lines cross the world from its inland corner (synthetic worlds put the sea
+    // toward the south-west) to the coast, and bounce back, so any length fits.
+    const double x0 = 0.8 * ex_, y0 = 0.75 * ey_, x1 = 0.1 * ex_, y1 = 0.15 * ey_;
     const double len = std::hypot(x1 - x0, y1 - y0);
     double t = std::fmod(s_m, 2 * len);
     double dir = 1;
