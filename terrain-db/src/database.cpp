@@ -143,6 +143,20 @@ struct TerrainDb::Impl {
     return Status::Ok();
   }
 
+  // Steps a keyed single-row query: Ok with the row ready, kNotFound, or SQLite's error. The
+  // caller resets the statement when it has read the row.
+  Status step_tile_row(sqlite3_stmt* s, Layer layer, TileId id) {
+    sqlite3_reset(s);
+    bind_key(s, layer, id);
+    const int rc = sqlite3_step(s);
+    if (rc == SQLITE_ROW) return Status::Ok();
+    Error e = rc == SQLITE_DONE ? make_error(ErrorCode::kNotFound, std::string(to_string(layer)) + " tile " + id.to_string() +
+                                                                       " is not in the database")
+                                : sqlite_error(db.get(), rc, "reading tile " + id.to_string());
+    sqlite3_reset(s);
+    return e;
+  }
+
   void bind_key(sqlite3_stmt* s, Layer layer, TileId id) {
     sqlite3_bind_int(s, 1, static_cast<int>(layer));
     sqlite3_bind_int64(s, 2, id.level);
@@ -333,18 +347,7 @@ Result<TerrainDb> TerrainDb::open(const fs::path& path, OpenMode mode, Durabilit
 
 Status TerrainDb::read_blob_into(Layer layer, TileId id, std::vector<std::uint8_t>& out) {
   sqlite3_stmt* s = impl_->read_blob.get();
-  sqlite3_reset(s);
-  impl_->bind_key(s, layer, id);
-  const int rc = sqlite3_step(s);
-  if (rc == SQLITE_DONE) {
-    sqlite3_reset(s);
-    return make_error(ErrorCode::kNotFound, std::string(to_string(layer)) + " tile " + id.to_string() + " is not in the database");
-  }
-  if (rc != SQLITE_ROW) {
-    Error e = sqlite_error(impl_->db.get(), rc, "reading tile " + id.to_string());
-    sqlite3_reset(s);
-    return e;
-  }
+  FURROW_TRY(impl_->step_tile_row(s, layer, id));
   const auto* p = static_cast<const std::uint8_t*>(sqlite3_column_blob(s, 0));
   const int n = sqlite3_column_bytes(s, 0);
   out.assign(p, p + n);
@@ -360,18 +363,7 @@ Result<std::vector<std::uint8_t>> TerrainDb::read_blob(Layer layer, TileId id) {
 
 Result<TileInfo> TerrainDb::tile_info(Layer layer, TileId id) {
   sqlite3_stmt* s = impl_->tile_info.get();
-  sqlite3_reset(s);
-  impl_->bind_key(s, layer, id);
-  const int rc = sqlite3_step(s);
-  if (rc == SQLITE_DONE) {
-    sqlite3_reset(s);
-    return make_error(ErrorCode::kNotFound, std::string(to_string(layer)) + " tile " + id.to_string() + " is not in the database");
-  }
-  if (rc != SQLITE_ROW) {
-    Error e = sqlite_error(impl_->db.get(), rc, "reading tile " + id.to_string());
-    sqlite3_reset(s);
-    return e;
-  }
+  FURROW_TRY(impl_->step_tile_row(s, layer, id));
   TileInfo info;
   info.layer = layer;
   info.id = id;

@@ -68,8 +68,7 @@ Status validate(const WorldMeta& m) {
                std::to_string(count_levels(m.width, m.height, m.tile_size)) + ")");
   // Small tiles on a large world would mean tens of millions of tiles: refuse what no
   // reader could page or verify in bounded memory.
-  std::uint64_t tiles = 0;
-  for (std::uint32_t l = 0; l < m.levels; ++l) tiles += level_grid(m, l).tile_count();
+  const std::uint64_t tiles = total_tiles(m);
   if (tiles > kMaxTiles)
     return bad(std::to_string(tiles) + " tiles is more than " + std::to_string(kMaxTiles) + ": use larger tiles");
   if (static_cast<std::uint8_t>(m.predictor) > static_cast<std::uint8_t>(Predictor::kLorenzo)) return bad("unknown predictor");
@@ -107,6 +106,12 @@ LevelGrid level_grid(const WorldMeta& meta, std::uint32_t level) {
   g.tiles_x = tiles(g.width);
   g.tiles_y = tiles(g.height);
   return g;
+}
+
+std::uint64_t total_tiles(const WorldMeta& meta) {
+  std::uint64_t tiles = 0;
+  for (std::uint32_t l = 0; l < meta.levels; ++l) tiles += level_grid(meta, l).tile_count();
+  return tiles;
 }
 
 }  // namespace tdb

@@ -50,12 +50,6 @@ fs::path temp_world(const std::string& tag) {
   return fs::temp_directory_path() / ("furrow_fuzz_" + tag + "_" + std::to_string(getpid()) + ".furrow");
 }
 
-std::uint64_t total_tiles(const tdb::WorldMeta& m) {
-  std::uint64_t n = 0;
-  for (std::uint32_t l = 0; l < m.levels; ++l) n += tdb::level_grid(m, l).tile_count();
-  return n;
-}
-
 void exercise(const fs::path& path) {
   auto opened = tdb::TerrainDb::open(path);
   if (!opened) return;
@@ -80,7 +74,7 @@ void exercise(const fs::path& path) {
   (void)db.height_at(east_m, north_m);
   (void)db.height_at(-1.0, 0.0);
 
-  if (total_tiles(meta) > kMaxVerifyTiles) return;
+  if (tdb::total_tiles(meta) > kMaxVerifyTiles) return;
   tdb::VerifyOptions options;
   options.threads = 1;
   const auto report = tdb::verify_world(path, options);

@@ -12,6 +12,8 @@
 #include <unistd.h>
 
 #include <gtest/gtest.h>
+
+#include "test_support.h"
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -46,30 +48,7 @@ constexpr double kTextHeightTol = 5e-5;  // `furrow height` prints %.4f
 constexpr int kFirstSignalExit = 128;    // a shell reports death by signal N as 128 + N
 
 // ---- temp directories and files ---------------------------------------------------------------
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name = "furrow_cli_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" +
-                       std::to_string(::getpid()) + "_" + std::to_string(counter++);
-    std::replace(name.begin(), name.end(), '/', '_');
-    path_ = fs::temp_directory_path() / name;
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
+using furrow::test::TempDir;
 
 std::string read_file(const fs::path& p) {
   std::error_code ec;
@@ -124,6 +103,12 @@ RunResult run_shell(const std::string& command, const fs::path& dir) {
 }
 
 RunResult furrow_cmd(const std::string& args, const fs::path& dir) { return run_shell(shell_quote(FURROW_BINARY) + " " + args, dir); }
+
+// Commands that open a GL context: Mesa's llvmpipe leaks its JIT allocations at exit (their
+// stacks point into the unloaded driver), so LeakSanitizer is off for these commands only.
+RunResult furrow_gl_cmd(const std::string& args, const fs::path& dir) {
+  return run_shell("ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 " + shell_quote(FURROW_BINARY) + " " + args, dir);
+}
 
 json parse_json(const RunResult& r) {
   json j = json::parse(r.out, nullptr, /*allow_exceptions=*/false);
@@ -651,7 +636,7 @@ TEST_F(Cli, ImportJsonReportsTypeAndNodata) {
 TEST(CliDemo, SmallDemoRunsEndToEnd) {
   TempDir dir;
   const fs::path out = dir / "demo";
-  const RunResult r = furrow_cmd("demo --out " + shell_quote(out.string()) + " --size 257 --json", dir.path());
+  const RunResult r = furrow_gl_cmd("demo --out " + shell_quote(out.string()) + " --size 257 --json", dir.path());
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   ASSERT_TRUE(j.contains("verify")) << j.dump();
@@ -684,8 +669,9 @@ TEST_F(Cli, FlyNoRenderJsonHasThePagerFigures) {
 
 TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
   const fs::path out = dir_ / "fly";
-  const RunResult r = furrow("fly " + shell_quote(good_.string()) + " --frames 8 --size 160x90 --n 63 --write-frames 2 --out " +
-                             shell_quote(out.string()) + " --json");
+  const RunResult r = furrow_gl_cmd("fly " + shell_quote(good_.string()) + " --frames 8 --size 160x90 --n 63 --write-frames 2 --out " +
+                                        shell_quote(out.string()) + " --json",
+                                    dir_.path());
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   EXPECT_TRUE(j["rendered"].get<bool>());

@@ -2,6 +2,8 @@
 // concurrent readers, crash safety under SIGKILL, and golden files of format version 1.
 
 #include <gtest/gtest.h>
+
+#include "test_support.h"
 #include <signal.h>
 #include <sqlite3.h>
 #include <sys/wait.h>
@@ -26,21 +28,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            ("furrow_db_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() { std::error_code ec; fs::remove_all(path_, ec); }
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
+using furrow::test::TempDir;
 
 WorldMeta small_meta(std::uint32_t w = 600, std::uint32_t h = 400) {
   WorldMeta m;

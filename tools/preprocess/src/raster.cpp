@@ -246,8 +246,7 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   if (!created) return std::move(created).error();
   tdb::TerrainDb& db = *created;
   const tdb::LevelGrid g0 = db.grid(0);
-  std::uint64_t total = 0;
-  for (std::uint32_t l = 0; l < meta.levels; ++l) total += db.grid(l).tile_count();
+  const std::uint64_t total = tdb::total_tiles(meta);
 
   const unsigned threads = options.threads == 0 ? tdb::default_threads() : options.threads;
   std::vector<Dataset> handles(threads);  // GDAL datasets are used by one thread at a time

@@ -238,8 +238,7 @@ Result<SynthReport> synth_world(const std::filesystem::path& out, const SynthPar
 
   const SynthField field(params);
   const tdb::LevelGrid g0 = db.grid(0);
-  std::uint64_t total = 0;
-  for (std::uint32_t l = 0; l < meta.levels; ++l) total += db.grid(l).tile_count();
+  const std::uint64_t total = tdb::total_tiles(meta);
 
   tdb::PipelineOptions popts;
   popts.threads = options.threads;

@@ -66,4 +66,7 @@ struct LevelGrid {
 
 LevelGrid level_grid(const WorldMeta& meta, std::uint32_t level);
 
+// Tiles of all levels together (what a complete world stores per layer).
+std::uint64_t total_tiles(const WorldMeta& meta);
+
 }  // namespace furrow::tdb
