@@ -651,7 +651,7 @@ TEST(CliDemo, SmallDemoRunsEndToEnd) {
 
 // The pager's figures, with streaming and clipmap updates but no drawing.
 TEST_F(Cli, FlyNoRenderJsonHasThePagerFigures) {
-  const RunResult r = furrow("fly " + shell_quote(good_.string()) + " --no-render --frames 40 --cache-mb 2 --path straight --json");
+  const RunResult r = furrow("fly " + shell_quote(good_.string()) + " --no-render --pacing --frames 40 --cache-mb 2 --path straight --json");
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   for (const char* k : {"frames", "budget_bytes", "peak_resident_bytes", "peak_rss_bytes", "ancestor_fallback_frames",
