@@ -98,8 +98,9 @@ inline void lorenzo_row(std::uint32_t* row, const std::uint32_t* prev, std::size
 
 // Returns the min and max sample.
 template <int B>
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-// AVX2 where the CPU has it (chosen at load time), the x86-64 baseline elsewhere.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
+// AVX2 where the CPU has it (chosen at load time by an ifunc), the x86-64 baseline elsewhere.
+// Not under ThreadSanitizer: its instrumented ifunc resolver runs before the runtime is up.
 __attribute__((target_clones("avx2", "default")))
 #endif
 std::pair<std::int32_t, std::int32_t> reconstruct(const std::uint8_t* planes, const HeightTileHeader& hdr, std::uint32_t* o) {
