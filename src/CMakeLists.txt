@@ -1,2 +1,3 @@
 # The world model: each part is its own module and target.
 add_subdirectory(render)
+add_subdirectory(terramechanics)

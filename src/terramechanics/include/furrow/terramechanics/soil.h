@@ -1,0 +1,41 @@
+#pragma once
+// Soils as named Bekker-Wong parameter sets (J. Y. Wong, Theory of Ground Vehicles, table of
+// pressure-sinkage parameters; MODEL.md section 1.6), with the seed's four soils (grass, mud,
+// sand, snow) as defaults a user can change. SI units throughout: the table's k values are in
+// kN/m^(n+1) and kN/m^(n+2) and are stored here times 1000.
+
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+
+namespace furrow::terra {
+
+struct SoilParams {
+  std::string name;
+  double n = 1.0;                    // sinkage exponent [-]
+  double k_c_n = 0;                  // cohesive modulus k_c [N/m^(n+1)]
+  double k_phi_n = 0;                // frictional modulus k_phi [N/m^(n+2)]
+  double cohesion_pa = 0;            // c [Pa]
+  double friction_angle_rad = 0;     // phi [rad]
+  double shear_modulus_m = 0.025;    // Janosi-Hanamoto K [m]
+  double k_elastic_pa_per_m = 5e7;   // unloading/reloading stiffness [Pa/m] (at least k_phi)
+  double nu = 3;                     // Froehlich concentration factor [-]
+  double compaction = 0.5;           // fraction of rut volume compacted rather than displaced [0, 1]
+  double multipass_alpha = 0.2;      // z_k = z_1 k^alpha over k identical passes [-]
+  double dust = 0;                   // dust emission factor [-] (0 for grass and mud)
+  double dust_speed_mps = 0;         // speed above which a wheel raises dust [m/s]
+  double krotkov_k = 0;              // seed depth model: x = (f / k)^(1/krotkov_n), k [N/m^krotkov_n]
+  double krotkov_n = 1;              // [-] (1 is Hooke's law)
+};
+
+// Every row of Wong's table (MODEL.md 1.6), by name ("dry sand", "snow (US)", ...).
+std::span<const SoilParams> wong_soils();
+std::optional<SoilParams> wong_soil(std::string_view name);
+
+// The seed's soils: "grass" (sandy loam, 15 % moisture, nu 1), "mud" (clayey soil, 55 %,
+// nu 3), "sand" (dry sand, nu 6), "snow" (snow (US), nu 3, compacts almost fully).
+std::span<const SoilParams> seed_soils();
+std::optional<SoilParams> seed_soil(std::string_view name);
+
+}  // namespace furrow::terra
