@@ -1,3 +1,4 @@
 # The world model: each part is its own module and target.
 add_subdirectory(render)
 add_subdirectory(terramechanics)
+add_subdirectory(tracks)

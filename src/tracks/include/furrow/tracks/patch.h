@@ -1,0 +1,76 @@
+#pragma once
+// Track patches (seed 3.4, MODEL.md 2.1): a chain of quads laid along a wheel's path, each
+// holding a fine triangle mesh of the rut, its rims and the tread. Across the track the mesh
+// follows a cross-section profile whose ends meet the undisturbed surface at zero height (the
+// rims taper to nothing), so the patch border lies on the surface and stitching leaves no step.
+// Displacements are relative to the undisturbed surface: negative is down (the rut), positive
+// up (the rims).
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "furrow/terramechanics/sinkage.h"
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::tracks {
+
+struct Point2 {
+  double x = 0, y = 0;  // [m], local frame (x east, y north)
+};
+
+// A patch quad: corners counter-clockwise seen from above, in the order back-left, back-right,
+// front-right, front-left relative to the wheel's travel. Convex.
+struct PatchQuad {
+  std::array<Point2, 4> corners;
+};
+
+// The cross-section across the track: offsets from the left edge (0) to the right edge
+// (total width), and the displacement at each [m]. The first and last displacements are 0.
+struct CrossSection {
+  std::vector<double> offset_m;
+  std::vector<double> displacement_m;
+  double width_m() const { return offset_m.empty() ? 0 : offset_m.back(); }
+};
+
+// From terramechanics: a rut of the given depth [m] under a tire of width b, shaped by the
+// Froehlich profile of the contact, with a rim on each side from `rim` (width and height).
+// `samples_across_rut` samples span the tire, and as many each rim.
+CrossSection make_cross_section(const terra::SoilParams& soil, const terra::Contact& contact, double width_m,
+                                double depth_m, const terra::RimResult& rim, std::uint32_t samples_across_rut = 16);
+
+// A tread pattern: a repeating height map [m] (negative is a groove) across the tire and along
+// the travel, with its period along the travel [m]. Empty: a smooth rut.
+struct Tread {
+  std::uint32_t across = 0, along = 0;  // samples
+  std::vector<double> depth_m;          // across x along, row-major by along
+  double period_m = 0.3;
+  // A chevron-lug pattern of a given groove depth [m] (an off-road tire's), `lugs` per period.
+  static Tread chevron(double groove_m, std::uint32_t lugs = 6);
+};
+
+struct PatchMesh {
+  std::vector<Point2> xy;               // vertex positions
+  std::vector<double> displacement_m;   // below (<0) or above (>0) the undisturbed surface
+  std::vector<std::uint32_t> triangles; // counter-clockwise seen from above
+  std::vector<std::uint32_t> border;    // the border vertices, counter-clockwise, all at displacement 0
+};
+
+struct PatchOptions {
+  std::uint32_t samples_along = 8;   // rows of vertices along the travel (at least 2)
+  double distance_along_m = 0;       // where the patch starts on the path, for the tread's phase
+  bool taper_back = true;            // the rut ramps in from zero at the back edge
+  bool taper_front = true;           // and out at the front: a patch on its own meets the surface all round
+};
+
+// The fine mesh of one quad. Fails on a quad that is not convex and counter-clockwise, or a
+// section that does not start and end at zero.
+Result<PatchMesh> build_patch(const PatchQuad& quad, const CrossSection& section, const Tread& tread,
+                              const PatchOptions& options = {});
+
+// Signed area of the quad [m^2] (positive when counter-clockwise) and whether it is convex.
+double signed_area(const PatchQuad& quad);
+bool is_convex_ccw(const PatchQuad& quad);
+
+}  // namespace furrow::tracks
