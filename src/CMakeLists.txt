@@ -2,3 +2,4 @@
 add_subdirectory(render)
 add_subdirectory(terramechanics)
 add_subdirectory(tracks)
+add_subdirectory(vehicles)

@@ -6,10 +6,11 @@ add_executable(furrow_tests
   test_pager.cpp
   test_clipmap.cpp
   test_terramechanics.cpp
-  test_patch.cpp)
+  test_patch.cpp
+  test_vehicles.cpp)
 find_package(GDAL CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
-target_link_libraries(furrow_tests PRIVATE furrow::terrain_db furrow::streaming furrow::lod furrow::terramechanics furrow::tracks furrow::preprocess GTest::gtest_main
+target_link_libraries(furrow_tests PRIVATE furrow::terrain_db furrow::streaming furrow::lod furrow::terramechanics furrow::tracks furrow::vehicles furrow::preprocess GTest::gtest_main
   SQLite::SQLite3 ZLIB::ZLIB GDAL::GDAL nlohmann_json::nlohmann_json)
 target_compile_definitions(furrow_tests PRIVATE
   FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"

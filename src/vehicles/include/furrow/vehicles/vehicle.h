@@ -1,0 +1,107 @@
+#pragma once
+// Vehicles and routes: a vehicle spec (mass, wheels), presets, routes (polyline, loop, random
+// walk that stays on land, from a file), and a fixed-step simulation in which wheel contacts
+// sample the surface (through the pager), the body settles on its wheels' contacts and sinkage,
+// and pitches and rolls with the ground. The wheels' loads, sinkage and speeds are what laying
+// tracks needs (issue 6).
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "furrow/streaming/pager.h"
+#include "furrow/terramechanics/sinkage.h"
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::veh {
+
+struct WheelSpec {
+  double x_m = 0, y_m = 0;  // position in the body frame: x forward, y left [m]
+  double radius_m = 0.35;
+  double width_m = 0.2;
+};
+
+struct VehicleSpec {
+  std::string name;
+  double mass_kg = 1500;
+  double cg_height_m = 0.5;  // above the wheel centres [m]
+  std::vector<WheelSpec> wheels;
+};
+
+// Presets: "car", "truck", "rover" (six wheels, rocker-bogie spacing). Unknown name: an error.
+Result<VehicleSpec> preset(const std::string& name);
+
+struct Point {
+  double x = 0, y = 0;  // local metres
+};
+
+// A route the vehicle follows at its speed: the point and heading at distance s along it.
+class Route {
+ public:
+  static Result<Route> polyline(std::vector<Point> points, bool loop = false);
+  // A random walk of `length_m` from `start`, turning smoothly, that keeps to land (where
+  // is_land says so) and inside the world's extent. Deterministic for a seed.
+  static Result<Route> random_walk(Point start, double length_m, std::uint64_t seed, double extent_x_m, double extent_y_m,
+                                   const std::function<bool(double, double)>& is_land);
+  // A text file of "x y" lines [m] (# comments); "loop" on a line of its own closes it.
+  static Result<Route> from_file(const std::filesystem::path& path);
+
+  double length_m() const { return cumulative_.empty() ? 0 : cumulative_.back(); }
+  bool loop() const { return loop_; }
+  // Position and unit heading at distance s (wraps on a loop, clamps otherwise).
+  void at(double s_m, Point& position, Point& heading) const;
+
+ private:
+  std::vector<Point> points_;
+  std::vector<double> cumulative_;
+  bool loop_ = false;
+};
+
+struct WheelState {
+  Point position;            // contact point [m]
+  double ground_m = 0;       // surface height under the wheel [m]
+  double load_n = 0;         // vertical load [N]
+  double sinkage_m = 0;      // from terramechanics
+  double speed_mps = 0;
+};
+
+struct VehicleState {
+  double distance_m = 0;     // along the route
+  Point position;            // body centre
+  double z_m = 0;            // body centre height [m]
+  double yaw_rad = 0;    // heading, counter-clockwise from east
+  double pitch_rad = 0;  // front up is positive
+  double roll_rad = 0;   // left side up is positive
+  std::vector<WheelState> wheels;
+  double time_s = 0;
+};
+
+// Surface height and soil under a point; the pager answers heights (ancestors where the fine
+// tile is not resident yet), the soil comes from the world's default or a rule.
+struct Ground {
+  stream::Pager* pager = nullptr;
+  terra::SoilParams soil;
+};
+
+// Fixed-step simulation: step() advances exactly dt_s of simulated time, so results do not
+// depend on how often the caller steps.
+class Vehicle {
+ public:
+  Vehicle(VehicleSpec spec, Route route, double speed_mps);
+  const VehicleSpec& spec() const { return spec_; }
+  const VehicleState& state() const { return state_; }
+  bool finished() const { return !route_.loop() && state_.distance_m >= route_.length_m(); }
+  Status step(double dt_s, const Ground& ground);
+  // What the pager needs for this vehicle now.
+  stream::VehicleRequest request() const;
+
+ private:
+  VehicleSpec spec_;
+  Route route_;
+  double speed_mps_;
+  VehicleState state_;
+};
+
+}  // namespace furrow::veh

@@ -1,0 +1,219 @@
+#include "furrow/vehicles/vehicle.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <numbers>
+#include <random>
+#include <sstream>
+
+namespace furrow::veh {
+namespace {
+
+constexpr double kG = 9.81;  // [m/s^2]
+
+bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+
+}  // namespace
+
+Result<VehicleSpec> preset(const std::string& name) {
+  VehicleSpec v;
+  v.name = name;
+  auto axle = [&](double x, double half_track, double r, double w) {
+    v.wheels.push_back({x, half_track, r, w});
+    v.wheels.push_back({x, -half_track, r, w});
+  };
+  if (name == "car") {
+    v.mass_kg = 1500;
+    v.cg_height_m = 0.25;
+    axle(1.35, 0.78, 0.33, 0.21);
+    axle(-1.35, 0.78, 0.33, 0.21);
+  } else if (name == "truck") {
+    v.mass_kg = 12000;
+    v.cg_height_m = 0.8;
+    axle(2.5, 1.0, 0.5, 0.35);
+    axle(-1.5, 1.0, 0.5, 0.35);
+    axle(-2.8, 1.0, 0.5, 0.35);
+  } else if (name == "rover") {  // six wheels, rocker-bogie spacing
+    v.mass_kg = 900;
+    v.cg_height_m = 0.3;
+    axle(0.9, 0.8, 0.25, 0.2);
+    axle(0.0, 0.8, 0.25, 0.2);
+    axle(-0.9, 0.8, 0.25, 0.2);
+  } else {
+    return make_error(ErrorCode::kInvalidArgument, "unknown vehicle '" + name + "' (car, truck, rover)");
+  }
+  return v;
+}
+
+Result<Route> Route::polyline(std::vector<Point> points, bool loop) {
+  if (points.size() < 2) return make_error(ErrorCode::kInvalidArgument, "a route needs at least two points");
+  for (const Point& p : points)
+    if (!finite(p)) return make_error(ErrorCode::kInvalidArgument, "route points must be finite");
+  Route r;
+  r.points_ = std::move(points);
+  r.loop_ = loop;
+  if (loop) r.points_.push_back(r.points_.front());
+  r.cumulative_.push_back(0);
+  for (std::size_t k = 1; k < r.points_.size(); ++k)
+    r.cumulative_.push_back(r.cumulative_.back() + std::hypot(r.points_[k].x - r.points_[k - 1].x, r.points_[k].y - r.points_[k - 1].y));
+  if (!(r.length_m() > 0)) return make_error(ErrorCode::kInvalidArgument, "a route must have a length");
+  return r;
+}
+
+Result<Route> Route::random_walk(Point start, double length_m, std::uint64_t seed, double ex, double ey,
+                                 const std::function<bool(double, double)>& is_land) {
+  if (!(length_m > 0) || !std::isfinite(length_m)) return make_error(ErrorCode::kInvalidArgument, "random walk length must be positive");
+  constexpr double kStep_m = 5.0, kMargin_m = 10.0;
+  auto ok = [&](Point p) { return p.x >= kMargin_m && p.y >= kMargin_m && p.x <= ex - kMargin_m && p.y <= ey - kMargin_m && is_land(p.x, p.y); };
+  if (!ok(start)) return make_error(ErrorCode::kInvalidArgument, "random walk must start on land inside the world");
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> turn(0.0, 0.12);
+  std::vector<Point> pts{start};
+  double heading = std::uniform_real_distribution<double>(0, 2 * std::numbers::pi)(rng);
+  for (double walked = 0; walked < length_m; walked += kStep_m) {
+    const Point p = pts.back();
+    bool moved = false;
+    const double wish = heading + turn(rng);
+    // Prefer the wished direction; if it leaves land, try turning further each way.
+    for (int attempt = 0; attempt < 24 && !moved; ++attempt) {
+      const double side = attempt % 2 ? 1.0 : -1.0;
+      const double h = wish + side * ((attempt + 1) / 2) * (std::numbers::pi / 12);
+      const Point q{p.x + kStep_m * std::cos(h), p.y + kStep_m * std::sin(h)};
+      if (ok(q)) {
+        pts.push_back(q);
+        heading = h;
+        moved = true;
+      }
+    }
+    if (!moved) return make_error(ErrorCode::kInvalidArgument, "random walk is trapped: no land around the point");
+  }
+  return polyline(std::move(pts), false);
+}
+
+Result<Route> Route::from_file(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) return make_error(ErrorCode::kNotFound, path.string() + ": cannot read the route");
+  std::vector<Point> pts;
+  bool loop = false;
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    std::istringstream ss(line);
+    std::string first;
+    if (!(ss >> first)) continue;
+    if (first == "loop") {
+      loop = true;
+      continue;
+    }
+    Point p;
+    std::istringstream xs(first);
+    if (!(xs >> p.x) || !(ss >> p.y))
+      return make_error(ErrorCode::kInvalidArgument, path.string() + ":" + std::to_string(n) + ": expected 'x y' in metres");
+    pts.push_back(p);
+  }
+  return polyline(std::move(pts), loop);
+}
+
+void Route::at(double s, Point& position, Point& heading) const {
+  const double L = length_m();
+  s = loop_ ? std::fmod(std::fmod(s, L) + L, L) : std::clamp(s, 0.0, L);
+  auto it = std::upper_bound(cumulative_.begin(), cumulative_.end(), s);
+  std::size_t k = std::clamp<std::size_t>(static_cast<std::size_t>(it - cumulative_.begin()), 1, points_.size() - 1);
+  while (k + 1 < points_.size() && cumulative_[k] - cumulative_[k - 1] <= 0) ++k;  // skip repeated points
+  const Point a = points_[k - 1], b = points_[k];
+  const double seg = std::max(cumulative_[k] - cumulative_[k - 1], 1e-12);
+  const double t = std::clamp((s - cumulative_[k - 1]) / seg, 0.0, 1.0);
+  position = {a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)};
+  heading = {(b.x - a.x) / seg, (b.y - a.y) / seg};
+}
+
+Vehicle::Vehicle(VehicleSpec spec, Route route, double speed_mps)
+    : spec_(std::move(spec)), route_(std::move(route)), speed_mps_(speed_mps) {
+  state_.wheels.resize(spec_.wheels.size());
+}
+
+Status Vehicle::step(double dt_s, const Ground& ground) {
+  if (!ground.pager) return make_error(ErrorCode::kInvalidArgument, "vehicle step needs a pager");
+  if (!(dt_s > 0)) return make_error(ErrorCode::kInvalidArgument, "time step must be positive");
+  VehicleState& st = state_;
+  st.time_s += dt_s;
+  st.distance_m += speed_mps_ * dt_s;
+  if (!route_.loop()) st.distance_m = std::min(st.distance_m, route_.length_m());
+  Point heading;
+  route_.at(st.distance_m, st.position, heading);
+  st.yaw_rad = std::atan2(heading.y, heading.x);
+  const double c = std::cos(st.yaw_rad), s = std::sin(st.yaw_rad);
+  const std::size_t n = spec_.wheels.size();
+  double mean_x = 0, mean_y = 0;
+  for (const auto& w : spec_.wheels) {
+    mean_x += w.x_m / static_cast<double>(n);
+    mean_y += w.y_m / static_cast<double>(n);
+  }
+  double sxx = 0, syy = 0;
+  for (const auto& w : spec_.wheels) {
+    sxx += (w.x_m - mean_x) * (w.x_m - mean_x);
+    syy += (w.y_m - mean_y) * (w.y_m - mean_y);
+  }
+  // Ground under each wheel.
+  for (std::size_t k = 0; k < n; ++k) {
+    const WheelSpec& w = spec_.wheels[k];
+    WheelState& ws = st.wheels[k];
+    ws.position = {st.position.x + c * w.x_m - s * w.y_m, st.position.y + s * w.x_m + c * w.y_m};
+    auto h = ground.pager->height_at(ws.position.x, ws.position.y, 0);
+    if (!h) return std::move(h).error();
+    ws.ground_m = h->height_m;
+    ws.speed_mps = speed_mps_;
+  }
+  // Loads from force and moment balance on the slope (least-norm over the wheels), sinkage from
+  // terramechanics, and the body's plane through the wheel centres; twice, since the loads
+  // depend on the attitude.
+  for (int iteration = 0; iteration < 2; ++iteration) {
+    const double weight = spec_.mass_kg * kG * std::cos(st.pitch_rad) * std::cos(st.roll_rad);
+    const double a = sxx > 0 ? -spec_.mass_kg * kG * spec_.cg_height_m * std::sin(st.pitch_rad) / sxx : 0;
+    const double b = syy > 0 ? -spec_.mass_kg * kG * spec_.cg_height_m * std::sin(st.roll_rad) / syy : 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const WheelSpec& w = spec_.wheels[k];
+      WheelState& ws = st.wheels[k];
+      // Uphill wheels carry less: nose up (pitch > 0) moves load to the rear, and the left side
+      // up (roll > 0, right-handed about the forward axis) moves it to the right.
+      ws.load_n = std::max(0.0, weight / static_cast<double>(n) + a * (w.x_m - mean_x) + b * (w.y_m - mean_y));
+      ws.sinkage_m = 0;
+      if (ws.load_n > 0) {
+        auto contact = terra::rigid_wheel_contact(ground.soil, {ws.load_n, w.width_m, w.radius_m, speed_mps_});
+        if (!contact) return std::move(contact).error();
+        ws.sinkage_m = contact->sinkage_m;
+      }
+    }
+    // Least-squares plane z = z0 + gx x + gy y through the wheel centres (body frame).
+    double sz = 0, sxz = 0, syz = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const WheelSpec& w = spec_.wheels[k];
+      const double zc = st.wheels[k].ground_m - st.wheels[k].sinkage_m + w.radius_m;
+      sz += zc;
+      sxz += (w.x_m - mean_x) * zc;
+      syz += (w.y_m - mean_y) * zc;
+    }
+    const double z0 = sz / static_cast<double>(n);
+    const double gx = sxx > 0 ? sxz / sxx : 0, gy = syy > 0 ? syz / syy : 0;
+    st.pitch_rad = std::atan(gx);  // front up is positive
+    st.roll_rad = std::atan(gy);   // left side up is positive (right-handed about x forward)
+    st.z_m = z0 - gx * mean_x - gy * mean_y + spec_.cg_height_m;
+  }
+  return Status::Ok();
+}
+
+stream::VehicleRequest Vehicle::request() const {
+  stream::VehicleRequest r;
+  r.x_m = state_.position.x;
+  r.y_m = state_.position.y;
+  r.vx_mps = speed_mps_ * std::cos(state_.yaw_rad);
+  r.vy_mps = speed_mps_ * std::sin(state_.yaw_rad);
+  double reach = 0;
+  for (const auto& w : spec_.wheels) reach = std::max(reach, std::hypot(w.x_m, w.y_m) + w.radius_m);
+  r.footprint_radius_m = reach;
+  return r;
+}
+
+}  // namespace furrow::veh
