@@ -22,6 +22,7 @@ endif()
 
 include(GNUInstallDirs)
 include(cmake/FurrowWarnings.cmake)
+include(cmake/FurrowModule.cmake)
 
 find_package(SQLite3 REQUIRED)
 find_package(zstd CONFIG REQUIRED)

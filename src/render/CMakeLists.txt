@@ -17,13 +17,7 @@ add_custom_command(OUTPUT ${baked}
   DEPENDS ${shader_files} ${PROJECT_SOURCE_DIR}/cmake/BakeShaders.cmake
   COMMENT "Baking shaders")
 
-add_library(furrow_render src/context.cpp src/image.cpp src/terrain_renderer.cpp ${baked})
-add_library(furrow::render ALIAS furrow_render)
-set_target_properties(furrow_render PROPERTIES EXPORT_NAME render)
-target_include_directories(furrow_render PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(furrow_render PUBLIC furrow::lod PRIVATE OpenGL::EGL OpenGL::OpenGL PNG::PNG Eigen3::Eigen)
-furrow_target_warnings(furrow_render)
-install(TARGETS furrow_render EXPORT furrowTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY include/furrow DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+furrow_module(render
+  SOURCES src/context.cpp src/image.cpp src/terrain_renderer.cpp ${baked}
+  PUBLIC furrow::lod
+  PRIVATE OpenGL::EGL OpenGL::OpenGL PNG::PNG Eigen3::Eigen)
