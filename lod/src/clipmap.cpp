@@ -276,25 +276,19 @@ LevelMesh build_level_mesh(std::uint32_t n, const std::optional<IRect>& hole) {
         const IRect& h = *hole;
         const bool in_x = i >= h.x0 && i + 1 <= h.x1, in_y = j >= h.y0 && j + 1 <= h.y1;
         if (in_x && in_y) continue;  // the finer level covers this cell
-        // A cell edge on the hole's border gets its midpoint: the finer level has a vertex there.
-        if (in_x && j == h.y1) {  // south edge
-          const std::uint32_t mid = add_vertex(2 * i + 1, 2 * j);
-          tri(mid, se, ne); tri(mid, ne, nw); tri(mid, nw, sw);
-          continue;
-        }
-        if (in_x && j + 1 == h.y0) {  // north edge
-          const std::uint32_t mid = add_vertex(2 * i + 1, 2 * j + 2);
-          tri(mid, nw, sw); tri(mid, sw, se); tri(mid, se, ne);
-          continue;
-        }
-        if (in_y && i == h.x1) {  // west edge
-          const std::uint32_t mid = add_vertex(2 * i, 2 * j + 1);
-          tri(mid, sw, se); tri(mid, se, ne); tri(mid, ne, nw);
-          continue;
-        }
-        if (in_y && i + 1 == h.x0) {  // east edge
-          const std::uint32_t mid = add_vertex(2 * i + 2, 2 * j + 1);
-          tri(mid, ne, nw); tri(mid, nw, sw); tri(mid, sw, se);
+        // A cell edge on the hole's border gets its midpoint (the finer level has a vertex
+        // there), and the cell becomes a fan from it over the other corners. Edges are
+        // numbered from corner e to corner e+1 of (sw, se, ne, nw): south, east, north, west.
+        int edge = -1;
+        std::int64_t mx = 0, my = 0;
+        if (in_x && j == h.y1) edge = 0, mx = 2 * i + 1, my = 2 * j;
+        else if (in_y && i + 1 == h.x0) edge = 1, mx = 2 * i + 2, my = 2 * j + 1;
+        else if (in_x && j + 1 == h.y0) edge = 2, mx = 2 * i + 1, my = 2 * j + 2;
+        else if (in_y && i == h.x1) edge = 3, mx = 2 * i, my = 2 * j + 1;
+        if (edge >= 0) {
+          const std::uint32_t corner[4] = {sw, se, ne, nw};
+          const std::uint32_t mid = add_vertex(mx, my);
+          for (int k = 1; k <= 3; ++k) tri(mid, corner[(edge + k) % 4], corner[(edge + k + 1) % 4]);
           continue;
         }
       }
