@@ -13,6 +13,7 @@ uniform sampler2D u_parent;
 uniform vec2 u_level_spacing;  // [m]
 uniform int u_n;
 uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in)
+uniform vec2 u_cam_mod;        // the camera's position modulo 4096 m, for the surface detail
 in vec3 v_normal_in;
 
 uniform float u_sea_level;
@@ -35,6 +36,21 @@ vec3 land_colour(float t, float slope) {
   c = mix(c, vec3(0.95), smoothstep(0.82, 0.92, t) * (1.0 - smoothstep(0.6, 0.9, slope)));
   return c;
 }
+
+// Value noise for surface detail: colour variation at several scales, so that grass, scree and
+// sand do not look painted on. Positions are camera-relative plus the camera modulo 4096 m, so
+// the noise keeps its precision anywhere in a large world.
+float hash(vec2 p) {  // Hoskins' hash without sine: cheap on a CPU rasteriser
+  vec3 q = fract(vec3(p.xyx) * 0.1031);
+  q += dot(q, q.yzx + 33.33);
+  return fract((q.x + q.y) * q.z);
+}
+float vnoise(vec2 p) {
+  vec2 i = floor(p), f = fract(p);
+  vec2 u = f * f * (3.0 - 2.0 * f);
+  return mix(mix(hash(i), hash(i + vec2(1, 0)), u.x), mix(hash(i + vec2(0, 1)), hash(i + vec2(1, 1)), u.x), u.y);
+}
+float detail(vec2 p) { return 0.6 * vnoise(p / 7.0) + 0.4 * vnoise(p / 37.0); }
 
 vec3 normal_from(sampler2D t, vec2 uv, vec2 spacing) {
   float e = 1.0 / float(u_n);
@@ -64,7 +80,18 @@ void main() {
     n = vec3(0.0, 0.0, 1.0);
   } else {
     float t = clamp((v_height - u_sea_level) / max(u_max_height - u_sea_level, 1.0), 0.0, 1.0);
-    c = v_height - u_sea_level < 1.5 ? vec3(0.80, 0.74, 0.55) : land_colour(t, slope * 2.5);
+    // Surface detail, fading with distance where it would only shimmer: brightness at 7 and
+    // 37 m, and drier patches of a few hundred metres on the vegetated ground.
+    vec2 wp = v_rel.xy + u_cam_mod;
+    float fade = 1.0 - smoothstep(2000.0, 12000.0, dist);
+    if (v_height - u_sea_level < 1.5) {
+      c = vec3(0.80, 0.74, 0.55);
+    } else {
+      c = land_colour(t, slope * 2.5);
+      float patches = smoothstep(0.55, 0.8, vnoise(wp / 420.0)) * max(1.0 - slope * 2.0, 0.0);
+      c = mix(c, c * vec3(1.7, 1.1, 1.4), fade * 0.5 * patches * (1.0 - t));
+    }
+    c *= mix(1.0, 0.78 + 0.44 * detail(wp), fade);
   }
   float light = 0.22 + 0.95 * max(dot(n, u_sun), 0.0);
   c *= light;

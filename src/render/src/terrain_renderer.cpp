@@ -131,6 +131,8 @@ struct TerrainRenderer::Impl {
     glProgramUniform1i(p, glGetUniformLocation(p, "u_tw"), static_cast<GLint>(c.transition_width()));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_level_index"), static_cast<GLint>(l));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_has_parent"), parent ? 1 : 0);
+    glProgramUniform2f(p, glGetUniformLocation(p, "u_cam_mod"), static_cast<float>(std::fmod(cam.x_m, 4096.0)),
+                       static_cast<float>(std::fmod(cam.y_m, 4096.0)));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_mesh"), 0);
     const double f = std::ldexp(1.0, static_cast<int>(l));
     glProgramUniform2f(p, glGetUniformLocation(p, "u_level_spacing"), static_cast<float>(m.spacing_x_m * f),
@@ -365,6 +367,8 @@ FrameStats TerrainRenderer::render_mesh(const std::vector<float>& positions, con
   glProgramUniform1f(p, glGetUniformLocation(p, "u_cam_z"), static_cast<float>(cam.z_m));
   impl_->set_shading_uniforms(p, impl_->meta);
   glProgramUniform1i(p, glGetUniformLocation(p, "u_mesh"), 1);
+  glProgramUniform2f(p, glGetUniformLocation(p, "u_cam_mod"), static_cast<float>(std::fmod(cam.x_m, 4096.0)),
+                     static_cast<float>(std::fmod(cam.y_m, 4096.0)));
   glProgramUniform1f(p, glGetUniformLocation(p, "u_sea_level_rel"), static_cast<float>(impl_->meta.sea_level_m - cam.z_m));
   glBindVertexArray(b.vao.get());
   glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(indices.size()), GL_UNSIGNED_INT, nullptr);
