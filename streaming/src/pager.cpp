@@ -55,7 +55,10 @@ struct Pager::Impl {
     std::uint64_t bytes = 0;
     std::uint64_t last_use = 0;               // frame counter
     int pins = 0;
-    std::uint64_t edit_generation = 0;        // bumped by edit(); a finished write of an older one leaves it dirty
+    std::uint64_t edit_generation = 0;        // bumped by edit()
+    std::uint64_t queued_generation = 0;      // the newest generation handed to the writer
+    std::uint64_t written_generation = 0;     // the newest generation on disk
+    int writes_in_flight = 0;
     Clock::time_point requested{};
     std::uint64_t requested_frame = 0;       // the frame that first queued it
     bool wanted = false;
@@ -72,7 +75,7 @@ struct Pager::Impl {
   std::condition_variable work_cv, done_cv;
   struct Request { TileId id; double priority; };
   std::vector<Request> queue;  // sorted ascending by priority: workers take the back
-  struct Loaded { TileId id; Result<tdb::HeightTile> tile; std::uint64_t blob_bytes; double busy_s; };
+  struct Loaded { TileId id; Result<tdb::HeightTile> tile; std::uint64_t blob_bytes; double busy_s; bool transient; };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
   bool stopping = false;
@@ -150,9 +153,11 @@ struct Pager::Impl {
         ++loading;
       }
       const auto t0 = Clock::now();
-      Loaded out{req.id, make_error(ErrorCode::kIo, ""), 0, 0};
+      Loaded out{req.id, make_error(ErrorCode::kIo, ""), 0, 0, false};
+      if (!db) db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);  // retry a failed open
       if (!db) {
         out.tile = db.error();
+        out.transient = true;  // the connection failed, not the tile: ask again later
       } else if (auto s = db->read_blob_into(tdb::Layer::kHeight, req.id, blob); !s) {
         out.tile = std::move(s).error();
       } else {
@@ -189,12 +194,23 @@ struct Pager::Impl {
       }
       std::vector<tdb::TileWrite> writes;
       if (db) {
+        // A tile that cannot be encoded is reported and left dirty; the rest are written.
+        std::vector<WriteJob> encoded;
         for (auto& j : jobs) {
           auto tw = tdb::make_height_write(meta, j.id, j.tile.q, j.tile.width, j.tile.height);
-          if (!tw) { result.status = std::move(tw).error(); break; }
+          if (!tw) {
+            Written failed;
+            failed.status = std::move(tw).error();
+            failed.tiles.emplace_back(j.id, j.generation);
+            std::lock_guard lock(mu);
+            written.push_back(std::move(failed));
+            continue;
+          }
           writes.push_back(std::move(*tw));
+          encoded.push_back(std::move(j));
         }
-        if (result.status) result.status = db->write_tiles(writes);
+        jobs.swap(encoded);
+        result.status = db->write_tiles(writes);
       }
       for (auto& j : jobs) result.tiles.emplace_back(j.id, j.generation);
       {
@@ -330,6 +346,10 @@ struct Pager::Impl {
       if (l.tile) recycle(std::move(l.tile->q));
       return;
     }
+    if (!l.tile && l.transient) {
+      e.state = TileState::kUnloaded;
+      return;
+    }
     if (!l.tile) {
       e.state = TileState::kFailed;
       ++stats.tiles_failed;
@@ -362,11 +382,17 @@ struct Pager::Impl {
       stats.failures.push_back("write-back: " + w.status.error().message);
     for (const auto& [id, generation] : w.tiles) {
       Entry& e = entries[id];
-      if (e.state != TileState::kWriting) continue;
-      const bool clean = w.status && generation == e.edit_generation;
-      e.state = clean ? TileState::kResident : TileState::kDirty;
+      --e.writes_in_flight;
+      if (w.status && generation > e.written_generation) {
+        e.written_generation = generation;
+        ++stats.tiles_written;
+      }
+      // Clean once the newest edit is on disk; writing while a write of it is in flight;
+      // dirty otherwise (an edit came after, or the write failed).
+      if (e.written_generation == e.edit_generation) e.state = TileState::kResident;
+      else if (e.writes_in_flight > 0 && e.queued_generation == e.edit_generation) e.state = TileState::kWriting;
+      else e.state = TileState::kDirty;
       if (e.resident) e.resident->state = e.state;
-      if (clean) ++stats.tiles_written;
     }
   }
 
@@ -375,6 +401,8 @@ struct Pager::Impl {
     for (auto& [id, e] : entries) {
       if (e.state != TileState::kDirty || !e.resident) continue;
       jobs.push_back({id, e.edit_generation, e.resident->tile});
+      e.queued_generation = e.edit_generation;
+      ++e.writes_in_flight;
       e.state = TileState::kWriting;
       e.resident->state = TileState::kWriting;
     }
@@ -454,13 +482,16 @@ struct Pager::Impl {
         continue;
       }
       if (e.state == TileState::kFailed || e.state == TileState::kLoading) continue;
+      // Only what fits in the queue is queued; the rest stays unloaded and is asked for again
+      // next frame (a tile marked queued must be in the queue, or it would look taken).
+      if (requests.size() >= config.max_queue) continue;
       if (e.state == TileState::kUnloaded) {
         e.requested = Clock::now();
         e.requested_frame = frame;
         ++stats.misses;
         e.state = TileState::kQueued;
       }
-      if (requests.size() < config.max_queue) requests.push_back({id, p});
+      requests.push_back({id, p});
     }
     // Replace the queue: requests no longer wanted are cancelled, the rest reprioritised. A
     // request that a worker took since the last frame (queued here, absent from the queue)
@@ -655,9 +686,15 @@ Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
   if (it == impl_->entries.end() || !it->second.resident)
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not resident");
   auto& e = it->second;
-  if (tile.width != e.resident->tile.width || tile.height != e.resident->tile.height)
-    return make_error(ErrorCode::kInvalidArgument, "edited tile " + id.to_string() + " changes size");
+  if (tile.width != e.resident->tile.width || tile.height != e.resident->tile.height ||
+      tile.q.size() != std::size_t{tile.width} * tile.height)
+    return make_error(ErrorCode::kInvalidArgument, "edited tile " + id.to_string() + " changes size or does not hold its samples");
+  if (tile.quantum_m != impl_->meta.quantum_m)
+    return make_error(ErrorCode::kInvalidArgument, "edited tile " + id.to_string() + " has another quantum than the world");
   e.resident->tile = tile;
+  const auto [mn, mx] = std::minmax_element(tile.q.begin(), tile.q.end());
+  e.resident->tile.min_q = *mn;
+  e.resident->tile.max_q = *mx;
   ++e.edit_generation;
   e.state = TileState::kDirty;
   e.resident->state = TileState::kDirty;

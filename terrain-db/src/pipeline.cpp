@@ -38,6 +38,7 @@ Status run_tile_pipeline(TerrainDb& db, std::uint64_t items, const TileProducer&
       if (!r) {
         if (!failure) failure = std::move(r).error();
         stop = true;
+        has_room.notify_all();  // workers waiting for room must see the stop
         break;
       }
       has_room.wait(lock, [&] { return done.size() < window || stop.load(); });

@@ -278,6 +278,75 @@ TEST_F(PagerTest, VehiclesGetTheFinestLevelUnderTheirFootprint) {
   EXPECT_NE(p.find(tdb::TileId{0, static_cast<std::uint32_t>((3800 - 40) / 512), 1}), nullptr);
 }
 
+// Regression: a tile that did not fit in the queue used to be marked queued, then taken for
+// loading, and never loaded.
+TEST_F(PagerTest, ASmallQueueStillLoadsEverythingWanted) {
+  PagerConfig config;
+  config.max_queue = 3;
+  config.workers = 1;
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(2000, 2000, 30);
+  for (int f = 0; f < 60; ++f) {
+    p.update({&v, 1});
+    p.drain();
+  }
+  for (std::uint32_t y = 2; y <= 5; ++y)
+    for (std::uint32_t x = 2; x <= 5; ++x) {
+      const TileState s = p.state({0, x, y});
+      EXPECT_NE(s, TileState::kLoading) << x << "," << y << " is stuck loading";
+      EXPECT_NE(s, TileState::kQueued) << x << "," << y;
+    }
+  EXPECT_EQ(p.state({0, 3, 3}), TileState::kResident);
+}
+
+// An edit made while an earlier write of the same tile is in flight is written too, and
+// flush() says so.
+TEST_F(PagerTest, EditsDuringAWriteAreNotLost) {
+  const fs::path path = copy_world("edits.furrow");
+  PagerConfig config;
+  config.writeback_interval_s = 0;  // every update starts a write-back
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(1000, 1000, 5);
+  p.update({&v, 1});
+  p.drain();
+  p.update({&v, 1});
+  const ResidentTile* r = p.find({0, 1, 1});
+  ASSERT_NE(r, nullptr);
+  tdb::HeightTile t = r->tile;
+  for (int generation = 1; generation <= 5; ++generation) {
+    for (auto& q : t.q) q += 1;
+    ASSERT_TRUE(p.edit({0, 1, 1}, t));
+    p.update({&v, 1});  // starts writing this generation while the last may still be in flight
+  }
+  ASSERT_TRUE(p.flush()) << "flush reported a failure";
+  EXPECT_EQ(p.state({0, 1, 1}), TileState::kResident);
+  auto db = tdb::TerrainDb::open(path);
+  EXPECT_EQ(db->read_height({0, 1, 1})->q, t.q);
+}
+
+TEST_F(PagerTest, EditRefusesTilesThatDoNotHoldTheirSamples) {
+  auto pager = Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const Viewer v = viewer_at(300, 300, 5);
+  p.update({&v, 1});
+  p.drain();
+  p.update({&v, 1});
+  const ResidentTile* r = p.find({0, 0, 0});
+  ASSERT_NE(r, nullptr);
+  tdb::HeightTile short_tile = r->tile;
+  short_tile.q.resize(10);
+  EXPECT_FALSE(p.edit({0, 0, 0}, short_tile));
+  tdb::HeightTile other_quantum = r->tile;
+  other_quantum.quantum_m = 0.001;
+  EXPECT_FALSE(p.edit({0, 0, 0}, other_quantum));
+  EXPECT_EQ(p.state({0, 0, 0}), TileState::kResident);
+}
+
 TEST(PagerOpen, BadInput) {
   EXPECT_FALSE(Pager::open("/nonexistent/world.furrow"));
   PagerConfig zero;

@@ -67,7 +67,8 @@ struct RegionRequest {
   double priority = 1e5;  // viewers' tiles rank by screen-space error [px], vehicles' at 1e6
 };
 
-// A resident tile: decoded samples. Pointers stay valid until the next update() call.
+// A resident tile: decoded samples. Pointers stay valid until the next update(), drain() or
+// flush() call (each may swap tiles in and evict others).
 struct ResidentTile {
   TileId id;
   tdb::HeightTile tile;
