@@ -75,7 +75,7 @@ timed() {
   "$timebin" -v -o "$raw/$name.time" "$@"
 }
 
-py() { python3 - "$@"; }
+py() { PYTHONPATH="$root/tests/bench${PYTHONPATH:+:$PYTHONPATH}" python3 - "$@"; }
 
 # --- the machine
 py "$out/env.json" "$root" <<'EOF'
@@ -123,18 +123,7 @@ done
 py "$out/synth.json" "$raw" "$work" "${sizes[@]}" <<'EOF'
 import json, os, re, sys
 out, raw, work, *sizes = sys.argv[1:]
-def gnu_time(path):
-    t = open(path).read()
-    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", t).group(1)
-    s = 0.0
-    for part in wall.split(":"):
-        s = s * 60 + float(part)
-    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1)) * 1024
-    user = float(re.search(r"User time \(seconds\): (\S+)", t).group(1))
-    syst = float(re.search(r"System time \(seconds\): (\S+)", t).group(1))
-    return {"wall_s": s, "peak_rss_bytes": rss, "cpu_s": user + syst}
-def file_bytes(path):
-    return sum(os.path.getsize(path + s) for s in ("", "-wal") if os.path.exists(path + s))
+from benchlib import file_bytes, gnu_time
 runs = []
 for size in sizes:
     n = int(size)
@@ -170,18 +159,7 @@ timed gdal bash -c '
 py "$out/import.json" "$raw" "$work" "$world_size" <<'EOF'
 import json, os, re, sys
 out, raw, work, size = sys.argv[1:]
-def gnu_time(path):
-    t = open(path).read()
-    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", t).group(1)
-    s = 0.0
-    for part in wall.split(":"):
-        s = s * 60 + float(part)
-    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1)) * 1024
-    user = float(re.search(r"User time \(seconds\): (\S+)", t).group(1))
-    syst = float(re.search(r"System time \(seconds\): (\S+)", t).group(1))
-    return {"wall_s": s, "peak_rss_bytes": rss, "cpu_s": user + syst}
-def file_bytes(path):
-    return sum(os.path.getsize(path + s) for s in ("", "-wal", ".ovr") if os.path.exists(path + s))
+from benchlib import file_bytes, gnu_time
 info = json.load(open(f"{raw}/import.json"))
 verify = json.load(open(f"{raw}/import-verify.json"))
 samples = info["width"] * info["height"]

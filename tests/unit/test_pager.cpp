@@ -41,6 +41,13 @@ class PagerTest : public ::testing::Test {
     return p;
   }
 
+  // Asks for what a viewer needs, waits for it, and swaps it in.
+  static void settle(Pager& p, const Viewer& v) {
+    p.update({&v, 1});
+    p.drain();
+    p.update({&v, 1});
+  }
+
   static Viewer viewer_at(double x, double y, double z) {
     Viewer v;
     v.x_m = x;
@@ -73,9 +80,7 @@ TEST_F(PagerTest, LoadsWhatAViewerNeedsAndAnswersExactly) {
   ASSERT_TRUE(pager);
   Pager& p = **pager;
   const Viewer v = viewer_at(2000, 2000, 30);
-  p.update({&v, 1});
-  p.drain();
-  p.update({&v, 1});
+  settle(p, v);
   EXPECT_EQ(p.state({0, 3, 3}), TileState::kResident);  // under the viewer
   auto db = tdb::TerrainDb::open(dir_ / "w.furrow");
   ASSERT_TRUE(db);
@@ -115,9 +120,7 @@ TEST_F(PagerTest, PinnedTilesAreNotEvictedAndOverBudgetIsReported) {
   ASSERT_TRUE(pager);
   Pager& p = **pager;
   Viewer v = viewer_at(300, 300, 10);
-  p.update({&v, 1});
-  p.drain();
-  p.update({&v, 1});
+  settle(p, v);
   ASSERT_NE(p.find({0, 0, 0}), nullptr);
   p.pin({0, 0, 0});
   for (int f = 0; f < 40; ++f) {
@@ -178,9 +181,7 @@ TEST_F(PagerTest, DirtyTilesAreWrittenBackBeforeEvictionAndSurviveReopen) {
     ASSERT_TRUE(pager);
     Pager& p = **pager;
     Viewer v = viewer_at(200, 200, 5);
-    p.update({&v, 1});
-    p.drain();
-    p.update({&v, 1});
+    settle(p, v);
     const ResidentTile* r = p.find({0, 0, 0});
     ASSERT_NE(r, nullptr);
     tdb::HeightTile edited = r->tile;
@@ -212,9 +213,7 @@ TEST_F(PagerTest, FlushWritesEveryDirtyTile) {
   ASSERT_TRUE(pager);
   Pager& p = **pager;
   const Viewer v = viewer_at(1000, 1000, 5);
-  p.update({&v, 1});
-  p.drain();
-  p.update({&v, 1});
+  settle(p, v);
   const ResidentTile* r = p.find({0, 1, 1});
   ASSERT_NE(r, nullptr);
   tdb::HeightTile edited = r->tile;
@@ -311,9 +310,7 @@ TEST_F(PagerTest, EditsDuringAWriteAreNotLost) {
   ASSERT_TRUE(pager);
   Pager& p = **pager;
   const Viewer v = viewer_at(1000, 1000, 5);
-  p.update({&v, 1});
-  p.drain();
-  p.update({&v, 1});
+  settle(p, v);
   const ResidentTile* r = p.find({0, 1, 1});
   ASSERT_NE(r, nullptr);
   tdb::HeightTile t = r->tile;
@@ -333,9 +330,7 @@ TEST_F(PagerTest, EditRefusesTilesThatDoNotHoldTheirSamples) {
   ASSERT_TRUE(pager);
   Pager& p = **pager;
   const Viewer v = viewer_at(300, 300, 5);
-  p.update({&v, 1});
-  p.drain();
-  p.update({&v, 1});
+  settle(p, v);
   const ResidentTile* r = p.find({0, 0, 0});
   ASSERT_NE(r, nullptr);
   tdb::HeightTile short_tile = r->tile;
