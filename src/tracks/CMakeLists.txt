@@ -1,3 +1,3 @@
-# tracks: patch quads and their fine meshes (rut, rims, tread). The stitcher and its CGAL check
-# come here too (issue 5).
-furrow_module(tracks SOURCES src/patch.cpp PUBLIC furrow::terramechanics)
+# tracks: patch quads and their fine meshes (rut, rims, tread), the stitcher that cuts them into
+# the terrain mesh, and its checks.
+furrow_module(tracks SOURCES src/patch.cpp src/orient.cpp src/stitch.cpp src/mesh_check.cpp PUBLIC furrow::terramechanics)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <string>
 
 namespace furrow::tracks {
@@ -78,6 +79,89 @@ Tread Tread::chevron(double groove_m, std::uint32_t lugs) {
   return t;
 }
 
+double PatchField::at_uv(double u, double v) const {
+  const CrossSection& s = section;
+  const std::size_t cols = s.offset_m.size();
+  if (cols < 2 || !(u >= 0 && u <= 1 && v >= 0 && v <= 1)) return 0;
+  const double o = u * s.width_m();
+  const auto hi = static_cast<std::size_t>(std::upper_bound(s.offset_m.begin(), s.offset_m.end(), o) - s.offset_m.begin());
+  const std::size_t k = std::clamp<std::size_t>(hi, 1, cols - 1);
+  const double span = s.offset_m[k] - s.offset_m[k - 1];
+  const double f = span > 0 ? std::clamp((o - s.offset_m[k - 1]) / span, 0.0, 1.0) : 0.0;
+  double d = s.displacement_m[k - 1] + f * (s.displacement_m[k] - s.displacement_m[k - 1]);
+  if (!tread.depth_m.empty() && d < 0) {
+    // The tread prints on the rut floor, in phase with the distance travelled.
+    double rut_lo = s.width_m(), rut_hi = 0, deepest = 1e-9;
+    for (std::size_t c = 0; c < cols; ++c)
+      if (s.displacement_m[c] < 0) {
+        rut_lo = std::min(rut_lo, s.offset_m[c]);
+        rut_hi = std::max(rut_hi, s.offset_m[c]);
+        deepest = std::max(deepest, -s.displacement_m[c]);
+      }
+    if (rut_hi > rut_lo) {
+      const Point2 bl = quad.corners[0], br = quad.corners[1], fr = quad.corners[2], fl = quad.corners[3];
+      const double length_m = 0.5 * (std::hypot(fl.x - bl.x, fl.y - bl.y) + std::hypot(fr.x - br.x, fr.y - br.y));
+      const double tu = std::clamp((o - rut_lo) / (rut_hi - rut_lo), 0.0, 1.0);
+      const double along = std::fmod(options.distance_along_m + v * length_m, tread.period_m) / tread.period_m;
+      const auto ti = std::min<std::uint32_t>(static_cast<std::uint32_t>(tu * tread.across), tread.across - 1);
+      const auto tj = std::min<std::uint32_t>(static_cast<std::uint32_t>(along * tread.along), tread.along - 1);
+      d += tread.depth_m[std::size_t{tj} * tread.across + ti] * std::min(1.0, -d / deepest);  // fading toward the rut's walls
+    }
+  }
+  double taper = 1;
+  if (options.taper_back) taper *= smoothstep(0.0, 0.25, v);
+  if (options.taper_front) taper *= smoothstep(0.0, 0.25, 1.0 - v);
+  return d * taper;
+}
+
+bool quad_uv(const PatchQuad& q, Point2 p, double& u, double& v) {
+  // p = bl + u e + v f + u v g (Quilez's inverse bilinear), solved for v, then u.
+  const Point2 a = q.corners[0], b = q.corners[1], c = q.corners[2], d = q.corners[3];
+  const Point2 e{b.x - a.x, b.y - a.y}, f{d.x - a.x, d.y - a.y}, g{a.x - b.x + c.x - d.x, a.y - b.y + c.y - d.y},
+      h{p.x - a.x, p.y - a.y};
+  auto cr = [](Point2 m, Point2 n) { return m.x * n.y - m.y * n.x; };
+  const double k2 = cr(g, f), k1 = cr(e, f) + cr(h, g), k0 = cr(h, e);
+  const double scale = std::max({std::abs(cr(e, f)), 1e-300});
+  if (std::abs(k2) < 1e-12 * scale) {
+    v = -k0 / k1;  // a parallelogram (or a trapezoid with parallel sides along u): linear in v
+  } else {
+    double w = k1 * k1 - 4 * k0 * k2;
+    if (w < 0) w = 0;  // on the boundary, rounding
+    w = std::sqrt(w);
+    const double v1 = (-k1 - w) / (2 * k2), v2 = (-k1 + w) / (2 * k2);
+    v = (v1 >= -1e-9 && v1 <= 1 + 1e-9) ? v1 : v2;
+  }
+  const double den_x = e.x + g.x * v, den_y = e.y + g.y * v;
+  u = std::abs(den_x) > std::abs(den_y) ? (h.x - f.x * v) / den_x : (h.y - f.y * v) / den_y;
+  const double eps = 1e-9;
+  if (!(u >= -eps && u <= 1 + eps && v >= -eps && v <= 1 + eps)) return false;
+  u = std::clamp(u, 0.0, 1.0);
+  v = std::clamp(v, 0.0, 1.0);
+  return true;
+}
+
+double PatchField::at(Point2 p) const {
+  double u = 0, v = 0;
+  return quad_uv(quad, p, u, v) ? at_uv(u, v) : 0.0;
+}
+
+PatchField plain_rut_field(const PatchQuad& quad, double depth_m, const PatchOptions& options) {
+  PatchField f;
+  f.quad = quad;
+  f.options = options;
+  constexpr int kRim = 6, kRut = 16;
+  const double rim_h = 0.25 * depth_m;
+  auto push = [&f](double o, double d) {
+    f.section.offset_m.push_back(o);
+    f.section.displacement_m.push_back(d);
+  };
+  for (int k = 0; k < kRim; ++k) push(0.2 * k / kRim, rim_h * std::sin(std::numbers::pi * k / kRim));
+  for (int k = 0; k <= kRut; ++k) push(0.2 + 0.6 * k / kRut, -depth_m * std::sin(std::numbers::pi * k / kRut));
+  for (int k = 1; k <= kRim; ++k) push(0.8 + 0.2 * k / kRim, rim_h * std::sin(std::numbers::pi * k / kRim));
+  f.section.displacement_m.back() = 0;
+  return f;
+}
+
 Result<PatchMesh> build_patch(const PatchQuad& q, const CrossSection& s, const Tread& tread, const PatchOptions& o) {
   if (!is_convex_ccw(q)) return make_error(ErrorCode::kInvalidArgument, "patch quad must be convex and counter-clockwise seen from above");
   if (s.offset_m.size() < 2 || s.offset_m.size() != s.displacement_m.size() || s.displacement_m.front() != 0 ||
@@ -85,37 +169,17 @@ Result<PatchMesh> build_patch(const PatchQuad& q, const CrossSection& s, const T
     return make_error(ErrorCode::kInvalidArgument, "cross-section must run from 0 to its width and be zero at both ends");
   const std::uint32_t rows = std::max<std::uint32_t>(o.samples_along, 2);
   const auto cols = static_cast<std::uint32_t>(s.offset_m.size());
+  const PatchField field{q, s, tread, o};
   const Point2 bl = q.corners[0], br = q.corners[1], fr = q.corners[2], fl = q.corners[3];
-  const double length_m = 0.5 * (std::hypot(fl.x - bl.x, fl.y - bl.y) + std::hypot(fr.x - br.x, fr.y - br.y));
-  // The tire's span inside the section (where the tread prints): the rut between the rims.
-  double rut_lo = s.width_m(), rut_hi = 0;
-  for (std::uint32_t c = 0; c < cols; ++c)
-    if (s.displacement_m[c] < 0) {
-      rut_lo = std::min(rut_lo, s.offset_m[c]);
-      rut_hi = std::max(rut_hi, s.offset_m[c]);
-    }
-  const double deepest = std::max(-*std::min_element(s.displacement_m.begin(), s.displacement_m.end()), 1e-9);
   PatchMesh m;
   m.xy.reserve(std::size_t{rows} * cols);
   for (std::uint32_t r = 0; r < rows; ++r) {
     const double v = static_cast<double>(r) / (rows - 1);
-    double taper = 1;
-    if (o.taper_back) taper *= smoothstep(0.0, 0.25, v);
-    if (o.taper_front) taper *= smoothstep(0.0, 0.25, 1.0 - v);
     for (std::uint32_t c = 0; c < cols; ++c) {
       const double u = s.offset_m[c] / s.width_m();
       m.xy.push_back({(1 - v) * ((1 - u) * bl.x + u * br.x) + v * ((1 - u) * fl.x + u * fr.x),
                       (1 - v) * ((1 - u) * bl.y + u * br.y) + v * ((1 - u) * fl.y + u * fr.y)});
-      double d = s.displacement_m[c];
-      if (!tread.depth_m.empty() && d < 0 && rut_hi > rut_lo) {
-        // The tread prints on the rut floor, in phase with the distance travelled.
-        const double tu = (s.offset_m[c] - rut_lo) / (rut_hi - rut_lo);
-        const double along = std::fmod(o.distance_along_m + v * length_m, tread.period_m) / tread.period_m;
-        const auto ti = std::min<std::uint32_t>(static_cast<std::uint32_t>(tu * tread.across), tread.across - 1);
-        const auto tj = std::min<std::uint32_t>(static_cast<std::uint32_t>(along * tread.along), tread.along - 1);
-        d += tread.depth_m[std::size_t{tj} * tread.across + ti] * std::min(1.0, -d / deepest);  // fading toward the rut's walls
-      }
-      m.displacement_m.push_back(d * taper);
+      m.displacement_m.push_back(field.at_uv(u, v));
     }
   }
   auto at = [cols](std::uint32_t r, std::uint32_t c) { return r * cols + c; };

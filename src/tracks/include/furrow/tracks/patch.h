@@ -64,6 +64,28 @@ struct PatchOptions {
   bool taper_front = true;           // and out at the front: a patch on its own meets the surface all round
 };
 
+// The displacement a patch makes, as a field over the plane: the section across the quad, the
+// tread on the rut floor and the tapers at the ends, at any point (the stitcher samples it at
+// the vertices it makes) or at quad coordinates u (across, 0 at the left edge) and v (along, 0 at
+// the back edge). build_patch samples the same field.
+struct PatchField {
+  PatchQuad quad;
+  CrossSection section;
+  Tread tread;
+  PatchOptions options;
+
+  double at_uv(double u, double v) const;
+  // 0 outside the quad.
+  double at(Point2 p) const;
+};
+
+// A plain rut of the given depth [m] with a low rim on each side, for quads that come with a
+// depth only (`furrow stitch`): the rut spans the middle 60 % of the width, each rim 20 %.
+PatchField plain_rut_field(const PatchQuad& quad, double depth_m, const PatchOptions& options = {});
+
+// Quad coordinates of p, by inverting the bilinear map; false when p is outside the quad.
+bool quad_uv(const PatchQuad& quad, Point2 p, double& u, double& v);
+
 // The fine mesh of one quad. Fails on a quad that is not convex and counter-clockwise, or a
 // section that does not start and end at zero.
 Result<PatchMesh> build_patch(const PatchQuad& quad, const CrossSection& section, const Tread& tread,

@@ -1,0 +1,95 @@
+#pragma once
+// Polygon stitching of track patches into a terrain mesh (seed 3.4, MODEL.md 2.2 and 2.3).
+//
+// The terrain is any triangle mesh that is a height field over the xy-plane (a tile's grid, or
+// a mesh read from a file). Patches are convex polygons (a patch quad, or its part inside one
+// tile), each with the displacement field of its rut. The stitcher cuts the union of the patches
+// out of the terrain triangles, re-triangulates what is left of each triangle so that it shares
+// every seam vertex, and fills the union with a fine mesh whose heights are the terrain's plus the
+// deepest displacement of the patches covering each vertex ("the deeper rut wins"). The seam has
+// displacement 0, so the result is one watertight height-field mesh with the input's outer border.
+//
+// Robustness: xy coordinates are snapped to a lattice of at most 2^28 steps across the mesh
+// (1 um on a 256 m tile); every topological decision (inside, outside, on an edge, the order
+// of crossings along a segment) is made with exact integer arithmetic on lattice points, so
+// degenerate contacts (a vertex on an edge, shared vertices, collinear edges, a quad laid again
+// on itself) are decided, not guessed. Only the positions of crossing points are rounded.
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/result.h"
+#include "furrow/tracks/patch.h"
+
+namespace furrow::tracks {
+
+struct Vec3 {
+  double x = 0, y = 0, z = 0;
+};
+
+// Triangles counter-clockwise seen from above (+z).
+struct TriMesh {
+  std::vector<Vec3> vertices;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+};
+
+// A regular grid of height samples as the usual two triangles per cell (split along the
+// south-west to north-east diagonal, as the terrain database interpolates).
+TriMesh grid_mesh(std::span<const float> heights, std::uint32_t nx, std::uint32_t ny, double spacing_x, double spacing_y,
+                  double origin_x = 0, double origin_y = 0);
+
+struct Patch {
+  std::vector<Point2> polygon;       // convex, counter-clockwise: the region cut out
+  const PatchField* field = nullptr; // its displacement (nullptr: a flat cut, displacement 0)
+};
+
+struct StitchOptions {
+  double max_edge_m = 0.05;      // the patch mesh's resolution: no patch edge longer
+  bool clip_to_mesh = false;     // ignore the parts of patches outside the mesh instead of failing
+};
+
+struct StitchStats {
+  std::uint64_t patches = 0;
+  std::uint64_t triangles_in = 0;
+  std::uint64_t triangles_cut = 0;        // terrain triangles that met a patch
+  std::uint64_t triangles_removed = 0;    // terrain triangles wholly under patches
+  std::uint64_t remainder_triangles = 0;  // what the cut triangles became outside the patches
+  std::uint64_t patch_triangles = 0;
+  std::uint64_t seam_vertices = 0;
+  std::uint64_t crossings = 0;            // segment crossings computed
+};
+
+struct StitchResult {
+  TriMesh mesh;
+  std::vector<std::uint8_t> is_patch;  // per output triangle: 1 inside the patches
+  StitchStats stats;
+};
+
+// Fails (kInvalidArgument) on a mesh that is not a height field, a patch that is not convex and
+// counter-clockwise, or a patch outside the mesh (unless clip_to_mesh).
+Result<StitchResult> stitch(const TriMesh& terrain, std::span<const Patch> patches, const StitchOptions& options = {});
+
+// The seed's [Q, T, P] classification of one triangle against one quad: Q quad corners strictly
+// inside the triangle, T triangle corners strictly inside the quad, P proper crossings of their
+// edges; `adjacent` tells [2,0,4a] (the two quad corners inside are neighbours) from [2,0,4b].
+// `degenerate` is set for contacts outside the seed's table: a corner on an edge, shared corners,
+// collinear overlapping edges. Exact.
+struct QtpCase {
+  int q = 0, t = 0, p = 0;
+  bool adjacent = false;
+  bool degenerate = false;
+  std::string name() const;  // "[2,0,4a]"
+};
+QtpCase classify(const std::array<Point2, 3>& triangle, const std::array<Point2, 4>& quad);
+
+// The 20 cases of the seed's table, by name.
+std::span<const char* const> seed_case_names();
+
+// Exact orientation of three points: +1 counter-clockwise, -1 clockwise, 0 collinear
+// (Shewchuk's adaptive-precision idea: a floating-point filter, then exact expansions).
+int orient2d(double ax, double ay, double bx, double by, double cx, double cy);
+
+}  // namespace furrow::tracks

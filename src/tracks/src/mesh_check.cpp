@@ -1,0 +1,92 @@
+#include "furrow/tracks/mesh_check.h"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+namespace furrow::tracks {
+namespace {
+
+std::uint64_t key(std::uint32_t a, std::uint32_t b) { return (std::uint64_t{a} << 32) | b; }
+
+}  // namespace
+
+std::vector<Segment2> border_edges(const TriMesh& m) {
+  std::unordered_map<std::uint64_t, int> count;
+  count.reserve(m.triangles.size() * 3);
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) ++count[key(t[static_cast<std::size_t>(k)], t[static_cast<std::size_t>((k + 1) % 3)])];
+  std::vector<Segment2> out;
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = t[static_cast<std::size_t>(k)], b = t[static_cast<std::size_t>((k + 1) % 3)];
+      if (count.find(key(b, a)) == count.end())
+        out.push_back({{m.vertices[a].x, m.vertices[a].y}, {m.vertices[b].x, m.vertices[b].y}});
+    }
+  return out;
+}
+
+MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expected) {
+  MeshReport r;
+  auto fail = [&r](std::string msg) {
+    r.ok = false;
+    r.message = std::move(msg);
+    return r;
+  };
+  for (std::size_t v = 0; v < m.vertices.size(); ++v) {
+    const Vec3& p = m.vertices[v];
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) return fail("vertex " + std::to_string(v) + " is not finite");
+  }
+  // (a) every triangle strictly counter-clockwise from above.
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    const auto& tri = m.triangles[t];
+    for (std::uint32_t v : tri)
+      if (v >= m.vertices.size()) return fail("triangle " + std::to_string(t) + " refers to a missing vertex");
+    const Vec3 &a = m.vertices[tri[0]], &b = m.vertices[tri[1]], &c = m.vertices[tri[2]];
+    if (orient2d(a.x, a.y, b.x, b.y, c.x, c.y) <= 0)
+      return fail("triangle " + std::to_string(t) + " is " +
+                  (orient2d(a.x, a.y, b.x, b.y, c.x, c.y) == 0 ? "degenerate" : "clockwise") + " seen from above");
+    r.area_m2 += 0.5 * ((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x));
+  }
+  // (b) every directed edge once; the border is where the reverse is missing.
+  std::unordered_map<std::uint64_t, std::uint32_t> directed;
+  directed.reserve(m.triangles.size() * 3);
+  for (std::size_t t = 0; t < m.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = m.triangles[t][static_cast<std::size_t>(k)], b = m.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
+      if (!directed.emplace(key(a, b), static_cast<std::uint32_t>(t)).second)
+        return fail("edge " + std::to_string(a) + "-" + std::to_string(b) + " has two triangles on one side");
+    }
+  // (c) the border lies on the expected border and covers it: every border edge is collinear with
+  // and inside one expected segment, each expected segment is covered by border edges of the same
+  // total length, and the border loops close.
+  std::unordered_map<std::uint32_t, int> degree;
+  std::vector<double> covered(expected.size(), 0.0);
+  for (const auto& [k, t] : directed) {
+    const auto a = static_cast<std::uint32_t>(k >> 32), b = static_cast<std::uint32_t>(k & 0xFFFFFFFFu);
+    if (directed.count(key(b, a))) continue;
+    ++degree[a];
+    --degree[b];
+    const Vec3 &pa = m.vertices[a], &pb = m.vertices[b];
+    bool on = false;
+    for (std::size_t s = 0; s < expected.size(); ++s) {
+      const Segment2& e = expected[s];
+      if (orient2d(e.a.x, e.a.y, e.b.x, e.b.y, pa.x, pa.y) != 0 || orient2d(e.a.x, e.a.y, e.b.x, e.b.y, pb.x, pb.y) != 0) continue;
+      const double dx = e.b.x - e.a.x, dy = e.b.y - e.a.y, l2 = dx * dx + dy * dy;
+      const double ta = ((pa.x - e.a.x) * dx + (pa.y - e.a.y) * dy) / l2, tb = ((pb.x - e.a.x) * dx + (pb.y - e.a.y) * dy) / l2;
+      if (ta < -1e-12 || tb > 1 + 1e-12 || tb <= ta) continue;  // same direction, inside
+      covered[s] += (tb - ta);
+      on = true;
+      break;
+    }
+    if (!on) return fail("border edge " + std::to_string(a) + "-" + std::to_string(b) + " is not on the mesh's outer border (a crack or a hole)");
+  }
+  for (const auto& [v, d] : degree)
+    if (d != 0) return fail("the border does not close at vertex " + std::to_string(v));
+  for (std::size_t s = 0; s < expected.size(); ++s)
+    if (std::abs(covered[s] - 1) > 1e-9) return fail("the outer border is not covered exactly (segment " + std::to_string(s) + ")");
+  r.ok = true;
+  return r;
+}
+
+}  // namespace furrow::tracks
