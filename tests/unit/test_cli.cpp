@@ -32,6 +32,8 @@
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/height_codec.h"
 #include "furrow/terrain_db/verify.h"
+#include "furrow/tracks/mesh_check.h"
+#include "furrow/tracks/mesh_io.h"
 
 #ifndef FURROW_BINARY
 #error "FURROW_BINARY must name the furrow executable"
@@ -203,7 +205,7 @@ TEST_P(Help, ReturnsZeroAndPrintsUsage) {
 INSTANTIATE_TEST_SUITE_P(Table, Help,
                          ::testing::Values("--help", "db --help", "db synth --help", "db import --help", "db info --help",
                                            "db verify --help", "db export --help", "height --help", "demo --help",
-                                           "fly --help"),
+                                           "fly --help", "stitch --help"),
                          [](const auto& p) {
                            std::string n = p.param;
                            std::string out;
@@ -682,5 +684,99 @@ TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
   ASSERT_TRUE(j["brute_force"].contains("fps")) << j["brute_force"].dump();
   EXPECT_GT(j["brute_force"]["triangles_p50"].get<double>(), 0);
 }
+
+// =============================================================================================
+// furrow stitch
+// =============================================================================================
+
+class StitchCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::vector<float> h(33 * 33);
+    for (std::size_t i = 0; i < h.size(); ++i) h[i] = static_cast<float>(std::sin(static_cast<double>(i % 33) * 0.3) + 0.02 * static_cast<double>(i / 33));
+    terrain_ = tracks::grid_mesh(h, 33, 33, 0.5, 0.5);
+    ASSERT_TRUE(tracks::write_mesh(terrain_, (dir_ / "terrain.obj").string()));
+    write("quads.json", R"({"quads": [
+      {"corners": [[3.1, 3.2], [4.0, 3.1], [4.1, 3.7], [3.2, 3.8]], "depth": 0.05},
+      {"corners": [[3.2, 3.8], [4.1, 3.7], [4.3, 4.3], [3.4, 4.4]], "depth": 0.05},
+      {"corners": [[3.0, 3.9], [4.5, 3.5], [4.6, 4.0], [3.1, 4.4]], "depth": 0.08},
+      {"corners": [[8.0, 8.0], [10.0, 8.0], [10.0, 9.0], [8.0, 9.0]], "depth": 0.02}]})");
+  }
+  void write(const std::string& name, const std::string& text) { std::ofstream(dir_ / name) << text; }
+  RunResult furrow(const std::string& args) { return furrow_cmd(args, dir_.path()); }
+  std::string at(const std::string& name) { return shell_quote((dir_ / name).string()); }
+
+  TempDir dir_;
+  tracks::TriMesh terrain_;
+};
+
+TEST_F(StitchCli, WritesTheWholeMeshInEveryFormat) {
+  for (const char* out : {"out.obj", "out.ply", "out.gltf", "out.glb"}) {
+    const RunResult r = furrow("stitch " + at("terrain.obj") + " " + at("quads.json") + " " + at(out) + " --json --check cgal");
+    ASSERT_EQ(r.code, 0) << r;
+    const json j = parse_json(r);
+    EXPECT_EQ(j["quads"].get<int>(), 4);
+    EXPECT_EQ(j["check_result"].get<std::string>(), "passed");
+    EXPECT_GT(j["patch_triangles"].get<int>(), 100);
+    // Read back: a height field with the input's outer border, covering the same area.
+    auto m = tracks::read_mesh((dir_ / out).string());
+    ASSERT_TRUE(m) << m.error().message;
+    EXPECT_EQ(m->triangles.size(), j["triangles_out"].get<std::size_t>()) << out;
+    const auto rep = tracks::check_height_field(*m, tracks::border_edges(terrain_));
+    EXPECT_TRUE(rep.ok) << out << ": " << rep.message;
+    EXPECT_NEAR(rep.area_m2, 16.0 * 16.0, 1e-6) << out;
+  }
+}
+
+struct BadStitch {
+  const char* name;
+  const char* quads;    // written to bad.json (nullptr: use the good quads)
+  const char* args;     // {t} terrain, {q} quads, {o} output
+  const char* stderr_has;
+};
+
+const BadStitch kBadStitch[] = {
+    {"clockwise", R"({"quads": [{"corners": [[3,3],[3,4],[4,4],[4,3]], "depth": 0.05}]})", "{t} {q} {o}", "clockwise"},
+    {"not_convex", R"({"quads": [{"corners": [[3,3],[5,3],[4,3.5],[3,5]], "depth": 0.05}]})", "{t} {q} {o}", "not convex"},
+    {"outside", R"({"quads": [{"corners": [[30,30],[31,30],[31,31],[30,31]], "depth": 0.05}]})", "{t} {q} {o}", "outside the mesh"},
+    {"across_border", R"({"quads": [{"corners": [[15,3],[17,3],[17,4],[15,4]], "depth": 0.05}]})", "{t} {q} {o}", "outside the mesh"},
+    {"malformed_json", R"({"quads": [{"corners": [[3,3],)", "{t} {q} {o}", "not valid JSON"},
+    {"no_quads_key", R"({"patches": []})", "{t} {q} {o}", "must be"},
+    {"three_corners", R"({"quads": [{"corners": [[3,3],[4,3],[4,4]], "depth": 0.05}]})", "{t} {q} {o}", "four"},
+    {"string_depth", R"({"quads": [{"corners": [[3,3],[4,3],[4,4],[3,4]], "depth": "deep"}]})", "{t} {q} {o}", "depth"},
+    {"negative_depth", R"({"quads": [{"corners": [[3,3],[4,3],[4,4],[3,4]], "depth": -1}]})", "{t} {q} {o}", "depth"},
+    {"missing_terrain", nullptr, "{d}/nope.obj {q} {o}", "no such file"},
+    {"missing_quads", nullptr, "{t} {d}/nope.json {o}", "no such file"},
+    {"garbage_obj", nullptr, "{g} {q} {o}", "cannot read"},
+    {"not_a_height_field", nullptr, "{f} {q} {o}", "not a height field"},
+    {"unknown_output", nullptr, "{t} {q} {d}/out.xyz", "use .obj"},
+    {"bad_resolution", nullptr, "{t} {q} {o} --resolution 0", "--resolution"},
+    {"bad_check", nullptr, "{t} {q} {o} --check maybe", "--check"},
+};
+
+class StitchRejects : public StitchCli, public ::testing::WithParamInterface<BadStitch> {};
+
+TEST_P(StitchRejects, WithOneLine) {
+  const BadStitch& c = GetParam();
+  if (c.quads != nullptr) write("bad.json", c.quads);
+  write("garbage.obj", "v 1 2\nf 1 2 x\nthis is not an obj\n");
+  // A mesh that folds: one triangle flipped upside down.
+  tracks::TriMesh folded = terrain_;
+  std::swap(folded.triangles[100][1], folded.triangles[100][2]);
+  ASSERT_TRUE(tracks::write_mesh(folded, (dir_ / "folded.obj").string()));
+  std::string args = c.args;
+  args = substitute(args, "{t}", at("terrain.obj"));
+  args = substitute(args, "{q}", at(c.quads != nullptr ? "bad.json" : "quads.json"));
+  args = substitute(args, "{o}", at("out.obj"));
+  args = substitute(args, "{g}", at("garbage.obj"));
+  args = substitute(args, "{f}", at("folded.obj"));
+  args = substitute(args, "{d}", dir_.path().string());
+  const RunResult r = furrow("stitch " + args);
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find(c.stderr_has), std::string::npos) << "stderr should mention \"" << c.stderr_has << "\"\n" << r;
+  EXPECT_FALSE(fs::exists(dir_ / "out.obj")) << "a failed stitch left an output behind";
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, StitchRejects, ::testing::ValuesIn(kBadStitch), [](const auto& p) { return std::string(p.param.name); });
 
 }  // namespace

@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 
 #include "furrow/tracks/mesh_check.h"
@@ -124,12 +126,13 @@ TriMesh wavy_grid(std::uint32_t n, double spacing) {
 
 struct Checked {
   StitchResult r;
+  bool float_ok = false;
   double patch_area = 0, remainder_area = 0;
 };
 
 // Stitches and checks everything the issue asks of a stitched mesh.
 Checked stitch_and_check(const TriMesh& terrain, const std::vector<std::vector<Point2>>& polys, const std::vector<double>& depths,
-                         const StitchOptions& opt = {}) {
+                         const StitchOptions& opt = {}, bool allow_float_failure = false) {
   std::vector<PatchField> fields;
   fields.reserve(polys.size());
   std::vector<Patch> patches;
@@ -147,6 +150,18 @@ Checked stitch_and_check(const TriMesh& terrain, const std::vector<std::vector<P
   const auto border = border_edges(terrain);
   const MeshReport rep = check_height_field(c.r.mesh, border);
   EXPECT_TRUE(rep.ok) << rep.message;
+  // It survives rounding to 32-bit floats (what assimp writes and the tracks layer stores).
+  TriMesh rounded = c.r.mesh;
+  for (Vec3& v : rounded.vertices) v = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
+  const MeshReport rep32 = check_height_field(rounded, border);
+  c.float_ok = rep32.ok;
+  if (!allow_float_failure) {
+    EXPECT_TRUE(rep32.ok) << "as floats: " << rep32.message;
+  }
+  if (opt.max_edge_m >= 0.2 && c.r.mesh.triangles.size() < 60000) {
+    const MeshReport cg = cgal_check(c.r.mesh, -1);
+    EXPECT_TRUE(cg.ok) << cg.message;
+  }
   double terrain_area = 0;
   for (const auto& t : terrain.triangles) {
     const Vec3 &a = terrain.vertices[t[0]], &b = terrain.vertices[t[1]], &cc = terrain.vertices[t[2]];
@@ -172,7 +187,8 @@ Checked stitch_and_check(const TriMesh& terrain, const std::vector<std::vector<P
       EXPECT_FALSE(inside_any(polys, cen, -1e-9)) << "remainder triangle " << t << " inside a quad";
       for (std::uint32_t v : m.triangles[t]) {
         const Vec3& p = m.vertices[v];
-        EXPECT_NEAR(p.z, terrain_z(terrain, {p.x, p.y}), 1e-6) << "terrain moved at vertex " << v;
+        // Within what merging points closer than 2^-22 of the extent can move a vertex, times the slope.
+        EXPECT_NEAR(p.z, terrain_z(terrain, {p.x, p.y}), 5e-5) << "terrain moved at vertex " << v;
       }
     }
   }
@@ -387,8 +403,9 @@ TEST(Stitch, RandomQuadsByTheThousand) {
   std::mt19937_64 rng(42);
   std::uniform_real_distribution<double> u(0, 1);
   const TriMesh terrain = wavy_grid(17, 1.0);
-  int stitched = 0;
-  for (int round = 0; round < 40; ++round) {
+  int stitched = 0, float_failures = 0;
+  const int rounds = std::getenv("FURROW_STITCH_ROUNDS") ? std::atoi(std::getenv("FURROW_STITCH_ROUNDS")) : 40;
+  for (int round = 0; round < rounds; ++round) {
     std::vector<std::vector<Point2>> quads;
     const int n = 5 + static_cast<int>(u(rng) * 45);
     for (int i = 0; i < n; ++i) {
@@ -407,7 +424,8 @@ TEST(Stitch, RandomQuadsByTheThousand) {
     }
     std::vector<double> depth(quads.size());
     for (auto& d : depth) d = 0.01 + u(rng) * 0.1;
-    stitch_and_check(terrain, quads, depth, {0.2, false});
+    const Checked c = stitch_and_check(terrain, quads, depth, {0.2, false}, true);
+    float_failures += c.float_ok ? 0 : 1;
     stitched += static_cast<int>(quads.size());
     if (::testing::Test::HasFailure()) {
       ADD_FAILURE() << "round " << round;
@@ -415,6 +433,11 @@ TEST(Stitch, RandomQuadsByTheThousand) {
     }
   }
   EXPECT_GT(stitched, 900);
+  // In double precision every mesh is valid (above). Rounded to 32-bit floats a mesh can fail
+  // where random quads put a crossing within float precision of a line (these quads include
+  // corners of nearly 180 degrees); on 2000 rounds that is under 1 % (see the issue note).
+  std::printf("random quads: %d rounds, %d quads, %d meshes not valid as 32-bit floats\n", rounds, stitched, float_failures);
+  EXPECT_LE(float_failures, std::max(1, rounds / 100));
 }
 
 }  // namespace

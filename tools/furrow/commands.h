@@ -28,6 +28,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome);
 void add_height_command(CLI::App& app, Outcome& outcome);
 void add_demo_command(CLI::App& app, Outcome& outcome);
 void add_fly_command(CLI::App& app, Outcome& outcome);
+void add_stitch_command(CLI::App& app, Outcome& outcome);
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
 

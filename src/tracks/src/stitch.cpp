@@ -18,6 +18,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <numbers>
@@ -47,6 +49,8 @@ std::uint64_t pair_key(std::uint32_t a, std::uint32_t b) {
 // highest rim. Commutative and associative, so the order of the patches does not matter.
 double combine(double a, double b) { return (a < 0 || b < 0) ? std::min(a, b) : std::max(a, b); }
 
+std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height);
+
 struct Event {
   Param t;
   std::uint32_t v;
@@ -68,7 +72,8 @@ struct Segment {
   std::uint32_t patch = kNone;    // owner patch (patch edges); kNone for terrain edges
   std::uint32_t edge = kNone;     // terrain edge index
   std::vector<Event> events;
-  std::vector<Piece> pieces;
+  std::vector<Param> first, last;  // the points on the segment as clusters of events (merged), by parameter
+  std::vector<Piece> pieces;       // piece k runs from cluster k to cluster k + 1
   bool built = false;
 };
 
@@ -127,6 +132,8 @@ class Stitcher {
   // --- predicates on vertices (exact, with combinatorial collinearity)
   bool share_line(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
   int orient_v(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
+  // Not a sliver: at least eps high, and still counter-clockwise with its corners as 32-bit floats.
+  bool well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
   void tag(std::uint32_t v, std::uint32_t line);
 
   std::uint32_t new_vertex(double x, double y) {
@@ -142,7 +149,8 @@ class Stitcher {
   StitchStats stats_;
 
   double unit_ = 1, origin_x_ = 0, origin_y_ = 0;
-  double h_ = 0;  // max edge, lattice units
+  double h_ = 0;    // max edge, lattice units
+  double eps_ = 0;  // points closer than this along a segment merge, lattice units
   std::vector<LP> tv_;                                   // terrain vertices, lattice
   std::vector<std::vector<LP>> pv_;                      // patch polygons, lattice
   std::vector<std::vector<std::uint32_t>> pvid_;         // their vertex ids
@@ -194,6 +202,8 @@ Status Stitcher::snap() {
   origin_x_ = std::floor(lo_x / unit_) * unit_;
   origin_y_ = std::floor(lo_y / unit_) * unit_;
   h_ = options_.max_edge_m / unit_;
+  // Four 32-bit float steps of the extent: what survives an export or a quantised store.
+  eps_ = std::max(4.0, extent * std::exp2(-22) / unit_);
   if (!(options_.max_edge_m > 0) || !std::isfinite(h_))
     return make_error(ErrorCode::kInvalidArgument, "patch resolution must be a positive length");
   if (options_.max_edge_m < extent * 1e-6)
@@ -525,7 +535,7 @@ void Stitcher::build_segment(std::uint32_t s) {
   segs_[s].built = true;
   segs_[s].events.push_back({{0, 1}, segs_[s].va});
   segs_[s].events.push_back({{1, 1}, segs_[s].vb});
-  const Segment seg{segs_[s].a, segs_[s].b, segs_[s].va, segs_[s].vb, segs_[s].line, segs_[s].patch, segs_[s].edge, {}, {}, true};
+  const Segment seg{segs_[s].a, segs_[s].b, segs_[s].va, segs_[s].vb, segs_[s].line, segs_[s].patch, segs_[s].edge, {}, {}, {}, {}, true};
   // The other segments and lattice points near this one.
   std::vector<std::uint32_t> others, points, cand_patches;
   if (seg.edge != kNone) {
@@ -571,16 +581,19 @@ void Stitcher::build_segment(std::uint32_t s) {
 // After every segment's events are in: pieces with their covers.
 void Stitcher::split_pieces(std::uint32_t s) {
   Segment& seg = segs_[s];
-  std::vector<Param> at;
   std::vector<std::uint32_t> ids;
   for (const Event& e : seg.events) {
     const std::uint32_t v = find(e.v);
-    if (!at.empty() && exact::compare(at.back(), e.t) == 0) continue;
-    at.push_back(e.t);
+    if (!ids.empty() && (v == ids.back() || exact::compare(seg.last.back(), e.t) == 0)) {
+      seg.last.back() = e.t;
+      continue;
+    }
+    seg.first.push_back(e.t);
+    seg.last.push_back(e.t);
     ids.push_back(v);
   }
   for (std::uint32_t v : ids) tag(v, seg.line);
-  const std::size_t n = at.size() - 1;
+  const std::size_t n = ids.size() - 1;
   seg.pieces.assign(n, {});
   for (std::size_t k = 0; k < n; ++k) {
     seg.pieces[k].v0 = ids[k];
@@ -590,7 +603,7 @@ void Stitcher::split_pieces(std::uint32_t s) {
     for (auto& pc : seg.pieces) pc.cover_left = true;
   auto mark = [&](Param lo, Param hi, auto&& f) {
     for (std::size_t k = 0; k < n; ++k)
-      if (exact::compare(lo, at[k]) <= 0 && exact::compare(at[k + 1], hi) <= 0) f(seg.pieces[k]);
+      if (exact::compare(lo, seg.last[k]) <= 0 && exact::compare(seg.first[k + 1], hi) <= 0) f(seg.pieces[k]);
   };
   const i64 len2 = exact::dot(seg.a, seg.b, seg.b);
   auto project = [&](LP p) { return exact::make_param(exact::dot(seg.a, seg.b, p), len2); };
@@ -709,6 +722,16 @@ int Stitcher::orient_v(std::uint32_t a, std::uint32_t b, std::uint32_t c) const 
   if (share_line(a, b, c)) return 0;
   const Vertex &p = vertices_[a], &q = vertices_[b], &r = vertices_[c];
   return orient2d(p.x, p.y, q.x, q.y, r.x, r.y);
+}
+
+bool Stitcher::well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) const {
+  const Vertex &p = vertices_[a], &q = vertices_[b], &w = vertices_[c];
+  const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);
+  const double l = std::max({std::hypot(q.x - p.x, q.y - p.y), std::hypot(w.x - q.x, w.y - q.y), std::hypot(p.x - w.x, p.y - w.y)});
+  if (!(area2 >= eps_ * l)) return false;
+  auto f = [](double v) { return static_cast<double>(static_cast<float>(v)); };
+  const Point2 wp = world(p), wq = world(q), ww = world(w);
+  return orient2d(f(wp.x), f(wp.y), f(wq.x), f(wq.y), f(ww.x), f(ww.y)) > 0;
 }
 
 double Stitcher::plane_z(std::uint32_t t, double x, double y) const {
@@ -895,10 +918,11 @@ void Stitcher::triangulate_loops(const std::vector<std::pair<std::uint32_t, std:
     std::size_t left = poly.size();
     std::uint32_t i = 0;
     std::size_t misses = 0;
+    int mode = 0;  // 0: well-shaped ears only, 1: any ear, 2: any convex corner (a polygon rounding made non-simple)
     while (left > 3) {
       const std::uint32_t a = poly[prv[i]], b = poly[i], c = poly[nxt[i]];
       bool ear = orient_v(a, b, c) > 0;
-      if (ear) {
+      if (ear && mode < 2) {
         for (std::uint32_t j = nxt[nxt[i]]; j != prv[i]; j = nxt[j]) {
           const std::uint32_t w = poly[j];
           if (w == a || w == b || w == c) continue;
@@ -908,23 +932,21 @@ void Stitcher::triangulate_loops(const std::vector<std::pair<std::uint32_t, std:
           }
         }
       }
-      if (ear || misses > 2 * left) {
-        if (!ear && orient_v(a, b, c) <= 0) {
-          // No ear (a polygon that rounding made non-simple): drop the sliver corner.
-          if (misses > 4 * left) break;
-          i = nxt[i];
-          ++misses;
-          continue;
-        }
+      if (ear && mode == 0 && !well_shaped(a, b, c)) ear = false;
+      if (ear) {
         out.push_back({a, b, c});
         nxt[prv[i]] = nxt[i];
         prv[nxt[i]] = prv[i];
         i = prv[i];
         --left;
         misses = 0;
-      } else {
-        i = nxt[i];
-        ++misses;
+        mode = 0;
+        continue;
+      }
+      i = nxt[i];
+      if (++misses > left) {
+        misses = 0;
+        if (++mode > 2) break;  // nothing convex left: the check will refuse the mesh
       }
     }
     if (left == 3) {
@@ -1059,26 +1081,14 @@ void Stitcher::stitch_triangle(std::uint32_t t) {
         }
       }
       if (empty || !exact::less(lo, hi)) continue;
-      // Pieces between lo and hi: compare their ends' parameters (events are in order).
-      std::size_t piece = 0;
-      Param prev_t{};
-      bool have_prev = false;
-      for (const Event& ev : seg.events) {
-        if (have_prev && exact::compare(prev_t, ev.t) == 0) continue;
-        if (have_prev) {
-          // piece spans [prev_t, ev.t]
-          if (exact::compare(lo, prev_t) <= 0 && exact::compare(ev.t, hi) <= 0) {
-            const Piece& pc = seg.pieces[piece];
-            if (!pc.cover_right && !pc.suppressed && !pc.on_terrain && pc.v0 != pc.v1) {
-              subdivide(s, static_cast<std::uint32_t>(piece));
-              append_piece(s, static_cast<std::uint32_t>(piece), true, in_edges);
-              append_piece(s, static_cast<std::uint32_t>(piece), false, out_edges);
-            }
-          }
-          ++piece;
+      for (std::size_t piece = 0; piece < seg.pieces.size(); ++piece) {
+        if (exact::compare(lo, seg.last[piece]) > 0 || exact::compare(seg.first[piece + 1], hi) > 0) continue;
+        const Piece& pc = seg.pieces[piece];
+        if (!pc.cover_right && !pc.suppressed && !pc.on_terrain && pc.v0 != pc.v1) {
+          subdivide(s, static_cast<std::uint32_t>(piece));
+          append_piece(s, static_cast<std::uint32_t>(piece), true, in_edges);
+          append_piece(s, static_cast<std::uint32_t>(piece), false, out_edges);
         }
-        prev_t = ev.t;
-        have_prev = true;
       }
     }
   }
@@ -1156,6 +1166,14 @@ Result<StitchResult> Stitcher::run() {
   // build_segment may add terrain segments for patches' triangles; all are in affected_ already.
   for (std::uint32_t s = 0; s < segs_.size(); ++s)
     if (!segs_[s].built) build_segment(s);
+  // Points closer than eps along a segment are one point (three segments nearly through one point,
+  // a crossing next to a corner): no triangle thinner than the precision the mesh is stored in.
+  const double eps2 = eps_ * eps_;
+  for (const Segment& seg : segs_)
+    for (std::size_t k = 1; k < seg.events.size(); ++k) {
+      const Vertex &a = vertices_[find(seg.events[k - 1].v)], &b = vertices_[find(seg.events[k].v)];
+      if ((a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y) < eps2) unite(seg.events[k - 1].v, seg.events[k].v);
+    }
   tags_.resize(vertices_.size());
   for (std::uint32_t s = 0; s < segs_.size(); ++s) split_pieces(s);
   tri_done_.assign(terrain_.triangles.size(), 0);
@@ -1164,6 +1182,7 @@ Result<StitchResult> Stitcher::run() {
     tri_done_[t] = 1;
     stitch_triangle(t);
   }
+  const std::size_t cut_triangles = out_tris_.size();
   for (std::uint32_t t = 0; t < terrain_.triangles.size(); ++t)
     if (!tri_done_[t]) {
       out_tris_.push_back(terrain_.triangles[t]);
@@ -1189,8 +1208,79 @@ Result<StitchResult> Stitcher::run() {
     }
   r.mesh.triangles = std::move(out_tris_);
   r.is_patch = std::move(out_patch_);
+  stats_.slivers_flipped = remove_slivers(r.mesh, r.is_patch, cut_triangles, 4 * eps_ * unit_ / 4.0);
   r.stats = stats_;
   return r;
+}
+
+// A triangle thinner than min_height, or one that turns over when its corners are rounded to
+// 32-bit floats (a vertex within rounding distance of the opposite edge: a near-incidence the
+// exact arithmetic kept apart), is removed by flipping its longest edge with the neighbour
+// across it. Returns the flips made.
+std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height) {
+  auto r32 = [](double v) { return static_cast<double>(static_cast<float>(v)); };
+  auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    const Vec3 &p = m.vertices[a], &q = m.vertices[b], &w = m.vertices[c];
+    if (orient2d(r32(p.x), r32(p.y), r32(q.x), r32(q.y), r32(w.x), r32(w.y)) <= 0) return false;
+    const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);
+    const double l = std::max({std::hypot(q.x - p.x, q.y - p.y), std::hypot(w.x - q.x, w.y - q.y), std::hypot(p.x - w.x, p.y - w.y)});
+    return area2 / l >= min_height;
+  };
+  std::vector<std::uint32_t> bad;
+  for (std::uint32_t t = 0; t < check_upto; ++t)
+    if (!good(m.triangles[t][0], m.triangles[t][1], m.triangles[t][2])) bad.push_back(t);
+  if (bad.empty()) return 0;
+  std::unordered_map<std::uint64_t, std::uint32_t> directed;  // (a, b) -> triangle with edge a -> b
+  directed.reserve(m.triangles.size() * 3);
+  auto dkey = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t{a} << 32) | b; };
+  auto index = [&](std::uint32_t t) {
+    for (int k = 0; k < 3; ++k) directed[dkey(m.triangles[t][static_cast<std::size_t>(k)], m.triangles[t][static_cast<std::size_t>((k + 1) % 3)])] = t;
+  };
+  for (std::uint32_t t = 0; t < m.triangles.size(); ++t) index(t);
+  std::uint64_t flips = 0;
+  for (int pass = 0; pass < 8 && !bad.empty(); ++pass) {
+    std::vector<std::uint32_t> again;
+    for (std::uint32_t t : bad) {
+      auto& tri = m.triangles[t];
+      if (good(tri[0], tri[1], tri[2])) continue;
+      // The longest edge (a, b) and the corner c opposite it.
+      int k = 0;
+      double best = -1;
+      for (int e = 0; e < 3; ++e) {
+        const Vec3 &p = m.vertices[tri[static_cast<std::size_t>(e)]], &q = m.vertices[tri[static_cast<std::size_t>((e + 1) % 3)]];
+        const double l = std::hypot(q.x - p.x, q.y - p.y);
+        if (l > best) best = l, k = e;
+      }
+      const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)], c = tri[static_cast<std::size_t>((k + 2) % 3)];
+      auto it = directed.find(dkey(b, a));
+      if (it == directed.end()) {
+        again.push_back(t);
+        continue;
+      }
+      const std::uint32_t u = it->second;
+      const auto& ot = m.triangles[u];
+      std::uint32_t d = ot[0];
+      for (std::uint32_t v : ot)
+        if (v != a && v != b) d = v;
+      // (a, b, c) + (b, a, d) -> (a, d, c) + (d, b, c)
+      if (!good(a, d, c) || !good(d, b, c)) {
+        again.push_back(t);
+        continue;
+      }
+      for (std::uint32_t tt : {t, u})
+        for (int e = 0; e < 3; ++e)
+          directed.erase(dkey(m.triangles[tt][static_cast<std::size_t>(e)], m.triangles[tt][static_cast<std::size_t>((e + 1) % 3)]));
+      const std::uint8_t lab = label[u];
+      m.triangles[t] = {a, d, c};
+      m.triangles[u] = {d, b, c};
+      label[t] = label[u] = lab;
+      index(t);
+      index(u);
+      ++flips;
+    }
+    bad.swap(again);
+  }
+  return flips;
 }
 
 }  // namespace
@@ -1220,9 +1310,9 @@ TriMesh grid_mesh(std::span<const float> h, std::uint32_t nx, std::uint32_t ny, 
 // the seed's classification
 
 std::string QtpCase::name() const {
-  std::string s = "[" + std::to_string(q) + "," + std::to_string(t) + "," + std::to_string(p);
-  if (q == 2 && t == 0 && p == 4) s += adjacent ? "a" : "b";
-  return s + "]";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "[%d,%d,%d%s]", q, t, p, (q == 2 && t == 0 && p == 4) ? (adjacent ? "a" : "b") : "");
+  return buf;
 }
 
 std::span<const char* const> seed_case_names() {

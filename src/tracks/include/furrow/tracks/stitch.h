@@ -60,6 +60,7 @@ struct StitchStats {
   std::uint64_t patch_triangles = 0;
   std::uint64_t seam_vertices = 0;
   std::uint64_t crossings = 0;            // segment crossings computed
+  std::uint64_t slivers_flipped = 0;      // near-incidences below float precision, flipped away
 };
 
 struct StitchResult {
