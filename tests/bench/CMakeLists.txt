@@ -7,3 +7,9 @@ add_executable(furrow_bench bench_decode.cpp)
 target_link_libraries(furrow_bench PRIVATE furrow::terrain_db furrow::preprocess benchmark::benchmark
                                            zstd::libzstd_shared)
 furrow_target_warnings(furrow_bench)
+
+# furrow_bench_stitch: the stitcher against CGAL's Boolean cut of the same trail (one CGAL TU).
+find_package(CGAL REQUIRED)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+add_executable(furrow_bench_stitch bench_stitch.cpp)
+target_link_libraries(furrow_bench_stitch PRIVATE furrow::tracks CGAL::CGAL nlohmann_json::nlohmann_json)

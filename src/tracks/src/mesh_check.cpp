@@ -4,6 +4,8 @@
 #include <cmath>
 #include <unordered_map>
 
+#include "edge_map.h"
+
 namespace furrow::tracks {
 namespace {
 
@@ -49,26 +51,27 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
     r.area_m2 += 0.5 * ((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x));
   }
   // (b) every directed edge once; the border is where the reverse is missing.
-  std::unordered_map<std::uint64_t, std::uint32_t> directed;
-  directed.reserve(m.triangles.size() * 3);
+  EdgeMap directed(m.triangles.size() * 3);
   for (std::size_t t = 0; t < m.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t a = m.triangles[t][static_cast<std::size_t>(k)], b = m.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
-      if (!directed.emplace(key(a, b), static_cast<std::uint32_t>(t)).second)
-        return fail("edge " + std::to_string(a) + "-" + std::to_string(b) + " has two triangles on one side");
+      auto [e, fresh] = directed.try_emplace(key(a, b));
+      if (!fresh) return fail("edge " + std::to_string(a) + "-" + std::to_string(b) + " has two triangles on one side");
+      e->second[0] = static_cast<std::uint32_t>(t);
     }
   // (c) the border lies on the expected border and covers it: every border edge is collinear with
   // and inside one expected segment, each expected segment is covered by border edges of the same
   // total length, and the border loops close.
   std::unordered_map<std::uint32_t, int> degree;
   std::vector<double> covered(expected.size(), 0.0);
-  for (const auto& [k, t] : directed) {
-    const auto a = static_cast<std::uint32_t>(k >> 32), b = static_cast<std::uint32_t>(k & 0xFFFFFFFFu);
-    if (directed.count(key(b, a))) continue;
+  std::string bad_border;
+  directed.for_each([&](const EdgeMap::Entry& en) {
+    if (!bad_border.empty()) return;
+    const auto a = static_cast<std::uint32_t>(en.first >> 32), b = static_cast<std::uint32_t>(en.first & 0xFFFFFFFFu);
+    if (directed.find(key(b, a)) != nullptr) return;
     ++degree[a];
     --degree[b];
     const Vec3 &pa = m.vertices[a], &pb = m.vertices[b];
-    bool on = false;
     for (std::size_t s = 0; s < expected.size(); ++s) {
       const Segment2& e = expected[s];
       if (orient2d(e.a.x, e.a.y, e.b.x, e.b.y, pa.x, pa.y) != 0 || orient2d(e.a.x, e.a.y, e.b.x, e.b.y, pb.x, pb.y) != 0) continue;
@@ -76,11 +79,11 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
       const double ta = ((pa.x - e.a.x) * dx + (pa.y - e.a.y) * dy) / l2, tb = ((pb.x - e.a.x) * dx + (pb.y - e.a.y) * dy) / l2;
       if (ta < -1e-12 || tb > 1 + 1e-12 || tb <= ta) continue;  // same direction, inside
       covered[s] += (tb - ta);
-      on = true;
-      break;
+      return;
     }
-    if (!on) return fail("border edge " + std::to_string(a) + "-" + std::to_string(b) + " is not on the mesh's outer border (a crack or a hole)");
-  }
+    bad_border = "border edge " + std::to_string(a) + "-" + std::to_string(b) + " is not on the mesh's outer border (a crack or a hole)";
+  });
+  if (!bad_border.empty()) return fail(bad_border);
   for (const auto& [v, d] : degree)
     if (d != 0) return fail("the border does not close at vertex " + std::to_string(v));
   for (std::size_t s = 0; s < expected.size(); ++s)

@@ -28,6 +28,7 @@
 #include <unordered_map>
 #include <utility>
 
+#include "edge_map.h"
 #include "exact.h"
 #include "furrow/tracks/stitch.h"
 
@@ -159,6 +160,7 @@ class Stitcher {
   std::vector<std::array<std::uint32_t, 2>> edge_t_;     // edge -> triangles (kNone if border)
   std::vector<std::uint32_t> edge_seg_;                  // edge -> segment id (kNone until used)
   std::vector<std::uint32_t> patch_seg_;                 // first segment of each patch
+  std::vector<std::array<double, 4>> patch_box_;         // world bounding boxes of the patches' quads
   std::vector<Segment> segs_;
   std::vector<Vertex> vertices_;
   std::vector<std::uint32_t> parent_;
@@ -219,7 +221,13 @@ Status Stitcher::snap() {
   }
   const i64 limit = i64{1} << exact::kLatticeBits;
   pv_.resize(patches_.size());
+  patch_box_.resize(patches_.size());
   for (std::size_t p = 0; p < patches_.size(); ++p) {
+    auto& bb = patch_box_[p];
+    bb = {1e300, 1e300, -1e300, -1e300};
+    if (patches_[p].field != nullptr)
+      for (const Point2& c : patches_[p].field->quad.corners)
+        bb = {std::min(bb[0], c.x), std::min(bb[1], c.y), std::max(bb[2], c.x), std::max(bb[3], c.y)};
     for (const Point2& c : patches_[p].polygon) {
       if (!std::isfinite(c.x) || !std::isfinite(c.y))
         return make_error(ErrorCode::kInvalidArgument, "patch " + std::to_string(p) + " has a corner that is not a finite number");
@@ -959,21 +967,20 @@ void Stitcher::triangulate_loops(const std::vector<std::pair<std::uint32_t, std:
 // Longest-edge bisection (Rivara) of the patch region until no edge is longer than h. The border
 // edges are already short enough, so only interior edges split and the seam is untouched.
 void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
-  std::unordered_map<std::uint64_t, std::array<std::uint32_t, 2>> adj;
+  EdgeMap adj(tris.size() * 3);
   auto len2 = [&](std::uint32_t a, std::uint32_t b) {
     const Vertex &p = vertices_[a], &q = vertices_[b];
     return (p.x - q.x) * (p.x - q.x) + (p.y - q.y) * (p.y - q.y);
   };
   auto add = [&](std::uint32_t t) {
     for (int k = 0; k < 3; ++k) {
-      auto [it, fresh] = adj.try_emplace(pair_key(tris[t][static_cast<std::size_t>(k)], tris[t][static_cast<std::size_t>((k + 1) % 3)]),
-                                         std::array<std::uint32_t, 2>{kNone, kNone});
+      auto [it, fresh] = adj.try_emplace(pair_key(tris[t][static_cast<std::size_t>(k)], tris[t][static_cast<std::size_t>((k + 1) % 3)]));
       (it->second[0] == kNone ? it->second[0] : it->second[1]) = t;
     }
   };
   auto drop = [&](std::uint32_t t, std::uint32_t a, std::uint32_t b) {
-    auto it = adj.find(pair_key(a, b));
-    if (it == adj.end()) return;
+    auto* it = adj.find(pair_key(a, b));
+    if (it == nullptr) return;
     if (it->second[0] == t) it->second[0] = it->second[1], it->second[1] = kNone;
     else if (it->second[1] == t) it->second[1] = kNone;
     if (it->second[0] == kNone) adj.erase(it);
@@ -992,6 +999,60 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
     return std::pair<int, double>{best, bl};
   };
   for (std::uint32_t t = 0; t < tris.size(); ++t) add(t);
+  // Lawson flips toward the Delaunay triangulation of the region (interior edges only; the
+  // border is the seam and the cut terrain edges): the fans ear clipping leaves would otherwise
+  // bisect into many more triangles than the resolution needs.
+  auto delaunay = [&](std::vector<std::uint64_t> work) {
+    std::size_t budget = 20 * work.size() + 100;
+    while (!work.empty() && budget-- > 0) {
+      const std::uint64_t key = work.back();
+      work.pop_back();
+      auto* it = adj.find(key);
+      if (it == nullptr || it->second[1] == kNone) continue;
+      const std::uint32_t t1 = it->second[0], t2 = it->second[1];
+      const auto u = static_cast<std::uint32_t>(key >> 32), w = static_cast<std::uint32_t>(key & 0xFFFFFFFFu);
+      // Orient so that t1 holds a -> b.
+      std::uint32_t a = u, b = w, c = kNone, d = kNone;
+      int k1 = 0;
+      while (!(tris[t1][static_cast<std::size_t>(k1)] == a && tris[t1][static_cast<std::size_t>((k1 + 1) % 3)] == b) &&
+             !(tris[t1][static_cast<std::size_t>(k1)] == b && tris[t1][static_cast<std::size_t>((k1 + 1) % 3)] == a))
+        ++k1;
+      a = tris[t1][static_cast<std::size_t>(k1)];
+      b = tris[t1][static_cast<std::size_t>((k1 + 1) % 3)];
+      c = tris[t1][static_cast<std::size_t>((k1 + 2) % 3)];
+      for (std::uint32_t v : tris[t2])
+        if (v != a && v != b) d = v;
+      const Vertex &pa = vertices_[a], &pb = vertices_[b], &pc = vertices_[c], &pd = vertices_[d];
+      // d inside the circumcircle of (a, b, c)?
+      const double adx = pa.x - pd.x, ady = pa.y - pd.y, bdx = pb.x - pd.x, bdy = pb.y - pd.y, cdx = pc.x - pd.x, cdy = pc.y - pd.y;
+      const double det = (adx * adx + ady * ady) * (bdx * cdy - cdx * bdy) - (bdx * bdx + bdy * bdy) * (adx * cdy - cdx * ady) +
+                         (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady);
+      const double scale = (adx * adx + ady * ady + bdx * bdx + bdy * bdy + cdx * cdx + cdy * cdy);
+      if (!(det > 1e-12 * scale * scale)) continue;
+      if (orient_v(a, d, c) <= 0 || orient_v(d, b, c) <= 0 || !well_shaped(a, d, c) || !well_shaped(d, b, c)) continue;
+      for (std::uint32_t tt : {t1, t2}) {
+        const auto tri = tris[tt];
+        drop(tt, tri[0], tri[1]);
+        drop(tt, tri[1], tri[2]);
+        drop(tt, tri[2], tri[0]);
+      }
+      tris[t1] = {a, d, c};
+      tris[t2] = {d, b, c};
+      add(t1);
+      add(t2);
+      for (std::uint64_t e : {pair_key(a, d), pair_key(d, b), pair_key(b, c), pair_key(c, a)}) work.push_back(e);
+    }
+  };
+  auto all_edges = [&] {
+    std::vector<std::uint64_t> e;
+    e.reserve(adj.size());
+    adj.for_each([&e](const EdgeMap::Entry& en) {
+      if (en.second[1] != kNone) e.push_back(en.first);
+    });
+    std::sort(e.begin(), e.end());  // deterministic order
+    return e;
+  };
+  delaunay(all_edges());
   const double h2 = h_ * h_ * (1 + 1e-9);
   for (std::uint32_t t = 0; t < tris.size(); ++t) {
     for (int guard = 0; guard < 100000 && longest(t).second > h2; ++guard) {
@@ -1000,7 +1061,9 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
       for (int step = 0; step < 1000; ++step) {
         const int k = longest(cur).first;
         const std::uint32_t a = tris[cur][static_cast<std::size_t>(k)], b = tris[cur][static_cast<std::size_t>((k + 1) % 3)];
-        const auto& owners = adj[pair_key(a, b)];
+        const EdgeMap::Entry* entry = adj.find(pair_key(a, b));
+        if (entry == nullptr) break;  // cannot happen: every edge of a triangle is in the map
+        const auto owners = entry->second;
         const std::uint32_t nb = owners[0] == cur ? owners[1] : owners[0];
         bool terminal = nb == kNone;
         if (!terminal) {
@@ -1036,6 +1099,7 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
       }
     }
   }
+  delaunay(all_edges());
 }
 
 // --------------------------------------------------------------------------------------------
@@ -1114,6 +1178,8 @@ void Stitcher::stitch_triangle(std::uint32_t t) {
         for (std::uint32_t p : tri_patches_[t]) {
           const Patch& patch = patches_[p];
           if (patch.field == nullptr) continue;
+          const auto& bb = patch_box_[p];
+          if (w.x < bb[0] || w.x > bb[2] || w.y < bb[1] || w.y > bb[3]) continue;
           const double f = patch.field->at(w);
           d = any ? combine(d, f) : f;
           any = true;
@@ -1221,55 +1287,67 @@ std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::
   auto r32 = [](double v) { return static_cast<double>(static_cast<float>(v)); };
   auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     const Vec3 &p = m.vertices[a], &q = m.vertices[b], &w = m.vertices[c];
-    if (orient2d(r32(p.x), r32(p.y), r32(q.x), r32(q.y), r32(w.x), r32(w.y)) <= 0) return false;
     const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);
-    const double l = std::max({std::hypot(q.x - p.x, q.y - p.y), std::hypot(w.x - q.x, w.y - q.y), std::hypot(p.x - w.x, p.y - w.y)});
-    return area2 / l >= min_height;
+    const double l2 = std::max({(q.x - p.x) * (q.x - p.x) + (q.y - p.y) * (q.y - p.y), (w.x - q.x) * (w.x - q.x) + (w.y - q.y) * (w.y - q.y),
+                                (p.x - w.x) * (p.x - w.x) + (p.y - w.y) * (p.y - w.y)});
+    if (!(area2 > 0) || area2 * area2 < min_height * min_height * l2) return false;
+    return orient2d(r32(p.x), r32(p.y), r32(q.x), r32(q.y), r32(w.x), r32(w.y)) > 0;
   };
   std::vector<std::uint32_t> bad;
   for (std::uint32_t t = 0; t < check_upto; ++t)
     if (!good(m.triangles[t][0], m.triangles[t][1], m.triangles[t][2])) bad.push_back(t);
   if (bad.empty()) return 0;
-  std::unordered_map<std::uint64_t, std::uint32_t> directed;  // (a, b) -> triangle with edge a -> b
-  directed.reserve(m.triangles.size() * 3);
+  // The neighbourhood: the triangles around the bad triangles' corners (a flip only touches the
+  // triangle across an edge, which shares two corners).
+  std::vector<std::uint8_t> near(m.vertices.size(), 0);
+  for (std::uint32_t t : bad)
+    for (std::uint32_t v : m.triangles[t]) near[v] = 1;
+  EdgeMap directed(bad.size() * 64);  // (a, b) -> the triangle with edge a -> b
   auto dkey = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t{a} << 32) | b; };
   auto index = [&](std::uint32_t t) {
-    for (int k = 0; k < 3; ++k) directed[dkey(m.triangles[t][static_cast<std::size_t>(k)], m.triangles[t][static_cast<std::size_t>((k + 1) % 3)])] = t;
+    for (int k = 0; k < 3; ++k)
+      directed.try_emplace(dkey(m.triangles[t][static_cast<std::size_t>(k)], m.triangles[t][static_cast<std::size_t>((k + 1) % 3)]))
+          .first->second[0] = t;
   };
-  for (std::uint32_t t = 0; t < m.triangles.size(); ++t) index(t);
+  auto unindex = [&](std::uint32_t t) {
+    for (int k = 0; k < 3; ++k)
+      if (auto* e = directed.find(dkey(m.triangles[t][static_cast<std::size_t>(k)], m.triangles[t][static_cast<std::size_t>((k + 1) % 3)])))
+        directed.erase(e);
+  };
+  for (std::uint32_t t = 0; t < m.triangles.size(); ++t)
+    if (near[m.triangles[t][0]] || near[m.triangles[t][1]] || near[m.triangles[t][2]]) index(t);
   std::uint64_t flips = 0;
   for (int pass = 0; pass < 8 && !bad.empty(); ++pass) {
     std::vector<std::uint32_t> again;
     for (std::uint32_t t : bad) {
-      auto& tri = m.triangles[t];
+      const auto tri = m.triangles[t];
       if (good(tri[0], tri[1], tri[2])) continue;
       // The longest edge (a, b) and the corner c opposite it.
       int k = 0;
       double best = -1;
       for (int e = 0; e < 3; ++e) {
         const Vec3 &p = m.vertices[tri[static_cast<std::size_t>(e)]], &q = m.vertices[tri[static_cast<std::size_t>((e + 1) % 3)]];
-        const double l = std::hypot(q.x - p.x, q.y - p.y);
+        const double l = (q.x - p.x) * (q.x - p.x) + (q.y - p.y) * (q.y - p.y);
         if (l > best) best = l, k = e;
       }
-      const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)], c = tri[static_cast<std::size_t>((k + 2) % 3)];
-      auto it = directed.find(dkey(b, a));
-      if (it == directed.end()) {
+      const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)],
+                          c = tri[static_cast<std::size_t>((k + 2) % 3)];
+      const auto* it = directed.find(dkey(b, a));
+      if (it == nullptr) {
         again.push_back(t);
         continue;
       }
-      const std::uint32_t u = it->second;
-      const auto& ot = m.triangles[u];
-      std::uint32_t d = ot[0];
-      for (std::uint32_t v : ot)
+      const std::uint32_t u = it->second[0];
+      std::uint32_t d = m.triangles[u][0];
+      for (std::uint32_t v : m.triangles[u])
         if (v != a && v != b) d = v;
       // (a, b, c) + (b, a, d) -> (a, d, c) + (d, b, c)
       if (!good(a, d, c) || !good(d, b, c)) {
         again.push_back(t);
         continue;
       }
-      for (std::uint32_t tt : {t, u})
-        for (int e = 0; e < 3; ++e)
-          directed.erase(dkey(m.triangles[tt][static_cast<std::size_t>(e)], m.triangles[tt][static_cast<std::size_t>((e + 1) % 3)]));
+      unindex(t);
+      unindex(u);
       const std::uint8_t lab = label[u];
       m.triangles[t] = {a, d, c};
       m.triangles[u] = {d, b, c};
