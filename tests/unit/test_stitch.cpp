@@ -18,7 +18,9 @@
 namespace furrow::tracks {
 namespace {
 
-using Quad = std::array<Point2, 4>;
+#include "seed_cases.h"
+
+
 
 // --- independent references ---------------------------------------------------------------
 
@@ -199,35 +201,6 @@ std::vector<Point2> to_poly(const Quad& q) { return {q.begin(), q.end()}; }
 
 // --- the seed's table ---------------------------------------------------------------------
 
-struct CaseRow {
-  const char* name;
-  Quad quad;
-};
-
-// Each quad built against the triangle (0,0) (10,0) (0,10): corners counter-clockwise.
-const CaseRow kCases[] = {
-    {"[0,3,0]", {{{1, -5}, {14, -1}, {-1, 13}, {-2, 6}}}},
-    {"[0,0,0]", {{{15, 6}, {12, 1}, {10, -3}, {14, 4}}}},
-    {"[0,0,4]", {{{9, 4}, {8, 3}, {4, -3}, {5, -2}}}},
-    {"[0,0,6]", {{{3, -2}, {8, 3}, {3, 8}, {-2, 3}}}},
-    {"[1,0,2]", {{{7, 5}, {3, 3}, {10, 6}, {14, 8}}}},
-    {"[1,0,4]", {{{18, 6}, {14, 6}, {-1, 5}, {1, 5}}}},
-    {"[1,0,6]", {{{5, 1}, {11, -6}, {3, 8}, {-1, 9}}}},
-    {"[2,0,2]", {{{8, 3}, {11, 6}, {2, 1}, {6, 2}}}},
-    {"[2,0,4a]", {{{1, 1}, {3, -1}, {11, 2}, {7, 2}}}},
-    {"[2,0,4b]", {{{11, 2}, {6, 2}, {-2, 1}, {4, 1}}}},
-    {"[3,0,2]", {{{1, 2}, {2, 2}, {15, 7}, {3, 3}}}},
-    {"[4,0,0]", {{{2, 2}, {5, 2}, {5, 4}, {2, 4}}}},
-    {"[0,1,2]", {{{9, 12}, {-5, 9}, {5, 10}, {11, 12}}}},
-    {"[0,1,4]", {{{1, -1}, {4, 8}, {-1, 1}, {-1, -1}}}},
-    {"[1,1,2]", {{{-1, -3}, {1, 2}, {-6, -8}, {-3, -6}}}},
-    {"[2,1,2]", {{{1, 1}, {3, 5}, {-4, -3}, {-5, -6}}}},
-    {"[2,1,4]", {{{5, 1}, {13, 6}, {3, 2}, {-3, -1}}}},
-    {"[3,1,2]", {{{-1, -1}, {3, 1}, {3, 3}, {1, 3}}}},
-    {"[0,2,2]", {{{16, 1}, {-1, 2}, {-5, 2}, {3, -2}}}},
-    {"[1,2,2]", {{{-3, -1}, {8, -1}, {18, 1}, {2, 2}}}},
-};
-
 const std::array<Point2, 3> kTri = {{{0, 0}, {10, 0}, {0, 10}}};
 
 // The area of the triangle left outside the quad, by Sutherland-Hodgman in doubles.
@@ -273,6 +246,22 @@ TEST_P(SeedCase, ClassifiesAndStitches) {
     }
   }
   EXPECT_NEAR(inside, remainder_of_triangle(row.quad), 1e-9) << row.name;
+}
+
+// The geometry shader's algorithm on the CPU: the same case and the same area as the stitcher.
+TEST_P(SeedCase, SingleQuadCutAgrees) {
+  const CaseRow& row = GetParam();
+  const std::array<Vec3, 3> tri = {Vec3{0, 0, 1}, Vec3{10, 0, 2}, Vec3{0, 10, 3}};
+  const QuadCut cut = cut_triangle_by_quad(tri, row.quad);
+  EXPECT_EQ(cut.qtp.name(), row.name);
+  double area = 0;
+  for (const auto& t : cut.remainder) {
+    const double a = 0.5 * ((t[1].x - t[0].x) * (t[2].y - t[0].y) - (t[1].y - t[0].y) * (t[2].x - t[0].x));
+    EXPECT_GT(a, 0) << row.name;
+    area += a;
+    for (const Vec3& v : t) EXPECT_NEAR(v.z, 1 + 0.1 * v.x + 0.2 * v.y, 1e-9);
+  }
+  EXPECT_NEAR(area, remainder_of_triangle(row.quad), 1e-9) << row.name;
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, SeedCase, ::testing::ValuesIn(kCases), [](const auto& param_info) {

@@ -94,3 +94,17 @@ std::span<const char* const> seed_case_names();
 int orient2d(double ax, double ay, double bx, double by, double cx, double cy);
 
 }  // namespace furrow::tracks
+
+namespace furrow::tracks {
+
+// The seed's per-triangle step on its own, as its geometry shader does it (shaders/stitch.geom):
+// one triangle against one quad in general position, the remainder outside the quad built by
+// walking the two boundaries and ear-clipped from the start. Floating point, no exact
+// predicates: the GL tests compare the shader with this, and this with stitch().
+struct QuadCut {
+  QtpCase qtp;
+  std::vector<std::array<Vec3, 3>> remainder;  // counter-clockwise, heights on the triangle's plane
+};
+QuadCut cut_triangle_by_quad(const std::array<Vec3, 3>& triangle, const std::array<Point2, 4>& quad);
+
+}  // namespace furrow::tracks
