@@ -18,6 +18,6 @@ add_custom_command(OUTPUT ${baked}
   COMMENT "Baking shaders")
 
 furrow_module(render
-  SOURCES src/context.cpp src/image.cpp src/terrain_renderer.cpp src/stitch_gs.cpp ${baked}
+  SOURCES src/context.cpp src/image.cpp src/terrain_renderer.cpp src/stitch_gs.cpp src/mesh_view.cpp ${baked}
   PUBLIC furrow::lod
   PRIVATE OpenGL::EGL OpenGL::OpenGL PNG::PNG Eigen3::Eigen)

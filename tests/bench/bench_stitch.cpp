@@ -4,7 +4,7 @@
 // run: the union of the quads (Polygon_set_2, exact), extruded into a closed prism, cut into the
 // terrain with PMP::split, and the faces under the quads removed. Both must cover the same area.
 //
-//   furrow_bench_stitch [--reps N] [--cells N] [--out FILE.json] [--no-cgal]
+//   furrow_bench_stitch [--reps N] [--cells N] [--out FILE.json] [--no-cgal] [--seed N]
 //
 // Prints one JSON object: medians over the repetitions (interleaved), their ratio, and the covered
 // areas. CGAL's cut is only the cut; furrow's time also builds the patch meshes (5 cm edges).
@@ -82,8 +82,8 @@ void wheel_tracks(const std::vector<Point2>& path, double track_m, double width_
       ends.push_back({{c.x + n.x * width_m / 2, c.y + n.y * width_m / 2}, {c.x - n.x * width_m / 2, c.y - n.y * width_m / 2}});
     }
     for (std::size_t i = 0; i + 1 < path.size(); ++i) {
-      // back-right, front-right, front-left, back-left: counter-clockwise seen from above.
-      std::vector<Point2> q{ends[i].second, ends[i + 1].second, ends[i + 1].first, ends[i].first};
+      // back-left, back-right, front-right, front-left: counter-clockwise seen from above.
+      std::vector<Point2> q{ends[i].first, ends[i].second, ends[i + 1].second, ends[i + 1].first};
       double a = 0;
       for (std::size_t k = 0; k < 4; ++k) a += q[k].x * q[(k + 1) % 4].y - q[(k + 1) % 4].x * q[k].y;
       bool convex = a > 0;
@@ -182,14 +182,16 @@ int main(int argc, char** argv) {
   std::uint32_t cells = 256;
   std::string out_path;
   bool with_cgal = true;
+  unsigned seed = 7;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--reps" && i + 1 < argc) reps = std::max(1, std::atoi(argv[++i]));
     else if (a == "--cells" && i + 1 < argc) cells = static_cast<std::uint32_t>(std::max(8, std::atoi(argv[++i])));
     else if (a == "--out" && i + 1 < argc) out_path = argv[++i];
     else if (a == "--no-cgal") with_cgal = false;
+    else if (a == "--seed" && i + 1 < argc) seed = static_cast<unsigned>(std::atoi(argv[++i]));
     else {
-      std::fprintf(stderr, "usage: furrow_bench_stitch [--reps N] [--cells N] [--out FILE.json]\n");
+      std::fprintf(stderr, "usage: furrow_bench_stitch [--reps N] [--cells N] [--out FILE.json] [--no-cgal] [--seed N]\n");
       return a == "--help" || a == "-h" ? 0 : 2;
     }
   }
@@ -201,7 +203,7 @@ int main(int argc, char** argv) {
       h[std::size_t{j} * n + i] = static_cast<float>(3 * std::sin(i * 0.05) * std::cos(j * 0.04) + 0.3 * std::sin(i * 0.7 + j * 0.3));
   const TriMesh terrain = grid_mesh(h, n, n, 1.0, 1.0);
   // The trail: two vehicles across the tile, one of them coming back over its own trail.
-  std::mt19937_64 rng(7);
+  std::mt19937_64 rng(seed);
   const double size = cells;
   std::vector<std::vector<Point2>> quads;
   auto p1 = wander(rng, {size * 0.1, size * 0.2}, 0.5, size * 1.2, 3, size - 3);
@@ -249,10 +251,18 @@ int main(int argc, char** argv) {
     t0 = std::chrono::steady_clock::now();
     const auto rep = check_height_field(res->mesh, border_edges(terrain));
     t_check.push_back(seconds_since(t0));
-    if (!rep.ok) valid = false, why = rep.message;
+    if (!rep.ok) {
+      valid = false, why = rep.message;
+      std::fprintf(stderr, "triangulation failures %llu, slivers flipped %llu\n", static_cast<unsigned long long>(res->stats.triangulation_failures),
+                   static_cast<unsigned long long>(res->stats.slivers_flipped));
+      unsigned a = 0, b = 0;
+      if (std::sscanf(rep.message.c_str(), "border edge %u-%u", &a, &b) == 2)
+        std::fprintf(stderr, "crack at (%.9f %.9f) - (%.9f %.9f)\n", res->mesh.vertices[a].x, res->mesh.vertices[a].y,
+                     res->mesh.vertices[b].x, res->mesh.vertices[b].y);
+    }
     if (r == 0 && with_cgal) {
       t0 = std::chrono::steady_clock::now();
-      const auto cg = cgal_check(res->mesh, tile_area);
+      const auto cg = cgal_check(res->mesh, tile_area, 1);
       t_cgal_check.push_back(seconds_since(t0));
       if (!cg.ok) valid = false, why = cg.message;
     }

@@ -11,6 +11,8 @@
 #   import.json   `furrow db import` of the 16385^2 world exported to GeoTIFF, against
 #                 `gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES` + `gdaladdo`
 #                 on the same input: times (the GDAL pair timed together) and file sizes
+#   stitch.json   furrow_bench_stitch: quads per second stitched into a 256 x 256-cell tile against
+#                 CGAL's Boolean cut of the same trail (Polygon_set_2 union, PMP::split), medians
 #   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
 # and prints a summary table at the end.
 #
@@ -41,8 +43,8 @@ out="${out:-$root/bench-out}"
 build="${FURROW_BUILD:-$root/build/release}"
 furrow="$build/tools/furrow"
 bench="$build/tests/bench/furrow_bench"
-for bin in "$furrow" "$bench"; do
-  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench -j2 (or set FURROW_BUILD)"
+for bin in "$furrow" "$bench" "$build/tests/bench/furrow_bench_stitch"; do
+  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench furrow_bench_stitch -j2 (or set FURROW_BUILD)"
 done
 for tool in python3 gdal_translate gdaladdo; do
   command -v "$tool" >/dev/null || die "$tool not found on PATH"
@@ -182,6 +184,10 @@ json.dump(result, open(out, "w"), indent=2)
 EOF
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif*; rmdir "$work" 2>/dev/null || true; fi
 
+# --- 4. stitching against CGAL's Boolean cut (furrow_bench_stitch)
+echo "== furrow_bench_stitch" >&2
+"$build/tests/bench/furrow_bench_stitch" --reps "${FURROW_STITCH_REPS:-3}" --out "$out/stitch.json" >"$raw/stitch.log" 2>&1
+
 # --- summary
 py "$out" <<'EOF' | tee "$out/summary.txt"
 import json, sys
@@ -224,5 +230,12 @@ for key, label in (("furrow", "furrow db import (with pyramid)"), ("gdal", "gdal
     print(f"  {label:<36} {r['wall_s']:>8.1f} s {mb(r['peak_rss_bytes']):>12} {mb(r['file_bytes']):>12}   {r['bytes_per_sample']:.3f}")
 print(f"  furrow / GDAL: {i['ratios']['time_furrow_over_gdal']:.2f}x the time, {i['ratios']['size_furrow_over_gdal']:.2f}x the size"
       f"; imported world verifies: {'ok' if i['furrow']['verify_ok'] else 'FAILED'}")
+print()
+st = json.load(open(f"{out}/stitch.json"))
+print(f"Stitching {st['quads']} quads into a {st['tile_cells']}^2-cell tile ({st['terrain_triangles']} triangles), medians")
+print(f"  furrow, cut only:            {st['furrow_cut_only_ms_median']:>9.1f} ms   {st['quads'] / st['furrow_cut_only_ms_median'] * 1e3:>9.0f} quads/s")
+print(f"  furrow, cut + 5 cm patches:  {st['furrow_ms_median']:>9.1f} ms   {st['furrow_quads_per_s']:>9.0f} quads/s  ({st['furrow_triangles_out']} triangles)")
+print(f"  CGAL Boolean cut:            {st['cgal_boolean_ms_median']:>9.1f} ms   {st['cgal_quads_per_s']:>9.0f} quads/s")
+print(f"  ratio, cut: {st['speedup_cut_only_vs_cgal']:.0f}x; with patches: {st['speedup_vs_cgal']:.1f}x; covered areas differ by {st['covered_area_rel_diff']:.1e}")
 EOF
 echo "run_benchmarks.sh: results in $out" >&2

@@ -728,6 +728,16 @@ TEST_F(StitchCli, WritesTheWholeMeshInEveryFormat) {
   }
 }
 
+TEST_F(StitchCli, DrawsThePictureOfTheExample) {
+  const std::string ex = std::string(FURROW_TEST_DATA_DIR) + "/../../doc/examples/stitch/";
+  const RunResult r = furrow_gl_cmd("stitch " + shell_quote(ex + "terrain.obj") + " " + shell_quote(ex + "quads.json") + " " + at("ex.glb") +
+                                        " --resolution 0.2 --picture " + at("ex.png") + " --json",
+                                    dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_EQ(parse_json(r)["quads"].get<int>(), 20);
+  EXPECT_GT(fs::file_size(dir_ / "ex.png"), 10000u);
+}
+
 struct BadStitch {
   const char* name;
   const char* quads;    // written to bad.json (nullptr: use the good quads)

@@ -161,7 +161,7 @@ Checked stitch_and_check(const TriMesh& terrain, const std::vector<std::vector<P
     EXPECT_TRUE(rep32.ok) << "as floats: " << rep32.message;
   }
   if (opt.max_edge_m >= 0.2 && c.r.mesh.triangles.size() < 60000) {
-    const MeshReport cg = cgal_check(c.r.mesh, -1);
+    const MeshReport cg = cgal_check(c.r.mesh, -1, border_edges(terrain).empty() ? 0 : 1);
     EXPECT_TRUE(cg.ok) << cg.message;
   }
   double terrain_area = 0;

@@ -2,12 +2,17 @@
 // that is a height field over the xy-plane (see src/tracks/include/furrow/tracks/stitch.h).
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <memory>
 
 #include "commands.h"
+#include "furrow/render/context.h"
+#include "furrow/render/image.h"
+#include "furrow/render/mesh_view.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/mesh_io.h"
 #include "furrow/tracks/stitch.h"
@@ -16,7 +21,8 @@ namespace furrow::cli {
 namespace {
 
 struct StitchArgs {
-  std::string terrain, quads, out, check = "fast";
+  std::string terrain, quads, out, check = "fast", picture;
+  double picture_z = 1;
   double resolution_m = 0.05;
   bool json = false, clip = false;
 };
@@ -61,10 +67,29 @@ Result<std::vector<std::pair<tracks::PatchQuad, double>>> read_quads(const std::
   return out;
 }
 
+// Loops of a border given as directed edges (each vertex once in, once out).
+std::size_t border_loops(const std::vector<tracks::Segment2>& border) {
+  std::map<std::pair<double, double>, std::pair<double, double>> next;
+  for (const auto& s : border) next[{s.a.x, s.a.y}] = {s.b.x, s.b.y};
+  std::size_t loops = 0;
+  while (!next.empty()) {
+    auto at = next.begin()->first;
+    for (std::size_t guard = 0; guard <= border.size(); ++guard) {
+      auto it = next.find(at);
+      if (it == next.end()) break;
+      at = it->second;
+      next.erase(it);
+    }
+    ++loops;
+  }
+  return loops;
+}
+
 int run_stitch(const StitchArgs& a) {
   if (!(a.resolution_m > 0) || !std::isfinite(a.resolution_m) || a.resolution_m > 1e4)
     return fail("--resolution must be a positive length in metres");
   if (a.check != "fast" && a.check != "cgal" && a.check != "none") return fail("--check must be fast, cgal or none");
+  if (!(a.picture_z > 0) || !std::isfinite(a.picture_z) || a.picture_z > 1000) return fail("--picture-z-scale must be positive");
   if (tracks::exporter_for(a.out).empty()) return fail("cannot write '" + a.out + "': use .obj, .ply, .gltf, .glb or .stl");
   auto terrain = tracks::read_mesh(a.terrain);
   if (!terrain) return fail(terrain.error());
@@ -74,7 +99,20 @@ int run_stitch(const StitchArgs& a) {
   fields.reserve(quads->size());
   std::vector<tracks::Patch> patches;
   patches.reserve(quads->size());
-  for (const auto& [q, depth] : *quads) fields.push_back(tracks::plain_rut_field(q, depth));
+  // Quads that continue each other (one's front edge is the next one's back edge) form a chain:
+  // the rut runs on through the shared edge instead of tapering to the surface at every quad.
+  std::map<std::array<double, 4>, std::size_t> back_edges;
+  for (std::size_t i = 0; i < quads->size(); ++i) {
+    const auto& c = (*quads)[i].first.corners;
+    back_edges.emplace(std::array<double, 4>{c[0].x, c[0].y, c[1].x, c[1].y}, i);
+  }
+  std::vector<tracks::PatchOptions> opts(quads->size());
+  for (std::size_t i = 0; i < quads->size(); ++i) {
+    const auto& c = (*quads)[i].first.corners;
+    auto it = back_edges.find({c[3].x, c[3].y, c[2].x, c[2].y});
+    if (it != back_edges.end() && it->second != i) opts[i].taper_front = false, opts[it->second].taper_back = false;
+  }
+  for (std::size_t i = 0; i < quads->size(); ++i) fields.push_back(tracks::plain_rut_field((*quads)[i].first, (*quads)[i].second, opts[i]));
   for (const auto& f : fields) {
     tracks::Patch p;
     p.field = &f;
@@ -102,13 +140,42 @@ int run_stitch(const StitchArgs& a) {
     if (rep.ok && a.check == "cgal") {
       double area = 0;
       for (const auto& s : border) area += 0.5 * (s.a.x * s.b.y - s.b.x * s.a.y);
-      rep = tracks::cgal_check(written, area);
+      rep = tracks::cgal_check(written, area, tracks::check_height_field(*terrain, border).ok ? border_loops(border) : 0);
     }
     check_ms = 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
     if (!rep.ok) return fail("the stitched mesh failed the " + a.check + " check: " + rep.message);
     check_result = "passed";
   }
   if (auto st = tracks::write_mesh(written, a.out); !st) return fail(st.error());
+  if (!a.picture.empty()) {
+    // The quads' neighbourhood, from above at an angle, in wireframe over the shaded mesh.
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (const auto& [q, d] : *quads)
+      for (const auto& c : q.corners) x0 = std::min(x0, c.x), y0 = std::min(y0, c.y), x1 = std::max(x1, c.x), y1 = std::max(y1, c.y);
+    if (quads->empty()) x0 = y0 = 0, x1 = y1 = 1;
+    const double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
+    const double cz = r->mesh.vertices.empty() ? 0 : r->mesh.vertices[0].z;
+    std::vector<float> xyz;
+    xyz.reserve(r->mesh.vertices.size() * 3);
+    double zsum = 0;
+    std::size_t zn = 0;
+    for (const auto& v : r->mesh.vertices) {
+      xyz.insert(xyz.end(), {static_cast<float>(v.x - cx), static_cast<float>(v.y - cy), static_cast<float>(v.z - cz)});
+      if (v.x >= x0 && v.x <= x1 && v.y >= y0 && v.y <= y1) zsum += v.z - cz, ++zn;
+    }
+    std::vector<std::uint32_t> idx;
+    idx.reserve(r->mesh.triangles.size() * 3);
+    for (const auto& t : r->mesh.triangles) idx.insert(idx.end(), t.begin(), t.end());
+    render::MeshView view;
+    view.focus_z = zn ? zsum / static_cast<double>(zn) : 0;
+    view.distance_m = std::max(1.0, 0.75 * std::hypot(x1 - x0, y1 - y0));
+    view.z_exaggeration = a.picture_z;
+    auto ctx = render::GlContext::create_headless();
+    if (!ctx) return fail("cannot draw --picture: " + ctx.error().message);
+    auto img = render::render_mesh_view(xyz, idx, r->is_patch, view);
+    if (!img) return fail("cannot draw --picture: " + img.error().message);
+    if (auto st = render::write_png(a.picture, *img); !st) return fail(st.error());
+  }
   const auto& s = r->stats;
   nlohmann::json j = {{"quads", s.patches},
                       {"triangles_in", s.triangles_in},
@@ -144,6 +211,8 @@ void add_stitch_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--resolution", a->resolution_m, "Longest edge in the patches [m]")->capture_default_str();
   cmd->add_option("--check", a->check, "Check before writing: fast (height-field proof), cgal (also CGAL's tests), none")
       ->capture_default_str();
+  cmd->add_option("--picture", a->picture, "Also draw the stitched quads' neighbourhood in wireframe to this PNG (EGL)");
+  cmd->add_option("--picture-z-scale", a->picture_z, "Vertical exaggeration of the picture")->capture_default_str();
   cmd->add_flag("--clip", a->clip, "Cut quads at the mesh's border instead of refusing them");
   cmd->add_flag("--json", a->json, "Print figures as JSON");
   cmd->callback([a, &outcome] { outcome.exit_code = run_stitch(*a); });

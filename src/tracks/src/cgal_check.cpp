@@ -18,7 +18,7 @@ namespace PMP = CGAL::Polygon_mesh_processing;
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Mesh = CGAL::Surface_mesh<K::Point_3>;
 
-MeshReport cgal_check(const TriMesh& in, double expected_area) {
+MeshReport cgal_check(const TriMesh& in, double expected_area, std::size_t expected_loops) {
   MeshReport r;
   auto fail = [&r](std::string m) {
     r.ok = false;
@@ -48,6 +48,8 @@ MeshReport cgal_check(const TriMesh& in, double expected_area) {
     for (Mesh::Halfedge_index g = h; !seen[static_cast<std::size_t>(g)]; g = mesh.next(g)) seen[static_cast<std::size_t>(g)] = true;
   }
   r.border_loops = loops;
+  if (expected_loops != 0 && loops != expected_loops)
+    return fail("CGAL: " + std::to_string(loops) + " border loops, expected " + std::to_string(expected_loops) + " (a crack or a hole)");
   for (Mesh::Face_index f : mesh.faces()) {
     auto h = mesh.halfedge(f);
     const auto &a = mesh.point(mesh.source(h)), &b = mesh.point(mesh.target(h)), &c = mesh.point(mesh.target(mesh.next(h)));

@@ -152,6 +152,7 @@ class Stitcher {
   double unit_ = 1, origin_x_ = 0, origin_y_ = 0;
   double h_ = 0;    // max edge, lattice units
   double eps_ = 0;  // points closer than this along a segment merge, lattice units
+  std::uint32_t lattice_vertices_ = 0;  // ids below: terrain vertices and patch corners
   std::vector<LP> tv_;                                   // terrain vertices, lattice
   std::vector<std::vector<LP>> pv_;                      // patch polygons, lattice
   std::vector<std::vector<std::uint32_t>> pvid_;         // their vertex ids
@@ -441,6 +442,7 @@ Status Stitcher::find_contacts() {
       pvid_[p].push_back(id);
     }
   }
+  lattice_vertices_ = static_cast<std::uint32_t>(vertices_.size());
   return Status::Ok();
 }
 
@@ -481,8 +483,11 @@ std::uint32_t Stitcher::find(std::uint32_t v) {
 void Stitcher::unite(std::uint32_t a, std::uint32_t b) {
   a = find(a), b = find(b);
   if (a == b) return;
-  if (b < a) std::swap(a, b);
-  parent_[b] = a;  // the older vertex (a terrain vertex, a corner) stays the representative
+  // The representative: a lattice point (terrain vertex, patch corner) over a point on a terrain
+  // edge over any other, then the older; so merged points stay on the terrain's lines.
+  auto rank = [&](std::uint32_t v) { return v < lattice_vertices_ ? 0 : (vertices_[v].has_z ? 1 : 2); };
+  if (rank(b) < rank(a) || (rank(b) == rank(a) && b < a)) std::swap(a, b);
+  parent_[b] = a;
   Vertex &keep = vertices_[a], &gone = vertices_[b];
   if (!keep.has_z && gone.has_z) keep.z = gone.z, keep.has_z = true;
 }
@@ -926,15 +931,22 @@ void Stitcher::triangulate_loops(const std::vector<std::pair<std::uint32_t, std:
     std::size_t left = poly.size();
     std::uint32_t i = 0;
     std::size_t misses = 0;
-    int mode = 0;  // 0: well-shaped ears only, 1: any ear, 2: any convex corner (a polygon rounding made non-simple)
+    // 0: well-shaped ears only; 1: any ear; 2: any ear by the rounded geometry alone (points merged
+    // within eps sit slightly off the lines they are counted on); 3: any convex corner.
+    int mode = 0;
+    auto orient_m = [&](std::uint32_t p, std::uint32_t q, std::uint32_t r) {
+      if (mode < 2) return orient_v(p, q, r);
+      if (p == q || q == r || p == r) return 0;
+      return orient2d(vertices_[p].x, vertices_[p].y, vertices_[q].x, vertices_[q].y, vertices_[r].x, vertices_[r].y);
+    };
     while (left > 3) {
       const std::uint32_t a = poly[prv[i]], b = poly[i], c = poly[nxt[i]];
-      bool ear = orient_v(a, b, c) > 0;
-      if (ear && mode < 2) {
+      bool ear = orient_m(a, b, c) > 0;
+      if (ear && mode < 3) {
         for (std::uint32_t j = nxt[nxt[i]]; j != prv[i]; j = nxt[j]) {
           const std::uint32_t w = poly[j];
           if (w == a || w == b || w == c) continue;
-          if (orient_v(a, b, w) >= 0 && orient_v(b, c, w) >= 0 && orient_v(c, a, w) >= 0) {
+          if (orient_m(a, b, w) >= 0 && orient_m(b, c, w) >= 0 && orient_m(c, a, w) >= 0) {
             ear = false;
             break;
           }
@@ -954,12 +966,17 @@ void Stitcher::triangulate_loops(const std::vector<std::pair<std::uint32_t, std:
       i = nxt[i];
       if (++misses > left) {
         misses = 0;
-        if (++mode > 2) break;  // nothing convex left: the check will refuse the mesh
+        if (++mode > 3) {  // nothing convex left: the check will refuse the mesh
+          ++stats_.triangulation_failures;
+          break;
+        }
       }
     }
     if (left == 3) {
       const std::uint32_t a = poly[prv[i]], b = poly[i], c = poly[nxt[i]];
-      if (orient_v(a, b, c) > 0) out.push_back({a, b, c});
+      const int geometric = orient2d(vertices_[a].x, vertices_[a].y, vertices_[b].x, vertices_[b].y, vertices_[c].x, vertices_[c].y);
+      if (geometric > 0) out.push_back({a, b, c});
+      else if (geometric < 0) ++stats_.triangulation_failures;
     }
   }
 }

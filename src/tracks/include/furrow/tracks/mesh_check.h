@@ -40,7 +40,8 @@ struct MeshReport {
 
 MeshReport check_height_field(const TriMesh& mesh, std::span<const Segment2> expected_border);
 
-// The CGAL check (in its own translation unit). expected_area_m2 < 0 skips the area comparison.
-MeshReport cgal_check(const TriMesh& mesh, double expected_area_m2);
+// The CGAL check (in its own translation unit). expected_area_m2 < 0 skips the area comparison;
+// expected_border_loops 0 skips counting the border's loops (a tile has one).
+MeshReport cgal_check(const TriMesh& mesh, double expected_area_m2, std::size_t expected_border_loops = 0);
 
 }  // namespace furrow::tracks
