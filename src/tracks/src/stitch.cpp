@@ -50,7 +50,8 @@ std::uint64_t pair_key(std::uint32_t a, std::uint32_t b) {
 // highest rim. Commutative and associative, so the order of the patches does not matter.
 double combine(double a, double b) { return (a < 0 || b < 0) ? std::min(a, b) : std::max(a, b); }
 
-std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height);
+std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
+                             const StitchOptions& options);
 
 struct Event {
   Param t;
@@ -135,6 +136,15 @@ class Stitcher {
   int orient_v(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
   // Not a sliver: at least eps high, and still counter-clockwise with its corners as 32-bit floats.
   bool well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
+  // What a coordinate becomes when the mesh is written (options_.output_grid_m).
+  double round_x(double x) const {
+    const double g = options_.output_grid_m;
+    return g > 0 ? options_.output_origin_x + std::round((x - options_.output_origin_x) / g) * g : static_cast<double>(static_cast<float>(x));
+  }
+  double round_y(double y) const {
+    const double g = options_.output_grid_m;
+    return g > 0 ? options_.output_origin_y + std::round((y - options_.output_origin_y) / g) * g : static_cast<double>(static_cast<float>(y));
+  }
   void tag(std::uint32_t v, std::uint32_t line);
 
   std::uint32_t new_vertex(double x, double y) {
@@ -205,8 +215,10 @@ Status Stitcher::snap() {
   origin_x_ = std::floor(lo_x / unit_) * unit_;
   origin_y_ = std::floor(lo_y / unit_) * unit_;
   h_ = options_.max_edge_m / unit_;
-  // Four 32-bit float steps of the extent: what survives an export or a quantised store.
-  eps_ = std::max(4.0, extent * std::exp2(-22) / unit_);
+  // Four 32-bit float steps of the extent (or of the output grid): what survives an export or a
+  // quantised store.
+  eps_ = options_.merge_distance_m > 0 ? options_.merge_distance_m / unit_
+                                       : std::max(4.0, std::max(extent * std::exp2(-22), 4 * options_.output_grid_m) / unit_);
   if (!(options_.max_edge_m > 0) || !std::isfinite(h_))
     return make_error(ErrorCode::kInvalidArgument, "patch resolution must be a positive length");
   if (options_.max_edge_m < extent * 1e-6)
@@ -734,7 +746,15 @@ int Stitcher::orient_v(std::uint32_t a, std::uint32_t b, std::uint32_t c) const 
   if (a == b || b == c || a == c) return 0;
   if (share_line(a, b, c)) return 0;
   const Vertex &p = vertices_[a], &q = vertices_[b], &r = vertices_[c];
-  return orient2d(p.x, p.y, q.x, q.y, r.x, r.y);
+  const int o = orient2d(p.x, p.y, q.x, q.y, r.x, r.y);
+  // Within eps of a line counts as on it: a corner of 179.99 degrees (two patch edges that
+  // nearly continue each other) is straight for ear clipping, so no cap thinner than the
+  // precision the mesh is stored in is ever made.
+  const double area2 = std::abs((q.x - p.x) * (r.y - p.y) - (q.y - p.y) * (r.x - p.x));
+  const double l2 = std::max({(q.x - p.x) * (q.x - p.x) + (q.y - p.y) * (q.y - p.y), (r.x - q.x) * (r.x - q.x) + (r.y - q.y) * (r.y - q.y),
+                              (p.x - r.x) * (p.x - r.x) + (p.y - r.y) * (p.y - r.y)});
+  if (area2 * area2 < eps_ * eps_ * l2 * 0.25) return 0;
+  return o;
 }
 
 bool Stitcher::well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) const {
@@ -742,9 +762,8 @@ bool Stitcher::well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) co
   const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);
   const double l = std::max({std::hypot(q.x - p.x, q.y - p.y), std::hypot(w.x - q.x, w.y - q.y), std::hypot(p.x - w.x, p.y - w.y)});
   if (!(area2 >= eps_ * l)) return false;
-  auto f = [](double v) { return static_cast<double>(static_cast<float>(v)); };
   const Point2 wp = world(p), wq = world(q), ww = world(w);
-  return orient2d(f(wp.x), f(wp.y), f(wq.x), f(wq.y), f(ww.x), f(ww.y)) > 0;
+  return orient2d(round_x(wp.x), round_y(wp.y), round_x(wq.x), round_y(wq.y), round_x(ww.x), round_y(ww.y)) > 0;
 }
 
 double Stitcher::plane_z(std::uint32_t t, double x, double y) const {
@@ -953,6 +972,8 @@ void Stitcher::triangulate_loops(const std::vector<std::pair<std::uint32_t, std:
         }
       }
       if (ear && mode == 0 && !well_shaped(a, b, c)) ear = false;
+      // By the geometry alone, still no sliver along a run the lines call straight.
+      if (ear && mode == 2 && share_line(a, b, c) && !well_shaped(a, b, c)) ear = false;
       if (ear) {
         out.push_back({a, b, c});
         nxt[prv[i]] = nxt[i];
@@ -1285,13 +1306,17 @@ Result<StitchResult> Stitcher::run() {
         const Vertex& x = vertices_[v];
         const Point2 w = world(x);
         r.mesh.vertices.push_back({w.x, w.y, x.z + (x.in_patch ? x.d : 0.0)});
+        r.input_vertex.push_back(v < terrain_.vertices.size() ? v : kNone);
         if (x.seam) ++stats_.seam_vertices;
       }
       v = remap[v];
     }
   r.mesh.triangles = std::move(out_tris_);
   r.is_patch = std::move(out_patch_);
-  stats_.slivers_flipped = remove_slivers(r.mesh, r.is_patch, cut_triangles, 4 * eps_ * unit_ / 4.0);
+  stats_.slivers_flipped = remove_slivers(r.mesh, r.is_patch, cut_triangles, eps_ * unit_, options_);
+  r.first_untouched = cut_triangles;
+  r.cut_triangles = affected_;
+  std::sort(r.cut_triangles.begin(), r.cut_triangles.end());
   r.stats = stats_;
   return r;
 }
@@ -1300,15 +1325,18 @@ Result<StitchResult> Stitcher::run() {
 // 32-bit floats (a vertex within rounding distance of the opposite edge: a near-incidence the
 // exact arithmetic kept apart), is removed by flipping its longest edge with the neighbour
 // across it. Returns the flips made.
-std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height) {
-  auto r32 = [](double v) { return static_cast<double>(static_cast<float>(v)); };
+std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
+                             const StitchOptions& options) {
+  const double g = options.output_grid_m;
+  auto rx = [&](double v) { return g > 0 ? options.output_origin_x + std::round((v - options.output_origin_x) / g) * g : static_cast<double>(static_cast<float>(v)); };
+  auto ry = [&](double v) { return g > 0 ? options.output_origin_y + std::round((v - options.output_origin_y) / g) * g : static_cast<double>(static_cast<float>(v)); };
   auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     const Vec3 &p = m.vertices[a], &q = m.vertices[b], &w = m.vertices[c];
     const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);
     const double l2 = std::max({(q.x - p.x) * (q.x - p.x) + (q.y - p.y) * (q.y - p.y), (w.x - q.x) * (w.x - q.x) + (w.y - q.y) * (w.y - q.y),
                                 (p.x - w.x) * (p.x - w.x) + (p.y - w.y) * (p.y - w.y)});
     if (!(area2 > 0) || area2 * area2 < min_height * min_height * l2) return false;
-    return orient2d(r32(p.x), r32(p.y), r32(q.x), r32(q.y), r32(w.x), r32(w.y)) > 0;
+    return orient2d(rx(p.x), ry(p.y), rx(q.x), ry(q.y), rx(w.x), ry(w.y)) > 0;
   };
   std::vector<std::uint32_t> bad;
   for (std::uint32_t t = 0; t < check_upto; ++t)

@@ -49,6 +49,12 @@ struct Patch {
 struct StitchOptions {
   double max_edge_m = 0.05;      // the patch mesh's resolution: no patch edge longer
   bool clip_to_mesh = false;     // ignore the parts of patches outside the mesh instead of failing
+  // What the mesh will be rounded to when it is written: 0 for 32-bit floats (assimp), else a grid
+  // step [m] from (output_origin_x, output_origin_y) (the tracks layer). No triangle turns over
+  // when rounded so, and points closer than merge_distance_m (0: four rounding steps) are one.
+  double output_grid_m = 0;
+  double output_origin_x = 0, output_origin_y = 0;
+  double merge_distance_m = 0;
 };
 
 struct StitchStats {
@@ -67,6 +73,11 @@ struct StitchStats {
 struct StitchResult {
   TriMesh mesh;
   std::vector<std::uint8_t> is_patch;  // per output triangle: 1 inside the patches
+  // The output's triangles [0, first_untouched) are new; the rest are the input triangles the
+  // patches did not reach, in input order. cut_triangles: the input triangles replaced (sorted).
+  std::size_t first_untouched = 0;
+  std::vector<std::uint32_t> cut_triangles;
+  std::vector<std::uint32_t> input_vertex;  // per output vertex: the input vertex, or UINT32_MAX for a new one
   StitchStats stats;
 };
 

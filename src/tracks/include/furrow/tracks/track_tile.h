@@ -1,0 +1,81 @@
+#pragma once
+// One tile of the `tracks` layer (format v1): the patches laid in the tile, which are the source
+// of truth (a later pass over the tile merges with them, the deeper rut winning), and the mesh
+// they stitch into the tile's terrain, which is what height queries, exports and renderers read.
+//
+// Blob: a 48-byte header (magic "FTRK", version, tile geometry, counts, payload sizes, CRC-32 of
+// the header) and a zstd frame with its content checksum holding the patches (quantised to
+// millimetres and tenths of a millimetre) and the mesh (positions on a 2^-16 m grid relative to
+// the tile's south-west corner, heights in 0.1 mm, triangles, which of the tile's grid triangles
+// the mesh replaces). Encoding is deterministic: equal tiles give equal bytes.
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/result.h"
+#include "furrow/tracks/stitch.h"
+
+namespace furrow::tracks {
+
+inline constexpr std::uint16_t kTrackTileVersion = 1;
+
+// A patch as stored: the whole quad (it may reach into neighbouring tiles, which store it too)
+// and its rut, parametrically.
+struct TrackPatch {
+  PatchQuad quad;                 // world metres; back-left, back-right, front-right, front-left
+  double depth_m = 0;             // rut depth at the centre
+  double rim_height_m = 0;        // each rim's crest
+  double rim_fraction = 0.2;      // each rim's share of the quad's width
+  double distance_along_m = 0;    // tread phase
+  double groove_m = 0;            // tread groove depth (0: smooth)
+  bool taper_back = true, taper_front = true;
+};
+
+// The displacement field of a stored patch (what stitch() samples).
+PatchField track_field(const TrackPatch& patch);
+
+// Rounds a patch to what the blob stores (so that a mesh stitched from it is the stored one).
+TrackPatch quantise(const TrackPatch& patch, double tile_origin_x, double tile_origin_y);
+
+struct TrackTile {
+  double origin_x = 0, origin_y = 0;  // the tile's south-west corner [m]
+  double spacing_m = 1;               // grid spacing
+  std::uint32_t cells = 256;          // cells per side
+  std::vector<TrackPatch> patches;
+  // The stitched mesh of the cells the patches cut: vertices in world metres, triangles, and
+  // which triangles lie under the patches; `replaced` lists the tile's grid triangles (2 per
+  // cell, index 2 * (row * cells + column) + {0 south-east, 1 north-west}) that it replaces.
+  TriMesh mesh;
+  std::vector<std::uint8_t> is_patch;
+  std::vector<std::uint32_t> replaced;
+};
+
+// Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
+// and keeps only what differs from the plain grid; positions are rounded to what the blob
+// stores and the whole tile mesh is checked (check_height_field) after rounding. Fails when a
+// patch is bad or the check fails: such a tile is not stored.
+Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
+                                   double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
+
+std::vector<std::uint8_t> encode_track_tile(const TrackTile& tile);
+// Checks every byte (header CRC, zstd checksum, counts, indices); kUnsupported for a newer version.
+Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob);
+
+// The tile's whole mesh: the grid's triangles that were not replaced, plus the stored ones.
+TriMesh full_tile_mesh(const TrackTile& tile, std::span<const float> heights);
+
+// Checks a stored tile against its terrain: the stored mesh with the untouched grid is a valid
+// height field with the tile's border (check_height_field), and re-encoding gives the same bytes.
+Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights);
+
+// Height of the tracked surface at (x, y) inside the tile: from the stored mesh where it covers
+// the point, else from the terrain grid. false when (x, y) is outside the tile.
+bool track_height_at(const TrackTile& tile, std::span<const float> heights, double x, double y, double& z);
+
+// A stable 64-bit hash of a blob (FNV-1a), as hex, for tile_hashes.
+std::string blob_hash_hex(std::span<const std::uint8_t> blob);
+
+}  // namespace furrow::tracks

@@ -1,0 +1,455 @@
+#include "furrow/tracks/track_tile.h"
+
+#include <zlib.h>
+#include <zstd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <numbers>
+
+#include "furrow/tracks/mesh_check.h"
+
+namespace furrow::tracks {
+namespace {
+
+constexpr char kMagic[4] = {'F', 'T', 'R', 'K'};
+constexpr std::size_t kHeaderBytes = 48;
+constexpr double kGrid = 1.0 / 65536.0;  // stored positions [m]
+constexpr double kZ = 1e-4;              // stored heights and depths [m]
+constexpr std::uint32_t kMaxCount = 50'000'000;
+constexpr std::uint32_t kNoGrid = std::numeric_limits<std::uint32_t>::max();
+
+// --- bytes ------------------------------------------------------------------------------------
+
+void put_u(std::vector<std::uint8_t>& o, std::uint64_t v) {
+  while (v >= 0x80) {
+    o.push_back(static_cast<std::uint8_t>(v | 0x80));
+    v >>= 7;
+  }
+  o.push_back(static_cast<std::uint8_t>(v));
+}
+void put_s(std::vector<std::uint8_t>& o, std::int64_t v) { put_u(o, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63)); }
+template <typename T>
+void put_raw(std::vector<std::uint8_t>& o, T v) {
+  std::uint8_t b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  o.insert(o.end(), b, b + sizeof(T));
+}
+
+struct Reader {
+  std::span<const std::uint8_t> in;
+  std::size_t at = 0;
+  bool bad = false;
+  std::uint64_t u() {
+    std::uint64_t v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      if (at >= in.size()) return bad = true, 0;
+      const std::uint8_t b = in[at++];
+      v |= static_cast<std::uint64_t>(b & 0x7F) << shift;
+      if (!(b & 0x80)) return v;
+    }
+    return bad = true, 0;
+  }
+  std::int64_t s() {
+    const std::uint64_t z = u();
+    return static_cast<std::int64_t>(z >> 1) ^ -static_cast<std::int64_t>(z & 1);
+  }
+  std::uint8_t byte() {
+    if (at >= in.size()) return bad = true, 0;
+    return in[at++];
+  }
+};
+
+std::int64_t q(double v, double step) { return static_cast<std::int64_t>(std::llround(v / step)); }
+
+double smooth_rim(double o, double f) { return std::sin(std::numbers::pi * std::clamp(o / f, 0.0, 1.0)); }
+
+// The grid's two triangles per cell (grid_mesh's order): 2 * cell + 0 is (a, b, c), + 1 is (a, c, d).
+std::array<std::uint32_t, 3> grid_triangle(std::uint32_t t, std::uint32_t n) {
+  const std::uint32_t cell = t / 2, row = cell / (n - 1), col = cell % (n - 1);
+  const std::uint32_t a = row * n + col, b = a + 1, c = a + n + 1, d = a + n;
+  return t % 2 == 0 ? std::array<std::uint32_t, 3>{a, b, c} : std::array<std::uint32_t, 3>{a, c, d};
+}
+
+// The part of a convex quad inside the tile's square (Sutherland-Hodgman against 4 half-planes).
+std::vector<Point2> clip_to_square(const PatchQuad& quad, double x0, double y0, double x1, double y1) {
+  std::vector<Point2> p(quad.corners.begin(), quad.corners.end());
+  auto clip = [&p](auto inside, auto cross) {
+    std::vector<Point2> out;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const Point2 a = p[i], b = p[(i + 1) % p.size()];
+      const bool ia = inside(a), ib = inside(b);
+      if (ia) out.push_back(a);
+      if (ia != ib) out.push_back(cross(a, b));
+    }
+    p = std::move(out);
+  };
+  clip([&](Point2 a) { return a.x >= x0; }, [&](Point2 a, Point2 b) { return Point2{x0, a.y + (x0 - a.x) / (b.x - a.x) * (b.y - a.y)}; });
+  clip([&](Point2 a) { return a.x <= x1; }, [&](Point2 a, Point2 b) { return Point2{x1, a.y + (x1 - a.x) / (b.x - a.x) * (b.y - a.y)}; });
+  clip([&](Point2 a) { return a.y >= y0; }, [&](Point2 a, Point2 b) { return Point2{a.x + (y0 - a.y) / (b.y - a.y) * (b.x - a.x), y0}; });
+  clip([&](Point2 a) { return a.y <= y1; }, [&](Point2 a, Point2 b) { return Point2{a.x + (y1 - a.y) / (b.y - a.y) * (b.x - a.x), y1}; });
+  return p;
+}
+
+}  // namespace
+
+PatchField track_field(const TrackPatch& p) {
+  PatchField f;
+  f.quad = p.quad;
+  f.options.taper_back = p.taper_back;
+  f.options.taper_front = p.taper_front;
+  f.options.distance_along_m = p.distance_along_m;
+  const double rf = std::clamp(p.rim_fraction, 0.02, 0.45);
+  auto push = [&f](double o, double d) {
+    f.section.offset_m.push_back(o);
+    f.section.displacement_m.push_back(d);
+  };
+  constexpr int kRim = 6, kRut = 12;
+  for (int k = 0; k < kRim; ++k) push(rf * k / kRim, p.rim_height_m * smooth_rim(rf * k / kRim, rf));
+  for (int k = 0; k <= kRut; ++k) {
+    const double t = static_cast<double>(k) / kRut;
+    push(rf + (1 - 2 * rf) * t, -p.depth_m * std::pow(std::sin(std::numbers::pi * t), 0.7));
+  }
+  for (int k = 1; k <= kRim; ++k) push(1 - rf + rf * k / kRim, p.rim_height_m * smooth_rim(rf - rf * k / kRim, rf));
+  f.section.displacement_m.front() = f.section.displacement_m.back() = 0;
+  if (p.groove_m > 0) f.tread = Tread::chevron(p.groove_m);
+  return f;
+}
+
+TrackPatch quantise(const TrackPatch& p, double, double) {
+  TrackPatch r = p;
+  for (Point2& c : r.quad.corners) c = {static_cast<double>(q(c.x, 1e-3)) * 1e-3, static_cast<double>(q(c.y, 1e-3)) * 1e-3};
+  r.depth_m = static_cast<double>(q(std::max(0.0, p.depth_m), kZ)) * kZ;
+  r.rim_height_m = static_cast<double>(q(std::max(0.0, p.rim_height_m), kZ)) * kZ;
+  r.rim_fraction = static_cast<double>(std::clamp<std::int64_t>(q(p.rim_fraction, 1.0 / 255), 0, 255)) / 255;
+  r.distance_along_m = static_cast<double>(q(std::max(0.0, p.distance_along_m), 1e-3)) * 1e-3;
+  r.groove_m = static_cast<double>(q(std::max(0.0, p.groove_m), kZ)) * kZ;
+  return r;
+}
+
+Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
+                                   std::vector<TrackPatch> patches, double max_edge_m) {
+  const std::uint32_t n = cells + 1;
+  if (cells < 1 || heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kInvalidArgument, "track tile: heights do not match the cells");
+  TrackTile tile;
+  tile.origin_x = ox;
+  tile.origin_y = oy;
+  tile.spacing_m = spacing;
+  tile.cells = cells;
+  for (auto& p : patches) tile.patches.push_back(quantise(p, ox, oy));
+  const TriMesh grid = grid_mesh(heights, n, n, spacing, spacing, ox, oy);
+  std::vector<PatchField> fields;
+  fields.reserve(tile.patches.size());
+  for (const auto& p : tile.patches) fields.push_back(track_field(p));
+  std::vector<Patch> cut;
+  const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    auto poly = clip_to_square(fields[i].quad, ox, oy, x1, y1);
+    double area = 0;
+    for (std::size_t k = 0; k < poly.size(); ++k) area += poly[k].x * poly[(k + 1) % poly.size()].y - poly[(k + 1) % poly.size()].x * poly[k].y;
+    if (poly.size() >= 3 && area > 1e-8) cut.push_back({std::move(poly), &fields[i]});
+  }
+  StitchOptions opt;
+  opt.max_edge_m = max_edge_m;
+  opt.clip_to_mesh = true;  // clipped corners sit on the border; rounding must not push them off
+  opt.output_grid_m = kGrid;
+  opt.output_origin_x = ox;
+  opt.output_origin_y = oy;
+  auto r = stitch(grid, cut, opt);
+  if (!r) return std::move(r).error();
+  // Keep the new triangles only, with positions and heights rounded as stored.
+  std::vector<std::uint32_t> remap(r->mesh.vertices.size(), kNoGrid);
+  std::vector<std::uint32_t> grid_of;
+  for (std::size_t t = 0; t < r->first_untouched; ++t) {
+    std::array<std::uint32_t, 3> tri{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      const std::uint32_t v = r->mesh.triangles[t][k];
+      if (remap[v] == kNoGrid) {
+        remap[v] = static_cast<std::uint32_t>(tile.mesh.vertices.size());
+        Vec3 p = r->mesh.vertices[v];
+        const std::uint32_t g = r->input_vertex[v];
+        if (g == kNoGrid) {
+          p.x = ox + static_cast<double>(q(p.x - ox, kGrid)) * kGrid;
+          p.y = oy + static_cast<double>(q(p.y - oy, kGrid)) * kGrid;
+        } else {
+          p.x = grid.vertices[g].x;
+          p.y = grid.vertices[g].y;
+        }
+        p.z = static_cast<double>(q(p.z, kZ)) * kZ;
+        tile.mesh.vertices.push_back(p);
+        grid_of.push_back(g);
+      }
+      tri[k] = remap[v];
+    }
+    tile.mesh.triangles.push_back(tri);
+    tile.is_patch.push_back(r->is_patch[t]);
+  }
+  tile.replaced = r->cut_triangles;
+  // A grid vertex the stored mesh shares with the untouched grid keeps the grid's own height, so
+  // that rounding cannot open a step at the edge of the cut cells.
+  std::vector<std::uint8_t> cut_tri(std::size_t{2} * cells * cells, 0);
+  for (std::uint32_t t : tile.replaced) cut_tri[t] = 1;
+  std::vector<std::uint8_t> shared(std::size_t{n} * n, 0);
+  for (std::uint32_t t = 0; t < cut_tri.size(); ++t)
+    if (!cut_tri[t])
+      for (std::uint32_t v : grid_triangle(t, n)) shared[v] = 1;
+  for (std::size_t v = 0; v < tile.mesh.vertices.size(); ++v)
+    if (grid_of[v] != kNoGrid && shared[grid_of[v]]) tile.mesh.vertices[v].z = static_cast<double>(heights[grid_of[v]]);
+  // The stored form must be a valid tile.
+  const auto blob = encode_track_tile(tile);
+  if (auto st = check_track_tile(blob, heights); !st) return std::move(st).error();
+  auto back = decode_track_tile(blob);
+  if (!back) return std::move(back).error();
+  return std::move(*back);
+}
+
+std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
+  std::vector<std::uint8_t> pay;
+  const std::uint32_t n = t.cells + 1;
+  put_u(pay, t.patches.size());
+  std::int64_t px = 0, py = 0;
+  for (const TrackPatch& p : t.patches) {
+    for (const Point2& c : p.quad.corners) {
+      const std::int64_t x = q(c.x, 1e-3), y = q(c.y, 1e-3);
+      put_s(pay, x - px);
+      put_s(pay, y - py);
+      px = x, py = y;
+    }
+    put_u(pay, static_cast<std::uint64_t>(q(p.depth_m, kZ)));
+    put_u(pay, static_cast<std::uint64_t>(q(p.rim_height_m, kZ)));
+    pay.push_back(static_cast<std::uint8_t>(std::clamp<std::int64_t>(q(p.rim_fraction, 1.0 / 255), 0, 255)));
+    put_u(pay, static_cast<std::uint64_t>(q(p.distance_along_m, 1e-3)));
+    put_u(pay, static_cast<std::uint64_t>(q(p.groove_m, kZ)));
+    pay.push_back(static_cast<std::uint8_t>((p.taper_back ? 1 : 0) | (p.taper_front ? 2 : 0)));
+  }
+  put_u(pay, t.replaced.size());
+  std::uint32_t prev = 0;
+  for (std::uint32_t r : t.replaced) put_u(pay, r - prev), prev = r;
+  put_u(pay, t.mesh.vertices.size());
+  std::int64_t lx = 0, ly = 0, lz = 0;
+  for (const Vec3& v : t.mesh.vertices) {
+    const std::int64_t x = q(v.x - t.origin_x, kGrid), y = q(v.y - t.origin_y, kGrid), z = q(v.z, kZ);
+    // A vertex on the grid is stored as its grid index (exactly the grid's position).
+    const double gi = (v.x - t.origin_x) / t.spacing_m, gj = (v.y - t.origin_y) / t.spacing_m;
+    const auto i = static_cast<std::int64_t>(std::llround(gi)), j = static_cast<std::int64_t>(std::llround(gj));
+    const bool on_grid = i >= 0 && j >= 0 && i < n && j < n && t.origin_x + static_cast<double>(i) * t.spacing_m == v.x &&
+                         t.origin_y + static_cast<double>(j) * t.spacing_m == v.y;
+    if (on_grid) {
+      put_u(pay, (static_cast<std::uint64_t>(j * n + i) << 1) | 1);
+    } else {
+      put_u(pay, 0);
+      put_s(pay, x - lx);
+      put_s(pay, y - ly);
+      lx = x, ly = y;
+    }
+    put_s(pay, z - lz);
+    lz = z;
+  }
+  put_u(pay, t.mesh.triangles.size());
+  std::int64_t last = 0;
+  for (std::size_t k = 0; k < t.mesh.triangles.size(); ++k) {
+    const auto& tri = t.mesh.triangles[k];
+    put_s(pay, static_cast<std::int64_t>(tri[0]) - last);
+    put_s(pay, static_cast<std::int64_t>(tri[1]) - static_cast<std::int64_t>(tri[0]));
+    put_s(pay, static_cast<std::int64_t>(tri[2]) - static_cast<std::int64_t>(tri[0]));
+    pay.push_back(k < t.is_patch.size() ? t.is_patch[k] : 0);
+    last = tri[0];
+  }
+  std::vector<std::uint8_t> z(ZSTD_compressBound(pay.size()));
+  ZSTD_CCtx* cctx = ZSTD_createCCtx();
+  ZSTD_CCtx_setParameter(cctx, ZSTD_c_compressionLevel, 9);
+  ZSTD_CCtx_setParameter(cctx, ZSTD_c_checksumFlag, 1);
+  const std::size_t zn = ZSTD_compress2(cctx, z.data(), z.size(), pay.data(), pay.size());
+  ZSTD_freeCCtx(cctx);
+  z.resize(ZSTD_isError(zn) ? 0 : zn);
+  std::vector<std::uint8_t> out;
+  out.reserve(kHeaderBytes + z.size());
+  for (char c : kMagic) out.push_back(static_cast<std::uint8_t>(c));
+  put_raw<std::uint16_t>(out, kTrackTileVersion);
+  put_raw<std::uint16_t>(out, 0);
+  put_raw<std::uint32_t>(out, t.cells);
+  put_raw<double>(out, t.spacing_m);
+  put_raw<double>(out, t.origin_x);
+  put_raw<double>(out, t.origin_y);
+  put_raw<std::uint32_t>(out, static_cast<std::uint32_t>(pay.size()));
+  put_raw<std::uint32_t>(out, static_cast<std::uint32_t>(z.size()));
+  put_raw<std::uint32_t>(out, static_cast<std::uint32_t>(crc32(0, out.data(), static_cast<uInt>(out.size()))));
+  out.insert(out.end(), z.begin(), z.end());
+  return out;
+}
+
+Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
+  auto corrupt = [](const std::string& m) { return make_error(ErrorCode::kCorrupt, "tracks tile: " + m); };
+  if (blob.size() < kHeaderBytes) return corrupt("truncated header");
+  if (std::memcmp(blob.data(), kMagic, 4) != 0) return corrupt("not a tracks tile");
+  auto raw = [&blob](std::size_t at, auto& v) { std::memcpy(&v, blob.data() + at, sizeof v); };
+  std::uint16_t version = 0;
+  raw(4, version);
+  std::uint32_t crc = 0;
+  raw(44, crc);
+  if (crc != static_cast<std::uint32_t>(crc32(0, blob.data(), 44))) return corrupt("header checksum mismatch");
+  if (version != kTrackTileVersion)
+    return make_error(ErrorCode::kUnsupported, "tracks tile format version " + std::to_string(version) + " is not supported (this build reads 1)");
+  TrackTile t;
+  std::uint32_t raw_size = 0, z_size = 0;
+  raw(8, t.cells);
+  raw(12, t.spacing_m);
+  raw(20, t.origin_x);
+  raw(28, t.origin_y);
+  raw(36, raw_size);
+  raw(40, z_size);
+  if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
+    return corrupt("bad tile geometry");
+  if (z_size != blob.size() - kHeaderBytes) return corrupt("payload size does not match the blob");
+  if (raw_size > 512u << 20) return corrupt("absurd payload size");
+  std::vector<std::uint8_t> pay(raw_size);
+  const std::size_t got = ZSTD_decompress(pay.data(), pay.size(), blob.data() + kHeaderBytes, z_size);
+  if (ZSTD_isError(got) || got != raw_size) return corrupt("payload does not decompress (checksum or truncation)");
+  Reader r{pay};
+  const std::uint32_t n = t.cells + 1;
+  const std::uint64_t np = r.u();
+  if (np > kMaxCount) return corrupt("absurd patch count");
+  std::int64_t px = 0, py = 0;
+  for (std::uint64_t i = 0; i < np && !r.bad; ++i) {
+    TrackPatch p;
+    for (Point2& c : p.quad.corners) {
+      px += r.s();
+      py += r.s();
+      c = {static_cast<double>(px) * 1e-3, static_cast<double>(py) * 1e-3};
+    }
+    p.depth_m = static_cast<double>(r.u()) * kZ;
+    p.rim_height_m = static_cast<double>(r.u()) * kZ;
+    p.rim_fraction = static_cast<double>(r.byte()) / 255;
+    p.distance_along_m = static_cast<double>(r.u()) * 1e-3;
+    p.groove_m = static_cast<double>(r.u()) * kZ;
+    const std::uint8_t flags = r.byte();
+    p.taper_back = flags & 1;
+    p.taper_front = flags & 2;
+    if (!is_convex_ccw(p.quad)) return corrupt("patch " + std::to_string(i) + " is not convex and counter-clockwise");
+    t.patches.push_back(p);
+  }
+  const std::uint64_t nr = r.u();
+  if (nr > std::uint64_t{2} * t.cells * t.cells) return corrupt("more replaced triangles than the tile has");
+  std::uint64_t prev = 0;
+  for (std::uint64_t i = 0; i < nr && !r.bad; ++i) {
+    prev += r.u();
+    if (prev >= std::uint64_t{2} * t.cells * t.cells || (i > 0 && prev <= t.replaced.back())) return corrupt("replaced triangles out of order or range");
+    t.replaced.push_back(static_cast<std::uint32_t>(prev));
+  }
+  const std::uint64_t nv = r.u();
+  if (nv > kMaxCount) return corrupt("absurd vertex count");
+  std::int64_t lx = 0, ly = 0, lz = 0;
+  for (std::uint64_t i = 0; i < nv && !r.bad; ++i) {
+    const std::uint64_t tag = r.u();
+    Vec3 v;
+    if (tag & 1) {
+      const std::uint64_t g = tag >> 1;
+      if (g >= std::uint64_t{n} * n) return corrupt("grid vertex out of range");
+      v.x = t.origin_x + static_cast<double>(g % n) * t.spacing_m;
+      v.y = t.origin_y + static_cast<double>(g / n) * t.spacing_m;
+    } else {
+      lx += r.s();
+      ly += r.s();
+      v.x = t.origin_x + static_cast<double>(lx) * kGrid;
+      v.y = t.origin_y + static_cast<double>(ly) * kGrid;
+    }
+    lz += r.s();
+    v.z = static_cast<double>(lz) * kZ;
+    t.mesh.vertices.push_back(v);
+  }
+  const std::uint64_t nt = r.u();
+  if (nt > kMaxCount) return corrupt("absurd triangle count");
+  std::int64_t last = 0;
+  for (std::uint64_t i = 0; i < nt && !r.bad; ++i) {
+    const std::int64_t a = last + r.s(), b = a + r.s(), c = a + r.s();
+    const std::uint8_t lab = r.byte();
+    for (std::int64_t x : {a, b, c})
+      if (x < 0 || static_cast<std::uint64_t>(x) >= nv) return corrupt("triangle refers to a missing vertex");
+    t.mesh.triangles.push_back({static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), static_cast<std::uint32_t>(c)});
+    t.is_patch.push_back(lab ? 1 : 0);
+    last = a;
+  }
+  if (r.bad) return corrupt("payload truncated");
+  if (r.at != pay.size()) return corrupt("trailing bytes in the payload");
+  return t;
+}
+
+TriMesh full_tile_mesh(const TrackTile& t, std::span<const float> heights) {
+  const std::uint32_t n = t.cells + 1;
+  TriMesh m = grid_mesh(heights, n, n, t.spacing_m, t.spacing_m, t.origin_x, t.origin_y);
+  std::vector<std::uint8_t> cut(m.triangles.size(), 0);
+  for (std::uint32_t r : t.replaced)
+    if (r < cut.size()) cut[r] = 1;
+  std::vector<std::array<std::uint32_t, 3>> tris;
+  tris.reserve(m.triangles.size() + t.mesh.triangles.size());
+  for (std::size_t k = 0; k < m.triangles.size(); ++k)
+    if (!cut[k]) tris.push_back(m.triangles[k]);
+  // Stored vertices on the grid are the grid's vertices (with the stored height where displaced).
+  std::vector<std::uint32_t> id(t.mesh.vertices.size());
+  for (std::size_t v = 0; v < t.mesh.vertices.size(); ++v) {
+    const Vec3& p = t.mesh.vertices[v];
+    const auto i = static_cast<std::int64_t>(std::llround((p.x - t.origin_x) / t.spacing_m)),
+               j = static_cast<std::int64_t>(std::llround((p.y - t.origin_y) / t.spacing_m));
+    if (i >= 0 && j >= 0 && i < n && j < n && t.origin_x + static_cast<double>(i) * t.spacing_m == p.x &&
+        t.origin_y + static_cast<double>(j) * t.spacing_m == p.y) {
+      id[v] = static_cast<std::uint32_t>(j * n + i);
+      m.vertices[id[v]].z = p.z;
+    } else {
+      id[v] = static_cast<std::uint32_t>(m.vertices.size());
+      m.vertices.push_back(p);
+    }
+  }
+  for (const auto& tri : t.mesh.triangles) tris.push_back({id[tri[0]], id[tri[1]], id[tri[2]]});
+  m.triangles = std::move(tris);
+  return m;
+}
+
+Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights) {
+  auto t = decode_track_tile(blob);
+  if (!t) return std::move(t).error();
+  const std::uint32_t n = t->cells + 1;
+  if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
+  const TriMesh full = full_tile_mesh(*t, heights);
+  const TriMesh grid = grid_mesh(heights, n, n, t->spacing_m, t->spacing_m, t->origin_x, t->origin_y);
+  const MeshReport rep = check_height_field(full, border_edges(grid));
+  if (!rep.ok) return make_error(ErrorCode::kCorrupt, "tracks tile: stitched mesh fails the check: " + rep.message);
+  const auto again = encode_track_tile(*t);
+  if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
+    return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
+  return Status::Ok();
+}
+
+bool track_height_at(const TrackTile& t, std::span<const float> heights, double x, double y, double& z) {
+  const double fx = (x - t.origin_x) / t.spacing_m, fy = (y - t.origin_y) / t.spacing_m;
+  if (!(fx >= 0 && fy >= 0 && fx <= t.cells && fy <= t.cells)) return false;
+  for (const auto& tri : t.mesh.triangles) {
+    const Vec3 &a = t.mesh.vertices[tri[0]], &b = t.mesh.vertices[tri[1]], &c = t.mesh.vertices[tri[2]];
+    if (x < std::min({a.x, b.x, c.x}) || x > std::max({a.x, b.x, c.x}) || y < std::min({a.y, b.y, c.y}) || y > std::max({a.y, b.y, c.y})) continue;
+    const double det = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    const double l1 = ((x - a.x) * (c.y - a.y) - (y - a.y) * (c.x - a.x)) / det, l2 = ((b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x)) / det;
+    if (l1 >= -1e-12 && l2 >= -1e-12 && l1 + l2 <= 1 + 1e-12) {
+      z = a.z + l1 * (b.z - a.z) + l2 * (c.z - a.z);
+      return true;
+    }
+  }
+  // The terrain: the cell's triangles, split along the south-west to north-east diagonal.
+  const std::uint32_t n = t.cells + 1;
+  const auto i = std::min<std::uint32_t>(static_cast<std::uint32_t>(fx), t.cells - 1), j = std::min<std::uint32_t>(static_cast<std::uint32_t>(fy), t.cells - 1);
+  const double u = fx - i, v = fy - j;
+  const double h00 = heights[j * n + i], h10 = heights[j * n + i + 1], h01 = heights[(j + 1) * n + i], h11 = heights[(j + 1) * n + i + 1];
+  z = u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+  return true;
+}
+
+std::string blob_hash_hex(std::span<const std::uint8_t> blob) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::uint8_t b : blob) h = (h ^ b) * 0x100000001b3ull;
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+}  // namespace furrow::tracks
