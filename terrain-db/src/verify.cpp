@@ -94,7 +94,18 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
     auto s = db.for_each_tile(layer, std::nullopt, [&](const TileInfo& info) -> Status {
       if (info.id.level >= meta.levels || !level_grid(meta, info.id.level).contains(info.id))
         report.errors.push_back(std::string(to_string(layer)) + " tile " + info.id.to_string() + " lies outside the world");
-      if (layer != Layer::kHeight) ++other_layers;
+      if (layer == Layer::kTracks && options.tracks) {
+        ++report.tiles_checked;
+        auto blob = db.read_blob(layer, info.id);
+        auto height = db.read_height(info.id);
+        if (!blob || !height) {
+          report.errors.push_back("tracks tile " + info.id.to_string() + ": " + (!blob ? blob.error().message : height.error().message));
+        } else if (auto st = options.tracks(info.id, *blob, *height); !st) {
+          report.errors.push_back("tracks tile " + info.id.to_string() + ": " + st.error().message);
+        }
+      } else if (layer != Layer::kHeight) {
+        ++other_layers;
+      }
       return Status::Ok();
     });
     if (!s) report.errors.push_back(s.error().message);

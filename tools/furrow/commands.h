@@ -10,6 +10,7 @@
 #include <string>
 
 #include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/verify.h"
 
 namespace furrow::cli {
 
@@ -29,7 +30,11 @@ void add_height_command(CLI::App& app, Outcome& outcome);
 void add_demo_command(CLI::App& app, Outcome& outcome);
 void add_fly_command(CLI::App& app, Outcome& outcome);
 void add_stitch_command(CLI::App& app, Outcome& outcome);
+void add_drive_command(CLI::App& app, Outcome& outcome);
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
+
+// verify's checker for the tracks layer.
+tdb::LayerChecker tracks_checker();
 
 }  // namespace furrow::cli

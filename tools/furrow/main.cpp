@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
   add_height_command(app, outcome);
   add_fly_command(app, outcome);
   add_stitch_command(app, outcome);
+  add_drive_command(app, outcome);
   add_demo_command(app, outcome);
   try {
     app.parse(argc, argv);

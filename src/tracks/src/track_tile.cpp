@@ -96,6 +96,10 @@ std::vector<Point2> clip_to_square(const PatchQuad& quad, double x0, double y0, 
 
 }  // namespace
 
+Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
+                              const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
+                              const StitchOptions& opt, TrackTile tile);
+
 PatchField track_field(const TrackPatch& p) {
   PatchField f;
   f.quad = p.quad;
@@ -158,6 +162,23 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   opt.output_grid_m = kGrid;
   opt.output_origin_x = ox;
   opt.output_origin_y = oy;
+  // Points closer than four storage steps merge; where that leaves a triangle that rounding
+  // turns over (patches laid again within micrometres of each other), merge more coarsely: at
+  // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
+  Error last{ErrorCode::kCorrupt, ""};
+  for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
+    opt.merge_distance_m = merge;
+    auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile);
+    if (built) return std::move(*built);
+    last = std::move(built).error();
+  }
+  return last;
+}
+
+Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
+                              const std::vector<TrackPatch>&, const std::vector<PatchField>&, const std::vector<Patch>& cut,
+                              const StitchOptions& opt, TrackTile tile) {
+  const std::uint32_t n = cells + 1;
   auto r = stitch(grid, cut, opt);
   if (!r) return std::move(r).error();
   // Keep the new triangles only, with positions and heights rounded as stored.

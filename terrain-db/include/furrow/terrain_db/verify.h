@@ -6,10 +6,13 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <span>
 #include <string>
 #include <vector>
 
+#include "furrow/terrain_db/height_codec.h"
 #include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/tile_id.h"
 
 namespace furrow::tdb {
 
@@ -21,9 +24,14 @@ struct VerifyReport {
   std::vector<std::string> errors; // one line per problem, naming the tile
 };
 
+// A checker for a layer this module does not decode itself (the tracks layer lives in
+// furrow::tracks): it gets the tile's blob and its level's height tile.
+using LayerChecker = std::function<Status(TileId id, std::span<const std::uint8_t> blob, const HeightTile& height)>;
+
 struct VerifyOptions {
   unsigned threads = 0;  // 0: one per hardware thread
   std::function<void(std::uint64_t, std::uint64_t)> progress;
+  LayerChecker tracks;   // checks every tracks tile; without one, tracks tiles are an error
 };
 
 // Fails only when the file cannot be opened at all; problems inside are in the report.

@@ -1,0 +1,79 @@
+#pragma once
+// Laying tracks: each wheel step lays a patch quad (its depth and rims from terramechanics) into
+// the level-0 tiles it overlaps; a tile's patches are kept in memory while vehicles are near it,
+// then stitched into the tile (furrow::tracks), checked, and written to the world's tracks layer
+// in one transaction. A tile driven over again is read back first (its stored patches are the
+// source of truth) and compared, byte for byte, with what was written. Memory is bounded by the
+// open tiles, not by the distance driven.
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/database.h"
+#include "furrow/tracks/track_tile.h"
+#include "furrow/vehicles/vehicle.h"
+
+namespace furrow::veh {
+
+struct TrailOptions {
+  double resolution_m = 0.1;         // the patch meshes' longest edge
+  std::size_t max_open_tiles = 12;   // tiles with patches in memory at most
+  double keep_distance_m = 0;        // 0: one tile's width; tiles farther from every vehicle are written
+};
+
+struct TrailStats {
+  std::uint64_t patches = 0;           // patches laid (one per wheel step)
+  std::uint64_t patches_dropped = 0;   // in tiles that cannot hold tracks (partial edge tiles)
+  std::uint64_t tiles_written = 0;     // tile writes (a tile written twice counts twice)
+  std::uint64_t tiles_revisited = 0;   // tiles read back from the layer to add to them
+  std::uint64_t revisit_mismatches = 0;// read back differently from what was written (must be 0)
+  std::uint64_t write_failures = 0;    // tiles whose stitched mesh failed its check (kept as they were)
+  std::uint64_t peak_open_tiles = 0;
+  std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
+  std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
+  std::uint64_t track_bytes() const;
+};
+
+class TrailWriter {
+ public:
+  // on_commit is called after each committed transaction with the tiles it wrote.
+  TrailWriter(tdb::TerrainDb& db, TrailOptions options, std::function<void(const std::vector<std::string>&)> on_commit = {});
+
+  // Adds one patch (world metres) to every level-0 tile it overlaps.
+  Status lay(const tracks::TrackPatch& patch);
+  // Writes the tiles farther than keep_distance from every position (and the least recently
+  // used while more than max_open_tiles are open).
+  Status settle(std::span<const Point> positions);
+  Status flush_all();
+  const TrailStats& stats() const { return stats_; }
+  std::string last_error() const { return last_error_; }
+
+ private:
+  struct OpenTile {
+    tdb::TileId id;
+    std::vector<tracks::TrackPatch> patches;
+    std::uint64_t last_touch = 0;
+    bool dirty = false;
+  };
+  Status open_tile(tdb::TileId id);
+  Status write(std::vector<tdb::TileId> ids);
+
+  tdb::TerrainDb& db_;
+  TrailOptions options_;
+  std::function<void(const std::vector<std::string>&)> on_commit_;
+  std::map<tdb::TileId, OpenTile> open_;
+  std::uint64_t clock_ = 0;
+  TrailStats stats_;
+  std::string last_error_;
+};
+
+// The patch a wheel lays between two steps: from its previous ends (left, right of the rut,
+// rims included) to its current ones, with the rut depth and rims from terramechanics.
+tracks::TrackPatch wheel_patch(const std::array<Point, 2>& back, const std::array<Point, 2>& front, double depth_m,
+                               double rim_height_m, double rim_fraction, double distance_m);
+
+}  // namespace furrow::veh

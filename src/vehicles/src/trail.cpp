@@ -1,0 +1,154 @@
+#include "furrow/vehicles/trail.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace furrow::veh {
+
+std::uint64_t TrailStats::track_bytes() const {
+  std::uint64_t s = 0;
+  for (const auto& [k, b] : bytes) s += b;
+  return s;
+}
+
+TrailWriter::TrailWriter(tdb::TerrainDb& db, TrailOptions o, std::function<void(const std::vector<std::string>&)> on_commit)
+    : db_(db), options_(o), on_commit_(std::move(on_commit)) {}
+
+tracks::TrackPatch wheel_patch(const std::array<Point, 2>& back, const std::array<Point, 2>& front, double depth_m, double rim_height_m,
+                               double rim_fraction, double distance_m) {
+  tracks::TrackPatch p;
+  p.quad.corners = {tracks::Point2{back[0].x, back[0].y}, tracks::Point2{back[1].x, back[1].y}, tracks::Point2{front[1].x, front[1].y},
+                    tracks::Point2{front[0].x, front[0].y}};
+  p.depth_m = depth_m;
+  p.rim_height_m = rim_height_m;
+  p.rim_fraction = rim_fraction;
+  p.distance_along_m = distance_m;
+  p.taper_back = p.taper_front = false;  // a chain: the rut runs on from quad to quad
+  return p;
+}
+
+Status TrailWriter::open_tile(tdb::TileId id) {
+  OpenTile t;
+  t.id = id;
+  auto blob = db_.read_blob(tdb::Layer::kTracks, id);
+  if (blob) {
+    auto tile = tracks::decode_track_tile(*blob);
+    if (!tile) return std::move(tile).error();
+    t.patches = std::move(tile->patches);
+    ++stats_.tiles_revisited;
+    const std::string key = id.to_string();
+    auto it = stats_.hashes.find(key);
+    if (it != stats_.hashes.end() && it->second != tracks::blob_hash_hex(*blob)) ++stats_.revisit_mismatches;
+  } else if (blob.error().code != ErrorCode::kNotFound) {
+    return std::move(blob).error();
+  }
+  open_.emplace(id, std::move(t));
+  stats_.peak_open_tiles = std::max<std::uint64_t>(stats_.peak_open_tiles, open_.size());
+  return Status::Ok();
+}
+
+Status TrailWriter::lay(const tracks::TrackPatch& patch) {
+  const auto& meta = db_.meta();
+  const tdb::LevelGrid g = db_.grid(0);
+  const double tile_m = g.tile_size * meta.spacing_x_m;
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const auto& c : patch.quad.corners) x0 = std::min(x0, c.x), y0 = std::min(y0, c.y), x1 = std::max(x1, c.x), y1 = std::max(y1, c.y);
+  ++stats_.patches;
+  ++clock_;
+  bool placed = false;
+  for (auto ty = static_cast<std::int64_t>(std::floor(y0 / tile_m)); ty <= static_cast<std::int64_t>(std::floor(y1 / tile_m)); ++ty)
+    for (auto tx = static_cast<std::int64_t>(std::floor(x0 / tile_m)); tx <= static_cast<std::int64_t>(std::floor(x1 / tile_m)); ++tx) {
+      if (tx < 0 || ty < 0 || tx >= g.tiles_x || ty >= g.tiles_y) continue;
+      const tdb::TileId id{0, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)};
+      // Only full tiles hold tracks (the world's last row and column may be partial).
+      if (g.tile_width(id.x) != g.tile_size + 1 || g.tile_height(id.y) != g.tile_size + 1) continue;
+      if (!open_.count(id))
+        if (auto st = open_tile(id); !st) return st;
+      OpenTile& t = open_.at(id);
+      t.patches.push_back(patch);
+      t.dirty = true;
+      t.last_touch = clock_;
+      placed = true;
+    }
+  if (!placed) ++stats_.patches_dropped;
+  return Status::Ok();
+}
+
+Status TrailWriter::write(std::vector<tdb::TileId> ids) {
+  const auto& meta = db_.meta();
+  const tdb::LevelGrid g = db_.grid(0);
+  std::vector<tdb::TileWrite> writes;
+  std::vector<std::string> names;
+  for (const tdb::TileId& id : ids) {
+    OpenTile& t = open_.at(id);
+    if (!t.dirty) continue;
+    auto h = db_.read_height(id);
+    if (!h) return std::move(h).error();
+    std::vector<float> heights(h->q.size());
+    for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h->q[k] * h->quantum_m);
+    const double ox = g.tile_first(id.x) * meta.spacing_x_m, oy = g.tile_first(id.y) * meta.spacing_y_m;
+    auto tile = tracks::build_track_tile(heights, g.tile_size, meta.spacing_x_m, ox, oy, t.patches, options_.resolution_m);
+    if (!tile) {
+      // The tile keeps what it had; the failure is counted and reported, the drive goes on.
+      ++stats_.write_failures;
+      last_error_ = "tile " + id.to_string() + ": " + tile.error().message;
+      t.dirty = false;
+      continue;
+    }
+    tdb::TileWrite w;
+    w.layer = tdb::Layer::kTracks;
+    w.id = id;
+    w.kind = tdb::TileKind::kTerrain;
+    w.min_m = h->min_m();
+    w.max_m = h->max_m();
+    w.blob = tracks::encode_track_tile(*tile);
+    stats_.hashes[id.to_string()] = tracks::blob_hash_hex(w.blob);
+    stats_.bytes[id.to_string()] = w.blob.size();
+    names.push_back(id.to_string());
+    writes.push_back(std::move(w));
+    t.dirty = false;
+  }
+  if (!writes.empty()) {
+    if (auto st = db_.write_tiles(writes); !st) return st;
+    stats_.tiles_written += writes.size();
+    if (on_commit_) on_commit_(names);
+  }
+  return Status::Ok();
+}
+
+Status TrailWriter::settle(std::span<const Point> positions) {
+  const auto& meta = db_.meta();
+  const tdb::LevelGrid g = db_.grid(0);
+  const double tile_m = g.tile_size * meta.spacing_x_m;
+  const double keep = options_.keep_distance_m > 0 ? options_.keep_distance_m : tile_m;
+  std::vector<tdb::TileId> leaving;
+  for (const auto& [id, t] : open_) {
+    const double cx = (id.x + 0.5) * tile_m, cy = (id.y + 0.5) * tile_m;
+    bool near = false;
+    for (const Point& p : positions) near = near || (std::abs(p.x - cx) < tile_m / 2 + keep && std::abs(p.y - cy) < tile_m / 2 + keep);
+    if (!near) leaving.push_back(id);
+  }
+  // Over the cap: the least recently touched go too.
+  if (open_.size() - leaving.size() > options_.max_open_tiles) {
+    std::vector<std::pair<std::uint64_t, tdb::TileId>> lru;
+    for (const auto& [id, t] : open_)
+      if (std::find(leaving.begin(), leaving.end(), id) == leaving.end()) lru.emplace_back(t.last_touch, id);
+    std::sort(lru.begin(), lru.end());
+    for (std::size_t k = 0; k + options_.max_open_tiles < lru.size(); ++k) leaving.push_back(lru[k].second);
+  }
+  if (leaving.empty()) return Status::Ok();
+  std::sort(leaving.begin(), leaving.end());
+  if (auto st = write(leaving); !st) return st;
+  for (const auto& id : leaving) open_.erase(id);
+  return Status::Ok();
+}
+
+Status TrailWriter::flush_all() {
+  std::vector<tdb::TileId> all;
+  for (const auto& [id, t] : open_) all.push_back(id);
+  if (auto st = write(all); !st) return st;
+  open_.clear();
+  return Status::Ok();
+}
+
+}  // namespace furrow::veh
