@@ -23,6 +23,8 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
+#include <optional>
 #include <fstream>
 #include <random>
 #include <string>
@@ -34,6 +36,7 @@
 #include "furrow/terrain_db/verify.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/mesh_io.h"
+#include "furrow/tracks/track_tile.h"
 
 #ifndef FURROW_BINARY
 #error "FURROW_BINARY must name the furrow executable"
@@ -136,7 +139,9 @@ json parse_json(const RunResult& r) {
 }
 
 ::testing::AssertionResult verifies(const fs::path& p) {
-  auto r = tdb::verify_world(p);
+  tdb::VerifyOptions o;
+  o.tracks = tracks::track_layer_checker();
+  auto r = tdb::verify_world(p, o);
   if (!r) return ::testing::AssertionFailure() << p << ": " << r.error().message;
   if (!r->ok) {
     auto f = ::testing::AssertionFailure() << p << " does not verify";
@@ -205,7 +210,7 @@ TEST_P(Help, ReturnsZeroAndPrintsUsage) {
 INSTANTIATE_TEST_SUITE_P(Table, Help,
                          ::testing::Values("--help", "db --help", "db synth --help", "db import --help", "db info --help",
                                            "db verify --help", "db export --help", "height --help", "demo --help",
-                                           "fly --help", "stitch --help"),
+                                           "fly --help", "stitch --help", "drive --help"),
                          [](const auto& p) {
                            std::string n = p.param;
                            std::string out;
@@ -788,5 +793,173 @@ TEST_P(StitchRejects, WithOneLine) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, StitchRejects, ::testing::ValuesIn(kBadStitch), [](const auto& p) { return std::string(p.param.name); });
+
+// =============================================================================================
+// furrow drive: tracks laid, stored, verified, the same from another process, deterministic,
+// bit-identical on return, and kept through SIGKILL
+// =============================================================================================
+
+class DriveCli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    base_ = new TempDir();
+    pre::SynthParams p;
+    p.size = 513;  // 2 x 2 tiles of 256 cells at 1 m
+    p.spacing_m = 1.0;
+    p.seed = 11;
+    pre::SynthOptions o;
+    o.threads = 2;
+    auto r = pre::synth_world(base_->path() / "w.furrow", p, o);
+    ASSERT_TRUE(r) << r.error().message;
+  }
+  static void TearDownTestSuite() {
+    delete base_;
+    base_ = nullptr;
+  }
+  fs::path fresh(const std::string& name) {
+    const fs::path to = dir_ / name;
+    copy_world(base_->path() / "w.furrow", to);
+    return to;
+  }
+  RunResult furrow(const std::string& args) { return furrow_cmd(args, dir_.path()); }
+  static std::map<std::string, std::string> stored_hashes(const fs::path& world) {
+    std::map<std::string, std::string> out;
+    auto db = tdb::TerrainDb::open(world);
+    EXPECT_TRUE(db) << db.error().message;
+    if (!db) return out;
+    EXPECT_TRUE(db->for_each_tile(tdb::Layer::kTracks, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
+      auto blob = db->read_blob(tdb::Layer::kTracks, info.id);
+      if (!blob) return std::move(blob).error();
+      out[info.id.to_string()] = tracks::blob_hash_hex(*blob);
+      return Status::Ok();
+    }));
+    return out;
+  }
+  static TempDir* base_;
+  TempDir dir_;
+};
+TempDir* DriveCli::base_ = nullptr;
+
+TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
+  const fs::path w = fresh("a.furrow");
+  const RunResult r = furrow("drive " + shell_quote(w.string()) + " --km 0.4 --json --open-tiles 2");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  for (const char* k : {"km", "wheel_steps", "wheel_steps_per_s", "tiles_touched", "track_bytes", "track_bytes_per_km", "peak_rss_bytes",
+                        "tile_hashes", "revisit_mismatches", "write_failures"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_NEAR(j["km"].get<double>(), 0.4, 0.01);
+  EXPECT_GT(j["wheel_steps"].get<int>(), 1000);
+  EXPECT_GE(j["tiles_touched"].get<int>(), 1);
+  EXPECT_EQ(j["write_failures"].get<int>(), 0);
+  EXPECT_GT(j["track_bytes"].get<int>(), 1000);
+  std::map<std::string, std::string> reported;
+  for (const auto& [k, v] : j["tile_hashes"].items()) reported[k] = v.get<std::string>();
+  EXPECT_EQ(stored_hashes(w), reported);
+  EXPECT_TRUE(verifies(w));
+  const RunResult v = furrow("db verify " + shell_quote(w.string()));
+  EXPECT_EQ(v.code, 0) << v;
+}
+
+TEST_F(DriveCli, SameSeedAndRouteGiveTheSameTracks) {
+  const fs::path a = fresh("a.furrow"), b = fresh("b.furrow");
+  const RunResult ra = furrow("drive " + shell_quote(a.string()) + " --km 0.3 --route random --seed 5 --json");
+  const RunResult rb = furrow("drive " + shell_quote(b.string()) + " --km 0.3 --route random --seed 5 --json --cache-mb 8");
+  ASSERT_EQ(ra.code, 0) << ra;
+  ASSERT_EQ(rb.code, 0) << rb;
+  EXPECT_EQ(parse_json(ra)["tile_hashes"], parse_json(rb)["tile_hashes"]);
+  EXPECT_FALSE(parse_json(ra)["tile_hashes"].empty());
+  EXPECT_EQ(stored_hashes(a), stored_hashes(b));
+}
+
+TEST_F(DriveCli, ReturningOverTheTrailFindsItAsWritten) {
+  // A loop of about 0.97 km driven 1.2 km with one open tile: the first tiles are written and
+  // dropped, then read back when the loop comes round (the drive fails if one differs).
+  const fs::path w = fresh("loop.furrow");
+  const RunResult r = furrow("drive " + shell_quote(w.string()) + " --km 1.2 --route loop --open-tiles 1 --json --speed 12");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_GT(j["tiles_revisited"].get<int>(), 0);
+  EXPECT_EQ(j["revisit_mismatches"].get<int>(), 0);
+  EXPECT_TRUE(verifies(w));
+}
+
+TEST_F(DriveCli, KilledMidDriveKeepsEveryCommittedTile) {
+  const fs::path w = fresh("kill.furrow"), log = dir_ / "commits.log";
+  const std::string cmd = shell_quote(FURROW_BINARY) + " drive " + shell_quote(w.string()) + " --km 5 --open-tiles 1 --speed 15 --commit-log " +
+                          shell_quote(log.string());
+  // Start, let it commit some tiles, kill it with SIGKILL.
+  const RunResult r = run_shell("( " + cmd + " & pid=$!; sleep 2.5; kill -9 $pid; wait $pid; true )", dir_.path());
+  EXPECT_EQ(r.code, 0) << r;
+  std::ifstream in(log);
+  std::vector<std::string> committed;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) committed.push_back(line);
+  ASSERT_FALSE(committed.empty()) << "no tile was committed before the kill";
+  EXPECT_TRUE(verifies(w));
+  const auto stored = stored_hashes(w);
+  for (const auto& id : committed) EXPECT_TRUE(stored.count(id)) << "committed tile " << id << " is missing after the kill";
+}
+
+TEST_F(DriveCli, VerifyNamesACorruptTracksTile) {
+  const fs::path w = fresh("c.furrow");
+  ASSERT_EQ(furrow("drive " + shell_quote(w.string()) + " --km 0.2").code, 0);
+  {
+    auto db = tdb::TerrainDb::open(w, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    std::optional<tdb::TileInfo> first;
+    ASSERT_TRUE(db->for_each_tile(tdb::Layer::kTracks, std::nullopt, [&](const tdb::TileInfo& i) -> Status {
+      if (!first) first = i;
+      return Status::Ok();
+    }));
+    ASSERT_TRUE(first);
+    auto blob = db->read_blob(tdb::Layer::kTracks, first->id);
+    ASSERT_TRUE(blob);
+    (*blob)[blob->size() / 2] ^= 0x40;
+    tdb::TileWrite tw;
+    tw.layer = tdb::Layer::kTracks;
+    tw.id = first->id;
+    tw.blob = *blob;
+    ASSERT_TRUE(db->write_tiles({&tw, 1}));
+  }
+  const RunResult v = furrow("db verify " + shell_quote(w.string()));
+  EXPECT_TRUE(clean_failure(v));
+  EXPECT_NE(v.err.find("tracks"), std::string::npos) << v;
+}
+
+struct BadDrive {
+  const char* name;
+  const char* args;
+  const char* stderr_has;
+};
+const BadDrive kBadDrive[] = {
+    {"zero_km", "--km 0", "--km"},
+    {"nan_speed", "--speed nan", "--speed"},
+    {"unknown_soil", "--soil lava", "--soil"},
+    {"unknown_vehicle", "--vehicle tank", "tank"},
+    {"missing_route_file", "--route /nonexistent/route.txt", "route"},
+    {"zero_cache", "--cache-mb 0", "--cache-mb"},
+    {"too_many_vehicles", "--vehicles 99", "--vehicles"},
+};
+
+class DriveRejects : public DriveCli, public ::testing::WithParamInterface<BadDrive> {};
+
+TEST_P(DriveRejects, WithOneLineAndTheWorldUntouched) {
+  const fs::path w = fresh("bad.furrow");
+  const std::string before = read_file(w);
+  const RunResult r = furrow(std::string("drive ") + shell_quote(w.string()) + " " + GetParam().args);
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find(GetParam().stderr_has), std::string::npos) << r;
+  EXPECT_TRUE(stored_hashes(w).empty());
+  EXPECT_TRUE(verifies(w));
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, DriveRejects, ::testing::ValuesIn(kBadDrive), [](const auto& p) { return std::string(p.param.name); });
+
+TEST(DriveCliMissing, MissingWorldIsOneLine) {
+  TempDir dir;
+  const RunResult r = furrow_cmd("drive " + shell_quote((dir.path() / "none.furrow").string()), dir.path());
+  EXPECT_TRUE(clean_failure(r));
+}
 
 }  // namespace

@@ -10,7 +10,6 @@
 #include <string>
 
 #include "furrow/terrain_db/result.h"
-#include "furrow/terrain_db/verify.h"
 
 namespace furrow::cli {
 
@@ -33,8 +32,5 @@ void add_stitch_command(CLI::App& app, Outcome& outcome);
 void add_drive_command(CLI::App& app, Outcome& outcome);
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
-
-// verify's checker for the tracks layer.
-tdb::LayerChecker tracks_checker();
 
 }  // namespace furrow::cli

@@ -15,16 +15,6 @@
 
 namespace furrow::cli {
 
-// The tracks layer's checker for verify: each tile decodes, its stitched mesh with the untouched
-// grid is a valid height field with the tile's border, and it re-encodes to the same bytes.
-tdb::LayerChecker tracks_checker() {
-  return [](tdb::TileId, std::span<const std::uint8_t> blob, const tdb::HeightTile& h) -> Status {
-    std::vector<float> heights(h.q.size());
-    for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h.q[k] * h.quantum_m);
-    return tracks::check_track_tile(blob, heights);
-  };
-}
-
 using nlohmann::json;
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error) {
@@ -242,7 +232,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     tdb::VerifyOptions o;
     o.threads = *vthreads;
     o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
-    o.tracks = tracks_checker();
+    o.tracks = tracks::track_layer_checker();
     auto r = tdb::verify_world(*vdb, o);
     bar.finish();
     if (!r) return void(outcome.exit_code = fail(r.error()));

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "commands.h"
+#include "furrow/tracks/track_tile.h"
 #include "flythrough.h"
 #include "furrow/preprocess/raster.h"
 #include "furrow/preprocess/synth.h"
@@ -74,7 +75,9 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
 
     step("verifying every tile");
     const auto tv = clock::now();
-    auto verified = tdb::verify_world(world);
+    tdb::VerifyOptions vo;
+    vo.tracks = tracks::track_layer_checker();
+    auto verified = tdb::verify_world(world, vo);
     if (!verified) return void(outcome.exit_code = fail(verified.error()));
     report["verify"] = {{"ok", verified->ok}, {"tiles_checked", verified->tiles_checked}, {"errors", verified->errors},
                         {"seconds", std::chrono::duration<double>(clock::now() - tv).count()}};

@@ -465,6 +465,14 @@ bool track_height_at(const TrackTile& t, std::span<const float> heights, double 
   return true;
 }
 
+tdb::LayerChecker track_layer_checker() {
+  return [](tdb::TileId, std::span<const std::uint8_t> blob, const tdb::HeightTile& h) -> Status {
+    std::vector<float> heights(h.q.size());
+    for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h.q[k] * h.quantum_m);
+    return check_track_tile(blob, heights);
+  };
+}
+
 std::string blob_hash_hex(std::span<const std::uint8_t> blob) {
   std::uint64_t h = 0xcbf29ce484222325ull;
   for (std::uint8_t b : blob) h = (h ^ b) * 0x100000001b3ull;

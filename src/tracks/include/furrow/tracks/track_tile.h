@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/verify.h"
 #include "furrow/tracks/stitch.h"
 
 namespace furrow::tracks {
@@ -74,6 +75,10 @@ Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const floa
 // Height of the tracked surface at (x, y) inside the tile: from the stored mesh where it covers
 // the point, else from the terrain grid. false when (x, y) is outside the tile.
 bool track_height_at(const TrackTile& tile, std::span<const float> heights, double x, double y, double& z);
+
+// The tracks layer's checker for tdb::verify_world (VerifyOptions::tracks): check_track_tile
+// against the tile's height tile.
+tdb::LayerChecker track_layer_checker();
 
 // A stable 64-bit hash of a blob (FNV-1a), as hex, for tile_hashes.
 std::string blob_hash_hex(std::span<const std::uint8_t> blob);
