@@ -861,6 +861,21 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   EXPECT_EQ(v.code, 0) << v;
 }
 
+TEST_F(DriveCli, HeightSeesTheRuts) {
+  const fs::path w = fresh("h.furrow");
+  ASSERT_EQ(furrow("drive " + shell_quote(w.string()) + " --km 0.3").code, 0);
+  // Across the loop (centre 256, radius 153.6 m) at y = 256.5: the truck's two ruts.
+  double deepest = 0;
+  for (double x = 406; x <= 413; x += 0.1) {
+    const RunResult r = furrow("height " + shell_quote(w.string()) + " " + std::to_string(x) + " 256.5 --json");
+    ASSERT_EQ(r.code, 0) << r;
+    const json j = parse_json(r);
+    EXPECT_TRUE(j["tracks"].get<bool>());
+    deepest = std::min(deepest, j["height_m"].get<double>() - j["terrain_height_m"].get<double>());
+  }
+  EXPECT_LT(deepest, -0.005) << "no rut below the terrain across the trail";
+}
+
 TEST_F(DriveCli, SameSeedAndRouteGiveTheSameTracks) {
   const fs::path a = fresh("a.furrow"), b = fresh("b.furrow");
   const RunResult ra = furrow("drive " + shell_quote(a.string()) + " --km 0.3 --route random --seed 5 --json");

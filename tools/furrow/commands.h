@@ -31,6 +31,16 @@ void add_fly_command(CLI::App& app, Outcome& outcome);
 void add_stitch_command(CLI::App& app, Outcome& outcome);
 void add_drive_command(CLI::App& app, Outcome& outcome);
 
+// furrow drive's work, for the command and the demo.
+struct DriveArgs {
+  std::string db, vehicle = "truck", route = "loop", soil = "sand", commit_log;
+  double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
+  unsigned vehicles = 1, max_open_tiles = 12;
+  std::uint64_t seed = 1;
+  bool json = false;
+};
+Result<nlohmann::json> drive(const DriveArgs& args);
+
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
 
 }  // namespace furrow::cli

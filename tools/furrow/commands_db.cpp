@@ -299,8 +299,32 @@ void add_height_command(CLI::App& app, Outcome& outcome) {
     }
     auto hgt = db->height_at(x, y);
     if (!hgt) return void(outcome.exit_code = fail(hgt.error()));
-    if (a->json) print_json({{"x_m", x}, {"y_m", y}, {"height_m", *hgt}});
-    else std::printf("%.4f\n", *hgt);
+    // Tracks, where the tile under the point has them: the stitched surface.
+    double surface = *hgt;
+    bool on_tracks = false;
+    {
+      const auto& m = db->meta();
+      const tdb::LevelGrid g = db->grid(0);
+      const double tile_m = g.tile_size * m.spacing_x_m;
+      const auto tx = static_cast<std::uint32_t>(std::min(std::max(x / tile_m, 0.0), g.tiles_x - 1.0));
+      const auto ty = static_cast<std::uint32_t>(std::min(std::max(y / tile_m, 0.0), g.tiles_y - 1.0));
+      const tdb::TileId id{0, tx, ty};
+      auto blob = db->read_blob(tdb::Layer::kTracks, id);
+      if (blob) {
+        auto tile = tracks::decode_track_tile(*blob);
+        auto h = db->read_height(id);
+        if (!tile) return void(outcome.exit_code = fail(tile.error()));
+        if (!h) return void(outcome.exit_code = fail(h.error()));
+        std::vector<float> heights(h->q.size());
+        for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h->q[k] * h->quantum_m);
+        double z = 0;
+        if (tracks::track_height_at(*tile, heights, x, y, z)) surface = z, on_tracks = true;
+      } else if (blob.error().code != ErrorCode::kNotFound) {
+        return void(outcome.exit_code = fail(blob.error()));
+      }
+    }
+    if (a->json) print_json({{"x_m", x}, {"y_m", y}, {"height_m", surface}, {"terrain_height_m", *hgt}, {"tracks", on_tracks}});
+    else std::printf("%.4f\n", surface);
   });
 }
 

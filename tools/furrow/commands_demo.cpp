@@ -3,9 +3,15 @@
 
 #include <chrono>
 #include <filesystem>
+#include <cmath>
 #include <fstream>
+#include <optional>
+#include <tuple>
 
 #include "commands.h"
+#include "furrow/render/context.h"
+#include "furrow/render/image.h"
+#include "furrow/render/mesh_view.h"
 #include "furrow/tracks/track_tile.h"
 #include "flythrough.h"
 #include "furrow/preprocess/raster.h"
@@ -117,6 +123,105 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
     for (const auto& f : (*flown)["frames_written"]) report["pictures"].push_back(f);
     if (flown->contains("plot")) report["pictures"].push_back((*flown)["plot"]);
 
+    // Vehicles on two soils: a truck in sand around a loop, a six-wheel rover in snow on a random walk; their
+    // tracks stored, the tiles read back and compared, close and far pictures of the trails.
+    step("driving: a truck in sand, a rover in snow; tracks stitched into the tiles and stored");
+    json drives = json::array();
+    for (const auto& [vehicle, soil, route, km] : {std::tuple{"truck", "sand", "loop", 1.5}, std::tuple{"rover", "snow", "random", 1.0}}) {
+      DriveArgs d;
+      d.db = world.string();
+      d.vehicle = vehicle;
+      d.soil = soil;
+      d.route = route;
+      d.km = km;
+      d.seed = a->seed;
+      d.json = true;  // quiet: the demo prints its own lines
+      auto r = drive(d);
+      if (!r) return void(outcome.exit_code = fail(r.error()));
+      if (!a->json)
+        std::printf("   %s on %s: %.2f km, %llu wheel steps (%.0f/s), %zu tiles, %.1f kB of tracks\n", vehicle, soil, (*r)["km"].get<double>(),
+                    (*r)["wheel_steps"].get<unsigned long long>(), (*r)["wheel_steps_per_s"].get<double>(), (*r)["tile_hashes"].size(),
+                    (*r)["track_bytes"].get<double>() / 1e3);
+      drives.push_back(*r);
+    }
+    report["drives"] = drives;
+    // Read every tracks tile back: the same bytes as the drives wrote, and the layer verifies.
+    {
+      auto db = tdb::TerrainDb::open(world);
+      if (!db) return void(outcome.exit_code = fail(db.error()));
+      std::size_t same = 0, differ = 0;
+      json last = json::object();
+      for (const auto& d : drives)
+        for (const auto& [k, v] : d["tile_hashes"].items()) last[k] = v;
+      for (const auto& [k, v] : last.items()) {
+        unsigned l = 0, x = 0, y = 0;
+        std::sscanf(k.c_str(), "%u/%u/%u", &l, &x, &y);
+        auto blob = db->read_blob(tdb::Layer::kTracks, {l, x, y});
+        (blob && tracks::blob_hash_hex(*blob) == v.get<std::string>() ? same : differ)++;
+      }
+      report["tracks_read_back"] = {{"tiles", last.size()}, {"identical", same}, {"different", differ}};
+      if (differ > 0) return void(outcome.exit_code = fail("tracks read back differently from what was written"));
+      if (!a->json) std::printf("   read back: %zu tiles, all identical to what was written\n", same);
+      auto v2 = tdb::verify_world(world, vo);
+      if (!v2 || !v2->ok) return void(outcome.exit_code = fail("verify after driving failed"));
+      // Pictures: close views of a rut in each soil, and a far view of the first trail.
+      auto ctx = render::GlContext::create_headless();
+      if (!ctx) return void(outcome.exit_code = fail(ctx.error()));
+      int shot = 0;
+      for (const auto& d : drives) {
+        if (d["tile_hashes"].empty()) continue;
+        // The tile the trail crosses most.
+        std::optional<tracks::TrackTile> tile;
+        tdb::TileId id{};
+        for (const auto& [key, hash] : d["tile_hashes"].items()) {
+          unsigned l = 0, x = 0, y = 0;
+          std::sscanf(key.c_str(), "%u/%u/%u", &l, &x, &y);
+          auto b = db->read_blob(tdb::Layer::kTracks, {l, x, y});
+          if (!b) continue;
+          auto t = tracks::decode_track_tile(*b);
+          if (t && (!tile || t->patches.size() > tile->patches.size())) tile = std::move(*t), id = {l, x, y};
+        }
+        auto h = db->read_height(id);
+        if (!tile || !h || tile->mesh.vertices.empty()) continue;
+        std::vector<float> heights(h->q.size());
+        for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h->q[k] * h->quantum_m);
+        const tracks::TriMesh full = tracks::full_tile_mesh(*tile, heights);
+        std::vector<std::uint8_t> labels(full.triangles.size(), 0);
+        const std::size_t first_stored = full.triangles.size() - tile->mesh.triangles.size();
+        for (std::size_t t = 0; t < tile->is_patch.size(); ++t) labels[first_stored + t] = tile->is_patch[t];
+        // Focus: the patch vertex nearest the tile's centre.
+        const double cx = tile->origin_x + tile->cells * tile->spacing_m / 2, cy = tile->origin_y + tile->cells * tile->spacing_m / 2;
+        tracks::Vec3 f = tile->mesh.vertices.front();
+        double best = 1e300;
+        for (std::size_t t = 0; t < tile->mesh.triangles.size(); ++t) {
+          if (!tile->is_patch[t]) continue;
+          const tracks::Vec3& v = tile->mesh.vertices[tile->mesh.triangles[t][0]];
+          const double dd = std::hypot(v.x - cx, v.y - cy);
+          if (dd < best) best = dd, f = v;
+        }
+        std::vector<float> xyz;
+        for (const auto& v : full.vertices) xyz.insert(xyz.end(), {static_cast<float>(v.x - f.x), static_cast<float>(v.y - f.y), static_cast<float>(v.z - f.z)});
+        std::vector<std::uint32_t> idx;
+        for (const auto& t : full.triangles) idx.insert(idx.end(), t.begin(), t.end());
+        for (bool close : {true, false}) {
+          if (!close && shot > 1) continue;
+          render::MeshView view;
+          view.width = 960;
+          view.height = 600;
+          view.distance_m = close ? 7 : 220;
+          view.pitch_deg = close ? 30 : 55;
+          view.z_exaggeration = close ? 2 : 1;
+          view.wireframe = close;
+          auto img = render::render_mesh_view(xyz, idx, labels, view);
+          if (!img) return void(outcome.exit_code = fail(img.error()));
+          const fs::path out = dir / (std::string("tracks_") + (close ? "close_" : "far_") + d["soil"].get<std::string>() + ".png");
+          if (auto st = render::write_png(out, *img); !st) return void(outcome.exit_code = fail(st.error()));
+          report["pictures"].push_back(out.string());
+          if (!a->json) std::printf("   %s\n", out.c_str());
+          ++shot;
+        }
+      }
+    }
     report["peak_rss_bytes"] = peak_rss_bytes();
     const fs::path report_path = dir / "report.json";
     std::ofstream(report_path) << report.dump(2) << "\n";

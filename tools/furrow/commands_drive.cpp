@@ -21,14 +21,6 @@
 namespace furrow::cli {
 namespace {
 
-struct DriveArgs {
-  std::string db, vehicle = "truck", route = "loop", soil = "sand", commit_log;
-  double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
-  unsigned vehicles = 1, max_open_tiles = 12;
-  std::uint64_t seed = 1;
-  bool json = false;
-};
-
 struct WheelTrail {
   bool started = false;
   std::array<veh::Point, 2> ends{};
@@ -36,7 +28,11 @@ struct WheelTrail {
   veh::Point last{};
 };
 
-int run_drive(const DriveArgs& a) {
+}  // namespace
+
+Result<nlohmann::json> drive(const DriveArgs& a) {
+  auto fail = [](const std::string& m) -> Error { return make_error(ErrorCode::kInvalidArgument, m); };
+  auto failed = [](const Error& e) -> Error { return e; };
   if (!(a.km > 0) || !std::isfinite(a.km) || a.km > 1e5) return fail("--km must be positive (at most 100000)");
   if (!(a.speed_mps > 0) || !std::isfinite(a.speed_mps) || a.speed_mps > 100) return fail("--speed must be in (0, 100] m/s");
   if (!(a.cache_mb > 0) || !std::isfinite(a.cache_mb) || a.cache_mb > 1e6) return fail("--cache-mb must be a positive number of MiB");
@@ -45,16 +41,16 @@ int run_drive(const DriveArgs& a) {
   if (a.vehicles < 1 || a.vehicles > 16) return fail("--vehicles must be 1..16");
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
   auto spec = veh::preset(a.vehicle);
-  if (!spec) return fail(spec.error());
+  if (!spec) return failed(spec.error());
   std::optional<terra::SoilParams> soil = terra::seed_soil(a.soil);
   if (!soil) soil = terra::wong_soil(a.soil);
   if (!soil) return fail("unknown --soil '" + a.soil + "' (grass, mud, sand, snow, or a row of Wong's table)");
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
-  if (!db) return fail(db.error());
+  if (!db) return failed(db.error());
   stream::PagerConfig pc;
   pc.budget_bytes = static_cast<std::uint64_t>(a.cache_mb * 1048576.0);
   auto pager = stream::Pager::open(a.db, pc);
-  if (!pager) return fail(pager.error());
+  if (!pager) return failed(pager.error());
   const auto& meta = db->meta();
   const double ex = (meta.width - 1) * meta.spacing_x_m, ey = (meta.height - 1) * meta.spacing_y_m;
   if (std::abs(meta.spacing_x_m - meta.spacing_y_m) > 1e-12) return fail("furrow drive needs square cells (spacing x = spacing y)");
@@ -80,7 +76,7 @@ int run_drive(const DriveArgs& a) {
     } else {
       route = veh::Route::from_file(a.route);
     }
-    if (!route) return fail(route.error());
+    if (!route) return failed(route.error());
     vs.emplace_back(*spec, std::move(*route), a.speed_mps);
   }
   std::FILE* log = nullptr;
@@ -141,7 +137,7 @@ int run_drive(const DriveArgs& a) {
       auto& v = vs[k];
       if (v.finished() || v.state().distance_m >= goal_m) continue;
       const double before = v.state().distance_m;
-      if (auto st = v.step(a.dt_s, ground); !st) return fail(st.error());
+      if (auto st = v.step(a.dt_s, ground); !st) return failed(st.error());
       driven += v.state().distance_m - before;
       wheel_steps += v.spec().wheels.size();
       const double yaw = v.state().yaw_rad;
@@ -161,7 +157,7 @@ int run_drive(const DriveArgs& a) {
         if (!(ws.load_n > 0)) continue;  // airborne (or not settled yet): no track
         // The rut and its rims from terramechanics.
         auto contact = terra::rigid_wheel_contact(*soil, {ws.load_n, spec_w.width_m, spec_w.radius_m, a.speed_mps});
-        if (!contact) return fail(contact.error());
+        if (!contact) return failed(contact.error());
         const double depth = contact->sinkage_m * std::pow(static_cast<double>(passes[w]), soil->multipass_alpha);
         const double rut_area = 2.0 / 3.0 * depth * spec_w.width_m;
         const terra::RimResult rim = terra::rims(*soil, *contact, rut_area, spec_w.width_m, a.speed_mps);
@@ -172,7 +168,7 @@ int run_drive(const DriveArgs& a) {
           auto p = veh::wheel_patch(tr.ends, now, depth, rim.rim_height_m, std::max(rim.rim_width_m, 0.02) / (2 * half),
                                     tr.along_m);
           if (tracks::is_convex_ccw(p.quad)) {
-            if (auto st = trail.lay(p); !st) return fail(st.error());
+            if (auto st = trail.lay(p); !st) return failed(st.error());
           }
         }
         tr.ends = now;
@@ -183,11 +179,11 @@ int run_drive(const DriveArgs& a) {
     if (++steps % 20 == 0) {
       std::vector<veh::Point> where;
       for (const auto& v : vs) where.push_back(v.state().position);
-      if (auto st = trail.settle(where); !st) return fail(st.error());
+      if (auto st = trail.settle(where); !st) return failed(st.error());
       progress.update(static_cast<std::uint64_t>(driven), static_cast<std::uint64_t>(goal_m * static_cast<double>(vs.size())));
     }
   }
-  if (auto st = trail.flush_all(); !st) return fail(st.error());
+  if (auto st = trail.flush_all(); !st) return failed(st.error());
   progress.finish();
   if (log) std::fclose(log);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -216,26 +212,17 @@ int run_drive(const DriveArgs& a) {
                       {"peak_resident_bytes", (*pager)->stats().peak_resident_bytes},
                       {"tile_hashes", hashes}};
   if (s.write_failures > 0) j["last_write_failure"] = trail.last_error();
-  if (a.json) {
-    print_json(j);
-  } else {
-    std::printf("drove %.2f km (%u %s on %s) in %.1f s: %llu wheel steps (%.0f/s), %llu patches, %zu tiles, %.1f kB of tracks (%.1f kB/km)\n",
-                km, static_cast<unsigned>(vs.size()), a.vehicle.c_str(), soil->name.c_str(), secs, static_cast<unsigned long long>(wheel_steps),
-                j["wheel_steps_per_s"].get<double>(), static_cast<unsigned long long>(s.patches), s.hashes.size(),
-                static_cast<double>(s.track_bytes()) / 1e3, j["track_bytes_per_km"].get<double>() / 1e3);
-  }
-  if (s.revisit_mismatches > 0) return fail("tracks read back differently from what was written (" + std::to_string(s.revisit_mismatches) + " tiles)");
-  return 0;
+  if (s.revisit_mismatches > 0)
+    return make_error(ErrorCode::kCorrupt, "tracks read back differently from what was written (" + std::to_string(s.revisit_mismatches) + " tiles)");
+  return j;
 }
-
-}  // namespace
 
 void add_drive_command(CLI::App& app, Outcome& outcome) {
   auto a = std::make_shared<DriveArgs>();
   CLI::App* cmd = app.add_subcommand("drive", "Drive vehicles over a world, laying tracks into its tracks layer");
   cmd->add_option("DB", a->db, "World database (opened read-write)")->required();
   cmd->add_option("--km", a->km, "Distance each vehicle drives [km]")->capture_default_str();
-  cmd->add_option("--vehicle", a->vehicle, "car, truck or rover")->capture_default_str();
+  cmd->add_option("--vehicle", a->vehicle, "car, truck, rover or wheel")->capture_default_str();
   cmd->add_option("--vehicles", a->vehicles, "Vehicles driving at once")->capture_default_str();
   cmd->add_option("--route", a->route, "loop (around the centre), random (a walk on land), or a file of x y lines")->capture_default_str();
   cmd->add_option("--speed", a->speed_mps, "Speed [m/s]")->capture_default_str();
@@ -247,7 +234,19 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--seed", a->seed, "Seed of the random route")->capture_default_str();
   cmd->add_option("--commit-log", a->commit_log, "Append each committed tile's id to this file (fsync'd)");
   cmd->add_flag("--json", a->json, "Print figures as JSON");
-  cmd->callback([a, &outcome] { outcome.exit_code = run_drive(*a); });
+  cmd->callback([a, &outcome] {
+    auto j = drive(*a);
+    if (!j) return void(outcome.exit_code = fail(j.error()));
+    if (a->json) {
+      print_json(*j);
+      return;
+    }
+    std::printf("drove %.2f km (%zu %s on %s) in %.1f s: %llu wheel steps (%.0f/s), %llu patches, %zu tiles, %.1f kB of tracks (%.1f kB/km)\n",
+                (*j)["km"].get<double>(), (*j)["vehicles"].get<std::size_t>(), a->vehicle.c_str(), (*j)["soil"].get<std::string>().c_str(),
+                (*j)["seconds"].get<double>(), (*j)["wheel_steps"].get<unsigned long long>(), (*j)["wheel_steps_per_s"].get<double>(),
+                (*j)["patches"].get<unsigned long long>(), (*j)["tile_hashes"].size(), (*j)["track_bytes"].get<double>() / 1e3,
+                (*j)["track_bytes_per_km"].get<double>() / 1e3);
+  });
 }
 
 }  // namespace furrow::cli

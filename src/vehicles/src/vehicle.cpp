@@ -40,8 +40,12 @@ Result<VehicleSpec> preset(const std::string& name) {
     axle(0.9, 0.8, 0.25, 0.2);
     axle(0.0, 0.8, 0.25, 0.2);
     axle(-0.9, 0.8, 0.25, 0.2);
+  } else if (name == "wheel") {  // one rigid wheel: the comparison with Project Chrono's SCM terrain
+    v.mass_kg = 500;
+    v.cg_height_m = 0;
+    v.wheels.push_back({0, 0, 0.5, 0.4});
   } else {
-    return make_error(ErrorCode::kInvalidArgument, "unknown vehicle '" + name + "' (car, truck, rover)");
+    return make_error(ErrorCode::kInvalidArgument, "unknown vehicle '" + name + "' (car, truck, rover, wheel)");
   }
   return v;
 }

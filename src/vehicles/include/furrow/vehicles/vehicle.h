@@ -30,7 +30,8 @@ struct VehicleSpec {
   std::vector<WheelSpec> wheels;
 };
 
-// Presets: "car", "truck", "rover" (six wheels, rocker-bogie spacing). Unknown name: an error.
+// Presets: "car", "truck", "rover" (six wheels, rocker-bogie spacing), "wheel" (one rigid wheel of
+// 0.5 m radius and 0.4 m width carrying 500 kg: Chrono SCM's test case). Unknown name: an error.
 Result<VehicleSpec> preset(const std::string& name);
 
 struct Point {
