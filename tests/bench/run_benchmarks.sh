@@ -11,6 +11,9 @@
 #   import.json   `furrow db import` of the 16385^2 world exported to GeoTIFF, against
 #                 `gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES` + `gdaladdo`
 #                 on the same input: times (the GDAL pair timed together) and file sizes
+#   drive.json    `furrow drive` of a truck, FURROW_DRIVE_KM km (default 10) around a loop on the
+#                 synth world, 256 MiB cache: wheel steps/s, track bytes per km, rss_by_km
+#   drive_wheel.json  one rigid wheel (0.5 m, 0.4 m, 500 kg; Chrono SCM's case), 0.3 km
 #   stitch.json   furrow_bench_stitch: quads per second stitched into a 256 x 256-cell tile against
 #                 CGAL's Boolean cut of the same trail (Polygon_set_2 union, PMP::split), medians
 #   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
@@ -182,9 +185,14 @@ result = {"input": {"path": f"in.tif (furrow db export of the {size}^2 synth wor
                      "size_furrow_over_gdal": furrow["file_bytes"] / gdal["file_bytes"]}}
 json.dump(result, open(out, "w"), indent=2)
 EOF
+# --- 4. drives: a truck laying tracks over the world (RSS sampled along the way), and one rigid
+# wheel of 0.5 m radius, 0.4 m width, 500 kg (Chrono SCM's case) at 2 m/s with 0.01 s steps.
+echo "== furrow drive" >&2
+"$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --route loop --cache-mb 256 --json >"$out/drive.json"
+"$furrow" drive "$world" --vehicle wheel --km 0.3 --speed 2 --dt 0.01 --route random --json >"$out/drive_wheel.json"
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif*; rmdir "$work" 2>/dev/null || true; fi
 
-# --- 4. stitching against CGAL's Boolean cut (furrow_bench_stitch)
+# --- 5. stitching against CGAL's Boolean cut (furrow_bench_stitch)
 echo "== furrow_bench_stitch" >&2
 "$build/tests/bench/furrow_bench_stitch" --reps "${FURROW_STITCH_REPS:-3}" --out "$out/stitch.json" >"$raw/stitch.log" 2>&1
 
@@ -237,5 +245,12 @@ print(f"  furrow, cut only:            {st['furrow_cut_only_ms_median']:>9.1f} m
 print(f"  furrow, cut + 5 cm patches:  {st['furrow_ms_median']:>9.1f} ms   {st['furrow_quads_per_s']:>9.0f} quads/s  ({st['furrow_triangles_out']} triangles)")
 print(f"  CGAL Boolean cut:            {st['cgal_boolean_ms_median']:>9.1f} ms   {st['cgal_quads_per_s']:>9.0f} quads/s")
 print(f"  ratio, cut: {st['speedup_cut_only_vs_cgal']:.0f}x; with patches: {st['speedup_vs_cgal']:.1f}x; covered areas differ by {st['covered_area_rel_diff']:.1e}")
+print()
+for name in ("drive", "drive_wheel"):
+    dj = json.load(open(f"{out}/{name}.json"))
+    rss = [r[1] for r in dj.get("rss_by_km", [])]
+    print(f"furrow drive ({dj['vehicle']} on {dj['soil']}): {dj['km']:.1f} km in {dj['seconds']:.0f} s, {dj['wheel_steps_per_s']:.0f} wheel steps/s"
+          f" ({1e3 / dj['wheel_steps_per_s']:.3f} ms each), {dj['track_bytes_per_km'] / 1e3:.0f} kB of tracks per km, peak RSS {mb(dj['peak_rss_bytes'])}"
+          + (f", RSS along the drive {mb(min(rss))} .. {mb(max(rss))}" if rss else ""))
 EOF
 echo "run_benchmarks.sh: results in $out" >&2

@@ -142,7 +142,9 @@ std::vector<std::uint8_t> make_world(std::uint32_t width, std::uint32_t height, 
   }
   auto bytes = read_file(path);
   {
-    auto check = tdb::verify_world(path, tdb::VerifyOptions{1, {}});
+    tdb::VerifyOptions one_thread;
+    one_thread.threads = 1;
+    auto check = tdb::verify_world(path, one_thread);
     require(check.ok() && check->ok, "a seed world does not verify");
   }
   remove_world(path);

@@ -112,7 +112,14 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   Progress progress("drive", !a.json);
   std::uint64_t wheel_steps = 0, steps = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  double driven = 0;
+  double driven = 0, next_sample_m = 0;
+  nlohmann::json rss_by_km = nlohmann::json::array();  // [km, resident set bytes now, pager resident bytes]
+  auto current_rss = [] {
+    std::ifstream statm("/proc/self/statm");
+    std::uint64_t pages = 0, resident = 0;
+    statm >> pages >> resident;
+    return resident * static_cast<std::uint64_t>(sysconf(_SC_PAGESIZE));
+  };
   for (;;) {
     bool all_done = true;
     for (const auto& v : vs) all_done = all_done && (v.finished() || v.state().distance_m >= goal_m);
@@ -176,6 +183,10 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
         tr.since_m = 0;
       }
     }
+    if (driven >= next_sample_m) {
+      rss_by_km.push_back({driven / 1000, current_rss(), (*pager)->stats().resident_bytes});
+      next_sample_m += std::max(100.0, goal_m * static_cast<double>(vs.size()) / 50);
+    }
     if (++steps % 20 == 0) {
       std::vector<veh::Point> where;
       for (const auto& v : vs) where.push_back(v.state().position);
@@ -210,6 +221,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"track_bytes_per_km", km > 0 ? static_cast<double>(s.track_bytes()) / km : 0.0},
                       {"peak_rss_bytes", peak_rss_bytes()},
                       {"peak_resident_bytes", (*pager)->stats().peak_resident_bytes},
+                      {"rss_by_km", rss_by_km},
                       {"tile_hashes", hashes}};
   if (s.write_failures > 0) j["last_write_failure"] = trail.last_error();
   if (s.revisit_mismatches > 0)
