@@ -876,6 +876,34 @@ TEST_F(DriveCli, HeightSeesTheRuts) {
   EXPECT_LT(deepest, -0.005) << "no rut below the terrain across the trail";
 }
 
+TEST_F(DriveCli, ExportWithTracksBurnsTheRutsIn) {
+  const fs::path w = fresh("e.furrow");
+  ASSERT_EQ(furrow("drive " + shell_quote(w.string()) + " --km 0.3").code, 0);
+  const fs::path plain = dir_ / "plain.tif", burned = dir_ / "burned.tif";
+  ASSERT_EQ(furrow("db export " + shell_quote(w.string()) + " " + shell_quote(plain.string())).code, 0);
+  const RunResult r = furrow("db export " + shell_quote(w.string()) + " " + shell_quote(burned.string()) + " --with-tracks --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_GT(parse_json(r)["samples_burned"].get<int>(), 50);
+  GDALAllRegister();
+  GDALDatasetH a = GDALOpen(plain.c_str(), GA_ReadOnly), b = GDALOpen(burned.c_str(), GA_ReadOnly);
+  ASSERT_TRUE(a && b);
+  const int nx = GDALGetRasterXSize(a), ny = GDALGetRasterYSize(a);
+  std::vector<float> pa(static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny)), pb(pa.size());
+  ASSERT_EQ(GDALRasterIO(GDALGetRasterBand(a, 1), GF_Read, 0, 0, nx, ny, pa.data(), nx, ny, GDT_Float32, 0, 0), CE_None);
+  ASSERT_EQ(GDALRasterIO(GDALGetRasterBand(b, 1), GF_Read, 0, 0, nx, ny, pb.data(), nx, ny, GDT_Float32, 0, 0), CE_None);
+  GDALClose(a);
+  GDALClose(b);
+  int lower = 0;
+  float deepest = 0;
+  for (std::size_t k = 0; k < pa.size(); ++k) {
+    lower += pb[k] < pa[k] - 1e-4f;
+    deepest = std::min(deepest, pb[k] - pa[k]);
+  }
+  EXPECT_GT(lower, 50);
+  EXPECT_LT(deepest, -0.01f);
+  EXPECT_GT(deepest, -0.5f);
+}
+
 TEST_F(DriveCli, SameSeedAndRouteGiveTheSameTracks) {
   const fs::path a = fresh("a.furrow"), b = fresh("b.furrow");
   const RunResult ra = furrow("drive " + shell_quote(a.string()) + " --km 0.3 --route random --seed 5 --json");

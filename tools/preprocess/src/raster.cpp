@@ -79,7 +79,7 @@ std::pair<double, double> metres_per_degree(double phi_deg, double a, double inv
 
 // Writes level `level` of `db` into band 1 of `ds` (which has the level's size), north row first.
 Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALDatasetH ds,
-                   const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
+                   const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options) {
   const tdb::LevelGrid g = db.grid(level);
   GDALRasterBandH band = GDALGetRasterBand(ds, 1);
   std::vector<float> buf;
@@ -89,10 +89,13 @@ Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALDatasetH ds,
       auto tile = db.read_height({level, x, y});
       if (!tile) return std::move(tile).error();
       const std::uint32_t w = tile->width, hh = tile->height;
+      std::vector<float> south(std::size_t{w} * hh);
+      for (std::uint32_t j = 0; j < hh; ++j)
+        for (std::uint32_t i = 0; i < w; ++i) south[std::size_t{j} * w + i] = static_cast<float>(tile->height_m(i, j));
+      if (options.adjust) options.adjust({level, x, y}, w, hh, south);
       buf.resize(std::size_t{w} * hh);
       for (std::uint32_t j = 0; j < hh; ++j)  // flip: raster rows run north to south
-        for (std::uint32_t i = 0; i < w; ++i)
-          buf[std::size_t{hh - 1 - j} * w + i] = static_cast<float>(tile->height_m(i, j));
+        for (std::uint32_t i = 0; i < w; ++i) buf[std::size_t{hh - 1 - j} * w + i] = south[std::size_t{j} * w + i];
       const int yoff = static_cast<int>(g.height - (g.tile_first(y) + hh));
       QuietGdal quiet;
       if (GDALRasterIO(band, GF_Write, static_cast<int>(g.tile_first(x)), yoff, static_cast<int>(w), static_cast<int>(hh),
@@ -331,7 +334,7 @@ Status export_geotiff(const fs::path& db_path, const fs::path& out_tif, const Ex
   GDALSetMetadataItem(h(ds), "FURROW_QUANTUM_M", std::to_string(m.quantum_m).c_str(), nullptr);
   GDALSetMetadataItem(h(ds), "FURROW_LEVEL", std::to_string(options.level).c_str(), nullptr);
   GDALSetMetadataItem(h(ds), "FURROW_SOURCE", m.source.c_str(), nullptr);
-  FURROW_TRY(write_level(*db, options.level, h(ds), options.progress));
+  FURROW_TRY(write_level(*db, options.level, h(ds), options.progress, options));
   GDALFlushCache(h(ds));
   if (CPLGetLastErrorType() >= CE_Failure) return make_error(ErrorCode::kIo, out_tif.string() + ": " + gdal_message());
   ds.reset();
@@ -358,7 +361,7 @@ Status write_relief_png(const fs::path& db_path, const fs::path& out_png, const 
   const double f = std::ldexp(1.0, static_cast<int>(level));
   double gt[6] = {0, m.spacing_x_m * f, 0, g.height * m.spacing_y_m * f, 0, -m.spacing_y_m * f};
   GDALSetGeoTransform(h(dem), gt);
-  FURROW_TRY(write_level(*db, level, h(dem), nullptr));
+  FURROW_TRY(write_level(*db, level, h(dem), nullptr, ExportOptions{}));
 
   auto top = db->tile_info(tdb::Layer::kHeight, {m.levels - 1, 0, 0});
   if (!top) return std::move(top).error();

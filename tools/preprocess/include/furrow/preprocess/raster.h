@@ -5,6 +5,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <vector>
+
+#include "furrow/terrain_db/tile_id.h"
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,6 +44,9 @@ Result<ImportReport> import_raster(const std::filesystem::path& raster, const st
 struct ExportOptions {
   std::uint32_t level = 0;
   std::function<void(std::uint64_t, std::uint64_t)> progress;
+  // Changes a tile's heights before they are written (samples row-major, row 0 southmost): how
+  // `furrow db export --with-tracks` burns the tracks in.
+  std::function<void(tdb::TileId id, std::uint32_t width, std::uint32_t height, std::vector<float>& heights)> adjust;
 };
 
 // A Float32 GeoTIFF (tiled, DEFLATE) of one level, georeferenced when the world has a CRS.
