@@ -7,6 +7,9 @@
 #include <fstream>
 
 #include "furrow/terrain_db/pyramid.h"
+#include "furrow/terrain_db/verify.h"
+#include "furrow/tracks/track_tile.h"
+#include "furrow/vehicles/trail.h"
 #include "furrow/vehicles/vehicle.h"
 #include "test_support.h"
 
@@ -44,7 +47,7 @@ fs::path make_ramp(const test::TempDir& dir) {
 
 // Steps until the pager has the finest tiles under the vehicle.
 void run(Vehicle& v, stream::Pager& pager, const terra::SoilParams& soil, int steps, double dt) {
-  Ground g{&pager, soil};
+  Ground g{&pager, soil, {}};
   for (int k = 0; k < steps; ++k) {
     const stream::VehicleRequest r = v.request();
     pager.update({}, {&r, 1});
@@ -163,6 +166,48 @@ TEST(Simulation, FixedStepsGiveTheSameStateWhateverTheStepCount) {
   EXPECT_NEAR(a.state().distance_m, b.state().distance_m, 1e-12);
   EXPECT_NEAR(a.state().z_m, b.state().z_m, 1e-9);
   EXPECT_NEAR(a.state().pitch_rad, b.state().pitch_rad, 1e-9);
+}
+
+}  // namespace
+}  // namespace furrow::veh
+
+namespace furrow::veh {
+namespace {
+
+// The trail writer: patches laid are seen by displacement_at (wheels ride in them), written to
+// the tracks layer, and seen again by a new writer reading the tile back; the tile verifies.
+TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
+  test::TempDir dir;
+  const fs::path world = make_ramp(dir);
+  double before = 0;
+  {
+    auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    TrailWriter trail(*db, {});
+    std::array<Point, 2> back{Point{100, 200.5}, Point{100, 199.5}};
+    for (int k = 1; k <= 20; ++k) {
+      const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.5}, Point{100 + 0.5 * k, 199.5}};
+      ASSERT_TRUE(trail.lay(wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5 * k)));
+      back = front;
+    }
+    before = trail.displacement_at(105.1, 200.0);
+    EXPECT_LT(before, -0.03);
+    EXPECT_GT(before, -0.051);
+    EXPECT_EQ(trail.displacement_at(105.1, 203.0), 0.0);
+    EXPECT_TRUE(trail.flush_all());
+    EXPECT_EQ(trail.stats().tiles_written, 1u);
+    EXPECT_EQ(trail.stats().write_failures, 0u);
+  }
+  auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db);
+  TrailWriter again(*db, {});
+  EXPECT_NEAR(again.displacement_at(105.1, 200.0), before, 1e-4);  // patches are stored to 0.1 mm
+  EXPECT_EQ(again.stats().tiles_revisited, 1u);
+  tdb::VerifyOptions o;
+  o.tracks = tracks::track_layer_checker();
+  auto v = tdb::verify_world(world, o);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
 }  // namespace

@@ -139,7 +139,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
       (*pager)->drain();
       (*pager)->update({}, reqs);
     }
-    const veh::Ground ground{pager->get(), *soil};
+    veh::Ground ground{pager->get(), *soil, {}};
+    ground.surface_offset = [&trail](double x, double y) { return trail.displacement_at(x, y); };
     for (std::size_t k = 0; k < vs.size(); ++k) {
       auto& v = vs[k];
       if (v.finished() || v.state().distance_m >= goal_m) continue;
@@ -165,7 +166,12 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
         // The rut and its rims from terramechanics.
         auto contact = terra::rigid_wheel_contact(*soil, {ws.load_n, spec_w.width_m, spec_w.radius_m, a.speed_mps});
         if (!contact) return failed(contact.error());
-        const double depth = contact->sinkage_m * std::pow(static_cast<double>(passes[w]), soil->multipass_alpha);
+        // Multi-pass: a rut already there of depth d_prev = z1 k^alpha counts as k passes; this
+        // step adds its own (and the wheels following in the track), so each pass adds less.
+        const double z1 = contact->sinkage_m, alpha = soil->multipass_alpha;
+        const double d_prev = std::max(0.0, -trail.displacement_at(ws.position.x, ws.position.y));
+        const double k_prev = z1 > 0 && alpha > 0 ? std::pow(d_prev / z1, 1 / alpha) : 0.0;
+        const double depth = std::max(d_prev, z1 * std::pow(std::max(1.0, k_prev + passes[w]), alpha));
         const double rut_area = 2.0 / 3.0 * depth * spec_w.width_m;
         const terra::RimResult rim = terra::rims(*soil, *contact, rut_area, spec_w.width_m, a.speed_mps);
         const double half = spec_w.width_m / 2 + std::max(rim.rim_width_m, 0.02);

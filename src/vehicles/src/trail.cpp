@@ -27,14 +27,72 @@ tracks::TrackPatch wheel_patch(const std::array<Point, 2>& back, const std::arra
   return p;
 }
 
+std::optional<tdb::TileId> TrailWriter::tile_at(double x, double y) const {
+  const tdb::LevelGrid g = db_.grid(0);
+  const double tile_m = g.tile_size * db_.meta().spacing_x_m;
+  const double fx = std::floor(x / tile_m), fy = std::floor(y / tile_m);
+  if (fx < 0 || fy < 0 || fx >= g.tiles_x || fy >= g.tiles_y) return std::nullopt;
+  return tdb::TileId{0, static_cast<std::uint32_t>(fx), static_cast<std::uint32_t>(fy)};
+}
+
+void TrailWriter::index_patch(OpenTile& t, std::size_t k) {
+  t.fields.push_back(tracks::track_field(t.patches[k]));
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const auto& c : t.patches[k].quad.corners) x0 = std::min(x0, c.x), y0 = std::min(y0, c.y), x1 = std::max(x1, c.x), y1 = std::max(y1, c.y);
+  const double cell = 2.0;
+  const auto n = static_cast<std::int64_t>(t.buckets_per_side);
+  const auto bx0 = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor((x0 - t.origin_x) / cell)));
+  const auto by0 = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor((y0 - t.origin_y) / cell)));
+  const auto bx1 = std::min<std::int64_t>(n - 1, static_cast<std::int64_t>(std::floor((x1 - t.origin_x) / cell)));
+  const auto by1 = std::min<std::int64_t>(n - 1, static_cast<std::int64_t>(std::floor((y1 - t.origin_y) / cell)));
+  for (std::int64_t by = by0; by <= by1; ++by)
+    for (std::int64_t bx = bx0; bx <= bx1; ++bx) t.buckets[static_cast<std::size_t>(by * n + bx)].push_back(static_cast<std::uint32_t>(k));
+}
+
+double TrailWriter::displacement_at(double x, double y) {
+  const auto id = tile_at(x, y);
+  if (!id) return 0;
+  auto it = open_.find(*id);
+  if (it == open_.end()) {
+    auto info = db_.tile_info(tdb::Layer::kTracks, *id);
+    if (!info) return 0;  // no tracks there (or unreadable: the lay that follows reports it)
+    if (!open_tile(*id)) return 0;
+    it = open_.find(*id);
+  }
+  const OpenTile& t = it->second;
+  const double cell = 2.0;
+  const auto bx = static_cast<std::int64_t>(std::floor((x - t.origin_x) / cell)), by = static_cast<std::int64_t>(std::floor((y - t.origin_y) / cell));
+  const auto n = static_cast<std::int64_t>(t.buckets_per_side);
+  if (bx < 0 || by < 0 || bx >= n || by >= n) return 0;
+  double d = 0;
+  bool any = false;
+  for (std::uint32_t k : t.buckets[static_cast<std::size_t>(by * n + bx)]) {
+    double u = 0, v = 0;
+    if (!tracks::quad_uv(t.patches[k].quad, {x, y}, u, v)) continue;
+    const double f = t.fields[k].at_uv(u, v);
+    d = !any ? f : ((d < 0 || f < 0) ? std::min(d, f) : std::max(d, f));
+    any = true;
+  }
+  return d;
+}
+
 Status TrailWriter::open_tile(tdb::TileId id) {
   OpenTile t;
   t.id = id;
+  {
+    const tdb::LevelGrid g = db_.grid(0);
+    const double tile_m = g.tile_size * db_.meta().spacing_x_m;
+    t.origin_x = id.x * tile_m;
+    t.origin_y = id.y * tile_m;
+    t.buckets_per_side = static_cast<std::uint32_t>(std::ceil(tile_m / 2.0));
+    t.buckets.assign(std::size_t{t.buckets_per_side} * t.buckets_per_side, {});
+  }
   auto blob = db_.read_blob(tdb::Layer::kTracks, id);
   if (blob) {
     auto tile = tracks::decode_track_tile(*blob);
     if (!tile) return std::move(tile).error();
     t.patches = std::move(tile->patches);
+    for (std::size_t k = 0; k < t.patches.size(); ++k) index_patch(t, k);
     ++stats_.tiles_revisited;
     const std::string key = id.to_string();
     auto it = stats_.hashes.find(key);
@@ -66,6 +124,7 @@ Status TrailWriter::lay(const tracks::TrackPatch& patch) {
         if (auto st = open_tile(id); !st) return st;
       OpenTile& t = open_.at(id);
       t.patches.push_back(patch);
+      index_patch(t, t.patches.size() - 1);
       t.dirty = true;
       t.last_touch = clock_;
       placed = true;

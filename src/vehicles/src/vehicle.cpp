@@ -167,7 +167,7 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     ws.position = {st.position.x + c * w.x_m - s * w.y_m, st.position.y + s * w.x_m + c * w.y_m};
     auto h = ground.pager->height_at(ws.position.x, ws.position.y, 0);
     if (!h) return std::move(h).error();
-    ws.ground_m = h->height_m;
+    ws.ground_m = h->height_m + (ground.surface_offset ? ground.surface_offset(ws.position.x, ws.position.y) : 0.0);
     ws.speed_mps = speed_mps_;
   }
   // Loads from force and moment balance on the slope (least-norm over the wheels), sinkage from

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -49,6 +50,9 @@ class TrailWriter {
   // used while more than max_open_tiles are open).
   Status settle(std::span<const Point> positions);
   Status flush_all();
+  // The displacement the tracks make at (x, y): the deepest cut of the patches there, else the
+  // highest rim, 0 off the tracks. Opens the tile (reads its stored patches) if it has tracks.
+  double displacement_at(double x, double y);
   const TrailStats& stats() const { return stats_; }
   std::string last_error() const { return last_error_; }
 
@@ -56,10 +60,16 @@ class TrailWriter {
   struct OpenTile {
     tdb::TileId id;
     std::vector<tracks::TrackPatch> patches;
+    std::vector<tracks::PatchField> fields;            // one per patch, for displacement_at
+    std::vector<std::vector<std::uint32_t>> buckets;   // 2 m cells over the tile -> patches
+    double origin_x = 0, origin_y = 0;
+    std::uint32_t buckets_per_side = 0;
     std::uint64_t last_touch = 0;
     bool dirty = false;
   };
   Status open_tile(tdb::TileId id);
+  void index_patch(OpenTile& t, std::size_t k);
+  std::optional<tdb::TileId> tile_at(double x, double y) const;
   Status write(std::vector<tdb::TileId> ids);
 
   tdb::TerrainDb& db_;

@@ -84,6 +84,9 @@ struct VehicleState {
 struct Ground {
   stream::Pager* pager = nullptr;
   terra::SoilParams soil;
+  // What tracks already laid add to the terrain under a point (negative in a rut): wheels then
+  // ride lower in ruts and tilt over rims. Empty: the bare terrain.
+  std::function<double(double, double)> surface_offset;
 };
 
 // Fixed-step simulation: step() advances exactly dt_s of simulated time, so results do not
