@@ -189,7 +189,7 @@ EOF
 # wheel of 0.5 m radius, 0.4 m width, 500 kg (Chrono SCM's case) at 2 m/s with 0.01 s steps.
 echo "== furrow drive" >&2
 "$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --route loop --cache-mb 256 --json >"$out/drive.json"
-"$furrow" drive "$world" --vehicle wheel --km 0.3 --speed 2 --dt 0.01 --route random --json >"$out/drive_wheel.json"
+"$furrow" drive "$world" --vehicle wheel --km 0.3 --speed 2 --dt 0.01 --route loop --json >"$out/drive_wheel.json"
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif*; rmdir "$work" 2>/dev/null || true; fi
 
 # --- 5. stitching against CGAL's Boolean cut (furrow_bench_stitch)

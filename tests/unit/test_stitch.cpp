@@ -443,26 +443,31 @@ TEST(MeshCheck, RejectsBrokenMeshes) {
   ASSERT_TRUE(res.ok());
   TriMesh good = res->mesh;
   EXPECT_TRUE(check_height_field(good, border).ok);
+  EXPECT_TRUE(cgal_check(good, 64.0, 1).ok);
   {
     TriMesh m = good;  // a triangle missing: a hole
     m.triangles.erase(m.triangles.begin() + static_cast<std::ptrdiff_t>(m.triangles.size() / 2));
     EXPECT_FALSE(check_height_field(m, border).ok);
+    EXPECT_FALSE(cgal_check(m, 64.0, 1).ok);  // CGAL agrees
   }
   {
     TriMesh m = good;  // a triangle flipped
     std::swap(m.triangles[3][0], m.triangles[3][1]);
     EXPECT_FALSE(check_height_field(m, border).ok);
+    EXPECT_FALSE(cgal_check(m, 64.0, 1).ok);  // CGAL agrees
   }
   {
     TriMesh m = good;  // a triangle twice
     m.triangles.push_back(m.triangles[5]);
     EXPECT_FALSE(check_height_field(m, border).ok);
+    EXPECT_FALSE(cgal_check(m, 64.0, 1).ok);  // CGAL agrees
   }
   {
     TriMesh m = good;  // a vertex moved so that its triangles fold over
     const std::uint32_t v = m.triangles[m.triangles.size() - 1][0];
     m.vertices[v].x += 3.0;
     EXPECT_FALSE(check_height_field(m, border).ok);
+    EXPECT_FALSE(cgal_check(m, 64.0, 1).ok);  // CGAL agrees
   }
   {
     TriMesh m = good;  // a crack: one triangle's vertex split off into a copy slightly away
@@ -471,6 +476,7 @@ TEST(MeshCheck, RejectsBrokenMeshes) {
     m.vertices.back().x += 1e-7;
     m.triangles[10][1] = static_cast<std::uint32_t>(m.vertices.size() - 1);
     EXPECT_FALSE(check_height_field(m, border).ok);
+    EXPECT_FALSE(cgal_check(m, 64.0, 1).ok);  // CGAL agrees
   }
 }
 
