@@ -295,14 +295,11 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
         auto h = wdb->read_height(ti.id);
         if (!h) return std::move(h).error();
         for (const auto& v : tile->mesh.vertices) {
-          const double fi = (v.x - tile->origin_x) / tile->spacing_m, fj = (v.y - tile->origin_y) / tile->spacing_m;
-          const auto i = static_cast<std::int64_t>(std::llround(fi)), j = static_cast<std::int64_t>(std::llround(fj));
-          if (i < 0 || j < 0 || i > tile->cells || j > tile->cells || std::abs(fi - static_cast<double>(i)) > 1e-9 ||
-              std::abs(fj - static_cast<double>(j)) > 1e-9)
-            continue;
-          const double d = v.z - h->height_m(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j));
+          std::uint32_t i = 0, j = 0;
+          if (!tracks::grid_point(*tile, v.x, v.y, i, j)) continue;
+          const double d = v.z - h->height_m(i, j);
           if (std::abs(d) < 1e-6) continue;
-          const std::uint32_t gi = g0.tile_first(ti.id.x) + static_cast<std::uint32_t>(i), gj = g0.tile_first(ti.id.y) + static_cast<std::uint32_t>(j);
+          const std::uint32_t gi = g0.tile_first(ti.id.x) + i, gj = g0.tile_first(ti.id.y) + j;
           const std::pair<std::uint32_t, std::uint32_t> c{(gi + step / 2) / step, (gj + step / 2) / step};
           auto [it, fresh] = coarse.try_emplace(c, d);
           if (!fresh) it->second = (it->second < 0 || d < 0) ? std::min(it->second, d) : std::max(it->second, d);
@@ -374,8 +371,7 @@ void add_height_command(CLI::App& app, Outcome& outcome) {
         auto h = db->read_height(id);
         if (!tile) return void(outcome.exit_code = fail(tile.error()));
         if (!h) return void(outcome.exit_code = fail(h.error()));
-        std::vector<float> heights(h->q.size());
-        for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h->q[k] * h->quantum_m);
+        const std::vector<float> heights = tracks::tile_heights_m(*h);
         double z = 0;
         if (tracks::track_height_at(*tile, heights, x, y, z)) surface = z, on_tracks = true;
       } else if (blob.error().code != ErrorCode::kNotFound) {

@@ -183,8 +183,7 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
         }
         auto h = db->read_height(id);
         if (!tile || !h || tile->mesh.vertices.empty()) continue;
-        std::vector<float> heights(h->q.size());
-        for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h->q[k] * h->quantum_m);
+        const std::vector<float> heights = tracks::tile_heights_m(*h);
         const tracks::TriMesh full = tracks::full_tile_mesh(*tile, heights);
         std::vector<std::uint8_t> labels(full.triangles.size(), 0);
         const std::size_t first_stored = full.triangles.size() - tile->mesh.triangles.size();

@@ -53,6 +53,12 @@ double combine(double a, double b) { return (a < 0 || b < 0) ? std::min(a, b) : 
 std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
                              const StitchOptions& options);
 
+// What a coordinate becomes when the mesh is written: on the output grid from its origin, or a
+// 32-bit float (StitchOptions::output_grid_m).
+double round_output(double v, double origin, double grid) {
+  return grid > 0 ? origin + std::round((v - origin) / grid) * grid : static_cast<double>(static_cast<float>(v));
+}
+
 struct Event {
   Param t;
   std::uint32_t v;
@@ -136,15 +142,8 @@ class Stitcher {
   int orient_v(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
   // Not a sliver: at least eps high, and still counter-clockwise with its corners as 32-bit floats.
   bool well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
-  // What a coordinate becomes when the mesh is written (options_.output_grid_m).
-  double round_x(double x) const {
-    const double g = options_.output_grid_m;
-    return g > 0 ? options_.output_origin_x + std::round((x - options_.output_origin_x) / g) * g : static_cast<double>(static_cast<float>(x));
-  }
-  double round_y(double y) const {
-    const double g = options_.output_grid_m;
-    return g > 0 ? options_.output_origin_y + std::round((y - options_.output_origin_y) / g) * g : static_cast<double>(static_cast<float>(y));
-  }
+  double round_x(double x) const { return round_output(x, options_.output_origin_x, options_.output_grid_m); }
+  double round_y(double y) const { return round_output(y, options_.output_origin_y, options_.output_grid_m); }
   void tag(std::uint32_t v, std::uint32_t line);
 
   std::uint32_t new_vertex(double x, double y) {
@@ -1327,9 +1326,8 @@ Result<StitchResult> Stitcher::run() {
 // across it. Returns the flips made.
 std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
                              const StitchOptions& options) {
-  const double g = options.output_grid_m;
-  auto rx = [&](double v) { return g > 0 ? options.output_origin_x + std::round((v - options.output_origin_x) / g) * g : static_cast<double>(static_cast<float>(v)); };
-  auto ry = [&](double v) { return g > 0 ? options.output_origin_y + std::round((v - options.output_origin_y) / g) * g : static_cast<double>(static_cast<float>(v)); };
+  auto rx = [&](double v) { return round_output(v, options.output_origin_x, options.output_grid_m); };
+  auto ry = [&](double v) { return round_output(v, options.output_origin_y, options.output_grid_m); };
   auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     const Vec3 &p = m.vertices[a], &q = m.vertices[b], &w = m.vertices[c];
     const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);

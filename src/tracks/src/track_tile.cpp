@@ -254,12 +254,9 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
   for (const Vec3& v : t.mesh.vertices) {
     const std::int64_t x = q(v.x - t.origin_x, kGrid), y = q(v.y - t.origin_y, kGrid), z = q(v.z, kZ);
     // A vertex on the grid is stored as its grid index (exactly the grid's position).
-    const double gi = (v.x - t.origin_x) / t.spacing_m, gj = (v.y - t.origin_y) / t.spacing_m;
-    const auto i = static_cast<std::int64_t>(std::llround(gi)), j = static_cast<std::int64_t>(std::llround(gj));
-    const bool on_grid = i >= 0 && j >= 0 && i < n && j < n && t.origin_x + static_cast<double>(i) * t.spacing_m == v.x &&
-                         t.origin_y + static_cast<double>(j) * t.spacing_m == v.y;
-    if (on_grid) {
-      put_u(pay, (static_cast<std::uint64_t>(j * n + i) << 1) | 1);
+    std::uint32_t i = 0, j = 0;
+    if (grid_point(t, v.x, v.y, i, j)) {
+      put_u(pay, (static_cast<std::uint64_t>(std::uint64_t{j} * n + i) << 1) | 1);
     } else {
       put_u(pay, 0);
       put_s(pay, x - lx);
@@ -412,11 +409,9 @@ TriMesh full_tile_mesh(const TrackTile& t, std::span<const float> heights) {
   std::vector<std::uint32_t> id(t.mesh.vertices.size());
   for (std::size_t v = 0; v < t.mesh.vertices.size(); ++v) {
     const Vec3& p = t.mesh.vertices[v];
-    const auto i = static_cast<std::int64_t>(std::llround((p.x - t.origin_x) / t.spacing_m)),
-               j = static_cast<std::int64_t>(std::llround((p.y - t.origin_y) / t.spacing_m));
-    if (i >= 0 && j >= 0 && i < n && j < n && t.origin_x + static_cast<double>(i) * t.spacing_m == p.x &&
-        t.origin_y + static_cast<double>(j) * t.spacing_m == p.y) {
-      id[v] = static_cast<std::uint32_t>(j * n + i);
+    std::uint32_t i = 0, j = 0;
+    if (grid_point(t, p.x, p.y, i, j)) {
+      id[v] = j * n + i;
       m.vertices[id[v]].z = p.z;
     } else {
       id[v] = static_cast<std::uint32_t>(m.vertices.size());
@@ -465,11 +460,24 @@ bool track_height_at(const TrackTile& t, std::span<const float> heights, double 
   return true;
 }
 
+bool grid_point(const TrackTile& t, double x, double y, std::uint32_t& i, std::uint32_t& j) {
+  const double fi = std::round((x - t.origin_x) / t.spacing_m), fj = std::round((y - t.origin_y) / t.spacing_m);
+  if (!(fi >= 0 && fj >= 0 && fi <= t.cells && fj <= t.cells)) return false;
+  if (t.origin_x + fi * t.spacing_m != x || t.origin_y + fj * t.spacing_m != y) return false;
+  i = static_cast<std::uint32_t>(fi);
+  j = static_cast<std::uint32_t>(fj);
+  return true;
+}
+
+std::vector<float> tile_heights_m(const tdb::HeightTile& h) {
+  std::vector<float> heights(h.q.size());
+  for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h.q[k] * h.quantum_m);
+  return heights;
+}
+
 tdb::LayerChecker track_layer_checker() {
   return [](tdb::TileId, std::span<const std::uint8_t> blob, const tdb::HeightTile& h) -> Status {
-    std::vector<float> heights(h.q.size());
-    for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h.q[k] * h.quantum_m);
-    return check_track_tile(blob, heights);
+    return check_track_tile(blob, tile_heights_m(h));
   };
 }
 

@@ -143,8 +143,7 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
     if (!t.dirty) continue;
     auto h = db_.read_height(id);
     if (!h) return std::move(h).error();
-    std::vector<float> heights(h->q.size());
-    for (std::size_t k = 0; k < heights.size(); ++k) heights[k] = static_cast<float>(h->q[k] * h->quantum_m);
+    const std::vector<float> heights = tracks::tile_heights_m(*h);
     const double ox = g.tile_first(id.x) * meta.spacing_x_m, oy = g.tile_first(id.y) * meta.spacing_y_m;
     auto tile = tracks::build_track_tile(heights, g.tile_size, meta.spacing_x_m, ox, oy, t.patches, options_.resolution_m);
     if (!tile) {

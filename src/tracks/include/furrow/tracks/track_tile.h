@@ -76,6 +76,12 @@ Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const floa
 // the point, else from the terrain grid. false when (x, y) is outside the tile.
 bool track_height_at(const TrackTile& tile, std::span<const float> heights, double x, double y, double& z);
 
+// Whether a position is exactly one of the tile's grid points, and which (column i, row j).
+bool grid_point(const TrackTile& tile, double x, double y, std::uint32_t& i, std::uint32_t& j);
+
+// A height tile's samples in metres, as the functions above take them.
+std::vector<float> tile_heights_m(const tdb::HeightTile& tile);
+
 // The tracks layer's checker for tdb::verify_world (VerifyOptions::tracks): check_track_tile
 // against the tile's height tile.
 tdb::LayerChecker track_layer_checker();
