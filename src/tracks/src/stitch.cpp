@@ -378,7 +378,6 @@ Status Stitcher::find_contacts() {
     const auto& poly = pv_[p];
     i64 x0 = poly[0].x, x1 = x0, y0 = poly[0].y, y1 = y0;
     for (const LP& c : poly) x0 = std::min(x0, c.x), x1 = std::max(x1, c.x), y0 = std::min(y0, c.y), y1 = std::max(y1, c.y);
-    double covered_area = 0;
     for (i64 cy = std::max<i64>(0, y0 / cell_); cy <= std::min(gy_ - 1, y1 / cell_); ++cy)
       for (i64 cx = std::max<i64>(0, x0 / cell_); cx <= std::min(gx_ - 1, x1 / cell_); ++cx)
         for (std::uint32_t t : grid_[static_cast<std::size_t>(cy * gx_ + cx)]) {
@@ -389,7 +388,6 @@ Status Stitcher::find_contacts() {
           if (!convex_meet(tl, poly)) continue;
           tri_patches_[t].push_back(p);
           patch_tris_[p].push_back(t);
-          (void)covered_area;
         }
     if (patch_tris_[p].empty()) {
       if (options_.clip_to_mesh) continue;
