@@ -1,5 +1,7 @@
 #include "furrow/vehicles/trail.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -171,6 +173,9 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
     stats_.tiles_written += writes.size();
     if (on_commit_) on_commit_(names);
   }
+  // Stitching a tile allocates and frees hundreds of megabytes in pieces; hand the freed memory
+  // back so that the process does not keep the high-water mark of every tile it stitched.
+  malloc_trim(0);
   return Status::Ok();
 }
 
