@@ -125,6 +125,9 @@ class Stitcher {
   std::uint32_t line_of(LP a, LP b);
   std::uint32_t terrain_segment(std::uint32_t e);
   void build_segment(std::uint32_t s);
+  // The patches that can meet a segment: those of the triangles beside a terrain edge, or those
+  // meeting a patch edge's own patch. Sorted, unique.
+  std::vector<std::uint32_t> candidate_patches(const Segment& seg) const;
   void add_point_events(Segment& seg, std::uint32_t sid, std::span<const std::uint32_t> lattice_vertices);
   std::uint32_t crossing_vertex(std::uint32_t s, std::uint32_t o, Param t_on_s);
   std::uint32_t find(std::uint32_t v);
@@ -552,6 +555,19 @@ void Stitcher::add_point_events(Segment& seg, std::uint32_t /*sid*/, std::span<c
   }
 }
 
+std::vector<std::uint32_t> Stitcher::candidate_patches(const Segment& seg) const {
+  std::vector<std::uint32_t> cand;
+  if (seg.edge != kNone) {
+    for (std::uint32_t t : edge_t_[seg.edge])
+      if (t != kNone) cand.insert(cand.end(), tri_patches_[t].begin(), tri_patches_[t].end());
+  } else {
+    cand = patch_patches_[seg.patch];
+  }
+  std::sort(cand.begin(), cand.end());
+  cand.erase(std::unique(cand.begin(), cand.end()), cand.end());
+  return cand;
+}
+
 void Stitcher::build_segment(std::uint32_t s) {
   if (segs_[s].built) return;
   segs_[s].built = true;
@@ -559,21 +575,15 @@ void Stitcher::build_segment(std::uint32_t s) {
   segs_[s].events.push_back({{1, 1}, segs_[s].vb});
   const Segment seg{segs_[s].a, segs_[s].b, segs_[s].va, segs_[s].vb, segs_[s].line, segs_[s].patch, segs_[s].edge, {}, {}, {}, {}, true};
   // The other segments and lattice points near this one.
-  std::vector<std::uint32_t> others, points, cand_patches;
-  if (seg.edge != kNone) {
-    for (std::uint32_t t : edge_t_[seg.edge])
-      if (t != kNone)
-        for (std::uint32_t p : tri_patches_[t]) cand_patches.push_back(p);
-  } else {
-    cand_patches = patch_patches_[seg.patch];
+  std::vector<std::uint32_t> others, points;
+  const std::vector<std::uint32_t> cand_patches = candidate_patches(seg);
+  if (seg.edge == kNone) {
     // Terrain edges of the triangles this patch meets.
     for (std::uint32_t t : patch_tris_[seg.patch])
       for (std::uint32_t e : tri_edge_[t]) others.push_back(terrain_segment(e));
     for (std::uint32_t t : patch_tris_[seg.patch])
       for (std::uint32_t v : terrain_.triangles[t]) points.push_back(v);
   }
-  std::sort(cand_patches.begin(), cand_patches.end());
-  cand_patches.erase(std::unique(cand_patches.begin(), cand_patches.end()), cand_patches.end());
   for (std::uint32_t p : cand_patches) {
     if (p == seg.patch) continue;
     for (std::size_t k = 0; k < pv_[p].size(); ++k) others.push_back(patch_seg_[p] + static_cast<std::uint32_t>(k));
@@ -636,18 +646,7 @@ void Stitcher::split_pieces(std::uint32_t s) {
     hi = exact::less(Param{1, 1}, pd) ? Param{1, 1} : pd;
     return exact::less(lo, hi);
   };
-  // Candidate patches, as in build_segment.
-  std::vector<std::uint32_t> cand;
-  if (seg.edge != kNone) {
-    for (std::uint32_t t : edge_t_[seg.edge])
-      if (t != kNone)
-        for (std::uint32_t p : tri_patches_[t]) cand.push_back(p);
-  } else {
-    cand = patch_patches_[seg.patch];
-  }
-  std::sort(cand.begin(), cand.end());
-  cand.erase(std::unique(cand.begin(), cand.end()), cand.end());
-  for (std::uint32_t p : cand) {
+  for (std::uint32_t p : candidate_patches(seg)) {
     if (p == seg.patch) continue;
     const auto& poly = pv_[p];
     Param lo{0, 1}, hi{1, 1};

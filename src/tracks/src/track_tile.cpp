@@ -99,6 +99,9 @@ std::vector<Point2> clip_to_square(const PatchQuad& quad, double x0, double y0, 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
                               const StitchOptions& opt, TrackTile tile);
+namespace {
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights);
+}  // namespace
 
 PatchField track_field(const TrackPatch& p) {
   PatchField f;
@@ -221,9 +224,9 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
     if (grid_of[v] != kNoGrid && shared[grid_of[v]]) tile.mesh.vertices[v].z = static_cast<double>(heights[grid_of[v]]);
   // The stored form must be a valid tile.
   const auto blob = encode_track_tile(tile);
-  if (auto st = check_track_tile(blob, heights); !st) return std::move(st).error();
   auto back = decode_track_tile(blob);
   if (!back) return std::move(back).error();
+  if (auto st = check_decoded(&*back, blob, heights); !st) return std::move(st).error();
   return std::move(*back);
 }
 
@@ -423,9 +426,10 @@ TriMesh full_tile_mesh(const TrackTile& t, std::span<const float> heights) {
   return m;
 }
 
-Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights) {
-  auto t = decode_track_tile(blob);
-  if (!t) return std::move(t).error();
+namespace {
+
+// check_track_tile on a tile already decoded from `blob`.
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights) {
   const std::uint32_t n = t->cells + 1;
   if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
   const TriMesh full = full_tile_mesh(*t, heights);
@@ -436,6 +440,14 @@ Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const floa
   if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
     return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
   return Status::Ok();
+}
+
+}  // namespace
+
+Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights) {
+  auto t = decode_track_tile(blob);
+  if (!t) return std::move(t).error();
+  return check_decoded(&*t, blob, heights);
 }
 
 bool track_height_at(const TrackTile& t, std::span<const float> heights, double x, double y, double& z) {
