@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terrain_db/pipeline.h"
 #include "furrow/terrain_db/pyramid.h"
 
@@ -13,6 +14,26 @@ namespace furrow::tdb {
 namespace {
 
 constexpr std::size_t kMaxErrors = 1000;
+
+// A soil tile (level 0) has one id per cell of its height tile; a relief tile one depth per sample.
+Status check_grid_layer_tile(TerrainDb& db, Layer layer, TileId id) {
+  auto blob = db.read_blob(layer, id);
+  if (!blob) return std::move(blob).error();
+  const LevelGrid g = db.grid(id.level);
+  if (!g.contains(id)) return make_error(ErrorCode::kCorrupt, "outside the world");
+  const std::uint32_t w = g.tile_width(id.x), h = g.tile_height(id.y);
+  if (layer == Layer::kSoil) {
+    if (id.level != 0) return make_error(ErrorCode::kCorrupt, "soil tiles belong to level 0");
+    auto t = decode_soil_tile(*blob);
+    if (!t) return std::move(t).error();
+    if (t->cells_x != w - 1 || t->cells_y != h - 1) return make_error(ErrorCode::kCorrupt, "does not match its height tile's cells");
+    return Status::Ok();
+  }
+  auto t = decode_relief_tile(*blob);
+  if (!t) return std::move(t).error();
+  if (t->width != w || t->height != h) return make_error(ErrorCode::kCorrupt, "does not match its height tile's samples");
+  return Status::Ok();
+}
 
 struct Item {
   TileId id;
@@ -90,7 +111,7 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
 
   // Tiles in the index that no level grid holds.
   std::uint64_t other_layers = 0;
-  for (Layer layer : {Layer::kHeight, Layer::kTracks, Layer::kSoil, Layer::kDust, Layer::kOcean}) {
+  for (Layer layer : {Layer::kHeight, Layer::kTracks, Layer::kSoil, Layer::kDust, Layer::kOcean, Layer::kRelief}) {
     auto s = db.for_each_tile(layer, std::nullopt, [&](const TileInfo& info) -> Status {
       if (info.id.level >= meta.levels || !level_grid(meta, info.id.level).contains(info.id))
         report.errors.push_back(std::string(to_string(layer)) + " tile " + info.id.to_string() + " lies outside the world");
@@ -103,6 +124,10 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
         } else if (auto st = options.tracks(info.id, *blob, *height); !st) {
           report.errors.push_back("tracks tile " + info.id.to_string() + ": " + st.error().message);
         }
+      } else if (layer == Layer::kSoil || layer == Layer::kRelief) {
+        ++report.tiles_checked;
+        if (auto st = check_grid_layer_tile(db, layer, info.id); !st)
+          report.errors.push_back(std::string(to_string(layer)) + " tile " + info.id.to_string() + ": " + st.error().message);
       } else if (layer != Layer::kHeight) {
         ++other_layers;
       }

@@ -31,6 +31,7 @@ const char* to_string(Layer layer) noexcept {
     case Layer::kSoil: return "soil";
     case Layer::kDust: return "dust";
     case Layer::kOcean: return "ocean";
+    case Layer::kRelief: return "relief";
   }
   return "unknown";
 }

@@ -1006,3 +1006,150 @@ TEST(DriveCliMissing, MissingWorldIsOneLine) {
 }
 
 }  // namespace
+
+namespace {
+
+// =============================================================================================
+// furrow db soil and furrow db mesh
+// =============================================================================================
+
+class SoilCli : public DriveCli {};
+
+TEST_F(SoilCli, TileDefaultAndRuleAreWhatHeightAndTheDriveSee) {
+  const fs::path w = fresh("soil.furrow");
+  const std::string q = shell_quote(w.string());
+  ASSERT_EQ(furrow("db soil " + q + " --default sand").code, 0);
+  const RunResult t = furrow("db soil " + q + " --tile 0/1/0 --soil snow --json");
+  ASSERT_EQ(t.code, 0) << t;
+  EXPECT_EQ(parse_json(t)["tiles_written"].get<int>(), 1);
+  auto soil_at = [&](double x, double y) {
+    const RunResult r = furrow("height " + q + " " + std::to_string(x) + " " + std::to_string(y) + " --json");
+    EXPECT_EQ(r.code, 0) << r;
+    return parse_json(r)["soil"].get<std::string>();
+  };
+  EXPECT_EQ(soil_at(400, 100), "snow");
+  EXPECT_EQ(soil_at(100, 100), "sand");
+  // The loop crosses all four tiles: the wheels meet both soils, and the world verifies.
+  const RunResult d = furrow("drive " + q + " --km 0.5 --vehicle rover --json");  // a 12 t truck would sink out of sight in snow
+  ASSERT_EQ(d.code, 0) << d;
+  const json j = parse_json(d);
+  EXPECT_EQ(j["soil"], "map");
+  EXPECT_GT(j["wheel_steps_by_soil"]["snow"].get<int>(), 0);
+  EXPECT_GT(j["wheel_steps_by_soil"]["sand"].get<int>(), 0);
+  EXPECT_TRUE(verifies(w));
+  // A rule on slope: every cell gets one of the rule's soils.
+  const RunResult r = furrow("db soil " + q + " --rule \"mud:slope>0.3, grass\" --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json rj = parse_json(r);
+  EXPECT_EQ(rj["tiles_written"].get<int>(), 4);
+  std::uint64_t cells = 0;
+  for (const auto& [k, v] : rj["cells_by_soil"].items()) {
+    EXPECT_TRUE(k == "mud" || k == "grass") << k;
+    cells += v.get<std::uint64_t>();
+  }
+  EXPECT_EQ(cells, 512u * 512u);
+  EXPECT_TRUE(verifies(w));
+}
+
+TEST_F(SoilCli, RasterOfClassCodesBecomesTheSoilMap) {
+  const fs::path w = fresh("raster.furrow"), tif = dir_ / "classes.tif";
+  GDALAllRegister();
+  {
+    // 128 x 128 pixels of 4 m over the 512 m world: code 1 west of x = 256, 2 east, a nodata block.
+    GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), tif.c_str(), 128, 128, 1, GDT_Int16, nullptr);
+    ASSERT_NE(ds, nullptr);
+    double gt[6] = {0.0, 4.0, 0.0, 512.0, 0.0, -4.0};
+    GDALSetGeoTransform(ds, gt);
+    GDALRasterBandH band = GDALGetRasterBand(ds, 1);
+    GDALSetRasterNoDataValue(band, -1);
+    std::vector<std::int16_t> v(128 * 128);
+    for (int r = 0; r < 128; ++r)
+      for (int c = 0; c < 128; ++c) v[static_cast<std::size_t>(r) * 128 + static_cast<std::size_t>(c)] = (r < 8 && c < 8) ? -1 : (c < 64 ? 1 : 2);
+    ASSERT_EQ(GDALRasterIO(band, GF_Write, 0, 0, 128, 128, v.data(), 128, 128, GDT_Int16, 0, 0), CE_None);
+    GDALClose(ds);
+  }
+  const std::string q = shell_quote(w.string());
+  const RunResult r = furrow("db soil " + q + " --raster " + shell_quote(tif.string()) + " --classes 1=mud,2=snow --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_EQ(j["cells_default"].get<int>(), 32 * 32);  // the nodata block (north-west corner, 32 m square)
+  EXPECT_EQ(j["cells_from_raster"].get<int>(), 512 * 512 - 32 * 32);
+  auto soil_at = [&](double x, double y) {
+    const RunResult h = furrow("height " + q + " " + std::to_string(x) + " " + std::to_string(y) + " --json");
+    EXPECT_EQ(h.code, 0) << h;
+    return parse_json(h)["soil"].get<std::string>();
+  };
+  EXPECT_EQ(soil_at(100, 200), "mud");
+  EXPECT_EQ(soil_at(300, 200), "snow");
+  EXPECT_EQ(soil_at(10, 505), "grass");  // nodata: the world's default
+  EXPECT_TRUE(verifies(w));
+}
+
+struct BadSoil {
+  const char* name;
+  const char* args;
+  const char* stderr_has;
+};
+const BadSoil kBadSoil[] = {
+    {"nothing_to_do", "", "--default"},
+    {"unknown_default", "--default lava", "lava"},
+    {"bad_rule", "--rule \"sand:depth<3\"", "sand:depth<3"},
+    {"unknown_rule_soil", "--rule quicksand", "quicksand"},
+    {"tile_without_soil", "--tile 0/0/0", "--soil"},
+    {"tile_outside", "--tile 0/7/7 --soil sand", "0/7/7"},
+    {"tile_not_an_id", "--tile north --soil sand", "LEVEL/X/Y"},
+    {"raster_without_classes", "--raster x.tif", "--classes"},
+    {"bad_classes", "--raster x.tif --classes 1:sand", "CODE=SOIL"},
+    {"missing_raster", "--raster /nonexistent.tif --classes 1=sand", "nonexistent"},
+};
+
+class SoilRejects : public DriveCli, public ::testing::WithParamInterface<BadSoil> {};
+
+TEST_P(SoilRejects, WithOneLineAndTheWorldUntouched) {
+  const fs::path w = fresh("bad.furrow");
+  const std::string before = read_file(w);
+  const RunResult r = furrow(std::string("db soil ") + shell_quote(w.string()) + " " + GetParam().args);
+  EXPECT_TRUE(clean_failure(r)) << r;
+  EXPECT_NE(r.err.find(GetParam().stderr_has), std::string::npos) << r;
+  auto db = tdb::TerrainDb::open(w);
+  ASSERT_TRUE(db);
+  EXPECT_EQ(db->count_tiles(tdb::Layer::kSoil)->total(), 0u);
+  EXPECT_EQ(db->meta().default_soil, "grass");
+}
+
+INSTANTIATE_TEST_SUITE_P(Table, SoilRejects, ::testing::ValuesIn(kBadSoil), [](const auto& p) { return std::string(p.param.name); });
+
+TEST_F(SoilCli, FloatRasterIsNotAClassMap) {
+  const fs::path w = fresh("f.furrow"), tif = dir_ / "heights.tif";
+  ASSERT_EQ(furrow("db export " + shell_quote(w.string()) + " " + shell_quote(tif.string())).code, 0);
+  const RunResult r = furrow("db soil " + shell_quote(w.string()) + " --raster " + shell_quote(tif.string()) + " --classes 1=sand");
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find("integer"), std::string::npos) << r;
+}
+
+TEST_F(SoilCli, TileMeshExportsTheStitchedTracksThroughAssimp) {
+  const fs::path w = fresh("m.furrow");
+  const std::string q = shell_quote(w.string());
+  ASSERT_EQ(furrow("drive " + q + " --km 0.3").code, 0);
+  const fs::path obj = dir_ / "tile.obj", ply = dir_ / "tracks.ply";
+  const RunResult r = furrow("db mesh " + q + " 0/1/1 " + shell_quote(obj.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_GT(j["stitched_triangles"].get<int>(), 1000);
+  EXPECT_GT(j["triangles"].get<int>(), 2 * 256 * 256);
+  auto mesh = tracks::read_mesh(obj.string());
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  EXPECT_EQ(mesh->triangles.size(), j["triangles"].get<std::size_t>());
+  // The whole tile, read back from the file, is still a height field (one sheet, no cracks).
+  EXPECT_TRUE(tracks::check_height_field(*mesh, tracks::border_edges(tracks::grid_mesh(std::vector<float>(257 * 257, 0.f), 257, 257, 1, 1))).ok);
+  const RunResult p = furrow("db mesh " + q + " 0/1/1 " + shell_quote(ply.string()) + " --tracks-only --json");
+  ASSERT_EQ(p.code, 0) << p;
+  EXPECT_EQ(parse_json(p)["triangles"], j["stitched_triangles"]);
+  for (const char* bad : {"0/9/9", "1/0/0", "x"}) {
+    const RunResult b = furrow("db mesh " + q + " " + bad + " " + shell_quote(obj.string()));
+    EXPECT_TRUE(clean_failure(b)) << bad;
+  }
+  EXPECT_TRUE(clean_failure(furrow("db mesh " + q + " 0/1/1 " + shell_quote((dir_ / "t.xyz").string()))));
+}
+
+}  // namespace

@@ -20,6 +20,7 @@
 
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/format.h"
+#include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terrain_db/pyramid.h"
 #include "furrow/terrain_db/verify.h"
 
@@ -483,6 +484,66 @@ TEST(Golden, Version1StaysReadable) {
   auto report = verify_world(dir / "g.furrow");
   ASSERT_TRUE(report);
   EXPECT_TRUE(report->ok);
+}
+
+}  // namespace
+}  // namespace furrow::tdb
+
+namespace furrow::tdb {
+namespace {
+
+// The soil and relief layers' tiles: round trip bit for bit, deterministic, and every
+// truncation, flipped byte and newer version refused with a clear error.
+TEST(GridLayers, SoilAndReliefTilesRoundTripAndRefuseDamage) {
+  SoilTile s;
+  s.cells_x = 40;
+  s.cells_y = 30;
+  s.palette = {"sand", "snow (US)", "mud"};
+  s.ids.resize(40 * 30);
+  for (std::size_t k = 0; k < s.ids.size(); ++k) s.ids[k] = static_cast<std::uint8_t>((k / 7) % 3);
+  auto sb = encode_soil_tile(s);
+  ASSERT_TRUE(sb);
+  auto sd = decode_soil_tile(*sb);
+  ASSERT_TRUE(sd) << sd.error().message;
+  EXPECT_EQ(sd->palette, s.palette);
+  EXPECT_EQ(sd->ids, s.ids);
+  EXPECT_EQ(sd->soil_at(7, 0), "snow (US)");
+  EXPECT_EQ(*encode_soil_tile(*sd), *sb);
+  SoilTile uniform{256, 256, {"grass"}, {}};
+  auto ub = encode_soil_tile(uniform);
+  ASSERT_TRUE(ub);
+  EXPECT_LT(ub->size(), 80u);
+  EXPECT_EQ(decode_soil_tile(*ub)->soil_at(200, 100), "grass");
+
+  ReliefTile r{33, 17, std::vector<std::int16_t>(33 * 17, 0)};
+  r.depth_mm[5] = -120;
+  r.depth_mm[300] = -3;
+  const auto rb = encode_relief_tile(r);
+  auto rd = decode_relief_tile(rb);
+  ASSERT_TRUE(rd) << rd.error().message;
+  EXPECT_EQ(rd->depth_mm, r.depth_mm);
+  EXPECT_FALSE(rd->empty());
+
+  for (const std::vector<std::uint8_t>* blob : {static_cast<const std::vector<std::uint8_t>*>(&*sb), &rb}) {
+    const bool soil = blob == &*sb;
+    auto decodes = [&](std::span<const std::uint8_t> b) { return soil ? bool(decode_soil_tile(b)) : bool(decode_relief_tile(b)); };
+    for (std::size_t n = 0; n < blob->size(); ++n) EXPECT_FALSE(decodes({blob->data(), n})) << "truncated to " << n;
+    for (std::size_t k = 0; k < blob->size(); ++k) {
+      auto bad = *blob;
+      bad[k] ^= 0x10;
+      EXPECT_FALSE(decodes(bad)) << "byte " << k;
+    }
+    auto newer = *blob;
+    newer[4] = 9;  // version 9; the CRC is not fixed up, but the version is checked first
+    auto e = soil ? decode_soil_tile(newer).error() : decode_relief_tile(newer).error();
+    EXPECT_EQ(e.code, ErrorCode::kUnsupported) << e.message;
+  }
+  // Bad tiles are not encoded.
+  EXPECT_FALSE(encode_soil_tile({10, 10, {}, {}}));
+  EXPECT_FALSE(encode_soil_tile({10, 10, {"sand"}, std::vector<std::uint8_t>(100, 1)}));  // id beyond the palette
+  EXPECT_FALSE(encode_soil_tile({10, 10, {"sand"}, std::vector<std::uint8_t>(99, 0)}));
+  EXPECT_FALSE(encode_soil_tile({10, 10, {""}, {}}));
+  EXPECT_FALSE(encode_soil_tile({0, 10, {"sand"}, {}}));
 }
 
 }  // namespace

@@ -30,10 +30,15 @@ void add_demo_command(CLI::App& app, Outcome& outcome);
 void add_fly_command(CLI::App& app, Outcome& outcome);
 void add_stitch_command(CLI::App& app, Outcome& outcome);
 void add_drive_command(CLI::App& app, Outcome& outcome);
+void add_soil_command(CLI::App& db, Outcome& outcome);       // furrow db soil
+void add_tile_mesh_command(CLI::App& db, Outcome& outcome);  // furrow db mesh
 
 // furrow drive's work, for the command and the demo.
 struct DriveArgs {
-  std::string db, vehicle = "truck", route = "loop", soil = "sand", commit_log;
+  std::string db, vehicle = "truck", route = "loop", commit_log;
+  std::string soil = "map";          // the world's soil map, or one soil everywhere
+  std::string depth_model = "bekker";  // or "seed" (Krotkov's power law)
+  double tread_m = -1;                 // tread groove depth [m]; < 0: the vehicle's own
   double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
   unsigned vehicles = 1, max_open_tiles = 12;
   std::uint64_t seed = 1;

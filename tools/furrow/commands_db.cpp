@@ -9,6 +9,7 @@
 #include <map>
 
 #include "commands.h"
+#include "furrow/terramechanics/soil_map.h"
 #include "furrow/tracks/track_tile.h"
 #include "furrow/preprocess/raster.h"
 #include "furrow/preprocess/synth.h"
@@ -55,7 +56,7 @@ nlohmann::json world_info_json(const std::string& db_path, Error* error) {
   }
   j["tiles"] = {{"terrain", counts->terrain}, {"ocean", counts->ocean}, {"coast", counts->coast}};
   json layers = json::object();
-  for (tdb::Layer layer : {tdb::Layer::kHeight, tdb::Layer::kTracks, tdb::Layer::kSoil, tdb::Layer::kDust, tdb::Layer::kOcean}) {
+  for (tdb::Layer layer : {tdb::Layer::kHeight, tdb::Layer::kTracks, tdb::Layer::kSoil, tdb::Layer::kDust, tdb::Layer::kOcean, tdb::Layer::kRelief}) {
     auto c = db->count_tiles(layer);
     layers[tdb::to_string(layer)] = c ? c->total() : 0;
   }
@@ -122,6 +123,8 @@ struct ImportArgs {
 void add_db_commands(CLI::App& app, Outcome& outcome) {
   CLI::App* db = app.add_subcommand("db", "Build, inspect and check world databases");
   db->require_subcommand(1);
+  add_soil_command(*db, outcome);
+  add_tile_mesh_command(*db, outcome);
 
   // synth
   auto sa = std::make_shared<SynthArgs>();
@@ -378,7 +381,12 @@ void add_height_command(CLI::App& app, Outcome& outcome) {
         return void(outcome.exit_code = fail(blob.error()));
       }
     }
-    if (a->json) print_json({{"x_m", x}, {"y_m", y}, {"height_m", surface}, {"terrain_height_m", *hgt}, {"tracks", on_tracks}});
+    auto soils = terra::SoilMap::open(*db, 1);
+    if (!soils) return void(outcome.exit_code = fail(soils.error()));
+    auto soil = soils->at(x, y);
+    if (!soil) return void(outcome.exit_code = fail(soil.error()));
+    if (a->json)
+      print_json({{"x_m", x}, {"y_m", y}, {"height_m", surface}, {"terrain_height_m", *hgt}, {"tracks", on_tracks}, {"soil", (*soil)->name}});
     else std::printf("%.4f\n", surface);
   });
 }

@@ -13,13 +13,16 @@
 
 #include "commands.h"
 #include "furrow/streaming/pager.h"
-#include "furrow/terramechanics/soil.h"
+#include "furrow/terramechanics/soil_map.h"
 #include "furrow/vehicles/trail.h"
 #include "furrow/vehicles/vehicle.h"
 #include "progress.h"
 
 namespace furrow::cli {
 namespace {
+
+// The finest tread feature (a lug's groove) is about 1.7 cm wide: meshes coarser than this alias it.
+constexpr double kTreadResolution_m = 0.02;
 
 struct WheelTrail {
   bool started = false;
@@ -42,11 +45,24 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
   auto spec = veh::preset(a.vehicle);
   if (!spec) return failed(spec.error());
-  std::optional<terra::SoilParams> soil = terra::seed_soil(a.soil);
-  if (!soil) soil = terra::wong_soil(a.soil);
-  if (!soil) return fail("unknown --soil '" + a.soil + "' (grass, mud, sand, snow, or a row of Wong's table)");
+  const bool use_map = a.soil == "map";
+  std::optional<terra::SoilParams> soil = use_map ? std::optional<terra::SoilParams>(terra::SoilParams{}) : terra::find_soil(a.soil);
+  if (!soil) return fail("unknown --soil '" + a.soil + "' (map, grass, mud, sand, snow, or a row of Wong's table)");
+  if (a.depth_model != "bekker" && a.depth_model != "seed") return fail("--depth-model must be bekker or seed");
+  if (!(a.tread_m < 0.2) || !std::isfinite(a.tread_m)) return fail("--tread must be below 0.2 m");
+  const bool krotkov = a.depth_model == "seed";
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return failed(db.error());
+  // A second connection for the soil map: the trail writer's connection writes.
+  auto soil_db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadOnly);
+  if (!soil_db) return failed(soil_db.error());
+  std::optional<terra::SoilMap> soil_map;
+  if (use_map) {
+    auto m = terra::SoilMap::open(*soil_db);
+    if (!m) return failed(m.error());
+    soil_map.emplace(std::move(*m));
+  }
+  std::map<std::string, std::uint64_t> steps_by_soil;
   stream::PagerConfig pc;
   pc.budget_bytes = static_cast<std::uint64_t>(a.cache_mb * 1048576.0);
   auto pager = stream::Pager::open(a.db, pc);
@@ -139,7 +155,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
       (*pager)->drain();
       (*pager)->update({}, reqs);
     }
-    veh::Ground ground{pager->get(), *soil, {}};
+    veh::Ground ground{pager->get(), *soil, soil_map ? &*soil_map : nullptr, {}};
     ground.surface_offset = [&trail](double x, double y) { return trail.displacement_at(x, y); };
     for (std::size_t k = 0; k < vs.size(); ++k) {
       auto& v = vs[k];
@@ -163,23 +179,34 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
         if (passes[w] == 0) continue;  // a wheel ahead of another in the same track
         if (tr.started && tr.since_m < 0.5) continue;
         if (!(ws.load_n > 0)) continue;  // airborne (or not settled yet): no track
+        const terra::SoilParams& ground_soil = *ws.soil;
+        ++steps_by_soil[ground_soil.name];
         // The rut and its rims from terramechanics.
-        auto contact = terra::rigid_wheel_contact(*soil, {ws.load_n, spec_w.width_m, spec_w.radius_m, a.speed_mps});
+        auto contact = terra::rigid_wheel_contact(ground_soil, {ws.load_n, spec_w.width_m, spec_w.radius_m, a.speed_mps});
         if (!contact) return failed(contact.error());
+        // First-pass depth: Bekker's (with the contact solved together), or the seed's Krotkov law.
+        const double z1 = krotkov && ground_soil.krotkov_k > 0 ? terra::krotkov_depth_m(ground_soil, ws.load_n) : contact->sinkage_m;
         // Multi-pass: a rut already there of depth d_prev = z1 k^alpha counts as k passes; this
         // step adds its own (and the wheels following in the track), so each pass adds less.
-        const double z1 = contact->sinkage_m, alpha = soil->multipass_alpha;
+        const double alpha = ground_soil.multipass_alpha;
         const double d_prev = std::max(0.0, -trail.displacement_at(ws.position.x, ws.position.y));
         const double k_prev = z1 > 0 && alpha > 0 ? std::pow(d_prev / z1, 1 / alpha) : 0.0;
-        const double depth = std::max(d_prev, z1 * std::pow(std::max(1.0, k_prev + passes[w]), alpha));
-        const double rut_area = 2.0 / 3.0 * depth * spec_w.width_m;
-        const terra::RimResult rim = terra::rims(*soil, *contact, rut_area, spec_w.width_m, a.speed_mps);
+        const double compressed = std::max(d_prev, z1 * std::pow(std::max(1.0, k_prev + passes[w]), alpha));
+        const double rut_area = 2.0 / 3.0 * compressed * spec_w.width_m;
+        const terra::RimResult rim = terra::rims(ground_soil, *contact, rut_area, spec_w.width_m, a.speed_mps);
+        // Debris thrown by the wheel falls back and partly refills the rut (seed eq. 3-15): the
+        // floor rises by the refill's cross-section over the rut's width (never above an older rut).
+        const double depth = std::max(d_prev, compressed - rim.refill_area_m2 / (2.0 / 3.0 * spec_w.width_m));
         const double half = spec_w.width_m / 2 + std::max(rim.rim_width_m, 0.02);
         const std::array<veh::Point, 2> now{veh::Point{ws.position.x + left.x * half, ws.position.y + left.y * half},
                                             veh::Point{ws.position.x - left.x * half, ws.position.y - left.y * half}};
         if (tr.started) {
           auto p = veh::wheel_patch(tr.ends, now, depth, rim.rim_height_m, std::max(rim.rim_width_m, 0.02) / (2 * half),
                                     tr.along_m);
+          // The tire's tread imprints the rut floor, at most half the rut deep, where the mesh is
+          // fine enough to carry its lugs (5 cm apart): a coarser mesh would only alias them.
+          const double tread = a.tread_m >= 0 ? a.tread_m : spec_w.tread_m;
+          if (a.resolution_m <= kTreadResolution_m) p.groove_m = std::min(tread, 0.5 * depth);
           if (tracks::is_convex_ccw(p.quad)) {
             if (auto st = trail.lay(p); !st) return failed(st.error());
           }
@@ -212,7 +239,9 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"seconds", secs},
                       {"vehicles", vs.size()},
                       {"vehicle", a.vehicle},
-                      {"soil", soil->name},
+                      {"soil", use_map ? std::string("map") : soil->name},
+                      {"wheel_steps_by_soil", steps_by_soil},
+                      {"depth_model", a.depth_model},
                       {"wheel_steps", wheel_steps},
                       {"wheel_steps_per_s", secs > 0 ? static_cast<double>(wheel_steps) / secs : 0.0},
                       {"patches", s.patches},
@@ -244,7 +273,11 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--vehicles", a->vehicles, "Vehicles driving at once")->capture_default_str();
   cmd->add_option("--route", a->route, "loop (around the centre), random (a walk on land), or a file of x y lines")->capture_default_str();
   cmd->add_option("--speed", a->speed_mps, "Speed [m/s]")->capture_default_str();
-  cmd->add_option("--soil", a->soil, "grass, mud, sand, snow, or a row of Wong's table")->capture_default_str();
+  cmd->add_option("--soil", a->soil, "map (the world's soil map), or one soil everywhere: grass, mud, sand, snow, or a row of Wong's table")
+      ->capture_default_str();
+  cmd->add_option("--depth-model", a->depth_model, "bekker (pressure-sinkage with the contact), or seed (Krotkov's power law)")
+      ->capture_default_str();
+  cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')");
   cmd->add_option("--cache-mb", a->cache_mb, "Pager budget [MiB]")->capture_default_str();
   cmd->add_option("--open-tiles", a->max_open_tiles, "Tiles with tracks in memory at most")->capture_default_str();
   cmd->add_option("--resolution", a->resolution_m, "Longest edge of the patch meshes [m]")->capture_default_str();

@@ -19,31 +19,31 @@ bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 Result<VehicleSpec> preset(const std::string& name) {
   VehicleSpec v;
   v.name = name;
-  auto axle = [&](double x, double half_track, double r, double w) {
-    v.wheels.push_back({x, half_track, r, w});
-    v.wheels.push_back({x, -half_track, r, w});
+  auto axle = [&](double x, double half_track, double r, double w, double tread) {
+    v.wheels.push_back({x, half_track, r, w, tread});
+    v.wheels.push_back({x, -half_track, r, w, tread});
   };
   if (name == "car") {
     v.mass_kg = 1500;
     v.cg_height_m = 0.25;
-    axle(1.35, 0.78, 0.33, 0.21);
-    axle(-1.35, 0.78, 0.33, 0.21);
+    axle(1.35, 0.78, 0.33, 0.21, 0.008);
+    axle(-1.35, 0.78, 0.33, 0.21, 0.008);
   } else if (name == "truck") {
     v.mass_kg = 12000;
     v.cg_height_m = 0.8;
-    axle(2.5, 1.0, 0.5, 0.35);
-    axle(-1.5, 1.0, 0.5, 0.35);
-    axle(-2.8, 1.0, 0.5, 0.35);
+    axle(2.5, 1.0, 0.5, 0.35, 0.015);
+    axle(-1.5, 1.0, 0.5, 0.35, 0.015);
+    axle(-2.8, 1.0, 0.5, 0.35, 0.015);
   } else if (name == "rover") {  // six wheels, rocker-bogie spacing
     v.mass_kg = 900;
     v.cg_height_m = 0.3;
-    axle(0.9, 0.8, 0.25, 0.2);
-    axle(0.0, 0.8, 0.25, 0.2);
-    axle(-0.9, 0.8, 0.25, 0.2);
+    axle(0.9, 0.8, 0.25, 0.2, 0.01);  // grousers
+    axle(0.0, 0.8, 0.25, 0.2, 0.01);
+    axle(-0.9, 0.8, 0.25, 0.2, 0.01);
   } else if (name == "wheel") {  // one rigid wheel: the comparison with Project Chrono's SCM terrain
     v.mass_kg = 500;
     v.cg_height_m = 0;
-    v.wheels.push_back({0, 0, 0.5, 0.4});
+    v.wheels.push_back({0, 0, 0.5, 0.4, 0});  // smooth, as SCM's
   } else {
     return make_error(ErrorCode::kInvalidArgument, "unknown vehicle '" + name + "' (car, truck, rover, wheel)");
   }
@@ -169,6 +169,12 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     if (!h) return std::move(h).error();
     ws.ground_m = h->height_m + (ground.surface_offset ? ground.surface_offset(ws.position.x, ws.position.y) : 0.0);
     ws.speed_mps = speed_mps_;
+    ws.soil = &ground.soil;
+    if (ground.soil_map) {
+      auto soil = ground.soil_map->at(ws.position.x, ws.position.y);
+      if (!soil) return std::move(soil).error();
+      ws.soil = *soil;
+    }
   }
   // Loads from force and moment balance on the slope (least-norm over the wheels), sinkage from
   // terramechanics, and the body's plane through the wheel centres; twice, since the loads
@@ -185,7 +191,7 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
       ws.load_n = std::max(0.0, weight / static_cast<double>(n) + a * (w.x_m - mean_x) + b * (w.y_m - mean_y));
       ws.sinkage_m = 0;
       if (ws.load_n > 0) {
-        auto contact = terra::rigid_wheel_contact(ground.soil, {ws.load_n, w.width_m, w.radius_m, speed_mps_});
+        auto contact = terra::rigid_wheel_contact(*ws.soil, {ws.load_n, w.width_m, w.radius_m, speed_mps_});
         if (!contact) return std::move(contact).error();
         ws.sinkage_m = contact->sinkage_m;
       }

@@ -41,6 +41,7 @@ enum class Layer : std::uint8_t {
   kSoil = 2,
   kDust = 3,
   kOcean = 4,
+  kRelief = 5,  // track depressions per height sample, every level (grid_layers.h)
 };
 const char* to_string(Layer layer) noexcept;
 

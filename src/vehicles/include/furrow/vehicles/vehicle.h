@@ -13,6 +13,7 @@
 
 #include "furrow/streaming/pager.h"
 #include "furrow/terramechanics/sinkage.h"
+#include "furrow/terramechanics/soil_map.h"
 #include "furrow/terrain_db/result.h"
 
 namespace furrow::veh {
@@ -21,6 +22,7 @@ struct WheelSpec {
   double x_m = 0, y_m = 0;  // position in the body frame: x forward, y left [m]
   double radius_m = 0.35;
   double width_m = 0.2;
+  double tread_m = 0;  // tread groove depth [m] (0: smooth)
 };
 
 struct VehicleSpec {
@@ -66,6 +68,7 @@ struct WheelState {
   double load_n = 0;         // vertical load [N]
   double sinkage_m = 0;      // from terramechanics
   double speed_mps = 0;
+  const terra::SoilParams* soil = nullptr;  // the soil under the wheel at this step
 };
 
 struct VehicleState {
@@ -80,10 +83,11 @@ struct VehicleState {
 };
 
 // Surface height and soil under a point; the pager answers heights (ancestors where the fine
-// tile is not resident yet), the soil comes from the world's default or a rule.
+// tile is not resident yet), the soil comes from the world's soil map, or is one soil everywhere.
 struct Ground {
   stream::Pager* pager = nullptr;
-  terra::SoilParams soil;
+  terra::SoilParams soil;               // everywhere, unless soil_map is set
+  terra::SoilMap* soil_map = nullptr;   // the world's soil map (per cell)
   // What tracks already laid add to the terrain under a point (negative in a rut): wheels then
   // ride lower in ruts and tilt over rims. Empty: the bare terrain.
   std::function<double(double, double)> surface_offset;

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <vector>
 
 #include "furrow/terrain_db/tile_id.h"
@@ -52,6 +53,25 @@ struct ExportOptions {
 // A Float32 GeoTIFF (tiled, DEFLATE) of one level, georeferenced when the world has a CRS.
 Status export_geotiff(const std::filesystem::path& db, const std::filesystem::path& out_tif,
                       const ExportOptions& options = {});
+
+// A soil map from a raster of class codes (band 1, integers; a land-cover map, say): each
+// level-0 cell of the world takes the code of the raster pixel under its centre (the cell's CRS
+// position through the raster's geotransform). Codes map to soil names through `classes`; cells
+// outside the raster, on nodata, or with a code not in `classes` keep the world's default soil.
+// Writes the soil layer's tiles (replacing those there), a transaction per row of tiles.
+struct SoilRasterOptions {
+  std::map<std::int64_t, std::string> classes;  // code -> soil name (the caller checks the names)
+  std::string default_soil;                     // for cells the raster leaves out
+  std::function<void(std::uint64_t, std::uint64_t)> progress;
+};
+struct SoilRasterReport {
+  std::uint64_t tiles_written = 0;
+  std::uint64_t cells_from_raster = 0;
+  std::uint64_t cells_default = 0;              // outside, nodata, or an unmapped code
+  std::map<std::string, std::uint64_t> cells_by_soil;
+};
+Result<SoilRasterReport> write_soil_from_raster(const std::filesystem::path& db, const std::filesystem::path& raster,
+                                                const SoilRasterOptions& options);
 
 struct ReliefOptions {
   std::uint32_t max_pixels = 1024;  // the longer side of the picture

@@ -1,0 +1,86 @@
+#pragma once
+// The soil map: which soil lies under a point. Each level-0 tile may carry a soil tile (one soil
+// per terrain cell, or one for the tile; furrow/terrain_db/grid_layers.h); cells of tiles without
+// one take the world's default soil (WorldMeta::default_soil). Soil tiles are written from a
+// rule on height and slope, for one tile, or from a raster of class codes (tools/preprocess).
+
+#include <cstdint>
+#include <list>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "furrow/terramechanics/soil.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/grid_layers.h"
+
+namespace furrow::terra {
+
+// A soil by name: the seed's four ("grass", "mud", "sand", "snow"), then Wong's rows.
+std::optional<SoilParams> find_soil(std::string_view name);
+
+// A rule that picks a soil per cell from its height [m] and slope (rise over run, the steepest
+// of the cell's two triangles): comma-separated clauses "SOIL:COND&COND...", the first whose
+// conditions all hold wins; a clause without conditions always holds. A condition is
+// height<V, height>V, slope<V or slope>V. Cells no clause takes keep the world's default soil.
+//   "snow:height>1200, grass:slope<0.15&height>20, sand:height<=20"... (<= and >= are allowed)
+struct SoilRule {
+  struct Condition {
+    bool slope = false;     // else height
+    bool greater = false;   // > / >=, else < / <=
+    bool or_equal = false;
+    double value = 0;
+    bool holds(double height_m, double slope) const;
+  };
+  struct Clause {
+    std::string soil;
+    std::vector<Condition> conditions;
+  };
+  std::vector<Clause> clauses;
+
+  // Fails with a one-line message naming the bad clause (unknown soil, bad condition).
+  static Result<SoilRule> parse(std::string_view text);
+  // The soil the rule gives a cell, or nullptr when no clause takes it.
+  const std::string* soil_for(double height_m, double slope) const;
+};
+
+// The soil tile a rule gives one level-0 height tile (spacing: the world's, square cells).
+// Uniform tiles store no ids.
+tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& heights, double spacing_m,
+                                  const std::string& default_soil);
+// A tile of one soil.
+tdb::SoilTile uniform_soil_tile(std::uint32_t cells_x, std::uint32_t cells_y, const std::string& soil);
+
+// Reads the soil under points from a world (level-0 soil tiles, decoded on demand and kept in a
+// small LRU; the world's default elsewhere). Not thread-safe: one per thread, like TerrainDb.
+class SoilMap {
+ public:
+  // Fails when the world's default soil, or a soil some tile names, is unknown.
+  static Result<SoilMap> open(tdb::TerrainDb& db, std::size_t cached_tiles = 16);
+  // The soil under (x, y) [local m]; the default outside the world. Errors come from damaged
+  // soil tiles (the message names the tile).
+  Result<const SoilParams*> at(double x_m, double y_m);
+  const SoilParams& default_soil() const { return soils_.at(default_name_); }
+  // Soils met so far, by name.
+  const std::map<std::string, SoilParams>& soils() const { return soils_; }
+
+ private:
+  struct Cached {
+    tdb::TileId id;
+    std::optional<tdb::SoilTile> tile;  // empty: the tile has no soil tile
+    std::vector<const SoilParams*> palette;
+  };
+  explicit SoilMap(tdb::TerrainDb& db) : db_(&db) {}
+  Result<const SoilParams*> resolve(const std::string& name);
+  Result<Cached*> tile(tdb::TileId id);
+
+  tdb::TerrainDb* db_;
+  std::size_t capacity_ = 16;
+  std::string default_name_;
+  std::map<std::string, SoilParams> soils_;
+  std::list<Cached> lru_;  // most recent first
+};
+
+}  // namespace furrow::terra

@@ -1,0 +1,177 @@
+#include "furrow/terramechanics/soil_map.h"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+
+namespace furrow::terra {
+namespace {
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
+  return s;
+}
+
+std::vector<std::string_view> split(std::string_view s, char sep) {
+  std::vector<std::string_view> out;
+  for (std::size_t at = 0;;) {
+    const std::size_t k = s.find(sep, at);
+    out.push_back(s.substr(at, k == std::string_view::npos ? std::string_view::npos : k - at));
+    if (k == std::string_view::npos) return out;
+    at = k + 1;
+  }
+}
+
+}  // namespace
+
+std::optional<SoilParams> find_soil(std::string_view name) {
+  if (auto s = seed_soil(name)) return s;
+  return wong_soil(name);
+}
+
+bool SoilRule::Condition::holds(double height_m, double s) const {
+  const double v = slope ? s : height_m;
+  if (greater) return or_equal ? v >= value : v > value;
+  return or_equal ? v <= value : v < value;
+}
+
+Result<SoilRule> SoilRule::parse(std::string_view text) {
+  SoilRule rule;
+  auto bad = [](std::string_view clause, const std::string& why) -> Error {
+    std::string m = "soil rule clause '";  // appended piecewise: g++ 12 warns falsely (-Wrestrict) on chained +
+    m.append(clause).append("': ").append(why);
+    return make_error(ErrorCode::kInvalidArgument, m);
+  };
+  if (trim(text).empty()) return make_error(ErrorCode::kInvalidArgument, "soil rule is empty");
+  for (std::string_view raw : split(text, ',')) {
+    const std::string_view clause = trim(raw);
+    if (clause.empty()) return bad(raw, "empty clause");
+    Clause c;
+    const std::size_t colon = clause.find(':');
+    c.soil = std::string(trim(clause.substr(0, colon)));
+    if (!find_soil(c.soil)) return bad(clause, "unknown soil '" + c.soil + "' (grass, mud, sand, snow, or a row of Wong's table)");
+    if (colon != std::string_view::npos) {
+      for (std::string_view rc : split(clause.substr(colon + 1), '&')) {
+        std::string_view cond = trim(rc);
+        Condition k;
+        if (cond.rfind("height", 0) == 0) cond.remove_prefix(6);
+        else if (cond.rfind("slope", 0) == 0) k.slope = true, cond.remove_prefix(5);
+        else return bad(clause, "a condition is height<V, height>V, slope<V or slope>V");
+        cond = trim(cond);
+        if (cond.empty() || (cond[0] != '<' && cond[0] != '>')) return bad(clause, "expected < or > after the variable");
+        k.greater = cond[0] == '>';
+        cond.remove_prefix(1);
+        if (!cond.empty() && cond[0] == '=') k.or_equal = true, cond.remove_prefix(1);
+        cond = trim(cond);
+        const auto [end, ec] = std::from_chars(cond.data(), cond.data() + cond.size(), k.value);
+        if (ec != std::errc() || end != cond.data() + cond.size() || !std::isfinite(k.value))
+          return bad(clause, std::string(cond).append(" is not a number"));
+        c.conditions.push_back(k);
+      }
+    }
+    rule.clauses.push_back(std::move(c));
+  }
+  return rule;
+}
+
+const std::string* SoilRule::soil_for(double height_m, double slope) const {
+  for (const Clause& c : clauses)
+    if (std::all_of(c.conditions.begin(), c.conditions.end(), [&](const Condition& k) { return k.holds(height_m, slope); })) return &c.soil;
+  return nullptr;
+}
+
+tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& h, double spacing, const std::string& default_soil) {
+  tdb::SoilTile t;
+  t.cells_x = h.width - 1;
+  t.cells_y = h.height - 1;
+  std::map<std::string, std::uint8_t> index;
+  auto id_of = [&](const std::string& name) {
+    auto [it, fresh] = index.emplace(name, static_cast<std::uint8_t>(t.palette.size()));
+    if (fresh) t.palette.push_back(name);
+    return it->second;
+  };
+  t.ids.resize(std::size_t{t.cells_x} * t.cells_y);
+  for (std::uint32_t j = 0; j < t.cells_y; ++j)
+    for (std::uint32_t i = 0; i < t.cells_x; ++i) {
+      const double z00 = h.height_m(i, j), z10 = h.height_m(i + 1, j), z01 = h.height_m(i, j + 1), z11 = h.height_m(i + 1, j + 1);
+      // The cell's two triangles (split south-west to north-east); the steeper one's slope.
+      const double s1 = std::hypot(z10 - z00, z11 - z10) / spacing, s2 = std::hypot(z11 - z01, z01 - z00) / spacing;
+      const std::string* soil = rule.soil_for(0.25 * (z00 + z10 + z01 + z11), std::max(s1, s2));
+      t.ids[std::size_t{j} * t.cells_x + i] = id_of(soil ? *soil : default_soil);
+    }
+  if (t.palette.size() == 1) t.ids.clear();
+  return t;
+}
+
+tdb::SoilTile uniform_soil_tile(std::uint32_t cx, std::uint32_t cy, const std::string& soil) {
+  tdb::SoilTile t;
+  t.cells_x = cx;
+  t.cells_y = cy;
+  t.palette = {soil};
+  return t;
+}
+
+Result<SoilMap> SoilMap::open(tdb::TerrainDb& db, std::size_t cached_tiles) {
+  SoilMap m(db);
+  m.capacity_ = std::max<std::size_t>(1, cached_tiles);
+  m.default_name_ = db.meta().default_soil;
+  if (auto s = m.resolve(m.default_name_); !s)
+    return make_error(ErrorCode::kInvalidArgument, "the world's default soil '" + m.default_name_ + "' is unknown");
+  return m;
+}
+
+Result<const SoilParams*> SoilMap::resolve(const std::string& name) {
+  auto it = soils_.find(name);
+  if (it == soils_.end()) {
+    auto s = find_soil(name);
+    if (!s) return make_error(ErrorCode::kInvalidArgument, "unknown soil '" + name + "'");
+    it = soils_.emplace(name, *s).first;
+  }
+  return &it->second;
+}
+
+Result<SoilMap::Cached*> SoilMap::tile(tdb::TileId id) {
+  for (auto it = lru_.begin(); it != lru_.end(); ++it)
+    if (it->id == id) {
+      lru_.splice(lru_.begin(), lru_, it);
+      return &lru_.front();
+    }
+  Cached c;
+  c.id = id;
+  auto blob = db_->read_blob(tdb::Layer::kSoil, id);
+  if (blob) {
+    auto t = tdb::decode_soil_tile(*blob);
+    if (!t) return make_error(t.error().code, "soil tile " + id.to_string() + ": " + t.error().message);
+    const tdb::LevelGrid g = db_->grid(0);
+    if (t->cells_x != g.tile_width(id.x) - 1 || t->cells_y != g.tile_height(id.y) - 1)
+      return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " does not match its height tile's cells");
+    for (const auto& name : t->palette) {
+      auto s = resolve(name);
+      if (!s) return make_error(ErrorCode::kInvalidArgument, "soil tile " + id.to_string() + ": " + s.error().message);
+      c.palette.push_back(*s);
+    }
+    c.tile = std::move(*t);
+  } else if (blob.error().code != ErrorCode::kNotFound) {
+    return std::move(blob).error();
+  }
+  lru_.push_front(std::move(c));
+  if (lru_.size() > capacity_) lru_.pop_back();
+  return &lru_.front();
+}
+
+Result<const SoilParams*> SoilMap::at(double x, double y) {
+  const tdb::WorldMeta& m = db_->meta();
+  const tdb::LevelGrid g = db_->grid(0);
+  const double ci = std::floor(x / m.spacing_x_m), cj = std::floor(y / m.spacing_y_m);
+  if (!(ci >= 0 && cj >= 0 && ci < m.width - 1 && cj < m.height - 1)) return &default_soil();
+  const auto i = static_cast<std::uint32_t>(ci), j = static_cast<std::uint32_t>(cj);
+  const tdb::TileId id{0, i / g.tile_size, j / g.tile_size};
+  auto c = tile(id);
+  if (!c) return std::move(c).error();
+  if (!(*c)->tile) return &default_soil();
+  return (*c)->palette[(*c)->tile->id_at(i % g.tile_size, j % g.tile_size)];
+}
+
+}  // namespace furrow::terra
