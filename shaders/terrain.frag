@@ -1,6 +1,7 @@
 #version 450 core
 // Terrain shading: hypsometric colour by height, rock on steep slopes, snow on high ground,
-// water below sea level, Lambert sun with sky ambient, and aerial-perspective fog.
+// water below sea level, tracks darker (the relief layer: compacted, churned soil), Lambert sun
+// with sky ambient, and aerial-perspective fog.
 
 in vec3 v_rel;
 in vec2 v_uv;
@@ -10,6 +11,7 @@ in float v_height;
 
 uniform sampler2D u_level;   // heights, repeating (toroidal), bilinear
 uniform sampler2D u_parent;
+uniform sampler2D u_relief;  // track relief of this level [m, <= 0], bilinear
 uniform vec2 u_level_spacing;  // [m]
 uniform int u_n;
 uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in)
@@ -92,6 +94,13 @@ void main() {
       c = mix(c, c * vec3(1.7, 1.1, 1.4), fade * 0.5 * patches * (1.0 - t));
     }
     c *= mix(1.0, 0.78 + 0.44 * detail(wp), fade);
+    if (u_mesh == 0) {
+      // Where vehicles drove: churned, compacted soil is darker; a rut of 3 cm or more fully so.
+      // The relief is sampled per level (the deepest rut in each sample's footprint), so a trail
+      // narrower than a coarse level's spacing still shows from far away.
+      float rut = clamp(-texture(u_relief, v_uv).r / 0.03, 0.0, 1.0);
+      c = mix(c, c * vec3(0.62, 0.54, 0.44), 0.8 * rut);
+    }
   }
   float light = 0.22 + 0.95 * max(dot(n, u_sun), 0.0);
   c *= light;

@@ -18,7 +18,10 @@ Clipmap::Clipmap(const tdb::WorldMeta& meta, const ClipmapConfig& config) : meta
   assert(config_.levels >= 1 && config_.levels <= 24);
   tw_ = config_.transition_width ? config_.transition_width : std::max<std::uint32_t>(2, config_.n / 10);
   levels_.resize(config_.levels);
-  for (auto& l : levels_) l.heights.assign(std::size_t{config_.n} * config_.n, 0.0f);
+  for (auto& l : levels_) {
+    l.heights.assign(std::size_t{config_.n} * config_.n, 0.0f);
+    l.relief.assign(std::size_t{config_.n} * config_.n, 0.0f);
+  }
 }
 
 double Clipmap::spacing_m(std::uint32_t level) const { return meta_.spacing_x_m * std::ldexp(1.0, static_cast<int>(level)); }
@@ -73,9 +76,11 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
     const auto ty = static_cast<std::uint32_t>(std::min<std::int64_t>(pj / T, g.tiles_y - 1));
     const std::int64_t lj = pj - std::int64_t{ty} * T;
     float* row = &lv.heights[static_cast<std::size_t>(mod(gj, N) * N)];
+    float* relief_row = &lv.relief[static_cast<std::size_t>(mod(gj, N) * N)];
     for (std::int64_t gi = r.x0; gi <= r.x1; ++gi) {
       if (row_out || gi * st < 0 || gi * st > g.width - 1) {
         row[mod(gi, N)] = outside;
+        relief_row[mod(gi, N)] = 0;
         continue;
       }
       const std::int64_t pi = std::clamp<std::int64_t>(gi * st, 0, g.width - 1);
@@ -83,6 +88,8 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
       if (!tile || tile->id.x != tx || tile->id.y != ty) tile = pager.find({p, tx, ty});
       const std::int64_t li = pi - std::int64_t{tx} * T;
       row[mod(gi, N)] = static_cast<float>(tile->tile.height_m(static_cast<std::uint32_t>(li), static_cast<std::uint32_t>(lj)));
+      relief_row[mod(gi, N)] =
+          tile->relief_mm.empty() ? 0.0f : 0.001f * tile->relief_mm[static_cast<std::size_t>(lj) * tile->tile.width + static_cast<std::size_t>(li)];
     }
   }
   lv.dirty.push_back(r);

@@ -1,5 +1,7 @@
 #include "furrow/streaming/pager.h"
 
+#include "furrow/terrain_db/grid_layers.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -75,7 +77,7 @@ struct Pager::Impl {
   std::condition_variable work_cv, done_cv;
   struct Request { TileId id; double priority; };
   std::vector<Request> queue;  // sorted ascending by priority: workers take the back
-  struct Loaded { TileId id; Result<tdb::HeightTile> tile; std::uint64_t blob_bytes; double busy_s; bool transient; };
+  struct Loaded { TileId id; Result<tdb::HeightTile> tile; std::uint64_t blob_bytes; double busy_s; bool transient; std::vector<std::int16_t> relief_mm = {}; };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
   bool stopping = false;
@@ -134,6 +136,26 @@ struct Pager::Impl {
     return t;
   }
 
+  // Lowers a decoded tile by its relief tile and returns the relief (empty: none). A damaged relief tile
+  // fails the load like a damaged height tile: the picture would otherwise be silently wrong.
+  Result<std::vector<std::int16_t>> apply_relief(tdb::TerrainDb& db, TileId id, tdb::HeightTile& t, std::vector<std::uint8_t>& blob) {
+    if (auto s = db.read_blob_into(tdb::Layer::kRelief, id, blob); !s) {
+      if (s.error().code == ErrorCode::kNotFound) return std::vector<std::int16_t>{};
+      return std::move(s).error();
+    }
+    auto r = tdb::decode_relief_tile(blob);
+    if (!r) return make_error(ErrorCode::kCorrupt, "relief tile " + id.to_string() + ": " + r.error().message);
+    if (r->width != t.width || r->height != t.height)
+      return make_error(ErrorCode::kCorrupt, "relief tile " + id.to_string() + " does not match its height tile");
+    const double per_mm = 0.001 / t.quantum_m;
+    for (std::size_t k = 0; k < t.q.size(); ++k)
+      if (r->depth_mm[k] != 0) t.q[k] += static_cast<std::int32_t>(std::lround(r->depth_mm[k] * per_mm));
+    const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
+    t.min_q = *lo;
+    t.max_q = *hi;
+    return std::move(r->depth_mm);
+  }
+
   void recycle(std::vector<std::int32_t>&& q) {
     std::lock_guard lock(mu);
     if (free_buffers.size() < kMaxFreeBuffers) free_buffers.push_back(std::move(q));
@@ -163,6 +185,11 @@ struct Pager::Impl {
       } else {
         out.blob_bytes = blob.size();
         out.tile = decode(req.id, blob, scratch);
+        if (out.tile && config.track_relief) {
+          auto st = apply_relief(*db, req.id, *out.tile, blob);
+          if (!st) out.tile = std::move(st).error();
+          else out.relief_mm = std::move(*st);
+        }
       }
       out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count();
       {
@@ -341,6 +368,7 @@ struct Pager::Impl {
     stats.bytes_read += l.blob_bytes;
     stats.worker_busy_s += l.busy_s;
     if (l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
+    if (!l.relief_mm.empty()) ++stats.relief_tiles_applied;
     if (e.state != TileState::kLoading && e.state != TileState::kQueued) {  // a stale answer
       ++stats.stale_loads;
       if (l.tile) recycle(std::move(l.tile->q));
@@ -360,7 +388,8 @@ struct Pager::Impl {
     auto resident = std::make_unique<ResidentTile>();
     resident->id = l.id;
     resident->tile = std::move(*l.tile);
-    const std::uint64_t bytes = tile_bytes(resident->tile);
+    resident->relief_mm = std::move(l.relief_mm);
+    const std::uint64_t bytes = tile_bytes(resident->tile) + resident->relief_mm.size() * sizeof(std::int16_t);
     evict_for(bytes);
     if (stats.resident_bytes + bytes > config.budget_bytes && e.pins == 0) {
       e.state = TileState::kUnloaded;  // no room without evicting something more wanted: drop it
@@ -601,9 +630,17 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
       const TileId id{impl->meta.levels - 1, x, y};
       auto tile = db->read_height(id);
       if (!tile) return std::move(tile).error();
+      std::vector<std::int16_t> relief;
+      if (config.track_relief) {
+        std::vector<std::uint8_t> blob;
+        auto r = impl->apply_relief(*db, id, *tile, blob);
+        if (!r) return std::move(r).error();
+        relief = std::move(*r);
+        if (!relief.empty()) ++impl->stats.relief_tiles_applied;
+      }
       auto& e = impl->entries[id];
-      e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), TileState::kResident});
-      e.bytes = tile_bytes(e.resident->tile);
+      e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), std::move(relief), TileState::kResident});
+      e.bytes = tile_bytes(e.resident->tile) + e.resident->relief_mm.size() * sizeof(std::int16_t);
       e.state = TileState::kResident;
       e.pins = 1;
       impl->stats.resident_bytes += e.bytes;
@@ -682,6 +719,8 @@ Result<HeightSample> Pager::height_at(double x_m, double y_m, std::uint32_t want
 }
 
 Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
+  if (impl_->config.track_relief)
+    return make_error(ErrorCode::kInvalidArgument, "a pager that shows track relief cannot edit heights (its samples are not the stored ones)");
   auto it = impl_->entries.find(id);
   if (it == impl_->entries.end() || !it->second.resident)
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not resident");

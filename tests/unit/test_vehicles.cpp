@@ -370,3 +370,85 @@ TEST(SoilMap, DamagedOrUnknownSoilTilesAreErrorsNamingTheTile) {
 
 }  // namespace
 }  // namespace furrow::veh
+
+namespace furrow::veh {
+namespace {
+
+// The relief layer: writing a tile's tracks writes, in the same transaction, the relief of every
+// pyramid level under the ruts (the deepest rut in each sample's footprint); a pager asked for
+// track relief lowers its heights by it (and refuses edits); a damaged relief tile fails that
+// tile's load and verify names it.
+TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
+  test::TempDir dir;
+  const fs::path world = make_ramp(dir);
+  constexpr double kDepth = 0.08;
+  {
+    auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    TrailWriter trail(*db, {});
+    std::array<Point, 2> back{Point{100, 200.2}, Point{100, 199.8}};
+    for (int k = 1; k <= 100; ++k) {
+      const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.2}, Point{100 + 0.5 * k, 199.8}};
+      ASSERT_TRUE(trail.lay(wheel_patch(back, front, kDepth, 0.01, 0.2, 0.5 * k)));
+      back = front;
+    }
+    ASSERT_TRUE(trail.flush_all());
+    EXPECT_EQ(trail.stats().relief_writes, db->meta().levels);  // one tile per level holds this rut
+  }
+  auto db = tdb::TerrainDb::open(world);
+  ASSERT_TRUE(db);
+  for (std::uint32_t level = 0; level < db->meta().levels; ++level) {
+    auto blob = db->read_blob(tdb::Layer::kRelief, {level, 0, 0});
+    ASSERT_TRUE(blob) << "level " << level;
+    auto r = tdb::decode_relief_tile(*blob);
+    ASSERT_TRUE(r);
+    const std::uint32_t step = 1u << level;
+    const std::int16_t under = r->depth_mm[std::size_t{200 / step} * r->width + 120 / step];
+    EXPECT_EQ(under, -80) << "level " << level;
+    EXPECT_EQ(r->depth_mm[std::size_t{240 / step} * r->width + 120 / step], 0) << "off the trail, level " << level;
+  }
+  auto height = [&](bool relief, std::uint32_t level) {
+    stream::PagerConfig pc;
+    pc.track_relief = relief;
+    auto pager = stream::Pager::open(world, pc);
+    EXPECT_TRUE(pager);
+    stream::RegionRequest req{level, 110, 190, 130, 210, 1e6};
+    (*pager)->update({}, {}, {&req, 1});
+    (*pager)->drain();
+    (*pager)->update({}, {}, {&req, 1});
+    auto h = (*pager)->height_at(120, 200, level);
+    EXPECT_TRUE(h);
+    if (relief) {
+      EXPECT_GT((*pager)->stats().relief_tiles_applied, 0u);
+      const stream::ResidentTile* tile = (*pager)->find({level, 0, 0});
+      EXPECT_NE(tile, nullptr);
+      if (tile) {
+        EXPECT_FALSE(tile->relief_mm.empty());
+        EXPECT_FALSE((*pager)->edit(tile->id, tile->tile));
+      }
+    }
+    return h ? h->height_m : 0.0;
+  };
+  for (std::uint32_t level : {0u, 1u}) EXPECT_NEAR(height(false, level) - height(true, level), kDepth, 0.006) << "level " << level;
+  tdb::VerifyOptions o;
+  o.tracks = tracks::track_layer_checker();
+  auto v = tdb::verify_world(world, o);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
+  // Damage the level-1 relief tile: verify names it, and a pager showing relief fails that tile.
+  {
+    auto rw = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    auto blob = *rw->read_blob(tdb::Layer::kRelief, {1, 0, 0});
+    blob[blob.size() - 3] ^= 0x21;
+    const tdb::TileWrite w{tdb::Layer::kRelief, {1, 0, 0}, tdb::TileKind::kTerrain, 0, 0, blob};
+    ASSERT_TRUE(rw->write_tiles({&w, 1}));
+  }
+  auto bad = tdb::verify_world(world, o);
+  ASSERT_TRUE(bad);
+  EXPECT_FALSE(bad->ok);
+  ASSERT_FALSE(bad->errors.empty());
+  EXPECT_NE(bad->errors.front().find("relief tile 1/0/0"), std::string::npos) << bad->errors.front();
+}
+
+}  // namespace
+}  // namespace furrow::veh

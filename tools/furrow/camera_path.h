@@ -20,7 +20,7 @@ struct PathPoint {
 class CameraPath {
  public:
   static std::optional<CameraPath> make(const std::string& name, double extent_x_m, double extent_y_m) {
-    if (name != "orbit" && name != "straight" && name != "low" && name != "high") return std::nullopt;
+    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail") return std::nullopt;
     return CameraPath(name, extent_x_m, extent_y_m);
   }
   const std::string& name() const { return name_; }
@@ -31,6 +31,14 @@ class CameraPath {
       const double r = 0.35 * std::min(ex_, ey_);
       const double a = s_m / r;
       return {cx + r * std::cos(a), cy + r * std::sin(a), -std::sin(a), std::cos(a), 400.0, -0.35};
+    }
+    if (name_ == "trail") {
+      // Beside the loop `furrow drive --route loop` drives (radius 0.3 of the world), just outside
+      // it and low, looking ahead along it: the trail runs across the view into the distance.
+      const double r = 0.3 * std::min(ex_, ey_), a = s_m / r, out = 30.0, look = 0.12;
+      const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
+      const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
+      return {cx + (r + out) * std::cos(a), cy + (r + out) * std::sin(a), hx, hy, 40.0, -0.16};
     }
     // Straight lines cross the world from its inland corner (synthetic worlds put the sea
     // toward the south-west) to the coast, and bounce back, so any length fits.

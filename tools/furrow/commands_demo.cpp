@@ -202,8 +202,7 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
         for (const auto& v : full.vertices) xyz.insert(xyz.end(), {static_cast<float>(v.x - f.x), static_cast<float>(v.y - f.y), static_cast<float>(v.z - f.z)});
         std::vector<std::uint32_t> idx;
         for (const auto& t : full.triangles) idx.insert(idx.end(), t.begin(), t.end());
-        for (bool close : {true, false}) {
-          if (!close && shot > 1) continue;
+        for (bool close : {true}) {
           render::MeshView view;
           view.width = 960;
           view.height = 600;
@@ -213,12 +212,39 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
           view.wireframe = close;
           auto img = render::render_mesh_view(xyz, idx, labels, view);
           if (!img) return void(outcome.exit_code = fail(img.error()));
-          const fs::path out = dir / (std::string("tracks_") + (close ? "close_" : "far_") + d["soil"].get<std::string>() + ".png");
+          const fs::path out = dir / (std::string("tracks_close_") + d["soil"].get<std::string>() + ".png");
           if (auto st = render::write_png(out, *img); !st) return void(outcome.exit_code = fail(st.error()));
           report["pictures"].push_back(out.string());
           if (!a->json) std::printf("   %s\n", out.c_str());
           ++shot;
         }
+      }
+    }
+    // The far view: the clipmap beside the truck's loop, the trail shaded from the relief layer
+    // (every pyramid level holds the deepest rut in each sample's footprint).
+    {
+      FlyOptions far;
+      far.db = world.string();
+      far.path = "trail";
+      far.frames = 24;
+      far.speed_mps = 10;
+      far.width = 960;
+      far.height = 600;
+      far.out = (dir / "trail").string();
+      far.frames_to_write = 1;
+      far.brute_force = false;
+      far.progress = false;
+      auto r = run_flythrough(far);
+      if (!r) return void(outcome.exit_code = fail(r.error()));
+      if ((*r)["relief_tiles_applied"].get<std::uint64_t>() == 0) return void(outcome.exit_code = fail("the far view found no track relief"));
+      if (!(*r)["frames_written"].empty()) {
+        const fs::path out = dir / "tracks_far_sand.png";
+        std::error_code copy_ec;
+        fs::copy_file((*r)["frames_written"][0].get<std::string>(), out, fs::copy_options::overwrite_existing, copy_ec);
+        if (copy_ec) return void(outcome.exit_code = fail("cannot write " + out.string() + ": " + copy_ec.message()));
+        report["pictures"].push_back(out.string());
+        if (!a->json) std::printf("   %s (the trail from far away, %llu relief tiles)\n", out.c_str(),
+                                  static_cast<unsigned long long>((*r)["relief_tiles_applied"].get<std::uint64_t>()));
       }
     }
     report["peak_rss_bytes"] = peak_rss_bytes();

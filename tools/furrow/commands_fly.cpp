@@ -15,7 +15,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   auto no_brute = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("fly", "Flythrough benchmark: streaming, clipmap updates and EGL rendering along a path");
   cmd->add_option("DB", o->db, "World database")->required();
-  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high")->capture_default_str();
+  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop)")->capture_default_str();
   cmd->add_option("--frames", o->frames, "Frames to run")->capture_default_str();
   cmd->add_option("--speed", o->speed_mps, "Camera speed [m/s]")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Simulation rate: the camera advances speed/fps per frame")->capture_default_str();
@@ -28,9 +28,11 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--out", o->out, "Folder for fly.json, frames and the frame-time plot");
   cmd->add_flag("--no-render", *no_render, "Stream and update the clipmap without drawing");
   cmd->add_flag("--no-brute-force", *no_brute, "Skip the brute-force comparison");
+  auto no_relief = std::make_shared<bool>(false);
+  cmd->add_flag("--no-relief", *no_relief, "Do not lower the terrain by the tracks' relief layer");
   cmd->add_flag("--pacing", *pacing, "Without rendering: wait for each frame's deadline (real time)");
   cmd->add_flag("--json", *json_out, "Print figures as JSON");
-  cmd->callback([o, size, no_render, json_out, pacing, no_brute, &outcome] {
+  cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, &outcome] {
     if (!(o->cache_mb > 0) || !std::isfinite(o->cache_mb) || o->cache_mb > 1e6)
       return void(outcome.exit_code = fail("--cache-mb must be a positive number of MiB"));
     if (!(o->speed_mps > 0) || !std::isfinite(o->speed_mps) || o->speed_mps > 1e5)
@@ -45,6 +47,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
     o->render = !*no_render;
     o->pacing = *pacing;
     o->brute_force = !*no_brute;
+    o->track_relief = !*no_relief;
     o->progress = !*json_out;
     auto r = run_flythrough(*o);
     if (!r) return void(outcome.exit_code = fail(r.error()));

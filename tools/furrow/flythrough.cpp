@@ -123,13 +123,14 @@ Result<json> run_flythrough(const FlyOptions& o) {
   namespace fs = std::filesystem;
   stream::PagerConfig config;
   config.budget_bytes = static_cast<std::uint64_t>(o.cache_mb * 1024 * 1024);
+  config.track_relief = o.track_relief;
   auto opened = stream::Pager::open(o.db, config);
   if (!opened) return std::move(opened).error();
   stream::Pager& pager = **opened;
   const tdb::WorldMeta& m = pager.meta();
   const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
   auto path = CameraPath::make(o.path, ex, ey);
-  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low or high, got '" + o.path + "'");
+  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high or trail, got '" + o.path + "'");
   if (!o.out.empty()) {
     std::error_code ec;
     fs::create_directories(o.out, ec);
@@ -277,6 +278,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"stale_loads", st.stale_loads},
       {"bytes_read", st.bytes_read},
       {"bytes_decoded", st.bytes_decoded},
+      {"relief_tiles_applied", st.relief_tiles_applied},
       {"load_latency_ms_p50", st.load_latency_ms_p50},
       {"load_latency_ms_p99", st.load_latency_ms_p99},
       {"pagein_bytes_per_s_per_worker", pager_rate},

@@ -28,6 +28,7 @@ struct FlyOptions {
   std::uint64_t brute_max_triangles = 4'000'000;
   bool brute_force = true;
   bool progress = true;
+  bool track_relief = true;       // show the tracks' relief layer (trails visible from far away)
 };
 
 Result<nlohmann::json> run_flythrough(const FlyOptions& options);

@@ -88,6 +88,7 @@ struct TerrainRenderer::Impl {
   gl::Renderbuffer colour, depth;
   gl::Program terrain, capture, mesh_program;
   std::vector<gl::Texture> textures;
+  std::vector<gl::Texture> relief_textures;  // per level: the track relief [m] (trails are shaded darker)
   std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
   MeshBuffers brute;
   std::vector<bool> uploaded_once;
@@ -125,6 +126,8 @@ struct TerrainRenderer::Impl {
     glBindTextureUnit(1, textures[parent ? l + 1 : l].get());
     glProgramUniform1i(p, glGetUniformLocation(p, "u_level"), 0);
     glProgramUniform1i(p, glGetUniformLocation(p, "u_parent"), 1);
+    glBindTextureUnit(2, relief_textures[l].get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_relief"), 2);
     glProgramUniform2i(p, glGetUniformLocation(p, "u_origin"), static_cast<GLint>(lv.origin_i), static_cast<GLint>(lv.origin_j));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_n"), static_cast<GLint>(c.n()));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_half"), static_cast<GLint>(c.half()));
@@ -222,6 +225,13 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
     glTextureParameteri(t.get(), GL_TEXTURE_WRAP_S, GL_REPEAT);
     glTextureParameteri(t.get(), GL_TEXTURE_WRAP_T, GL_REPEAT);
     impl->textures.push_back(std::move(t));
+    gl::Texture r = gl::make_texture(GL_TEXTURE_2D);
+    glTextureStorage2D(r.get(), 1, GL_R32F, static_cast<GLsizei>(impl->n), static_cast<GLsizei>(impl->n));
+    glTextureParameteri(r.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTextureParameteri(r.get(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTextureParameteri(r.get(), GL_TEXTURE_WRAP_S, GL_REPEAT);
+    glTextureParameteri(r.get(), GL_TEXTURE_WRAP_T, GL_REPEAT);
+    impl->relief_textures.push_back(std::move(r));
   }
   impl->uploaded_once.assign(clipmap.levels(), false);
   return std::unique_ptr<TerrainRenderer>(new TerrainRenderer(std::move(impl)));
@@ -237,6 +247,7 @@ void TerrainRenderer::upload(lod::Clipmap& clipmap) {
   for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
     const std::vector<lod::IRect> dirty = clipmap.take_dirty(l);
     const float* data = clipmap.level(l).heights.data();
+    const float* relief = clipmap.level(l).relief.data();
     for (const lod::IRect& r : dirty) {
       // A rect in level samples lands in up to four texel rects of the toroidal texture.
       for (std::int64_t y = r.y0; y <= r.y1;) {
@@ -245,6 +256,8 @@ void TerrainRenderer::upload(lod::Clipmap& clipmap) {
           const std::int64_t tx = mod(x), w = std::min(r.x1 - x + 1, N - tx);
           glTextureSubImage2D(impl_->textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
                               static_cast<GLsizei>(h), GL_RED, GL_FLOAT, data + ty * N + tx);
+          glTextureSubImage2D(impl_->relief_textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
+                              static_cast<GLsizei>(h), GL_RED, GL_FLOAT, relief + ty * N + tx);
           x += w;
         }
         y += h;

@@ -169,13 +169,81 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
     t.dirty = false;
   }
   if (!writes.empty()) {
+    // The relief of every level, in the same transaction: it never disagrees with the tracks.
+    std::map<tdb::TileId, tdb::ReliefTile> relief;
+    for (const tdb::TileId& id : ids) {
+      const std::string key = id.to_string();
+      if (std::find(names.begin(), names.end(), key) == names.end()) continue;  // not written
+      if (auto st = add_relief(open_.at(id), relief); !st) return st;
+    }
+    for (auto& [rid, r] : relief) {
+      tdb::TileWrite w;
+      w.layer = tdb::Layer::kRelief;
+      w.id = rid;
+      w.blob = tdb::encode_relief_tile(r);
+      writes.push_back(std::move(w));
+      ++stats_.relief_writes;
+    }
     if (auto st = db_.write_tiles(writes); !st) return st;
-    stats_.tiles_written += writes.size();
+    stats_.tiles_written += names.size();
     if (on_commit_) on_commit_(names);
   }
   // Stitching a tile allocates and frees hundreds of megabytes in pieces; hand the freed memory
   // back so that the process does not keep the high-water mark of every tile it stitched.
   malloc_trim(0);
+  return Status::Ok();
+}
+
+Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, tdb::ReliefTile>& relief) {
+  const auto& meta = db_.meta();
+  for (std::uint32_t level = 0; level < meta.levels; ++level) {
+    const tdb::LevelGrid g = db_.grid(level);
+    const double s = meta.spacing_x_m * static_cast<double>(1u << level);
+    // sample (I, J) -> deepest rut [mm] among the patches whose centre line passes its footprint
+    std::map<std::pair<std::int64_t, std::int64_t>, std::int16_t> deepest;
+    for (const tracks::TrackPatch& p : t.patches) {
+      const auto& c = p.quad.corners;
+      const tracks::Point2 a{(c[0].x + c[1].x) / 2, (c[0].y + c[1].y) / 2}, b{(c[2].x + c[3].x) / 2, (c[2].y + c[3].y) / 2};
+      const auto mm = static_cast<std::int16_t>(-std::clamp(std::lround(p.depth_m * 1000), 0L, 32767L));
+      if (mm == 0) continue;
+      const int n = 1 + static_cast<int>(std::ceil(std::hypot(b.x - a.x, b.y - a.y) / (0.5 * s)));
+      for (int k = 0; k <= n; ++k) {
+        const double f = static_cast<double>(k) / n;
+        const auto I = static_cast<std::int64_t>(std::lround((a.x + f * (b.x - a.x)) / s));
+        const auto J = static_cast<std::int64_t>(std::lround((a.y + f * (b.y - a.y)) / s));
+        if (I < 0 || J < 0 || I >= g.width || J >= g.height) continue;
+        auto [it, fresh] = deepest.emplace(std::make_pair(I, J), mm);
+        if (!fresh) it->second = std::min(it->second, mm);
+      }
+    }
+    for (const auto& [ij, mm] : deepest) {
+      const auto [I, J] = ij;
+      // A sample on a tile edge belongs to the tiles on both sides.
+      for (std::int64_t tx : {I / g.tile_size, I / g.tile_size - 1})
+        for (std::int64_t ty : {J / g.tile_size, J / g.tile_size - 1}) {
+          if (tx < 0 || ty < 0 || tx >= g.tiles_x || ty >= g.tiles_y) continue;
+          const std::int64_t i = I - tx * g.tile_size, j = J - ty * g.tile_size;
+          const tdb::TileId id{level, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)};
+          const std::uint32_t w = g.tile_width(id.x), h = g.tile_height(id.y);
+          if (i < 0 || j < 0 || i >= w || j >= h) continue;
+          auto it = relief.find(id);
+          if (it == relief.end()) {
+            tdb::ReliefTile r{w, h, std::vector<std::int16_t>(std::size_t{w} * h, 0)};
+            auto blob = db_.read_blob(tdb::Layer::kRelief, id);
+            if (blob) {
+              auto old = tdb::decode_relief_tile(*blob);
+              if (!old) return make_error(old.error().code, "relief tile " + id.to_string() + ": " + old.error().message);
+              if (old->width == w && old->height == h) r = std::move(*old);
+            } else if (blob.error().code != ErrorCode::kNotFound) {
+              return std::move(blob).error();
+            }
+            it = relief.emplace(id, std::move(r)).first;
+          }
+          std::int16_t& d = it->second.depth_mm[static_cast<std::size_t>(j) * w + static_cast<std::size_t>(i)];
+          d = std::min(d, mm);
+        }
+    }
+  }
   return Status::Ok();
 }
 

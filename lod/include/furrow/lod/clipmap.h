@@ -44,6 +44,7 @@ struct ClipLevel {
   bool valid = false;                        // every window sample filled
   bool active = false;                       // drawn this frame
   std::vector<float> heights;                // n x n, toroidal [m]
+  std::vector<float> relief;                 // n x n, toroidal: the track relief in the heights [m, <= 0] (0 without)
   std::vector<IRect> dirty;                  // filled since the last take_dirty (level samples)
 };
 

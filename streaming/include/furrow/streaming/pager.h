@@ -42,6 +42,10 @@ struct PagerConfig {
   double prefetch_horizon_s = 2.0;             // how far ahead along a viewer's motion to prefetch [s]
   double pixel_error = 2.0;                    // screen-space error a viewer tolerates [px]
   std::uint32_t max_queue = 4096;              // requests kept queued at once
+  // Add the relief layer (track depressions, every level) to the heights as tiles load, for
+  // renderers: a trail then shows from far away. Such a pager refuses edit(): its samples are
+  // not the stored heights. Vehicles, which see tracks through the tracks layer, leave it off.
+  bool track_relief = false;
 };
 
 // A camera: position and velocity in local metres (x east, y north, z up).
@@ -72,6 +76,9 @@ struct RegionRequest {
 struct ResidentTile {
   TileId id;
   tdb::HeightTile tile;
+  // With PagerConfig::track_relief: the relief the samples were lowered by [mm, <= 0], one per
+  // sample (renderers shade trails with it); empty where the tile has no relief tile.
+  std::vector<std::int16_t> relief_mm;
   TileState state = TileState::kResident;
 };
 
@@ -87,6 +94,7 @@ struct PagerStats {
   std::uint64_t stale_loads = 0;            // loads that finished after the tile stopped being wanted
   std::uint64_t bytes_read = 0;             // blob bytes read from the database
   std::uint64_t bytes_decoded = 0;          // decoded sample bytes
+  std::uint64_t relief_tiles_applied = 0;   // loaded tiles lowered by the relief layer
   std::uint64_t resident_bytes = 0;
   std::uint64_t peak_resident_bytes = 0;
   std::uint64_t pinned_bytes = 0;

@@ -2,7 +2,8 @@
 // Laying tracks: each wheel step lays a patch quad (its depth and rims from terramechanics) into
 // the level-0 tiles it overlaps; a tile's patches are kept in memory while vehicles are near it,
 // then stitched into the tile (furrow::tracks), checked, and written to the world's tracks layer
-// in one transaction. A tile driven over again is read back first (its stored patches are the
+// in one transaction, together with the relief layer's tiles of every pyramid level the ruts
+// lower (so that renderers show the trail from far away). A tile driven over again is read back first (its stored patches are the
 // source of truth) and compared, byte for byte, with what was written. Memory is bounded by the
 // open tiles, not by the distance driven.
 
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/grid_layers.h"
 #include "furrow/tracks/track_tile.h"
 #include "furrow/vehicles/vehicle.h"
 
@@ -33,6 +35,7 @@ struct TrailStats {
   std::uint64_t tiles_revisited = 0;   // tiles read back from the layer to add to them
   std::uint64_t revisit_mismatches = 0;// read back differently from what was written (must be 0)
   std::uint64_t write_failures = 0;    // tiles whose stitched mesh failed its check (kept as they were)
+  std::uint64_t relief_writes = 0;     // relief tiles written (all levels)
   std::uint64_t peak_open_tiles = 0;
   std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
   std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
@@ -71,6 +74,10 @@ class TrailWriter {
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
   Status write(std::vector<tdb::TileId> ids);
+  // The relief tiles (every level) the patches of a tile lower, merged into `relief` (read from
+  // the world the first time a tile is met): each sample whose footprint a rut's centre line
+  // crosses takes the deepest such rut.
+  Status add_relief(const OpenTile& tile, std::map<tdb::TileId, tdb::ReliefTile>& relief);
 
   tdb::TerrainDb& db_;
   TrailOptions options_;
