@@ -193,7 +193,7 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
     report.errors.resize(kMaxErrors);
   }
   if (more > 0) report.errors.push_back("... and " + std::to_string(more) + " more");
-  report.tiles_checked = checked;
+  report.tiles_checked += checked;  // the height tiles, after the other layers' counted above
   report.tiles_missing = missing;
   report.ok = report.errors.empty();
   return report;

@@ -35,6 +35,13 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
     r.message = std::move(msg);
     return r;
   };
+  auto at = [&r, &m](std::initializer_list<std::uint32_t> vs) {
+    double x = 0, y = 0;
+    for (std::uint32_t v : vs) x += m.vertices[v].x, y += m.vertices[v].y;
+    r.has_where = true;
+    r.where_x = x / static_cast<double>(vs.size());
+    r.where_y = y / static_cast<double>(vs.size());
+  };
   for (std::size_t v = 0; v < m.vertices.size(); ++v) {
     const Vec3& p = m.vertices[v];
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) return fail("vertex " + std::to_string(v) + " is not finite");
@@ -45,9 +52,11 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
     for (std::uint32_t v : tri)
       if (v >= m.vertices.size()) return fail("triangle " + std::to_string(t) + " refers to a missing vertex");
     const Vec3 &a = m.vertices[tri[0]], &b = m.vertices[tri[1]], &c = m.vertices[tri[2]];
-    if (orient2d(a.x, a.y, b.x, b.y, c.x, c.y) <= 0)
+    if (orient2d(a.x, a.y, b.x, b.y, c.x, c.y) <= 0) {
+      at({tri[0], tri[1], tri[2]});
       return fail("triangle " + std::to_string(t) + " is " +
                   (orient2d(a.x, a.y, b.x, b.y, c.x, c.y) == 0 ? "degenerate" : "clockwise") + " seen from above");
+    }
     r.area_m2 += 0.5 * ((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x));
   }
   // (b) every directed edge once; the border is where the reverse is missing.
@@ -56,6 +65,7 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t a = m.triangles[t][static_cast<std::size_t>(k)], b = m.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
       auto [e, fresh] = directed.try_emplace(key(a, b));
+      if (!fresh) at({a, b});
       if (!fresh) return fail("edge " + std::to_string(a) + "-" + std::to_string(b) + " has two triangles on one side");
       e->second[0] = static_cast<std::uint32_t>(t);
     }
@@ -81,11 +91,15 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
       covered[s] += (tb - ta);
       return;
     }
+    at({a, b});
     bad_border = "border edge " + std::to_string(a) + "-" + std::to_string(b) + " is not on the mesh's outer border (a crack or a hole)";
   });
   if (!bad_border.empty()) return fail(bad_border);
   for (const auto& [v, d] : degree)
-    if (d != 0) return fail("the border does not close at vertex " + std::to_string(v));
+    if (d != 0) {
+      at({v});
+      return fail("the border does not close at vertex " + std::to_string(v));
+    }
   for (std::size_t s = 0; s < expected.size(); ++s)
     if (std::abs(covered[s] - 1) > 1e-9) return fail("the outer border is not covered exactly (segment " + std::to_string(s) + ")");
   r.ok = true;

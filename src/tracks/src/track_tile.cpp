@@ -98,9 +98,11 @@ std::vector<Point2> clip_to_square(const PatchQuad& quad, double x0, double y0, 
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
-                              const StitchOptions& opt, TrackTile tile);
+                              const StitchOptions& opt, TrackTile tile, Point2* where);
 namespace {
-Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights);
+// Patches build_track_tile may drop from one tile where near-degenerate overlaps defeat rounding.
+constexpr std::uint32_t kMaxDroppedPatches = 16;
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where = nullptr);
 }  // namespace
 
 PatchField track_field(const TrackPatch& p) {
@@ -148,39 +150,62 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   tile.cells = cells;
   for (auto& p : patches) tile.patches.push_back(quantise(p, ox, oy));
   const TriMesh grid = grid_mesh(heights, n, n, spacing, spacing, ox, oy);
-  std::vector<PatchField> fields;
-  fields.reserve(tile.patches.size());
-  for (const auto& p : tile.patches) fields.push_back(track_field(p));
-  std::vector<Patch> cut;
   const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
-  for (std::size_t i = 0; i < fields.size(); ++i) {
-    auto poly = clip_to_square(fields[i].quad, ox, oy, x1, y1);
-    double area = 0;
-    for (std::size_t k = 0; k < poly.size(); ++k) area += poly[k].x * poly[(k + 1) % poly.size()].y - poly[(k + 1) % poly.size()].x * poly[k].y;
-    if (poly.size() >= 3 && area > 1e-8) cut.push_back({std::move(poly), &fields[i]});
-  }
   StitchOptions opt;
   opt.max_edge_m = max_edge_m;
   opt.clip_to_mesh = true;  // clipped corners sit on the border; rounding must not push them off
   opt.output_grid_m = kGrid;
   opt.output_origin_x = ox;
   opt.output_origin_y = oy;
-  // Points closer than four storage steps merge; where that leaves a triangle that rounding
-  // turns over (patches laid again within micrometres of each other), merge more coarsely: at
-  // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
   Error last{ErrorCode::kCorrupt, ""};
-  for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
-    opt.merge_distance_m = merge;
-    auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile);
-    if (built) return std::move(*built);
-    last = std::move(built).error();
+  std::uint32_t dropped = 0;
+  for (;;) {
+    std::vector<PatchField> fields;
+    fields.reserve(tile.patches.size());
+    for (const auto& p : tile.patches) fields.push_back(track_field(p));
+    std::vector<Patch> cut;
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      auto poly = clip_to_square(fields[i].quad, ox, oy, x1, y1);
+      double area = 0;
+      for (std::size_t k = 0; k < poly.size(); ++k) area += poly[k].x * poly[(k + 1) % poly.size()].y - poly[(k + 1) % poly.size()].x * poly[k].y;
+      if (poly.size() >= 3 && area > 1e-8) cut.push_back({std::move(poly), &fields[i]});
+    }
+    // Points closer than four storage steps merge; where that leaves a triangle that rounding
+    // turns over (patches laid again within micrometres of each other), merge more coarsely: at
+    // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
+    Point2 where{NAN, NAN};
+    for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
+      opt.merge_distance_m = merge;
+      auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &where);
+      if (built) {
+        built->patches_dropped = dropped;
+        return std::move(*built);
+      }
+      last = std::move(built).error();
+    }
+    // Still invalid after rounding: a near-degenerate overlap of passes. Rather than lose the
+    // tile, drop the newest patch at the failure (an older pass lies within a millimetre of it)
+    // and stitch again; the tile reports how many it dropped.
+    if (!std::isfinite(where.x) || dropped >= kMaxDroppedPatches) return last;
+    std::size_t victim = tile.patches.size();
+    for (std::size_t k = tile.patches.size(); k-- > 0;) {
+      double bx0 = 1e300, by0 = 1e300, bx1 = -1e300, by1 = -1e300;
+      for (const Point2& c : tile.patches[k].quad.corners) bx0 = std::min(bx0, c.x), by0 = std::min(by0, c.y), bx1 = std::max(bx1, c.x), by1 = std::max(by1, c.y);
+      constexpr double kSlack = 2e-3;
+      if (where.x >= bx0 - kSlack && where.x <= bx1 + kSlack && where.y >= by0 - kSlack && where.y <= by1 + kSlack) {
+        victim = k;
+        break;
+      }
+    }
+    if (victim == tile.patches.size()) return last;
+    tile.patches.erase(tile.patches.begin() + static_cast<std::ptrdiff_t>(victim));
+    ++dropped;
   }
-  return last;
 }
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>&, const std::vector<PatchField>&, const std::vector<Patch>& cut,
-                              const StitchOptions& opt, TrackTile tile) {
+                              const StitchOptions& opt, TrackTile tile, Point2* where) {
   const std::uint32_t n = cells + 1;
   auto r = stitch(grid, cut, opt);
   if (!r) return std::move(r).error();
@@ -226,7 +251,7 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
   const auto blob = encode_track_tile(tile);
   auto back = decode_track_tile(blob);
   if (!back) return std::move(back).error();
-  if (auto st = check_decoded(&*back, blob, heights); !st) return std::move(st).error();
+  if (auto st = check_decoded(&*back, blob, heights, where); !st) return std::move(st).error();
   return std::move(*back);
 }
 
@@ -429,13 +454,16 @@ TriMesh full_tile_mesh(const TrackTile& t, std::span<const float> heights) {
 namespace {
 
 // check_track_tile on a tile already decoded from `blob`.
-Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights) {
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where) {
   const std::uint32_t n = t->cells + 1;
   if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
   const TriMesh full = full_tile_mesh(*t, heights);
   const TriMesh grid = grid_mesh(heights, n, n, t->spacing_m, t->spacing_m, t->origin_x, t->origin_y);
   const MeshReport rep = check_height_field(full, border_edges(grid));
-  if (!rep.ok) return make_error(ErrorCode::kCorrupt, "tracks tile: stitched mesh fails the check: " + rep.message);
+  if (!rep.ok) {
+    if (where && rep.has_where) *where = {rep.where_x, rep.where_y};
+    return make_error(ErrorCode::kCorrupt, "tracks tile: stitched mesh fails the check: " + rep.message);
+  }
   const auto again = encode_track_tile(*t);
   if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
     return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");

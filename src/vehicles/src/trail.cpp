@@ -155,6 +155,14 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
       t.dirty = false;
       continue;
     }
+    if (tile->patches_dropped > 0) {
+      // The tile stores what it could stitch: its patches become the stored ones.
+      stats_.patches_degenerate += tile->patches_dropped;
+      t.patches = tile->patches;
+      t.fields.clear();
+      for (auto& b : t.buckets) b.clear();
+      for (std::size_t k = 0; k < t.patches.size(); ++k) index_patch(t, k);
+    }
     tdb::TileWrite w;
     w.layer = tdb::Layer::kTracks;
     w.id = id;

@@ -36,6 +36,8 @@ struct MeshReport {
   std::string message;      // the first failure, one line
   double area_m2 = 0;       // projected area of all triangles
   std::size_t border_loops = 0;
+  bool has_where = false;   // where the first failure is (a triangle's centroid, an edge's midpoint)
+  double where_x = 0, where_y = 0;
 };
 
 MeshReport check_height_field(const TriMesh& mesh, std::span<const Segment2> expected_border);

@@ -52,12 +52,17 @@ struct TrackTile {
   TriMesh mesh;
   std::vector<std::uint8_t> is_patch;
   std::vector<std::uint32_t> replaced;
+  // Not stored: patches build_track_tile dropped because, laid within a millimetre of an older
+  // pass, they left a mesh that rounding turns over (at most 16 per tile; else the tile fails).
+  std::uint32_t patches_dropped = 0;
 };
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
 // and keeps only what differs from the plain grid; positions are rounded to what the blob
-// stores and the whole tile mesh is checked (check_height_field) after rounding. Fails when a
-// patch is bad or the check fails: such a tile is not stored.
+// stores and the whole tile mesh is checked (check_height_field) after rounding. Where the check
+// fails even with coarser merges, the newest patch at the failure is dropped and the tile
+// stitched again (patches_dropped counts them). Fails when a patch is bad or that does not
+// help: such a tile is not stored.
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
                                    double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
 

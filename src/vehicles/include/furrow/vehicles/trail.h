@@ -36,6 +36,7 @@ struct TrailStats {
   std::uint64_t revisit_mismatches = 0;// read back differently from what was written (must be 0)
   std::uint64_t write_failures = 0;    // tiles whose stitched mesh failed its check (kept as they were)
   std::uint64_t relief_writes = 0;     // relief tiles written (all levels)
+  std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over
   std::uint64_t peak_open_tiles = 0;
   std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
   std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
