@@ -1141,7 +1141,8 @@ TEST_F(SoilCli, TileMeshExportsTheStitchedTracksThroughAssimp) {
   ASSERT_TRUE(mesh) << mesh.error().message;
   EXPECT_EQ(mesh->triangles.size(), j["triangles"].get<std::size_t>());
   // The whole tile, read back from the file, is still a height field (one sheet, no cracks).
-  EXPECT_TRUE(tracks::check_height_field(*mesh, tracks::border_edges(tracks::grid_mesh(std::vector<float>(257 * 257, 0.f), 257, 257, 1, 1))).ok);
+  const auto rep = tracks::check_height_field(*mesh, tracks::border_edges(tracks::grid_mesh(std::vector<float>(257 * 257, 0.f), 257, 257, 1, 1)));
+  EXPECT_TRUE(rep.ok) << rep.message << " at " << rep.where_x << " " << rep.where_y;
   const RunResult p = furrow("db mesh " + q + " 0/1/1 " + shell_quote(ply.string()) + " --tracks-only --json");
   ASSERT_EQ(p.code, 0) << p;
   EXPECT_EQ(parse_json(p)["triangles"], j["stitched_triangles"]);

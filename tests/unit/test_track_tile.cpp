@@ -2,6 +2,7 @@
 // deterministically, read back bit for bit; every damaged byte refused; heights see the ruts.
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <cmath>
 #include <cstring>
@@ -105,16 +106,123 @@ TEST_F(TrackTileTest, EveryDamagedByteIsRefused) {
   }
   // A newer version is unsupported, not corrupt (with a valid header checksum).
   auto b = blob_;
-  const std::uint16_t v = 2;
+  const std::uint16_t v = kTrackTileVersion + 1;
   std::memcpy(b.data() + 4, &v, 2);
-  // Recompute the header CRC the way the writer does: flip back to check the code path instead.
+  const auto crc = static_cast<std::uint32_t>(crc32(0, b.data(), 44));
+  std::memcpy(b.data() + 44, &crc, 4);
   auto r = decode_track_tile(b);
   ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, ErrorCode::kUnsupported) << r.error().message;
 }
 
 TEST_F(TrackTileTest, RefusesHeightsOfTheWrongTile) {
   const auto other = tile_heights(32);
   EXPECT_FALSE(check_track_tile(blob_, other));
+}
+
+}  // namespace
+}  // namespace furrow::tracks
+
+namespace furrow::tracks {
+namespace {
+
+double terrain_at(const std::vector<float>& h, std::uint32_t cells, double ox, double oy, double x, double y) {
+  const std::uint32_t n = cells + 1;
+  const double fx = x - ox, fy = y - oy;
+  const auto i = std::min<std::uint32_t>(static_cast<std::uint32_t>(fx), cells - 1), j = std::min<std::uint32_t>(static_cast<std::uint32_t>(fy), cells - 1);
+  const double u = fx - i, v = fy - j;
+  const double h00 = h[j * n + i], h10 = h[j * n + i + 1], h01 = h[(j + 1) * n + i], h11 = h[(j + 1) * n + i + 1];
+  return u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+}
+
+// Tiles finer than kCoarseEdge_m store the coarse stitch and refine it when read: the refined
+// mesh is a valid height field (our check and CGAL's), its patch edges are at the resolution,
+// its new vertices lie on terrain + displacement, it is the same every time, neighbouring tiles
+// refine their shared border to the same points, and the blob does not grow with resolution.
+TEST(TrackTileRefine, RefinedMeshIsValidAtItsResolutionOnTheSurfaceAndConforming) {
+  const auto heights = tile_heights(64);
+  // A trail, a second pass 3 cm to the side, and a crossing one; across the east border.
+  std::vector<TrackPatch> patches = trail(1020, 2030, 120);
+  for (auto p : trail(1020, 2030.03, 120)) p.depth_m = 0.08, patches.push_back(p);
+  for (auto p : trail(1025, 2010, 60)) {
+    for (auto& c : p.quad.corners) c = {1025 + (c.y - 2010) * 0.6 + (c.x - 1025) * 0.8, 2010 + (c.y - 2010) * 0.8 - (c.x - 1025) * 0.6};
+    patches.push_back(p);
+  }
+  std::vector<std::size_t> blob_bytes;
+  std::vector<std::size_t> refined_triangles;
+  for (double res : {0.1, 0.05, 0.02}) {
+    auto tile = build_track_tile(heights, 64, 1.0, 1000, 2000, patches, res);
+    ASSERT_TRUE(tile) << res << ": " << tile.error().message;
+    EXPECT_NEAR(tile->refine_m, res, 1e-9);
+    const auto blob = encode_track_tile(*tile);
+    blob_bytes.push_back(blob.size());
+    EXPECT_TRUE(check_track_tile(blob, heights)) << res;  // checks the refined mesh too
+    const TileMesh tm = tile_mesh(*tile, heights);
+    const TileMesh again = tile_mesh(*tile, heights);
+    ASSERT_EQ(tm.mesh.triangles, again.mesh.triangles);
+    const TriMesh grid = grid_mesh(heights, 65, 65, 1.0, 1.0, 1000, 2000);
+    const MeshReport rep = check_height_field(tm.mesh, border_edges(grid));
+    ASSERT_TRUE(rep.ok) << res << ": " << rep.message;
+    if (res == 0.05) {
+      const MeshReport cg = cgal_check(tm.mesh, 64.0 * 64.0, 1);
+      EXPECT_TRUE(cg.ok) << cg.message;
+    }
+    // Patch edges at the resolution.
+    std::size_t edges = 0, long_edges = 0, patch_tris = 0;
+    for (std::size_t t = 0; t < tm.mesh.triangles.size(); ++t) {
+      if (tm.label[t] != 2) continue;
+      ++patch_tris;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 &a = tm.mesh.vertices[tm.mesh.triangles[t][static_cast<std::size_t>(k)]],
+                   &b = tm.mesh.vertices[tm.mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)]];
+        ++edges;
+        long_edges += std::hypot(a.x - b.x, a.y - b.y) > res * (1 + 1e-9);
+      }
+    }
+    EXPECT_EQ(long_edges, 0u) << res << " (of " << edges << ")";
+    refined_triangles.push_back(patch_tris);
+    // New vertices (beyond the coarse mesh's) lie on the surface: terrain plus the deepest cut.
+    std::vector<PatchField> fields;
+    for (const auto& p : tile->patches) fields.push_back(track_field(p));
+    const std::size_t first_new = 65 * 65 + tile->mesh.vertices.size();
+    std::size_t checked = 0;
+    for (std::size_t v = first_new; v < tm.mesh.vertices.size(); v += 97) {
+      const Vec3& p = tm.mesh.vertices[v];
+      double d = 0;
+      bool any = false, seam = true;
+      for (const auto& f : fields) {
+        const double x = f.at({p.x, p.y});
+        if (x != 0) seam = false;
+        d = !any ? x : ((d < 0 || x < 0) ? std::min(d, x) : std::max(d, x));
+        any = true;
+      }
+      const double want = terrain_at(heights, 64, 1000, 2000, p.x, p.y) + d;
+      if (!seam) {
+        EXPECT_NEAR(p.z, want, 1e-5) << "vertex " << v;
+        ++checked;
+      }
+    }
+    EXPECT_GT(checked, 10u);
+  }
+  // The blob holds the coarse stitch: the same size whatever the resolution; the mesh read
+  // from it grows as the resolution squared.
+  EXPECT_EQ(blob_bytes[0], blob_bytes[2]);
+  EXPECT_GT(static_cast<double>(refined_triangles[2]), 15.0 * static_cast<double>(refined_triangles[0]));
+  // The tile to the east: the trail's part there, refined; both tiles put the same points on
+  // their shared border (x = 1064).
+  auto west = build_track_tile(heights, 64, 1.0, 1000, 2000, patches, 0.05);
+  auto east = build_track_tile(tile_heights(64), 64, 1.0, 1064, 2000, patches, 0.05);
+  ASSERT_TRUE(west && east);
+  auto border_points = [](const TileMesh& tm) {
+    std::vector<std::pair<double, double>> out;
+    for (const auto& v : tm.mesh.vertices)
+      if (v.x == 1064.0) out.emplace_back(v.y, 0);
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  const auto pw = border_points(tile_mesh(*west, heights)), pe = border_points(tile_mesh(*east, tile_heights(64)));
+  EXPECT_GT(pw.size(), 65u + 10u);  // more than the grid's points: the ruts cross there
+  EXPECT_EQ(pw, pe);
 }
 
 }  // namespace

@@ -184,10 +184,10 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
         auto h = db->read_height(id);
         if (!tile || !h || tile->mesh.vertices.empty()) continue;
         const std::vector<float> heights = tracks::tile_heights_m(*h);
-        const tracks::TriMesh full = tracks::full_tile_mesh(*tile, heights);
+        const tracks::TileMesh refined = tracks::tile_mesh(*tile, heights);
+        const tracks::TriMesh& full = refined.mesh;
         std::vector<std::uint8_t> labels(full.triangles.size(), 0);
-        const std::size_t first_stored = full.triangles.size() - tile->mesh.triangles.size();
-        for (std::size_t t = 0; t < tile->is_patch.size(); ++t) labels[first_stored + t] = tile->is_patch[t];
+        for (std::size_t t = 0; t < labels.size(); ++t) labels[t] = refined.label[t] == 2;
         // Focus: the patch vertex nearest the tile's centre.
         const double cx = tile->origin_x + tile->cells * tile->spacing_m / 2, cy = tile->origin_y + tile->cells * tile->spacing_m / 2;
         tracks::Vec3 f = tile->mesh.vertices.front();

@@ -11,6 +11,7 @@
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/grid_layers.h"
+#include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/mesh_io.h"
 #include "furrow/tracks/track_tile.h"
 #include "progress.h"
@@ -157,12 +158,30 @@ Result<nlohmann::json> run_mesh(const MeshArgs& a) {
   const std::vector<float> heights = tracks::tile_heights_m(*h);
   tracks::TriMesh mesh;
   std::uint64_t stitched = 0;
+  double resolution = 0;
   auto blob = db->read_blob(tdb::Layer::kTracks, *id);
   if (blob) {
     auto tile = tracks::decode_track_tile(*blob);
     if (!tile) return make_error(tile.error().code, "tracks tile " + a.tile + ": " + tile.error().message);
-    stitched = tile->mesh.triangles.size();
-    mesh = a.tracks_only ? tile->mesh : tracks::full_tile_mesh(*tile, heights);
+    tracks::TileMesh tm = tracks::tile_mesh(*tile, heights);  // refined to the tile's resolution
+    resolution = tile->refine_m;
+    if (a.tracks_only) {
+      // The stitched triangles only (the cells the tracks cut), with their vertices.
+      std::vector<std::uint32_t> remap(tm.mesh.vertices.size(), ~0u);
+      for (std::size_t t = 0; t < tm.mesh.triangles.size(); ++t) {
+        if (tm.label[t] == 0) continue;
+        std::array<std::uint32_t, 3> tri{};
+        for (std::size_t k = 0; k < 3; ++k) {
+          std::uint32_t& v = remap[tm.mesh.triangles[t][k]];
+          if (v == ~0u) v = static_cast<std::uint32_t>(mesh.vertices.size()), mesh.vertices.push_back(tm.mesh.vertices[tm.mesh.triangles[t][k]]);
+          tri[k] = v;
+        }
+        mesh.triangles.push_back(tri);
+      }
+    } else {
+      mesh = std::move(tm.mesh);
+    }
+    for (std::uint8_t l : tm.label) stitched += l != 0;
   } else if (blob.error().code != ErrorCode::kNotFound) {
     return std::move(blob).error();
   } else if (a.tracks_only) {
@@ -178,9 +197,29 @@ Result<nlohmann::json> run_mesh(const MeshArgs& a) {
   const tdb::LevelGrid g = db->grid(0);
   const double ox = a.world_origin ? 0 : g.tile_first(id->x) * m.spacing_x_m, oy = a.world_origin ? 0 : g.tile_first(id->y) * m.spacing_y_m;
   for (auto& v : mesh.vertices) v.x -= ox, v.y -= oy;
+  // The file holds floats: flip what rounding to them would turn over, then check what is written.
+  std::vector<std::uint8_t> labels;
+  const std::uint64_t flipped = tracks::repair_for_output(mesh, labels, tracks::StitchOptions{});
+  tracks::TriMesh as_written = mesh;
+  for (auto& v : as_written.vertices) v = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
+  if (!a.tracks_only) {
+    const std::uint32_t side = db->grid(0).tile_size;
+    const auto rep = tracks::check_height_field(
+        as_written, tracks::border_edges(tracks::grid_mesh(std::vector<float>(std::size_t{side + 1} * (side + 1), 0.f), side + 1, side + 1,
+                                                           m.spacing_x_m, m.spacing_y_m, a.world_origin ? g.tile_first(id->x) * m.spacing_x_m : 0,
+                                                           a.world_origin ? g.tile_first(id->y) * m.spacing_y_m : 0)));
+    if (!rep.ok) return make_error(ErrorCode::kCorrupt, "tile " + a.tile + ": the mesh as written (32-bit floats) fails the check: " + rep.message);
+  }
   if (auto st = tracks::write_mesh(mesh, a.out); !st) return std::move(st).error();
-  return nlohmann::json{{"path", a.out},       {"tile", a.tile}, {"vertices", mesh.vertices.size()}, {"triangles", mesh.triangles.size()},
-                        {"stitched_triangles", stitched}, {"origin_x_m", ox}, {"origin_y_m", oy}};
+  return nlohmann::json{{"path", a.out},
+                        {"tile", a.tile},
+                        {"vertices", mesh.vertices.size()},
+                        {"triangles", mesh.triangles.size()},
+                        {"stitched_triangles", stitched},
+                        {"resolution_m", resolution},
+                        {"slivers_flipped", flipped},
+                        {"origin_x_m", ox},
+                        {"origin_y_m", oy}};
 }
 
 }  // namespace

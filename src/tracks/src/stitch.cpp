@@ -1473,4 +1473,9 @@ QtpCase classify(const std::array<Point2, 3>& tri, const std::array<Point2, 4>& 
   return c;
 }
 
+std::uint64_t repair_for_output(TriMesh& mesh, std::vector<std::uint8_t>& label, const StitchOptions& options) {
+  label.resize(mesh.triangles.size(), 0);
+  return remove_slivers(mesh, label, mesh.triangles.size(), 0.0, options);
+}
+
 }  // namespace furrow::tracks

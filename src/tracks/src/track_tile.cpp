@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -102,7 +103,8 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
 namespace {
 // Patches build_track_tile may drop from one tile where near-degenerate overlaps defeat rounding.
 constexpr std::uint32_t kMaxDroppedPatches = 16;
-Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where = nullptr);
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where = nullptr,
+                     bool refined = false);
 }  // namespace
 
 PatchField track_field(const TrackPatch& p) {
@@ -153,6 +155,11 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
   StitchOptions opt;
   opt.max_edge_m = max_edge_m;
+  if (max_edge_m < kCoarseEdge_m) {
+    // Stored coarse, refined when read; the resolution as the header stores it (0.1 mm).
+    opt.max_edge_m = kCoarseEdge_m;
+    tile.refine_m = static_cast<double>(std::clamp<std::int64_t>(q(max_edge_m, 1e-4), 1, 65535)) * 1e-4;
+  }
   opt.clip_to_mesh = true;  // clipped corners sit on the border; rounding must not push them off
   opt.output_grid_m = kGrid;
   opt.output_origin_x = ox;
@@ -314,8 +321,8 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
   std::vector<std::uint8_t> out;
   out.reserve(kHeaderBytes + z.size());
   for (char c : kMagic) out.push_back(static_cast<std::uint8_t>(c));
-  put_raw<std::uint16_t>(out, kTrackTileVersion);
-  put_raw<std::uint16_t>(out, 0);
+  put_raw<std::uint16_t>(out, t.version);
+  put_raw<std::uint16_t>(out, static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535)));
   put_raw<std::uint32_t>(out, t.cells);
   put_raw<double>(out, t.spacing_m);
   put_raw<double>(out, t.origin_x);
@@ -337,9 +344,14 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   std::uint32_t crc = 0;
   raw(44, crc);
   if (crc != static_cast<std::uint32_t>(crc32(0, blob.data(), 44))) return corrupt("header checksum mismatch");
-  if (version != kTrackTileVersion)
-    return make_error(ErrorCode::kUnsupported, "tracks tile format version " + std::to_string(version) + " is not supported (this build reads 1)");
+  if (version < 1 || version > kTrackTileVersion)
+    return make_error(ErrorCode::kUnsupported, "tracks tile format version " + std::to_string(version) + " is not supported (this build reads 1 and 2)");
   TrackTile t;
+  std::uint16_t refine = 0;
+  raw(6, refine);
+  if (version == 1 && refine != 0) return corrupt("a version 1 tile with a resolution field");
+  t.refine_m = refine * 1e-4;
+  t.version = version;
   std::uint32_t raw_size = 0, z_size = 0;
   raw(8, t.cells);
   raw(12, t.spacing_m);
@@ -423,46 +435,22 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   return t;
 }
 
-TriMesh full_tile_mesh(const TrackTile& t, std::span<const float> heights) {
-  const std::uint32_t n = t.cells + 1;
-  TriMesh m = grid_mesh(heights, n, n, t.spacing_m, t.spacing_m, t.origin_x, t.origin_y);
-  std::vector<std::uint8_t> cut(m.triangles.size(), 0);
-  for (std::uint32_t r : t.replaced)
-    if (r < cut.size()) cut[r] = 1;
-  std::vector<std::array<std::uint32_t, 3>> tris;
-  tris.reserve(m.triangles.size() + t.mesh.triangles.size());
-  for (std::size_t k = 0; k < m.triangles.size(); ++k)
-    if (!cut[k]) tris.push_back(m.triangles[k]);
-  // Stored vertices on the grid are the grid's vertices (with the stored height where displaced).
-  std::vector<std::uint32_t> id(t.mesh.vertices.size());
-  for (std::size_t v = 0; v < t.mesh.vertices.size(); ++v) {
-    const Vec3& p = t.mesh.vertices[v];
-    std::uint32_t i = 0, j = 0;
-    if (grid_point(t, p.x, p.y, i, j)) {
-      id[v] = j * n + i;
-      m.vertices[id[v]].z = p.z;
-    } else {
-      id[v] = static_cast<std::uint32_t>(m.vertices.size());
-      m.vertices.push_back(p);
-    }
-  }
-  for (const auto& tri : t.mesh.triangles) tris.push_back({id[tri[0]], id[tri[1]], id[tri[2]]});
-  m.triangles = std::move(tris);
-  return m;
-}
-
 namespace {
 
 // check_track_tile on a tile already decoded from `blob`.
-Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where) {
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where, bool refined) {
   const std::uint32_t n = t->cells + 1;
   if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
-  const TriMesh full = full_tile_mesh(*t, heights);
   const TriMesh grid = grid_mesh(heights, n, n, t->spacing_m, t->spacing_m, t->origin_x, t->origin_y);
-  const MeshReport rep = check_height_field(full, border_edges(grid));
+  const auto border = border_edges(grid);
+  const MeshReport rep = check_height_field(tile_mesh(*t, heights, false).mesh, border);
   if (!rep.ok) {
     if (where && rep.has_where) *where = {rep.where_x, rep.where_y};
     return make_error(ErrorCode::kCorrupt, "tracks tile: stitched mesh fails the check: " + rep.message);
+  }
+  if (refined && t->refine_m > 0) {
+    const MeshReport fine = check_height_field(tile_mesh(*t, heights, true).mesh, border);
+    if (!fine.ok) return make_error(ErrorCode::kCorrupt, "tracks tile: the mesh refined to its resolution fails the check: " + fine.message);
   }
   const auto again = encode_track_tile(*t);
   if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
@@ -475,14 +463,20 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
 Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights) {
   auto t = decode_track_tile(blob);
   if (!t) return std::move(t).error();
-  return check_decoded(&*t, blob, heights);
+  return check_decoded(&*t, blob, heights, nullptr, true);
 }
 
 bool track_height_at(const TrackTile& t, std::span<const float> heights, double x, double y, double& z) {
   const double fx = (x - t.origin_x) / t.spacing_m, fy = (y - t.origin_y) / t.spacing_m;
   if (!(fx >= 0 && fy >= 0 && fx <= t.cells && fy <= t.cells)) return false;
-  for (const auto& tri : t.mesh.triangles) {
-    const Vec3 &a = t.mesh.vertices[tri[0]], &b = t.mesh.vertices[tri[1]], &c = t.mesh.vertices[tri[2]];
+  // The stored mesh, or the mesh refined to the tile's resolution (its stitched part).
+  std::optional<TileMesh> fine;
+  if (t.refine_m > 0) fine = tile_mesh(t, heights);
+  const TriMesh& mesh = fine ? fine->mesh : t.mesh;
+  for (std::size_t k = 0; k < mesh.triangles.size(); ++k) {
+    if (fine && fine->label[k] == 0) continue;
+    const auto& tri = mesh.triangles[k];
+    const Vec3 &a = mesh.vertices[tri[0]], &b = mesh.vertices[tri[1]], &c = mesh.vertices[tri[2]];
     if (x < std::min({a.x, b.x, c.x}) || x > std::max({a.x, b.x, c.x}) || y < std::min({a.y, b.y, c.y}) || y > std::max({a.y, b.y, c.y})) continue;
     const double det = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
     const double l1 = ((x - a.x) * (c.y - a.y) - (y - a.y) * (c.x - a.x)) / det, l2 = ((b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x)) / det;

@@ -119,4 +119,9 @@ struct QuadCut {
 };
 QuadCut cut_triangle_by_quad(const std::array<Vec3, 3>& triangle, const std::array<Point2, 4>& quad);
 
+// Flips the triangles that rounding the positions to the output (options.output_grid_m and its
+// origin, or 0: 32-bit floats, as assimp writes) would turn over, with a neighbour, as stitch()
+// does for its own output; labels follow their triangles. Returns the flips made.
+std::uint64_t repair_for_output(TriMesh& mesh, std::vector<std::uint8_t>& label, const StitchOptions& options);
+
 }  // namespace furrow::tracks

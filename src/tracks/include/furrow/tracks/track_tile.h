@@ -1,10 +1,14 @@
 #pragma once
-// One tile of the `tracks` layer (format v1): the patches laid in the tile, which are the source
-// of truth (a later pass over the tile merges with them, the deeper rut winning), and the mesh
-// they stitch into the tile's terrain, which is what height queries, exports and renderers read.
+// One tile of the `tracks` layer (format v2; v1 is read too): the patches laid in the tile, which
+// are the source of truth (a later pass over the tile merges with them, the deeper rut winning),
+// and the mesh they stitch into the tile's terrain, which is what height queries, exports and
+// renderers read. At resolutions finer than kCoarseEdge_m the stored mesh is the stitch at
+// kCoarseEdge_m and the header holds the resolution; tile_mesh refines it, deterministically and
+// exactly, when read (a coarse mesh and its subdivision rule, as a subdivision surface stores its
+// control mesh): storage and the drive's stitching cost do not grow with the resolution.
 //
-// Blob: a 48-byte header (magic "FTRK", version, tile geometry, counts, payload sizes, CRC-32 of
-// the header) and a zstd frame with its content checksum holding the patches (quantised to
+// Blob: a 48-byte header (magic "FTRK", version, the resolution in 0.1 mm (v2; 0: the mesh is
+// final), tile geometry, payload sizes, CRC-32 of the header) and a zstd frame with its content checksum holding the patches (quantised to
 // millimetres and tenths of a millimetre) and the mesh (positions on a 2^-16 m grid relative to
 // the tile's south-west corner, heights in 0.1 mm, triangles, which of the tile's grid triangles
 // the mesh replaces). Encoding is deterministic: equal tiles give equal bytes.
@@ -21,7 +25,10 @@
 
 namespace furrow::tracks {
 
-inline constexpr std::uint16_t kTrackTileVersion = 1;
+inline constexpr std::uint16_t kTrackTileVersion = 2;
+// Resolutions finer than this are stored as a mesh stitched at this edge length plus the
+// resolution; readers refine it (tile_mesh). Coarser ones are stored as stitched.
+inline constexpr double kCoarseEdge_m = 0.5;
 
 // A patch as stored: the whole quad (it may reach into neighbouring tiles, which store it too)
 // and its rut, parametrically.
@@ -55,14 +62,31 @@ struct TrackTile {
   // Not stored: patches build_track_tile dropped because, laid within a millimetre of an older
   // pass, they left a mesh that rounding turns over (at most 16 per tile; else the tile fails).
   std::uint32_t patches_dropped = 0;
+  // The patch meshes' longest edge [m] when the stored mesh is coarser than the tile's resolution
+  // (format v2): tile_mesh bisects its patch triangles down to it. 0: the stored mesh is final.
+  double refine_m = 0;
+  std::uint16_t version = kTrackTileVersion;  // as read (a v1 tile re-encodes as v1)
 };
+
+// A tile's whole mesh and what each triangle is: 0 the grid's (untouched), 1 terrain the tracks
+// cut (a stitched remainder), 2 under the patches.
+struct TileMesh {
+  TriMesh mesh;
+  std::vector<std::uint8_t> label;
+};
+// The grid's untouched triangles, the stored ones, and (refine and refine_m > 0) the patch
+// triangles bisected along their longest edges (Rivara's LEPP) until none is longer than
+// refine_m: the same mesh from the same blob, every time, and valid whenever the stored mesh is
+// (bisection at exact midpoints cannot turn a triangle over). New vertices lie on the surface:
+// terrain plus the patches' combined displacement, terrain alone on the seam.
+TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool refine = true);
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
 // and keeps only what differs from the plain grid; positions are rounded to what the blob
 // stores and the whole tile mesh is checked (check_height_field) after rounding. Where the check
 // fails even with coarser merges, the newest patch at the failure is dropped and the tile
 // stitched again (patches_dropped counts them). Fails when a patch is bad or that does not
-// help: such a tile is not stored.
+// help: such a tile is not stored. max_edge_m is the patch meshes' resolution (see kCoarseEdge_m).
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
                                    double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
 
@@ -70,11 +94,12 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& tile);
 // Checks every byte (header CRC, zstd checksum, counts, indices); kUnsupported for a newer version.
 Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob);
 
-// The tile's whole mesh: the grid's triangles that were not replaced, plus the stored ones.
+// tile_mesh(tile, heights).mesh.
 TriMesh full_tile_mesh(const TrackTile& tile, std::span<const float> heights);
 
 // Checks a stored tile against its terrain: the stored mesh with the untouched grid is a valid
-// height field with the tile's border (check_height_field), and re-encoding gives the same bytes.
+// height field with the tile's border (check_height_field), so is the refined mesh of a v2 tile,
+// and re-encoding gives the same bytes.
 Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights);
 
 // Height of the tracked surface at (x, y) inside the tile: from the stored mesh where it covers
