@@ -13,7 +13,8 @@
 #                 on the same input: times (the GDAL pair timed together) and file sizes
 #   drive.json    `furrow drive` of a truck, FURROW_DRIVE_KM km (default 10) around a loop on the
 #                 synth world, 256 MiB cache: wheel steps/s, track bytes per km, rss_by_km
-#   drive_wheel.json  one rigid wheel (0.5 m, 0.4 m, 500 kg; Chrono SCM's case), 0.3 km
+#   drive_wheel.json  one rigid wheel (0.5 m, 0.4 m, 500 kg; Chrono SCM's case), 1 km at a 0.02 m
+#                 resolution, with "refined": each tile's 0.02 m mesh (furrow db mesh) timed
 #   stitch.json   furrow_bench_stitch: quads per second stitched into a 256 x 256-cell tile against
 #                 CGAL's Boolean cut of the same trail (Polygon_set_2 union, PMP::split), medians
 #   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
@@ -188,8 +189,16 @@ EOF
 # --- 4. drives: a truck laying tracks over the world (RSS sampled along the way), and one rigid
 # wheel of 0.5 m radius, 0.4 m width, 500 kg (Chrono SCM's case) at 2 m/s with 0.01 s steps.
 echo "== furrow drive" >&2
-"$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --route loop --cache-mb 256 --json >"$out/drive.json"
-"$furrow" drive "$world" --vehicle wheel --km 0.3 --speed 2 --dt 0.01 --route loop --json >"$out/drive_wheel.json"
+"$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --soil sand --route loop --cache-mb 256 --json >"$out/drive.json"
+"$furrow" drive "$world" --vehicle wheel --soil sand --km 1 --speed 2 --dt 0.01 --resolution 0.02 --route loop --json >"$out/drive_wheel.json"
+# The wheel's ruts at their 0.02 m resolution: each tile's mesh refined from what is stored
+# (furrow db mesh), timed, and the world verified (verify checks the refined meshes too).
+: >"$raw/wheel_meshes.txt"
+for tile in $(python3 -c "import json, sys; print(' '.join(json.load(open(sys.argv[1]))['tile_hashes']))" "$out/drive_wheel.json"); do
+  /usr/bin/time -f "%e %M" -o "$raw/mesh.time" "$furrow" db mesh "$world" "$tile" "$work/wheel_tile.ply" --tracks-only --json >"$raw/mesh.json"
+  echo "$tile $(cat "$raw/mesh.time") $(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['stitched_triangles'])" "$raw/mesh.json")" >>"$raw/wheel_meshes.txt"
+done
+/usr/bin/time -f "%e %M" -o "$raw/verify_wheel.time" "$furrow" db verify "$world" --json >"$raw/verify_wheel.json"
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif*; rmdir "$work" 2>/dev/null || true; fi
 
 # --- 5. stitching against CGAL's Boolean cut (furrow_bench_stitch)
@@ -252,5 +261,13 @@ for name in ("drive", "drive_wheel"):
     print(f"furrow drive ({dj['vehicle']} on {dj['soil']}): {dj['km']:.1f} km in {dj['seconds']:.0f} s, {dj['wheel_steps_per_s']:.0f} wheel steps/s"
           f" ({1e3 / dj['wheel_steps_per_s']:.3f} ms each), {dj['track_bytes_per_km'] / 1e3:.0f} kB of tracks per km, peak RSS {mb(dj['peak_rss_bytes'])}"
           + (f", RSS along the drive {mb(min(rss))} .. {mb(max(rss))}" if rss else ""))
+meshes = [l.split() for l in open(f"{out}/raw/wheel_meshes.txt") if l.strip()]
+if meshes:
+    secs = sum(float(m[1]) for m in meshes); tris = sum(int(m[3]) for m in meshes)
+    wj = json.load(open(f"{out}/drive_wheel.json"))
+    print(f"  the wheel's ruts at 0.02 m, refined from the stored tiles: {len(meshes)} tiles, {tris / 1e6:.1f} M triangles"
+          f" ({tris / (wj['km'] * 1e3):.0f} per metre) in {secs:.1f} s (peak RSS {max(int(m[2]) for m in meshes) / 1024:.0f} MB)")
+    print(f"  vs Chrono SCM as quoted (0.86 ms per step, 170 kB per metre): {0.86 / (1e3 / wj['wheel_steps_per_s']):.0f}x the steps/s,"
+          f" 1/{170e3 / (wj['track_bytes_per_km'] / 1e3):.0f} the bytes per metre")
 EOF
 echo "run_benchmarks.sh: results in $out" >&2

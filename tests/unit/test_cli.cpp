@@ -983,12 +983,19 @@ const BadDrive kBadDrive[] = {
     {"missing_route_file", "--route /nonexistent/route.txt", "route"},
     {"zero_cache", "--cache-mb 0", "--cache-mb"},
     {"too_many_vehicles", "--vehicles 99", "--vehicles"},
+    {"unknown_depth_model", "--depth-model hooke", "--depth-model"},
+    {"nan_tread", "--tread nan", "--tread"},
+    {"soil_map_unknown_default", "--soil map", "quicksand"},  // the world's default soil set to an unknown name below
 };
 
 class DriveRejects : public DriveCli, public ::testing::WithParamInterface<BadDrive> {};
 
 TEST_P(DriveRejects, WithOneLineAndTheWorldUntouched) {
   const fs::path w = fresh("bad.furrow");
+  if (std::string(GetParam().name) == "soil_map_unknown_default") {
+    auto db = tdb::TerrainDb::open(w, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db && db->set_meta_value("default_soil", "quicksand"));
+  }
   const std::string before = read_file(w);
   const RunResult r = furrow(std::string("drive ") + shell_quote(w.string()) + " " + GetParam().args);
   EXPECT_TRUE(clean_failure(r));
@@ -1151,6 +1158,72 @@ TEST_F(SoilCli, TileMeshExportsTheStitchedTracksThroughAssimp) {
     EXPECT_TRUE(clean_failure(b)) << bad;
   }
   EXPECT_TRUE(clean_failure(furrow("db mesh " + q + " 0/1/1 " + shell_quote((dir_ / "t.xyz").string()))));
+}
+
+}  // namespace
+
+namespace {
+
+TEST_F(SoilCli, ImportTakesASoilRasterAndSynthADefaultSoil) {
+  GDALAllRegister();
+  const fs::path dem = dir_ / "dem.tif", classes = dir_ / "landcover.tif", out = dir_ / "imp.furrow";
+  auto make = [&](const fs::path& p, GDALDataType type, auto value) {
+    GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), p.c_str(), 300, 280, 1, type, nullptr);
+    ASSERT_NE(ds, nullptr);
+    double gt[6] = {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0};
+    GDALSetGeoTransform(ds, gt);
+    OGRSpatialReferenceH srs = OSRNewSpatialReference(nullptr);
+    ASSERT_EQ(OSRImportFromEPSG(srs, 32633), OGRERR_NONE);
+    char* wkt = nullptr;
+    OSRExportToWkt(srs, &wkt);
+    GDALSetProjection(ds, wkt);
+    CPLFree(wkt);
+    OSRDestroySpatialReference(srs);
+    std::vector<double> v(300 * 280);
+    for (int r = 0; r < 280; ++r)
+      for (int c = 0; c < 300; ++c) v[static_cast<std::size_t>(r) * 300 + static_cast<std::size_t>(c)] = value(c, r);
+    ASSERT_EQ(GDALRasterIO(GDALGetRasterBand(ds, 1), GF_Write, 0, 0, 300, 280, v.data(), 300, 280, GDT_Float64, 0, 0), CE_None);
+    GDALClose(ds);
+  };
+  make(dem, GDT_Float32, [](int c, int r) { return 20.0 + 0.1 * c - 0.05 * r; });
+  make(classes, GDT_Byte, [](int c, int) { return c < 150 ? 1.0 : 2.0; });  // mud west, snow east
+  const RunResult r = furrow("db import " + shell_quote(dem.string()) + " " + shell_quote(out.string()) + " --soil-raster " +
+                             shell_quote(classes.string()) + " --soil-classes 1=mud,2=snow --default-soil sand --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_EQ(j["soil"]["cells_default"].get<int>(), 0);
+  EXPECT_EQ(j["soil"]["default_soil"], "sand");
+  auto soil_at = [&](const fs::path& w, double x, double y) {
+    const RunResult h = furrow("height " + shell_quote(w.string()) + " " + std::to_string(x) + " " + std::to_string(y) + " --json");
+    EXPECT_EQ(h.code, 0) << h;
+    return parse_json(h)["soil"].get<std::string>();
+  };
+  EXPECT_EQ(soil_at(out, 200, 700), "mud");
+  EXPECT_EQ(soil_at(out, 1300, 700), "snow");
+  EXPECT_TRUE(verifies(out));
+  // A class map that names an unknown soil is refused before anything is imported.
+  const fs::path none = dir_ / "none.furrow";
+  EXPECT_TRUE(clean_failure(furrow("db import " + shell_quote(dem.string()) + " " + shell_quote(none.string()) + " --soil-raster " +
+                                   shell_quote(classes.string()) + " --soil-classes 1=lava")));
+  EXPECT_FALSE(fs::exists(none));
+  // synth --default-soil.
+  const fs::path s = dir_ / "s.furrow";
+  ASSERT_EQ(furrow("db synth " + shell_quote(s.string()) + " --size 257 --default-soil snow").code, 0);
+  EXPECT_EQ(soil_at(s, 100, 100), "snow");
+  EXPECT_TRUE(clean_failure(furrow("db synth " + shell_quote((dir_ / "t.furrow").string()) + " --size 257 --default-soil lava")));
+  EXPECT_FALSE(fs::exists(dir_ / "t.furrow"));
+}
+
+// The seed's depth model (Krotkov's power law) is an option: it drives, verifies, and lays other ruts.
+TEST_F(SoilCli, SeedDepthModelDrivesAndDiffers) {
+  const fs::path a = fresh("bekker.furrow"), b = fresh("seed.furrow");
+  const RunResult ra = furrow("drive " + shell_quote(a.string()) + " --km 0.2 --soil sand --json");
+  const RunResult rb = furrow("drive " + shell_quote(b.string()) + " --km 0.2 --soil sand --depth-model seed --json");
+  ASSERT_EQ(ra.code, 0) << ra;
+  ASSERT_EQ(rb.code, 0) << rb;
+  EXPECT_EQ(parse_json(rb)["depth_model"], "seed");
+  EXPECT_NE(parse_json(ra)["tile_hashes"], parse_json(rb)["tile_hashes"]);
+  EXPECT_TRUE(verifies(b));
 }
 
 }  // namespace

@@ -48,4 +48,12 @@ Result<nlohmann::json> drive(const DriveArgs& args);
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
 
+// furrow db soil's work (also for import --soil-raster and synth/import --default-soil).
+struct SoilArgs {
+  std::string db, set_default, rule, tile, tile_soil, raster, classes;
+  bool json = false;
+};
+Status check_soil_args(const SoilArgs& args);  // what can be checked before the world exists
+Result<nlohmann::json> run_soil(const SoilArgs& args);
+
 }  // namespace furrow::cli

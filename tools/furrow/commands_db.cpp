@@ -98,7 +98,7 @@ void print_info_text(const json& j) {
 }
 
 struct SynthArgs {
-  std::string out;
+  std::string out, default_soil;
   std::uint32_t size = 0;
   double spacing = 2.0;
   std::uint64_t seed = 1;
@@ -109,7 +109,7 @@ struct SynthArgs {
 };
 
 struct ImportArgs {
-  std::string raster, out;
+  std::string raster, out, default_soil, soil_raster, soil_classes;
   std::optional<double> spacing;
   double quantum = 0.01, sea_level = 0.0;
   int band = 1;
@@ -136,9 +136,12 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   synth->add_option("--sea-level", sa->sea_level, "Sea level [m]")->capture_default_str();
   synth->add_option("--quantum", sa->quantum, "Height quantum [m]")->capture_default_str();
   synth->add_option("--threads", sa->threads, "Worker threads (0: all cores)")->capture_default_str();
+  synth->add_option("--default-soil", sa->default_soil, "The world's default soil (grass if not given)");
   synth->add_flag("--force", sa->force, "Replace OUT if it exists");
   synth->add_flag("--json", sa->json, "Print figures as JSON");
   synth->callback([sa, &outcome] {
+    const SoilArgs soil{sa->out, sa->default_soil, "", "", "", "", "", true};
+    if (auto st = check_soil_args(soil); !st) return void(outcome.exit_code = fail(st.error()));
     pre::SynthParams p;
     p.size = sa->size;
     p.spacing_m = sa->spacing;
@@ -155,6 +158,8 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     auto r = pre::synth_world(sa->out, p, o);
     bar.finish();
     if (!r) return void(outcome.exit_code = fail(r.error()));
+    if (!soil.set_default.empty())
+      if (auto sr = run_soil(soil); !sr) return void(outcome.exit_code = fail(sr.error()));
     Error err;
     json info = world_info_json(sa->out, &err);
     if (info.is_null()) return void(outcome.exit_code = fail(err));
@@ -178,9 +183,14 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   imp->add_option("--band", ia->band, "Raster band")->capture_default_str();
   imp->add_option("--threads", ia->threads, "Worker threads (0: all cores)")->capture_default_str();
   imp->add_option("--gdal-cache-mb", ia->cache_mb, "GDAL block cache [MiB]")->capture_default_str();
+  imp->add_option("--default-soil", ia->default_soil, "The world's default soil (grass if not given)");
+  imp->add_option("--soil-raster", ia->soil_raster, "A raster of integer soil class codes in the DEM's CRS: the soil map (with --soil-classes)");
+  imp->add_option("--soil-classes", ia->soil_classes, "Codes to soils for --soil-raster: \"1=grass,2=mud,3=sand,4=snow\"");
   imp->add_flag("--force", ia->force, "Replace OUT if it exists");
   imp->add_flag("--json", ia->json, "Print figures as JSON");
   imp->callback([ia, &outcome] {
+    SoilArgs soil{ia->out, ia->default_soil, "", "", "", ia->soil_raster, ia->soil_classes, true};
+    if (auto st = check_soil_args(soil); !st) return void(outcome.exit_code = fail(st.error()));
     pre::ImportOptions o;
     o.spacing_m = ia->spacing;
     o.quantum_m = ia->quantum;
@@ -194,6 +204,12 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     auto r = pre::import_raster(ia->raster, ia->out, o);
     bar.finish();
     if (!r) return void(outcome.exit_code = fail(r.error()));
+    json soil_report;
+    if (!soil.set_default.empty() || !soil.raster.empty()) {
+      auto sr = run_soil(soil);
+      if (!sr) return void(outcome.exit_code = fail("the world was imported, but its soil map was not: " + sr.error().message));
+      soil_report = std::move(*sr);
+    }
     Error err;
     json info = world_info_json(ia->out, &err);
     if (info.is_null()) return void(outcome.exit_code = fail(err));
@@ -203,6 +219,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     info["nodata_filled"] = r->nodata_filled;
     info["notes"] = r->notes;
     info["peak_rss_bytes"] = peak_rss_bytes();
+    if (!soil_report.is_null()) info["soil"] = soil_report;
     if (ia->json) {
       print_json(info);
     } else {

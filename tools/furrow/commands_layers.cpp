@@ -46,19 +46,25 @@ Result<std::map<std::int64_t, std::string>> parse_classes(const std::string& s) 
   return out;
 }
 
-struct SoilArgs {
-  std::string db, set_default, rule, tile, tile_soil, raster, classes;
-  bool json = false;
-};
+}  // namespace
+
+Status check_soil_args(const SoilArgs& a) {
+  if (!a.tile.empty() == a.tile_soil.empty()) return make_error(ErrorCode::kInvalidArgument, "--tile and --soil go together");
+  if (!a.raster.empty() == a.classes.empty()) return make_error(ErrorCode::kInvalidArgument, "--raster and --classes go together");
+  if (!a.set_default.empty() && !terra::find_soil(a.set_default))
+    return make_error(ErrorCode::kInvalidArgument, "unknown default soil '" + a.set_default + "' (grass, mud, sand, snow, or a row of Wong's table)");
+  if (!a.tile_soil.empty() && !terra::find_soil(a.tile_soil)) return make_error(ErrorCode::kInvalidArgument, "--soil: unknown soil '" + a.tile_soil + "'");
+  if (!a.rule.empty())
+    if (auto r = terra::SoilRule::parse(a.rule); !r) return std::move(r).error();
+  if (!a.classes.empty())
+    if (auto c = parse_classes(a.classes); !c) return std::move(c).error();
+  return Status::Ok();
+}
 
 Result<nlohmann::json> run_soil(const SoilArgs& a) {
   const int modes = !a.set_default.empty() + !a.rule.empty() + !a.tile.empty() + !a.raster.empty();
   if (modes == 0) return make_error(ErrorCode::kInvalidArgument, "say what to do: --default, --rule, --tile with --soil, or --raster with --classes");
-  if (!a.tile.empty() == a.tile_soil.empty()) return make_error(ErrorCode::kInvalidArgument, "--tile and --soil go together");
-  if (!a.raster.empty() == a.classes.empty()) return make_error(ErrorCode::kInvalidArgument, "--raster and --classes go together");
-  if (!a.set_default.empty() && !terra::find_soil(a.set_default))
-    return make_error(ErrorCode::kInvalidArgument, "--default: unknown soil '" + a.set_default + "' (grass, mud, sand, snow, or a row of Wong's table)");
-  if (!a.tile_soil.empty() && !terra::find_soil(a.tile_soil)) return make_error(ErrorCode::kInvalidArgument, "--soil: unknown soil '" + a.tile_soil + "'");
+  if (auto st = check_soil_args(a); !st) return std::move(st).error();
   std::optional<terra::SoilRule> rule;
   if (!a.rule.empty()) {
     auto r = terra::SoilRule::parse(a.rule);
@@ -139,6 +145,8 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
   j["cells_by_soil"] = cells;
   return j;
 }
+
+namespace {
 
 struct MeshArgs {
   std::string db, tile, out;
