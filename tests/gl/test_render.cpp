@@ -12,6 +12,8 @@
 #include "furrow/render/context.h"
 #include "furrow/render/image.h"
 #include "furrow/render/terrain_renderer.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/grid_layers.h"
 
 namespace furrow::render {
 namespace {
@@ -148,6 +150,72 @@ TEST(GlPlot, WritesALinePlot) {
   ASSERT_TRUE(img);
   EXPECT_EQ(img->width, 300u);
   fs::remove(p);
+}
+
+}  // namespace
+}  // namespace furrow::render
+
+namespace furrow::render {
+namespace {
+
+// The relief layer in a frame: a band of relief (a "trail" 10 cm deep along y = 2600 m) written at
+// every level darkens the pixels it covers when the pager shows track relief, and only then.
+TEST_F(GlTest, TrackReliefDarkensTheTrail) {
+  const fs::path w = dir_ / "relief.furrow";
+  fs::copy_file(dir_ / "w.furrow", w, fs::copy_options::overwrite_existing);
+  {
+    auto db = tdb::TerrainDb::open(w, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    std::vector<tdb::TileWrite> writes;
+    for (std::uint32_t level = 0; level < db->meta().levels; ++level) {
+      const tdb::LevelGrid g = db->grid(level);
+      const auto J = static_cast<std::uint32_t>(std::lround(2600.0 / (db->meta().spacing_y_m * (1u << level))));
+      for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty) {
+        if (J < g.tile_first(ty) || J >= g.tile_first(ty) + g.tile_height(ty)) continue;
+        for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
+          tdb::ReliefTile r{g.tile_width(tx), g.tile_height(ty), {}};
+          r.depth_mm.assign(std::size_t{r.width} * r.height, 0);
+          for (std::uint32_t i = 0; i < r.width; ++i) r.depth_mm[std::size_t{J - g.tile_first(ty)} * r.width + i] = -100;
+          writes.push_back({tdb::Layer::kRelief, {level, tx, ty}, tdb::TileKind::kTerrain, 0, 0, tdb::encode_relief_tile(r)});
+        }
+      }
+    }
+    ASSERT_TRUE(db->write_tiles(writes));
+  }
+  auto frame = [&](bool relief) {
+    stream::PagerConfig pc;
+    pc.track_relief = relief;
+    auto pager = stream::Pager::open(w, pc);
+    EXPECT_TRUE(pager);
+    auto c = filled(**pager, 3000, 2450, 60);
+    auto r = TerrainRenderer::create(*c, 160, 96);
+    EXPECT_TRUE(r);
+    (*r)->set_max_height(400);
+    (*r)->upload(*c);
+    Camera cam;
+    cam.x_m = 3000;
+    cam.y_m = 2450;
+    cam.z_m = 250;
+    cam.yaw_rad = 1.5708;  // north, toward the band
+    cam.pitch_rad = -0.6;
+    cam.width = 160;
+    cam.height = 96;
+    (*r)->render(*c, cam);
+    if (relief) {
+      EXPECT_GT((*pager)->stats().relief_tiles_applied, 0u);
+    }
+    return (*r)->read_pixels();
+  };
+  const Image plain = frame(false), trail = frame(true);
+  std::size_t darker = 0, lighter = 0;
+  for (std::size_t k = 0; k < plain.rgb.size(); k += 3) {
+    const int a = plain.rgb[k] + plain.rgb[k + 1] + plain.rgb[k + 2], b = trail.rgb[k] + trail.rgb[k + 1] + trail.rgb[k + 2];
+    darker += b < a - 30;
+    lighter += b > a + 30;
+  }
+  EXPECT_GT(darker, 40u) << "the band is not darker";
+  EXPECT_LT(lighter, darker / 10 + 1);
+  EXPECT_LT(darker, plain.rgb.size() / 3 / 4) << "more than a band changed";
 }
 
 }  // namespace

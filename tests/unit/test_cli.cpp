@@ -1092,11 +1092,7 @@ TEST_F(SoilCli, RasterOfClassCodesBecomesTheSoilMap) {
   EXPECT_TRUE(verifies(w));
 }
 
-struct BadSoil {
-  const char* name;
-  const char* args;
-  const char* stderr_has;
-};
+using BadSoil = BadDrive;  // a name, the arguments, what stderr must say
 const BadSoil kBadSoil[] = {
     {"nothing_to_do", "", "--default"},
     {"unknown_default", "--default lava", "lava"},

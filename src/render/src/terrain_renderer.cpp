@@ -215,23 +215,21 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   if (glCheckNamedFramebufferStatus(impl->fbo.get(), GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
     return make_error(ErrorCode::kIo, "the framebuffer is incomplete");
 
-  for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
+  // One n x n float texture per level for the heights and one for the track relief. texelFetch
+  // (heights, exact) ignores the filters; the fragment shader's normals and relief filter, and
+  // the repeat wrap makes the toroidal addressing free.
+  auto level_texture = [n = static_cast<GLsizei>(impl->n)] {
     gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
-    glTextureStorage2D(t.get(), 1, GL_R32F, static_cast<GLsizei>(impl->n), static_cast<GLsizei>(impl->n));
-    // texelFetch (heights, exact) ignores these; the fragment shader's normals filter, and the
-    // repeat wrap makes the toroidal addressing free.
+    glTextureStorage2D(t.get(), 1, GL_R32F, n, n);
     glTextureParameteri(t.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     glTextureParameteri(t.get(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     glTextureParameteri(t.get(), GL_TEXTURE_WRAP_S, GL_REPEAT);
     glTextureParameteri(t.get(), GL_TEXTURE_WRAP_T, GL_REPEAT);
-    impl->textures.push_back(std::move(t));
-    gl::Texture r = gl::make_texture(GL_TEXTURE_2D);
-    glTextureStorage2D(r.get(), 1, GL_R32F, static_cast<GLsizei>(impl->n), static_cast<GLsizei>(impl->n));
-    glTextureParameteri(r.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTextureParameteri(r.get(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glTextureParameteri(r.get(), GL_TEXTURE_WRAP_S, GL_REPEAT);
-    glTextureParameteri(r.get(), GL_TEXTURE_WRAP_T, GL_REPEAT);
-    impl->relief_textures.push_back(std::move(r));
+    return t;
+  };
+  for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
+    impl->textures.push_back(level_texture());
+    impl->relief_textures.push_back(level_texture());
   }
   impl->uploaded_once.assign(clipmap.levels(), false);
   return std::unique_ptr<TerrainRenderer>(new TerrainRenderer(std::move(impl)));
