@@ -189,17 +189,19 @@ EOF
 # --- 4. drives: a truck laying tracks over the world (RSS sampled along the way), and one rigid
 # wheel of 0.5 m radius, 0.4 m width, 500 kg (Chrono SCM's case) at 2 m/s with 0.01 s steps.
 echo "== furrow drive" >&2
+wheel_world="$work/wheel.furrow"  # the wheel drives a copy without the truck's tracks (the same loop)
+cp "$world" "$wheel_world"
 "$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --soil sand --route loop --cache-mb 256 --json >"$out/drive.json"
-"$furrow" drive "$world" --vehicle wheel --soil sand --km 1 --speed 2 --dt 0.01 --resolution 0.02 --route loop --json >"$out/drive_wheel.json"
+"$furrow" drive "$wheel_world" --vehicle wheel --soil sand --km 1 --speed 2 --dt 0.01 --resolution 0.02 --route loop --json >"$out/drive_wheel.json"
 # The wheel's ruts at their 0.02 m resolution: each tile's mesh refined from what is stored
 # (furrow db mesh), timed, and the world verified (verify checks the refined meshes too).
 : >"$raw/wheel_meshes.txt"
 for tile in $(python3 -c "import json, sys; print(' '.join(json.load(open(sys.argv[1]))['tile_hashes']))" "$out/drive_wheel.json"); do
-  /usr/bin/time -f "%e %M" -o "$raw/mesh.time" "$furrow" db mesh "$world" "$tile" "$work/wheel_tile.ply" --tracks-only --json >"$raw/mesh.json"
+  /usr/bin/time -f "%e %M" -o "$raw/mesh.time" "$furrow" db mesh "$wheel_world" "$tile" "$work/wheel_tile.ply" --tracks-only --json >"$raw/mesh.json"
   echo "$tile $(cat "$raw/mesh.time") $(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['stitched_triangles'])" "$raw/mesh.json")" >>"$raw/wheel_meshes.txt"
 done
-/usr/bin/time -f "%e %M" -o "$raw/verify_wheel.time" "$furrow" db verify "$world" --json >"$raw/verify_wheel.json"
-if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif*; rmdir "$work" 2>/dev/null || true; fi
+/usr/bin/time -f "%e %M" -o "$raw/verify_wheel.time" "$furrow" db verify "$wheel_world" --json >"$raw/verify_wheel.json"
+if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif* "$work"/*.ply; rmdir "$work" 2>/dev/null || true; fi
 
 # --- 5. stitching against CGAL's Boolean cut (furrow_bench_stitch)
 echo "== furrow_bench_stitch" >&2

@@ -259,6 +259,11 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
   auto back = decode_track_tile(blob);
   if (!back) return std::move(back).error();
   if (auto st = check_decoded(&*back, blob, heights, where); !st) return std::move(st).error();
+  // And CGAL's check of the stitched part as stored: a valid oriented 2-manifold, no degenerate
+  // face, no self-intersection, every face up, covering exactly the grid triangles it replaces.
+  const double replaced_area = static_cast<double>(back->replaced.size()) * 0.5 * back->spacing_m * back->spacing_m;
+  if (const MeshReport cg = cgal_check(back->mesh, replaced_area); !cg.ok)
+    return make_error(ErrorCode::kCorrupt, "tracks tile: the stitched mesh fails CGAL's check: " + cg.message);
   return std::move(*back);
 }
 
