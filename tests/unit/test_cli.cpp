@@ -210,7 +210,7 @@ TEST_P(Help, ReturnsZeroAndPrintsUsage) {
 INSTANTIATE_TEST_SUITE_P(Table, Help,
                          ::testing::Values("--help", "db --help", "db synth --help", "db import --help", "db info --help",
                                            "db verify --help", "db export --help", "height --help", "demo --help",
-                                           "fly --help", "stitch --help", "drive --help"),
+                                           "fly --help", "stitch --help", "drive --help", "db soil --help", "db mesh --help"),
                          [](const auto& p) {
                            std::string n = p.param;
                            std::string out;
