@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <optional>
 #include <fstream>
@@ -599,32 +600,36 @@ TEST_F(Cli, FullDiskIsOneLineAndExitOne) {
 // import and demo end to end
 // =============================================================================================
 
+// A 300 x 280 GeoTIFF of 5 m pixels in UTM zone 33N (EPSG:32633) from (500000, 5000000), one
+// band of `type` holding value(column, row) (row 0 northmost), with an optional nodata value.
+void write_utm_tiff(const fs::path& p, GDALDataType type, const std::function<double(int, int)>& value, std::optional<double> nodata = {}) {
+  GDALAllRegister();
+  constexpr int kW = 300, kH = 280;
+  GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), p.c_str(), kW, kH, 1, type, nullptr);
+  ASSERT_NE(ds, nullptr);
+  double gt[6] = {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0};
+  GDALSetGeoTransform(ds, gt);
+  OGRSpatialReferenceH srs = OSRNewSpatialReference(nullptr);
+  ASSERT_EQ(OSRImportFromEPSG(srs, 32633), OGRERR_NONE);
+  char* wkt = nullptr;
+  OSRExportToWkt(srs, &wkt);
+  GDALSetProjection(ds, wkt);
+  CPLFree(wkt);
+  OSRDestroySpatialReference(srs);
+  GDALRasterBandH band = GDALGetRasterBand(ds, 1);
+  if (nodata) GDALSetRasterNoDataValue(band, *nodata);
+  std::vector<double> v(static_cast<std::size_t>(kW) * kH);
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) v[static_cast<std::size_t>(r) * kW + static_cast<std::size_t>(c)] = value(c, r);
+  ASSERT_EQ(GDALRasterIO(band, GF_Write, 0, 0, kW, kH, v.data(), kW, kH, GDT_Float64, 0, 0), CE_None);
+  GDALClose(ds);
+}
+
 TEST_F(Cli, ImportJsonReportsTypeAndNodata) {
   GDALAllRegister();
   const fs::path tif = dir_ / "in.tif", out = dir_ / "imp.furrow";
-  constexpr int kW = 300, kH = 280, kHole = 6;
-  {
-    GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), tif.c_str(), kW, kH, 1, GDT_Float32, nullptr);
-    ASSERT_NE(ds, nullptr);
-    double gt[6] = {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0};
-    GDALSetGeoTransform(ds, gt);
-    OGRSpatialReferenceH srs = OSRNewSpatialReference(nullptr);
-    ASSERT_EQ(OSRImportFromEPSG(srs, 32633), OGRERR_NONE);
-    char* wkt = nullptr;
-    OSRExportToWkt(srs, &wkt);
-    GDALSetProjection(ds, wkt);
-    CPLFree(wkt);
-    OSRDestroySpatialReference(srs);
-    GDALRasterBandH band = GDALGetRasterBand(ds, 1);
-    GDALSetRasterNoDataValue(band, -9999.0);
-    std::vector<float> v(static_cast<std::size_t>(kW) * kH);
-    for (int r = 0; r < kH; ++r)
-      for (int c = 0; c < kW; ++c)
-        v[static_cast<std::size_t>(r) * kW + static_cast<std::size_t>(c)] = static_cast<float>(20.0 + 0.1 * c - 0.05 * r);
-    for (int k = 0; k < kHole; ++k) v[static_cast<std::size_t>(kH / 2) * kW + 100 + static_cast<std::size_t>(k)] = -9999.0f;
-    ASSERT_EQ(GDALRasterIO(band, GF_Write, 0, 0, kW, kH, v.data(), kW, kH, GDT_Float32, 0, 0), CE_None);
-    GDALClose(ds);
-  }
+  constexpr int kHole = 6;
+  write_utm_tiff(tif, GDT_Float32, [](int c, int r) { return r == 140 && c >= 100 && c < 100 + kHole ? -9999.0 : 20.0 + 0.1 * c - 0.05 * r; }, -9999.0);
   const RunResult r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(out.string()) + " --json");
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
@@ -1163,26 +1168,8 @@ namespace {
 TEST_F(SoilCli, ImportTakesASoilRasterAndSynthADefaultSoil) {
   GDALAllRegister();
   const fs::path dem = dir_ / "dem.tif", classes = dir_ / "landcover.tif", out = dir_ / "imp.furrow";
-  auto make = [&](const fs::path& p, GDALDataType type, auto value) {
-    GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), p.c_str(), 300, 280, 1, type, nullptr);
-    ASSERT_NE(ds, nullptr);
-    double gt[6] = {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0};
-    GDALSetGeoTransform(ds, gt);
-    OGRSpatialReferenceH srs = OSRNewSpatialReference(nullptr);
-    ASSERT_EQ(OSRImportFromEPSG(srs, 32633), OGRERR_NONE);
-    char* wkt = nullptr;
-    OSRExportToWkt(srs, &wkt);
-    GDALSetProjection(ds, wkt);
-    CPLFree(wkt);
-    OSRDestroySpatialReference(srs);
-    std::vector<double> v(300 * 280);
-    for (int r = 0; r < 280; ++r)
-      for (int c = 0; c < 300; ++c) v[static_cast<std::size_t>(r) * 300 + static_cast<std::size_t>(c)] = value(c, r);
-    ASSERT_EQ(GDALRasterIO(GDALGetRasterBand(ds, 1), GF_Write, 0, 0, 300, 280, v.data(), 300, 280, GDT_Float64, 0, 0), CE_None);
-    GDALClose(ds);
-  };
-  make(dem, GDT_Float32, [](int c, int r) { return 20.0 + 0.1 * c - 0.05 * r; });
-  make(classes, GDT_Byte, [](int c, int) { return c < 150 ? 1.0 : 2.0; });  // mud west, snow east
+  write_utm_tiff(dem, GDT_Float32, [](int c, int r) { return 20.0 + 0.1 * c - 0.05 * r; });
+  write_utm_tiff(classes, GDT_Byte, [](int c, int) { return c < 150 ? 1.0 : 2.0; });  // mud west, snow east
   const RunResult r = furrow("db import " + shell_quote(dem.string()) + " " + shell_quote(out.string()) + " --soil-raster " +
                              shell_quote(classes.string()) + " --soil-classes 1=mud,2=snow --default-soil sand --json");
   ASSERT_EQ(r.code, 0) << r;
