@@ -187,8 +187,13 @@ struct Pager::Impl {
         out.tile = decode(req.id, blob, scratch);
         if (out.tile && config.track_relief) {
           auto st = apply_relief(*db, req.id, *out.tile, blob);
-          if (!st) out.tile = std::move(st).error();
-          else out.relief_mm = std::move(*st);
+          if (!st) {
+            out.transient = st.error().code != ErrorCode::kCorrupt;  // a read that failed, not a damaged tile: ask again
+            if (out.tile) recycle(std::move(out.tile->q));
+            out.tile = std::move(st).error();
+          } else {
+            out.relief_mm = std::move(*st);
+          }
         }
       }
       out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -10,8 +10,7 @@ namespace furrow::tdb {
 namespace {
 
 constexpr std::size_t kHeader = 32;
-constexpr std::uint32_t kMaxSide = 1u << 16;         // samples or cells per side of one tile
-constexpr std::size_t kMaxRaw = std::size_t{1} << 31;
+constexpr std::uint32_t kMaxSide = 4097;  // samples (or cells) per side of one tile, as the height codec allows
 
 void put_u16(std::uint8_t* p, std::uint16_t v) { p[0] = std::uint8_t(v), p[1] = std::uint8_t(v >> 8); }
 void put_u32(std::uint8_t* p, std::uint32_t v) {
@@ -56,7 +55,9 @@ struct Unpacked {
   std::vector<std::uint8_t> raw;
 };
 
-Result<Unpacked> unpack(std::span<const std::uint8_t> blob, const char (&magic)[5], std::uint16_t version, const char* what) {
+// max_raw: the largest payload a tile of w x h can hold (checked before anything is allocated).
+Result<Unpacked> unpack(std::span<const std::uint8_t> blob, const char (&magic)[5], std::uint16_t version, const char* what,
+                        std::size_t (*max_raw)(std::uint32_t, std::uint32_t)) {
   const std::string name(what);
   if (blob.size() < kHeader) return corrupt(name + " tile is truncated (" + std::to_string(blob.size()) + " bytes)");
   const std::uint8_t* p = blob.data();
@@ -75,7 +76,7 @@ Result<Unpacked> unpack(std::span<const std::uint8_t> blob, const char (&magic)[
   u.width = get_u32(p + 8);
   u.height = get_u32(p + 12);
   const std::uint32_t raw_n = get_u32(p + 16);
-  if (u.width == 0 || u.height == 0 || u.width > kMaxSide || u.height > kMaxSide || raw_n > kMaxRaw)
+  if (u.width == 0 || u.height == 0 || u.width > kMaxSide || u.height > kMaxSide || raw_n > max_raw(u.width, u.height))
     return corrupt(name + " tile has an absurd size");
   u.raw.resize(raw_n);
   const std::size_t got = ZSTD_decompress(u.raw.data(), u.raw.size(), p + kHeader, zn);
@@ -87,7 +88,7 @@ Result<Unpacked> unpack(std::span<const std::uint8_t> blob, const char (&magic)[
 
 Result<std::vector<std::uint8_t>> encode_soil_tile(const SoilTile& t) {
   auto bad = [](const std::string& m) -> Error { return make_error(ErrorCode::kInvalidArgument, "soil tile: " + m); };
-  if (t.cells_x == 0 || t.cells_y == 0 || t.cells_x > kMaxSide || t.cells_y > kMaxSide) return bad("size must be 1..65536 cells a side");
+  if (t.cells_x == 0 || t.cells_y == 0 || t.cells_x > kMaxSide || t.cells_y > kMaxSide) return bad("size must be 1..4097 cells a side");
   if (t.palette.empty() || t.palette.size() > kMaxSoilPalette) return bad("palette must hold 1..255 soils");
   if (!t.ids.empty() && t.ids.size() != std::size_t{t.cells_x} * t.cells_y) return bad("one id per cell");
   std::vector<std::uint8_t> raw;
@@ -106,7 +107,8 @@ Result<std::vector<std::uint8_t>> encode_soil_tile(const SoilTile& t) {
 }
 
 Result<SoilTile> decode_soil_tile(std::span<const std::uint8_t> blob) {
-  auto u = unpack(blob, "FSOL", kSoilTileVersion, "soil");
+  auto u = unpack(blob, "FSOL", kSoilTileVersion, "soil",
+                  [](std::uint32_t w, std::uint32_t h) { return 2 + kMaxSoilPalette * 65 + std::size_t{w} * h; });
   if (!u) return std::move(u).error();
   SoilTile t;
   t.cells_x = u->width;
@@ -148,7 +150,7 @@ std::vector<std::uint8_t> encode_relief_tile(const ReliefTile& t) {
 }
 
 Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob) {
-  auto u = unpack(blob, "FREL", kReliefTileVersion, "relief");
+  auto u = unpack(blob, "FREL", kReliefTileVersion, "relief", [](std::uint32_t w, std::uint32_t h) { return std::size_t{w} * h * 2; });
   if (!u) return std::move(u).error();
   ReliefTile t;
   t.width = u->width;

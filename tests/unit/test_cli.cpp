@@ -1159,6 +1159,12 @@ TEST_F(SoilCli, TileMeshExportsTheStitchedTracksThroughAssimp) {
     EXPECT_TRUE(clean_failure(b)) << bad;
   }
   EXPECT_TRUE(clean_failure(furrow("db mesh " + q + " 0/1/1 " + shell_quote((dir_ / "t.xyz").string()))));
+  // A partial tile at the world's east edge (a 300^2 world: 44 samples wide there) exports too.
+  const fs::path small = dir_ / "small.furrow";
+  ASSERT_EQ(furrow("db synth " + shell_quote(small.string()) + " --size 300").code, 0);
+  const RunResult edge = furrow("db mesh " + shell_quote(small.string()) + " 0/1/0 " + shell_quote((dir_ / "edge.obj").string()) + " --json");
+  ASSERT_EQ(edge.code, 0) << edge;
+  EXPECT_EQ(parse_json(edge)["triangles"].get<int>(), 2 * 43 * 256);
 }
 
 }  // namespace

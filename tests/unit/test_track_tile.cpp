@@ -113,6 +113,15 @@ TEST_F(TrackTileTest, EveryDamagedByteIsRefused) {
   auto r = decode_track_tile(b);
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().code, ErrorCode::kUnsupported) << r.error().message;
+  // A resolution finer than 0.01 m (which would refine into billions of triangles) is refused.
+  auto fine = blob_;
+  const std::uint16_t tenth_mm = 50;
+  std::memcpy(fine.data() + 6, &tenth_mm, 2);
+  const auto crc2 = static_cast<std::uint32_t>(crc32(0, fine.data(), 44));
+  std::memcpy(fine.data() + 44, &crc2, 4);
+  auto f = decode_track_tile(fine);
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error().code, ErrorCode::kCorrupt) << f.error().message;
 }
 
 TEST_F(TrackTileTest, RefusesHeightsOfTheWrongTile) {

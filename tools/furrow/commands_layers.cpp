@@ -171,6 +171,8 @@ Result<nlohmann::json> run_mesh(const MeshArgs& a) {
   if (blob) {
     auto tile = tracks::decode_track_tile(*blob);
     if (!tile) return make_error(tile.error().code, "tracks tile " + a.tile + ": " + tile.error().message);
+    if (tile->cells + 1 != h->width || h->width != h->height)
+      return make_error(ErrorCode::kCorrupt, "tracks tile " + a.tile + " does not match its height tile (db verify names such tiles)");
     tracks::TileMesh tm = tracks::tile_mesh(*tile, heights);  // refined to the tile's resolution
     resolution = tile->refine_m;
     if (a.tracks_only) {
@@ -211,10 +213,10 @@ Result<nlohmann::json> run_mesh(const MeshArgs& a) {
   tracks::TriMesh as_written = mesh;
   for (auto& v : as_written.vertices) v = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
   if (!a.tracks_only) {
-    const std::uint32_t side = db->grid(0).tile_size;
+    const std::uint32_t w = g.tile_width(id->x), hh = g.tile_height(id->y);  // partial at the world's east and north edges
     const auto rep = tracks::check_height_field(
-        as_written, tracks::border_edges(tracks::grid_mesh(std::vector<float>(std::size_t{side + 1} * (side + 1), 0.f), side + 1, side + 1,
-                                                           m.spacing_x_m, m.spacing_y_m, a.world_origin ? g.tile_first(id->x) * m.spacing_x_m : 0,
+        as_written, tracks::border_edges(tracks::grid_mesh(std::vector<float>(std::size_t{w} * hh, 0.f), w, hh, m.spacing_x_m, m.spacing_y_m,
+                                                           a.world_origin ? g.tile_first(id->x) * m.spacing_x_m : 0,
                                                            a.world_origin ? g.tile_first(id->y) * m.spacing_y_m : 0)));
     if (!rep.ok) return make_error(ErrorCode::kCorrupt, "tile " + a.tile + ": the mesh as written (32-bit floats) fails the check: " + rep.message);
   }

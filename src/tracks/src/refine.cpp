@@ -254,6 +254,7 @@ class Refiner {
 TileMesh tile_mesh(const TrackTile& t, std::span<const float> heights, bool refine) {
   TileMesh out;
   const std::uint32_t n = t.cells + 1;
+  if (heights.size() != std::size_t{n} * n) return out;  // not this tile's heights: nothing to build
   TriMesh& m = out.mesh;
   m = grid_mesh(heights, n, n, t.spacing_m, t.spacing_m, t.origin_x, t.origin_y);
   std::vector<std::uint8_t> cut(m.triangles.size(), 0);

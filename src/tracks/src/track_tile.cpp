@@ -199,6 +199,9 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
       double bx0 = 1e300, by0 = 1e300, bx1 = -1e300, by1 = -1e300;
       for (const Point2& c : tile.patches[k].quad.corners) bx0 = std::min(bx0, c.x), by0 = std::min(by0, c.y), bx1 = std::max(bx1, c.x), by1 = std::max(by1, c.y);
       constexpr double kSlack = 2e-3;
+      // Only a patch wholly inside the tile: the neighbouring tile stores one that crosses the
+      // border too, and would keep it.
+      if (bx0 <= ox || by0 <= oy || bx1 >= x1 || by1 >= y1) continue;
       if (where.x >= bx0 - kSlack && where.x <= bx1 + kSlack && where.y >= by0 - kSlack && where.y <= by1 + kSlack) {
         victim = k;
         break;
@@ -258,7 +261,12 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
   const auto blob = encode_track_tile(tile);
   auto back = decode_track_tile(blob);
   if (!back) return std::move(back).error();
-  if (auto st = check_decoded(&*back, blob, heights, where); !st) return std::move(st).error();
+  // Refinement is exact (so the refined mesh valid) when the tile's grid positions are dyadic, as
+  // the stored ones are; a spacing or origin that is not (0.3 m, a geographic conversion) gets the
+  // refined mesh checked too before storing.
+  auto dyadic = [](double v) { return std::ldexp(v, 16) == std::round(std::ldexp(v, 16)); };
+  const bool exact = dyadic(back->spacing_m) && dyadic(back->origin_x) && dyadic(back->origin_y);
+  if (auto st = check_decoded(&*back, blob, heights, where, !exact); !st) return std::move(st).error();
   // And CGAL's check of the stitched part as stored: a valid oriented 2-manifold, no degenerate
   // face, no self-intersection, every face up, covering exactly the grid triangles it replaces.
   const double replaced_area = static_cast<double>(back->replaced.size()) * 0.5 * back->spacing_m * back->spacing_m;
@@ -355,6 +363,7 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   std::uint16_t refine = 0;
   raw(6, refine);
   if (version == 1 && refine != 0) return corrupt("a version 1 tile with a resolution field");
+  if (refine != 0 && refine < 100) return corrupt("a resolution finer than 0.01 m");
   t.refine_m = refine * 1e-4;
   t.version = version;
   std::uint32_t raw_size = 0, z_size = 0;
@@ -474,6 +483,7 @@ Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const floa
 bool track_height_at(const TrackTile& t, std::span<const float> heights, double x, double y, double& z) {
   const double fx = (x - t.origin_x) / t.spacing_m, fy = (y - t.origin_y) / t.spacing_m;
   if (!(fx >= 0 && fy >= 0 && fx <= t.cells && fy <= t.cells)) return false;
+  if (heights.size() != std::size_t{t.cells + 1} * (t.cells + 1)) return false;
   // The stored mesh, or the mesh refined to the tile's resolution (its stitched part).
   std::optional<TileMesh> fine;
   if (t.refine_m > 0) fine = tile_mesh(t, heights);

@@ -206,7 +206,7 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, tdb::Rel
   const auto& meta = db_.meta();
   for (std::uint32_t level = 0; level < meta.levels; ++level) {
     const tdb::LevelGrid g = db_.grid(level);
-    const double s = meta.spacing_x_m * static_cast<double>(1u << level);
+    const double sx = meta.spacing_x_m * static_cast<double>(1u << level), sy = meta.spacing_y_m * static_cast<double>(1u << level);
     // sample (I, J) -> deepest rut [mm] among the patches whose centre line passes its footprint
     std::map<std::pair<std::int64_t, std::int64_t>, std::int16_t> deepest;
     for (const tracks::TrackPatch& p : t.patches) {
@@ -214,11 +214,11 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, tdb::Rel
       const tracks::Point2 a{(c[0].x + c[1].x) / 2, (c[0].y + c[1].y) / 2}, b{(c[2].x + c[3].x) / 2, (c[2].y + c[3].y) / 2};
       const auto mm = static_cast<std::int16_t>(-std::clamp(std::lround(p.depth_m * 1000), 0L, 32767L));
       if (mm == 0) continue;
-      const int n = 1 + static_cast<int>(std::ceil(std::hypot(b.x - a.x, b.y - a.y) / (0.5 * s)));
+      const int n = 1 + static_cast<int>(std::ceil(std::hypot(b.x - a.x, b.y - a.y) / (0.5 * std::min(sx, sy))));
       for (int k = 0; k <= n; ++k) {
         const double f = static_cast<double>(k) / n;
-        const auto I = static_cast<std::int64_t>(std::lround((a.x + f * (b.x - a.x)) / s));
-        const auto J = static_cast<std::int64_t>(std::lround((a.y + f * (b.y - a.y)) / s));
+        const auto I = static_cast<std::int64_t>(std::lround((a.x + f * (b.x - a.x)) / sx));
+        const auto J = static_cast<std::int64_t>(std::lround((a.y + f * (b.y - a.y)) / sy));
         if (I < 0 || J < 0 || I >= g.width || J >= g.height) continue;
         auto [it, fresh] = deepest.emplace(std::make_pair(I, J), mm);
         if (!fresh) it->second = std::min(it->second, mm);

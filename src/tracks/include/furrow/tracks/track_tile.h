@@ -79,6 +79,7 @@ struct TileMesh {
 // refine_m: the same mesh from the same blob, every time, and valid whenever the stored mesh is
 // (bisection at exact midpoints cannot turn a triangle over). New vertices lie on the surface:
 // terrain plus the patches' combined displacement, terrain alone on the seam.
+// Empty when heights are not (cells + 1)^2 samples.
 TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool refine = true);
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
