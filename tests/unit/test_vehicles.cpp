@@ -45,16 +45,18 @@ fs::path make_ramp(const test::TempDir& dir) {
   return p;
 }
 
-// Steps until the pager has the finest tiles under the vehicle.
-void run(Vehicle& v, stream::Pager& pager, const terra::SoilParams& soil, int steps, double dt) {
-  Ground g{&pager, soil, nullptr, {}};
+// Steps on the ground, each step once the pager has the finest tiles under the vehicle.
+void run(Vehicle& v, const Ground& g, int steps, double dt) {
   for (int k = 0; k < steps; ++k) {
     const stream::VehicleRequest r = v.request();
-    pager.update({}, {&r, 1});
-    pager.drain();
-    pager.update({}, {&r, 1});
+    g.pager->update({}, {&r, 1});
+    g.pager->drain();
+    g.pager->update({}, {&r, 1});
     ASSERT_TRUE(v.step(dt, g));
   }
+}
+void run(Vehicle& v, stream::Pager& pager, const terra::SoilParams& soil, int steps, double dt) {
+  run(v, Ground{&pager, soil, nullptr, {}}, steps, dt);
 }
 
 TEST(Vehicles, Presets) {
@@ -168,11 +170,6 @@ TEST(Simulation, FixedStepsGiveTheSameStateWhateverTheStepCount) {
   EXPECT_NEAR(a.state().pitch_rad, b.state().pitch_rad, 1e-9);
 }
 
-}  // namespace
-}  // namespace furrow::veh
-
-namespace furrow::veh {
-namespace {
 
 // The trail writer: patches laid are seen by displacement_at (wheels ride in them), written to
 // the tracks layer, and seen again by a new writer reading the tile back; the tile verifies.
@@ -210,11 +207,6 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
-}  // namespace
-}  // namespace furrow::veh
-
-namespace furrow::veh {
-namespace {
 
 // A vehicle rides lower in ruts already there: the same car over the same ground, once on the
 // bare terrain and once along two ruts laid under its wheel lines, sits lower by about the
@@ -243,13 +235,7 @@ TEST(Simulation, RidesLowerInRutsAndRollsIntoOne) {
     Vehicle car(*preset("car"), *Route::polyline({{250, 110}, {250, 190}}), 5.0);
     Ground g{&**pager, soil, nullptr, {}};
     if (trail) g.surface_offset = [trail](double x, double y) { return trail->displacement_at(x, y); };
-    for (int k = 0; k < 30; ++k) {
-      const stream::VehicleRequest r = car.request();
-      (*pager)->update({}, {&r, 1});
-      (*pager)->drain();
-      (*pager)->update({}, {&r, 1});
-      EXPECT_TRUE(car.step(0.1, g));
-    }
+    run(car, g, 30, 0.1);
     return car.state();
   };
   const VehicleState bare = ride(nullptr);
@@ -306,14 +292,7 @@ TEST(SoilMap, RuleTileAndDefaultAnswerPerCellAndTheWheelsFeelThem) {
   ASSERT_TRUE(pager);
   auto sinkage_at = [&](double x) {
     Vehicle truck(*preset("truck"), *Route::polyline({{x, 20}, {x, 200}}), 5.0);
-    Ground g{&**pager, *terra::seed_soil("grass"), &*map, {}};
-    for (int k = 0; k < 10; ++k) {
-      const stream::VehicleRequest r = truck.request();
-      (*pager)->update({}, {&r, 1});
-      (*pager)->drain();
-      (*pager)->update({}, {&r, 1});
-      EXPECT_TRUE(truck.step(0.1, g));
-    }
+    run(truck, Ground{&**pager, *terra::seed_soil("grass"), &*map, {}}, 10, 0.1);
     EXPECT_NE(truck.state().wheels.front().soil, nullptr);
     return std::make_pair(truck.state().wheels.front().sinkage_m, truck.state().wheels.front().soil->name);
   };
@@ -368,11 +347,6 @@ TEST(SoilMap, DamagedOrUnknownSoilTilesAreErrorsNamingTheTile) {
   EXPECT_FALSE(v->ok);  // the wrong-sized tile (verify checks the format; names are the map's business)
 }
 
-}  // namespace
-}  // namespace furrow::veh
-
-namespace furrow::veh {
-namespace {
 
 // The relief layer: writing a tile's tracks writes, in the same transaction, the relief of every
 // pyramid level under the ruts (the deepest rut in each sample's footprint); a pager asked for

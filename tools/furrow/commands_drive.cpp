@@ -53,11 +53,13 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   const bool krotkov = a.depth_model == "seed";
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return failed(db.error());
-  // A second connection for the soil map: the trail writer's connection writes.
-  auto soil_db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadOnly);
-  if (!soil_db) return failed(soil_db.error());
+  // The soil map reads through a second connection (the trail writer's connection writes).
+  std::optional<tdb::TerrainDb> soil_db;
   std::optional<terra::SoilMap> soil_map;
   if (use_map) {
+    auto opened = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadOnly);
+    if (!opened) return failed(opened.error());
+    soil_db.emplace(std::move(*opened));
     auto m = terra::SoilMap::open(*soil_db);
     if (!m) return failed(m.error());
     soil_map.emplace(std::move(*m));

@@ -156,23 +156,29 @@ class Refiner {
     }
     return d;
   }
-  // Splits edge e (of t, and of its neighbour if any) at its midpoint; returns the two new
-  // triangles (the second kNone without a neighbour).
+  // Splits edge e (of t, and of its neighbour if any) at the point a fraction f along it from its
+  // end with the smaller id; returns the two new triangles (the second kNone without a neighbour).
   std::array<std::uint32_t, 2> bisect(std::uint32_t t, std::uint64_t e, double f) {
-    auto& tris = out_.mesh.triangles;
     auto& verts = out_.mesh.vertices;
     const std::uint32_t nb = neighbour(e, t);
-    int k = 0;
-    while (edge(t, k) != e) ++k;
-    const std::uint32_t a = tris[t][static_cast<std::size_t>(k)], b = tris[t][static_cast<std::size_t>((k + 1) % 3)],
-                        c = tris[t][static_cast<std::size_t>((k + 2) % 3)];
-    const Vec3 &p0 = verts[e >> 32], &p1 = verts[e & 0xFFFFFFFFu];  // from the end with the smaller id
+    const Vec3 &p0 = verts[e >> 32], &p1 = verts[e & 0xFFFFFFFFu];
     const double mx = p0.x + f * (p1.x - p0.x), my = p0.y + f * (p1.y - p0.y);
     // On the seam (a terrain triangle across) the surface is the terrain's; elsewhere the patches'.
     const bool seam = nb != kNone && out_.label[nb] != out_.label[t];
     const double z = terrain_z(mx, my) + (seam ? 0.0 : displacement(mx, my));
     const auto m = static_cast<std::uint32_t>(verts.size());
     verts.push_back({mx, my, z});
+    const std::uint32_t t2 = split_side(t, e, m);
+    return {t2, nb != kNone ? split_side(nb, e, m) : kNone};
+  }
+  // One side of a split: t = (a, b, c) with e = (a, b) becomes (a, m, c), and a new triangle
+  // (m, b, c) is returned; the edge map follows.
+  std::uint32_t split_side(std::uint32_t t, std::uint64_t e, std::uint32_t m) {
+    auto& tris = out_.mesh.triangles;
+    int k = 0;
+    while (edge(t, k) != e) ++k;
+    const std::uint32_t a = tris[t][static_cast<std::size_t>(k)], b = tris[t][static_cast<std::size_t>((k + 1) % 3)],
+                        c = tris[t][static_cast<std::size_t>((k + 2) % 3)];
     detach(e, t);
     detach(edge_key(b, c), t);
     tris[t] = {a, m, c};
@@ -184,25 +190,7 @@ class Refiner {
     attach(edge_key(m, c), t2);
     attach(edge_key(m, b), t2);
     attach(edge_key(b, c), t2);
-    std::uint32_t n2 = kNone;
-    if (nb != kNone) {
-      int j = 0;
-      while (edge(nb, j) != e) ++j;
-      const std::uint32_t p = tris[nb][static_cast<std::size_t>(j)], q = tris[nb][static_cast<std::size_t>((j + 1) % 3)],
-                          d = tris[nb][static_cast<std::size_t>((j + 2) % 3)];  // p == b, q == a
-      detach(e, nb);
-      detach(edge_key(q, d), nb);
-      tris[nb] = {p, m, d};
-      n2 = static_cast<std::uint32_t>(tris.size());
-      tris.push_back({m, q, d});
-      out_.label.push_back(out_.label[nb]);
-      attach(edge_key(p, m), nb);
-      attach(edge_key(m, d), nb);
-      attach(edge_key(m, d), n2);
-      attach(edge_key(m, q), n2);
-      attach(edge_key(q, d), n2);
-    }
-    return {t2, n2};
+    return t2;
   }
   // Where to split e (shared by t and nb): at its midpoint, unless that falls within kMinGap of a
   // corner opposite e (a sliver of the stitched mesh lies along e), then at a quarter from one
