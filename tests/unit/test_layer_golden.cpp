@@ -1,0 +1,199 @@
+// Golden blobs of every layer, one file per layer and format version, in tests/data/layers/.
+// Each was written by the build that introduced its version and must stay readable by every
+// later build: the test decodes it and compares with values made here from integer formulas
+// (not with what the code printed last time). Regenerate only on purpose: FURROW_WRITE_GOLDEN=1
+// writes the blobs of the versions this build writes; older files are never rewritten.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "furrow/terrain_db/format.h"
+#include "furrow/terrain_db/grid_layers.h"
+#include "furrow/terrain_db/height_codec.h"
+#include "furrow/tracks/track_tile.h"
+
+namespace furrow {
+namespace {
+
+namespace fs = std::filesystem;
+const fs::path kDir = fs::path(FURROW_TEST_DATA_DIR) / "layers";
+
+std::vector<std::uint8_t> read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+void write_file(const fs::path& p, const std::vector<std::uint8_t>& b) {
+  fs::create_directories(p.parent_path());
+  std::ofstream out(p, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
+}
+
+// --- the tiles, from integer formulas ----------------------------------------------------------
+constexpr std::uint32_t kW = 65, kH = 33;  // a partial tile: 65 x 33 samples
+std::int32_t height_q(std::uint32_t i, std::uint32_t j) {
+  const auto a = static_cast<std::int32_t>(i), b = static_cast<std::int32_t>(j);
+  return 12000 + 7 * a - 3 * b + (a * 7919 + b * 104729) % 41 - 20;
+}
+tdb::SoilTile soil_tile() {
+  tdb::SoilTile t;
+  t.cells_x = kW - 1;
+  t.cells_y = kH - 1;
+  t.palette = {"grass", "sand", "mud"};
+  for (std::uint32_t j = 0; j < t.cells_y; ++j)
+    for (std::uint32_t i = 0; i < t.cells_x; ++i) t.ids.push_back(static_cast<std::uint8_t>((i / 8 + j / 5) % 3));
+  return t;
+}
+std::int16_t relief_mm(std::uint32_t i, std::uint32_t j) { return static_cast<std::int16_t>(i % 7 == 3 ? -static_cast<int>(10 + j % 90) : 0); }
+tdb::ReliefTile relief_tile() {
+  tdb::ReliefTile t;
+  t.width = kW;
+  t.height = kH;
+  for (std::uint32_t j = 0; j < kH; ++j)
+    for (std::uint32_t i = 0; i < kW; ++i) t.depth_mm.push_back(relief_mm(i, j));
+  return t;
+}
+
+// Tracks: a 16-cell tile at 1 m, south-west corner (512, 256), over heights of 100 m + a ramp.
+constexpr std::uint32_t kCells = 16;
+constexpr double kOx = 512, kOy = 256;
+std::vector<float> track_heights() {
+  std::vector<float> h;
+  for (std::uint32_t j = 0; j <= kCells; ++j)
+    for (std::uint32_t i = 0; i <= kCells; ++i) h.push_back(static_cast<float>(100.0 + 0.25 * i + 0.125 * j));
+  return h;
+}
+// Two crossing ruts of 4 and 6 chain quads, corners on a millimetre grid.
+std::vector<tracks::TrackPatch> track_patches() {
+  std::vector<tracks::TrackPatch> out;
+  for (int k = 0; k < 4; ++k) {  // west to east at y = 264
+    tracks::TrackPatch p;
+    const double x0 = kOx + 3 + 2 * k, x1 = x0 + 2;
+    p.quad.corners = {tracks::Point2{x0, kOy + 8.25}, {x0, kOy + 7.75}, {x1, kOy + 7.75}, {x1, kOy + 8.25}};
+    p.depth_m = 0.05;
+    p.rim_height_m = 0.01;
+    p.distance_along_m = 2.0 * k;
+    p.taper_back = k == 0;
+    p.taper_front = k == 3;
+    out.push_back(p);
+  }
+  for (int k = 0; k < 6; ++k) {  // south to north at x = 520
+    tracks::TrackPatch p;
+    const double y0 = kOy + 2 + 2 * k, y1 = y0 + 2;
+    p.quad.corners = {tracks::Point2{kOx + 7.7, y0}, {kOx + 8.3, y0}, {kOx + 8.3, y1}, {kOx + 7.7, y1}};
+    p.depth_m = 0.08;
+    p.rim_height_m = 0.02;
+    p.distance_along_m = 2.0 * k;
+    p.taper_back = k == 0;
+    p.taper_front = k == 5;
+    out.push_back(p);
+  }
+  return out;
+}
+
+Result<tracks::TrackTile> build_tracks(double resolution_m) {
+  return tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, track_patches(), resolution_m);
+}
+
+TEST(GoldenLayers, WriteOnRequest) {
+  if (!std::getenv("FURROW_WRITE_GOLDEN")) GTEST_SKIP() << "set FURROW_WRITE_GOLDEN=1 to write tests/data/layers";
+  const auto v = [](const char* layer, unsigned version) { return kDir / (std::string(layer) + "_v" + std::to_string(version) + ".blob"); };
+  std::vector<std::int32_t> q;
+  for (std::uint32_t j = 0; j < kH; ++j)
+    for (std::uint32_t i = 0; i < kW; ++i) q.push_back(height_q(i, j));
+  auto h = tdb::encode_height_tile(q, kW, kH, 0.01);
+  ASSERT_TRUE(h);
+  auto write_new = [](const fs::path& p, const std::vector<std::uint8_t>& b) {
+    if (!fs::exists(p)) write_file(p, b);
+  };
+  write_new(v("height", tdb::format::kHeightCodecVersion), *h);
+  auto s = tdb::encode_soil_tile(soil_tile());
+  ASSERT_TRUE(s);
+  write_new(v("soil", tdb::kSoilTileVersion), *s);
+  write_new(v("relief", tdb::kReliefTileVersion), tdb::encode_relief_tile(relief_tile()));
+  auto coarse = build_tracks(0.5);  // stored as stitched: v1 had no refinement
+  ASSERT_TRUE(coarse) << coarse.error().message;
+  coarse->version = 1;
+  write_new(v("tracks", 1), tracks::encode_track_tile(*coarse));
+  auto fine = build_tracks(0.1);  // stored at 0.5 m, refined to 0.1 m when read
+  ASSERT_TRUE(fine) << fine.error().message;
+  write_new(v("tracks", tracks::kTrackTileVersion), tracks::encode_track_tile(*fine));
+}
+
+// --- every golden blob stays readable ---------------------------------------------------------
+
+std::vector<std::uint8_t> golden(const char* name) {
+  const auto b = read_file(kDir / name);
+  EXPECT_FALSE(b.empty()) << "missing " << (kDir / name);
+  return b;
+}
+
+void expect_height(const std::vector<std::uint8_t>& blob) {
+  auto t = tdb::decode_height_tile(blob);
+  ASSERT_TRUE(t) << t.error().message;
+  ASSERT_EQ(t->width, kW);
+  ASSERT_EQ(t->height, kH);
+  EXPECT_EQ(t->quantum_m, 0.01);
+  for (std::uint32_t j = 0; j < kH; ++j)
+    for (std::uint32_t i = 0; i < kW; ++i) ASSERT_EQ(t->q[std::size_t{j} * kW + i], height_q(i, j)) << i << "," << j;
+}
+
+void expect_soil(const std::vector<std::uint8_t>& blob) {
+  auto t = tdb::decode_soil_tile(blob);
+  ASSERT_TRUE(t) << t.error().message;
+  const auto want = soil_tile();
+  EXPECT_EQ(t->cells_x, want.cells_x);
+  EXPECT_EQ(t->cells_y, want.cells_y);
+  EXPECT_EQ(t->palette, want.palette);
+  EXPECT_EQ(t->ids, want.ids);
+}
+
+void expect_relief(const std::vector<std::uint8_t>& blob) {
+  auto t = tdb::decode_relief_tile(blob);
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_EQ(t->width, kW);
+  EXPECT_EQ(t->height, kH);
+  EXPECT_EQ(t->depth_mm, relief_tile().depth_mm);
+}
+
+// A tracks tile: the patches as laid (to the stored millimetre), a mesh that passes the tile
+// check against its terrain, ruts as deep as laid where the two cross.
+void expect_tracks(const std::vector<std::uint8_t>& blob, std::uint16_t version, double refine_m) {
+  auto t = tracks::decode_track_tile(blob);
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_EQ(t->version, version);
+  EXPECT_EQ(t->cells, kCells);
+  EXPECT_EQ(t->origin_x, kOx);
+  EXPECT_EQ(t->origin_y, kOy);
+  EXPECT_NEAR(t->refine_m, refine_m, 1e-9);
+  const auto want = track_patches();
+  ASSERT_EQ(t->patches.size(), want.size());
+  for (std::size_t k = 0; k < want.size(); ++k) {
+    for (std::size_t c = 0; c < 4; ++c) {
+      EXPECT_NEAR(t->patches[k].quad.corners[c].x, want[k].quad.corners[c].x, 5e-4);
+      EXPECT_NEAR(t->patches[k].quad.corners[c].y, want[k].quad.corners[c].y, 5e-4);
+    }
+    EXPECT_NEAR(t->patches[k].depth_m, want[k].depth_m, 1e-4);
+    EXPECT_EQ(t->patches[k].taper_back, want[k].taper_back);
+  }
+  const auto heights = track_heights();
+  auto st = tracks::check_track_tile(blob, heights);
+  EXPECT_TRUE(st) << st.error().message;
+  // Mid-rut of the north-going track, away from the crossing and the tapers: 8 cm below the ramp.
+  double z = 0;
+  ASSERT_TRUE(tracks::track_height_at(*t, heights, kOx + 8, kOy + 4, z));
+  EXPECT_NEAR(z, 100.0 + 0.25 * 8 + 0.125 * 4 - 0.08, 0.01);
+}
+
+TEST(GoldenLayers, HeightV1) { expect_height(golden("height_v1.blob")); }
+TEST(GoldenLayers, SoilV1) { expect_soil(golden("soil_v1.blob")); }
+TEST(GoldenLayers, ReliefV1) { expect_relief(golden("relief_v1.blob")); }
+TEST(GoldenLayers, TracksV1) { expect_tracks(golden("tracks_v1.blob"), 1, 0.0); }
+TEST(GoldenLayers, TracksV2) { expect_tracks(golden("tracks_v2.blob"), 2, 0.1); }
+
+}  // namespace
+}  // namespace furrow
