@@ -475,6 +475,21 @@ Result<TileCounts> TerrainDb::count_tiles(Layer layer, std::optional<std::uint32
   return counts;
 }
 
+Result<std::vector<TerrainDb::LayerSummary>> TerrainDb::layers() {
+  auto st = prepare(impl_->db.get(), "SELECT layer, count(*), sum(length(blob)) FROM tiles GROUP BY layer ORDER BY layer");
+  if (!st) return std::move(st).error();
+  std::vector<LayerSummary> out;
+  int rc;
+  while ((rc = sqlite3_step(st->get())) == SQLITE_ROW) {
+    const std::int64_t id = sqlite3_column_int64(st->get(), 0);
+    if (id < 0 || id > 255) return make_error(ErrorCode::kCorrupt, "tile index holds an invalid layer id " + std::to_string(id));
+    out.push_back({static_cast<std::uint8_t>(id), static_cast<std::uint64_t>(sqlite3_column_int64(st->get(), 1)),
+                   static_cast<std::uint64_t>(sqlite3_column_int64(st->get(), 2))});
+  }
+  if (rc != SQLITE_DONE) return sqlite_error(impl_->db.get(), rc, "listing layers");
+  return out;
+}
+
 Status TerrainDb::for_each_tile(Layer layer, std::optional<std::uint32_t> level,
                                 const std::function<Status(const TileInfo&)>& visit) {
   auto st = prepare(impl_->db.get(),

@@ -4,6 +4,8 @@
 #include <zstd.h>
 
 #include <algorithm>
+
+#include "furrow/terrain_db/envelope.h"
 #include <cstring>
 
 namespace furrow::tdb {
@@ -12,42 +14,19 @@ namespace {
 constexpr std::size_t kHeader = 32;
 constexpr std::uint32_t kMaxSide = 4097;  // samples (or cells) per side of one tile, as the height codec allows
 
-void put_u16(std::uint8_t* p, std::uint16_t v) { p[0] = std::uint8_t(v), p[1] = std::uint8_t(v >> 8); }
-void put_u32(std::uint8_t* p, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) p[i] = std::uint8_t(v >> (8 * i));
-}
-std::uint16_t get_u16(const std::uint8_t* p) { return std::uint16_t(p[0] | (p[1] << 8)); }
-std::uint32_t get_u32(const std::uint8_t* p) {
-  return std::uint32_t{p[0]} | (std::uint32_t{p[1]} << 8) | (std::uint32_t{p[2]} << 16) | (std::uint32_t{p[3]} << 24);
-}
+using le::get_u16;
+using le::get_u32;
+using le::put_u32;
 
 Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, what); }
 
-// Header: magic[4] version u16, 0 u16, width u32, height u32, raw bytes u32, compressed bytes
-// u32, 0 u32, CRC-32 of the 28 bytes before it and the compressed payload.
-std::vector<std::uint8_t> pack(const char (&magic)[5], std::uint16_t version, std::uint32_t w, std::uint32_t h,
-                               std::span<const std::uint8_t> raw) {
-  std::vector<std::uint8_t> blob(kHeader + ZSTD_compressBound(raw.size()));
-  ZSTD_CCtx* cctx = ZSTD_createCCtx();
-  ZSTD_CCtx_setParameter(cctx, ZSTD_c_compressionLevel, 9);
-  ZSTD_CCtx_setParameter(cctx, ZSTD_c_checksumFlag, 1);
-  const std::size_t zn = ZSTD_compress2(cctx, blob.data() + kHeader, blob.size() - kHeader, raw.data(), raw.size());
-  ZSTD_freeCCtx(cctx);
-  if (ZSTD_isError(zn)) return {};  // cannot happen with a bound-sized buffer
-  blob.resize(kHeader + zn);
-  std::uint8_t* p = blob.data();
-  std::memcpy(p, magic, 4);
-  put_u16(p + 4, version);
-  put_u16(p + 6, 0);
-  put_u32(p + 8, w);
-  put_u32(p + 12, h);
-  put_u32(p + 16, static_cast<std::uint32_t>(raw.size()));
-  put_u32(p + 20, static_cast<std::uint32_t>(zn));
-  put_u32(p + 24, 0);
-  uLong crc = ::crc32(0L, p, 28);
-  crc = ::crc32(crc, p + kHeader, static_cast<uInt>(zn));
-  put_u32(p + 28, static_cast<std::uint32_t>(crc));
-  return blob;
+// Written now: the blob envelope (layer header: width u32, height u32).
+std::vector<std::uint8_t> pack(Layer layer, std::uint16_t version, std::uint32_t w, std::uint32_t h, std::span<const std::uint8_t> raw) {
+  std::uint8_t header[8];
+  put_u32(header, w);
+  put_u32(header + 4, h);
+  auto blob = seal_envelope(layer, version, header, raw);
+  return blob ? std::move(*blob) : std::vector<std::uint8_t>{};  // fails only on > 4 GiB, which no tile reaches
 }
 
 struct Unpacked {
@@ -55,18 +34,18 @@ struct Unpacked {
   std::vector<std::uint8_t> raw;
 };
 
+// Version 1 (still read): magic[4] version u16, 0 u16, width u32, height u32, raw bytes u32,
+// compressed bytes u32, 0 u32, CRC-32 of the 28 bytes before it and the compressed payload.
 // max_raw: the largest payload a tile of w x h can hold (checked before anything is allocated).
-Result<Unpacked> unpack(std::span<const std::uint8_t> blob, const char (&magic)[5], std::uint16_t version, const char* what,
-                        std::size_t (*max_raw)(std::uint32_t, std::uint32_t)) {
-  const std::string name(what);
+Result<Unpacked> unpack_v1(std::span<const std::uint8_t> blob, const char (&magic)[5], const std::string& name,
+                           std::size_t (*max_raw)(std::uint32_t, std::uint32_t)) {
   if (blob.size() < kHeader) return corrupt(name + " tile is truncated (" + std::to_string(blob.size()) + " bytes)");
   const std::uint8_t* p = blob.data();
   if (std::memcmp(p, magic, 4) != 0) return corrupt("not a " + name + " tile (bad magic)");
   const std::uint16_t v = get_u16(p + 4);
-  if (v > version)
-    return make_error(ErrorCode::kUnsupported, name + " tile format version " + std::to_string(v) + " is newer than this build reads (" +
-                                                   std::to_string(version) + ")");
-  if (v == 0) return corrupt(name + " tile has version 0");
+  if (v != 1)
+    return v == 0 ? corrupt(name + " tile has version 0")
+                  : make_error(ErrorCode::kUnsupported, name + " tile format version " + std::to_string(v) + " in a version 1 header is not supported");
   const std::uint32_t zn = get_u32(p + 20);
   if (blob.size() != kHeader + std::size_t{zn}) return corrupt(name + " tile is truncated or has trailing bytes");
   uLong crc = ::crc32(0L, p, 28);
@@ -81,6 +60,25 @@ Result<Unpacked> unpack(std::span<const std::uint8_t> blob, const char (&magic)[
   u.raw.resize(raw_n);
   const std::size_t got = ZSTD_decompress(u.raw.data(), u.raw.size(), p + kHeader, zn);
   if (ZSTD_isError(got) || got != raw_n) return corrupt(name + " tile payload does not decompress");
+  return u;
+}
+
+Result<Unpacked> unpack(std::span<const std::uint8_t> blob, Layer layer, const char (&magic)[5], std::uint16_t version, const char* what,
+                        std::size_t (*max_raw)(std::uint32_t, std::uint32_t)) {
+  const std::string name(what);
+  if (!is_envelope(blob)) return unpack_v1(blob, magic, name, max_raw);
+  auto e = read_envelope(blob, {layer, what, version, max_raw(kMaxSide, kMaxSide)});
+  if (!e) return std::move(e).error();
+  if (e->version < 2) return corrupt(name + " tile version " + std::to_string(e->version) + " in an envelope");
+  if (e->layer_header.size() != 8) return corrupt(name + " tile has a layer header of " + std::to_string(e->layer_header.size()) + " bytes");
+  Unpacked u;
+  u.width = get_u32(e->layer_header.data());
+  u.height = get_u32(e->layer_header.data() + 4);
+  if (u.width == 0 || u.height == 0 || u.width > kMaxSide || u.height > kMaxSide || e->raw_bytes > max_raw(u.width, u.height))
+    return corrupt(name + " tile has an absurd size");
+  auto raw = unpack_payload(*e, what);
+  if (!raw) return std::move(raw).error();
+  u.raw = std::move(*raw);
   return u;
 }
 
@@ -103,11 +101,11 @@ Result<std::vector<std::uint8_t>> encode_soil_tile(const SoilTile& t) {
     if (id >= t.palette.size()) return bad("id " + std::to_string(id) + " beyond the palette");
   }
   raw.insert(raw.end(), t.ids.begin(), t.ids.end());
-  return pack("FSOL", kSoilTileVersion, t.cells_x, t.cells_y, raw);
+  return pack(Layer::kSoil, kSoilTileVersion, t.cells_x, t.cells_y, raw);
 }
 
 Result<SoilTile> decode_soil_tile(std::span<const std::uint8_t> blob) {
-  auto u = unpack(blob, "FSOL", kSoilTileVersion, "soil",
+  auto u = unpack(blob, Layer::kSoil, "FSOL", kSoilTileVersion, "soil",
                   [](std::uint32_t w, std::uint32_t h) { return 2 + kMaxSoilPalette * 65 + std::size_t{w} * h; });
   if (!u) return std::move(u).error();
   SoilTile t;
@@ -146,11 +144,11 @@ std::vector<std::uint8_t> encode_relief_tile(const ReliefTile& t) {
     const auto v = static_cast<std::uint16_t>(t.depth_mm[k]);
     raw[2 * k] = std::uint8_t(v), raw[2 * k + 1] = std::uint8_t(v >> 8);
   }
-  return pack("FREL", kReliefTileVersion, t.width, t.height, raw);
+  return pack(Layer::kRelief, kReliefTileVersion, t.width, t.height, raw);
 }
 
 Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob) {
-  auto u = unpack(blob, "FREL", kReliefTileVersion, "relief", [](std::uint32_t w, std::uint32_t h) { return std::size_t{w} * h * 2; });
+  auto u = unpack(blob, Layer::kRelief, "FREL", kReliefTileVersion, "relief", [](std::uint32_t w, std::uint32_t h) { return std::size_t{w} * h * 2; });
   if (!u) return std::move(u).error();
   ReliefTile t;
   t.width = u->width;

@@ -14,33 +14,20 @@
 #include <memory>
 #include <string>
 
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/format.h"
 
 namespace furrow::tdb {
 namespace {
 
-void put_u16(std::uint8_t* p, std::uint16_t v) { p[0] = std::uint8_t(v); p[1] = std::uint8_t(v >> 8); }
-void put_u32(std::uint8_t* p, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) p[i] = std::uint8_t(v >> (8 * i));
-}
+using le::get_f64;
+using le::get_u16;
+using le::get_u32;
+using le::put_f64;
+using le::put_u16;
+using le::put_u32;
 void put_i32(std::uint8_t* p, std::int32_t v) { put_u32(p, static_cast<std::uint32_t>(v)); }
-void put_f64(std::uint8_t* p, double v) {
-  std::uint64_t bits;
-  std::memcpy(&bits, &v, 8);
-  for (int i = 0; i < 8; ++i) p[i] = std::uint8_t(bits >> (8 * i));
-}
-std::uint16_t get_u16(const std::uint8_t* p) { return std::uint16_t(p[0] | (p[1] << 8)); }
-std::uint32_t get_u32(const std::uint8_t* p) {
-  return std::uint32_t{p[0]} | (std::uint32_t{p[1]} << 8) | (std::uint32_t{p[2]} << 16) | (std::uint32_t{p[3]} << 24);
-}
 std::int32_t get_i32(const std::uint8_t* p) { return static_cast<std::int32_t>(get_u32(p)); }
-double get_f64(const std::uint8_t* p) {
-  std::uint64_t bits = 0;
-  for (int i = 0; i < 8; ++i) bits |= std::uint64_t{p[i]} << (8 * i);
-  double v;
-  std::memcpy(&v, &bits, 8);
-  return v;
-}
 
 std::uint32_t crc32_of(const std::uint8_t* p, std::size_t n) {
   return static_cast<std::uint32_t>(::crc32(0L, p, static_cast<uInt>(n)));
@@ -202,65 +189,86 @@ Result<std::vector<std::uint8_t>> encode_height_tile(std::span<const std::int32_
   for (std::size_t b = 0; b < bytes; ++b)
     for (std::size_t k = 0; k < n; ++k) planes[b * n + k] = std::uint8_t(z[k] >> (8 * b));
 
-  std::vector<std::uint8_t> blob(kHeightHeaderBytes + ZSTD_compressBound(planes.size()));
-  ZSTD_CCtx* cctx = ZSTD_createCCtx();
-  if (!cctx) return make_error(ErrorCode::kIo, "zstd: out of memory");
-  ZSTD_CCtx_setParameter(cctx, ZSTD_c_compressionLevel, options.zstd_level);
-  ZSTD_CCtx_setParameter(cctx, ZSTD_c_checksumFlag, 1);
-  const std::size_t csize = ZSTD_compress2(cctx, blob.data() + kHeightHeaderBytes, blob.size() - kHeightHeaderBytes,
-                                           planes.data(), planes.size());
-  ZSTD_freeCCtx(cctx);
-  if (ZSTD_isError(csize)) return make_error(ErrorCode::kIo, std::string("zstd: ") + ZSTD_getErrorName(csize));
-  blob.resize(kHeightHeaderBytes + csize);
-
-  std::uint8_t* h = blob.data();
-  std::memcpy(h, format::kHeightMagic, 4);
-  h[4] = format::kHeightCodecVersion;
-  h[5] = static_cast<std::uint8_t>(options.predictor);
-  h[6] = bytes;
-  h[7] = 0;
-  put_u16(h + 8, static_cast<std::uint16_t>(width));
-  put_u16(h + 10, static_cast<std::uint16_t>(height));
-  put_u32(h + 12, 0);
-  put_f64(h + 16, quantum_m);
-  put_i32(h + 24, *mn);
-  put_i32(h + 28, *mx);
-  put_i32(h + 32, q[0]);
-  put_u32(h + 36, static_cast<std::uint32_t>(csize));
-  put_u32(h + 40, crc32_of(h, 40));
-  return blob;
+  std::uint8_t h[kHeightLayerHeaderBytes];
+  h[0] = static_cast<std::uint8_t>(options.predictor);
+  h[1] = bytes;
+  put_u16(h + 2, static_cast<std::uint16_t>(width));
+  put_u16(h + 4, static_cast<std::uint16_t>(height));
+  put_f64(h + 6, quantum_m);
+  put_i32(h + 14, *mn);
+  put_i32(h + 18, *mx);
+  put_i32(h + 22, q[0]);
+  return seal_envelope(Layer::kHeight, kHeightCodecVersion, h, planes, SealOptions{options.zstd_level});
 }
 
-Result<HeightTileHeader> read_height_header(std::span<const std::uint8_t> blob) {
-  if (blob.size() < kHeightHeaderBytes)
-    return corrupt("blob of " + std::to_string(blob.size()) + " bytes is shorter than its header");
-  const std::uint8_t* h = blob.data();
-  if (std::memcmp(h, format::kHeightMagic, 4) != 0) return corrupt("bad magic (not a height tile)");
-  if (crc32_of(h, 40) != get_u32(h + 40)) return corrupt("header checksum mismatch");
-  if (h[4] != format::kHeightCodecVersion)
-    return make_error(ErrorCode::kUnsupported,
-                      "height tile codec version " + std::to_string(h[4]) + " is not supported by this build (reads " +
-                          std::to_string(format::kHeightCodecVersion) + ")");
-  HeightTileHeader hdr;
-  if (h[5] > static_cast<std::uint8_t>(Predictor::kLorenzo)) return corrupt("unknown predictor " + std::to_string(h[5]));
-  hdr.predictor = static_cast<Predictor>(h[5]);
-  hdr.residual_bytes = h[6];
-  if (hdr.residual_bytes > 4) return corrupt("residual width " + std::to_string(h[6]) + " > 4");
-  hdr.width = get_u16(h + 8);
-  hdr.height = get_u16(h + 10);
+namespace {
+
+// The fields both versions share, checked the same way.
+Result<HeightTileHeader> check_fields(HeightTileHeader hdr, std::uint8_t predictor) {
+  if (predictor > static_cast<std::uint8_t>(Predictor::kLorenzo)) return corrupt("unknown predictor " + std::to_string(predictor));
+  hdr.predictor = static_cast<Predictor>(predictor);
+  if (hdr.residual_bytes > 4) return corrupt("residual width " + std::to_string(hdr.residual_bytes) + " > 4");
   if (hdr.width < 1 || hdr.height < 1 || hdr.width > kMaxTileSamples || hdr.height > kMaxTileSamples)
     return corrupt("tile size " + std::to_string(hdr.width) + "x" + std::to_string(hdr.height) + " out of range");
-  hdr.quantum_m = get_f64(h + 16);
   if (!quantum_ok(hdr.quantum_m)) return corrupt("quantum out of range");
+  if (hdr.min_q > hdr.max_q || hdr.anchor_q < hdr.min_q || hdr.anchor_q > hdr.max_q) return corrupt("min/max/anchor inconsistent");
+  return hdr;
+}
+
+// Version 1: the codec's own 44-byte header.
+Result<HeightTileHeader> read_header_v1(std::span<const std::uint8_t> blob) {
+  if (blob.size() < kHeightHeaderBytesV1)
+    return corrupt("blob of " + std::to_string(blob.size()) + " bytes is shorter than its header");
+  const std::uint8_t* h = blob.data();
+  if (crc32_of(h, 40) != get_u32(h + 40)) return corrupt("header checksum mismatch");
+  if (h[4] != 1)
+    return make_error(ErrorCode::kUnsupported, "height tile codec version " + std::to_string(h[4]) +
+                                                   " in a version 1 header is not supported by this build");
+  HeightTileHeader hdr;
+  hdr.version = 1;
+  hdr.residual_bytes = h[6];
+  hdr.width = get_u16(h + 8);
+  hdr.height = get_u16(h + 10);
+  hdr.quantum_m = get_f64(h + 16);
   hdr.min_q = get_i32(h + 24);
   hdr.max_q = get_i32(h + 28);
   hdr.anchor_q = get_i32(h + 32);
-  if (hdr.min_q > hdr.max_q || hdr.anchor_q < hdr.min_q || hdr.anchor_q > hdr.max_q) return corrupt("min/max/anchor inconsistent");
   hdr.payload_bytes = get_u32(h + 36);
-  if (blob.size() != kHeightHeaderBytes + std::size_t{hdr.payload_bytes})
+  hdr.payload_offset = kHeightHeaderBytesV1;
+  auto checked = check_fields(hdr, h[5]);
+  if (!checked) return checked;
+  if (blob.size() != kHeightHeaderBytesV1 + std::size_t{hdr.payload_bytes})
     return corrupt("blob is " + std::to_string(blob.size()) + " bytes, header says " +
-                   std::to_string(kHeightHeaderBytes + std::size_t{hdr.payload_bytes}));
-  return hdr;
+                   std::to_string(kHeightHeaderBytesV1 + std::size_t{hdr.payload_bytes}));
+  return checked;
+}
+
+}  // namespace
+
+Result<HeightTileHeader> read_height_header(std::span<const std::uint8_t> blob) {
+  if (blob.size() >= 4 && std::memcmp(blob.data(), format::kHeightMagic, 4) == 0) return read_header_v1(blob);
+  if (!is_envelope(blob)) return corrupt(blob.size() < 4 ? "blob of " + std::to_string(blob.size()) + " bytes is shorter than its header"
+                                                        : "bad magic (not a height tile)");
+  auto e = read_envelope(blob, {Layer::kHeight, "height", kHeightCodecVersion, std::size_t{kMaxTileSamples} * kMaxTileSamples * 4});
+  if (!e) return std::move(e).error();
+  if (e->version < 2) return corrupt("height tile version " + std::to_string(e->version) + " in an envelope");
+  if (e->layer_header.size() != kHeightLayerHeaderBytes) return corrupt("height tile layer header of " + std::to_string(e->layer_header.size()) + " bytes");
+  const std::uint8_t* h = e->layer_header.data();
+  HeightTileHeader hdr;
+  hdr.version = e->version;
+  hdr.residual_bytes = h[1];
+  hdr.width = get_u16(h + 2);
+  hdr.height = get_u16(h + 4);
+  hdr.quantum_m = get_f64(h + 6);
+  hdr.min_q = get_i32(h + 14);
+  hdr.max_q = get_i32(h + 18);
+  hdr.anchor_q = get_i32(h + 22);
+  hdr.payload_bytes = static_cast<std::uint32_t>(e->payload.size());
+  hdr.payload_offset = static_cast<std::uint32_t>(kEnvelopeHeaderBytes + kHeightLayerHeaderBytes);
+  auto checked = check_fields(hdr, h[0]);
+  if (!checked) return checked;
+  if (e->raw_bytes != std::uint64_t{hdr.width} * hdr.height * hdr.residual_bytes) return corrupt("payload size does not match the header");
+  return checked;
 }
 
 Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> blob, std::span<std::int32_t> out,
@@ -272,7 +280,7 @@ Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> b
   if (out.size() != n) return make_error(ErrorCode::kInvalidArgument, "output span does not match tile size");
 
   const std::size_t plane_bytes = n * hdr.residual_bytes;
-  const std::uint8_t* payload = blob.data() + kHeightHeaderBytes;
+  const std::uint8_t* payload = blob.data() + hdr.payload_offset;
   const unsigned long long content = ZSTD_getFrameContentSize(payload, hdr.payload_bytes);
   if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN || content != plane_bytes)
     return corrupt("payload size does not match the header");
@@ -305,7 +313,7 @@ Result<HeightTile> decode_height_tile(std::span<const std::uint8_t> blob) {
   if (!header) return std::move(header).error();
   // The payload must promise the right size before the samples are allocated, so a forged
   // header cannot make a small blob cost a large allocation.
-  const unsigned long long content = ZSTD_getFrameContentSize(blob.data() + kHeightHeaderBytes, header->payload_bytes);
+  const unsigned long long content = ZSTD_getFrameContentSize(blob.data() + header->payload_offset, header->payload_bytes);
   if (content != std::uint64_t{header->width} * header->height * header->residual_bytes)
     return corrupt("payload size does not match the header");
   HeightTile tile;

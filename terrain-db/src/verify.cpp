@@ -6,7 +6,7 @@
 #include <thread>
 
 #include "furrow/terrain_db/database.h"
-#include "furrow/terrain_db/grid_layers.h"
+#include "furrow/terrain_db/layer_registry.h"
 #include "furrow/terrain_db/pipeline.h"
 #include "furrow/terrain_db/pyramid.h"
 
@@ -14,26 +14,6 @@ namespace furrow::tdb {
 namespace {
 
 constexpr std::size_t kMaxErrors = 1000;
-
-// A soil tile (level 0) has one id per cell of its height tile; a relief tile one depth per sample.
-Status check_grid_layer_tile(TerrainDb& db, Layer layer, TileId id) {
-  auto blob = db.read_blob(layer, id);
-  if (!blob) return std::move(blob).error();
-  const LevelGrid g = db.grid(id.level);
-  if (!g.contains(id)) return make_error(ErrorCode::kCorrupt, "outside the world");
-  const std::uint32_t w = g.tile_width(id.x), h = g.tile_height(id.y);
-  if (layer == Layer::kSoil) {
-    if (id.level != 0) return make_error(ErrorCode::kCorrupt, "soil tiles belong to level 0");
-    auto t = decode_soil_tile(*blob);
-    if (!t) return std::move(t).error();
-    if (t->cells_x != w - 1 || t->cells_y != h - 1) return make_error(ErrorCode::kCorrupt, "does not match its height tile's cells");
-    return Status::Ok();
-  }
-  auto t = decode_relief_tile(*blob);
-  if (!t) return std::move(t).error();
-  if (t->width != w || t->height != h) return make_error(ErrorCode::kCorrupt, "does not match its height tile's samples");
-  return Status::Ok();
-}
 
 struct Item {
   TileId id;
@@ -109,34 +89,47 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
     return report;  // the file itself is damaged: tile checks would only repeat it
   }
 
-  // Tiles in the index that no level grid holds.
-  std::uint64_t other_layers = 0;
-  for (Layer layer : {Layer::kHeight, Layer::kTracks, Layer::kSoil, Layer::kDust, Layer::kOcean, Layer::kRelief}) {
+  // Every layer's tiles: inside the world, at a level the layer has, and checked by the layer's
+  // codec (height tiles are checked below, with the pyramid). Unknown layers are named by id.
+  const LayerRegistry core = options.layers ? LayerRegistry{} : LayerRegistry::core();
+  const LayerRegistry& registry = options.layers ? *options.layers : core;
+  auto layers = db.layers();
+  if (!layers) {
+    report.errors.push_back(layers.error().message);
+    return report;
+  }
+  for (const auto& summary : *layers) {
+    const auto layer = static_cast<Layer>(summary.layer);
+    const LayerCodec* codec = registry.find(layer);
+    const std::string name = layer_name(registry, summary.layer);
+    if (!codec) {
+      report.errors.push_back(std::to_string(summary.tiles) + " tiles in " + name + ", which this build has no codec for");
+      continue;
+    }
     auto s = db.for_each_tile(layer, std::nullopt, [&](const TileInfo& info) -> Status {
-      if (info.id.level >= meta.levels || !level_grid(meta, info.id.level).contains(info.id))
-        report.errors.push_back(std::string(to_string(layer)) + " tile " + info.id.to_string() + " lies outside the world");
-      if (layer == Layer::kTracks && options.tracks) {
-        ++report.tiles_checked;
-        auto blob = db.read_blob(layer, info.id);
-        auto height = db.read_height(info.id);
-        if (!blob || !height) {
-          report.errors.push_back("tracks tile " + info.id.to_string() + ": " + (!blob ? blob.error().message : height.error().message));
-        } else if (auto st = options.tracks(info.id, *blob, *height); !st) {
-          report.errors.push_back("tracks tile " + info.id.to_string() + ": " + st.error().message);
-        }
-      } else if (layer == Layer::kSoil || layer == Layer::kRelief) {
-        ++report.tiles_checked;
-        if (auto st = check_grid_layer_tile(db, layer, info.id); !st)
-          report.errors.push_back(std::string(to_string(layer)) + " tile " + info.id.to_string() + ": " + st.error().message);
-      } else if (layer != Layer::kHeight) {
-        ++other_layers;
+      const std::string tile = name + " tile " + info.id.to_string();
+      if (info.id.level >= meta.levels || !level_grid(meta, info.id.level).contains(info.id)) {
+        report.errors.push_back(tile + " lies outside the world");
+        return Status::Ok();
       }
+      if (layer == Layer::kHeight) return Status::Ok();
+      ++report.tiles_checked;
+      if (!codec->every_level && info.id.level != 0) {
+        report.errors.push_back(tile + ": " + name + " tiles belong to level 0");
+        return Status::Ok();
+      }
+      auto blob = db.read_blob(layer, info.id);
+      if (!blob) {
+        report.errors.push_back(tile + ": " + blob.error().message);
+        return Status::Ok();
+      }
+      const LayerCheckContext ctx{meta, info.id, [&db, id = info.id] { return db.read_height(id); }};
+      const Status st = codec->check ? codec->check(*blob, ctx) : codec->decode(*blob);
+      if (!st) report.errors.push_back(tile + ": " + st.error().message);
       return Status::Ok();
     });
     if (!s) report.errors.push_back(s.error().message);
   }
-  if (other_layers > 0)
-    report.errors.push_back(std::to_string(other_layers) + " tiles in layers this build has no checker for");
 
   std::vector<TileId> ids;
   for (std::uint32_t level = 0; level < meta.levels; ++level) {

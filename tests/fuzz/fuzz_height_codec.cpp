@@ -19,6 +19,7 @@
 #include <span>
 #include <vector>
 
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/height_codec.h"
 #include "fuzz_support.h"
 
@@ -38,8 +39,11 @@ void put_u32(std::uint8_t* p, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) p[i] = static_cast<std::uint8_t>(v >> (8 * i));
 }
 
+// The envelope (v2) or the codec's own header (v1), made consistent with the blob's length.
 void fix_header(std::vector<std::uint8_t>& blob) {
-  put_u32(blob.data() + 36, static_cast<std::uint32_t>(blob.size() - tdb::kHeightHeaderBytes));
+  if (tdb::is_envelope(blob)) return tdb::reseal_envelope(blob);
+  if (blob.size() < tdb::kHeightHeaderBytesV1 || blob.size() - tdb::kHeightHeaderBytesV1 > 0xffffffffu) return;
+  put_u32(blob.data() + 36, static_cast<std::uint32_t>(blob.size() - tdb::kHeightHeaderBytesV1));
   put_u32(blob.data() + 40, static_cast<std::uint32_t>(::crc32(0L, blob.data(), 40)));
 }
 
@@ -92,7 +96,7 @@ std::vector<std::uint8_t> encode(const std::vector<std::int32_t>& q, std::uint32
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::span<const std::uint8_t> input(data, size);
   check_blob(input);
-  if (size >= tdb::kHeightHeaderBytes && size - tdb::kHeightHeaderBytes <= 0xffffffffu) {
+  if (size >= tdb::kEnvelopeHeaderBytes) {
     std::vector<std::uint8_t> fixed(input.begin(), input.end());
     fix_header(fixed);
     check_blob(fixed);
@@ -139,9 +143,12 @@ std::vector<std::vector<std::uint8_t>> furrow::fuzz::seeds() {
     }
   }
   // Header fields pushed to their limits: a 4097 x 4097 tile claimed by a tiny blob.
+  constexpr std::size_t kLh = tdb::kEnvelopeHeaderBytes;  // the layer header: width at +2, height at +4
   auto huge = base;
-  huge[8] = 0x01; huge[9] = 0x10; huge[10] = 0x01; huge[11] = 0x10;
+  huge[kLh + 2] = 0x01; huge[kLh + 3] = 0x10; huge[kLh + 4] = 0x01; huge[kLh + 5] = 0x10;
   fix_header(huge);
   out.push_back(huge);
+  // A version 1 blob (its own 44-byte header), from the golden files.
+  out.push_back(furrow::fuzz::golden_blob("height_v1.blob"));
   return out;
 }

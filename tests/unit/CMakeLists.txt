@@ -10,7 +10,9 @@ add_executable(furrow_tests
   test_vehicles.cpp
   test_stitch.cpp
   test_track_tile.cpp
-  test_layer_golden.cpp)
+  test_layer_golden.cpp
+  test_drive.cpp
+  test_layer_registry.cpp)
 find_package(GDAL CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 target_link_libraries(furrow_tests PRIVATE furrow::terrain_db furrow::streaming furrow::lod furrow::terramechanics furrow::tracks furrow::vehicles furrow::preprocess GTest::gtest_main

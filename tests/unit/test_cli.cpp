@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "layers_support.h"
 #include "test_support.h"
 #include <nlohmann/json.hpp>
 
@@ -141,7 +142,7 @@ json parse_json(const RunResult& r) {
 
 ::testing::AssertionResult verifies(const fs::path& p) {
   tdb::VerifyOptions o;
-  o.tracks = tracks::track_layer_checker();
+  o.layers = &test::world_layers();
   auto r = tdb::verify_world(p, o);
   if (!r) return ::testing::AssertionFailure() << p << ": " << r.error().message;
   if (!r->ok) {

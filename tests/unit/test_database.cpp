@@ -20,6 +20,7 @@
 
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/format.h"
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terrain_db/pyramid.h"
 #include "furrow/terrain_db/verify.h"
@@ -534,7 +535,8 @@ TEST(GridLayers, SoilAndReliefTilesRoundTripAndRefuseDamage) {
       EXPECT_FALSE(decodes(bad)) << "byte " << k;
     }
     auto newer = *blob;
-    newer[4] = 9;  // version 9; the CRC is not fixed up, but the version is checked first
+    newer[6] = 9;  // the envelope's layer version 9, with the header checksum made valid
+    reseal_envelope(newer);
     auto e = soil ? decode_soil_tile(newer).error() : decode_relief_tile(newer).error();
     EXPECT_EQ(e.code, ErrorCode::kUnsupported) << e.message;
   }

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "furrow/terrain_db/format.h"
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/height_codec.h"
 
 namespace furrow::tdb {
@@ -121,10 +122,9 @@ std::vector<std::uint8_t> sample_blob(std::uint32_t n = 65) {
   return *blob;
 }
 
-void reseal_header(std::vector<std::uint8_t>& blob) {
-  const auto crc = static_cast<std::uint32_t>(::crc32(0L, blob.data(), 40));
-  for (int i = 0; i < 4; ++i) blob[40 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(crc >> (8 * i));
-}
+// Layer header offsets inside the envelope (envelope.h, height_codec.h).
+constexpr std::size_t kLh = kEnvelopeHeaderBytes;
+void reseal_header(std::vector<std::uint8_t>& blob) { reseal_envelope(blob); }
 
 TEST(Codec, EveryTruncatedPrefixIsRefused) {
   const auto blob = sample_blob();
@@ -155,7 +155,7 @@ TEST(Codec, AppendedBytesAreRefused) {
 
 TEST(Codec, UnknownVersionIsUnsupportedNotCorrupt) {
   auto blob = sample_blob();
-  blob[4] = format::kHeightCodecVersion + 1;
+  blob[6] = kHeightCodecVersion + 1;
   reseal_header(blob);
   auto tile = decode_height_tile(blob);
   ASSERT_FALSE(tile);
@@ -166,12 +166,13 @@ TEST(Codec, UnknownVersionIsUnsupportedNotCorrupt) {
 TEST(Codec, ForgedHeadersWithValidChecksumAreRefused) {
   // A header that passes its CRC but lies about the payload must still be caught.
   struct Forge { const char* what; std::size_t offset; std::uint8_t value; };
-  for (const Forge f : {Forge{"width", 8, 64}, Forge{"height", 10, 64}, Forge{"residual bytes", 6, 4},
-                        Forge{"residual bytes > 4", 6, 9}, Forge{"predictor", 5, 7}, Forge{"predictor swap", 5, 1},
-                        Forge{"min", 24, 0}, Forge{"payload length", 36, 3}, Forge{"width 0", 8, 0}}) {
+  for (const Forge f : {Forge{"width", kLh + 2, 64}, Forge{"height", kLh + 4, 64}, Forge{"residual bytes", kLh + 1, 4},
+                        Forge{"residual bytes > 4", kLh + 1, 9}, Forge{"predictor", kLh, 7}, Forge{"predictor swap", kLh, 1},
+                        Forge{"min", kLh + 14, 0}, Forge{"raw payload length", 16, 3}, Forge{"width 0", kLh + 2, 0},
+                        Forge{"layer", 5, 2}, Forge{"flags", 8, 0}, Forge{"layer header length", 10, 20}}) {
     auto blob = sample_blob();
     blob[f.offset] = f.value;
-    if (f.offset == 8 && f.value == 0) blob[9] = 0;
+    if (f.offset == kLh + 2 && f.value == 0) blob[kLh + 3] = 0;
     reseal_header(blob);
     EXPECT_FALSE(decode_height_tile(blob)) << f.what;
   }

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/format.h"
 #include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terrain_db/height_codec.h"
@@ -95,8 +96,23 @@ std::vector<tracks::TrackPatch> track_patches() {
   return out;
 }
 
-Result<tracks::TrackTile> build_tracks(double resolution_m) {
-  return tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, track_patches(), resolution_m);
+// From v3 on, patches carry the Froehlich section's parameters and the ground state they leave.
+std::vector<tracks::TrackPatch> track_patches_v3() {
+  auto patches = track_patches();
+  for (std::size_t k = 0; k < patches.size(); ++k) {
+    auto& p = patches[k];
+    p.froehlich_nu = k < 4 ? 6.0 : 3.0;
+    p.contact_aspect = 0.9;
+    p.ground_max_pressure_pa = 52340;
+    p.ground_virgin_sinkage_m = 0.0412;
+    p.ground_sinkage_m = p.depth_m + 0.004;
+    p.ground_passes = static_cast<std::uint32_t>(1 + k % 3);
+  }
+  return patches;
+}
+
+Result<tracks::TrackTile> build_tracks(double resolution_m, bool v3 = false) {
+  return tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, v3 ? track_patches_v3() : track_patches(), resolution_m);
 }
 
 TEST(GoldenLayers, WriteOnRequest) {
@@ -110,7 +126,7 @@ TEST(GoldenLayers, WriteOnRequest) {
   auto write_new = [](const fs::path& p, const std::vector<std::uint8_t>& b) {
     if (!fs::exists(p)) write_file(p, b);
   };
-  write_new(v("height", tdb::format::kHeightCodecVersion), *h);
+  write_new(v("height", tdb::kHeightCodecVersion), *h);
   auto s = tdb::encode_soil_tile(soil_tile());
   ASSERT_TRUE(s);
   write_new(v("soil", tdb::kSoilTileVersion), *s);
@@ -121,7 +137,11 @@ TEST(GoldenLayers, WriteOnRequest) {
   write_new(v("tracks", 1), tracks::encode_track_tile(*coarse));
   auto fine = build_tracks(0.1);  // stored at 0.5 m, refined to 0.1 m when read
   ASSERT_TRUE(fine) << fine.error().message;
-  write_new(v("tracks", tracks::kTrackTileVersion), tracks::encode_track_tile(*fine));
+  fine->version = 2;
+  write_new(v("tracks", 2), tracks::encode_track_tile(*fine));
+  auto v3 = build_tracks(0.1, true);
+  ASSERT_TRUE(v3) << v3.error().message;
+  write_new(v("tracks", tracks::kTrackTileVersion), tracks::encode_track_tile(*v3));
 }
 
 // --- every golden blob stays readable ---------------------------------------------------------
@@ -194,6 +214,44 @@ TEST(GoldenLayers, SoilV1) { expect_soil(golden("soil_v1.blob")); }
 TEST(GoldenLayers, ReliefV1) { expect_relief(golden("relief_v1.blob")); }
 TEST(GoldenLayers, TracksV1) { expect_tracks(golden("tracks_v1.blob"), 1, 0.0); }
 TEST(GoldenLayers, TracksV2) { expect_tracks(golden("tracks_v2.blob"), 2, 0.1); }
+
+// The envelope versions: every layer's blob in one envelope.
+TEST(GoldenLayers, EnvelopeVersions) {
+  const std::pair<const char*, void (*)(const std::vector<std::uint8_t>&)> cases[] = {
+      {"height_v2.blob", expect_height}, {"soil_v2.blob", expect_soil}, {"relief_v2.blob", expect_relief}};
+  for (const auto& [name, expect] : cases) {
+    SCOPED_TRACE(name);
+    const auto b = golden(name);
+    EXPECT_TRUE(tdb::is_envelope(b));
+    expect(b);
+  }
+}
+TEST(GoldenLayers, TracksV3) {
+  const auto b = golden("tracks_v3.blob");
+  EXPECT_TRUE(tdb::is_envelope(b));
+  expect_tracks(b, 3, 0.1);
+  auto t = tracks::decode_track_tile(b);
+  ASSERT_TRUE(t);
+  const auto want = track_patches_v3();
+  for (std::size_t k = 0; k < want.size(); ++k) {
+    EXPECT_NEAR(t->patches[k].froehlich_nu, want[k].froehlich_nu, 1e-9);
+    EXPECT_NEAR(t->patches[k].contact_aspect, want[k].contact_aspect, 1e-9);
+    EXPECT_NEAR(t->patches[k].ground_max_pressure_pa, want[k].ground_max_pressure_pa, 5);
+    EXPECT_NEAR(t->patches[k].ground_virgin_sinkage_m, want[k].ground_virgin_sinkage_m, 1e-4);
+    EXPECT_NEAR(t->patches[k].ground_sinkage_m, want[k].ground_sinkage_m, 1e-4);
+    EXPECT_EQ(t->patches[k].ground_passes, want[k].ground_passes);
+  }
+}
+
+// Old tiles re-encode as they were read (verify's re-encoding check holds for them).
+TEST(GoldenLayers, OldTracksTilesReencodeAsRead) {
+  for (const char* name : {"tracks_v1.blob", "tracks_v2.blob", "tracks_v3.blob"}) {
+    const auto b = golden(name);
+    auto t = tracks::decode_track_tile(b);
+    ASSERT_TRUE(t) << name;
+    EXPECT_EQ(tracks::encode_track_tile(*t), b) << name;
+  }
+}
 
 }  // namespace
 }  // namespace furrow

@@ -2,11 +2,11 @@
 // deterministically, read back bit for bit; every damaged byte refused; heights see the ruts.
 
 #include <gtest/gtest.h>
-#include <zlib.h>
 
 #include <cmath>
 #include <cstring>
 
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/track_tile.h"
 
@@ -107,18 +107,16 @@ TEST_F(TrackTileTest, EveryDamagedByteIsRefused) {
   // A newer version is unsupported, not corrupt (with a valid header checksum).
   auto b = blob_;
   const std::uint16_t v = kTrackTileVersion + 1;
-  std::memcpy(b.data() + 4, &v, 2);
-  const auto crc = static_cast<std::uint32_t>(crc32(0, b.data(), 44));
-  std::memcpy(b.data() + 44, &crc, 4);
+  std::memcpy(b.data() + 6, &v, 2);  // the envelope's layer version
+  tdb::reseal_envelope(b);
   auto r = decode_track_tile(b);
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().code, ErrorCode::kUnsupported) << r.error().message;
   // A resolution finer than 0.01 m (which would refine into billions of triangles) is refused.
   auto fine = blob_;
   const std::uint16_t tenth_mm = 50;
-  std::memcpy(fine.data() + 6, &tenth_mm, 2);
-  const auto crc2 = static_cast<std::uint32_t>(crc32(0, fine.data(), 44));
-  std::memcpy(fine.data() + 44, &crc2, 4);
+  std::memcpy(fine.data() + tdb::kEnvelopeHeaderBytes, &tenth_mm, 2);  // the layer header's resolution
+  tdb::reseal_envelope(fine);
   auto f = decode_track_tile(fine);
   ASSERT_FALSE(f);
   EXPECT_EQ(f.error().code, ErrorCode::kCorrupt) << f.error().message;

@@ -11,6 +11,8 @@
 #include "furrow/tracks/track_tile.h"
 #include "furrow/vehicles/trail.h"
 #include "furrow/vehicles/vehicle.h"
+#include "layers_support.h"
+#include "ramp_world.h"
 #include "test_support.h"
 
 namespace furrow::veh {
@@ -20,30 +22,7 @@ namespace fs = std::filesystem;
 constexpr double kG = 9.81;
 constexpr double kSlope = 0.1;  // the test world rises 10 cm per metre toward the east
 
-// A 513 x 513 world at 1 m of height 0.1 x + 50 [m].
-fs::path make_ramp(const test::TempDir& dir) {
-  tdb::WorldMeta m;
-  m.width = m.height = 513;
-  m.levels = tdb::count_levels(513, 513, 256);
-  m.source = "ramp";
-  const fs::path p = dir / "ramp.furrow";
-  auto db = tdb::TerrainDb::create(p, m);
-  EXPECT_TRUE(db);
-  const tdb::LevelGrid g = db->grid(0);
-  std::vector<tdb::TileWrite> writes;
-  for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty)
-    for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
-      const std::uint32_t w = g.tile_width(tx), h = g.tile_height(ty);
-      std::vector<std::int32_t> q(std::size_t{w} * h);
-      for (std::uint32_t j = 0; j < h; ++j)
-        for (std::uint32_t i = 0; i < w; ++i) q[std::size_t{j} * w + i] = static_cast<std::int32_t>(std::lround((kSlope * (g.tile_first(tx) + i) + 50) / 0.01));
-      writes.push_back(*tdb::make_height_write(db->meta(), {0, tx, ty}, q, w, h));
-    }
-  EXPECT_TRUE(db->write_tiles(writes));
-  EXPECT_TRUE(tdb::build_pyramid(*db));
-  EXPECT_TRUE(db->set_complete(true));
-  return p;
-}
+fs::path make_ramp(const test::TempDir& dir) { return test::make_ramp_world(dir / "ramp.furrow", kSlope); }
 
 // Steps on the ground, each step once the pager has the finest tiles under the vehicle.
 void run(Vehicle& v, const Ground& g, int steps, double dt) {
@@ -201,7 +180,7 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
   EXPECT_NEAR(again.displacement_at(105.1, 200.0), before, 1e-4);  // patches are stored to 0.1 mm
   EXPECT_EQ(again.stats().tiles_revisited, 1u);
   tdb::VerifyOptions o;
-  o.tracks = tracks::track_layer_checker();
+  o.layers = &test::world_layers();
   auto v = tdb::verify_world(world, o);
   ASSERT_TRUE(v);
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
@@ -405,7 +384,7 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
   };
   for (std::uint32_t level : {0u, 1u}) EXPECT_NEAR(height(false, level) - height(true, level), kDepth, 0.006) << "level " << level;
   tdb::VerifyOptions o;
-  o.tracks = tracks::track_layer_checker();
+  o.layers = &test::world_layers();
   auto v = tdb::verify_world(world, o);
   ASSERT_TRUE(v);
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());

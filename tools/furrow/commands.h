@@ -9,6 +9,7 @@
 #include <functional>
 #include <string>
 
+#include "furrow/terrain_db/layer_registry.h"
 #include "furrow/terrain_db/result.h"
 
 namespace furrow::cli {
@@ -47,6 +48,8 @@ struct DriveArgs {
 Result<nlohmann::json> drive(const DriveArgs& args);
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
+// Every layer this program knows: terrain-db's own and those the modules register (tracks).
+const tdb::LayerRegistry& world_layers();
 
 // furrow db soil's work (also for import --soil-raster and synth/import --default-soil).
 struct SoilArgs {

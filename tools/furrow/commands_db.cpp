@@ -22,6 +22,15 @@ namespace furrow::cli {
 
 using nlohmann::json;
 
+const tdb::LayerRegistry& world_layers() {
+  static const tdb::LayerRegistry registry = [] {
+    tdb::LayerRegistry r = tdb::LayerRegistry::core();
+    (void)tracks::register_tracks_layer(r);  // fails only on a duplicate: a programming error
+    return r;
+  }();
+  return registry;
+}
+
 nlohmann::json world_info_json(const std::string& db_path, Error* error) {
   auto db = tdb::TerrainDb::open(db_path);
   if (!db) {
@@ -55,12 +64,24 @@ nlohmann::json world_info_json(const std::string& db_path, Error* error) {
     return {};
   }
   j["tiles"] = {{"terrain", counts->terrain}, {"ocean", counts->ocean}, {"coast", counts->coast}};
-  json layers = json::object();
-  for (tdb::Layer layer : {tdb::Layer::kHeight, tdb::Layer::kTracks, tdb::Layer::kSoil, tdb::Layer::kDust, tdb::Layer::kOcean, tdb::Layer::kRelief}) {
-    auto c = db->count_tiles(layer);
-    layers[tdb::to_string(layer)] = c ? c->total() : 0;
+  // Every layer the world holds, named by the registry (unknown ones by id), with the newest
+  // format version this build writes for it.
+  auto summary = db->layers();
+  if (!summary) {
+    *error = summary.error();
+    return {};
+  }
+  json layers = json::object(), layer_detail = json::array();
+  for (const auto& codec : world_layers().codecs()) layers[codec.name] = 0;
+  for (const auto& l : *summary) {
+    const std::string name = tdb::layer_name(world_layers(), l.layer);
+    layers[name] = l.tiles;
+    json d = {{"id", l.layer}, {"name", name}, {"tiles", l.tiles}, {"blob_bytes", l.blob_bytes}};
+    if (const auto* codec = world_layers().find(static_cast<tdb::Layer>(l.layer))) d["writes_version"] = codec->newest_version;
+    layer_detail.push_back(d);
   }
   j["layers"] = layers;
+  j["layer_detail"] = layer_detail;
   json per_level = json::array();
   for (std::uint32_t l = 0; l < m.levels; ++l) {
     const auto g = db->grid(l);
@@ -256,7 +277,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     tdb::VerifyOptions o;
     o.threads = *vthreads;
     o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
-    o.tracks = tracks::track_layer_checker();
+    o.layers = &world_layers();
     auto r = tdb::verify_world(*vdb, o);
     bar.finish();
     if (!r) return void(outcome.exit_code = fail(r.error()));

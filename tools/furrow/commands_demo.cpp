@@ -82,7 +82,7 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
     step("verifying every tile");
     const auto tv = clock::now();
     tdb::VerifyOptions vo;
-    vo.tracks = tracks::track_layer_checker();
+    vo.layers = &world_layers();
     auto verified = tdb::verify_world(world, vo);
     if (!verified) return void(outcome.exit_code = fail(verified.error()));
     report["verify"] = {{"ok", verified->ok}, {"tiles_checked", verified->tiles_checked}, {"errors", verified->errors},

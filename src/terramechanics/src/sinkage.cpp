@@ -50,11 +50,16 @@ Result<Contact> rigid_wheel_contact(const SoilParams& s, const WheelLoad& w) {
 }
 
 PassResult apply_pass(const SoilParams& s, double p, double b, GroundState& g) {
+  return apply_pass(s, PassLoad{p, bekker_sinkage_m(s, p, b)}, g);
+}
+
+PassResult apply_pass(const SoilParams& s, const PassLoad& load, GroundState& g) {
   PassResult out;
+  const double p = load.pressure_pa;
   if (p > g.max_pressure_pa) {
-    // Beyond the largest pressure seen: plastic, along the virgin Bekker curve.
+    // Beyond the largest pressure seen: plastic, along the virgin curve.
     g.max_pressure_pa = p;
-    g.virgin_sinkage_m = bekker_sinkage_m(s, p, b);
+    g.virgin_sinkage_m = load.virgin_sinkage_m;
   }
   ++g.passes;
   // Multi-pass law: z_k = z_1 k^alpha. Below the previous maximum the reload is elastic and

@@ -5,19 +5,25 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <optional>
 #include <cstdio>
 #include <cstring>
 #include <limits>
 #include <numbers>
 
+#include "furrow/terrain_db/envelope.h"
 #include "furrow/tracks/mesh_check.h"
+#include "furrow/tracks/patch.h"
 
 namespace furrow::tracks {
 namespace {
 
 constexpr char kMagic[4] = {'F', 'T', 'R', 'K'};
-constexpr std::size_t kHeaderBytes = 48;
+constexpr std::size_t kHeaderBytes = 48;       // v1 and v2
+constexpr std::size_t kLayerHeaderBytes = 30;  // v3, inside the envelope
+constexpr std::uint32_t kMaxPayload = 512u << 20;
 constexpr double kGrid = 1.0 / 65536.0;  // stored positions [m]
 constexpr double kZ = 1e-4;              // stored heights and depths [m]
 constexpr std::uint32_t kMaxCount = 50'000'000;
@@ -107,16 +113,41 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
                      bool refined = false);
 }  // namespace
 
-PatchField track_field(const TrackPatch& p) {
-  PatchField f;
-  f.quad = p.quad;
-  f.options.taper_back = p.taper_back;
-  f.options.taper_front = p.taper_front;
-  f.options.distance_along_m = p.distance_along_m;
-  const double rf = std::clamp(p.rim_fraction, 0.02, 0.45);
-  auto push = [&f](double o, double d) {
-    f.section.offset_m.push_back(o);
-    f.section.displacement_m.push_back(d);
+namespace {
+
+// The v3 section for a rim fraction rf: make_cross_section (the tested model) for a tire of unit
+// width, once with a unit rut and no rims and once with unit rims and no rut. The section is
+// linear in both, and its shape depends only on (nu, aspect, rf), all stored quantised: so a
+// tile's fields cost one Froehlich integration per distinct shape, not per patch.
+struct UnitSections {
+  CrossSection rut, rim;
+};
+UnitSections unit_sections(double nu, double aspect, double rf) {
+  static std::mutex mu;
+  static std::map<std::array<std::int64_t, 3>, UnitSections> cache;
+  const std::array<std::int64_t, 3> key{q(nu, 0.1), q(aspect, 1e-3), q(rf, 1.0 / 255)};
+  std::lock_guard lock(mu);
+  if (auto it = cache.find(key); it != cache.end()) return it->second;
+  if (cache.size() > 4096) cache.clear();  // bounded; entries are cheap to make again
+  terra::SoilParams soil;
+  soil.nu = nu;
+  terra::Contact contact;
+  contact.half_length_m = aspect;  // for a tire of unit width
+  terra::RimResult rim;
+  rim.rim_width_m = rf / (1 - 2 * rf);
+  rim.rim_height_m = 0;
+  UnitSections u;
+  u.rut = make_cross_section(soil, contact, 1.0, 1.0, rim);
+  rim.rim_height_m = 1;
+  u.rim = make_cross_section(soil, contact, 1.0, 0.0, rim);
+  return cache.emplace(key, std::move(u)).first->second;
+}
+
+// v1 and v2: a sin^0.7 rut between sine rims, as those tiles were laid.
+void legacy_section(const TrackPatch& p, double rf, CrossSection& section) {
+  auto push = [&section](double o, double d) {
+    section.offset_m.push_back(o);
+    section.displacement_m.push_back(d);
   };
   constexpr int kRim = 6, kRut = 12;
   for (int k = 0; k < kRim; ++k) push(rf * k / kRim, p.rim_height_m * smooth_rim(rf * k / kRim, rf));
@@ -125,6 +156,26 @@ PatchField track_field(const TrackPatch& p) {
     push(rf + (1 - 2 * rf) * t, -p.depth_m * std::pow(std::sin(std::numbers::pi * t), 0.7));
   }
   for (int k = 1; k <= kRim; ++k) push(1 - rf + rf * k / kRim, p.rim_height_m * smooth_rim(rf - rf * k / kRim, rf));
+}
+
+}  // namespace
+
+PatchField track_field(const TrackPatch& p) {
+  PatchField f;
+  f.quad = p.quad;
+  f.options.taper_back = p.taper_back;
+  f.options.taper_front = p.taper_front;
+  f.options.distance_along_m = p.distance_along_m;
+  const double rf = std::clamp(p.rim_fraction, 0.02, 0.45);
+  if (p.froehlich_nu > 0) {
+    const UnitSections u = unit_sections(p.froehlich_nu, p.contact_aspect, rf);
+    f.section.offset_m = u.rut.offset_m;
+    f.section.displacement_m.resize(u.rut.displacement_m.size());
+    for (std::size_t k = 0; k < u.rut.displacement_m.size(); ++k)
+      f.section.displacement_m[k] = p.depth_m * u.rut.displacement_m[k] + p.rim_height_m * u.rim.displacement_m[k];
+  } else {
+    legacy_section(p, rf, f.section);
+  }
   f.section.displacement_m.front() = f.section.displacement_m.back() = 0;
   if (p.groove_m > 0) f.tread = Tread::chevron(p.groove_m);
   return f;
@@ -138,6 +189,11 @@ TrackPatch quantise(const TrackPatch& p, double, double) {
   r.rim_fraction = static_cast<double>(std::clamp<std::int64_t>(q(p.rim_fraction, 1.0 / 255), 0, 255)) / 255;
   r.distance_along_m = static_cast<double>(q(std::max(0.0, p.distance_along_m), 1e-3)) * 1e-3;
   r.groove_m = static_cast<double>(q(std::max(0.0, p.groove_m), kZ)) * kZ;
+  r.froehlich_nu = static_cast<double>(std::clamp<std::int64_t>(q(p.froehlich_nu, 0.1), 0, 255)) * 0.1;
+  r.contact_aspect = static_cast<double>(std::clamp<std::int64_t>(q(p.contact_aspect, 1e-3), 0, 65535)) * 1e-3;
+  r.ground_max_pressure_pa = static_cast<double>(q(std::max(0.0, p.ground_max_pressure_pa), 10)) * 10;
+  r.ground_virgin_sinkage_m = static_cast<double>(q(std::max(0.0, p.ground_virgin_sinkage_m), kZ)) * kZ;
+  r.ground_sinkage_m = static_cast<double>(q(std::max(0.0, p.ground_sinkage_m), kZ)) * kZ;
   return r;
 }
 
@@ -293,6 +349,14 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
     put_u(pay, static_cast<std::uint64_t>(q(p.distance_along_m, 1e-3)));
     put_u(pay, static_cast<std::uint64_t>(q(p.groove_m, kZ)));
     pay.push_back(static_cast<std::uint8_t>((p.taper_back ? 1 : 0) | (p.taper_front ? 2 : 0)));
+    if (t.version >= 3) {
+      pay.push_back(static_cast<std::uint8_t>(std::clamp<std::int64_t>(q(p.froehlich_nu, 0.1), 0, 255)));
+      put_u(pay, static_cast<std::uint64_t>(std::clamp<std::int64_t>(q(p.contact_aspect, 1e-3), 0, 65535)));
+      put_u(pay, static_cast<std::uint64_t>(q(p.ground_max_pressure_pa, 10)));
+      put_u(pay, static_cast<std::uint64_t>(q(p.ground_virgin_sinkage_m, kZ)));
+      put_u(pay, static_cast<std::uint64_t>(q(p.ground_sinkage_m, kZ)));
+      put_u(pay, p.ground_passes);
+    }
   }
   put_u(pay, t.replaced.size());
   std::uint32_t prev = 0;
@@ -324,6 +388,18 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
     pay.push_back(k < t.is_patch.size() ? t.is_patch[k] : 0);
     last = tri[0];
   }
+  const auto refine = static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535));
+  if (t.version >= 3) {
+    std::uint8_t h[kLayerHeaderBytes];
+    tdb::le::put_u16(h, refine);
+    tdb::le::put_u32(h + 2, t.cells);
+    tdb::le::put_f64(h + 6, t.spacing_m);
+    tdb::le::put_f64(h + 14, t.origin_x);
+    tdb::le::put_f64(h + 22, t.origin_y);
+    auto blob = tdb::seal_envelope(tdb::Layer::kTracks, t.version, h, pay);
+    return blob ? std::move(*blob) : std::vector<std::uint8_t>{};  // fails only beyond 4 GiB
+  }
+  // v1 and v2, re-encoded as read.
   std::vector<std::uint8_t> z(ZSTD_compressBound(pay.size()));
   ZSTD_CCtx* cctx = ZSTD_createCCtx();
   ZSTD_CCtx_setParameter(cctx, ZSTD_c_compressionLevel, 9);
@@ -335,7 +411,7 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
   out.reserve(kHeaderBytes + z.size());
   for (char c : kMagic) out.push_back(static_cast<std::uint8_t>(c));
   put_raw<std::uint16_t>(out, t.version);
-  put_raw<std::uint16_t>(out, static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535)));
+  put_raw<std::uint16_t>(out, refine);
   put_raw<std::uint32_t>(out, t.cells);
   put_raw<double>(out, t.spacing_m);
   put_raw<double>(out, t.origin_x);
@@ -349,37 +425,58 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
 
 Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   auto corrupt = [](const std::string& m) { return make_error(ErrorCode::kCorrupt, "tracks tile: " + m); };
-  if (blob.size() < kHeaderBytes) return corrupt("truncated header");
-  if (std::memcmp(blob.data(), kMagic, 4) != 0) return corrupt("not a tracks tile");
-  auto raw = [&blob](std::size_t at, auto& v) { std::memcpy(&v, blob.data() + at, sizeof v); };
-  std::uint16_t version = 0;
-  raw(4, version);
-  std::uint32_t crc = 0;
-  raw(44, crc);
-  if (crc != static_cast<std::uint32_t>(crc32(0, blob.data(), 44))) return corrupt("header checksum mismatch");
-  if (version < 1 || version > kTrackTileVersion)
-    return make_error(ErrorCode::kUnsupported, "tracks tile format version " + std::to_string(version) + " is not supported (this build reads 1 and 2)");
   TrackTile t;
   std::uint16_t refine = 0;
-  raw(6, refine);
-  if (version == 1 && refine != 0) return corrupt("a version 1 tile with a resolution field");
+  std::vector<std::uint8_t> pay;
+  if (tdb::is_envelope(blob)) {
+    auto e = tdb::read_envelope(blob, {tdb::Layer::kTracks, "tracks", kTrackTileVersion, kMaxPayload});
+    if (!e) return std::move(e).error();
+    if (e->version < 3) return corrupt("version " + std::to_string(e->version) + " in an envelope");
+    if (e->layer_header.size() != kLayerHeaderBytes) return corrupt("layer header of " + std::to_string(e->layer_header.size()) + " bytes");
+    const std::uint8_t* h = e->layer_header.data();
+    t.version = e->version;
+    refine = tdb::le::get_u16(h);
+    t.cells = tdb::le::get_u32(h + 2);
+    t.spacing_m = tdb::le::get_f64(h + 6);
+    t.origin_x = tdb::le::get_f64(h + 14);
+    t.origin_y = tdb::le::get_f64(h + 22);
+    if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
+      return corrupt("bad tile geometry");
+    auto raw = tdb::unpack_payload(*e, "tracks");
+    if (!raw) return std::move(raw).error();
+    pay = std::move(*raw);
+  } else {
+    // v1 and v2: the 48-byte header of their own.
+    if (blob.size() < kHeaderBytes) return corrupt("truncated header");
+    if (std::memcmp(blob.data(), kMagic, 4) != 0) return corrupt("not a tracks tile");
+    auto raw = [&blob](std::size_t at, auto& v) { std::memcpy(&v, blob.data() + at, sizeof v); };
+    std::uint16_t version = 0;
+    raw(4, version);
+    std::uint32_t crc = 0;
+    raw(44, crc);
+    if (crc != static_cast<std::uint32_t>(crc32(0, blob.data(), 44))) return corrupt("header checksum mismatch");
+    if (version < 1 || version > 2)
+      return make_error(ErrorCode::kUnsupported, "tracks tile format version " + std::to_string(version) + " in a version 1 header is not supported");
+    raw(6, refine);
+    if (version == 1 && refine != 0) return corrupt("a version 1 tile with a resolution field");
+    t.version = version;
+    std::uint32_t raw_size = 0, z_size = 0;
+    raw(8, t.cells);
+    raw(12, t.spacing_m);
+    raw(20, t.origin_x);
+    raw(28, t.origin_y);
+    raw(36, raw_size);
+    raw(40, z_size);
+    if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
+      return corrupt("bad tile geometry");
+    if (z_size != blob.size() - kHeaderBytes) return corrupt("payload size does not match the blob");
+    if (raw_size > kMaxPayload) return corrupt("absurd payload size");
+    pay.resize(raw_size);
+    const std::size_t got = ZSTD_decompress(pay.data(), pay.size(), blob.data() + kHeaderBytes, z_size);
+    if (ZSTD_isError(got) || got != raw_size) return corrupt("payload does not decompress (checksum or truncation)");
+  }
   if (refine != 0 && refine < 100) return corrupt("a resolution finer than 0.01 m");
   t.refine_m = refine * 1e-4;
-  t.version = version;
-  std::uint32_t raw_size = 0, z_size = 0;
-  raw(8, t.cells);
-  raw(12, t.spacing_m);
-  raw(20, t.origin_x);
-  raw(28, t.origin_y);
-  raw(36, raw_size);
-  raw(40, z_size);
-  if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
-    return corrupt("bad tile geometry");
-  if (z_size != blob.size() - kHeaderBytes) return corrupt("payload size does not match the blob");
-  if (raw_size > 512u << 20) return corrupt("absurd payload size");
-  std::vector<std::uint8_t> pay(raw_size);
-  const std::size_t got = ZSTD_decompress(pay.data(), pay.size(), blob.data() + kHeaderBytes, z_size);
-  if (ZSTD_isError(got) || got != raw_size) return corrupt("payload does not decompress (checksum or truncation)");
   Reader r{pay};
   const std::uint32_t n = t.cells + 1;
   const std::uint64_t np = r.u();
@@ -400,6 +497,16 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
     const std::uint8_t flags = r.byte();
     p.taper_back = flags & 1;
     p.taper_front = flags & 2;
+    if (t.version >= 3) {
+      p.froehlich_nu = static_cast<double>(r.byte()) * 0.1;
+      p.contact_aspect = static_cast<double>(r.u()) * 1e-3;
+      p.ground_max_pressure_pa = static_cast<double>(r.u()) * 10;
+      p.ground_virgin_sinkage_m = static_cast<double>(r.u()) * kZ;
+      p.ground_sinkage_m = static_cast<double>(r.u()) * kZ;
+      const std::uint64_t passes = r.u();
+      if (passes > 1'000'000 || p.contact_aspect > 65.535) return corrupt("patch " + std::to_string(i) + " has an absurd ground state");
+      p.ground_passes = static_cast<std::uint32_t>(passes);
+    }
     if (!is_convex_ccw(p.quad)) return corrupt("patch " + std::to_string(i) + " is not convex and counter-clockwise");
     t.patches.push_back(p);
   }
@@ -524,10 +631,30 @@ std::vector<float> tile_heights_m(const tdb::HeightTile& h) {
   return heights;
 }
 
-tdb::LayerChecker track_layer_checker() {
-  return [](tdb::TileId, std::span<const std::uint8_t> blob, const tdb::HeightTile& h) -> Status {
-    return check_track_tile(blob, tile_heights_m(h));
+Status register_tracks_layer(tdb::LayerRegistry& registry) {
+  tdb::LayerCodec c;
+  c.id = tdb::Layer::kTracks;
+  c.name = "tracks";
+  c.newest_version = kTrackTileVersion;
+  c.decode = [](std::span<const std::uint8_t> blob) -> Status {
+    auto t = decode_track_tile(blob);
+    return t ? Status::Ok() : Status(std::move(t).error());
   };
+  c.check = [](std::span<const std::uint8_t> blob, const tdb::LayerCheckContext& ctx) -> Status {
+    if (ctx.id.level != 0) return make_error(ErrorCode::kCorrupt, "tracks tiles belong to level 0");
+    auto height = ctx.height();
+    if (!height) return std::move(height).error();
+    return check_track_tile(blob, tile_heights_m(*height));
+  };
+  c.describe = [](std::span<const std::uint8_t> blob) -> std::string {
+    auto t = decode_track_tile(blob);
+    if (!t) return t.error().message;
+    std::string s = "v";
+    s += std::to_string(t->version);
+    s += ", " + std::to_string(t->patches.size()) + " patches, " + std::to_string(t->mesh.triangles.size()) + " triangles";
+    return s;
+  };
+  return registry.add(std::move(c));
 }
 
 std::string blob_hash_hex(std::span<const std::uint8_t> blob) {

@@ -51,31 +51,39 @@ void TrailWriter::index_patch(OpenTile& t, std::size_t k) {
     for (std::int64_t bx = bx0; bx <= bx1; ++bx) t.buckets[static_cast<std::size_t>(by * n + bx)].push_back(static_cast<std::uint32_t>(k));
 }
 
-double TrailWriter::displacement_at(double x, double y) {
+double TrailWriter::displacement_at(double x, double y) { return probe(x, y).displacement_m; }
+
+TrackProbe TrailWriter::probe(double x, double y) {
+  TrackProbe out;
   const auto id = tile_at(x, y);
-  if (!id) return 0;
+  if (!id) return out;
   auto it = open_.find(*id);
   if (it == open_.end()) {
     auto info = db_.tile_info(tdb::Layer::kTracks, *id);
-    if (!info) return 0;  // no tracks there (or unreadable: the lay that follows reports it)
-    if (!open_tile(*id)) return 0;
+    if (!info) return out;  // no tracks there (or unreadable: the lay that follows reports it)
+    if (!open_tile(*id)) return out;
     it = open_.find(*id);
   }
   const OpenTile& t = it->second;
   const double cell = 2.0;
   const auto bx = static_cast<std::int64_t>(std::floor((x - t.origin_x) / cell)), by = static_cast<std::int64_t>(std::floor((y - t.origin_y) / cell));
   const auto n = static_cast<std::int64_t>(t.buckets_per_side);
-  if (bx < 0 || by < 0 || bx >= n || by >= n) return 0;
+  if (bx < 0 || by < 0 || bx >= n || by >= n) return out;
   double d = 0;
   bool any = false;
   for (std::uint32_t k : t.buckets[static_cast<std::size_t>(by * n + bx)]) {
     double u = 0, v = 0;
     if (!tracks::quad_uv(t.patches[k].quad, {x, y}, u, v)) continue;
     const double f = t.fields[k].at_uv(u, v);
+    if (f < 0 && (!out.deepest || f < out.deepest_displacement_m)) {
+      out.deepest = &t.patches[k];
+      out.deepest_displacement_m = f;
+    }
     d = !any ? f : ((d < 0 || f < 0) ? std::min(d, f) : std::max(d, f));
     any = true;
   }
-  return d;
+  out.displacement_m = d;
+  return out;
 }
 
 Status TrailWriter::open_tile(tdb::TileId id) {

@@ -101,6 +101,15 @@ class TerrainDb {
   Status for_each_tile(Layer layer, std::optional<std::uint32_t> level,
                        const std::function<Status(const TileInfo&)>& visit);
 
+  // Every layer id that has tiles, with its tile count and blob bytes, in id order (ids this
+  // build has no name for included: verify and info report them).
+  struct LayerSummary {
+    std::uint8_t layer = 0;
+    std::uint64_t tiles = 0;
+    std::uint64_t blob_bytes = 0;
+  };
+  Result<std::vector<LayerSummary>> layers();
+
   // SQLite's own structural check of the file (PRAGMA quick_check).
   Status check_structure();
   // Bytes of the database file plus its WAL.

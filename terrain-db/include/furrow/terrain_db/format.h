@@ -21,8 +21,13 @@ inline constexpr std::uint32_t kFeaturePyramid = 1;          // levels by 2:1 de
 inline constexpr std::uint32_t kFeatureMinMaxColumns = 1;    // min_m / max_m in the tile index
 inline constexpr std::uint32_t kFeatureAnisotropicSpacing = 1;  // spacing_x_m and spacing_y_m
 
-// Height tile codec (the blob in layer kHeight). The blob carries its own version byte.
-inline constexpr std::uint8_t kHeightCodecVersion = 1;
+// Every layer's blobs: the blob envelope (envelope.h), from these layer versions on. Blobs of
+// the versions before keep their own headers and are still read.
+inline constexpr std::uint16_t kFeatureEnvelopeHeight = 2;   // height codec version 2
+inline constexpr std::uint16_t kFeatureEnvelopeGrid = 2;     // soil and relief version 2
+inline constexpr std::uint16_t kFeatureEnvelopeTracks = 3;   // tracks version 3
+
+// Height tile codec version 1's own magic (version 2 and later: the envelope's).
 inline constexpr char kHeightMagic[4] = {'F', 'R', 'H', 'T'};
 
 }  // namespace furrow::tdb::format

@@ -1,7 +1,9 @@
 #pragma once
 // Two small per-tile layers that hold one value per grid point or cell: the soil map and the
-// track relief. Each blob is a 32-byte header (magic, version, size, payload sizes, CRC-32 of
-// header and payload) and a zstd frame with its content checksum. Encoding is deterministic.
+// track relief. Version 2 (written now) is the blob envelope (envelope.h) with an 8-byte layer
+// header (width, height: u32 each, cells for soil, samples for relief) and a zstd payload;
+// version 1 (a 32-byte header of its own: magic, version, size, payload sizes, CRC-32 of header
+// and payload) is still read. Encoding is deterministic.
 //
 // Soil (Layer::kSoil, level 0): one soil id per terrain cell of the tile (cell (i, j) spans
 // samples i..i+1, j..j+1, row-major from the south), and the tile's palette of soil names; a tile
@@ -18,11 +20,12 @@
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/tile_id.h"
 
 namespace furrow::tdb {
 
-inline constexpr std::uint16_t kSoilTileVersion = 1;
-inline constexpr std::uint16_t kReliefTileVersion = 1;
+inline constexpr std::uint16_t kSoilTileVersion = 2;
+inline constexpr std::uint16_t kReliefTileVersion = 2;
 inline constexpr std::size_t kMaxSoilPalette = 255;
 
 struct SoilTile {

@@ -1,7 +1,11 @@
 #pragma once
 // Height tile codec: lossless to a stated quantum, with a predictor and zstd.
 //
-// Blob layout, version 1 (little-endian):
+// Version 2 (written now) is the blob envelope (envelope.h, layer kHeight) with this layer
+// header (26 bytes, little-endian) and the payload below:
+//   0  u8  predictor   1  u8 residual bytes per sample (0..4)   2 u16 width   4 u16 height
+//   6  f64 quantum [m] 14 i32 min   18 i32 max   22 i32 anchor (all in quanta)
+// Version 1 (still read) has its own 44-byte header:
 //   0  char[4] magic "FRHT"
 //   4  u8      codec version (1)
 //   5  u8      predictor (Predictor)
@@ -35,7 +39,10 @@ namespace furrow::tdb {
 
 enum class Predictor : std::uint8_t { kNone = 0, kRow = 1, kLorenzo = 2 };
 
-inline constexpr std::size_t kHeightHeaderBytes = 44;
+inline constexpr std::uint16_t kHeightCodecVersion = 2;   // written
+inline constexpr std::size_t kHeightLayerHeaderBytes = 26;
+inline constexpr std::size_t kHeightHeaderBytes = 24 + kHeightLayerHeaderBytes;  // envelope + layer header: the payload's offset (v2)
+inline constexpr std::size_t kHeightHeaderBytesV1 = 44;
 inline constexpr std::uint32_t kMaxTileSamples = 4097;  // per side
 
 // A decoded height tile: width x height samples, row-major, row 0 southmost.
@@ -76,6 +83,8 @@ struct HeightTileHeader {
   std::int32_t max_q = 0;
   std::int32_t anchor_q = 0;
   std::uint32_t payload_bytes = 0;
+  std::uint32_t payload_offset = 0;  // where the zstd frame starts in the blob
+  std::uint16_t version = 0;         // the codec version the blob was written with
 };
 Result<HeightTileHeader> read_height_header(std::span<const std::uint8_t> blob);
 

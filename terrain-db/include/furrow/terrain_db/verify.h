@@ -1,7 +1,8 @@
 #pragma once
 // Verification of a whole world: SQLite's structure check, every tile decoded with its
 // checksums, its size against the level grid, its min/max and kind against its samples, and
-// each coarse tile against the fine samples it decimates.
+// each coarse tile against the fine samples it decimates; then every tile of every other layer
+// through its registered codec (layer_registry.h).
 
 #include <cstdint>
 #include <filesystem>
@@ -24,14 +25,15 @@ struct VerifyReport {
   std::vector<std::string> errors; // one line per problem, naming the tile
 };
 
-// A checker for a layer this module does not decode itself (the tracks layer lives in
-// furrow::tracks): it gets the tile's blob and its level's height tile.
-using LayerChecker = std::function<Status(TileId id, std::span<const std::uint8_t> blob, const HeightTile& height)>;
+class LayerRegistry;
 
 struct VerifyOptions {
   unsigned threads = 0;  // 0: one per hardware thread
   std::function<void(std::uint64_t, std::uint64_t)> progress;
-  LayerChecker tracks;   // checks every tracks tile; without one, tracks tiles are an error
+  // The layers this caller knows (LayerRegistry::core() plus the modules' registrations); every
+  // tile of every registered layer is decoded and checked by its codec. Tiles of a layer not
+  // registered are an error naming the layer's id. nullptr: LayerRegistry::core().
+  const LayerRegistry* layers = nullptr;
 };
 
 // Fails only when the file cannot be opened at all; problems inside are in the report.

@@ -53,6 +53,14 @@ struct PassResult {
   double depth_m = 0;           // permanent rut depth after the pass
 };
 PassResult apply_pass(const SoilParams& soil, double pressure_pa, double width_m, GroundState& ground);
+// The same with the virgin sinkage at the pass's pressure given by another first-pass law than
+// Bekker's plate sinkage (the rigid wheel's contact solved with its sinkage, the seed's Krotkov
+// depth): what drives use.
+struct PassLoad {
+  double pressure_pa = 0;       // mean ground pressure of this pass
+  double virgin_sinkage_m = 0;  // the first-pass sinkage on virgin soil at that pressure
+};
+PassResult apply_pass(const SoilParams& soil, const PassLoad& load, GroundState& ground);
 
 // The rut across the track: relative depth at lateral offsets y [m] from the wheel centre,
 // from the vertical stress of the Froehlich distribution sigma_z = nu W / (2 pi R^2) cos^nu(theta)

@@ -1,5 +1,5 @@
 #pragma once
-// One tile of the `tracks` layer (format v2; v1 is read too): the patches laid in the tile, which
+// One tile of the `tracks` layer (format v3; v1 and v2 are read too): the patches laid in the tile, which
 // are the source of truth (a later pass over the tile merges with them, the deeper rut winning),
 // and the mesh they stitch into the tile's terrain, which is what height queries, exports and
 // renderers read. At resolutions finer than kCoarseEdge_m the stored mesh is the stitch at
@@ -7,11 +7,14 @@
 // exactly, when read (a coarse mesh and its subdivision rule, as a subdivision surface stores its
 // control mesh): storage and the drive's stitching cost do not grow with the resolution.
 //
-// Blob: a 48-byte header (magic "FTRK", version, the resolution in 0.1 mm (v2; 0: the mesh is
-// final), tile geometry, payload sizes, CRC-32 of the header) and a zstd frame with its content checksum holding the patches (quantised to
-// millimetres and tenths of a millimetre) and the mesh (positions on a 2^-16 m grid relative to
-// the tile's south-west corner, heights in 0.1 mm, triangles, which of the tile's grid triangles
-// the mesh replaces). Encoding is deterministic: equal tiles give equal bytes.
+// Blob, v3: the blob envelope (terrain_db/envelope.h, layer kTracks) with a 30-byte layer header
+// (the resolution in 0.1 mm (0: the mesh is final), cells, spacing, origin) and a zstd payload
+// holding the patches (quantised to millimetres and tenths of a millimetre, with the Froehlich
+// section's parameters and the ground state each leaves) and the mesh (positions on a 2^-16 m
+// grid relative to the tile's south-west corner, heights in 0.1 mm, triangles, which of the
+// tile's grid triangles the mesh replaces). v1 and v2 (a 48-byte header of their own, magic
+// "FTRK") are still read and re-encode as they were. Encoding is deterministic: equal tiles give
+// equal bytes.
 
 #include <array>
 #include <cstdint>
@@ -20,12 +23,13 @@
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
-#include "furrow/terrain_db/verify.h"
+#include "furrow/terrain_db/height_codec.h"
+#include "furrow/terrain_db/layer_registry.h"
 #include "furrow/tracks/stitch.h"
 
 namespace furrow::tracks {
 
-inline constexpr std::uint16_t kTrackTileVersion = 2;
+inline constexpr std::uint16_t kTrackTileVersion = 3;
 // Resolutions finer than this are stored as a mesh stitched at this edge length plus the
 // resolution; readers refine it (tile_mesh). Coarser ones are stored as stitched.
 inline constexpr double kCoarseEdge_m = 0.5;
@@ -40,6 +44,19 @@ struct TrackPatch {
   double distance_along_m = 0;    // tread phase
   double groove_m = 0;            // tread groove depth (0: smooth)
   bool taper_back = true, taper_front = true;
+  // v3: the rut's cross-section is the Froehlich profile of the contact (MODEL.md 1.3,
+  // tracks::make_cross_section) with the soil's concentration factor nu and the contact's
+  // half-length over the tire width (the profile's shape depends on nothing else), and the rims
+  // are terramechanics' (terra::rim_height_at). froehlich_nu 0: the v1/v2 section (a sin^0.7 rut
+  // with sine rims), as those tiles were laid.
+  double froehlich_nu = 0;        // [-], stored in tenths
+  double contact_aspect = 0;      // contact half-length / tire width [-], stored in thousandths
+  // v3: the ground state the patch leaves under its rut (terra::GroundState), so that the next
+  // pass over it continues the two-layer, multi-pass law (terra::apply_pass) where it stopped.
+  double ground_max_pressure_pa = 0;  // stored in 10 Pa
+  double ground_virgin_sinkage_m = 0; // stored in 0.1 mm
+  double ground_sinkage_m = 0;        // plastic sinkage before debris refill, 0.1 mm
+  std::uint32_t ground_passes = 0;
 };
 
 // The displacement field of a stored patch (what stitch() samples).
@@ -113,9 +130,9 @@ bool grid_point(const TrackTile& tile, double x, double y, std::uint32_t& i, std
 // A height tile's samples in metres, as the functions above take them.
 std::vector<float> tile_heights_m(const tdb::HeightTile& tile);
 
-// The tracks layer's checker for tdb::verify_world (VerifyOptions::tracks): check_track_tile
-// against the tile's height tile.
-tdb::LayerChecker track_layer_checker();
+// Registers the tracks layer's codec (decode, check_track_tile against the tile's height tile,
+// describe) with a layer registry: what verify_world and `furrow db info` walk.
+Status register_tracks_layer(tdb::LayerRegistry& registry);
 
 // A stable 64-bit hash of a blob (FNV-1a), as hex, for tile_hashes.
 std::string blob_hash_hex(std::span<const std::uint8_t> blob);

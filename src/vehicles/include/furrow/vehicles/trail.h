@@ -43,6 +43,14 @@ struct TrailStats {
   std::uint64_t track_bytes() const;
 };
 
+// What the tracks are at a point: the displacement they make there, and the patch whose rut is
+// deepest there (its ground state is what the next pass continues from).
+struct TrackProbe {
+  double displacement_m = 0;                 // as displacement_at
+  const tracks::TrackPatch* deepest = nullptr;  // valid until the next call on the writer
+  double deepest_displacement_m = 0;
+};
+
 class TrailWriter {
  public:
   // on_commit is called after each committed transaction with the tiles it wrote.
@@ -57,6 +65,7 @@ class TrailWriter {
   // The displacement the tracks make at (x, y): the deepest cut of the patches there, else the
   // highest rim, 0 off the tracks. Opens the tile (reads its stored patches) if it has tracks.
   double displacement_at(double x, double y);
+  TrackProbe probe(double x, double y);
   const TrailStats& stats() const { return stats_; }
   std::string last_error() const { return last_error_; }
 

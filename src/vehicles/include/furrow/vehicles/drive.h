@@ -1,0 +1,136 @@
+#pragma once
+// A drive: vehicles following their routes over a world at a fixed step, through the pager, on
+// the world's soil map (or one soil), laying their ruts into the tracks layer through the trail
+// writer. Each wheel step runs terramechanics in one place (MODEL.md 1): the rigid wheel's
+// contact and sinkage (Bekker, or the seed's Krotkov law), the two-layer multi-pass ground
+// continued from the ground state the stored ruts left (terra::apply_pass), the rims and the
+// debris refill (seed eq. 3-15), and a patch whose cross-section is the contact's Froehlich
+// profile (tracks::make_cross_section, stored as its parameters in the tracks layer v3).
+//
+// Hooks: after every step, each wheel hook is called for each wheel of each vehicle with its
+// contact (position, load, sinkage, slip, speed, soil, the rut it left): an emitter such as dust
+// plugs in here without touching the drive.
+//
+// Determinism: the pager is asked for the finest tiles under every wheel before the vehicles
+// step, and waited for, so the same world, routes and configuration give the same tracks bit for
+// bit, whatever the machine's timing.
+//
+// Threading: one thread drives (the pager's workers load tiles beside it).
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "furrow/streaming/pager.h"
+#include "furrow/terramechanics/soil_map.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/vehicles/trail.h"
+#include "furrow/vehicles/vehicle.h"
+
+namespace furrow::veh {
+
+enum class DepthModel {
+  kBekker,   // the rigid wheel's sinkage, solved with its contact (Bekker's pressure-sinkage)
+  kKrotkov,  // the seed's force-displacement power law, where the soil has one
+};
+
+struct DriveConfig {
+  double dt_s = 0.01;                 // simulation step [s]
+  double patch_spacing_m = 0.5;       // a wheel lays one patch per this much travel [m]
+  TrailOptions trail;                 // resolution of the patch meshes, open tiles
+  DepthModel depth_model = DepthModel::kBekker;
+  double tread_m = -1;                // tread groove depth [m]; < 0: each tire's own
+  // The finest tread feature (a lug's groove, about 1.7 cm wide) is aliased by coarser meshes:
+  // tread is printed only at resolutions of this or finer [m].
+  double tread_resolution_m = 0.02;
+  std::uint32_t settle_every_steps = 20;  // how often tiles far from every vehicle are written
+  std::uint32_t max_wait_rounds = 50;     // pager drains per step while a wheel's tile is not resident
+};
+
+// One wheel at one step, as hooks see it.
+struct WheelContact {
+  std::size_t vehicle = 0, wheel = 0;
+  double time_s = 0;              // simulation time after the step [s]
+  Point position;                 // contact point [m]
+  double ground_m = 0;            // surface under the wheel, tracks included [m]
+  double load_n = 0;              // vertical load [N]; 0 when airborne
+  double sinkage_m = 0;           // the wheel's sinkage [m]
+  double slip = 0;                // longitudinal slip [-] (0: no traction model yet)
+  double speed_mps = 0;           // wheel centre speed [m/s]
+  double width_m = 0;             // tire width [m]
+  const terra::SoilParams* soil = nullptr;  // valid while the drive lives
+  bool laid_patch = false;        // this step closed a patch of this wheel's track
+  double rut_depth_m = 0;         // the depth of the patch laid (when laid_patch) [m]
+  double contact_pressure_pa = 0; // mean ground pressure of the pass (when laid_patch) [Pa]
+};
+using WheelHook = std::function<void(const WheelContact&)>;
+
+struct DriveStats {
+  std::uint64_t steps = 0;
+  std::uint64_t wheel_steps = 0;
+  double driven_m = 0;                                 // all vehicles together
+  std::map<std::string, std::uint64_t> wheel_steps_by_soil;  // rut-laying wheel passes per soil name
+};
+
+// What a drive needs of the world, owned by the caller and outliving the drive: the world opened
+// read-write (the trail writer writes through it), a pager over it, and the soil map (or null
+// with `soil` set: one soil everywhere).
+struct DriveWorld {
+  tdb::TerrainDb* db = nullptr;
+  stream::Pager* pager = nullptr;
+  terra::SoilMap* soil_map = nullptr;
+  std::optional<terra::SoilParams> soil;
+  std::function<void(const std::vector<std::string>&)> on_commit;  // tiles of each committed transaction
+};
+
+class Drive {
+ public:
+  // Fails on a world without square cells, bad configuration, or neither a map nor a soil.
+  static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
+
+  void add_wheel_hook(WheelHook hook) { hooks_.push_back(std::move(hook)); }
+
+  // One fixed step of every vehicle that has not reached goal_m along its route (or the end of
+  // it): tiles under the wheels made resident, vehicles stepped on the tracked surface, patches
+  // laid, hooks called, far tiles written every settle_every_steps steps.
+  Status step(double goal_m);
+  // Every vehicle finished its route or drove goal_m.
+  bool done(double goal_m) const;
+  // Writes every open tile (the end of a drive).
+  Status finish();
+
+  const std::vector<Vehicle>& vehicles() const { return vehicles_; }
+  const DriveStats& stats() const { return stats_; }
+  const TrailWriter& trail() const { return *trail_; }
+  TrailWriter& trail() { return *trail_; }
+
+ private:
+  struct WheelTrack {
+    bool started = false;
+    std::array<Point, 2> ends{};
+    double since_m = 0, along_m = 0;
+    Point last{};
+  };
+  Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
+  Status wait_for_tiles();
+  // Terramechanics of one wheel pass and the patch it closes; fills the contact's rut fields.
+  Status lay(std::size_t vehicle, std::size_t wheel, const terra::SoilParams& soil, WheelContact& contact);
+
+  DriveWorld world_;
+  DriveConfig config_;
+  std::vector<Vehicle> vehicles_;
+  std::unique_ptr<TrailWriter> trail_;
+  Ground ground_;  // the surface the vehicles step on: pager heights, soils, the tracks laid
+  std::vector<std::vector<WheelTrack>> tracks_;
+  // Per vehicle and wheel: how many wheels run in its track when it is the rearmost of them (it
+  // lays the rut, one pass each), 0 for a wheel ahead of another in the same track.
+  std::vector<std::vector<int>> passes_;
+  std::vector<WheelHook> hooks_;
+  DriveStats stats_;
+};
+
+}  // namespace furrow::veh

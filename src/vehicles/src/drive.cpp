@@ -1,0 +1,209 @@
+#include "furrow/vehicles/drive.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "furrow/terramechanics/sinkage.h"
+#include "furrow/tracks/patch.h"
+
+namespace furrow::veh {
+namespace {
+
+Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
+
+// The ground a pass meets under the wheel: the state the deepest stored rut there left (v3
+// tracks), else one reconstructed from a rut laid before ground states were stored (v1/v2: its
+// depth counts as the passes the multi-pass law needs to reach it at this pass's first-pass
+// sinkage), else virgin soil.
+terra::GroundState ground_under(const TrackProbe& probe, const terra::SoilParams& soil, const terra::PassLoad& load) {
+  terra::GroundState g;
+  const double d_prev = std::max(0.0, -probe.displacement_m);
+  if (probe.deepest && probe.deepest->ground_passes > 0) {
+    g.max_pressure_pa = probe.deepest->ground_max_pressure_pa;
+    g.virgin_sinkage_m = probe.deepest->ground_virgin_sinkage_m;
+    g.sinkage_m = std::max(probe.deepest->ground_sinkage_m, d_prev);
+    g.passes = probe.deepest->ground_passes;
+  } else if (d_prev > 0 && load.virgin_sinkage_m > 0 && soil.multipass_alpha > 0) {
+    g.max_pressure_pa = load.pressure_pa;
+    g.virgin_sinkage_m = load.virgin_sinkage_m;
+    g.sinkage_m = d_prev;
+    g.passes = static_cast<std::uint32_t>(std::floor(std::pow(d_prev / load.virgin_sinkage_m, 1 / soil.multipass_alpha)));
+  }
+  return g;
+}
+
+}  // namespace
+
+Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles)
+    : world_(std::move(world)), config_(config), vehicles_(std::move(vehicles)) {
+  trail_ = std::make_unique<TrailWriter>(*world_.db, config_.trail, world_.on_commit);
+  ground_ = Ground{world_.pager, world_.soil.value_or(terra::SoilParams{}), world_.soil_map, {}};
+  ground_.surface_offset = [this](double x, double y) { return trail_->displacement_at(x, y); };
+  for (const auto& v : vehicles_) {
+    const auto& wheels = v.spec().wheels;
+    tracks_.emplace_back(wheels.size());
+    // Wheels that run in the same track (front and rear on one side): the rearmost lays the rut,
+    // one pass for each of them.
+    std::vector<int> passes(wheels.size(), 0);
+    for (std::size_t w = 0; w < wheels.size(); ++w) {
+      std::size_t rear = w;
+      int count = 0;
+      for (std::size_t o = 0; o < wheels.size(); ++o)
+        if (std::abs(wheels[o].y_m - wheels[w].y_m) < 0.05) {
+          ++count;
+          if (wheels[o].x_m < wheels[rear].x_m) rear = o;
+        }
+      if (rear == w) passes[w] = count;
+    }
+    passes_.push_back(std::move(passes));
+  }
+}
+
+Result<std::unique_ptr<Drive>> Drive::create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles) {
+  if (!world.db || !world.pager) return invalid("a drive needs a world and a pager");
+  if (!world.soil_map && !world.soil) return invalid("a drive needs a soil map or one soil");
+  const auto& meta = world.db->meta();
+  if (std::abs(meta.spacing_x_m - meta.spacing_y_m) > 1e-12)
+    return invalid("furrow drive needs square cells (spacing x = spacing y); import the DEM resampled to a square grid");
+  if (!(config.dt_s > 0) || !std::isfinite(config.dt_s) || config.dt_s > 1) return invalid("the step must be in (0, 1] s");
+  if (!(config.patch_spacing_m > 0) || !std::isfinite(config.patch_spacing_m)) return invalid("the patch spacing must be positive");
+  if (!(config.trail.resolution_m >= 0.01) || !std::isfinite(config.trail.resolution_m) || config.trail.resolution_m > 5)
+    return invalid("the resolution must be in [0.01, 5] m");
+  if (!(config.tread_m < 0.2) || !std::isfinite(config.tread_m)) return invalid("the tread must be below 0.2 m");
+  if (vehicles.empty()) return invalid("a drive needs a vehicle");
+  if (config.settle_every_steps == 0) config.settle_every_steps = 1;
+  return std::unique_ptr<Drive>(new Drive(std::move(world), config, std::move(vehicles)));
+}
+
+bool Drive::done(double goal_m) const {
+  return std::all_of(vehicles_.begin(), vehicles_.end(), [goal_m](const Vehicle& v) { return v.finished() || v.state().distance_m >= goal_m; });
+}
+
+// The finest tiles under every vehicle, before it steps: the same surface whatever the timing.
+Status Drive::wait_for_tiles() {
+  std::vector<stream::VehicleRequest> reqs;
+  for (const auto& v : vehicles_) reqs.push_back(v.request());
+  stream::Pager& pager = *world_.pager;
+  pager.update({}, reqs);
+  for (std::uint32_t tries = 0; tries < config_.max_wait_rounds; ++tries) {
+    bool ready = true;
+    for (const auto& v : vehicles_) {
+      const auto& wheels = v.state().wheels;
+      if (wheels.empty()) {
+        auto h = pager.height_at(v.state().position.x, v.state().position.y, 0);
+        ready = ready && h && !h->fallback;
+      }
+      for (const auto& w : wheels) {
+        auto h = pager.height_at(w.position.x, w.position.y, 0);
+        ready = ready && h && !h->fallback;
+      }
+    }
+    if (ready) break;
+    pager.drain();
+    pager.update({}, reqs);
+  }
+  return Status::Ok();
+}
+
+Status Drive::step(double goal_m) {
+  FURROW_TRY(wait_for_tiles());
+  for (std::size_t k = 0; k < vehicles_.size(); ++k) {
+    Vehicle& v = vehicles_[k];
+    if (v.finished() || v.state().distance_m >= goal_m) continue;
+    const double before = v.state().distance_m;
+    FURROW_TRY(v.step(config_.dt_s, ground_));
+    stats_.driven_m += v.state().distance_m - before;
+    stats_.wheel_steps += v.spec().wheels.size();
+    for (std::size_t w = 0; w < v.spec().wheels.size(); ++w) {
+      const WheelState& ws = v.state().wheels[w];
+      WheelContact c;
+      c.vehicle = k;
+      c.wheel = w;
+      c.time_s = v.state().time_s;
+      c.position = ws.position;
+      c.ground_m = ws.ground_m;
+      c.load_n = ws.load_n;
+      c.sinkage_m = ws.sinkage_m;
+      c.speed_mps = ws.speed_mps;
+      c.width_m = v.spec().wheels[w].width_m;
+      c.soil = ws.soil;
+      WheelTrack& tr = tracks_[k][w];
+      if (tr.started) {
+        const double moved = std::hypot(ws.position.x - tr.last.x, ws.position.y - tr.last.y);
+        tr.since_m += moved;
+        tr.along_m += moved;
+      }
+      tr.last = ws.position;
+      // The rearmost wheel of each track lays a patch every patch_spacing_m, where it carries load.
+      if (passes_[k][w] > 0 && (!tr.started || tr.since_m >= config_.patch_spacing_m) && ws.load_n > 0 && ws.soil)
+        FURROW_TRY(lay(k, w, *ws.soil, c));
+      for (const auto& hook : hooks_) hook(c);
+    }
+  }
+  if (++stats_.steps % config_.settle_every_steps == 0) {
+    std::vector<Point> where;
+    for (const auto& v : vehicles_) where.push_back(v.state().position);
+    FURROW_TRY(trail_->settle(where));
+  }
+  return Status::Ok();
+}
+
+Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, WheelContact& c) {
+  const Vehicle& v = vehicles_[k];
+  const WheelState& ws = v.state().wheels[w];
+  const WheelSpec& spec = v.spec().wheels[w];
+  WheelTrack& tr = tracks_[k][w];
+  const double b = spec.width_m;
+  ++stats_.wheel_steps_by_soil[soil.name];
+  auto contact = terra::rigid_wheel_contact(soil, {ws.load_n, b, spec.radius_m, ws.speed_mps});
+  if (!contact) return std::move(contact).error();
+  // First-pass sinkage: Bekker's (with the contact solved together), or the seed's Krotkov law.
+  const bool krotkov = config_.depth_model == DepthModel::kKrotkov && soil.krotkov_k > 0;
+  const terra::PassLoad load{contact->pressure_pa, krotkov ? terra::krotkov_depth_m(soil, ws.load_n) : contact->sinkage_m};
+  // Multi-pass (MODEL.md 1.2): the ground continues from the state the ruts there left; each
+  // wheel running in this track is one pass.
+  const TrackProbe probe = trail_->probe(ws.position.x, ws.position.y);
+  const double d_prev = std::max(0.0, -probe.displacement_m);
+  terra::GroundState g = ground_under(probe, soil, load);
+  for (int pass = 0; pass < passes_[k][w]; ++pass) (void)terra::apply_pass(soil, load, g);
+  const double compressed = std::max(d_prev, g.sinkage_m);
+  const double rut_area = 2.0 / 3.0 * compressed * b;
+  const terra::RimResult rim = terra::rims(soil, *contact, rut_area, b, ws.speed_mps);
+  // Debris thrown by the wheel falls back and partly refills the rut (seed eq. 3-15): the floor
+  // rises by the refill's cross-section over the rut's width (never above an older rut).
+  const double depth = std::max(d_prev, compressed - rim.refill_area_m2 / (2.0 / 3.0 * b));
+  const double rim_w = std::max(rim.rim_width_m, 0.02);
+  const double half = b / 2 + rim_w;
+  const double yaw = v.state().yaw_rad;
+  const Point left{-std::sin(yaw), std::cos(yaw)};
+  const std::array<Point, 2> now{Point{ws.position.x + left.x * half, ws.position.y + left.y * half},
+                                 Point{ws.position.x - left.x * half, ws.position.y - left.y * half}};
+  if (tr.started) {
+    tracks::TrackPatch p = wheel_patch(tr.ends, now, depth, rim.rim_height_m, rim_w / (2 * half), tr.along_m);
+    // The rut's section is the contact's Froehlich profile (tracks::make_cross_section).
+    p.froehlich_nu = soil.nu;
+    p.contact_aspect = contact->half_length_m / b;
+    p.ground_max_pressure_pa = g.max_pressure_pa;
+    p.ground_virgin_sinkage_m = g.virgin_sinkage_m;
+    p.ground_sinkage_m = g.sinkage_m;
+    p.ground_passes = g.passes;
+    // The tire's tread imprints the rut floor, at most half the rut deep, where the mesh is fine
+    // enough to carry its lugs (5 cm apart): a coarser mesh would only alias them.
+    const double tread = config_.tread_m >= 0 ? config_.tread_m : spec.tread_m;
+    if (config_.trail.resolution_m <= config_.tread_resolution_m) p.groove_m = std::min(tread, 0.5 * depth);
+    if (tracks::is_convex_ccw(p.quad)) {
+      FURROW_TRY(trail_->lay(p));
+      c.laid_patch = true;
+      c.rut_depth_m = depth;
+      c.contact_pressure_pa = contact->pressure_pa;
+    }
+  }
+  tr.ends = now;
+  tr.started = true;
+  tr.since_m = 0;
+  return Status::Ok();
+}
+
+Status Drive::finish() { return trail_->flush_all(); }
+
+}  // namespace furrow::veh

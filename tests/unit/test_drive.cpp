@@ -1,0 +1,221 @@
+// veh::Drive: the ruts it lays are terramechanics' (the Froehlich section of the contact, the
+// multi-pass law continued from the stored ground state), and its wheel hooks see every wheel at
+// every step.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "furrow/terramechanics/sinkage.h"
+#include "furrow/tracks/patch.h"
+#include "furrow/tracks/track_tile.h"
+#include "furrow/vehicles/drive.h"
+#include "ramp_world.h"
+#include "test_support.h"
+
+namespace furrow::veh {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kG = 9.81;
+constexpr double kSectionTolerance_m = 1e-3;  // the bound: stored rut vs make_cross_section
+
+// The section's displacement at offset o [m] from its left edge (linear between samples).
+double section_at(const tracks::CrossSection& s, double o) {
+  for (std::size_t k = 1; k < s.offset_m.size(); ++k)
+    if (o <= s.offset_m[k]) {
+      const double span = s.offset_m[k] - s.offset_m[k - 1];
+      const double f = span > 0 ? (o - s.offset_m[k - 1]) / span : 0;
+      return s.displacement_m[k - 1] + f * (s.displacement_m[k] - s.displacement_m[k - 1]);
+    }
+  return 0;
+}
+
+struct DriveRun {
+  std::vector<WheelContact> contacts;
+  std::uint64_t patches = 0;
+};
+
+// One vehicle east along y = 300 from x = 100 for `metres`, on one soil, through a Drive.
+DriveRun drive_east(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, double metres,
+               double resolution_m = 0.1) {
+  DriveRun out;
+  auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+  EXPECT_TRUE(db);
+  auto pager = stream::Pager::open(world);
+  EXPECT_TRUE(pager);
+  auto spec = preset(vehicle);
+  EXPECT_TRUE(spec);
+  auto route = Route::polyline({{100, 300}, {100 + metres + 10, 300}});
+  EXPECT_TRUE(route);
+  std::vector<Vehicle> vs;
+  vs.emplace_back(*spec, std::move(*route), 2.0);
+  DriveConfig config;
+  config.trail.resolution_m = resolution_m;
+  auto drive = Drive::create({&*db, pager->get(), nullptr, soil, {}}, config, std::move(vs));
+  EXPECT_TRUE(drive) << (drive ? "" : drive.error().message);
+  if (!drive) return out;
+  (*drive)->add_wheel_hook([&out](const WheelContact& c) { out.contacts.push_back(c); });
+  while (!(*drive)->done(metres)) {
+    auto st = (*drive)->step(metres);
+    EXPECT_TRUE(st) << (st ? "" : st.error().message);
+    if (!st) break;
+  }
+  EXPECT_TRUE((*drive)->finish());
+  out.patches = (*drive)->trail().stats().patches;
+  return out;
+}
+
+// The patches stored in the tracks tile under (x, y).
+std::vector<tracks::TrackPatch> stored_patches(const fs::path& world, double x, double y) {
+  auto db = tdb::TerrainDb::open(world);
+  EXPECT_TRUE(db);
+  const tdb::TileId id{0, static_cast<std::uint32_t>(x / 256), static_cast<std::uint32_t>(y / 256)};
+  auto blob = db->read_blob(tdb::Layer::kTracks, id);
+  EXPECT_TRUE(blob) << id.to_string();
+  if (!blob) return {};
+  auto t = tracks::decode_track_tile(*blob);
+  EXPECT_TRUE(t);
+  return t ? t->patches : std::vector<tracks::TrackPatch>{};
+}
+
+// A patch whose quad contains (x, y).
+const tracks::TrackPatch* patch_at(const std::vector<tracks::TrackPatch>& patches, double x, double y) {
+  for (const auto& p : patches) {
+    double u = 0, v = 0;
+    if (tracks::quad_uv(p.quad, {x, y}, u, v)) return &p;
+  }
+  return nullptr;
+}
+
+// The rut a single rigid wheel (Chrono SCM's: 0.5 m, 0.4 m, 500 kg) lays in sand on level
+// ground is the Froehlich section of its contact (tracks::make_cross_section, the tested model),
+// at the depth terramechanics gives: sampled across a patch, within 1 mm.
+TEST(Drive, LaysTheFroehlichSectionOfTheContact) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const terra::SoilParams sand = *terra::find_soil("sand");
+  drive_east(world, "wheel", sand, 30);
+  const auto patches = stored_patches(world, 115, 300);
+  const tracks::TrackPatch* p = patch_at(patches, 115, 300);
+  ASSERT_NE(p, nullptr);
+
+  // What terramechanics says for this wheel on virgin sand, computed here from its parts.
+  const double load = 500 * kG, b = 0.4, r = 0.5, speed = 2.0;
+  auto contact = terra::rigid_wheel_contact(sand, {load, b, r, speed});
+  ASSERT_TRUE(contact);
+  const double z1 = contact->sinkage_m;  // one pass on virgin soil
+  terra::RimResult rim = terra::rims(sand, *contact, 2.0 / 3.0 * z1 * b, b, speed);
+  const double depth = z1 - rim.refill_area_m2 / (2.0 / 3.0 * b);
+  rim.rim_width_m = std::max(rim.rim_width_m, 0.02);
+  const tracks::CrossSection want = tracks::make_cross_section(sand, *contact, b, depth, rim);
+  EXPECT_NEAR(p->depth_m, depth, 1e-4);
+  EXPECT_NEAR(p->froehlich_nu, sand.nu, 1e-9);
+
+  // The stored patch's field (what the stitcher samples) across its middle.
+  const tracks::PatchField field = tracks::track_field(*p);
+  double worst = 0;
+  for (int k = 0; k <= 40; ++k) {
+    const double u = k / 40.0;
+    const double got = field.at_uv(u, 0.5);
+    const double expect = section_at(want, u * want.width_m());
+    worst = std::max(worst, std::abs(got - expect));
+  }
+  EXPECT_LT(worst, kSectionTolerance_m) << "the stored rut differs from make_cross_section by " << worst << " m";
+
+  // And the stitched surface: the rut's floor on the wheel's centre line, from the tile's mesh.
+  auto db = tdb::TerrainDb::open(world);
+  ASSERT_TRUE(db);
+  auto height = db->read_height({0, 0, 1});
+  auto blob = db->read_blob(tdb::Layer::kTracks, {0, 0, 1});
+  ASSERT_TRUE(height && blob);
+  auto tile = tracks::decode_track_tile(*blob);
+  ASSERT_TRUE(tile);
+  double z = 0;
+  ASSERT_TRUE(tracks::track_height_at(*tile, tracks::tile_heights_m(*height), 115, 300, z));
+  EXPECT_NEAR(z, 50.0 - depth, 2e-3);
+}
+
+// A second drive along the same line continues the multi-pass law from the ground state the
+// first stored (terra::apply_pass): after two passes the plastic sinkage is z1 2^alpha.
+TEST(Drive, ASecondPassContinuesTheStoredGroundState) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const terra::SoilParams mud = *terra::find_soil("mud");
+  drive_east(world, "wheel", mud, 20);
+  const auto first = stored_patches(world, 110, 300);
+  const tracks::TrackPatch* p1 = patch_at(first, 110, 300);
+  ASSERT_NE(p1, nullptr);
+  EXPECT_EQ(p1->ground_passes, 1u);
+  const double z1 = p1->ground_sinkage_m;
+  drive_east(world, "wheel", mud, 20);
+  const auto second = stored_patches(world, 110, 300);
+  const tracks::TrackPatch* deepest = nullptr;
+  for (const auto& p : second) {
+    double u = 0, v = 0;
+    if (tracks::quad_uv(p.quad, {110, 300}, u, v) && (!deepest || p.ground_passes > deepest->ground_passes)) deepest = &p;
+  }
+  ASSERT_NE(deepest, nullptr);
+  EXPECT_EQ(deepest->ground_passes, 2u);
+  EXPECT_NEAR(deepest->ground_sinkage_m, z1 * std::pow(2.0, mud.multipass_alpha), 2e-4);
+  EXPECT_GT(deepest->depth_m, p1->depth_m);
+}
+
+// Hooks see each wheel of each vehicle at every step, with its load and soil: a rover's six
+// wheels carry its weight, and the patches the hooks see laid are the trail's.
+TEST(Drive, WheelHooksSeeEveryWheelEveryStep) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const terra::SoilParams sand = *terra::find_soil("sand");
+  const DriveRun run = drive_east(world, "rover", sand, 10);
+  auto spec = preset("rover");
+  ASSERT_TRUE(spec);
+  const std::size_t wheels = spec->wheels.size();
+  ASSERT_EQ(run.contacts.size() % wheels, 0u);
+  const std::size_t steps = run.contacts.size() / wheels;
+  EXPECT_NEAR(static_cast<double>(steps), 10 / (2.0 * 0.01), 2);  // 10 m at 2 m/s in 0.01 s steps
+  std::uint64_t laid = 0;
+  for (std::size_t s = steps / 2; s < steps; ++s) {  // settled on its wheels
+    double total = 0;
+    for (std::size_t w = 0; w < wheels; ++w) {
+      const WheelContact& c = run.contacts[s * wheels + w];
+      EXPECT_EQ(c.wheel, w);
+      ASSERT_NE(c.soil, nullptr);
+      EXPECT_EQ(c.soil->name, "sand");
+      total += c.load_n;
+    }
+    EXPECT_NEAR(total, spec->mass_kg * kG, 1e-6 * spec->mass_kg * kG);
+  }
+  for (const auto& c : run.contacts) laid += c.laid_patch ? 1 : 0;
+  EXPECT_EQ(laid, run.patches);
+  EXPECT_GT(laid, 0u);
+}
+
+TEST(Drive, RefusesWhatItCannotDrive) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+  auto pager = stream::Pager::open(world);
+  ASSERT_TRUE(db && pager);
+  auto route = Route::polyline({{100, 300}, {200, 300}});
+  ASSERT_TRUE(route);
+  auto make = [&](DriveWorld w, DriveConfig c) {
+    std::vector<Vehicle> vs;
+    vs.emplace_back(*preset("car"), *route, 2.0);
+    return Drive::create(std::move(w), c, std::move(vs));
+  };
+  const DriveWorld ok{&*db, pager->get(), nullptr, *terra::find_soil("sand"), {}};
+  EXPECT_TRUE(make(ok, {}));
+  EXPECT_FALSE(make({&*db, pager->get(), nullptr, std::nullopt, {}}, {}));  // no soil at all
+  DriveConfig bad;
+  bad.dt_s = 0;
+  EXPECT_FALSE(make(ok, bad));
+  bad = {};
+  bad.trail.resolution_m = 0.001;
+  EXPECT_FALSE(make(ok, bad));
+  EXPECT_FALSE(Drive::create(ok, {}, {}));  // no vehicle
+}
+
+}  // namespace
+}  // namespace furrow::veh
