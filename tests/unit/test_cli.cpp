@@ -601,17 +601,17 @@ TEST_F(Cli, FullDiskIsOneLineAndExitOne) {
 // import and demo end to end
 // =============================================================================================
 
-// A 300 x 280 GeoTIFF of 5 m pixels in UTM zone 33N (EPSG:32633) from (500000, 5000000), one
-// band of `type` holding value(column, row) (row 0 northmost), with an optional nodata value.
-void write_utm_tiff(const fs::path& p, GDALDataType type, const std::function<double(int, int)>& value, std::optional<double> nodata = {}) {
+// A 300 x 280 GeoTIFF in the CRS `epsg` with geotransform gt, one band of `type` holding
+// value(column, row) (row 0 northmost), with an optional nodata value.
+void write_tiff(const fs::path& p, GDALDataType type, const std::function<double(int, int)>& value, std::optional<double> nodata,
+                int epsg, std::array<double, 6> gt) {
   GDALAllRegister();
   constexpr int kW = 300, kH = 280;
   GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), p.c_str(), kW, kH, 1, type, nullptr);
   ASSERT_NE(ds, nullptr);
-  double gt[6] = {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0};
-  GDALSetGeoTransform(ds, gt);
+  GDALSetGeoTransform(ds, gt.data());
   OGRSpatialReferenceH srs = OSRNewSpatialReference(nullptr);
-  ASSERT_EQ(OSRImportFromEPSG(srs, 32633), OGRERR_NONE);
+  ASSERT_EQ(OSRImportFromEPSG(srs, epsg), OGRERR_NONE);
   char* wkt = nullptr;
   OSRExportToWkt(srs, &wkt);
   GDALSetProjection(ds, wkt);
@@ -624,6 +624,43 @@ void write_utm_tiff(const fs::path& p, GDALDataType type, const std::function<do
     for (int c = 0; c < kW; ++c) v[static_cast<std::size_t>(r) * kW + static_cast<std::size_t>(c)] = value(c, r);
   ASSERT_EQ(GDALRasterIO(band, GF_Write, 0, 0, kW, kH, v.data(), kW, kH, GDT_Float64, 0, 0), CE_None);
   GDALClose(ds);
+}
+
+// 5 m pixels in UTM zone 33N (EPSG:32633) from (500000, 5000000).
+void write_utm_tiff(const fs::path& p, GDALDataType type, const std::function<double(int, int)>& value, std::optional<double> nodata = {}) {
+  write_tiff(p, type, value, nodata, 32633, {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0});
+}
+
+// Most DEMs are geographic (SRTM, 3DEP, Copernicus). A 3-arc-second DEM at 36.6 deg N imports
+// resampled to square UTM cells, and a vehicle drives on it; with --keep-grid the cells stay
+// 74.6 x 92.5 m and the drive says how to get square ones.
+TEST_F(Cli, GeographicDemImportsOnSquareCellsAndDrives) {
+  const fs::path tif = dir_ / "geo.tif", out = dir_ / "geo.furrow", kept = dir_ / "kept.furrow";
+  constexpr double kArc3 = 3.0 / 3600.0;
+  write_tiff(tif, GDT_Int16, [](int c, int r) { return 300.0 + 0.4 * c + 0.2 * r; }, std::nullopt, 4326,
+             {-84.3, kArc3, 0.0, 36.6 + 140 * kArc3, 0.0, -kArc3});
+  RunResult r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(out.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  json j = parse_json(r);
+  EXPECT_TRUE(j.value("geographic", false));
+  EXPECT_EQ(j.value("resampled_to", ""), "UTM zone 16N");
+  EXPECT_NEAR(j["spacing_m"].get<double>(), 74.6, 0.2);
+  EXPECT_DOUBLE_EQ(j["spacing_m"].get<double>(), j["spacing_y_m"].get<double>());
+  EXPECT_TRUE(verifies(out));
+  // A short drive: at 75 m cells a trail's whole length lies in a few terrain triangles, whose
+  // stitched remainders grow with every patch (see the seams issue's note).
+  r = furrow("drive " + shell_quote(out.string()) + " --km 0.05 --vehicle car --soil sand --json");
+  ASSERT_EQ(r.code, 0) << r;
+  j = parse_json(r);
+  EXPECT_GT(j["patches"].get<std::uint64_t>(), 0u);
+  EXPECT_EQ(j["write_failures"].get<std::uint64_t>(), 0u);
+  EXPECT_TRUE(verifies(out));
+  r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(kept.string()) + " --keep-grid --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_EQ(parse_json(r).value("resampled_to", "?"), "");
+  r = furrow("drive " + shell_quote(kept.string()) + " --km 0.1 --soil sand");
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find("square"), std::string::npos) << r.err;
 }
 
 TEST_F(Cli, ImportJsonReportsTypeAndNodata) {

@@ -477,7 +477,7 @@ INSTANTIATE_TEST_SUITE_P(Table, GeoTiffRoundTrip,
                                            RoundTripCase{"Int16_south_up", GDT_Int16, true}),
                          [](const auto& p) { return std::string(p.param.name); });
 
-TEST(GeoTiffImport, GeographicCrsSpacingIsConvertedAtTheCentreLatitude) {
+TEST(GeoTiffImport, GeographicCrsSpacingIsConvertedAtTheCentreLatitudeOnTheKeptGrid) {
   TempDir dir;
   constexpr int kW = 120, kH = 100;
   constexpr double kArcSecond = 1.0 / 3600.0;
@@ -490,6 +490,7 @@ TEST(GeoTiffImport, GeographicCrsSpacingIsConvertedAtTheCentreLatitude) {
   write_geotiff(dir / "geo.tif", spec, test_surface(GDT_Float32, kW, kH));
   pre::ImportOptions o;
   o.threads = 2;
+  o.keep_grid = true;
   auto rep = pre::import_raster(dir / "geo.tif", dir / "geo.furrow", o);
   ASSERT_TRUE(rep) << rep.error().message;
   EXPECT_TRUE(rep->geographic);
@@ -523,6 +524,66 @@ TEST(GeoTiffImport, GeographicCrsSpacingIsConvertedAtTheCentreLatitude) {
   for (std::size_t k = 0; k < 6; ++k)
     EXPECT_TRUE(rel_close(back.gt[k], spec.gt[k], kGeoTransformRelTol)) << "gt[" << k << "] " << back.gt[k] << " vs " << spec.gt[k];
   EXPECT_TRUE(same_crs(back.wkt, epsg_wkt(4326)));
+}
+
+// By default a geographic raster is resampled into the UTM zone of its centre on square cells
+// at its finer spacing in metres: a 3-arc-second DEM at 36.6 deg N (the USGS DEM of the
+// Jacksboro fault: 74.6 x 92.5 m cells) becomes 74.6 m squares in UTM zone 16N, the heights
+// interpolated from the source.
+TEST(GeoTiffImport, GeographicRasterIsResampledToSquareUtmCells) {
+  TempDir dir;
+  constexpr int kW = 160, kH = 120;
+  constexpr double kArc3 = 3.0 / 3600.0;
+  constexpr double kLon0 = -84.3, kLatTop = 36.6 + kH / 2.0 * kArc3;
+  RasterSpec spec;
+  spec.width = kW;
+  spec.height = kH;
+  spec.epsg = 4326;
+  spec.gt = {kLon0, kArc3, 0.0, kLatTop, 0.0, -kArc3};
+  // A plane in degrees: height = 300 + 2000 * (lon - lon0) + 1000 * (lat - lat_top) [m].
+  std::vector<double> v(static_cast<std::size_t>(kW) * kH);
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c)
+      v[static_cast<std::size_t>(r) * kW + static_cast<std::size_t>(c)] = 300 + 2000 * (c + 0.5) * kArc3 - 1000 * (r + 0.5) * kArc3;
+  write_geotiff(dir / "jacksboro.tif", spec, v);
+  pre::ImportOptions o;
+  o.threads = 2;
+  auto rep = pre::import_raster(dir / "jacksboro.tif", dir / "j.furrow", o);
+  ASSERT_TRUE(rep) << rep.error().message;
+  EXPECT_TRUE(rep->geographic);
+  EXPECT_EQ(rep->resampled_to, "UTM zone 16N");
+  EXPECT_NEAR(rep->spacing_x_m, 74.6, 0.2);
+  EXPECT_DOUBLE_EQ(rep->spacing_x_m, rep->spacing_y_m);
+  auto db = open_db(dir / "j.furrow");
+  EXPECT_DOUBLE_EQ(db.meta().spacing_x_m, db.meta().spacing_y_m);
+  EXPECT_TRUE(same_crs(db.meta().crs_wkt, epsg_wkt(32616)));
+  EXPECT_EQ(db.meta().source, (dir / "jacksboro.tif").string());
+  // Inside the source footprint the heights are the plane's at each sample's lon/lat (bilinear
+  // on a plane is exact; the tolerance covers the 1 cm quantum and the projection's curvature
+  // over one cell).
+  std::unique_ptr<void, void (*)(void*)> utm(OSRNewSpatialReference(epsg_wkt(32616).c_str()), [](void* p) { OSRDestroySpatialReference(static_cast<OGRSpatialReferenceH>(p)); });
+  std::unique_ptr<void, void (*)(void*)> geo(OSRNewSpatialReference(epsg_wkt(4326).c_str()), [](void* p) { OSRDestroySpatialReference(static_cast<OGRSpatialReferenceH>(p)); });
+  OSRSetAxisMappingStrategy(static_cast<OGRSpatialReferenceH>(geo.get()), OAMS_TRADITIONAL_GIS_ORDER);
+  OSRSetAxisMappingStrategy(static_cast<OGRSpatialReferenceH>(utm.get()), OAMS_TRADITIONAL_GIS_ORDER);
+  std::unique_ptr<void, void (*)(void*)> ct(OCTNewCoordinateTransformation(static_cast<OGRSpatialReferenceH>(utm.get()), static_cast<OGRSpatialReferenceH>(geo.get())),
+                                           [](void* p) { OCTDestroyCoordinateTransformation(static_cast<OGRCoordinateTransformationH>(p)); });
+  ASSERT_TRUE(ct);
+  const auto& m = db.meta();
+  int checked = 0;
+  double worst = 0;
+  for (std::uint32_t j = 10; j + 10 < m.height; j += 13)
+    for (std::uint32_t i = 10; i + 10 < m.width; i += 17) {
+      double x = m.origin_x + i * m.crs_spacing_x, y = m.origin_y + j * m.crs_spacing_y;
+      ASSERT_TRUE(OCTTransform(static_cast<OGRCoordinateTransformationH>(ct.get()), 1, &x, &y, nullptr));
+      const double c = (x - kLon0) / kArc3, r = (kLatTop - y) / kArc3;
+      if (c < 2 || r < 2 || c > kW - 2 || r > kH - 2) continue;  // the warp's edge: filled, not interpolated
+      auto hgt = db.height_at(i * m.spacing_x_m, j * m.spacing_y_m);
+      ASSERT_TRUE(hgt);
+      worst = std::max(worst, std::abs(*hgt - (300 + 2000 * (x - kLon0) - 1000 * (kLatTop - y))));
+      ++checked;
+    }
+  EXPECT_GT(checked, 20);
+  EXPECT_LT(worst, 0.05) << "resampled heights differ from the source plane by " << worst << " m";
 }
 
 // =============================================================================================

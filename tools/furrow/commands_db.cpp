@@ -136,7 +136,7 @@ struct ImportArgs {
   int band = 1;
   unsigned threads = 0;
   std::size_t cache_mb = 256;
-  bool force = false, json = false;
+  bool force = false, json = false, keep_grid = false;
 };
 
 }  // namespace
@@ -208,6 +208,8 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   imp->add_option("--soil-raster", ia->soil_raster, "A raster of integer soil class codes in the DEM's CRS: the soil map (with --soil-classes)");
   imp->add_option("--soil-classes", ia->soil_classes, "Codes to soils for --soil-raster: \"1=grass,2=mud,3=sand,4=snow\"");
   imp->add_flag("--force", ia->force, "Replace OUT if it exists");
+  imp->add_flag("--keep-grid", ia->keep_grid,
+                "Import a geographic raster on its own grid in degrees (default: resampled to the UTM zone of its centre on square cells)");
   imp->add_flag("--json", ia->json, "Print figures as JSON");
   imp->callback([ia, &outcome] {
     SoilArgs soil{ia->out, ia->default_soil, "", "", "", ia->soil_raster, ia->soil_classes, true};
@@ -218,6 +220,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     o.sea_level_m = ia->sea_level;
     o.band = ia->band;
     o.overwrite = ia->force;
+    o.keep_grid = ia->keep_grid;
     o.threads = ia->threads;
     o.gdal_cache_mb = ia->cache_mb;
     Progress bar("import");
@@ -237,6 +240,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     info["seconds"] = r->seconds;
     info["data_type"] = r->data_type;
     info["geographic"] = r->geographic;
+    info["resampled_to"] = r->resampled_to;
     info["nodata_filled"] = r->nodata_filled;
     info["notes"] = r->notes;
     info["peak_rss_bytes"] = peak_rss_bytes();

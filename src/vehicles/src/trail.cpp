@@ -48,7 +48,7 @@ void TrailWriter::index_patch(OpenTile& t, std::size_t k) {
   const auto bx1 = std::min<std::int64_t>(n - 1, static_cast<std::int64_t>(std::floor((x1 - t.origin_x) / cell)));
   const auto by1 = std::min<std::int64_t>(n - 1, static_cast<std::int64_t>(std::floor((y1 - t.origin_y) / cell)));
   for (std::int64_t by = by0; by <= by1; ++by)
-    for (std::int64_t bx = bx0; bx <= bx1; ++bx) t.buckets[static_cast<std::size_t>(by * n + bx)].push_back(static_cast<std::uint32_t>(k));
+    for (std::int64_t bx = bx0; bx <= bx1; ++bx) t.buckets[static_cast<std::uint64_t>(by * n + bx)].push_back(static_cast<std::uint32_t>(k));
 }
 
 double TrailWriter::displacement_at(double x, double y) { return probe(x, y).displacement_m; }
@@ -71,7 +71,9 @@ TrackProbe TrailWriter::probe(double x, double y) {
   if (bx < 0 || by < 0 || bx >= n || by >= n) return out;
   double d = 0;
   bool any = false;
-  for (std::uint32_t k : t.buckets[static_cast<std::size_t>(by * n + bx)]) {
+  const auto bucket = t.buckets.find(static_cast<std::uint64_t>(by * n + bx));
+  if (bucket == t.buckets.end()) return out;
+  for (std::uint32_t k : bucket->second) {
     double u = 0, v = 0;
     if (!tracks::quad_uv(t.patches[k].quad, {x, y}, u, v)) continue;
     const double f = t.fields[k].at_uv(u, v);
@@ -95,7 +97,6 @@ Status TrailWriter::open_tile(tdb::TileId id) {
     t.origin_x = id.x * tile_m;
     t.origin_y = id.y * tile_m;
     t.buckets_per_side = static_cast<std::uint32_t>(std::ceil(tile_m / 2.0));
-    t.buckets.assign(std::size_t{t.buckets_per_side} * t.buckets_per_side, {});
   }
   auto blob = db_.read_blob(tdb::Layer::kTracks, id);
   if (blob) {
@@ -168,7 +169,7 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
       stats_.patches_degenerate += tile->patches_dropped;
       t.patches = tile->patches;
       t.fields.clear();
-      for (auto& b : t.buckets) b.clear();
+      t.buckets.clear();
       for (std::size_t k = 0; k < t.patches.size(); ++k) index_patch(t, k);
     }
     tdb::TileWrite w;

@@ -11,7 +11,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <numbers>
@@ -119,7 +121,11 @@ void set_georeference(GDALDatasetH ds, const tdb::WorldMeta& m, std::uint32_t le
 
 }  // namespace
 
-Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, const ImportOptions& options) {
+namespace {
+
+// The import itself, from `raster` (the user's file, or the warped VRT over it), named `name` in
+// messages and in the world's source.
+Result<ImportReport> import_grid(const fs::path& raster, const std::string& name, const fs::path& out, const ImportOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   register_gdal();
   GDALSetCacheMax64(static_cast<GIntBig>(options.gdal_cache_mb) * 1024 * 1024);
@@ -129,17 +135,17 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   if (!src) return std::move(src).error();
   const int W = GDALGetRasterXSize(h(*src)), H = GDALGetRasterYSize(h(*src));
   if (options.band < 1 || options.band > GDALGetRasterCount(h(*src)))
-    return make_error(ErrorCode::kInvalidArgument, raster.string() + " has no band " + std::to_string(options.band));
+    return make_error(ErrorCode::kInvalidArgument, name + " has no band " + std::to_string(options.band));
   if (W < static_cast<int>(tdb::kMinWorldSamples) || H < static_cast<int>(tdb::kMinWorldSamples) ||
       W > static_cast<int>(tdb::kMaxWorldSamples) || H > static_cast<int>(tdb::kMaxWorldSamples))
-    return make_error(ErrorCode::kInvalidArgument, raster.string() + " is " + std::to_string(W) + "x" + std::to_string(H) +
+    return make_error(ErrorCode::kInvalidArgument, name + " is " + std::to_string(W) + "x" + std::to_string(H) +
                                                        " pixels; furrow takes 2.." + std::to_string(tdb::kMaxWorldSamples) +
                                                        " per side");
   GDALRasterBandH band = GDALGetRasterBand(h(*src), options.band);
   const GDALDataType type = GDALGetRasterDataType(band);
   report.data_type = GDALGetDataTypeName(type);
   if (GDALDataTypeIsComplex(type))
-    return make_error(ErrorCode::kInvalidArgument, raster.string() + ": complex rasters are not heights");
+    return make_error(ErrorCode::kInvalidArgument, name + ": complex rasters are not heights");
   report.width = static_cast<std::uint32_t>(W);
   report.height = static_cast<std::uint32_t>(H);
 
@@ -147,9 +153,9 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   double gt[6] = {0, 1, 0, 0, 0, -1};
   const bool has_gt = GDALGetGeoTransform(h(*src), gt) == CE_None;
   if (gt[2] != 0.0 || gt[4] != 0.0)
-    return make_error(ErrorCode::kInvalidArgument, raster.string() + " is rotated; warp it north-up first (gdalwarp)");
+    return make_error(ErrorCode::kInvalidArgument, name + " is rotated; warp it north-up first (gdalwarp)");
   if (!(std::isfinite(gt[1]) && std::isfinite(gt[5])) || gt[1] <= 0.0 || gt[5] == 0.0)
-    return make_error(ErrorCode::kInvalidArgument, raster.string() + " has a degenerate geotransform");
+    return make_error(ErrorCode::kInvalidArgument, name + " has a degenerate geotransform");
   const bool north_up = gt[5] < 0;
   const std::string wkt = GDALGetProjectionRef(h(*src)) ? GDALGetProjectionRef(h(*src)) : "";
   double sx_m = gt[1], sy_m = std::fabs(gt[5]);
@@ -200,12 +206,12 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
       const int rows = std::min(64, H - r0);
       QuietGdal quiet;
       if (GDALRasterIO(band, GF_Read, 0, r0, W, rows, row.data(), W, rows, GDT_Float64, 0, 0) != CE_None)
-        return make_error(ErrorCode::kIo, raster.string() + ": " + gdal_message());
+        return make_error(ErrorCode::kIo, name + ": " + gdal_message());
       for (std::size_t k = 0; k < static_cast<std::size_t>(W) * static_cast<std::size_t>(rows); ++k)
         if (row[k] == nodata || (std::isnan(nodata) && std::isnan(row[k]))) ++report.nodata_filled;
     }
     if (report.nodata_filled == static_cast<std::uint64_t>(W) * static_cast<std::uint64_t>(H))
-      return make_error(ErrorCode::kInvalidArgument, raster.string() + ": every pixel is nodata");
+      return make_error(ErrorCode::kInvalidArgument, name + ": every pixel is nodata");
     if (report.nodata_filled > 0) {
       filled_path = out.string() + ".fill.tmp.tif";
       QuietGdal quiet;
@@ -240,7 +246,7 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   meta.crs_wkt = wkt;
   meta.quantum_m = options.quantum_m;
   meta.sea_level_m = options.sea_level_m;
-  meta.source = raster.string();
+  meta.source = name;
   meta.levels = tdb::count_levels(meta.width, meta.height, meta.tile_size);
   FURROW_TRY(tdb::validate(meta));
 
@@ -275,7 +281,7 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
           if (GDALRasterIO(GDALGetRasterBand(h(handles[worker]), options.band), GF_Read, static_cast<int>(i0), yoff,
                            static_cast<int>(w), static_cast<int>(th), buf.data(), static_cast<int>(w), static_cast<int>(th),
                            GDT_Float64, 0, 0) != CE_None)
-            return make_error(ErrorCode::kIo, raster.string() + ": " + gdal_message());
+            return make_error(ErrorCode::kIo, name + ": " + gdal_message());
         }
         std::vector<std::int32_t> q(buf.size());
         const double inv = 1.0 / options.quantum_m;
@@ -286,11 +292,11 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
             const std::string where = "pixel (" + std::to_string(i0 + i) + ", " + std::to_string(yoff + static_cast<int>(r)) + ")";
             if (!std::isfinite(v))
               return make_error(ErrorCode::kInvalidArgument,
-                                raster.string() + ": " + (std::isnan(v) ? "NaN" : "infinite") + " height at " + where +
+                                name + ": " + (std::isnan(v) ? "NaN" : "infinite") + " height at " + where +
                                     (std::isnan(v) ? " (declare NaN as nodata: gdal_edit.py -a_nodata nan)" : ""));
             const double qv = std::nearbyint(v * inv);
             if (std::fabs(qv) > 2.1e9)
-              return make_error(ErrorCode::kInvalidArgument, raster.string() + ": height " + std::to_string(v) + " at " + where +
+              return make_error(ErrorCode::kInvalidArgument, name + ": height " + std::to_string(v) + " at " + where +
                                                                  " is out of range");
             q[std::size_t{j} * w + i] = static_cast<std::int32_t>(qv);
           }
@@ -314,6 +320,96 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   if (!status) return std::move(status).error();  // the staged file is removed; OUT is untouched
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
+}
+
+// A geographic raster's UTM zone at its centre: (EPSG code, zone name).
+std::pair<int, std::string> utm_zone(double lon_deg, double lat_deg) {
+  const int zone = std::clamp(static_cast<int>(std::floor((lon_deg + 180.0) / 6.0)) + 1, 1, 60);
+  const bool north = lat_deg >= 0;
+  return {(north ? 32600 : 32700) + zone, "UTM zone " + std::to_string(zone) + (north ? "N" : "S")};
+}
+
+}  // namespace
+
+Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, const ImportOptions& options) {
+  register_gdal();
+  if (options.keep_grid) return import_grid(raster, raster.string(), out, options);
+  // A geographic raster (SRTM, Copernicus, 3DEP in degrees) has cells that are not square in
+  // metres and a spacing that varies with latitude; tracks and the stitcher want a square metric
+  // grid. Resample it through GDAL's warper into the UTM zone of its centre, at its finer
+  // spacing in metres (or --spacing), bilinear; --keep-grid imports the source grid as it is.
+  bool geographic = false;
+  double lon_c = 0, lat_c = 0, fine_m = 0;
+  int nodata_set = 0;
+  double nodata = 0;
+  {
+    auto src = open_raster(raster);
+    if (!src) return std::move(src).error();
+    const char* wkt = GDALGetProjectionRef(h(*src));
+    double gt[6];
+    if (wkt && *wkt && GDALGetGeoTransform(h(*src), gt) == CE_None && gt[2] == 0 && gt[4] == 0) {
+      std::unique_ptr<void, SrsDeleter> srs(OSRNewSpatialReference(wkt));
+      if (srs && OSRIsGeographic(static_cast<OGRSpatialReferenceH>(srs.get()))) {
+        geographic = true;
+        const int W = GDALGetRasterXSize(h(*src)), H = GDALGetRasterYSize(h(*src));
+        lon_c = gt[0] + gt[1] * W / 2.0;
+        lat_c = gt[3] + gt[5] * H / 2.0;
+        OGRErr err = OGRERR_NONE;
+        const double a = OSRGetSemiMajor(static_cast<OGRSpatialReferenceH>(srs.get()), &err);
+        const double inv_f = OSRGetInvFlattening(static_cast<OGRSpatialReferenceH>(srs.get()), &err);
+        const auto [m_lat, m_lon] = metres_per_degree(lat_c, a > 0 ? a : 6378137.0, inv_f);
+        fine_m = std::min(std::fabs(gt[1]) * m_lon, std::fabs(gt[5]) * m_lat);
+        if (GDALGetRasterCount(h(*src)) >= options.band && options.band >= 1)
+          nodata = GDALGetRasterNoDataValue(GDALGetRasterBand(h(*src), options.band), &nodata_set);
+      }
+    }
+  }
+  if (!geographic) return import_grid(raster, raster.string(), out, options);
+  if (options.spacing_m && !(std::isfinite(*options.spacing_m) && *options.spacing_m > 0))
+    return make_error(ErrorCode::kInvalidArgument, "--spacing must be positive, got " + std::to_string(*options.spacing_m));
+  // Snapped to a dyadic step (1/16 m, or 1/1024 m below a metre): tracks tiles on dyadic grids
+  // refine exactly when read, so their refined meshes need no second check before storing.
+  const double step = fine_m >= 1 ? 1.0 / 16 : 1.0 / 1024;
+  const double spacing = options.spacing_m.value_or(std::max(step, std::round(fine_m / step) * step));
+  const auto [epsg, zone] = utm_zone(lon_c, lat_c);
+  // The warp is a VRT beside the output (it reads the source on demand: memory stays bounded).
+  const fs::path vrt = out.string() + ".warp.tmp.vrt";
+  struct Remover {
+    fs::path p;
+    ~Remover() { std::error_code e; fs::remove(p, e); }
+  } remove_vrt{vrt};
+  {
+    auto src = open_raster(raster);
+    if (!src) return std::move(src).error();
+    const std::string tr = std::to_string(spacing);
+    // Float32 out, with a nodata value (the source's, else -99999 m: below any surface on Earth,
+    // and exact in a float) that reads back exactly as the samples that hold it.
+    char nd[64];
+    std::snprintf(nd, sizeof nd, "%.17g", nodata_set ? nodata : -99999.0);
+    const std::string t_srs = "EPSG:" + std::to_string(epsg);
+    std::vector<std::string> args = {"-of", "VRT", "-ot", "Float32", "-t_srs", t_srs, "-tr", tr, tr, "-r", "bilinear", "-dstnodata", nd, "-overwrite"};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    QuietGdal quiet;
+    std::unique_ptr<GDALWarpAppOptions, decltype(&GDALWarpAppOptionsFree)> wo(GDALWarpAppOptionsNew(argv.data(), nullptr), &GDALWarpAppOptionsFree);
+    if (!wo) return make_error(ErrorCode::kIo, "GDAL warp options: " + gdal_message());
+    GDALDatasetH in = h(*src);
+    int usage_error = 0;
+    GDALDatasetH warped = GDALWarp(vrt.c_str(), nullptr, 1, &in, wo.get(), &usage_error);
+    if (!warped) return make_error(ErrorCode::kIo, raster.string() + ": resampling to " + zone + " failed (" + gdal_message() + "); --keep-grid imports the source grid");
+    GDALClose(warped);
+  }
+  ImportOptions o = options;
+  o.spacing_m.reset();
+  auto r = import_grid(vrt, raster.string(), out, o);
+  if (!r) return r;
+  r->geographic = true;
+  r->centre_latitude_deg = lat_c;
+  r->resampled_to = zone;
+  r->notes.insert(r->notes.begin(), "geographic CRS: resampled to " + zone + " (EPSG:" + std::to_string(epsg) + ") at " + std::to_string(spacing) +
+                                         " m square cells, bilinear (--keep-grid keeps the source grid in degrees)");
+  return r;
 }
 
 Status export_geotiff(const fs::path& db_path, const fs::path& out_tif, const ExportOptions& options) {

@@ -13,6 +13,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "furrow/terrain_db/database.h"
@@ -74,7 +75,9 @@ class TrailWriter {
     tdb::TileId id;
     std::vector<tracks::TrackPatch> patches;
     std::vector<tracks::PatchField> fields;            // one per patch, for displacement_at
-    std::vector<std::vector<std::uint32_t>> buckets;   // 2 m cells over the tile -> patches
+    // 2 m cells over the tile -> patches, only the cells patches touch (a tile of a 75 m DEM
+    // is 19 km across: a dense grid of cells would be 90 million).
+    std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> buckets;
     double origin_x = 0, origin_y = 0;
     std::uint32_t buckets_per_side = 0;
     std::uint64_t last_touch = 0;

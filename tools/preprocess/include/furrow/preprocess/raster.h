@@ -18,7 +18,12 @@
 namespace furrow::pre {
 
 struct ImportOptions {
-  std::optional<double> spacing_m;  // override the raster's spacing [m]
+  std::optional<double> spacing_m;  // override the raster's spacing [m] (with a geographic raster: the resampled grid's)
+  // A geographic raster (degrees) is resampled by default into the UTM zone of its centre, on
+  // square cells at its finer spacing in metres (GDAL's warper, bilinear), so that drives,
+  // tracks and the stitcher get square metric cells. true: import the source grid as it is,
+  // with its spacing converted to metres at the centre latitude (cells are then rectangular).
+  bool keep_grid = false;
   double quantum_m = 0.01;          // [m]
   double sea_level_m = 0.0;         // [m]
   int band = 1;
@@ -31,7 +36,8 @@ struct ImportOptions {
 struct ImportReport {
   std::uint32_t width = 0, height = 0;
   double spacing_x_m = 0, spacing_y_m = 0;
-  bool geographic = false;          // spacing converted from degrees at the raster's centre
+  bool geographic = false;          // the source was in degrees
+  std::string resampled_to;         // the projected grid a geographic source was resampled to ("UTM zone 16N"); empty: kept
   double centre_latitude_deg = 0;
   std::uint64_t nodata_filled = 0;  // samples that were nodata, filled by GDALFillNodata
   std::string data_type;            // GDAL's name (Int16, UInt16, Float32, ...)
