@@ -1,5 +1,6 @@
 #include "furrow/streaming/pager.h"
 
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/terrain_db/grid_layers.h"
 
 #include <algorithm>
@@ -23,6 +24,22 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 std::uint64_t tile_bytes(const tdb::HeightTile& t) { return t.q.size() * sizeof(std::int32_t) + sizeof(ResidentTile); }
+
+// A tile of any layer: the pager's one key space (heights are layer kHeight).
+struct Key {
+  tdb::Layer layer = tdb::Layer::kHeight;
+  TileId id;
+  bool operator==(const Key&) const = default;
+};
+struct KeyHash {
+  std::size_t operator()(const Key& k) const noexcept {
+    return std::hash<TileId>{}(k.id) ^ (static_cast<std::size_t>(k.layer) * 0x9E3779B97F4A7C15ull);
+  }
+};
+Key hk(TileId id) { return {tdb::Layer::kHeight, id}; }
+std::string key_name(const Key& k) { return std::string(tdb::to_string(k.layer)) + " tile " + k.id.to_string(); }
+
+constexpr std::uint64_t kEmptyLayerTileBytes = 64;  // a layer tile resident with no content
 
 }  // namespace
 
@@ -53,7 +70,8 @@ struct Pager::Impl {
   PagerConfig config;
   struct Entry {
     TileState state = TileState::kUnloaded;
-    std::unique_ptr<ResidentTile> resident;  // stable address while resident
+    std::unique_ptr<ResidentTile> resident;  // heights: stable address while resident
+    std::shared_ptr<const LayerContent> content;  // other layers: the loader's tile (may be null: resident, empty)
     std::uint64_t bytes = 0;
     std::uint64_t last_use = 0;               // frame counter
     int pins = 0;
@@ -65,27 +83,40 @@ struct Pager::Impl {
     std::uint64_t requested_frame = 0;       // the frame that first queued it
     bool wanted = false;
   };
-  std::unordered_map<TileId, Entry> entries;
+  std::unordered_map<Key, Entry, KeyHash> entries;
+  // Loaders of the other layers; added before the first update (workers read them after a
+  // request handed over under mu).
+  std::unordered_map<tdb::Layer, std::unique_ptr<LayerLoader>> loaders;
+  std::unique_ptr<LayerLoader> relief_loader;  // with config.track_relief: lowers heights as they load
   std::uint64_t frame = 0;
   PagerStats stats;
   std::vector<double> latencies_ms;
   Clock::time_point last_writeback = Clock::now();
-  std::unordered_set<TileId> reported_failures;
+  std::unordered_set<Key, KeyHash> reported_failures;
 
   // --- shared with the workers, under mu
   std::mutex mu;
   std::condition_variable work_cv, done_cv;
-  struct Request { TileId id; double priority; };
+  struct Request { Key key; double priority; };
   std::vector<Request> queue;  // sorted ascending by priority: workers take the back
-  struct Loaded { TileId id; Result<tdb::HeightTile> tile; std::uint64_t blob_bytes; double busy_s; bool transient; std::vector<std::int16_t> relief_mm = {}; };
+  // A finished load: heights in `tile`; another layer's content in `content` (its failure in `tile`).
+  struct Loaded {
+    Key key;
+    Result<tdb::HeightTile> tile;
+    std::uint64_t blob_bytes;
+    double busy_s;
+    bool transient;
+    std::vector<std::int16_t> relief_mm = {};
+    std::shared_ptr<const LayerContent> content = {};
+  };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
   bool stopping = false;
 
   // --- the writer thread, under mu
-  struct WriteJob { TileId id; std::uint64_t generation; tdb::HeightTile tile; };
+  struct WriteJob { Key key; std::uint64_t generation; tdb::HeightTile tile; std::shared_ptr<const LayerContent> content = {}; };
   std::vector<WriteJob> write_jobs;
-  struct Written { std::vector<std::pair<TileId, std::uint64_t>> tiles; Status status; };
+  struct Written { std::vector<std::pair<Key, std::uint64_t>> tiles; Status status; };
   std::deque<Written> written;
   bool writer_busy = false;
   std::condition_variable write_cv;
@@ -143,8 +174,10 @@ struct Pager::Impl {
       if (s.error().code == ErrorCode::kNotFound) return std::vector<std::int16_t>{};
       return std::move(s).error();
     }
-    auto r = tdb::decode_relief_tile(blob);
-    if (!r) return make_error(ErrorCode::kCorrupt, "relief tile " + id.to_string() + ": " + r.error().message);
+    auto decoded = relief_loader->decode(id, blob, true, meta);
+    if (!decoded) return make_error(decoded.error().code, "relief tile " + id.to_string() + ": " + decoded.error().message);
+    const tdb::ReliefTile* r = *decoded ? &static_cast<const ReliefContent&>(**decoded).tile : nullptr;
+    if (!r) return std::vector<std::int16_t>{};
     if (r->width != t.width || r->height != t.height)
       return make_error(ErrorCode::kCorrupt, "relief tile " + id.to_string() + " does not match its height tile");
     const double per_mm = 0.001 / t.quantum_m;
@@ -153,7 +186,7 @@ struct Pager::Impl {
     const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
     t.min_q = *lo;
     t.max_q = *hi;
-    return std::move(r->depth_mm);
+    return r->depth_mm;
   }
 
   void recycle(std::vector<std::int32_t>&& q) {
@@ -175,18 +208,21 @@ struct Pager::Impl {
         ++loading;
       }
       const auto t0 = Clock::now();
-      Loaded out{req.id, make_error(ErrorCode::kIo, ""), 0, 0, false};
+      Loaded out{req.key, make_error(ErrorCode::kIo, ""), 0, 0, false};
+      const TileId id = req.key.id;
       if (!db) db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);  // retry a failed open
       if (!db) {
         out.tile = db.error();
         out.transient = true;  // the connection failed, not the tile: ask again later
-      } else if (auto s = db->read_blob_into(tdb::Layer::kHeight, req.id, blob); !s) {
+      } else if (req.key.layer != tdb::Layer::kHeight) {
+        load_layer(*db, req.key, blob, out);
+      } else if (auto s = db->read_blob_into(tdb::Layer::kHeight, id, blob); !s) {
         out.tile = std::move(s).error();
       } else {
         out.blob_bytes = blob.size();
-        out.tile = decode(req.id, blob, scratch);
+        out.tile = decode(id, blob, scratch);
         if (out.tile && config.track_relief) {
-          auto st = apply_relief(*db, req.id, *out.tile, blob);
+          auto st = apply_relief(*db, id, *out.tile, blob);
           if (!st) {
             out.transient = st.error().code != ErrorCode::kCorrupt;  // a read that failed, not a damaged tile: ask again
             if (out.tile) recycle(std::move(out.tile->q));
@@ -204,6 +240,27 @@ struct Pager::Impl {
       }
       done_cv.notify_all();
     }
+  }
+
+  // A tile of another layer through its loader: absent tiles decode as the layer's default.
+  void load_layer(tdb::TerrainDb& db, const Key& key, std::vector<std::uint8_t>& blob, Loaded& out) {
+    const LayerLoader& loader = *loaders.at(key.layer);
+    const Status read = db.read_blob_into(key.layer, key.id, blob);
+    if (!read && read.error().code != ErrorCode::kNotFound) {
+      out.tile = read.error();
+      out.transient = true;
+      return;
+    }
+    const bool present = static_cast<bool>(read);
+    out.blob_bytes = present ? blob.size() : 0;
+    auto content = loader.decode(key.id, present ? std::span<const std::uint8_t>(blob) : std::span<const std::uint8_t>{}, present, meta);
+    if (!content) {
+      out.transient = content.error().code != ErrorCode::kCorrupt;
+      out.tile = std::move(content).error();
+      return;
+    }
+    out.content = std::move(*content);
+    out.tile = tdb::HeightTile{};
   }
 
   // -- the writer thread: encodes and writes dirty tiles in one transaction per batch.
@@ -229,11 +286,12 @@ struct Pager::Impl {
         // A tile that cannot be encoded is reported and left dirty; the rest are written.
         std::vector<WriteJob> encoded;
         for (auto& j : jobs) {
-          auto tw = tdb::make_height_write(meta, j.id, j.tile.q, j.tile.width, j.tile.height);
+          auto tw = j.key.layer == tdb::Layer::kHeight ? tdb::make_height_write(meta, j.key.id, j.tile.q, j.tile.width, j.tile.height)
+                                                       : loaders.at(j.key.layer)->encode(j.key.id, *j.content, meta);
           if (!tw) {
             Written failed;
-            failed.status = std::move(tw).error();
-            failed.tiles.emplace_back(j.id, j.generation);
+            failed.status = make_error(tw.error().code, key_name(j.key) + ": " + tw.error().message);
+            failed.tiles.emplace_back(j.key, j.generation);
             std::lock_guard lock(mu);
             written.push_back(std::move(failed));
             continue;
@@ -244,7 +302,7 @@ struct Pager::Impl {
         jobs.swap(encoded);
         result.status = db->write_tiles(writes);
       }
-      for (auto& j : jobs) result.tiles.emplace_back(j.id, j.generation);
+      for (auto& j : jobs) result.tiles.emplace_back(j.key, j.generation);
       {
         std::lock_guard lock(mu);
         written.push_back(std::move(result));
@@ -278,14 +336,14 @@ struct Pager::Impl {
             (g.tile_first(id.y) + g.tile_height(id.y) - 1) * sy};
   }
 
-  bool is_resident(const Entry& e) const {
+  static bool is_resident(const Entry& e) {
     return e.state == TileState::kResident || e.state == TileState::kDirty || e.state == TileState::kWriting;
   }
 
   // The height range of the finest resident ancestor (or the tile itself), for distances.
   std::pair<double, double> z_range(TileId id) const {
     for (TileId t = id; t.level < meta.levels; t = t.parent()) {
-      auto it = entries.find(t);
+      auto it = entries.find(hk(t));
       if (it != entries.end() && it->second.resident) return {it->second.resident->tile.min_m(), it->second.resident->tile.max_m()};
     }
     return {meta.sea_level_m, meta.sea_level_m};
@@ -351,32 +409,36 @@ struct Pager::Impl {
 
   void evict_for(std::uint64_t incoming) {
     if (stats.resident_bytes + incoming <= config.budget_bytes) return;
-    std::vector<std::pair<std::uint64_t, TileId>> candidates;  // (rank, id): unwanted first, then oldest
-    for (auto& [id, e] : entries)
-      if (e.state == TileState::kResident && e.pins == 0)
-        candidates.emplace_back((e.wanted ? (1ull << 62) : 0) + e.last_use, id);
+    // Every layer's tiles compete for the one budget: unwanted first, then least recently used.
+    std::vector<std::tuple<std::uint64_t, std::uint8_t, TileId>> candidates;  // (rank, layer, id)
+    for (auto& [key, e] : entries)
+      if (e.state == TileState::kResident && e.pins == 0 && e.bytes > 0)
+        candidates.emplace_back((e.wanted ? (1ull << 62) : 0) + e.last_use, static_cast<std::uint8_t>(key.layer), key.id);
     std::sort(candidates.begin(), candidates.end());
-    for (const auto& [rank, id] : candidates) {
+    for (const auto& [rank, layer, id] : candidates) {
       if (stats.resident_bytes + incoming <= config.budget_bytes) break;
-      Entry& e = entries[id];
+      Entry& e = entries[Key{static_cast<tdb::Layer>(layer), id}];
       stats.resident_bytes -= e.bytes;
-      recycle(std::move(e.resident->tile.q));
+      if (e.resident) recycle(std::move(e.resident->tile.q));
       e.resident.reset();
+      e.content.reset();
       e.bytes = 0;
       e.state = TileState::kUnloaded;
       ++stats.tiles_evicted;
     }
   }
 
+  // A finished load of any layer: stale, transient, failed, or resident (within the budget).
   void swap_in(Loaded&& l) {
-    Entry& e = entries[l.id];
+    const bool height = l.key.layer == tdb::Layer::kHeight;
+    Entry& e = entries[l.key];
     stats.bytes_read += l.blob_bytes;
     stats.worker_busy_s += l.busy_s;
-    if (l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
+    if (height && l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
     if (!l.relief_mm.empty()) ++stats.relief_tiles_applied;
     if (e.state != TileState::kLoading && e.state != TileState::kQueued) {  // a stale answer
       ++stats.stale_loads;
-      if (l.tile) recycle(std::move(l.tile->q));
+      if (height && l.tile) recycle(std::move(l.tile->q));
       return;
     }
     if (!l.tile && l.transient) {
@@ -386,36 +448,41 @@ struct Pager::Impl {
     if (!l.tile) {
       e.state = TileState::kFailed;
       ++stats.tiles_failed;
-      if (reported_failures.insert(l.id).second)
-        stats.failures.push_back("height tile " + l.id.to_string() + ": " + l.tile.error().message);
+      if (reported_failures.insert(l.key).second) stats.failures.push_back(key_name(l.key) + ": " + l.tile.error().message);
       return;
     }
-    auto resident = std::make_unique<ResidentTile>();
-    resident->id = l.id;
-    resident->tile = std::move(*l.tile);
-    resident->relief_mm = std::move(l.relief_mm);
-    const std::uint64_t bytes = tile_bytes(resident->tile) + resident->relief_mm.size() * sizeof(std::int16_t);
+    std::unique_ptr<ResidentTile> resident;
+    std::uint64_t bytes = l.content ? l.content->bytes() : kEmptyLayerTileBytes;
+    if (height) {
+      resident = std::make_unique<ResidentTile>();
+      resident->id = l.key.id;
+      resident->tile = std::move(*l.tile);
+      resident->relief_mm = std::move(l.relief_mm);
+      resident->state = TileState::kResident;
+      bytes = tile_bytes(resident->tile) + resident->relief_mm.size() * sizeof(std::int16_t);
+    }
     evict_for(bytes);
     if (stats.resident_bytes + bytes > config.budget_bytes && e.pins == 0) {
       e.state = TileState::kUnloaded;  // no room without evicting something more wanted: drop it
       return;
     }
-    resident->state = TileState::kResident;
-    e.resident = std::move(resident);
+    if (height) e.resident = std::move(resident);
+    else e.content = std::move(l.content);
     e.bytes = bytes;
     e.state = TileState::kResident;
     e.last_use = frame;
     stats.resident_bytes += bytes;
     stats.peak_resident_bytes = std::max(stats.peak_resident_bytes, stats.resident_bytes);
     ++stats.tiles_loaded;
+    if (!height) ++stats.layer_tiles_loaded;
     latencies_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - e.requested).count());
   }
 
   void finish_writes(Written&& w) {
-    if (!w.status && reported_failures.insert(TileId{~0u, 0, 0}).second)
+    if (!w.status && reported_failures.insert(Key{tdb::Layer::kHeight, TileId{~0u, 0, 0}}).second)
       stats.failures.push_back("write-back: " + w.status.error().message);
-    for (const auto& [id, generation] : w.tiles) {
-      Entry& e = entries[id];
+    for (const auto& [key, generation] : w.tiles) {
+      Entry& e = entries[key];
       --e.writes_in_flight;
       if (w.status && generation > e.written_generation) {
         e.written_generation = generation;
@@ -432,13 +499,14 @@ struct Pager::Impl {
 
   void start_writeback() {
     std::vector<WriteJob> jobs;
-    for (auto& [id, e] : entries) {
-      if (e.state != TileState::kDirty || !e.resident) continue;
-      jobs.push_back({id, e.edit_generation, e.resident->tile});
+    for (auto& [key, e] : entries) {
+      if (e.state != TileState::kDirty || (!e.resident && !e.content)) continue;
+      if (e.resident) jobs.push_back({key, e.edit_generation, e.resident->tile});
+      else jobs.push_back({key, e.edit_generation, {}, e.content});  // immutable: shared, not copied
       e.queued_generation = e.edit_generation;
       ++e.writes_in_flight;
       e.state = TileState::kWriting;
-      e.resident->state = TileState::kWriting;
+      if (e.resident) e.resident->state = TileState::kWriting;
     }
     last_writeback = Clock::now();
     if (jobs.empty()) return;
@@ -470,20 +538,21 @@ struct Pager::Impl {
   }
 
   void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles,
-              std::span<const RegionRequest> regions) {
+              std::span<const RegionRequest> regions, std::span<const LayerRequest> layer_requests) {
     const auto t0 = Clock::now();
     ++frame;
     collect(config.swap_budget_ms, t0);
 
     // What is wanted now, and along each viewer's motion.
-    std::unordered_map<TileId, double> wanted;
+    std::unordered_map<TileId, double> wanted, vehicle_wanted;
     for (const Viewer& v : viewers) {
       traverse(v, v.x_m, v.y_m, v.z_m, 1.0, wanted);
       const double h = config.prefetch_horizon_s;
       if (v.vx_mps != 0 || v.vy_mps != 0 || v.vz_mps != 0)
         traverse(v, v.x_m + v.vx_mps * h, v.y_m + v.vy_mps * h, v.z_m + v.vz_mps * h, 0.5, wanted);
     }
-    for (const VehicleRequest& r : vehicles) want_vehicle(r, wanted);
+    for (const VehicleRequest& r : vehicles) want_vehicle(r, vehicle_wanted);
+    for (const auto& [id, p] : vehicle_wanted) want(wanted, id, p);
     for (const RegionRequest& r : regions) {
       if (r.level >= meta.levels) continue;
       const TileId a = tile_at(r.level, std::min(r.x0_m, r.x1_m), std::min(r.y0_m, r.y1_m));
@@ -492,24 +561,46 @@ struct Pager::Impl {
         for (std::uint32_t x = a.x; x <= b.x; ++x)
           for (TileId id{r.level, x, y}; id.level < meta.levels; id = id.parent()) want(wanted, id, r.priority + id.level);
     }
+    // Every layer's wants, in one ranking: heights, what each loader follows, what is asked for.
+    std::unordered_map<Key, double, KeyHash> all;
+    auto want_key = [&all](const Key& k, double p) {
+      auto [it, inserted] = all.emplace(k, p);
+      if (!inserted) it->second = std::max(it->second, p);
+    };
+    for (const auto& [id, p] : wanted) want_key(hk(id), p);
+    for (const auto& [layer, loader] : loaders) {
+      if (loader->follow() == LayerLoader::Follow::kHeights)
+        for (const auto& [id, p] : wanted) want_key({layer, id}, p);
+      if (loader->follow() == LayerLoader::Follow::kVehicles)
+        for (const auto& [id, p] : vehicle_wanted)
+          if (id.level == 0) want_key({layer, id}, p);
+    }
+    for (const LayerRequest& r : layer_requests)
+      if (loaders.count(r.layer) && r.id.level < meta.levels && grid(r.id.level).contains(r.id)) want_key({r.layer, r.id}, r.priority);
 
     // Keep the wanted set inside the budget (most wanted first), so loads never thrash.
-    std::vector<std::pair<double, TileId>> order;
-    order.reserve(wanted.size());
-    for (const auto& [id, p] : wanted) order.emplace_back(p, id);
-    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<std::pair<double, Key>> order;
+    order.reserve(all.size());
+    for (const auto& [key, p] : all) order.emplace_back(p, key);
+    // Ties (a followed layer's tile and its height tile) go to heights first, then by key.
+    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+      if (a.first != b.first) return a.first > b.first;
+      if (a.second.layer != b.second.layer) return a.second.layer < b.second.layer;
+      return a.second.id < b.second.id;
+    });
     const std::uint64_t full_tile = (std::uint64_t{meta.tile_size} + 1) * (meta.tile_size + 1) * 4 + sizeof(ResidentTile);
     stats.pinned_bytes = 0;
-    for (auto& [id, e] : entries) {
+    for (auto& [key, e] : entries) {
       e.wanted = false;
       if (e.pins > 0) stats.pinned_bytes += e.bytes;
     }
     std::uint64_t planned = stats.pinned_bytes;
     std::vector<Request> requests;
-    for (const auto& [p, id] : order) {
-      if (planned + full_tile > config.budget_bytes * 9 / 10) break;
-      planned += full_tile;
-      Entry& e = entries[id];
+    for (const auto& [p, key] : order) {
+      const std::uint64_t cost = key.layer == tdb::Layer::kHeight ? full_tile : loaders.at(key.layer)->expected_bytes(meta);
+      if (planned + cost > config.budget_bytes * 9 / 10) break;
+      planned += cost;
+      Entry& e = entries[key];
       e.wanted = true;
       if (is_resident(e)) {
         e.last_use = frame;
@@ -525,7 +616,7 @@ struct Pager::Impl {
         ++stats.misses;
         e.state = TileState::kQueued;
       }
-      requests.push_back({id, p});
+      requests.push_back({key, p});
     }
     // Replace the queue: requests no longer wanted are cancelled, the rest reprioritised. A
     // request that a worker took since the last frame (queued here, absent from the queue)
@@ -533,11 +624,11 @@ struct Pager::Impl {
     std::vector<Request> old;
     {
       std::lock_guard lock(mu);
-      std::unordered_set<TileId> still_queued;
-      for (const auto& r : queue) still_queued.insert(r.id);
+      std::unordered_set<Key, KeyHash> still_queued;
+      for (const auto& r : queue) still_queued.insert(r.key);
       std::erase_if(requests, [&](const Request& r) {
-        Entry& e = entries[r.id];
-        if (e.state == TileState::kQueued && !still_queued.count(r.id) && e.requested_frame < frame) {
+        Entry& e = entries[r.key];
+        if (e.state == TileState::kQueued && !still_queued.count(r.key) && e.requested_frame < frame) {
           e.state = TileState::kLoading;
           return true;
         }
@@ -546,14 +637,14 @@ struct Pager::Impl {
       std::sort(requests.begin(), requests.end(), [](const Request& a, const Request& b) { return a.priority < b.priority; });
       old.swap(queue);
       queue = requests;
-      for (auto& [id, e] : entries)
-        if (e.state == TileState::kQueued && e.requested_frame < frame && !still_queued.count(id)) e.state = TileState::kLoading;
+      for (auto& [key, e] : entries)
+        if (e.state == TileState::kQueued && e.requested_frame < frame && !still_queued.count(key)) e.state = TileState::kLoading;
     }
-    std::unordered_set<TileId> requested;
-    for (const auto& r : requests) requested.insert(r.id);
+    std::unordered_set<Key, KeyHash> requested;
+    for (const auto& r : requests) requested.insert(r.key);
     for (const auto& r : old) {
-      if (requested.count(r.id)) continue;
-      Entry& e = entries[r.id];
+      if (requested.count(r.key)) continue;
+      Entry& e = entries[r.key];
       if (e.state == TileState::kQueued) {
         e.state = TileState::kUnloaded;
         ++stats.requests_cancelled;
@@ -578,13 +669,13 @@ struct Pager::Impl {
   }
 
   void mark_taken_as_loading() {
-    std::unordered_set<TileId> still;
+    std::unordered_set<Key, KeyHash> still;
     {
       std::lock_guard lock(mu);
-      for (const auto& r : queue) still.insert(r.id);
+      for (const auto& r : queue) still.insert(r.key);
     }
-    for (auto& [id, e] : entries)
-      if (e.state == TileState::kQueued && !still.count(id)) e.state = TileState::kLoading;
+    for (auto& [key, e] : entries)
+      if (e.state == TileState::kQueued && !still.count(key)) e.state = TileState::kLoading;
   }
 
 
@@ -627,6 +718,7 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
   impl->meta = db->meta();
   impl->path = db_path;
   impl->config = config;
+  if (config.track_relief) impl->relief_loader = make_relief_loader();
   // The coarsest level is loaded now and pinned: every height query has an answer from the
   // first frame on, however far the viewer is from what has streamed in.
   const tdb::LevelGrid top = impl->grid(impl->meta.levels - 1);
@@ -643,7 +735,7 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
         relief = std::move(*r);
         if (!relief.empty()) ++impl->stats.relief_tiles_applied;
       }
-      auto& e = impl->entries[id];
+      auto& e = impl->entries[hk(id)];
       e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), std::move(relief), TileState::kResident});
       e.bytes = tile_bytes(e.resident->tile) + e.resident->relief_mm.size() * sizeof(std::int16_t);
       e.state = TileState::kResident;
@@ -660,34 +752,77 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
 const tdb::WorldMeta& Pager::meta() const { return impl_->meta; }
 
 void Pager::update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles,
-                   std::span<const RegionRequest> regions) {
-  impl_->update(viewers, vehicles, regions);
+                   std::span<const RegionRequest> regions, std::span<const LayerRequest> layers) {
+  impl_->update(viewers, vehicles, regions, layers);
+}
+
+Status Pager::add_layer(std::unique_ptr<LayerLoader> loader) {
+  if (!loader) return make_error(ErrorCode::kInvalidArgument, "no loader");
+  const tdb::Layer layer = loader->layer();
+  if (layer == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "heights are the pager's own layer");
+  if (impl_->loaders.count(layer))
+    return make_error(ErrorCode::kInvalidArgument, std::string("the ") + loader->name() + " layer is paged already");
+  std::lock_guard lock(impl_->mu);  // workers look loaders up for requests handed over under mu
+  impl_->loaders.emplace(layer, std::move(loader));
+  return Status::Ok();
+}
+
+bool Pager::pages(tdb::Layer layer) const { return layer == tdb::Layer::kHeight || impl_->loaders.count(layer) > 0; }
+
+const LayerContent* Pager::find(tdb::Layer layer, TileId id) {
+  auto it = impl_->entries.find(Key{layer, id});
+  if (it == impl_->entries.end() || !Impl::is_resident(it->second)) return nullptr;
+  it->second.last_use = impl_->frame;
+  return it->second.content.get();
+}
+
+TileState Pager::state(tdb::Layer layer, TileId id) const {
+  auto it = impl_->entries.find(Key{layer, id});
+  return it == impl_->entries.end() ? TileState::kUnloaded : it->second.state;
+}
+
+Status Pager::edit(tdb::Layer layer, TileId id, std::shared_ptr<const LayerContent> content) {
+  if (layer == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "height tiles are edited with edit(id, tile)");
+  if (!impl_->loaders.count(layer)) return make_error(ErrorCode::kInvalidArgument, std::string(tdb::to_string(layer)) + " is not paged");
+  if (!content) return make_error(ErrorCode::kInvalidArgument, "an edit needs the tile's content");
+  auto it = impl_->entries.find(Key{layer, id});
+  if (it == impl_->entries.end() || !Impl::is_resident(it->second))
+    return make_error(ErrorCode::kInvalidArgument, key_name(Key{layer, id}) + " is not resident");
+  auto& e = it->second;
+  impl_->stats.resident_bytes -= e.bytes;
+  e.bytes = content->bytes();
+  impl_->stats.resident_bytes += e.bytes;
+  impl_->stats.peak_resident_bytes = std::max(impl_->stats.peak_resident_bytes, impl_->stats.resident_bytes);
+  e.content = std::move(content);
+  ++e.edit_generation;
+  e.state = TileState::kDirty;
+  return Status::Ok();
 }
 
 const ResidentTile* Pager::find(TileId id) {
-  auto it = impl_->entries.find(id);
+  auto it = impl_->entries.find(hk(id));
   if (it == impl_->entries.end() || !it->second.resident) return nullptr;
   it->second.last_use = impl_->frame;
   return it->second.resident.get();
 }
 
 TileState Pager::state(TileId id) const {
-  auto it = impl_->entries.find(id);
+  auto it = impl_->entries.find(hk(id));
   return it == impl_->entries.end() ? TileState::kUnloaded : it->second.state;
 }
 
 std::vector<TileId> Pager::resident_tiles() const {
   std::vector<TileId> out;
-  for (const auto& [id, e] : impl_->entries)
-    if (e.resident) out.push_back(id);
+  for (const auto& [key, e] : impl_->entries)
+    if (e.resident) out.push_back(key.id);
   std::sort(out.begin(), out.end());
   return out;
 }
 
-void Pager::pin(TileId id) { ++impl_->entries[id].pins; }
+void Pager::pin(TileId id) { ++impl_->entries[hk(id)].pins; }
 
 void Pager::unpin(TileId id) {
-  auto it = impl_->entries.find(id);
+  auto it = impl_->entries.find(hk(id));
   const bool pinned = it != impl_->entries.end() && it->second.pins > 0;
   assert(pinned && "unpin without pin");
   if (pinned) --it->second.pins;
@@ -726,7 +861,7 @@ Result<HeightSample> Pager::height_at(double x_m, double y_m, std::uint32_t want
 Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
   if (impl_->config.track_relief)
     return make_error(ErrorCode::kInvalidArgument, "a pager that shows track relief cannot edit heights (its samples are not the stored ones)");
-  auto it = impl_->entries.find(id);
+  auto it = impl_->entries.find(hk(id));
   if (it == impl_->entries.end() || !it->second.resident)
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not resident");
   auto& e = it->second;
@@ -748,8 +883,8 @@ Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
 Status Pager::flush() {
   impl_->start_writeback();
   impl_->drain();
-  for (const auto& [id, e] : impl_->entries)
-    if (e.state == TileState::kDirty) return make_error(ErrorCode::kIo, "tile " + id.to_string() + " could not be written back");
+  for (const auto& [key, e] : impl_->entries)
+    if (e.state == TileState::kDirty) return make_error(ErrorCode::kIo, key_name(key) + " could not be written back");
   return Status::Ok();
 }
 

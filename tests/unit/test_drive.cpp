@@ -207,7 +207,9 @@ TEST(Drive, RefusesWhatItCannotDrive) {
   };
   const DriveWorld ok{&*db, pager->get(), nullptr, *terra::find_soil("sand"), {}};
   EXPECT_TRUE(make(ok, {}));
-  EXPECT_FALSE(make({&*db, pager->get(), nullptr, std::nullopt, {}}, {}));  // no soil at all
+  // No soil given: the world's soil map, through the pager's soil layer.
+  EXPECT_TRUE(make({&*db, pager->get(), nullptr, std::nullopt, {}}, {}));
+  EXPECT_TRUE((*pager)->pages(tdb::Layer::kSoil));
   DriveConfig bad;
   bad.dt_s = 0;
   EXPECT_FALSE(make(ok, bad));

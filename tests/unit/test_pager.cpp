@@ -9,6 +9,7 @@
 #include <random>
 
 #include "furrow/preprocess/synth.h"
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/streaming/pager.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/pyramid.h"
@@ -340,6 +341,137 @@ TEST_F(PagerTest, EditRefusesTilesThatDoNotHoldTheirSamples) {
   other_quantum.quantum_m = 0.001;
   EXPECT_FALSE(p.edit({0, 0, 0}, other_quantum));
   EXPECT_EQ(p.state({0, 0, 0}), TileState::kResident);
+}
+
+// --- other layers, through their loaders -------------------------------------------------------
+
+// Soil follows the vehicles: their level-0 tiles' soil is loaded with the heights, the world's
+// default soil where no soil tile is stored, the stored one elsewhere.
+TEST_F(PagerTest, ALayerLoadsThroughItsLoaderWhereItsLoaderFollows) {
+  const fs::path path = copy_world("soil.furrow");
+  {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    tdb::SoilTile t;
+    t.cells_x = t.cells_y = 256;
+    t.palette = {"mud"};
+    tdb::TileWrite w;
+    w.layer = tdb::Layer::kSoil;
+    w.id = {0, 1, 0};
+    w.blob = *tdb::encode_soil_tile(t);
+    ASSERT_TRUE(db->write_tiles({&w, 1}));
+  }
+  auto pager = Pager::open(path);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  ASSERT_TRUE(p.add_layer(make_soil_loader()));
+  EXPECT_FALSE(p.add_layer(make_soil_loader()));  // once
+  EXPECT_TRUE(p.pages(tdb::Layer::kSoil));
+  EXPECT_FALSE(p.pages(tdb::Layer::kDust));
+  VehicleRequest car;
+  car.x_m = 512;  // on the border of tiles 0/0/0 and 0/1/0
+  car.y_m = 100;
+  p.update({}, {&car, 1});
+  p.drain();
+  p.update({}, {&car, 1});
+  const tdb::SoilTile* west = find_soil(p, {0, 0, 0});
+  const tdb::SoilTile* east = find_soil(p, {0, 1, 0});
+  ASSERT_NE(west, nullptr);
+  ASSERT_NE(east, nullptr);
+  EXPECT_EQ(west->palette, std::vector<std::string>{p.meta().default_soil});
+  EXPECT_EQ(west->cells_x, 256u);
+  EXPECT_EQ(east->palette, std::vector<std::string>{"mud"});
+  EXPECT_EQ(p.state(tdb::Layer::kSoil, {0, 5, 5}), TileState::kUnloaded);  // far from the car
+  EXPECT_GE(p.stats().layer_tiles_loaded, 2u);
+}
+
+// One budget for every layer: soil tiles count, and the least recently used go first whatever
+// their layer; an explicit request loads a tile no loader follows.
+TEST_F(PagerTest, OneBudgetAcrossLayers) {
+  const fs::path path = copy_world("budget.furrow");
+  PagerConfig config;
+  config.budget_bytes = 12 * kTileBytes;
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  ASSERT_TRUE(p.add_layer(make_soil_loader()));
+  for (int k = 0; k < 8; ++k) {
+    VehicleRequest car;
+    car.x_m = 256 + 512.0 * k;
+    car.y_m = 256 + 512.0 * k;
+    p.update({}, {&car, 1});
+    p.drain();
+    p.update({}, {&car, 1});
+    ASSERT_NE(find_soil(p, {0, static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(k)}), nullptr) << k;
+    EXPECT_LE(p.stats().resident_bytes, config.budget_bytes + p.stats().pinned_bytes);
+  }
+  EXPECT_GT(p.stats().tiles_evicted, 0u);
+  EXPECT_EQ(p.state(tdb::Layer::kSoil, {0, 0, 0}), TileState::kUnloaded);  // evicted with its heights
+  const LayerRequest ask{tdb::Layer::kSoil, {0, 3, 6}, 1e6};
+  p.update({}, {}, {}, {&ask, 1});
+  p.drain();
+  EXPECT_NE(find_soil(p, {0, 3, 6}), nullptr);
+}
+
+// Edited layer tiles are written back like heights: batched, before eviction, on flush; a
+// reopened world reads the edit.
+TEST_F(PagerTest, EditedLayerTilesAreWrittenBack) {
+  const fs::path path = copy_world("soil_edit.furrow");
+  {
+    auto pager = Pager::open(path);
+    ASSERT_TRUE(pager);
+    Pager& p = **pager;
+    ASSERT_TRUE(p.add_layer(make_soil_loader()));
+    EXPECT_FALSE(p.edit(tdb::Layer::kSoil, {0, 2, 2}, std::make_shared<SoilContent>()));  // not resident
+    const LayerRequest ask{tdb::Layer::kSoil, {0, 2, 2}, 1e6};
+    p.update({}, {}, {}, {&ask, 1});
+    p.drain();
+    const tdb::SoilTile* t = find_soil(p, {0, 2, 2});
+    ASSERT_NE(t, nullptr);
+    auto edited = std::make_shared<SoilContent>();
+    edited->tile = *t;
+    edited->tile.palette = {"sand", "snow"};
+    edited->tile.ids.assign(std::size_t{256} * 256, 0);
+    edited->tile.ids[5] = 1;
+    ASSERT_TRUE(p.edit(tdb::Layer::kSoil, {0, 2, 2}, edited));
+    EXPECT_EQ(p.state(tdb::Layer::kSoil, {0, 2, 2}), TileState::kDirty);
+    ASSERT_TRUE(p.flush());
+    EXPECT_EQ(p.state(tdb::Layer::kSoil, {0, 2, 2}), TileState::kResident);
+  }
+  auto db = tdb::TerrainDb::open(path);
+  ASSERT_TRUE(db);
+  auto blob = db->read_blob(tdb::Layer::kSoil, {0, 2, 2});
+  ASSERT_TRUE(blob);
+  auto t = tdb::decode_soil_tile(*blob);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->palette, (std::vector<std::string>{"sand", "snow"}));
+  EXPECT_EQ(t->soil_at(5, 0), "snow");
+  EXPECT_EQ(t->soil_at(6, 0), "sand");
+}
+
+TEST_F(PagerTest, ACorruptLayerTileFailsOnceNamingItsLayer) {
+  const fs::path path = copy_world("soil_bad.furrow");
+  {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    tdb::TileWrite w;
+    w.layer = tdb::Layer::kSoil;
+    w.id = {0, 1, 1};
+    w.blob = {'F', 'R', 'L', 'B', 1, 2, 3};
+    ASSERT_TRUE(db->write_tiles({&w, 1}));
+  }
+  auto pager = Pager::open(path);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  ASSERT_TRUE(p.add_layer(make_soil_loader()));
+  const LayerRequest ask{tdb::Layer::kSoil, {0, 1, 1}, 1e6};
+  for (int f = 0; f < 4; ++f) {
+    p.update({}, {}, {}, {&ask, 1});
+    p.drain();
+  }
+  EXPECT_EQ(p.state(tdb::Layer::kSoil, {0, 1, 1}), TileState::kFailed);
+  ASSERT_EQ(p.stats().failures.size(), 1u);
+  EXPECT_NE(p.stats().failures[0].find("soil tile 0/1/1"), std::string::npos) << p.stats().failures[0];
+  EXPECT_EQ(p.stats().tiles_failed, 1u);
 }
 
 TEST(PagerOpen, BadInput) {

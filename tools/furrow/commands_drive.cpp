@@ -37,17 +37,6 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.tread_m < 0.2) || !std::isfinite(a.tread_m)) return fail("--tread must be below 0.2 m");
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return db.error();
-  // The soil map reads through a second connection (the trail writer's connection writes).
-  std::optional<tdb::TerrainDb> soil_db;
-  std::optional<terra::SoilMap> soil_map;
-  if (use_map) {
-    auto opened = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadOnly);
-    if (!opened) return opened.error();
-    soil_db.emplace(std::move(*opened));
-    auto m = terra::SoilMap::open(*soil_db);
-    if (!m) return m.error();
-    soil_map.emplace(std::move(*m));
-  }
   stream::PagerConfig pc;
   pc.budget_bytes = static_cast<std::uint64_t>(a.cache_mb * 1048576.0);
   auto pager = stream::Pager::open(a.db, pc);
@@ -85,7 +74,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     if (!log) return fail("cannot write --commit-log '" + a.commit_log + "'");
   }
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> log_closer(log, [](std::FILE* f) { return f ? std::fclose(f) : 0; });
-  veh::DriveWorld world{&*db, pager->get(), soil_map ? &*soil_map : nullptr, soil, {}};
+  // --soil map: the world's soil map, paged with the heights (the drive adds the soil layer).
+  veh::DriveWorld world{&*db, pager->get(), nullptr, soil, {}};
   world.on_commit = [log](const std::vector<std::string>& tiles) {
     if (!log) return;
     for (const auto& t : tiles) std::fprintf(log, "%s\n", t.c_str());

@@ -114,9 +114,21 @@ tdb::SoilTile uniform_soil_tile(std::uint32_t cx, std::uint32_t cy, const std::s
 }
 
 Result<SoilMap> SoilMap::open(tdb::TerrainDb& db, std::size_t cached_tiles) {
-  SoilMap m(db);
+  SoilMap m;
+  m.db_ = &db;
+  m.meta_ = db.meta();
   m.capacity_ = std::max<std::size_t>(1, cached_tiles);
   m.default_name_ = db.meta().default_soil;
+  if (auto s = m.resolve(m.default_name_); !s)
+    return make_error(ErrorCode::kInvalidArgument, "the world's default soil '" + m.default_name_ + "' is unknown");
+  return m;
+}
+
+Result<SoilMap> SoilMap::over(const tdb::WorldMeta& meta, SoilTileSource source) {
+  SoilMap m;
+  m.meta_ = meta;
+  m.source_ = std::move(source);
+  m.default_name_ = meta.default_soil;
   if (auto s = m.resolve(m.default_name_); !s)
     return make_error(ErrorCode::kInvalidArgument, "the world's default soil '" + m.default_name_ + "' is unknown");
   return m;
@@ -133,6 +145,26 @@ Result<const SoilParams*> SoilMap::resolve(const std::string& name) {
 }
 
 Result<SoilMap::Cached*> SoilMap::tile(tdb::TileId id) {
+  if (source_) {
+    // The source keeps the tiles; only the palette is resolved here (and again for each tile).
+    auto t = source_(id);
+    if (!t) return std::move(t).error();
+    if (from_source_.id == id && from_source_.view == *t && *t) return &from_source_;  // the same tile as last time
+    from_source_.id = id;
+    from_source_.view = *t;
+    from_source_.palette.clear();
+    if (*t) {
+      for (const auto& name : (*t)->palette) {
+        auto s = resolve(name);
+        if (!s) {
+          from_source_.view = nullptr;
+          return make_error(ErrorCode::kInvalidArgument, "soil tile " + id.to_string() + ": " + s.error().message);
+        }
+        from_source_.palette.push_back(*s);
+      }
+    }
+    return &from_source_;
+  }
   for (auto it = lru_.begin(); it != lru_.end(); ++it)
     if (it->id == id) {
       lru_.splice(lru_.begin(), lru_, it);
@@ -144,7 +176,7 @@ Result<SoilMap::Cached*> SoilMap::tile(tdb::TileId id) {
   if (blob) {
     auto t = tdb::decode_soil_tile(*blob);
     if (!t) return make_error(t.error().code, "soil tile " + id.to_string() + ": " + t.error().message);
-    const tdb::LevelGrid g = db_->grid(0);
+    const tdb::LevelGrid g = tdb::level_grid(meta_, 0);
     if (t->cells_x != g.tile_width(id.x) - 1 || t->cells_y != g.tile_height(id.y) - 1)
       return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " does not match its height tile's cells");
     for (const auto& name : t->palette) {
@@ -162,16 +194,17 @@ Result<SoilMap::Cached*> SoilMap::tile(tdb::TileId id) {
 }
 
 Result<const SoilParams*> SoilMap::at(double x, double y) {
-  const tdb::WorldMeta& m = db_->meta();
-  const tdb::LevelGrid g = db_->grid(0);
+  const tdb::WorldMeta& m = meta_;
+  const tdb::LevelGrid g = tdb::level_grid(meta_, 0);
   const double ci = std::floor(x / m.spacing_x_m), cj = std::floor(y / m.spacing_y_m);
   if (!(ci >= 0 && cj >= 0 && ci < m.width - 1 && cj < m.height - 1)) return &default_soil();
   const auto i = static_cast<std::uint32_t>(ci), j = static_cast<std::uint32_t>(cj);
   const tdb::TileId id{0, i / g.tile_size, j / g.tile_size};
   auto c = tile(id);
   if (!c) return std::move(c).error();
-  if (!(*c)->tile) return &default_soil();
-  return (*c)->palette[(*c)->tile->id_at(i % g.tile_size, j % g.tile_size)];
+  const tdb::SoilTile* t = (*c)->get();
+  if (!t) return &default_soil();
+  return (*c)->palette[t->id_at(i % g.tile_size, j % g.tile_size)];
 }
 
 }  // namespace furrow::terra

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/terramechanics/sinkage.h"
 #include "furrow/tracks/patch.h"
 
@@ -37,7 +38,25 @@ terra::GroundState ground_under(const TrackProbe& probe, const terra::SoilParams
 Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles)
     : world_(std::move(world)), config_(config), vehicles_(std::move(vehicles)) {
   trail_ = std::make_unique<TrailWriter>(*world_.db, config_.trail, world_.on_commit);
-  ground_ = Ground{world_.pager, world_.soil.value_or(terra::SoilParams{}), world_.soil_map, {}};
+  if (!world_.soil_map && !world_.soil) {
+    // The world's soil map, paged: wait_for_tiles has the soil tiles under the wheels resident.
+    stream::Pager* pager = world_.pager;
+    auto map = terra::SoilMap::over(pager->meta(), [pager](tdb::TileId id) -> Result<const tdb::SoilTile*> {
+      // Resident for the wheels that wait_for_tiles waited for; a wheel that moved onto another
+      // tile in this step (or the first step, before any wheel stood anywhere) waits for it here.
+      for (int round = 0; round < 50; ++round) {
+        if (const tdb::SoilTile* t = stream::find_soil(*pager, id)) return t;
+        if (pager->state(tdb::Layer::kSoil, id) == stream::TileState::kFailed)
+          return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " is damaged (furrow db verify names it)");
+        const stream::LayerRequest want{tdb::Layer::kSoil, id, 1e7};
+        pager->update({}, {}, {}, {&want, 1});
+        pager->drain();
+      }
+      return make_error(ErrorCode::kIo, "soil tile " + id.to_string() + " did not load (the pager's budget is too small?)");
+    });
+    if (map) paged_soil_.emplace(std::move(*map));
+  }
+  ground_ = Ground{world_.pager, world_.soil.value_or(terra::SoilParams{}), paged_soil_ ? &*paged_soil_ : world_.soil_map, {}};
   ground_.surface_offset = [this](double x, double y) { return trail_->displacement_at(x, y); };
   for (const auto& v : vehicles_) {
     const auto& wheels = v.spec().wheels;
@@ -61,7 +80,8 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
 
 Result<std::unique_ptr<Drive>> Drive::create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles) {
   if (!world.db || !world.pager) return invalid("a drive needs a world and a pager");
-  if (!world.soil_map && !world.soil) return invalid("a drive needs a soil map or one soil");
+  if (!world.soil_map && !world.soil && !world.pager->pages(tdb::Layer::kSoil))
+    FURROW_TRY(world.pager->add_layer(stream::make_soil_loader()));
   const auto& meta = world.db->meta();
   if (std::abs(meta.spacing_x_m - meta.spacing_y_m) > 1e-12)
     return invalid("furrow drive needs square cells (spacing x = spacing y); import the DEM resampled to a square grid");
@@ -72,7 +92,10 @@ Result<std::unique_ptr<Drive>> Drive::create(DriveWorld world, DriveConfig confi
   if (!(config.tread_m < 0.2) || !std::isfinite(config.tread_m)) return invalid("the tread must be below 0.2 m");
   if (vehicles.empty()) return invalid("a drive needs a vehicle");
   if (config.settle_every_steps == 0) config.settle_every_steps = 1;
-  return std::unique_ptr<Drive>(new Drive(std::move(world), config, std::move(vehicles)));
+  auto drive = std::unique_ptr<Drive>(new Drive(std::move(world), config, std::move(vehicles)));
+  if (!drive->world_.soil_map && !drive->world_.soil && !drive->paged_soil_)
+    return invalid("the world's default soil '" + meta.default_soil + "' is unknown");
+  return drive;
 }
 
 bool Drive::done(double goal_m) const {
@@ -85,18 +108,24 @@ Status Drive::wait_for_tiles() {
   for (const auto& v : vehicles_) reqs.push_back(v.request());
   stream::Pager& pager = *world_.pager;
   pager.update({}, reqs);
+  const tdb::WorldMeta& meta = pager.meta();
+  const double tile_m = meta.tile_size * meta.spacing_x_m;
+  auto resident_at = [&](Point p) {
+    auto h = pager.height_at(p.x, p.y, 0);
+    if (!h || h->fallback) return false;
+    if (!paged_soil_) return true;
+    const auto tx = static_cast<std::uint32_t>(std::max(0.0, std::floor(p.x / tile_m)));
+    const auto ty = static_cast<std::uint32_t>(std::max(0.0, std::floor(p.y / tile_m)));
+    const stream::TileState s = pager.state(tdb::Layer::kSoil, {0, tx, ty});
+    return s == stream::TileState::kResident || s == stream::TileState::kDirty || s == stream::TileState::kWriting ||
+           s == stream::TileState::kFailed;  // a damaged tile: the step reports it
+  };
   for (std::uint32_t tries = 0; tries < config_.max_wait_rounds; ++tries) {
     bool ready = true;
     for (const auto& v : vehicles_) {
       const auto& wheels = v.state().wheels;
-      if (wheels.empty()) {
-        auto h = pager.height_at(v.state().position.x, v.state().position.y, 0);
-        ready = ready && h && !h->fallback;
-      }
-      for (const auto& w : wheels) {
-        auto h = pager.height_at(w.position.x, w.position.y, 0);
-        ready = ready && h && !h->fallback;
-      }
+      if (wheels.empty()) ready = ready && resident_at(v.state().position);
+      for (const auto& w : wheels) ready = ready && resident_at(w.position);
     }
     if (ready) break;
     pager.drain();

@@ -1,6 +1,9 @@
 #pragma once
-// The quadtree tile pager: keeps the height tiles that viewers and vehicles need resident,
-// under a byte budget, loading and decoding on worker threads.
+// The quadtree tile pager: keeps the tiles that viewers and vehicles need resident, under one
+// byte budget across every layer, loading and decoding on worker threads. Height tiles are its
+// own; any other layer (soil, relief, dust, ocean...) is paged through a LayerLoader that the
+// layer's module provides (cesium-native's TilesetContentLoader): the same states, priorities,
+// LRU eviction and batched write-back of edited tiles, in the same transactions as heights.
 //
 // Threading contract (ARCHITECTURE.md): workers read, decode and encode tiles and never touch
 // the caller's state; everything in this class's public interface is called from one thread,
@@ -12,6 +15,7 @@
 //                 |          |          \-> (evicted) unloaded
 //                 \----------\-> failed (corrupt or unreadable: reported once, never retried)
 // A queued request that is no longer wanted is cancelled (back to unloaded) when viewers turn.
+// Every layer's tiles go through the same states (dirty and writing after edit(layer, ...)).
 
 #include <chrono>
 #include <cstdint>
@@ -43,8 +47,10 @@ struct PagerConfig {
   double pixel_error = 2.0;                    // screen-space error a viewer tolerates [px]
   std::uint32_t max_queue = 4096;              // requests kept queued at once
   // Add the relief layer (track depressions, every level) to the heights as tiles load, for
-  // renderers: a trail then shows from far away. Such a pager refuses edit(): its samples are
-  // not the stored heights. Vehicles, which see tracks through the tracks layer, leave it off.
+  // renderers: a trail then shows from far away. The relief tile is decoded by the relief
+  // layer's loader (layer_loaders.h) in the same worker job as the height tile it lowers, so a
+  // height tile is never visible unlowered. Such a pager refuses edit(): its samples are not the
+  // stored heights. Vehicles, which see tracks through the tracks layer, leave it off.
   bool track_relief = false;
 };
 
@@ -82,11 +88,50 @@ struct ResidentTile {
   TileState state = TileState::kResident;
 };
 
+// A tile of a layer other than heights, in memory, as its loader decoded it. Immutable once
+// handed to the pager (an edit replaces it), so the writer can encode it while the main thread
+// reads it.
+struct LayerContent {
+  virtual ~LayerContent() = default;
+  virtual std::uint64_t bytes() const = 0;  // memory it holds, for the budget
+};
+
+// Loads, and writes back, one layer's tiles. decode and encode run on the pager's worker and
+// writer threads: they must touch nothing but their arguments (and the loader's own constants).
+class LayerLoader {
+ public:
+  virtual ~LayerLoader() = default;
+  virtual tdb::Layer layer() const = 0;
+  virtual const char* name() const = 0;
+  // Which tiles are wanted without a LayerRequest for each: every tile that heights are wanted
+  // for (kHeights, the same ids), or the level-0 tiles under the vehicles (kVehicles).
+  enum class Follow { kRequested, kHeights, kVehicles };
+  virtual Follow follow() const { return Follow::kRequested; }
+  // What a full tile of this layer costs resident, before one is loaded (for planning) [bytes].
+  virtual std::uint64_t expected_bytes(const tdb::WorldMeta& meta) const = 0;
+  // The tile from its blob. present is false (and blob empty) when the world stores no such
+  // tile: return the layer's default there, or nullptr for "nothing here" (the tile is then
+  // resident and empty: find() gives nullptr, state() kResident). A kCorrupt error fails the
+  // tile; others are transient (asked again).
+  virtual Result<std::shared_ptr<const LayerContent>> decode(TileId id, std::span<const std::uint8_t> blob, bool present,
+                                                             const tdb::WorldMeta& meta) const = 0;
+  // The row to write for an edited tile.
+  virtual Result<tdb::TileWrite> encode(TileId id, const LayerContent& content, const tdb::WorldMeta& meta) const = 0;
+};
+
+// One tile of a layer wanted now (in addition to what loaders follow).
+struct LayerRequest {
+  tdb::Layer layer = tdb::Layer::kSoil;
+  TileId id;
+  double priority = 1e6;  // as RegionRequest::priority
+};
+
 struct PagerStats {
   std::uint64_t hits = 0;                   // height queries answered by the finest wanted level
   std::uint64_t misses = 0;                 // tiles requested that were not resident
   std::uint64_t ancestor_fallbacks = 0;     // queries answered by a coarser resident ancestor
-  std::uint64_t tiles_loaded = 0;
+  std::uint64_t tiles_loaded = 0;           // every layer
+  std::uint64_t layer_tiles_loaded = 0;     // of layers other than heights
   std::uint64_t tiles_evicted = 0;
   std::uint64_t tiles_written = 0;
   std::uint64_t tiles_failed = 0;
@@ -129,7 +174,19 @@ class Pager {
   // cancels requests, swaps finished tiles in (under swap_budget_ms), evicts least recently
   // used tiles over budget, and starts write-back of dirty tiles when due.
   void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles = {},
-              std::span<const RegionRequest> regions = {});
+              std::span<const RegionRequest> regions = {}, std::span<const LayerRequest> layers = {});
+
+  // Pages another layer through its loader from now on. Fails for heights (the pager's own) and
+  // for a layer already added.
+  Status add_layer(std::unique_ptr<LayerLoader> loader);
+  bool pages(tdb::Layer layer) const;
+  // A layer's tile if resident with content, else nullptr (absent and not-yet-loaded alike: see
+  // state()). Touches it for the LRU. Valid until the next update(), drain() or flush().
+  const LayerContent* find(tdb::Layer layer, TileId id);
+  TileState state(tdb::Layer layer, TileId id) const;
+  // Replaces a resident layer tile and marks it dirty: written back (loader's encode) in the
+  // same batched transactions as height edits, before eviction and every writeback_interval_s.
+  Status edit(tdb::Layer layer, TileId id, std::shared_ptr<const LayerContent> content);
 
   // The tile if resident (or dirty/writing), else nullptr. Touches it for the LRU.
   const ResidentTile* find(TileId id);

@@ -5,6 +5,7 @@
 // rule on height and slope, for one tile, or from a raster of class codes (tools/preprocess).
 
 #include <cstdint>
+#include <functional>
 #include <list>
 #include <map>
 #include <optional>
@@ -53,12 +54,21 @@ tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& h
 // A tile of one soil.
 tdb::SoilTile uniform_soil_tile(std::uint32_t cells_x, std::uint32_t cells_y, const std::string& soil);
 
-// Reads the soil under points from a world (level-0 soil tiles, decoded on demand and kept in a
-// small LRU; the world's default elsewhere). Not thread-safe: one per thread, like TerrainDb.
+// Where a soil map's tiles come from when it does not read them itself: the decoded soil tile of
+// a level-0 tile (nullptr: the world stores none there, the default soil holds), or an error
+// (a damaged tile; a tile not loaded yet). The pointer need only live until the next call: the
+// pager's soil layer (furrow/streaming/layer_loaders.h) is such a source.
+using SoilTileSource = std::function<Result<const tdb::SoilTile*>(tdb::TileId id)>;
+
+// Reads the soil under points from a world: level-0 soil tiles from a source (the pager), or
+// decoded on demand from the world and kept in a small LRU; the world's default elsewhere. Not
+// thread-safe: one per thread, like TerrainDb.
 class SoilMap {
  public:
-  // Fails when the world's default soil, or a soil some tile names, is unknown.
+  // Reads tiles itself. Fails when the world's default soil, or a soil some tile names, is unknown.
   static Result<SoilMap> open(tdb::TerrainDb& db, std::size_t cached_tiles = 16);
+  // Reads tiles from `source`. Fails when the world's default soil is unknown.
+  static Result<SoilMap> over(const tdb::WorldMeta& meta, SoilTileSource source);
   // The soil under (x, y) [local m]; the default outside the world. Errors come from damaged
   // soil tiles (the message names the tile).
   Result<const SoilParams*> at(double x_m, double y_m);
@@ -69,14 +79,19 @@ class SoilMap {
  private:
   struct Cached {
     tdb::TileId id;
-    std::optional<tdb::SoilTile> tile;  // empty: the tile has no soil tile
+    std::optional<tdb::SoilTile> tile;  // read by this map; empty: the tile has no soil tile
+    const tdb::SoilTile* view = nullptr;  // or the source's (valid until the next source call)
     std::vector<const SoilParams*> palette;
+    const tdb::SoilTile* get() const { return tile ? &*tile : view; }
   };
-  explicit SoilMap(tdb::TerrainDb& db) : db_(&db) {}
+  SoilMap() = default;
   Result<const SoilParams*> resolve(const std::string& name);
   Result<Cached*> tile(tdb::TileId id);
 
-  tdb::TerrainDb* db_;
+  tdb::TerrainDb* db_ = nullptr;
+  tdb::WorldMeta meta_;
+  SoilTileSource source_;
+  Cached from_source_;  // the last tile the source gave (its palette resolved)
   std::size_t capacity_ = 16;
   std::string default_name_;
   std::map<std::string, SoilParams> soils_;

@@ -77,8 +77,9 @@ struct DriveStats {
 };
 
 // What a drive needs of the world, owned by the caller and outliving the drive: the world opened
-// read-write (the trail writer writes through it), a pager over it, and the soil map (or null
-// with `soil` set: one soil everywhere).
+// read-write (the trail writer writes through it) and a pager over it. The soil: one soil
+// everywhere (`soil`), a soil map of the caller's, or neither: the world's soil map, paged
+// through the pager's soil layer (added to it if it does not page soil yet) with the heights.
 struct DriveWorld {
   tdb::TerrainDb* db = nullptr;
   stream::Pager* pager = nullptr;
@@ -89,7 +90,7 @@ struct DriveWorld {
 
 class Drive {
  public:
-  // Fails on a world without square cells, bad configuration, or neither a map nor a soil.
+  // Fails on a world without square cells, bad configuration, or an unknown default soil.
   static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
 
   void add_wheel_hook(WheelHook hook) { hooks_.push_back(std::move(hook)); }
@@ -124,6 +125,7 @@ class Drive {
   DriveConfig config_;
   std::vector<Vehicle> vehicles_;
   std::unique_ptr<TrailWriter> trail_;
+  std::optional<terra::SoilMap> paged_soil_;  // the world's soil map through the pager
   Ground ground_;  // the surface the vehicles step on: pager heights, soils, the tracks laid
   std::vector<std::vector<WheelTrack>> tracks_;
   // Per vehicle and wheel: how many wheels run in its track when it is the rearmost of them (it
