@@ -1,5 +1,8 @@
 # Fuzz targets for the decoders (STYLE.md: a fuzz target for every decoder).
 #   fuzz_height_codec  arbitrary bytes into read_height_header / decode_height_tile
+#   fuzz_soil          arbitrary bytes into decode_soil_tile
+#   fuzz_relief        arbitrary bytes into decode_relief_tile
+#   fuzz_tracks        arbitrary bytes into decode_track_tile (the tracks codec alone)
 #   fuzz_database      arbitrary bytes as a world file into TerrainDb::open and verify_world
 #
 # Each entry point is always built into <name>_regress as well: a plain executable (any compiler,
@@ -12,13 +15,14 @@
 #   build/fuzz/tests/fuzz/fuzz_height_codec_regress --write-seeds build/fuzz/corpus/height_codec
 #   build/fuzz/tests/fuzz/fuzz_height_codec build/fuzz/corpus/height_codec -max_total_time=30
 
-set(furrow_fuzz_targets fuzz_height_codec fuzz_database)
+set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_database)
 set(fuzz_height_codec_libs ZLIB::ZLIB)        # the CRC fix-up
 set(fuzz_database_libs SQLite::SQLite3)       # compacting the seed worlds
+set(fuzz_tracks_regress_libs furrow::tracks)  # the regression runner links the module as built
 
 foreach(name IN LISTS furrow_fuzz_targets)
   add_executable(${name}_regress ${name}.cpp regress_main.cpp)
-  target_link_libraries(${name}_regress PRIVATE furrow::terrain_db ${${name}_libs})
+  target_link_libraries(${name}_regress PRIVATE furrow::terrain_db ${${name}_libs} ${${name}_regress_libs})
   target_compile_definitions(${name}_regress PRIVATE FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
   furrow_target_warnings(${name}_regress)
   add_test(NAME ${name}_regress COMMAND ${name}_regress)
@@ -51,9 +55,21 @@ if(FURROW_FUZZ)
   target_compile_features(furrow_terrain_db_fuzz PUBLIC cxx_std_20)
   target_compile_options(furrow_terrain_db_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
 
+  # The tracks codec alone (track_codec.cpp and what it calls), instrumented the same way: the
+  # stitcher, CGAL and assimp stay out of the fuzz target.
+  add_library(furrow_tracks_codec_fuzz STATIC
+    ${PROJECT_SOURCE_DIR}/src/tracks/src/track_codec.cpp
+    ${PROJECT_SOURCE_DIR}/src/tracks/src/patch.cpp
+    ${PROJECT_SOURCE_DIR}/src/terramechanics/src/sinkage.cpp
+    ${PROJECT_SOURCE_DIR}/src/terramechanics/src/soil.cpp)
+  target_include_directories(furrow_tracks_codec_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/src/tracks/include ${PROJECT_SOURCE_DIR}/src/terramechanics/include)
+  target_link_libraries(furrow_tracks_codec_fuzz PUBLIC furrow_terrain_db_fuzz)
+  target_compile_options(furrow_tracks_codec_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
+  set(fuzz_tracks_fuzz_libs furrow_tracks_codec_fuzz)
+
   foreach(name IN LISTS furrow_fuzz_targets)
     add_executable(${name} ${name}.cpp)
-    target_link_libraries(${name} PRIVATE furrow_terrain_db_fuzz ${${name}_libs})
+    target_link_libraries(${name} PRIVATE ${${name}_fuzz_libs} furrow_terrain_db_fuzz ${${name}_libs})
     target_compile_definitions(${name} PRIVATE FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
     target_compile_options(${name} PRIVATE -fsanitize=fuzzer ${furrow_fuzz_sanitizers})
     target_link_options(${name} PRIVATE -fsanitize=fuzzer ${furrow_fuzz_sanitizers})

@@ -131,17 +131,7 @@ std::vector<std::vector<std::uint8_t>> furrow::fuzz::seeds() {
   // Every truncated prefix of a small valid blob, a blob one byte too long, and each byte of it
   // flipped (the CRC fix-up in the entry point takes header flips past the checksum).
   const std::vector<std::uint8_t> base = out[3];
-  for (std::size_t len = 0; len < base.size(); ++len) out.emplace_back(base.begin(), base.begin() + static_cast<std::ptrdiff_t>(len));
-  auto longer = base;
-  longer.push_back(0);
-  out.push_back(longer);
-  for (std::size_t k = 0; k < base.size(); ++k) {
-    for (const std::uint8_t mask : {std::uint8_t{0x01}, std::uint8_t{0x80}, std::uint8_t{0xff}}) {
-      auto flipped = base;
-      flipped[k] ^= mask;
-      out.push_back(std::move(flipped));
-    }
-  }
+  furrow::fuzz::add_damaged(out, base);
   // Header fields pushed to their limits: a 4097 x 4097 tile claimed by a tiny blob.
   constexpr std::size_t kLh = tdb::kEnvelopeHeaderBytes;  // the layer header: width at +2, height at +4
   auto huge = base;

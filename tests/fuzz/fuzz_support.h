@@ -5,8 +5,11 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <span>
 #include <string>
 #include <vector>
+
+#include "furrow/terrain_db/envelope.h"
 
 // The libFuzzer entry point; each fuzz_<name>.cpp defines it. It returns 0 and aborts when a
 // property fails (sanitizers report memory errors and undefined behaviour on their own).
@@ -36,6 +39,33 @@ inline std::vector<std::uint8_t> golden_blob(const char* name) {
     std::fclose(f);
   }
   return out;
+}
+
+// Runs `check` on the input and, when it is an envelope, on a copy with its stored size and
+// header CRC made consistent (tdb::reseal_envelope): mutations then reach the layer header and
+// the payload instead of stopping at the checksum.
+template <typename Check>
+void run_with_resealed_envelope(std::span<const std::uint8_t> input, Check check) {
+  check(input);
+  if (input.size() >= 24 && input[0] == 'F' && input[1] == 'R' && input[2] == 'L' && input[3] == 'B') {
+    std::vector<std::uint8_t> fixed(input.begin(), input.end());
+    furrow::tdb::reseal_envelope(fixed);
+    check(std::span<const std::uint8_t>(fixed));
+  }
+}
+
+// Every truncated prefix of `base`, one byte too long, and each byte flipped three ways.
+inline void add_damaged(std::vector<std::vector<std::uint8_t>>& out, std::vector<std::uint8_t> base) {
+  for (std::size_t len = 0; len < base.size(); ++len) out.emplace_back(base.begin(), base.begin() + static_cast<std::ptrdiff_t>(len));
+  auto longer = base;
+  longer.push_back(0);
+  out.push_back(longer);
+  for (std::size_t k = 0; k < base.size(); ++k)
+    for (const std::uint8_t mask : {std::uint8_t{0x01}, std::uint8_t{0x80}, std::uint8_t{0xff}}) {
+      auto flipped = base;
+      flipped[k] ^= mask;
+      out.push_back(std::move(flipped));
+    }
 }
 
 }  // namespace furrow::fuzz

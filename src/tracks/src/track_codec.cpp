@@ -1,0 +1,331 @@
+// The tracks layer's codec (track_tile.h's byte layout): encoding, decoding with every check,
+// quantisation to what the blob stores. Apart from the build policy (track_tile.cpp: stitching,
+// checking, dropping patches) so that it builds, and is fuzzed, on its own.
+
+#include <zlib.h>
+#include <zstd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "furrow/terrain_db/envelope.h"
+#include "furrow/tracks/patch.h"
+#include "furrow/tracks/track_tile.h"
+#include "track_format.h"
+
+namespace furrow::tracks {
+namespace {
+
+constexpr char kMagic[4] = {'F', 'T', 'R', 'K'};
+constexpr std::size_t kHeaderBytes = 48;       // v1 and v2
+constexpr std::size_t kLayerHeaderBytes = 30;  // v3, inside the envelope
+constexpr std::uint32_t kMaxPayload = 512u << 20;
+using format::kGrid;
+using format::kZ;
+using format::q;
+constexpr std::uint32_t kMaxCount = 50'000'000;
+
+// --- bytes ------------------------------------------------------------------------------------
+
+void put_u(std::vector<std::uint8_t>& o, std::uint64_t v) {
+  while (v >= 0x80) {
+    o.push_back(static_cast<std::uint8_t>(v | 0x80));
+    v >>= 7;
+  }
+  o.push_back(static_cast<std::uint8_t>(v));
+}
+void put_s(std::vector<std::uint8_t>& o, std::int64_t v) { put_u(o, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63)); }
+template <typename T>
+void put_raw(std::vector<std::uint8_t>& o, T v) {
+  std::uint8_t b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  o.insert(o.end(), b, b + sizeof(T));
+}
+
+struct Reader {
+  std::span<const std::uint8_t> in;
+  std::size_t at = 0;
+  bool bad = false;
+  std::uint64_t u() {
+    std::uint64_t v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      if (at >= in.size()) return bad = true, 0;
+      const std::uint8_t b = in[at++];
+      v |= static_cast<std::uint64_t>(b & 0x7F) << shift;
+      if (!(b & 0x80)) return v;
+    }
+    return bad = true, 0;
+  }
+  std::int64_t s() {
+    const std::uint64_t z = u();
+    return static_cast<std::int64_t>(z >> 1) ^ -static_cast<std::int64_t>(z & 1);
+  }
+  std::uint8_t byte() {
+    if (at >= in.size()) return bad = true, 0;
+    return in[at++];
+  }
+};
+
+}  // namespace
+
+TrackPatch quantise(const TrackPatch& p, double, double) {
+  TrackPatch r = p;
+  for (Point2& c : r.quad.corners) c = {static_cast<double>(q(c.x, 1e-3)) * 1e-3, static_cast<double>(q(c.y, 1e-3)) * 1e-3};
+  r.depth_m = static_cast<double>(q(std::max(0.0, p.depth_m), kZ)) * kZ;
+  r.rim_height_m = static_cast<double>(q(std::max(0.0, p.rim_height_m), kZ)) * kZ;
+  r.rim_fraction = static_cast<double>(std::clamp<std::int64_t>(q(p.rim_fraction, 1.0 / 255), 0, 255)) / 255;
+  r.distance_along_m = static_cast<double>(q(std::max(0.0, p.distance_along_m), 1e-3)) * 1e-3;
+  r.groove_m = static_cast<double>(q(std::max(0.0, p.groove_m), kZ)) * kZ;
+  r.froehlich_nu = static_cast<double>(std::clamp<std::int64_t>(q(p.froehlich_nu, 0.1), 0, 255)) * 0.1;
+  r.contact_aspect = static_cast<double>(std::clamp<std::int64_t>(q(p.contact_aspect, 1e-3), 0, 65535)) * 1e-3;
+  r.ground_max_pressure_pa = static_cast<double>(q(std::max(0.0, p.ground_max_pressure_pa), 10)) * 10;
+  r.ground_virgin_sinkage_m = static_cast<double>(q(std::max(0.0, p.ground_virgin_sinkage_m), kZ)) * kZ;
+  r.ground_sinkage_m = static_cast<double>(q(std::max(0.0, p.ground_sinkage_m), kZ)) * kZ;
+  return r;
+}
+
+std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
+  std::vector<std::uint8_t> pay;
+  const std::uint32_t n = t.cells + 1;
+  put_u(pay, t.patches.size());
+  std::int64_t px = 0, py = 0;
+  for (const TrackPatch& p : t.patches) {
+    for (const Point2& c : p.quad.corners) {
+      const std::int64_t x = q(c.x, 1e-3), y = q(c.y, 1e-3);
+      put_s(pay, x - px);
+      put_s(pay, y - py);
+      px = x, py = y;
+    }
+    put_u(pay, static_cast<std::uint64_t>(q(p.depth_m, kZ)));
+    put_u(pay, static_cast<std::uint64_t>(q(p.rim_height_m, kZ)));
+    pay.push_back(static_cast<std::uint8_t>(std::clamp<std::int64_t>(q(p.rim_fraction, 1.0 / 255), 0, 255)));
+    put_u(pay, static_cast<std::uint64_t>(q(p.distance_along_m, 1e-3)));
+    put_u(pay, static_cast<std::uint64_t>(q(p.groove_m, kZ)));
+    pay.push_back(static_cast<std::uint8_t>((p.taper_back ? 1 : 0) | (p.taper_front ? 2 : 0)));
+    if (t.version >= 3) {
+      pay.push_back(static_cast<std::uint8_t>(std::clamp<std::int64_t>(q(p.froehlich_nu, 0.1), 0, 255)));
+      put_u(pay, static_cast<std::uint64_t>(std::clamp<std::int64_t>(q(p.contact_aspect, 1e-3), 0, 65535)));
+      put_u(pay, static_cast<std::uint64_t>(q(p.ground_max_pressure_pa, 10)));
+      put_u(pay, static_cast<std::uint64_t>(q(p.ground_virgin_sinkage_m, kZ)));
+      put_u(pay, static_cast<std::uint64_t>(q(p.ground_sinkage_m, kZ)));
+      put_u(pay, p.ground_passes);
+    }
+  }
+  put_u(pay, t.replaced.size());
+  std::uint32_t prev = 0;
+  for (std::uint32_t r : t.replaced) put_u(pay, r - prev), prev = r;
+  put_u(pay, t.mesh.vertices.size());
+  std::int64_t lx = 0, ly = 0, lz = 0;
+  for (const Vec3& v : t.mesh.vertices) {
+    const std::int64_t x = q(v.x - t.origin_x, kGrid), y = q(v.y - t.origin_y, kGrid), z = q(v.z, kZ);
+    // A vertex on the grid is stored as its grid index (exactly the grid's position).
+    std::uint32_t i = 0, j = 0;
+    if (grid_point(t, v.x, v.y, i, j)) {
+      put_u(pay, (static_cast<std::uint64_t>(std::uint64_t{j} * n + i) << 1) | 1);
+    } else {
+      put_u(pay, 0);
+      put_s(pay, x - lx);
+      put_s(pay, y - ly);
+      lx = x, ly = y;
+    }
+    put_s(pay, z - lz);
+    lz = z;
+  }
+  put_u(pay, t.mesh.triangles.size());
+  std::int64_t last = 0;
+  for (std::size_t k = 0; k < t.mesh.triangles.size(); ++k) {
+    const auto& tri = t.mesh.triangles[k];
+    put_s(pay, static_cast<std::int64_t>(tri[0]) - last);
+    put_s(pay, static_cast<std::int64_t>(tri[1]) - static_cast<std::int64_t>(tri[0]));
+    put_s(pay, static_cast<std::int64_t>(tri[2]) - static_cast<std::int64_t>(tri[0]));
+    pay.push_back(k < t.is_patch.size() ? t.is_patch[k] : 0);
+    last = tri[0];
+  }
+  const auto refine = static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535));
+  if (t.version >= 3) {
+    std::uint8_t h[kLayerHeaderBytes];
+    tdb::le::put_u16(h, refine);
+    tdb::le::put_u32(h + 2, t.cells);
+    tdb::le::put_f64(h + 6, t.spacing_m);
+    tdb::le::put_f64(h + 14, t.origin_x);
+    tdb::le::put_f64(h + 22, t.origin_y);
+    auto blob = tdb::seal_envelope(tdb::Layer::kTracks, t.version, h, pay);
+    return blob ? std::move(*blob) : std::vector<std::uint8_t>{};  // fails only beyond 4 GiB
+  }
+  // v1 and v2, re-encoded as read.
+  std::vector<std::uint8_t> z(ZSTD_compressBound(pay.size()));
+  ZSTD_CCtx* cctx = ZSTD_createCCtx();
+  ZSTD_CCtx_setParameter(cctx, ZSTD_c_compressionLevel, 9);
+  ZSTD_CCtx_setParameter(cctx, ZSTD_c_checksumFlag, 1);
+  const std::size_t zn = ZSTD_compress2(cctx, z.data(), z.size(), pay.data(), pay.size());
+  ZSTD_freeCCtx(cctx);
+  z.resize(ZSTD_isError(zn) ? 0 : zn);
+  std::vector<std::uint8_t> out;
+  out.reserve(kHeaderBytes + z.size());
+  for (char c : kMagic) out.push_back(static_cast<std::uint8_t>(c));
+  put_raw<std::uint16_t>(out, t.version);
+  put_raw<std::uint16_t>(out, refine);
+  put_raw<std::uint32_t>(out, t.cells);
+  put_raw<double>(out, t.spacing_m);
+  put_raw<double>(out, t.origin_x);
+  put_raw<double>(out, t.origin_y);
+  put_raw<std::uint32_t>(out, static_cast<std::uint32_t>(pay.size()));
+  put_raw<std::uint32_t>(out, static_cast<std::uint32_t>(z.size()));
+  put_raw<std::uint32_t>(out, static_cast<std::uint32_t>(crc32(0, out.data(), static_cast<uInt>(out.size()))));
+  out.insert(out.end(), z.begin(), z.end());
+  return out;
+}
+
+Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
+  auto corrupt = [](const std::string& m) { return make_error(ErrorCode::kCorrupt, "tracks tile: " + m); };
+  TrackTile t;
+  std::uint16_t refine = 0;
+  std::vector<std::uint8_t> pay;
+  if (tdb::is_envelope(blob)) {
+    auto e = tdb::read_envelope(blob, {tdb::Layer::kTracks, "tracks", kTrackTileVersion, kMaxPayload});
+    if (!e) return std::move(e).error();
+    if (e->version < 3) return corrupt("version " + std::to_string(e->version) + " in an envelope");
+    if (e->layer_header.size() != kLayerHeaderBytes) return corrupt("layer header of " + std::to_string(e->layer_header.size()) + " bytes");
+    const std::uint8_t* h = e->layer_header.data();
+    t.version = e->version;
+    refine = tdb::le::get_u16(h);
+    t.cells = tdb::le::get_u32(h + 2);
+    t.spacing_m = tdb::le::get_f64(h + 6);
+    t.origin_x = tdb::le::get_f64(h + 14);
+    t.origin_y = tdb::le::get_f64(h + 22);
+    if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
+      return corrupt("bad tile geometry");
+    auto raw = tdb::unpack_payload(*e, "tracks");
+    if (!raw) return std::move(raw).error();
+    pay = std::move(*raw);
+  } else {
+    // v1 and v2: the 48-byte header of their own.
+    if (blob.size() < kHeaderBytes) return corrupt("truncated header");
+    if (std::memcmp(blob.data(), kMagic, 4) != 0) return corrupt("not a tracks tile");
+    auto raw = [&blob](std::size_t at, auto& v) { std::memcpy(&v, blob.data() + at, sizeof v); };
+    std::uint16_t version = 0;
+    raw(4, version);
+    std::uint32_t crc = 0;
+    raw(44, crc);
+    if (crc != static_cast<std::uint32_t>(crc32(0, blob.data(), 44))) return corrupt("header checksum mismatch");
+    if (version < 1 || version > 2)
+      return make_error(ErrorCode::kUnsupported, "tracks tile format version " + std::to_string(version) + " in a version 1 header is not supported");
+    raw(6, refine);
+    if (version == 1 && refine != 0) return corrupt("a version 1 tile with a resolution field");
+    t.version = version;
+    std::uint32_t raw_size = 0, z_size = 0;
+    raw(8, t.cells);
+    raw(12, t.spacing_m);
+    raw(20, t.origin_x);
+    raw(28, t.origin_y);
+    raw(36, raw_size);
+    raw(40, z_size);
+    if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
+      return corrupt("bad tile geometry");
+    if (z_size != blob.size() - kHeaderBytes) return corrupt("payload size does not match the blob");
+    if (raw_size > kMaxPayload) return corrupt("absurd payload size");
+    pay.resize(raw_size);
+    const std::size_t got = ZSTD_decompress(pay.data(), pay.size(), blob.data() + kHeaderBytes, z_size);
+    if (ZSTD_isError(got) || got != raw_size) return corrupt("payload does not decompress (checksum or truncation)");
+  }
+  if (refine != 0 && refine < 100) return corrupt("a resolution finer than 0.01 m");
+  t.refine_m = refine * 1e-4;
+  Reader r{pay};
+  const std::uint32_t n = t.cells + 1;
+  const std::uint64_t np = r.u();
+  if (np > kMaxCount) return corrupt("absurd patch count");
+  std::int64_t px = 0, py = 0;
+  for (std::uint64_t i = 0; i < np && !r.bad; ++i) {
+    TrackPatch p;
+    for (Point2& c : p.quad.corners) {
+      px += r.s();
+      py += r.s();
+      c = {static_cast<double>(px) * 1e-3, static_cast<double>(py) * 1e-3};
+    }
+    p.depth_m = static_cast<double>(r.u()) * kZ;
+    p.rim_height_m = static_cast<double>(r.u()) * kZ;
+    p.rim_fraction = static_cast<double>(r.byte()) / 255;
+    p.distance_along_m = static_cast<double>(r.u()) * 1e-3;
+    p.groove_m = static_cast<double>(r.u()) * kZ;
+    const std::uint8_t flags = r.byte();
+    p.taper_back = flags & 1;
+    p.taper_front = flags & 2;
+    if (t.version >= 3) {
+      p.froehlich_nu = static_cast<double>(r.byte()) * 0.1;
+      p.contact_aspect = static_cast<double>(r.u()) * 1e-3;
+      p.ground_max_pressure_pa = static_cast<double>(r.u()) * 10;
+      p.ground_virgin_sinkage_m = static_cast<double>(r.u()) * kZ;
+      p.ground_sinkage_m = static_cast<double>(r.u()) * kZ;
+      const std::uint64_t passes = r.u();
+      if (passes > 1'000'000 || p.contact_aspect > 65.535) return corrupt("patch " + std::to_string(i) + " has an absurd ground state");
+      p.ground_passes = static_cast<std::uint32_t>(passes);
+    }
+    if (!is_convex_ccw(p.quad)) return corrupt("patch " + std::to_string(i) + " is not convex and counter-clockwise");
+    t.patches.push_back(p);
+  }
+  const std::uint64_t nr = r.u();
+  if (nr > std::uint64_t{2} * t.cells * t.cells) return corrupt("more replaced triangles than the tile has");
+  std::uint64_t prev = 0;
+  for (std::uint64_t i = 0; i < nr && !r.bad; ++i) {
+    prev += r.u();
+    if (prev >= std::uint64_t{2} * t.cells * t.cells || (i > 0 && prev <= t.replaced.back())) return corrupt("replaced triangles out of order or range");
+    t.replaced.push_back(static_cast<std::uint32_t>(prev));
+  }
+  const std::uint64_t nv = r.u();
+  if (nv > kMaxCount) return corrupt("absurd vertex count");
+  std::int64_t lx = 0, ly = 0, lz = 0;
+  for (std::uint64_t i = 0; i < nv && !r.bad; ++i) {
+    const std::uint64_t tag = r.u();
+    Vec3 v;
+    if (tag & 1) {
+      const std::uint64_t g = tag >> 1;
+      if (g >= std::uint64_t{n} * n) return corrupt("grid vertex out of range");
+      v.x = t.origin_x + static_cast<double>(g % n) * t.spacing_m;
+      v.y = t.origin_y + static_cast<double>(g / n) * t.spacing_m;
+    } else {
+      lx += r.s();
+      ly += r.s();
+      v.x = t.origin_x + static_cast<double>(lx) * kGrid;
+      v.y = t.origin_y + static_cast<double>(ly) * kGrid;
+    }
+    lz += r.s();
+    v.z = static_cast<double>(lz) * kZ;
+    t.mesh.vertices.push_back(v);
+  }
+  const std::uint64_t nt = r.u();
+  if (nt > kMaxCount) return corrupt("absurd triangle count");
+  std::int64_t last = 0;
+  for (std::uint64_t i = 0; i < nt && !r.bad; ++i) {
+    const std::int64_t a = last + r.s(), b = a + r.s(), c = a + r.s();
+    const std::uint8_t lab = r.byte();
+    for (std::int64_t x : {a, b, c})
+      if (x < 0 || static_cast<std::uint64_t>(x) >= nv) return corrupt("triangle refers to a missing vertex");
+    t.mesh.triangles.push_back({static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), static_cast<std::uint32_t>(c)});
+    t.is_patch.push_back(lab ? 1 : 0);
+    last = a;
+  }
+  if (r.bad) return corrupt("payload truncated");
+  if (r.at != pay.size()) return corrupt("trailing bytes in the payload");
+  return t;
+}
+
+bool grid_point(const TrackTile& t, double x, double y, std::uint32_t& i, std::uint32_t& j) {
+  const double fi = std::round((x - t.origin_x) / t.spacing_m), fj = std::round((y - t.origin_y) / t.spacing_m);
+  if (!(fi >= 0 && fj >= 0 && fi <= t.cells && fj <= t.cells)) return false;
+  if (t.origin_x + fi * t.spacing_m != x || t.origin_y + fj * t.spacing_m != y) return false;
+  i = static_cast<std::uint32_t>(fi);
+  j = static_cast<std::uint32_t>(fj);
+  return true;
+}
+
+std::string blob_hash_hex(std::span<const std::uint8_t> blob) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::uint8_t b : blob) h = (h ^ b) * 0x100000001b3ull;
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+}  // namespace furrow::tracks
