@@ -5,7 +5,11 @@ find_package(nlohmann_json 3 CONFIG REQUIRED)
 # preprocess: synthetic worlds and the GDAL adapters (the only module that sees GDAL).
 add_library(furrow_preprocess
   preprocess/src/synth.cpp
-  preprocess/src/raster.cpp)
+  preprocess/src/gdal_support.cpp
+  preprocess/src/import.cpp
+  preprocess/src/export.cpp
+  preprocess/src/relief_png.cpp
+  preprocess/src/soil_raster.cpp)
 add_library(furrow::preprocess ALIAS furrow_preprocess)
 set_target_properties(furrow_preprocess PROPERTIES EXPORT_NAME preprocess)
 target_include_directories(furrow_preprocess PUBLIC

@@ -849,7 +849,7 @@ Result<HeightSample> Pager::height_at(double x_m, double y_m, std::uint32_t want
     const double fu = t.width >= 2 ? lu - i : 0, fv = t.height >= 2 ? lv - j : 0;
     const std::uint32_t i1 = std::min(i + 1, t.width - 1), j1 = std::min(j + 1, t.height - 1);
     const double h00 = t.height_m(i, j), h10 = t.height_m(i1, j), h01 = t.height_m(i, j1), h11 = t.height_m(i1, j1);
-    const double h = fu >= fv ? h00 + fu * (h10 - h00) + fv * (h11 - h10) : h00 + fv * (h01 - h00) + fu * (h11 - h01);
+    const double h = tdb::cell_height(h00, h10, h01, h11, fu, fv);
     HeightSample s{h, level, level > want_level};
     if (s.fallback) ++impl_->stats.ancestor_fallbacks;
     else ++impl_->stats.hits;

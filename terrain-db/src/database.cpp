@@ -569,8 +569,7 @@ Result<double> TerrainDb::height_at(double x_m, double y_m) {
   const double fu = u - i, fv = v - j;
   const double h00 = t.height_m(li, lj), h10 = t.height_m(li + 1, lj);
   const double h01 = t.height_m(li, lj + 1), h11 = t.height_m(li + 1, lj + 1);
-  if (fu >= fv) return h00 + fu * (h10 - h00) + fv * (h11 - h10);
-  return h00 + fv * (h01 - h00) + fu * (h11 - h01);
+  return cell_height(h00, h10, h01, h11, fu, fv);
 }
 
 }  // namespace furrow::tdb

@@ -27,6 +27,11 @@ foreach(name IN LISTS furrow_fuzz_targets)
   furrow_target_warnings(${name}_regress)
   add_test(NAME ${name}_regress COMMAND ${name}_regress)
   set_tests_properties(${name}_regress PROPERTIES TIMEOUT 60)
+  # The corpus libFuzzer found (merged to a minimal set that keeps its coverage), in every build.
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+    add_test(NAME ${name}_corpus COMMAND ${name}_regress ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+    set_tests_properties(${name}_corpus PROPERTIES TIMEOUT 120)
+  endif()
 endforeach()
 
 if(FURROW_FUZZ)

@@ -1,25 +1,37 @@
-add_executable(furrow_tests
-  test_height_codec.cpp
-  test_database.cpp
-  test_preprocess.cpp
-  test_cli.cpp
-  test_pager.cpp
-  test_clipmap.cpp
-  test_terramechanics.cpp
-  test_patch.cpp
-  test_vehicles.cpp
-  test_stitch.cpp
-  test_track_tile.cpp
-  test_layer_golden.cpp
-  test_drive.cpp
-  test_layer_registry.cpp)
+# Unit tests: one binary per module, linking only that module and what it depends on, so a
+# module's tests build and run without waiting for the furrow program (test_cli alone needs it).
 find_package(GDAL CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
-target_link_libraries(furrow_tests PRIVATE furrow::terrain_db furrow::streaming furrow::lod furrow::terramechanics furrow::tracks furrow::vehicles furrow::preprocess GTest::gtest_main
-  SQLite::SQLite3 ZLIB::ZLIB GDAL::GDAL nlohmann_json::nlohmann_json)
-target_compile_definitions(furrow_tests PRIVATE
-  FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
-  FURROW_BINARY="$<TARGET_FILE:furrow>")
-add_dependencies(furrow_tests furrow)
-furrow_target_warnings(furrow_tests)
-gtest_discover_tests(furrow_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# furrow_unit_tests(<module> SOURCES <src>... LIBS <targets>...)
+function(furrow_unit_tests module)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  set(target furrow_tests_${module})
+  add_executable(${target} ${T_SOURCES})
+  target_link_libraries(${target} PRIVATE ${T_LIBS} GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+  furrow_target_warnings(${target})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${module})
+endfunction()
+
+furrow_unit_tests(terrain_db SOURCES test_height_codec.cpp test_database.cpp
+  LIBS furrow::terrain_db SQLite::SQLite3 ZLIB::ZLIB)
+furrow_unit_tests(preprocess SOURCES test_preprocess.cpp
+  LIBS furrow::preprocess GDAL::GDAL)
+furrow_unit_tests(streaming SOURCES test_pager.cpp
+  LIBS furrow::streaming furrow::preprocess)
+furrow_unit_tests(lod SOURCES test_clipmap.cpp
+  LIBS furrow::lod furrow::preprocess)
+furrow_unit_tests(terramechanics SOURCES test_terramechanics.cpp
+  LIBS furrow::terramechanics)
+# The tracks module, and the layer registry and golden blobs of every layer (tracks registers its
+# layer beside terrain-db's own).
+furrow_unit_tests(tracks SOURCES test_patch.cpp test_stitch.cpp test_track_tile.cpp test_layer_golden.cpp test_layer_registry.cpp
+  LIBS furrow::tracks)
+furrow_unit_tests(vehicles SOURCES test_vehicles.cpp test_drive.cpp
+  LIBS furrow::vehicles)
+# The furrow program end to end.
+furrow_unit_tests(cli SOURCES test_cli.cpp
+  LIBS furrow::tracks furrow::preprocess SQLite::SQLite3 GDAL::GDAL nlohmann_json::nlohmann_json)
+target_compile_definitions(furrow_tests_cli PRIVATE FURROW_BINARY="$<TARGET_FILE:furrow>")
+add_dependencies(furrow_tests_cli furrow)

@@ -32,7 +32,7 @@ std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
   return a < b ? (std::uint64_t{a} << 32) | b : (std::uint64_t{b} << 32) | a;
 }
 
-double combine(double a, double b) { return (a < 0 || b < 0) ? std::min(a, b) : std::max(a, b); }
+constexpr auto combine = deeper_wins;
 
 class Refiner {
  public:
@@ -141,9 +141,7 @@ class Refiner {
     const auto j = static_cast<std::uint32_t>(std::clamp(std::floor(fy), 0.0, static_cast<double>(tile_.cells - 1)));
     const double u = fx - i, v = fy - j;
     auto z = [&](std::uint32_t a, std::uint32_t b) { return static_cast<double>(heights_[std::size_t{b} * n_ + a]); };
-    // The cell's two triangles, split along its south-west to north-east diagonal.
-    if (u >= v) return z(i, j) + u * (z(i + 1, j) - z(i, j)) + v * (z(i + 1, j + 1) - z(i + 1, j));
-    return z(i, j) + v * (z(i, j + 1) - z(i, j)) + u * (z(i + 1, j + 1) - z(i, j + 1));
+    return tdb::cell_height(z(i, j), z(i + 1, j), z(i, j + 1), z(i + 1, j + 1), u, v);
   }
   double displacement(double x, double y) const {
     const auto [bi, bj] = bucket(x, y);

@@ -68,6 +68,12 @@ struct Reader {
   }
 };
 
+// Cells, spacing and origin a world can have (spacing up to 100 km, origin within 10^12 m).
+bool geometry_ok(const TrackTile& t) {
+  return t.cells >= 1 && t.cells <= 4096 && t.spacing_m > 0 && t.spacing_m <= 1e5 && std::abs(t.origin_x) <= 1e12 &&
+         std::abs(t.origin_y) <= 1e12;
+}
+
 }  // namespace
 
 TrackPatch quantise(const TrackPatch& p, double, double) {
@@ -195,8 +201,7 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
     t.spacing_m = tdb::le::get_f64(h + 6);
     t.origin_x = tdb::le::get_f64(h + 14);
     t.origin_y = tdb::le::get_f64(h + 22);
-    if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
-      return corrupt("bad tile geometry");
+    if (!geometry_ok(t)) return corrupt("bad tile geometry");
     auto raw = tdb::unpack_payload(*e, "tracks");
     if (!raw) return std::move(raw).error();
     pay = std::move(*raw);
@@ -222,8 +227,7 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
     raw(28, t.origin_y);
     raw(36, raw_size);
     raw(40, z_size);
-    if (t.cells < 1 || t.cells > 4096 || !(t.spacing_m > 0) || !std::isfinite(t.spacing_m) || !std::isfinite(t.origin_x) || !std::isfinite(t.origin_y))
-      return corrupt("bad tile geometry");
+    if (!geometry_ok(t)) return corrupt("bad tile geometry");
     if (z_size != blob.size() - kHeaderBytes) return corrupt("payload size does not match the blob");
     if (raw_size > kMaxPayload) return corrupt("absurd payload size");
     pay.resize(raw_size);
@@ -234,32 +238,50 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   t.refine_m = refine * 1e-4;
   Reader r{pay};
   const std::uint32_t n = t.cells + 1;
+  // Deltas accumulate modulo 2^64 (no input overflows a signed sum), and every value is bounded
+  // where it is decoded: a forged blob cannot hand its readers (or a re-encoding) coordinates
+  // that do not fit the tile, the world or a double's exact integers.
+  auto add = [](std::int64_t a, std::int64_t d) { return static_cast<std::int64_t>(static_cast<std::uint64_t>(a) + static_cast<std::uint64_t>(d)); };
+  constexpr std::int64_t kMaxCornerMm = std::int64_t{1} << 40;          // 1.1e9 m: beyond any world
+  constexpr std::uint64_t kMaxDepth = 1'000'000;                        // 100 m in 0.1 mm
+  constexpr std::uint64_t kMaxDistanceMm = std::uint64_t{1} << 40;
+  constexpr std::uint64_t kMaxPressure = 100'000'000;                   // 1 GPa in 10 Pa
+  const double extent_m = t.cells * t.spacing_m + 1.0;                  // the tile, and a metre around it
+  const auto max_local = static_cast<std::int64_t>(extent_m / kGrid);
+  constexpr std::int64_t kMaxHeight = 1'000'000'000;                    // 100 km in 0.1 mm
   const std::uint64_t np = r.u();
   if (np > kMaxCount) return corrupt("absurd patch count");
   std::int64_t px = 0, py = 0;
   for (std::uint64_t i = 0; i < np && !r.bad; ++i) {
     TrackPatch p;
     for (Point2& c : p.quad.corners) {
-      px += r.s();
-      py += r.s();
+      px = add(px, r.s());
+      py = add(py, r.s());
+      if (px > kMaxCornerMm || px < -kMaxCornerMm || py > kMaxCornerMm || py < -kMaxCornerMm)
+        return corrupt("patch " + std::to_string(i) + " lies beyond any world");
       c = {static_cast<double>(px) * 1e-3, static_cast<double>(py) * 1e-3};
     }
-    p.depth_m = static_cast<double>(r.u()) * kZ;
-    p.rim_height_m = static_cast<double>(r.u()) * kZ;
+    const std::uint64_t depth = r.u(), rim = r.u();
     p.rim_fraction = static_cast<double>(r.byte()) / 255;
-    p.distance_along_m = static_cast<double>(r.u()) * 1e-3;
-    p.groove_m = static_cast<double>(r.u()) * kZ;
+    const std::uint64_t distance = r.u(), groove = r.u();
+    if (depth > kMaxDepth || rim > kMaxDepth || groove > kMaxDepth || distance > kMaxDistanceMm)
+      return corrupt("patch " + std::to_string(i) + " has an absurd depth, rim, groove or distance");
+    p.depth_m = static_cast<double>(depth) * kZ;
+    p.rim_height_m = static_cast<double>(rim) * kZ;
+    p.distance_along_m = static_cast<double>(distance) * 1e-3;
+    p.groove_m = static_cast<double>(groove) * kZ;
     const std::uint8_t flags = r.byte();
     p.taper_back = flags & 1;
     p.taper_front = flags & 2;
     if (t.version >= 3) {
       p.froehlich_nu = static_cast<double>(r.byte()) * 0.1;
-      p.contact_aspect = static_cast<double>(r.u()) * 1e-3;
-      p.ground_max_pressure_pa = static_cast<double>(r.u()) * 10;
-      p.ground_virgin_sinkage_m = static_cast<double>(r.u()) * kZ;
-      p.ground_sinkage_m = static_cast<double>(r.u()) * kZ;
-      const std::uint64_t passes = r.u();
-      if (passes > 1'000'000 || p.contact_aspect > 65.535) return corrupt("patch " + std::to_string(i) + " has an absurd ground state");
+      const std::uint64_t aspect = r.u(), pressure = r.u(), virgin = r.u(), sinkage = r.u(), passes = r.u();
+      if (passes > 1'000'000 || aspect > 65535 || pressure > kMaxPressure || virgin > kMaxDepth || sinkage > kMaxDepth)
+        return corrupt("patch " + std::to_string(i) + " has an absurd ground state");
+      p.contact_aspect = static_cast<double>(aspect) * 1e-3;
+      p.ground_max_pressure_pa = static_cast<double>(pressure) * 10;
+      p.ground_virgin_sinkage_m = static_cast<double>(virgin) * kZ;
+      p.ground_sinkage_m = static_cast<double>(sinkage) * kZ;
       p.ground_passes = static_cast<std::uint32_t>(passes);
     }
     if (!is_convex_ccw(p.quad)) return corrupt("patch " + std::to_string(i) + " is not convex and counter-clockwise");
@@ -285,12 +307,14 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
       v.x = t.origin_x + static_cast<double>(g % n) * t.spacing_m;
       v.y = t.origin_y + static_cast<double>(g / n) * t.spacing_m;
     } else {
-      lx += r.s();
-      ly += r.s();
+      lx = add(lx, r.s());
+      ly = add(ly, r.s());
+      if (lx < -max_local || lx > max_local || ly < -max_local || ly > max_local) return corrupt("a vertex lies outside its tile");
       v.x = t.origin_x + static_cast<double>(lx) * kGrid;
       v.y = t.origin_y + static_cast<double>(ly) * kGrid;
     }
-    lz += r.s();
+    lz = add(lz, r.s());
+    if (lz < -kMaxHeight || lz > kMaxHeight) return corrupt("a vertex height beyond 100 km");
     v.z = static_cast<double>(lz) * kZ;
     t.mesh.vertices.push_back(v);
   }
@@ -298,7 +322,7 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   if (nt > kMaxCount) return corrupt("absurd triangle count");
   std::int64_t last = 0;
   for (std::uint64_t i = 0; i < nt && !r.bad; ++i) {
-    const std::int64_t a = last + r.s(), b = a + r.s(), c = a + r.s();
+    const std::int64_t a = add(last, r.s()), b = add(a, r.s()), c = add(a, r.s());
     const std::uint8_t lab = r.byte();
     for (std::int64_t x : {a, b, c})
       if (x < 0 || static_cast<std::uint64_t>(x) >= nv) return corrupt("triangle refers to a missing vertex");

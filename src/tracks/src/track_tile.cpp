@@ -320,12 +320,11 @@ bool track_height_at(const TrackTile& t, std::span<const float> heights, double 
       return true;
     }
   }
-  // The terrain: the cell's triangles, split along the south-west to north-east diagonal.
+  // The terrain: the cell's triangles (tdb::cell_height).
   const std::uint32_t n = t.cells + 1;
   const auto i = std::min<std::uint32_t>(static_cast<std::uint32_t>(fx), t.cells - 1), j = std::min<std::uint32_t>(static_cast<std::uint32_t>(fy), t.cells - 1);
   const double u = fx - i, v = fy - j;
-  const double h00 = heights[j * n + i], h10 = heights[j * n + i + 1], h01 = heights[(j + 1) * n + i], h11 = heights[(j + 1) * n + i + 1];
-  z = u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+  z = tdb::cell_height(heights[j * n + i], heights[j * n + i + 1], heights[(j + 1) * n + i], heights[(j + 1) * n + i + 1], u, v);
   return true;
 }
 

@@ -81,7 +81,7 @@ TrackProbe TrailWriter::probe(double x, double y) {
       out.deepest = &t.patches[k];
       out.deepest_displacement_m = f;
     }
-    d = !any ? f : ((d < 0 || f < 0) ? std::min(d, f) : std::max(d, f));
+    d = !any ? f : tracks::deeper_wins(d, f);
     any = true;
   }
   out.displacement_m = d;

@@ -41,6 +41,13 @@ struct WorldMeta {
   bool complete = false;             // all levels written (false while a build runs or after a kill)
 };
 
+// The surface inside a grid cell: its two triangles, split along the south-west to north-east
+// diagonal (the mesh every furrow reader builds). h00..h11 are the corners' heights (x then y),
+// (u, v) in [0, 1]^2 the position in the cell. The one implementation of the rule.
+constexpr double cell_height(double h00, double h10, double h01, double h11, double u, double v) noexcept {
+  return u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
+}
+
 // Checks ranges and consistency; the message names the bad field.
 Status validate(const WorldMeta& meta);
 
