@@ -84,8 +84,8 @@ struct Pager::Impl {
     bool wanted = false;
   };
   std::unordered_map<Key, Entry, KeyHash> entries;
-  // Loaders of the other layers; added before the first update (workers read them after a
-  // request handed over under mu).
+  // Loaders of the other layers: read by the main thread only (requests and write jobs carry
+  // the loader's address to the workers and the writer).
   std::unordered_map<tdb::Layer, std::unique_ptr<LayerLoader>> loaders;
   std::unique_ptr<LayerLoader> relief_loader;  // with config.track_relief: lowers heights as they load
   std::uint64_t frame = 0;
@@ -97,7 +97,9 @@ struct Pager::Impl {
   // --- shared with the workers, under mu
   std::mutex mu;
   std::condition_variable work_cv, done_cv;
-  struct Request { Key key; double priority; };
+  // A request carries its loader (nullptr for heights): workers never look into `loaders`, which
+  // the main thread may grow.
+  struct Request { Key key; double priority; const LayerLoader* loader = nullptr; };
   std::vector<Request> queue;  // sorted ascending by priority: workers take the back
   // A finished load: heights in `tile`; another layer's content in `content` (its failure in `tile`).
   struct Loaded {
@@ -114,7 +116,13 @@ struct Pager::Impl {
   bool stopping = false;
 
   // --- the writer thread, under mu
-  struct WriteJob { Key key; std::uint64_t generation; tdb::HeightTile tile; std::shared_ptr<const LayerContent> content = {}; };
+  struct WriteJob {
+    Key key;
+    std::uint64_t generation;
+    tdb::HeightTile tile;
+    std::shared_ptr<const LayerContent> content = {};
+    const LayerLoader* loader = nullptr;  // as Request::loader
+  };
   std::vector<WriteJob> write_jobs;
   struct Written { std::vector<std::pair<Key, std::uint64_t>> tiles; Status status; };
   std::deque<Written> written;
@@ -214,8 +222,8 @@ struct Pager::Impl {
       if (!db) {
         out.tile = db.error();
         out.transient = true;  // the connection failed, not the tile: ask again later
-      } else if (req.key.layer != tdb::Layer::kHeight) {
-        load_layer(*db, req.key, blob, out);
+      } else if (req.loader) {
+        load_layer(*db, *req.loader, req.key, blob, out);
       } else if (auto s = db->read_blob_into(tdb::Layer::kHeight, id, blob); !s) {
         out.tile = std::move(s).error();
       } else {
@@ -243,8 +251,7 @@ struct Pager::Impl {
   }
 
   // A tile of another layer through its loader: absent tiles decode as the layer's default.
-  void load_layer(tdb::TerrainDb& db, const Key& key, std::vector<std::uint8_t>& blob, Loaded& out) {
-    const LayerLoader& loader = *loaders.at(key.layer);
+  void load_layer(tdb::TerrainDb& db, const LayerLoader& loader, const Key& key, std::vector<std::uint8_t>& blob, Loaded& out) {
     const Status read = db.read_blob_into(key.layer, key.id, blob);
     if (!read && read.error().code != ErrorCode::kNotFound) {
       out.tile = read.error();
@@ -287,7 +294,7 @@ struct Pager::Impl {
         std::vector<WriteJob> encoded;
         for (auto& j : jobs) {
           auto tw = j.key.layer == tdb::Layer::kHeight ? tdb::make_height_write(meta, j.key.id, j.tile.q, j.tile.width, j.tile.height)
-                                                       : loaders.at(j.key.layer)->encode(j.key.id, *j.content, meta);
+                                                       : j.loader->encode(j.key.id, *j.content, meta);
           if (!tw) {
             Written failed;
             failed.status = make_error(tw.error().code, key_name(j.key) + ": " + tw.error().message);
@@ -502,7 +509,7 @@ struct Pager::Impl {
     for (auto& [key, e] : entries) {
       if (e.state != TileState::kDirty || (!e.resident && !e.content)) continue;
       if (e.resident) jobs.push_back({key, e.edit_generation, e.resident->tile});
-      else jobs.push_back({key, e.edit_generation, {}, e.content});  // immutable: shared, not copied
+      else jobs.push_back({key, e.edit_generation, {}, e.content, loaders.at(key.layer).get()});  // immutable: shared, not copied
       e.queued_generation = e.edit_generation;
       ++e.writes_in_flight;
       e.state = TileState::kWriting;
@@ -616,7 +623,7 @@ struct Pager::Impl {
         ++stats.misses;
         e.state = TileState::kQueued;
       }
-      requests.push_back({key, p});
+      requests.push_back({key, p, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get()});
     }
     // Replace the queue: requests no longer wanted are cancelled, the rest reprioritised. A
     // request that a worker took since the last frame (queued here, absent from the queue)
@@ -762,7 +769,8 @@ Status Pager::add_layer(std::unique_ptr<LayerLoader> loader) {
   if (layer == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "heights are the pager's own layer");
   if (impl_->loaders.count(layer))
     return make_error(ErrorCode::kInvalidArgument, std::string("the ") + loader->name() + " layer is paged already");
-  std::lock_guard lock(impl_->mu);  // workers look loaders up for requests handed over under mu
+  // Only the main thread reads the map; workers and the writer get the loader's address with
+  // each request and job (a unique_ptr's target does not move when the map grows).
   impl_->loaders.emplace(layer, std::move(loader));
   return Status::Ok();
 }

@@ -81,6 +81,11 @@ Result<Envelope> read_envelope(std::span<const std::uint8_t> blob, const Envelop
   // zstd ignores its frame header's unused bit (RFC 8878, 3.1.1.1.1), the one payload bit that
   // neither checksum sees: a blob with it set was damaged, since no writer sets it.
   if (e.payload.size() > 4 && (e.payload[4] & 0x10) != 0) return corrupt(name, "payload frame header damaged (unused bit set)");
+  // One frame, with its content checksum (every writer sets it), filling the payload exactly: no
+  // trailing frame escapes the checksum.
+  if (e.payload.size() <= 4 || (e.payload[4] & 0x04) == 0) return corrupt(name, "payload frame has no content checksum");
+  const std::size_t frame = ZSTD_findFrameCompressedSize(e.payload.data(), e.payload.size());
+  if (ZSTD_isError(frame) || frame != e.payload.size()) return corrupt(name, "payload is not exactly one zstd frame");
   // The frame must promise the size the header says before anyone allocates for it.
   const unsigned long long content = ZSTD_getFrameContentSize(e.payload.data(), e.payload.size());
   if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN || content != e.raw_bytes)

@@ -655,6 +655,24 @@ TEST_F(Cli, GeographicDemImportsOnSquareCellsAndDrives) {
   EXPECT_GT(j["patches"].get<std::uint64_t>(), 0u);
   EXPECT_EQ(j["write_failures"].get<std::uint64_t>(), 0u);
   EXPECT_TRUE(verifies(out));
+  // A land-cover raster in the DEM's own (geographic) CRS is warped onto the world's UTM grid,
+  // nearest neighbour: mud in the west half, snow in the east.
+  const fs::path classes = dir_ / "geo_classes.tif", with_soil = dir_ / "soil.furrow";
+  write_tiff(classes, GDT_Byte, [](int c, int) { return c < 150 ? 1.0 : 2.0; }, std::nullopt, 4326,
+             {-84.3, kArc3, 0.0, 36.6 + 140 * kArc3, 0.0, -kArc3});
+  r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(with_soil.string()) + " --soil-raster " +
+             shell_quote(classes.string()) + " --soil-classes 1=mud,2=snow --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const double ex = parse_json(r)["extent_m"][0].get<double>(), ey = parse_json(r)["extent_m"][1].get<double>();
+  auto soil_at = [&](double fx) {
+    const RunResult h = furrow("height " + shell_quote(with_soil.string()) + " " + std::to_string(fx * ex) + " " + std::to_string(0.5 * ey) + " --json");
+    EXPECT_EQ(h.code, 0) << h;
+    return h.code == 0 ? parse_json(h)["soil"].get<std::string>() : std::string();
+  };
+  EXPECT_EQ(soil_at(0.25), "mud");
+  EXPECT_EQ(soil_at(0.75), "snow");
+  EXPECT_FALSE(fs::exists(with_soil.string() + ".soil.warp.tmp.vrt"));
+  EXPECT_FALSE(fs::exists(out.string() + ".warp.tmp.vrt"));
   r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(kept.string()) + " --keep-grid --json");
   ASSERT_EQ(r.code, 0) << r;
   EXPECT_EQ(parse_json(r).value("resampled_to", "?"), "");

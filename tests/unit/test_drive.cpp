@@ -33,7 +33,8 @@ double section_at(const tracks::CrossSection& s, double o) {
 }
 
 struct DriveRun {
-  std::vector<WheelContact> contacts;
+  std::vector<WheelContact> contacts;  // their soil pointers live only as long as the drive: see soils
+  std::vector<std::string> soils;      // the soil of each contact, by name
   std::uint64_t patches = 0;
 };
 
@@ -56,7 +57,10 @@ DriveRun drive_east(const fs::path& world, const std::string& vehicle, const ter
   auto drive = Drive::create({&*db, pager->get(), nullptr, soil, {}}, config, std::move(vs));
   EXPECT_TRUE(drive) << (drive ? "" : drive.error().message);
   if (!drive) return out;
-  (*drive)->add_wheel_hook([&out](const WheelContact& c) { out.contacts.push_back(c); });
+  (*drive)->add_wheel_hook([&out](const WheelContact& c) {
+    out.contacts.push_back(c);
+    out.soils.push_back(c.soil ? c.soil->name : std::string());
+  });
   while (!(*drive)->done(metres)) {
     auto st = (*drive)->step(metres);
     EXPECT_TRUE(st) << (st ? "" : st.error().message);
@@ -181,8 +185,7 @@ TEST(Drive, WheelHooksSeeEveryWheelEveryStep) {
     for (std::size_t w = 0; w < wheels; ++w) {
       const WheelContact& c = run.contacts[s * wheels + w];
       EXPECT_EQ(c.wheel, w);
-      ASSERT_NE(c.soil, nullptr);
-      EXPECT_EQ(c.soil->name, "sand");
+      EXPECT_EQ(run.soils[s * wheels + w], "sand");
       total += c.load_n;
     }
     EXPECT_NEAR(total, spec->mass_kg * kG, 1e-6 * spec->mass_kg * kG);

@@ -264,8 +264,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"ancestor_fallback_frames", fallback_frames},
       {"ancestor_fallbacks", st.ancestor_fallbacks},
       {"cropped_frames", cropped_frames},
-      {"max_main_thread_stall_ms", percentile(cpu_ms, 1.0)},
+      // The first frame loads the world's top levels and fills every clipmap level: apart.
+      {"first_frame_ms", cpu_ms.empty() ? 0.0 : cpu_ms.front()},
+      {"max_main_thread_stall_ms", cpu_ms.size() > 1 ? percentile(std::vector<double>(cpu_ms.begin() + 1, cpu_ms.end()), 1.0) : 0.0},
       {"cpu_update_ms_p50", percentile(cpu_ms, 0.5)},
+      {"cpu_update_ms_p99", percentile(cpu_ms, 0.99)},
       {"cpu_update_ms_max", percentile(cpu_ms, 1.0)},
       {"clipmap_update_ms_p50", percentile(clip_ms, 0.5)},
       {"render_ms_p50", percentile(render_ms, 0.5)},

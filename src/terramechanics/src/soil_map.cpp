@@ -149,7 +149,8 @@ Result<SoilMap::Cached*> SoilMap::tile(tdb::TileId id) {
     // The source keeps the tiles; only the palette is resolved here (and again for each tile).
     auto t = source_(id);
     if (!t) return std::move(t).error();
-    if (from_source_.id == id && from_source_.view == *t && *t) return &from_source_;  // the same tile as last time
+    // The palette is resolved on every call (a few map lookups): a tile edited and reloaded
+    // may sit at the address an older one had.
     from_source_.id = id;
     from_source_.view = *t;
     from_source_.palette.clear();
@@ -204,7 +205,13 @@ Result<const SoilParams*> SoilMap::at(double x, double y) {
   if (!c) return std::move(c).error();
   const tdb::SoilTile* t = (*c)->get();
   if (!t) return &default_soil();
-  return (*c)->palette[t->id_at(i % g.tile_size, j % g.tile_size)];
+  const std::uint32_t ci2 = i % g.tile_size, cj2 = j % g.tile_size;
+  // A tile from a source was not necessarily decoded here (an edit in the pager): check it.
+  if (ci2 >= t->cells_x || cj2 >= t->cells_y || (!t->ids.empty() && t->ids.size() != std::size_t{t->cells_x} * t->cells_y))
+    return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " does not match its height tile's cells");
+  const std::uint8_t k = t->id_at(ci2, cj2);
+  if (k >= (*c)->palette.size()) return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " has an id beyond its palette");
+  return (*c)->palette[k];
 }
 
 }  // namespace furrow::terra

@@ -89,6 +89,14 @@ TrackPatch quantise(const TrackPatch& p, double, double) {
   r.ground_max_pressure_pa = static_cast<double>(q(std::max(0.0, p.ground_max_pressure_pa), 10)) * 10;
   r.ground_virgin_sinkage_m = static_cast<double>(q(std::max(0.0, p.ground_virgin_sinkage_m), kZ)) * kZ;
   r.ground_sinkage_m = static_cast<double>(q(std::max(0.0, p.ground_sinkage_m), kZ)) * kZ;
+  // Within what the decoder accepts, so that every tile built can be read back.
+  r.depth_m = std::min(r.depth_m, 100.0);
+  r.rim_height_m = std::min(r.rim_height_m, 100.0);
+  r.groove_m = std::min(r.groove_m, 100.0);
+  r.ground_max_pressure_pa = std::min(r.ground_max_pressure_pa, 1e9);
+  r.ground_virgin_sinkage_m = std::min(r.ground_virgin_sinkage_m, 100.0);
+  r.ground_sinkage_m = std::min(r.ground_sinkage_m, 100.0);
+  r.ground_passes = std::min(r.ground_passes, kMaxGroundPasses);
   return r;
 }
 
@@ -116,7 +124,7 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
       put_u(pay, static_cast<std::uint64_t>(q(p.ground_max_pressure_pa, 10)));
       put_u(pay, static_cast<std::uint64_t>(q(p.ground_virgin_sinkage_m, kZ)));
       put_u(pay, static_cast<std::uint64_t>(q(p.ground_sinkage_m, kZ)));
-      put_u(pay, p.ground_passes);
+      put_u(pay, std::min(p.ground_passes, kMaxGroundPasses));
     }
   }
   put_u(pay, t.replaced.size());
@@ -276,7 +284,7 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
     if (t.version >= 3) {
       p.froehlich_nu = static_cast<double>(r.byte()) * 0.1;
       const std::uint64_t aspect = r.u(), pressure = r.u(), virgin = r.u(), sinkage = r.u(), passes = r.u();
-      if (passes > 1'000'000 || aspect > 65535 || pressure > kMaxPressure || virgin > kMaxDepth || sinkage > kMaxDepth)
+      if (passes > kMaxGroundPasses || aspect > 65535 || pressure > kMaxPressure || virgin > kMaxDepth || sinkage > kMaxDepth)
         return corrupt("patch " + std::to_string(i) + " has an absurd ground state");
       p.contact_aspect = static_cast<double>(aspect) * 1e-3;
       p.ground_max_pressure_pa = static_cast<double>(pressure) * 10;

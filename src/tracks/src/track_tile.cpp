@@ -80,20 +80,26 @@ UnitSections unit_sections(double nu, double aspect, double rf) {
   static std::mutex mu;
   static std::map<std::array<std::int64_t, 3>, UnitSections> cache;
   const std::array<std::int64_t, 3> key{q(nu, 0.1), q(aspect, 1e-3), q(rf, 1.0 / 255)};
-  std::lock_guard lock(mu);
-  if (auto it = cache.find(key); it != cache.end()) return it->second;
-  if (cache.size() > 4096) cache.clear();  // bounded; entries are cheap to make again
+  {
+    std::lock_guard lock(mu);
+    if (auto it = cache.find(key); it != cache.end()) return it->second;
+  }
+  // The shape from the key's values (what the blob stores), never the caller's unrounded ones:
+  // the same stored patch gives the same field in every process, whatever came first.
   terra::SoilParams soil;
-  soil.nu = nu;
+  soil.nu = static_cast<double>(key[0]) * 0.1;
   terra::Contact contact;
-  contact.half_length_m = aspect;  // for a tire of unit width
+  contact.half_length_m = static_cast<double>(key[1]) * 1e-3;  // for a tire of unit width
+  const double f = std::clamp(static_cast<double>(key[2]) / 255, 0.02, 0.45);
   terra::RimResult rim;
-  rim.rim_width_m = rf / (1 - 2 * rf);
+  rim.rim_width_m = f / (1 - 2 * f);
   rim.rim_height_m = 0;
   UnitSections u;
   u.rut = make_cross_section(soil, contact, 1.0, 1.0, rim);
   rim.rim_height_m = 1;
   u.rim = make_cross_section(soil, contact, 1.0, 0.0, rim);
+  std::lock_guard lock(mu);
+  if (cache.size() > 4096) cache.clear();  // bounded; entries are cheap to make again
   return cache.emplace(key, std::move(u)).first->second;
 }
 

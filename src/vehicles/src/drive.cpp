@@ -19,7 +19,10 @@ Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgum
 terra::GroundState ground_under(const TrackProbe& probe, const terra::SoilParams& soil, const terra::PassLoad& load) {
   terra::GroundState g;
   const double d_prev = std::max(0.0, -probe.displacement_m);
-  if (probe.deepest && probe.deepest->ground_passes > 0) {
+  // A patch's ground state is its rut's floor; a wheel that only meets the rut's wall (less than
+  // 90 % of the patch's depth under it) rebuilds the state from the depth it meets instead.
+  const bool on_floor = probe.deepest && d_prev >= 0.9 * probe.deepest->depth_m;
+  if (on_floor && probe.deepest->ground_passes > 0) {
     g.max_pressure_pa = probe.deepest->ground_max_pressure_pa;
     g.virgin_sinkage_m = probe.deepest->ground_virgin_sinkage_m;
     g.sinkage_m = std::max(probe.deepest->ground_sinkage_m, d_prev);
@@ -28,7 +31,10 @@ terra::GroundState ground_under(const TrackProbe& probe, const terra::SoilParams
     g.max_pressure_pa = load.pressure_pa;
     g.virgin_sinkage_m = load.virgin_sinkage_m;
     g.sinkage_m = d_prev;
-    g.passes = static_cast<std::uint32_t>(std::floor(std::pow(d_prev / load.virgin_sinkage_m, 1 / soil.multipass_alpha)));
+    // At most kMaxPasses (a tracks tile stores no more): a dry sand's small alpha makes the
+    // power explode for a rut a few times the first-pass depth.
+    const double k = std::pow(d_prev / load.virgin_sinkage_m, 1 / soil.multipass_alpha);
+    g.passes = static_cast<std::uint32_t>(std::floor(std::min(k, static_cast<double>(tracks::kMaxGroundPasses))));
   }
   return g;
 }
@@ -41,15 +47,18 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
   if (!world_.soil_map && !world_.soil) {
     // The world's soil map, paged: wait_for_tiles has the soil tiles under the wheels resident.
     stream::Pager* pager = world_.pager;
-    auto map = terra::SoilMap::over(pager->meta(), [pager](tdb::TileId id) -> Result<const tdb::SoilTile*> {
+    auto map = terra::SoilMap::over(pager->meta(), [this, pager](tdb::TileId id) -> Result<const tdb::SoilTile*> {
       // Resident for the wheels that wait_for_tiles waited for; a wheel that moved onto another
       // tile in this step (or the first step, before any wheel stood anywhere) waits for it here.
       for (int round = 0; round < 50; ++round) {
         if (const tdb::SoilTile* t = stream::find_soil(*pager, id)) return t;
         if (pager->state(tdb::Layer::kSoil, id) == stream::TileState::kFailed)
           return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " is damaged (furrow db verify names it)");
+        // With the vehicles' own requests, so that nothing under the other wheels stops being wanted.
         const stream::LayerRequest want{tdb::Layer::kSoil, id, 1e7};
-        pager->update({}, {}, {}, {&want, 1});
+        std::vector<stream::VehicleRequest> reqs;
+        for (const auto& v : vehicles_) reqs.push_back(v.request());
+        pager->update({}, reqs, {}, {&want, 1});
         pager->drain();
       }
       return make_error(ErrorCode::kIo, "soil tile " + id.to_string() + " did not load (the pager's budget is too small?)");

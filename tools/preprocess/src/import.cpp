@@ -101,6 +101,12 @@ Result<ImportReport> import_grid(const fs::path& raster, const std::string& name
   int has_nodata = 0;
   const double nodata = GDALGetRasterNoDataValue(band, &has_nodata);
   fs::path filled_path;
+  // Removes the fill's copy however the import ends (declared before the dataset, so that the
+  // dataset is closed first).
+  struct TempRemover {
+    fs::path p;
+    ~TempRemover() { if (!p.empty()) { std::error_code e; fs::remove(p, e); } }
+  } remove_temp;
   Dataset filled;
   if (has_nodata) {
     std::vector<double> row(static_cast<std::size_t>(W) * 64);
@@ -116,6 +122,7 @@ Result<ImportReport> import_grid(const fs::path& raster, const std::string& name
       return make_error(ErrorCode::kInvalidArgument, name + ": every pixel is nodata");
     if (report.nodata_filled > 0) {
       filled_path = out.string() + ".fill.tmp.tif";
+      remove_temp.p = filled_path;
       QuietGdal quiet;
       GDALDriverH gtiff = GDALGetDriverByName("GTiff");
       const char* copts[] = {"TILED=YES", "COMPRESS=ZSTD", "BIGTIFF=IF_SAFER", nullptr};
@@ -131,10 +138,6 @@ Result<ImportReport> import_grid(const fs::path& raster, const std::string& name
   }
   const fs::path read_path = filled ? filled_path : raster;
   filled.reset();
-  struct TempRemover {
-    fs::path p;
-    ~TempRemover() { if (!p.empty()) { std::error_code e; fs::remove(p, e); } }
-  } remove_temp{filled_path};
 
   tdb::WorldMeta meta;
   meta.width = report.width;
@@ -283,11 +286,15 @@ Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, 
   {
     auto src = open_raster(raster);
     if (!src) return std::move(src).error();
-    const std::string tr = std::to_string(spacing);
+    char tr_text[32];
+    std::snprintf(tr_text, sizeof tr_text, "%.17g", spacing);  // exact: a dyadic spacing stays dyadic
+    const std::string tr = tr_text;
     // Float32 out, with a nodata value (the source's, else -99999 m: below any surface on Earth,
     // and exact in a float) that reads back exactly as the samples that hold it.
     char nd[64];
-    std::snprintf(nd, sizeof nd, "%.17g", nodata_set ? nodata : -99999.0);
+    // The source's nodata as a float (what the Float32 warp holds), unless a float cannot hold it.
+    const double nd_value = nodata_set && std::isfinite(static_cast<float>(nodata)) ? static_cast<double>(static_cast<float>(nodata)) : -99999.0;
+    std::snprintf(nd, sizeof nd, "%.17g", nd_value);
     const std::string t_srs = "EPSG:" + std::to_string(epsg);
     std::vector<std::string> args = {"-of", "VRT", "-ot", "Float32", "-t_srs", t_srs, "-tr", tr, tr, "-r", "bilinear", "-dstnodata", nd, "-overwrite"};
     std::vector<char*> argv;

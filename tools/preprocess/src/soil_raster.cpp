@@ -28,30 +28,62 @@ Result<SoilRasterReport> write_soil_from_raster(const fs::path& db_path, const f
   if (o.classes.empty()) return make_error(ErrorCode::kInvalidArgument, "a soil raster needs classes (code=soil)");
   auto src = open_raster(raster);
   if (!src) return std::move(src).error();
+  GDALDatasetH data = h(*src);  // the raster read below: the source, or the warp over it
+  Dataset warped_ds;            // closed before the source it reads
   auto db = tdb::TerrainDb::open(db_path, tdb::OpenMode::kReadWrite);
   if (!db) return std::move(db).error();
   const tdb::WorldMeta meta = db->meta();
   QuietGdal quiet;
-  GDALRasterBandH band = GDALGetRasterBand(h(*src), 1);
+  GDALRasterBandH band = GDALGetRasterBand(data, 1);
   if (!band) return make_error(ErrorCode::kInvalidArgument, raster.string() + ": no band 1");
   const GDALDataType type = GDALGetRasterDataType(band);
   if (GDALDataTypeIsFloating(type) || GDALDataTypeIsComplex(type))
     return make_error(ErrorCode::kInvalidArgument, raster.string() + ": soil classes must be integer codes (it holds " +
                                                        GDALGetDataTypeName(type) + ")");
   double gt[6] = {0, 1, 0, 0, 0, -1};
-  if (GDALGetGeoTransform(h(*src), gt) != CE_None)
+  if (GDALGetGeoTransform(data, gt) != CE_None)
     return make_error(ErrorCode::kInvalidArgument, raster.string() + " has no geotransform: it cannot be placed on the world");
   if (gt[2] != 0.0 || gt[4] != 0.0 || !(gt[1] != 0.0) || !(gt[5] != 0.0) || !std::isfinite(gt[1] + gt[5] + gt[0] + gt[3]))
     return make_error(ErrorCode::kInvalidArgument, raster.string() + " is rotated or degenerate; warp it north-up first (gdalwarp)");
-  const char* wkt = GDALGetProjectionRef(h(*src));
+  const char* wkt = GDALGetProjectionRef(data);
+  // A class raster in another CRS than the world (the DEM's geographic CRS, when the import
+  // resampled the DEM to UTM) is warped onto the world's CRS at its cell size, nearest neighbour
+  // (codes are not interpolated), through a VRT beside the world that is removed afterwards.
+  struct Remover {
+    fs::path p;
+    ~Remover() { if (!p.empty()) { std::error_code e; fs::remove(p, e); } }
+  } remove_vrt;
   if (wkt && *wkt && !meta.crs_wkt.empty()) {
     std::unique_ptr<void, SrsDeleter> a(OSRNewSpatialReference(wkt)), b(OSRNewSpatialReference(meta.crs_wkt.c_str()));
-    if (a && b && !OSRIsSame(static_cast<OGRSpatialReferenceH>(a.get()), static_cast<OGRSpatialReferenceH>(b.get())))
-      return make_error(ErrorCode::kInvalidArgument, raster.string() + " is in another CRS than the world; warp it to the world's first (gdalwarp -t_srs)");
+    if (a && b && !OSRIsSame(static_cast<OGRSpatialReferenceH>(a.get()), static_cast<OGRSpatialReferenceH>(b.get()))) {
+      int src_nodata_set = 0;
+      const double src_nodata = GDALGetRasterNoDataValue(band, &src_nodata_set);
+      std::int64_t fill = 0;  // outside the source: a code that is no class (unless the source names its nodata)
+      while (o.classes.count(fill)) ++fill;
+      char tr_x[32], tr_y[32], nd[32];
+      std::snprintf(tr_x, sizeof tr_x, "%.17g", meta.crs_spacing_x);
+      std::snprintf(tr_y, sizeof tr_y, "%.17g", meta.crs_spacing_y);
+      std::snprintf(nd, sizeof nd, "%.17g", src_nodata_set ? src_nodata : static_cast<double>(fill));
+      std::vector<std::string> args = {"-of", "VRT", "-t_srs", meta.crs_wkt, "-tr", tr_x, tr_y, "-r", "near", "-dstnodata", nd, "-overwrite"};
+      std::vector<char*> argv;
+      for (auto& arg : args) argv.push_back(arg.data());
+      argv.push_back(nullptr);
+      std::unique_ptr<GDALWarpAppOptions, decltype(&GDALWarpAppOptionsFree)> wo(GDALWarpAppOptionsNew(argv.data(), nullptr), &GDALWarpAppOptionsFree);
+      if (!wo) return make_error(ErrorCode::kIo, "GDAL warp options: " + gdal_message());
+      remove_vrt.p = db_path.string() + ".soil.warp.tmp.vrt";
+      GDALDatasetH in = data;
+      int usage_error = 0;
+      GDALDatasetH warped = GDALWarp(remove_vrt.p.c_str(), nullptr, 1, &in, wo.get(), &usage_error);
+      if (!warped) return make_error(ErrorCode::kIo, raster.string() + ": warping onto the world's CRS failed (" + gdal_message() + ")");
+      warped_ds.reset(warped);
+      data = warped;
+      band = GDALGetRasterBand(data, 1);
+      if (GDALGetGeoTransform(data, gt) != CE_None) return make_error(ErrorCode::kIo, raster.string() + ": the warped raster has no geotransform");
+    }
   }
   int has_nodata = 0;
   const double nodata = GDALGetRasterNoDataValue(band, &has_nodata);
-  const int W = GDALGetRasterXSize(h(*src)), H = GDALGetRasterYSize(h(*src));
+  const int W = GDALGetRasterXSize(data), H = GDALGetRasterYSize(data);
   std::map<std::string, std::uint8_t> palette_index;
   SoilRasterReport report;
   const tdb::LevelGrid g = db->grid(0);

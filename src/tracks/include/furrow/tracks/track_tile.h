@@ -33,6 +33,8 @@ inline constexpr std::uint16_t kTrackTileVersion = 3;
 // Resolutions finer than this are stored as a mesh stitched at this edge length plus the
 // resolution; readers refine it (tile_mesh). Coarser ones are stored as stitched.
 inline constexpr double kCoarseEdge_m = 0.5;
+// The most passes a patch's ground state records (more are stored as this many).
+inline constexpr std::uint32_t kMaxGroundPasses = 1'000'000;
 
 // A patch as stored: the whole quad (it may reach into neighbouring tiles, which store it too)
 // and its rut, parametrically.
