@@ -150,6 +150,16 @@ TEST(Simulation, FixedStepsGiveTheSameStateWhateverTheStepCount) {
 }
 
 
+// A 10 m rut, 5 cm deep and 1 m wide with 1 cm rims, east from (100, 200), in 0.5 m patches.
+void lay_straight_rut(TrailWriter& trail) {
+  std::array<Point, 2> back{Point{100, 200.5}, Point{100, 199.5}};
+  for (int k = 1; k <= 20; ++k) {
+    const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.5}, Point{100 + 0.5 * k, 199.5}};
+    ASSERT_TRUE(trail.lay(wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5 * k)));
+    back = front;
+  }
+}
+
 // The trail writer: patches laid are seen by displacement_at (wheels ride in them), written to
 // the tracks layer, and seen again by a new writer reading the tile back; the tile verifies.
 TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
@@ -160,12 +170,7 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
     auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
     ASSERT_TRUE(db);
     TrailWriter trail(*db, {});
-    std::array<Point, 2> back{Point{100, 200.5}, Point{100, 199.5}};
-    for (int k = 1; k <= 20; ++k) {
-      const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.5}, Point{100 + 0.5 * k, 199.5}};
-      ASSERT_TRUE(trail.lay(wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5 * k)));
-      back = front;
-    }
+    lay_straight_rut(trail);
     before = trail.displacement_at(105.1, 200.0);
     EXPECT_LT(before, -0.03);
     EXPECT_GT(before, -0.051);
@@ -186,6 +191,40 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
+
+// What the tracks do to each level's samples (export --with-tracks burns these in): the rut's
+// depth at the level-0 grid points under it, the deepest of the nearest fine points at level 1,
+// nothing away from the rut, and an error for a level the world lacks.
+TEST(Trail, LevelDisplacementsAreTheRutAtEveryLevel) {
+  test::TempDir dir;
+  const fs::path world = make_ramp(dir);
+  {
+    auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    TrailWriter trail(*db, {});
+    lay_straight_rut(trail);
+    ASSERT_TRUE(trail.flush_all());
+  }
+  auto db = tdb::TerrainDb::open(world);
+  ASSERT_TRUE(db);
+  auto at = [](const std::map<tdb::TileId, std::vector<tracks::SampleDisplacement>>& m, tdb::TileId id, std::uint32_t i, std::uint32_t j) {
+    auto it = m.find(id);
+    if (it == m.end()) return 0.0;
+    for (const auto& s : it->second)
+      if (s.i == i && s.j == j) return s.displacement_m;
+    return 0.0;
+  };
+  auto l0 = tracks::level_displacements(*db, 0);
+  ASSERT_TRUE(l0) << l0.error().message;
+  EXPECT_NEAR(at(*l0, {0, 0, 0}, 105, 200), -0.05, 2e-3);  // the rut's floor
+  EXPECT_EQ(at(*l0, {0, 0, 0}, 105, 203), 0.0);            // beside it
+  auto l1 = tracks::level_displacements(*db, 1);
+  ASSERT_TRUE(l1) << l1.error().message;
+  EXPECT_NEAR(at(*l1, {1, 0, 0}, 52, 100), -0.05, 2e-3);   // level-1 sample (52, 100) is level-0 (104, 200)
+  for (const auto& [id, samples] : *l1)
+    for (const auto& s : samples) EXPECT_LE(s.displacement_m, 0.0106) << id.to_string() << " " << s.i << "," << s.j;  // no more than a rim
+  EXPECT_FALSE(tracks::level_displacements(*db, 9));
+}
 
 // A vehicle rides lower in ruts already there: the same car over the same ground, once on the
 // bare terrain and once along two ruts laid under its wheel lines, sits lower by about the

@@ -316,58 +316,22 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     Progress bar("export");
     pre::ExportOptions o;
     o.level = ea->level;
-    // --with-tracks: every level-0 grid sample the tracks displace takes the stitched surface's
-    // height; at a coarser level each sample takes the deepest displacement (or, where nothing
-    // cuts, the highest rim) of the fine samples nearest it, so a trail stays visible.
-    std::map<tdb::TileId, std::vector<std::array<double, 3>>> burn;  // level tile -> (i, j, displacement)
+    // --with-tracks: the samples the tracks displace (tracks::level_displacements) are burnt in.
+    std::map<tdb::TileId, std::vector<tracks::SampleDisplacement>> burn;
     std::uint64_t burned = 0;
     if (ea->with_tracks) {
       auto world = tdb::TerrainDb::open(ea->db);
       if (!world) return void(outcome.exit_code = fail(world.error()));
-      tdb::TerrainDb* wdb = &*world;
-      if (ea->level >= wdb->meta().levels) return void(outcome.exit_code = fail("--level " + std::to_string(ea->level) + " does not exist"));
-      auto counts = wdb->count_tiles(tdb::Layer::kTracks);
-      if (!counts) return void(outcome.exit_code = fail(counts.error()));
-      if (counts->total() == 0) return void(outcome.exit_code = fail("--with-tracks: the world has no tracks (drive over it first: furrow drive)"));
-      const tdb::LevelGrid g0 = wdb->grid(0), gl = wdb->grid(ea->level);
-      const std::uint32_t step = 1u << ea->level;
-      std::map<std::pair<std::uint32_t, std::uint32_t>, double> coarse;  // level sample -> combined displacement
-      Status st = wdb->for_each_tile(tdb::Layer::kTracks, 0u, [&](const tdb::TileInfo& ti) -> Status {
-        auto blob = wdb->read_blob(tdb::Layer::kTracks, ti.id);
-        if (!blob) return std::move(blob).error();
-        auto tile = tracks::decode_track_tile(*blob);
-        if (!tile) return std::move(tile).error();
-        auto h = wdb->read_height(ti.id);
-        if (!h) return std::move(h).error();
-        for (const auto& v : tile->mesh.vertices) {
-          std::uint32_t i = 0, j = 0;
-          if (!tracks::grid_point(*tile, v.x, v.y, i, j)) continue;
-          const double d = v.z - h->height_m(i, j);
-          if (std::abs(d) < 1e-6) continue;
-          const std::uint32_t gi = g0.tile_first(ti.id.x) + i, gj = g0.tile_first(ti.id.y) + j;
-          const std::pair<std::uint32_t, std::uint32_t> c{(gi + step / 2) / step, (gj + step / 2) / step};
-          auto [it, fresh] = coarse.try_emplace(c, d);
-          if (!fresh) it->second = (it->second < 0 || d < 0) ? std::min(it->second, d) : std::max(it->second, d);
-        }
-        return Status::Ok();
-      });
-      if (!st) return void(outcome.exit_code = fail(st.error()));
-      for (const auto& [c, d] : coarse) {
-        // A sample on a tile edge belongs to both tiles.
-        for (std::uint32_t tx : {c.first / gl.tile_size, c.first % gl.tile_size == 0 && c.first > 0 ? c.first / gl.tile_size - 1 : c.first / gl.tile_size})
-          for (std::uint32_t ty : {c.second / gl.tile_size, c.second % gl.tile_size == 0 && c.second > 0 ? c.second / gl.tile_size - 1 : c.second / gl.tile_size}) {
-            if (tx >= gl.tiles_x || ty >= gl.tiles_y) continue;
-            auto& v = burn[{ea->level, tx, ty}];
-            const std::array<double, 3> e{static_cast<double>(c.first - gl.tile_first(tx)), static_cast<double>(c.second - gl.tile_first(ty)), d};
-            if (std::find(v.begin(), v.end(), e) == v.end()) v.push_back(e);
-          }
-      }
+      auto d = tracks::level_displacements(*world, ea->level);
+      if (!d) return void(outcome.exit_code = fail(d.error().code == ErrorCode::kNotFound ? "--with-tracks: " + d.error().message
+                                                                                            : d.error().message));
+      burn = std::move(*d);
       o.adjust = [&burn, &burned](tdb::TileId id, std::uint32_t w, std::uint32_t hh, std::vector<float>& heights) {
         auto it = burn.find(id);
         if (it == burn.end()) return;
-        for (const auto& [i, j, d] : it->second)
-          if (i < w && j < hh) {
-            heights[static_cast<std::size_t>(j) * w + static_cast<std::size_t>(i)] += static_cast<float>(d);
+        for (const auto& s : it->second)
+          if (s.i < w && s.j < hh) {
+            heights[static_cast<std::size_t>(s.j) * w + s.i] += static_cast<float>(s.displacement_m);
             ++burned;
           }
       };

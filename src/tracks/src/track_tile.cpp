@@ -340,6 +340,54 @@ std::vector<float> tile_heights_m(const tdb::HeightTile& h) {
   return heights;
 }
 
+Result<std::map<tdb::TileId, std::vector<SampleDisplacement>>> level_displacements(tdb::TerrainDb& db, std::uint32_t level) {
+  if (level >= db.meta().levels) return make_error(ErrorCode::kInvalidArgument, "level " + std::to_string(level) + " does not exist");
+  auto counts = db.count_tiles(tdb::Layer::kTracks);
+  if (!counts) return std::move(counts).error();
+  if (counts->total() == 0) return make_error(ErrorCode::kNotFound, "the world has no tracks (drive over it first: furrow drive)");
+  const tdb::LevelGrid g0 = db.grid(0), gl = db.grid(level);
+  const std::uint32_t step = 1u << level;
+  std::map<std::pair<std::uint32_t, std::uint32_t>, double> coarse;  // level sample -> combined displacement
+  Status st = db.for_each_tile(tdb::Layer::kTracks, 0u, [&](const tdb::TileInfo& ti) -> Status {
+    auto blob = db.read_blob(tdb::Layer::kTracks, ti.id);
+    if (!blob) return std::move(blob).error();
+    auto tile = decode_track_tile(*blob);
+    if (!tile) return make_error(tile.error().code, "tracks tile " + ti.id.to_string() + ": " + tile.error().message);
+    auto h = db.read_height(ti.id);
+    if (!h) return std::move(h).error();
+    if (h->width != tile->cells + 1 || h->height != tile->cells + 1)
+      return make_error(ErrorCode::kCorrupt, "tracks tile " + ti.id.to_string() + " does not match its height tile");
+    for (const auto& v : tile->mesh.vertices) {
+      std::uint32_t i = 0, j = 0;
+      if (!grid_point(*tile, v.x, v.y, i, j)) continue;
+      const double d = v.z - h->height_m(i, j);
+      if (std::abs(d) < 1e-6) continue;
+      const std::uint32_t gi = g0.tile_first(ti.id.x) + i, gj = g0.tile_first(ti.id.y) + j;
+      const std::pair<std::uint32_t, std::uint32_t> c{(gi + step / 2) / step, (gj + step / 2) / step};
+      auto [it, fresh] = coarse.try_emplace(c, d);
+      if (!fresh) it->second = deeper_wins(it->second, d);
+    }
+    return Status::Ok();
+  });
+  if (!st) return std::move(st).error();
+  std::map<tdb::TileId, std::vector<SampleDisplacement>> out;
+  for (const auto& [c, d] : coarse) {
+    // A sample on a tile edge belongs to both tiles.
+    const auto tiles_of = [&](std::uint32_t s) {
+      const std::uint32_t t = s / gl.tile_size;
+      return std::array<std::uint32_t, 2>{t, s % gl.tile_size == 0 && s > 0 ? t - 1 : t};
+    };
+    for (std::uint32_t tx : tiles_of(c.first))
+      for (std::uint32_t ty : tiles_of(c.second)) {
+        if (tx >= gl.tiles_x || ty >= gl.tiles_y) continue;
+        auto& v = out[{level, tx, ty}];
+        const SampleDisplacement e{c.first - gl.tile_first(tx), c.second - gl.tile_first(ty), d};
+        if (std::none_of(v.begin(), v.end(), [&](const SampleDisplacement& o) { return o.i == e.i && o.j == e.j; })) v.push_back(e);
+      }
+  }
+  return out;
+}
+
 Status register_tracks_layer(tdb::LayerRegistry& registry) {
   tdb::LayerCodec c;
   c.id = tdb::Layer::kTracks;

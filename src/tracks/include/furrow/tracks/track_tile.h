@@ -17,12 +17,14 @@
 // equal bytes.
 
 #include <array>
+#include <map>
 #include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/height_codec.h"
 #include "furrow/terrain_db/layer_registry.h"
 #include "furrow/tracks/stitch.h"
@@ -135,6 +137,18 @@ std::vector<float> tile_heights_m(const tdb::HeightTile& tile);
 // Registers the tracks layer's codec (decode, check_track_tile against the tile's height tile,
 // describe) with a layer registry: what verify_world and `furrow db info` walk.
 Status register_tracks_layer(tdb::LayerRegistry& registry);
+
+// What the tracks do to the height samples of one pyramid level (`furrow db export --with-tracks`
+// burns them into a GeoTIFF): at level 0, the stitched surface minus the terrain at every grid
+// point the stored meshes move; at a coarser level, each sample takes the combined displacement
+// (deeper wins) of the level-0 grid points nearest it, so a trail narrower than the spacing stays
+// visible. Keyed by the level's tiles, sample (i, j) within the tile; a sample on a tile edge is
+// listed in both tiles. Fails on a level the world lacks, a damaged tile, or a world without tracks.
+struct SampleDisplacement {
+  std::uint32_t i = 0, j = 0;  // sample within the level tile
+  double displacement_m = 0;   // added to the stored height [m]
+};
+Result<std::map<tdb::TileId, std::vector<SampleDisplacement>>> level_displacements(tdb::TerrainDb& db, std::uint32_t level);
 
 // A stable 64-bit hash of a blob (FNV-1a), as hex, for tile_hashes.
 std::string blob_hash_hex(std::span<const std::uint8_t> blob);
