@@ -192,7 +192,8 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
 }
 
 
-// What the tracks do to each level's samples (export --with-tracks burns these in): the rut's
+// What the tracks do to each level's samples (export --with-tracks burns these in), and to the
+// surface at a point (furrow height): the rut's
 // depth at the level-0 grid points under it, the deepest of the nearest fine points at level 1,
 // nothing away from the rut, and an error for a level the world lacks.
 TEST(Trail, LevelDisplacementsAreTheRutAtEveryLevel) {
@@ -224,6 +225,19 @@ TEST(Trail, LevelDisplacementsAreTheRutAtEveryLevel) {
   for (const auto& [id, samples] : *l1)
     for (const auto& s : samples) EXPECT_LE(s.displacement_m, 0.0106) << id.to_string() << " " << s.i << "," << s.j;  // no more than a rim
   EXPECT_FALSE(tracks::level_displacements(*db, 9));
+  // The surface `furrow height` reports: the rut's floor on it, the terrain beside it.
+  auto on = tracks::surface_height(*db, 105, 200);
+  ASSERT_TRUE(on) << on.error().message;
+  EXPECT_TRUE(on->on_tracks);
+  EXPECT_NEAR(on->terrain_height_m, kSlope * 105 + 50, 0.01);
+  EXPECT_NEAR(on->height_m, on->terrain_height_m - 0.05, 2e-3);
+  auto off = tracks::surface_height(*db, 105, 230);  // the same tile, away from the rut
+  ASSERT_TRUE(off);
+  EXPECT_NEAR(off->height_m, off->terrain_height_m, 1e-4);
+  auto other = tracks::surface_height(*db, 400, 400);  // a tile without tracks
+  ASSERT_TRUE(other);
+  EXPECT_FALSE(other->on_tracks);
+  EXPECT_EQ(other->height_m, other->terrain_height_m);
 }
 
 // A vehicle rides lower in ruts already there: the same car over the same ground, once on the

@@ -362,38 +362,16 @@ void add_height_command(CLI::App& app, Outcome& outcome) {
       x = (a->x - m.origin_x) / m.crs_spacing_x * m.spacing_x_m;
       y = (a->y - m.origin_y) / m.crs_spacing_y * m.spacing_y_m;
     }
-    auto hgt = db->height_at(x, y);
-    if (!hgt) return void(outcome.exit_code = fail(hgt.error()));
-    // Tracks, where the tile under the point has them: the stitched surface.
-    double surface = *hgt;
-    bool on_tracks = false;
-    {
-      const auto& m = db->meta();
-      const tdb::LevelGrid g = db->grid(0);
-      const double tile_m = g.tile_size * m.spacing_x_m;
-      const auto tx = static_cast<std::uint32_t>(std::min(std::max(x / tile_m, 0.0), g.tiles_x - 1.0));
-      const auto ty = static_cast<std::uint32_t>(std::min(std::max(y / tile_m, 0.0), g.tiles_y - 1.0));
-      const tdb::TileId id{0, tx, ty};
-      auto blob = db->read_blob(tdb::Layer::kTracks, id);
-      if (blob) {
-        auto tile = tracks::decode_track_tile(*blob);
-        auto h = db->read_height(id);
-        if (!tile) return void(outcome.exit_code = fail(tile.error()));
-        if (!h) return void(outcome.exit_code = fail(h.error()));
-        const std::vector<float> heights = tracks::tile_heights_m(*h);
-        double z = 0;
-        if (tracks::track_height_at(*tile, heights, x, y, z)) surface = z, on_tracks = true;
-      } else if (blob.error().code != ErrorCode::kNotFound) {
-        return void(outcome.exit_code = fail(blob.error()));
-      }
-    }
+    auto surface = tracks::surface_height(*db, x, y);
+    if (!surface) return void(outcome.exit_code = fail(surface.error()));
     auto soils = terra::SoilMap::open(*db, 1);
     if (!soils) return void(outcome.exit_code = fail(soils.error()));
     auto soil = soils->at(x, y);
     if (!soil) return void(outcome.exit_code = fail(soil.error()));
     if (a->json)
-      print_json({{"x_m", x}, {"y_m", y}, {"height_m", surface}, {"terrain_height_m", *hgt}, {"tracks", on_tracks}, {"soil", (*soil)->name}});
-    else std::printf("%.4f\n", surface);
+      print_json({{"x_m", x}, {"y_m", y}, {"height_m", surface->height_m}, {"terrain_height_m", surface->terrain_height_m},
+                  {"tracks", surface->on_tracks}, {"soil", (*soil)->name}});
+    else std::printf("%.4f\n", surface->height_m);
   });
 }
 

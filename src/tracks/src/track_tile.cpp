@@ -340,6 +340,34 @@ std::vector<float> tile_heights_m(const tdb::HeightTile& h) {
   return heights;
 }
 
+Result<SurfaceHeight> surface_height(tdb::TerrainDb& db, double x, double y) {
+  auto terrain = db.height_at(x, y);
+  if (!terrain) return std::move(terrain).error();
+  SurfaceHeight out;
+  out.height_m = out.terrain_height_m = *terrain;
+  const tdb::WorldMeta& m = db.meta();
+  const tdb::LevelGrid g = db.grid(0);
+  const double tile_m = g.tile_size * m.spacing_x_m;
+  const auto tx = static_cast<std::uint32_t>(std::min(std::max(x / tile_m, 0.0), g.tiles_x - 1.0));
+  const auto ty = static_cast<std::uint32_t>(std::min(std::max(y / tile_m, 0.0), g.tiles_y - 1.0));
+  const tdb::TileId id{0, tx, ty};
+  auto blob = db.read_blob(tdb::Layer::kTracks, id);
+  if (!blob) {
+    if (blob.error().code == ErrorCode::kNotFound) return out;
+    return std::move(blob).error();
+  }
+  auto tile = decode_track_tile(*blob);
+  if (!tile) return make_error(tile.error().code, "tracks tile " + id.to_string() + ": " + tile.error().message);
+  auto h = db.read_height(id);
+  if (!h) return std::move(h).error();
+  double z = 0;
+  if (track_height_at(*tile, tile_heights_m(*h), x, y, z)) {
+    out.height_m = z;
+    out.on_tracks = true;
+  }
+  return out;
+}
+
 Result<std::map<tdb::TileId, std::vector<SampleDisplacement>>> level_displacements(tdb::TerrainDb& db, std::uint32_t level) {
   if (level >= db.meta().levels) return make_error(ErrorCode::kInvalidArgument, "level " + std::to_string(level) + " does not exist");
   auto counts = db.count_tiles(tdb::Layer::kTracks);

@@ -138,6 +138,16 @@ std::vector<float> tile_heights_m(const tdb::HeightTile& tile);
 // describe) with a layer registry: what verify_world and `furrow db info` walk.
 Status register_tracks_layer(tdb::LayerRegistry& registry);
 
+// The surface at a local point (x, y) [m], tracks included: the stitched (and refined) mesh of
+// the level-0 tile's tracks where it covers the point, else the terrain (TerrainDb::height_at).
+// What `furrow height` prints. Fails on a damaged tile (points outside the world: as height_at).
+struct SurfaceHeight {
+  double height_m = 0;          // the surface, tracks included
+  double terrain_height_m = 0;  // the terrain as imported
+  bool on_tracks = false;       // the tile under the point has tracks (its mesh answered)
+};
+Result<SurfaceHeight> surface_height(tdb::TerrainDb& db, double x_m, double y_m);
+
 // What the tracks do to the height samples of one pyramid level (`furrow db export --with-tracks`
 // burns them into a GeoTIFF): at level 0, the stitched surface minus the terrain at every grid
 // point the stored meshes move; at a coarser level, each sample takes the combined displacement
