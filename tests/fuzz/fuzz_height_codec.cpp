@@ -31,9 +31,7 @@ constexpr const char* kTarget = "fuzz_height_codec";
 // Round trips above this many samples cost more than they find.
 constexpr std::size_t kMaxRoundTripSamples = std::size_t{1} << 20;
 
-void require(bool ok, const char* what) {
-  if (!ok) furrow::fuzz::property_failed(kTarget, what);
-}
+constexpr furrow::fuzz::Require require{kTarget};
 
 void put_u32(std::uint8_t* p, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) p[i] = static_cast<std::uint8_t>(v >> (8 * i));

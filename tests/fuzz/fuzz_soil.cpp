@@ -18,9 +18,7 @@ namespace {
 namespace tdb = furrow::tdb;
 constexpr const char* kTarget = "fuzz_soil";
 
-void require(bool ok, const char* what) {
-  if (!ok) furrow::fuzz::property_failed(kTarget, what);
-}
+constexpr furrow::fuzz::Require require{kTarget};
 
 void check(std::span<const std::uint8_t> blob) {
   auto t = tdb::decode_soil_tile(blob);

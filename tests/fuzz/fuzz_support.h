@@ -41,6 +41,14 @@ inline std::vector<std::uint8_t> golden_blob(const char* name) {
   return out;
 }
 
+// A target's property check: aborts naming the target when a property fails.
+struct Require {
+  const char* target;
+  void operator()(bool ok, const char* what) const {
+    if (!ok) property_failed(target, what);
+  }
+};
+
 // Runs `check` on the input and, when it is an envelope, on a copy with its stored size and
 // header CRC made consistent (tdb::reseal_envelope): mutations then reach the layer header and
 // the payload instead of stopping at the checksum.

@@ -19,9 +19,7 @@ namespace {
 namespace tracks = furrow::tracks;
 constexpr const char* kTarget = "fuzz_tracks";
 
-void require(bool ok, const char* what) {
-  if (!ok) furrow::fuzz::property_failed(kTarget, what);
-}
+constexpr furrow::fuzz::Require require{kTarget};
 
 void check(std::span<const std::uint8_t> blob) {
   auto t = tracks::decode_track_tile(blob);
