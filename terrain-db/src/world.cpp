@@ -1,6 +1,7 @@
 #include "furrow/terrain_db/world.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <string>
 
@@ -22,6 +23,20 @@ namespace tdb {
 
 std::string TileId::to_string() const {
   return std::to_string(level) + "/" + std::to_string(x) + "/" + std::to_string(y);
+}
+
+Result<TileId> parse_tile_id(const std::string& s) {
+  TileId id;
+  std::uint32_t* parts[] = {&id.level, &id.x, &id.y};
+  const char* p = s.data();
+  const char* end = s.data() + s.size();
+  for (int k = 0; k < 3; ++k) {
+    const auto r = std::from_chars(p, end, *parts[k]);
+    if (r.ec != std::errc{} || (k < 2 && (r.ptr == end || *r.ptr != '/')) || (k == 2 && r.ptr != end))
+      return make_error(ErrorCode::kInvalidArgument, "tile '" + s + "' is not LEVEL/X/Y");
+    p = r.ptr + (k < 2 ? 1 : 0);
+  }
+  return id;
 }
 
 const char* to_string(Layer layer) noexcept {

@@ -33,5 +33,7 @@ furrow_unit_tests(vehicles SOURCES test_vehicles.cpp test_drive.cpp
 # The furrow program end to end.
 furrow_unit_tests(cli SOURCES test_cli.cpp
   LIBS furrow::tracks furrow::preprocess SQLite::SQLite3 GDAL::GDAL nlohmann_json::nlohmann_json)
-target_compile_definitions(furrow_tests_cli PRIVATE FURROW_BINARY="$<TARGET_FILE:furrow>")
+target_compile_definitions(furrow_tests_cli PRIVATE FURROW_BINARY="$<TARGET_FILE:furrow>" FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  # Khronos' glTF-Validator, where scripts/furrow-setup test fetched it (FURROW_GLTF_VALIDATOR overrides)
+  FURROW_GLTF_VALIDATOR_DIR="${PROJECT_SOURCE_DIR}/build/tools/gltf-validator/package")
 add_dependencies(furrow_tests_cli furrow)

@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "export_support.h"
 #include "layers_support.h"
 #include "test_support.h"
 #include <nlohmann/json.hpp>
@@ -23,6 +24,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -38,6 +40,7 @@
 #include "furrow/terrain_db/verify.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/mesh_io.h"
+#include "furrow/tracks/tile_export.h"
 #include "furrow/tracks/track_tile.h"
 
 #ifndef FURROW_BINARY
@@ -631,6 +634,138 @@ void write_utm_tiff(const fs::path& p, GDALDataType type, const std::function<do
   write_tiff(p, type, value, nodata, 32633, {500000.0, 5.0, 0.0, 5000000.0, 0.0, -5.0});
 }
 
+// Khronos' glTF-Validator (npm package gltf-validator, which scripts/furrow-setup test fetches
+// where node is installed), run on a .gltf or .glb; empty when node or the validator is missing,
+// so that the caller can say so and skip.
+std::optional<RunResult> gltf_validate(const fs::path& file, const fs::path& dir) {
+  const char* env = std::getenv("FURROW_GLTF_VALIDATOR");
+  const fs::path validator = env && *env ? fs::path(env) : fs::path(FURROW_GLTF_VALIDATOR_DIR);
+  if (!fs::exists(validator / "index.js") || run_shell("node --version", dir).code != 0) return std::nullopt;
+  return run_shell("node " + shell_quote(FURROW_SOURCE_DIR "/tests/tools/gltf_validate.js") + " " + shell_quote(validator.string()) + " " +
+                       shell_quote(file.string()),
+                   dir);
+}
+
+#define EXPECT_VALID_GLTF(file, dir)                                                                        \
+  do {                                                                                                       \
+    const auto report = gltf_validate(file, dir);                                                            \
+    if (!report) {                                                                                           \
+      std::printf("[ NOTE     ] glTF-Validator not run on %s: no node or no validator (set FURROW_GLTF_VALIDATOR)\n", \
+                  fs::path(file).filename().c_str());                                                        \
+    } else {                                                                                                 \
+      EXPECT_EQ(report->code, 0) << *report;                                                                 \
+    }                                                                                                        \
+  } while (0)
+
+// An imported UTM DEM: db mesh --world-origin places each tile at its corner in the CRS (eastings
+// of 5 x 10^5 m, northings of 5 x 10^6 m). OBJ and PLY hold the positions as doubles, exactly the
+// CRS corner plus the local mesh; glTF holds the local float mesh under two nodes whose
+// translations add up to the corner; the local export, read back as floats, is still a height
+// field; and every file glTF-Validator sees is valid.
+TEST_F(Cli, WorldOriginMeshesHoldCrsCoordinatesInEveryFormat) {
+  const fs::path tif = dir_ / "utm.tif", w = dir_ / "utm.furrow";
+  write_tiff(tif, GDT_Float32, [](int c, int r) { return 120.0 + 0.02 * c - 0.01 * r; }, std::nullopt, 32633,
+             {512345.0, 2.0, 0.0, 5012345.0, 0.0, -2.0});
+  ASSERT_EQ(furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(w.string())).code, 0);
+  RunResult r = furrow("drive " + shell_quote(w.string()) + " --km 0.15 --vehicle car --soil sand --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json d = parse_json(r);
+  ASSERT_FALSE(d["tile_hashes"].empty());
+  const std::string tile = d["tile_hashes"].begin().key();
+  auto id = tdb::parse_tile_id(tile);
+  ASSERT_TRUE(id);
+  auto db = tdb::TerrainDb::open(w);
+  ASSERT_TRUE(db);
+  auto surface = tracks::read_tile_surface(*db, *id);
+  ASSERT_TRUE(surface) << surface.error().message;
+  EXPECT_TRUE(surface->crs);
+  const double cx = surface->placed_x, cy = surface->placed_y;
+  EXPECT_NEAR(cx, 512345.0 + 1.0 + 2.0 * 256 * id->x, 1e-6);  // samples at pixel centres
+  EXPECT_GT(cy, 5e6);
+  const std::string q = shell_quote(w.string());
+  // OBJ: "v x y z" in shortest round-trip decimals.
+  const fs::path obj = dir_ / "placed.obj";
+  r = furrow("db mesh " + q + " " + tile + " " + shell_quote(obj.string()) + " --world-origin --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_EQ(parse_json(r)["positions"], "world-float64");
+  EXPECT_EQ(parse_json(r)["frame"], "crs");
+  {
+    std::ifstream in(obj);
+    std::string line;
+    std::size_t v = 0, exact = 0;
+    while (std::getline(in, line)) {
+      if (!line.starts_with("v ")) continue;
+      double x = 0, y = 0, z = 0;
+      ASSERT_EQ(std::sscanf(line.c_str(), "v %lf %lf %lf", &x, &y, &z), 3) << line;
+      ASSERT_LT(v, surface->mesh.vertices.size());
+      const tracks::Vec3& p = surface->mesh.vertices[v++];
+      exact += x == cx + p.x && y == cy + p.y && z == p.z;
+    }
+    EXPECT_EQ(v, surface->mesh.vertices.size());
+    EXPECT_EQ(exact, v) << "OBJ positions are not the doubles of the CRS corner plus the local mesh";
+  }
+  // PLY: binary little-endian doubles.
+  const fs::path ply = dir_ / "placed.ply";
+  ASSERT_EQ(furrow("db mesh " + q + " " + tile + " " + shell_quote(ply.string()) + " --world-origin").code, 0);
+  {
+    const std::string bytes = read_file(ply);
+    const auto end = bytes.find("end_header\n");
+    ASSERT_NE(end, std::string::npos);
+    EXPECT_NE(bytes.substr(0, end).find("property double x"), std::string::npos);
+    const char* p = bytes.data() + end + 11;
+    constexpr std::size_t kStride = 3 * sizeof(double) + 3 * sizeof(float);
+    ASSERT_GE(bytes.size() - (end + 11), surface->mesh.vertices.size() * kStride);
+    std::size_t exact = 0;
+    for (std::size_t k = 0; k < surface->mesh.vertices.size(); ++k) {
+      double xyz[3];
+      std::memcpy(xyz, p + k * kStride, sizeof xyz);
+      const tracks::Vec3& v = surface->mesh.vertices[k];
+      exact += xyz[0] == cx + v.x && xyz[1] == cy + v.y && xyz[2] == v.z;
+    }
+    EXPECT_EQ(exact, surface->mesh.vertices.size());
+    auto back = tracks::read_mesh(ply.string());  // assimp reads it (as floats)
+    ASSERT_TRUE(back) << back.error().message;
+    EXPECT_EQ(back->triangles.size(), surface->mesh.triangles.size());
+  }
+  // glTF: local floats under the y-up turn and the two translations.
+  const fs::path gltf = dir_ / "placed.gltf", glb = dir_ / "placed.glb";
+  r = furrow("db mesh " + q + " " + tile + " " + shell_quote(gltf.string()) + " --world-origin --json");
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_EQ(parse_json(r)["positions"], "local-float32+node-translation");
+  {
+    const json g = json::parse(read_file(gltf));
+    double tx = 0, ty = 0;
+    for (const auto& n : g["nodes"])
+      if (n.contains("matrix") && n.value("name", "").starts_with("tile_origin")) tx += n["matrix"][12].get<double>(), ty += n["matrix"][13].get<double>();
+    EXPECT_NEAR(tx, cx, 1e-6);
+    EXPECT_NEAR(ty, cy, 1e-6);
+    const auto& root = g["nodes"][0]["matrix"];  // z up to glTF's y up: (x, y, z) -> (x, z, -y)
+    EXPECT_EQ(root[6].get<double>(), -1.0);
+    EXPECT_EQ(root[9].get<double>(), 1.0);
+    EXPECT_LE(g["accessors"][0]["max"][0].get<double>(), 2.0 * 256 + 1e-3);  // local
+  }
+  EXPECT_VALID_GLTF(gltf, dir_.path());
+  ASSERT_EQ(furrow("db mesh " + q + " " + tile + " " + shell_quote(glb.string()) + " --world-origin").code, 0);
+  EXPECT_VALID_GLTF(glb, dir_.path());
+  // The local export, read back from the file as floats, is a height field with the tile's border.
+  const fs::path local = dir_ / "local.glb";
+  ASSERT_EQ(furrow("db mesh " + q + " " + tile + " " + shell_quote(local.string())).code, 0);
+  EXPECT_VALID_GLTF(local, dir_.path());
+  auto back = tracks::read_mesh(local.string());
+  ASSERT_TRUE(back) << back.error().message;
+  const auto rep = tracks::check_height_field(
+      *back, tracks::border_edges(tracks::grid_mesh(std::vector<float>(std::size_t{surface->width} * surface->height, 0.f), surface->width,
+                                                    surface->height, surface->spacing_x_m, surface->spacing_y_m)));
+  EXPECT_TRUE(rep.ok) << rep.message;
+  // STL holds floats only: at 5 x 10^6 m they step by 0.5 m, so the placed mesh fails the check
+  // and nothing is written, with a line saying what to use.
+  const fs::path stl = dir_ / "placed.stl";
+  r = furrow("db mesh " + q + " " + tile + " " + shell_quote(stl.string()) + " --world-origin");
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find(".obj, .ply or .gltf"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(stl));
+}
+
 // Most DEMs are geographic (SRTM, 3DEP, Copernicus). A 3-arc-second DEM at 36.6 deg N imports
 // resampled to square UTM cells, and a vehicle drives on it; with --keep-grid the cells stay
 // 74.6 x 92.5 m and the drive says how to get square ones.
@@ -715,6 +850,13 @@ TEST(CliDemo, SmallDemoRunsEndToEnd) {
   EXPECT_TRUE(j["fly"].value("rendered", false));
   EXPECT_GT(j["fly"].value("triangles_p50", 0.0), 0.0);
   for (const auto& f : j["fly"]["frames_written"]) EXPECT_TRUE(fs::exists(f.get<std::string>())) << f;
+  // Every tracks tile exports (the demo checks each as the files hold it); the busiest is glTF.
+  ASSERT_TRUE(j.contains("exports")) << j.dump();
+  EXPECT_EQ(j["exports"]["checked"], j["exports"]["tiles"]);
+  EXPECT_GT(j["exports"]["tiles"].get<int>(), 0);
+  ASSERT_TRUE(j["exports"].contains("glb"));
+  EXPECT_VALID_GLTF(fs::path(j["exports"]["glb"].get<std::string>()), dir.path());
+  EXPECT_TRUE(test::every_tracks_tile_exports(out / "world.furrow"));
 }
 
 // The pager's figures, with streaming and clipmap updates but no drawing.
@@ -920,6 +1062,7 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   EXPECT_TRUE(verifies(w));
   const RunResult v = furrow("db verify " + shell_quote(w.string()));
   EXPECT_EQ(v.code, 0) << v;
+  EXPECT_TRUE(test::every_tracks_tile_exports(w));
 }
 
 TEST_F(DriveCli, HeightSeesTheRuts) {

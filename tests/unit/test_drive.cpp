@@ -11,6 +11,9 @@
 #include "furrow/tracks/patch.h"
 #include "furrow/tracks/track_tile.h"
 #include "furrow/vehicles/drive.h"
+#include "export_support.h"
+#include "furrow/terrain_db/verify.h"
+#include "layers_support.h"
 #include "ramp_world.h"
 #include "test_support.h"
 
@@ -38,9 +41,9 @@ struct DriveRun {
   std::uint64_t patches = 0;
 };
 
-// One vehicle east along y = 300 from x = 100 for `metres`, on one soil, through a Drive.
-DriveRun drive_east(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, double metres,
-               double resolution_m = 0.1) {
+// One vehicle from `from` towards `to` for `metres`, on one soil, through a Drive.
+DriveRun drive_line(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, Point from, Point to, double metres,
+                    double resolution_m = 0.1) {
   DriveRun out;
   auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
   EXPECT_TRUE(db);
@@ -48,7 +51,7 @@ DriveRun drive_east(const fs::path& world, const std::string& vehicle, const ter
   EXPECT_TRUE(pager);
   auto spec = preset(vehicle);
   EXPECT_TRUE(spec);
-  auto route = Route::polyline({{100, 300}, {100 + metres + 10, 300}});
+  auto route = Route::polyline({from, to});
   EXPECT_TRUE(route);
   std::vector<Vehicle> vs;
   vs.emplace_back(*spec, std::move(*route), 2.0);
@@ -69,6 +72,12 @@ DriveRun drive_east(const fs::path& world, const std::string& vehicle, const ter
   EXPECT_TRUE((*drive)->finish());
   out.patches = (*drive)->trail().stats().patches;
   return out;
+}
+
+// One vehicle east along y = 300 from x = 100 for `metres`.
+DriveRun drive_east(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, double metres,
+                    double resolution_m = 0.1) {
+  return drive_line(world, vehicle, soil, {100, 300}, {100 + metres + 10, 300}, metres, resolution_m);
 }
 
 // The patches stored in the tracks tile under (x, y).
@@ -139,6 +148,7 @@ TEST(Drive, LaysTheFroehlichSectionOfTheContact) {
   double z = 0;
   ASSERT_TRUE(tracks::track_height_at(*tile, tracks::tile_heights_m(*height), 115, 300, z));
   EXPECT_NEAR(z, 50.0 - depth, 2e-3);
+  EXPECT_TRUE(test::every_tracks_tile_exports(world));
 }
 
 // A second drive along the same line continues the multi-pass law from the ground state the
@@ -164,6 +174,7 @@ TEST(Drive, ASecondPassContinuesTheStoredGroundState) {
   EXPECT_EQ(deepest->ground_passes, 2u);
   EXPECT_NEAR(deepest->ground_sinkage_m, z1 * std::pow(2.0, mud.multipass_alpha), 2e-4);
   EXPECT_GT(deepest->depth_m, p1->depth_m);
+  EXPECT_TRUE(test::every_tracks_tile_exports(world));
 }
 
 // Hooks see each wheel of each vehicle at every step, with its load and soil: a rover's six
@@ -193,6 +204,27 @@ TEST(Drive, WheelHooksSeeEveryWheelEveryStep) {
   for (const auto& c : run.contacts) laid += c.laid_patch ? 1 : 0;
   EXPECT_EQ(laid, run.patches);
   EXPECT_GT(laid, 0u);
+}
+
+// The densest case for exports: passes that cross each other at the finest resolution (0.02 m)
+// on a world of 4 m cells, where a tile spans 1024 m and 32-bit floats in its frame step by
+// 61 um; every tile the drives wrote verifies and exports, as floats in the tile's frame and as
+// doubles in the world.
+TEST(Drive, CrossingPassesAtTheFinestResolutionExport) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "coarse.furrow", 0.01, 4.0);
+  const terra::SoilParams sand = *terra::find_soil("sand");
+  drive_line(world, "wheel", sand, {700, 700}, {760, 700}, 40, 0.02);
+  drive_line(world, "car", sand, {700, 698.5}, {760, 701.5}, 40, 0.02);
+  drive_line(world, "rover", sand, {700, 701.2}, {760, 698.7}, 40, 0.02);
+  tdb::VerifyOptions o;
+  o.layers = &test::world_layers();
+  auto v = tdb::verify_world(world, o);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
+  std::size_t tiles = 0;
+  EXPECT_TRUE(test::every_tracks_tile_exports(world, &tiles));
+  EXPECT_GE(tiles, 1u);
 }
 
 TEST(Drive, RefusesWhatItCannotDrive) {

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numbers>
 #include <cstdio>
@@ -271,6 +272,22 @@ INSTANTIATE_TEST_SUITE_P(Table, SeedCase, ::testing::ValuesIn(kCases), [](const 
     if (std::isalnum(static_cast<unsigned char>(ch))) s += ch;
   return "Q" + s;
 });
+
+// float_rounded gives 32-bit floats in loops the vectorizer packs (Debian's g++ 12.2 drops the
+// plain static_cast round trip there: stitch.h): every result has a float's 24-bit mantissa.
+TEST(Stitch, FloatRoundedHoldsInVectorisedLoops) {
+  struct P {
+    double x, y, z;
+  };
+  for (std::size_t n : {1u, 3u, 7u, 1001u}) {
+    std::vector<P> v(n);
+    for (std::size_t i = 0; i < n; ++i) v[i] = {704.610172958017 + 1e-7 * static_cast<double>(i), 699.301162910992, 1.23456789};
+    const double ox = static_cast<double>(n % 2);  // not a constant the compiler can fold
+    for (P& p : v) p = {float_rounded(p.x - ox), float_rounded(p.y), float_rounded(p.z)};
+    for (const P& p : v)
+      for (double c : {p.x, p.y, p.z}) EXPECT_EQ(std::bit_cast<std::uint64_t>(c) & ((std::uint64_t{1} << 29) - 1), 0u) << c;
+  }
+}
 
 TEST(Stitch, TableCoversEverySeedCase) {
   std::vector<std::string> names;

@@ -17,6 +17,7 @@
 #include "furrow/preprocess/raster.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/terrain_db/verify.h"
+#include "furrow/tracks/tile_export.h"
 #include "progress.h"
 
 namespace furrow::cli {
@@ -154,9 +155,8 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
       for (const auto& d : drives)
         for (const auto& [k, v] : d["tile_hashes"].items()) last[k] = v;
       for (const auto& [k, v] : last.items()) {
-        unsigned l = 0, x = 0, y = 0;
-        std::sscanf(k.c_str(), "%u/%u/%u", &l, &x, &y);
-        auto blob = db->read_blob(tdb::Layer::kTracks, {l, x, y});
+        auto id = tdb::parse_tile_id(k);
+        auto blob = id ? db->read_blob(tdb::Layer::kTracks, *id) : Result<std::vector<std::uint8_t>>(id.error());
         (blob && tracks::blob_hash_hex(*blob) == v.get<std::string>() ? same : differ)++;
       }
       report["tracks_read_back"] = {{"tiles", last.size()}, {"identical", same}, {"different", differ}};
@@ -164,6 +164,36 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
       if (!a->json) std::printf("   read back: %zu tiles, all identical to what was written\n", same);
       auto v2 = tdb::verify_world(world, vo);
       if (!v2 || !v2->ok) return void(outcome.exit_code = fail("verify after driving failed"));
+      // Every tracks tile exports: its surface as 32-bit floats in the tile's frame (glTF, and
+      // OBJ/PLY/STL without --world-origin) and as doubles placed in the world (OBJ/PLY with
+      // it) is a height field; the tile the trails cross most is written as glTF.
+      {
+        step("exporting: every tracks tile's mesh checked as the files hold it; the busiest as glTF");
+        std::size_t checked = 0;
+        std::optional<tracks::TileSurface> busiest;
+        for (const auto& [k, v] : last.items()) {
+          auto id = tdb::parse_tile_id(k);
+          if (!id) return void(outcome.exit_code = fail(id.error()));
+          auto surface = tracks::read_tile_surface(*db, *id);
+          if (!surface) return void(outcome.exit_code = fail(surface.error()));
+          for (auto [precision, placed] : {std::pair{tracks::MeshPrecision::kLocalFloat, false}, std::pair{tracks::MeshPrecision::kWorldDouble, true}})
+            if (auto st = tracks::check_as_held(*surface, precision, placed, false); !st) return void(outcome.exit_code = fail(st.error()));
+          ++checked;
+          if (!busiest || surface->stitched_triangles() > busiest->stitched_triangles()) busiest = std::move(*surface);
+        }
+        json exports = {{"tiles", last.size()}, {"checked", checked}};
+        if (busiest) {
+          const fs::path glb = dir / "tracks_tile.glb";
+          auto w = tracks::write_tile_surface(*busiest, glb.string(), true, false);
+          if (!w) return void(outcome.exit_code = fail(w.error()));
+          exports["glb"] = glb.string();
+          exports["glb_tile"] = busiest->id.to_string();
+          exports["glb_triangles"] = w->triangles;
+          if (!a->json) std::printf("   %zu tiles export as written; %s: tile %s, %llu triangles\n", checked, glb.c_str(),
+                                    busiest->id.to_string().c_str(), static_cast<unsigned long long>(w->triangles));
+        }
+        report["exports"] = exports;
+      }
       // Pictures: close views of a rut in each soil, and a far view of the first trail.
       auto ctx = render::GlContext::create_headless();
       if (!ctx) return void(outcome.exit_code = fail(ctx.error()));
@@ -174,12 +204,12 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
         std::optional<tracks::TrackTile> tile;
         tdb::TileId id{};
         for (const auto& [key, hash] : d["tile_hashes"].items()) {
-          unsigned l = 0, x = 0, y = 0;
-          std::sscanf(key.c_str(), "%u/%u/%u", &l, &x, &y);
-          auto b = db->read_blob(tdb::Layer::kTracks, {l, x, y});
+          auto at = tdb::parse_tile_id(key);
+          if (!at) continue;
+          auto b = db->read_blob(tdb::Layer::kTracks, *at);
           if (!b) continue;
           auto t = tracks::decode_track_tile(*b);
-          if (t && (!tile || t->patches.size() > tile->patches.size())) tile = std::move(*t), id = {l, x, y};
+          if (t && (!tile || t->patches.size() > tile->patches.size())) tile = std::move(*t), id = *at;
         }
         auto h = db->read_height(id);
         if (!tile || !h || tile->mesh.vertices.empty()) continue;

@@ -13,20 +13,12 @@
 #include "furrow/terrain_db/grid_layers.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/mesh_io.h"
+#include "furrow/tracks/tile_export.h"
 #include "furrow/tracks/track_tile.h"
 #include "progress.h"
 
 namespace furrow::cli {
 namespace {
-
-Result<tdb::TileId> parse_tile(const std::string& s) {
-  tdb::TileId id;
-  char a = 0, b = 0;
-  std::istringstream in(s);
-  if (!(in >> id.level >> a >> id.x >> b >> id.y) || a != '/' || b != '/' || in.peek() != EOF)
-    return make_error(ErrorCode::kInvalidArgument, "tile '" + s + "' is not LEVEL/X/Y");
-  return id;
-}
 
 // "1=grass,2=sand": codes to soil names (each a soil furrow knows).
 Result<std::map<std::int64_t, std::string>> parse_classes(const std::string& s) {
@@ -115,7 +107,7 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
     bar.finish();
   }
   if (!a.tile.empty()) {
-    auto id = parse_tile(a.tile);
+    auto id = tdb::parse_tile_id(a.tile);
     if (!id) return std::move(id).error();
     if (id->level != 0 || !g.contains(*id)) return make_error(ErrorCode::kInvalidArgument, "--tile " + a.tile + " is not a level-0 tile of this world");
     const std::uint32_t cx = g.tile_width(id->x) - 1, cy = g.tile_height(id->y) - 1;
@@ -156,80 +148,26 @@ struct MeshArgs {
 Result<nlohmann::json> run_mesh(const MeshArgs& a) {
   if (tracks::exporter_for(a.out).empty())
     return make_error(ErrorCode::kInvalidArgument, a.out + ": unknown mesh format (.obj, .ply, .gltf, .glb, .stl)");
-  auto id = parse_tile(a.tile);
+  auto id = tdb::parse_tile_id(a.tile);
   if (!id) return std::move(id).error();
   auto db = tdb::TerrainDb::open(a.db);
   if (!db) return std::move(db).error();
-  if (id->level != 0 || !db->grid(0).contains(*id)) return make_error(ErrorCode::kInvalidArgument, "tile " + a.tile + " is not a level-0 tile of this world");
-  auto h = db->read_height(*id);
-  if (!h) return std::move(h).error();
-  const std::vector<float> heights = tracks::tile_heights_m(*h);
-  tracks::TriMesh mesh;
-  std::uint64_t stitched = 0;
-  double resolution = 0;
-  auto blob = db->read_blob(tdb::Layer::kTracks, *id);
-  if (blob) {
-    auto tile = tracks::decode_track_tile(*blob);
-    if (!tile) return make_error(tile.error().code, "tracks tile " + a.tile + ": " + tile.error().message);
-    if (tile->cells + 1 != h->width || h->width != h->height)
-      return make_error(ErrorCode::kCorrupt, "tracks tile " + a.tile + " does not match its height tile (db verify names such tiles)");
-    tracks::TileMesh tm = tracks::tile_mesh(*tile, heights);  // refined to the tile's resolution
-    resolution = tile->refine_m;
-    if (a.tracks_only) {
-      // The stitched triangles only (the cells the tracks cut), with their vertices.
-      std::vector<std::uint32_t> remap(tm.mesh.vertices.size(), ~0u);
-      for (std::size_t t = 0; t < tm.mesh.triangles.size(); ++t) {
-        if (tm.label[t] == 0) continue;
-        std::array<std::uint32_t, 3> tri{};
-        for (std::size_t k = 0; k < 3; ++k) {
-          std::uint32_t& v = remap[tm.mesh.triangles[t][k]];
-          if (v == ~0u) v = static_cast<std::uint32_t>(mesh.vertices.size()), mesh.vertices.push_back(tm.mesh.vertices[tm.mesh.triangles[t][k]]);
-          tri[k] = v;
-        }
-        mesh.triangles.push_back(tri);
-      }
-    } else {
-      mesh = std::move(tm.mesh);
-    }
-    for (std::uint8_t l : tm.label) stitched += l != 0;
-  } else if (blob.error().code != ErrorCode::kNotFound) {
-    return std::move(blob).error();
-  } else if (a.tracks_only) {
-    return make_error(ErrorCode::kNotFound, "tile " + a.tile + " has no tracks (drive over it first: furrow drive)");
-  } else {
-    const auto& m = db->meta();
-    const tdb::LevelGrid g = db->grid(0);
-    mesh = tracks::grid_mesh(heights, h->width, h->height, m.spacing_x_m, m.spacing_y_m, g.tile_first(id->x) * m.spacing_x_m,
-                             g.tile_first(id->y) * m.spacing_y_m);
-  }
-  // Local to the tile's south-west corner unless asked otherwise: assimp's formats hold floats.
-  const auto& m = db->meta();
-  const tdb::LevelGrid g = db->grid(0);
-  const double ox = a.world_origin ? 0 : g.tile_first(id->x) * m.spacing_x_m, oy = a.world_origin ? 0 : g.tile_first(id->y) * m.spacing_y_m;
-  for (auto& v : mesh.vertices) v.x -= ox, v.y -= oy;
-  // The file holds floats: flip what rounding to them would turn over, then check what is written.
-  std::vector<std::uint8_t> labels;
-  const std::uint64_t flipped = tracks::repair_for_output(mesh, labels, tracks::StitchOptions{});
-  tracks::TriMesh as_written = mesh;
-  for (auto& v : as_written.vertices) v = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
-  if (!a.tracks_only) {
-    const std::uint32_t w = g.tile_width(id->x), hh = g.tile_height(id->y);  // partial at the world's east and north edges
-    const auto rep = tracks::check_height_field(
-        as_written, tracks::border_edges(tracks::grid_mesh(std::vector<float>(std::size_t{w} * hh, 0.f), w, hh, m.spacing_x_m, m.spacing_y_m,
-                                                           a.world_origin ? g.tile_first(id->x) * m.spacing_x_m : 0,
-                                                           a.world_origin ? g.tile_first(id->y) * m.spacing_y_m : 0)));
-    if (!rep.ok) return make_error(ErrorCode::kCorrupt, "tile " + a.tile + ": the mesh as written (32-bit floats) fails the check: " + rep.message);
-  }
-  if (auto st = tracks::write_mesh(mesh, a.out); !st) return std::move(st).error();
+  auto surface = tracks::read_tile_surface(*db, *id);
+  if (!surface) return std::move(surface).error();
+  auto w = tracks::write_tile_surface(*surface, a.out, a.world_origin, a.tracks_only);
+  if (!w) return std::move(w).error();
+  static constexpr const char* kHeld[] = {"local-float32", "world-float64", "local-float32+node-translation", "world-float32"};
   return nlohmann::json{{"path", a.out},
                         {"tile", a.tile},
-                        {"vertices", mesh.vertices.size()},
-                        {"triangles", mesh.triangles.size()},
-                        {"stitched_triangles", stitched},
-                        {"resolution_m", resolution},
-                        {"slivers_flipped", flipped},
-                        {"origin_x_m", ox},
-                        {"origin_y_m", oy}};
+                        {"vertices", w->vertices},
+                        {"triangles", w->triangles},
+                        {"stitched_triangles", surface->stitched_triangles()},
+                        {"resolution_m", surface->resolution_m},
+                        {"edges_left_long", surface->edges_left_long},
+                        {"positions", kHeld[static_cast<int>(w->precision)]},
+                        {"frame", !a.world_origin ? "tile" : surface->crs ? "crs" : "world"},
+                        {"origin_x_m", a.world_origin ? surface->placed_x : 0.0},
+                        {"origin_y_m", a.world_origin ? surface->placed_y : 0.0}};
 }
 
 }  // namespace
@@ -260,7 +198,9 @@ void add_tile_mesh_command(CLI::App& db, Outcome& outcome) {
   cmd->add_option("TILE", a->tile, "Level-0 tile LEVEL/X/Y, as furrow drive's tile_hashes name it")->required();
   cmd->add_option("OUT", a->out, "Output mesh (.obj, .ply, .gltf, .glb, .stl)")->required();
   cmd->add_flag("--tracks-only", a->tracks_only, "Only the stitched triangles (the cells the tracks cut)");
-  cmd->add_flag("--world-origin", a->world_origin, "World coordinates (default: relative to the tile's south-west corner)");
+  cmd->add_flag("--world-origin", a->world_origin,
+               "Place the mesh at the tile's corner in the world's CRS (metres; else the world's frame): OBJ and PLY hold doubles, "
+               "glTF a local mesh under translated nodes (default: relative to the tile's south-west corner)");
   cmd->add_flag("--json", a->json, "Print figures as JSON");
   cmd->callback([a, &outcome] {
     auto j = run_mesh(*a);

@@ -127,9 +127,9 @@ int run_stitch(const StitchArgs& a) {
   // What is written is 32-bit floats (assimp): check that mesh, not the double one.
   tracks::TriMesh written = r->mesh;
   for (auto& v : written.vertices) {
-    v.x = static_cast<float>(v.x);
-    v.y = static_cast<float>(v.y);
-    v.z = static_cast<float>(v.z);
+    v.x = tracks::float_rounded(v.x);
+    v.y = tracks::float_rounded(v.y);
+    v.z = tracks::float_rounded(v.z);
   }
   const auto border = tracks::border_edges(*terrain);
   double check_ms = 0;

@@ -6,6 +6,12 @@
 #include <assimp/scene.h>
 
 #include <algorithm>
+#include <array>
+#include <bit>
+#include <cerrno>
+#include <charconv>
+#include <cstdio>
+#include <vector>
 #include <cctype>
 #include <cmath>
 #include <cstring>
@@ -35,28 +41,169 @@ std::string exporter_for(const std::string& path) {
   return {};
 }
 
-Status write_mesh(const TriMesh& m, const std::string& path) {
+MeshPrecision precision_for(const std::string& path, const MeshPlacement& at) {
+  if (!at.placed()) return MeshPrecision::kLocalFloat;
+  const std::string e = extension(path);
+  if (e == ".obj" || e == ".ply") return MeshPrecision::kWorldDouble;
+  if (e == ".gltf" || e == ".glb") return MeshPrecision::kLocalFloatNodes;
+  return MeshPrecision::kWorldFloat;
+}
+
+namespace {
+
+// Area-weighted vertex normals, facing up where a vertex has no triangle.
+std::vector<aiVector3D> vertex_normals(const TriMesh& m) {
+  std::vector<Vec3> acc(m.vertices.size());
+  for (const auto& t : m.triangles) {
+    const Vec3 &a = m.vertices[t[0]], &b = m.vertices[t[1]], &c = m.vertices[t[2]];
+    const double nx = (b.y - a.y) * (c.z - a.z) - (b.z - a.z) * (c.y - a.y), ny = (b.z - a.z) * (c.x - a.x) - (b.x - a.x) * (c.z - a.z),
+                 nz = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    for (std::uint32_t v : t) acc[v].x += nx, acc[v].y += ny, acc[v].z += nz;
+  }
+  std::vector<aiVector3D> out(acc.size());
+  for (std::size_t i = 0; i < acc.size(); ++i) {
+    const double l = std::sqrt(acc[i].x * acc[i].x + acc[i].y * acc[i].y + acc[i].z * acc[i].z);
+    out[i] = l > 0 ? aiVector3D(static_cast<float>(acc[i].x / l), static_cast<float>(acc[i].y / l), static_cast<float>(acc[i].z / l))
+                   : aiVector3D(0, 0, 1);
+  }
+  return out;
+}
+
+Status io_error(const std::string& path) { return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + std::strerror(errno)); }
+
+// Shortest decimal that reads back as the same double.
+void append_number(std::string& out, double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, r.ptr);
+}
+
+// OBJ and PLY with world positions as doubles (assimp, as Debian builds it, holds floats only).
+Status write_world_doubles(const TriMesh& m, const std::string& path, const MeshPlacement& at) {
+  const std::vector<aiVector3D> normals = vertex_normals(m);
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "wb"), &std::fclose);
+  if (!f) return io_error(path);
+  std::string out;
+  auto flush = [&](bool force) {
+    if (!force && out.size() < (1u << 20)) return true;
+    const bool ok = std::fwrite(out.data(), 1, out.size(), f.get()) == out.size();
+    out.clear();
+    return ok;
+  };
+  bool ok = true;
+  if (extension(path) == ".obj") {
+    out += "# furrow: world coordinates (CRS metres, 64-bit), z up\no mesh\n";
+    for (std::size_t i = 0; i < m.vertices.size() && ok; ++i) {
+      out += "v ";
+      append_number(out, at.origin_x + m.vertices[i].x);
+      out += ' ';
+      append_number(out, at.origin_y + m.vertices[i].y);
+      out += ' ';
+      append_number(out, m.vertices[i].z);
+      out += "\nvn ";
+      append_number(out, normals[i].x);
+      out += ' ';
+      append_number(out, normals[i].y);
+      out += ' ';
+      append_number(out, normals[i].z);
+      out += '\n';
+      ok = flush(false);
+    }
+    for (std::size_t t = 0; t < m.triangles.size() && ok; ++t) {
+      out += 'f';
+      for (std::uint32_t v : m.triangles[t]) {
+        const std::string k = std::to_string(v + 1);
+        out += ' ';
+        out += k;
+        out += "//";
+        out += k;
+      }
+      out += '\n';
+      ok = flush(false);
+    }
+  } else {
+    out += "ply\nformat binary_little_endian 1.0\ncomment furrow: world coordinates (CRS metres), z up\nelement vertex ";
+    out += std::to_string(m.vertices.size());
+    out += "\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face ";
+    out += std::to_string(m.triangles.size());
+    out += "\nproperty list uchar uint vertex_indices\nend_header\n";
+    auto put = [&](const auto& v) {
+      const auto u = std::bit_cast<std::array<char, sizeof v>>(v);  // little-endian hosts (x86-64, arm64)
+      out.append(u.data(), u.size());
+    };
+    for (std::size_t i = 0; i < m.vertices.size() && ok; ++i) {
+      put(at.origin_x + m.vertices[i].x);
+      put(at.origin_y + m.vertices[i].y);
+      put(m.vertices[i].z);
+      put(normals[i].x);
+      put(normals[i].y);
+      put(normals[i].z);
+      ok = flush(false);
+    }
+    for (std::size_t t = 0; t < m.triangles.size() && ok; ++t) {
+      put(std::uint8_t{3});
+      for (std::uint32_t v : m.triangles[t]) put(v);
+      ok = flush(false);
+    }
+  }
+  ok = ok && flush(true);
+  if (!ok || std::fflush(f.get()) != 0) return io_error(path);
+  return Status::Ok();
+}
+
+aiNode* translated(double x, double y, double z) {
+  auto* n = new aiNode();
+  aiMatrix4x4::Translation(aiVector3D(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)), n->mTransformation);
+  return n;
+}
+
+}  // namespace
+
+Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement& at) {
   const std::string format = exporter_for(path);
   if (format.empty())
     return make_error(ErrorCode::kInvalidArgument, "cannot write '" + path + "': use .obj, .ply, .gltf, .glb or .stl");
+  const MeshPrecision precision = precision_for(path, at);
+  if (precision == MeshPrecision::kWorldDouble) return write_world_doubles(m, path, at);
+  const bool gltf = format == "gltf2" || format == "glb2";
   // The scene owns what it points to and frees it with delete / delete[].
   auto scene = std::make_unique<aiScene>();
   scene->mRootNode = new aiNode();
+  aiNode* holder = scene->mRootNode;
+  if (gltf) {
+    // glTF is y up: the root turns the z-up mesh (x, y, z) -> (x, z, -y).
+    holder->mTransformation = aiMatrix4x4(1, 0, 0, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 0, 0, 1);
+    if (precision == MeshPrecision::kLocalFloatNodes) {
+      // The origin as two float translations, hi + lo: a viewer that adds them in doubles places
+      // the tile to micrometres; one that uses floats is off by at most the hi part's rounding.
+      const double hx = static_cast<float>(at.origin_x), hy = static_cast<float>(at.origin_y);
+      aiNode* hi = translated(hx, hy, 0);
+      aiNode* lo = translated(at.origin_x - hx, at.origin_y - hy, 0);
+      hi->mName = "tile_origin";
+      lo->mName = "tile_origin_remainder";
+      holder->addChildren(1, &hi);
+      hi->addChildren(1, &lo);
+      holder = lo;
+    }
+  }
   scene->mMaterials = new aiMaterial*[1]{new aiMaterial()};
   scene->mNumMaterials = 1;
   scene->mMeshes = new aiMesh*[1]{new aiMesh()};
   scene->mNumMeshes = 1;
-  scene->mRootNode->mMeshes = new unsigned int[1]{0};
-  scene->mRootNode->mNumMeshes = 1;
+  holder->mMeshes = new unsigned int[1]{0};
+  holder->mNumMeshes = 1;
   aiMesh* mesh = scene->mMeshes[0];
   mesh->mMaterialIndex = 0;
   mesh->mPrimitiveTypes = aiPrimitiveType_TRIANGLE;
   mesh->mNumVertices = static_cast<unsigned int>(m.vertices.size());
   mesh->mVertices = new aiVector3D[m.vertices.size()];
   mesh->mNormals = new aiVector3D[m.vertices.size()];
+  const std::vector<aiVector3D> normals = vertex_normals(m);
+  const double ox = precision == MeshPrecision::kWorldFloat ? at.origin_x : 0, oy = precision == MeshPrecision::kWorldFloat ? at.origin_y : 0;
   for (std::size_t i = 0; i < m.vertices.size(); ++i) {
-    mesh->mVertices[i] = aiVector3D(static_cast<float>(m.vertices[i].x), static_cast<float>(m.vertices[i].y), static_cast<float>(m.vertices[i].z));
-    mesh->mNormals[i] = aiVector3D(0, 0, 0);
+    mesh->mVertices[i] =
+        aiVector3D(static_cast<float>(ox + m.vertices[i].x), static_cast<float>(oy + m.vertices[i].y), static_cast<float>(m.vertices[i].z));
+    mesh->mNormals[i] = normals[i];
   }
   mesh->mNumFaces = static_cast<unsigned int>(m.triangles.size());
   mesh->mFaces = new aiFace[m.triangles.size()];
@@ -64,16 +211,6 @@ Status write_mesh(const TriMesh& m, const std::string& path) {
     aiFace& f = mesh->mFaces[t];
     f.mNumIndices = 3;
     f.mIndices = new unsigned int[3]{m.triangles[t][0], m.triangles[t][1], m.triangles[t][2]};
-    const Vec3 &a = m.vertices[m.triangles[t][0]], &b = m.vertices[m.triangles[t][1]], &c = m.vertices[m.triangles[t][2]];
-    const double nx = (b.y - a.y) * (c.z - a.z) - (b.z - a.z) * (c.y - a.y), ny = (b.z - a.z) * (c.x - a.x) - (b.x - a.x) * (c.z - a.z),
-                 nz = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-    for (std::uint32_t v : m.triangles[t])
-      mesh->mNormals[v] += aiVector3D(static_cast<float>(nx), static_cast<float>(ny), static_cast<float>(nz));
-  }
-  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
-    aiVector3D& n = mesh->mNormals[i];
-    const float l = n.Length();
-    n = l > 0 ? n / l : aiVector3D(0, 0, 1);
   }
   Assimp::Exporter exporter;
   if (exporter.Export(scene.get(), format, path) != AI_SUCCESS) {

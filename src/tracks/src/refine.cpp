@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <unordered_set>
 
 #include "edge_map.h"
 #include "furrow/tracks/track_tile.h"
@@ -83,7 +84,13 @@ class Refiner {
             cur = nb;  // on along the longest-edge path
             continue;
           }
-          const auto made = bisect(cur, e, split_point(e, cur, nb));
+          const double f = split_point(e, cur, nb);
+          if (!(f > 0)) {  // no split keeps the mesh float-safe: leave the edge as it is
+            left_long_.insert(e);
+            ++out_.edges_left_long;
+            break;
+          }
+          const auto made = bisect(cur, e, f);
           for (std::uint32_t x : {cur, made[0], nb, made[1]})
             if (x != kNone && out_.label[x] == 2) work.push_back(x);
           break;
@@ -123,14 +130,15 @@ class Refiner {
     const Vec3 &p = out_.mesh.vertices[e >> 32], &q = out_.mesh.vertices[e & 0xFFFFFFFFu];
     return (p.x - q.x) * (p.x - q.x) + (p.y - q.y) * (p.y - q.y);
   }
-  // The longest edge (ties broken by the edge key, so the walk is deterministic) and its square.
+  // The longest edge (ties broken by the edge key, so the walk is deterministic) and its square;
+  // an edge left long (no float-safe split point) counts as 0.
   std::pair<int, double> longest(std::uint32_t t) const {
     int best = 0;
     double bl = -1;
     std::uint64_t bk = 0;
     for (int k = 0; k < 3; ++k) {
       const std::uint64_t e = edge(t, k);
-      const double l = len2(e);
+      const double l = left_long_.contains(e) ? 0.0 : len2(e);
       if (l > bl || (l == bl && e > bk)) best = k, bl = l, bk = e;
     }
     return {best, bl};
@@ -190,15 +198,41 @@ class Refiner {
     attach(edge_key(b, c), t2);
     return t2;
   }
-  // Where to split e (shared by t and nb): at its midpoint, unless that falls within kMinGap of a
-  // corner opposite e (a sliver of the stitched mesh lies along e), then at a quarter from one
-  // end. Dyadic, so exact; measured from the end with the smaller id, so both sides agree.
+  // Where to split e (shared by t and nb): at its midpoint, else at a quarter from one end, the
+  // first that leaves all four new triangles counter-clockwise both as they are and with their
+  // corners as 32-bit floats relative to the tile's south-west corner (the tile is float-safe:
+  // what an exporter or a renderer writes stays a height field), preferring a point no closer
+  // than kMinGap to a corner opposite e. Dyadic, so exact; measured from the end with the smaller
+  // id, so both sides agree. 0 when no such point exists (a sliver of the stitched mesh along e):
+  // e is left as it is.
   double split_point(std::uint64_t e, std::uint32_t t, std::uint32_t nb) const {
     const auto& verts = out_.mesh.vertices;
     const auto ia = static_cast<std::uint32_t>(e >> 32), ib = static_cast<std::uint32_t>(e & 0xFFFFFFFFu);
     const Vec3 &p = verts[ia], &q = verts[ib];
-    for (double f : {0.5, 0.25, 0.75}) {
+    auto fx = [&](double x) { return float_rounded(x - tile_.origin_x); };
+    auto fy = [&](double y) { return float_rounded(y - tile_.origin_y); };
+    auto safe = [&](double mx, double my) {
+      for (std::uint32_t tri : {t, nb}) {
+        if (tri == kNone) continue;
+        const auto& c = out_.mesh.triangles[tri];
+        int k = 0;
+        while (!((c[static_cast<std::size_t>(k)] == ia || c[static_cast<std::size_t>(k)] == ib) &&
+                 (c[static_cast<std::size_t>((k + 1) % 3)] == ia || c[static_cast<std::size_t>((k + 1) % 3)] == ib)))
+          ++k;
+        const Vec3 &a = verts[c[static_cast<std::size_t>(k)]], &b = verts[c[static_cast<std::size_t>((k + 1) % 3)]],
+                   &o = verts[c[static_cast<std::size_t>((k + 2) % 3)]];
+        // (a, b, o) becomes (a, m, o) and (m, b, o).
+        if (orient2d(a.x, a.y, mx, my, o.x, o.y) <= 0 || orient2d(mx, my, b.x, b.y, o.x, o.y) <= 0) return false;
+        if (orient2d(fx(a.x), fy(a.y), fx(mx), fy(my), fx(o.x), fy(o.y)) <= 0 ||
+            orient2d(fx(mx), fy(my), fx(b.x), fy(b.y), fx(o.x), fy(o.y)) <= 0)
+          return false;
+      }
+      return true;
+    };
+    double fallback = 0;
+    for (double f : {0.5, 0.25, 0.75, 0.375, 0.625, 0.125, 0.875}) {
       const double mx = p.x + f * (q.x - p.x), my = p.y + f * (q.y - p.y);
+      if (!safe(mx, my)) continue;
       bool clear = true;
       for (std::uint32_t tri : {t, nb}) {
         if (tri == kNone) continue;
@@ -209,8 +243,9 @@ class Refiner {
         }
       }
       if (clear) return f;
+      if (fallback == 0) fallback = f;
     }
-    return 0.5;
+    return fallback;
   }
   // Halves a border edge of t until its pieces are no longer than h: the same points whatever
   // the triangles, as the neighbouring tile computes them.
@@ -232,6 +267,7 @@ class Refiner {
   double bucket_m_ = 1;
   std::uint32_t per_side_ = 1, n_ = 0;
   std::unique_ptr<EdgeMap> adj_;
+  std::unordered_set<std::uint64_t> left_long_;  // edges no split point keeps float-safe
   double h2_ = 0;
 };
 

@@ -59,10 +59,13 @@ inline constexpr auto combine = deeper_wins;
 std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
                              const StitchOptions& options);
 
-// What a coordinate becomes when the mesh is written: on the output grid from its origin, or a
-// 32-bit float (StitchOptions::output_grid_m).
+// What a coordinate becomes when the mesh is stored and then written (StitchOptions::output_grid_m):
+// on the output grid from its origin, and that grid point relative to the origin as a 32-bit
+// float (what an exporter or a renderer writes of a tile in its local frame); or, without a grid,
+// a 32-bit float.
 inline double round_output(double v, double origin, double grid) {
-  return grid > 0 ? origin + std::round((v - origin) / grid) * grid : static_cast<double>(static_cast<float>(v));
+  if (grid > 0) return origin + float_rounded(std::round((v - origin) / grid) * grid);
+  return float_rounded(v);
 }
 
 struct Event {

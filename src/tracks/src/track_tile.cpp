@@ -277,21 +277,44 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
 
 namespace {
 
-// check_track_tile on a tile already decoded from `blob`.
+// The mesh as an exporter or a renderer writes it: relative to (ox, oy), as 32-bit floats.
+TriMesh local_floats(TriMesh m, double ox, double oy) {
+  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
+    Vec3& v = m.vertices[i];
+    v.x = float_rounded(v.x - ox);
+    v.y = float_rounded(v.y - oy);
+    v.z = float_rounded(v.z);
+  }
+  return m;
+}
+
+// check_track_tile on a tile already decoded from `blob`. The tile's mesh must be a height field
+// as computed (doubles) and float-safe: still one with its positions relative to the tile's
+// south-west corner as 32-bit floats, which is what db mesh writes and a renderer uploads. The
+// stitcher rounds so (StitchOptions::output_grid_m) and refinement splits so (tile_mesh); this
+// proves it.
 Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where, bool refined) {
   const std::uint32_t n = t->cells + 1;
   if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
   const TriMesh grid = grid_mesh(heights, n, n, t->spacing_m, t->spacing_m, t->origin_x, t->origin_y);
   const auto border = border_edges(grid);
-  const MeshReport rep = check_height_field(tile_mesh(*t, heights, false).mesh, border);
-  if (!rep.ok) {
+  std::vector<Segment2> local_border = border_edges(grid_mesh(std::vector<float>(std::size_t{n} * n, 0.f), n, n, t->spacing_m, t->spacing_m));
+  for (Segment2& s : local_border)
+    for (Point2* p : {&s.a, &s.b}) *p = {float_rounded(p->x), float_rounded(p->y)};
+  auto check = [&](const TriMesh& mesh, const char* what) -> Status {
+    MeshReport rep = check_height_field(mesh, border);
+    if (rep.ok) {
+      rep = check_height_field(local_floats(mesh, t->origin_x, t->origin_y), local_border);
+      if (rep.has_where) rep.where_x += t->origin_x, rep.where_y += t->origin_y;
+      if (!rep.ok) rep.message = "as 32-bit floats in the tile's frame (what exports and renderers write): " + rep.message;
+    }
+    if (rep.ok) return Status::Ok();
     if (where && rep.has_where) *where = {rep.where_x, rep.where_y};
-    return make_error(ErrorCode::kCorrupt, "tracks tile: stitched mesh fails the check: " + rep.message);
-  }
-  if (refined && t->refine_m > 0) {
-    const MeshReport fine = check_height_field(tile_mesh(*t, heights, true).mesh, border);
-    if (!fine.ok) return make_error(ErrorCode::kCorrupt, "tracks tile: the mesh refined to its resolution fails the check: " + fine.message);
-  }
+    return make_error(ErrorCode::kCorrupt, std::string("tracks tile: ") + what + " fails the check: " + rep.message);
+  };
+  if (auto st = check(tile_mesh(*t, heights, false).mesh, "stitched mesh"); !st) return st;
+  if (refined && t->refine_m > 0)
+    if (auto st = check(tile_mesh(*t, heights, true).mesh, "the mesh refined to its resolution"); !st) return st;
   const auto again = encode_track_tile(*t);
   if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
     return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");

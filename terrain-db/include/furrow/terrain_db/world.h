@@ -48,6 +48,9 @@ constexpr double cell_height(double h00, double h10, double h01, double h11, dou
   return u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
 }
 
+// "level/x/y" (TileId::to_string) back to the id; kInvalidArgument for anything else.
+Result<TileId> parse_tile_id(const std::string& s);
+
 // Checks ranges and consistency; the message names the bad field.
 Status validate(const WorldMeta& meta);
 

@@ -30,6 +30,15 @@ struct Vec3 {
   double x = 0, y = 0, z = 0;
 };
 
+// v rounded to the nearest 32-bit float, as a double: what a file or a GPU buffer of floats holds.
+// Through a volatile float, because Debian's g++ 12.2 drops the round trip
+// static_cast<double>(static_cast<float>(a - b)) when its vectorizer packs such conversions (seen
+// at -O2 and -O3 on loops over vertices), which made float-safety checks pass on doubles.
+inline double float_rounded(double v) noexcept {
+  volatile float f = static_cast<float>(v);
+  return static_cast<double>(f);
+}
+
 // Triangles counter-clockwise seen from above (+z).
 struct TriMesh {
   std::vector<Vec3> vertices;
@@ -50,8 +59,10 @@ struct StitchOptions {
   double max_edge_m = 0.05;      // the patch mesh's resolution: no patch edge longer
   bool clip_to_mesh = false;     // ignore the parts of patches outside the mesh instead of failing
   // What the mesh will be rounded to when it is written: 0 for 32-bit floats (assimp), else a grid
-  // step [m] from (output_origin_x, output_origin_y) (the tracks layer). No triangle turns over
-  // when rounded so, and points closer than merge_distance_m (0: four rounding steps) are one.
+  // step [m] from (output_origin_x, output_origin_y) (the tracks layer, which stores that grid
+  // and is exported and drawn as 32-bit floats relative to the same origin: both roundings are
+  // applied). No triangle turns over when rounded so, and points closer than merge_distance_m (0:
+  // four rounding steps) are one.
   double output_grid_m = 0;
   double output_origin_x = 0, output_origin_y = 0;
   double merge_distance_m = 0;

@@ -94,12 +94,17 @@ struct TrackTile {
 struct TileMesh {
   TriMesh mesh;
   std::vector<std::uint8_t> label;
+  // Patch edges refinement left longer than the resolution: no split point along them keeps the
+  // mesh float-safe (a sliver of the stitched mesh lies along each). Rare; reported by db mesh.
+  std::uint32_t edges_left_long = 0;
 };
 // The grid's untouched triangles, the stored ones, and (refine and refine_m > 0) the patch
 // triangles bisected along their longest edges (Rivara's LEPP) until none is longer than
 // refine_m: the same mesh from the same blob, every time, and valid whenever the stored mesh is
-// (bisection at exact midpoints cannot turn a triangle over). New vertices lie on the surface:
-// terrain plus the patches' combined displacement, terrain alone on the seam.
+// (bisection at exact dyadic points cannot turn a triangle over), float-safe too (positions
+// relative to the tile's south-west corner rounded to 32-bit floats stay a height field: each
+// split point is chosen so, and an edge with none is left long, edges_left_long). New vertices
+// lie on the surface: terrain plus the patches' combined displacement, terrain alone on the seam.
 // Empty when heights are not (cells + 1)^2 samples.
 TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool refine = true);
 
@@ -121,7 +126,8 @@ TriMesh full_tile_mesh(const TrackTile& tile, std::span<const float> heights);
 
 // Checks a stored tile against its terrain: the stored mesh with the untouched grid is a valid
 // height field with the tile's border (check_height_field), so is the refined mesh of a v2 tile,
-// and re-encoding gives the same bytes.
+// both also with positions relative to the tile's south-west corner as 32-bit floats (float-safe:
+// what db mesh exports and a renderer uploads), and re-encoding gives the same bytes.
 Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights);
 
 // Height of the tracked surface at (x, y) inside the tile: from the stored mesh where it covers
