@@ -8,6 +8,8 @@
 #                 against the decode limit (SQLite read + zstd alone), encode, synth
 #   synth.json    `furrow db synth` of a 16385^2 world (--large: also 65537^2): wall time, peak
 #                 RSS (GNU time's "Maximum resident set size") and file size
+#   export.json   `furrow db export` (GeoTIFF, --cache-mb 256) and `--cog` of those worlds against
+#                 gdal_translate with the same codec and threads (and -of COG): time, peak RSS, size
 #   import.json   `furrow db import` of the 16385^2 world exported to GeoTIFF, against
 #                 `gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES` + `gdaladdo`
 #                 on the same input: times (the GDAL pair timed together) and file sizes
@@ -142,7 +144,44 @@ for size in sizes:
                  "furrow_peak_rss_bytes": info["peak_rss_bytes"]})
 json.dump({"command": "furrow db synth OUT --size N --force --json", "runs": runs}, open(out, "w"), indent=2)
 EOF
-if ((large)) && [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work/synth-65537.furrow"*; fi
+# --- 2b. GeoTIFF export in bounded memory, and COG, against gdal_translate with the same codec
+# (DEFLATE, floating-point predictor, 256 x 256 tiles) and threads (every core) rewriting
+# furrow's own GeoTIFF; for the COG, gdal_translate -of COG computes its overviews itself.
+cores="$(nproc)"
+for size in "${sizes[@]}"; do
+  w="$work/synth-$size.furrow"
+  rm -f "$work/export-$size".* "$work/gdal-$size".*
+  timed "export-$size" "$furrow" db export "$w" "$work/export-$size.tif" --cache-mb 256 --json >"$raw/export-$size.json"
+  timed "export-cog-$size" "$furrow" db export "$w" "$work/export-$size.cog.tif" --cog --cache-mb 256 --json >"$raw/export-cog-$size.json"
+  timed "gdal-translate-$size" gdal_translate -q -co TILED=YES -co BLOCKXSIZE=256 -co BLOCKYSIZE=256 -co COMPRESS=DEFLATE \
+    -co PREDICTOR=3 -co NUM_THREADS=ALL_CPUS -co BIGTIFF=IF_SAFER "$work/export-$size.tif" "$work/gdal-$size.tif"
+  timed "gdal-cog-$size" gdal_translate -q -of COG -co COMPRESS=DEFLATE -co PREDICTOR=YES -co BLOCKSIZE=256 \
+    -co NUM_THREADS=ALL_CPUS -co BIGTIFF=IF_SAFER "$work/export-$size.tif" "$work/gdal-$size.cog.tif"
+  [[ "${FURROW_BENCH_KEEP:-0}" == 1 ]] || rm -f "$work/export-$size".cog.tif "$work/gdal-$size".*
+done
+py "$out/export.json" "$raw" "$cores" "${sizes[@]}" <<'EOF'
+import json, sys
+out, raw, cores, *sizes = sys.argv[1:]
+from benchlib import gnu_time
+keep = ("file_bytes", "threads", "cache_mb", "strip_bytes", "gdal_cache_bytes", "overviews", "seconds")
+runs = []
+for size in sizes:
+    f = {**gnu_time(f"{raw}/export-{size}.time"), **{k: v for k, v in json.load(open(f"{raw}/export-{size}.json")).items() if k in keep}}
+    c = {**gnu_time(f"{raw}/export-cog-{size}.time"), **{k: v for k, v in json.load(open(f"{raw}/export-cog-{size}.json")).items() if k in keep}}
+    g = gnu_time(f"{raw}/gdal-translate-{size}.time")
+    gc = gnu_time(f"{raw}/gdal-cog-{size}.time")
+    runs.append({"size": int(size), "furrow_export": f, "furrow_cog": c, "gdal_translate": g, "gdal_translate_cog": gc,
+                 "ratios": {"time_furrow_over_gdal": f["wall_s"] / g["wall_s"],
+                            "rss_furrow_over_gdal": f["peak_rss_bytes"] / g["peak_rss_bytes"],
+                            "time_cog_furrow_over_gdal": c["wall_s"] / gc["wall_s"]}})
+json.dump({"commands": {"furrow": "furrow db export W out.tif [--cog] --cache-mb 256 --json",
+                        "gdal": "gdal_translate -co TILED=YES -co BLOCKXSIZE=256 -co BLOCKYSIZE=256 -co COMPRESS=DEFLATE -co PREDICTOR=3 "
+                                "-co NUM_THREADS=ALL_CPUS furrow.tif gdal.tif",
+                        "gdal_cog": "gdal_translate -of COG -co COMPRESS=DEFLATE -co PREDICTOR=YES -co BLOCKSIZE=256 -co NUM_THREADS=ALL_CPUS "
+                                    "furrow.tif gdal.cog.tif"},
+           "cores": int(cores), "runs": runs}, open(out, "w"), indent=2)
+EOF
+if ((large)) && [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work/synth-65537.furrow"* "$work/export-65537".*; fi
 
 # --- 3. import against GDAL on the same GeoTIFF
 world="$work/synth-$world_size.furrow"

@@ -841,6 +841,109 @@ TEST(GeoTiffExport, LevelBeyondThePyramidFailsClearly) {
   }
 }
 
+// Band `band`'s overview `ov` (-1: the band itself) of a raster, row-major, raster rows.
+std::vector<float> read_band(GDALDatasetH ds, int ov, int& w, int& h) {
+  GDALRasterBandH b = GDALGetRasterBand(ds, 1);
+  if (ov >= 0) b = GDALGetOverview(b, ov);
+  w = GDALGetRasterBandXSize(b);
+  h = GDALGetRasterBandYSize(b);
+  std::vector<float> v(static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+  EXPECT_EQ(GDALRasterIO(b, GF_Read, 0, 0, w, h, v.data(), w, h, GDT_Float32, 0, 0), CE_None);
+  return v;
+}
+
+// Every sample of a level, exactly as the database decodes it (as a float), north row first.
+::testing::AssertionResult same_as_level(tdb::TerrainDb& db, std::uint32_t level, const std::vector<float>& got, int w, int h) {
+  const Level l = read_level(db, level);
+  if (static_cast<std::uint32_t>(w) != l.width || static_cast<std::uint32_t>(h) != l.height)
+    return ::testing::AssertionFailure() << "level " << level << " is " << l.width << " x " << l.height << ", the raster " << w << " x " << h;
+  for (std::uint32_t j = 0; j < l.height; ++j)
+    for (std::uint32_t i = 0; i < l.width; ++i) {
+      const float want = static_cast<float>(l.at(i, j));
+      const float v = got[std::size_t{l.height - 1 - j} * l.width + i];
+      if (!(v == want)) return ::testing::AssertionFailure() << "level " << level << " sample (" << i << ", " << j << "): " << v << " vs " << want;
+    }
+  return ::testing::AssertionSuccess();
+}
+
+// Export writes whole block rows (strips of 256 raster rows from the top) from tiles whose rows
+// run from the south, each tile read once: on worlds whose size is and is not 256 k + 1 (strips
+// that straddle two tile rows, partial last strips and columns), the GeoTIFF and the COG hold
+// every sample of the level exactly, tiled 256 x 256 with DEFLATE, and the COG's overviews are the
+// pyramid's own levels; within a small --cache-mb.
+TEST(GeoTiffExport, BlockRowsHoldEverySampleAndTheCogTheWholePyramid) {
+  TempDir dir;
+  const fs::path square = dir / "sq.furrow", odd = dir / "odd.furrow";
+  synth_or_fail(square, 600, 5);
+  RasterSpec spec;
+  spec.width = 300;
+  spec.height = 280;
+  write_geotiff(dir / "in.tif", spec, test_surface(GDT_Float32, 300, 280));
+  ASSERT_TRUE(pre::import_raster(dir / "in.tif", odd));
+  for (const fs::path& world : {square, odd})
+    for (bool cog : {false, true})
+      for (std::uint32_t level : {0u, 1u}) {
+        const fs::path out = dir / (world.stem().string() + (cog ? "_cog" : "") + std::to_string(level) + ".tif");
+        pre::ExportOptions o;
+        o.level = level;
+        o.cog = cog;
+        o.cache_mb = 20;
+        o.threads = 2;
+        auto rep = pre::export_geotiff(world, out, o);
+        ASSERT_TRUE(rep) << rep.error().message;
+        EXPECT_FALSE(fs::exists(out.string() + ".partial"));
+        EXPECT_FALSE(fs::exists(out.string() + ".cog-source.partial"));
+        EXPECT_EQ(rep->file_bytes, fs::file_size(out));
+        auto db = open_db(world);
+        register_gdal();
+        GDALDatasetH ds = GDALOpen(out.c_str(), GA_ReadOnly);
+        ASSERT_NE(ds, nullptr);
+        int bx = 0, by = 0;
+        GDALGetBlockSize(GDALGetRasterBand(ds, 1), &bx, &by);
+        EXPECT_EQ(bx, 256);
+        EXPECT_EQ(by, 256);
+        const char* comp = GDALGetMetadataItem(ds, "COMPRESSION", "IMAGE_STRUCTURE");
+        EXPECT_STREQ(comp ? comp : "", "DEFLATE");
+        int w = 0, h = 0;
+        const std::vector<float> band = read_band(ds, -1, w, h);
+        EXPECT_TRUE(same_as_level(db, level, band, w, h)) << out;
+        if (cog) {
+          const char* layout = GDALGetMetadataItem(ds, "LAYOUT", "IMAGE_STRUCTURE");
+          EXPECT_STREQ(layout ? layout : "", "COG");
+          const int n = GDALGetOverviewCount(GDALGetRasterBand(ds, 1));
+          EXPECT_EQ(static_cast<std::uint32_t>(n), db.meta().levels - 1 - level);
+          EXPECT_EQ(rep->overviews, static_cast<std::uint32_t>(n));
+          for (int k = 0; k < n; ++k) {
+            const std::vector<float> ov = read_band(ds, k, w, h);
+            EXPECT_TRUE(same_as_level(db, level + 1 + static_cast<std::uint32_t>(k), ov, w, h)) << out;
+          }
+        } else {
+          EXPECT_EQ(GDALGetOverviewCount(GDALGetRasterBand(ds, 1)), 0);
+        }
+        GDALClose(ds);
+      }
+}
+
+// A --cache-mb below one block row's strips is refused before anything is written, and a failed
+// export leaves the file already at OUT as it was.
+TEST(GeoTiffExport, TooLittleCacheIsRefusedAndTheOldFileStays) {
+  TempDir dir;
+  const fs::path db = dir / "w.furrow", out = dir / "out.tif";
+  synth_or_fail(db, 513, 2);
+  { std::ofstream(out) << "an older file"; }
+  pre::ExportOptions o;
+  o.cache_mb = 1;
+  auto rep = pre::export_geotiff(db, out, o);
+  ASSERT_FALSE(rep);
+  EXPECT_EQ(rep.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(rep.error().message.find("--cache-mb 1"), std::string::npos) << rep.error().message;
+  std::ifstream in(out);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "an older file");
+  EXPECT_FALSE(fs::exists(out.string() + ".partial"));
+}
+
 TEST(GeoTiffExport, MissingDatabaseFails) {
   TempDir dir;
   auto s = pre::export_geotiff(dir / "none.furrow", dir / "out.tif");

@@ -304,18 +304,24 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   });
 
   // export
-  struct ExportArgs { std::string db, out; std::uint32_t level = 0; bool with_tracks = false, json = false; };
+  struct ExportArgs { std::string db, out; std::uint32_t level = 0, cache_mb = 256, threads = 0; bool with_tracks = false, cog = false, json = false; };
   auto ea = std::make_shared<ExportArgs>();
-  CLI::App* exp = db->add_subcommand("export", "A GeoTIFF of one level, georeferenced");
+  CLI::App* exp = db->add_subcommand("export", "A GeoTIFF (or COG) of one level, georeferenced, in bounded memory");
   exp->add_option("DB", ea->db, "World database")->required();
   exp->add_option("OUT", ea->out, "Output GeoTIFF")->required();
   exp->add_option("--level", ea->level, "Pyramid level (0 is the finest)")->capture_default_str();
   exp->add_flag("--with-tracks", ea->with_tracks, "Burn track depressions in (needs the tracks layer)");
+  exp->add_flag("--cog", ea->cog, "Cloud-Optimized GeoTIFF, with the pyramid's own levels as its overviews");
+  exp->add_option("--cache-mb", ea->cache_mb, "Memory for furrow's strips and GDAL's block cache [MiB]")->capture_default_str()->check(CLI::Range(1u, 1u << 20));
+  exp->add_option("--threads", ea->threads, "Threads compressing blocks (0: every core)")->capture_default_str()->check(CLI::Range(0u, 1024u));
   exp->add_flag("--json", ea->json, "Print figures as JSON");
   exp->callback([ea, &outcome] {
     Progress bar("export");
     pre::ExportOptions o;
     o.level = ea->level;
+    o.cache_mb = ea->cache_mb;
+    o.threads = ea->threads;
+    o.cog = ea->cog;
     // --with-tracks: the samples the tracks displace (tracks::level_displacements) are burnt in.
     std::map<tdb::TileId, std::vector<tracks::SampleDisplacement>> burn;
     std::uint64_t burned = 0;
@@ -340,7 +346,22 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     auto s = pre::export_geotiff(ea->db, ea->out, o);
     bar.finish();
     if (!s) return void(outcome.exit_code = fail(s.error()));
-    if (ea->json) print_json({{"path", ea->out}, {"level", ea->level}, {"with_tracks", ea->with_tracks}, {"samples_burned", burned}});
+    if (ea->json)
+      print_json({{"path", ea->out},
+                  {"level", ea->level},
+                  {"width", s->width},
+                  {"height", s->height},
+                  {"cog", ea->cog},
+                  {"overviews", s->overviews},
+                  {"file_bytes", s->file_bytes},
+                  {"seconds", s->seconds},
+                  {"threads", s->threads},
+                  {"cache_mb", ea->cache_mb},
+                  {"strip_bytes", s->strip_bytes},
+                  {"gdal_cache_bytes", s->gdal_cache_bytes},
+                  {"peak_rss_bytes", peak_rss_bytes()},
+                  {"with_tracks", ea->with_tracks},
+                  {"samples_burned", burned}});
   });
 }
 

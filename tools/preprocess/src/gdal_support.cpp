@@ -1,6 +1,7 @@
 #include "gdal_support.h"
 
 #include <functional>
+#include <map>
 #include <vector>
 
 #include "furrow/terrain_db/database.h"
@@ -59,31 +60,61 @@ std::pair<double, double> metres_per_degree(double phi_deg, double a, double inv
 }
 
 
-// Writes level `level` of `db` into band 1 of `ds` (which has the level's size), north row first.
-Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALDatasetH ds,
-                   const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options) {
+// Writes level `level` of `db` into band 1 of `band`, in strips of `strip_rows` raster rows
+// aligned from the raster's top (its blocks' rows), north first: each tile is read once, the
+// samples a strip needs are copied into it (at most two strips are open: a tile row's 257 rows
+// reach into two), and each strip is written whole, once, when its last row is in; after_strip
+// then runs (the export flushes GDAL's cache there, so its memory stays bounded).
+Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band, std::uint32_t strip_rows,
+                   const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options,
+                   const std::function<Status()>& after_strip) {
   const tdb::LevelGrid g = db.grid(level);
-  GDALRasterBandH band = GDALGetRasterBand(ds, 1);
-  std::vector<float> buf;
+  const std::uint32_t H = g.height, W = g.width;
+  struct Strip {
+    std::uint32_t first_row = 0, rows = 0;
+    std::vector<float> samples;
+  };
+  std::map<std::uint32_t, Strip> open;  // by strip index
   std::uint64_t done = 0;
-  for (std::uint32_t y = 0; y < g.tiles_y; ++y) {
-    for (std::uint32_t x = 0; x < g.tiles_x; ++x) {
-      auto tile = db.read_height({level, x, y});
+  std::vector<float> south;
+  auto strip = [&](std::uint32_t b) -> Strip& {
+    Strip& s = open[b];
+    if (s.samples.empty()) {
+      s.first_row = b * strip_rows;
+      s.rows = std::min(strip_rows, H - s.first_row);
+      s.samples.assign(std::size_t{W} * s.rows, 0.f);
+    }
+    return s;
+  };
+  for (std::uint32_t ty = g.tiles_y; ty-- > 0;) {  // north first
+    std::uint32_t row_top = 0, row_bottom = 0;       // raster rows this tile row covers
+    for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
+      auto tile = db.read_height({level, tx, ty});
       if (!tile) return std::move(tile).error();
-      const std::uint32_t w = tile->width, hh = tile->height;
-      std::vector<float> south(std::size_t{w} * hh);
+      const std::uint32_t w = tile->width, hh = tile->height, i0 = g.tile_first(tx);
+      south.resize(std::size_t{w} * hh);
       for (std::uint32_t j = 0; j < hh; ++j)
         for (std::uint32_t i = 0; i < w; ++i) south[std::size_t{j} * w + i] = static_cast<float>(tile->height_m(i, j));
-      if (options.adjust) options.adjust({level, x, y}, w, hh, south);
-      buf.resize(std::size_t{w} * hh);
-      for (std::uint32_t j = 0; j < hh; ++j)  // flip: raster rows run north to south
-        for (std::uint32_t i = 0; i < w; ++i) buf[std::size_t{hh - 1 - j} * w + i] = south[std::size_t{j} * w + i];
-      const int yoff = static_cast<int>(g.height - (g.tile_first(y) + hh));
-      QuietGdal quiet;
-      if (GDALRasterIO(band, GF_Write, static_cast<int>(g.tile_first(x)), yoff, static_cast<int>(w), static_cast<int>(hh),
-                       buf.data(), static_cast<int>(w), static_cast<int>(hh), GDT_Float32, 0, 0) != CE_None)
-        return make_error(ErrorCode::kIo, "writing raster: " + gdal_message());
+      if (options.adjust) options.adjust({level, tx, ty}, w, hh, south);
+      row_top = H - (g.tile_first(ty) + hh);
+      row_bottom = H - 1 - g.tile_first(ty);
+      for (std::uint32_t j = 0; j < hh; ++j) {  // raster rows run north to south
+        const std::uint32_t r = H - 1 - (g.tile_first(ty) + j);
+        Strip& s = strip(r / strip_rows);
+        std::copy_n(south.data() + std::size_t{j} * w, w, s.samples.data() + std::size_t{r - s.first_row} * W + i0);
+      }
       if (progress) progress(++done, g.tile_count());
+    }
+    static_cast<void>(row_top);
+    // Strips whose last row is in (every row above row_bottom is) are complete.
+    while (!open.empty() && open.begin()->second.first_row + open.begin()->second.rows - 1 <= row_bottom) {
+      Strip& s = open.begin()->second;
+      QuietGdal quiet;
+      if (GDALRasterIO(band, GF_Write, 0, static_cast<int>(s.first_row), static_cast<int>(W), static_cast<int>(s.rows), s.samples.data(),
+                       static_cast<int>(W), static_cast<int>(s.rows), GDT_Float32, 0, 0) != CE_None)
+        return make_error(ErrorCode::kIo, "writing raster: " + gdal_message());
+      open.erase(open.begin());
+      if (after_strip) FURROW_TRY(after_strip());
     }
   }
   return Status::Ok();

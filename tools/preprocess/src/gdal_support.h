@@ -47,10 +47,13 @@ Result<Dataset> open_raster(const std::filesystem::path& path);
 // Metres per degree of latitude and longitude at latitude phi on an ellipsoid (a, 1/f).
 std::pair<double, double> metres_per_degree(double phi_deg, double a, double inv_f);
 
-// Writes level `level` of `db` into band 1 of `ds` (which has the level's size), north row first,
-// through options.adjust when set.
-Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALDatasetH ds,
-                   const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options);
+// Writes level `level` of `db` into `band` (which has the level's size), through options.adjust
+// when set, in whole strips of strip_rows raster rows from the top (a block row of a tiled
+// raster, so that each block is written once and whole), each tile read once; after_strip runs
+// after each strip is written.
+Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band, std::uint32_t strip_rows,
+                   const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options,
+                   const std::function<Status()>& after_strip = {});
 // The geotransform and CRS of level `level` (sample centres to pixel corners).
 void set_georeference(GDALDatasetH ds, const tdb::WorldMeta& m, std::uint32_t level, std::uint32_t height_samples);
 

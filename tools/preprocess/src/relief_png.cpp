@@ -43,7 +43,7 @@ Status write_relief_png(const fs::path& db_path, const fs::path& out_png, const 
   const double f = std::ldexp(1.0, static_cast<int>(level));
   double gt[6] = {0, m.spacing_x_m * f, 0, g.height * m.spacing_y_m * f, 0, -m.spacing_y_m * f};
   GDALSetGeoTransform(h(dem), gt);
-  FURROW_TRY(write_level(*db, level, h(dem), nullptr, ExportOptions{}));
+  FURROW_TRY(write_level(*db, level, GDALGetRasterBand(h(dem), 1), 256, nullptr, ExportOptions{}));
 
   auto top = db->tile_info(tdb::Layer::kHeight, {m.levels - 1, 0, 0});
   if (!top) return std::move(top).error();

@@ -54,11 +54,31 @@ struct ExportOptions {
   // Changes a tile's heights before they are written (samples row-major, row 0 southmost): how
   // `furrow db export --with-tracks` burns the tracks in.
   std::function<void(tdb::TileId id, std::uint32_t width, std::uint32_t height, std::vector<float>& heights)> adjust;
+  // The memory the export may use [MiB]: furrow's two strips of 256 rows plus GDAL's block
+  // cache, which gets the rest (GDAL's own default is 5 % of RAM, whatever the raster).
+  std::uint32_t cache_mb = 256;
+  // Threads compressing blocks (GDAL's NUM_THREADS); 0: every core.
+  std::uint32_t threads = 0;
+  // Cloud-Optimized GeoTIFF (GDAL's COG driver) with the pyramid's own levels as its overviews.
+  bool cog = false;
 };
 
-// A Float32 GeoTIFF (tiled, DEFLATE) of one level, georeferenced when the world has a CRS.
-Status export_geotiff(const std::filesystem::path& db, const std::filesystem::path& out_tif,
-                      const ExportOptions& options = {});
+struct ExportReport {
+  std::uint32_t level = 0, width = 0, height = 0;
+  std::uint32_t overviews = 0;       // COG: the pyramid levels stored as overviews
+  std::uint64_t file_bytes = 0;
+  std::uint64_t strip_bytes = 0;     // furrow's buffers
+  std::uint64_t gdal_cache_bytes = 0;
+  std::uint32_t threads = 0;
+  double seconds = 0;
+};
+
+// A Float32 GeoTIFF (tiled 256 x 256, DEFLATE with the floating-point predictor) of one level,
+// georeferenced when the world has a CRS, written block row by block row (each block once and
+// whole) within options.cache_mb, compressed on options.threads; or a COG with overviews. Written
+// to OUT.partial and renamed over OUT when complete: a failed export leaves OUT as it was.
+Result<ExportReport> export_geotiff(const std::filesystem::path& db, const std::filesystem::path& out_tif,
+                                    const ExportOptions& options = {});
 
 // A soil map from a raster of class codes (band 1, integers; a land-cover map, say): each
 // level-0 cell of the world takes the code of the raster pixel under its centre (the cell's CRS
