@@ -15,6 +15,7 @@
 
 #include "export_support.h"
 #include "layers_support.h"
+#include "ramp_world.h"
 #include "test_support.h"
 #include <nlohmann/json.hpp>
 
@@ -667,7 +668,7 @@ TEST_F(Cli, WorldOriginMeshesHoldCrsCoordinatesInEveryFormat) {
   write_tiff(tif, GDT_Float32, [](int c, int r) { return 120.0 + 0.02 * c - 0.01 * r; }, std::nullopt, 32633,
              {512345.0, 2.0, 0.0, 5012345.0, 0.0, -2.0});
   ASSERT_EQ(furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(w.string())).code, 0);
-  RunResult r = furrow("drive " + shell_quote(w.string()) + " --km 0.15 --vehicle car --soil sand --json");
+  RunResult r = furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.15 --vehicle car --soil sand --json");
   ASSERT_EQ(r.code, 0) << r;
   const json d = parse_json(r);
   ASSERT_FALSE(d["tile_hashes"].empty());
@@ -784,7 +785,7 @@ TEST_F(Cli, GeographicDemImportsOnSquareCellsAndDrives) {
   EXPECT_TRUE(verifies(out));
   // A short drive: at 75 m cells a trail's whole length lies in a few terrain triangles, whose
   // stitched remainders grow with every patch (see the seams issue's note).
-  r = furrow("drive " + shell_quote(out.string()) + " --km 0.05 --vehicle car --soil sand --json");
+  r = furrow("drive --wheel-model ellipse " + shell_quote(out.string()) + " --km 0.05 --vehicle car --soil sand --json");
   ASSERT_EQ(r.code, 0) << r;
   j = parse_json(r);
   EXPECT_GT(j["patches"].get<std::uint64_t>(), 0u);
@@ -811,7 +812,7 @@ TEST_F(Cli, GeographicDemImportsOnSquareCellsAndDrives) {
   r = furrow("db import " + shell_quote(tif.string()) + " " + shell_quote(kept.string()) + " --keep-grid --json");
   ASSERT_EQ(r.code, 0) << r;
   EXPECT_EQ(parse_json(r).value("resampled_to", "?"), "");
-  r = furrow("drive " + shell_quote(kept.string()) + " --km 0.1 --soil sand");
+  r = furrow("drive --wheel-model ellipse " + shell_quote(kept.string()) + " --km 0.1 --soil sand");
   EXPECT_TRUE(clean_failure(r));
   EXPECT_NE(r.err.find("square"), std::string::npos) << r.err;
 }
@@ -1045,7 +1046,7 @@ TempDir* DriveCli::base_ = nullptr;
 
 TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   const fs::path w = fresh("a.furrow");
-  const RunResult r = furrow("drive " + shell_quote(w.string()) + " --km 0.4 --json --open-tiles 2");
+  const RunResult r = furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.4 --json --open-tiles 2");
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   for (const char* k : {"km", "wheel_steps", "wheel_steps_per_s", "tiles_touched", "track_bytes", "track_bytes_per_km", "peak_rss_bytes",
@@ -1067,13 +1068,17 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
 
 TEST_F(DriveCli, HeightSeesTheRuts) {
   const fs::path w = fresh("h.furrow");
-  ASSERT_EQ(furrow("drive " + shell_quote(w.string()) + " --km 0.3").code, 0);
-  // Across the loop (centre 256, radius 153.6 m) at y = 256.5: the truck's two ruts.
+  const RunResult d = furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.3 --json");
+  ASSERT_EQ(d.code, 0) << d;
+  // Across the loop where it starts (its east point, heading north): the truck's two ruts.
+  const json loop = parse_json(d)["loops"][0];
+  EXPECT_EQ(loop["water_points"].get<int>(), 0);  // the loop found land
+  const double cx = loop["centre_m"][0].get<double>(), cy = loop["centre_m"][1].get<double>(), r = loop["radius_m"].get<double>();
   double deepest = 0;
-  for (double x = 406; x <= 413; x += 0.1) {
-    const RunResult r = furrow("height " + shell_quote(w.string()) + " " + std::to_string(x) + " 256.5 --json");
-    ASSERT_EQ(r.code, 0) << r;
-    const json j = parse_json(r);
+  for (double x = cx + r - 3.5; x <= cx + r + 3.5; x += 0.2) {
+    const RunResult h = furrow("height " + shell_quote(w.string()) + " " + std::to_string(x) + " " + std::to_string(cy + 0.5) + " --json");
+    ASSERT_EQ(h.code, 0) << h;
+    const json j = parse_json(h);
     EXPECT_TRUE(j["tracks"].get<bool>());
     deepest = std::min(deepest, j["height_m"].get<double>() - j["terrain_height_m"].get<double>());
   }
@@ -1082,7 +1087,7 @@ TEST_F(DriveCli, HeightSeesTheRuts) {
 
 TEST_F(DriveCli, ExportWithTracksBurnsTheRutsIn) {
   const fs::path w = fresh("e.furrow");
-  ASSERT_EQ(furrow("drive " + shell_quote(w.string()) + " --km 0.3").code, 0);
+  ASSERT_EQ(furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.3").code, 0);
   const fs::path plain = dir_ / "plain.tif", burned = dir_ / "burned.tif";
   ASSERT_EQ(furrow("db export " + shell_quote(w.string()) + " " + shell_quote(plain.string())).code, 0);
   const RunResult r = furrow("db export " + shell_quote(w.string()) + " " + shell_quote(burned.string()) + " --with-tracks --json");
@@ -1110,8 +1115,8 @@ TEST_F(DriveCli, ExportWithTracksBurnsTheRutsIn) {
 
 TEST_F(DriveCli, SameSeedAndRouteGiveTheSameTracks) {
   const fs::path a = fresh("a.furrow"), b = fresh("b.furrow");
-  const RunResult ra = furrow("drive " + shell_quote(a.string()) + " --km 0.3 --route random --seed 5 --json");
-  const RunResult rb = furrow("drive " + shell_quote(b.string()) + " --km 0.3 --route random --seed 5 --json --cache-mb 8");
+  const RunResult ra = furrow("drive --wheel-model ellipse " + shell_quote(a.string()) + " --km 0.3 --route random --seed 5 --json");
+  const RunResult rb = furrow("drive --wheel-model ellipse " + shell_quote(b.string()) + " --km 0.3 --route random --seed 5 --json --cache-mb 8");
   ASSERT_EQ(ra.code, 0) << ra;
   ASSERT_EQ(rb.code, 0) << rb;
   EXPECT_EQ(parse_json(ra)["tile_hashes"], parse_json(rb)["tile_hashes"]);
@@ -1123,7 +1128,7 @@ TEST_F(DriveCli, ReturningOverTheTrailFindsItAsWritten) {
   // A loop of about 0.97 km driven 1.2 km with one open tile: the first tiles are written and
   // dropped, then read back when the loop comes round (the drive fails if one differs).
   const fs::path w = fresh("loop.furrow");
-  const RunResult r = furrow("drive " + shell_quote(w.string()) + " --km 1.2 --route loop --open-tiles 1 --json --speed 12");
+  const RunResult r = furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 1.2 --route loop --open-tiles 1 --json --speed 12");
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   EXPECT_GT(j["tiles_revisited"].get<int>(), 0);
@@ -1150,7 +1155,7 @@ TEST_F(DriveCli, KilledMidDriveKeepsEveryCommittedTile) {
 
 TEST_F(DriveCli, VerifyNamesACorruptTracksTile) {
   const fs::path w = fresh("c.furrow");
-  ASSERT_EQ(furrow("drive " + shell_quote(w.string()) + " --km 0.2").code, 0);
+  ASSERT_EQ(furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.2").code, 0);
   {
     auto db = tdb::TerrainDb::open(w, tdb::OpenMode::kReadWrite);
     ASSERT_TRUE(db);
@@ -1224,13 +1229,56 @@ namespace {
 // furrow db soil and furrow db mesh
 // =============================================================================================
 
+// Soft ground (the rigid wheel's traction, the default): the car, the truck and the rover on snow,
+// mud and sand, on loops and random walks over a gentle slope (1 %): every drive exits 0, either
+// driving its distance or saying who got stuck where and why; the world verifies; the JSON has
+// the traction figures.
+TEST(SoftGroundCli, EveryVehicleOnEverySoilFinishesOrSaysWhereItStuck) {
+  TempDir dir;
+  const fs::path base = test::make_ramp_world(dir / "ramp.furrow", 0.01);
+  std::size_t finished = 0, stuck = 0;
+  int k = 0;
+  for (const char* vehicle : {"car", "truck", "rover"})
+    for (const char* soil : {"snow", "mud", "sand"}) {
+      const fs::path w = dir / (std::string(vehicle) + "_" + soil + ".furrow");
+      copy_world(base, w);
+      const std::string route = k++ % 2 == 0 ? "loop" : "random";
+      const RunResult r = furrow_cmd("drive " + shell_quote(w.string()) + " --vehicle " + vehicle + " --soil " + soil + " --route " + route +
+                                         " --km 0.1 --json",
+                                     dir.path());
+      ASSERT_EQ(r.code, 0) << r;
+      const json j = parse_json(r);
+      for (const char* key : {"vehicles_stuck", "stuck", "slip_mean", "wheel_model"}) EXPECT_TRUE(j.contains(key)) << key;
+      EXPECT_EQ(j["wheel_model"], "arc");
+      EXPECT_GE(j["slip_mean"].get<double>(), 0.0);
+      EXPECT_LE(j["slip_mean"].get<double>(), 0.95 + 1e-9);
+      EXPECT_EQ(j["vehicles_stuck"].get<std::size_t>(), j["stuck"].size());
+      if (j["stuck"].empty()) {
+        EXPECT_NEAR(j["km"].get<double>(), 0.1, 0.002) << vehicle << " on " << soil;
+        ++finished;
+      } else {
+        const json& s = j["stuck"][0];
+        EXPECT_EQ(s["vehicle"], 0);
+        EXPECT_LT(s["km"].get<double>(), 0.1) << vehicle << " on " << soil;
+        const std::string cause = s["cause"].get<std::string>();
+        EXPECT_TRUE(cause == "traction" || cause == "sinkage" || cause == "high-centred" || cause == "water") << cause;
+        EXPECT_EQ(s["position_m"].size(), 2u);
+        ++stuck;
+      }
+      EXPECT_TRUE(verifies(w)) << vehicle << " on " << soil;
+    }
+  // The 6 x 6 truck gets through the snow on its frozen base; the car does not.
+  EXPECT_GT(finished, 0u);
+  EXPECT_GT(stuck, 0u);
+}
+
 class SoilCli : public DriveCli {};
 
 TEST_F(SoilCli, TileDefaultAndRuleAreWhatHeightAndTheDriveSee) {
   const fs::path w = fresh("soil.furrow");
   const std::string q = shell_quote(w.string());
   ASSERT_EQ(furrow("db soil " + q + " --default sand").code, 0);
-  const RunResult t = furrow("db soil " + q + " --tile 0/1/0 --soil snow --json");
+  const RunResult t = furrow("db soil " + q + " --tile 0/0/1 --soil snow --json");
   ASSERT_EQ(t.code, 0) << t;
   EXPECT_EQ(parse_json(t)["tiles_written"].get<int>(), 1);
   auto soil_at = [&](double x, double y) {
@@ -1238,10 +1286,11 @@ TEST_F(SoilCli, TileDefaultAndRuleAreWhatHeightAndTheDriveSee) {
     EXPECT_EQ(r.code, 0) << r;
     return parse_json(r)["soil"].get<std::string>();
   };
-  EXPECT_EQ(soil_at(400, 100), "snow");
+  EXPECT_EQ(soil_at(100, 400), "snow");
   EXPECT_EQ(soil_at(100, 100), "sand");
-  // The loop crosses all four tiles: the wheels meet both soils, and the world verifies.
-  const RunResult d = furrow("drive " + q + " --km 0.5 --vehicle rover --json");  // a 12 t truck would sink out of sight in snow
+  // The loop (kept to land: about (179, 256), 46 m) crosses tiles 0/0/0 and 0/0/1: the wheels meet
+  // both soils, and the world verifies.
+  const RunResult d = furrow("drive --wheel-model ellipse " + q + " --km 0.5 --vehicle rover --json");  // a 12 t truck would sink out of sight in snow
   ASSERT_EQ(d.code, 0) << d;
   const json j = parse_json(d);
   EXPECT_EQ(j["soil"], "map");
@@ -1337,9 +1386,11 @@ TEST_F(SoilCli, FloatRasterIsNotAClassMap) {
 TEST_F(SoilCli, TileMeshExportsTheStitchedTracksThroughAssimp) {
   const fs::path w = fresh("m.furrow");
   const std::string q = shell_quote(w.string());
-  ASSERT_EQ(furrow("drive " + q + " --km 0.3").code, 0);
+  const RunResult d = furrow("drive --wheel-model ellipse " + q + " --km 0.3 --json");
+  ASSERT_EQ(d.code, 0) << d;
+  const std::string tile = parse_json(d)["tile_hashes"].begin().key();
   const fs::path obj = dir_ / "tile.obj", ply = dir_ / "tracks.ply";
-  const RunResult r = furrow("db mesh " + q + " 0/1/1 " + shell_quote(obj.string()) + " --json");
+  const RunResult r = furrow("db mesh " + q + " " + tile + " " + shell_quote(obj.string()) + " --json");
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   EXPECT_GT(j["stitched_triangles"].get<int>(), 1000);
@@ -1350,14 +1401,14 @@ TEST_F(SoilCli, TileMeshExportsTheStitchedTracksThroughAssimp) {
   // The whole tile, read back from the file, is still a height field (one sheet, no cracks).
   const auto rep = tracks::check_height_field(*mesh, tracks::border_edges(tracks::grid_mesh(std::vector<float>(257 * 257, 0.f), 257, 257, 1, 1)));
   EXPECT_TRUE(rep.ok) << rep.message << " at " << rep.where_x << " " << rep.where_y;
-  const RunResult p = furrow("db mesh " + q + " 0/1/1 " + shell_quote(ply.string()) + " --tracks-only --json");
+  const RunResult p = furrow("db mesh " + q + " " + tile + " " + shell_quote(ply.string()) + " --tracks-only --json");
   ASSERT_EQ(p.code, 0) << p;
   EXPECT_EQ(parse_json(p)["triangles"], j["stitched_triangles"]);
   for (const char* bad : {"0/9/9", "1/0/0", "x"}) {
     const RunResult b = furrow("db mesh " + q + " " + bad + " " + shell_quote(obj.string()));
     EXPECT_TRUE(clean_failure(b)) << bad;
   }
-  EXPECT_TRUE(clean_failure(furrow("db mesh " + q + " 0/1/1 " + shell_quote((dir_ / "t.xyz").string()))));
+  EXPECT_TRUE(clean_failure(furrow("db mesh " + q + " " + tile + " " + shell_quote((dir_ / "t.xyz").string()))));
   // A partial tile at the world's east edge (a 300^2 world: 44 samples wide there) exports too.
   const fs::path small = dir_ / "small.furrow";
   ASSERT_EQ(furrow("db synth " + shell_quote(small.string()) + " --size 300").code, 0);
@@ -1405,8 +1456,8 @@ TEST_F(SoilCli, ImportTakesASoilRasterAndSynthADefaultSoil) {
 // The seed's depth model (Krotkov's power law) is an option: it drives, verifies, and lays other ruts.
 TEST_F(SoilCli, SeedDepthModelDrivesAndDiffers) {
   const fs::path a = fresh("bekker.furrow"), b = fresh("seed.furrow");
-  const RunResult ra = furrow("drive " + shell_quote(a.string()) + " --km 0.2 --soil sand --json");
-  const RunResult rb = furrow("drive " + shell_quote(b.string()) + " --km 0.2 --soil sand --depth-model seed --json");
+  const RunResult ra = furrow("drive --wheel-model ellipse " + shell_quote(a.string()) + " --km 0.2 --soil sand --json");
+  const RunResult rb = furrow("drive --wheel-model ellipse " + shell_quote(b.string()) + " --km 0.2 --soil sand --depth-model seed --json");
   ASSERT_EQ(ra.code, 0) << ra;
   ASSERT_EQ(rb.code, 0) << rb;
   EXPECT_EQ(parse_json(rb)["depth_model"], "seed");

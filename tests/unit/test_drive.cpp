@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "furrow/terramechanics/sinkage.h"
+#include "furrow/terramechanics/wheel.h"
 #include "furrow/tracks/patch.h"
 #include "furrow/tracks/track_tile.h"
 #include "furrow/vehicles/drive.h"
@@ -39,11 +40,12 @@ struct DriveRun {
   std::vector<WheelContact> contacts;  // their soil pointers live only as long as the drive: see soils
   std::vector<std::string> soils;      // the soil of each contact, by name
   std::uint64_t patches = 0;
+  VehicleState last;  // the vehicle at the end
 };
 
 // One vehicle from `from` towards `to` for `metres`, on one soil, through a Drive.
 DriveRun drive_line(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, Point from, Point to, double metres,
-                    double resolution_m = 0.1) {
+                    double resolution_m = 0.1, WheelModel model = WheelModel::kArc) {
   DriveRun out;
   auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
   EXPECT_TRUE(db);
@@ -57,6 +59,7 @@ DriveRun drive_line(const fs::path& world, const std::string& vehicle, const ter
   vs.emplace_back(*spec, std::move(*route), 2.0);
   DriveConfig config;
   config.trail.resolution_m = resolution_m;
+  config.wheel_model = model;
   auto drive = Drive::create({&*db, pager->get(), nullptr, soil, {}}, config, std::move(vs));
   EXPECT_TRUE(drive) << (drive ? "" : drive.error().message);
   if (!drive) return out;
@@ -71,13 +74,14 @@ DriveRun drive_line(const fs::path& world, const std::string& vehicle, const ter
   }
   EXPECT_TRUE((*drive)->finish());
   out.patches = (*drive)->trail().stats().patches;
+  out.last = (*drive)->vehicles().front().state();
   return out;
 }
 
 // One vehicle east along y = 300 from x = 100 for `metres`.
 DriveRun drive_east(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, double metres,
-                    double resolution_m = 0.1) {
-  return drive_line(world, vehicle, soil, {100, 300}, {100 + metres + 10, 300}, metres, resolution_m);
+                    double resolution_m = 0.1, WheelModel model = WheelModel::kArc) {
+  return drive_line(world, vehicle, soil, {100, 300}, {100 + metres + 10, 300}, metres, resolution_m, model);
 }
 
 // The patches stored in the tracks tile under (x, y).
@@ -109,7 +113,7 @@ TEST(Drive, LaysTheFroehlichSectionOfTheContact) {
   test::TempDir dir;
   const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
   const terra::SoilParams sand = *terra::find_soil("sand");
-  drive_east(world, "wheel", sand, 30);
+  drive_east(world, "wheel", sand, 30, 0.1, WheelModel::kEllipse);  // the seed's contact: its sinkage below
   const auto patches = stored_patches(world, 115, 300);
   const tracks::TrackPatch* p = patch_at(patches, 115, 300);
   ASSERT_NE(p, nullptr);
@@ -157,13 +161,13 @@ TEST(Drive, ASecondPassContinuesTheStoredGroundState) {
   test::TempDir dir;
   const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
   const terra::SoilParams mud = *terra::find_soil("mud");
-  drive_east(world, "wheel", mud, 20);
+  drive_east(world, "wheel", mud, 20, 0.1, WheelModel::kEllipse);  // the SCM wheel cannot pull itself through this clay
   const auto first = stored_patches(world, 110, 300);
   const tracks::TrackPatch* p1 = patch_at(first, 110, 300);
   ASSERT_NE(p1, nullptr);
   EXPECT_EQ(p1->ground_passes, 1u);
   const double z1 = p1->ground_sinkage_m;
-  drive_east(world, "wheel", mud, 20);
+  drive_east(world, "wheel", mud, 20, 0.1, WheelModel::kEllipse);
   const auto second = stored_patches(world, 110, 300);
   const tracks::TrackPatch* deepest = nullptr;
   for (const auto& p : second) {
@@ -183,7 +187,7 @@ TEST(Drive, WheelHooksSeeEveryWheelEveryStep) {
   test::TempDir dir;
   const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
   const terra::SoilParams sand = *terra::find_soil("sand");
-  const DriveRun run = drive_east(world, "rover", sand, 10);
+  const DriveRun run = drive_east(world, "rover", sand, 10, 0.1, WheelModel::kEllipse);  // at its set speed
   auto spec = preset("rover");
   ASSERT_TRUE(spec);
   const std::size_t wheels = spec->wheels.size();
@@ -225,6 +229,65 @@ TEST(Drive, CrossingPassesAtTheFinestResolutionExport) {
   std::size_t tiles = 0;
   EXPECT_TRUE(test::every_tracks_tile_exports(world, &tiles));
   EXPECT_GE(tiles, 1u);
+}
+
+// The rigid wheel over its contact arc (the default): the SCM wheel on sand rolls on at its 2 m/s
+// with a little slip, and the first-pass sinkage its patches store is the arc's at that slip
+// (terra::rigid_wheel_forces, through the vehicle's table).
+TEST(Drive, ArcWheelLaysTheSinkageOfItsSlip) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const terra::SoilParams sand = *terra::find_soil("sand");
+  const DriveRun run = drive_east(world, "wheel", sand, 30);
+  EXPECT_EQ(run.last.stuck, StuckCause::kNone);
+  EXPECT_NEAR(run.last.distance_m, 30, 0.05);
+  EXPECT_NEAR(run.last.speed_mps, 2.0, 0.05);
+  ASSERT_FALSE(run.contacts.empty());
+  const double slip = run.contacts.back().slip;
+  EXPECT_GT(slip, 0.05);  // the wheel must push: its resistance in sand is 1.3 kN
+  EXPECT_LT(slip, 0.5);
+  terra::RigidWheelQuery q;
+  q.load_n = 500 * kG;
+  q.slip = slip;
+  auto f = terra::rigid_wheel_forces(sand, q);
+  ASSERT_TRUE(f);
+  EXPECT_NEAR(f->drawbar_pull_n, 0, 60);  // steady on level ground: the pull balances (within the table's step)
+  const auto patches = stored_patches(world, 115, 300);
+  const tracks::TrackPatch* p = patch_at(patches, 115, 300);
+  ASSERT_NE(p, nullptr);
+  EXPECT_NEAR(p->ground_virgin_sinkage_m, f->sinkage_m, 2e-3);
+  EXPECT_GT(p->ground_virgin_sinkage_m, terra::bekker_closed_form_sinkage_m(sand, 500 * kG, 0.5, 0.4));
+}
+
+// Vehicles the ground cannot carry or pull on stop, say why, and leave their last ruts as deep
+// as the layer allows; the others drive on; water deeper than the wading depth stops them at its
+// edge. None of it is an error.
+TEST(Drive, VehiclesTheGroundStopsComeToRestAndSayWhy) {
+  test::TempDir dir;
+  const fs::path flat = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const terra::SoilParams snow = *terra::find_soil("snow");
+  // A car in 0.3 m of snow over frozen ground sinks to the base: deeper than its 0.15 m clearance.
+  const DriveRun car = drive_east(flat, "car", snow, 30);
+  EXPECT_EQ(car.last.stuck, StuckCause::kHighCentred);
+  EXPECT_LT(car.last.distance_m, 30);
+  EXPECT_EQ(car.last.speed_mps, 0);
+  double deepest = 0;
+  for (const auto& p : stored_patches(flat, 100, 300)) deepest = std::max(deepest, p.depth_m);
+  EXPECT_NEAR(deepest, snow.layer_depth_m, 0.02) << "the stuck car's ruts reach the frozen ground";
+  // The 6 x 6 truck on the same snow rides on the base and drives on.
+  test::TempDir dir2;
+  const DriveRun truck = drive_east(test::make_ramp_world(dir2 / "flat.furrow", 0.0), "truck", snow, 30);
+  EXPECT_EQ(truck.last.stuck, StuckCause::kNone);
+  EXPECT_NEAR(truck.last.distance_m, 30, 0.05);
+  // Into the sea: the ground falls 0.2 m per metre below sea level at x = 250 m; the truck wades
+  // to 0.8 m and stops where the water gets deeper.
+  test::TempDir dir3;
+  const fs::path shore = test::make_ramp_world(dir3 / "shore.furrow", -0.2);
+  const DriveRun wet = drive_line(shore, "truck", *terra::find_soil("grass"), {200, 300}, {300, 300}, 90);
+  EXPECT_EQ(wet.last.stuck, StuckCause::kWater);
+  EXPECT_GT(wet.last.position.x, 245);
+  EXPECT_LT(wet.last.position.x, 262);
+  for (const auto& w : wet.last.wheels) EXPECT_LE(-w.ground_m, 0.8 + 1e-9) << "a wheel stands in water deeper than it wades";
 }
 
 TEST(Drive, RefusesWhatItCannotDrive) {

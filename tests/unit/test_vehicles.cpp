@@ -34,8 +34,12 @@ void run(Vehicle& v, const Ground& g, int steps, double dt) {
     ASSERT_TRUE(v.step(dt, g));
   }
 }
+// The body's kinematics at a set speed: the seed's contact ellipse (WheelModel::kEllipse), whose
+// sinkage and speed do not depend on the step; the traction model has tests of its own.
 void run(Vehicle& v, stream::Pager& pager, const terra::SoilParams& soil, int steps, double dt) {
-  run(v, Ground{&pager, soil, nullptr, {}}, steps, dt);
+  Ground g{&pager, soil, nullptr, {}};
+  g.wheel_model = WheelModel::kEllipse;
+  run(v, g, steps, dt);
 }
 
 TEST(Vehicles, Presets) {

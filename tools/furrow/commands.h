@@ -31,6 +31,7 @@ void add_demo_command(CLI::App& app, Outcome& outcome);
 void add_fly_command(CLI::App& app, Outcome& outcome);
 void add_stitch_command(CLI::App& app, Outcome& outcome);
 void add_drive_command(CLI::App& app, Outcome& outcome);
+void add_wheel_command(CLI::App& app, Outcome& outcome);
 void add_soil_command(CLI::App& db, Outcome& outcome);       // furrow db soil
 void add_tile_mesh_command(CLI::App& db, Outcome& outcome);  // furrow db mesh
 
@@ -39,6 +40,7 @@ struct DriveArgs {
   std::string db, vehicle = "truck", route = "loop", commit_log;
   std::string soil = "map";          // the world's soil map, or one soil everywhere
   std::string depth_model = "bekker";  // or "seed" (Krotkov's power law)
+  std::string wheel_model = "arc";     // the rigid wheel over its contact arc, with traction; or "ellipse" (the seed's)
   double tread_m = -1;                 // tread groove depth [m]; < 0: the vehicle's own
   double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
   unsigned vehicles = 1, max_open_tiles = 12;

@@ -124,11 +124,15 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
     for (const auto& f : (*flown)["frames_written"]) report["pictures"].push_back(f);
     if (flown->contains("plot")) report["pictures"].push_back((*flown)["plot"]);
 
-    // Vehicles on two soils: a truck in sand around a loop, a six-wheel rover in snow on a random walk; their
-    // tracks stored, the tiles read back and compared, close and far pictures of the trails.
-    step("driving: a truck in sand, a rover in snow; tracks stitched into the tiles and stored");
+    // Vehicles on three soils, on the rigid wheel's traction (MODEL.md 1.2): a 6 x 6 truck around a
+    // loop in 0.3 m of snow over frozen ground, a six-wheel rover on a random walk over grass, and
+    // a car on wet clay that cannot pull itself through (it slows, spins its wheels and stops: the
+    // report says where and why); their tracks stored, the tiles read back and compared, close
+    // and far pictures of the trails.
+    step("driving: a truck in snow, a rover on grass, a car in mud; tracks stitched into the tiles and stored");
     json drives = json::array();
-    for (const auto& [vehicle, soil, route, km] : {std::tuple{"truck", "sand", "loop", 1.5}, std::tuple{"rover", "snow", "random", 1.0}}) {
+    for (const auto& [vehicle, soil, route, km] :
+         {std::tuple{"truck", "snow", "loop", 1.5}, std::tuple{"rover", "grass", "random", 1.0}, std::tuple{"car", "mud", "loop", 1.0}}) {
       DriveArgs d;
       d.db = world.string();
       d.vehicle = vehicle;
@@ -139,10 +143,14 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
       d.json = true;  // quiet: the demo prints its own lines
       auto r = drive(d);
       if (!r) return void(outcome.exit_code = fail(r.error()));
-      if (!a->json)
-        std::printf("   %s on %s: %.2f km, %llu wheel steps (%.0f/s), %zu tiles, %.1f kB of tracks\n", vehicle, soil, (*r)["km"].get<double>(),
-                    (*r)["wheel_steps"].get<unsigned long long>(), (*r)["wheel_steps_per_s"].get<double>(), (*r)["tile_hashes"].size(),
-                    (*r)["track_bytes"].get<double>() / 1e3);
+      if (!a->json) {
+        std::printf("   %s on %s: %.2f km, %llu wheel steps (%.0f/s), mean slip %.0f %%, %zu tiles, %.1f kB of tracks\n", vehicle, soil,
+                    (*r)["km"].get<double>(), (*r)["wheel_steps"].get<unsigned long long>(), (*r)["wheel_steps_per_s"].get<double>(),
+                    100 * (*r)["slip_mean"].get<double>(), (*r)["tile_hashes"].size(), (*r)["track_bytes"].get<double>() / 1e3);
+        for (const auto& st : (*r)["stuck"])
+          std::printf("   %s stuck after %.0f m at (%.0f, %.0f): %s\n", vehicle, 1000 * st["km"].get<double>(), st["position_m"][0].get<double>(),
+                      st["position_m"][1].get<double>(), st["cause"].get<std::string>().c_str());
+      }
       drives.push_back(*r);
     }
     report["drives"] = drives;
@@ -268,7 +276,7 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
       if (!r) return void(outcome.exit_code = fail(r.error()));
       if ((*r)["relief_tiles_applied"].get<std::uint64_t>() == 0) return void(outcome.exit_code = fail("the far view found no track relief"));
       if (!(*r)["frames_written"].empty()) {
-        const fs::path out = dir / "tracks_far_sand.png";
+        const fs::path out = dir / "tracks_far_snow.png";
         std::error_code copy_ec;
         fs::copy_file((*r)["frames_written"][0].get<std::string>(), out, fs::copy_options::overwrite_existing, copy_ec);
         if (copy_ec) return void(outcome.exit_code = fail("cannot write " + out.string() + ": " + copy_ec.message()));

@@ -34,6 +34,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   std::optional<terra::SoilParams> soil = use_map ? std::nullopt : terra::find_soil(a.soil);
   if (!use_map && !soil) return fail("unknown --soil '" + a.soil + "' (map, grass, mud, sand, snow, or a row of Wong's table)");
   if (a.depth_model != "bekker" && a.depth_model != "seed") return fail("--depth-model must be bekker or seed");
+  if (a.wheel_model != "arc" && a.wheel_model != "ellipse") return fail("--wheel-model must be arc or ellipse");
   if (!(a.tread_m < 0.2) || !std::isfinite(a.tread_m)) return fail("--tread must be below 0.2 m");
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return db.error();
@@ -43,24 +44,45 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!pager) return pager.error();
   const auto& meta = db->meta();
   const double ex = (meta.width - 1) * meta.spacing_x_m, ey = (meta.height - 1) * meta.spacing_y_m;
-  // Routes, one per vehicle.
+  // Routes, one per vehicle. The loop: a circle about the world's centre of 0.3 of its extent
+  // (less for each further vehicle), moved and shrunk until it keeps to land (0.5 m above the sea
+  // at 72 points); where no such circle exists, the first, and the note says where it meets water.
+  auto land = [&](double x, double y) {
+    auto h = db->height_at(x, y);
+    return h && *h > meta.sea_level_m + 0.5;
+  };
+  nlohmann::json loops = nlohmann::json::array();
   std::vector<veh::Vehicle> vs;
   for (unsigned k = 0; k < a.vehicles; ++k) {
     Result<veh::Route> route = make_error(ErrorCode::kInvalidArgument, "");
-    const veh::Point centre{ex / 2, ey / 2};
+    veh::Point centre{ex / 2, ey / 2};
     if (a.route == "loop") {
-      const double r = std::min(ex, ey) * (0.3 - 0.04 * k);
+      const double r0 = std::min(ex, ey) * (0.3 - 0.04 * k);
+      auto wet = [&](veh::Point c, double r) {
+        int n = 0;
+        for (int i = 0; i < 72; ++i) n += !land(c.x + r * std::cos(2 * std::numbers::pi * i / 72), c.y + r * std::sin(2 * std::numbers::pi * i / 72));
+        return n;
+      };
+      double r = r0;
+      int wet_points = wet(centre, r);
+      for (double scale : {1.0, 0.8, 0.6, 0.45, 0.3}) {
+        for (double fy : {0.5, 0.35, 0.65, 0.25, 0.75})
+          for (double fx : {0.5, 0.35, 0.65, 0.25, 0.75}) {
+            const veh::Point c{ex * fx, ey * fy};
+            const double rr = r0 * scale;
+            if (wet_points == 0 || c.x - rr < 0 || c.y - rr < 0 || c.x + rr > ex || c.y + rr > ey) continue;
+            if (wet(c, rr) == 0) centre = c, r = rr, wet_points = 0;
+          }
+        if (wet_points == 0) break;
+      }
       std::vector<veh::Point> pts;
       for (int i = 0; i < 720; ++i) {
         const double t = 2 * std::numbers::pi * i / 720;
         pts.push_back({centre.x + r * std::cos(t), centre.y + r * std::sin(t)});
       }
+      loops.push_back({{"centre_m", {centre.x, centre.y}}, {"radius_m", r}, {"water_points", wet_points}});
       route = veh::Route::polyline(pts, true);
     } else if (a.route == "random") {
-      auto land = [&](double x, double y) {
-        auto h = db->height_at(x, y);
-        return h && *h > meta.sea_level_m + 0.5;
-      };
       route = veh::Route::random_walk({centre.x + 5.0 * k, centre.y}, a.km * 1000 + 50, a.seed + k, ex, ey, land);
     } else {
       route = veh::Route::from_file(a.route);
@@ -88,6 +110,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   dc.trail.max_open_tiles = a.max_open_tiles;
   dc.depth_model = a.depth_model == "seed" ? veh::DepthModel::kKrotkov : veh::DepthModel::kBekker;
   dc.tread_m = a.tread_m;
+  dc.wheel_model = a.wheel_model == "ellipse" ? veh::WheelModel::kEllipse : veh::WheelModel::kArc;
   auto drive = veh::Drive::create(std::move(world), dc, std::move(vs));
   if (!drive) return drive.error();
   veh::Drive& d = **drive;
@@ -146,6 +169,22 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"peak_resident_bytes", (*pager)->stats().peak_resident_bytes},
                       {"rss_by_km", rss_by_km},
                       {"tile_hashes", hashes}};
+  // Who the ground stopped, where, after how far, and why; the mean slip of the driven wheels.
+  nlohmann::json stuck = nlohmann::json::array();
+  double slip_sum = 0;
+  std::uint64_t slip_n = 0;
+  for (std::size_t k = 0; k < d.vehicles().size(); ++k) {
+    const veh::VehicleState& state = d.vehicles()[k].state();
+    if (d.vehicles()[k].stuck())
+      stuck.push_back({{"vehicle", k}, {"position_m", {state.position.x, state.position.y}}, {"km", state.distance_m / 1000}, {"cause", veh::to_string(state.stuck)}});
+  }
+  slip_sum = d.stats().slip_sum;
+  slip_n = d.stats().slip_samples;
+  j["vehicles_stuck"] = stuck.size();
+  j["stuck"] = stuck;
+  j["slip_mean"] = slip_n > 0 ? slip_sum / static_cast<double>(slip_n) : 0.0;
+  j["wheel_model"] = a.wheel_model;
+  if (!loops.empty()) j["loops"] = loops;  // water_points > 0: no loop on land; vehicles stop at the shore
   if (s.write_failures > 0) j["last_write_failure"] = d.trail().last_error();
   if (s.revisit_mismatches > 0)
     return make_error(ErrorCode::kCorrupt, "tracks read back differently from what was written (" + std::to_string(s.revisit_mismatches) + " tiles)");
@@ -164,6 +203,10 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--soil", a->soil, "map (the world's soil map), or one soil everywhere: grass, mud, sand, snow, or a row of Wong's table")
       ->capture_default_str();
   cmd->add_option("--depth-model", a->depth_model, "bekker (pressure-sinkage with the contact), or seed (Krotkov's power law)")
+      ->capture_default_str();
+  cmd->add_option("--wheel-model", a->wheel_model,
+                  "arc (the rigid wheel's stresses over its contact arc: slip, traction, getting stuck) or ellipse (the seed's mean "
+                  "pressure, at the set speed)")
       ->capture_default_str();
   cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')");
   cmd->add_option("--cache-mb", a->cache_mb, "Pager budget [MiB]")->capture_default_str();

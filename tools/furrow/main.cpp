@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
   add_fly_command(app, outcome);
   add_stitch_command(app, outcome);
   add_drive_command(app, outcome);
+  add_wheel_command(app, outcome);
   add_demo_command(app, outcome);
   try {
     app.parse(argc, argv);

@@ -202,40 +202,47 @@ std::string number(double v) {
 }  // namespace
 
 Status write_line_plot(const std::filesystem::path& path, const std::string& title, const std::string& y_label,
-                       const std::vector<PlotSeries>& series, std::uint32_t width, std::uint32_t height) {
+                       const std::vector<PlotSeries>& series, std::uint32_t width, std::uint32_t height, const PlotAxes& axes) {
   Canvas c;
   c.img.width = width;
   c.img.height = height;
   c.img.rgb.assign(std::size_t{width} * height * 3, 255);
   const int left = 80, right = static_cast<int>(width) - 20, top = 40, bottom = static_cast<int>(height) - 50;
   std::size_t count = 1;
-  double ymax = 0;
+  double ymax = 0, ymin = 0;
   for (const auto& s : series) {
     count = std::max(count, s.y.size());
-    for (double v : s.y) if (std::isfinite(v)) ymax = std::max(ymax, v);
+    for (double v : s.y)
+      if (std::isfinite(v)) ymax = std::max(ymax, v), ymin = std::min(ymin, v);
   }
-  ymax = ymax > 0 ? ymax * 1.1 : 1.0;
+  ymax = ymax > 0 ? ymax * 1.1 : (ymin < 0 ? 0.0 : 1.0);
+  ymin *= 1.1;
+  const double span = ymax - ymin;
+  auto py = [&](double v) { return bottom - (bottom - top) * (std::clamp(v, ymin, ymax) - ymin) / span; };
   for (int k = 0; k <= 5; ++k) {  // grid and ticks
-    const double y = bottom - (bottom - top) * k / 5.0;
+    const double v = ymin + span * k / 5.0;
+    const double y = py(v);
     for (int x = left; x <= right; x += 4) c.set(x, static_cast<int>(y), 210, 210, 210);
-    c.text(8, static_cast<int>(y) - 7, number(ymax * k / 5.0));
+    c.text(8, static_cast<int>(y) - 7, number(v));
   }
+  if (ymin < 0) c.line(left, static_cast<int>(py(0)), right, static_cast<int>(py(0)), 120, 120, 120);
   c.line(left, top, left, bottom, 0, 0, 0);
   c.line(left, bottom, right, bottom, 0, 0, 0);
   for (int k = 0; k <= 4; ++k) {
     const double x = left + (right - left) * k / 4.0;
-    c.text(static_cast<int>(x) - 10, bottom + 10, std::to_string(static_cast<long long>((count - 1) * static_cast<std::size_t>(k) / 4)));
+    const double at = axes.x0 + axes.dx * static_cast<double>(count - 1) * k / 4.0;
+    c.text(static_cast<int>(x) - 10, bottom + 10, axes.dx == 1 && axes.x0 == 0 ? std::to_string(static_cast<long long>(std::llround(at))) : number(at));
   }
   c.text(left, 10, title);
   c.text(right - 12 * static_cast<int>(y_label.size()), 10, y_label);
-  c.text((left + right) / 2 - 30, bottom + 30, "FRAME");
+  c.text((left + right) / 2 - 30, bottom + 30, axes.x_label);
   int legend_y = top + 5;
   for (const auto& s : series) {
     for (std::size_t k = 1; k < s.y.size(); ++k) {
       const double x0 = left + (right - left) * static_cast<double>(k - 1) / static_cast<double>(std::max<std::size_t>(count - 1, 1));
       const double x1 = left + (right - left) * static_cast<double>(k) / static_cast<double>(std::max<std::size_t>(count - 1, 1));
-      const double y0 = bottom - (bottom - top) * std::min(s.y[k - 1], ymax) / ymax;
-      const double y1 = bottom - (bottom - top) * std::min(s.y[k], ymax) / ymax;
+      const double y0 = py(s.y[k - 1]);
+      const double y1 = py(s.y[k]);
       c.line(x0, y0, x1, y1, s.r, s.g, s.b);
     }
     c.line(right - 220, legend_y + 7, right - 190, legend_y + 7, s.r, s.g, s.b);

@@ -51,8 +51,10 @@ const std::array<SoilParams, 4>& seed() {
     };
     SoilParams grass = named("sandy loam, 15 % moisture", "grass");
     grass.krotkov_k = 2.0e6;  // [N/m]: stiff turf
+    grass.layer_depth_m = 0.3;  // topsoil over a firm subsoil
     SoilParams mud = named("clayey soil, 55 % moisture", "mud");
     mud.krotkov_k = 1.5e6;
+    mud.layer_depth_m = 0.5;  // over firm clay
     SoilParams sand = named("dry sand", "sand");
     sand.dust = 1.0;
     sand.dust_speed_mps = 3.0;
@@ -61,6 +63,8 @@ const std::array<SoilParams, 4>& seed() {
     snow.dust = 0.3;  // powder
     snow.dust_speed_mps = 5.0;
     snow.krotkov_k = 8.0e4;
+    snow.layer_depth_m = 0.3;  // a snow cover over frozen ground
+    snow.base_friction = 0.3;
     return std::array<SoilParams, 4>{grass, mud, sand, snow};
   }();
   return t;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "furrow/streaming/layer_loaders.h"
 #include "furrow/terramechanics/sinkage.h"
@@ -65,7 +66,12 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
     });
     if (map) paged_soil_.emplace(std::move(*map));
   }
-  ground_ = Ground{world_.pager, world_.soil.value_or(terra::SoilParams{}), paged_soil_ ? &*paged_soil_ : world_.soil_map, {}};
+  ground_ = Ground{};
+  ground_.pager = world_.pager;
+  ground_.wheel_model = config_.wheel_model;
+  ground_.sea_level_m = world_.db->meta().sea_level_m;
+  ground_.soil = world_.soil.value_or(terra::SoilParams{});
+  ground_.soil_map = paged_soil_ ? &*paged_soil_ : world_.soil_map;
   ground_.surface_offset = [this](double x, double y) { return trail_->displacement_at(x, y); };
   for (const auto& v : vehicles_) {
     const auto& wheels = v.spec().wheels;
@@ -149,7 +155,19 @@ Status Drive::step(double goal_m) {
     Vehicle& v = vehicles_[k];
     if (v.finished() || v.state().distance_m >= goal_m) continue;
     const double before = v.state().distance_m;
+    // Each track starts where its wheel starts (the first patch reaches back to it).
+    for (std::size_t w = 0; w < v.spec().wheels.size(); ++w) {
+      WheelTrack& tr = tracks_[k][w];
+      if (tr.started) continue;
+      const Point at = v.state().wheels[w].position;
+      const double half = v.spec().wheels[w].width_m / 2 + 0.02, yaw = v.state().yaw_rad;
+      const Point left{-std::sin(yaw), std::cos(yaw)};
+      tr.ends = {Point{at.x + left.x * half, at.y + left.y * half}, Point{at.x - left.x * half, at.y - left.y * half}};
+      tr.last = at;
+      tr.started = true;
+    }
     FURROW_TRY(v.step(config_.dt_s, ground_));
+    const bool halted = v.stuck();
     stats_.driven_m += v.state().distance_m - before;
     stats_.wheel_steps += v.spec().wheels.size();
     for (std::size_t w = 0; w < v.spec().wheels.size(); ++w) {
@@ -162,6 +180,8 @@ Status Drive::step(double goal_m) {
       c.ground_m = ws.ground_m;
       c.load_n = ws.load_n;
       c.sinkage_m = ws.sinkage_m;
+      c.slip = ws.slip;
+      if (ws.load_n > 0) stats_.slip_sum += ws.slip, ++stats_.slip_samples;
       c.speed_mps = ws.speed_mps;
       c.width_m = v.spec().wheels[w].width_m;
       c.soil = ws.soil;
@@ -172,9 +192,10 @@ Status Drive::step(double goal_m) {
         tr.along_m += moved;
       }
       tr.last = ws.position;
-      // The rearmost wheel of each track lays a patch every patch_spacing_m, where it carries load.
-      if (passes_[k][w] > 0 && (!tr.started || tr.since_m >= config_.patch_spacing_m) && ws.load_n > 0 && ws.soil)
-        FURROW_TRY(lay(k, w, *ws.soil, c));
+      // The rearmost wheel of each track lays a patch every patch_spacing_m, where it carries load,
+      // and a last one up to where it stands when the ground stops the vehicle.
+      const double every = halted ? 0.01 : config_.patch_spacing_m;
+      if (passes_[k][w] > 0 && tr.since_m >= every && ws.load_n > 0 && ws.soil) FURROW_TRY(lay(k, w, *ws.soil, c));
       for (const auto& hook : hooks_) hook(c);
     }
   }
@@ -193,20 +214,33 @@ Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, W
   WheelTrack& tr = tracks_[k][w];
   const double b = spec.width_m;
   ++stats_.wheel_steps_by_soil[soil.name];
-  auto contact = terra::rigid_wheel_contact(soil, {ws.load_n, b, spec.radius_m, ws.speed_mps});
-  if (!contact) return std::move(contact).error();
-  // First-pass sinkage: Bekker's (with the contact solved together), or the seed's Krotkov law.
+  // The contact: the rigid wheel's over its arc, at this step's slip (what the vehicle sank by), or
+  // the seed's ellipse solved with its sinkage; a wheel that sank through to its axle or the base
+  // lays what it sank.
+  terra::Contact contact;
+  if (config_.wheel_model == WheelModel::kArc || v.stuck()) {
+    contact.sinkage_m = ws.sinkage_m;
+    contact.half_length_m = std::max(ws.contact_length_m, 1e-3);
+    contact.area_m2 = std::numbers::pi * contact.half_length_m * b / 2;
+    contact.pressure_pa = ws.load_n / contact.area_m2;
+  } else {
+    auto solved = terra::rigid_wheel_contact(soil, {ws.load_n, b, spec.radius_m, ws.speed_mps});
+    if (!solved) return std::move(solved).error();
+    contact = *solved;
+  }
+  // First-pass sinkage: the wheel model's, or the seed's Krotkov law.
   const bool krotkov = config_.depth_model == DepthModel::kKrotkov && soil.krotkov_k > 0;
-  const terra::PassLoad load{contact->pressure_pa, krotkov ? terra::krotkov_depth_m(soil, ws.load_n) : contact->sinkage_m};
+  const terra::PassLoad load{contact.pressure_pa, krotkov ? terra::krotkov_depth_m(soil, ws.load_n) : contact.sinkage_m};
   // Multi-pass (MODEL.md 1.2): the ground continues from the state the ruts there left; each
   // wheel running in this track is one pass.
   const TrackProbe probe = trail_->probe(ws.position.x, ws.position.y);
   const double d_prev = std::max(0.0, -probe.displacement_m);
   terra::GroundState g = ground_under(probe, soil, load);
   for (int pass = 0; pass < passes_[k][w]; ++pass) (void)terra::apply_pass(soil, load, g);
-  const double compressed = std::max(d_prev, g.sinkage_m);
+  // No deeper than the soil's layer: below it lies the firm base.
+  const double compressed = std::min(std::max(d_prev, g.sinkage_m), std::max(d_prev, soil.layer_depth_m));
   const double rut_area = 2.0 / 3.0 * compressed * b;
-  const terra::RimResult rim = terra::rims(soil, *contact, rut_area, b, ws.speed_mps);
+  const terra::RimResult rim = terra::rims(soil, contact, rut_area, b, ws.speed_mps);
   // Debris thrown by the wheel falls back and partly refills the rut (seed eq. 3-15): the floor
   // rises by the refill's cross-section over the rut's width (never above an older rut).
   const double depth = std::max(d_prev, compressed - rim.refill_area_m2 / (2.0 / 3.0 * b));
@@ -220,7 +254,7 @@ Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, W
     tracks::TrackPatch p = wheel_patch(tr.ends, now, depth, rim.rim_height_m, rim_w / (2 * half), tr.along_m);
     // The rut's section is the contact's Froehlich profile (tracks::make_cross_section).
     p.froehlich_nu = soil.nu;
-    p.contact_aspect = contact->half_length_m / b;
+    p.contact_aspect = contact.half_length_m / b;
     p.ground_max_pressure_pa = g.max_pressure_pa;
     p.ground_virgin_sinkage_m = g.virgin_sinkage_m;
     p.ground_sinkage_m = g.sinkage_m;
@@ -233,7 +267,7 @@ Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, W
       FURROW_TRY(trail_->lay(p));
       c.laid_patch = true;
       c.rut_depth_m = depth;
-      c.contact_pressure_pa = contact->pressure_pa;
+      c.contact_pressure_pa = contact.pressure_pa;
     }
   }
   tr.ends = now;

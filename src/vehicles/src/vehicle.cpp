@@ -26,23 +26,35 @@ Result<VehicleSpec> preset(const std::string& name) {
   if (name == "car") {
     v.mass_kg = 1500;
     v.cg_height_m = 0.25;
+    v.wheel_torque_nm = 700;  // all-wheel drive, first gear
+    v.ground_clearance_m = 0.15;
+    v.wading_depth_m = 0.3;
     axle(1.35, 0.78, 0.33, 0.21, 0.008);
     axle(-1.35, 0.78, 0.33, 0.21, 0.008);
   } else if (name == "truck") {
     v.mass_kg = 12000;
     v.cg_height_m = 0.8;
+    v.wheel_torque_nm = 6000;  // 6 x 6, low range
+    v.ground_clearance_m = 0.35;
+    v.wading_depth_m = 0.8;
     axle(2.5, 1.0, 0.5, 0.35, 0.015);
     axle(-1.5, 1.0, 0.5, 0.35, 0.015);
     axle(-2.8, 1.0, 0.5, 0.35, 0.015);
   } else if (name == "rover") {  // six wheels, rocker-bogie spacing
     v.mass_kg = 900;
     v.cg_height_m = 0.3;
+    v.wheel_torque_nm = 400;
+    v.ground_clearance_m = 0.35;
+    v.wading_depth_m = 0.25;
     axle(0.9, 0.8, 0.25, 0.2, 0.01);  // grousers
     axle(0.0, 0.8, 0.25, 0.2, 0.01);
     axle(-0.9, 0.8, 0.25, 0.2, 0.01);
   } else if (name == "wheel") {  // one rigid wheel: the comparison with Project Chrono's SCM terrain
     v.mass_kg = 500;
     v.cg_height_m = 0;
+    v.wheel_torque_nm = 2000;  // the rig's drive
+    v.ground_clearance_m = 0.45;
+    v.wading_depth_m = 0.4;
     v.wheels.push_back({0, 0, 0.5, 0.4, 0});  // smooth, as SCM's
   } else {
     return make_error(ErrorCode::kInvalidArgument, "unknown vehicle '" + name + "' (car, truck, rover, wheel)");
@@ -133,9 +145,119 @@ void Route::at(double s, Point& position, Point& heading) const {
   heading = {(b.x - a.x) / seg, (b.y - a.y) / seg};
 }
 
+const char* to_string(StuckCause cause) noexcept {
+  switch (cause) {
+    case StuckCause::kNone: return "none";
+    case StuckCause::kTraction: return "traction";
+    case StuckCause::kSinkage: return "sinkage";
+    case StuckCause::kHighCentred: return "high-centred";
+    case StuckCause::kWater: return "water";
+  }
+  return "unknown";
+}
+
 Vehicle::Vehicle(VehicleSpec spec, Route route, double speed_mps)
     : spec_(std::move(spec)), route_(std::move(route)), speed_mps_(speed_mps) {
   state_.wheels.resize(spec_.wheels.size());
+  state_.speed_mps = speed_mps_;  // vehicles enter the drive at their speed
+  // Where it starts: the route's first point, its wheels around it (their ground comes with the first step).
+  Point heading;
+  route_.at(0, state_.position, heading);
+  state_.yaw_rad = std::atan2(heading.y, heading.x);
+  const double c = std::cos(state_.yaw_rad), s = std::sin(state_.yaw_rad);
+  for (std::size_t k = 0; k < spec_.wheels.size(); ++k) {
+    const WheelSpec& w = spec_.wheels[k];
+    state_.wheels[k].position = {state_.position.x + c * w.x_m - s * w.y_m, state_.position.y + s * w.x_m + c * w.y_m};
+  }
+}
+
+const terra::RigidWheelTable& Vehicle::table(const terra::SoilParams& soil, std::size_t wheel) {
+  const WheelSpec& w = spec_.wheels[wheel];
+  const auto key = std::make_tuple(soil.name, w.radius_m, w.width_m);
+  auto it = tables_.find(key);
+  if (it == tables_.end()) {
+    const double nominal = spec_.mass_kg * kG / static_cast<double>(std::max<std::size_t>(spec_.wheels.size(), 1));
+    auto t = terra::RigidWheelTable::build(soil, w.radius_m, w.width_m, nominal);
+    it = tables_.emplace(key, t ? std::move(*t) : terra::RigidWheelTable{}).first;
+  }
+  return it->second;
+}
+
+Status Vehicle::traction(double dt_s, const Ground&) {
+  VehicleState& st = state_;
+  const std::size_t n = spec_.wheels.size();
+  constexpr double kControlTime_s = 0.5;  // the speed controller closes the gap in about this
+  constexpr double kStallSpeed_mps = 0.05, kStallTime_s = 1.0;
+  const double grade_n = spec_.mass_kg * kG * std::sin(st.pitch_rad);  // uphill pull of gravity
+  const double need_n = grade_n + spec_.mass_kg * (speed_mps_ - st.speed_mps) / kControlTime_s;
+  std::vector<const terra::RigidWheelTable*> tables(n, nullptr);
+  for (std::size_t k = 0; k < n; ++k)
+    if (st.wheels[k].load_n > 0 && st.wheels[k].soil) tables[k] = &table(*st.wheels[k].soil, k);
+  auto total = [&](double slip, double& max_torque) {
+    double dp = 0;
+    max_torque = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      if (!tables[k]) continue;
+      const terra::RigidWheelForces f = tables[k]->at(st.wheels[k].load_n, slip);
+      dp += f.drawbar_pull_n;
+      max_torque = std::max(max_torque, f.torque_nm);
+    }
+    return dp;
+  };
+  // Torque grows with slip: the most slip within the drivetrain's torque.
+  double t = 0, lo = 0, hi = terra::RigidWheelTable::kMaxSlip;
+  (void)total(hi, t);
+  double limit = hi;
+  if (t > spec_.wheel_torque_nm) {
+    for (int it = 0; it < 30; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (void)total(mid, t);
+      (t > spec_.wheel_torque_nm ? hi : lo) = mid;
+    }
+    limit = lo;
+  }
+  // The least slip that pulls what the controller asks for, else all the torque allows.
+  double slip = limit;
+  if (total(limit, t) > need_n) {
+    lo = 0, hi = limit;
+    if (total(0, t) >= need_n) {
+      slip = 0;
+    } else {
+      for (int it = 0; it < 30; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (total(mid, t) < need_n ? lo : hi) = mid;
+      }
+      slip = hi;
+    }
+  }
+  double pull = 0;
+  bool carried = true;
+  for (std::size_t k = 0; k < n; ++k) {
+    WheelState& ws = st.wheels[k];
+    ws.slip = tables[k] ? slip : 0;
+    if (!tables[k]) continue;
+    const terra::RigidWheelForces f = tables[k]->at(ws.load_n, slip);
+    ws.sinkage_m = f.sinkage_m;
+    ws.contact_length_m = f.contact_length_m;
+    ws.thrust_n = f.thrust_n;
+    ws.motion_resistance_n = f.motion_resistance_n;
+    ws.drawbar_pull_n = f.drawbar_pull_n;
+    ws.torque_nm = f.torque_nm;
+    ws.on_base = f.on_base;
+    carried = carried && f.carried;
+    pull += f.drawbar_pull_n;
+  }
+  const double accel = (pull - grade_n) / spec_.mass_kg;
+  st.speed_mps = std::clamp(st.speed_mps + accel * dt_s, 0.0, speed_mps_);
+  if (!carried) {
+    st.stuck = StuckCause::kSinkage;
+  } else if (st.speed_mps < kStallSpeed_mps && accel <= 0) {
+    stalled_s_ += dt_s;
+    if (stalled_s_ >= kStallTime_s) st.stuck = StuckCause::kTraction;
+  } else {
+    stalled_s_ = 0;
+  }
+  return Status::Ok();
 }
 
 Status Vehicle::step(double dt_s, const Ground& ground) {
@@ -143,7 +265,15 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
   if (!(dt_s > 0)) return make_error(ErrorCode::kInvalidArgument, "time step must be positive");
   VehicleState& st = state_;
   st.time_s += dt_s;
-  st.distance_m += speed_mps_ * dt_s;
+  if (stuck()) {  // at rest where the ground stopped it
+    st.speed_mps = 0;
+    for (auto& ws : st.wheels) ws.speed_mps = 0;
+    return Status::Ok();
+  }
+  const bool arc = ground.wheel_model == WheelModel::kArc;
+  if (!arc) st.speed_mps = speed_mps_;
+  const double before_m = st.distance_m;
+  st.distance_m += st.speed_mps * dt_s;
   if (!route_.loop()) st.distance_m = std::min(st.distance_m, route_.length_m());
   Point heading;
   route_.at(st.distance_m, st.position, heading);
@@ -168,7 +298,7 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     auto h = ground.pager->height_at(ws.position.x, ws.position.y, 0);
     if (!h) return std::move(h).error();
     ws.ground_m = h->height_m + (ground.surface_offset ? ground.surface_offset(ws.position.x, ws.position.y) : 0.0);
-    ws.speed_mps = speed_mps_;
+    ws.speed_mps = st.speed_mps;
     ws.soil = &ground.soil;
     if (ground.soil_map) {
       auto soil = ground.soil_map->at(ws.position.x, ws.position.y);
@@ -176,6 +306,20 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
       ws.soil = *soil;
     }
   }
+  // Water deeper than the vehicle wades: it stops short of it, where it was.
+  for (const WheelState& ws : st.wheels)
+    if (ground.sea_level_m - ws.ground_m > spec_.wading_depth_m) {
+      st.distance_m = before_m;
+      route_.at(st.distance_m, st.position, heading);
+      for (std::size_t k = 0; k < n; ++k) {
+        const WheelSpec& w = spec_.wheels[k];
+        st.wheels[k].position = {st.position.x + c * w.x_m - s * w.y_m, st.position.y + s * w.x_m + c * w.y_m};
+        st.wheels[k].speed_mps = 0;
+      }
+      st.speed_mps = 0;
+      st.stuck = StuckCause::kWater;
+      return Status::Ok();
+    }
   // Loads from force and moment balance on the slope (least-norm over the wheels), sinkage from
   // terramechanics, and the body's plane through the wheel centres; twice, since the loads
   // depend on the attitude.
@@ -190,10 +334,20 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
       // up (roll > 0, right-handed about the forward axis) moves it to the right.
       ws.load_n = std::max(0.0, weight / static_cast<double>(n) + a * (w.x_m - mean_x) + b * (w.y_m - mean_y));
       ws.sinkage_m = 0;
-      if (ws.load_n > 0) {
-        auto contact = terra::rigid_wheel_contact(*ws.soil, {ws.load_n, w.width_m, w.radius_m, speed_mps_});
-        if (!contact) return std::move(contact).error();
-        ws.sinkage_m = contact->sinkage_m;
+      if (ws.load_n > 0 && arc) {
+        // At the slip of the last step (traction below solves this step's).
+        const terra::RigidWheelForces f = table(*ws.soil, k).at(ws.load_n, ws.slip);
+        ws.sinkage_m = f.sinkage_m;
+        ws.contact_length_m = f.contact_length_m;
+      } else if (ws.load_n > 0) {
+        auto contact = terra::rigid_wheel_contact(*ws.soil, {ws.load_n, w.width_m, w.radius_m, st.speed_mps});
+        if (!contact) {  // sinks past its radius: it rests there
+          ws.sinkage_m = std::min(w.radius_m, ws.soil->layer_depth_m);
+          st.stuck = StuckCause::kSinkage;
+        } else {
+          ws.sinkage_m = std::min(contact->sinkage_m, ws.soil->layer_depth_m);
+          ws.contact_length_m = contact->half_length_m;
+        }
       }
     }
     // Least-squares plane z = z0 + gx x + gy y through the wheel centres (body frame).
@@ -211,6 +365,12 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     st.roll_rad = std::atan(gy);   // left side up is positive (right-handed about x forward)
     st.z_m = z0 - gx * mean_x - gy * mean_y + spec_.cg_height_m;
   }
+  if (arc && !stuck()) FURROW_TRY(traction(dt_s, ground));
+  // Ruts deeper than the ground clearance: the belly rests on the ground and carries the rest.
+  double deepest = 0;
+  for (const WheelState& ws : st.wheels) deepest = std::max(deepest, ws.sinkage_m);
+  if (!stuck() && deepest > spec_.ground_clearance_m) st.stuck = StuckCause::kHighCentred;
+  if (stuck()) st.speed_mps = 0;
   return Status::Ok();
 }
 
@@ -218,8 +378,8 @@ stream::VehicleRequest Vehicle::request() const {
   stream::VehicleRequest r;
   r.x_m = state_.position.x;
   r.y_m = state_.position.y;
-  r.vx_mps = speed_mps_ * std::cos(state_.yaw_rad);
-  r.vy_mps = speed_mps_ * std::sin(state_.yaw_rad);
+  r.vx_mps = state_.speed_mps * std::cos(state_.yaw_rad);
+  r.vy_mps = state_.speed_mps * std::sin(state_.yaw_rad);
   double reach = 0;
   for (const auto& w : spec_.wheels) reach = std::max(reach, std::hypot(w.x_m, w.y_m) + w.radius_m);
   r.footprint_radius_m = reach;

@@ -53,7 +53,13 @@ struct PlotSeries {
   std::vector<double> y;
   std::uint8_t r = 0, g = 0, b = 0;
 };
+// The x axis: sample k lies at x0 + k dx (frames by default). The y axis spans 0 and every value.
+struct PlotAxes {
+  std::string x_label = "FRAME";
+  double x0 = 0, dx = 1;
+};
 Status write_line_plot(const std::filesystem::path& path, const std::string& title, const std::string& y_label,
-                       const std::vector<PlotSeries>& series, std::uint32_t width = 900, std::uint32_t height = 420);
+                       const std::vector<PlotSeries>& series, std::uint32_t width = 900, std::uint32_t height = 420,
+                       const PlotAxes& axes = {});
 
 }  // namespace furrow::render

@@ -4,6 +4,7 @@
 // sand, snow) as defaults a user can change. SI units throughout: the table's k values are in
 // kN/m^(n+1) and kN/m^(n+2) and are stored here times 1000.
 
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -27,6 +28,10 @@ struct SoilParams {
   double dust_speed_mps = 0;         // speed above which a wheel raises dust [m/s]
   double krotkov_k = 0;              // seed depth model: x = (f / k)^(1/krotkov_n), k [N/m^krotkov_n]
   double krotkov_n = 1;              // [-] (1 is Hooke's law)
+  // A layer over a firm base (snow over frozen ground, mud over clay): the most a wheel can sink
+  // [m] (the layer compacted to its limiting density). Infinity: no base within reach.
+  double layer_depth_m = std::numeric_limits<double>::infinity();
+  double base_friction = 0.4;        // the firm base's friction coefficient under a wheel on it [-]
 };
 
 // Every row of Wong's table (MODEL.md 1.6), by name ("dry sand", "snow (US)", ...).

@@ -43,6 +43,9 @@ struct DriveConfig {
   double patch_spacing_m = 0.5;       // a wheel lays one patch per this much travel [m]
   TrailOptions trail;                 // resolution of the patch meshes, open tiles
   DepthModel depth_model = DepthModel::kBekker;
+  // The rigid wheel over its contact arc, with slip and traction (the default), or the seed's
+  // contact ellipse at the set speed.
+  WheelModel wheel_model = WheelModel::kArc;
   double tread_m = -1;                // tread groove depth [m]; < 0: each tire's own
   // The finest tread feature (a lug's groove, about 1.7 cm wide) is aliased by coarser meshes:
   // tread is printed only at resolutions of this or finer [m].
@@ -59,7 +62,7 @@ struct WheelContact {
   double ground_m = 0;            // surface under the wheel, tracks included [m]
   double load_n = 0;              // vertical load [N]; 0 when airborne
   double sinkage_m = 0;           // the wheel's sinkage [m]
-  double slip = 0;                // longitudinal slip [-] (0: no traction model yet)
+  double slip = 0;                // longitudinal slip i = 1 - v / (omega r) [-] (0 with the ellipse model)
   double speed_mps = 0;           // wheel centre speed [m/s]
   double width_m = 0;             // tire width [m]
   const terra::SoilParams* soil = nullptr;  // valid while the drive lives
@@ -74,6 +77,8 @@ struct DriveStats {
   std::uint64_t wheel_steps = 0;
   double driven_m = 0;                                 // all vehicles together
   std::map<std::string, std::uint64_t> wheel_steps_by_soil;  // rut-laying wheel passes per soil name
+  double slip_sum = 0;                                 // over the wheel steps of wheels carrying load
+  std::uint64_t slip_samples = 0;
 };
 
 // What a drive needs of the world, owned by the caller and outliving the drive: the world opened

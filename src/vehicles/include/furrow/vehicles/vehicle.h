@@ -8,12 +8,16 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <limits>
+#include <map>
+#include <tuple>
 #include <string>
 #include <vector>
 
 #include "furrow/streaming/pager.h"
 #include "furrow/terramechanics/sinkage.h"
 #include "furrow/terramechanics/soil_map.h"
+#include "furrow/terramechanics/wheel.h"
 #include "furrow/terrain_db/result.h"
 
 namespace furrow::veh {
@@ -30,6 +34,9 @@ struct VehicleSpec {
   double mass_kg = 1500;
   double cg_height_m = 0.5;  // above the wheel centres [m]
   std::vector<WheelSpec> wheels;
+  double wheel_torque_nm = 1000;    // the most torque the drivetrain gives each wheel (all driven) [N m]
+  double ground_clearance_m = 0.2;  // the belly's height above the ground under the wheels [m]
+  double wading_depth_m = 0.3;      // the deepest water it drives through [m]
 };
 
 // Presets: "car", "truck", "rover" (six wheels, rocker-bogie spacing), "wheel" (one rigid wheel of
@@ -69,7 +76,22 @@ struct WheelState {
   double sinkage_m = 0;      // from terramechanics
   double speed_mps = 0;
   const terra::SoilParams* soil = nullptr;  // the soil under the wheel at this step
+  // The rigid wheel's traction (WheelModel::kArc): slip i = 1 - v / (omega r), the soil's forces.
+  double slip = 0;
+  double contact_length_m = 0;
+  double thrust_n = 0, motion_resistance_n = 0, drawbar_pull_n = 0, torque_nm = 0;
+  bool on_base = false;      // sunk through its soil layer onto the firm base
 };
+
+// Why a vehicle came to rest before its goal.
+enum class StuckCause {
+  kNone,
+  kTraction,    // the soil's thrust at the drivetrain's torque cannot overcome the resistance
+  kSinkage,     // a wheel sank to its axle and the soil still does not carry it
+  kHighCentred, // the ruts are deeper than the ground clearance: the belly carries the rest
+  kWater,       // water deeper than the wading depth ahead
+};
+const char* to_string(StuckCause cause) noexcept;
 
 struct VehicleState {
   double distance_m = 0;     // along the route
@@ -80,10 +102,19 @@ struct VehicleState {
   double roll_rad = 0;   // left side up is positive
   std::vector<WheelState> wheels;
   double time_s = 0;
+  double speed_mps = 0;      // along the route (the target speed unless the ground holds it back)
+  StuckCause stuck = StuckCause::kNone;
 };
 
 // Surface height and soil under a point; the pager answers heights (ancestors where the fine
 // tile is not resident yet), the soil comes from the world's soil map, or is one soil everywhere.
+// How a wheel meets the soil (MODEL.md 1.2).
+enum class WheelModel {
+  kArc,      // the rigid wheel's stresses over its contact arc (terra::rigid_wheel_forces): sinkage
+             // with slip, thrust, resistance and torque; a torque-limited speed controller
+  kEllipse,  // the seed's mean pressure over a contact ellipse (terra::rigid_wheel_contact), at the set speed
+};
+
 struct Ground {
   stream::Pager* pager = nullptr;
   terra::SoilParams soil;               // everywhere, unless soil_map is set
@@ -91,6 +122,8 @@ struct Ground {
   // What tracks already laid add to the terrain under a point (negative in a rut): wheels then
   // ride lower in ruts and tilt over rims. Empty: the bare terrain.
   std::function<double(double, double)> surface_offset;
+  WheelModel wheel_model = WheelModel::kArc;
+  double sea_level_m = -std::numeric_limits<double>::infinity();  // water above the ground below it
 };
 
 // Fixed-step simulation: step() advances exactly dt_s of simulated time, so results do not
@@ -100,16 +133,26 @@ class Vehicle {
   Vehicle(VehicleSpec spec, Route route, double speed_mps);
   const VehicleSpec& spec() const { return spec_; }
   const VehicleState& state() const { return state_; }
-  bool finished() const { return !route_.loop() && state_.distance_m >= route_.length_m(); }
+  bool finished() const { return stuck() || (!route_.loop() && state_.distance_m >= route_.length_m()); }
+  bool stuck() const { return state_.stuck != StuckCause::kNone; }
+  // Advances dt_s. A vehicle the ground stops (StuckCause) comes to rest there and stays; only
+  // bad input is an error.
   Status step(double dt_s, const Ground& ground);
   // What the pager needs for this vehicle now.
   stream::VehicleRequest request() const;
 
  private:
+  // The traction model: the wheels' forces at a common slip, the slip the speed controller asks
+  // for within the torque limit, the speed that follows; sets the wheels' traction fields.
+  Status traction(double dt_s, const Ground& ground);
+  const terra::RigidWheelTable& table(const terra::SoilParams& soil, std::size_t wheel);
+
   VehicleSpec spec_;
   Route route_;
   double speed_mps_;
   VehicleState state_;
+  double stalled_s_ = 0;  // time spent below walking pace with no force to accelerate
+  std::map<std::tuple<std::string, double, double>, terra::RigidWheelTable> tables_;  // (soil, radius, width)
 };
 
 }  // namespace furrow::veh

@@ -1,0 +1,89 @@
+#pragma once
+// The rigid wheel on soft soil as the textbooks have it (Wong and Reece 1967; J. Y. Wong, Theory
+// of Ground Vehicles, ch. 2; the model Chrono's SCM and rover studies use): normal stress from
+// Bekker's pressure-sinkage law along the contact arc, in a front region (theta_m, theta_1] and a
+// rear region [0, theta_m] around the angle of the largest stress theta_m = (c1 + c2 i) theta_1;
+// shear stress from Mohr-Coulomb with the Janosi-Hanamoto shear displacement,
+//   tau = (c + sigma tan phi) (1 - exp(-j / K)),  j(theta) = i r (sin theta_1 - sin theta)
+// (or Wong-Reece's arc form, RigidWheelQuery::displacement);
+// vertical equilibrium W = r b Int (sigma cos + tau sin) gives the entry angle theta_1 and the
+// sinkage z = r (1 - cos theta_1); the horizontal components give thrust and the compaction
+// resistance, their difference the drawbar pull, and r^2 b Int tau the driving torque. MODEL.md 1.2.
+//
+// A soil may be a layer over a firm base (SoilParams::layer_depth_m): the wheel sinks no deeper
+// than the layer (compacted to its limit), the base carries what the layer cannot, and its
+// friction (SoilParams::base_friction) adds to the thrust, mobilised with slip.
+
+#include <cmath>
+#include <vector>
+
+#include "furrow/terramechanics/soil.h"
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::terra {
+
+struct RigidWheelQuery {
+  double load_n = 0;       // vertical load W [N]
+  double radius_m = 0.5;   // r
+  double width_m = 0.4;    // b
+  double slip = 0;         // i = 1 - v / (omega r), in [-1, 1): positive driving, negative braking
+  // The compressible depth under the wheel [m]: the soil's layer depth (infinity: no firm base),
+  // less what earlier passes compacted.
+  double layer_depth_m = 0;  // 0: the soil's own (SoilParams::layer_depth_m)
+  // Wong-Reece's angle of the largest normal stress, theta_m = (c1 + c2 i) theta_1 (0.4 and 0.3
+  // for sands and clays in Wong's fits); c1 = c2 = 0 and no shear reduce it to Bekker's closed form.
+  double c1 = 0.4, c2 = 0.3;
+  bool shear = true;       // false: normal stress alone (the closed form's assumption)
+  // The shear displacement at theta: Janosi and Hanamoto's j = i x, x the distance from the
+  // contact's front along travel, r (sin theta_1 - sin theta) (no shear without slip: the default),
+  // or Wong and Reece's arc form r [(theta_1 - theta) - (1 - i)(sin theta_1 - sin theta)], which
+  // adds the sliding of a curved rim rolling without slip (some thrust at zero slip).
+  enum class ShearDisplacement { kJanosi, kWongReece } displacement = ShearDisplacement::kJanosi;
+};
+
+struct RigidWheelForces {
+  double sinkage_m = 0;            // z = r (1 - cos theta_1)
+  double entry_angle_rad = 0;      // theta_1
+  double contact_length_m = 0;     // r sin theta_1: the contact's length along travel (projected)
+  double thrust_n = 0;             // r b Int tau cos theta: the soil's shear forward (and the base's friction)
+  double motion_resistance_n = 0;  // r b Int sigma sin theta: compaction (and bulldozing) resistance
+  double drawbar_pull_n = 0;       // thrust - resistance: what pulls the vehicle
+  double torque_nm = 0;            // r^2 b Int tau: what the axle must give
+  double soil_load_n = 0;          // the vertical load the soil carries
+  double base_load_n = 0;          // the rest, on the firm base under the layer (0 without one)
+  double max_normal_stress_pa = 0;
+  bool on_base = false;            // sunk through the layer to the firm base
+  bool carried = true;             // false: sinks past its axle (theta_1 = pi / 2) and still not carried
+};
+
+// The forces on the wheel at its slip, theta_1 solved from the load. kInvalidArgument for bad input
+// (non-positive or non-finite load, radius, width; slip outside [-1, 1)). A wheel the soil
+// cannot carry is not an error: carried = false, at the sinkage of the axle.
+Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& soil, const RigidWheelQuery& query);
+
+// rigid_wheel_forces tabulated for one soil and wheel over loads (log-spaced) and driving slips,
+// for simulations that ask every wheel every step: bilinear in (log load, slip) between entries
+// solved exactly. Loads outside the table's range are clamped to it; slips to [0, max_slip].
+class RigidWheelTable {
+ public:
+  static constexpr int kLoads = 28, kSlips = 20;
+  static constexpr double kMaxSlip = 0.95;
+  // Loads from nominal_load_n / 40 to nominal_load_n * 6.
+  static Result<RigidWheelTable> build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n);
+  RigidWheelForces at(double load_n, double slip) const;
+  double min_load_n() const { return load0_; }
+  double max_load_n() const { return load0_ * std::exp(dlog_ * (kLoads - 1)); }
+
+ private:
+  double load0_ = 1, dlog_ = 1;
+  std::vector<RigidWheelForces> entries_;  // [load][slip]
+};
+
+// Bekker's closed form for the rigid wheel's sinkage (normal stress alone, small angles):
+// z0 = [3 W / ((3 - n) (k_c + b k_phi) sqrt(D))]^(2 / (2n + 1)).
+double bekker_closed_form_sinkage_m(const SoilParams& soil, double load_n, double radius_m, double width_m);
+
+// The Mohr-Coulomb limit of the thrust on a contact of area A carrying W: A c + W tan phi.
+double max_thrust_n(const SoilParams& soil, double area_m2, double load_n);
+
+}  // namespace furrow::terra

@@ -1,0 +1,157 @@
+#include "furrow/terramechanics/wheel.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace furrow::terra {
+namespace {
+
+constexpr int kArcSteps = 96;  // midpoint rule over the contact arc
+
+struct Integrals {
+  double vertical = 0, horizontal_shear = 0, horizontal_normal = 0, shear = 0, max_sigma = 0;
+};
+
+// The stresses over [0, theta_1] (no rear rebound: the soil does not spring back behind the axle).
+Integrals integrate(const SoilParams& s, const RigidWheelQuery& q, double theta1) {
+  const double r = q.radius_m, b = q.width_m, i = q.slip;
+  const double k = (s.k_c_n / b + s.k_phi_n) * std::pow(r, s.n);
+  const double theta_m = std::clamp(q.c1 + q.c2 * i, 0.0, 1.0) * theta1;
+  const double tan_phi = std::tan(s.friction_angle_rad), K = std::max(s.shear_modulus_m, 1e-6);
+  const double cos1 = std::cos(theta1), sin1 = std::sin(theta1);
+  Integrals out;
+  const double h = theta1 / kArcSteps;
+  for (int step = 0; step < kArcSteps; ++step) {
+    const double t = (step + 0.5) * h;
+    // Front region: the arc's own depth; rear region: mirrored onto the front's stresses.
+    const double te = t >= theta_m ? t : theta1 - (t / std::max(theta_m, 1e-12)) * (theta1 - theta_m);
+    const double sigma = k * std::pow(std::max(std::cos(te) - cos1, 0.0), s.n);
+    double tau = 0;
+    if (q.shear) {
+      const double j = q.displacement == RigidWheelQuery::ShearDisplacement::kJanosi ? i * r * (sin1 - std::sin(t))
+                                                                                      : r * ((theta1 - t) - (1 - i) * (sin1 - std::sin(t)));
+      const double limit = s.cohesion_pa + sigma * tan_phi;
+      tau = std::copysign(limit * (1 - std::exp(-std::abs(j) / K)), j);
+    }
+    const double c = std::cos(t), sn = std::sin(t);
+    out.vertical += (sigma * c + tau * sn) * h;
+    out.horizontal_shear += tau * c * h;
+    out.horizontal_normal += sigma * sn * h;
+    out.shear += tau * h;
+    out.max_sigma = std::max(out.max_sigma, sigma);
+  }
+  const double rb = r * b;
+  out.vertical *= rb;
+  out.horizontal_shear *= rb;
+  out.horizontal_normal *= rb;
+  out.shear *= rb * r;
+  return out;
+}
+
+}  // namespace
+
+Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWheelQuery& q) {
+  if (!(q.load_n > 0) || !(q.radius_m > 0) || !(q.width_m > 0) || !std::isfinite(q.load_n + q.radius_m + q.width_m))
+    return make_error(ErrorCode::kInvalidArgument, "wheel load, radius and width must be positive and finite");
+  if (!(q.slip >= -1 && q.slip < 1)) return make_error(ErrorCode::kInvalidArgument, "slip must lie in [-1, 1)");
+  if (!(q.layer_depth_m >= 0)) return make_error(ErrorCode::kInvalidArgument, "layer depth must not be negative");
+  const double depth = q.layer_depth_m > 0 ? q.layer_depth_m : s.layer_depth_m;
+  const double r = q.radius_m;
+  // The deepest entry angle: the axle's depth, or the firm base's.
+  const double axle = std::numbers::pi / 2;
+  const double base = depth < r ? std::acos(1 - depth / r) : axle;
+  const double theta_max = std::min(axle, base);
+  RigidWheelForces f;
+  double lo = 0, hi = theta_max;
+  Integrals at_hi = integrate(s, q, hi);
+  if (at_hi.vertical < q.load_n) {
+    f.on_base = base <= axle && depth < r;
+    f.carried = f.on_base;
+  } else {
+    for (int it = 0; it < 60 && hi - lo > 1e-10; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (integrate(s, q, mid).vertical < q.load_n ? lo : hi) = mid;
+    }
+    at_hi = integrate(s, q, hi);
+  }
+  f.entry_angle_rad = hi;
+  f.sinkage_m = r * (1 - std::cos(hi));
+  f.contact_length_m = r * std::sin(hi);
+  f.thrust_n = at_hi.horizontal_shear;
+  f.motion_resistance_n = at_hi.horizontal_normal;
+  f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
+  f.torque_nm = at_hi.shear;
+  f.soil_load_n = std::min(at_hi.vertical, q.load_n);
+  f.base_load_n = f.on_base ? q.load_n - f.soil_load_n : 0;
+  if (f.base_load_n > 0 && q.shear) {
+    // The firm base's friction under the part of the load it carries, mobilised with slip as
+    // the soil's shear is (Janosi-Hanamoto over the contact's length).
+    const double friction = s.base_friction * f.base_load_n * (1 - std::exp(-std::max(q.slip, 0.0) * f.contact_length_m / std::max(s.shear_modulus_m, 1e-6)));
+    f.thrust_n += friction;
+    f.torque_nm += friction * r;
+    f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
+  }
+  f.max_normal_stress_pa = at_hi.max_sigma;
+  return f;
+}
+
+Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n) {
+  if (!(nominal_load_n > 0) || !std::isfinite(nominal_load_n)) return make_error(ErrorCode::kInvalidArgument, "wheel table: the load must be positive");
+  RigidWheelTable t;
+  t.load0_ = nominal_load_n / 40;
+  t.dlog_ = std::log(240.0) / (kLoads - 1);
+  t.entries_.reserve(std::size_t{kLoads} * kSlips);
+  for (int l = 0; l < kLoads; ++l)
+    for (int k = 0; k < kSlips; ++k) {
+      RigidWheelQuery q;
+      q.load_n = t.load0_ * std::exp(t.dlog_ * l);
+      q.radius_m = radius_m;
+      q.width_m = width_m;
+      q.slip = kMaxSlip * k / (kSlips - 1);
+      auto f = rigid_wheel_forces(soil, q);
+      if (!f) return std::move(f).error();
+      t.entries_.push_back(*f);
+    }
+  return t;
+}
+
+RigidWheelForces RigidWheelTable::at(double load_n, double slip) const {
+  const double fl = std::clamp(std::log(std::max(load_n, 1e-9) / load0_) / dlog_, 0.0, kLoads - 1.0);
+  const double fs = std::clamp(slip / kMaxSlip, 0.0, 1.0) * (kSlips - 1);
+  const int l = std::min(static_cast<int>(fl), kLoads - 2), k = std::min(static_cast<int>(fs), kSlips - 2);
+  const double u = fl - l, v = fs - k;
+  auto e = [&](int a, int b) -> const RigidWheelForces& { return entries_[static_cast<std::size_t>(a * kSlips + b)]; };
+  auto mix = [&](auto member) {
+    return (1 - u) * ((1 - v) * e(l, k).*member + v * e(l, k + 1).*member) + u * ((1 - v) * e(l + 1, k).*member + v * e(l + 1, k + 1).*member);
+  };
+  RigidWheelForces f;
+  // Forces scale with the load between entries: interpolate per newton, then scale.
+  const double load_lo = load0_ * std::exp(dlog_ * l), load_hi = load0_ * std::exp(dlog_ * (l + 1));
+  const double table_load = (1 - u) * load_lo + u * load_hi;
+  const double scale = load_n > 0 ? load_n / table_load : 0;
+  f.sinkage_m = mix(&RigidWheelForces::sinkage_m);
+  f.entry_angle_rad = mix(&RigidWheelForces::entry_angle_rad);
+  f.contact_length_m = mix(&RigidWheelForces::contact_length_m);
+  f.thrust_n = mix(&RigidWheelForces::thrust_n) * scale;
+  f.motion_resistance_n = mix(&RigidWheelForces::motion_resistance_n) * scale;
+  f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
+  f.torque_nm = mix(&RigidWheelForces::torque_nm) * scale;
+  f.soil_load_n = mix(&RigidWheelForces::soil_load_n) * scale;
+  f.base_load_n = mix(&RigidWheelForces::base_load_n) * scale;
+  f.max_normal_stress_pa = mix(&RigidWheelForces::max_normal_stress_pa);
+  f.on_base = e(l + (u >= 0.5), k + (v >= 0.5)).on_base;
+  f.carried = e(l + (u >= 0.5), k + (v >= 0.5)).carried && e(l + 1, k + (v >= 0.5)).carried;
+  return f;
+}
+
+double bekker_closed_form_sinkage_m(const SoilParams& s, double load_n, double radius_m, double width_m) {
+  const double D = 2 * radius_m;
+  return std::pow(3 * load_n / ((3 - s.n) * (s.k_c_n + width_m * s.k_phi_n) * std::sqrt(D)), 2 / (2 * s.n + 1));
+}
+
+double max_thrust_n(const SoilParams& s, double area_m2, double load_n) {
+  return area_m2 * s.cohesion_pa + load_n * std::tan(s.friction_angle_rad);
+}
+
+}  // namespace furrow::terra
