@@ -230,7 +230,9 @@ EOF
 echo "== furrow drive" >&2
 wheel_world="$work/wheel.furrow"  # the wheel drives a copy without the truck's tracks (the same loop)
 cp "$world" "$wheel_world"
-"$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --soil sand --route loop --cache-mb 256 --json >"$out/drive.json"
+# The truck at its set speed (the seed's contact ellipse: on the rigid wheel's arc it gets stuck in
+# dry sand within metres), so that the figures compare with earlier runs.
+"$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --soil sand --route loop --cache-mb 256 --wheel-model ellipse --json >"$out/drive.json"
 "$furrow" drive "$wheel_world" --vehicle wheel --soil sand --km 1 --speed 2 --dt 0.01 --resolution 0.02 --route loop --json >"$out/drive_wheel.json"
 # The wheel's ruts at their 0.02 m resolution: each tile's mesh refined from what is stored
 # (furrow db mesh), timed, and the world verified (verify checks the refined meshes too).
