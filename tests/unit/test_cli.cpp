@@ -1272,6 +1272,50 @@ TEST(SoftGroundCli, EveryVehicleOnEverySoilFinishesOrSaysWhereItStuck) {
   EXPECT_GT(stuck, 0u);
 }
 
+// The soil map carries each layer's depth ("SOIL@DEPTH" in its tiles, set by db soil): a car on
+// 12 cm of snow over frozen ground rides on the base, its ruts no deeper than the layer.
+TEST(SoftGroundCli, TheSoilMapCarriesTheLayersDepth) {
+  TempDir dir;
+  const fs::path w = test::make_ramp_world(dir / "ramp.furrow", 0.01);
+  const std::string q = shell_quote(w.string());
+  ASSERT_EQ(furrow_cmd("db soil " + q + " --default mud@0.3", dir.path()).code, 0);
+  const RunResult t = furrow_cmd("db soil " + q + " --tile 0/1/1 --soil snow@0.12", dir.path());
+  ASSERT_EQ(t.code, 0) << t;
+  const RunResult h = furrow_cmd("height " + q + " 300 300 --json", dir.path());
+  ASSERT_EQ(h.code, 0) << h;
+  EXPECT_EQ(parse_json(h)["soil"], "snow@0.12");
+  const RunResult r = furrow_cmd("drive " + q + " --vehicle car --route loop --km 0.3 --json", dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_GT(j["wheel_steps_by_soil"]["snow@0.12"].get<int>(), 0) << j["wheel_steps_by_soil"].dump();
+  auto db = tdb::TerrainDb::open(w);
+  ASSERT_TRUE(db);
+  double deepest_snow = 0, deepest_mud = 0;
+  std::size_t patches = 0;
+  ASSERT_TRUE(db->for_each_tile(tdb::Layer::kTracks, std::uint32_t{0}, [&](const tdb::TileInfo& info) -> Status {
+    auto blob = db->read_blob(tdb::Layer::kTracks, info.id);
+    if (!blob) return std::move(blob).error();
+    auto tile = tracks::decode_track_tile(*blob);
+    if (!tile) return std::move(tile).error();
+    for (const auto& p : tile->patches) {
+      double cx = 0, cy = 0;
+      for (const auto& c : p.quad.corners) cx += c.x / 4, cy += c.y / 4;
+      const bool snow = cx > 257 && cy > 257;  // tile 0/1/1, with a metre's margin for the quad
+      const bool mud = cx < 255 || cy < 255;
+      if (mud) deepest_mud = std::max(deepest_mud, p.depth_m);
+      if (snow) deepest_snow = std::max(deepest_snow, p.depth_m);
+      ++patches;
+    }
+    return Status::Ok();
+  }));
+  EXPECT_GT(patches, 0u);
+  EXPECT_GT(deepest_snow, 0.05);
+  EXPECT_LE(deepest_snow, 0.12 + 1e-3);  // the snow's layer
+  EXPECT_LE(deepest_mud, 0.3 + 1e-3);    // the mud's, where the loop (starting at (410, 256), north) reaches it
+  EXPECT_TRUE(clean_failure(furrow_cmd("db soil " + q + " --default snow@-1", dir.path())));
+  EXPECT_TRUE(verifies(w));
+}
+
 class SoilCli : public DriveCli {};
 
 TEST_F(SoilCli, TileDefaultAndRuleAreWhatHeightAndTheDriveSee) {

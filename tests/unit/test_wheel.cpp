@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "furrow/terramechanics/soil.h"
+#include "furrow/terramechanics/soil_map.h"
 #include "furrow/terramechanics/wheel.h"
 
 namespace furrow::terra {
@@ -117,6 +118,23 @@ TEST(RigidWheelArc, SinkageStopsAtTheLayerAndTheBaseCarriesTheRest) {
   ASSERT_TRUE(sand);
   EXPECT_FALSE(sand->on_base);
   EXPECT_DOUBLE_EQ(sand->base_load_n, 0);
+}
+
+// "SOIL@DEPTH" names a soil as a layer of that depth over a firm base (what a soil map's tiles
+// store per cell): the wheel sinks no deeper.
+TEST(RigidWheelArc, ASoilNamedWithItsDepthIsThatLayer) {
+  auto shallow = find_soil("snow@0.12");
+  ASSERT_TRUE(shallow);
+  EXPECT_EQ(shallow->name, "snow@0.12");
+  EXPECT_DOUBLE_EQ(shallow->layer_depth_m, 0.12);
+  EXPECT_DOUBLE_EQ(shallow->k_phi_n, find_soil("snow")->k_phi_n);
+  auto f = rigid_wheel_forces(*shallow, scm_wheel(0.2));
+  ASSERT_TRUE(f);
+  EXPECT_TRUE(f->on_base);
+  EXPECT_NEAR(f->sinkage_m, 0.12, 1e-9);
+  EXPECT_TRUE(find_soil("dry sand@2"));
+  for (const char* bad : {"snow@0", "snow@-1", "snow@x", "snow@", "@1", "snow@0.5@1", "slush@1", "snow@1e9", "snow@nan"})
+    EXPECT_FALSE(find_soil(bad)) << bad;
 }
 
 TEST(RigidWheelArc, RefusesBadInput) {

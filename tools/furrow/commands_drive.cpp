@@ -200,7 +200,7 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--vehicles", a->vehicles, "Vehicles driving at once")->capture_default_str();
   cmd->add_option("--route", a->route, "loop (around the centre), random (a walk on land), or a file of x y lines")->capture_default_str();
   cmd->add_option("--speed", a->speed_mps, "Speed [m/s]")->capture_default_str();
-  cmd->add_option("--soil", a->soil, "map (the world's soil map), or one soil everywhere: grass, mud, sand, snow, or a row of Wong's table")
+  cmd->add_option("--soil", a->soil, "map (the world's soil map), or one soil everywhere: grass, mud, sand, snow, or a row of Wong's table (SOIL@DEPTH: a layer DEPTH m deep over a firm base)")
       ->capture_default_str();
   cmd->add_option("--depth-model", a->depth_model, "bekker (pressure-sinkage with the contact), or seed (Krotkov's power law)")
       ->capture_default_str();

@@ -176,7 +176,7 @@ void add_soil_command(CLI::App& db, Outcome& outcome) {
   auto a = std::make_shared<SoilArgs>();
   CLI::App* cmd = db.add_subcommand("soil", "Set the soil map: the world's default, a rule on height and slope, one tile, or a raster");
   cmd->add_option("DB", a->db, "World database (opened read-write)")->required();
-  cmd->add_option("--default", a->set_default, "The world's default soil (cells without a soil tile)");
+  cmd->add_option("--default", a->set_default, "The world's default soil (cells without a soil tile); any soil may be SOIL@DEPTH: a layer DEPTH m deep over a firm base");
   cmd->add_option("--rule", a->rule, "Per cell, first match wins: \"snow:height>800, grass:slope<0.15&height>20, sand\"");
   cmd->add_option("--tile", a->tile, "One level-0 tile LEVEL/X/Y (with --soil)");
   cmd->add_option("--soil", a->tile_soil, "The soil for --tile");

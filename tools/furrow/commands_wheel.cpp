@@ -93,7 +93,7 @@ Result<nlohmann::json> run_wheel(const WheelArgs& a) {
 void add_wheel_command(CLI::App& app, Outcome& outcome) {
   auto a = std::make_shared<WheelArgs>();
   CLI::App* cmd = app.add_subcommand("wheel", "The single-wheel soil-bin test: a rigid wheel's sinkage, thrust, resistance, drawbar pull and torque");
-  cmd->add_option("--soil", a->soil, "Soil: grass, mud, sand, snow, or a row of Wong's table (\"dry sand\")")->capture_default_str();
+  cmd->add_option("--soil", a->soil, "Soil: grass, mud, sand, snow, or a row of Wong's table (\"dry sand\"); SOIL@DEPTH: a layer DEPTH m deep over a firm base")->capture_default_str();
   cmd->add_option("--load", a->load_n, "Vertical load [N]")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--radius", a->radius_m, "Wheel radius [m]")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--width", a->width_m, "Wheel width [m]")->capture_default_str()->check(CLI::PositiveNumber);

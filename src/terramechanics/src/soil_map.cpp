@@ -28,7 +28,19 @@ std::vector<std::string_view> split(std::string_view s, char sep) {
 
 std::optional<SoilParams> find_soil(std::string_view name) {
   if (auto s = seed_soil(name)) return s;
-  return wong_soil(name);
+  if (auto s = wong_soil(name)) return s;
+  // "SOIL@DEPTH": the soil as a layer DEPTH metres deep over a firm base.
+  const auto at = name.rfind('@');
+  if (at == std::string_view::npos || at == 0) return std::nullopt;
+  auto base = find_soil(name.substr(0, at));
+  if (!base || name.substr(0, at).find('@') != std::string_view::npos) return std::nullopt;
+  const std::string_view digits = name.substr(at + 1);
+  double depth = 0;
+  const auto r = std::from_chars(digits.data(), digits.data() + digits.size(), depth);
+  if (r.ec != std::errc{} || r.ptr != digits.data() + digits.size() || !(depth > 0) || !(depth <= 100)) return std::nullopt;
+  base->name = std::string(name);
+  base->layer_depth_m = depth;
+  return base;
 }
 
 bool SoilRule::Condition::holds(double height_m, double s) const {

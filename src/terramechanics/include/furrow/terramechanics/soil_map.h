@@ -19,7 +19,10 @@
 
 namespace furrow::terra {
 
-// A soil by name: the seed's four ("grass", "mud", "sand", "snow"), then Wong's rows.
+// A soil by name: the seed's four ("grass", "mud", "sand", "snow"), then Wong's rows; "SOIL@DEPTH"
+// is that soil as a layer DEPTH metres deep over a firm base ("snow@0.5", "dry sand@2"; 0 < DEPTH
+// <= 100), so that the soil map, whose tiles name their soils, carries the layer's depth per cell.
+// Empty for anything else.
 std::optional<SoilParams> find_soil(std::string_view name);
 
 // A rule that picks a soil per cell from its height [m] and slope (rise over run, the steepest
