@@ -1,4 +1,5 @@
 # The world model: each part is its own module and target.
+add_subdirectory(mesh)
 add_subdirectory(render)
 add_subdirectory(terramechanics)
 add_subdirectory(tracks)

@@ -1138,7 +1138,7 @@ TEST_F(DriveCli, ReturningOverTheTrailFindsItAsWritten) {
 
 TEST_F(DriveCli, KilledMidDriveKeepsEveryCommittedTile) {
   const fs::path w = fresh("kill.furrow"), log = dir_ / "commits.log";
-  const std::string cmd = shell_quote(FURROW_BINARY) + " drive " + shell_quote(w.string()) + " --km 5 --open-tiles 1 --speed 15 --commit-log " +
+  const std::string cmd = shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 5 --open-tiles 1 --speed 15 --commit-log " +
                           shell_quote(log.string());
   // Start, let it commit some tiles, kill it with SIGKILL.
   const RunResult r = run_shell("( " + cmd + " & pid=$!; sleep 2.5; kill -9 $pid; wait $pid; true )", dir_.path());

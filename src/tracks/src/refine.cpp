@@ -18,11 +18,13 @@
 #include <memory>
 #include <unordered_set>
 
-#include "edge_map.h"
+#include "furrow/mesh/detail/edge_map.h"
 #include "furrow/tracks/track_tile.h"
 
 namespace furrow::tracks {
 namespace {
+
+using mesh::detail::EdgeMap;
 
 constexpr std::uint32_t kNone = EdgeMap::kNoValue;
 // No new vertex closer than this to a corner of its triangles, where avoidable [m]: 32-bit floats

@@ -36,12 +36,14 @@
 #include <unordered_map>
 #include <utility>
 
-#include "edge_map.h"
+#include "furrow/mesh/detail/edge_map.h"
 #include "exact.h"
 #include "furrow/tracks/stitch.h"
 
 
 namespace furrow::tracks::detail {
+
+using mesh::detail::EdgeMap;
 
 using exact::i64;
 using exact::LP;

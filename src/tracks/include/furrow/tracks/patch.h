@@ -11,14 +11,13 @@
 #include <span>
 #include <vector>
 
+#include "furrow/mesh/mesh.h"
 #include "furrow/terramechanics/sinkage.h"
 #include "furrow/terrain_db/result.h"
 
 namespace furrow::tracks {
 
-struct Point2 {
-  double x = 0, y = 0;  // [m], local frame (x east, y north)
-};
+using mesh::Point2;
 
 // A patch quad: corners counter-clockwise seen from above, in the order back-left, back-right,
 // front-right, front-left relative to the wheel's travel. Convex.

@@ -22,33 +22,17 @@
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
+#include "furrow/mesh/mesh.h"
 #include "furrow/tracks/patch.h"
 
 namespace furrow::tracks {
 
-struct Vec3 {
-  double x = 0, y = 0, z = 0;
-};
-
-// v rounded to the nearest 32-bit float, as a double: what a file or a GPU buffer of floats holds.
-// Through a volatile float, because Debian's g++ 12.2 drops the round trip
-// static_cast<double>(static_cast<float>(a - b)) when its vectorizer packs such conversions (seen
-// at -O2 and -O3 on loops over vertices), which made float-safety checks pass on doubles.
-inline double float_rounded(double v) noexcept {
-  volatile float f = static_cast<float>(v);
-  return static_cast<double>(f);
-}
-
-// Triangles counter-clockwise seen from above (+z).
-struct TriMesh {
-  std::vector<Vec3> vertices;
-  std::vector<std::array<std::uint32_t, 3>> triangles;
-};
-
-// A regular grid of height samples as the usual two triangles per cell (split along the
-// south-west to north-east diagonal, as the terrain database interpolates).
-TriMesh grid_mesh(std::span<const float> heights, std::uint32_t nx, std::uint32_t ny, double spacing_x, double spacing_y,
-                  double origin_x = 0, double origin_y = 0);
+// The mesh types and predicates (furrow/mesh/mesh.h), as the tracks module names them.
+using mesh::float_rounded;
+using mesh::grid_mesh;
+using mesh::orient2d;
+using mesh::TriMesh;
+using mesh::Vec3;
 
 struct Patch {
   std::vector<Point2> polygon;       // convex, counter-clockwise: the region cut out
@@ -111,10 +95,6 @@ QtpCase classify(const std::array<Point2, 3>& triangle, const std::array<Point2,
 
 // The 20 cases of the seed's table, by name.
 std::span<const char* const> seed_case_names();
-
-// Exact orientation of three points: +1 counter-clockwise, -1 clockwise, 0 collinear
-// (Shewchuk's adaptive-precision idea: a floating-point filter, then exact expansions).
-int orient2d(double ax, double ay, double bx, double by, double cx, double cy);
 
 }  // namespace furrow::tracks
 

@@ -1,6 +1,6 @@
 #pragma once
 // A flat hash map from an edge key (two 32-bit vertex ids) to two 32-bit values (internal to the
-// tracks module): open addressing, linear probing, tombstones; much cheaper than
+// mesh and tracks modules): open addressing, linear probing, tombstones; much cheaper than
 // std::unordered_map for the millions of edges of a stitched tile.
 
 #include <array>
@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-namespace furrow::tracks {
+namespace furrow::mesh::detail {
 
 class EdgeMap {
  public:
@@ -71,4 +71,4 @@ class EdgeMap {
 };
 
 
-}  // namespace furrow::tracks
+}  // namespace furrow::mesh::detail

@@ -1,4 +1,4 @@
-#include "furrow/tracks/mesh_io.h"
+#include "furrow/mesh/mesh_io.h"
 
 #include <assimp/Exporter.hpp>
 #include <assimp/Importer.hpp>
@@ -20,7 +20,7 @@
 #include <memory>
 #include <tuple>
 
-namespace furrow::tracks {
+namespace furrow::mesh {
 namespace {
 
 std::string extension(const std::string& path) {
@@ -259,4 +259,4 @@ Result<TriMesh> read_mesh(const std::string& path) {
   return out;
 }
 
-}  // namespace furrow::tracks
+}  // namespace furrow::mesh

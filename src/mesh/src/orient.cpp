@@ -6,9 +6,9 @@
 #include <cmath>
 #include <cstddef>
 
-#include "furrow/tracks/stitch.h"
+#include "furrow/mesh/mesh.h"
 
-namespace furrow::tracks {
+namespace furrow::mesh {
 namespace {
 
 struct Two {
@@ -71,4 +71,4 @@ int orient2d(double ax, double ay, double bx, double by, double cx, double cy) {
   return e[n - 1] > 0 ? 1 : -1;
 }
 
-}  // namespace furrow::tracks
+}  // namespace furrow::mesh

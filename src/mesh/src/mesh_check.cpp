@@ -1,12 +1,14 @@
-#include "furrow/tracks/mesh_check.h"
+#include "furrow/mesh/mesh.h"
 
 #include <algorithm>
 #include <cmath>
 #include <unordered_map>
 
-#include "edge_map.h"
+#include "furrow/mesh/detail/edge_map.h"
 
-namespace furrow::tracks {
+namespace furrow::mesh {
+
+using detail::EdgeMap;
 namespace {
 
 std::uint64_t key(std::uint32_t a, std::uint32_t b) { return (std::uint64_t{a} << 32) | b; }
@@ -106,4 +108,4 @@ MeshReport check_height_field(const TriMesh& m, std::span<const Segment2> expect
   return r;
 }
 
-}  // namespace furrow::tracks
+}  // namespace furrow::mesh

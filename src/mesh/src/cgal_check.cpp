@@ -10,9 +10,9 @@
 #include <cmath>
 #include <vector>
 
-#include "furrow/tracks/mesh_check.h"
+#include "furrow/mesh/mesh.h"
 
-namespace furrow::tracks {
+namespace furrow::mesh {
 
 namespace PMP = CGAL::Polygon_mesh_processing;
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -63,4 +63,4 @@ MeshReport cgal_check(const TriMesh& in, double expected_area, std::size_t expec
   return r;
 }
 
-}  // namespace furrow::tracks
+}  // namespace furrow::mesh
