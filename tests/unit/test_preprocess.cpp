@@ -868,19 +868,21 @@ std::vector<float> read_band(GDALDatasetH ds, int ov, int& w, int& h) {
 
 // Export writes whole block rows (strips of 256 raster rows from the top) from tiles whose rows
 // run from the south, each tile read once: on worlds whose size is and is not 256 k + 1 (strips
-// that straddle two tile rows, partial last strips and columns), the GeoTIFF and the COG hold
+// that straddle two tile rows, a strip ending on the row two tile rows share, partial last strips
+// and columns), the GeoTIFF and the COG hold
 // every sample of the level exactly, tiled 256 x 256 with DEFLATE, and the COG's overviews are the
 // pyramid's own levels; within a small --cache-mb.
 TEST(GeoTiffExport, BlockRowsHoldEverySampleAndTheCogTheWholePyramid) {
   TempDir dir;
-  const fs::path square = dir / "sq.furrow", odd = dir / "odd.furrow";
+  const fs::path square = dir / "sq.furrow", odd = dir / "odd.furrow", even = dir / "even.furrow";
   synth_or_fail(square, 600, 5);
+  synth_or_fail(even, 512, 6);  // 512 rows: a strip ends on the row two tile rows share
   RasterSpec spec;
   spec.width = 300;
   spec.height = 280;
   write_geotiff(dir / "in.tif", spec, test_surface(GDT_Float32, 300, 280));
   ASSERT_TRUE(pre::import_raster(dir / "in.tif", odd));
-  for (const fs::path& world : {square, odd})
+  for (const fs::path& world : {square, odd, even})
     for (bool cog : {false, true})
       for (std::uint32_t level : {0u, 1u}) {
         const fs::path out = dir / (world.stem().string() + (cog ? "_cog" : "") + std::to_string(level) + ".tif");

@@ -81,8 +81,17 @@ void append_number(std::string& out, double v) {
 // OBJ and PLY with world positions as doubles (assimp, as Debian builds it, holds floats only).
 Status write_world_doubles(const TriMesh& m, const std::string& path, const MeshPlacement& at) {
   const std::vector<aiVector3D> normals = vertex_normals(m);
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "wb"), &std::fclose);
+  // Into PATH.partial, renamed over PATH when whole: a failed write leaves what was there.
+  const std::string partial = path + ".partial";
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(partial.c_str(), "wb"), &std::fclose);
   if (!f) return io_error(path);
+  struct Remove {
+    const std::string& p;
+    bool keep = false;
+    ~Remove() {
+      if (!keep) std::remove(p.c_str());
+    }
+  } cleanup{partial};
   std::string out;
   auto flush = [&](bool force) {
     if (!force && out.size() < (1u << 20)) return true;
@@ -148,6 +157,9 @@ Status write_world_doubles(const TriMesh& m, const std::string& path, const Mesh
   }
   ok = ok && flush(true);
   if (!ok || std::fflush(f.get()) != 0) return io_error(path);
+  if (std::fclose(f.release()) != 0) return io_error(path);
+  if (std::rename(partial.c_str(), path.c_str()) != 0) return io_error(path);
+  cleanup.keep = true;
   return Status::Ok();
 }
 
@@ -176,7 +188,7 @@ Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement
     if (precision == MeshPrecision::kLocalFloatNodes) {
       // The origin as two float translations, hi + lo: a viewer that adds them in doubles places
       // the tile to micrometres; one that uses floats is off by at most the hi part's rounding.
-      const double hx = static_cast<float>(at.origin_x), hy = static_cast<float>(at.origin_y);
+      const double hx = float_rounded(at.origin_x), hy = float_rounded(at.origin_y);
       aiNode* hi = translated(hx, hy, 0);
       aiNode* lo = translated(at.origin_x - hx, at.origin_y - hy, 0);
       hi->mName = "tile_origin";

@@ -60,13 +60,13 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWhee
   const double r = q.radius_m;
   // The deepest entry angle: the axle's depth, or the firm base's.
   const double axle = std::numbers::pi / 2;
-  const double base = depth < r ? std::acos(1 - depth / r) : axle;
+  const double base = depth <= r ? std::acos(1 - depth / r) : axle;
   const double theta_max = std::min(axle, base);
   RigidWheelForces f;
   double lo = 0, hi = theta_max;
   Integrals at_hi = integrate(s, q, hi);
   if (at_hi.vertical < q.load_n) {
-    f.on_base = base <= axle && depth < r;
+    f.on_base = depth <= r;
     f.carried = f.on_base;
   } else {
     for (int it = 0; it < 60 && hi - lo > 1e-10; ++it) {
@@ -117,6 +117,11 @@ Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double ra
 }
 
 RigidWheelForces RigidWheelTable::at(double load_n, double slip) const {
+  if (entries_.empty()) {  // never built: no soil to stand on
+    RigidWheelForces none;
+    none.carried = false;
+    return none;
+  }
   const double fl = std::clamp(std::log(std::max(load_n, 1e-9) / load0_) / dlog_, 0.0, kLoads - 1.0);
   const double fs = std::clamp(slip / kMaxSlip, 0.0, 1.0) * (kSlips - 1);
   const int l = std::min(static_cast<int>(fl), kLoads - 2), k = std::min(static_cast<int>(fs), kSlips - 2);
@@ -140,8 +145,9 @@ RigidWheelForces RigidWheelTable::at(double load_n, double slip) const {
   f.soil_load_n = mix(&RigidWheelForces::soil_load_n) * scale;
   f.base_load_n = mix(&RigidWheelForces::base_load_n) * scale;
   f.max_normal_stress_pa = mix(&RigidWheelForces::max_normal_stress_pa);
-  f.on_base = e(l + (u >= 0.5), k + (v >= 0.5)).on_base;
-  f.carried = e(l + (u >= 0.5), k + (v >= 0.5)).carried && e(l + 1, k + (v >= 0.5)).carried;
+  const RigidWheelForces& nearest = e(l + (u >= 0.5), k + (v >= 0.5));
+  f.on_base = nearest.on_base;
+  f.carried = nearest.carried;
   return f;
 }
 

@@ -167,7 +167,8 @@ Status Drive::step(double goal_m) {
       tr.started = true;
     }
     FURROW_TRY(v.step(config_.dt_s, ground_));
-    const bool halted = v.stuck();
+    // Where it stops (stuck, the route's end, the goal), each track's last patch reaches it.
+    const bool halted = v.stuck() || v.finished() || v.state().distance_m >= goal_m;
     stats_.driven_m += v.state().distance_m - before;
     stats_.wheel_steps += v.spec().wheels.size();
     for (std::size_t w = 0; w < v.spec().wheels.size(); ++w) {
@@ -193,7 +194,7 @@ Status Drive::step(double goal_m) {
       }
       tr.last = ws.position;
       // The rearmost wheel of each track lays a patch every patch_spacing_m, where it carries load,
-      // and a last one up to where it stands when the ground stops the vehicle.
+      // and a last one up to where it stands when the vehicle stops.
       const double every = halted ? 0.01 : config_.patch_spacing_m;
       if (passes_[k][w] > 0 && tr.since_m >= every && ws.load_n > 0 && ws.soil) FURROW_TRY(lay(k, w, *ws.soil, c));
       for (const auto& hook : hooks_) hook(c);

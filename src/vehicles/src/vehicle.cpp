@@ -178,6 +178,8 @@ const terra::RigidWheelTable& Vehicle::table(const terra::SoilParams& soil, std:
   if (it == tables_.end()) {
     const double nominal = spec_.mass_kg * kG / static_cast<double>(std::max<std::size_t>(spec_.wheels.size(), 1));
     auto t = terra::RigidWheelTable::build(soil, w.radius_m, w.width_m, nominal);
+    // A soil whose forces cannot be tabulated (not one of furrow's): an empty table carries
+    // nothing, and the vehicle stops there (sinkage) rather than reading past it.
     it = tables_.emplace(key, t ? std::move(*t) : terra::RigidWheelTable{}).first;
   }
   return it->second;
@@ -297,7 +299,9 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     ws.position = {st.position.x + c * w.x_m - s * w.y_m, st.position.y + s * w.x_m + c * w.y_m};
     auto h = ground.pager->height_at(ws.position.x, ws.position.y, 0);
     if (!h) return std::move(h).error();
-    ws.ground_m = h->height_m + (ground.surface_offset ? ground.surface_offset(ws.position.x, ws.position.y) : 0.0);
+    const double offset = ground.surface_offset ? ground.surface_offset(ws.position.x, ws.position.y) : 0.0;
+    ws.ground_m = h->height_m + offset;
+    ws.rut_m = std::max(0.0, -offset);
     ws.speed_mps = st.speed_mps;
     ws.soil = &ground.soil;
     if (ground.soil_map) {
@@ -311,9 +315,11 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     if (ground.sea_level_m - ws.ground_m > spec_.wading_depth_m) {
       st.distance_m = before_m;
       route_.at(st.distance_m, st.position, heading);
+      st.yaw_rad = std::atan2(heading.y, heading.x);
+      const double cb = std::cos(st.yaw_rad), sb = std::sin(st.yaw_rad);
       for (std::size_t k = 0; k < n; ++k) {
         const WheelSpec& w = spec_.wheels[k];
-        st.wheels[k].position = {st.position.x + c * w.x_m - s * w.y_m, st.position.y + s * w.x_m + c * w.y_m};
+        st.wheels[k].position = {st.position.x + cb * w.x_m - sb * w.y_m, st.position.y + sb * w.x_m + cb * w.y_m};
         st.wheels[k].speed_mps = 0;
       }
       st.speed_mps = 0;
@@ -366,9 +372,16 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
     st.z_m = z0 - gx * mean_x - gy * mean_y + spec_.cg_height_m;
   }
   if (arc && !stuck()) FURROW_TRY(traction(dt_s, ground));
-  // Ruts deeper than the ground clearance: the belly rests on the ground and carries the rest.
+  // Below an old rut the layer is thinner: no wheel sinks past the firm base.
+  for (WheelState& ws : st.wheels)
+    if (ws.soil && ws.rut_m + ws.sinkage_m > ws.soil->layer_depth_m) {
+      ws.sinkage_m = std::max(0.0, ws.soil->layer_depth_m - ws.rut_m);
+      ws.on_base = true;
+    }
+  // Ruts deeper than the ground clearance (the wheel's sinkage below the rut it rides in, and
+  // that rut below the ground between the wheels): the belly rests on the ground and carries the rest.
   double deepest = 0;
-  for (const WheelState& ws : st.wheels) deepest = std::max(deepest, ws.sinkage_m);
+  for (const WheelState& ws : st.wheels) deepest = std::max(deepest, ws.rut_m + ws.sinkage_m);
   if (!stuck() && deepest > spec_.ground_clearance_m) st.stuck = StuckCause::kHighCentred;
   if (stuck()) st.speed_mps = 0;
   return Status::Ok();

@@ -74,9 +74,9 @@ Result<ExportReport> export_geotiff(const fs::path& db_path, const fs::path& out
   rep.width = g.width;
   rep.height = g.height;
   rep.threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  // Memory: two strips of one block row each, and GDAL's cache for the blocks being compressed.
+  // Memory: the open strips of one block row each, and GDAL's cache for the blocks being compressed.
   constexpr std::uint64_t kMinGdalCache = 16u << 20;
-  rep.strip_bytes = 2ull * g.width * kBlock * sizeof(float);
+  rep.strip_bytes = std::uint64_t{strips_open(m.tile_size, kBlock)} * g.width * kBlock * sizeof(float);
   const std::uint64_t budget = std::uint64_t{options.cache_mb} << 20;
   if (budget < rep.strip_bytes + kMinGdalCache)
     return make_error(ErrorCode::kInvalidArgument, "--cache-mb " + std::to_string(options.cache_mb) + " is too small for level " +

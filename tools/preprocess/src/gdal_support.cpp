@@ -62,8 +62,8 @@ std::pair<double, double> metres_per_degree(double phi_deg, double a, double inv
 
 // Writes level `level` of `db` into band 1 of `band`, in strips of `strip_rows` raster rows
 // aligned from the raster's top (its blocks' rows), north first: each tile is read once, the
-// samples a strip needs are copied into it (at most two strips are open: a tile row's 257 rows
-// reach into two), and each strip is written whole, once, when its last row is in; after_strip
+// samples a strip needs are copied into it (open strips: those a tile row's tile_size + 1 rows
+// reach, strips_open()), and each strip is written whole, once, when its last row is in; after_strip
 // then runs (the export flushes GDAL's cache there, so its memory stays bounded).
 Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band, std::uint32_t strip_rows,
                    const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options,
@@ -106,8 +106,10 @@ Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band
       if (progress) progress(++done, g.tile_count());
     }
     static_cast<void>(row_top);
-    // Strips whose last row is in (every row above row_bottom is) are complete.
-    while (!open.empty() && open.begin()->second.first_row + open.begin()->second.rows - 1 <= row_bottom) {
+    // Strips whose last row is in are complete: every row above row_bottom is; row_bottom itself
+    // is the next tile row's first (tiles share their edge rows), so a strip ending there waits
+    // for it, unless this is the southmost tile row.
+    while (!open.empty() && (open.begin()->second.first_row + open.begin()->second.rows - 1 < row_bottom || ty == 0)) {
       Strip& s = open.begin()->second;
       QuietGdal quiet;
       if (GDALRasterIO(band, GF_Write, 0, static_cast<int>(s.first_row), static_cast<int>(W), static_cast<int>(s.rows), s.samples.data(),

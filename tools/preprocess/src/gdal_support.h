@@ -51,6 +51,8 @@ std::pair<double, double> metres_per_degree(double phi_deg, double a, double inv
 // when set, in whole strips of strip_rows raster rows from the top (a block row of a tiled
 // raster, so that each block is written once and whole), each tile read once; after_strip runs
 // after each strip is written.
+// The most strips write_level holds at once: those a tile row's tile_size + 1 rows reach.
+constexpr std::uint32_t strips_open(std::uint32_t tile_size, std::uint32_t strip_rows) { return (tile_size + strip_rows - 1) / strip_rows + 1; }
 Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band, std::uint32_t strip_rows,
                    const std::function<void(std::uint64_t, std::uint64_t)>& progress, const ExportOptions& options,
                    const std::function<Status()>& after_strip = {});

@@ -63,13 +63,16 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& soil, const RigidW
 
 // rigid_wheel_forces tabulated for one soil and wheel over loads (log-spaced) and driving slips,
 // for simulations that ask every wheel every step: bilinear in (log load, slip) between entries
-// solved exactly. Loads outside the table's range are clamped to it; slips to [0, max_slip].
+// solved exactly (whether the soil carries the wheel and whether it stands on the base: the
+// nearest entry's). Outside the table's loads the angles and sinkage are the end entry's and the
+// forces scale with the load; slips are clamped to [0, max_slip].
 class RigidWheelTable {
  public:
   static constexpr int kLoads = 28, kSlips = 20;
   static constexpr double kMaxSlip = 0.95;
   // Loads from nominal_load_n / 40 to nominal_load_n * 6.
   static Result<RigidWheelTable> build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n);
+  // A default-constructed (never built) table answers carried = false and no forces.
   RigidWheelForces at(double load_n, double slip) const;
   double min_load_n() const { return load0_; }
   double max_load_n() const { return load0_ * std::exp(dlog_ * (kLoads - 1)); }

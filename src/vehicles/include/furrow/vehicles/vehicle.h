@@ -76,6 +76,7 @@ struct WheelState {
   double sinkage_m = 0;      // from terramechanics
   double speed_mps = 0;
   const terra::SoilParams* soil = nullptr;  // the soil under the wheel at this step
+  double rut_m = 0;          // depth of the ruts already there under the wheel (ground_m includes them)
   // The rigid wheel's traction (WheelModel::kArc): slip i = 1 - v / (omega r), the soil's forces.
   double slip = 0;
   double contact_length_m = 0;

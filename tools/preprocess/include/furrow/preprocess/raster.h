@@ -54,7 +54,7 @@ struct ExportOptions {
   // Changes a tile's heights before they are written (samples row-major, row 0 southmost): how
   // `furrow db export --with-tracks` burns the tracks in.
   std::function<void(tdb::TileId id, std::uint32_t width, std::uint32_t height, std::vector<float>& heights)> adjust;
-  // The memory the export may use [MiB]: furrow's two strips of 256 rows plus GDAL's block
+  // The memory the export may use [MiB]: furrow's strips of 256 rows (two for 256-cell tiles) plus GDAL's block
   // cache, which gets the rest (GDAL's own default is 5 % of RAM, whatever the raster).
   std::uint32_t cache_mb = 256;
   // Threads compressing blocks (GDAL's NUM_THREADS); 0: every core.
