@@ -83,7 +83,12 @@ Result<ExportReport> export_geotiff(const fs::path& db_path, const fs::path& out
                                                        std::to_string(options.level) + " (" + std::to_string(g.width) +
                                                        " samples wide): it needs at least " +
                                                        std::to_string((rep.strip_bytes + kMinGdalCache + (1u << 20) - 1) >> 20));
-  rep.gdal_cache_bytes = budget - rep.strip_bytes;
+  // GDAL's COG path (a first GeoTIFF with overview bands, then the COG driver over it) keeps about
+  // 90 MB of its own beside the block cache (measured at 16385^2: 320 MB peak for a 223 MB cache,
+  // 182 MB for 95 MB): the COG's cache gets what the budget leaves after that too.
+  constexpr std::uint64_t kCogOverhead = 96u << 20;
+  const std::uint64_t reserve = options.cog ? kCogOverhead : 0;
+  rep.gdal_cache_bytes = std::max<std::uint64_t>(kMinGdalCache, budget - rep.strip_bytes > reserve ? budget - rep.strip_bytes - reserve : 0);
   CacheBound bound(static_cast<std::int64_t>(rep.gdal_cache_bytes));
   QuietGdal quiet;
   const std::string threads = "NUM_THREADS=" + std::to_string(rep.threads);
@@ -144,6 +149,8 @@ Result<ExportReport> export_geotiff(const fs::path& db_path, const fs::path& out
     FURROW_TRY(flush());
   }
   if (options.cog) {
+    // The translation holds no strips: the cache gets the budget less GDAL's own.
+    GDALSetCacheMax64(static_cast<std::int64_t>(std::max<std::uint64_t>(kMinGdalCache, budget > kCogOverhead ? budget - kCogOverhead : 0)));
     std::vector<std::string> args = {"-of", "COG", "-co", "COMPRESS=DEFLATE", "-co", "PREDICTOR=YES", "-co", "BLOCKSIZE=256", "-co",
                                      "OVERVIEWS=FORCE_USE_EXISTING", "-co", "BIGTIFF=IF_SAFER", "-co", threads};
     std::vector<char*> argv;
