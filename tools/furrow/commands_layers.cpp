@@ -156,7 +156,6 @@ Result<nlohmann::json> run_mesh(const MeshArgs& a) {
   if (!surface) return std::move(surface).error();
   auto w = tracks::write_tile_surface(*surface, a.out, a.world_origin, a.tracks_only);
   if (!w) return std::move(w).error();
-  static constexpr const char* kHeld[] = {"local-float32", "world-float64", "local-float32+node-translation", "world-float32"};
   return nlohmann::json{{"path", a.out},
                         {"tile", a.tile},
                         {"vertices", w->vertices},
@@ -164,7 +163,7 @@ Result<nlohmann::json> run_mesh(const MeshArgs& a) {
                         {"stitched_triangles", surface->stitched_triangles()},
                         {"resolution_m", surface->resolution_m},
                         {"edges_left_long", surface->edges_left_long},
-                        {"positions", kHeld[static_cast<int>(w->precision)]},
+                        {"positions", tracks::to_string(w->precision)},
                         {"frame", !a.world_origin ? "tile" : surface->crs ? "crs" : "world"},
                         {"origin_x_m", a.world_origin ? surface->placed_x : 0.0},
                         {"origin_y_m", a.world_origin ? surface->placed_y : 0.0}};

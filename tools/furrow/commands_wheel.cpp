@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <memory>
+#include <numbers>
 
 #include "commands.h"
 #include "furrow/render/image.h"
@@ -23,7 +24,7 @@ struct WheelArgs {
 nlohmann::json forces_json(const terra::RigidWheelForces& f, double slip) {
   return {{"slip", slip},
           {"sinkage_m", f.sinkage_m},
-          {"entry_angle_deg", f.entry_angle_rad * 180 / 3.14159265358979323846},
+          {"entry_angle_deg", f.entry_angle_rad * 180 / std::numbers::pi},
           {"contact_length_m", f.contact_length_m},
           {"thrust_n", f.thrust_n},
           {"motion_resistance_n", f.motion_resistance_n},

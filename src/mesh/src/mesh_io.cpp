@@ -41,6 +41,16 @@ std::string exporter_for(const std::string& path) {
   return {};
 }
 
+const char* to_string(MeshPrecision precision) noexcept {
+  switch (precision) {
+    case MeshPrecision::kLocalFloat: return "local-float32";
+    case MeshPrecision::kWorldDouble: return "world-float64";
+    case MeshPrecision::kLocalFloatNodes: return "local-float32+node-translation";
+    case MeshPrecision::kWorldFloat: return "world-float32";
+  }
+  return "unknown";
+}
+
 MeshPrecision precision_for(const std::string& path, const MeshPlacement& at) {
   if (!at.placed()) return MeshPrecision::kLocalFloat;
   const std::string e = extension(path);

@@ -87,7 +87,7 @@ Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band
     return s;
   };
   for (std::uint32_t ty = g.tiles_y; ty-- > 0;) {  // north first
-    std::uint32_t row_top = 0, row_bottom = 0;       // raster rows this tile row covers
+    std::uint32_t row_bottom = 0;  // the southmost raster row this tile row covers
     for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
       auto tile = db.read_height({level, tx, ty});
       if (!tile) return std::move(tile).error();
@@ -96,7 +96,6 @@ Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band
       for (std::uint32_t j = 0; j < hh; ++j)
         for (std::uint32_t i = 0; i < w; ++i) south[std::size_t{j} * w + i] = static_cast<float>(tile->height_m(i, j));
       if (options.adjust) options.adjust({level, tx, ty}, w, hh, south);
-      row_top = H - (g.tile_first(ty) + hh);
       row_bottom = H - 1 - g.tile_first(ty);
       for (std::uint32_t j = 0; j < hh; ++j) {  // raster rows run north to south
         const std::uint32_t r = H - 1 - (g.tile_first(ty) + j);
@@ -105,7 +104,6 @@ Status write_level(tdb::TerrainDb& db, std::uint32_t level, GDALRasterBandH band
       }
       if (progress) progress(++done, g.tile_count());
     }
-    static_cast<void>(row_top);
     // Strips whose last row is in are complete: every row above row_bottom is; row_bottom itself
     // is the next tile row's first (tiles share their edge rows), so a strip ending there waits
     // for it, unless this is the southmost tile row.

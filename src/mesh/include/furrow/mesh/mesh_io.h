@@ -30,6 +30,8 @@ enum class MeshPrecision {
   kWorldFloat,       // STL placed: world coordinates as 32-bit floats (STL holds nothing else)
 };
 MeshPrecision precision_for(const std::string& path, const MeshPlacement& at);
+// "local-float32", "world-float64", "local-float32+node-translation", "world-float32".
+const char* to_string(MeshPrecision precision) noexcept;
 
 // Writes one mesh (with per-vertex normals, facing up), z up. Fails on an unknown extension or an
 // I/O error. With a placement: OBJ and PLY hold world coordinates as doubles (written by furrow:

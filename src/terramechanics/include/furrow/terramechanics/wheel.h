@@ -74,8 +74,6 @@ class RigidWheelTable {
   static Result<RigidWheelTable> build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n);
   // A default-constructed (never built) table answers carried = false and no forces.
   RigidWheelForces at(double load_n, double slip) const;
-  double min_load_n() const { return load0_; }
-  double max_load_n() const { return load0_ * std::exp(dlog_ * (kLoads - 1)); }
 
  private:
   double load0_ = 1, dlog_ = 1;

@@ -10,6 +10,7 @@ using mesh::MeshPlacement;
 using mesh::MeshPrecision;
 using mesh::precision_for;
 using mesh::read_mesh;
+using mesh::to_string;
 using mesh::write_mesh;
 
 }  // namespace furrow::tracks
