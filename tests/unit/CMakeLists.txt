@@ -30,10 +30,12 @@ furrow_unit_tests(tracks SOURCES test_patch.cpp test_stitch.cpp test_track_tile.
   LIBS furrow::tracks)
 furrow_unit_tests(vehicles SOURCES test_vehicles.cpp test_drive.cpp
   LIBS furrow::vehicles)
+furrow_unit_tests(dust SOURCES test_dust.cpp
+  LIBS furrow::dust furrow::tracks)
 # The furrow program end to end.
 furrow_unit_tests(cli SOURCES test_cli.cpp
-  LIBS furrow::tracks furrow::preprocess SQLite::SQLite3 GDAL::GDAL nlohmann_json::nlohmann_json)
-target_compile_definitions(furrow_tests_cli PRIVATE FURROW_BINARY="$<TARGET_FILE:furrow>" FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  LIBS furrow::dust furrow::tracks furrow::preprocess SQLite::SQLite3 GDAL::GDAL nlohmann_json::nlohmann_json)
+target_compile_definitions(furrow_tests_cli PRIVATE FURROW_TESTS_KNOW_DUST FURROW_BINARY="$<TARGET_FILE:furrow>" FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   # Khronos' glTF-Validator, where scripts/furrow-setup test fetched it (FURROW_GLTF_VALIDATOR overrides)
   FURROW_GLTF_VALIDATOR_DIR="${PROJECT_SOURCE_DIR}/build/tools/gltf-validator/package")
 add_dependencies(furrow_tests_cli furrow)

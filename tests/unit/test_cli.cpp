@@ -464,6 +464,16 @@ const BadCliCase kBadCases[] = {
     {"fly_zero_frames", Damage::kNone, "fly {good} --no-render --frames 0", "--frames", ""},
     {"fly_bad_n", Damage::kNone, "fly {good} --no-render --frames 3 --n 100", "--n", ""},
     {"fly_nan_speed", Damage::kNone, "fly {good} --no-render --frames 3 --speed nan", "--speed", ""},
+    // drive --dust and furrow dust (nothing is written: the good world stays as it was)
+    {"dust_wind_one_number", Damage::kNone, "drive {good} --km 0.01 --dust --wind 3", "--wind", ""},
+    {"dust_wind_nan", Damage::kNone, "drive {good} --km 0.01 --dust --wind nan,1", "--wind", ""},
+    {"dust_wind_gale", Damage::kNone, "drive {good} --km 0.01 --dust --wind 100,0", "--wind", ""},
+    {"dust_wind_without_dust", Damage::kNone, "drive {good} --km 0.01 --wind 1,1", "need --dust", ""},
+    {"dust_soil_without_parameters", Damage::kNone, "drive {good} --km 0.01 --dust --soil 'heavy clay, 25 % moisture'", "no dust parameters", ""},
+    {"dust_out_is_a_file", Damage::kNone, "drive {good} --km 0.01 --dust --dust-out {good}", "not a directory", ""},
+    {"dust_missing_snapshot", Damage::kNone, "dust {dir}/none.ot --at 1,2,3", "no such file", ""},
+    {"dust_world_as_snapshot", Damage::kNone, "dust {good} --at 1,2,3", "not an OctoMap file", ""},
+    {"dust_no_query", Damage::kNone, "dust {good}", "--at", ""},
 };
 
 class CliRejects : public Cli, public ::testing::WithParamInterface<BadCliCase> {};
@@ -1064,6 +1074,75 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   const RunResult v = furrow("db verify " + shell_quote(w.string()));
   EXPECT_EQ(v.code, 0) << v;
   EXPECT_TRUE(test::every_tracks_tile_exports(w));
+}
+
+// A truck on 10 cm of sand at 15 m/s with a wind: the dust keys of the contract, a mass balance
+// that holds, snapshots that `furrow dust` and OctoMap's tools read, a deposit that verifies and
+// that `furrow height` sees; bad snapshots and points are one line.
+TEST_F(DriveCli, DustPlumeSnapshotsAndDepositEndToEnd) {
+  const fs::path w = fresh("dust.furrow");
+  const fs::path out = dir_ / "plume";
+  const RunResult r = furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --vehicle truck --soil sand@0.1 --speed 15 --km 0.25 --dust --wind 2,1 --dust-out " +
+                             shell_quote(out.string()) + " --dust-snapshot-s 5 --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  for (const char* k : {"dust_emitted_kg", "dust_airborne_kg", "dust_settled_kg", "dust_escaped_kg", "dust_emitted_kg_by_class", "dust_silt_percent",
+                        "vehicle_mass_kg", "dust_peak_voxels", "dust_peak_bytes", "dust_regions_peak", "dust_snapshots"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  const double emitted = j["dust_emitted_kg"].get<double>();
+  ASSERT_GT(emitted, 0);
+  EXPECT_NEAR(j["dust_airborne_kg"].get<double>() + j["dust_settled_kg"].get<double>() + j["dust_escaped_kg"].get<double>(), emitted, 1e-3 * emitted);
+  const json& by = j["dust_emitted_kg_by_class"];
+  EXPECT_LT(by["pm2_5"].get<double>(), by["pm10"].get<double>());
+  EXPECT_LT(by["pm10"].get<double>(), by["pm30"].get<double>());
+  EXPECT_DOUBLE_EQ(by["pm30"].get<double>(), emitted);  // dry sand: no spray
+  EXPECT_DOUBLE_EQ(j["dust_silt_percent"].get<double>(), 4.0);
+  EXPECT_DOUBLE_EQ(j["vehicle_mass_kg"].get<double>(), 12000.0);
+  EXPECT_GT(j["dust_peak_voxels"].get<double>(), 0);
+  EXPECT_GE(j["dust_regions_peak"].get<int>(), 1);
+  const json& snaps = j["dust_snapshots"];
+  ASSERT_GE(snaps.size(), 2u);  // every 5 s and at the end
+  const json& last = snaps.back();
+  for (const char* k : {"path_bt", "path_ot", "time_s", "origin_m", "resolution_m"}) EXPECT_TRUE(last.contains(k)) << k;
+  const std::string ot = last["path_ot"].get<std::string>(), bt = last["path_bt"].get<std::string>();
+  EXPECT_TRUE(fs::exists(ot) && fs::exists(bt));
+  const double ox = last["origin_m"][0].get<double>(), oy = last["origin_m"][1].get<double>(), oz = last["origin_m"][2].get<double>();
+  // The point at the tree's origin is inside its region; the LOS across it has the contract's keys.
+  const RunResult at = furrow("dust " + shell_quote(ot) + " --json --at " + std::to_string(ox) + "," + std::to_string(oy) + "," + std::to_string(oz));
+  ASSERT_EQ(at.code, 0) << at;
+  EXPECT_GE(parse_json(at)["concentration_mg_m3"].get<double>(), 0);
+  const RunResult los = furrow("dust " + shell_quote(ot) + " --json --los " + std::to_string(ox - 200) + "," + std::to_string(oy) + "," +
+                               std::to_string(oz + 1) + ":" + std::to_string(ox + 200) + "," + std::to_string(oy) + "," + std::to_string(oz + 1));
+  ASSERT_EQ(los.code, 0) << los;
+  const json l = parse_json(los);
+  for (const char* k : {"optical_depth", "transmittance", "visibility_m"}) EXPECT_TRUE(l.contains(k)) << k;
+  EXPECT_NEAR(l["transmittance"].get<double>(), std::exp(-l["optical_depth"].get<double>()), 1e-12);
+  // OctoMap's own tool reads the .bt.
+  if (std::system("command -v bt2vrml > /dev/null 2>&1") == 0) {
+    EXPECT_EQ(std::system(("bt2vrml " + shell_quote(bt) + " > /dev/null 2>&1").c_str()), 0);
+  }
+  // Bad snapshots and points: one line, non-zero.
+  const RunResult outside = furrow("dust " + shell_quote(ot) + " --at 1e7,0,0");
+  EXPECT_TRUE(clean_failure(outside));
+  EXPECT_NE(outside.err.find("outside every snapshot"), std::string::npos) << outside;
+  const RunResult given_bt = furrow("dust " + shell_quote(bt) + " --at 1,1,1");
+  EXPECT_TRUE(clean_failure(given_bt));
+  EXPECT_NE(given_bt.err.find(".bt"), std::string::npos) << given_bt;
+  const fs::path cut = dir_ / "cut.ot";
+  fs::copy_file(ot, cut);
+  fs::resize_file(cut, fs::file_size(cut) - 5);
+  const RunResult truncated = furrow("dust " + shell_quote(cut.string()) + " --at 1,1,1");
+  EXPECT_TRUE(clean_failure(truncated));
+  EXPECT_NE(truncated.err.find("truncated"), std::string::npos) << truncated;
+  EXPECT_TRUE(clean_failure(furrow("dust " + shell_quote(ot) + " --los 1,2,3")));
+  // The deposit: in the dust layer, verified, named by info.
+  EXPECT_GT(j["dust_deposit_kg"].get<double>(), 0);
+  EXPECT_TRUE(verifies(w));
+  const RunResult info = furrow("db info " + shell_quote(w.string()));
+  EXPECT_NE(info.out.find("dust"), std::string::npos) << info;
+  const RunResult h = furrow("height " + shell_quote(w.string()) + " 100 100 --json");
+  ASSERT_EQ(h.code, 0) << h;
+  EXPECT_TRUE(parse_json(h).contains("dust_m"));
 }
 
 TEST_F(DriveCli, HeightSeesTheRuts) {

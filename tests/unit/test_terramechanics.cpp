@@ -39,8 +39,15 @@ TEST(Soils, WongsTableInSiUnits) {
   EXPECT_DOUBLE_EQ(seed("mud").nu, 3);
   EXPECT_DOUBLE_EQ(seed("sand").nu, 6);
   EXPECT_GT(seed("snow").compaction, 0.9);
-  EXPECT_DOUBLE_EQ(seed("grass").dust, 0);
-  EXPECT_DOUBLE_EQ(seed("mud").dust, 0);
+  // MODEL.md 1.5.1: silt of the seed soils; mud is wet; snow throws spray, no silt.
+  ASSERT_TRUE(seed("sand").dust && seed("grass").dust && seed("mud").dust && seed("snow").dust);
+  EXPECT_DOUBLE_EQ(seed("sand").dust->silt_percent, 4);
+  EXPECT_DOUBLE_EQ(seed("grass").dust->silt_percent, 10);
+  EXPECT_DOUBLE_EQ(seed("grass").dust->released_fraction, 0.1);
+  EXPECT_TRUE(seed("mud").dust->wet);
+  EXPECT_DOUBLE_EQ(seed("snow").dust->silt_percent, 0);
+  EXPECT_GT(seed("snow").dust->spray_g_per_vkm, 0);
+  EXPECT_FALSE(wong_soil("heavy clay, 25 % moisture")->dust);
 }
 
 // MODEL.md 1.6: "a 0.3 m wide patch at 100 kPa sinks about 2.0 cm in grass, 2.5 cm in mud,

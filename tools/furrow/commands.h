@@ -32,6 +32,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome);
 void add_stitch_command(CLI::App& app, Outcome& outcome);
 void add_drive_command(CLI::App& app, Outcome& outcome);
 void add_wheel_command(CLI::App& app, Outcome& outcome);
+void add_dust_command(CLI::App& app, Outcome& outcome);
 void add_soil_command(CLI::App& db, Outcome& outcome);       // furrow db soil
 void add_tile_mesh_command(CLI::App& db, Outcome& outcome);  // furrow db mesh
 
@@ -46,8 +47,14 @@ struct DriveArgs {
   unsigned vehicles = 1, max_open_tiles = 12;
   std::uint64_t seed = 1;
   bool json = false;
+  // --dust: the plume and the deposit (src/dust).
+  bool dust = false;
+  std::string wind = "0,0", dust_out;
+  double dust_snapshot_s = 0, dust_resolution_m = 0.5, dust_lifetime_s = 180;
 };
 Result<nlohmann::json> drive(const DriveArgs& args);
+// --wind VX,VY [m/s]: two finite numbers, at most 60 m/s together.
+Result<std::pair<double, double>> parse_wind(const std::string& text);
 
 nlohmann::json world_info_json(const std::string& db_path, Error* error);
 // Every layer this program knows: terrain-db's own and those the modules register (tracks).

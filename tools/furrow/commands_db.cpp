@@ -8,10 +8,14 @@
 #include <array>
 #include <map>
 
+#include <set>
+
 #include "commands.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/tracks/track_tile.h"
 #include "furrow/preprocess/raster.h"
+#include "furrow/dust/deposit.h"
+#include "furrow/vehicles/trail.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/format.h"
@@ -26,6 +30,7 @@ const tdb::LayerRegistry& world_layers() {
   static const tdb::LayerRegistry registry = [] {
     tdb::LayerRegistry r = tdb::LayerRegistry::core();
     (void)tracks::register_tracks_layer(r);  // fails only on a duplicate: a programming error
+    (void)dust::register_dust_layer(r);
     return r;
   }();
   return registry;
@@ -324,21 +329,52 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     o.cog = ea->cog;
     // --with-tracks: the samples the tracks displace (tracks::level_displacements) are burnt in.
     std::map<tdb::TileId, std::vector<tracks::SampleDisplacement>> burn;
-    std::uint64_t burned = 0;
+    std::uint64_t burned = 0, dusted = 0;
+    // ... and the settled dust (the dust layer) over them, filling ruts first.
+    std::optional<tdb::TerrainDb> world;
+    std::optional<veh::TrailWriter> trail;
+    std::optional<dust::StoredDeposit> deposit;
+    std::set<tdb::TileId> dust_tiles;
+    std::string dust_error;
     if (ea->with_tracks) {
-      auto world = tdb::TerrainDb::open(ea->db);
-      if (!world) return void(outcome.exit_code = fail(world.error()));
+      auto opened = tdb::TerrainDb::open(ea->db);
+      if (!opened) return void(outcome.exit_code = fail(opened.error()));
+      world.emplace(std::move(*opened));
       auto d = tracks::level_displacements(*world, ea->level);
       if (!d) return void(outcome.exit_code = fail(d.error().code == ErrorCode::kNotFound ? "--with-tracks: " + d.error().message
                                                                                             : d.error().message));
       burn = std::move(*d);
-      o.adjust = [&burn, &burned](tdb::TileId id, std::uint32_t w, std::uint32_t hh, std::vector<float>& heights) {
-        auto it = burn.find(id);
-        if (it == burn.end()) return;
-        for (const auto& s : it->second)
-          if (s.i < w && s.j < hh) {
-            heights[static_cast<std::size_t>(s.j) * w + s.i] += static_cast<float>(s.displacement_m);
-            ++burned;
+      trail.emplace(*world, veh::TrailOptions{});
+      deposit.emplace(*world);
+      auto ids = deposit->tiles();
+      if (!ids) return void(outcome.exit_code = fail(ids.error()));
+      dust_tiles.insert(ids->begin(), ids->end());
+      o.adjust = [&](tdb::TileId id, std::uint32_t w, std::uint32_t hh, std::vector<float>& heights) {
+        std::map<std::pair<std::uint32_t, std::uint32_t>, double> tracked;
+        if (auto it = burn.find(id); it != burn.end())
+          for (const auto& s : it->second)
+            if (s.i < w && s.j < hh) {
+              heights[static_cast<std::size_t>(s.j) * w + s.i] += static_cast<float>(s.displacement_m);
+              tracked[{s.i, s.j}] = s.displacement_m;
+              ++burned;
+            }
+        if (dust_tiles.empty()) return;
+        const tdb::WorldMeta& m = world->meta();
+        const tdb::LevelGrid g = world->grid(id.level);
+        const double sx = m.spacing_x_m * std::ldexp(1.0, static_cast<int>(id.level)), sy = m.spacing_y_m * std::ldexp(1.0, static_cast<int>(id.level));
+        const double tile0_x = m.tile_size * m.spacing_x_m, tile0_y = m.tile_size * m.spacing_y_m;
+        for (std::uint32_t j = 0; j < hh; ++j)
+          for (std::uint32_t i = 0; i < w; ++i) {
+            const double x = (g.tile_first(id.x) + i) * sx, y = (g.tile_first(id.y) + j) * sy;
+            const tdb::TileId under{0, static_cast<std::uint32_t>(x / tile0_x), static_cast<std::uint32_t>(y / tile0_y)};
+            if (!dust_tiles.count(under)) continue;
+            auto t = tracked.find({i, j});
+            auto raise = deposit->raise_m(x, y, t == tracked.end() ? 0.0 : t->second, [&](double px, double py) { return trail->displacement_at(px, py); });
+            if (!raise) {
+              if (dust_error.empty()) dust_error = raise.error().message;
+              continue;
+            }
+            if (*raise > 0) heights[static_cast<std::size_t>(j) * w + i] += static_cast<float>(*raise), ++dusted;
           }
       };
     }
@@ -346,6 +382,11 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     auto s = pre::export_geotiff(ea->db, ea->out, o);
     bar.finish();
     if (!s) return void(outcome.exit_code = fail(s.error()));
+    if (!dust_error.empty()) {
+      std::error_code ec;
+      std::filesystem::remove(ea->out, ec);
+      return void(outcome.exit_code = fail("--with-tracks: " + dust_error));
+    }
     if (ea->json)
       print_json({{"path", ea->out},
                   {"level", ea->level},
@@ -361,7 +402,8 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
                   {"gdal_cache_bytes", s->gdal_cache_bytes},
                   {"peak_rss_bytes", peak_rss_bytes()},
                   {"with_tracks", ea->with_tracks},
-                  {"samples_burned", burned}});
+                  {"samples_burned", burned},
+                  {"samples_dusted", dusted}});
   });
 }
 
@@ -385,13 +427,21 @@ void add_height_command(CLI::App& app, Outcome& outcome) {
     }
     auto surface = tracks::surface_height(*db, x, y);
     if (!surface) return void(outcome.exit_code = fail(surface.error()));
+    // Settled dust (the dust layer) over the tracks: it fills ruts first, so its rise at the
+    // point depends on the tracks around it (their patches, as the drive saw them).
+    veh::TrailWriter trail(*db, {});
+    dust::StoredDeposit deposit(*db);
+    auto dust_m = deposit.raise_m(x, y, surface->height_m - surface->terrain_height_m, [&](double px, double py) { return trail.displacement_at(px, py); });
+    if (!dust_m) return void(outcome.exit_code = fail(dust_m.error()));
+    if (!trail.last_error().empty()) return void(outcome.exit_code = fail(trail.last_error()));
+    surface->height_m += *dust_m;
     auto soils = terra::SoilMap::open(*db, 1);
     if (!soils) return void(outcome.exit_code = fail(soils.error()));
     auto soil = soils->at(x, y);
     if (!soil) return void(outcome.exit_code = fail(soil.error()));
     if (a->json)
       print_json({{"x_m", x}, {"y_m", y}, {"height_m", surface->height_m}, {"terrain_height_m", surface->terrain_height_m},
-                  {"tracks", surface->on_tracks}, {"soil", (*soil)->name}});
+                  {"tracks", surface->on_tracks}, {"dust_m", *dust_m}, {"soil", (*soil)->name}});
     else std::printf("%.4f\n", surface->height_m);
   });
 }

@@ -9,15 +9,83 @@
 #include <fstream>
 #include <memory>
 #include <numbers>
+#include <set>
 
 #include "commands.h"
+#include "furrow/dust/drive_dust.h"
 #include "furrow/streaming/pager.h"
+#include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/vehicles/drive.h"
 #include "furrow/vehicles/vehicle.h"
 #include "progress.h"
 
 namespace furrow::cli {
+namespace {
+
+// --dust needs every soil the vehicles may meet to have dust parameters: the one soil, or the
+// world's default and every soil its soil tiles name.
+Status check_dust_soils(tdb::TerrainDb& db, const std::optional<terra::SoilParams>& soil) {
+  std::set<std::string> names;
+  if (soil) {
+    names.insert(soil->name);
+  } else {
+    names.insert(db.meta().default_soil);
+    FURROW_TRY(db.for_each_tile(tdb::Layer::kSoil, 0u, [&](const tdb::TileInfo& t) -> Status {
+      auto blob = db.read_blob(tdb::Layer::kSoil, t.id);
+      if (!blob) return blob.error();
+      auto tile = tdb::decode_soil_tile(*blob);
+      if (!tile) return make_error(ErrorCode::kCorrupt, "soil tile " + t.id.to_string() + ": " + tile.error().message);
+      names.insert(tile->palette.begin(), tile->palette.end());
+      return Status::Ok();
+    }));
+  }
+  for (const auto& n : names) {
+    auto s = soil && n == soil->name ? soil : terra::find_soil(n);
+    if (s && !s->dust) return make_error(ErrorCode::kInvalidArgument, "--dust: soil '" + n + "' has no dust parameters (grass, mud, sand, snow and dry sand have)");
+  }
+  return Status::Ok();
+}
+
+nlohmann::json dust_json(const dust::DriveDustReport& r, double vehicle_mass_kg) {
+  const dust::ClassBalance t = r.balance.total();
+  nlohmann::json snaps = nlohmann::json::array();
+  for (const auto& f : r.snapshots)
+    snaps.push_back({{"path_bt", f.bt.string()}, {"path_ot", f.ot.string()}, {"time_s", f.time_s},
+                     {"origin_m", {f.origin.x, f.origin.y, f.origin.z}}, {"resolution_m", f.resolution_m}});
+  nlohmann::json settled_by_class = nlohmann::json::object();
+  for (std::size_t k = 0; k < dust::kClasses; ++k)
+    settled_by_class[dust::class_spec(static_cast<dust::SizeClass>(k)).name] = r.balance.by_class[k].settled_g / 1e3;
+  const double balance_error = t.emitted_g > 0 ? std::abs(t.emitted_g - t.airborne_g - t.settled_g - t.escaped_g) / t.emitted_g : 0.0;
+  return {{"dust_emitted_kg", t.emitted_g / 1e3},
+          {"dust_airborne_kg", t.airborne_g / 1e3},
+          {"dust_settled_kg", t.settled_g / 1e3},
+          {"dust_escaped_kg", t.escaped_g / 1e3},
+          {"dust_escaped_kg_by_reason", {{"left_world", r.balance.left_world_g / 1e3}, {"above_ceiling", r.balance.above_ceiling_g / 1e3},
+                                         {"outlived", r.balance.outlived_g / 1e3}, {"dispersed", r.balance.dispersed_g / 1e3}}},
+          {"dust_mass_balance_error", balance_error},
+          // Cumulative, as AP-42 counts them (PM30 includes PM10, which includes PM2.5); spray apart.
+          {"dust_emitted_kg_by_class", {{"pm2_5", r.ap42_pm2_5_g / 1e3}, {"pm10", r.ap42_pm10_g / 1e3}, {"pm30", r.ap42_pm30_g / 1e3},
+                                        {"spray", r.emitted_g[3] / 1e3}}},
+          {"dust_settled_kg_by_bin", settled_by_class},
+          {"dust_ap42_clamped", r.ap42_clamped},
+          {"dust_soil", r.dusty_soil},
+          {"dust_silt_percent", r.dusty_soil_silt_percent},
+          {"vehicle_mass_kg", vehicle_mass_kg},
+          {"dust_deposit_kg", r.deposit_applied_g / 1e3},
+          {"dust_deposit_outside_kg", r.deposit_dropped_g / 1e3},
+          {"dust_deposit_tile_edits", r.deposit_tile_edits},
+          {"dust_peak_voxels", r.plume.voxels_peak},
+          {"dust_peak_bytes", r.plume.tree_bytes_peak},
+          {"dust_regions_peak", r.plume.regions_peak},
+          {"dust_parcels_peak", r.plume.parcels_peak},
+          {"dust_voxel_updates", r.plume.voxel_updates},
+          {"dust_tree_seconds", r.plume.tree_seconds},
+          {"dust_transport_seconds", r.plume.transport_seconds},
+          {"dust_snapshots", snaps}};
+}
+
+}  // namespace
 
 Result<nlohmann::json> drive(const DriveArgs& a) {
   auto fail = [](const std::string& m) -> Error { return make_error(ErrorCode::kInvalidArgument, m); };
@@ -36,8 +104,26 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (a.depth_model != "bekker" && a.depth_model != "seed") return fail("--depth-model must be bekker or seed");
   if (a.wheel_model != "arc" && a.wheel_model != "ellipse") return fail("--wheel-model must be arc or ellipse");
   if (!(a.tread_m < 0.2) || !std::isfinite(a.tread_m)) return fail("--tread must be below 0.2 m");
+  std::pair<double, double> wind{0, 0};
+  if (a.dust) {
+    auto w = parse_wind(a.wind);
+    if (!w) return w.error();
+    wind = *w;
+    if (!(a.dust_snapshot_s >= 0) || !std::isfinite(a.dust_snapshot_s)) return fail("--dust-snapshot-s must be a positive number of seconds");
+    if (!(a.dust_resolution_m >= 0.1 && a.dust_resolution_m <= 10)) return fail("--dust-resolution must be in [0.1, 10] m");
+    if (!(a.dust_lifetime_s > 0 && a.dust_lifetime_s <= 86400)) return fail("--dust-lifetime must be in (0, 86400] s");
+    if (!a.dust_out.empty()) {
+      std::error_code ec;
+      if (std::filesystem::exists(a.dust_out, ec) && !std::filesystem::is_directory(a.dust_out, ec))
+        return fail("--dust-out '" + a.dust_out + "' is not a directory");
+    }
+  } else if (!a.dust_out.empty() || a.dust_snapshot_s > 0 || a.wind != "0,0") {
+    return fail("--wind, --dust-out and --dust-snapshot-s need --dust");
+  }
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return db.error();
+  if (a.dust)
+    if (auto st = check_dust_soils(*db, soil); !st) return st.error();
   stream::PagerConfig pc;
   pc.budget_bytes = static_cast<std::uint64_t>(a.cache_mb * 1048576.0);
   auto pager = stream::Pager::open(a.db, pc);
@@ -114,6 +200,20 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   auto drive = veh::Drive::create(std::move(world), dc, std::move(vs));
   if (!drive) return drive.error();
   veh::Drive& d = **drive;
+  std::unique_ptr<dust::DriveDust> dusty;
+  if (a.dust) {
+    dust::DriveDustOptions o;
+    o.plume.wind_x_mps = wind.first;
+    o.plume.wind_y_mps = wind.second;
+    o.plume.resolution_m = a.dust_resolution_m;
+    o.plume.lifetime_s = a.dust_lifetime_s;
+    o.plume.seed = a.seed;
+    o.out_dir = a.dust_out;
+    o.snapshot_every_s = a.dust_snapshot_s;
+    auto attached = dust::DriveDust::attach(d, o);
+    if (!attached) return attached.error();
+    dusty = std::move(*attached);
+  }
 
   const double goal_m = a.km * 1000;
   const double total_m = goal_m * static_cast<double>(a.vehicles);
@@ -129,6 +229,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   };
   while (!d.done(goal_m)) {
     if (auto st = d.step(goal_m); !st) return st.error();
+    if (dusty)
+      if (auto st = dusty->after_step(); !st) return st.error();
     const double driven = d.stats().driven_m;
     if (driven >= next_sample_m) {
       rss_by_km.push_back({driven / 1000, current_rss(), (*pager)->stats().resident_bytes});
@@ -137,6 +239,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     if (d.stats().steps % 20 == 0) progress.update(static_cast<std::uint64_t>(driven), static_cast<std::uint64_t>(total_m));
   }
   if (auto st = d.finish(); !st) return st.error();
+  if (dusty)
+    if (auto st = dusty->finish(); !st) return st.error();
   progress.finish();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const auto& s = d.trail().stats();
@@ -184,7 +288,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   j["stuck"] = stuck;
   j["slip_mean"] = slip_n > 0 ? slip_sum / static_cast<double>(slip_n) : 0.0;
   j["wheel_model"] = a.wheel_model;
-  if (!loops.empty()) j["loops"] = loops;  // water_points > 0: no loop on land; vehicles stop at the shore
+  if (!loops.empty()) j["loops"] = loops;
+  if (dusty) j.update(dust_json(dusty->report(), d.vehicles().front().spec().mass_kg));  // water_points > 0: no loop on land; vehicles stop at the shore
   if (s.write_failures > 0) j["last_write_failure"] = d.trail().last_error();
   if (s.revisit_mismatches > 0)
     return make_error(ErrorCode::kCorrupt, "tracks read back differently from what was written (" + std::to_string(s.revisit_mismatches) + " tiles)");
@@ -215,6 +320,12 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--dt", a->dt_s, "Simulation step [s]")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the random route")->capture_default_str();
   cmd->add_option("--commit-log", a->commit_log, "Append each committed tile's id to this file (fsync'd)");
+  cmd->add_flag("--dust", a->dust, "Raise dust (AP-42 by size class): a plume in OctoMap octrees, the deposit in the dust layer");
+  cmd->add_option("--wind", a->wind, "Wind VX,VY [m/s] that carries the dust")->capture_default_str();
+  cmd->add_option("--dust-out", a->dust_out, "Folder for the plume's snapshots (.bt and .ot per region)");
+  cmd->add_option("--dust-snapshot-s", a->dust_snapshot_s, "Snapshot every this many simulated seconds (and at the end)");
+  cmd->add_option("--dust-resolution", a->dust_resolution_m, "Voxel edge of the dust octrees [m]")->capture_default_str();
+  cmd->add_option("--dust-lifetime", a->dust_lifetime_s, "Airborne dust older than this escapes the simulation [s]")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print figures as JSON");
   cmd->callback([a, &outcome] {
     auto j = drive(*a);

@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
   add_stitch_command(app, outcome);
   add_drive_command(app, outcome);
   add_wheel_command(app, outcome);
+  add_dust_command(app, outcome);
   add_demo_command(app, outcome);
   try {
     app.parse(argc, argv);

@@ -25,6 +25,9 @@ SoilParams row(const char* name, double n, double kc, double kphi, double c_kpa,
   return s;
 }
 
+// Dry sand: silt 4 % (MODEL.md 1.5.1); dust rises above walking pace.
+SoilDust dry_sand_dust() { return SoilDust{.silt_percent = 4, .threshold_mps = 2.0}; }
+
 const std::array<SoilParams, 10>& wong() {
   // Wong, Theory of Ground Vehicles: pressure-sinkage and shear parameters (MODEL.md 1.6).
   static const std::array<SoilParams, 10> t = {
@@ -41,6 +44,15 @@ const std::array<SoilParams, 10>& wong() {
   };
   return t;
 }
+const std::array<SoilParams, 10>& wong_with_dust() {
+  // Of Wong's rows only dry sand has dust parameters of MODEL.md's; the others have none.
+  static const std::array<SoilParams, 10> t = [] {
+    auto rows = wong();
+    rows[0].dust = dry_sand_dust();
+    return rows;
+  }();
+  return t;
+}
 
 const std::array<SoilParams, 4>& seed() {
   static const std::array<SoilParams, 4> t = [] {
@@ -52,16 +64,19 @@ const std::array<SoilParams, 4>& seed() {
     SoilParams grass = named("sandy loam, 15 % moisture", "grass");
     grass.krotkov_k = 2.0e6;  // [N/m]: stiff turf
     grass.layer_depth_m = 0.3;  // topsoil over a firm subsoil
+    // Sandy loam (silt 10 %) under a grass cover that holds 90 % of it back (MODEL.md 1.5.1).
+    grass.dust = SoilDust{.silt_percent = 10, .threshold_mps = 3.0, .released_fraction = 0.1};
     SoilParams mud = named("clayey soil, 55 % moisture", "mud");
     mud.krotkov_k = 1.5e6;
     mud.layer_depth_m = 0.5;  // over firm clay
+    mud.dust = SoilDust{.silt_percent = 0, .threshold_mps = 0, .wet = true};
     SoilParams sand = named("dry sand", "sand");
-    sand.dust = 1.0;
-    sand.dust_speed_mps = 3.0;
+    sand.dust = dry_sand_dust();
     sand.krotkov_k = 5.0e5;
     SoilParams snow = named("snow (US)", "snow");
-    snow.dust = 0.3;  // powder
-    snow.dust_speed_mps = 5.0;
+    // No AP-42 dust: a spray of snow grains (settling at about 0.5 m/s, gone when it lands).
+    snow.dust = SoilDust{.silt_percent = 0, .threshold_mps = 5.0, .spray_g_per_vkm = 2000, .spray_settling_mps = 0.5,
+                         .particle_density_kg_m3 = 917, .deposit_density_kg_m3 = 300};
     snow.krotkov_k = 8.0e4;
     snow.layer_depth_m = 0.3;  // a snow cover over frozen ground
     snow.base_friction = 0.3;
@@ -72,10 +87,10 @@ const std::array<SoilParams, 4>& seed() {
 
 }  // namespace
 
-std::span<const SoilParams> wong_soils() { return wong(); }
+std::span<const SoilParams> wong_soils() { return wong_with_dust(); }
 
 std::optional<SoilParams> wong_soil(std::string_view name) {
-  for (const auto& s : wong())
+  for (const auto& s : wong_with_dust())
     if (s.name == name) return s;
   return std::nullopt;
 }

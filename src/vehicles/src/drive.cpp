@@ -59,7 +59,9 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
         const stream::LayerRequest want{tdb::Layer::kSoil, id, 1e7};
         std::vector<stream::VehicleRequest> reqs;
         for (const auto& v : vehicles_) reqs.push_back(v.request());
-        pager->update({}, reqs, {}, {&want, 1});
+        std::vector<stream::LayerRequest> layers = layer_requests();
+        layers.push_back(want);
+        pager->update({}, reqs, {}, layers);
         pager->drain();
       }
       return make_error(ErrorCode::kIo, "soil tile " + id.to_string() + " did not load (the pager's budget is too small?)");
@@ -72,7 +74,12 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
   ground_.sea_level_m = world_.db->meta().sea_level_m;
   ground_.soil = world_.soil.value_or(terra::SoilParams{});
   ground_.soil_map = paged_soil_ ? &*paged_soil_ : world_.soil_map;
-  ground_.surface_offset = [this](double x, double y) { return trail_->displacement_at(x, y); };
+  ground_.surface_offset = [this](double x, double y) {
+    const double tracks = trail_->displacement_at(x, y);
+    double above = 0;
+    for (const auto& layer : surfaces_) above += layer(x, y, tracks);
+    return tracks + above;
+  };
   for (const auto& v : vehicles_) {
     const auto& wheels = v.spec().wheels;
     tracks_.emplace_back(wheels.size());
@@ -122,18 +129,24 @@ Status Drive::wait_for_tiles() {
   std::vector<stream::VehicleRequest> reqs;
   for (const auto& v : vehicles_) reqs.push_back(v.request());
   stream::Pager& pager = *world_.pager;
-  pager.update({}, reqs);
+  const std::vector<stream::LayerRequest> layers = layer_requests();
+  pager.update({}, reqs, {}, layers);
   const tdb::WorldMeta& meta = pager.meta();
   const double tile_m = meta.tile_size * meta.spacing_x_m;
   auto resident_at = [&](Point p) {
     auto h = pager.height_at(p.x, p.y, 0);
     if (!h || h->fallback) return false;
-    if (!paged_soil_) return true;
     const auto tx = static_cast<std::uint32_t>(std::max(0.0, std::floor(p.x / tile_m)));
     const auto ty = static_cast<std::uint32_t>(std::max(0.0, std::floor(p.y / tile_m)));
-    const stream::TileState s = pager.state(tdb::Layer::kSoil, {0, tx, ty});
-    return s == stream::TileState::kResident || s == stream::TileState::kDirty || s == stream::TileState::kWriting ||
-           s == stream::TileState::kFailed;  // a damaged tile: the step reports it
+    auto ready = [&](tdb::Layer layer) {
+      const stream::TileState s = pager.state(layer, {0, tx, ty});
+      return s == stream::TileState::kResident || s == stream::TileState::kDirty || s == stream::TileState::kWriting ||
+             s == stream::TileState::kFailed;  // a damaged tile: the step reports it
+    };
+    if (paged_soil_ && !ready(tdb::Layer::kSoil)) return false;
+    for (tdb::Layer layer : wheel_layers_)
+      if (!ready(layer)) return false;
+    return true;
   };
   for (std::uint32_t tries = 0; tries < config_.max_wait_rounds; ++tries) {
     bool ready = true;
@@ -144,9 +157,15 @@ Status Drive::wait_for_tiles() {
     }
     if (ready) break;
     pager.drain();
-    pager.update({}, reqs);
+    pager.update({}, reqs, {}, layers);
   }
   return Status::Ok();
+}
+
+std::vector<stream::LayerRequest> Drive::layer_requests() const {
+  std::vector<stream::LayerRequest> out;
+  for (const auto& source : request_sources_) source(out);
+  return out;
 }
 
 Status Drive::step(double goal_m) {

@@ -12,6 +12,21 @@
 
 namespace furrow::terra {
 
+// The dust a soil gives off (MODEL.md 1.5.1: AP-42 13.2.2 for silt, the seed for spray).
+struct SoilDust {
+  double silt_percent = 0;          // AP-42's s: surface material passing a 75 um sieve [%]
+  double threshold_mps = 0;         // below this wheel speed no dust rises [m/s]
+  double released_fraction = 1;     // of the AP-42 rate that leaves the surface (a grass cover holds most back) [-]
+  bool wet = false;                 // wet soil emits nothing (mud)
+  // Coarse spray thrown by the tread (snow grains) at 3 short tons, scaling with (W/3)^0.45 as
+  // AP-42 does [g per vehicle km]; it falls back within seconds and leaves no deposit.
+  double spray_g_per_vkm = 0;
+  double spray_settling_mps = 0.5;  // terminal speed of the spray [m/s]
+  bool spray_deposits = false;      // spray that lands adds to the deposit (snow grains: no, they are the surface)
+  double particle_density_kg_m3 = 2650;  // the dust's grains (quartz)
+  double deposit_density_kg_m3 = 1400;   // bulk density of settled dust [kg/m^3]
+};
+
 struct SoilParams {
   std::string name;
   double n = 1.0;                    // sinkage exponent [-]
@@ -24,8 +39,9 @@ struct SoilParams {
   double nu = 3;                     // Froehlich concentration factor [-]
   double compaction = 0.5;           // fraction of rut volume compacted rather than displaced [0, 1]
   double multipass_alpha = 0.2;      // z_k = z_1 k^alpha over k identical passes [-]
-  double dust = 0;                   // dust emission factor [-] (0 for grass and mud)
-  double dust_speed_mps = 0;         // speed above which a wheel raises dust [m/s]
+  // What the surface gives off under wheels (MODEL.md 1.5.1); empty: no dust parameters known
+  // (a drive with dust refuses such a soil rather than guessing).
+  std::optional<SoilDust> dust;
   double krotkov_k = 0;              // seed depth model: x = (f / k)^(1/krotkov_n), k [N/m^krotkov_n]
   double krotkov_n = 1;              // [-] (1 is Hooke's law)
   // A layer over a firm base (snow over frozen ground, mud over clay): the most a wheel can sink

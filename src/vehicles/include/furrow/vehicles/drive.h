@@ -99,6 +99,15 @@ class Drive {
   static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
 
   void add_wheel_hook(WheelHook hook) { hooks_.push_back(std::move(hook)); }
+  // Another layer's tiles the pager is asked for with the vehicles' (where dust falls).
+  void add_layer_requests(std::function<void(std::vector<stream::LayerRequest>&)> source) { request_sources_.push_back(std::move(source)); }
+  // A layer the wheels stand on (paged by the pager, level 0): its tiles under every wheel are
+  // made resident before the vehicles step, like heights and soil, so the surface never depends
+  // on timing.
+  void add_wheel_layer(tdb::Layer layer) { wheel_layers_.push_back(layer); }
+  // What another layer adds to the surface above the tracks at (x, y) where the tracks displace it
+  // by tracks_m (settled dust): the wheels ride on it.
+  void add_surface(std::function<double(double x, double y, double tracks_m)> layer) { surfaces_.push_back(std::move(layer)); }
 
   // One fixed step of every vehicle that has not reached goal_m along its route (or the end of
   // it): tiles under the wheels made resident, vehicles stepped on the tracked surface, patches
@@ -110,6 +119,12 @@ class Drive {
   Status finish();
 
   const std::vector<Vehicle>& vehicles() const { return vehicles_; }
+  const DriveConfig& config() const { return config_; }
+  stream::Pager& pager() { return *world_.pager; }
+  tdb::TerrainDb& db() { return *world_.db; }
+  // The surface's offset from the terrain at (x, y) as the wheels see it: tracks and the layers
+  // added above them.
+  double surface_offset(double x, double y) const { return ground_.surface_offset(x, y); }
   const DriveStats& stats() const { return stats_; }
   const TrailWriter& trail() const { return *trail_; }
   TrailWriter& trail() { return *trail_; }
@@ -137,6 +152,10 @@ class Drive {
   // lays the rut, one pass each), 0 for a wheel ahead of another in the same track.
   std::vector<std::vector<int>> passes_;
   std::vector<WheelHook> hooks_;
+  std::vector<std::function<void(std::vector<stream::LayerRequest>&)>> request_sources_;
+  std::vector<tdb::Layer> wheel_layers_;
+  std::vector<std::function<double(double, double, double)>> surfaces_;
+  std::vector<stream::LayerRequest> layer_requests() const;
   DriveStats stats_;
 };
 

@@ -1,0 +1,307 @@
+#include "furrow/dust/deposit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/envelope.h"
+
+namespace furrow::dust {
+namespace {
+
+constexpr std::size_t kLayerHeaderBytes = 16;
+constexpr std::uint32_t kMaxCells = 1u << 15;  // per side: far beyond any tile size furrow writes
+constexpr int kFillSamples = 8;                // per side of a cell, for its fill level
+
+Error corrupt(const std::string& m) { return make_error(ErrorCode::kCorrupt, "dust tile: " + m); }
+
+bool density_ok(double d) { return d >= 10 && d <= 5000; }
+
+}  // namespace
+
+double DustTile::total_grams(double cell_area_m2) const {
+  double g = 0;
+  for (float v : grams_m2) g += static_cast<double>(v);
+  return g * cell_area_m2;
+}
+
+Result<std::vector<std::uint8_t>> encode_dust_tile(const DustTile& t) {
+  if (t.cells_x == 0 || t.cells_y == 0 || t.cells_x > kMaxCells || t.cells_y > kMaxCells)
+    return make_error(ErrorCode::kInvalidArgument, "dust tile: cells out of range");
+  if (t.grams_m2.size() != std::size_t{t.cells_x} * t.cells_y) return make_error(ErrorCode::kInvalidArgument, "dust tile: wrong cell count");
+  if (!density_ok(t.density_kg_m3)) return make_error(ErrorCode::kInvalidArgument, "dust tile: density out of [10, 5000] kg/m^3");
+  for (float v : t.grams_m2)
+    if (!std::isfinite(v) || v < 0) return make_error(ErrorCode::kInvalidArgument, "dust tile: a cell's mass is negative or not finite");
+  std::uint8_t header[kLayerHeaderBytes];
+  tdb::le::put_u32(header, t.cells_x);
+  tdb::le::put_u32(header + 4, t.cells_y);
+  tdb::le::put_f64(header + 8, t.density_kg_m3);
+  std::vector<std::uint8_t> raw(t.grams_m2.size() * 4);
+  for (std::size_t k = 0; k < t.grams_m2.size(); ++k) {
+    std::uint32_t bits;
+    std::memcpy(&bits, &t.grams_m2[k], 4);
+    tdb::le::put_u32(raw.data() + 4 * k, bits);
+  }
+  return tdb::seal_envelope(tdb::Layer::kDust, kDustTileVersion, {header, kLayerHeaderBytes}, raw);
+}
+
+Result<DustTile> decode_dust_tile(std::span<const std::uint8_t> blob) {
+  if (!tdb::is_envelope(blob)) return corrupt("not a furrow layer blob");
+  // The largest raw payload: the most cells a tile can claim.
+  auto e = tdb::read_envelope(blob, {tdb::Layer::kDust, "dust tile", kDustTileVersion, std::size_t{kMaxCells} * kMaxCells * 4});
+  if (!e) return e.error();
+  if (e->layer_header.size() != kLayerHeaderBytes) return corrupt("layer header of the wrong size");
+  DustTile t;
+  t.cells_x = tdb::le::get_u32(e->layer_header.data());
+  t.cells_y = tdb::le::get_u32(e->layer_header.data() + 4);
+  t.density_kg_m3 = tdb::le::get_f64(e->layer_header.data() + 8);
+  if (t.cells_x == 0 || t.cells_y == 0 || t.cells_x > kMaxCells || t.cells_y > kMaxCells) return corrupt("cells out of range");
+  if (!density_ok(t.density_kg_m3)) return corrupt("density out of [10, 5000] kg/m^3");
+  if (e->raw_bytes != std::uint64_t{t.cells_x} * t.cells_y * 4) return corrupt("payload size does not match its cells");
+  auto raw = tdb::unpack_payload(*e, "dust tile");
+  if (!raw) return raw.error();
+  t.grams_m2.resize(std::size_t{t.cells_x} * t.cells_y);
+  for (std::size_t k = 0; k < t.grams_m2.size(); ++k) {
+    const std::uint32_t bits = tdb::le::get_u32(raw->data() + 4 * k);
+    std::memcpy(&t.grams_m2[k], &bits, 4);
+    if (!std::isfinite(t.grams_m2[k]) || t.grams_m2[k] < 0) return corrupt("a cell's mass is negative or not finite");
+  }
+  return t;
+}
+
+Status register_dust_layer(tdb::LayerRegistry& registry) {
+  tdb::LayerCodec c;
+  c.id = tdb::Layer::kDust;
+  c.name = "dust";
+  c.newest_version = kDustTileVersion;
+  c.decode = [](std::span<const std::uint8_t> blob) -> Status {
+    auto t = decode_dust_tile(blob);
+    if (!t) return std::move(t).error();
+    return Status::Ok();
+  };
+  c.check = [](std::span<const std::uint8_t> blob, const tdb::LayerCheckContext& ctx) -> Status {
+    if (ctx.id.level != 0) return corrupt("dust tiles belong to level 0");
+    const tdb::LevelGrid g = tdb::level_grid(ctx.meta, 0);
+    if (!g.contains(ctx.id)) return corrupt("outside the world's level-0 tiles");
+    auto t = decode_dust_tile(blob);
+    if (!t) return std::move(t).error();
+    if (t->cells_x != g.tile_width(ctx.id.x) - 1 || t->cells_y != g.tile_height(ctx.id.y) - 1)
+      return corrupt("does not match its height tile's cells");
+    return Status::Ok();
+  };
+  c.describe = [](std::span<const std::uint8_t> blob) -> std::string {
+    auto t = decode_dust_tile(blob);
+    if (!t) return t.error().message;
+    float most = 0;
+    for (float v : t->grams_m2) most = std::max(most, v);
+    char line[160];
+    std::snprintf(line, sizeof line, "v%u, %u x %u cells, most %.4g g/m^2 (%.3g um at %.0f kg/m^3)", tdb::blob_version(blob), t->cells_x,
+                  t->cells_y, static_cast<double>(most), static_cast<double>(most) * 1e-3 / t->density_kg_m3 * 1e6, t->density_kg_m3);
+    return line;
+  };
+  return registry.add(std::move(c));
+}
+
+namespace {
+
+class DustLoader final : public stream::LayerLoader {
+ public:
+  tdb::Layer layer() const override { return tdb::Layer::kDust; }
+  const char* name() const override { return "dust"; }
+  Follow follow() const override { return Follow::kVehicles; }
+  std::uint64_t expected_bytes(const tdb::WorldMeta& meta) const override {
+    return std::uint64_t{meta.tile_size} * meta.tile_size * 4 + sizeof(DustContent);
+  }
+  Result<std::shared_ptr<const stream::LayerContent>> decode(tdb::TileId id, std::span<const std::uint8_t> blob, bool present,
+                                                             const tdb::WorldMeta& meta) const override {
+    const tdb::LevelGrid g = tdb::level_grid(meta, 0);
+    if (id.level != 0 || !g.contains(id)) return corrupt("tile " + id.to_string() + " is not a level-0 tile of the world");
+    auto c = std::make_shared<DustContent>();
+    if (!present) {
+      c->tile.cells_x = g.tile_width(id.x) - 1;
+      c->tile.cells_y = g.tile_height(id.y) - 1;
+      c->tile.grams_m2.assign(std::size_t{c->tile.cells_x} * c->tile.cells_y, 0.0f);
+      return std::shared_ptr<const stream::LayerContent>(std::move(c));
+    }
+    auto t = decode_dust_tile(blob);
+    if (!t) return make_error(ErrorCode::kCorrupt, "dust tile " + id.to_string() + ": " + t.error().message);
+    if (t->cells_x != g.tile_width(id.x) - 1 || t->cells_y != g.tile_height(id.y) - 1)
+      return corrupt(id.to_string() + " does not match its height tile's cells");
+    c->tile = std::move(*t);
+    return std::shared_ptr<const stream::LayerContent>(std::move(c));
+  }
+  Result<tdb::TileWrite> encode(tdb::TileId id, const stream::LayerContent& content, const tdb::WorldMeta&) const override {
+    auto blob = encode_dust_tile(static_cast<const DustContent&>(content).tile);
+    if (!blob) return std::move(blob).error();
+    tdb::TileWrite w;
+    w.layer = tdb::Layer::kDust;
+    w.id = id;
+    w.blob = std::move(*blob);
+    return w;
+  }
+};
+
+// The level-0 tile and cell of a point, or false outside the world.
+struct CellAt {
+  tdb::TileId id;
+  std::uint32_t i = 0, j = 0, cells_x = 0;
+};
+bool cell_at(const tdb::WorldMeta& meta, double x, double y, CellAt& out) {
+  const tdb::LevelGrid g = tdb::level_grid(meta, 0);
+  const double tile_m = meta.tile_size * meta.spacing_x_m, tile_my = meta.tile_size * meta.spacing_y_m;
+  if (!(x >= 0) || !(y >= 0)) return false;
+  const auto tx = static_cast<std::uint64_t>(x / tile_m), ty = static_cast<std::uint64_t>(y / tile_my);
+  if (tx >= g.tiles_x || ty >= g.tiles_y) return false;
+  out.id = {0, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)};
+  out.cells_x = g.tile_width(out.id.x) - 1;
+  const std::uint32_t cells_y = g.tile_height(out.id.y) - 1;
+  if (out.cells_x == 0 || cells_y == 0) return false;
+  out.i = std::min(out.cells_x - 1, static_cast<std::uint32_t>((x - static_cast<double>(tx) * tile_m) / meta.spacing_x_m));
+  out.j = std::min(cells_y - 1, static_cast<std::uint32_t>((y - static_cast<double>(ty) * tile_my) / meta.spacing_y_m));
+  return true;
+}
+
+// The fill level of a cell from the tracks' displacement sampled over it.
+double cell_fill(const tdb::WorldMeta& meta, const CellAt& c, double thickness, const std::function<double(double, double)>& displacement) {
+  if (!(thickness > 0)) return 0;
+  if (!displacement) return thickness;
+  const double x0 = c.id.x * meta.tile_size * meta.spacing_x_m + c.i * meta.spacing_x_m;
+  const double y0 = c.id.y * meta.tile_size * meta.spacing_y_m + c.j * meta.spacing_y_m;
+  double d[kFillSamples * kFillSamples];
+  for (int b = 0; b < kFillSamples; ++b)
+    for (int a = 0; a < kFillSamples; ++a)
+      d[b * kFillSamples + a] = displacement(x0 + (a + 0.5) / kFillSamples * meta.spacing_x_m, y0 + (b + 0.5) / kFillSamples * meta.spacing_y_m);
+  return fill_level_m(d, thickness);
+}
+
+}  // namespace
+
+std::unique_ptr<stream::LayerLoader> make_dust_loader() { return std::make_unique<DustLoader>(); }
+
+double fill_level_m(std::span<const double> displacement, double h) {
+  if (displacement.empty() || !(h > 0)) return displacement.empty() ? h : std::numeric_limits<double>::lowest();
+  std::vector<double> d(displacement.begin(), displacement.end());
+  std::sort(d.begin(), d.end());
+  const double n = static_cast<double>(d.size());
+  double sum = 0;
+  // With the m lowest points under the level: m L - sum = h n.
+  for (std::size_t m = 1; m <= d.size(); ++m) {
+    sum += d[m - 1];
+    const double level = (h * n + sum) / static_cast<double>(m);
+    if (m == d.size() || level <= d[m]) return level;
+  }
+  return d.back() + h;
+}
+
+DepositLayer::DepositLayer(stream::Pager& pager, std::function<double(double, double)> displacement)
+    : pager_(pager), displacement_(std::move(displacement)), meta_(pager.meta()) {}
+
+void DepositLayer::add(double x, double y, double grams, double density) {
+  if (!(grams > 0)) return;
+  grams_added_ += grams;
+  CellAt c;
+  if (!cell_at(meta_, x, y, c)) {
+    grams_dropped_ += grams;
+    return;
+  }
+  Pending& p = pending_[c.id];
+  if (p.cells.empty()) p.density_kg_m3 = density;
+  p.cells[std::uint64_t{c.j} * c.cells_x + c.i] += grams;
+}
+
+Status DepositLayer::apply() {
+  const double area = meta_.spacing_x_m * meta_.spacing_y_m;
+  for (auto it = pending_.begin(); it != pending_.end();) {
+    const tdb::TileId id = it->first;
+    const stream::TileState s = pager_.state(tdb::Layer::kDust, id);
+    if (s == stream::TileState::kFailed)
+      return make_error(ErrorCode::kCorrupt, "dust tile " + id.to_string() + " is damaged (furrow db verify names it)");
+    const auto* resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
+    if (!resident) {
+      ++it;
+      continue;
+    }
+    auto next = std::make_shared<DustContent>();
+    next->tile = resident->tile;
+    const bool clean = std::all_of(next->tile.grams_m2.begin(), next->tile.grams_m2.end(), [](float v) { return v == 0; });
+    if (clean && density_ok(it->second.density_kg_m3)) next->tile.density_kg_m3 = it->second.density_kg_m3;
+    for (const auto& [cell, grams] : it->second.cells) {
+      if (cell >= next->tile.grams_m2.size()) continue;
+      next->tile.grams_m2[cell] = static_cast<float>(static_cast<double>(next->tile.grams_m2[cell]) + grams / area);
+      grams_applied_ += grams;
+    }
+    FURROW_TRY(pager_.edit(tdb::Layer::kDust, id, std::move(next)));
+    ++tiles_edited_;
+    it = pending_.erase(it);
+  }
+  return Status::Ok();
+}
+
+void DepositLayer::requests(std::vector<stream::LayerRequest>& out) const {
+  for (const auto& [id, p] : pending_) out.push_back({tdb::Layer::kDust, id, 1e5});
+}
+
+double DepositLayer::cell_thickness_m(tdb::TileId id, std::uint32_t i, std::uint32_t j) {
+  double h = 0;
+  const auto* resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
+  double density = 1400;
+  std::uint32_t cells_x = tdb::level_grid(meta_, 0).tile_width(id.x) - 1;
+  if (resident && i < resident->tile.cells_x && j < resident->tile.cells_y) {
+    h = resident->tile.thickness_m(i, j);
+    density = resident->tile.density_kg_m3;
+  }
+  if (auto p = pending_.find(id); p != pending_.end()) {
+    if (auto c = p->second.cells.find(std::uint64_t{j} * cells_x + i); c != p->second.cells.end())
+      h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / (resident ? density : p->second.density_kg_m3);
+  }
+  return h;
+}
+
+double DepositLayer::raise_m(double x, double y, double tracks_m) {
+  CellAt c;
+  if (!cell_at(meta_, x, y, c)) return 0;
+  const double h = cell_thickness_m(c.id, c.i, c.j);
+  if (!(h > 0)) return 0;
+  Fill& f = fills_[{c.id, std::uint64_t{c.j} * c.cells_x + c.i}];
+  if (f.thickness_m != h) {
+    f.thickness_m = h;
+    f.level_m = cell_fill(meta_, c, h, displacement_);
+  }
+  if (fills_.size() > 200000) fills_.clear();  // a cache, bounded
+  return std::max(0.0, f.level_m - tracks_m);
+}
+
+Result<double> StoredDeposit::raise_m(double x, double y, double tracks_m, const std::function<double(double, double)>& displacement) {
+  CellAt c;
+  if (!cell_at(db_.meta(), x, y, c)) return 0.0;
+  auto it = cache_.find(c.id);
+  if (it == cache_.end()) {
+    auto blob = db_.read_blob(tdb::Layer::kDust, c.id);
+    std::optional<DustTile> tile;
+    if (blob) {
+      auto t = decode_dust_tile(*blob);
+      if (!t) return make_error(ErrorCode::kCorrupt, "dust tile " + c.id.to_string() + ": " + t.error().message);
+      tile = std::move(*t);
+    } else if (blob.error().code != ErrorCode::kNotFound) {
+      return blob.error();
+    }
+    it = cache_.emplace(c.id, std::move(tile)).first;
+  }
+  if (!it->second || c.i >= it->second->cells_x || c.j >= it->second->cells_y) return 0.0;
+  const double h = it->second->thickness_m(c.i, c.j);
+  if (!(h > 0)) return 0.0;
+  return std::max(0.0, cell_fill(db_.meta(), c, h, displacement) - tracks_m);
+}
+
+Result<std::vector<tdb::TileId>> StoredDeposit::tiles() {
+  std::vector<tdb::TileId> ids;
+  auto st = db_.for_each_tile(tdb::Layer::kDust, 0u, [&](const tdb::TileInfo& t) {
+    ids.push_back(t.id);
+    return Status::Ok();
+  });
+  if (!st) return st.error();
+  return ids;
+}
+
+}  // namespace furrow::dust
