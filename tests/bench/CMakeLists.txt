@@ -13,3 +13,9 @@ find_package(CGAL REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 add_executable(furrow_bench_stitch bench_stitch.cpp)
 target_link_libraries(furrow_bench_stitch PRIVATE furrow::tracks CGAL::CGAL nlohmann_json::nlohmann_json)
+
+# furrow_bench_dust: the plume's octree updates against OctoMap's insertPointCloud of the same
+# points, and line-of-sight rays per second.
+add_executable(furrow_bench_dust bench_dust.cpp)
+target_link_libraries(furrow_bench_dust PRIVATE furrow::dust benchmark::benchmark)
+furrow_target_warnings(furrow_bench_dust)

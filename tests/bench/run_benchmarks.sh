@@ -17,6 +17,10 @@
 #                 synth world, 256 MiB cache: wheel steps/s, track bytes per km, rss_by_km
 #   drive_wheel.json  one rigid wheel (0.5 m, 0.4 m, 500 kg; Chrono SCM's case), 1 km at a 0.02 m
 #                 resolution, with "refined": each tile's 0.02 m mesh (furrow db mesh) timed
+#   dust.json     `furrow drive --dust` against the same drive without it (a truck on sand at
+#                 15 m/s, 3 m/s wind, FURROW_DUST_KM km, default 2, and 10x that for the trees'
+#                 peak memory), and furrow_bench_dust: tree updates against OctoMap's
+#                 insertPointCloud of the same points, line-of-sight rays per second
 #   stitch.json   furrow_bench_stitch: quads per second stitched into a 256 x 256-cell tile against
 #                 CGAL's Boolean cut of the same trail (Polygon_set_2 union, PMP::split), medians
 #   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
@@ -49,8 +53,8 @@ out="${out:-$root/bench-out}"
 build="${FURROW_BUILD:-$root/build/release}"
 furrow="$build/tools/furrow"
 bench="$build/tests/bench/furrow_bench"
-for bin in "$furrow" "$bench" "$build/tests/bench/furrow_bench_stitch"; do
-  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench furrow_bench_stitch -j2 (or set FURROW_BUILD)"
+for bin in "$furrow" "$bench" "$build/tests/bench/furrow_bench_stitch" "$build/tests/bench/furrow_bench_dust"; do
+  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench furrow_bench_stitch furrow_bench_dust -j2 (or set FURROW_BUILD)"
 done
 for tool in python3 gdal_translate gdaladdo; do
   command -v "$tool" >/dev/null || die "$tool not found on PATH"
@@ -244,6 +248,40 @@ done
 /usr/bin/time -f "%e %M" -o "$raw/verify_wheel.time" "$furrow" db verify "$wheel_world" --json >"$raw/verify_wheel.json"
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif* "$work"/*.ply; rmdir "$work" 2>/dev/null || true; fi
 
+# --- 4b. dust: the drive with --dust against the same drive without it; the trees' peak memory over
+# a drive ten times longer; octree updates and line of sight (furrow_bench_dust)
+echo "== furrow drive --dust" >&2
+mkdir -p "$work"
+dust_km="${FURROW_DUST_KM:-2}"
+"$furrow" db synth "$work/dust.furrow" --size 4097 --spacing 1 --seed 5 --force >/dev/null
+for run in plain dust long; do
+  cp "$work/dust.furrow" "$work/dust-$run.furrow"
+  km="$dust_km"; extra=()
+  [[ $run != plain ]] && extra=(--dust --wind 3,1)
+  [[ $run == long ]] && km=$(python3 -c "print(10 * $dust_km)")
+  "$furrow" drive "$work/dust-$run.furrow" --vehicle truck --soil sand --speed 15 --km "$km" --wheel-model ellipse --cache-mb 256 \
+    "${extra[@]}" --json >"$raw/dust-$run.json"
+done
+"$build/tests/bench/furrow_bench_dust" --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
+  --benchmark_out="$raw/bench_dust.json" --benchmark_out_format=json >"$raw/bench_dust.log" 2>&1
+py "$out" <<'EOF'
+import json, sys
+out = sys.argv[1]; raw = f"{out}/raw"
+plain, dust, long = (json.load(open(f"{raw}/dust-{r}.json")) for r in ("plain", "dust", "long"))
+b = {x["run_name"]: x for x in json.load(open(f"{raw}/bench_dust.json"))["benchmarks"] if x.get("aggregate_name") == "median"}
+keep = ("km", "seconds", "dust_emitted_kg", "dust_airborne_kg", "dust_settled_kg", "dust_escaped_kg", "dust_emitted_kg_by_class",
+        "dust_mass_balance_error", "dust_peak_voxels", "dust_peak_bytes", "dust_regions_peak", "dust_parcels_peak", "dust_deposit_kg")
+json.dump({"plain": {k: plain[k] for k in ("km", "seconds")}, "dust": {k: dust[k] for k in keep if k in dust},
+           "long": {k: long[k] for k in keep if k in long},
+           "time_ratio_dust_over_plain": dust["seconds"] / plain["seconds"],
+           "peak_bytes_ratio_long_over_short": long["dust_peak_bytes"] / dust["dust_peak_bytes"],
+           "tree_updates_per_s": b["BM_PlumeTreeUpdate"]["items_per_second"],
+           "octomap_insert_point_cloud_per_s": b["BM_OctomapInsertPointCloud"]["items_per_second"],
+           "tree_update_ratio_vs_insert_point_cloud": b["BM_PlumeTreeUpdate"]["items_per_second"] / b["BM_OctomapInsertPointCloud"]["items_per_second"],
+           "los_rays_per_s": b["BM_LineOfSightFan"]["rays_per_s"]}, open(f"{out}/dust.json", "w"), indent=2)
+EOF
+if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/dust*.furrow*; rmdir "$work" 2>/dev/null || true; fi
+
 # --- 5. stitching against CGAL's Boolean cut (furrow_bench_stitch)
 echo "== furrow_bench_stitch" >&2
 "$build/tests/bench/furrow_bench_stitch" --reps "${FURROW_STITCH_REPS:-3}" --out "$out/stitch.json" >"$raw/stitch.log" 2>&1
@@ -304,6 +342,15 @@ for name in ("drive", "drive_wheel"):
     print(f"furrow drive ({dj['vehicle']} on {dj['soil']}): {dj['km']:.1f} km in {dj['seconds']:.0f} s, {dj['wheel_steps_per_s']:.0f} wheel steps/s"
           f" ({1e3 / dj['wheel_steps_per_s']:.3f} ms each), {dj['track_bytes_per_km'] / 1e3:.0f} kB of tracks per km, peak RSS {mb(dj['peak_rss_bytes'])}"
           + (f", RSS along the drive {mb(min(rss))} .. {mb(max(rss))}" if rss else ""))
+dj = json.load(open(f"{out}/dust.json"))
+print()
+print(f"furrow drive --dust (truck, sand, 15 m/s): {dj['dust']['km']:.2f} km in {dj['dust']['seconds']:.1f} s against {dj['plain']['seconds']:.1f} s"
+      f" without: {dj['time_ratio_dust_over_plain']:.2f}x (goal 1.3x); {dj['dust']['dust_emitted_kg']:.2f} kg emitted,"
+      f" balance error {dj['dust']['dust_mass_balance_error']:.1e}")
+print(f"  trees' peak memory: {dj['dust']['dust_peak_bytes'] / 1e6:.2f} MB over {dj['dust']['km']:.1f} km, {dj['long']['dust_peak_bytes'] / 1e6:.2f} MB over"
+      f" {dj['long']['km']:.1f} km: {dj['peak_bytes_ratio_long_over_short']:.2f}x (goal 1.2x)")
+print(f"  tree updates {dj['tree_updates_per_s'] / 1e6:.2f} M voxels/s against OctoMap insertPointCloud {dj['octomap_insert_point_cloud_per_s'] / 1e3:.1f} k points/s"
+      f" ({dj['tree_update_ratio_vs_insert_point_cloud']:.0f}x); line of sight {dj['los_rays_per_s'] / 1e3:.0f} k rays/s per core")
 meshes = [l.split() for l in open(f"{out}/raw/wheel_meshes.txt") if l.strip()]
 if meshes:
     secs = sum(float(m[1]) for m in meshes); tris = sum(int(m[3]) for m in meshes)
