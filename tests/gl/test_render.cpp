@@ -218,5 +218,55 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
   EXPECT_LT(darker, plain.rgb.size() / 3 / 4) << "more than a band changed";
 }
 
+// A slab of dust between the camera and the terrain tints the pixels it covers toward the dust's
+// colour, by the opacity its extinction gives (1 - exp(-sigma L) through L metres of it); the
+// same slab behind the camera changes nothing.
+TEST_F(GlTest, DustSlabTintsTheFrameByItsOpacity) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  auto c = filled(**pager, 3000, 2500, 60);
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r);
+  (*r)->set_max_height(400);
+  (*r)->upload(*c);
+  Camera cam;
+  cam.x_m = 3000;
+  cam.y_m = 2500;
+  cam.z_m = 300;
+  cam.yaw_rad = 0;
+  cam.pitch_rad = -0.5;
+  cam.width = 160;
+  cam.height = 96;
+  auto draw = [&](double sigma, double ahead_m) {
+    (*r)->render(*c, cam);
+    // A 40 x 40 x 8 m slab of 1 m voxels, ahead_m in front of the camera along its view.
+    std::vector<float> pts;
+    const double fx = std::cos(cam.pitch_rad), fz = std::sin(cam.pitch_rad);
+    for (int i = -20; i < 20; ++i)
+      for (int j = -20; j < 20; ++j)
+        for (int k = 0; k < 8; ++k) {
+          pts.push_back(static_cast<float>(fx * (ahead_m + k) + 0.5));
+          pts.push_back(static_cast<float>(j + 0.5));
+          pts.push_back(static_cast<float>(fz * (ahead_m + k) + i + 0.5));
+          pts.push_back(static_cast<float>(sigma));
+        }
+    (*r)->render_dust(pts, 1.0, cam);
+    return (*r)->read_pixels();
+  };
+  const Image clear = draw(0.0, 60), thick = draw(0.5, 60), behind = draw(0.5, -80);
+  // Pixel at the centre: looking through the slab's 8 m (tau 4: nearly opaque).
+  const std::size_t centre = (48 * 160 + 80) * 3;
+  const double dust_r = 0.80 * 255, dust_g = 0.70 * 255;
+  EXPECT_LT(std::abs(thick.rgb[centre] - dust_r), std::abs(clear.rgb[centre] - dust_r) * 0.5);
+  EXPECT_LT(std::abs(thick.rgb[centre + 1] - dust_g), std::abs(clear.rgb[centre + 1] - dust_g) * 0.5 + 2);
+  auto diff = compare(clear, behind);
+  ASSERT_TRUE(diff);
+  EXPECT_EQ(diff->max, 0) << "dust behind the camera changed the frame";
+  // Thin dust (sigma 0.01 /m over 8 m: tau 0.08) tints less than thick dust.
+  const Image thin = draw(0.01, 60);
+  const int d_thin = std::abs(thin.rgb[centre] - clear.rgb[centre]), d_thick = std::abs(thick.rgb[centre] - clear.rgb[centre]);
+  EXPECT_LT(d_thin, d_thick);
+}
+
 }  // namespace
 }  // namespace furrow::render

@@ -904,6 +904,33 @@ TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
   EXPECT_GT(j["brute_force"]["triangles_p50"].get<double>(), 0);
 }
 
+// fly --dust: a truck drives the loop ahead of the camera and its plume is drawn; it writes its
+// tracks and deposit into the world (a copy here), which still verifies.
+TEST_F(Cli, FlyDustDrawsATrucksPlume) {
+  const fs::path w = dir_ / "flydust.furrow";
+  copy_world(good_, w);
+  const fs::path out = dir_ / "flydust";
+  const RunResult r = furrow_gl_cmd("fly " + shell_quote(w.string()) + " --path trail --dust --dust-speed 15 --wind 2,1 --fps 5 --frames 20 --size 160x90 --n 63 "
+                                    "--write-frames 1 --no-brute-force --out " + shell_quote(out.string()) + " --json",
+                                    dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  ASSERT_TRUE(j.contains("dust")) << j.dump();
+  const json& d = j["dust"];
+  EXPECT_GT(d["vehicle_km"].get<double>(), 0.05);
+  EXPECT_GT(d["dust_emitted_kg"].get<double>(), 0);
+  EXPECT_GT(d["voxels_drawn_max"].get<double>(), 0);
+  EXPECT_DOUBLE_EQ(j["speed_mps"].get<double>(), 15.0);  // the camera keeps the truck's pace
+  EXPECT_EQ(j["frames_written"].size(), 1u);
+  EXPECT_TRUE(verifies(w));
+  for (const char* bad : {" --no-render --frames 2 --dust", " --no-render --frames 2 --path trail --wind 1,1",
+                          " --no-render --frames 2 --path trail --dust --dust-soil 'heavy clay, 25 % moisture'",
+                          " --no-render --frames 2 --path trail --dust --dust-speed 90"}) {
+    const RunResult b = furrow("fly " + shell_quote(w.string()) + bad);
+    EXPECT_TRUE(clean_failure(b)) << bad;
+  }
+}
+
 // =============================================================================================
 // furrow stitch
 // =============================================================================================

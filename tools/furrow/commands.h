@@ -50,7 +50,7 @@ struct DriveArgs {
   // --dust: the plume and the deposit (src/dust).
   bool dust = false;
   std::string wind = "0,0", dust_out;
-  double dust_snapshot_s = 0, dust_resolution_m = 0.5, dust_lifetime_s = 180;
+  double dust_snapshot_s = 0, dust_resolution_m = 1.0, dust_lifetime_s = 180;
 };
 Result<nlohmann::json> drive(const DriveArgs& args);
 // --wind VX,VY [m/s]: two finite numbers, at most 60 m/s together.

@@ -30,9 +30,22 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_flag("--no-brute-force", *no_brute, "Skip the brute-force comparison");
   auto no_relief = std::make_shared<bool>(false);
   cmd->add_flag("--no-relief", *no_relief, "Do not lower the terrain by the tracks' relief layer");
+  cmd->add_flag("--dust", o->dust, "With --path trail: a truck drives the loop ahead of the camera (at --dust-speed, the camera with it), "
+                                    "raising dust that is drawn over the terrain (its tracks and deposit are written to the world)");
+  auto wind = std::make_shared<std::string>("0,0");
+  cmd->add_option("--wind", *wind, "With --dust: wind VX,VY [m/s]")->capture_default_str();
+  cmd->add_option("--dust-soil", o->dust_soil, "With --dust: the soil the truck drives on")->capture_default_str();
+  cmd->add_option("--dust-speed", o->dust_speed_mps, "With --dust: the truck's speed (and the camera's) [m/s]")->capture_default_str();
   cmd->add_flag("--pacing", *pacing, "Without rendering: wait for each frame's deadline (real time)");
   cmd->add_flag("--json", *json_out, "Print figures as JSON");
-  cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, &outcome] {
+  cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, wind, &outcome] {
+    if (o->dust || *wind != "0,0") {
+      auto w = parse_wind(*wind);
+      if (!w) return void(outcome.exit_code = fail(w.error()));
+      if (!o->dust) return void(outcome.exit_code = fail("--wind needs --dust"));
+      o->wind_x_mps = w->first;
+      o->wind_y_mps = w->second;
+    }
     if (!(o->cache_mb > 0) || !std::isfinite(o->cache_mb) || o->cache_mb > 1e6)
       return void(outcome.exit_code = fail("--cache-mb must be a positive number of MiB"));
     if (!(o->speed_mps > 0) || !std::isfinite(o->speed_mps) || o->speed_mps > 1e5)

@@ -6,15 +6,19 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <numbers>
 #include <thread>
 
 #include "camera_path.h"
 #include "commands.h"
+#include "furrow/dust/drive_dust.h"
 #include "furrow/lod/clipmap.h"
 #include "furrow/render/context.h"
 #include "furrow/render/image.h"
 #include "furrow/render/terrain_renderer.h"
 #include "furrow/streaming/pager.h"
+#include "furrow/terramechanics/soil_map.h"
+#include "furrow/vehicles/drive.h"
 #include "progress.h"
 
 namespace furrow::cli {
@@ -117,6 +121,82 @@ Result<BruteMesh> brute_mesh(tdb::TerrainDb& db, const render::Camera& cam, std:
   return out;
 }
 
+// fly --dust: a truck on the trail path's loop, ahead of the camera, raising dust.
+struct FlyDust {
+  std::optional<tdb::TerrainDb> db;
+  std::unique_ptr<stream::Pager> pager;
+  std::unique_ptr<veh::Drive> drive;
+  std::unique_ptr<dust::DriveDust> dust;
+  double goal_m = 0;
+  std::vector<double> drive_ms, render_ms, voxels;
+  std::vector<float> points;
+
+  static Result<std::unique_ptr<FlyDust>> start(const FlyOptions& o, double ex, double ey, double lead_m) {
+    auto d = std::make_unique<FlyDust>();
+    auto soil = terra::find_soil(o.dust_soil);
+    if (!soil) return make_error(ErrorCode::kInvalidArgument, "--dust-soil '" + o.dust_soil + "' is unknown");
+    if (!soil->dust) return make_error(ErrorCode::kInvalidArgument, "--dust-soil '" + o.dust_soil + "' has no dust parameters");
+    auto db = tdb::TerrainDb::open(o.db, tdb::OpenMode::kReadWrite);
+    if (!db) return db.error();
+    d->db.emplace(std::move(*db));
+    stream::PagerConfig pc;
+    pc.budget_bytes = 64ull << 20;
+    auto pager = stream::Pager::open(o.db, pc);
+    if (!pager) return pager.error();
+    d->pager = std::move(*pager);
+    // The loop the trail camera flies beside (camera_path.h), from lead_m ahead of the camera.
+    const double cx = ex / 2, cy = ey / 2, r = 0.3 * std::min(ex, ey), a0 = lead_m / r;
+    std::vector<veh::Point> pts;
+    for (int i = 0; i < 720; ++i) {
+      const double a = a0 + 2 * std::numbers::pi * i / 720;
+      pts.push_back({cx + r * std::cos(a), cy + r * std::sin(a)});
+    }
+    auto route = veh::Route::polyline(pts, true);
+    if (!route) return route.error();
+    auto spec = veh::preset("truck");
+    if (!spec) return spec.error();
+    std::vector<veh::Vehicle> vs;
+    vs.emplace_back(*spec, std::move(*route), o.dust_speed_mps);
+    veh::DriveConfig dc;
+    dc.dt_s = 0.05;
+    dc.trail.resolution_m = 0.2;
+    dc.wheel_model = veh::WheelModel::kEllipse;  // at the set speed: it keeps the camera's pace
+    auto drive = veh::Drive::create({&*d->db, d->pager.get(), nullptr, soil, {}}, dc, std::move(vs));
+    if (!drive) return drive.error();
+    d->drive = std::move(*drive);
+    dust::DriveDustOptions opt;
+    opt.plume.wind_x_mps = o.wind_x_mps;
+    opt.plume.wind_y_mps = o.wind_y_mps;
+    opt.plume.tree_interval_s = 0.2;  // the picture follows the plume closely
+    auto dusty = dust::DriveDust::attach(*d->drive, opt);
+    if (!dusty) return dusty.error();
+    d->dust = std::move(*dusty);
+    d->goal_m = 1e9;
+    return d;
+  }
+
+  // Drives up to time_s, then the plume's voxels relative to the camera.
+  Status advance(double time_s, const render::Camera& cam) {
+    const auto t0 = Clock::now();
+    while (!drive->done(goal_m) && drive->vehicles().front().state().time_s + 1e-9 < time_s) {
+      FURROW_TRY(drive->step(goal_m));
+      FURROW_TRY(dust->after_step());
+    }
+    drive_ms.push_back(ms_since(t0));
+    points.clear();
+    for (const dust::Region& r : dust->plume().regions())
+      for (auto it = r.tree->begin_leafs(), end = r.tree->end_leafs(); it != end; ++it) {
+        const octomap::point3d c = it.getCoordinate();
+        points.push_back(static_cast<float>(static_cast<double>(c.x()) + r.origin.x - cam.x_m));
+        points.push_back(static_cast<float>(static_cast<double>(c.y()) + r.origin.y - cam.y_m));
+        points.push_back(static_cast<float>(static_cast<double>(c.z()) + r.origin.z - cam.z_m));
+        points.push_back(it->extinction_per_m());
+      }
+    voxels.push_back(static_cast<double>(points.size() / 4));
+    return Status::Ok();
+  }
+};
+
 }  // namespace
 
 Result<json> run_flythrough(const FlyOptions& o) {
@@ -135,6 +215,18 @@ Result<json> run_flythrough(const FlyOptions& o) {
     std::error_code ec;
     fs::create_directories(o.out, ec);
     if (ec) return make_error(ErrorCode::kIo, "cannot create " + o.out + ": " + ec.message());
+  }
+
+  // --dust: the truck leads the camera by 35 m along the loop; the camera keeps its pace.
+  std::unique_ptr<FlyDust> dusty;
+  double speed_mps = o.speed_mps;
+  if (o.dust) {
+    if (o.path != "trail") return make_error(ErrorCode::kInvalidArgument, "--dust needs --path trail (the camera beside the truck's loop)");
+    if (!(o.dust_speed_mps > 0 && o.dust_speed_mps <= 40)) return make_error(ErrorCode::kInvalidArgument, "--dust-speed must be in (0, 40] m/s");
+    auto d = FlyDust::start(o, ex, ey, 35.0);
+    if (!d) return d.error();
+    dusty = std::move(*d);
+    speed_mps = o.dust_speed_mps;
   }
 
   lod::ClipmapConfig ccfg;
@@ -168,7 +260,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   auto next = loop_start;
   const double k = o.height / (2.0 * std::tan(fov / 2));
   for (std::uint32_t f = 0; f < o.frames; ++f) {
-    const PathPoint pt = path->at(o.speed_mps * dt * f);
+    const PathPoint pt = path->at(speed_mps * dt * f);
     auto ground = pager.height_at(pt.x_m, pt.y_m, 0);
     const double gz = ground ? std::max(ground->height_m, m.sea_level_m) : m.sea_level_m;
     render::Camera cam;
@@ -180,6 +272,15 @@ Result<json> run_flythrough(const FlyOptions& o) {
     cam.fov_y_rad = fov;
     cam.width = o.width;
     cam.height = o.height;
+    if (dusty) {
+      // Lower, and looking at the truck's wake (8 m behind it), where the plume is.
+      cam.z_m = gz + 12.0;
+      const veh::VehicleState& truck = dusty->drive->vehicles().front().state();
+      const double tx = truck.position.x - 8.0 * std::cos(truck.yaw_rad), ty = truck.position.y - 8.0 * std::sin(truck.yaw_rad);
+      const double dx = tx - cam.x_m, dy = ty - cam.y_m, dz = truck.z_m + 1.0 - cam.z_m;
+      cam.yaw_rad = std::atan2(dy, dx);
+      cam.pitch_rad = std::atan2(dz, std::max(1.0, std::hypot(dx, dy)));
+    }
 
     // CPU update: streaming requests, swap-ins and the clipmap's strips.
     const auto t0 = Clock::now();
@@ -187,8 +288,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
     v.x_m = cam.x_m;
     v.y_m = cam.y_m;
     v.z_m = cam.z_m;
-    v.vx_mps = pt.dx * o.speed_mps;
-    v.vy_mps = pt.dy * o.speed_mps;
+    v.vx_mps = pt.dx * speed_mps;
+    v.vy_mps = pt.dy * speed_mps;
     v.dir_x = pt.dx * std::cos(pt.pitch_rad);
     v.dir_y = pt.dy * std::cos(pt.pitch_rad);
     v.dir_z = std::sin(pt.pitch_rad);
@@ -222,9 +323,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
     }
     if (fell_back) ++fallback_frames;
 
+    if (dusty) FURROW_TRY(dusty->advance(dt * (f + 1), cam));
     if (renderer) {
       const render::FrameStats fs_ = renderer->render(clipmap, cam);
       render_ms.push_back(fs_.render_ms);
+      if (dusty) dusty->render_ms.push_back(renderer->render_dust(dusty->points, dusty->dust->plume().config().resolution_m, cam).render_ms);
       tris.push_back(static_cast<double>(fs_.triangles));
       const std::uint32_t every = std::max<std::uint32_t>(1, o.frames / std::max<std::uint32_t>(1, o.frames_to_write));
       if (!o.out.empty() && o.frames_to_write > 0 && f % every == every / 2 && frames_written.size() < o.frames_to_write) {
@@ -242,6 +345,22 @@ Result<json> run_flythrough(const FlyOptions& o) {
   }
   bar.finish();
   const double loop_s = std::chrono::duration<double>(Clock::now() - loop_start).count();
+  json dust_json;
+  if (dusty) {
+    FURROW_TRY(dusty->drive->finish());
+    FURROW_TRY(dusty->dust->finish());
+    const dust::DriveDustReport r = dusty->dust->report();
+    dust_json = {{"vehicle", "truck"},
+                 {"soil", o.dust_soil},
+                 {"speed_mps", o.dust_speed_mps},
+                 {"vehicle_km", dusty->drive->vehicles().front().state().distance_m / 1000},
+                 {"dust_emitted_kg", r.balance.total().emitted_g / 1e3},
+                 {"dust_airborne_kg", r.balance.total().airborne_g / 1e3},
+                 {"voxels_drawn_p50", percentile(dusty->voxels, 0.5)},
+                 {"voxels_drawn_max", percentile(dusty->voxels, 1.0)},
+                 {"drive_ms_p50", percentile(dusty->drive_ms, 0.5)},
+                 {"dust_render_ms_p50", percentile(dusty->render_ms, 0.5)}};
+  }
   const stream::PagerStats& st = pager.stats();
   // The limit on the same tiles the pager holds now (the same mix of levels and terrain).
   std::vector<tdb::TileId> sample = pager.resident_tiles();
@@ -252,7 +371,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   json j = {
       {"frames", o.frames},
       {"path", o.path},
-      {"speed_mps", o.speed_mps},
+      {"speed_mps", speed_mps},
       {"size", std::to_string(o.width) + "x" + std::to_string(o.height)},
       {"rendered", o.render},
       {"renderer", gl ? gl->renderer() : ""},
@@ -291,6 +410,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"failures", st.failures},
       {"frames_written", frames_written},
   };
+  if (dusty) j["dust"] = dust_json;
 
   // Brute force: the same sampled views, drawn from a full-resolution mesh of the region
   // around the camera that fits the triangle cap.

@@ -29,6 +29,13 @@ struct FlyOptions {
   bool brute_force = true;
   bool progress = true;
   bool track_relief = true;       // show the tracks' relief layer (trails visible from far away)
+  // --dust: a truck drives the trail path's loop ahead of the camera (which keeps its pace) and
+  // raises dust (furrow::dust), drawn over the terrain each frame. It writes its tracks and the
+  // deposit into the world, as furrow drive does.
+  bool dust = false;
+  std::string dust_soil = "sand";
+  double dust_speed_mps = 15;
+  double wind_x_mps = 0, wind_y_mps = 0;
 };
 
 Result<nlohmann::json> run_flythrough(const FlyOptions& options);

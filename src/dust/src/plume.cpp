@@ -322,11 +322,33 @@ void Plume::update_trees() {
   for (const Parcel& p : parcels_) {
     const std::int64_t bx = block_of(p.x, config_.region_size_m), by = block_of(p.y, config_.region_size_m);
     Region& r = region_for(bx, by, p.x, p.y);
-    octomap::OcTreeKey key;
-    if (!r.tree->coordToKeyChecked(p.x - r.origin.x, p.y - r.origin.y, p.z - r.origin.z, key)) continue;  // cannot happen: ceiling < key range
-    Cell& c = cells[{bx, by}][key];
-    c.grams += p.grams;
-    c.extinction_g += p.grams * class_spec(static_cast<SizeClass>(p.klass)).extinction_m2_g;
+    // Cloud-in-cell: the parcel's mass over the 8 voxels around it, by trilinear weights (the
+    // voxel centres at (k + 0.5) res), so the field is smooth and its mass stays the parcel's.
+    const double u[3] = {(p.x - r.origin.x) / res - 0.5, (p.y - r.origin.y) / res - 0.5, (p.z - r.origin.z) / res - 0.5};
+    long long i0[3];
+    double f[3];
+    bool inside = true;
+    for (int q = 0; q < 3; ++q) {
+      i0[q] = static_cast<long long>(std::floor(u[q]));
+      f[q] = u[q] - static_cast<double>(i0[q]);
+      inside = inside && i0[q] + 32768 >= 0 && i0[q] + 32769 <= 65535;
+    }
+    if (!inside) continue;  // cannot happen: the block and the ceiling lie within the key range
+    auto& region_cells = cells[{bx, by}];
+    const double q_m = class_spec(static_cast<SizeClass>(p.klass)).extinction_m2_g;
+    for (int corner = 0; corner < 8; ++corner) {
+      double w = 1;
+      octomap::OcTreeKey key;
+      for (int q = 0; q < 3; ++q) {
+        const int up = (corner >> q) & 1;
+        w *= up ? f[q] : 1 - f[q];
+        key[static_cast<unsigned>(q)] = static_cast<octomap::key_type>(i0[q] + up + 32768);
+      }
+      if (!(w > 0)) continue;
+      Cell& c = region_cells[key];
+      c.grams += w * p.grams;
+      c.extinction_g += w * p.grams * q_m;
+    }
     ++counts[{bx, by}];
   }
   std::uint64_t voxels = 0, bytes = 0;

@@ -86,7 +86,8 @@ struct TerrainRenderer::Impl {
   std::uint32_t width = 0, height = 0, n = 0;
   gl::Framebuffer fbo;
   gl::Renderbuffer colour, depth;
-  gl::Program terrain, capture, mesh_program;
+  gl::Program terrain, capture, mesh_program, dust_program;
+  MeshBuffers dust;
   std::vector<gl::Texture> textures;
   std::vector<gl::Texture> relief_textures;  // per level: the track relief [m] (trails are shaded darker)
   std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
@@ -201,6 +202,13 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   if (!capture) return std::move(capture).error();
   auto mesh = gl::link({&*mvs, &*fs});
   if (!mesh) return std::move(mesh).error();
+  auto dvs = gl::compile(GL_VERTEX_SHADER, shader_source("dust.vert"), "dust.vert");
+  if (!dvs) return std::move(dvs).error();
+  auto dfs = gl::compile(GL_FRAGMENT_SHADER, shader_source("dust.frag"), "dust.frag");
+  if (!dfs) return std::move(dfs).error();
+  auto dust = gl::link({&*dvs, &*dfs});
+  if (!dust) return std::move(dust).error();
+  impl->dust_program = std::move(*dust);
   impl->terrain = std::move(*terrain);
   impl->capture = std::move(*capture);
   impl->mesh_program = std::move(*mesh);
@@ -350,6 +358,44 @@ std::vector<float> TerrainRenderer::capture_level_positions(const lod::Clipmap& 
     glGetNamedBufferSubData(mesh.vbo.get(), 0, static_cast<GLsizeiptr>(half_units->size() * sizeof(std::int32_t)), half_units->data());
   }
   return result;
+}
+
+FrameStats TerrainRenderer::render_dust(std::span<const float> points, double voxel_m, const Camera& cam) {
+  FrameStats st;
+  if (points.size() < 4) return st;
+  const auto t0 = Clock::now();
+  MeshBuffers& b = impl_->dust;
+  b.vao = gl::make_vertex_array();
+  b.vbo = gl::make_buffer();
+  glNamedBufferStorage(b.vbo.get(), static_cast<GLsizeiptr>(points.size() * sizeof(float)), points.data(), 0);
+  glVertexArrayVertexBuffer(b.vao.get(), 0, b.vbo.get(), 0, 4 * sizeof(float));
+  glEnableVertexArrayAttrib(b.vao.get(), 0);
+  glVertexArrayAttribFormat(b.vao.get(), 0, 4, GL_FLOAT, GL_FALSE, 0);
+  glVertexArrayAttribBinding(b.vao.get(), 0, 0);
+  st.upload_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  const auto t1 = Clock::now();
+  // Over the terrain already drawn: its depth hides the dust behind hills; the dust writes none.
+  glBindFramebuffer(GL_FRAMEBUFFER, impl_->fbo.get());
+  glViewport(0, 0, static_cast<GLsizei>(impl_->width), static_cast<GLsizei>(impl_->height));
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_GREATER);
+  glDepthMask(GL_FALSE);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  glEnable(GL_PROGRAM_POINT_SIZE);
+  const GLuint p = impl_->dust_program.get();
+  glUseProgram(p);
+  glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, view_projection(cam).data());
+  glProgramUniform1f(p, glGetUniformLocation(p, "u_voxel_m"), static_cast<float>(voxel_m));
+  glProgramUniform1f(p, glGetUniformLocation(p, "u_px_per_m"), static_cast<float>(cam.height / (2 * std::tan(cam.fov_y_rad / 2))));
+  glBindVertexArray(b.vao.get());
+  glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(points.size() / 4));
+  glDisable(GL_BLEND);
+  glDepthMask(GL_TRUE);
+  glFinish();
+  st.draws = 1;
+  st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
+  return st;
 }
 
 FrameStats TerrainRenderer::render_mesh(const std::vector<float>& positions, const std::vector<std::uint32_t>& indices,

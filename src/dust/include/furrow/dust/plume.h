@@ -19,7 +19,8 @@
 //
 // Octrees: one DustOcTree per region (a square block, region_size_m on a side, origin at its
 // centre and at the ground where it was made), made when a parcel first enters it and dropped
-// when its last parcel leaves. Each tree update rebuilds the tree from the parcels: every voxel
+// when its last parcel leaves. Each tree update rebuilds the tree from the parcels (each spread
+// over its 8 nearest voxels by trilinear weights, cloud-in-cell): every voxel
 // that holds parcels (the mass in the voxel over its volume, and its extinction sum_k Q_k C_k),
 // no others, so the trees' memory follows the plume, not the route.
 //
@@ -50,7 +51,7 @@ struct Vec3d {
 
 struct PlumeConfig {
   double dt_s = 0.2;                  // transport step [s]
-  double resolution_m = 0.5;          // voxel edge [m]
+  double resolution_m = 1.0;          // voxel edge [m]
   double tree_interval_s = 1.0;       // how often the octrees are brought up to date [s]
   double wind_x_mps = 0, wind_y_mps = 0;
   double diffusivity_h_m2_s = 1.0;    // horizontal turbulent diffusivity K_h [m^2/s]

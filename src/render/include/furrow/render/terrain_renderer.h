@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "furrow/lod/clipmap.h"
@@ -49,6 +50,11 @@ class TerrainRenderer {
   // the GPU side of the CPU reference test.
   std::vector<float> capture_level_positions(const lod::Clipmap& clipmap, const Camera& camera, std::uint32_t level,
                                              std::vector<std::int32_t>* half_units = nullptr);
+
+  // Draws airborne dust over the frame just rendered (no clear): points x, y, z relative to the
+  // camera [m] and w, the voxel's extinction [1/m], each a voxel of voxel_m on a side, hidden
+  // by the terrain in front of it, blended by its opacity 1 - exp(-w voxel_m).
+  FrameStats render_dust(std::span<const float> points_xyzw, double voxel_m, const Camera& camera);
 
   // Draws a full-resolution mesh (brute force): positions relative to the camera, triangles.
   FrameStats render_mesh(const std::vector<float>& positions, const std::vector<std::uint32_t>& indices,
