@@ -868,6 +868,13 @@ TEST(CliDemo, SmallDemoRunsEndToEnd) {
   ASSERT_TRUE(j["exports"].contains("glb"));
   EXPECT_VALID_GLTF(fs::path(j["exports"]["glb"].get<std::string>()), dir.path());
   EXPECT_TRUE(test::every_tracks_tile_exports(out / "world.furrow"));
+  // The dust step: emitted mass balanced, the deposit in the world, its pictures.
+  ASSERT_TRUE(j.contains("dust")) << j.dump();
+  EXPECT_GT(j["dust"]["emitted_kg"].get<double>(), 0);
+  EXPECT_LT(j["dust"]["mass_balance_error"].get<double>(), 1e-3);
+  EXPECT_GT(j["dust"]["deposit_kg"].get<double>(), 0);
+  EXPECT_TRUE(verifies(out / "world.furrow"));
+  for (const char* f : {"dust_deposit.png", "dust_plume.png"}) EXPECT_TRUE(fs::exists(out / f)) << f;
 }
 
 // The pager's figures, with streaming and clipmap updates but no drawing.

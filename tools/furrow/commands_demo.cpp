@@ -1,6 +1,7 @@
 // furrow demo: the main job end to end on a small synthetic world. Each part of furrow that
 // works adds its step here, so the demo always shows everything that works.
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <cmath>
@@ -9,6 +10,8 @@
 #include <tuple>
 
 #include "commands.h"
+#include "furrow/dust/deposit.h"
+#include "furrow/dust/octree.h"
 #include "furrow/render/context.h"
 #include "furrow/render/image.h"
 #include "furrow/render/mesh_view.h"
@@ -284,6 +287,175 @@ void add_demo_command(CLI::App& app, Outcome& outcome) {
         if (!a->json) std::printf("   %s (the trail from far away, %llu relief tiles)\n", out.c_str(),
                                   static_cast<unsigned long long>((*r)["relief_tiles_applied"].get<std::uint64_t>()));
       }
+    }
+    // Dust (MODEL.md 1.5): a truck on 0.2 m of sand over firm ground at 15 m/s in a 3 m/s wind,
+    // the plume in OctoMap octrees with snapshots, the deposit in the dust layer; pictures of the
+    // plume in the flythrough, of a snapshot's octree, and of the deposit along the ruts.
+    {
+      step("dust: a truck on sand at 15 m/s in a wind; the plume in OctoMap, the deposit in the dust layer");
+      DriveArgs d;
+      d.db = world.string();
+      d.vehicle = "truck";
+      d.soil = "sand@0.2";
+      d.speed_mps = 15;
+      d.km = 1.0;
+      d.seed = a->seed;
+      d.json = true;
+      d.dust = true;
+      d.wind = "3,1";
+      d.dust_out = (dir / "dust").string();
+      d.dust_snapshot_s = 20;
+      auto r = drive(d);
+      if (!r) return void(outcome.exit_code = fail(r.error()));
+      const double km = (*r)["km"].get<double>();
+      json dust = {{"km", km},
+                   {"emitted_kg", (*r)["dust_emitted_kg"]},
+                   {"emitted_kg_per_km_by_class", json::object()},
+                   {"airborne_kg", (*r)["dust_airborne_kg"]},
+                   {"settled_kg", (*r)["dust_settled_kg"]},
+                   {"escaped_kg", (*r)["dust_escaped_kg"]},
+                   {"mass_balance_error", (*r)["dust_mass_balance_error"]},
+                   {"peak_voxels", (*r)["dust_peak_voxels"]},
+                   {"peak_bytes", (*r)["dust_peak_bytes"]},
+                   {"snapshots", (*r)["dust_snapshots"].size()}};
+      for (const auto& [k, v] : (*r)["dust_emitted_kg_by_class"].items()) dust["emitted_kg_per_km_by_class"][k] = km > 0 ? v.get<double>() / km : 0.0;
+      if (!a->json)
+        std::printf("   %.2f km: %.2f kg emitted (PM10 %.3f kg/km, PM30 %.3f kg/km), %.2f kg settled, %.2f kg airborne, %.2f kg escaped;"
+                    " balance error %.1e; peak %llu voxels, %.1f kB of octree; %zu snapshots\n",
+                    km, (*r)["dust_emitted_kg"].get<double>(), dust["emitted_kg_per_km_by_class"]["pm10"].get<double>(),
+                    dust["emitted_kg_per_km_by_class"]["pm30"].get<double>(), (*r)["dust_settled_kg"].get<double>(),
+                    (*r)["dust_airborne_kg"].get<double>(), (*r)["dust_escaped_kg"].get<double>(), (*r)["dust_mass_balance_error"].get<double>(),
+                    static_cast<unsigned long long>((*r)["dust_peak_voxels"].get<std::uint64_t>()), (*r)["dust_peak_bytes"].get<double>() / 1e3,
+                    (*r)["dust_snapshots"].size());
+      // The octree of the snapshot with the most voxels, as cubes.
+      auto ctx = render::GlContext::create_headless();
+      if (!ctx) return void(outcome.exit_code = fail(ctx.error()));
+      std::optional<dust::Snapshot> best;
+      for (const auto& snap : (*r)["dust_snapshots"]) {
+        auto s = dust::read_ot(snap["path_ot"].get<std::string>());
+        if (!s) return void(outcome.exit_code = fail(s.error()));
+        if (!best || s->tree->getNumLeafNodes() > best->tree->getNumLeafNodes()) best = std::move(*s);
+      }
+      if (best && best->tree->getNumLeafNodes() > 0) {
+        std::vector<float> xyz;
+        std::vector<std::uint32_t> idx;
+        std::vector<std::uint8_t> labels;
+        double cx = 0, cy = 0, cz = 0, n = 0;
+        const double res = best->tree->getResolution();
+        for (auto it = best->tree->begin_leafs(); it != best->tree->end_leafs(); ++it) {
+          if (!best->tree->isNodeOccupied(*it)) continue;
+          const auto c = it.getCoordinate();
+          cx += static_cast<double>(c.x()), cy += static_cast<double>(c.y()), cz += static_cast<double>(c.z()), ++n;
+        }
+        if (n > 0) {
+          cx /= n, cy /= n, cz /= n;
+          const float h = static_cast<float>(res * 0.45);
+          for (auto it = best->tree->begin_leafs(); it != best->tree->end_leafs(); ++it) {
+            if (!best->tree->isNodeOccupied(*it)) continue;
+            const auto c = it.getCoordinate();
+            const float x = static_cast<float>(static_cast<double>(c.x()) - cx), y = static_cast<float>(static_cast<double>(c.y()) - cy),
+                        z = static_cast<float>(static_cast<double>(c.z()) - cz);
+            const auto base = static_cast<std::uint32_t>(xyz.size() / 3);
+            for (int k = 0; k < 8; ++k) xyz.insert(xyz.end(), {x + ((k & 1) ? h : -h), y + ((k & 2) ? h : -h), z + ((k & 4) ? h : -h)});
+            // Twelve triangles, counter-clockwise seen from outside.
+            static const std::uint32_t faces[12][3] = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                                                       {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+            for (const auto& f : faces) idx.insert(idx.end(), {base + f[0], base + f[1], base + f[2]});
+            for (int t = 0; t < 12; ++t) labels.push_back(1);
+          }
+          render::MeshView view;
+          view.width = 960;
+          view.height = 600;
+          view.distance_m = 120;
+          view.pitch_deg = 35;
+          view.wireframe = false;
+          auto img = render::render_mesh_view(xyz, idx, labels, view);
+          if (!img) return void(outcome.exit_code = fail(img.error()));
+          const fs::path out = dir / "dust_octree.png";
+          if (auto st = render::write_png(out, *img); !st) return void(outcome.exit_code = fail(st.error()));
+          report["pictures"].push_back(out.string());
+          dust["octree_picture_voxels"] = n;
+          if (!a->json) std::printf("   %s (%.0f occupied voxels of the snapshot at %.0f s)\n", out.c_str(), n, best->frame.time_s);
+        }
+      }
+      // The deposit: the dust tile with the most mass, as a picture of g/m^2 per cell (log scale).
+      {
+        auto db = tdb::TerrainDb::open(world);
+        if (!db) return void(outcome.exit_code = fail(db.error()));
+        std::optional<dust::DustTile> most;
+        tdb::TileId most_id{};
+        double most_g = 0, total_g = 0;
+        const double area = db->meta().spacing_x_m * db->meta().spacing_y_m;
+        auto st = db->for_each_tile(tdb::Layer::kDust, 0u, [&](const tdb::TileInfo& tile_info) -> Status {
+          auto blob = db->read_blob(tdb::Layer::kDust, tile_info.id);
+          if (!blob) return blob.error();
+          auto t = dust::decode_dust_tile(*blob);
+          if (!t) return t.error();
+          const double g = t->total_grams(area);
+          total_g += g;
+          if (g > most_g) most_g = g, most = std::move(*t), most_id = tile_info.id;
+          return Status::Ok();
+        });
+        if (!st) return void(outcome.exit_code = fail(st.error()));
+        dust["deposit_kg"] = total_g / 1e3;
+        if (most) {
+          float peak = 0;
+          for (float v : most->grams_m2) peak = std::max(peak, v);
+          render::Image img;
+          const std::uint32_t scale = 3;
+          img.width = most->cells_x * scale;
+          img.height = most->cells_y * scale;
+          img.rgb.assign(std::size_t{img.width} * img.height * 3, 0);
+          for (std::uint32_t y = 0; y < img.height; ++y)
+            for (std::uint32_t x = 0; x < img.width; ++x) {
+              const std::uint32_t i = x / scale, j = most->cells_y - 1 - y / scale;  // north up
+              const double g = static_cast<double>(most->grams_m2[std::size_t{j} * most->cells_x + i]);
+              // 1e-4 of the peak .. the peak, on a log scale, from dark to the colour of sand.
+              const double t = g > 0 ? std::clamp(1 + std::log10(g / static_cast<double>(peak)) / 4, 0.0, 1.0) : 0.0;
+              std::uint8_t* px = &img.rgb[(std::size_t{y} * img.width + x) * 3];
+              px[0] = static_cast<std::uint8_t>(30 + 200 * t);
+              px[1] = static_cast<std::uint8_t>(30 + 170 * t);
+              px[2] = static_cast<std::uint8_t>(40 + 100 * t);
+            }
+          const fs::path out = dir / "dust_deposit.png";
+          if (auto w = render::write_png(out, img); !w) return void(outcome.exit_code = fail(w.error()));
+          report["pictures"].push_back(out.string());
+          dust["deposit_picture_tile"] = most_id.to_string();
+          dust["deposit_peak_g_m2"] = peak;
+          dust["deposit_peak_um"] = static_cast<double>(peak) * 1e-3 / most->density_kg_m3 * 1e6;
+          if (!a->json)
+            std::printf("   %s (tile %s: the deposit along the ruts, at most %.3g g/m^2 = %.3g um; %.2f kg settled in the world)\n", out.c_str(),
+                        most_id.to_string().c_str(), static_cast<double>(peak), dust["deposit_peak_um"].get<double>(), total_g / 1e3);
+        }
+      }
+      // The plume in the flythrough: a truck on sand ahead of the camera, its dust over the terrain.
+      FlyOptions fly_dust;
+      fly_dust.db = world.string();
+      fly_dust.path = "trail";
+      fly_dust.dust = true;
+      fly_dust.dust_speed_mps = 15;
+      fly_dust.wind_x_mps = 3;
+      fly_dust.wind_y_mps = 1;
+      fly_dust.fps = 10;
+      fly_dust.frames = 80;
+      fly_dust.width = 960;
+      fly_dust.height = 600;
+      fly_dust.out = (dir / "dust_fly").string();
+      fly_dust.frames_to_write = 1;
+      fly_dust.brute_force = false;
+      fly_dust.progress = false;
+      auto flown_dust = run_flythrough(fly_dust);
+      if (!flown_dust) return void(outcome.exit_code = fail(flown_dust.error()));
+      dust["fly"] = (*flown_dust)["dust"];
+      if (!(*flown_dust)["frames_written"].empty()) {
+        const fs::path out = dir / "dust_plume.png";
+        std::error_code copy_ec;
+        fs::copy_file((*flown_dust)["frames_written"][0].get<std::string>(), out, fs::copy_options::overwrite_existing, copy_ec);
+        if (copy_ec) return void(outcome.exit_code = fail("cannot write " + out.string() + ": " + copy_ec.message()));
+        report["pictures"].push_back(out.string());
+        if (!a->json) std::printf("   %s (the plume behind a truck, %.0f voxels drawn)\n", out.c_str(), (*flown_dust)["dust"]["voxels_drawn_max"].get<double>());
+      }
+      report["dust"] = dust;
     }
     report["peak_rss_bytes"] = peak_rss_bytes();
     const fs::path report_path = dir / "report.json";
