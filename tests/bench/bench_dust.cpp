@@ -54,9 +54,10 @@ void BM_PlumeTreeUpdate(benchmark::State& state) {
   }
   state.counters["voxels"] = static_cast<double>(p.stats().voxels);
   state.counters["parcels"] = static_cast<double>(p.stats().parcels);
-  state.SetItemsProcessed(static_cast<std::int64_t>(p.stats().parcels) * state.iterations());
+  // Items: voxels written (each parcel's mass goes to its 8 nearest voxels), to compare with
+  // OctoMap's points inserted.
+  state.SetItemsProcessed(static_cast<std::int64_t>(voxels));
   (void)before;
-  (void)voxels;
 }
 BENCHMARK(BM_PlumeTreeUpdate)->Unit(benchmark::kMillisecond);
 

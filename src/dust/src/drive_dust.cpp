@@ -28,7 +28,8 @@ struct DriveDust::GroundCache {
     const auto i = std::min(static_cast<std::uint32_t>(u), m.width - 2), j = std::min(static_cast<std::uint32_t>(v), m.height - 2);
     const tdb::LevelGrid g = tdb::level_grid(m, 0);
     const tdb::TileId id{0, std::min(i / m.tile_size, g.tiles_x - 1), std::min(j / m.tile_size, g.tiles_y - 1)};
-    auto it = std::find_if(tiles.begin(), tiles.end(), [&](const auto& t) { return t.first == id; });
+    auto it = tiles.begin();
+    if (tiles.empty() || !(it->first == id)) it = std::find_if(tiles.begin(), tiles.end(), [&](const auto& t) { return t.first == id; });
     if (it == tiles.end()) {
       auto t = db->read_height(id);
       if (!t) {

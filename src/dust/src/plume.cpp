@@ -16,6 +16,9 @@ constexpr double kGravity = 9.80665;
 // they touch it [m/s].
 constexpr double kInertialSettlingMps = 0.1;
 constexpr double kMinParcelGrams = 1e-9;
+// The steepest ground a parcel is assumed not to meet between two questions of the ground (rise
+// over run: 2 is 63 degrees).
+constexpr double kMaxSlope = 2.0;
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -144,7 +147,16 @@ Result<std::unique_ptr<Plume>> Plume::create(PlumeConfig c, Ground ground, Depos
 }
 
 Plume::Plume(PlumeConfig config, Ground ground, Deposit on_deposit)
-    : config_(config), ground_(std::move(ground)), on_deposit_(std::move(on_deposit)), rng_(config.seed) {}
+    : config_(config), ground_(std::move(ground)), on_deposit_(std::move(on_deposit)), random_(config.seed) {}
+
+Plume::Random::Random(std::uint64_t seed) {
+  for (auto& v : s) {  // splitmix64
+    std::uint64_t z = (seed += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    v = z ^ (z >> 31);
+  }
+}
 
 std::uint32_t Plume::soil_index(const terra::SoilDust& soil) {
   for (std::size_t k = 0; k < soils_.size(); ++k) {
@@ -169,14 +181,14 @@ Status Plume::release(const Release& r, double time_s) {
     if (!std::isfinite(g)) return invalid("dust release of a mass that is not finite");
     const auto klass = static_cast<SizeClass>(c);
     Parcel p{};
-    const double lateral = (uniform_(rng_) - 0.5) * r.width_m, back = uniform_(rng_) * 0.3;
+    const double lateral = (random_() - 0.5) * r.width_m, back = random_() * 0.3;
     p.x = r.contact.x + lateral * px - back * r.heading_x;
     p.y = r.contact.y + lateral * py - back * r.heading_y;
     // Spray leaves the tread low; fine dust is mixed through the vehicle's wake.
-    p.z = r.contact.z + (klass == SizeClass::kSpray ? 0.05 + 0.1 * uniform_(rng_) : 0.1 + uniform_(rng_) * (r.wake_height_m - 0.1));
+    p.z = r.contact.z + (klass == SizeClass::kSpray ? 0.05 + 0.1 * random_() : 0.1 + random_() * (r.wake_height_m - 0.1));
     // The tread throws grains up and a little forward (a point at the rear of a rolling wheel
     // moves up in the ground frame); the throw scales with speed.
-    const double up = r.speed_mps * (0.15 + 0.15 * uniform_(rng_)), ahead = r.speed_mps * 0.1 * (uniform_(rng_) - 0.25);
+    const double up = r.speed_mps * (0.15 + 0.15 * random_()), ahead = r.speed_mps * 0.1 * (random_() - 0.25);
     p.vx = ahead * r.heading_x;
     p.vy = ahead * r.heading_y;
     p.vz = up;
@@ -211,7 +223,8 @@ void Plume::escape(Parcel& p, Escape why) {
 
 void Plume::transport(double dt) {
   const double wx = config_.wind_x_mps, wy = config_.wind_y_mps;
-  const double sh = std::sqrt(2 * config_.diffusivity_h_m2_s * dt), sv = std::sqrt(2 * config_.diffusivity_v_m2_s * dt);
+  // Uniform steps in [-w, w] with w = sqrt(3) sigma have the variance 2 K dt of the Gaussian's.
+  const double sh = 2 * std::sqrt(3 * 2 * config_.diffusivity_h_m2_s * dt), sv = 2 * std::sqrt(3 * 2 * config_.diffusivity_v_m2_s * dt);
   const double contact_share = std::sqrt(std::numbers::pi * dt / config_.diffusivity_v_m2_s);
   const double s0 = config_.initial_spread_m * config_.initial_spread_m;
   // Peak of a Gaussian puff [mg/m^3 per gram]: 1e3 / ((2 pi)^1.5 sigma_h^2 sigma_v).
@@ -232,12 +245,14 @@ void Plume::transport(double dt) {
     // Turbulence: inertial grains do not follow it.
     const bool inertial = vt > kInertialSettlingMps;
     const double damp = inertial ? 0.0 : 1.0;
-    p.x += damp * sh * normal_(rng_);
-    p.y += damp * sh * normal_(rng_);
-    p.z += damp * sv * normal_(rng_);
+    p.x += damp * sh * (random_() - 0.5);
+    p.y += damp * sh * (random_() - 0.5);
+    p.z += damp * sv * (random_() - 0.5);
     p.age_s += dt;
     const bool outside = config_.extent_x_m > 0 && (p.x < 0 || p.y < 0 || p.x > config_.extent_x_m || p.y > config_.extent_y_m);
-    if (!outside && (p.z - p.ground_z < 3 || std::abs(p.x - p.ground_x) + std::abs(p.y - p.ground_y) > 1)) {
+    // The ground is asked again only where it could have risen to the parcel: no terrain rises
+    // by more than kMaxSlope times the distance moved since it was last asked.
+    if (!outside && p.z - p.ground_z <= kMaxSlope * (std::abs(p.x - p.ground_x) + std::abs(p.y - p.ground_y)) + 0.05) {
       p.ground_z = ground_(p.x, p.y);
       p.ground_x = p.x;
       p.ground_y = p.y;
@@ -291,9 +306,9 @@ Status Plume::advance_to(double time_s) {
   return {};
 }
 
-Region& Plume::region_for(std::int64_t bx, std::int64_t by, double x, double y) {
-  for (auto& r : regions_)
-    if (r.bx == bx && r.by == by) return r;
+std::size_t Plume::region_index(std::int64_t bx, std::int64_t by, double x, double y) {
+  for (std::size_t k = 0; k < regions_.size(); ++k)
+    if (regions_[k].bx == bx && regions_[k].by == by) return k;
   Region r;
   r.bx = bx;
   r.by = by;
@@ -306,22 +321,23 @@ Region& Plume::region_for(std::int64_t bx, std::int64_t by, double x, double y) 
   r.tree->set_occupied_visibility_m(config_.occupied_visibility_m);
   regions_.push_back(std::move(r));
   stats_.regions_peak = std::max<std::uint64_t>(stats_.regions_peak, regions_.size());
-  return regions_.back();
+  return regions_.size() - 1;
 }
 
 void Plume::update_trees() {
   if (!trees_stale_) return;
   const auto t0 = Clock::now();
   const double res = config_.resolution_m, volume = res * res * res;
-  struct Cell {
-    double grams = 0, extinction_g = 0;  // mass, and sum of Q_k m_k [m^2]
-  };
-  using KeyMap = std::unordered_map<octomap::OcTreeKey, Cell, octomap::OcTreeKey::KeyHash>;
-  std::map<std::pair<std::int64_t, std::int64_t>, KeyMap> cells;
-  std::map<std::pair<std::int64_t, std::int64_t>, std::uint64_t> counts;
+  // Each parcel's share of each of its 8 voxels, tagged with its region, then sorted: equal
+  // voxels meet and are summed, and the trees are written in key order (no hash maps).
+  // Share: region index << 48 | x << 32 | y << 16 | z, the mass and Q_k m_k [m^2].
+  shares_.clear();
+  shares_.reserve(parcels_.size() * 8);
+  std::vector<std::uint64_t> parcels_in(regions_.size() + 16, 0);
   for (const Parcel& p : parcels_) {
     const std::int64_t bx = block_of(p.x, config_.region_size_m), by = block_of(p.y, config_.region_size_m);
-    Region& r = region_for(bx, by, p.x, p.y);
+    const std::size_t ri = region_index(bx, by, p.x, p.y);
+    const Region& r = regions_[ri];
     // Cloud-in-cell: the parcel's mass over the 8 voxels around it, by trilinear weights (the
     // voxel centres at (k + 0.5) res), so the field is smooth and its mass stays the parcel's.
     const double u[3] = {(p.x - r.origin.x) / res - 0.5, (p.y - r.origin.y) / res - 0.5, (p.z - r.origin.z) / res - 0.5};
@@ -334,51 +350,58 @@ void Plume::update_trees() {
       inside = inside && i0[q] + 32768 >= 0 && i0[q] + 32769 <= 65535;
     }
     if (!inside) continue;  // cannot happen: the block and the ceiling lie within the key range
-    auto& region_cells = cells[{bx, by}];
+    if (ri >= parcels_in.size()) parcels_in.resize(ri + 16, 0);
+    ++parcels_in[ri];
     const double q_m = class_spec(static_cast<SizeClass>(p.klass)).extinction_m2_g;
     for (int corner = 0; corner < 8; ++corner) {
       double w = 1;
-      octomap::OcTreeKey key;
+      std::uint64_t key = static_cast<std::uint64_t>(ri) << 48;
       for (int q = 0; q < 3; ++q) {
         const int up = (corner >> q) & 1;
         w *= up ? f[q] : 1 - f[q];
-        key[static_cast<unsigned>(q)] = static_cast<octomap::key_type>(i0[q] + up + 32768);
+        key |= static_cast<std::uint64_t>(i0[q] + up + 32768) << (32 - 16 * q);
       }
-      if (!(w > 0)) continue;
-      Cell& c = region_cells[key];
-      c.grams += w * p.grams;
-      c.extinction_g += w * p.grams * q_m;
+      if (w > 0) shares_.push_back({key, w * p.grams, w * p.grams * q_m});
     }
-    ++counts[{bx, by}];
   }
-  std::uint64_t voxels = 0, bytes = 0;
-  for (std::size_t k = 0; k < regions_.size();) {
-    Region& r = regions_[k];
-    const std::pair<std::int64_t, std::int64_t> id{r.bx, r.by};
-    auto it = cells.find(id);
-    if (it == cells.end()) {  // its dust is gone: drop the tree
-      stats_.voxel_updates += r.voxels;
-      regions_.erase(regions_.begin() + static_cast<std::ptrdiff_t>(k));
-      continue;
-    }
-    const KeyMap& now = it->second;
-    // The tree is rebuilt from the parcels: OctoMap's deleteNode leaves an emptied node's child
-    // array behind (its destructor then asserts), and a rebuild costs what a diff would, since
-    // nearly every parcel moves to another voxel between updates.
+  std::sort(shares_.begin(), shares_.end(), [](const Share& a, const Share& b) { return a.region_key < b.region_key; });
+  // Rebuild each region's tree: OctoMap's deleteNode leaves an emptied node's child array behind
+  // (its destructor then asserts), and a rebuild costs what a diff would, since nearly every
+  // parcel moves to another voxel between updates.
+  std::vector<std::uint64_t> voxels_in(regions_.size(), 0);
+  for (Region& r : regions_) {
     stats_.voxel_updates += r.voxels;  // removed
     r.tree->clear();
-    for (const auto& [key, c] : now) {
-      // g/m^3 -> mg/m^3; extinction Q C [1/m].
-      r.tree->set_voxel(key, static_cast<float>(c.grams / volume * 1e3), static_cast<float>(c.extinction_g / volume));
-      ++stats_.voxel_updates;
-    }
-    r.voxels = now.size();
-    r.tree->update_inner();
-    r.parcels = counts[id];
-    voxels += now.size();
-    bytes += r.tree->memoryUsage();
-    ++k;
   }
+  for (std::size_t k = 0; k < shares_.size();) {
+    const std::uint64_t key = shares_[k].region_key;
+    double grams = 0, ext = 0;
+    for (; k < shares_.size() && shares_[k].region_key == key; ++k) grams += shares_[k].grams, ext += shares_[k].extinction_g;
+    const std::size_t ri = static_cast<std::size_t>(key >> 48);
+    const octomap::OcTreeKey tree_key(static_cast<octomap::key_type>(key >> 32), static_cast<octomap::key_type>(key >> 16),
+                                      static_cast<octomap::key_type>(key));
+    // g/m^3 -> mg/m^3; extinction Q C [1/m].
+    regions_[ri].tree->set_voxel(tree_key, static_cast<float>(grams / volume * 1e3), static_cast<float>(ext / volume));
+    ++voxels_in[ri];
+    ++stats_.voxel_updates;
+  }
+  std::uint64_t voxels = 0, bytes = 0;
+  std::vector<Region> kept;
+  kept.reserve(regions_.size());
+  for (std::size_t k = 0; k < regions_.size(); ++k) {
+    Region& r = regions_[k];
+    if (voxels_in[k] == 0) continue;  // its dust is gone: drop the tree
+    r.voxels = voxels_in[k];
+    r.parcels = parcels_in[k];
+    r.tree->update_inner();
+    voxels += r.voxels;
+    // OctoMap's memoryUsage() without its walk over the leaves: the nodes, and a child array of
+    // eight pointers for every inner node.
+    const std::size_t nodes = r.tree->size();
+    bytes += sizeof(DustOcTree) + nodes * sizeof(DustNode) + (nodes - r.voxels) * 8 * sizeof(void*);
+    kept.push_back(std::move(r));
+  }
+  regions_ = std::move(kept);
   stats_.regions = regions_.size();
   stats_.voxels = voxels;
   stats_.voxels_peak = std::max(stats_.voxels_peak, voxels);

@@ -8,8 +8,10 @@
 // (horizontal and vertical diffusivities K). The ground reflects it and takes, at each contact,
 // the share P = min(1, v_d sqrt(pi dt / K_v)) of its mass (a partially absorbing wall for the
 // deposition speed v_d = v_t + a dry deposition speed): coarse grains land at once, fine dust
-// stays aloft and drifts away. Randomness: one generator seeded once, drawn in a fixed order, so
-// the same emissions give the same plume on every machine with the same standard library.
+// stays aloft and drifts away. The random-walk steps are uniform with the Gaussian's variance
+// (their sum over the many steps of a parcel's life is Gaussian; a third of the cost).
+// Randomness: one xoshiro256+ generator seeded once (through splitmix64) and drawn in a fixed
+// order, so the same emissions give the same plume on every machine and standard library.
 //
 // Mass: emitted = airborne + settled + escaped, where a parcel escapes when it leaves the world,
 // rises above the ceiling, outlives the lifetime, or has dispersed: the parcel stands for a puff
@@ -34,7 +36,6 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <random>
 #include <span>
 #include <string>
 #include <vector>
@@ -187,7 +188,7 @@ class Plume {
   void transport(double dt);
   enum class Escape { kWorld, kCeiling, kLifetime, kDispersed };
   void escape(Parcel& p, Escape why);
-  Region& region_for(std::int64_t bx, std::int64_t by, double x, double y);
+  std::size_t region_index(std::int64_t bx, std::int64_t by, double x, double y);
   const Region* region_at(double x, double y) const;
   std::uint32_t soil_index(const terra::SoilDust& soil);
 
@@ -199,9 +200,27 @@ class Plume {
   std::vector<Region> regions_;
   MassBalance balance_;
   PlumeStats stats_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
-  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+  // xoshiro256+ (Blackman and Vigna): uniform doubles in [0, 1) from its top 53 bits.
+  struct Random {
+    std::uint64_t s[4];
+    explicit Random(std::uint64_t seed);
+    double operator()() {
+      const std::uint64_t result = s[0] + s[3], t = s[1] << 17;
+      s[2] ^= s[0];
+      s[3] ^= s[1];
+      s[1] ^= s[2];
+      s[0] ^= s[3];
+      s[2] ^= t;
+      s[3] = (s[3] << 45) | (s[3] >> 19);
+      return static_cast<double>(result >> 11) * 0x1.0p-53;
+    }
+  };
+  Random random_;
+  struct Share {
+    std::uint64_t region_key;
+    double grams, extinction_g;
+  };
+  std::vector<Share> shares_;  // update_trees' scratch, kept to reuse its memory
   double time_s_ = 0, next_tree_s_ = 0;
   bool trees_stale_ = false;
 };
