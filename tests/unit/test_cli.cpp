@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "furrow/preprocess/synth.h"
+#include "furrow/dust/deposit.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/height_codec.h"
 #include "furrow/terrain_db/verify.h"
@@ -1264,6 +1265,56 @@ TEST_F(DriveCli, KilledMidDriveKeepsEveryCommittedTile) {
   EXPECT_TRUE(verifies(w));
   const auto stored = stored_hashes(w);
   for (const auto& id : committed) EXPECT_TRUE(stored.count(id)) << "committed tile " << id << " is missing after the kill";
+}
+
+// The deposit in the world (g), summed over the dust layer's tiles.
+double stored_deposit_g(const fs::path& world) {
+  auto db = tdb::TerrainDb::open(world);
+  EXPECT_TRUE(db);
+  double g = 0;
+  if (!db) return g;
+  const double area = db->meta().spacing_x_m * db->meta().spacing_y_m;
+  EXPECT_TRUE(db->for_each_tile(tdb::Layer::kDust, 0u, [&](const tdb::TileInfo& info) -> Status {
+    auto t = dust::decode_dust_tile(*db->read_blob(tdb::Layer::kDust, info.id));
+    EXPECT_TRUE(t) << info.id.to_string();
+    if (t) g += t->total_grams(area);
+    return Status::Ok();
+  }));
+  return g;
+}
+
+// The deposit persists: a second drive over the world reads the stored dust tiles and adds to them.
+TEST_F(DriveCli, DustDepositAccumulatesAcrossRuns) {
+  const fs::path w = fresh("dust2.furrow");
+  const std::string cmd = "drive --wheel-model ellipse " + shell_quote(w.string()) + " --vehicle truck --soil sand --speed 15 --km 0.15 --dust --json";
+  const RunResult a = furrow(cmd);
+  ASSERT_EQ(a.code, 0) << a;
+  const double first = stored_deposit_g(w);
+  EXPECT_NEAR(first, parse_json(a)["dust_deposit_kg"].get<double>() * 1e3, 1e-3 * first + 1e-9);
+  ASSERT_GT(first, 0);
+  const RunResult b = furrow(cmd);
+  ASSERT_EQ(b.code, 0) << b;
+  const double second = stored_deposit_g(w);
+  EXPECT_NEAR(second - first, parse_json(b)["dust_deposit_kg"].get<double>() * 1e3, 1e-3 * second);
+  EXPECT_TRUE(verifies(w));
+}
+
+// SIGKILL during a dusty drive: the world opens and verifies, the tracks committed are there, and
+// the dust tiles the pager wrote back (every 5 s) decode.
+TEST_F(DriveCli, KilledMidDustyDriveLeavesAWorldThatVerifies) {
+  const fs::path w = fresh("killdust.furrow"), log = dir_ / "commits-dust.log";
+  const std::string cmd = shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse " + shell_quote(w.string()) +
+                          " --km 40 --open-tiles 1 --speed 15 --soil sand --dust --commit-log " + shell_quote(log.string());
+  const RunResult r = run_shell("( " + cmd + " & pid=$!; sleep 9; kill -9 $pid; wait $pid; true )", dir_.path());
+  EXPECT_EQ(r.code, 0) << r;
+  EXPECT_TRUE(verifies(w));
+  std::ifstream in(log);
+  std::vector<std::string> committed;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) committed.push_back(line);
+  const auto stored = stored_hashes(w);
+  for (const auto& id : committed) EXPECT_TRUE(stored.count(id)) << "committed tile " << id << " is missing after the kill";
+  EXPECT_GT(stored_deposit_g(w), 0) << "no dust tile was written back before the kill";
 }
 
 TEST_F(DriveCli, VerifyNamesACorruptTracksTile) {
