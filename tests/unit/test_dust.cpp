@@ -405,9 +405,10 @@ TEST(DriveDust, EmitsAp42PerKmAndStoresTheDeposit) {
   const double km = (*drive)->vehicles().front().state().distance_m / 1000;
   ASSERT_GT(km, 0.29);
   const Ap42 e = ap42_unpaved(4, spec->mass_kg);
-  // Per km, AP-42's rate: the wheels' load shares add up to the weight (cos of a 1 % ramp).
-  EXPECT_NEAR(r.ap42_pm10_g / km, e.pm10_g_per_vkm, 0.02 * e.pm10_g_per_vkm);
-  EXPECT_NEAR(r.ap42_pm30_g / km, e.pm30_g_per_vkm, 0.02 * e.pm30_g_per_vkm);
+  // Per km, AP-42's rate: the vehicle's distance times its factor, spread over its wheels by
+  // their shares of the load (which add up to one).
+  EXPECT_NEAR(r.ap42_pm10_g / km, e.pm10_g_per_vkm, 0.005 * e.pm10_g_per_vkm);
+  EXPECT_NEAR(r.ap42_pm30_g / km, e.pm30_g_per_vkm, 0.005 * e.pm30_g_per_vkm);
   const ClassBalance t = r.balance.total();
   EXPECT_NEAR(t.airborne_g + t.settled_g + t.escaped_g, t.emitted_g, 1e-3 * t.emitted_g);
   EXPECT_GT(t.settled_g, 0);

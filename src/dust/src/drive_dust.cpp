@@ -8,10 +8,6 @@
 #include "furrow/terrain_db/database.h"
 
 namespace furrow::dust {
-namespace {
-constexpr double kGravity = 9.80665;
-}
-
 // Level-0 height tiles read through the dust's own connection, a few at a time: the plume's
 // ground is the terrain as stored, whatever the pager holds at the moment (so the plume does
 // not depend on timing).
@@ -96,8 +92,12 @@ Result<std::unique_ptr<DriveDust>> DriveDust::attach(veh::Drive& drive, DriveDus
     const double mass = v.spec().mass_kg;
     const BinRates rates = bin_rates(sd, mass);
     d->ap42_clamped_ = d->ap42_clamped_ || rates.clamped;
-    const double km = c.speed_mps * d->drive_.config().dt_s / 1000;
-    const double share = c.load_n / (mass * kGravity);  // AP-42's vehicle rate spread over the wheels by load
+    // AP-42's rate is per vehicle distance: the vehicle's travel this step, spread over its wheels
+    // by their share of the load it stands on now (the shares add up to one).
+    const double km = v.state().speed_mps * d->drive_.config().dt_s / 1000;
+    double total_load = 0;
+    for (const veh::WheelState& w : v.state().wheels) total_load += std::max(0.0, w.load_n);
+    const double share = total_load > 0 ? c.load_n / total_load : 0.0;
     Release r;
     r.contact = {c.position.x, c.position.y, c.ground_m};
     r.heading_x = std::cos(v.state().yaw_rad);
