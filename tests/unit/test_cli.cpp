@@ -1178,6 +1178,10 @@ TEST_F(DriveCli, DustPlumeSnapshotsAndDepositEndToEnd) {
   const RunResult h = furrow("height " + shell_quote(w.string()) + " 100 100 --json");
   ASSERT_EQ(h.code, 0) << h;
   EXPECT_TRUE(parse_json(h).contains("dust_m"));
+  // The export burns the deposit in over the tracks.
+  const RunResult e = furrow("db export " + shell_quote(w.string()) + " " + shell_quote((dir_ / "dusty.tif").string()) + " --with-tracks --json");
+  ASSERT_EQ(e.code, 0) << e;
+  EXPECT_GT(parse_json(e)["samples_dusted"].get<int>(), 0);
 }
 
 TEST_F(DriveCli, HeightSeesTheRuts) {
