@@ -4,8 +4,7 @@
 #   fuzz_relief        arbitrary bytes into decode_relief_tile
 #   fuzz_tracks        arbitrary bytes into decode_track_tile (the tracks codec alone)
 #   fuzz_database      arbitrary bytes as a world file into TerrainDb::open and verify_world
-#   fuzz_dust          arbitrary bytes into decode_dust_tile (regression runner only: it links the
-#                      dust module, which the instrumented build does not copy)
+#   fuzz_dust          arbitrary bytes into decode_dust_tile (the dust layer's codec alone)
 #
 # Each entry point is always built into <name>_regress as well: a plain executable (any compiler,
 # no libFuzzer, regress_main.cpp) that CTest runs over inputs generated from the public API, and
@@ -17,14 +16,13 @@
 #   build/fuzz/tests/fuzz/fuzz_height_codec_regress --write-seeds build/fuzz/corpus/height_codec
 #   build/fuzz/tests/fuzz/fuzz_height_codec build/fuzz/corpus/height_codec -max_total_time=30
 
-set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_database)
-set(furrow_regress_targets ${furrow_fuzz_targets} fuzz_dust)
+set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_database fuzz_dust)
 set(fuzz_height_codec_libs ZLIB::ZLIB)        # the CRC fix-up
 set(fuzz_database_libs SQLite::SQLite3)       # compacting the seed worlds
 set(fuzz_tracks_regress_libs furrow::tracks)  # the regression runner links the module as built
 set(fuzz_dust_regress_libs furrow::dust)
 
-foreach(name IN LISTS furrow_regress_targets)
+foreach(name IN LISTS furrow_fuzz_targets)
   add_executable(${name}_regress ${name}.cpp regress_main.cpp)
   target_link_libraries(${name}_regress PRIVATE furrow::terrain_db ${${name}_libs} ${${name}_regress_libs})
   target_compile_definitions(${name}_regress PRIVATE FURROW_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
@@ -75,6 +73,13 @@ if(FURROW_FUZZ)
   target_link_libraries(furrow_tracks_codec_fuzz PUBLIC furrow_terrain_db_fuzz)
   target_compile_options(furrow_tracks_codec_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
   set(fuzz_tracks_fuzz_libs furrow_tracks_codec_fuzz)
+
+  # The dust layer's codec alone (dust_tile.cpp depends on terrain-db only).
+  add_library(furrow_dust_codec_fuzz STATIC ${PROJECT_SOURCE_DIR}/src/dust/src/dust_tile.cpp)
+  target_include_directories(furrow_dust_codec_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/src/dust/include)
+  target_link_libraries(furrow_dust_codec_fuzz PUBLIC furrow_terrain_db_fuzz)
+  target_compile_options(furrow_dust_codec_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
+  set(fuzz_dust_fuzz_libs furrow_dust_codec_fuzz)
 
   foreach(name IN LISTS furrow_fuzz_targets)
     add_executable(${name} ${name}.cpp)

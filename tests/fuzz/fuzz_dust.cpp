@@ -1,8 +1,7 @@
 // Fuzz target: arbitrary bytes into the dust tile decoder (decode_dust_tile: the envelope and
 // its 16-byte layer header). A tile that decodes holds one finite, non-negative mass per cell and
 // a density in range, and round-trips byte for byte. Inputs are also tried with their envelope
-// resealed. (Regression runner only: the libFuzzer build instruments terrain-db and the tracks
-// codec; the dust codec links the dust module.)
+// resealed.
 
 #include <cmath>
 #include <cstddef>
@@ -10,7 +9,7 @@
 #include <span>
 #include <vector>
 
-#include "furrow/dust/deposit.h"
+#include "furrow/dust/dust_tile.h"
 #include "fuzz_support.h"
 
 namespace {

@@ -120,11 +120,11 @@ Status write_world_doubles(const TriMesh& m, const std::string& path, const Mesh
       out += ' ';
       append_number(out, m.vertices[i].z);
       out += "\nvn ";
-      append_number(out, normals[i].x);
+      append_number(out, static_cast<double>(normals[i].x));
       out += ' ';
-      append_number(out, normals[i].y);
+      append_number(out, static_cast<double>(normals[i].y));
       out += ' ';
-      append_number(out, normals[i].z);
+      append_number(out, static_cast<double>(normals[i].z));
       out += '\n';
       ok = flush(false);
     }
@@ -268,7 +268,7 @@ Result<TriMesh> read_mesh(const std::string& path) {
       if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
         return make_error(ErrorCode::kCorrupt, "cannot read '" + path + "': a vertex is not a finite number");
       auto [it, fresh] = weld.try_emplace(std::make_tuple(p.x, p.y, p.z), static_cast<std::uint32_t>(out.vertices.size()));
-      if (fresh) out.vertices.push_back({p.x, p.y, p.z});
+      if (fresh) out.vertices.push_back({static_cast<double>(p.x), static_cast<double>(p.y), static_cast<double>(p.z)});
       id[i] = it->second;
     }
     for (unsigned int f = 0; f < mesh->mNumFaces; ++f) {
