@@ -475,6 +475,14 @@ const BadCliCase kBadCases[] = {
     {"dust_missing_snapshot", Damage::kNone, "dust {dir}/none.ot --at 1,2,3", "no such file", ""},
     {"dust_world_as_snapshot", Damage::kNone, "dust {good} --at 1,2,3", "not an OctoMap file", ""},
     {"dust_no_query", Damage::kNone, "dust {good}", "--at", ""},
+    // furrow ship
+    {"ship_unstable_kg", Damage::kNone, "ship box:100x20x10 --mass 10250000 --kg 12", "GM = -", ""},
+    {"ship_cannot_float", Damage::kNone, "ship box:100x20x10 --mass 1e12 --kg 4", "cannot float", ""},
+    {"ship_missing_hull", Damage::kNone, "ship {dir}/none.obj --mass 1000 --kg 1", "no such file", ""},
+    {"ship_bad_box", Damage::kNone, "ship box:1x2 --mass 1000 --kg 1", "box:", ""},
+    {"ship_negative_mass", Damage::kNone, "ship box:10x4x3 --mass -5 --kg 1", "--mass", ""},
+    {"ship_bad_rotate", Damage::kNone, "ship box:10x4x3 --mass 5000 --kg 1 --rotate 90", "--rotate", ""},
+    {"ship_world_as_hull", Damage::kNone, "ship {good} --mass 5000 --kg 1", "", ""},
 };
 
 class CliRejects : public Cli, public ::testing::WithParamInterface<BadCliCase> {};
@@ -937,6 +945,34 @@ TEST_F(Cli, FlyDustDrawsATrucksPlume) {
     const RunResult b = furrow("fly " + shell_quote(w.string()) + bad);
     EXPECT_TRUE(clean_failure(b)) << bad;
   }
+}
+
+// furrow ship: the barge of MODEL.md 4 through the program, every contract key; an open hull file
+// is refused with one line.
+TEST_F(Cli, ShipReportsTheBargesHydrostaticsAndRefusesAnOpenHull) {
+  const fs::path plot = dir_ / "gz.png";
+  const RunResult r = furrow("ship box:100x20x10 --mass 10250000 --kg 4 --plot " + shell_quote(plot.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  for (const char* k : {"volume_m3", "waterplane_area_m2", "draft_m", "trim_deg", "kb_m", "bm_m", "bm_l_m", "gm_m", "gm_l_m", "heave_period_s",
+                        "roll_period_s", "pitch_period_s", "gz", "gz_max_m", "gz_max_deg", "avs_deg", "imo"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  for (const char* k : {"area_0_30_m_rad", "area_0_40_m_rad", "area_30_40_m_rad", "gz_30_m", "gz_max_deg", "gm0_m", "pass"}) EXPECT_TRUE(j["imo"].contains(k)) << k;
+  EXPECT_NEAR(j["volume_m3"].get<double>(), 10000, 1e-6);
+  EXPECT_NEAR(j["bm_m"].get<double>(), 6.6667, 1e-4);
+  EXPECT_NEAR(j["heave_period_s"].get<double>(), 6.34, 0.01);
+  ASSERT_EQ(j["gz"].size(), 91u);
+  EXPECT_EQ(j["gz"][30][0].get<double>(), 30.0);
+  EXPECT_TRUE(fs::exists(plot));
+  // An open box as an OBJ file.
+  tracks::TriMesh open;
+  open.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  open.triangles = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}};
+  const fs::path obj = dir_ / "open.obj";
+  ASSERT_TRUE(tracks::write_mesh(open, obj.string()));
+  const RunResult bad = furrow("ship " + shell_quote(obj.string()) + " --mass 100 --kg 0.2");
+  EXPECT_TRUE(clean_failure(bad));
+  EXPECT_NE(bad.err.find("open"), std::string::npos) << bad;
 }
 
 // =============================================================================================

@@ -33,6 +33,7 @@ void add_stitch_command(CLI::App& app, Outcome& outcome);
 void add_drive_command(CLI::App& app, Outcome& outcome);
 void add_wheel_command(CLI::App& app, Outcome& outcome);
 void add_dust_command(CLI::App& app, Outcome& outcome);
+void add_ship_command(CLI::App& app, Outcome& outcome);
 void add_soil_command(CLI::App& db, Outcome& outcome);       // furrow db soil
 void add_tile_mesh_command(CLI::App& db, Outcome& outcome);  // furrow db mesh
 

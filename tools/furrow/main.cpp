@@ -41,6 +41,7 @@ int main(int argc, char** argv) {
   add_drive_command(app, outcome);
   add_wheel_command(app, outcome);
   add_dust_command(app, outcome);
+  add_ship_command(app, outcome);
   add_demo_command(app, outcome);
   try {
     app.parse(argc, argv);
