@@ -30,6 +30,8 @@ furrow_unit_tests(tracks SOURCES test_patch.cpp test_stitch.cpp test_track_tile.
   LIBS furrow::tracks)
 furrow_unit_tests(vehicles SOURCES test_vehicles.cpp test_drive.cpp
   LIBS furrow::vehicles)
+furrow_unit_tests(ocean SOURCES test_ocean.cpp
+  LIBS furrow::ocean)
 furrow_unit_tests(ships SOURCES test_ships.cpp
   LIBS furrow::ships)
 furrow_unit_tests(dust SOURCES test_dust.cpp

@@ -1,0 +1,73 @@
+#pragma once
+// Waves (MODEL.md 3.2): sea spectra, the dispersion relation at any depth, and a wave field of
+// superposed components, regular or drawn from a spectrum, that every user of the sea surface
+// evaluates the same way (rendering and ship forces alike).
+//
+// Spectra in terms of the significant wave height Hs and the peak period Tp, omega in rad/s:
+//   Pierson-Moskowitz: S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4)   (the ITTC / Bretschneider
+//     two-parameter spectrum is the same curve written with Hs and Tp: `ittc` names it so)
+//   JONSWAP (DNV-RP-C205 form): A_gamma S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2 wp^2)),
+//     sigma 0.07 below the peak and 0.09 above, A_gamma = 1 - 0.287 ln(gamma)
+// Irregular seas: N components over [0.2 wp, 5 wp] in equal bins, each at a frequency jittered
+// within its bin (so the record does not repeat), amplitude sqrt(2 S(w) dw), a random phase, and
+// a direction drawn from the cos^2s((theta - theta0) / 2) spreading (one direction per
+// frequency). Deterministic for a seed (a portable generator: the same sea on every platform).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "furrow/terrain_db/result.h"
+
+namespace furrow::ocean {
+
+inline constexpr double kGravity = 9.81;
+
+enum class Spectrum { kRegular, kPiersonMoskowitz, kJonswap, kIttc };
+const char* to_string(Spectrum s) noexcept;
+
+struct SeaState {
+  Spectrum spectrum = Spectrum::kJonswap;
+  double hs_m = 2.0;        // significant wave height (regular: twice the amplitude)
+  double tp_s = 8.0;        // peak period (regular: the period)
+  double gamma = 3.3;       // JONSWAP peak enhancement
+  double direction_deg = 0; // where the waves travel toward, counter-clockwise from +x
+  double spreading_s = 0;   // cos^2s spreading exponent; 0: long-crested (no spreading)
+};
+
+// "regular:PERIOD:AMPLITUDE", "jonswap:HS:TP[:GAMMA]", "pm:HS:TP", "ittc:HS:TP": kInvalidArgument
+// with one line for anything else, a non-positive period or height, gamma outside [1, 10].
+Result<SeaState> parse_sea_state(const std::string& spec);
+
+// Spectral density S(w) [m^2 s/rad] of a state (0 for the regular wave).
+double spectral_density(const SeaState& state, double omega_rad_s) noexcept;
+// The zeroth moment by quadrature over (0, 20 wp]: Hm0 = 4 sqrt(m0).
+double spectral_m0(const SeaState& state) noexcept;
+
+// The wavenumber of angular frequency omega in water of depth h [m] (infinite: deep water),
+// omega^2 = g k tanh(k h), by Newton from the deep-water guess.
+double wavenumber(double omega_rad_s, double depth_m) noexcept;
+inline double deep_water_length_m(double period_s) { return kGravity * period_s * period_s / (2 * 3.14159265358979323846); }
+
+struct WaveComponent {
+  double omega = 0, amplitude = 0, phase = 0, direction_rad = 0;
+};
+
+class WaveField {
+ public:
+  // Fails on an invalid state or a component count outside 1..10000.
+  static Result<WaveField> make(const SeaState& state, std::uint64_t seed, int components = 200);
+  // Surface elevation [m] at (x, y) and time t, over water of depth h (wavenumbers follow it:
+  // waves shorten and slow toward a coast).
+  double elevation(double x_m, double y_m, double t_s, double depth_m = 1e9) const;
+  const std::vector<WaveComponent>& components() const { return components_; }
+  const SeaState& state() const { return state_; }
+  // sum a^2 / 2: the field's variance.
+  double variance() const;
+
+ private:
+  SeaState state_;
+  std::vector<WaveComponent> components_;
+};
+
+}  // namespace furrow::ocean

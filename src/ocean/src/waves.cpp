@@ -1,0 +1,184 @@
+#include "furrow/ocean/waves.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <numbers>
+
+namespace furrow::ocean {
+namespace {
+
+Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
+
+// splitmix64 then xoshiro256+, as the dust plume's: portable and deterministic.
+struct Random {
+  std::uint64_t s[4];
+  explicit Random(std::uint64_t seed) {
+    for (auto& v : s) {
+      std::uint64_t z = (seed += 0x9e3779b97f4a7c15ull);
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+      v = z ^ (z >> 31);
+    }
+  }
+  double operator()() {
+    const std::uint64_t result = s[0] + s[3], t = s[1] << 17;
+    s[2] ^= s[0];
+    s[3] ^= s[1];
+    s[1] ^= s[2];
+    s[0] ^= s[3];
+    s[2] ^= t;
+    s[3] = (s[3] << 45) | (s[3] >> 19);
+    return static_cast<double>(result >> 11) * 0x1.0p-53;
+  }
+};
+
+double pm(double hs, double wp, double w) {
+  if (!(w > 0)) return 0;
+  const double r = wp / w;
+  return 5.0 / 16 * hs * hs * std::pow(wp, 4) * std::pow(w, -5) * std::exp(-1.25 * r * r * r * r);
+}
+
+}  // namespace
+
+const char* to_string(Spectrum s) noexcept {
+  switch (s) {
+    case Spectrum::kRegular: return "regular";
+    case Spectrum::kPiersonMoskowitz: return "pm";
+    case Spectrum::kJonswap: return "jonswap";
+    case Spectrum::kIttc: return "ittc";
+  }
+  return "?";
+}
+
+Result<SeaState> parse_sea_state(const std::string& spec) {
+  std::vector<std::string> parts;
+  std::size_t pos = 0;
+  while (true) {
+    const std::size_t c = spec.find(':', pos);
+    parts.push_back(spec.substr(pos, c == std::string::npos ? std::string::npos : c - pos));
+    if (c == std::string::npos) break;
+    pos = c + 1;
+  }
+  std::vector<double> v;
+  for (std::size_t k = 1; k < parts.size(); ++k) {
+    char* end = nullptr;
+    const double x = std::strtod(parts[k].c_str(), &end);
+    if (parts[k].empty() || *end != '\0' || !std::isfinite(x)) return invalid("--waves: '" + parts[k].substr(0, 30) + "' is not a number");
+    v.push_back(x);
+  }
+  SeaState s;
+  const std::string& kind = parts[0];
+  const char* usage = "--waves must be regular:PERIOD:AMPLITUDE, jonswap:HS:TP[:GAMMA], pm:HS:TP or ittc:HS:TP";
+  if (kind == "regular" && v.size() == 2) {
+    s.spectrum = Spectrum::kRegular;
+    s.tp_s = v[0];
+    s.hs_m = 2 * v[1];
+  } else if (kind == "jonswap" && (v.size() == 2 || v.size() == 3)) {
+    s.spectrum = Spectrum::kJonswap;
+    s.hs_m = v[0], s.tp_s = v[1];
+    s.gamma = v.size() == 3 ? v[2] : 3.3;
+  } else if ((kind == "pm" || kind == "ittc") && v.size() == 2) {
+    s.spectrum = kind == "pm" ? Spectrum::kPiersonMoskowitz : Spectrum::kIttc;
+    s.hs_m = v[0], s.tp_s = v[1];
+  } else {
+    return invalid(usage);
+  }
+  if (!(s.tp_s > 0 && s.tp_s < 100)) return invalid("--waves: the period must be in (0, 100) s");
+  if (!(s.hs_m > 0 && s.hs_m < 50)) return invalid("--waves: the wave height must be in (0, 50) m");
+  if (!(s.gamma >= 1 && s.gamma <= 10)) return invalid("--waves: JONSWAP's gamma must be in [1, 10]");
+  return s;
+}
+
+double spectral_density(const SeaState& s, double w) noexcept {
+  const double wp = 2 * std::numbers::pi / s.tp_s;
+  switch (s.spectrum) {
+    case Spectrum::kRegular: return 0;
+    case Spectrum::kPiersonMoskowitz:
+    case Spectrum::kIttc: return pm(s.hs_m, wp, w);
+    case Spectrum::kJonswap: {
+      const double sigma = w <= wp ? 0.07 : 0.09;
+      const double r = (w - wp) / (sigma * wp);
+      return (1 - 0.287 * std::log(s.gamma)) * pm(s.hs_m, wp, w) * std::pow(s.gamma, std::exp(-0.5 * r * r));
+    }
+  }
+  return 0;
+}
+
+double spectral_m0(const SeaState& s) noexcept {
+  if (s.spectrum == Spectrum::kRegular) return s.hs_m * s.hs_m / 8;  // a^2 / 2 with a = H / 2
+  const double wp = 2 * std::numbers::pi / s.tp_s, hi = 20 * wp;
+  const int n = 200000;
+  double m0 = 0;
+  for (int k = 0; k < n; ++k) {  // midpoint rule: S vanishes fast at both ends
+    const double w = (k + 0.5) * hi / n;
+    m0 += spectral_density(s, w);
+  }
+  return m0 * hi / n;
+}
+
+double wavenumber(double w, double h) noexcept {
+  const double deep = w * w / kGravity;
+  if (!(h > 0) || !std::isfinite(h) || deep * h > 20) return deep;  // tanh(kh) = 1 to 1e-17
+  // Newton on f(k) = g k tanh(kh) - w^2, from the larger of the deep and shallow guesses.
+  double k = std::max(deep, w / std::sqrt(kGravity * h));
+  for (int it = 0; it < 50; ++it) {
+    const double t = std::tanh(k * h);
+    const double f = kGravity * k * t - w * w;
+    const double df = kGravity * (t + k * h * (1 - t * t));
+    const double step = f / df;
+    k -= step;
+    if (std::abs(step) < 1e-14 * k) break;
+  }
+  return k;
+}
+
+Result<WaveField> WaveField::make(const SeaState& s, std::uint64_t seed, int n) {
+  if (!(s.tp_s > 0) || !(s.hs_m > 0)) return invalid("a sea state needs a positive period and height");
+  if (n < 1 || n > 10000) return invalid("wave components must be 1..10000");
+  WaveField f;
+  f.state_ = s;
+  const double theta0 = s.direction_deg * std::numbers::pi / 180;
+  Random random(seed);
+  if (s.spectrum == Spectrum::kRegular) {
+    f.components_.push_back({2 * std::numbers::pi / s.tp_s, s.hs_m / 2, 0, theta0});
+    return f;
+  }
+  const double wp = 2 * std::numbers::pi / s.tp_s, lo = 0.2 * wp, hi = 5 * wp, dw = (hi - lo) / n;
+  // Directions from the cos^2s((theta - theta0) / 2) density by rejection (deterministic draws).
+  auto direction = [&]() {
+    if (!(s.spreading_s > 0)) return theta0;
+    for (int tries = 0; tries < 1000; ++tries) {
+      const double d = (random() * 2 - 1) * std::numbers::pi;
+      if (random() <= std::pow(std::cos(d / 2), 2 * s.spreading_s)) return theta0 + d;
+    }
+    return theta0;
+  };
+  for (int k = 0; k < n; ++k) {
+    const double w = lo + (k + random()) * dw;  // jittered within the bin
+    WaveComponent c;
+    c.omega = w;
+    c.amplitude = std::sqrt(2 * spectral_density(s, w) * dw);
+    c.phase = random() * 2 * std::numbers::pi;
+    c.direction_rad = direction();
+    f.components_.push_back(c);
+  }
+  return f;
+}
+
+double WaveField::elevation(double x, double y, double t, double depth) const {
+  double eta = 0;
+  for (const auto& c : components_) {
+    const double k = wavenumber(c.omega, depth);
+    eta += c.amplitude * std::cos(k * (x * std::cos(c.direction_rad) + y * std::sin(c.direction_rad)) - c.omega * t + c.phase);
+  }
+  return eta;
+}
+
+double WaveField::variance() const {
+  double v = 0;
+  for (const auto& c : components_) v += c.amplitude * c.amplitude / 2;
+  return v;
+}
+
+}  // namespace furrow::ocean

@@ -1,0 +1,85 @@
+// furrow::ocean: spectra against MODEL.md 4 (JONSWAP's Hm0 = Hs within 0.3 % for gamma 1 to 5;
+// Hs 2.5 m, Tp 7 s, gamma 1.93: Hm0 2.497 m), dispersion (deep water: 8 s is 99.9 m long; finite
+// depth solves omega^2 = g k tanh(kh)), and synthesised records (Hm0 within 3 % over an hour for
+// several seeds), deterministic per seed; sea-state specs and their errors.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "furrow/ocean/waves.h"
+
+namespace furrow::ocean {
+namespace {
+
+TEST(Spectrum, JonswapHm0IsItsHsForEveryGamma) {
+  for (double gamma : {1.0, 1.93, 3.3, 5.0}) {
+    SeaState s{Spectrum::kJonswap, 2.5, 7.0, gamma};
+    EXPECT_NEAR(4 * std::sqrt(spectral_m0(s)), 2.5, 0.003 * 2.5) << gamma;
+  }
+  EXPECT_NEAR(4 * std::sqrt(spectral_m0({Spectrum::kJonswap, 2.5, 7.0, 1.93})), 2.497, 0.0015);
+  EXPECT_NEAR(4 * std::sqrt(spectral_m0({Spectrum::kPiersonMoskowitz, 3.0, 9.0})), 3.0, 1e-4);
+  // The peak is at Tp.
+  const SeaState s{Spectrum::kJonswap, 2.0, 8.0, 3.3};
+  const double wp = 2 * std::numbers::pi / 8.0;
+  EXPECT_GT(spectral_density(s, wp), spectral_density(s, 0.95 * wp));
+  EXPECT_GT(spectral_density(s, wp), spectral_density(s, 1.05 * wp));
+}
+
+TEST(Dispersion, DeepAndFiniteDepth) {
+  EXPECT_NEAR(deep_water_length_m(8.0), 99.9, 0.05);
+  const double w = 2 * std::numbers::pi / 8.0;
+  EXPECT_NEAR(2 * std::numbers::pi / wavenumber(w, 1e9), 99.9, 0.05);
+  for (double h : {2.0, 10.0, 30.0, 100.0}) {
+    const double k = wavenumber(w, h);
+    EXPECT_NEAR(kGravity * k * std::tanh(k * h), w * w, 1e-12) << h;
+    EXPECT_GE(k, w * w / kGravity) << "waves shorten toward the coast";
+  }
+  // Shallow water: c = sqrt(g h).
+  EXPECT_NEAR(w / wavenumber(w, 0.5), std::sqrt(kGravity * 0.5), 0.01 * std::sqrt(kGravity * 0.5));
+}
+
+TEST(WaveField, AnHourRecordRecoversHsForSeveralSeeds) {
+  const SeaState s{Spectrum::kJonswap, 2.5, 7.0, 3.3};
+  for (std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+    auto f = WaveField::make(s, seed, 200);
+    ASSERT_TRUE(f);
+    double sum = 0, sum2 = 0;
+    const int n = 7200;  // an hour at 0.5 s
+    for (int k = 0; k < n; ++k) {
+      const double e = f->elevation(10, 20, 0.5 * k);
+      sum += e, sum2 += e * e;
+    }
+    const double var = sum2 / n - (sum / n) * (sum / n);
+    EXPECT_NEAR(4 * std::sqrt(var), 2.5, 0.03 * 2.5) << "seed " << seed;
+  }
+  // Deterministic per seed, and another seed is another sea.
+  auto a = WaveField::make(s, 7), b = WaveField::make(s, 7), c = WaveField::make(s, 8);
+  EXPECT_EQ(a->elevation(3, 4, 5), b->elevation(3, 4, 5));
+  EXPECT_NE(a->elevation(3, 4, 5), c->elevation(3, 4, 5));
+}
+
+TEST(WaveField, RegularWaveIsACosine) {
+  auto s = parse_sea_state("regular:8:1.5");
+  ASSERT_TRUE(s) << s.error().message;
+  auto f = WaveField::make(*s, 1);
+  ASSERT_TRUE(f);
+  EXPECT_NEAR(f->elevation(0, 0, 0), 1.5, 1e-12);
+  EXPECT_NEAR(f->elevation(deep_water_length_m(8) / 2, 0, 0), -1.5, 1e-6);
+  EXPECT_NEAR(f->elevation(0, 0, 4), -1.5, 1e-12);
+}
+
+TEST(SeaState, ParsesTheSpecsAndRefusesTheRest) {
+  auto j = parse_sea_state("jonswap:2.5:7:1.93");
+  ASSERT_TRUE(j);
+  EXPECT_EQ(j->spectrum, Spectrum::kJonswap);
+  EXPECT_DOUBLE_EQ(j->gamma, 1.93);
+  EXPECT_TRUE(parse_sea_state("pm:3:9"));
+  EXPECT_TRUE(parse_sea_state("ittc:3:9"));
+  for (const char* bad : {"", "jonswap", "jonswap:2.5", "regular:0:1", "regular:8:-1", "pm:3:nan", "jonswap:2:7:20", "swell:2:7", "pm:3:9:1"})
+    EXPECT_FALSE(parse_sea_state(bad)) << bad;
+}
+
+}  // namespace
+}  // namespace furrow::ocean
