@@ -10,6 +10,7 @@
 
 #include "furrow/mesh/mesh_io.h"
 #include "furrow/ships/hydrostatics.h"
+#include "furrow/ships/motion.h"
 #include "test_support.h"
 
 namespace furrow::ships {
@@ -157,6 +158,98 @@ TEST(Hull, ReadsThroughAssimpAndTurnsAYUpMesh) {
   EXPECT_NEAR(h->beam_m, 20, 1e-4);
   EXPECT_NEAR(h->depth_m, 10, 1e-4);
   EXPECT_FALSE(load_hull((dir / "missing.obj").string()));
+}
+
+}  // namespace
+}  // namespace furrow::ships
+
+namespace furrow::ships {
+namespace {
+
+struct Barge {
+  Hull hull = *make_hull(box_mesh(100, 20, 10));
+  LoadCase load{.mass_kg = 10000 * kSeawaterDensity, .kg_m = 4.0};
+  Hydrostatics eq = *hydrostatics(hull, load);
+};
+
+TEST(Motion, CalmWaterKeepsTheEquilibrium) {
+  Barge b;
+  MotionConfig c;
+  c.dt_s = 0.02;
+  c.panel_m = 5;
+  ShipMotion m(b.hull, b.eq, b.load, nullptr, c);
+  for (int k = 0; k < 1000; ++k) m.step();
+  EXPECT_NEAR(m.state().heave_m, 0, 2e-3);
+  EXPECT_NEAR(m.state().roll_deg, 0, 1e-3);
+  EXPECT_NEAR(m.state().pitch_deg, 0, 1e-3);
+}
+
+// Undamped heave decay: the period is T3 = 6.34 s (A33 = m) and the amplitude holds.
+TEST(Motion, UndampedHeaveDecayHasTheNaturalPeriodAndKeepsItsEnergy) {
+  Barge b;
+  MotionConfig c;
+  c.dt_s = 0.01;
+  c.panel_m = 5;
+  c.heave_damping = c.roll_damping = c.pitch_damping = 0;
+  ShipMotion m(b.hull, b.eq, b.load, nullptr, c);
+  m.place(0.5, 0, 0);
+  std::vector<double> ups;  // times of upward zero crossings
+  double prev = m.state().heave_m, peak = 0;
+  for (int k = 0; k < 7000; ++k) {
+    m.step();
+    const double h = m.state().heave_m;
+    if (prev < 0 && h >= 0) ups.push_back(m.state().t_s);
+    if (m.state().t_s > 50) peak = std::max(peak, std::abs(h));
+    prev = h;
+  }
+  ASSERT_GE(ups.size(), 5u);
+  const double period = (ups.back() - ups.front()) / static_cast<double>(ups.size() - 1);
+  EXPECT_NEAR(period, b.eq.heave_period_s, 0.03 * b.eq.heave_period_s);
+  EXPECT_NEAR(peak, 0.5, 0.03);  // the energy of the first swing, after ten periods
+}
+
+// Dropped 10 m onto the water it settles at its draft and is never thrown above where it started.
+TEST(Motion, ADroppedShipSettlesAndIsNeverLaunched) {
+  Barge b;
+  MotionConfig c;
+  c.dt_s = 0.02;
+  c.panel_m = 5;
+  ShipMotion m(b.hull, b.eq, b.load, nullptr, c);
+  m.place(10, 5, 2);
+  double highest = -1e9;
+  for (int k = 0; k < 6000; ++k) {
+    m.step();
+    if (k > 10) highest = std::max(highest, m.state().heave_m);
+  }
+  EXPECT_LT(highest, 10.0);
+  EXPECT_NEAR(m.state().heave_m, 0, 0.02);
+  EXPECT_NEAR(m.state().roll_deg, 0, 0.2);
+}
+
+// In long head waves the barge follows the surface (heave RAO near 1); the motion does not
+// depend on the physics rate (25, 50, 100 Hz).
+double heave_amplitude(double hz) {
+  Barge b;
+  // Regular waves of 16 s (400 m), 0.5 m amplitude, travelling toward -x: head seas.
+  auto waves = ocean::WaveField::make({ocean::Spectrum::kRegular, 1.0, 16.0, 3.3, 180.0, 0}, 1);
+  MotionConfig c;
+  c.dt_s = 1 / hz;
+  c.panel_m = 5;
+  ShipMotion m(b.hull, b.eq, b.load, &*waves, c);
+  double lo = 1e9, hi = -1e9;
+  const int steps = static_cast<int>(64 * hz);
+  for (int k = 0; k < steps; ++k) {
+    m.step();
+    if (m.state().t_s > 32) lo = std::min(lo, m.state().heave_m), hi = std::max(hi, m.state().heave_m);
+  }
+  return (hi - lo) / 2;
+}
+
+TEST(Motion, HeaveInLongWavesFollowsTheSurfaceAtAnyPhysicsRate) {
+  const double a25 = heave_amplitude(25), a50 = heave_amplitude(50), a100 = heave_amplitude(100);
+  EXPECT_NEAR(a100, 0.5, 0.15);  // 400 m waves under a 100 m barge: close to the wave's 0.5 m
+  EXPECT_NEAR(a25, a100, 0.03 * a100);
+  EXPECT_NEAR(a50, a100, 0.02 * a100);
 }
 
 }  // namespace

@@ -1,0 +1,69 @@
+#pragma once
+// A ship in waves, six degrees of freedom (MODEL.md 3.3): a rigid body (mass, radii of gyration)
+// under gravity and the pressure of the water integrated over its wetted panels each step:
+// hydrostatic plus Froude-Krylov, p = rho g (sum_j a_j e^{k_j z} cos(theta_j) - z) below the
+// mean level and rho g (eta - z) between it and the crest, on panels clipped at the instantaneous
+// surface. It is nonlinear (large motions, capsize emerge). Added mass is a constant diagonal
+// (A33 = m, A44 = 0.2 I44, A55 = I55: the same rules of thumb as the natural periods in
+// hydrostatics.h); radiation and viscous damping are linear per mode as fractions of critical
+// (heave 0.10, roll 0.05, pitch 0.10: typical of ships; say otherwise in MotionConfig). Forward
+// speed is held by a surge controller and the course by a yaw controller; sway drifts freely
+// under a linear damping. A fixed physics step (semi-implicit Euler on the body), so results do
+// not depend on how often the caller looks; capsize when the heel passes the hull's AVS.
+
+#include <array>
+#include <vector>
+
+#include "furrow/mesh/mesh.h"
+#include "furrow/ocean/waves.h"
+#include "furrow/ships/hydrostatics.h"
+
+namespace furrow::ships {
+
+struct MotionConfig {
+  double dt_s = 0.01;
+  double heave_damping = 0.10, roll_damping = 0.05, pitch_damping = 0.10;  // fractions of critical
+  double speed_mps = 0;           // held forward speed
+  double course_deg = 0;          // direction of travel, counter-clockwise from +x (the waves' frame)
+  double panel_m = 0;             // longest panel edge; 0: a fortieth of the hull's length
+};
+
+struct ShipState {
+  double t_s = 0;
+  std::array<double, 3> position{};    // of G in the world [m] (z up, 0 at the mean water level)
+  std::array<double, 4> attitude{1, 0, 0, 0};  // unit quaternion w, x, y, z: body to world
+  std::array<double, 3> velocity{};    // of G, world [m/s]
+  std::array<double, 3> omega{};       // angular velocity, body frame [rad/s]
+  double heave_m = 0, roll_deg = 0, pitch_deg = 0, yaw_deg = 0;  // as reported
+  bool capsized = false;
+  double capsize_time_s = -1;
+};
+
+class ShipMotion {
+ public:
+  // The hull floats at its equilibrium (hydrostatics) in the field's waves (nullptr: calm water).
+  ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::WaveField* waves, const MotionConfig& config);
+  // Places G at a height above its equilibrium, and heels/trims the ship [deg] (a spawn anywhere).
+  void place(double heave_offset_m, double roll_deg, double pitch_deg);
+  void step();  // one fixed step
+  const ShipState& state() const { return state_; }
+  // Wave elevation at a world point now.
+  double elevation(double x, double y) const;
+  double water_depth_m = 1e9;
+
+ private:
+  void forces(std::array<double, 3>& f_world, std::array<double, 3>& m_body) const;
+  const ocean::WaveField* waves_;
+  MotionConfig config_;
+  std::vector<mesh::Vec3> vertices_;  // panels in the body frame, origin at G
+  std::vector<std::array<std::uint32_t, 3>> panels_;
+  double mass_ = 0, density_ = kSeawaterDensity, avs_deg_ = 72;
+  std::array<double, 3> inertia_{}, added_{}, damping_{};  // body diagonal: I, added, damping (roll, pitch, yaw)
+  double added_heave_ = 0, heave_damping_ = 0, sway_damping_ = 0, surge_gain_ = 0, yaw_gain_ = 0;
+  double equilibrium_z_ = 0;  // of G
+  mutable std::vector<double> wavenumbers_;  // of the components at water_depth_m
+  mutable double wavenumbers_depth_ = -1;
+  ShipState state_;
+};
+
+}  // namespace furrow::ships

@@ -1,0 +1,222 @@
+#include "furrow/ships/motion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numbers>
+
+namespace furrow::ships {
+namespace {
+
+using V3 = std::array<double, 3>;
+using Q = std::array<double, 4>;
+constexpr double kDeg = std::numbers::pi / 180;
+
+V3 rotate(const Q& q, const V3& v) {  // q v q*
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  const double tx = 2 * (y * v[2] - z * v[1]), ty = 2 * (z * v[0] - x * v[2]), tz = 2 * (x * v[1] - y * v[0]);
+  return {v[0] + w * tx + (y * tz - z * ty), v[1] + w * ty + (z * tx - x * tz), v[2] + w * tz + (x * ty - y * tx)};
+}
+V3 rotate_back(const Q& q, const V3& v) { return rotate({q[0], -q[1], -q[2], -q[3]}, v); }
+Q multiply(const Q& a, const Q& b) {
+  return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3], a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1], a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]};
+}
+Q axis_angle(const V3& axis, double angle) {
+  const double s = std::sin(angle / 2);
+  return {std::cos(angle / 2), axis[0] * s, axis[1] * s, axis[2] * s};
+}
+V3 cross(const V3& a, const V3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
+V3 sub(const V3& a, const V3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+
+// Panels: the hull's triangles split at their edges' midpoints (shared, so each vertex's pressure
+// is computed once) until no edge is longer than `edge`.
+void panelize(const mesh::TriMesh& m, double edge, std::vector<mesh::Vec3>& vs, std::vector<std::array<std::uint32_t, 3>>& ts) {
+  vs = m.vertices;
+  ts = m.triangles;
+  for (int round = 0; round < 12; ++round) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
+    auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
+      const auto key = std::minmax(a, b);
+      auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      const auto& p = vs[a];
+      const auto& q = vs[b];
+      vs.push_back({(p.x + q.x) / 2, (p.y + q.y) / 2, (p.z + q.z) / 2});
+      return mid[key] = static_cast<std::uint32_t>(vs.size() - 1);
+    };
+    auto len = [&](std::uint32_t a, std::uint32_t b) { return std::hypot(vs[a].x - vs[b].x, vs[a].y - vs[b].y, vs[a].z - vs[b].z); };
+    std::vector<std::array<std::uint32_t, 3>> next;
+    bool split = false;
+    for (const auto& t : ts) {
+      if (std::max({len(t[0], t[1]), len(t[1], t[2]), len(t[2], t[0])}) <= edge) {
+        next.push_back(t);
+        continue;
+      }
+      split = true;
+      const std::uint32_t ab = midpoint(t[0], t[1]), bc = midpoint(t[1], t[2]), ca = midpoint(t[2], t[0]);
+      next.push_back({t[0], ab, ca});
+      next.push_back({ab, t[1], bc});
+      next.push_back({ca, bc, t[2]});
+      next.push_back({ab, bc, ca});
+    }
+    ts = std::move(next);
+    if (!split) break;
+  }
+}
+
+}  // namespace
+
+ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::WaveField* waves, const MotionConfig& config)
+    : waves_(waves), config_(config) {
+  const double edge = config.panel_m > 0 ? config.panel_m : hull.length_m / 40;
+  panelize(hull.mesh, edge, vertices_, panels_);
+  const mesh::Vec3 g{eq.lcg_m, 0, load.kg_m};
+  for (auto& v : vertices_) v = {v.x - g.x, v.y - g.y, v.z - g.z};
+  mass_ = load.mass_kg;
+  density_ = load.density;
+  avs_deg_ = eq.avs_deg > 0 ? eq.avs_deg : 72;
+  for (std::size_t k = 0; k < 3; ++k) inertia_[k] = mass_ * eq.gyration_m[k] * eq.gyration_m[k];
+  added_ = {0.2 * inertia_[0], inertia_[1], 0.0};
+  added_heave_ = mass_;
+  const double rho_g = density_ * kGravity;
+  heave_damping_ = 2 * config.heave_damping * std::sqrt(rho_g * eq.waterplane_area_m2 * (mass_ + added_heave_));
+  damping_ = {2 * config.roll_damping * std::sqrt(rho_g * eq.volume_m3 * eq.gm_m * (inertia_[0] + added_[0])),
+              2 * config.pitch_damping * std::sqrt(rho_g * eq.volume_m3 * std::max(eq.gm_l_m, 0.0) * (inertia_[1] + added_[1])), 0.0};
+  // Sway and the controllers: first-order, with time constants of 10 s (sway, surge) and a yaw
+  // loop of 30 s period, critically damped.
+  sway_damping_ = mass_ / 10;
+  surge_gain_ = mass_ / 10;
+  yaw_gain_ = 2 * std::numbers::pi / 30;
+  // At rest on the equilibrium plane: G at its height above it, tilted by the trim.
+  const double a = std::tan(eq.trim_deg * kDeg), s = std::sqrt(1 + a * a);
+  const double x_mid = 0.5 * (hull.x_min + hull.x_max);
+  const double offset = (eq.draft_m + a * x_mid) / s;  // the plane's offset, back from the reported draft
+  equilibrium_z_ = (a * g.x + g.z) / s - offset;
+  state_.position = {0, 0, equilibrium_z_};
+  state_.attitude = multiply(axis_angle({0, 0, 1}, config.course_deg * kDeg), axis_angle({0, 1, 0}, -std::atan(a)));
+  state_.velocity = {config.speed_mps * std::cos(config.course_deg * kDeg), config.speed_mps * std::sin(config.course_deg * kDeg), 0};
+}
+
+void ShipMotion::place(double dz, double roll, double pitch) {
+  state_.position[2] = equilibrium_z_ + dz;
+  state_.attitude = multiply(state_.attitude, multiply(axis_angle({1, 0, 0}, roll * kDeg), axis_angle({0, 1, 0}, pitch * kDeg)));
+}
+
+double ShipMotion::elevation(double x, double y) const { return waves_ ? waves_->elevation(x, y, state_.t_s, water_depth_m) : 0.0; }
+
+void ShipMotion::forces(V3& f, V3& m_body) const {
+  const double rho_g = density_ * kGravity;
+  const V3 pos = state_.position;
+  // Each vertex in the world, its depth below the surface and its pressure.
+  const std::size_t n = vertices_.size();
+  std::vector<V3> world(n);
+  std::vector<double> depth(n), pressure(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const V3 r = rotate(state_.attitude, {vertices_[i].x, vertices_[i].y, vertices_[i].z});
+    world[i] = {pos[0] + r[0], pos[1] + r[1], pos[2] + r[2]};
+    double fk = 0, eta = 0;
+    if (waves_) {
+      const auto& comps = waves_->components();
+      if (wavenumbers_.size() != comps.size() || wavenumbers_depth_ != water_depth_m) {
+        wavenumbers_.clear();
+        for (const auto& c : comps) wavenumbers_.push_back(ocean::wavenumber(c.omega, water_depth_m));
+        wavenumbers_depth_ = water_depth_m;
+      }
+      for (std::size_t j = 0; j < comps.size(); ++j) {
+        const auto& c = comps[j];
+        const double k = wavenumbers_[j];
+        const double theta = k * (world[i][0] * std::cos(c.direction_rad) + world[i][1] * std::sin(c.direction_rad)) - c.omega * state_.t_s + c.phase;
+        const double cs = c.amplitude * std::cos(theta);
+        eta += cs;
+        fk += cs * std::exp(k * std::min(world[i][2], 0.0));
+      }
+    }
+    depth[i] = world[i][2] - eta;  // negative under water
+    // Froude-Krylov below the mean level, hydrostatic from the surface above it (Wheeler-like).
+    pressure[i] = depth[i] >= 0 ? 0.0 : rho_g * (world[i][2] <= 0 ? fk - world[i][2] : eta - world[i][2]);
+  }
+  f = {0, 0, -mass_ * kGravity};
+  V3 m_world{0, 0, 0};
+  auto add = [&](const V3& a, const V3& b, const V3& c, double pa, double pb, double pc) {
+    const V3 area = cross(sub(b, a), sub(c, a));  // twice the area, outward
+    const double mean = (pa + pb + pc) / 3;
+    // Force -p n dA; moment about G with the exact first moment of a linear p over the triangle.
+    for (std::size_t k = 0; k < 3; ++k) f[k] -= 0.5 * mean * area[k];
+    const V3 ra = sub(a, pos), rb = sub(b, pos), rc = sub(c, pos);
+    // The integral of p r over the triangle, over its area: (sum p_i r_i + sum p_i sum r_i) / 12.
+    V3 pr{};
+    for (std::size_t k = 0; k < 3; ++k) pr[k] = (pa * ra[k] + pb * rb[k] + pc * rc[k] + (pa + pb + pc) * (ra[k] + rb[k] + rc[k])) / 12;
+    // (integral of p r dA) x n-hat, with A n-hat = area / 2 and pr the integral over A.
+    const V3 mom = cross(pr, area);
+    for (std::size_t k = 0; k < 3; ++k) m_world[k] -= 0.5 * mom[k];
+  };
+  for (const auto& t : panels_) {
+    const double d[3] = {depth[t[0]], depth[t[1]], depth[t[2]]};
+    if (d[0] >= 0 && d[1] >= 0 && d[2] >= 0) continue;
+    if (d[0] < 0 && d[1] < 0 && d[2] < 0) {
+      add(world[t[0]], world[t[1]], world[t[2]], pressure[t[0]], pressure[t[1]], pressure[t[2]]);
+      continue;
+    }
+    // Clip at the surface (d = 0, where the pressure is 0), then fan.
+    V3 poly[4];
+    double pp[4];
+    int count = 0;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const std::size_t j = (k + 1) % 3;
+      if (d[k] < 0) poly[count] = world[t[k]], pp[count++] = pressure[t[k]];
+      if ((d[k] < 0) != (d[j] < 0)) {
+        const double s = d[k] / (d[k] - d[j]);
+        poly[count] = {world[t[k]][0] + s * (world[t[j]][0] - world[t[k]][0]), world[t[k]][1] + s * (world[t[j]][1] - world[t[k]][1]),
+                       world[t[k]][2] + s * (world[t[j]][2] - world[t[k]][2])};
+        pp[count++] = 0;
+      }
+    }
+    for (int k = 1; k + 1 < count; ++k) add(poly[0], poly[k], poly[k + 1], pp[0], pp[k], pp[k + 1]);
+  }
+  m_body = rotate_back(state_.attitude, m_world);
+}
+
+void ShipMotion::step() {
+  const double dt = config_.dt_s;
+  V3 f, m;
+  forces(f, m);
+  ShipState& s = state_;
+  // Body axes in the world: surge along the bow, sway to port.
+  const V3 bow = rotate(s.attitude, {1, 0, 0}), port = rotate(s.attitude, {0, 1, 0});
+  const double surge = s.velocity[0] * bow[0] + s.velocity[1] * bow[1];
+  const double sway = s.velocity[0] * port[0] + s.velocity[1] * port[1];
+  const double thrust = surge_gain_ * (config_.speed_mps - surge);
+  for (std::size_t k = 0; k < 2; ++k) f[k] += thrust * bow[k] - sway_damping_ * sway * port[k];
+  f[2] -= heave_damping_ * s.velocity[2];
+  // Translation: heave with its added mass.
+  const double mz = mass_ + added_heave_;
+  s.velocity[0] += dt * f[0] / mass_;
+  s.velocity[1] += dt * f[1] / mass_;
+  s.velocity[2] += dt * f[2] / mz;
+  for (std::size_t k = 0; k < 3; ++k) s.position[k] += dt * s.velocity[k];
+  // Rotation in the body frame: damping, the yaw controller, Euler's equations.
+  const double yaw = std::atan2(bow[1], bow[0]);
+  double yaw_error = config_.course_deg * kDeg - yaw;
+  yaw_error = std::remainder(yaw_error, 2 * std::numbers::pi);
+  const double i6 = inertia_[2] + added_[2];
+  m[2] += i6 * (yaw_gain_ * yaw_gain_ * yaw_error - 2 * yaw_gain_ * s.omega[2]);
+  for (std::size_t k = 0; k < 2; ++k) m[k] -= damping_[k] * s.omega[k];
+  const V3 iw{(inertia_[0] + added_[0]) * s.omega[0], (inertia_[1] + added_[1]) * s.omega[1], i6 * s.omega[2]};
+  const V3 gyro = cross(s.omega, iw);
+  for (std::size_t k = 0; k < 3; ++k) s.omega[k] += dt * (m[k] - gyro[k]) / (inertia_[k] + added_[k]);
+  const Q dq = multiply(s.attitude, {0, s.omega[0], s.omega[1], s.omega[2]});
+  double norm = 0;
+  for (std::size_t k = 0; k < 4; ++k) s.attitude[k] += 0.5 * dt * dq[k], norm += s.attitude[k] * s.attitude[k];
+  for (auto& q : s.attitude) q /= std::sqrt(norm);
+  s.t_s += dt;
+  // Reported angles (Z-Y-X: yaw, pitch, roll) and heave.
+  const auto& q = s.attitude;
+  s.roll_deg = std::atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] * q[1] + q[2] * q[2])) / kDeg;
+  s.pitch_deg = std::asin(std::clamp(2 * (q[0] * q[2] - q[3] * q[1]), -1.0, 1.0)) / kDeg;
+  s.yaw_deg = std::atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3])) / kDeg;
+  s.heave_m = s.position[2] - equilibrium_z_;
+  if (!s.capsized && std::abs(s.roll_deg) > avs_deg_) s.capsized = true, s.capsize_time_s = s.t_s;
+}
+
+}  // namespace furrow::ships
