@@ -23,6 +23,7 @@
 #include <atomic>
 #include <cctype>
 #include <cmath>
+#include <numbers>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -973,6 +974,24 @@ TEST_F(Cli, ShipReportsTheBargesHydrostaticsAndRefusesAnOpenHull) {
   const RunResult bad = furrow("ship " + shell_quote(obj.string()) + " --mass 100 --kg 0.2");
   EXPECT_TRUE(clean_failure(bad));
   EXPECT_NE(bad.err.find("open"), std::string::npos) << bad;
+  // In waves: the contract's keys, the CSV, the plot; bad wave specs are one line.
+  const fs::path csv = dir_ / "motion.csv", mplot = dir_ / "motion.png";
+  const RunResult w = furrow("ship box:100x20x10 --mass 10250000 --kg 4 --waves regular:10:1 --heading 150 --speed 3 --duration 30 --dt 0.04 --csv " +
+                             shell_quote(csv.string()) + " --plot " + shell_quote(mplot.string()) + " --json");
+  ASSERT_EQ(w.code, 0) << w;
+  const json m = parse_json(w);
+  for (const char* k : {"heave_amplitude_m", "pitch_amplitude_deg", "roll_amplitude_deg", "encounter_period_s", "capsized", "capsize_time_s",
+                        "wave_hm0_m", "heave_std_m", "pitch_std_deg", "roll_std_deg"})
+    EXPECT_TRUE(m.contains(k)) << k;
+  EXPECT_NEAR(m["wave_hm0_m"].get<double>(), 4 * std::sqrt(0.5), 0.1);  // a regular wave of 1 m: Hm0 = 4 sqrt(a^2 / 2)
+  // Encounter frequency in bow seas at 3 m/s: omega + omega^2 U cos(30) / g.
+  const double w0 = 2 * std::numbers::pi / 10, we = w0 + w0 * w0 * 3 * std::cos(30 * std::numbers::pi / 180) / 9.81;
+  EXPECT_NEAR(m["encounter_period_s"].get<double>(), 2 * std::numbers::pi / we, 1e-9);
+  EXPECT_FALSE(m["capsized"].get<bool>());
+  EXPECT_TRUE(fs::exists(csv) && fs::exists(mplot));
+  for (const char* spec : {"regular:0:1", "jonswap:2", "swell:1:2"})
+    EXPECT_TRUE(clean_failure(furrow(std::string("ship box:100x20x10 --mass 10250000 --kg 4 --waves ") + spec))) << spec;
+  EXPECT_TRUE(clean_failure(furrow("ship box:100x20x10 --mass 10250000 --kg 4 --waves regular:10:1 --speed 80")));
 }
 
 // =============================================================================================

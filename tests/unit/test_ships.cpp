@@ -254,3 +254,30 @@ TEST(Motion, HeaveInLongWavesFollowsTheSurfaceAtAnyPhysicsRate) {
 
 }  // namespace
 }  // namespace furrow::ships
+
+namespace furrow::ships {
+namespace {
+
+// Steep beam seas (10 s, 3.5 m amplitude) capsize the barge when its GM is 0.07 m (heel past its
+// AVS of 52 degrees), and not when it is 5.2 m: capsize emerges from the pressure, no rule says it.
+bool capsizes(double kg) {
+  auto hull = make_hull(box_mesh(100, 20, 12));
+  const LoadCase load{.mass_kg = 10000 * kSeawaterDensity, .kg_m = kg};
+  auto eq = hydrostatics(*hull, load);
+  EXPECT_TRUE(eq) << (eq ? "" : eq.error().message);
+  auto waves = ocean::WaveField::make({ocean::Spectrum::kRegular, 7.0, 10.0, 3.3, 90.0, 0}, 1);
+  MotionConfig c;
+  c.dt_s = 0.02;
+  c.panel_m = 5;
+  ShipMotion m(*hull, *eq, load, &*waves, c);
+  for (int k = 0; k < 2000 && !m.state().capsized; ++k) m.step();
+  return m.state().capsized;
+}
+
+TEST(Motion, ATenderBargeCapsizesInSteepBeamSeasAndAStiffOneDoesNot) {
+  EXPECT_TRUE(capsizes(9.1));
+  EXPECT_FALSE(capsizes(4.0));
+}
+
+}  // namespace
+}  // namespace furrow::ships

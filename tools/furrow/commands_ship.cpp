@@ -8,7 +8,12 @@
 
 #include "commands.h"
 #include "furrow/render/image.h"
+#include "furrow/ocean/waves.h"
 #include "furrow/ships/hydrostatics.h"
+#include "furrow/ships/motion.h"
+
+#include <fstream>
+#include <numbers>
 
 namespace furrow::cli {
 namespace {
@@ -52,9 +57,10 @@ Result<ships::Hull> open_hull(const std::string& spec, const ships::HullOptions&
 
 void add_ship_command(CLI::App& app, Outcome& outcome) {
   struct Args {
-    std::string hull, rotate = "0,0,0", gyration, plot;
-    double mass = 0, kg = 0, scale = 1;
+    std::string hull, rotate = "0,0,0", gyration, plot, waves, csv;
+    double mass = 0, kg = 0, scale = 1, heading = 180, speed = 0, duration = 300, dt = 0.02;
     std::optional<double> lcg;
+    std::uint64_t seed = 1;
     bool json = false;
   };
   auto a = std::make_shared<Args>();
@@ -67,6 +73,14 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--rotate", a->rotate, "Turn the mesh RX,RY,RZ degrees (about x, then y, then z; a y-up glTF: 90,0,0)")->capture_default_str();
   cmd->add_option("--scale", a->scale, "Scale the mesh to metres")->capture_default_str();
   cmd->add_option("--plot", a->plot, "A PNG of the GZ curve");
+  cmd->add_option("--waves", a->waves, "Run the ship in waves: regular:PERIOD:AMPLITUDE, jonswap:HS:TP[:GAMMA], pm:HS:TP, ittc:HS:TP");
+  cmd->add_option("--heading", a->heading, "With --waves: the waves' heading relative to the bow [deg]: 180 head seas, 0 following, 90 from starboard")
+      ->capture_default_str();
+  cmd->add_option("--speed", a->speed, "With --waves: forward speed [m/s]")->capture_default_str();
+  cmd->add_option("--duration", a->duration, "With --waves: simulated time [s]")->capture_default_str();
+  cmd->add_option("--dt", a->dt, "With --waves: the physics step [s]")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "With --waves: the irregular sea's seed")->capture_default_str();
+  cmd->add_option("--csv", a->csv, "With --waves: time, elevation and the six motions, one row per step");
   cmd->add_flag("--json", a->json, "Print figures as JSON");
   cmd->callback([a, &outcome] {
     auto run = [&]() -> Result<nlohmann::json> {
@@ -124,6 +138,83 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
                                    {"gz_max_deg", h->imo.gz_max_deg},
                                    {"gm0_m", h->imo.gm0_m},
                                    {"pass", h->imo.pass}}}};
+      if (!a->waves.empty()) {
+        auto sea = ocean::parse_sea_state(a->waves);
+        if (!sea) return sea.error();
+        if (!(a->heading >= -360 && a->heading <= 360)) return invalid("--heading must be in [-360, 360] degrees");
+        if (!(a->speed >= 0 && a->speed <= 30)) return invalid("--speed must be in [0, 30] m/s");
+        if (!(a->duration > 0 && a->duration <= 36000)) return invalid("--duration must be in (0, 36000] s");
+        if (!(a->dt >= 0.001 && a->dt <= 0.1)) return invalid("--dt must be in [0.001, 0.1] s");
+        // The ship sails along +x; the waves travel at course + heading (180: toward the bow).
+        sea->direction_deg = a->heading;
+        auto field = ocean::WaveField::make(*sea, a->seed, sea->spectrum == ocean::Spectrum::kRegular ? 1 : 60);
+        if (!field) return field.error();
+        ships::MotionConfig mc;
+        mc.dt_s = a->dt;
+        mc.speed_mps = a->speed;
+        ships::ShipMotion motion(*hull, *h, load, &*field, mc);
+        std::ofstream csv;
+        if (!a->csv.empty()) {
+          csv.open(a->csv);
+          if (!csv) return invalid("cannot write --csv '" + a->csv + "'");
+          csv << "time_s,elevation_m,surge_m,sway_m,heave_m,roll_deg,pitch_deg,yaw_deg\n";
+        }
+        std::vector<double> heave, roll, pitch, eta;
+        const auto steps = static_cast<std::size_t>(std::llround(a->duration / a->dt));
+        for (std::size_t k = 0; k < steps; ++k) {
+          motion.step();
+          const ships::ShipState& st = motion.state();
+          const double e = motion.elevation(st.position[0], st.position[1]);
+          heave.push_back(st.heave_m), roll.push_back(st.roll_deg), pitch.push_back(st.pitch_deg), eta.push_back(e);
+          if (csv) csv << st.t_s << ',' << e << ',' << st.position[0] << ',' << st.position[1] << ',' << st.heave_m << ',' << st.roll_deg << ','
+                       << st.pitch_deg << ',' << st.yaw_deg << '\n';
+          if (st.capsized && !std::isfinite(st.roll_deg)) break;
+        }
+        // Steady amplitudes and standard deviations over the last half of the run.
+        auto half = [](const std::vector<double>& v, bool amplitude) {
+          if (v.empty()) return 0.0;
+          const std::size_t from = v.size() / 2;
+          double lo = v[from], hi = v[from], sum = 0, sum2 = 0;
+          for (std::size_t k = from; k < v.size(); ++k) lo = std::min(lo, v[k]), hi = std::max(hi, v[k]), sum += v[k], sum2 += v[k] * v[k];
+          const double n = static_cast<double>(v.size() - from), mean = sum / n;
+          return amplitude ? (hi - lo) / 2 : std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+        };
+        const double omega = 2 * std::numbers::pi / sea->tp_s;
+        const double omega_e = std::abs(omega - omega * omega * a->speed * std::cos(a->heading * std::numbers::pi / 180) / ocean::kGravity);
+        double m0 = 0, mean = 0;
+        for (double e : eta) mean += e;
+        mean /= static_cast<double>(std::max<std::size_t>(1, eta.size()));
+        for (double e : eta) m0 += (e - mean) * (e - mean);
+        m0 /= static_cast<double>(std::max<std::size_t>(1, eta.size()));
+        const ships::ShipState& st = motion.state();
+        j["waves"] = a->waves;
+        j["heading_deg"] = a->heading;
+        j["speed_mps"] = a->speed;
+        j["duration_s"] = st.t_s;
+        j["heave_amplitude_m"] = half(heave, true);
+        j["pitch_amplitude_deg"] = half(pitch, true);
+        j["roll_amplitude_deg"] = half(roll, true);
+        j["heave_std_m"] = half(heave, false);
+        j["pitch_std_deg"] = half(pitch, false);
+        j["roll_std_deg"] = half(roll, false);
+        j["encounter_period_s"] = omega_e > 0 ? 2 * std::numbers::pi / omega_e : 0.0;
+        j["capsized"] = st.capsized;
+        j["capsize_time_s"] = st.capsized ? nlohmann::json(st.capsize_time_s) : nlohmann::json(nullptr);
+        j["wave_hm0_m"] = 4 * std::sqrt(m0);
+        if (!a->plot.empty()) {
+          render::PlotAxes axes;
+          axes.x_label = "TIME S";
+          axes.dx = a->dt;
+          if (auto st2 = render::write_line_plot(a->plot, "SHIP IN WAVES " + a->waves, "M DEG",
+                                                 {{"ELEVATION M", eta, 40, 90, 200}, {"HEAVE M", heave, 210, 70, 40}, {"ROLL DEG", roll, 40, 160, 60},
+                                                  {"PITCH DEG", pitch, 150, 60, 170}},
+                                                 900, 420, axes);
+              !st2)
+            return st2.error();
+          j["plot"] = a->plot;
+        }
+        return j;
+      }
       if (!a->plot.empty()) {
         std::vector<double> arms;
         for (const auto& [deg, arm] : h->gz) arms.push_back(arm);
