@@ -19,7 +19,7 @@ target_link_libraries(furrow_preprocess PUBLIC furrow::terrain_db PRIVATE GDAL::
 furrow_target_warnings(furrow_preprocess)
 
 # The furrow program.
-add_executable(furrow furrow/main.cpp furrow/commands_db.cpp furrow/commands_demo.cpp furrow/commands_fly.cpp furrow/commands_stitch.cpp furrow/commands_drive.cpp furrow/commands_layers.cpp furrow/commands_wheel.cpp furrow/commands_dust.cpp furrow/commands_ship.cpp furrow/flythrough.cpp)
+add_executable(furrow furrow/main.cpp furrow/commands_db.cpp furrow/commands_demo.cpp furrow/commands_fly.cpp furrow/commands_stitch.cpp furrow/commands_drive.cpp furrow/commands_layers.cpp furrow/commands_wheel.cpp furrow/commands_dust.cpp furrow/commands_ship.cpp furrow/commands_sea.cpp furrow/flythrough.cpp)
 target_link_libraries(furrow PRIVATE furrow::ships furrow::dust furrow::vehicles furrow::tracks furrow::preprocess furrow::render furrow::lod furrow::streaming furrow::terrain_db CLI11::CLI11 nlohmann_json::nlohmann_json)
 furrow_target_warnings(furrow)
 

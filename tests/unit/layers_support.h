@@ -6,6 +6,7 @@
 #include "furrow/tracks/track_tile.h"
 #ifdef FURROW_TESTS_KNOW_DUST
 #include "furrow/dust/deposit.h"
+#include "furrow/ocean/ocean_tile.h"
 #endif
 
 namespace furrow::test {
@@ -15,7 +16,8 @@ inline const tdb::LayerRegistry& world_layers() {
     tdb::LayerRegistry r = tdb::LayerRegistry::core();
     (void)tracks::register_tracks_layer(r);
 #ifdef FURROW_TESTS_KNOW_DUST
-    (void)dust::register_dust_layer(r);  // the binaries that link the dust module
+    (void)dust::register_dust_layer(r);  // the binaries that link the dust and ocean modules
+    (void)ocean::register_ocean_layer(r);
 #endif
     return r;
   }();

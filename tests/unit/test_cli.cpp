@@ -476,6 +476,12 @@ const BadCliCase kBadCases[] = {
     {"dust_missing_snapshot", Damage::kNone, "dust {dir}/none.ot --at 1,2,3", "no such file", ""},
     {"dust_world_as_snapshot", Damage::kNone, "dust {good} --at 1,2,3", "not an OctoMap file", ""},
     {"dust_no_query", Damage::kNone, "dust {good}", "--at", ""},
+    // furrow db sea
+    {"sea_bad_spec", Damage::kNone, "db sea {good} --waves swell:1:2", "--waves", ""},
+    {"sea_zero_period", Damage::kNone, "db sea {good} --waves pm:2:0", "period", ""},
+    {"sea_bad_tile", Damage::kNone, "db sea {good} --waves pm:2:8 --tile 1/0/0", "level-0", ""},
+    {"sea_missing_db", Damage::kMissing, "db sea {bad} --waves pm:2:8", "no such file", ""},
+    {"sea_bad_current", Damage::kNone, "db sea {good} --waves pm:2:8 --current 1", "--current", ""},
     // furrow ship
     {"ship_unstable_kg", Damage::kNone, "ship box:100x20x10 --mass 10250000 --kg 12", "GM = -", ""},
     {"ship_cannot_float", Damage::kNone, "ship box:100x20x10 --mass 1e12 --kg 4", "cannot float", ""},
@@ -946,6 +952,27 @@ TEST_F(Cli, FlyDustDrawsATrucksPlume) {
     const RunResult b = furrow("fly " + shell_quote(w.string()) + bad);
     EXPECT_TRUE(clean_failure(b)) << bad;
   }
+}
+
+// furrow db sea: the ocean layer written for every ocean and coast tile, verified, counted by
+// info; the same spec again replaces it.
+TEST_F(Cli, SeaWritesTheOceanLayerThatVerifies) {
+  const fs::path w = dir_ / "sea.furrow";
+  copy_world(good_, w);
+  const RunResult r = furrow("db sea " + shell_quote(w.string()) + " --waves jonswap:2.5:7 --direction 30 --spreading 2 --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  const auto tiles = j["tiles_written"].get<std::uint64_t>();
+  EXPECT_GT(tiles, 0u);
+  EXPECT_TRUE(verifies(w));
+  auto db = tdb::TerrainDb::open(w);
+  ASSERT_TRUE(db);
+  auto count = db->count_tiles(tdb::Layer::kOcean);
+  ASSERT_TRUE(count);
+  EXPECT_EQ(count->total(), tiles);
+  EXPECT_EQ(count->terrain, 0u);  // never on a tile above the sea
+  const RunResult info = furrow("db info " + shell_quote(w.string()));
+  EXPECT_NE(info.out.find("ocean"), std::string::npos) << info;
 }
 
 // furrow ship: the barge of MODEL.md 4 through the program, every contract key; an open hull file

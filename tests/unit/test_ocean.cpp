@@ -83,3 +83,44 @@ TEST(SeaState, ParsesTheSpecsAndRefusesTheRest) {
 
 }  // namespace
 }  // namespace furrow::ocean
+
+#include "furrow/ocean/ocean_tile.h"
+#include "furrow/terrain_db/envelope.h"
+
+namespace furrow::ocean {
+namespace {
+
+TEST(OceanTile, RoundTripsAndRefusesDamage) {
+  OceanTile t;
+  t.sea = *parse_sea_state("jonswap:2.5:7:1.93");
+  t.sea.direction_deg = 45;
+  t.sea.spreading_s = 4;
+  t.current_x_mps = 0.5;
+  auto blob = encode_ocean_tile(t);
+  ASSERT_TRUE(blob) << blob.error().message;
+  auto back = decode_ocean_tile(*blob);
+  ASSERT_TRUE(back) << back.error().message;
+  EXPECT_EQ(back->sea.spectrum, Spectrum::kJonswap);
+  EXPECT_EQ(back->sea.hs_m, 2.5);
+  EXPECT_EQ(back->sea.gamma, 1.93);
+  EXPECT_EQ(back->sea.direction_deg, 45);
+  EXPECT_EQ(back->current_x_mps, 0.5);
+  for (std::size_t at : {std::size_t{0}, std::size_t{5}, std::size_t{22}, blob->size() - 2}) {
+    auto bad = *blob;
+    bad[at] ^= 0x20;
+    EXPECT_FALSE(decode_ocean_tile(bad)) << at;
+  }
+  EXPECT_FALSE(decode_ocean_tile(std::span(*blob).first(blob->size() - 3)));
+  auto newer = *blob;
+  tdb::le::put_u16(newer.data() + 6, kOceanTileVersion + 1);
+  tdb::reseal_envelope(newer);
+  EXPECT_EQ(decode_ocean_tile(newer).error().code, ErrorCode::kUnsupported);
+  t.sea.hs_m = std::nan("");
+  EXPECT_FALSE(encode_ocean_tile(t));
+  t.sea.hs_m = 2;
+  t.current_x_mps = 40;
+  EXPECT_FALSE(encode_ocean_tile(t));
+}
+
+}  // namespace
+}  // namespace furrow::ocean

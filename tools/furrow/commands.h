@@ -36,6 +36,7 @@ void add_dust_command(CLI::App& app, Outcome& outcome);
 void add_ship_command(CLI::App& app, Outcome& outcome);
 void add_soil_command(CLI::App& db, Outcome& outcome);       // furrow db soil
 void add_tile_mesh_command(CLI::App& db, Outcome& outcome);  // furrow db mesh
+void add_sea_command(CLI::App& db, Outcome& outcome);        // furrow db sea
 
 // furrow drive's work, for the command and the demo.
 struct DriveArgs {

@@ -15,6 +15,7 @@
 #include "furrow/tracks/track_tile.h"
 #include "furrow/preprocess/raster.h"
 #include "furrow/dust/deposit.h"
+#include "furrow/ocean/ocean_tile.h"
 #include "furrow/vehicles/trail.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/terrain_db/database.h"
@@ -31,6 +32,7 @@ const tdb::LayerRegistry& world_layers() {
     tdb::LayerRegistry r = tdb::LayerRegistry::core();
     (void)tracks::register_tracks_layer(r);  // fails only on a duplicate: a programming error
     (void)dust::register_dust_layer(r);
+    (void)ocean::register_ocean_layer(r);
     return r;
   }();
   return registry;
@@ -151,6 +153,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   db->require_subcommand(1);
   add_soil_command(*db, outcome);
   add_tile_mesh_command(*db, outcome);
+  add_sea_command(*db, outcome);
 
   // synth
   auto sa = std::make_shared<SynthArgs>();
