@@ -1019,6 +1019,17 @@ TEST_F(Cli, ShipReportsTheBargesHydrostaticsAndRefusesAnOpenHull) {
   for (const char* spec : {"regular:0:1", "jonswap:2", "swell:1:2"})
     EXPECT_TRUE(clean_failure(furrow(std::string("ship box:100x20x10 --mass 10250000 --kg 4 --waves ") + spec))) << spec;
   EXPECT_TRUE(clean_failure(furrow("ship box:100x20x10 --mass 10250000 --kg 4 --waves regular:10:1 --speed 80")));
+  // RAOs in head seas: in waves three ships long the barge heaves and pitches nearly with them,
+  // in waves half a ship long hardly at all (the wave cancels along the hull).
+  const fs::path rao = dir_ / "rao.png";
+  const RunResult ra = furrow("ship box:100x20x10 --mass 10250000 --kg 4 --rao " + shell_quote(rao.string()) + " --rao-points 2 --json");
+  ASSERT_EQ(ra.code, 0) << ra;
+  const json rj = parse_json(ra);
+  ASSERT_EQ(rj["rao"].size(), 2u);
+  EXPECT_LT(rj["rao"][0]["heave_rao"].get<double>(), 0.1);
+  EXPECT_GT(rj["rao"][1]["heave_rao"].get<double>(), 0.85);
+  EXPECT_GT(rj["rao"][1]["pitch_rao"].get<double>(), 0.85);
+  EXPECT_TRUE(fs::exists(rao));
 }
 
 // =============================================================================================

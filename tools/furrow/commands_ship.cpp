@@ -61,6 +61,8 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
     double mass = 0, kg = 0, scale = 1, heading = 180, speed = 0, duration = 300, dt = 0.02;
     std::optional<double> lcg;
     std::uint64_t seed = 1;
+    std::string rao;
+    unsigned rao_points = 12;
     bool json = false;
   };
   auto a = std::make_shared<Args>();
@@ -81,6 +83,8 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--dt", a->dt, "With --waves: the physics step [s]")->capture_default_str();
   cmd->add_option("--seed", a->seed, "With --waves: the irregular sea's seed")->capture_default_str();
   cmd->add_option("--csv", a->csv, "With --waves: time, elevation and the six motions, one row per step");
+  cmd->add_option("--rao", a->rao, "A PNG of the heave and pitch RAOs in head seas against wavelength / length, at zero speed and at --speed");
+  cmd->add_option("--rao-points", a->rao_points, "Wavelengths of the RAO, from 0.5 to 3 ship lengths")->capture_default_str()->check(CLI::Range(2u, 40u));
   cmd->add_flag("--json", a->json, "Print figures as JSON");
   cmd->callback([a, &outcome] {
     auto run = [&]() -> Result<nlohmann::json> {
@@ -213,6 +217,55 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
             return st2.error();
           j["plot"] = a->plot;
         }
+        return j;
+      }
+      if (!a->rao.empty()) {
+        // Regular head seas of 0.5 m amplitude, wavelengths 0.5..3 L: steady heave and pitch
+        // amplitudes over the wave's (heave / a, pitch / (k a)) after ten encounter periods.
+        if (!(a->speed >= 0 && a->speed <= 30)) return invalid("--speed must be in [0, 30] m/s");
+        nlohmann::json rows = nlohmann::json::array();
+        std::vector<double> heave0, pitch0, heave_u, pitch_u;
+        const double amplitude = 0.5;
+        for (unsigned p = 0; p < a->rao_points; ++p) {
+          const double ratio = 0.5 + 2.5 * p / (a->rao_points - 1), lambda = ratio * hull->length_m;
+          const double period = std::sqrt(2 * std::numbers::pi * lambda / ocean::kGravity), k = 2 * std::numbers::pi / lambda;
+          for (double u : {0.0, a->speed}) {
+            ocean::SeaState regular{ocean::Spectrum::kRegular, 2 * amplitude, period, 3.3, 180.0, 0};
+            auto field = ocean::WaveField::make(regular, 1);
+            if (!field) return field.error();
+            ships::MotionConfig mc;
+            mc.dt_s = std::min(0.05, period / 60);
+            mc.speed_mps = u;
+            ships::ShipMotion motion(*hull, *h, load, &*field, mc);
+            const double we = 2 * std::numbers::pi / period + std::pow(2 * std::numbers::pi / period, 2) * u / ocean::kGravity;
+            const double span = 20 * 2 * std::numbers::pi / we;
+            double hlo = 1e9, hhi = -1e9, plo = 1e9, phi = -1e9;
+            for (double t = 0; t < span; t += mc.dt_s) {
+              motion.step();
+              if (motion.state().t_s > span / 2) {
+                hlo = std::min(hlo, motion.state().heave_m), hhi = std::max(hhi, motion.state().heave_m);
+                plo = std::min(plo, motion.state().pitch_deg), phi = std::max(phi, motion.state().pitch_deg);
+              }
+            }
+            const double heave_rao = (hhi - hlo) / 2 / amplitude, pitch_rao = (phi - plo) / 2 * std::numbers::pi / 180 / (k * amplitude);
+            rows.push_back({{"wavelength_over_length", ratio}, {"period_s", period}, {"speed_mps", u}, {"heave_rao", heave_rao}, {"pitch_rao", pitch_rao}});
+            (u == 0 ? heave0 : heave_u).push_back(heave_rao);
+            (u == 0 ? pitch0 : pitch_u).push_back(pitch_rao);
+            if (a->speed == 0) break;
+          }
+        }
+        render::PlotAxes axes;
+        axes.x_label = "WAVELENGTH / LENGTH";
+        axes.x0 = 0.5;
+        axes.dx = 2.5 / (a->rao_points - 1);
+        std::vector<render::PlotSeries> series = {{"HEAVE U=0", heave0, 40, 90, 200}, {"PITCH U=0", pitch0, 210, 70, 40}};
+        if (a->speed > 0) {
+          series.push_back({"HEAVE U", heave_u, 40, 160, 60});
+          series.push_back({"PITCH U", pitch_u, 150, 60, 170});
+        }
+        if (auto st = render::write_line_plot(a->rao, "RAO HEAD SEAS", "-", series, 900, 420, axes); !st) return st.error();
+        j["rao"] = rows;
+        j["rao_plot"] = a->rao;
         return j;
       }
       if (!a->plot.empty()) {
