@@ -13,6 +13,22 @@
 namespace furrow::ocean {
 namespace {
 
+// The zeroth moment by quadrature over (0, 20 wp] (Hm0 = 4 sqrt(m0)), and the deep-water
+// wavelength g T^2 / 2 pi: the references the spectra and the dispersion are checked against.
+double spectral_m0(const SeaState& s) {
+  if (s.spectrum == Spectrum::kRegular) return s.hs_m * s.hs_m / 8;  // a^2 / 2 with a = H / 2
+  const double wp = 2 * std::numbers::pi / s.tp_s, hi = 20 * wp;
+  const int n = 200000;
+  double m0 = 0;
+  for (int k = 0; k < n; ++k) {  // midpoint rule: S vanishes fast at both ends
+    const double w = (k + 0.5) * hi / n;
+    m0 += spectral_density(s, w);
+  }
+  return m0 * hi / n;
+}
+
+double deep_water_length_m(double period_s) { return kGravity * period_s * period_s / (2 * std::numbers::pi); }
+
 TEST(Spectrum, JonswapHm0IsItsHsForEveryGamma) {
   for (double gamma : {1.0, 1.93, 3.3, 5.0}) {
     SeaState s{Spectrum::kJonswap, 2.5, 7.0, gamma};
@@ -124,3 +140,4 @@ TEST(OceanTile, RoundTripsAndRefusesDamage) {
 
 }  // namespace
 }  // namespace furrow::ocean
+

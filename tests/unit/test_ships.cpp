@@ -18,6 +18,9 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180;
 
+// The wall-sided formula (MODEL.md 3.4), the reference the clipped GZ is checked against.
+double wall_sided_gz(double phi, double gm, double bm) { return std::sin(phi) * (gm + bm * std::tan(phi) * std::tan(phi) / 2); }
+
 Hull barge(double depth = 10) {
   auto h = make_hull(box_mesh(100, 20, depth));
   EXPECT_TRUE(h) << (h ? "" : h.error().message);

@@ -3,6 +3,7 @@
 // a query may cross).
 
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 #include <limits>
 
@@ -54,6 +55,11 @@ void add_dust_command(CLI::App& app, Outcome& outcome) {
       std::vector<dust::Snapshot> snaps;
       std::vector<dust::TreeView> views;
       for (const auto& path : a->snapshots) {
+        // A .bt: checked, then sent to its .ot (the occupancy file holds no concentrations).
+        if (std::filesystem::path(path).extension() == ".bt") {
+          if (auto frame = dust::check_bt(path); !frame) return frame.error();
+          return invalid(path + " holds occupancy only (a .bt): concentrations are in the .ot written beside it");
+        }
         auto s = dust::read_ot(path);
         if (!s) return s.error();
         snaps.push_back(std::move(*s));

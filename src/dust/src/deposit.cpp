@@ -203,7 +203,12 @@ Result<double> StoredDeposit::raise_m(double x, double y, double tracks_m, const
   if (!it->second || c.i >= it->second->cells_x || c.j >= it->second->cells_y) return 0.0;
   const double h = it->second->thickness_m(c.i, c.j);
   if (!(h > 0)) return 0.0;
-  return std::max(0.0, cell_fill(db_.meta(), c, h, displacement) - tracks_m);
+  // The stored deposit does not change under a reader: a cell's level is found once (an export
+  // asks for it at every sample the cell touches).
+  const auto key = std::make_pair(c.id, std::uint64_t{c.j} * c.cells_x + c.i);
+  auto level = levels_.find(key);
+  if (level == levels_.end()) level = levels_.emplace(key, cell_fill(db_.meta(), c, h, displacement)).first;
+  return std::max(0.0, level->second - tracks_m);
 }
 
 Result<std::vector<tdb::TileId>> StoredDeposit::tiles() {

@@ -149,15 +149,6 @@ Result<std::unique_ptr<Plume>> Plume::create(PlumeConfig c, Ground ground, Depos
 Plume::Plume(PlumeConfig config, Ground ground, Deposit on_deposit)
     : config_(config), ground_(std::move(ground)), on_deposit_(std::move(on_deposit)), random_(config.seed) {}
 
-Plume::Random::Random(std::uint64_t seed) {
-  for (auto& v : s) {  // splitmix64
-    std::uint64_t z = (seed += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    v = z ^ (z >> 31);
-  }
-}
-
 std::uint32_t Plume::soil_index(const terra::SoilDust& soil) {
   for (std::size_t k = 0; k < soils_.size(); ++k) {
     const auto& s = soils_[k];
@@ -422,12 +413,6 @@ double Plume::concentration_mg_m3(const Vec3d& p) const {
   const auto v = views();
   const DustNode* n = voxel_at(v, p);
   return n ? static_cast<double>(n->concentration_mg_m3()) : 0.0;
-}
-
-double Plume::extinction_per_m(const Vec3d& p) const {
-  const auto v = views();
-  const DustNode* n = voxel_at(v, p);
-  return n ? static_cast<double>(n->extinction_per_m()) : 0.0;
 }
 
 LineOfSight Plume::line_of_sight(const Vec3d& a, const Vec3d& b) const { return dust::line_of_sight(views(), a, b); }

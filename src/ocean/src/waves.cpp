@@ -1,5 +1,7 @@
 #include "furrow/ocean/waves.h"
 
+#include "furrow/terrain_db/random.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -9,29 +11,6 @@ namespace furrow::ocean {
 namespace {
 
 Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
-
-// splitmix64 then xoshiro256+, as the dust plume's: portable and deterministic.
-struct Random {
-  std::uint64_t s[4];
-  explicit Random(std::uint64_t seed) {
-    for (auto& v : s) {
-      std::uint64_t z = (seed += 0x9e3779b97f4a7c15ull);
-      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-      z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-      v = z ^ (z >> 31);
-    }
-  }
-  double operator()() {
-    const std::uint64_t result = s[0] + s[3], t = s[1] << 17;
-    s[2] ^= s[0];
-    s[3] ^= s[1];
-    s[1] ^= s[2];
-    s[0] ^= s[3];
-    s[2] ^= t;
-    s[3] = (s[3] << 45) | (s[3] >> 19);
-    return static_cast<double>(result >> 11) * 0x1.0p-53;
-  }
-};
 
 double pm(double hs, double wp, double w) {
   if (!(w > 0)) return 0;
@@ -105,18 +84,6 @@ double spectral_density(const SeaState& s, double w) noexcept {
   return 0;
 }
 
-double spectral_m0(const SeaState& s) noexcept {
-  if (s.spectrum == Spectrum::kRegular) return s.hs_m * s.hs_m / 8;  // a^2 / 2 with a = H / 2
-  const double wp = 2 * std::numbers::pi / s.tp_s, hi = 20 * wp;
-  const int n = 200000;
-  double m0 = 0;
-  for (int k = 0; k < n; ++k) {  // midpoint rule: S vanishes fast at both ends
-    const double w = (k + 0.5) * hi / n;
-    m0 += spectral_density(s, w);
-  }
-  return m0 * hi / n;
-}
-
 double wavenumber(double w, double h) noexcept {
   const double deep = w * w / kGravity;
   if (!(h > 0) || !std::isfinite(h) || deep * h > 20) return deep;  // tanh(kh) = 1 to 1e-17
@@ -139,7 +106,7 @@ Result<WaveField> WaveField::make(const SeaState& s, std::uint64_t seed, int n) 
   WaveField f;
   f.state_ = s;
   const double theta0 = s.direction_deg * std::numbers::pi / 180;
-  Random random(seed);
+  Xoshiro256Plus random(seed);
   if (s.spectrum == Spectrum::kRegular) {
     f.components_.push_back({2 * std::numbers::pi / s.tp_s, s.hs_m / 2, 0, theta0});
     return f;

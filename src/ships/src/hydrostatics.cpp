@@ -187,8 +187,6 @@ Submerged submerged(const Hull& hull, const WaterPlane& p) {
   return s;
 }
 
-double wall_sided_gz(double phi, double gm, double bm) { return std::sin(phi) * (gm + bm * std::tan(phi) * std::tan(phi) / 2); }
-
 Result<Hydrostatics> hydrostatics(const Hull& hull, const LoadCase& load) {
   if (!(load.mass_kg > 0) || !std::isfinite(load.mass_kg)) return invalid("--mass must be a positive number of kg");
   if (!(load.density > 0)) return invalid("the water density must be positive");

@@ -91,6 +91,7 @@ class StoredDeposit {
  private:
   tdb::TerrainDb& db_;
   std::map<tdb::TileId, std::optional<DustTile>> cache_;
+  std::map<std::pair<tdb::TileId, std::uint64_t>, double> levels_;  // each cell's fill level, found once
 };
 
 }  // namespace furrow::dust

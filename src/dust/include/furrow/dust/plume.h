@@ -42,6 +42,7 @@
 
 #include "furrow/dust/emission.h"
 #include "furrow/dust/octree.h"
+#include "furrow/terrain_db/random.h"
 #include "furrow/terrain_db/result.h"
 
 namespace furrow::dust {
@@ -163,7 +164,6 @@ class Plume {
   // Queries on the trees as of the last update. Concentration: 0 where there is no dust, an
   // error outside the trees' key range (cannot happen within a region).
   double concentration_mg_m3(const Vec3d& p) const;
-  double extinction_per_m(const Vec3d& p) const;
   LineOfSight line_of_sight(const Vec3d& a, const Vec3d& b) const;
   // A fan of rays from one origin (a LiDAR scan): each direction (need not be unit) to `range_m`.
   std::vector<LineOfSight> scan(const Vec3d& origin, std::span<const Vec3d> directions, double range_m) const;
@@ -200,22 +200,7 @@ class Plume {
   std::vector<Region> regions_;
   MassBalance balance_;
   PlumeStats stats_;
-  // xoshiro256+ (Blackman and Vigna): uniform doubles in [0, 1) from its top 53 bits.
-  struct Random {
-    std::uint64_t s[4];
-    explicit Random(std::uint64_t seed);
-    double operator()() {
-      const std::uint64_t result = s[0] + s[3], t = s[1] << 17;
-      s[2] ^= s[0];
-      s[3] ^= s[1];
-      s[1] ^= s[2];
-      s[0] ^= s[3];
-      s[2] ^= t;
-      s[3] = (s[3] << 45) | (s[3] >> 19);
-      return static_cast<double>(result >> 11) * 0x1.0p-53;
-    }
-  };
-  Random random_;
+  Xoshiro256Plus random_;
   struct Share {
     std::uint64_t region_key;
     double grams, extinction_g;

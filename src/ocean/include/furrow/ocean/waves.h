@@ -41,13 +41,10 @@ Result<SeaState> parse_sea_state(const std::string& spec);
 
 // Spectral density S(w) [m^2 s/rad] of a state (0 for the regular wave).
 double spectral_density(const SeaState& state, double omega_rad_s) noexcept;
-// The zeroth moment by quadrature over (0, 20 wp]: Hm0 = 4 sqrt(m0).
-double spectral_m0(const SeaState& state) noexcept;
 
 // The wavenumber of angular frequency omega in water of depth h [m] (infinite: deep water),
 // omega^2 = g k tanh(k h), by Newton from the deep-water guess.
 double wavenumber(double omega_rad_s, double depth_m) noexcept;
-inline double deep_water_length_m(double period_s) { return kGravity * period_s * period_s / (2 * 3.14159265358979323846); }
 
 struct WaveComponent {
   double omega = 0, amplitude = 0, phase = 0, direction_rad = 0;

@@ -70,7 +70,4 @@ struct Hydrostatics {
 // float, a KG outside the hull's depth or that leaves it unstable upright (the negative GM said).
 Result<Hydrostatics> hydrostatics(const Hull& hull, const LoadCase& load);
 
-// The wall-sided formula (MODEL.md 3.4): GZ = sin(phi) (GM + BM tan^2(phi) / 2).
-double wall_sided_gz(double heel_rad, double gm_m, double bm_m);
-
 }  // namespace furrow::ships
