@@ -5,6 +5,7 @@
 #   fuzz_tracks        arbitrary bytes into decode_track_tile (the tracks codec alone)
 #   fuzz_database      arbitrary bytes as a world file into TerrainDb::open and verify_world
 #   fuzz_dust          arbitrary bytes into decode_dust_tile (the dust layer's codec alone)
+#   fuzz_ocean         arbitrary bytes into decode_ocean_tile (the ocean layer's codec alone)
 #
 # Each entry point is always built into <name>_regress as well: a plain executable (any compiler,
 # no libFuzzer, regress_main.cpp) that CTest runs over inputs generated from the public API, and
@@ -16,11 +17,12 @@
 #   build/fuzz/tests/fuzz/fuzz_height_codec_regress --write-seeds build/fuzz/corpus/height_codec
 #   build/fuzz/tests/fuzz/fuzz_height_codec build/fuzz/corpus/height_codec -max_total_time=30
 
-set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_database fuzz_dust)
+set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_database fuzz_dust fuzz_ocean)
 set(fuzz_height_codec_libs ZLIB::ZLIB)        # the CRC fix-up
 set(fuzz_database_libs SQLite::SQLite3)       # compacting the seed worlds
 set(fuzz_tracks_regress_libs furrow::tracks)  # the regression runner links the module as built
 set(fuzz_dust_regress_libs furrow::dust)
+set(fuzz_ocean_regress_libs furrow::ocean)
 
 foreach(name IN LISTS furrow_fuzz_targets)
   add_executable(${name}_regress ${name}.cpp regress_main.cpp)
@@ -80,6 +82,13 @@ if(FURROW_FUZZ)
   target_link_libraries(furrow_dust_codec_fuzz PUBLIC furrow_terrain_db_fuzz)
   target_compile_options(furrow_dust_codec_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
   set(fuzz_dust_fuzz_libs furrow_dust_codec_fuzz)
+
+  # The ocean layer's codec alone (ocean_tile.cpp; its header names the pager's types only).
+  add_library(furrow_ocean_codec_fuzz STATIC ${PROJECT_SOURCE_DIR}/src/ocean/src/ocean_tile.cpp ${PROJECT_SOURCE_DIR}/src/ocean/src/waves.cpp)
+  target_include_directories(furrow_ocean_codec_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/src/ocean/include ${PROJECT_SOURCE_DIR}/streaming/include)
+  target_link_libraries(furrow_ocean_codec_fuzz PUBLIC furrow_terrain_db_fuzz)
+  target_compile_options(furrow_ocean_codec_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
+  set(fuzz_ocean_fuzz_libs furrow_ocean_codec_fuzz)
 
   foreach(name IN LISTS furrow_fuzz_targets)
     add_executable(${name} ${name}.cpp)

@@ -45,5 +45,6 @@ std::vector<std::vector<std::uint8_t>> furrow::fuzz::seeds() {
   for (std::uint32_t k = 0; k < 17 * 9; ++k) t.grams_m2.push_back(k % 3 == 0 ? 0.0f : 0.001f * static_cast<float>(k));
   out.push_back(*dust::encode_dust_tile(t));
   furrow::fuzz::add_damaged(out, out.back());
+  out.push_back(golden_blob("dust_v1.blob"));
   return out;
 }

@@ -5,9 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <octomap/OcTree.h>
 
@@ -17,6 +19,7 @@
 #include "furrow/dust/octree.h"
 #include "furrow/dust/plume.h"
 #include "furrow/terrain_db/envelope.h"
+#include "furrow/terrain_db/layer_registry.h"
 #include "furrow/terrain_db/verify.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "ramp_world.h"
@@ -455,6 +458,47 @@ TEST(DriveDust, RefusesASoilWithoutDustParameters) {
   auto st = (*dusty)->after_step();
   ASSERT_FALSE(st);
   EXPECT_NE(st.error().message.find("no dust parameters"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace furrow::dust
+
+// The golden blob of the dust layer's v1 (tests/data/layers/dust_v1.blob), written by the build
+// that introduced it and read by every later one; compared with values from integer formulas.
+// FURROW_WRITE_GOLDEN=1 writes it again (only on purpose).
+namespace furrow::dust {
+namespace {
+
+DustTile golden_dust_tile() {
+  DustTile t;
+  t.cells_x = 64;
+  t.cells_y = 32;
+  t.density_kg_m3 = 1350;
+  for (std::uint32_t j = 0; j < t.cells_y; ++j)
+    for (std::uint32_t i = 0; i < t.cells_x; ++i) t.grams_m2.push_back(static_cast<float>((i * 7 + j * 13) % 29) / 64.0f);  // exact in floats
+  return t;
+}
+const std::filesystem::path kGoldenDust = std::filesystem::path(FURROW_TEST_DATA_DIR) / "layers" / "dust_v1.blob";
+
+TEST(DustGolden, WriteOnRequest) {
+  if (!std::getenv("FURROW_WRITE_GOLDEN")) GTEST_SKIP() << "set FURROW_WRITE_GOLDEN=1 to write " << kGoldenDust;
+  auto blob = encode_dust_tile(golden_dust_tile());
+  ASSERT_TRUE(blob);
+  std::ofstream(kGoldenDust, std::ios::binary).write(reinterpret_cast<const char*>(blob->data()), static_cast<std::streamsize>(blob->size()));
+}
+
+TEST(DustGolden, V1StillReads) {
+  std::ifstream in(kGoldenDust, std::ios::binary);
+  ASSERT_TRUE(in) << "missing " << kGoldenDust;
+  std::vector<std::uint8_t> blob((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto t = decode_dust_tile(blob);
+  ASSERT_TRUE(t) << t.error().message;
+  const DustTile want = golden_dust_tile();
+  EXPECT_EQ(t->cells_x, want.cells_x);
+  EXPECT_EQ(t->cells_y, want.cells_y);
+  EXPECT_EQ(t->density_kg_m3, want.density_kg_m3);
+  EXPECT_EQ(t->grams_m2, want.grams_m2);
+  EXPECT_EQ(tdb::blob_version(blob), 1u);
 }
 
 }  // namespace

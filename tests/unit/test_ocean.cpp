@@ -141,3 +141,51 @@ TEST(OceanTile, RoundTripsAndRefusesDamage) {
 }  // namespace
 }  // namespace furrow::ocean
 
+// The golden blob of the ocean layer's v1 (tests/data/layers/ocean_v1.blob), written by the build
+// that introduced it; FURROW_WRITE_GOLDEN=1 writes it again (only on purpose).
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "furrow/terrain_db/layer_registry.h"
+
+namespace furrow::ocean {
+namespace {
+
+OceanTile golden_ocean_tile() {
+  OceanTile t;
+  t.sea = {Spectrum::kJonswap, 2.5, 7.0, 1.875, 30.0, 4.0};
+  t.current_x_mps = 0.25;
+  t.current_y_mps = -0.5;
+  return t;
+}
+const std::filesystem::path kGoldenOcean = std::filesystem::path(FURROW_TEST_DATA_DIR) / "layers" / "ocean_v1.blob";
+
+TEST(OceanGolden, WriteOnRequest) {
+  if (!std::getenv("FURROW_WRITE_GOLDEN")) GTEST_SKIP() << "set FURROW_WRITE_GOLDEN=1 to write " << kGoldenOcean;
+  auto blob = encode_ocean_tile(golden_ocean_tile());
+  ASSERT_TRUE(blob);
+  std::ofstream(kGoldenOcean, std::ios::binary).write(reinterpret_cast<const char*>(blob->data()), static_cast<std::streamsize>(blob->size()));
+}
+
+TEST(OceanGolden, V1StillReads) {
+  std::ifstream in(kGoldenOcean, std::ios::binary);
+  ASSERT_TRUE(in) << "missing " << kGoldenOcean;
+  std::vector<std::uint8_t> blob((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto t = decode_ocean_tile(blob);
+  ASSERT_TRUE(t) << t.error().message;
+  const OceanTile want = golden_ocean_tile();
+  EXPECT_EQ(t->sea.spectrum, want.sea.spectrum);
+  EXPECT_EQ(t->sea.hs_m, want.sea.hs_m);
+  EXPECT_EQ(t->sea.tp_s, want.sea.tp_s);
+  EXPECT_EQ(t->sea.gamma, want.sea.gamma);
+  EXPECT_EQ(t->sea.direction_deg, want.sea.direction_deg);
+  EXPECT_EQ(t->sea.spreading_s, want.sea.spreading_s);
+  EXPECT_EQ(t->current_x_mps, want.current_x_mps);
+  EXPECT_EQ(t->current_y_mps, want.current_y_mps);
+  EXPECT_EQ(tdb::blob_version(blob), 1u);
+}
+
+}  // namespace
+}  // namespace furrow::ocean
