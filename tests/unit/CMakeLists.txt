@@ -33,7 +33,7 @@ furrow_unit_tests(vehicles SOURCES test_vehicles.cpp test_drive.cpp
 furrow_unit_tests(ocean SOURCES test_ocean.cpp
   LIBS furrow::ocean)
 furrow_unit_tests(ships SOURCES test_ships.cpp
-  LIBS furrow::ships furrow::ocean)
+  LIBS furrow::ships furrow::ocean furrow::streaming)
 furrow_unit_tests(dust SOURCES test_dust.cpp
   LIBS furrow::dust furrow::tracks)
 # The furrow program end to end.

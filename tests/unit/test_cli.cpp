@@ -1032,6 +1032,40 @@ TEST_F(Cli, ShipReportsTheBargesHydrostaticsAndRefusesAnOpenHull) {
   EXPECT_TRUE(fs::exists(rao));
 }
 
+// furrow ship --world: a coaster sails east from the synthetic world's south-western bay toward
+// the shore through the pager, reading the sea states `db sea` wrote, and runs aground before the
+// land with every contract key; starts on land, outside the world, on a world without sea states,
+// and --waves beside --world are one line each.
+TEST_F(Cli, ShipSailsAWorldAndRunsAground) {
+  const fs::path w = dir_ / "bay.furrow";
+  ASSERT_EQ(furrow("db synth " + shell_quote(w.string()) + " --size 1025 --spacing 4 --seed 3 --sea-level 5").code, 0);
+  const std::string ship = "ship box:60x12x6 --mass 2214000 --kg 3 --world " + shell_quote(w.string());
+  const RunResult none = furrow(ship + " --at 300,300 --course 90 --speed 8 --duration 5");
+  EXPECT_TRUE(clean_failure(none));
+  EXPECT_NE(none.err.find("db sea"), std::string::npos) << none;
+  ASSERT_EQ(furrow("db sea " + shell_quote(w.string()) + " --waves regular:8:0.5 --direction 0").code, 0);
+  const RunResult r = furrow(ship + " --at 300,300 --course 90 --speed 8 --duration 400 --dt 0.05 --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  for (const char* k : {"grounded", "final_position_m", "distance_m", "ocean_tiles_loaded", "sea_state", "capsized"}) EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_TRUE(j["grounded"].get<bool>()) << j.dump();
+  EXPECT_FALSE(j["capsized"].get<bool>());
+  EXPECT_GT(j["distance_m"].get<double>(), 1000);
+  EXPECT_LT(j["duration_s"].get<double>(), 400);
+  EXPECT_GT(j["ocean_tiles_loaded"].get<std::uint64_t>(), 0u);
+  EXPECT_EQ(j["sea_state"]["spectrum"].get<std::string>(), "regular");
+  EXPECT_NEAR(j["sea_state"]["hs_m"].get<double>(), 1.0, 1e-12);
+  // Where it stopped is water at least its draft deep, under the bow too.
+  const double x = j["final_position_m"][0].get<double>(), y = j["final_position_m"][1].get<double>();
+  const RunResult h = furrow("height " + shell_quote(w.string()) + " " + std::to_string(x + 30) + " " + std::to_string(y) + " --json");
+  ASSERT_EQ(h.code, 0) << h;
+  EXPECT_LE(parse_json(h)["height_m"].get<double>(), 5.0 - 3.0 + 0.3);
+  for (const char* bad : {" --at 2250,250", " --at 9000,250", " --at 300", " --at 300,300 --waves pm:2:8", ""}) {
+    const RunResult b = furrow(ship + bad + " --duration 5");
+    EXPECT_TRUE(clean_failure(b)) << bad;
+  }
+}
+
 // =============================================================================================
 // furrow stitch
 // =============================================================================================

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "furrow/ocean/sea_map.h"
 #include "furrow/ocean/waves.h"
 
 namespace furrow::ocean {
@@ -84,6 +85,76 @@ TEST(WaveField, RegularWaveIsACosine) {
   EXPECT_NEAR(f->elevation(0, 0, 0), 1.5, 1e-12);
   EXPECT_NEAR(f->elevation(deep_water_length_m(8) / 2, 0, 0), -1.5, 1e-6);
   EXPECT_NEAR(f->elevation(0, 0, 4), -1.5, 1e-12);
+}
+
+// A sea of tiles (sea_map.h): inside a uniform sea the map is the tile's field exactly; across
+// borders of depth, across a change of sea state and toward a calm tile the surface never jumps
+// (no step between samples 0.25 m apart exceeds what the steepest slope allows), and inside each
+// tile, away from its borders, it is that tile's own sea.
+TEST(SeaMap, ContinuousAcrossBordersStatesAndTheShore) {
+  const double tile = 256;
+  SeaMap map(tile, tile, 5, 40);
+  OceanTile a, b;
+  a.sea = {Spectrum::kJonswap, 2.0, 8.0, 3.3, 20.0, 0};
+  b.sea = {Spectrum::kPiersonMoskowitz, 3.0, 10.0, 3.3, 100.0, 0};
+  // Row y = 0: a deep, a deep, a shallow (6 m), b, calm; row y = 1 the same.
+  for (std::int64_t y = 0; y < 2; ++y) {
+    ASSERT_TRUE(map.set_tile(0, y, &a, 500));
+    ASSERT_TRUE(map.set_tile(1, y, &a, 500));
+    ASSERT_TRUE(map.set_tile(2, y, &a, 6));
+    ASSERT_TRUE(map.set_tile(3, y, &b, 40));
+    ASSERT_TRUE(map.set_tile(4, y, nullptr, 1));
+  }
+  EXPECT_EQ(map.distinct_fields(), 3u);  // a deep (shared by two columns), a shallow, b
+  auto fa = WaveField::make(a.sea, 5, 40, 500), fa6 = WaveField::make(a.sea, 5, 40, 6), fb = WaveField::make(b.sea, 5, 40, 40);
+  ASSERT_TRUE(fa && fa6 && fb);
+  const double t = 37.5;
+  // Between the centres of the two deep tiles the sea is their one field, exactly.
+  for (double x = tile / 2; x <= 1.5 * tile; x += 13.7) EXPECT_NEAR(map.elevation(x, tile, t), fa->elevation(x, tile, t), 1e-12) << x;
+  // At tile centres each tile's own sea; the calm tile's centre is flat; on the border of two
+  // tiles half of each.
+  EXPECT_NEAR(map.elevation(2.5 * tile, 0.5 * tile, t), fa6->elevation(2.5 * tile, 0.5 * tile, t), 1e-12);
+  EXPECT_NEAR(map.elevation(3.5 * tile, 0.5 * tile, t), fb->elevation(3.5 * tile, 0.5 * tile, t), 1e-12);
+  EXPECT_EQ(map.elevation(4.5 * tile, 0.5 * tile, t), 0.0);
+  EXPECT_NEAR(map.elevation(3 * tile, 0.5 * tile, t), 0.5 * (fa6->elevation(3 * tile, 0.5 * tile, t) + fb->elevation(3 * tile, 0.5 * tile, t)), 1e-12);
+  // No jumps: |d eta| <= (sum a k + what the blend adds) * dx along the whole row.
+  double slope = 0;
+  for (const auto* f : {&*fa, &*fa6, &*fb})
+    for (const auto& c : f->components()) slope += c.amplitude * c.k;
+  const double dx = 0.25;
+  double worst = 0, prev = map.elevation(0, tile, t);
+  for (double x = dx; x < 5 * tile; x += dx) {
+    const double e = map.elevation(x, tile, t);
+    worst = std::max(worst, std::abs(e - prev));
+    prev = e;
+  }
+  EXPECT_LT(worst, 2 * slope * dx);
+  // The pressure head under the surface is the elevation at the mean level and fades with depth.
+  double eta = 0, head0 = 0, head_deep = 0;
+  map.sample(300, 100, 0, t, eta, head0);
+  EXPECT_NEAR(head0, eta, 1e-12);
+  map.sample(300, 100, -200, t, eta, head_deep);
+  EXPECT_LT(std::abs(head_deep), 0.05 * (std::abs(eta) + 0.1));
+  // A tile's state back, and refusals.
+  ASSERT_NE(map.tile(3, 0), nullptr);
+  EXPECT_EQ(map.tile(3, 0)->sea.spectrum, Spectrum::kPiersonMoskowitz);
+  EXPECT_EQ(map.tile(4, 0), nullptr);
+  EXPECT_FALSE(map.set_tile(0, 0, &a, 0));
+  OceanTile bad = a;
+  bad.sea.tp_s = -1;
+  EXPECT_FALSE(map.set_tile(0, 0, &bad, 10));
+}
+
+// Waves shorten toward a coast: the same components over shallower water have larger wavenumbers.
+TEST(WaveField, ShortensOverShallowWater) {
+  auto deep = WaveField::make({Spectrum::kJonswap, 2.0, 8.0, 3.3, 0.0, 0}, 3, 30);
+  ASSERT_TRUE(deep);
+  const WaveField shallow = deep->at_depth(5);
+  ASSERT_EQ(shallow.components().size(), deep->components().size());
+  for (std::size_t j = 0; j < shallow.components().size(); ++j) {
+    EXPECT_EQ(shallow.components()[j].omega, deep->components()[j].omega);
+    EXPECT_GT(shallow.components()[j].k, deep->components()[j].k);
+  }
 }
 
 TEST(SeaState, ParsesTheSpecsAndRefusesTheRest) {

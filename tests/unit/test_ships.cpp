@@ -10,7 +10,11 @@
 
 #include "furrow/mesh/mesh_io.h"
 #include "furrow/ships/hydrostatics.h"
+#include "furrow/ocean/ocean_tile.h"
 #include "furrow/ships/motion.h"
+#include "furrow/ships/voyage.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/pyramid.h"
 #include "test_support.h"
 
 namespace furrow::ships {
@@ -280,6 +284,128 @@ bool capsizes(double kg) {
 TEST(Motion, ATenderBargeCapsizesInSteepBeamSeasAndAStiffOneDoesNot) {
   EXPECT_TRUE(capsizes(9.1));
   EXPECT_FALSE(capsizes(4.0));
+}
+
+}  // namespace
+}  // namespace furrow::ships
+
+namespace furrow::ships {
+namespace {
+
+// A coast: 513 x 513 samples at 4 m, the sea floor rising east from 50 m below the sea (x = 0) to
+// the shore at x = 1000 m and 100 m above it at the east edge; a regular sea on every ocean and
+// coast tile.
+std::filesystem::path make_coast(const std::filesystem::path& p, bool with_sea = true) {
+  tdb::WorldMeta m;
+  m.width = m.height = 513;
+  m.spacing_x_m = m.spacing_y_m = m.crs_spacing_x = m.crs_spacing_y = 4;
+  m.levels = tdb::count_levels(513, 513, 256);
+  m.sea_level_m = 100;
+  m.source = "coast";
+  auto db = tdb::TerrainDb::create(p, m);
+  EXPECT_TRUE(db);
+  const tdb::LevelGrid g = db->grid(0);
+  std::vector<tdb::TileWrite> writes;
+  ocean::OceanTile sea;
+  sea.sea = {ocean::Spectrum::kRegular, 1.0, 8.0, 3.3, 90.0, 0};  // 0.5 m waves travelling north
+  auto blob = ocean::encode_ocean_tile(sea);
+  EXPECT_TRUE(blob);
+  for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty)
+    for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
+      const std::uint32_t w = g.tile_width(tx), h = g.tile_height(ty);
+      std::vector<std::int32_t> q(std::size_t{w} * h);
+      for (std::uint32_t j = 0; j < h; ++j)
+        for (std::uint32_t i = 0; i < w; ++i) q[std::size_t{j} * w + i] = static_cast<std::int32_t>(std::lround((50 + 0.05 * (g.tile_first(tx) + i) * 4) / 0.01));
+      auto hw = tdb::make_height_write(db->meta(), {0, tx, ty}, q, w, h);
+      EXPECT_TRUE(hw);
+      if (with_sea && hw->kind != tdb::TileKind::kTerrain) {
+        tdb::TileWrite o;
+        o.layer = tdb::Layer::kOcean;
+        o.id = hw->id;
+        o.kind = hw->kind;
+        o.blob = *blob;
+        writes.push_back(std::move(o));
+      }
+      writes.push_back(std::move(*hw));
+    }
+  EXPECT_TRUE(db->write_tiles(writes));
+  EXPECT_TRUE(tdb::build_pyramid(*db));
+  EXPECT_TRUE(db->set_complete(true));
+  return p;
+}
+
+struct Sailor {
+  Hull hull;
+  LoadCase load;
+  Hydrostatics eq;
+};
+Sailor coaster() {  // 60 x 12 x 6 m, 3 m draft
+  Sailor s;
+  auto h = make_hull(box_mesh(60, 12, 6));
+  EXPECT_TRUE(h);
+  s.hull = *h;
+  s.load.mass_kg = 60 * 12 * 3 * kSeawaterDensity;
+  s.load.kg_m = 3;
+  auto eq = hydrostatics(s.hull, s.load);
+  EXPECT_TRUE(eq);
+  s.eq = *eq;
+  return s;
+}
+
+// Sailing for the shore, the ship stops where the water under its bow becomes shallower than its
+// draft (x = 940 m for the bow: 50 + 0.05 x = 100 - 3), grounded, never on land; sailing out to
+// sea it stops at the world's edge; every sea state it met was read through the pager.
+TEST(Voyage, RunsAgroundNearTheCoastAndStopsAtTheWorldsEdge) {
+  test::TempDir dir;
+  const auto world = make_coast(dir / "coast.furrow");
+  const Sailor s = coaster();
+  ASSERT_NEAR(s.eq.draft_m, 3, 1e-6);
+  auto pager = stream::Pager::open(world);
+  ASSERT_TRUE(pager);
+  VoyageConfig c;
+  c.x_m = 700, c.y_m = 1000, c.course_deg = 90, c.speed_mps = 8, c.duration_s = 200, c.dt_s = 0.05, c.panel_m = 4;
+  auto v = sail(**pager, s.hull, s.eq, s.load, c);
+  ASSERT_TRUE(v) << v.error().message;
+  EXPECT_EQ(v->end, VoyageResult::End::kGrounded);
+  const double bow_x = v->final_position_m[0] + 30;
+  EXPECT_NEAR(bow_x, 940, 2.0);
+  EXPECT_LT(bow_x, 1000);  // never onto land
+  EXPECT_GE(v->min_depth_m, 3.0);
+  EXPECT_LT(v->final_state.t_s, 40);
+  ASSERT_TRUE(v->start_sea);
+  EXPECT_EQ(v->start_sea->sea.spectrum, ocean::Spectrum::kRegular);
+  EXPECT_NEAR(v->start_depth_m, 100 - (50 + 0.05 * 700), 0.01);
+  EXPECT_GT(v->ocean_tiles_loaded, 0u);
+  EXPECT_GT(v->heave_std_m, 0.05);  // the waves move it
+  // West, out to sea: the stern reaches the edge first.
+  c.course_deg = 270, c.x_m = 200, c.duration_s = 60;
+  auto out = sail(**pager, s.hull, s.eq, s.load, c);
+  ASSERT_TRUE(out) << out.error().message;
+  EXPECT_EQ(out->end, VoyageResult::End::kWorldEdge);
+  EXPECT_NEAR(out->final_position_m[0], 30, 1.0);
+  // The same voyage again is the same voyage (the sea is deterministic and tiles are waited for).
+  auto again = sail(**pager, s.hull, s.eq, s.load, c);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->final_position_m, out->final_position_m);
+}
+
+TEST(Voyage, RefusesStartsOnLandInShallowsAndOutside) {
+  test::TempDir dir;
+  const auto world = make_coast(dir / "coast.furrow");
+  const Sailor s = coaster();
+  auto pager = stream::Pager::open(world);
+  ASSERT_TRUE(pager);
+  VoyageConfig c;
+  c.duration_s = 1;
+  for (const auto& [x, y, what] : std::vector<std::tuple<double, double, std::string>>{
+           {1500, 1000, "on land"}, {990, 1000, "shallower than the draft"}, {-10, 1000, "outside the world"}, {500, 5000, "outside the world"}}) {
+    c.x_m = x, c.y_m = y;
+    auto v = sail(**pager, s.hull, s.eq, s.load, c);
+    ASSERT_FALSE(v) << x;
+    EXPECT_NE(v.error().message.find(what), std::string::npos) << v.error().message;
+  }
+  c.x_m = 500, c.y_m = 500, c.dt_s = 0;
+  EXPECT_FALSE(sail(**pager, s.hull, s.eq, s.load, c));
 }
 
 }  // namespace

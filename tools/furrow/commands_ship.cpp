@@ -11,6 +11,8 @@
 #include "furrow/ocean/waves.h"
 #include "furrow/ships/hydrostatics.h"
 #include "furrow/ships/motion.h"
+#include "furrow/ships/voyage.h"
+#include "furrow/terrain_db/database.h"
 
 #include <fstream>
 #include <numbers>
@@ -61,8 +63,9 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
     double mass = 0, kg = 0, scale = 1, heading = 180, speed = 0, duration = 300, dt = 0.02;
     std::optional<double> lcg;
     std::uint64_t seed = 1;
-    std::string rao;
+    std::string rao, world, at;
     unsigned rao_points = 12;
+    double course = 0;
     bool json = false;
   };
   auto a = std::make_shared<Args>();
@@ -85,6 +88,9 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--csv", a->csv, "With --waves: time, elevation and the six motions, one row per step");
   cmd->add_option("--rao", a->rao, "A PNG of the heave and pitch RAOs in head seas against wavelength / length, at zero speed and at --speed");
   cmd->add_option("--rao-points", a->rao_points, "Wavelengths of the RAO, from 0.5 to 3 ship lengths")->capture_default_str()->check(CLI::Range(2u, 40u));
+  cmd->add_option("--world", a->world, "Sail a world's sea (its ocean tiles' sea states and depths, through the pager) with --at, --course, --speed");
+  cmd->add_option("--at", a->at, "With --world: the start X,Y in the world's local metres");
+  cmd->add_option("--course", a->course, "With --world: the course, clockwise from north (+y) [deg]; 90 is east (+x)")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print figures as JSON");
   cmd->callback([a, &outcome] {
     auto run = [&]() -> Result<nlohmann::json> {
@@ -142,6 +148,64 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
                                    {"gz_max_deg", h->imo.gz_max_deg},
                                    {"gm0_m", h->imo.gm0_m},
                                    {"pass", h->imo.pass}}}};
+      if (!a->world.empty()) {
+        if (!a->waves.empty() || !a->rao.empty()) return invalid("--world takes its waves from the world: leave out --waves and --rao");
+        if (a->at.empty()) return invalid("--world needs --at X,Y");
+        auto at = numbers(a->at, ',', 2, "--at");
+        if (!at) return at.error();
+        {
+          auto db = tdb::TerrainDb::open(a->world);
+          if (!db) return db.error();
+          auto count = db->count_tiles(tdb::Layer::kOcean);
+          if (!count) return count.error();
+          if (count->total() == 0) return invalid("the world has no ocean tiles with a sea state (write them with furrow db sea)");
+        }
+        stream::PagerConfig pc;
+        pc.budget_bytes = 256ull << 20;
+        auto pager = stream::Pager::open(a->world, pc);
+        if (!pager) return pager.error();
+        ships::VoyageConfig vc;
+        vc.x_m = (*at)[0];
+        vc.y_m = (*at)[1];
+        vc.course_deg = a->course;
+        vc.speed_mps = a->speed;
+        vc.duration_s = a->duration;
+        vc.dt_s = a->dt;
+        vc.seed = a->seed;
+        std::ofstream csv;
+        if (!a->csv.empty()) {
+          csv.open(a->csv);
+          if (!csv) return invalid("cannot write --csv '" + a->csv + "'");
+          csv << "time_s,x_m,y_m,heave_m,roll_deg,pitch_deg,yaw_deg\n";
+        }
+        auto v = ships::sail(**pager, *hull, *h, load, vc, [&](const ships::ShipState& st) {
+          if (csv) csv << st.t_s << ',' << st.position[0] << ',' << st.position[1] << ',' << st.heave_m << ',' << st.roll_deg << ',' << st.pitch_deg << ','
+                       << st.yaw_deg << '\n';
+        });
+        if (!v) return v.error();
+        nlohmann::json sea = nullptr;
+        if (v->start_sea)
+          sea = {{"spectrum", ocean::to_string(v->start_sea->sea.spectrum)}, {"hs_m", v->start_sea->sea.hs_m}, {"tp_s", v->start_sea->sea.tp_s},
+                 {"direction_deg", v->start_sea->sea.direction_deg}};
+        j["world"] = a->world;
+        j["course_deg"] = a->course;
+        j["speed_mps"] = a->speed;
+        j["duration_s"] = v->final_state.t_s;
+        j["end"] = ships::to_string(v->end);
+        j["grounded"] = v->end == ships::VoyageResult::End::kGrounded;
+        j["capsized"] = v->end == ships::VoyageResult::End::kCapsized;
+        j["final_position_m"] = nlohmann::json::array({v->final_position_m[0], v->final_position_m[1]});
+        j["distance_m"] = v->distance_m;
+        j["ocean_tiles_loaded"] = v->ocean_tiles_loaded;
+        j["sea_tiles"] = v->sea_tiles;
+        j["sea_state"] = sea;
+        j["start_depth_m"] = v->start_depth_m;
+        j["min_depth_m"] = v->min_depth_m;
+        j["heave_std_m"] = v->heave_std_m;
+        j["roll_std_deg"] = v->roll_std_deg;
+        j["pitch_std_deg"] = v->pitch_std_deg;
+        return j;
+      }
       if (!a->waves.empty()) {
         auto sea = ocean::parse_sea_state(a->waves);
         if (!sea) return sea.error();
@@ -192,6 +256,7 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
         m0 /= static_cast<double>(std::max<std::size_t>(1, eta.size()));
         const ships::ShipState& st = motion.state();
         j["waves"] = a->waves;
+        j["panels"] = motion.panel_count();
         j["heading_deg"] = a->heading;
         j["speed_mps"] = a->speed;
         j["duration_s"] = st.t_s;

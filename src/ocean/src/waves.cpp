@@ -100,15 +100,21 @@ double wavenumber(double w, double h) noexcept {
   return k;
 }
 
-Result<WaveField> WaveField::make(const SeaState& s, std::uint64_t seed, int n) {
+Result<WaveField> WaveField::make(const SeaState& s, std::uint64_t seed, int n, double depth) {
   if (!(s.tp_s > 0) || !(s.hs_m > 0)) return invalid("a sea state needs a positive period and height");
   if (n < 1 || n > 10000) return invalid("wave components must be 1..10000");
+  if (!(depth > 0)) return invalid("the water's depth must be positive");
   WaveField f;
   f.state_ = s;
   const double theta0 = s.direction_deg * std::numbers::pi / 180;
   Xoshiro256Plus random(seed);
   if (s.spectrum == Spectrum::kRegular) {
-    f.components_.push_back({2 * std::numbers::pi / s.tp_s, s.hs_m / 2, 0, theta0});
+    WaveComponent c;
+    c.omega = 2 * std::numbers::pi / s.tp_s;
+    c.amplitude = s.hs_m / 2;
+    c.direction_rad = theta0;
+    f.components_.push_back(c);
+    f.set_depth(depth);
     return f;
   }
   const double wp = 2 * std::numbers::pi / s.tp_s, lo = 0.2 * wp, hi = 5 * wp, dw = (hi - lo) / n;
@@ -130,16 +136,47 @@ Result<WaveField> WaveField::make(const SeaState& s, std::uint64_t seed, int n) 
     c.direction_rad = direction();
     f.components_.push_back(c);
   }
+  f.set_depth(depth);
   return f;
 }
 
-double WaveField::elevation(double x, double y, double t, double depth) const {
-  double eta = 0;
-  for (const auto& c : components_) {
-    const double k = wavenumber(c.omega, depth);
-    eta += c.amplitude * std::cos(k * (x * std::cos(c.direction_rad) + y * std::sin(c.direction_rad)) - c.omega * t + c.phase);
+void WaveField::set_depth(double depth) {
+  depth_m_ = depth;
+  crest_bound_m_ = 0;
+  for (auto& c : components_) {
+    crest_bound_m_ += std::abs(c.amplitude);
+    c.k = wavenumber(c.omega, depth);
+    c.ux = std::cos(c.direction_rad);
+    c.uy = std::sin(c.direction_rad);
+    c.kx = c.k * c.ux;
+    c.ky = c.k * c.uy;
   }
+}
+
+WaveField WaveField::at_depth(double depth) const {
+  WaveField f = *this;
+  if (depth > 0) f.set_depth(depth);
+  return f;
+}
+
+double WaveField::elevation(double x, double y, double t) const {
+  double eta = 0;
+  for (const auto& c : components_) eta += c.amplitude * std::cos(c.kx * x + c.ky * y - c.omega * t + c.phase);
   return eta;
+}
+
+void WaveField::sample(double x, double y, double z, double t, double& eta, double& head) const {
+  eta = 0, head = 0;
+  if (z >= 0) {  // at and above the mean level the head is the elevation (e^0)
+    for (const auto& c : components_) eta += c.amplitude * std::cos(c.kx * x + c.ky * y - c.omega * t + c.phase);
+    head = eta;
+    return;
+  }
+  for (const auto& c : components_) {
+    const double a = c.amplitude * std::cos(c.kx * x + c.ky * y - c.omega * t + c.phase);
+    eta += a;
+    head += a * std::exp(c.k * z);
+  }
 }
 
 double WaveField::variance() const {

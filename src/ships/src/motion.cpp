@@ -29,47 +29,79 @@ Q axis_angle(const V3& axis, double angle) {
 V3 cross(const V3& a, const V3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
 V3 sub(const V3& a, const V3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 
-// Panels: the hull's triangles split at their edges' midpoints (shared, so each vertex's pressure
-// is computed once) until no edge is longer than `edge`.
+// Panels: the hull's triangles refined by longest-edge bisection until no edge is longer than
+// `edge`. Each round splits the longest edge of every triangle that is too long, and a triangle
+// with split edges becomes 2, 3 or 4 triangles, so the mesh stays conforming (each new vertex's
+// pressure is computed once) and long thin faces become a few well-shaped panels, not 4^n slivers.
 void panelize(const mesh::TriMesh& m, double edge, std::vector<mesh::Vec3>& vs, std::vector<std::array<std::uint32_t, 3>>& ts) {
   vs = m.vertices;
   ts = m.triangles;
-  for (int round = 0; round < 12; ++round) {
-    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
-    auto midpoint = [&](std::uint32_t a, std::uint32_t b) {
-      const auto key = std::minmax(a, b);
-      auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      const auto& p = vs[a];
-      const auto& q = vs[b];
-      vs.push_back({(p.x + q.x) / 2, (p.y + q.y) / 2, (p.z + q.z) / 2});
-      return mid[key] = static_cast<std::uint32_t>(vs.size() - 1);
-    };
-    auto len = [&](std::uint32_t a, std::uint32_t b) { return std::hypot(vs[a].x - vs[b].x, vs[a].y - vs[b].y, vs[a].z - vs[b].z); };
-    std::vector<std::array<std::uint32_t, 3>> next;
-    bool split = false;
+  using Edge = std::pair<std::uint32_t, std::uint32_t>;
+  auto len2 = [&](std::uint32_t a, std::uint32_t b) {
+    const double dx = vs[a].x - vs[b].x, dy = vs[a].y - vs[b].y, dz = vs[a].z - vs[b].z;
+    return dx * dx + dy * dy + dz * dz;
+  };
+  for (int round = 0; round < 64; ++round) {
+    std::map<Edge, std::uint32_t> mid;  // edges to split, and their midpoints
     for (const auto& t : ts) {
-      if (std::max({len(t[0], t[1]), len(t[1], t[2]), len(t[2], t[0])}) <= edge) {
+      std::size_t longest = 0;
+      for (std::size_t k = 1; k < 3; ++k)
+        if (len2(t[k], t[(k + 1) % 3]) > len2(t[longest], t[(longest + 1) % 3])) longest = k;
+      if (len2(t[longest], t[(longest + 1) % 3]) > edge * edge) mid.emplace(std::minmax(t[longest], t[(longest + 1) % 3]), 0);
+    }
+    if (mid.empty()) break;
+    for (auto& [e, index] : mid) {
+      const auto& p = vs[e.first];
+      const auto& q = vs[e.second];
+      vs.push_back({(p.x + q.x) / 2, (p.y + q.y) / 2, (p.z + q.z) / 2});
+      index = static_cast<std::uint32_t>(vs.size() - 1);
+    }
+    std::vector<std::array<std::uint32_t, 3>> next;
+    next.reserve(ts.size() * 2);
+    for (const auto& t : ts) {
+      std::array<std::int64_t, 3> m3{-1, -1, -1};  // midpoint of edge k (t[k], t[k+1]), or -1
+      int splits = 0;
+      for (std::size_t k = 0; k < 3; ++k) {
+        auto it = mid.find(std::minmax(t[k], t[(k + 1) % 3]));
+        if (it != mid.end()) m3[k] = it->second, ++splits;
+      }
+      if (splits == 0) {
         next.push_back(t);
         continue;
       }
-      split = true;
-      const std::uint32_t ab = midpoint(t[0], t[1]), bc = midpoint(t[1], t[2]), ca = midpoint(t[2], t[0]);
-      next.push_back({t[0], ab, ca});
-      next.push_back({ab, t[1], bc});
-      next.push_back({ca, bc, t[2]});
-      next.push_back({ab, bc, ca});
+      const auto u = [&](std::size_t k) { return static_cast<std::uint32_t>(m3[k]); };
+      if (splits == 3) {
+        next.push_back({t[0], u(0), u(2)});
+        next.push_back({u(0), t[1], u(1)});
+        next.push_back({u(2), u(1), t[2]});
+        next.push_back({u(0), u(1), u(2)});
+        continue;
+      }
+      // Rotate so that edge 0 (t[0], t[1]) is split.
+      std::size_t r = 0;
+      while (m3[r] < 0) ++r;
+      if (splits == 2 && m3[(r + 2) % 3] >= 0) r = (r + 2) % 3;  // the first of two consecutive split edges
+      const std::uint32_t a = t[r], b = t[(r + 1) % 3], c = t[(r + 2) % 3];
+      const std::uint32_t ab = u(r);
+      if (splits == 1) {
+        next.push_back({a, ab, c});
+        next.push_back({ab, b, c});
+        continue;
+      }
+      const std::uint32_t bc = u((r + 1) % 3);
+      next.push_back({a, ab, c});
+      next.push_back({ab, b, bc});
+      next.push_back({ab, bc, c});
     }
     ts = std::move(next);
-    if (!split) break;
   }
 }
 
 }  // namespace
 
-ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::WaveField* waves, const MotionConfig& config)
+ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::SeaSurface* waves, const MotionConfig& config)
     : waves_(waves), config_(config) {
-  const double edge = config.panel_m > 0 ? config.panel_m : hull.length_m / 40;
+  const double edge = config.panel_m > 0 ? config.panel_m : hull.length_m / 30;
   panelize(hull.mesh, edge, vertices_, panels_);
   const mesh::Vec3 g{eq.lcg_m, 0, load.kg_m};
   for (auto& v : vertices_) v = {v.x - g.x, v.y - g.y, v.z - g.z};
@@ -93,9 +125,11 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
   const double x_mid = 0.5 * (hull.x_min + hull.x_max);
   const double offset = (eq.draft_m + a * x_mid) / s;  // the plane's offset, back from the reported draft
   equilibrium_z_ = (a * g.x + g.z) / s - offset;
-  state_.position = {0, 0, equilibrium_z_};
+  state_.position = {config.x_m, config.y_m, equilibrium_z_};
   state_.attitude = multiply(axis_angle({0, 0, 1}, config.course_deg * kDeg), axis_angle({0, 1, 0}, -std::atan(a)));
   state_.velocity = {config.speed_mps * std::cos(config.course_deg * kDeg), config.speed_mps * std::sin(config.course_deg * kDeg), 0};
+  state_.yaw_deg = std::remainder(config.course_deg, 360.0);
+  state_.pitch_deg = -eq.trim_deg;
 }
 
 void ShipMotion::place(double dz, double roll, double pitch) {
@@ -103,35 +137,23 @@ void ShipMotion::place(double dz, double roll, double pitch) {
   state_.attitude = multiply(state_.attitude, multiply(axis_angle({1, 0, 0}, roll * kDeg), axis_angle({0, 1, 0}, pitch * kDeg)));
 }
 
-double ShipMotion::elevation(double x, double y) const { return waves_ ? waves_->elevation(x, y, state_.t_s, water_depth_m) : 0.0; }
+double ShipMotion::elevation(double x, double y) const { return waves_ ? waves_->elevation(x, y, state_.t_s) : 0.0; }
 
 void ShipMotion::forces(V3& f, V3& m_body) const {
   const double rho_g = density_ * kGravity;
   const V3 pos = state_.position;
   // Each vertex in the world, its depth below the surface and its pressure.
   const std::size_t n = vertices_.size();
-  std::vector<V3> world(n);
-  std::vector<double> depth(n), pressure(n);
+  world_.resize(n), depth_.resize(n), pressure_.resize(n);
+  auto& world = world_;
+  auto& depth = depth_;
+  auto& pressure = pressure_;
+  const double crest = waves_ ? waves_->crest_bound_m() : 0.0;  // above it a vertex is dry
   for (std::size_t i = 0; i < n; ++i) {
     const V3 r = rotate(state_.attitude, {vertices_[i].x, vertices_[i].y, vertices_[i].z});
     world[i] = {pos[0] + r[0], pos[1] + r[1], pos[2] + r[2]};
     double fk = 0, eta = 0;
-    if (waves_) {
-      const auto& comps = waves_->components();
-      if (wavenumbers_.size() != comps.size() || wavenumbers_depth_ != water_depth_m) {
-        wavenumbers_.clear();
-        for (const auto& c : comps) wavenumbers_.push_back(ocean::wavenumber(c.omega, water_depth_m));
-        wavenumbers_depth_ = water_depth_m;
-      }
-      for (std::size_t j = 0; j < comps.size(); ++j) {
-        const auto& c = comps[j];
-        const double k = wavenumbers_[j];
-        const double theta = k * (world[i][0] * std::cos(c.direction_rad) + world[i][1] * std::sin(c.direction_rad)) - c.omega * state_.t_s + c.phase;
-        const double cs = c.amplitude * std::cos(theta);
-        eta += cs;
-        fk += cs * std::exp(k * std::min(world[i][2], 0.0));
-      }
-    }
+    if (waves_ && world[i][2] <= crest) waves_->sample(world[i][0], world[i][1], world[i][2], state_.t_s, eta, fk);
     depth[i] = world[i][2] - eta;  // negative under water
     // Froude-Krylov below the mean level, hydrostatic from the surface above it (Wheeler-like).
     pressure[i] = depth[i] >= 0 ? 0.0 : rho_g * (world[i][2] <= 0 ? fk - world[i][2] : eta - world[i][2]);

@@ -48,22 +48,46 @@ double wavenumber(double omega_rad_s, double depth_m) noexcept;
 
 struct WaveComponent {
   double omega = 0, amplitude = 0, phase = 0, direction_rad = 0;
+  double k = 0;              // wavenumber at the field's depth
+  double ux = 1, uy = 0;     // the direction's (cos, sin)
+  double kx = 0, ky = 0;     // k (ux, uy)
 };
 
-class WaveField {
+// What a ship feels and a renderer draws of the sea: the surface elevation and, below it, the
+// incident wave's pressure head sum_j a_j e^{k_j min(z, 0)} cos(theta_j) (p = rho g (head - z)
+// under the mean level). Every sea (one field, a world's blend of tiles) answers the same way.
+class SeaSurface {
  public:
-  // Fails on an invalid state or a component count outside 1..10000.
-  static Result<WaveField> make(const SeaState& state, std::uint64_t seed, int components = 200);
-  // Surface elevation [m] at (x, y) and time t, over water of depth h (wavenumbers follow it:
-  // waves shorten and slow toward a coast).
-  double elevation(double x_m, double y_m, double t_s, double depth_m = 1e9) const;
+  virtual ~SeaSurface() = default;
+  virtual double elevation(double x_m, double y_m, double t_s) const = 0;
+  // The elevation and the pressure head at depth z [m, 0 at the mean level].
+  virtual void sample(double x_m, double y_m, double z_m, double t_s, double& eta_m, double& head_m) const = 0;
+  // No crest is higher than this [m] (a point above it is dry without asking).
+  virtual double crest_bound_m() const = 0;
+};
+
+class WaveField final : public SeaSurface {
+ public:
+  // Over water of depth h [m] (infinite: deep water): the wavenumbers follow it, so waves shorten
+  // and slow toward a coast. Fails on an invalid state, a component count outside 1..10000, a
+  // depth that is not positive.
+  static Result<WaveField> make(const SeaState& state, std::uint64_t seed, int components = 200, double depth_m = 1e9);
+  // The same components over another depth (the same seed and state give the same frequencies,
+  // amplitudes, phases and directions: fields of neighbouring tiles differ only in k).
+  WaveField at_depth(double depth_m) const;
+  double elevation(double x_m, double y_m, double t_s) const override;
+  void sample(double x_m, double y_m, double z_m, double t_s, double& eta_m, double& head_m) const override;
+  double crest_bound_m() const override { return crest_bound_m_; }
   const std::vector<WaveComponent>& components() const { return components_; }
   const SeaState& state() const { return state_; }
+  double depth_m() const { return depth_m_; }
   // sum a^2 / 2: the field's variance.
   double variance() const;
 
  private:
+  void set_depth(double depth_m);
   SeaState state_;
+  double depth_m_ = 1e9, crest_bound_m_ = 0;  // sum of the amplitudes
   std::vector<WaveComponent> components_;
 };
 

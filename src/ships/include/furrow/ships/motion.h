@@ -25,7 +25,8 @@ struct MotionConfig {
   double heave_damping = 0.10, roll_damping = 0.05, pitch_damping = 0.10;  // fractions of critical
   double speed_mps = 0;           // held forward speed
   double course_deg = 0;          // direction of travel, counter-clockwise from +x (the waves' frame)
-  double panel_m = 0;             // longest panel edge; 0: a fortieth of the hull's length
+  double panel_m = 0;             // longest panel edge; 0: a thirtieth of the hull's length
+  double x_m = 0, y_m = 0;        // where G starts, in the sea's frame
 };
 
 struct ShipState {
@@ -41,19 +42,20 @@ struct ShipState {
 
 class ShipMotion {
  public:
-  // The hull floats at its equilibrium (hydrostatics) in the field's waves (nullptr: calm water).
-  ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::WaveField* waves, const MotionConfig& config);
+  // The hull floats at its equilibrium (hydrostatics) on the sea (nullptr: calm water), which must
+  // outlive it.
+  ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::SeaSurface* sea, const MotionConfig& config);
   // Places G at a height above its equilibrium, and heels/trims the ship [deg] (a spawn anywhere).
   void place(double heave_offset_m, double roll_deg, double pitch_deg);
   void step();  // one fixed step
   const ShipState& state() const { return state_; }
   // Wave elevation at a world point now.
   double elevation(double x, double y) const;
-  double water_depth_m = 1e9;
+  std::size_t panel_count() const { return panels_.size(); }
 
  private:
   void forces(std::array<double, 3>& f_world, std::array<double, 3>& m_body) const;
-  const ocean::WaveField* waves_;
+  const ocean::SeaSurface* waves_;
   MotionConfig config_;
   std::vector<mesh::Vec3> vertices_;  // panels in the body frame, origin at G
   std::vector<std::array<std::uint32_t, 3>> panels_;
@@ -61,9 +63,10 @@ class ShipMotion {
   std::array<double, 3> inertia_{}, added_{}, damping_{};  // body diagonal: I, added, damping (roll, pitch, yaw)
   double added_heave_ = 0, heave_damping_ = 0, sway_damping_ = 0, surge_gain_ = 0, yaw_gain_ = 0;
   double equilibrium_z_ = 0;  // of G
-  mutable std::vector<double> wavenumbers_;  // of the components at water_depth_m
-  mutable double wavenumbers_depth_ = -1;
   ShipState state_;
+  // Scratch for forces(), kept between steps so a step allocates nothing.
+  mutable std::vector<std::array<double, 3>> world_;
+  mutable std::vector<double> depth_, pressure_;
 };
 
 }  // namespace furrow::ships

@@ -1,0 +1,104 @@
+#include "furrow/ocean/sea_map.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace furrow::ocean {
+
+SeaMap::SeaMap(double tile_w, double tile_h, std::uint64_t seed, int components, double blend)
+    : tile_w_(tile_w), tile_h_(tile_h), seed_(seed), components_(components) {
+  band_x_ = std::min(0.5, blend > 0 ? blend / tile_w : 0.125);
+  band_y_ = std::min(0.5, blend > 0 ? blend / tile_h : 0.125);
+}
+
+Status SeaMap::set_tile(std::int64_t tx, std::int64_t ty, const OceanTile* tile, double depth) {
+  if (!(depth > 0) || !std::isfinite(depth)) return make_error(ErrorCode::kInvalidArgument, "a sea tile's depth must be positive and finite");
+  Cell cell;
+  if (tile) {
+    FURROW_TRY(check_sea_state(tile->sea));
+    cell.tile = *tile;
+    // Water deep for every component (the lowest frequency at 0.2 wp, kh > 20) is deep water:
+    // such tiles share one field.
+    const double w_min = (tile->sea.spectrum == Spectrum::kRegular ? 1.0 : 0.2) * 2 * 3.141592653589793 / tile->sea.tp_s;
+    const double field_depth = w_min * w_min / kGravity * depth > 20 ? 1e9 : depth;
+    const auto& s = tile->sea;
+    const std::array<double, 7> key{static_cast<double>(s.spectrum), s.hs_m, s.tp_s, s.gamma, s.direction_deg, s.spreading_s, field_depth};
+    auto it = fields_.find(key);
+    if (it == fields_.end()) {
+      auto f = WaveField::make(s, seed_, s.spectrum == Spectrum::kRegular ? 1 : components_, field_depth);
+      if (!f) return f.error();
+      it = fields_.emplace(key, std::make_unique<WaveField>(std::move(*f))).first;
+    }
+    cell.field = it->second.get();
+    crest_bound_m_ = std::max(crest_bound_m_, cell.field->crest_bound_m());
+  }
+  cells_[{tx, ty}] = std::move(cell);
+  return Status::Ok();
+}
+
+bool SeaMap::has_tile(std::int64_t tx, std::int64_t ty) const { return cells_.count({tx, ty}) > 0; }
+
+const OceanTile* SeaMap::tile(std::int64_t tx, std::int64_t ty) const {
+  auto it = cells_.find({tx, ty});
+  return it == cells_.end() || !it->second.field ? nullptr : &it->second.tile;
+}
+
+std::array<std::int64_t, 2> SeaMap::tile_of(double x, double y) const {
+  return {static_cast<std::int64_t>(std::floor(x / tile_w_)), static_cast<std::int64_t>(std::floor(y / tile_h_))};
+}
+
+namespace {
+// Along one axis: the tile a coordinate (in tile units) lies in, the neighbour across the nearer
+// border, and the own tile's weight (smoothstep from 0.5 on the border to 1 at the band's edge).
+void axis_weights(double u, double band, std::int64_t& own, std::int64_t& other, double& w) {
+  const double f = std::floor(u), d = u - f;
+  own = static_cast<std::int64_t>(f);
+  other = d < 0.5 ? own - 1 : own + 1;
+  const double t = std::min(1.0, (d < 0.5 ? d : 1 - d) / band);
+  w = 0.5 + 0.5 * t * t * (3 - 2 * t);
+}
+}  // namespace
+
+void SeaMap::blend(double x, double y, std::array<const WaveField*, 4>& fields, std::array<double, 4>& weights) const {
+  std::int64_t i, i2, j, j2;
+  double wx, wy;
+  axis_weights(x / tile_w_, band_x_, i, i2, wx);
+  axis_weights(y / tile_h_, band_y_, j, j2, wy);
+  const Key keys[4] = {{i, j}, {i2, j}, {i, j2}, {i2, j2}};
+  weights = {wx * wy, (1 - wx) * wy, wx * (1 - wy), (1 - wx) * (1 - wy)};
+  for (std::size_t k = 0; k < 4; ++k) {
+    fields[k] = nullptr;
+    if (weights[k] == 0) continue;
+    auto it = cells_.find(keys[k]);
+    if (it != cells_.end()) fields[k] = it->second.field;
+  }
+}
+
+double SeaMap::elevation(double x, double y, double t) const {
+  double eta = 0, head = 0;
+  sample(x, y, 0, t, eta, head);
+  return eta;
+}
+
+void SeaMap::sample(double x, double y, double z, double t, double& eta, double& head) const {
+  std::array<const WaveField*, 4> fields;
+  std::array<double, 4> weights;
+  blend(x, y, fields, weights);
+  eta = 0, head = 0;
+  // Each distinct field once, with the sum of its weights (one field inside a tile).
+  for (std::size_t k = 0; k < 4; ++k) {
+    if (!fields[k]) continue;
+    bool seen = false;
+    for (std::size_t m = 0; m < k; ++m) seen = seen || fields[m] == fields[k];
+    if (seen) continue;
+    double w = weights[k];
+    for (std::size_t m = k + 1; m < 4; ++m)
+      if (fields[m] == fields[k]) w += weights[m];
+    double e = 0, h = 0;
+    fields[k]->sample(x, y, z, t, e, h);
+    eta += w * e;
+    head += w * h;
+  }
+}
+
+}  // namespace furrow::ocean
