@@ -19,6 +19,7 @@ uniform vec2 u_cam_mod;        // the camera's position modulo 4096 m, for the s
 in vec3 v_normal_in;
 
 uniform float u_sea_level;
+uniform int u_seabed;          // 1: a sea surface is drawn over this: shade the sea floor
 uniform float u_max_height;   // the world's highest terrain [m]
 uniform vec3 u_sun;           // unit, toward the sun
 uniform vec3 u_sky;
@@ -72,7 +73,11 @@ void main() {
   float slope = 1.0 - n.z;  // 0 flat, 1 vertical
   float dist = length(v_rel);
   vec3 c;
-  if (v_height <= u_sea_level) {
+  if (v_height <= u_sea_level && u_seabed != 0) {
+    // The sea floor under a drawn sea: sand in the shallows, darker with depth.
+    float depth = u_sea_level - v_height;
+    c = mix(vec3(0.62, 0.58, 0.44), vec3(0.10, 0.16, 0.20), clamp(depth / 25.0, 0.0, 1.0));
+  } else if (v_height <= u_sea_level) {
     // Water: shallow to deep, and the sky reflected at grazing angles (Schlick's Fresnel).
     float depth = u_sea_level - v_height;
     c = mix(vec3(0.22, 0.50, 0.58), vec3(0.07, 0.24, 0.42), clamp(depth / 60.0, 0.0, 1.0));

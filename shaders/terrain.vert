@@ -18,6 +18,7 @@ uniform vec2 u_cam_frac;       // camera remainder [m]
 uniform vec2 u_half_spacing;   // finest half spacing [m]
 uniform float u_cam_z;
 uniform float u_sea_level;
+uniform int u_seabed;        // 1: a sea surface is drawn over the sea floor
 uniform mat4 u_view_proj;      // camera-relative
 
 out vec3 v_rel;       // position relative to the camera [m]
@@ -69,6 +70,7 @@ void main() {
   v_alpha = blend;
   v_normal_in = vec3(0.0, 0.0, 1.0);
   v_rel = vec3(rel, z - u_cam_z);
-  // The sea is drawn as a flat surface at sea level over the terrain below it.
-  gl_Position = u_view_proj * vec4(rel, max(z, u_sea_level) - u_cam_z, 1.0);
+  // Without a sea surface the sea is drawn as a flat surface at sea level over the terrain below
+  // it; with one (u_seabed), the sea floor is drawn where it lies.
+  gl_Position = u_view_proj * vec4(rel, (u_seabed != 0 ? z : max(z, u_sea_level)) - u_cam_z, 1.0);
 }

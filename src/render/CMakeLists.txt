@@ -4,7 +4,7 @@ find_package(PNG REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 # Shaders are baked into the binary at build time (and can be overridden with $FURROW_SHADER_DIR).
-set(FURROW_SHADERS terrain.vert terrain.frag mesh.vert stitch.geom dust.vert dust.frag)
+set(FURROW_SHADERS terrain.vert terrain.frag mesh.vert stitch.geom dust.vert dust.frag sea.vert sea.frag object.vert object.frag)
 set(baked ${CMAKE_CURRENT_BINARY_DIR}/baked_shaders.cpp)
 set(shader_files)
 foreach(s ${FURROW_SHADERS})

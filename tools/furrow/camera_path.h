@@ -1,5 +1,5 @@
 #pragma once
-// Camera paths for flythroughs: orbit, straight, low pass, high pass. A path gives the
+// Camera paths for flythroughs: orbit, straight, low pass, high pass, trail, sea (around ships). A path gives the
 // horizontal position and heading at a distance flown; the height above ground is the path's.
 
 #include <algorithm>
@@ -20,10 +20,12 @@ struct PathPoint {
 class CameraPath {
  public:
   static std::optional<CameraPath> make(const std::string& name, double extent_x_m, double extent_y_m) {
-    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail") return std::nullopt;
+    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail" && name != "sea") return std::nullopt;
     return CameraPath(name, extent_x_m, extent_y_m);
   }
   const std::string& name() const { return name_; }
+  // The point the `sea` path circles (default: the world's centre).
+  void set_focus(double x_m, double y_m) { fx_ = x_m, fy_ = y_m; }
 
   PathPoint at(double s_m) const {
     const double cx = ex_ / 2, cy = ey_ / 2;
@@ -31,6 +33,11 @@ class CameraPath {
       const double r = 0.35 * std::min(ex_, ey_);
       const double a = s_m / r;
       return {cx + r * std::cos(a), cy + r * std::sin(a), -std::sin(a), std::cos(a), 400.0, -0.35};
+    }
+    if (name_ == "sea") {
+      // Low over the water, circling the focus 260 m out and looking at it (the ships there).
+      const double r = 260.0, a = s_m / r;
+      return {fx_ + r * std::cos(a), fy_ + r * std::sin(a), -std::cos(a), -std::sin(a), 28.0, -0.1};
     }
     if (name_ == "trail") {
       // Beside the loop `furrow drive --route loop` drives (radius 0.3 of the world), just outside
@@ -54,9 +61,9 @@ class CameraPath {
   }
 
  private:
-  CameraPath(std::string name, double ex, double ey) : name_(std::move(name)), ex_(ex), ey_(ey) {}
+  CameraPath(std::string name, double ex, double ey) : name_(std::move(name)), ex_(ex), ey_(ey), fx_(ex / 2), fy_(ey / 2) {}
   std::string name_;
-  double ex_, ey_;
+  double ex_, ey_, fx_, fy_;
 };
 
 }  // namespace furrow::cli

@@ -15,7 +15,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   auto no_brute = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("fly", "Flythrough benchmark: streaming, clipmap updates and EGL rendering along a path");
   cmd->add_option("DB", o->db, "World database")->required();
-  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop)")->capture_default_str();
+  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop), sea (low over water near a coast)")->capture_default_str();
   cmd->add_option("--frames", o->frames, "Frames to run")->capture_default_str();
   cmd->add_option("--speed", o->speed_mps, "Camera speed [m/s]")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Simulation rate: the camera advances speed/fps per frame")->capture_default_str();
@@ -36,6 +36,12 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--wind", *wind, "With --dust: wind VX,VY [m/s]")->capture_default_str();
   cmd->add_option("--dust-soil", o->dust_soil, "With --dust: the soil the truck drives on")->capture_default_str();
   cmd->add_option("--dust-speed", o->dust_speed_mps, "With --dust: the truck's speed (and the camera's) [m/s]")->capture_default_str();
+  cmd->add_flag("--no-sea", [o](std::int64_t) { o->sea = false; }, "Draw the sea flat at sea level, not on the waves of the world's ocean layer");
+  cmd->add_option("--ship", o->ship, "Ships of this hull (mesh file, box:LxBxD, wigley:LxBxTxD) ride the waves; best seen with --path sea");
+  cmd->add_option("--ships", o->ships, "With --ship: how many")->capture_default_str()->check(CLI::Range(1u, 200u));
+  cmd->add_option("--ship-mass", o->ship_mass_kg, "With --ship: displacement [kg] (default: floating at 40 % of its depth)");
+  cmd->add_option("--ship-kg", o->ship_kg_m, "With --ship: centre of gravity above the keel [m] (default: 40 % of its depth)");
+  cmd->add_option("--sea-seed", o->sea_seed, "The irregular sea's seed")->capture_default_str();
   cmd->add_flag("--pacing", *pacing, "Without rendering: wait for each frame's deadline (real time)");
   cmd->add_flag("--json", *json_out, "Print figures as JSON");
   cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, wind, &outcome] {

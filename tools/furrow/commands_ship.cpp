@@ -39,22 +39,6 @@ Result<std::vector<double>> numbers(const std::string& text, char sep, std::size
   return out;
 }
 
-Result<ships::Hull> open_hull(const std::string& spec, const ships::HullOptions& o) {
-  if (spec.rfind("box:", 0) == 0) {
-    auto v = numbers(spec.substr(4), 'x', 3, "box:LxBxD");
-    if (!v) return v.error();
-    if (!((*v)[0] > 0 && (*v)[1] > 0 && (*v)[2] > 0)) return invalid("box:LxBxD needs positive sizes");
-    return ships::make_hull(ships::box_mesh((*v)[0], (*v)[1], (*v)[2]), o);
-  }
-  if (spec.rfind("wigley:", 0) == 0) {
-    auto v = numbers(spec.substr(7), 'x', 4, "wigley:LxBxTxD");
-    if (!v) return v.error();
-    if (!((*v)[0] > 0 && (*v)[1] > 0 && (*v)[2] > 0 && (*v)[3] >= (*v)[2])) return invalid("wigley:LxBxTxD needs positive sizes and D >= T");
-    return ships::make_hull(ships::wigley_mesh((*v)[0], (*v)[1], (*v)[2], (*v)[3], 80, 24), o);
-  }
-  return ships::load_hull(spec, o);
-}
-
 }  // namespace
 
 void add_ship_command(CLI::App& app, Outcome& outcome) {
@@ -108,7 +92,7 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
         if (!g) return g.error();
         load.gyration_m = std::array<double, 3>{(*g)[0], (*g)[1], (*g)[2]};
       }
-      auto hull = open_hull(a->hull, ho);
+      auto hull = ships::open_hull(a->hull, ho);
       if (!hull) return hull.error();
       auto h = ships::hydrostatics(*hull, load);
       if (!h) return h.error();

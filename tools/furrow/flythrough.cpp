@@ -10,6 +10,11 @@
 #include <thread>
 
 #include "camera_path.h"
+#include "furrow/terrain_db/random.h"
+#include "furrow/ocean/paged_sea.h"
+#include "furrow/ocean/surface_mesh.h"
+#include "furrow/ships/hydrostatics.h"
+#include "furrow/ships/motion.h"
 #include "commands.h"
 #include "furrow/dust/drive_dust.h"
 #include "furrow/lod/clipmap.h"
@@ -197,6 +202,117 @@ struct FlyDust {
   }
 };
 
+// The sea of the world's ocean layer, drawn on its waves, and ships riding them.
+struct FlySea {
+  std::unique_ptr<ocean::PagedSea> sea;
+  ships::Hull hull;
+  ships::LoadCase load;
+  ships::Hydrostatics eq;
+  std::vector<std::unique_ptr<ships::ShipMotion>> ships;
+  double focus_x = 0, focus_y = 0;
+  ocean::SurfaceMesh surface;
+  std::vector<float> hulls;
+  std::vector<std::uint32_t> hull_indices;
+  std::vector<double> mesh_ms, ship_ms, render_ms;
+  std::uint64_t ship_steps = 0;
+  double extent_x = 0, extent_y = 0, fog_m = 6000;
+
+  // A stretch of water near a coast: on the coarsest level, the sample at least 15 m deep with
+  // land within 800 m that lies nearest the world's centre (else the deepest sample).
+  static std::pair<double, double> find_focus(stream::Pager& pager) {
+    const tdb::WorldMeta& m = pager.meta();
+    const auto* top = pager.find({m.levels - 1, 0, 0});
+    const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
+    if (!top) return {ex / 2, ey / 2};
+    const double sx = m.spacing_x_m * std::ldexp(1.0, static_cast<int>(m.levels - 1)), sy = m.spacing_y_m * std::ldexp(1.0, static_cast<int>(m.levels - 1));
+    const tdb::HeightTile& t = top->tile;
+    const auto reach = static_cast<std::int64_t>(std::ceil(800 / sx));
+    double best = 1e300, deepest = -1;
+    std::pair<double, double> focus{ex / 2, ey / 2}, deep = focus;
+    for (std::uint32_t j = 0; j < t.height; ++j)
+      for (std::uint32_t i = 0; i < t.width; ++i) {
+        const double d = m.sea_level_m - t.height_m(i, j);
+        const double x = i * sx, y = j * sy;
+        if (d > deepest) deepest = d, deep = {x, y};
+        if (d < 15) continue;
+        bool land = false;
+        for (std::int64_t dj = -reach; dj <= reach && !land; ++dj)
+          for (std::int64_t di = -reach; di <= reach && !land; ++di) {
+            const std::int64_t a = i + di, b = j + dj;
+            if (a < 0 || b < 0 || a >= t.width || b >= t.height) continue;
+            land = t.height_m(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b)) > m.sea_level_m + 2;
+          }
+        const double dist = std::hypot(x - ex / 2, y - ey / 2);
+        if (land && dist < best) best = dist, focus = {x, y};
+      }
+    return best < 1e300 ? focus : deep;
+  }
+
+  static Result<std::unique_ptr<FlySea>> start(stream::Pager& pager, const FlyOptions& o) {
+    auto s = std::make_unique<FlySea>();
+    const tdb::WorldMeta& m = pager.meta();
+    s->extent_x = (m.width - 1) * m.spacing_x_m;
+    s->extent_y = (m.height - 1) * m.spacing_y_m;
+    s->fog_m = std::clamp(1.2 * std::max(s->extent_x, s->extent_y), 6000.0, 80000.0);
+    s->sea = std::make_unique<ocean::PagedSea>(pager, o.sea_seed, 60);
+    std::tie(s->focus_x, s->focus_y) = find_focus(pager);
+    FURROW_TRY(s->sea->around(s->focus_x, s->focus_y, 2));
+    if (o.ship.empty()) return s;
+    auto hull = ships::open_hull(o.ship);
+    if (!hull) return hull.error();
+    s->hull = std::move(*hull);
+    s->load.mass_kg = o.ship_mass_kg > 0 ? o.ship_mass_kg : 0.4 * s->hull.volume_m3 * ships::kSeawaterDensity;
+    s->load.kg_m = o.ship_kg_m > 0 ? o.ship_kg_m : 0.4 * s->hull.depth_m;
+    auto eq = ships::hydrostatics(s->hull, s->load);
+    if (!eq) return make_error(ErrorCode::kInvalidArgument, "--ship: " + eq.error().message);
+    s->eq = *eq;
+    // Ships on rings around the focus, each where the water is twice its draft deep, sailing
+    // across the camera's view at 3 m/s.
+    Xoshiro256Plus random(o.sea_seed);
+    for (std::uint32_t k = 0, tries = 0; k < o.ships && tries < 50 * o.ships; ++tries) {
+      const double a = 2 * std::numbers::pi * random(), r = 40 + 200 * std::sqrt(random());
+      const double x = s->focus_x + r * std::cos(a), y = s->focus_y + r * std::sin(a);
+      if (!s->sea->inside(x, y)) continue;
+      auto d = s->sea->depth(x, y);
+      if (!d) return d.error();
+      if (*d < 2 * s->eq.draft_m) continue;
+      ships::MotionConfig mc;
+      mc.dt_s = 0.02;
+      mc.speed_mps = 3;
+      mc.course_deg = 360 * random();
+      mc.x_m = x, mc.y_m = y;
+      mc.panel_m = std::max(s->hull.length_m / 12, 1.0);  // a game's resolution: the picture, not the RAO
+      s->ships.push_back(std::make_unique<ships::ShipMotion>(s->hull, s->eq, s->load, &s->sea->sea(), mc));
+      ++k;
+    }
+    if (s->ships.empty()) return make_error(ErrorCode::kInvalidArgument, "--ship: no water deep enough for it near the coast");
+    return s;
+  }
+
+  // The surface around the camera and the ships at time t (fixed 50 Hz steps up to it).
+  Status advance(double t, const render::Camera& cam) {
+    FURROW_TRY(sea->around(cam.x_m, cam.y_m, 2));
+    const auto t0 = Clock::now();
+    for (auto& ship : ships)
+      while (ship->state().t_s + 1e-9 < t) ship->step(), ++ship_steps;
+    ship_ms.push_back(ms_since(t0));
+    const auto t1 = Clock::now();
+    ocean::SurfaceGrid g;
+    g.cam_x_m = cam.x_m, g.cam_y_m = cam.y_m, g.cam_z_m = cam.z_m;
+    g.sea_level_m = sea->meta().sea_level_m;
+    g.radius_m = std::min(fog_m, 8000.0);
+    g.cells = 160;
+    g.x0_m = 0, g.y0_m = 0, g.x1_m = extent_x, g.y1_m = extent_y;
+    surface = ocean::build_surface_mesh(sea->sea(), g, t);
+    hulls.clear();
+    for (const auto& ship : ships) ship->world_triangles(hull.mesh, cam.x_m, cam.y_m, cam.z_m - sea->meta().sea_level_m, hulls);
+    hull_indices.resize(hulls.size() / 6);
+    for (std::size_t k = 0; k < hull_indices.size(); ++k) hull_indices[k] = static_cast<std::uint32_t>(k);
+    mesh_ms.push_back(ms_since(t1));
+    return Status::Ok();
+  }
+};
+
 }  // namespace
 
 Result<json> run_flythrough(const FlyOptions& o) {
@@ -229,6 +345,25 @@ Result<json> run_flythrough(const FlyOptions& o) {
     speed_mps = o.dust_speed_mps;
   }
 
+  // The sea on its waves where the world stores sea states; ships on it with --ship.
+  std::unique_ptr<FlySea> sea;
+  {
+    auto db = tdb::TerrainDb::open(o.db);
+    if (!db) return db.error();
+    auto count = db->count_tiles(tdb::Layer::kOcean);
+    if (!count) return count.error();
+    const bool has_sea = count->total() > 0;
+    if ((!o.ship.empty() || o.path == "sea") && !has_sea)
+      return make_error(ErrorCode::kInvalidArgument, "the world has no sea states for --ship or --path sea (write them with furrow db sea)");
+    if (!o.ship.empty() && !o.sea) return make_error(ErrorCode::kInvalidArgument, "--ship needs the sea: leave out --no-sea");
+    if (has_sea && o.sea) {
+      auto started = FlySea::start(pager, o);
+      if (!started) return started.error();
+      sea = std::move(*started);
+      path->set_focus(sea->focus_x, sea->focus_y);
+    }
+  }
+
   lod::ClipmapConfig ccfg;
   ccfg.n = o.n;
   ccfg.levels = useful_levels(m, o.levels, o.n);
@@ -246,6 +381,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
     renderer = std::move(*r);
     const auto top = pager.find({m.levels - 1, 0, 0});
     if (top) renderer->set_max_height(top->tile.max_m());
+    renderer->set_sea_surface(sea != nullptr);
     png.emplace();
   }
 
@@ -324,9 +460,15 @@ Result<json> run_flythrough(const FlyOptions& o) {
     if (fell_back) ++fallback_frames;
 
     if (dusty) FURROW_TRY(dusty->advance(dt * (f + 1), cam));
+    if (sea) FURROW_TRY(sea->advance(dt * f, cam));
     if (renderer) {
       const render::FrameStats fs_ = renderer->render(clipmap, cam);
       render_ms.push_back(fs_.render_ms);
+      if (sea) {
+        double sea_ms = renderer->render_objects(sea->hulls, sea->hull_indices, cam, {0.62f, 0.18f, 0.12f}).render_ms;
+        sea_ms += renderer->render_sea(sea->surface.vertices, sea->surface.indices, cam).render_ms;
+        sea->render_ms.push_back(sea_ms);
+      }
       if (dusty) dusty->render_ms.push_back(renderer->render_dust(dusty->points, dusty->dust->plume().config().resolution_m, cam).render_ms);
       tris.push_back(static_cast<double>(fs_.triangles));
       const std::uint32_t every = std::max<std::uint32_t>(1, o.frames / std::max<std::uint32_t>(1, o.frames_to_write));
@@ -411,6 +553,36 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"frames_written", frames_written},
   };
   if (dusty) j["dust"] = dust_json;
+  if (sea) {
+    double sim_s = 0;
+    for (const auto& ship : sea->ships) sim_s += ship->state().t_s;
+    double ship_s = 0;
+    for (double v : sea->ship_ms) ship_s += v / 1000;
+    json ships_json = json::array();
+    for (const auto& ship : sea->ships) {
+      const ships::ShipState& st2 = ship->state();
+      ships_json.push_back({{"position_m", {st2.position[0], st2.position[1]}}, {"heave_m", st2.heave_m}, {"roll_deg", st2.roll_deg},
+                            {"pitch_deg", st2.pitch_deg}, {"capsized", st2.capsized}});
+    }
+    const ocean::OceanTile* here = nullptr;
+    const auto t0 = sea->sea->sea().tile_of(sea->focus_x, sea->focus_y);
+    here = sea->sea->sea().tile(t0[0], t0[1]);
+    j["sea"] = {{"focus_m", {sea->focus_x, sea->focus_y}},
+                {"sea_tiles", sea->sea->sea().tiles()},
+                {"spectrum", here ? ocean::to_string(here->sea.spectrum) : "calm"},
+                {"hs_m", here ? here->sea.hs_m : 0.0},
+                {"tp_s", here ? here->sea.tp_s : 0.0},
+                {"surface_triangles", sea->surface.indices.size() / 3},
+                {"surface_build_ms_p50", percentile(sea->mesh_ms, 0.5)},
+                {"sea_render_ms_p50", percentile(sea->render_ms, 0.5)},
+                {"ships", sea->ships.size()},
+                {"hull", o.ship},
+                {"ship_panels", sea->ships.empty() ? 0u : sea->ships.front()->panel_count()},
+                {"ship_steps", sea->ship_steps},
+                {"ship_step_us", sea->ship_steps > 0 ? 1e6 * ship_s / static_cast<double>(sea->ship_steps) : 0.0},
+                {"ship_realtime_factor", ship_s > 0 ? sim_s / ship_s : 0.0},
+                {"ship_states", ships_json}};
+  }
 
   // Brute force: the same sampled views, drawn from a full-resolution mesh of the region
   // around the camera that fits the triangle cap.

@@ -36,6 +36,15 @@ struct FlyOptions {
   std::string dust_soil = "sand";
   double dust_speed_mps = 15;
   double wind_x_mps = 0, wind_y_mps = 0;
+  // The sea: over a world whose ocean layer holds sea states the surface is drawn on the waves
+  // (ocean::SeaMap through the pager), unless `sea` is false. --ship: ships of that hull ride the
+  // waves around the `sea` path's focus (a stretch of water near a coast).
+  bool sea = true;
+  std::string ship;                 // hull spec (ships::open_hull); empty: no ships
+  std::uint32_t ships = 1;
+  double ship_mass_kg = 0;          // 0: floats at 40 % of its depth
+  double ship_kg_m = 0;             // 0: 40 % of its depth
+  std::uint64_t sea_seed = 1;
 };
 
 Result<nlohmann::json> run_flythrough(const FlyOptions& options);

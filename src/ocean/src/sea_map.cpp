@@ -101,4 +101,23 @@ void SeaMap::sample(double x, double y, double z, double t, double& eta, double&
   }
 }
 
+void SeaMap::surface(double x, double y, double t, double& eta, double& dx, double& dy) const {
+  std::array<const WaveField*, 4> fields;
+  std::array<double, 4> weights;
+  blend(x, y, fields, weights);
+  eta = 0, dx = 0, dy = 0;
+  for (std::size_t k = 0; k < 4; ++k) {
+    if (!fields[k]) continue;
+    bool seen = false;
+    for (std::size_t m = 0; m < k; ++m) seen = seen || fields[m] == fields[k];
+    if (seen) continue;
+    double w = weights[k];
+    for (std::size_t m = k + 1; m < 4; ++m)
+      if (fields[m] == fields[k]) w += weights[m];
+    double e = 0, gx = 0, gy = 0;
+    fields[k]->surface(x, y, t, e, gx, gy);
+    eta += w * e, dx += w * gx, dy += w * gy;
+  }
+}
+
 }  // namespace furrow::ocean

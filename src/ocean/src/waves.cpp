@@ -179,6 +179,17 @@ void WaveField::sample(double x, double y, double z, double t, double& eta, doub
   }
 }
 
+void WaveField::surface(double x, double y, double t, double& eta, double& dx, double& dy) const {
+  eta = 0, dx = 0, dy = 0;
+  for (const auto& c : components_) {
+    const double theta = c.kx * x + c.ky * y - c.omega * t + c.phase;
+    const double s = std::sin(theta), co = std::cos(theta);
+    eta += c.amplitude * co;
+    dx -= c.amplitude * c.kx * s;
+    dy -= c.amplitude * c.ky * s;
+  }
+}
+
 double WaveField::variance() const {
   double v = 0;
   for (const auto& c : components_) v += c.amplitude * c.amplitude / 2;

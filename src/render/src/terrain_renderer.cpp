@@ -86,8 +86,9 @@ struct TerrainRenderer::Impl {
   std::uint32_t width = 0, height = 0, n = 0;
   gl::Framebuffer fbo;
   gl::Renderbuffer colour, depth;
-  gl::Program terrain, capture, mesh_program, dust_program;
-  MeshBuffers dust;
+  gl::Program terrain, capture, mesh_program, dust_program, sea_program, object_program;
+  MeshBuffers dust, sea, objects;
+  bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
   std::vector<gl::Texture> textures;
   std::vector<gl::Texture> relief_textures;  // per level: the track relief [m] (trails are shaded darker)
   std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
@@ -147,6 +148,7 @@ struct TerrainRenderer::Impl {
                        static_cast<float>(m.spacing_y_m / 2));
     glProgramUniform1f(p, glGetUniformLocation(p, "u_cam_z"), static_cast<float>(cam.z_m));
     glProgramUniform1f(p, glGetUniformLocation(p, "u_sea_level"), static_cast<float>(m.sea_level_m));
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_seabed"), seabed ? 1 : 0);
     const Eigen::Matrix4f vp = view_projection(cam);
     glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, vp.data());
   }
@@ -162,6 +164,38 @@ struct TerrainRenderer::Impl {
     glProgramUniform1f(p, glGetUniformLocation(p, "u_fog_distance"), static_cast<float>(std::clamp(1.2 * extent, 6000.0, 80000.0)));
     const int soil = m.default_soil == "mud" ? 1 : m.default_soil == "sand" ? 2 : m.default_soil == "snow" ? 3 : 0;
     glProgramUniform1i(p, glGetUniformLocation(p, "u_soil"), soil);
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_seabed"), seabed ? 1 : 0);
+  }
+
+  // Uploads interleaved float vertices (attributes of the given sizes) and triangles.
+  static void upload_mesh(MeshBuffers& b, std::span<const float> vertices, std::span<const std::uint32_t> indices,
+                          std::initializer_list<GLint> sizes) {
+    GLint stride = 0;
+    for (GLint n : sizes) stride += n;
+    b.vao = gl::make_vertex_array();
+    b.vbo = gl::make_buffer();
+    b.ibo = gl::make_buffer();
+    glNamedBufferStorage(b.vbo.get(), static_cast<GLsizeiptr>(vertices.size() * sizeof(float)), vertices.data(), 0);
+    glNamedBufferStorage(b.ibo.get(), static_cast<GLsizeiptr>(indices.size() * sizeof(std::uint32_t)), indices.data(), 0);
+    glVertexArrayVertexBuffer(b.vao.get(), 0, b.vbo.get(), 0, stride * static_cast<GLint>(sizeof(float)));
+    glVertexArrayElementBuffer(b.vao.get(), b.ibo.get());
+    GLuint a = 0;
+    GLuint offset = 0;
+    for (GLint n : sizes) {
+      glEnableVertexArrayAttrib(b.vao.get(), a);
+      glVertexArrayAttribFormat(b.vao.get(), a, n, GL_FLOAT, GL_FALSE, offset * sizeof(float));
+      glVertexArrayAttribBinding(b.vao.get(), a, 0);
+      offset += static_cast<GLuint>(n);
+      ++a;
+    }
+  }
+
+  // Over the frame drawn so far: its framebuffer, reversed depth.
+  void continue_frame() {
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo.get());
+    glViewport(0, 0, static_cast<GLsizei>(width), static_cast<GLsizei>(height));
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_GREATER);
   }
 
   void begin_frame() {
@@ -208,6 +242,20 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   if (!dfs) return std::move(dfs).error();
   auto dust = gl::link({&*dvs, &*dfs});
   if (!dust) return std::move(dust).error();
+  auto svs = gl::compile(GL_VERTEX_SHADER, shader_source("sea.vert"), "sea.vert");
+  if (!svs) return std::move(svs).error();
+  auto sfs = gl::compile(GL_FRAGMENT_SHADER, shader_source("sea.frag"), "sea.frag");
+  if (!sfs) return std::move(sfs).error();
+  auto sea = gl::link({&*svs, &*sfs});
+  if (!sea) return std::move(sea).error();
+  auto ovs = gl::compile(GL_VERTEX_SHADER, shader_source("object.vert"), "object.vert");
+  if (!ovs) return std::move(ovs).error();
+  auto ofs = gl::compile(GL_FRAGMENT_SHADER, shader_source("object.frag"), "object.frag");
+  if (!ofs) return std::move(ofs).error();
+  auto object = gl::link({&*ovs, &*ofs});
+  if (!object) return std::move(object).error();
+  impl->sea_program = std::move(*sea);
+  impl->object_program = std::move(*object);
   impl->dust_program = std::move(*dust);
   impl->terrain = std::move(*terrain);
   impl->capture = std::move(*capture);
@@ -244,6 +292,58 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
 }
 
 void TerrainRenderer::set_max_height(double max_m) { impl_->max_height = static_cast<float>(max_m); }
+void TerrainRenderer::set_sea_surface(bool drawn) { impl_->seabed = drawn; }
+
+FrameStats TerrainRenderer::render_sea(std::span<const float> vertices, std::span<const std::uint32_t> indices, const Camera& cam) {
+  FrameStats st;
+  if (vertices.size() < 21 || indices.size() < 3) return st;
+  const auto t0 = Clock::now();
+  Impl::upload_mesh(impl_->sea, vertices, indices, {3, 3, 1});
+  st.upload_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  const auto t1 = Clock::now();
+  impl_->continue_frame();
+  glDisable(GL_CULL_FACE);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  const GLuint p = impl_->sea_program.get();
+  glUseProgram(p);
+  glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, view_projection(cam).data());
+  impl_->set_shading_uniforms(p, impl_->meta);
+  glBindVertexArray(impl_->sea.vao.get());
+  glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(indices.size()), GL_UNSIGNED_INT, nullptr);
+  glDisable(GL_BLEND);
+  glEnable(GL_CULL_FACE);
+  glFinish();
+  st.triangles = indices.size() / 3;
+  st.draws = 1;
+  st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
+  return st;
+}
+
+FrameStats TerrainRenderer::render_objects(std::span<const float> vertices, std::span<const std::uint32_t> indices, const Camera& cam,
+                                           const std::array<float, 3>& colour) {
+  FrameStats st;
+  if (vertices.size() < 18 || indices.size() < 3) return st;
+  const auto t0 = Clock::now();
+  Impl::upload_mesh(impl_->objects, vertices, indices, {3, 3});
+  st.upload_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  const auto t1 = Clock::now();
+  impl_->continue_frame();
+  glDisable(GL_CULL_FACE);
+  const GLuint p = impl_->object_program.get();
+  glUseProgram(p);
+  glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, view_projection(cam).data());
+  impl_->set_shading_uniforms(p, impl_->meta);
+  glProgramUniform3f(p, glGetUniformLocation(p, "u_colour"), colour[0], colour[1], colour[2]);
+  glBindVertexArray(impl_->objects.vao.get());
+  glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(indices.size()), GL_UNSIGNED_INT, nullptr);
+  glEnable(GL_CULL_FACE);
+  glFinish();
+  st.triangles = indices.size() / 3;
+  st.draws = 1;
+  st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
+  return st;
+}
 
 void TerrainRenderer::upload(lod::Clipmap& clipmap) {
   const std::int64_t N = impl_->n;

@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <numbers>
+#include <optional>
+#include <vector>
 
 #include "furrow/mesh/mesh_io.h"
 
@@ -161,6 +164,40 @@ mesh::TriMesh wigley_mesh(double l, double b, double t, double d, int nx, int nz
     if (g[0] != g[1] && g[1] != g[2] && g[0] != g[2]) out.triangles.push_back(g);
   }
   return out;
+}
+
+namespace {
+// "AxBxC": exactly `count` positive finite numbers separated by 'x'.
+std::optional<std::vector<double>> sizes(const std::string& text, std::size_t count) {
+  std::vector<double> out;
+  std::size_t pos = 0;
+  while (true) {
+    const std::size_t end = text.find('x', pos);
+    const std::string part = text.substr(pos, end == std::string::npos ? std::string::npos : end - pos);
+    char* stop = nullptr;
+    const double v = std::strtod(part.c_str(), &stop);
+    if (part.empty() || *stop != '\0' || !std::isfinite(v) || !(v > 0)) return std::nullopt;
+    out.push_back(v);
+    if (end == std::string::npos) break;
+    pos = end + 1;
+  }
+  if (out.size() != count) return std::nullopt;
+  return out;
+}
+}  // namespace
+
+Result<Hull> open_hull(const std::string& spec, const HullOptions& o) {
+  if (spec.rfind("box:", 0) == 0) {
+    auto v = sizes(spec.substr(4), 3);
+    if (!v) return make_error(ErrorCode::kInvalidArgument, "box:LxBxD needs three positive sizes in metres, not '" + spec.substr(0, 60) + "'");
+    return make_hull(box_mesh((*v)[0], (*v)[1], (*v)[2]), o);
+  }
+  if (spec.rfind("wigley:", 0) == 0) {
+    auto v = sizes(spec.substr(7), 4);
+    if (!v || (*v)[3] < (*v)[2]) return make_error(ErrorCode::kInvalidArgument, "wigley:LxBxTxD needs four positive sizes in metres and D >= T, not '" + spec.substr(0, 60) + "'");
+    return make_hull(wigley_mesh((*v)[0], (*v)[1], (*v)[2], (*v)[3], 80, 24), o);
+  }
+  return load_hull(spec, o);
 }
 
 }  // namespace furrow::ships

@@ -104,6 +104,7 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
   const double edge = config.panel_m > 0 ? config.panel_m : hull.length_m / 30;
   panelize(hull.mesh, edge, vertices_, panels_);
   const mesh::Vec3 g{eq.lcg_m, 0, load.kg_m};
+  g_ = g;
   for (auto& v : vertices_) v = {v.x - g.x, v.y - g.y, v.z - g.z};
   mass_ = load.mass_kg;
   density_ = load.density;
@@ -135,6 +136,22 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
 void ShipMotion::place(double dz, double roll, double pitch) {
   state_.position[2] = equilibrium_z_ + dz;
   state_.attitude = multiply(state_.attitude, multiply(axis_angle({1, 0, 0}, roll * kDeg), axis_angle({0, 1, 0}, pitch * kDeg)));
+}
+
+std::array<double, 3> ShipMotion::to_world(const mesh::Vec3& p) const {
+  const V3 r = rotate(state_.attitude, {p.x - g_.x, p.y - g_.y, p.z - g_.z});
+  return {state_.position[0] + r[0], state_.position[1] + r[1], state_.position[2] + r[2]};
+}
+
+void ShipMotion::world_triangles(const mesh::TriMesh& m, double ox, double oy, double oz, std::vector<float>& out) const {
+  for (const auto& t : m.triangles) {
+    const V3 a = to_world(m.vertices[t[0]]), b = to_world(m.vertices[t[1]]), c = to_world(m.vertices[t[2]]);
+    V3 n = cross(sub(b, a), sub(c, a));
+    const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (len > 0) n = {n[0] / len, n[1] / len, n[2] / len};
+    for (const V3* p : {&a, &b, &c})
+      for (double v : {(*p)[0] - ox, (*p)[1] - oy, (*p)[2] - oz, n[0], n[1], n[2]}) out.push_back(static_cast<float>(v));
+  }
 }
 
 double ShipMotion::elevation(double x, double y) const { return waves_ ? waves_->elevation(x, y, state_.t_s) : 0.0; }

@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <numbers>
 
-#include "furrow/ocean/sea_map.h"
+#include "furrow/ocean/paged_sea.h"
 
 namespace furrow::ships {
 namespace {
@@ -16,80 +16,6 @@ std::string metres(double v) {
   std::snprintf(b, sizeof b, "%.2f", v);
   return b;
 }
-
-// The ocean and height tiles of level 0 around a point, loaded, read into the sea map.
-class WorldSea {
- public:
-  WorldSea(stream::Pager& pager, std::uint64_t seed, int components)
-      : pager_(pager), meta_(pager.meta()), grid_(tdb::level_grid(meta_, 0)),
-        tile_w_(meta_.tile_size * meta_.spacing_x_m), tile_h_(meta_.tile_size * meta_.spacing_y_m), sea_(tile_w_, tile_h_, seed, components) {}
-
-  const ocean::SeaMap& sea() const { return sea_; }
-  bool inside(double x, double y) const {
-    return x >= 0 && y >= 0 && x <= (meta_.width - 1) * meta_.spacing_x_m && y <= (meta_.height - 1) * meta_.spacing_y_m;
-  }
-  // Loads the 3 x 3 tiles around (x, y) when the ship enters a tile it has not been around.
-  Status around(double x, double y) {
-    const auto t = sea_.tile_of(x, y);
-    if (t == centre_) return Status::Ok();
-    centre_ = t;
-    std::vector<stream::LayerRequest> layers;
-    std::vector<tdb::TileId> ids;
-    for (std::int64_t dy = -1; dy <= 1; ++dy)
-      for (std::int64_t dx = -1; dx <= 1; ++dx) {
-        const std::int64_t tx = t[0] + dx, ty = t[1] + dy;
-        if (tx < 0 || ty < 0 || tx >= grid_.tiles_x || ty >= grid_.tiles_y) continue;
-        const tdb::TileId id{0, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)};
-        ids.push_back(id);
-        layers.push_back({tdb::Layer::kOcean, id, 1e6});
-      }
-    stream::RegionRequest region{0, (static_cast<double>(t[0]) - 1) * tile_w_, (static_cast<double>(t[1]) - 1) * tile_h_,
-                                 (static_cast<double>(t[0]) + 2) * tile_w_, (static_cast<double>(t[1]) + 2) * tile_h_, 1e6};
-    pager_.update({}, {}, {&region, 1}, layers);
-    pager_.drain();
-    pager_.update({}, {}, {&region, 1}, layers);  // swaps in what drain finished
-    for (const auto& id : ids) {
-      if (sea_.has_tile(id.x, id.y)) continue;
-      if (pager_.state(tdb::Layer::kOcean, id) == stream::TileState::kFailed || pager_.state(id) == stream::TileState::kFailed)
-        return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + " cannot be read: " +
-                                                   (pager_.stats().failures.empty() ? std::string("see db verify") : pager_.stats().failures.back()));
-      const stream::ResidentTile* heights = pager_.find(id);
-      if (!heights) continue;  // not in yet: asked again when the ship moves on
-      // The tile's mean depth over its wet samples (at least half a metre).
-      double sum = 0;
-      std::uint64_t wet = 0;
-      for (std::uint32_t j = 0; j < heights->tile.height; ++j)
-        for (std::uint32_t i = 0; i < heights->tile.width; ++i) {
-          const double d = meta_.sea_level_m - heights->tile.height_m(i, j);
-          if (d > 0) sum += d, ++wet;
-        }
-      const double depth = wet ? std::max(0.5, sum / static_cast<double>(wet)) : 0.5;
-      const auto* content = static_cast<const ocean::OceanContent*>(pager_.find(tdb::Layer::kOcean, id));
-      if (pager_.state(tdb::Layer::kOcean, id) != stream::TileState::kResident && !content) continue;
-      FURROW_TRY(sea_.set_tile(id.x, id.y, content ? &content->tile : nullptr, depth));
-    }
-    return Status::Ok();
-  }
-  // Water depth at a point (sea level minus the surface), loading its tile if it must.
-  Result<double> depth(double x, double y) {
-    auto h = pager_.height_at(x, y, 0);
-    if (!h || h->fallback) {
-      FURROW_TRY(around(x, y));
-      centre_ = {-1000000, -1000000};  // the next move asks again
-      h = pager_.height_at(x, y, 0);
-      if (!h) return h.error();
-    }
-    return meta_.sea_level_m - h->height_m;
-  }
-
- private:
-  stream::Pager& pager_;
-  tdb::WorldMeta meta_;
-  tdb::LevelGrid grid_;
-  double tile_w_, tile_h_;
-  ocean::SeaMap sea_;
-  std::array<std::int64_t, 2> centre_{-1000000, -1000000};
-};
 
 }  // namespace
 
@@ -109,12 +35,11 @@ Result<VoyageResult> sail(stream::Pager& pager, const Hull& hull, const Hydrosta
   if (!(c.duration_s > 0 && c.duration_s <= 86400)) return invalid("the duration must be in (0, 86400] s");
   if (!(c.speed_mps >= 0 && c.speed_mps <= 30)) return invalid("the speed must be in [0, 30] m/s");
   if (!(std::isfinite(c.course_deg) && std::abs(c.course_deg) <= 360)) return invalid("the course must be in [-360, 360] degrees");
-  if (!pager.pages(tdb::Layer::kOcean)) FURROW_TRY(pager.add_layer(ocean::make_ocean_loader()));
-  WorldSea world(pager, c.seed, c.components);
+  ocean::PagedSea world(pager, c.seed, c.components);
   if (!std::isfinite(c.x_m) || !std::isfinite(c.y_m) || !world.inside(c.x_m, c.y_m))
     return invalid("the start " + metres(c.x_m) + "," + metres(c.y_m) + " lies outside the world");
   const std::uint64_t loaded_before = pager.stats().layer_tiles_loaded;
-  FURROW_TRY(world.around(c.x_m, c.y_m));
+  FURROW_TRY(world.around(c.x_m, c.y_m, 1));
   auto start_depth = world.depth(c.x_m, c.y_m);
   if (!start_depth) return start_depth.error();
   if (*start_depth <= 0) return invalid("the start lies on land (" + metres(-*start_depth) + " m above the sea)");
@@ -163,7 +88,7 @@ Result<VoyageResult> sail(stream::Pager& pager, const Hull& hull, const Hydrosta
     }
     if (stop) break;
     r.min_depth_m = least;  // of where it sails, not of the look-ahead that stopped it
-    FURROW_TRY(world.around(nx, ny));
+    FURROW_TRY(world.around(nx, ny, 1));
     const double x0 = s.position[0], y0 = s.position[1];
     ship.step();
     r.distance_m += std::hypot(ship.state().position[0] - x0, ship.state().position[1] - y0);

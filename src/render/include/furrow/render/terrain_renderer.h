@@ -4,6 +4,7 @@
 // lit and shaded by height, slope and soil. Positions are camera-relative (integers on the
 // GPU), so nothing jitters far from the origin.
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -39,6 +40,9 @@ class TerrainRenderer {
 
   // The world's highest terrain [m], for the height colour ramp.
   void set_max_height(double max_m);
+  // Whether a sea surface is drawn (render_sea) over this world: the terrain then shows the sea
+  // floor where it lies, instead of a flat sea at sea level.
+  void set_sea_surface(bool drawn);
 
   // Uploads what changed in the clipmap since the last call.
   void upload(lod::Clipmap& clipmap);
@@ -55,6 +59,16 @@ class TerrainRenderer {
   // camera [m] and w, the voxel's extinction [1/m], each a voxel of voxel_m on a side, hidden
   // by the terrain in front of it, blended by its opacity 1 - exp(-w voxel_m).
   FrameStats render_dust(std::span<const float> points_xyzw, double voxel_m, const Camera& camera);
+
+  // Draws the sea over the frame just rendered (no clear): vertices x, y, z relative to the
+  // camera [m], the normal and a foam weight (7 floats, ocean::SurfaceMesh), triangles. The
+  // terrain's depth hides it behind the shore; Fresnel, sun glint, foam, translucent looking down.
+  FrameStats render_sea(std::span<const float> vertices, std::span<const std::uint32_t> indices, const Camera& camera);
+  // Draws meshes (ships) over the frame just rendered: vertices x, y, z relative to the camera
+  // and the normal (6 floats), triangles, one colour, lit by the terrain's sun. Draw them before
+  // the sea, whose surface then hides what lies under the water.
+  FrameStats render_objects(std::span<const float> vertices, std::span<const std::uint32_t> indices, const Camera& camera,
+                            const std::array<float, 3>& colour);
 
   // Draws a full-resolution mesh (brute force): positions relative to the camera, triangles.
   FrameStats render_mesh(const std::vector<float>& positions, const std::vector<std::uint32_t>& indices,

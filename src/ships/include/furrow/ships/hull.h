@@ -31,6 +31,9 @@ struct Hull {
 // non-manifold edge, faces oriented against their neighbours, several shells, an inside-out hull.
 Result<Hull> make_hull(mesh::TriMesh mesh, const HullOptions& options = {});
 Result<Hull> load_hull(const std::string& path, const HullOptions& options = {});
+// A hull by name, as `furrow ship` takes it: a mesh file (load_hull), or a built-in test hull:
+// "box:LxBxD" (box_mesh) or "wigley:LxBxTxD" (wigley_mesh, 80 x 24 panels a side).
+Result<Hull> open_hull(const std::string& spec, const HullOptions& options = {});
 
 // A box L x B x D (12 triangles, outward), keel at z = 0, centred on x and y: the validation barge.
 mesh::TriMesh box_mesh(double length_m, double beam_m, double depth_m);

@@ -52,6 +52,11 @@ class ShipMotion {
   // Wave elevation at a world point now.
   double elevation(double x, double y) const;
   std::size_t panel_count() const { return panels_.size(); }
+  // A point of the hull's mesh frame (keel at z = 0, as Hull::mesh) where it is now in the world.
+  std::array<double, 3> to_world(const mesh::Vec3& hull_point) const;
+  // Moves every hull vertex into the world (x, y, z relative to the origin given) with face
+  // normals: 6 floats per corner, 3 corners per triangle (for renderers).
+  void world_triangles(const mesh::TriMesh& hull_mesh, double origin_x, double origin_y, double origin_z, std::vector<float>& out) const;
 
  private:
   void forces(std::array<double, 3>& f_world, std::array<double, 3>& m_body) const;
@@ -63,6 +68,7 @@ class ShipMotion {
   std::array<double, 3> inertia_{}, added_{}, damping_{};  // body diagonal: I, added, damping (roll, pitch, yaw)
   double added_heave_ = 0, heave_damping_ = 0, sway_damping_ = 0, surge_gain_ = 0, yaw_gain_ = 0;
   double equilibrium_z_ = 0;  // of G
+  mesh::Vec3 g_{};            // G in the hull's mesh frame
   ShipState state_;
   // Scratch for forces(), kept between steps so a step allocates nothing.
   mutable std::vector<std::array<double, 3>> world_;
