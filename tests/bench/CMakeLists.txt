@@ -19,3 +19,9 @@ target_link_libraries(furrow_bench_stitch PRIVATE furrow::tracks CGAL::CGAL nloh
 add_executable(furrow_bench_dust bench_dust.cpp)
 target_link_libraries(furrow_bench_dust PRIVATE furrow::dust benchmark::benchmark)
 furrow_target_warnings(furrow_bench_dust)
+
+# furrow_bench_ships: ships per core at 50 Hz, a 2,000-triangle hull in a 60-component JONSWAP sea
+# against the same step in calm water.
+add_executable(furrow_bench_ships bench_ships.cpp)
+target_link_libraries(furrow_bench_ships PRIVATE furrow::ships benchmark::benchmark)
+furrow_target_warnings(furrow_bench_ships)

@@ -21,6 +21,9 @@
 #                 15 m/s, 3 m/s wind, FURROW_DUST_KM km, default 2, and 10x that for the trees'
 #                 peak memory), and furrow_bench_dust: tree updates against OctoMap's
 #                 insertPointCloud of the same points, line-of-sight rays per second
+#   ships.json    furrow_bench_ships: one 50 Hz step of a 2,000-triangle hull in a JONSWAP sea of 60
+#                 and of 20 components, in a regular sea and in calm water (the baseline): ships per
+#                 core in real time, and what the waves cost over calm water
 #   stitch.json   furrow_bench_stitch: quads per second stitched into a 256 x 256-cell tile against
 #                 CGAL's Boolean cut of the same trail (Polygon_set_2 union, PMP::split), medians
 #   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
@@ -53,8 +56,8 @@ out="${out:-$root/bench-out}"
 build="${FURROW_BUILD:-$root/build/release}"
 furrow="$build/tools/furrow"
 bench="$build/tests/bench/furrow_bench"
-for bin in "$furrow" "$bench" "$build/tests/bench/furrow_bench_stitch" "$build/tests/bench/furrow_bench_dust"; do
-  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench furrow_bench_stitch furrow_bench_dust -j2 (or set FURROW_BUILD)"
+for bin in "$furrow" "$bench" "$build/tests/bench/furrow_bench_stitch" "$build/tests/bench/furrow_bench_dust" "$build/tests/bench/furrow_bench_ships"; do
+  [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench furrow_bench_stitch furrow_bench_dust furrow_bench_ships -j2 (or set FURROW_BUILD)"
 done
 for tool in python3 gdal_translate gdaladdo; do
   command -v "$tool" >/dev/null || die "$tool not found on PATH"
@@ -282,6 +285,22 @@ json.dump({"plain": {k: plain[k] for k in ("km", "seconds")}, "dust": {k: dust[k
 EOF
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/dust*.furrow*; rmdir "$work" 2>/dev/null || true; fi
 
+# --- 4c. ships per core at 50 Hz (furrow_bench_ships)
+echo "== furrow_bench_ships" >&2
+"$build/tests/bench/furrow_bench_ships" --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
+  --benchmark_out="$raw/bench_ships.json" --benchmark_out_format=json >"$raw/bench_ships.log" 2>&1
+py "$out" <<'EOF'
+import json, sys
+out = sys.argv[1]; raw = f"{out}/raw"
+b = {x["run_name"]: x for x in json.load(open(f"{raw}/bench_ships.json"))["benchmarks"] if x.get("aggregate_name") == "median"}
+calm = b["BM_ShipStepCalm"]
+runs = {name: {"step_us": b[key]["real_time"] / 1e3, "ships_per_core_50hz": b[key]["ships_per_core_50hz"],
+               "cost_over_calm": b[key]["real_time"] / calm["real_time"]}
+        for name, key in (("calm", "BM_ShipStepCalm"), ("regular", "BM_ShipStepRegular"), ("jonswap_60", "BM_ShipStepJonswap60"),
+                          ("jonswap_20", "BM_ShipStepJonswap20"))}
+json.dump({"hull_triangles": calm["triangles"], "panels": calm["panels"], "runs": runs}, open(f"{out}/ships.json", "w"), indent=2)
+EOF
+
 # --- 5. stitching against CGAL's Boolean cut (furrow_bench_stitch)
 echo "== furrow_bench_stitch" >&2
 "$build/tests/bench/furrow_bench_stitch" --reps "${FURROW_STITCH_REPS:-3}" --out "$out/stitch.json" >"$raw/stitch.log" 2>&1
@@ -351,6 +370,14 @@ print(f"  trees' peak memory: {dj['dust']['dust_peak_bytes'] / 1e6:.2f} MB over 
       f" {dj['long']['km']:.1f} km: {dj['peak_bytes_ratio_long_over_short']:.2f}x (goal 1.2x)")
 print(f"  tree updates {dj['tree_updates_per_s'] / 1e6:.2f} M voxels/s against OctoMap insertPointCloud {dj['octomap_insert_point_cloud_per_s'] / 1e3:.1f} k points/s"
       f" ({dj['tree_update_ratio_vs_insert_point_cloud']:.0f}x); line of sight {dj['los_rays_per_s'] / 1e3:.0f} k rays/s per core")
+sj = json.load(open(f"{out}/ships.json"))
+print()
+print(f"Ships ({sj['hull_triangles']:.0f}-triangle hull, 50 Hz steps)   step       ships per core   cost over calm")
+for name, label in (("calm", "calm water (baseline)"), ("regular", "regular waves"), ("jonswap_60", "JONSWAP, 60 components"),
+                    ("jonswap_20", "JONSWAP, 20 components")):
+    r = sj["runs"][name]
+    print(f"  {label:<34} {r['step_us']:>7.0f} us {r['ships_per_core_50hz']:>12.0f} {r['cost_over_calm']:>14.1f}x")
+print("  goal: 100 ships per core in a JONSWAP sea")
 meshes = [l.split() for l in open(f"{out}/raw/wheel_meshes.txt") if l.strip()]
 if meshes:
     secs = sum(float(m[1]) for m in meshes); tris = sum(int(m[3]) for m in meshes)

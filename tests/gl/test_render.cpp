@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "furrow/lod/clipmap.h"
+#include "furrow/ocean/surface_mesh.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/render/context.h"
 #include "furrow/render/image.h"
@@ -266,6 +267,65 @@ TEST_F(GlTest, DustSlabTintsTheFrameByItsOpacity) {
   const Image thin = draw(0.01, 60);
   const int d_thin = std::abs(thin.rgb[centre] - clear.rgb[centre]), d_thick = std::abs(thick.rgb[centre] - clear.rgb[centre]);
   EXPECT_LT(d_thin, d_thick);
+}
+
+
+// The sea (render_sea) over everything in view, raised above the terrain: the frame is water
+// (blue over red); a red box floating above it shows red; the same box 6 m under the surface
+// is hidden by it (the translucent water: its red is mostly gone); and waves change the frame
+// against a calm sea.
+TEST_F(GlTest, SeaCoversTheViewAndHidesWhatLiesUnderIt) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  auto c = filled(**pager, 3000, 2500, 60);
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r);
+  (*r)->set_max_height(400);
+  (*r)->set_sea_surface(true);
+  (*r)->upload(*c);
+  Camera cam;
+  cam.x_m = 3000, cam.y_m = 2500, cam.z_m = 900, cam.yaw_rad = 0, cam.pitch_rad = -0.5, cam.width = 160, cam.height = 96;
+  auto calm = ocean::WaveField::make({ocean::Spectrum::kRegular, 0.001, 8.0, 3.3, 0.0, 0}, 1);
+  auto waves = ocean::WaveField::make({ocean::Spectrum::kJonswap, 6.0, 9.0, 3.3, 30.0, 2}, 3, 40);
+  ASSERT_TRUE(calm && waves);
+  // The box: 40 x 40 x 10 m, its top `top_m` above the sea surface, 500 m ahead along the view.
+  auto draw = [&](const ocean::SeaSurface& sea, std::optional<double> top_m) {
+    (*r)->render(*c, cam);
+    ocean::SurfaceGrid g;
+    g.cam_x_m = cam.x_m, g.cam_y_m = cam.y_m, g.cam_z_m = cam.z_m;
+    g.sea_level_m = 600;  // above every hill in view
+    g.radius_m = 4000;
+    g.cells = 64;
+    const double ahead = (cam.z_m - g.sea_level_m) / std::tan(0.5);  // where the view's centre meets the sea
+    if (top_m) {
+      std::vector<float> v;
+      std::vector<std::uint32_t> idx;
+      const double x0 = ahead - 20, x1 = ahead + 20, y0 = -20, y1 = 20, z1 = g.sea_level_m + *top_m - cam.z_m, z0 = z1 - 10;
+      const double corners[8][3] = {{x0, y0, z0}, {x1, y0, z0}, {x1, y1, z0}, {x0, y1, z0}, {x0, y0, z1}, {x1, y0, z1}, {x1, y1, z1}, {x0, y1, z1}};
+      const int faces[12][3] = {{0, 2, 1}, {0, 3, 2}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4}, {1, 2, 6}, {1, 6, 5}, {2, 3, 7}, {2, 7, 6}, {3, 0, 4}, {3, 4, 7}};
+      for (const auto& f : faces)
+        for (int k : f) {
+          for (double q : corners[k]) v.push_back(static_cast<float>(q));
+          for (float q : {0.0f, 0.0f, 1.0f}) v.push_back(q);
+          idx.push_back(static_cast<std::uint32_t>(idx.size()));
+        }
+      (*r)->render_objects(v, idx, cam, {1.0f, 0.0f, 0.0f});
+    }
+    const ocean::SurfaceMesh m = ocean::build_surface_mesh(sea, g, 5.0);
+    (*r)->render_sea(m.vertices, m.indices, cam);
+    return (*r)->read_pixels();
+  };
+  const std::size_t centre = (48 * 160 + 80) * 3;
+  const Image sea = draw(*calm, std::nullopt);
+  EXPECT_GT(sea.rgb[centre + 2], sea.rgb[centre] + 20) << "water is blue";
+  const Image above = draw(*calm, 8.0), below = draw(*calm, -6.0);
+  EXPECT_GT(above.rgb[centre], 150);
+  EXPECT_LT(above.rgb[centre + 1], 60);
+  EXPECT_LT(below.rgb[centre], above.rgb[centre] / 2) << "a box under the water shows through it only faintly";
+  EXPECT_GT(below.rgb[centre], sea.rgb[centre]) << "but it does show";
+  auto diff = compare(sea, draw(*waves, std::nullopt));
+  ASSERT_TRUE(diff);
+  EXPECT_GT(diff->mean, 1.0) << "waves change the surface";
 }
 
 }  // namespace

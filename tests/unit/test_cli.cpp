@@ -927,6 +927,35 @@ TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
   EXPECT_GT(j["brute_force"]["triangles_p50"].get<double>(), 0);
 }
 
+// fly over a world with sea states: the sea is drawn on its waves around water near a coast, and
+// --ship puts ships on it that ride them; a world without sea states refuses --ship and --path sea.
+TEST_F(Cli, FlyDrawsTheSeaAndShipsOnIt) {
+  const fs::path w = dir_ / "flysea.furrow";
+  ASSERT_EQ(furrow("db synth " + shell_quote(w.string()) + " --size 1025 --spacing 4 --seed 3 --sea-level 5").code, 0);
+  const std::string fly = "fly " + shell_quote(w.string()) + " --path sea --fps 10 --frames 12 --size 160x90 --n 63 --no-brute-force";
+  EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --ship box:40x8x4", dir_.path())));
+  ASSERT_EQ(furrow("db sea " + shell_quote(w.string()) + " --waves jonswap:2:8 --direction 30 --spreading 3").code, 0);
+  const fs::path out = dir_ / "flysea";
+  const RunResult r = furrow_gl_cmd(fly + " --ship box:40x8x4 --ships 3 --write-frames 1 --out " + shell_quote(out.string()) + " --json", dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  ASSERT_TRUE(j.contains("sea")) << j.dump();
+  const json& s = j["sea"];
+  EXPECT_EQ(s["ships"].get<int>(), 3);
+  EXPECT_EQ(s["spectrum"].get<std::string>(), "jonswap");
+  EXPECT_GT(s["surface_triangles"].get<double>(), 1000);
+  EXPECT_GT(s["ship_steps"].get<double>(), 3 * 50);  // 1.1 s at 50 Hz each
+  double motion = 0;
+  for (const auto& st : s["ship_states"]) {
+    EXPECT_FALSE(st["capsized"].get<bool>());
+    motion += std::abs(st["heave_m"].get<double>()) + std::abs(st["roll_deg"].get<double>());
+  }
+  EXPECT_GT(motion, 0.01);  // the waves move them
+  EXPECT_EQ(j["frames_written"].size(), 1u);
+  EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --ship box:40x8x4 --no-sea", dir_.path())));
+  EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --ship box:0x8x4", dir_.path())));
+}
+
 // fly --dust: a truck drives the loop ahead of the camera and its plume is drawn; it writes its
 // tracks and deposit into the world (a copy here), which still verifies.
 TEST_F(Cli, FlyDustDrawsATrucksPlume) {

@@ -12,6 +12,7 @@
 #include "furrow/ships/hydrostatics.h"
 #include "furrow/ocean/ocean_tile.h"
 #include "furrow/ships/motion.h"
+#include "furrow/ships/seed_motion.h"
 #include "furrow/ships/voyage.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/pyramid.h"
@@ -406,6 +407,61 @@ TEST(Voyage, RefusesStartsOnLandInShallowsAndOutside) {
   }
   c.x_m = 500, c.y_m = 500, c.dt_s = 0;
   EXPECT_FALSE(sail(**pager, s.hull, s.eq, s.load, c));
+}
+
+}  // namespace
+}  // namespace furrow::ships
+
+namespace furrow::ships {
+namespace {
+
+// The seed's model (--model seed): a head wave heaves and pitches the ship and never rolls it, a
+// beam wave heaves and rolls it and never pitches it; in head waves five ships long the barge
+// heaves with the wave; and a wave at 60 degrees pitches it at the seed's split frequency,
+// omega cos(60) (the half: a period of twice the wave's).
+TEST(SeedMotion, SplitsEachWaveIntoHeadAndBeamParts) {
+  const Hull h = barge();
+  LoadCase load;
+  load.mass_kg = 10250000;
+  load.kg_m = 4;
+  auto eq = hydrostatics(h, load);
+  ASSERT_TRUE(eq);
+  auto run = [&](double direction_deg, double period, double seconds, std::vector<double>* pitch = nullptr) {
+    auto waves = ocean::WaveField::make({ocean::Spectrum::kRegular, 1.0, period, 3.3, direction_deg, 0}, 1);
+    EXPECT_TRUE(waves);
+    MotionConfig mc;
+    mc.dt_s = 0.02;
+    SeedMotion m(h, *eq, load, &*waves, mc);
+    double heave = 0, roll = 0, pitch_max = 0;
+    for (double t = 0; t < seconds; t += mc.dt_s) {
+      m.step();
+      if (m.state().t_s > seconds / 2) {
+        heave = std::max(heave, std::abs(m.state().heave_m));
+        roll = std::max(roll, std::abs(m.state().roll_deg));
+        pitch_max = std::max(pitch_max, std::abs(m.state().pitch_deg));
+        if (pitch) pitch->push_back(m.state().pitch_deg);
+      }
+    }
+    return std::array<double, 3>{heave, roll, pitch_max};
+  };
+  const auto head = run(180, 10, 200), beam = run(90, 10, 200);
+  EXPECT_LT(head[1], 1e-9);
+  EXPECT_GT(head[2], 0.1);
+  EXPECT_LT(beam[2], 1e-9);
+  EXPECT_GT(beam[1], 0.5);
+  // 500 m head waves (T = 17.9 s) on a 100 m barge: heave amplitude ~ the wave's 0.5 m.
+  const auto longw = run(180, std::sqrt(2 * std::numbers::pi * 500 / 9.81), 400);
+  EXPECT_NEAR(longw[0], 0.5, 0.08);
+  // At 60 degrees the pitch oscillates with omega cos 60: count its zero crossings over 200 s of
+  // a 10 s wave: about 2 per 20 s.
+  std::vector<double> pitch;
+  run(240, 10, 400, &pitch);
+  double mean = 0;
+  for (double p : pitch) mean += p;
+  mean /= static_cast<double>(pitch.size());
+  int crossings = 0;
+  for (std::size_t k = 1; k < pitch.size(); ++k) crossings += (pitch[k - 1] - mean) * (pitch[k] - mean) < 0;
+  EXPECT_NEAR(crossings, 2 * 200 / 20, 2);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include "furrow/ocean/waves.h"
 #include "furrow/ships/hydrostatics.h"
 #include "furrow/ships/motion.h"
+#include "furrow/ships/seed_motion.h"
 #include "furrow/ships/voyage.h"
 #include "furrow/terrain_db/database.h"
 
@@ -47,7 +48,7 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
     double mass = 0, kg = 0, scale = 1, heading = 180, speed = 0, duration = 300, dt = 0.02;
     std::optional<double> lcg;
     std::uint64_t seed = 1;
-    std::string rao, world, at;
+    std::string rao, world, at, model = "pressure";
     unsigned rao_points = 12;
     double course = 0;
     bool json = false;
@@ -72,6 +73,10 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--csv", a->csv, "With --waves: time, elevation and the six motions, one row per step");
   cmd->add_option("--rao", a->rao, "A PNG of the heave and pitch RAOs in head seas against wavelength / length, at zero speed and at --speed");
   cmd->add_option("--rao-points", a->rao_points, "Wavelengths of the RAO, from 0.5 to 3 ship lengths")->capture_default_str()->check(CLI::Range(2u, 40u));
+  cmd->add_option("--model", a->model, "With --waves or --rao: pressure (six DOF, the wetted hull's pressure; the default) or seed (the seed "
+                                       "dissertation's linear head/beam oscillators, for comparison)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"pressure", "seed"}));
   cmd->add_option("--world", a->world, "Sail a world's sea (its ocean tiles' sea states and depths, through the pager) with --at, --course, --speed");
   cmd->add_option("--at", a->at, "With --world: the start X,Y in the world's local metres");
   cmd->add_option("--course", a->course, "With --world: the course, clockwise from north (+y) [deg]; 90 is east (+x)")->capture_default_str();
@@ -134,6 +139,7 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
                                    {"pass", h->imo.pass}}}};
       if (!a->world.empty()) {
         if (!a->waves.empty() || !a->rao.empty()) return invalid("--world takes its waves from the world: leave out --waves and --rao");
+        if (a->model != "pressure") return invalid("--model seed runs in --waves or --rao, not on a --world");
         if (a->at.empty()) return invalid("--world needs --at X,Y");
         auto at = numbers(a->at, ',', 2, "--at");
         if (!at) return at.error();
@@ -204,7 +210,10 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
         ships::MotionConfig mc;
         mc.dt_s = a->dt;
         mc.speed_mps = a->speed;
-        ships::ShipMotion motion(*hull, *h, load, &*field, mc);
+        std::unique_ptr<ships::ShipModel> model;
+        if (a->model == "seed") model = std::make_unique<ships::SeedMotion>(*hull, *h, load, &*field, mc);
+        else model = std::make_unique<ships::ShipMotion>(*hull, *h, load, &*field, mc);
+        ships::ShipModel& motion = *model;
         std::ofstream csv;
         if (!a->csv.empty()) {
           csv.open(a->csv);
@@ -240,7 +249,8 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
         m0 /= static_cast<double>(std::max<std::size_t>(1, eta.size()));
         const ships::ShipState& st = motion.state();
         j["waves"] = a->waves;
-        j["panels"] = motion.panel_count();
+        j["model"] = a->model;
+        if (const auto* p = dynamic_cast<const ships::ShipMotion*>(model.get())) j["panels"] = p->panel_count();
         j["heading_deg"] = a->heading;
         j["speed_mps"] = a->speed;
         j["duration_s"] = st.t_s;
@@ -285,7 +295,10 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
             ships::MotionConfig mc;
             mc.dt_s = std::min(0.05, period / 60);
             mc.speed_mps = u;
-            ships::ShipMotion motion(*hull, *h, load, &*field, mc);
+            std::unique_ptr<ships::ShipModel> model;
+            if (a->model == "seed") model = std::make_unique<ships::SeedMotion>(*hull, *h, load, &*field, mc);
+            else model = std::make_unique<ships::ShipMotion>(*hull, *h, load, &*field, mc);
+            ships::ShipModel& motion = *model;
             const double we = 2 * std::numbers::pi / period + std::pow(2 * std::numbers::pi / period, 2) * u / ocean::kGravity;
             const double span = 20 * 2 * std::numbers::pi / we;
             double hlo = 1e9, hhi = -1e9, plo = 1e9, phi = -1e9;
@@ -314,6 +327,7 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
         }
         if (auto st = render::write_line_plot(a->rao, "RAO HEAD SEAS", "-", series, 900, 420, axes); !st) return st.error();
         j["rao"] = rows;
+        j["model"] = a->model;
         j["rao_plot"] = a->rao;
         return j;
       }

@@ -1,6 +1,7 @@
 #include "furrow/ocean/waves.h"
 
 #include "furrow/terrain_db/random.h"
+#include "wave_kernel.h"
 
 #include <algorithm>
 #include <cmath>
@@ -143,6 +144,7 @@ Result<WaveField> WaveField::make(const SeaState& s, std::uint64_t seed, int n, 
 void WaveField::set_depth(double depth) {
   depth_m_ = depth;
   crest_bound_m_ = 0;
+  auto arrays = std::make_shared<detail::WaveArrays>();
   for (auto& c : components_) {
     crest_bound_m_ += std::abs(c.amplitude);
     c.k = wavenumber(c.omega, depth);
@@ -150,7 +152,14 @@ void WaveField::set_depth(double depth) {
     c.uy = std::sin(c.direction_rad);
     c.kx = c.k * c.ux;
     c.ky = c.k * c.uy;
+    arrays->kx.push_back(c.kx);
+    arrays->ky.push_back(c.ky);
+    arrays->k.push_back(c.k);
+    arrays->amplitude.push_back(c.amplitude);
+    arrays->omega.push_back(c.omega);
+    arrays->phase.push_back(c.phase);
   }
+  arrays_ = std::move(arrays);
 }
 
 WaveField WaveField::at_depth(double depth) const {
@@ -159,35 +168,12 @@ WaveField WaveField::at_depth(double depth) const {
   return f;
 }
 
-double WaveField::elevation(double x, double y, double t) const {
-  double eta = 0;
-  for (const auto& c : components_) eta += c.amplitude * std::cos(c.kx * x + c.ky * y - c.omega * t + c.phase);
-  return eta;
-}
+double WaveField::elevation(double x, double y, double t) const { return detail::wave_elevation(*arrays_, x, y, t); }
 
-void WaveField::sample(double x, double y, double z, double t, double& eta, double& head) const {
-  eta = 0, head = 0;
-  if (z >= 0) {  // at and above the mean level the head is the elevation (e^0)
-    for (const auto& c : components_) eta += c.amplitude * std::cos(c.kx * x + c.ky * y - c.omega * t + c.phase);
-    head = eta;
-    return;
-  }
-  for (const auto& c : components_) {
-    const double a = c.amplitude * std::cos(c.kx * x + c.ky * y - c.omega * t + c.phase);
-    eta += a;
-    head += a * std::exp(c.k * z);
-  }
-}
+void WaveField::sample(double x, double y, double z, double t, double& eta, double& head) const { detail::wave_sample(*arrays_, x, y, z, t, eta, head); }
 
 void WaveField::surface(double x, double y, double t, double& eta, double& dx, double& dy) const {
-  eta = 0, dx = 0, dy = 0;
-  for (const auto& c : components_) {
-    const double theta = c.kx * x + c.ky * y - c.omega * t + c.phase;
-    const double s = std::sin(theta), co = std::cos(theta);
-    eta += c.amplitude * co;
-    dx -= c.amplitude * c.kx * s;
-    dy -= c.amplitude * c.ky * s;
-  }
+  detail::wave_surface(*arrays_, x, y, t, eta, dx, dy);
 }
 
 double WaveField::variance() const {

@@ -14,12 +14,16 @@
 // frequency). Deterministic for a seed (a portable generator: the same sea on every platform).
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
 
 namespace furrow::ocean {
+namespace detail {
+struct WaveArrays;
+}
 
 inline constexpr double kGravity = 9.81;
 
@@ -92,6 +96,7 @@ class WaveField final : public SeaSurface {
   SeaState state_;
   double depth_m_ = 1e9, crest_bound_m_ = 0;  // sum of the amplitudes
   std::vector<WaveComponent> components_;
+  std::shared_ptr<const detail::WaveArrays> arrays_;  // the components as arrays, for the sums
 };
 
 }  // namespace furrow::ocean

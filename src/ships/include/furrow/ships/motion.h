@@ -40,17 +40,26 @@ struct ShipState {
   double capsize_time_s = -1;
 };
 
-class ShipMotion {
+// What a ship model answers, whichever physics moves it (ShipMotion; SeedMotion, seed_motion.h).
+class ShipModel {
+ public:
+  virtual ~ShipModel() = default;
+  virtual void step() = 0;  // one fixed step
+  virtual const ShipState& state() const = 0;
+  // Wave elevation at a world point now.
+  virtual double elevation(double x, double y) const = 0;
+};
+
+class ShipMotion final : public ShipModel {
  public:
   // The hull floats at its equilibrium (hydrostatics) on the sea (nullptr: calm water), which must
   // outlive it.
   ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::SeaSurface* sea, const MotionConfig& config);
   // Places G at a height above its equilibrium, and heels/trims the ship [deg] (a spawn anywhere).
   void place(double heave_offset_m, double roll_deg, double pitch_deg);
-  void step();  // one fixed step
-  const ShipState& state() const { return state_; }
-  // Wave elevation at a world point now.
-  double elevation(double x, double y) const;
+  void step() override;  // one fixed step
+  const ShipState& state() const override { return state_; }
+  double elevation(double x, double y) const override;
   std::size_t panel_count() const { return panels_.size(); }
   // A point of the hull's mesh frame (keel at z = 0, as Hull::mesh) where it is now in the world.
   std::array<double, 3> to_world(const mesh::Vec3& hull_point) const;
