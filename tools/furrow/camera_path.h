@@ -35,9 +35,9 @@ class CameraPath {
       return {cx + r * std::cos(a), cy + r * std::sin(a), -std::sin(a), std::cos(a), 400.0, -0.35};
     }
     if (name_ == "sea") {
-      // Low over the water, circling the focus 260 m out and looking at it (the ships there).
-      const double r = 260.0, a = s_m / r;
-      return {fx_ + r * std::cos(a), fy_ + r * std::sin(a), -std::cos(a), -std::sin(a), 28.0, -0.1};
+      // Low over the water, circling the focus 180 m out and looking at it (the ships there).
+      const double r = 180.0, a = s_m / r;
+      return {fx_ + r * std::cos(a), fy_ + r * std::sin(a), -std::cos(a), -std::sin(a), 24.0, -0.1};
     }
     if (name_ == "trail") {
       // Beside the loop `furrow drive --route loop` drives (radius 0.3 of the world), just outside

@@ -229,7 +229,7 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
           heave.push_back(st.heave_m), roll.push_back(st.roll_deg), pitch.push_back(st.pitch_deg), eta.push_back(e);
           if (csv) csv << st.t_s << ',' << e << ',' << st.position[0] << ',' << st.position[1] << ',' << st.heave_m << ',' << st.roll_deg << ','
                        << st.pitch_deg << ',' << st.yaw_deg << '\n';
-          if (st.capsized && !std::isfinite(st.roll_deg)) break;
+          if (st.capsized && (!std::isfinite(st.roll_deg) || st.t_s > st.capsize_time_s + 5)) break;  // 5 s of it upside down are enough
         }
         // Steady amplitudes and standard deviations over the last half of the run.
         auto half = [](const std::vector<double>& v, bool amplitude) {

@@ -270,7 +270,7 @@ struct FlySea {
     // across the camera's view at 3 m/s.
     Xoshiro256Plus random(o.sea_seed);
     for (std::uint32_t k = 0, tries = 0; k < o.ships && tries < 50 * o.ships; ++tries) {
-      const double a = 2 * std::numbers::pi * random(), r = 40 + 200 * std::sqrt(random());
+      const double a = 2 * std::numbers::pi * random(), r = 30 + 130 * std::sqrt(random());
       const double x = s->focus_x + r * std::cos(a), y = s->focus_y + r * std::sin(a);
       if (!s->sea->inside(x, y)) continue;
       auto d = s->sea->depth(x, y);
