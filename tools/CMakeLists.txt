@@ -9,7 +9,8 @@ add_library(furrow_preprocess
   preprocess/src/import.cpp
   preprocess/src/export.cpp
   preprocess/src/relief_png.cpp
-  preprocess/src/soil_raster.cpp)
+  preprocess/src/soil_raster.cpp
+  preprocess/src/sample_raster.cpp)
 add_library(furrow::preprocess ALIAS furrow_preprocess)
 set_target_properties(furrow_preprocess PROPERTIES EXPORT_NAME preprocess)
 target_include_directories(furrow_preprocess PUBLIC

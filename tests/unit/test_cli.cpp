@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "furrow/ocean/ocean_tile.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/dust/deposit.h"
 #include "furrow/terrain_db/database.h"
@@ -1002,6 +1003,89 @@ TEST_F(Cli, SeaWritesTheOceanLayerThatVerifies) {
   EXPECT_EQ(count->terrain, 0u);  // never on a tile above the sea
   const RunResult info = furrow("db info " + shell_quote(w.string()));
   EXPECT_NE(info.out.find("ocean"), std::string::npos) << info;
+}
+
+// furrow db sea --raster: sea states per tile from a three-band raster (Hs, Tp, direction) under
+// each tile's centre; tiles on nodata keep --waves; a raster value the layer refuses fails with
+// the tile named and nothing written.
+TEST_F(Cli, SeaStatesFromARaster) {
+  const fs::path w = dir_ / "rsea.furrow", tif = dir_ / "sea.tif", bad = dir_ / "badsea.tif";
+  ASSERT_EQ(furrow("db synth " + shell_quote(w.string()) + " --size 1025 --spacing 4 --seed 3 --sea-level 5").code, 0);
+  GDALAllRegister();
+  // 64 x 64 pixels of 64 m over the 4096 m world: Hs 1.5 m, Tp 6 s, 0 deg west of x = 2048; Hs 3,
+  // Tp 10, 90 deg east; the north-east quarter nodata. `tp_bad` writes a negative period there.
+  auto write = [](const fs::path& p, bool tp_bad) {
+    GDALDatasetH ds = GDALCreate(GDALGetDriverByName("GTiff"), p.c_str(), 64, 64, 3, GDT_Float32, nullptr);
+    ASSERT_NE(ds, nullptr);
+    double gt[6] = {0.0, 64.0, 0.0, 4096.0, 0.0, -64.0};
+    GDALSetGeoTransform(ds, gt);
+    for (int b = 1; b <= 3; ++b) {
+      GDALRasterBandH band = GDALGetRasterBand(ds, b);
+      GDALSetRasterNoDataValue(band, -9999);
+      std::vector<float> v(64 * 64);
+      for (int r = 0; r < 64; ++r)
+        for (int c = 0; c < 64; ++c) {
+          const bool east = c >= 32, north = r < 32;
+          float value = b == 1 ? (east ? 3.0f : 1.5f) : b == 2 ? (east ? 10.0f : 6.0f) : (east ? 90.0f : 0.0f);
+          if (east && north) value = tp_bad ? (b == 2 ? -1.0f : 2.0f) : -9999.0f;
+          v[static_cast<std::size_t>(r) * 64 + static_cast<std::size_t>(c)] = value;
+        }
+      ASSERT_EQ(GDALRasterIO(band, GF_Write, 0, 0, 64, 64, v.data(), 64, 64, GDT_Float32, 0, 0), CE_None);
+    }
+    GDALClose(ds);
+  };
+  write(tif, false);
+  write(bad, true);
+  const std::string q = shell_quote(w.string());
+  const RunResult r = furrow("db sea " + q + " --waves jonswap:2:8 --direction 45 --raster " + shell_quote(tif.string()) + " --json");
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  EXPECT_GT(j["tiles_from_raster"].get<std::uint64_t>(), 0u);
+  EXPECT_LT(j["tiles_from_raster"].get<std::uint64_t>(), j["tiles_written"].get<std::uint64_t>());
+  EXPECT_TRUE(verifies(w));
+  auto db = tdb::TerrainDb::open(w);
+  ASSERT_TRUE(db);
+  int west = 0, east = 0, kept = 0;
+  ASSERT_TRUE(db->for_each_tile(tdb::Layer::kOcean, 0u, [&](const tdb::TileInfo& info) -> Status {
+    auto blob = db->read_blob(tdb::Layer::kOcean, info.id);
+    EXPECT_TRUE(blob);
+    auto t = ocean::decode_ocean_tile(*blob);
+    EXPECT_TRUE(t);
+    const bool is_east = info.id.x >= 2, is_north = info.id.y >= 2;
+    if (is_east && is_north) {
+      EXPECT_DOUBLE_EQ(t->sea.hs_m, 2.0) << info.id.to_string();
+      EXPECT_DOUBLE_EQ(t->sea.direction_deg, 45.0);
+      ++kept;
+    } else if (is_east) {
+      EXPECT_DOUBLE_EQ(t->sea.hs_m, 3.0) << info.id.to_string();
+      EXPECT_DOUBLE_EQ(t->sea.tp_s, 10.0);
+      EXPECT_DOUBLE_EQ(t->sea.direction_deg, 90.0);
+      ++east;
+    } else {
+      EXPECT_DOUBLE_EQ(t->sea.hs_m, 1.5) << info.id.to_string();
+      EXPECT_DOUBLE_EQ(t->sea.tp_s, 6.0);
+      ++west;
+    }
+    EXPECT_EQ(t->sea.spectrum, ocean::Spectrum::kJonswap);
+    return Status::Ok();
+  }));
+  EXPECT_GT(west, 0);
+  EXPECT_GT(east, 0);
+  EXPECT_GT(kept, 0);
+  // A negative period in the raster: one line naming the tile, the stored states unchanged.
+  const RunResult b = furrow("db sea " + q + " --waves pm:1:5 --raster " + shell_quote(bad.string()));
+  EXPECT_TRUE(clean_failure(b));
+  EXPECT_NE(b.err.find("tile 0/"), std::string::npos) << b;
+  auto again = tdb::TerrainDb::open(w);
+  ASSERT_TRUE(again);
+  std::uint64_t still_jonswap = 0;
+  ASSERT_TRUE(again->for_each_tile(tdb::Layer::kOcean, 0u, [&](const tdb::TileInfo& info) -> Status {
+    auto t = ocean::decode_ocean_tile(*again->read_blob(tdb::Layer::kOcean, info.id));
+    still_jonswap += t && t->sea.spectrum == ocean::Spectrum::kJonswap;
+    return Status::Ok();
+  }));
+  EXPECT_EQ(still_jonswap, j["tiles_written"].get<std::uint64_t>());
+  EXPECT_TRUE(clean_failure(furrow("db sea " + q + " --waves pm:1:5 --raster " + shell_quote((dir_ / "none.tif").string()))));
 }
 
 // furrow ship: the barge of MODEL.md 4 through the program, every contract key; an open hull file

@@ -2,18 +2,18 @@
 // GDAL adapters: rasters in (import), GeoTIFF out (export), shaded relief PNG. GDAL's types
 // stay behind this header.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <map>
-#include <vector>
-
-#include "furrow/terrain_db/tile_id.h"
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "furrow/terrain_db/result.h"
+#include "furrow/terrain_db/tile_id.h"
+#include "furrow/terrain_db/world.h"
 
 namespace furrow::pre {
 
@@ -106,5 +106,13 @@ struct ReliefOptions {
 // level that is at least max_pixels wide.
 Status write_relief_png(const std::filesystem::path& db, const std::filesystem::path& out_png,
                         const ReliefOptions& options = {});
+
+// Values of bands 1..bands of a raster at points in the world's local metres (the frame of
+// `furrow height`): each point through the world's CRS (or taken as local metres when the world
+// has none), into the raster's CRS when it has another, then through the raster's geotransform
+// to the pixel under it. nullopt for a point outside the raster or on a band's nodata. Fails on a
+// missing or unreadable raster, one with fewer bands, no geotransform, or a rotated one.
+Result<std::vector<std::optional<std::vector<double>>>> sample_raster(const std::filesystem::path& raster, const tdb::WorldMeta& meta,
+                                                                      const std::vector<std::array<double, 2>>& local_points, int bands);
 
 }  // namespace furrow::pre
