@@ -198,6 +198,7 @@ TEST(Motion, UndampedHeaveDecayHasTheNaturalPeriodAndKeepsItsEnergy) {
   MotionConfig c;
   c.dt_s = 0.01;
   c.panel_m = 5;
+  c.damping = MotionConfig::Damping::kFractions;
   c.heave_damping = c.roll_damping = c.pitch_damping = 0;
   ShipMotion m(b.hull, b.eq, b.load, nullptr, c);
   m.place(0.5, 0, 0);
@@ -462,6 +463,47 @@ TEST(SeedMotion, SplitsEachWaveIntoHeadAndBeamParts) {
   int crossings = 0;
   for (std::size_t k = 1; k < pitch.size(); ++k) crossings += (pitch[k - 1] - mean) * (pitch[k] - mean) < 0;
   EXPECT_NEAR(crossings, 2 * 200 / 20, 2);
+}
+
+}  // namespace
+}  // namespace furrow::ships
+
+namespace furrow::ships {
+namespace {
+
+// Heave radiation damping by Haskind from Froude-Krylov forces, for a box: only its bottom
+// (depth T) feels a vertical pressure, so X3(beta) = rho g e^{-kT} L B sinc(k L cos(beta) / 2)
+// sinc(k B sin(beta) / 2), and B33 = k / (8 pi rho g C_g) int |X3|^2 d beta at the heave natural
+// frequency; the panel integration over the clipped hull must give the same.
+TEST(Motion, HeaveRadiationDampingIsHaskindsForABox) {
+  const double L = 40, Bm = 10, T = 3;
+  auto hull = make_hull(box_mesh(L, Bm, 8));
+  ASSERT_TRUE(hull);
+  LoadCase load;
+  load.mass_kg = L * Bm * T * kSeawaterDensity;
+  load.kg_m = 3;
+  auto eq = hydrostatics(*hull, load);
+  ASSERT_TRUE(eq);
+  MotionConfig c;
+  c.panel_m = 1;
+  ShipMotion m(*hull, *eq, load, nullptr, c);
+  const double rho = kSeawaterDensity, g = kGravity, C = rho * g * L * Bm, M = 2 * load.mass_kg;
+  const double w = std::sqrt(C / M), k = w * w / g, cg = g / (2 * w);
+  auto sinc = [](double x) { return std::abs(x) < 1e-12 ? 1.0 : std::sin(x) / x; };
+  double integral = 0;
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) {
+    const double beta = 2 * std::numbers::pi * (i + 0.5) / n;
+    const double x3 = rho * g * std::exp(-k * T) * L * Bm * sinc(k * L * std::cos(beta) / 2) * sinc(k * Bm * std::sin(beta) / 2);
+    integral += x3 * x3 * 2 * std::numbers::pi / n;
+  }
+  const double b33 = k / (8 * std::numbers::pi * rho * g * cg) * integral;
+  const double zeta = b33 / (2 * std::sqrt(C * M));
+  EXPECT_NEAR(m.damping_ratios()[0], zeta, 0.02 * zeta) << "formula " << zeta;
+  EXPECT_GT(zeta, 0.05);
+  EXPECT_LT(zeta, 0.5);
+  // Viscous roll damping is on top of radiation's: at least the configured fraction.
+  EXPECT_GE(m.damping_ratios()[1], c.roll_damping);
 }
 
 }  // namespace

@@ -250,7 +250,11 @@ void add_ship_command(CLI::App& app, Outcome& outcome) {
         const ships::ShipState& st = motion.state();
         j["waves"] = a->waves;
         j["model"] = a->model;
-        if (const auto* p = dynamic_cast<const ships::ShipMotion*>(model.get())) j["panels"] = p->panel_count();
+        if (const auto* p = dynamic_cast<const ships::ShipMotion*>(model.get())) {
+          j["panels"] = p->panel_count();
+          const auto z = p->damping_ratios();
+          j["damping_ratio"] = {{"heave", z[0]}, {"roll", z[1]}, {"pitch", z[2]}, {"method", "haskind-froude-krylov"}};
+        }
         j["heading_deg"] = a->heading;
         j["speed_mps"] = a->speed;
         j["duration_s"] = st.t_s;

@@ -113,9 +113,6 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
   added_ = {0.2 * inertia_[0], inertia_[1], 0.0};
   added_heave_ = mass_;
   const double rho_g = density_ * kGravity;
-  heave_damping_ = 2 * config.heave_damping * std::sqrt(rho_g * eq.waterplane_area_m2 * (mass_ + added_heave_));
-  damping_ = {2 * config.roll_damping * std::sqrt(rho_g * eq.volume_m3 * eq.gm_m * (inertia_[0] + added_[0])),
-              2 * config.pitch_damping * std::sqrt(rho_g * eq.volume_m3 * std::max(eq.gm_l_m, 0.0) * (inertia_[1] + added_[1])), 0.0};
   // Sway and the controllers: first-order, with time constants of 10 s (sway, surge) and a yaw
   // loop of 30 s period, critically damped.
   sway_damping_ = mass_ / 10;
@@ -131,6 +128,75 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
   state_.velocity = {config.speed_mps * std::cos(config.course_deg * kDeg), config.speed_mps * std::sin(config.course_deg * kDeg), 0};
   state_.yaw_deg = std::remainder(config.course_deg, 360.0);
   state_.pitch_deg = -eq.trim_deg;
+
+  // Damping per mode: stiffness C and inertia M + A of heave, roll and pitch.
+  const std::array<double, 3> stiff{rho_g * eq.waterplane_area_m2, rho_g * eq.volume_m3 * std::max(eq.gm_m, 0.0),
+                                    rho_g * eq.volume_m3 * std::max(eq.gm_l_m, 0.0)};
+  const std::array<double, 3> inert{mass_ + added_heave_, inertia_[0] + added_[0], inertia_[1] + added_[1]};
+  std::array<double, 3> b{};
+  if (config.damping == MotionConfig::Damping::kHaskind) {
+    b = haskind_damping(stiff, inert);
+    b[1] += 2 * config.roll_damping * std::sqrt(stiff[1] * inert[1]);  // viscous roll damping
+  } else {
+    const double zeta[3] = {config.heave_damping, config.roll_damping, config.pitch_damping};
+    for (std::size_t k = 0; k < 3; ++k) b[k] = 2 * zeta[k] * std::sqrt(stiff[k] * inert[k]);
+  }
+  heave_damping_ = b[0];
+  damping_ = {b[1], b[2], 0.0};
+  for (std::size_t k = 0; k < 3; ++k) damping_ratios_[k] = stiff[k] > 0 ? b[k] / (2 * std::sqrt(stiff[k] * inert[k])) : 0.0;
+}
+
+std::array<double, 3> ShipMotion::haskind_damping(const std::array<double, 3>& stiff, const std::array<double, 3>& inert) const {
+  // The wetted hull at rest, clipped at the calm surface: each sub-triangle's centroid and area
+  // vector (outward), relative to G.
+  const double rho_g = density_ * kGravity;
+  struct Piece { V3 c, area; };
+  std::vector<Piece> pieces;
+  std::vector<V3> world(vertices_.size());
+  for (std::size_t i = 0; i < vertices_.size(); ++i) {
+    const V3 r = rotate(state_.attitude, {vertices_[i].x, vertices_[i].y, vertices_[i].z});
+    world[i] = {r[0], r[1], r[2] + equilibrium_z_};  // G above the origin, the surface at z = 0
+  }
+  auto piece = [&](const V3& a, const V3& bb, const V3& c) {
+    const V3 n = cross(sub(bb, a), sub(c, a));
+    pieces.push_back({{(a[0] + bb[0] + c[0]) / 3, (a[1] + bb[1] + c[1]) / 3, (a[2] + bb[2] + c[2]) / 3}, {n[0] / 2, n[1] / 2, n[2] / 2}});
+  };
+  for (const auto& t : panels_) {
+    V3 poly[4];
+    int count = 0;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const V3& p = world[t[k]];
+      const V3& q = world[t[(k + 1) % 3]];
+      if (p[2] < 0) poly[count++] = p;
+      if ((p[2] < 0) != (q[2] < 0)) {
+        const double s = p[2] / (p[2] - q[2]);
+        poly[count++] = {p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1]), 0.0};
+      }
+    }
+    for (int k = 1; k + 1 < count; ++k) piece(poly[0], poly[k], poly[k + 1]);
+  }
+  std::array<double, 3> b{};
+  constexpr int kHeadings = 72;
+  for (std::size_t mode = 0; mode < 3; ++mode) {
+    if (!(stiff[mode] > 0 && inert[mode] > 0)) continue;
+    const double omega = std::sqrt(stiff[mode] / inert[mode]), k = omega * omega / kGravity, cg = kGravity / (2 * omega);
+    double sum = 0;
+    for (int h = 0; h < kHeadings; ++h) {
+      const double beta = 2 * std::numbers::pi * h / kHeadings, cb = std::cos(beta), sb = std::sin(beta);
+      // X = -sum p n dA (force) or -sum p (r x n) dA (moment), p = rho g e^{kz} e^{i k (x cos + y sin)}
+      double re = 0, im = 0;
+      for (const Piece& p : pieces) {
+        const double amp = rho_g * std::exp(k * p.c[2]), phase = k * (p.c[0] * cb + p.c[1] * sb);
+        const V3 r{p.c[0], p.c[1], p.c[2] - equilibrium_z_};
+        const double arm = mode == 0 ? p.area[2] : mode == 1 ? cross(r, p.area)[0] : cross(r, p.area)[1];
+        re -= amp * std::cos(phase) * arm;
+        im -= amp * std::sin(phase) * arm;
+      }
+      sum += (re * re + im * im) * (2 * std::numbers::pi / kHeadings);
+    }
+    b[mode] = k / (8 * std::numbers::pi * density_ * kGravity * cg) * sum;
+  }
+  return b;
 }
 
 void ShipMotion::place(double dz, double roll, double pitch) {

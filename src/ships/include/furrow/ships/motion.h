@@ -5,8 +5,9 @@
 // mean level and rho g (eta - z) between it and the crest, on panels clipped at the instantaneous
 // surface. It is nonlinear (large motions, capsize emerge). Added mass is a constant diagonal
 // (A33 = m, A44 = 0.2 I44, A55 = I55: the same rules of thumb as the natural periods in
-// hydrostatics.h); radiation and viscous damping are linear per mode as fractions of critical
-// (heave 0.10, roll 0.05, pitch 0.10: typical of ships; say otherwise in MotionConfig). Forward
+// hydrostatics.h); damping is linear per mode: wave radiation damping from the Haskind-Newman
+// relation with Froude-Krylov exciting forces at each mode's natural frequency, plus viscous roll
+// damping (MotionConfig::Damping; fractions of critical are the other choice). Forward
 // speed is held by a surge controller and the course by a yaw controller; sway drifts freely
 // under a linear damping. A fixed physics step (semi-implicit Euler on the body), so results do
 // not depend on how often the caller looks; capsize when the heel passes the hull's AVS.
@@ -22,6 +23,15 @@ namespace furrow::ships {
 
 struct MotionConfig {
   double dt_s = 0.01;
+  // Damping of heave, roll and pitch. kHaskind (the default): wave radiation damping from the
+  // Haskind-Newman relation, B_jj = k / (8 pi rho g C_g) int_0^2pi |X_j(beta)|^2 d beta, with the
+  // exciting force X_j of each heading beta taken as its Froude-Krylov part (the incident wave's
+  // pressure integrated over the wetted hull at rest: diffraction left out, as everywhere here),
+  // at each mode's natural frequency (deep water, C_g = g / 2 omega); plus viscous roll damping
+  // of roll_damping of critical (radiation alone barely damps roll). kFractions: all three as the
+  // fractions of critical below (typical of ships, not computed).
+  enum class Damping { kHaskind, kFractions };
+  Damping damping = Damping::kHaskind;
   double heave_damping = 0.10, roll_damping = 0.05, pitch_damping = 0.10;  // fractions of critical
   double speed_mps = 0;           // held forward speed
   double course_deg = 0;          // direction of travel, counter-clockwise from +x (the waves' frame)
@@ -61,6 +71,8 @@ class ShipMotion final : public ShipModel {
   const ShipState& state() const override { return state_; }
   double elevation(double x, double y) const override;
   std::size_t panel_count() const { return panels_.size(); }
+  // The damping of heave, roll and pitch as fractions of critical, B / (2 sqrt(C (M + A))).
+  std::array<double, 3> damping_ratios() const { return damping_ratios_; }
   // A point of the hull's mesh frame (keel at z = 0, as Hull::mesh) where it is now in the world.
   std::array<double, 3> to_world(const mesh::Vec3& hull_point) const;
   // Moves every hull vertex into the world (x, y, z relative to the origin given) with face
@@ -69,6 +81,9 @@ class ShipMotion final : public ShipModel {
 
  private:
   void forces(std::array<double, 3>& f_world, std::array<double, 3>& m_body) const;
+  // Radiation damping of heave, roll, pitch (MotionConfig::Damping::kHaskind) for the modes'
+  // stiffness and inertia, from the hull at rest.
+  std::array<double, 3> haskind_damping(const std::array<double, 3>& stiff, const std::array<double, 3>& inert) const;
   const ocean::SeaSurface* waves_;
   MotionConfig config_;
   std::vector<mesh::Vec3> vertices_;  // panels in the body frame, origin at G
@@ -77,6 +92,7 @@ class ShipMotion final : public ShipModel {
   std::array<double, 3> inertia_{}, added_{}, damping_{};  // body diagonal: I, added, damping (roll, pitch, yaw)
   double added_heave_ = 0, heave_damping_ = 0, sway_damping_ = 0, surge_gain_ = 0, yaw_gain_ = 0;
   double equilibrium_z_ = 0;  // of G
+  std::array<double, 3> damping_ratios_{};
   mesh::Vec3 g_{};            // G in the hull's mesh frame
   ShipState state_;
   // Scratch for forces(), kept between steps so a step allocates nothing.
