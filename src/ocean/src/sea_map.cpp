@@ -101,11 +101,11 @@ void SeaMap::sample(double x, double y, double z, double t, double& eta, double&
   }
 }
 
-void SeaMap::surface(double x, double y, double t, double& eta, double& dx, double& dy) const {
+SeaSurface::Point SeaMap::surface(double x, double y, double t) const {
   std::array<const WaveField*, 4> fields;
   std::array<double, 4> weights;
   blend(x, y, fields, weights);
-  eta = 0, dx = 0, dy = 0;
+  Point p;
   for (std::size_t k = 0; k < 4; ++k) {
     if (!fields[k]) continue;
     bool seen = false;
@@ -114,10 +114,10 @@ void SeaMap::surface(double x, double y, double t, double& eta, double& dx, doub
     double w = weights[k];
     for (std::size_t m = k + 1; m < 4; ++m)
       if (fields[m] == fields[k]) w += weights[m];
-    double e = 0, gx = 0, gy = 0;
-    fields[k]->surface(x, y, t, e, gx, gy);
-    eta += w * e, dx += w * gx, dy += w * gy;
+    const Point q = fields[k]->surface(x, y, t);
+    p.eta_m += w * q.eta_m, p.slope_x += w * q.slope_x, p.slope_y += w * q.slope_y, p.shift_x_m += w * q.shift_x_m, p.shift_y_m += w * q.shift_y_m;
   }
+  return p;
 }
 
 }  // namespace furrow::ocean

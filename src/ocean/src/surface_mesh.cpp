@@ -19,12 +19,13 @@ SurfaceMesh build_surface_mesh(const SeaSurface& sea, const SurfaceGrid& g, doub
   for (int j = 0; j <= n; ++j)
     for (int i = 0; i <= n; ++i) {
       const double x = std::clamp(g.cam_x_m + offset(i), g.x0_m, g.x1_m), y = std::clamp(g.cam_y_m + offset(j), g.y0_m, g.y1_m);
-      double eta = 0, dx = 0, dy = 0;
-      sea.surface(x, y, t, eta, dx, dy);
+      const SeaSurface::Point p = sea.surface(x, y, t);
+      const double eta = p.eta_m, dx = p.slope_x, dy = p.slope_y, hx = p.shift_x_m, hy = p.shift_y_m;
       const double len = std::sqrt(dx * dx + dy * dy + 1);
       const double steep = std::sqrt(dx * dx + dy * dy);
       const double f = std::clamp((steep - 0.2) / 0.2, 0.0, 1.0);
-      for (double v : {x - g.cam_x_m, y - g.cam_y_m, g.sea_level_m + eta - g.cam_z_m, -dx / len, -dy / len, 1 / len, f * f * (3 - 2 * f)})
+      const double px = x - g.choppiness * hx, py = y - g.choppiness * hy;
+      for (double v : {px - g.cam_x_m, py - g.cam_y_m, g.sea_level_m + eta - g.cam_z_m, -dx / len, -dy / len, 1 / len, f * f * (3 - 2 * f)})
         m.vertices.push_back(static_cast<float>(v));
     }
   m.indices.reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(n) * 6);

@@ -33,22 +33,26 @@ double wave_elevation(const WaveArrays& w, double x, double y, double t) noexcep
   return e;
 }
 
-void wave_surface(const WaveArrays& w, double x, double y, double t, double& eta, double& dx, double& dy) noexcept {
+void wave_surface(const WaveArrays& w, double x, double y, double t, double& eta, double& dx, double& dy, double& hx, double& hy) noexcept {
   const std::size_t n = w.size();
   const double* __restrict kx = w.kx.data();
   const double* __restrict ky = w.ky.data();
   const double* __restrict a = w.amplitude.data();
   const double* __restrict om = w.omega.data();
   const double* __restrict ph = w.phase.data();
-  double e = 0, gx = 0, gy = 0;
+  const double* __restrict ux = w.ux.data();
+  const double* __restrict uy = w.uy.data();
+  double e = 0, gx = 0, gy = 0, sx = 0, sy = 0;
   for (std::size_t j = 0; j < n; ++j) {
     const double theta = kx[j] * x + ky[j] * y - om[j] * t + ph[j];
     const double s = a[j] * std::sin(theta);
     e += a[j] * std::cos(theta);
     gx -= kx[j] * s;
     gy -= ky[j] * s;
+    sx += ux[j] * s;
+    sy += uy[j] * s;
   }
-  eta = e, dx = gx, dy = gy;
+  eta = e, dx = gx, dy = gy, hx = sx, hy = sy;
 }
 
 }  // namespace furrow::ocean::detail

@@ -10,7 +10,7 @@
 namespace furrow::ocean::detail {
 
 struct WaveArrays {
-  std::vector<double> kx, ky, k, amplitude, omega, phase;
+  std::vector<double> kx, ky, k, amplitude, omega, phase, ux, uy;
   std::size_t size() const { return kx.size(); }
 };
 
@@ -18,7 +18,7 @@ struct WaveArrays {
 // theta = kx x + ky y - omega t + phase.
 void wave_sample(const WaveArrays& w, double x, double y, double z, double t, double& eta, double& head) noexcept;
 double wave_elevation(const WaveArrays& w, double x, double y, double t) noexcept;
-// eta and its slope.
-void wave_surface(const WaveArrays& w, double x, double y, double t, double& eta, double& dx, double& dy) noexcept;
+// eta, its slope and the horizontal (Gerstner) displacement sum a u sin(theta).
+void wave_surface(const WaveArrays& w, double x, double y, double t, double& eta, double& dx, double& dy, double& hx, double& hy) noexcept;
 
 }  // namespace furrow::ocean::detail

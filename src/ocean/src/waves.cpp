@@ -158,6 +158,8 @@ void WaveField::set_depth(double depth) {
     arrays->amplitude.push_back(c.amplitude);
     arrays->omega.push_back(c.omega);
     arrays->phase.push_back(c.phase);
+    arrays->ux.push_back(c.ux);
+    arrays->uy.push_back(c.uy);
   }
   arrays_ = std::move(arrays);
 }
@@ -172,8 +174,10 @@ double WaveField::elevation(double x, double y, double t) const { return detail:
 
 void WaveField::sample(double x, double y, double z, double t, double& eta, double& head) const { detail::wave_sample(*arrays_, x, y, z, t, eta, head); }
 
-void WaveField::surface(double x, double y, double t, double& eta, double& dx, double& dy) const {
-  detail::wave_surface(*arrays_, x, y, t, eta, dx, dy);
+SeaSurface::Point WaveField::surface(double x, double y, double t) const {
+  Point p;
+  detail::wave_surface(*arrays_, x, y, t, p.eta_m, p.slope_x, p.slope_y, p.shift_x_m, p.shift_y_m);
+  return p;
 }
 
 double WaveField::variance() const {

@@ -51,7 +51,7 @@ class SeaMap final : public SeaSurface {
   void sample(double x_m, double y_m, double z_m, double t_s, double& eta_m, double& head_m) const override;
   // The slope of the blend's weights is left out of the normals (it is under 1/band of the
   // elevation difference between neighbours).
-  void surface(double x_m, double y_m, double t_s, double& eta_m, double& dx, double& dy) const override;
+  Point surface(double x_m, double y_m, double t_s) const override;
   double crest_bound_m() const override { return crest_bound_m_; }
 
  private:

@@ -66,8 +66,12 @@ class SeaSurface {
   virtual double elevation(double x_m, double y_m, double t_s) const = 0;
   // The elevation and the pressure head at depth z [m, 0 at the mean level].
   virtual void sample(double x_m, double y_m, double z_m, double t_s, double& eta_m, double& head_m) const = 0;
-  // The elevation and its slope (d eta / dx, d eta / dy) at (x, y), for normals.
-  virtual void surface(double x_m, double y_m, double t_s, double& eta_m, double& dx, double& dy) const = 0;
+  // For renderers, at (x, y): the elevation, its slope (for normals) and Gerstner's horizontal
+  // displacement sum_j a_j u_j sin(theta_j) (the linear field's particle orbits at the surface).
+  struct Point {
+    double eta_m = 0, slope_x = 0, slope_y = 0, shift_x_m = 0, shift_y_m = 0;
+  };
+  virtual Point surface(double x_m, double y_m, double t_s) const = 0;
   // No crest is higher than this [m] (a point above it is dry without asking).
   virtual double crest_bound_m() const = 0;
 };
@@ -83,7 +87,7 @@ class WaveField final : public SeaSurface {
   WaveField at_depth(double depth_m) const;
   double elevation(double x_m, double y_m, double t_s) const override;
   void sample(double x_m, double y_m, double z_m, double t_s, double& eta_m, double& head_m) const override;
-  void surface(double x_m, double y_m, double t_s, double& eta_m, double& dx, double& dy) const override;
+  Point surface(double x_m, double y_m, double t_s) const override;
   double crest_bound_m() const override { return crest_bound_m_; }
   const std::vector<WaveComponent>& components() const { return components_; }
   const SeaState& state() const { return state_; }
