@@ -18,8 +18,8 @@
 #   drive_wheel.json  one rigid wheel (0.5 m, 0.4 m, 500 kg; Chrono SCM's case), 1 km at a 0.02 m
 #                 resolution, with "refined": each tile's 0.02 m mesh (furrow db mesh) timed
 #   dust.json     `furrow drive --dust` against the same drive without it (a truck on sand at
-#                 15 m/s, 3 m/s wind, FURROW_DUST_KM km, default 2, and 10x that for the trees'
-#                 peak memory), and furrow_bench_dust: tree updates against OctoMap's
+#                 15 m/s, 3 m/s wind, FURROW_DUST_KM km, default 2), the trees' peak memory over
+#                 that and 10x that on a 1.5 km loop, and furrow_bench_dust: tree updates against OctoMap's
 #                 insertPointCloud of the same points, line-of-sight rays per second
 #   ships.json    furrow_bench_ships: one 50 Hz step of a 2,000-triangle hull in a JONSWAP sea of 60
 #                 and of 20 components, in a regular sea and in calm water (the baseline): ships per
@@ -252,13 +252,19 @@ done
 if [[ "${FURROW_BENCH_KEEP:-0}" != 1 ]]; then rm -f "$work"/*.furrow* "$work"/*.tif* "$work"/*.ply; rmdir "$work" 2>/dev/null || true; fi
 
 # --- 4b. dust: the drive with --dust against the same drive without it; the trees' peak memory over
-# a drive ten times longer; octree updates and line of sight (furrow_bench_dust)
+# a drive ten times longer on the same loop; octree updates and line of sight (furrow_bench_dust).
+# The memory runs drive a 1.5 km loop (a 1025 m world), so that the short run already meets the
+# wind from every heading and the comparison is of distance alone (on the 7.7 km loop of the 4097 m
+# world, 2 km see a quarter of the headings and a plume's size depends on its heading to the wind).
 echo "== furrow drive --dust" >&2
 mkdir -p "$work"
 dust_km="${FURROW_DUST_KM:-2}"
 "$furrow" db synth "$work/dust.furrow" --size 4097 --spacing 1 --seed 5 --force >/dev/null
-for run in plain dust long; do
-  cp "$work/dust.furrow" "$work/dust-$run.furrow"
+"$furrow" db synth "$work/dust-loop.furrow" --size 1025 --spacing 1 --seed 5 --force >/dev/null
+for run in plain dust short long; do
+  world="$work/dust.furrow"
+  [[ $run == short || $run == long ]] && world="$work/dust-loop.furrow"
+  cp "$world" "$work/dust-$run.furrow"
   km="$dust_km"; extra=()
   [[ $run != plain ]] && extra=(--dust --wind 3,1)
   [[ $run == long ]] && km=$(python3 -c "print(10 * $dust_km)")
@@ -270,14 +276,15 @@ done
 py "$out" <<'EOF'
 import json, sys
 out = sys.argv[1]; raw = f"{out}/raw"
-plain, dust, long = (json.load(open(f"{raw}/dust-{r}.json")) for r in ("plain", "dust", "long"))
+plain, dust, short, long = (json.load(open(f"{raw}/dust-{r}.json")) for r in ("plain", "dust", "short", "long"))
 b = {x["run_name"]: x for x in json.load(open(f"{raw}/bench_dust.json"))["benchmarks"] if x.get("aggregate_name") == "median"}
 keep = ("km", "seconds", "dust_emitted_kg", "dust_airborne_kg", "dust_settled_kg", "dust_escaped_kg", "dust_emitted_kg_by_class",
         "dust_mass_balance_error", "dust_peak_voxels", "dust_peak_bytes", "dust_regions_peak", "dust_parcels_peak", "dust_deposit_kg")
 json.dump({"plain": {k: plain[k] for k in ("km", "seconds")}, "dust": {k: dust[k] for k in keep if k in dust},
-           "long": {k: long[k] for k in keep if k in long},
+           "short": {k: short[k] for k in keep if k in short}, "long": {k: long[k] for k in keep if k in long},
+           "memory_loop_m": 2 * 3.141592653589793 * short["loops"][0]["radius_m"] if short.get("loops") else None,
            "time_ratio_dust_over_plain": dust["seconds"] / plain["seconds"],
-           "peak_bytes_ratio_long_over_short": long["dust_peak_bytes"] / dust["dust_peak_bytes"],
+           "peak_bytes_ratio_long_over_short": long["dust_peak_bytes"] / short["dust_peak_bytes"],
            "tree_updates_per_s": b["BM_PlumeTreeUpdate"]["items_per_second"],
            "octomap_insert_point_cloud_per_s": b["BM_OctomapInsertPointCloud"]["items_per_second"],
            "tree_update_ratio_vs_insert_point_cloud": b["BM_PlumeTreeUpdate"]["items_per_second"] / b["BM_OctomapInsertPointCloud"]["items_per_second"],
@@ -366,8 +373,8 @@ print()
 print(f"furrow drive --dust (truck, sand, 15 m/s): {dj['dust']['km']:.2f} km in {dj['dust']['seconds']:.1f} s against {dj['plain']['seconds']:.1f} s"
       f" without: {dj['time_ratio_dust_over_plain']:.2f}x (goal 1.3x); {dj['dust']['dust_emitted_kg']:.2f} kg emitted,"
       f" balance error {dj['dust']['dust_mass_balance_error']:.1e}")
-print(f"  trees' peak memory: {dj['dust']['dust_peak_bytes'] / 1e6:.2f} MB over {dj['dust']['km']:.1f} km, {dj['long']['dust_peak_bytes'] / 1e6:.2f} MB over"
-      f" {dj['long']['km']:.1f} km: {dj['peak_bytes_ratio_long_over_short']:.2f}x (goal 1.2x)")
+print(f"  trees' peak memory on a {dj['memory_loop_m'] or 0:.0f} m loop: {dj['short']['dust_peak_bytes'] / 1e6:.2f} MB over {dj['short']['km']:.1f} km,"
+      f" {dj['long']['dust_peak_bytes'] / 1e6:.2f} MB over {dj['long']['km']:.1f} km: {dj['peak_bytes_ratio_long_over_short']:.2f}x (goal 1.2x)")
 print(f"  tree updates {dj['tree_updates_per_s'] / 1e6:.2f} M voxels/s against OctoMap insertPointCloud {dj['octomap_insert_point_cloud_per_s'] / 1e3:.1f} k points/s"
       f" ({dj['tree_update_ratio_vs_insert_point_cloud']:.0f}x); line of sight {dj['los_rays_per_s'] / 1e3:.0f} k rays/s per core")
 sj = json.load(open(f"{out}/ships.json"))
