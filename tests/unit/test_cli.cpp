@@ -1544,7 +1544,7 @@ TEST_F(DriveCli, DustDepositAccumulatesAcrossRuns) {
 }
 
 // SIGKILL during a dusty drive: the world opens and verifies, the tracks committed are there, and
-// the dust tiles the pager wrote back (every 5 s) decode.
+// the dust tiles written after each tracks commit decode.
 TEST_F(DriveCli, KilledMidDustyDriveLeavesAWorldThatVerifies) {
   const fs::path w = fresh("killdust.furrow"), log = dir_ / "commits-dust.log";
   const std::string cmd = shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse " + shell_quote(w.string()) +

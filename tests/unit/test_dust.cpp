@@ -442,6 +442,53 @@ TEST(DriveDust, EmitsAp42PerKmAndStoresTheDeposit) {
   EXPECT_NEAR(stored, r.deposit_applied_g, 1e-3 * r.deposit_applied_g);
 }
 
+// The deposit follows the tracks to the disk: with a pager that would never write back on its
+// own, the dust tiles are in the database (another connection reads them) as soon as the trail
+// writer has committed a transaction, before the drive finishes.
+TEST(DriveDust, DepositIsWrittenRightAfterEachTracksCommit) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "w.db", 0.01);
+  auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db);
+  stream::PagerConfig pc;
+  pc.writeback_interval_s = 1e9;
+  auto pager = stream::Pager::open(world, pc);
+  ASSERT_TRUE(pager);
+  auto spec = veh::preset("truck");
+  ASSERT_TRUE(spec);
+  auto route = veh::Route::polyline({{60, 250}, {460, 250}});
+  ASSERT_TRUE(route);
+  std::vector<veh::Vehicle> vs;
+  vs.emplace_back(*spec, std::move(*route), 15.0);
+  veh::DriveConfig config;
+  config.dt_s = 0.02;
+  config.trail.resolution_m = 0.2;
+  config.trail.max_open_tiles = 1;   // a tile is written as soon as the truck leaves it
+  config.trail.keep_distance_m = 10;
+  int commits = 0;
+  auto drive = veh::Drive::create({&*db, pager->get(), nullptr, terra::find_soil("sand@0.1"), [&](const std::vector<std::string>&) { ++commits; }},
+                                  config, std::move(vs));
+  ASSERT_TRUE(drive);
+  auto dusty = DriveDust::attach(**drive, {});
+  ASSERT_TRUE(dusty) << dusty.error().message;
+  auto stored_tiles = [&] {
+    auto reader = tdb::TerrainDb::open(world);
+    EXPECT_TRUE(reader);
+    std::uint64_t n = 0;
+    EXPECT_TRUE(reader->for_each_tile(tdb::Layer::kDust, 0u, [&](const tdb::TileInfo&) { ++n; return Status::Ok(); }));
+    return n;
+  };
+  const double goal = 380;
+  while (commits == 0 && !(*drive)->done(goal)) {
+    ASSERT_TRUE((*drive)->step(goal));
+    ASSERT_TRUE((*dusty)->after_step());
+  }
+  ASSERT_GT(commits, 0) << "the trail writer never committed before the end";
+  EXPECT_GT(stored_tiles(), 0u) << "the deposit did not follow the tracks' commit";
+  ASSERT_TRUE((*drive)->finish());
+  ASSERT_TRUE((*dusty)->finish());
+}
+
 TEST(DriveDust, RefusesASoilWithoutDustParameters) {
   test::TempDir dir;
   const fs::path world = test::make_ramp_world(dir / "w.db", 0.0);

@@ -75,6 +75,7 @@ Result<std::unique_ptr<DriveDust>> DriveDust::attach(veh::Drive& drive, DriveDus
   if (!plume) return plume.error();
   self->plume_ = std::move(*plume);
   drive.add_wheel_layer(tdb::Layer::kDust);
+  drive.add_commit_hook([d](const std::vector<std::string>&) { d->tracks_committed_ = true; });
   drive.add_layer_requests([d](std::vector<stream::LayerRequest>& out) { d->deposit_->requests(out); });
   drive.add_surface([d](double x, double y, double tracks_m) { return d->deposit_->raise_m(x, y, tracks_m); });
   drive.add_wheel_hook([d](const veh::WheelContact& c) {
@@ -133,6 +134,13 @@ Status DriveDust::after_step() {
   if (time_s_ + 1e-9 >= next_apply_s_) {
     FURROW_TRY(deposit_->apply());
     next_apply_s_ = time_s_ + options_.plume.tree_interval_s;
+  }
+  // The tracks were committed: the deposit merged so far follows them to the disk now (its own
+  // transaction, right after theirs), not at the pager's next write-back.
+  if (tracks_committed_) {
+    tracks_committed_ = false;
+    FURROW_TRY(deposit_->apply());
+    FURROW_TRY(drive_.pager().flush());
   }
   if (!options_.out_dir.empty() && options_.snapshot_every_s > 0 && time_s_ + 1e-9 >= next_snapshot_s_ + options_.snapshot_every_s) {
     next_snapshot_s_ += options_.snapshot_every_s;

@@ -44,7 +44,10 @@ terra::GroundState ground_under(const TrackProbe& probe, const terra::SoilParams
 
 Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles)
     : world_(std::move(world)), config_(config), vehicles_(std::move(vehicles)) {
-  trail_ = std::make_unique<TrailWriter>(*world_.db, config_.trail, world_.on_commit);
+  trail_ = std::make_unique<TrailWriter>(*world_.db, config_.trail, [this](const std::vector<std::string>& tiles) {
+    if (world_.on_commit) world_.on_commit(tiles);
+    for (const auto& hook : commit_hooks_) hook(tiles);
+  });
   if (!world_.soil_map && !world_.soil) {
     // The world's soil map, paged: wait_for_tiles has the soil tiles under the wheels resident.
     stream::Pager* pager = world_.pager;

@@ -29,7 +29,8 @@ struct DustContent final : stream::LayerContent {
   std::uint64_t bytes() const override { return sizeof(*this) + tile.grams_m2.size() * sizeof(float); }
 };
 // Dust tiles (level 0), wanted under the vehicles and where dust falls. A tile the world does not
-// store is clean (zeros). Edits write tiles back through the pager's write-back.
+// store is clean (zeros). Edits write tiles back through the pager's write-back; a drive with dust
+// (DriveDust) also writes them right after each of the tracks' transactions.
 std::unique_ptr<stream::LayerLoader> make_dust_loader();
 
 // The level L of a cell's deposit over a surface whose displacement (tracks) at n sample points

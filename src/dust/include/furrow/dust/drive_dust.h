@@ -79,6 +79,7 @@ class DriveDust {
   };
   std::map<std::pair<std::size_t, std::size_t>, Gathered> gathered_;  // (vehicle, wheel)
   double time_s_ = 0, next_snapshot_s_ = 0, next_apply_s_ = 0;
+  bool tracks_committed_ = false;  // the trail writer committed since the deposit was last written
   std::string error_;
   std::map<std::string, std::uint64_t> steps_by_soil_;
   std::map<std::string, double> silt_by_soil_;

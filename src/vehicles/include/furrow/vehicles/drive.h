@@ -99,6 +99,10 @@ class Drive {
   static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
 
   void add_wheel_hook(WheelHook hook) { hooks_.push_back(std::move(hook)); }
+  // Called (on the drive's thread, inside step() or finish()) after each committed transaction of
+  // the trail writer, with its tiles: a layer that keeps its own edits (the dust deposit) writes
+  // them then, so that they reach the disk with the tracks beside them.
+  void add_commit_hook(std::function<void(const std::vector<std::string>&)> hook) { commit_hooks_.push_back(std::move(hook)); }
   // Another layer's tiles the pager is asked for with the vehicles' (where dust falls).
   void add_layer_requests(std::function<void(std::vector<stream::LayerRequest>&)> source) { request_sources_.push_back(std::move(source)); }
   // A layer the wheels stand on (paged by the pager, level 0): its tiles under every wheel are
@@ -152,6 +156,7 @@ class Drive {
   // lays the rut, one pass each), 0 for a wheel ahead of another in the same track.
   std::vector<std::vector<int>> passes_;
   std::vector<WheelHook> hooks_;
+  std::vector<std::function<void(const std::vector<std::string>&)>> commit_hooks_;
   std::vector<std::function<void(std::vector<stream::LayerRequest>&)>> request_sources_;
   std::vector<tdb::Layer> wheel_layers_;
   std::vector<std::function<double(double, double, double)>> surfaces_;
