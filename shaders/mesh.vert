@@ -11,6 +11,7 @@ out vec2 v_uv;
 out vec2 v_parent_uv;
 out float v_alpha;
 out float v_height;
+out float v_offset;  // only track meshes have one (track.vert)
 void main() {
   v_rel = a_rel;
   v_normal_in = a_normal;
@@ -18,5 +19,6 @@ void main() {
   v_parent_uv = vec2(0.0);
   v_alpha = 0.0;
   v_height = a_rel.z + u_cam_z;
+  v_offset = 0.0;
   gl_Position = u_view_proj * vec4(a_rel.xy, max(a_rel.z, u_sea_level_rel), 1.0);
 }

@@ -8,13 +8,21 @@ in vec2 v_uv;
 in vec2 v_parent_uv;
 in float v_alpha;
 in float v_height;
+in float v_offset;             // track meshes: height above the untracked terrain [m]
 
 uniform sampler2D u_level;   // heights, repeating (toroidal), bilinear
 uniform sampler2D u_parent;
 uniform sampler2D u_relief;  // track relief of this level [m, <= 0], bilinear
 uniform vec2 u_level_spacing;  // [m]
 uniform int u_n;
-uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in)
+uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in); 2: a track tile's mesh
+// Track tiles drawn as meshes: the clipmap gives way inside their rectangles (camera-relative
+// x0, y0, x1, y1) as their fade rises, pixel by pixel through a 4 x 4 ordered dither, and the
+// mesh draws exactly the pixels the clipmap left (u_track_self: its own fade): no seam, no pop.
+uniform vec4 u_track_rects[16];
+uniform float u_track_fades[16];
+uniform int u_track_count;
+uniform float u_track_self;
 uniform vec2 u_cam_mod;        // the camera's position modulo 4096 m, for the surface detail
 in vec3 v_normal_in;
 
@@ -62,7 +70,21 @@ vec3 normal_from(sampler2D t, vec2 uv, vec2 spacing) {
   return normalize(vec3(-dzdx, -dzdy, 1.0));
 }
 
+float dither() {
+  const float bayer[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0, 3.0, 11.0, 1.0, 9.0, 15.0, 7.0, 13.0, 5.0);
+  ivec2 p = ivec2(gl_FragCoord.xy) & 3;
+  return (bayer[p.y * 4 + p.x] + 0.5) / 16.0;
+}
+
 void main() {
+  if (u_mesh == 0) {
+    for (int i = 0; i < u_track_count; ++i) {
+      vec4 r = u_track_rects[i];
+      if (v_rel.x >= r.x && v_rel.x <= r.z && v_rel.y >= r.y && v_rel.y <= r.w && dither() < u_track_fades[i]) discard;
+    }
+  } else if (u_mesh == 2 && dither() >= u_track_self) {
+    discard;
+  }
   vec3 n;
   if (u_mesh != 0) {
     n = normalize(v_normal_in);
@@ -99,6 +121,14 @@ void main() {
       c = mix(c, c * vec3(1.7, 1.1, 1.4), fade * 0.5 * patches * (1.0 - t));
     }
     c *= mix(1.0, 0.78 + 0.44 * detail(wp), fade);
+    if (u_mesh == 2) {
+      // The track mesh: a rut's floor is compacted, churned and darker (wet where the soil is
+      // sand or mud), a rim's loose heaped soil lighter; both saturate at a few centimetres.
+      float rut = clamp(-v_offset / 0.04, 0.0, 1.0), rim = clamp(v_offset / 0.03, 0.0, 1.0);
+      vec3 wet = u_soil == 2 || u_soil == 1 ? vec3(0.52, 0.47, 0.40) : vec3(0.66, 0.62, 0.58);
+      c = mix(c, c * wet, 0.85 * rut);
+      c = mix(c, min(c * 1.28, vec3(1.0)), 0.7 * rim);
+    }
     if (u_mesh == 0) {
       // Where vehicles drove: churned, compacted soil is darker; a rut of 3 cm or more fully so.
       // The relief is sampled per level (the deepest rut in each sample's footprint), so a trail

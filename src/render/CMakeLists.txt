@@ -4,7 +4,7 @@ find_package(PNG REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 # Shaders are baked into the binary at build time (and can be overridden with $FURROW_SHADER_DIR).
-set(FURROW_SHADERS terrain.vert terrain.frag mesh.vert stitch.geom dust.vert dust.frag sea.vert sea.frag object.vert object.frag)
+set(FURROW_SHADERS terrain.vert terrain.frag mesh.vert track.vert stitch.geom dust.vert dust.frag sea.vert sea.frag object.vert object.frag)
 set(baked ${CMAKE_CURRENT_BINARY_DIR}/baked_shaders.cpp)
 set(shader_files)
 foreach(s ${FURROW_SHADERS})
@@ -18,6 +18,6 @@ add_custom_command(OUTPUT ${baked}
   COMMENT "Baking shaders")
 
 furrow_module(render
-  SOURCES src/context.cpp src/image.cpp src/terrain_renderer.cpp src/stitch_gs.cpp src/mesh_view.cpp ${baked}
-  PUBLIC furrow::lod
+  SOURCES src/context.cpp src/image.cpp src/terrain_renderer.cpp src/track_mesh.cpp src/stitch_gs.cpp src/mesh_view.cpp ${baked}
+  PUBLIC furrow::lod furrow::mesh
   PRIVATE OpenGL::EGL OpenGL::OpenGL PNG::PNG Eigen3::Eigen)

@@ -8,11 +8,13 @@
 #include <filesystem>
 
 #include "furrow/lod/clipmap.h"
+#include "furrow/mesh/mesh.h"
 #include "furrow/ocean/surface_mesh.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/render/context.h"
 #include "furrow/render/image.h"
 #include "furrow/render/terrain_renderer.h"
+#include "furrow/render/track_mesh.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/grid_layers.h"
 
@@ -326,6 +328,98 @@ TEST_F(GlTest, SeaCoversTheViewAndHidesWhatLiesUnderIt) {
   auto diff = compare(sea, draw(*waves, std::nullopt));
   ASSERT_TRUE(diff);
   EXPECT_GT(diff->mean, 1.0) << "waves change the surface";
+}
+
+
+// A track tile drawn as a mesh in place of the clipmap (set_track_tile): a level-0 tile of
+// the test world (a land tile) as its grid, with a rut 0.15 m deep across its middle and rims
+// 0.06 m high beside it. Looking down at it, the rut's floor is darker and its rims lighter than the same pixels
+// drawn by the clipmap alone (fade 0), and flat ground beside them barely changes; looking
+// straight down at the tile's corner no pixel shows the sky through a crack.
+TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
+  // A land tile (every sample above the sea), its centre.
+  std::optional<tdb::TileId> land;
+  {
+    auto db = tdb::TerrainDb::open(dir_ / "w.furrow");
+    ASSERT_TRUE(db);
+    ASSERT_TRUE(db->for_each_tile(tdb::Layer::kHeight, 0u, [&](const tdb::TileInfo& info) {
+      if (!land && info.kind == tdb::TileKind::kTerrain && info.id.x > 0 && info.id.y > 0 && info.id.x < 7 && info.id.y < 7) land = info.id;
+      return Status::Ok();
+    }));
+  }
+  ASSERT_TRUE(land);
+  const double s = 4.0, cx = land->x * 256 * s, cy = land->y * 256 * s, px = cx + 512, py = cy + 512;
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  auto c = filled(**pager, px, py, 40);
+  const stream::ResidentTile* tile = (*pager)->find(*land);
+  ASSERT_NE(tile, nullptr);
+  const tdb::HeightTile& h = tile->tile;
+  auto terrain = [&](double x, double y) {  // the grid surface in the tile's frame
+    const double fx = std::clamp(x / s, 0.0, h.width - 1.001), fy = std::clamp(y / s, 0.0, h.height - 1.001);
+    const auto i = static_cast<std::uint32_t>(fx), j = static_cast<std::uint32_t>(fy);
+    return tdb::cell_height(h.height_m(i, j), h.height_m(i + 1, j), h.height_m(i, j + 1), h.height_m(i + 1, j + 1), fx - i, fy - j);
+  };
+  mesh::TriMesh m = mesh::grid_mesh(std::vector<float>(std::size_t{h.width} * h.height, 0.0f), h.width, h.height, s, s);
+  const std::uint32_t rut_i = static_cast<std::uint32_t>((px - cx) / s);
+  for (std::uint32_t j = 0; j < h.height; ++j)
+    for (std::uint32_t i = 0; i < h.width; ++i) {
+      auto& v = m.vertices[std::size_t{j} * h.width + i];
+      v.z = h.height_m(i, j) + (i == rut_i ? -0.15 : (i + 1 == rut_i || i == rut_i + 1) ? 0.06 : 0.0);
+    }
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r);
+  (*r)->set_max_height(400);
+  (*r)->upload(*c);
+  (*r)->set_track_tile(make_track_tile_mesh(7, m, cx, cy, (h.width - 1) * s, (h.height - 1) * s, terrain));
+  Camera cam;
+  cam.x_m = px, cam.y_m = py, cam.z_m = terrain(px - cx, py - cy) + 40, cam.yaw_rad = 0, cam.pitch_rad = -1.5, cam.width = 160, cam.height = 96;
+  auto frame = [&](float fade) {
+    (*r)->set_track_fade(7, fade);
+    (*r)->render(*c, cam);
+    return (*r)->read_pixels();
+  };
+  const Image plain = frame(0), tracked = frame(1);
+  if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_plain.png", plain), (void)write_png("/tmp/track_tracked.png", tracked);
+  EXPECT_EQ((*r)->track_stats().tiles_drawn, 1u);
+  EXPECT_GT((*r)->track_stats().triangles_drawn, 2u * 255 * 255);
+  // The largest darkening and lightening anywhere in the frame against the clipmap's picture.
+  auto lum = [](const Image& im, std::uint32_t x, std::uint32_t y) {
+    const std::size_t k = (std::size_t{y} * im.width + x) * 3;
+    return 0.3 * im.rgb[k] + 0.59 * im.rgb[k + 1] + 0.11 * im.rgb[k + 2];
+  };
+  double darkest = 0, lightest = 0, flat_max = 0;
+  for (std::uint32_t y = 0; y < 96; ++y)
+    for (std::uint32_t x = 0; x < 160; ++x) {
+      const double d = lum(tracked, x, y) - lum(plain, x, y);
+      darkest = std::min(darkest, d);
+      lightest = std::max(lightest, d);
+    }
+  // Flat ground: the rut runs across the frame; its top and bottom rows are > 10 m from it.
+  for (std::uint32_t x = 0; x < 160; ++x)
+    for (std::uint32_t y : {2u, 93u}) flat_max = std::max(flat_max, std::abs(lum(tracked, x, y) - lum(plain, x, y)));
+  EXPECT_LT(darkest, -20) << "the rut's floor is darker";
+  EXPECT_GT(lightest, 12) << "its rims are lighter";
+  EXPECT_LT(flat_max, 12) << "flat ground looks the same in the mesh and the clipmap";
+  // Straight down at the tile's north-east corner: the mesh meets the clipmap of three other
+  // tiles, and nothing shows the sky.
+  cam.x_m = cx + 1024, cam.y_m = cy + 1024;
+  cam.z_m = terrain(1020, 1020) + 60;
+  cam.pitch_rad = -1.5707;
+  auto c2 = filled(**pager, cam.x_m, cam.y_m, 60);
+  auto r2 = TerrainRenderer::create(*c2, 160, 96);
+  ASSERT_TRUE(r2);
+  (*r2)->set_max_height(400);
+  (*r2)->upload(*c2);
+  (*r2)->set_track_tile(make_track_tile_mesh(7, m, cx, cy, (h.width - 1) * s, (h.height - 1) * s, terrain));
+  (*r2)->set_track_fade(7, 1);
+  (*r2)->render(*c2, cam);
+  const Image corner = (*r2)->read_pixels();
+  int sky = 0;
+  for (std::size_t k = 0; k < corner.rgb.size(); k += 3)
+    sky += std::abs(corner.rgb[k] - 158) < 6 && std::abs(corner.rgb[k + 1] - 189) < 6 && std::abs(corner.rgb[k + 2] - 224) < 6;
+  EXPECT_EQ(sky, 0) << "crack pixels along the track tile's border";
+  EXPECT_EQ((*r2)->track_stats().tiles_drawn, 1u);
 }
 
 }  // namespace

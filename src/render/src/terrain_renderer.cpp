@@ -86,7 +86,16 @@ struct TerrainRenderer::Impl {
   std::uint32_t width = 0, height = 0, n = 0;
   gl::Framebuffer fbo;
   gl::Renderbuffer colour, depth;
-  gl::Program terrain, capture, mesh_program, dust_program, sea_program, object_program;
+  gl::Program terrain, capture, mesh_program, dust_program, sea_program, object_program, track_program;
+  struct TrackTile {
+    MeshBuffers buffers;
+    double origin[3] = {0, 0, 0};
+    double rect[4] = {0, 0, 0, 0};
+    float fade = 0;
+    std::uint64_t bytes = 0;
+  };
+  std::map<std::uint64_t, TrackTile> track_tiles;
+  TrackDrawStats track_stats;
   MeshBuffers dust, sea, objects;
   bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
   std::vector<gl::Texture> textures;
@@ -254,6 +263,11 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   if (!ofs) return std::move(ofs).error();
   auto object = gl::link({&*ovs, &*ofs});
   if (!object) return std::move(object).error();
+  auto tvs = gl::compile(GL_VERTEX_SHADER, shader_source("track.vert"), "track.vert");
+  if (!tvs) return std::move(tvs).error();
+  auto track = gl::link({&*tvs, &*fs});
+  if (!track) return std::move(track).error();
+  impl->track_program = std::move(*track);
   impl->sea_program = std::move(*sea);
   impl->object_program = std::move(*object);
   impl->dust_program = std::move(*dust);
@@ -293,6 +307,33 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
 
 void TerrainRenderer::set_max_height(double max_m) { impl_->max_height = static_cast<float>(max_m); }
 void TerrainRenderer::set_sea_surface(bool drawn) { impl_->seabed = drawn; }
+
+void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
+  Impl::TrackTile tile;
+  if (!t.vertices.empty() && !t.indices.empty()) Impl::upload_mesh(tile.buffers, t.vertices, t.indices, {3, 3, 1});
+  tile.buffers.indices = static_cast<GLsizei>(t.indices.size());
+  tile.origin[0] = t.origin_x_m, tile.origin[1] = t.origin_y_m, tile.origin[2] = t.origin_z_m;
+  tile.rect[0] = t.x0_m, tile.rect[1] = t.y0_m, tile.rect[2] = t.x1_m, tile.rect[3] = t.y1_m;
+  tile.bytes = t.vertices.size() * sizeof(float) + t.indices.size() * sizeof(std::uint32_t);
+  auto it = impl_->track_tiles.find(t.key);
+  if (it != impl_->track_tiles.end()) tile.fade = it->second.fade;
+  impl_->track_tiles[t.key] = std::move(tile);
+}
+
+void TerrainRenderer::drop_track_tile(std::uint64_t key) { impl_->track_tiles.erase(key); }
+
+void TerrainRenderer::set_track_fade(std::uint64_t key, float fade) {
+  auto it = impl_->track_tiles.find(key);
+  if (it != impl_->track_tiles.end()) it->second.fade = std::clamp(fade, 0.0f, 1.0f);
+}
+
+TrackDrawStats TerrainRenderer::track_stats() const {
+  TrackDrawStats s = impl_->track_stats;
+  s.tiles_resident = static_cast<std::uint32_t>(impl_->track_tiles.size());
+  s.bytes = 0;
+  for (const auto& [key, t] : impl_->track_tiles) s.bytes += t.bytes;
+  return s;
+}
 
 FrameStats TerrainRenderer::render_sea(std::span<const float> vertices, std::span<const std::uint32_t> indices, const Camera& cam) {
   FrameStats st;
@@ -383,6 +424,33 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   impl_->set_shading_uniforms(p, m);
   const lod::CameraOrigin origin = lod::camera_origin(m, cam.x_m, cam.y_m);
   const Eigen::Matrix4f vp = view_projection(cam);
+  // The track tiles drawn this frame (with a fade, in view, the nearest kMaxTrackTiles): the
+  // clipmap gives way inside their rectangles.
+  std::vector<const Impl::TrackTile*> tracks;
+  for (const auto& [key, t] : impl_->track_tiles) {
+    if (!(t.fade > 0) || t.buffers.indices == 0) continue;
+    const float lo[3] = {static_cast<float>(t.rect[0] - cam.x_m), static_cast<float>(t.rect[1] - cam.y_m), static_cast<float>(m.sea_level_m - 500.0 - cam.z_m)};
+    const float hi[3] = {static_cast<float>(t.rect[2] - cam.x_m), static_cast<float>(t.rect[3] - cam.y_m), impl_->max_height + 10.0f - static_cast<float>(cam.z_m)};
+    if (box_visible(vp, lo, hi)) tracks.push_back(&t);
+  }
+  auto distance = [&](const Impl::TrackTile* t) {
+    const double dx = std::max({t->rect[0] - cam.x_m, 0.0, cam.x_m - t->rect[2]}), dy = std::max({t->rect[1] - cam.y_m, 0.0, cam.y_m - t->rect[3]});
+    return dx * dx + dy * dy;
+  };
+  std::sort(tracks.begin(), tracks.end(), [&](const auto* a, const auto* b) { return distance(a) < distance(b); });
+  if (tracks.size() > kMaxTrackTiles) tracks.resize(kMaxTrackTiles);
+  {
+    std::vector<float> rects, fades;
+    for (const auto* t : tracks) {
+      for (double v : {t->rect[0] - cam.x_m, t->rect[1] - cam.y_m, t->rect[2] - cam.x_m, t->rect[3] - cam.y_m}) rects.push_back(static_cast<float>(v));
+      fades.push_back(t->fade);
+    }
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_track_count"), static_cast<GLint>(tracks.size()));
+    if (!tracks.empty()) {
+      glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_rects"), static_cast<GLsizei>(tracks.size()), rects.data());
+      glProgramUniform1fv(p, glGetUniformLocation(p, "u_track_fades"), static_cast<GLsizei>(tracks.size()), fades.data());
+    }
+  }
   for (std::uint32_t l = c.levels(); l-- > 0;) {
     if (!c.level(l).active) break;
     std::optional<lod::IRect> hole;
@@ -409,6 +477,31 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
       ++st.draws;
     }
+  }
+  // The track tiles' meshes, each drawing the pixels its rectangle's clipmap left.
+  impl_->track_stats.tiles_drawn = static_cast<std::uint32_t>(tracks.size());
+  impl_->track_stats.triangles_drawn = 0;
+  if (!tracks.empty()) {
+    const GLuint tp = impl_->track_program.get();
+    glUseProgram(tp);
+    impl_->set_shading_uniforms(tp, m);
+    glProgramUniformMatrix4fv(tp, glGetUniformLocation(tp, "u_view_proj"), 1, GL_FALSE, vp.data());
+    glProgramUniform1f(tp, glGetUniformLocation(tp, "u_cam_z"), static_cast<float>(cam.z_m));
+    glProgramUniform1i(tp, glGetUniformLocation(tp, "u_mesh"), 2);
+    glProgramUniform1i(tp, glGetUniformLocation(tp, "u_track_count"), 0);
+    glProgramUniform2f(tp, glGetUniformLocation(tp, "u_cam_mod"), static_cast<float>(std::fmod(cam.x_m, 4096.0)), static_cast<float>(std::fmod(cam.y_m, 4096.0)));
+    glDisable(GL_CULL_FACE);  // the skirts hang down on every side
+    for (const auto* t : tracks) {
+      glProgramUniform3f(tp, glGetUniformLocation(tp, "u_origin_rel"), static_cast<float>(t->origin[0] - cam.x_m), static_cast<float>(t->origin[1] - cam.y_m),
+                         static_cast<float>(t->origin[2] - cam.z_m));
+      glProgramUniform1f(tp, glGetUniformLocation(tp, "u_track_self"), t->fade);
+      glBindVertexArray(t->buffers.vao.get());
+      glDrawElements(GL_TRIANGLES, t->buffers.indices, GL_UNSIGNED_INT, nullptr);
+      ++st.draws;
+      impl_->track_stats.triangles_drawn += static_cast<std::uint64_t>(t->buffers.indices / 3);
+    }
+    glEnable(GL_CULL_FACE);
+    st.triangles += impl_->track_stats.triangles_drawn;
   }
   glFinish();
   st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

@@ -31,8 +31,29 @@ struct FrameStats {
   double upload_ms = 0;
 };
 
+// A track tile's stitched surface for the renderer (ruts, rims and tread as geometry): vertices
+// relative to an origin near the tile (so 32-bit floats keep millimetres), 7 floats each: x, y, z,
+// the normal, and the offset from the untracked terrain [m] (shading: ruts darker, rims lighter).
+// Inside its rectangle the clipmap gives way to it as its fade rises (set_track_fade).
+struct TrackTileMesh {
+  std::uint64_t key = 0;
+  double origin_x_m = 0, origin_y_m = 0, origin_z_m = 0;
+  double x0_m = 0, y0_m = 0, x1_m = 0, y1_m = 0;  // the tile's rectangle, local metres
+  std::vector<float> vertices;
+  std::vector<std::uint32_t> indices;
+  static constexpr std::size_t kStride = 7;
+};
+
+struct TrackDrawStats {
+  std::uint32_t tiles_resident = 0, tiles_drawn = 0;  // uploaded; drawn in the last frame (fade > 0)
+  std::uint64_t triangles_drawn = 0;                  // in the last frame
+  std::uint64_t bytes = 0;                            // of the uploaded meshes
+};
+
 class TerrainRenderer {
  public:
+  // At most this many track tiles are drawn in a frame (the nearest with a fade).
+  static constexpr std::size_t kMaxTrackTiles = 16;
   // Needs a current GlContext. Fails if the shaders do not compile (with the GL log).
   static Result<std::unique_ptr<TerrainRenderer>> create(const lod::Clipmap& clipmap, std::uint32_t width,
                                                          std::uint32_t height);
@@ -40,6 +61,13 @@ class TerrainRenderer {
 
   // The world's highest terrain [m], for the height colour ramp.
   void set_max_height(double max_m);
+  // Track tiles as meshes (drawn by render() in place of the clipmap inside their rectangles):
+  // upload (replacing the key's), drop, and the fade of each, 0 (the clipmap) to 1 (the mesh).
+  void set_track_tile(const TrackTileMesh& tile);
+  void drop_track_tile(std::uint64_t key);
+  void set_track_fade(std::uint64_t key, float fade);
+  TrackDrawStats track_stats() const;
+
   // Whether a sea surface is drawn (render_sea) over this world: the terrain then shows the sea
   // floor where it lies, instead of a flat sea at sea level.
   void set_sea_surface(bool drawn);
