@@ -928,6 +928,31 @@ TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
   EXPECT_GT(j["brute_force"]["triangles_p50"].get<double>(), 0);
 }
 
+// fly --path trail after a drive: the stitched track meshes of the tiles near the camera are
+// drawn (the contract's keys), under the triangle budget; --no-tracks draws the clipmap alone.
+TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
+  const fs::path w = dir_ / "flytracks.furrow";
+  copy_world(good_, w);
+  ASSERT_EQ(furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.4 --speed 10").code, 0);
+  const std::string fly = "fly " + shell_quote(w.string()) + " --path trail --fps 10 --speed 10 --frames 8 --size 160x90 --n 63 --no-brute-force";
+  const RunResult r = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json j = parse_json(r);
+  for (const char* k : {"track_tiles_drawn", "track_triangles_p50", "track_mesh_bytes_peak"}) EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_GE(j["track_tiles_drawn"].get<double>(), 1);
+  EXPECT_GT(j["track_triangles_p50"].get<double>(), 0);
+  EXPECT_GT(j["track_mesh_bytes_peak"].get<double>(), 0);
+  EXPECT_TRUE(j["track_failures"].empty()) << j["track_failures"].dump();
+  // A budget smaller than one tile: nothing is drawn, nothing fails.
+  const RunResult small = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-budget 10 --json", dir_.path());
+  ASSERT_EQ(small.code, 0) << small;
+  EXPECT_EQ(parse_json(small)["track_tiles_drawn"].get<double>(), 0);
+  const RunResult off = furrow_gl_cmd(fly + " --no-tracks --json", dir_.path());
+  ASSERT_EQ(off.code, 0) << off;
+  EXPECT_FALSE(parse_json(off)["track_meshes"].get<bool>());
+  EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-range -5", dir_.path())));
+}
+
 // fly over a world with sea states: the sea is drawn on its waves around water near a coast, and
 // --ship puts ships on it that ride them; a world without sea states refuses --ship and --path sea.
 TEST_F(Cli, FlyDrawsTheSeaAndShipsOnIt) {

@@ -26,6 +26,11 @@ class CameraPath {
   const std::string& name() const { return name_; }
   // The point the `sea` path circles (default: the world's centre).
   void set_focus(double x_m, double y_m) { fx_ = x_m, fy_ = y_m; }
+  // The loop the `trail` path flies beside (default: about the centre, 0.3 of the extent).
+  void set_loop(double cx_m, double cy_m, double r_m) { lx_ = cx_m, ly_ = cy_m, lr_ = r_m; }
+  double loop_x() const { return lx_; }
+  double loop_y() const { return ly_; }
+  double loop_r() const { return lr_; }
 
   PathPoint at(double s_m) const {
     const double cx = ex_ / 2, cy = ey_ / 2;
@@ -42,10 +47,13 @@ class CameraPath {
     if (name_ == "trail") {
       // Beside the loop `furrow drive --route loop` drives (radius 0.3 of the world), just outside
       // it and low, looking ahead along it: the trail runs across the view into the distance.
-      const double r = 0.3 * std::min(ex_, ey_), a = s_m / r, out = 30.0, look = 0.12;
+      const double r = lr_, a = s_m / r, out = 30.0, look = 0.12;
       const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
       const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
-      return {cx + (r + out) * std::cos(a), cy + (r + out) * std::sin(a), hx, hy, 40.0, -0.16};
+      // Outside the loop, or inside it where outside would leave the world.
+      const double x = lx_ + (r + out) * std::cos(a), y = ly_ + (r + out) * std::sin(a);
+      if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) return {x, y, hx, hy, 40.0, -0.16};
+      return {lx_ + (r - out) * std::cos(a), ly_ + (r - out) * std::sin(a), hx, hy, 40.0, -0.16};
     }
     // Straight lines cross the world from its inland corner (synthetic worlds put the sea
     // toward the south-west) to the coast, and bounce back, so any length fits.
@@ -61,9 +69,10 @@ class CameraPath {
   }
 
  private:
-  CameraPath(std::string name, double ex, double ey) : name_(std::move(name)), ex_(ex), ey_(ey), fx_(ex / 2), fy_(ey / 2) {}
+  CameraPath(std::string name, double ex, double ey)
+      : name_(std::move(name)), ex_(ex), ey_(ey), fx_(ex / 2), fy_(ey / 2), lx_(ex / 2), ly_(ey / 2), lr_(0.3 * std::min(ex, ey)) {}
   std::string name_;
-  double ex_, ey_, fx_, fy_;
+  double ex_, ey_, fx_, fy_, lx_, ly_, lr_;
 };
 
 }  // namespace furrow::cli

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "commands.h"
+#include "drive_loop.h"
 #include "furrow/dust/drive_dust.h"
 #include "furrow/streaming/pager.h"
 #include "furrow/terrain_db/grid_layers.h"
@@ -130,9 +131,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!pager) return pager.error();
   const auto& meta = db->meta();
   const double ex = (meta.width - 1) * meta.spacing_x_m, ey = (meta.height - 1) * meta.spacing_y_m;
-  // Routes, one per vehicle. The loop: a circle about the world's centre of 0.3 of its extent
-  // (less for each further vehicle), moved and shrunk until it keeps to land (0.5 m above the sea
-  // at 72 points); where no such circle exists, the first, and the note says where it meets water.
+  // Routes, one per vehicle. The loop: drive_loop.h's (kept to land where it can be).
   auto land = [&](double x, double y) {
     auto h = db->height_at(x, y);
     return h && *h > meta.sea_level_m + 0.5;
@@ -143,24 +142,10 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     Result<veh::Route> route = make_error(ErrorCode::kInvalidArgument, "");
     veh::Point centre{ex / 2, ey / 2};
     if (a.route == "loop") {
-      const double r0 = std::min(ex, ey) * (0.3 - 0.04 * k);
-      auto wet = [&](veh::Point c, double r) {
-        int n = 0;
-        for (int i = 0; i < 72; ++i) n += !land(c.x + r * std::cos(2 * std::numbers::pi * i / 72), c.y + r * std::sin(2 * std::numbers::pi * i / 72));
-        return n;
-      };
-      double r = r0;
-      int wet_points = wet(centre, r);
-      for (double scale : {1.0, 0.8, 0.6, 0.45, 0.3}) {
-        for (double fy : {0.5, 0.35, 0.65, 0.25, 0.75})
-          for (double fx : {0.5, 0.35, 0.65, 0.25, 0.75}) {
-            const veh::Point c{ex * fx, ey * fy};
-            const double rr = r0 * scale;
-            if (wet_points == 0 || c.x - rr < 0 || c.y - rr < 0 || c.x + rr > ex || c.y + rr > ey) continue;
-            if (wet(c, rr) == 0) centre = c, r = rr, wet_points = 0;
-          }
-        if (wet_points == 0) break;
-      }
+      const DriveLoop loop = default_loop(ex, ey, k, land);
+      centre = {loop.centre_x_m, loop.centre_y_m};
+      const double r = loop.radius_m;
+      const int wet_points = loop.water_points;
       std::vector<veh::Point> pts;
       for (int i = 0; i < 720; ++i) {
         const double t = 2 * std::numbers::pi * i / 720;

@@ -6,10 +6,13 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <map>
 #include <numbers>
+#include <set>
 #include <thread>
 
 #include "camera_path.h"
+#include "drive_loop.h"
 #include "furrow/terrain_db/random.h"
 #include "furrow/ocean/paged_sea.h"
 #include "furrow/ocean/surface_mesh.h"
@@ -21,6 +24,8 @@
 #include "furrow/render/context.h"
 #include "furrow/render/image.h"
 #include "furrow/render/terrain_renderer.h"
+#include "furrow/render/track_mesh.h"
+#include "furrow/tracks/tile_export.h"
 #include "furrow/streaming/pager.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/vehicles/drive.h"
@@ -136,7 +141,7 @@ struct FlyDust {
   std::vector<double> drive_ms, render_ms, voxels;
   std::vector<float> points;
 
-  static Result<std::unique_ptr<FlyDust>> start(const FlyOptions& o, double ex, double ey, double lead_m) {
+  static Result<std::unique_ptr<FlyDust>> start(const FlyOptions& o, const CameraPath& path, double lead_m) {
     auto d = std::make_unique<FlyDust>();
     auto soil = terra::find_soil(o.dust_soil);
     if (!soil) return make_error(ErrorCode::kInvalidArgument, "--dust-soil '" + o.dust_soil + "' is unknown");
@@ -150,7 +155,7 @@ struct FlyDust {
     if (!pager) return pager.error();
     d->pager = std::move(*pager);
     // The loop the trail camera flies beside (camera_path.h), from lead_m ahead of the camera.
-    const double cx = ex / 2, cy = ey / 2, r = 0.3 * std::min(ex, ey), a0 = lead_m / r;
+    const double cx = path.loop_x(), cy = path.loop_y(), r = path.loop_r(), a0 = lead_m / r;
     std::vector<veh::Point> pts;
     for (int i = 0; i < 720; ++i) {
       const double a = a0 + 2 * std::numbers::pi * i / 720;
@@ -199,6 +204,95 @@ struct FlyDust {
       }
     voxels.push_back(static_cast<double>(points.size() / 4));
     return Status::Ok();
+  }
+};
+
+// The stitched track meshes near the camera (TerrainRenderer::set_track_tile): tiles within range
+// are read (tracks::read_tile_surface: the tile's surface with its tracks refined to their
+// resolution), one a frame, nearest first, while the resident triangles stay under the budget;
+// their fade rises over the outer quarter of the range; tiles beyond it are dropped.
+struct FlyTracks {
+  std::unique_ptr<tdb::TerrainDb> db;
+  std::vector<tdb::TileId> ids;  // level-0 tiles with tracks
+  std::map<std::uint64_t, std::uint64_t> loaded;  // key -> triangles
+  std::set<std::uint64_t> refused;                 // over the budget or unreadable: not asked again while in range
+  double range_m = 300, tile_w = 256, tile_h = 256;
+  std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
+  std::vector<double> load_ms, drawn_tiles, drawn_triangles;
+  std::vector<std::string> failures;
+
+  static Result<std::unique_ptr<FlyTracks>> start(const FlyOptions& o) {
+    auto t = std::make_unique<FlyTracks>();
+    auto db = tdb::TerrainDb::open(o.db);
+    if (!db) return db.error();
+    t->db = std::make_unique<tdb::TerrainDb>(std::move(*db));
+    FURROW_TRY(t->db->for_each_tile(tdb::Layer::kTracks, 0u, [&](const tdb::TileInfo& info) {
+      t->ids.push_back(info.id);
+      return Status::Ok();
+    }));
+    const tdb::WorldMeta& m = t->db->meta();
+    t->tile_w = m.tile_size * m.spacing_x_m;
+    t->tile_h = m.tile_size * m.spacing_y_m;
+    t->range_m = o.tracks_range_m;
+    t->budget = o.tracks_budget;
+    return t;
+  }
+  static std::uint64_t key(const tdb::TileId& id) { return (std::uint64_t{id.x} << 32) | id.y; }
+  double distance(const tdb::TileId& id, const render::Camera& cam) const {
+    const double x0 = id.x * tile_w, y0 = id.y * tile_h;
+    const double dx = std::max({x0 - cam.x_m, 0.0, cam.x_m - (x0 + tile_w)}), dy = std::max({y0 - cam.y_m, 0.0, cam.y_m - (y0 + tile_h)});
+    return std::hypot(dx, dy);
+  }
+
+  Status update(render::TerrainRenderer& r, const render::Camera& cam) {
+    std::vector<std::pair<double, tdb::TileId>> near;
+    for (const auto& id : ids) {
+      const double d = distance(id, cam);
+      const std::uint64_t k = key(id);
+      if (d > 1.1 * range_m) {
+        if (auto it = loaded.find(k); it != loaded.end()) r.drop_track_tile(k), resident_triangles -= it->second, loaded.erase(it);
+        refused.erase(k);
+        continue;
+      }
+      if (!loaded.count(k) && !refused.count(k)) near.emplace_back(d, id);
+      if (loaded.count(k)) r.set_track_fade(k, static_cast<float>(std::clamp((range_m - d) / (0.25 * range_m), 0.0, 1.0)));
+    }
+    std::sort(near.begin(), near.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    if (!near.empty()) {  // one tile a frame
+      const tdb::TileId id = near.front().second;
+      const std::uint64_t k = key(id);
+      const auto t0 = Clock::now();
+      auto surface = tracks::read_tile_surface(*db, id);
+      auto heights = db->read_height(id);
+      if (!surface || !heights) {
+        failures.push_back("track tile " + id.to_string() + ": " + (!surface ? surface.error().message : heights.error().message));
+        refused.insert(k);
+      } else if (resident_triangles + surface->mesh.triangles.size() > budget) {
+        refused.insert(k);
+      } else {
+        const tdb::HeightTile& h = *heights;
+        const double sx = surface->spacing_x_m, sy = surface->spacing_y_m;
+        auto terrain = [&](double x, double y) {
+          const double fx = std::clamp(x / sx, 0.0, h.width - 1.000001), fy = std::clamp(y / sy, 0.0, h.height - 1.000001);
+          const auto i = std::min(static_cast<std::uint32_t>(fx), h.width - 2), j = std::min(static_cast<std::uint32_t>(fy), h.height - 2);
+          return tdb::cell_height(h.height_m(i, j), h.height_m(i + 1, j), h.height_m(i, j + 1), h.height_m(i + 1, j + 1), fx - i, fy - j);
+        };
+        r.set_track_tile(render::make_track_tile_mesh(k, surface->mesh, surface->corner_x_m, surface->corner_y_m, (surface->width - 1) * sx,
+                                                      (surface->height - 1) * sy, terrain));
+        r.set_track_fade(k, static_cast<float>(std::clamp((range_m - near.front().first) / (0.25 * range_m), 0.0, 1.0)));
+        loaded[k] = surface->mesh.triangles.size();
+        resident_triangles += surface->mesh.triangles.size();
+        ++loads;
+      }
+      load_ms.push_back(ms_since(t0));
+    }
+    bytes_peak = std::max(bytes_peak, r.track_stats().bytes);
+    return Status::Ok();
+  }
+  void after_frame(const render::TerrainRenderer& r) {
+    const render::TrackDrawStats st = r.track_stats();
+    drawn_tiles.push_back(st.tiles_drawn);
+    drawn_triangles.push_back(static_cast<double>(st.triangles_drawn));
   }
 };
 
@@ -326,7 +420,16 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const tdb::WorldMeta& m = pager.meta();
   const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
   auto path = CameraPath::make(o.path, ex, ey);
-  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high or trail, got '" + o.path + "'");
+  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high, trail or sea, got '" + o.path + "'");
+  if (o.path == "trail") {  // beside the loop furrow drive drives (drive_loop.h: the same heights decide)
+    auto db = tdb::TerrainDb::open(o.db);
+    if (!db) return db.error();
+    const DriveLoop loop = default_loop(ex, ey, 0, [&](double x, double y) {
+      auto h = db->height_at(x, y);
+      return h && *h > m.sea_level_m + 0.5;
+    });
+    path->set_loop(loop.centre_x_m, loop.centre_y_m, loop.radius_m);
+  }
   if (!o.out.empty()) {
     std::error_code ec;
     fs::create_directories(o.out, ec);
@@ -339,7 +442,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   if (o.dust) {
     if (o.path != "trail") return make_error(ErrorCode::kInvalidArgument, "--dust needs --path trail (the camera beside the truck's loop)");
     if (!(o.dust_speed_mps > 0 && o.dust_speed_mps <= 40)) return make_error(ErrorCode::kInvalidArgument, "--dust-speed must be in (0, 40] m/s");
-    auto d = FlyDust::start(o, ex, ey, 35.0);
+    auto d = FlyDust::start(o, *path, 35.0);
     if (!d) return d.error();
     dusty = std::move(*d);
     speed_mps = o.dust_speed_mps;
@@ -383,6 +486,13 @@ Result<json> run_flythrough(const FlyOptions& o) {
     if (top) renderer->set_max_height(top->tile.max_m());
     renderer->set_sea_surface(sea != nullptr);
     png.emplace();
+  }
+  std::unique_ptr<FlyTracks> track_meshes;
+  if (renderer && o.track_meshes) {
+    if (!(o.tracks_range_m > 0 && o.tracks_range_m <= 20000)) return make_error(ErrorCode::kInvalidArgument, "--tracks-range must be in (0, 20000] m");
+    auto t = FlyTracks::start(o);
+    if (!t) return t.error();
+    track_meshes = std::move(*t);
   }
 
   const double dt = 1.0 / o.fps;
@@ -461,9 +571,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
 
     if (dusty) FURROW_TRY(dusty->advance(dt * (f + 1), cam));
     if (sea) FURROW_TRY(sea->advance(dt * f, cam));
+    if (track_meshes) FURROW_TRY(track_meshes->update(*renderer, cam));
     if (renderer) {
       const render::FrameStats fs_ = renderer->render(clipmap, cam);
       render_ms.push_back(fs_.render_ms);
+      if (track_meshes) track_meshes->after_frame(*renderer);
       if (sea) {
         double sea_ms = renderer->render_objects(sea->hulls, sea->hull_indices, cam, {0.62f, 0.18f, 0.12f}).render_ms;
         sea_ms += renderer->render_sea(sea->surface.vertices, sea->surface.indices, cam).render_ms;
@@ -553,6 +665,20 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"frames_written", frames_written},
   };
   if (dusty) j["dust"] = dust_json;
+  j["track_meshes"] = track_meshes != nullptr;
+  if (track_meshes) {
+    j["track_tiles_drawn"] = percentile(track_meshes->drawn_tiles, 1.0);
+    j["track_tiles_drawn_p50"] = percentile(track_meshes->drawn_tiles, 0.5);
+    j["track_triangles_p50"] = percentile(track_meshes->drawn_triangles, 0.5);
+    j["track_triangles_max"] = percentile(track_meshes->drawn_triangles, 1.0);
+    j["track_mesh_bytes_peak"] = track_meshes->bytes_peak;
+    j["track_tiles_with_tracks"] = track_meshes->ids.size();
+    j["track_tile_loads"] = track_meshes->loads;
+    j["track_tile_load_ms_p50"] = percentile(track_meshes->load_ms, 0.5);
+    j["track_tile_load_ms_max"] = percentile(track_meshes->load_ms, 1.0);
+    j["tracks_range_m"] = o.tracks_range_m;
+    j["track_failures"] = track_meshes->failures;
+  }
   if (sea) {
     double sim_s = 0;
     for (const auto& ship : sea->ships) sim_s += ship->state().t_s;

@@ -29,6 +29,12 @@ struct FlyOptions {
   bool brute_force = true;
   bool progress = true;
   bool track_relief = true;       // show the tracks' relief layer (trails visible from far away)
+  // The stitched track meshes of the tiles within tracks_range_m of the camera, drawn in place of
+  // the clipmap (fading in over the outer quarter of the range), at most tracks_budget triangles
+  // resident; track_meshes false: the clipmap (and the relief's tint) only.
+  bool track_meshes = true;
+  double tracks_range_m = 300;
+  std::uint64_t tracks_budget = 6'000'000;
   // --dust: a truck drives the trail path's loop ahead of the camera (which keeps its pace) and
   // raises dust (furrow::dust), drawn over the terrain each frame. It writes its tracks and the
   // deposit into the world, as furrow drive does.
