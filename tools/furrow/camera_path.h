@@ -1,5 +1,6 @@
 #pragma once
-// Camera paths for flythroughs: orbit, straight, low pass, high pass, trail, sea (around ships). A path gives the
+// Camera paths for flythroughs: orbit, straight, low pass, high pass, trail, ruts (beside them at
+// walking height), sea (around ships). A path gives the
 // horizontal position and heading at a distance flown; the height above ground is the path's.
 
 #include <algorithm>
@@ -20,7 +21,8 @@ struct PathPoint {
 class CameraPath {
  public:
   static std::optional<CameraPath> make(const std::string& name, double extent_x_m, double extent_y_m) {
-    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail" && name != "sea") return std::nullopt;
+    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail" && name != "ruts" && name != "sea")
+      return std::nullopt;
     return CameraPath(name, extent_x_m, extent_y_m);
   }
   const std::string& name() const { return name_; }
@@ -43,6 +45,15 @@ class CameraPath {
       // Low over the water, circling the focus 180 m out and looking at it (the ships there).
       const double r = 180.0, a = s_m / r;
       return {fx_ + r * std::cos(a), fy_ + r * std::sin(a), -std::cos(a), -std::sin(a), 24.0, -0.1};
+    }
+    if (name_ == "ruts") {
+      // Walking height beside the drive's loop, 5 m out, looking along the ruts ahead.
+      const double r = lr_, a = s_m / r, out = 5.0, look = 0.05;
+      const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
+      const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
+      const double x = lx_ + (r + out) * std::cos(a), y = ly_ + (r + out) * std::sin(a);
+      if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) return {x, y, hx, hy, 2.5, -0.2};
+      return {lx_ + (r - out) * std::cos(a), ly_ + (r - out) * std::sin(a), hx, hy, 2.5, -0.2};
     }
     if (name_ == "trail") {
       // Beside the loop `furrow drive --route loop` drives (radius 0.3 of the world), just outside

@@ -15,7 +15,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   auto no_brute = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("fly", "Flythrough benchmark: streaming, clipmap updates and EGL rendering along a path");
   cmd->add_option("DB", o->db, "World database")->required();
-  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop), sea (low over water near a coast)")->capture_default_str();
+  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop), ruts (beside it at walking height), sea (low over water near a coast)")->capture_default_str();
   cmd->add_option("--frames", o->frames, "Frames to run")->capture_default_str();
   cmd->add_option("--speed", o->speed_mps, "Camera speed [m/s]")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Simulation rate: the camera advances speed/fps per frame")->capture_default_str();
