@@ -46,26 +46,8 @@ class CameraPath {
       const double r = 180.0, a = s_m / r;
       return {fx_ + r * std::cos(a), fy_ + r * std::sin(a), -std::cos(a), -std::sin(a), 24.0, -0.1};
     }
-    if (name_ == "ruts") {
-      // Walking height beside the drive's loop, 5 m out, looking along the ruts ahead.
-      const double r = lr_, a = s_m / r, out = 5.0, look = 0.05;
-      const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
-      const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
-      const double x = lx_ + (r + out) * std::cos(a), y = ly_ + (r + out) * std::sin(a);
-      if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) return {x, y, hx, hy, 2.5, -0.2};
-      return {lx_ + (r - out) * std::cos(a), ly_ + (r - out) * std::sin(a), hx, hy, 2.5, -0.2};
-    }
-    if (name_ == "trail") {
-      // Beside the loop `furrow drive --route loop` drives (radius 0.3 of the world), just outside
-      // it and low, looking ahead along it: the trail runs across the view into the distance.
-      const double r = lr_, a = s_m / r, out = 30.0, look = 0.12;
-      const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
-      const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
-      // Outside the loop, or inside it where outside would leave the world.
-      const double x = lx_ + (r + out) * std::cos(a), y = ly_ + (r + out) * std::sin(a);
-      if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) return {x, y, hx, hy, 40.0, -0.16};
-      return {lx_ + (r - out) * std::cos(a), ly_ + (r - out) * std::sin(a), hx, hy, 40.0, -0.16};
-    }
+    if (name_ == "ruts") return beside(s_m, 5.0, 0.05, 2.5, -0.2);   // walking height, looking along the ruts ahead
+    if (name_ == "trail") return beside(s_m, 30.0, 0.12, 40.0, -0.16);  // the trail runs across the view into the distance
     // Straight lines cross the world from its inland corner (synthetic worlds put the sea
     // toward the south-west) to the coast, and bounce back, so any length fits.
     const double x0 = 0.8 * ex_, y0 = 0.75 * ey_, x1 = 0.1 * ex_, y1 = 0.15 * ey_;
@@ -80,6 +62,16 @@ class CameraPath {
   }
 
  private:
+  // Beside the drive's loop, `out` metres outside it (inside where outside would leave the world),
+  // looking ahead along it, turned `look` radians toward it.
+  PathPoint beside(double s_m, double out, double look, double agl_m, double pitch_rad) const {
+    const double r = lr_, a = s_m / r;
+    const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
+    const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
+    const double x = lx_ + (r + out) * std::cos(a), y = ly_ + (r + out) * std::sin(a);
+    if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) return {x, y, hx, hy, agl_m, pitch_rad};
+    return {lx_ + (r - out) * std::cos(a), ly_ + (r - out) * std::sin(a), hx, hy, agl_m, pitch_rad};
+  }
   CameraPath(std::string name, double ex, double ey)
       : name_(std::move(name)), ex_(ex), ey_(ey), fx_(ex / 2), fy_(ey / 2), lx_(ex / 2), ly_(ey / 2), lr_(0.3 * std::min(ex, ey)) {}
   std::string name_;
