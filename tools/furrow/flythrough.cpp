@@ -629,6 +629,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"size", std::to_string(o.width) + "x" + std::to_string(o.height)},
       {"rendered", o.render},
       {"renderer", gl ? gl->renderer() : ""},
+      {"platform", gl ? gl->platform() : ""},
       {"clipmap_levels", ccfg.levels},
       {"clipmap_n", ccfg.n},
       {"budget_bytes", config.budget_bytes},
