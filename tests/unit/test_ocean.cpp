@@ -129,6 +129,13 @@ TEST(SeaMap, ContinuousAcrossBordersStatesAndTheShore) {
     prev = e;
   }
   EXPECT_LT(worst, 2 * slope * dx);
+  // And at every border, the limits from both sides agree (continuity, not a bounded jump).
+  for (int border = 1; border < 5; ++border)
+    for (double y : {0.3 * tile, tile, 1.7 * tile})
+      EXPECT_NEAR(map.elevation(border * tile - 1e-7, y, t), map.elevation(border * tile + 1e-7, y, t), 1e-5) << border << " " << y;
+  // Points that are no number or absurdly far are calm, not undefined.
+  EXPECT_EQ(map.elevation(std::nan(""), 0, t), 0.0);
+  EXPECT_EQ(map.elevation(1e300, 0, t), 0.0);
   // The pressure head under the surface is the elevation at the mean level and fades with depth.
   double eta = 0, head0 = 0, head_deep = 0;
   map.sample(300, 100, 0, t, eta, head0);

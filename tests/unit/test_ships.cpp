@@ -504,6 +504,15 @@ TEST(Motion, HeaveRadiationDampingIsHaskindsForABox) {
   EXPECT_LT(zeta, 0.5);
   // Viscous roll damping is on top of radiation's: at least the configured fraction.
   EXPECT_GE(m.damping_ratios()[1], c.roll_damping);
+  // The modes are the ship's own: the damping does not depend on where it heads (a long box
+  // pitches and rolls very differently, so swapped axes would show).
+  for (double course : {90.0, 37.0, -120.0}) {
+    MotionConfig turned = c;
+    turned.course_deg = course;
+    ShipMotion t(*hull, *eq, load, nullptr, turned);
+    for (std::size_t mode = 0; mode < 3; ++mode)
+      EXPECT_NEAR(t.damping_ratios()[mode], m.damping_ratios()[mode], 1e-9 + 1e-6 * m.damping_ratios()[mode]) << course << " mode " << mode;
+  }
 }
 
 }  // namespace

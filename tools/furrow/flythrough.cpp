@@ -267,7 +267,7 @@ struct FlyTracks {
       if (!surface || !heights) {
         failures.push_back("track tile " + id.to_string() + ": " + (!surface ? surface.error().message : heights.error().message));
         refused.insert(k);
-      } else if (resident_triangles + surface->mesh.triangles.size() > budget) {
+      } else if (resident_triangles + surface->mesh.triangles.size() > budget || heights->width < 2 || heights->height < 2) {
         refused.insert(k);
       } else {
         const tdb::HeightTile& h = *heights;
@@ -387,8 +387,8 @@ struct FlySea {
   Status advance(double t, const render::Camera& cam) {
     FURROW_TRY(sea->around(cam.x_m, cam.y_m, 2));
     const auto t0 = Clock::now();
-    for (auto& ship : ships)
-      while (ship->state().t_s + 1e-9 < t) ship->step(), ++ship_steps;
+    for (auto& ship : ships)  // a capsized ship stays where it went over
+      while (!ship->state().capsized && ship->state().t_s + 1e-9 < t) ship->step(), ++ship_steps;
     ship_ms.push_back(ms_since(t0));
     const auto t1 = Clock::now();
     ocean::SurfaceGrid g;

@@ -65,10 +65,17 @@ Status PagedSea::around(double x, double y, int radius) {
 Result<double> PagedSea::depth(double x, double y) {
   auto h = pager_.height_at(x, y, 0);
   if (!h || h->fallback) {
-    centre_ = {-1000000, -1000000};  // ask again
+    // Not resident at level 0 (never loaded, or evicted since): ask for its tile and wait.
+    const auto t = sea_.tile_of(x, y);
+    stream::RegionRequest region{0, static_cast<double>(t[0]) * tile_w_, static_cast<double>(t[1]) * tile_h_,
+                                 (static_cast<double>(t[0]) + 1) * tile_w_, (static_cast<double>(t[1]) + 1) * tile_h_, 1e6};
+    pager_.update({}, {}, {&region, 1});
+    pager_.drain();
+    pager_.update({}, {}, {&region, 1});
     FURROW_TRY(around(x, y, std::max(radius_, 0)));
     h = pager_.height_at(x, y, 0);
     if (!h) return h.error();
+    if (h->fallback) return make_error(ErrorCode::kCorrupt, "the heights under " + std::to_string(x) + "," + std::to_string(y) + " cannot be read at level 0");
   }
   return meta_.sea_level_m - h->height_m;
 }

@@ -43,8 +43,17 @@ const OceanTile* SeaMap::tile(std::int64_t tx, std::int64_t ty) const {
   return it == cells_.end() || !it->second.field ? nullptr : &it->second.tile;
 }
 
+namespace {
+// Tile coordinates that floor() and the cast to an integer can take (NaN, infinities and points
+// beyond a trillion tiles are not in any sea).
+bool in_range(double u) { return std::abs(u) < 1e12; }
+constexpr std::int64_t kNowhere = -(std::int64_t{1} << 50);
+}  // namespace
+
 std::array<std::int64_t, 2> SeaMap::tile_of(double x, double y) const {
-  return {static_cast<std::int64_t>(std::floor(x / tile_w_)), static_cast<std::int64_t>(std::floor(y / tile_h_))};
+  const double u = x / tile_w_, v = y / tile_h_;
+  if (!in_range(u) || !in_range(v)) return {kNowhere, kNowhere};
+  return {static_cast<std::int64_t>(std::floor(u)), static_cast<std::int64_t>(std::floor(v))};
 }
 
 namespace {
@@ -60,6 +69,9 @@ void axis_weights(double u, double band, std::int64_t& own, std::int64_t& other,
 }  // namespace
 
 void SeaMap::blend(double x, double y, std::array<const WaveField*, 4>& fields, std::array<double, 4>& weights) const {
+  fields = {nullptr, nullptr, nullptr, nullptr};
+  weights = {0, 0, 0, 0};
+  if (!in_range(x / tile_w_) || !in_range(y / tile_h_)) return;  // calm: no tile there
   std::int64_t i, i2, j, j2;
   double wx, wy;
   axis_weights(x / tile_w_, band_x_, i, i2, wx);

@@ -135,7 +135,7 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
   const std::array<double, 3> inert{mass_ + added_heave_, inertia_[0] + added_[0], inertia_[1] + added_[1]};
   std::array<double, 3> b{};
   if (config.damping == MotionConfig::Damping::kHaskind) {
-    b = haskind_damping(stiff, inert);
+    b = haskind_damping(stiff, inert, std::atan(a));
     b[1] += 2 * config.roll_damping * std::sqrt(stiff[1] * inert[1]);  // viscous roll damping
   } else {
     const double zeta[3] = {config.heave_damping, config.roll_damping, config.pitch_damping};
@@ -146,15 +146,17 @@ ShipMotion::ShipMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase&
   for (std::size_t k = 0; k < 3; ++k) damping_ratios_[k] = stiff[k] > 0 ? b[k] / (2 * std::sqrt(stiff[k] * inert[k])) : 0.0;
 }
 
-std::array<double, 3> ShipMotion::haskind_damping(const std::array<double, 3>& stiff, const std::array<double, 3>& inert) const {
+std::array<double, 3> ShipMotion::haskind_damping(const std::array<double, 3>& stiff, const std::array<double, 3>& inert, double trim_rad) const {
   // The wetted hull at rest, clipped at the calm surface: each sub-triangle's centroid and area
   // vector (outward), relative to G.
   const double rho_g = density_ * kGravity;
   struct Piece { V3 c, area; };
   std::vector<Piece> pieces;
+  // In the ship's axes (its trim, not its course): roll and pitch are moments about them.
+  const Q rest = axis_angle({0, 1, 0}, -trim_rad);
   std::vector<V3> world(vertices_.size());
   for (std::size_t i = 0; i < vertices_.size(); ++i) {
-    const V3 r = rotate(state_.attitude, {vertices_[i].x, vertices_[i].y, vertices_[i].z});
+    const V3 r = rotate(rest, {vertices_[i].x, vertices_[i].y, vertices_[i].z});
     world[i] = {r[0], r[1], r[2] + equilibrium_z_};  // G above the origin, the surface at z = 0
   }
   auto piece = [&](const V3& a, const V3& bb, const V3& c) {

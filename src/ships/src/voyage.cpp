@@ -63,7 +63,16 @@ Result<VoyageResult> sail(stream::Pager& pager, const Hull& hull, const Hydrosta
   // The keel's points that must stay in water: bow, G and stern, along the hull's axis.
   const double bow = hull.x_max - eq.lcg_m, stern = hull.x_min - eq.lcg_m;
   const auto steps = static_cast<std::uint64_t>(std::llround(c.duration_s / c.dt_s));
-  std::vector<double> heave, roll, pitch;
+  struct Moments {  // running mean and variance (Welford): memory does not grow with the voyage
+    double n = 0, mean = 0, m2 = 0;
+    void add(double v) {
+      n += 1;
+      const double d = v - mean;
+      mean += d / n;
+      m2 += d * (v - mean);
+    }
+    double stddev() const { return n > 0 ? std::sqrt(std::max(0.0, m2 / n)) : 0.0; }
+  } heave, roll, pitch;
   for (std::uint64_t k = 0; k < steps; ++k) {
     const ShipState& s = ship.state();
     const double yaw = s.yaw_deg * std::numbers::pi / 180;
@@ -92,21 +101,19 @@ Result<VoyageResult> sail(stream::Pager& pager, const Hull& hull, const Hydrosta
     const double x0 = s.position[0], y0 = s.position[1];
     ship.step();
     r.distance_m += std::hypot(ship.state().position[0] - x0, ship.state().position[1] - y0);
-    heave.push_back(ship.state().heave_m), roll.push_back(ship.state().roll_deg), pitch.push_back(ship.state().pitch_deg);
-    if (on_step) on_step(ship.state());
-    if (ship.state().capsized) {
+    const ShipState& now = ship.state();
+    if (!std::isfinite(now.position[0] + now.position[1] + now.position[2] + now.roll_deg + now.pitch_deg)) {
+      r.end = VoyageResult::End::kCapsized;  // the motion diverged: the ship is lost
+      break;
+    }
+    heave.add(now.heave_m), roll.add(now.roll_deg), pitch.add(now.pitch_deg);
+    if (on_step) on_step(now);
+    if (now.capsized) {
       r.end = VoyageResult::End::kCapsized;
       break;
     }
   }
-  auto stddev = [](const std::vector<double>& v) {
-    if (v.empty()) return 0.0;
-    double sum = 0, sum2 = 0;
-    for (double x : v) sum += x, sum2 += x * x;
-    const double n = static_cast<double>(v.size()), mean = sum / n;
-    return std::sqrt(std::max(0.0, sum2 / n - mean * mean));
-  };
-  r.heave_std_m = stddev(heave), r.roll_std_deg = stddev(roll), r.pitch_std_deg = stddev(pitch);
+  r.heave_std_m = heave.stddev(), r.roll_std_deg = roll.stddev(), r.pitch_std_deg = pitch.stddev();
   r.final_state = ship.state();
   r.final_position_m = {ship.state().position[0], ship.state().position[1]};
   r.ocean_tiles_loaded = pager.stats().layer_tiles_loaded - loaded_before;

@@ -68,7 +68,9 @@ Result<std::vector<std::optional<std::vector<double>>>> sample_raster(const std:
         return make_error(ErrorCode::kIo, raster.string() + ": " + gdal_message());
       int has_nodata = 0;
       const double nodata = GDALGetRasterNoDataValue(band, &has_nodata);
-      if ((has_nodata && v == nodata) || !std::isfinite(v)) break;
+      // Nodata as the band stores it (a Float32 band's nodata is a float: compare as one).
+      const bool is_nodata = has_nodata && (GDALGetRasterDataType(band) == GDT_Float32 ? static_cast<float>(v) == static_cast<float>(nodata) : v == nodata);
+      if (is_nodata || !std::isfinite(v)) break;
       values.push_back(v);
     }
     if (values.size() == static_cast<std::size_t>(bands)) out.emplace_back(std::move(values));

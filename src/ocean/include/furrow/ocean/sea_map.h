@@ -42,7 +42,7 @@ class SeaMap final : public SeaSurface {
   bool has_tile(std::int64_t tx, std::int64_t ty) const;
   // The tile's stored sea state, or nullptr (calm, or never set).
   const OceanTile* tile(std::int64_t tx, std::int64_t ty) const;
-  // The tile a point lies in.
+  // The tile a point lies in (for a point that is not finite or absurdly far: a tile no one sets).
   std::array<std::int64_t, 2> tile_of(double x_m, double y_m) const;
   std::size_t tiles() const { return cells_.size(); }
   std::size_t distinct_fields() const { return fields_.size(); }
@@ -64,7 +64,9 @@ class SeaMap final : public SeaSurface {
     bool operator==(const Key&) const = default;
   };
   struct KeyHash {
-    std::size_t operator()(const Key& k) const noexcept { return std::hash<std::int64_t>()(k.x * 73856093 ^ k.y * 19349663); }
+    std::size_t operator()(const Key& k) const noexcept {
+      return static_cast<std::size_t>(static_cast<std::uint64_t>(k.x) * 73856093u ^ static_cast<std::uint64_t>(k.y) * 19349663u);
+    }
   };
   // The four tiles around a point and their weights.
   void blend(double x_m, double y_m, std::array<const WaveField*, 4>& fields, std::array<double, 4>& weights) const;

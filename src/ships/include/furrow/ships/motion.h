@@ -82,8 +82,8 @@ class ShipMotion final : public ShipModel {
  private:
   void forces(std::array<double, 3>& f_world, std::array<double, 3>& m_body) const;
   // Radiation damping of heave, roll, pitch (MotionConfig::Damping::kHaskind) for the modes'
-  // stiffness and inertia, from the hull at rest.
-  std::array<double, 3> haskind_damping(const std::array<double, 3>& stiff, const std::array<double, 3>& inert) const;
+  // stiffness and inertia, from the hull at rest at its trim [rad], in the ship's own axes.
+  std::array<double, 3> haskind_damping(const std::array<double, 3>& stiff, const std::array<double, 3>& inert, double trim_rad) const;
   const ocean::SeaSurface* waves_;
   MotionConfig config_;
   std::vector<mesh::Vec3> vertices_;  // panels in the body frame, origin at G

@@ -97,6 +97,8 @@ class Drive {
  public:
   // Fails on a world without square cells, bad configuration, or an unknown default soil.
   static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
+  Drive(const Drive&) = delete;  // its trail writer calls back into it: it stays where it was made
+  Drive& operator=(const Drive&) = delete;
 
   void add_wheel_hook(WheelHook hook) { hooks_.push_back(std::move(hook)); }
   // Called (on the drive's thread, inside step() or finish()) after each committed transaction of
