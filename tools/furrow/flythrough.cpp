@@ -330,8 +330,9 @@ struct FlySea {
         if (d > deepest) deepest = d, deep = {x, y};
         if (d < 15) continue;
         bool land = false;
-        for (std::int64_t dj = -reach; dj <= reach && !land; ++dj)
-          for (std::int64_t di = -reach; di <= reach && !land; ++di) {
+        const std::int64_t stride = std::max<std::int64_t>(1, reach / 8);  // at most 17 x 17 looks a sample
+        for (std::int64_t dj = -reach; dj <= reach && !land; dj += stride)
+          for (std::int64_t di = -reach; di <= reach && !land; di += stride) {
             const std::int64_t a = i + di, b = j + dj;
             if (a < 0 || b < 0 || a >= t.width || b >= t.height) continue;
             land = t.height_m(static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b)) > m.sea_level_m + 2;

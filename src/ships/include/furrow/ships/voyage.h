@@ -47,8 +47,9 @@ struct VoyageResult {
 const char* to_string(VoyageResult::End end) noexcept;
 
 // Sails a ship. The pager pages the ocean layer (added here when it does not). kInvalidArgument
-// for a start outside the world, on land or in water shallower than the draft, a world without
-// ocean tiles, bad config; a tile the pager cannot read fails the voyage with its error. `step`
+// for a start outside the world, on land or in water shallower than the draft, bad config; a
+// tile the pager cannot read fails the voyage with its error. A world without sea states sails
+// calm water (`furrow ship --world` refuses such a world first). `step`
 // (may be empty) sees the state after every step.
 Result<VoyageResult> sail(stream::Pager& pager, const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const VoyageConfig& config,
                           const std::function<void(const ShipState&)>& step = {});
