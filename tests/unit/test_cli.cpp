@@ -935,7 +935,7 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   copy_world(good_, w);
   ASSERT_EQ(furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --km 0.4 --speed 10").code, 0);
   const std::string fly = "fly " + shell_quote(w.string()) + " --path trail --fps 10 --speed 10 --frames 8 --size 160x90 --n 63 --no-brute-force";
-  const RunResult r = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
+  const RunResult r = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-wait --json", dir_.path());
   ASSERT_EQ(r.code, 0) << r;
   const json j = parse_json(r);
   for (const char* k : {"track_tiles_drawn", "track_triangles_p50", "track_mesh_bytes_peak"}) EXPECT_TRUE(j.contains(k)) << k;
@@ -943,8 +943,12 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_GT(j["track_triangles_p50"].get<double>(), 0);
   EXPECT_GT(j["track_mesh_bytes_peak"].get<double>(), 0);
   EXPECT_TRUE(j["track_failures"].empty()) << j["track_failures"].dump();
+  EXPECT_GE(j["track_fine_tiles_max"].get<double>(), 1);  // the nearest tile refined, the others as stored
+  // Without --tracks-wait the tiles load on a worker: the flight runs, whatever arrived is drawn.
+  const RunResult async = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
+  ASSERT_EQ(async.code, 0) << async;
   // A budget smaller than one tile: nothing is drawn, nothing fails.
-  const RunResult small = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-budget 10 --json", dir_.path());
+  const RunResult small = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-budget 10 --tracks-wait --json", dir_.path());
   ASSERT_EQ(small.code, 0) << small;
   EXPECT_EQ(parse_json(small)["track_tiles_drawn"].get<double>(), 0);
   const RunResult off = furrow_gl_cmd(fly + " --no-tracks --json", dir_.path());

@@ -39,6 +39,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_flag("--no-tracks", [o](std::int64_t) { o->track_meshes = false; }, "Do not draw the stitched track meshes near the camera (the clipmap only)");
   cmd->add_option("--tracks-range", o->tracks_range_m, "Draw the track meshes of tiles within this distance of the camera [m]")->capture_default_str();
   cmd->add_option("--tracks-budget", o->tracks_budget, "Track mesh triangles kept resident at most")->capture_default_str();
+  cmd->add_flag("--tracks-wait", o->tracks_wait, "Each frame waits for the track tiles it wants (reproducible frames; otherwise they load on a worker and appear when ready)");
   cmd->add_flag("--no-sea", [o](std::int64_t) { o->sea = false; }, "Draw the sea flat at sea level, not on the waves of the world's ocean layer");
   cmd->add_option("--ship", o->ship, "Ships of this hull (mesh file, box:LxBxD, wigley:LxBxTxD) ride the waves; best seen with --path sea");
   cmd->add_option("--ships", o->ships, "With --ship: how many")->capture_default_str()->check(CLI::Range(1u, 200u));

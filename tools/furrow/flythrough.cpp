@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <optional>
 #include <map>
 #include <numbers>
@@ -207,20 +208,38 @@ struct FlyDust {
   }
 };
 
-// The stitched track meshes near the camera (TerrainRenderer::set_track_tile): tiles within range
-// are read (tracks::read_tile_surface: the tile's surface with its tracks refined to their
-// resolution), one a frame, nearest first, while the resident triangles stay under the budget;
-// their fade rises over the outer quarter of the range; tiles beyond it are dropped.
+// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in two levels of
+// detail: tiles within a third of the range refined to their resolution (0.1 m for the drives
+// here), the others as stored (stitched at 0.5 m: tracks::kCoarseEdge_m). Tiles are read and
+// meshed on a worker thread (its own connection), one at a time, nearest first, so a frame never
+// waits for one; the frame thread only uploads. Resident triangles stay under the budget; the
+// fade rises over the outer quarter of the range; tiles beyond it are dropped.
 struct FlyTracks {
-  std::unique_ptr<tdb::TerrainDb> db;
-  std::vector<tdb::TileId> ids;  // level-0 tiles with tracks
-  std::map<std::uint64_t, std::uint64_t> loaded;  // key -> triangles
-  std::set<std::uint64_t> refused;                 // over the budget or unreadable: not asked again while in range
-  double range_m = 300, tile_w = 256, tile_h = 256;
+  struct Loaded {
+    std::uint64_t triangles = 0;
+    bool fine = false;
+  };
+  struct Built {
+    std::uint64_t key = 0;
+    bool fine = false;
+    std::uint64_t triangles = 0;
+    render::TrackTileMesh mesh;
+    double ms = 0;
+  };
+  std::unique_ptr<tdb::TerrainDb> db;  // the worker's
+  std::vector<tdb::TileId> ids;         // level-0 tiles with tracks
+  std::map<std::uint64_t, Loaded> loaded;
+  std::set<std::uint64_t> refused;      // over the budget or unreadable: not asked again while in range
+  std::future<Result<Built>> pending;
+  std::uint64_t pending_key = 0;
+  double range_m = 300, fine_m = 100, tile_w = 256, tile_h = 256;
   std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
-  std::vector<double> load_ms, drawn_tiles, drawn_triangles;
+  std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles;
   std::vector<std::string> failures;
 
+  ~FlyTracks() {
+    if (pending.valid()) pending.wait();
+  }
   static Result<std::unique_ptr<FlyTracks>> start(const FlyOptions& o) {
     auto t = std::make_unique<FlyTracks>();
     auto db = tdb::TerrainDb::open(o.db);
@@ -234,7 +253,9 @@ struct FlyTracks {
     t->tile_w = m.tile_size * m.spacing_x_m;
     t->tile_h = m.tile_size * m.spacing_y_m;
     t->range_m = o.tracks_range_m;
+    t->fine_m = o.tracks_range_m / 3;
     t->budget = o.tracks_budget;
+    t->wait = o.tracks_wait;
     return t;
   }
   static std::uint64_t key(const tdb::TileId& id) { return (std::uint64_t{id.x} << 32) | id.y; }
@@ -243,48 +264,85 @@ struct FlyTracks {
     const double dx = std::max({x0 - cam.x_m, 0.0, cam.x_m - (x0 + tile_w)}), dy = std::max({y0 - cam.y_m, 0.0, cam.y_m - (y0 + tile_h)});
     return std::hypot(dx, dy);
   }
+  float fade(double d) const { return static_cast<float>(std::clamp((range_m - d) / (0.25 * range_m), 0.0, 1.0)); }
+
+  // On the worker: the tile's surface (refined or not) and its mesh for the renderer.
+  static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, bool fine) {
+    const auto t0 = Clock::now();
+    auto surface = tracks::read_tile_surface(*db, id, fine);
+    if (!surface) return surface.error();
+    auto heights = db->read_height(id);
+    if (!heights) return heights.error();
+    const tdb::HeightTile& h = *heights;
+    if (h.width < 2 || h.height < 2) return make_error(ErrorCode::kInvalidArgument, "a tile under 2 samples");
+    const double sx = surface->spacing_x_m, sy = surface->spacing_y_m;
+    auto terrain = [&](double x, double y) {
+      const double fx = std::clamp(x / sx, 0.0, h.width - 1.000001), fy = std::clamp(y / sy, 0.0, h.height - 1.000001);
+      const auto i = std::min(static_cast<std::uint32_t>(fx), h.width - 2), j = std::min(static_cast<std::uint32_t>(fy), h.height - 2);
+      return tdb::cell_height(h.height_m(i, j), h.height_m(i + 1, j), h.height_m(i, j + 1), h.height_m(i + 1, j + 1), fx - i, fy - j);
+    };
+    Built b;
+    b.key = key(id);
+    b.fine = fine;
+    b.triangles = surface->mesh.triangles.size();
+    b.mesh = render::make_track_tile_mesh(b.key, surface->mesh, surface->corner_x_m, surface->corner_y_m, (surface->width - 1) * sx,
+                                          (surface->height - 1) * sy, terrain);
+    b.ms = ms_since(t0);
+    return b;
+  }
+
+  bool wait = false;  // --tracks-wait: every frame waits for the tile being read (reproducible frames)
 
   Status update(render::TerrainRenderer& r, const render::Camera& cam) {
-    std::vector<std::pair<double, tdb::TileId>> near;
+    FURROW_TRY(step(r, cam));
+    while (wait && pending.valid()) {  // every tile the camera wants, now
+      pending.wait();
+      FURROW_TRY(step(r, cam));
+    }
+    return Status::Ok();
+  }
+
+  Status step(render::TerrainRenderer& r, const render::Camera& cam) {
+    // A finished tile: upload it (or refuse it over the budget).
+    if (pending.valid() && pending.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+      auto built = pending.get();
+      if (!built) {
+        failures.push_back("track tile " + std::to_string(pending_key >> 32) + "/" + std::to_string(pending_key & 0xffffffffu) + ": " + built.error().message);
+        refused.insert(pending_key);
+      } else {
+        const std::uint64_t before = loaded.count(built->key) ? loaded[built->key].triangles : 0;
+        if (resident_triangles - before + built->triangles > budget) {
+          refused.insert(built->key);
+        } else {
+          const auto t0 = Clock::now();
+          r.set_track_tile(built->mesh);
+          upload_ms.push_back(ms_since(t0));
+          resident_triangles = resident_triangles - before + built->triangles;
+          loaded[built->key] = {built->triangles, built->fine};
+          load_ms.push_back(built->ms);
+          ++loads;
+        }
+      }
+    }
+    // Fades, drops, and the nearest tile whose level of detail is not the one wanted.
+    std::optional<std::pair<double, tdb::TileId>> next;
     for (const auto& id : ids) {
       const double d = distance(id, cam);
       const std::uint64_t k = key(id);
+      auto it = loaded.find(k);
       if (d > 1.1 * range_m) {
-        if (auto it = loaded.find(k); it != loaded.end()) r.drop_track_tile(k), resident_triangles -= it->second, loaded.erase(it);
+        if (it != loaded.end()) r.drop_track_tile(k), resident_triangles -= it->second.triangles, loaded.erase(it);
         refused.erase(k);
         continue;
       }
-      if (!loaded.count(k) && !refused.count(k)) near.emplace_back(d, id);
-      if (loaded.count(k)) r.set_track_fade(k, static_cast<float>(std::clamp((range_m - d) / (0.25 * range_m), 0.0, 1.0)));
+      if (it != loaded.end()) r.set_track_fade(k, fade(d));
+      const bool want_fine = d < fine_m;
+      if (refused.count(k) || (it != loaded.end() && it->second.fine == want_fine) || (pending.valid() && pending_key == k)) continue;
+      if (!next || d < next->first) next = {d, id};
     }
-    std::sort(near.begin(), near.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-    if (!near.empty()) {  // one tile a frame
-      const tdb::TileId id = near.front().second;
-      const std::uint64_t k = key(id);
-      const auto t0 = Clock::now();
-      auto surface = tracks::read_tile_surface(*db, id);
-      auto heights = db->read_height(id);
-      if (!surface || !heights) {
-        failures.push_back("track tile " + id.to_string() + ": " + (!surface ? surface.error().message : heights.error().message));
-        refused.insert(k);
-      } else if (resident_triangles + surface->mesh.triangles.size() > budget || heights->width < 2 || heights->height < 2) {
-        refused.insert(k);
-      } else {
-        const tdb::HeightTile& h = *heights;
-        const double sx = surface->spacing_x_m, sy = surface->spacing_y_m;
-        auto terrain = [&](double x, double y) {
-          const double fx = std::clamp(x / sx, 0.0, h.width - 1.000001), fy = std::clamp(y / sy, 0.0, h.height - 1.000001);
-          const auto i = std::min(static_cast<std::uint32_t>(fx), h.width - 2), j = std::min(static_cast<std::uint32_t>(fy), h.height - 2);
-          return tdb::cell_height(h.height_m(i, j), h.height_m(i + 1, j), h.height_m(i, j + 1), h.height_m(i + 1, j + 1), fx - i, fy - j);
-        };
-        r.set_track_tile(render::make_track_tile_mesh(k, surface->mesh, surface->corner_x_m, surface->corner_y_m, (surface->width - 1) * sx,
-                                                      (surface->height - 1) * sy, terrain));
-        r.set_track_fade(k, static_cast<float>(std::clamp((range_m - near.front().first) / (0.25 * range_m), 0.0, 1.0)));
-        loaded[k] = surface->mesh.triangles.size();
-        resident_triangles += surface->mesh.triangles.size();
-        ++loads;
-      }
-      load_ms.push_back(ms_since(t0));
+    if (next && !pending.valid()) {
+      pending_key = key(next->second);
+      pending = std::async(std::launch::async, &FlyTracks::build, db.get(), next->second, next->first < fine_m);
     }
     bytes_peak = std::max(bytes_peak, r.track_stats().bytes);
     return Status::Ok();
@@ -293,6 +351,9 @@ struct FlyTracks {
     const render::TrackDrawStats st = r.track_stats();
     drawn_tiles.push_back(st.tiles_drawn);
     drawn_triangles.push_back(static_cast<double>(st.triangles_drawn));
+    double fine = 0;
+    for (const auto& [k, l] : loaded) fine += l.fine;
+    fine_tiles.push_back(fine);
   }
 };
 
@@ -676,8 +737,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_mesh_bytes_peak"] = track_meshes->bytes_peak;
     j["track_tiles_with_tracks"] = track_meshes->ids.size();
     j["track_tile_loads"] = track_meshes->loads;
-    j["track_tile_load_ms_p50"] = percentile(track_meshes->load_ms, 0.5);
+    j["track_tile_load_ms_p50"] = percentile(track_meshes->load_ms, 0.5);  // on the worker
     j["track_tile_load_ms_max"] = percentile(track_meshes->load_ms, 1.0);
+    j["track_upload_ms_max"] = percentile(track_meshes->upload_ms, 1.0);     // on the frame thread
+    j["track_fine_tiles_max"] = percentile(track_meshes->fine_tiles, 1.0);
+    j["track_fine_range_m"] = track_meshes->fine_m;
     j["tracks_range_m"] = o.tracks_range_m;
     j["track_failures"] = track_meshes->failures;
   }

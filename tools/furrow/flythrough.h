@@ -35,6 +35,7 @@ struct FlyOptions {
   bool track_meshes = true;
   double tracks_range_m = 300;
   std::uint64_t tracks_budget = 6'000'000;
+  bool tracks_wait = false;       // each frame waits for the track tiles it wants (for pictures and tests)
   // --dust: a truck drives the trail path's loop ahead of the camera (which keeps its pace) and
   // raises dust (furrow::dust), drawn over the terrain each frame. It writes its tracks and the
   // deposit into the world, as furrow drive does.

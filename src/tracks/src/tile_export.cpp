@@ -14,7 +14,7 @@ std::uint64_t TileSurface::stitched_triangles() const {
   return n;
 }
 
-Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id) {
+Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine) {
   const tdb::LevelGrid g = db.grid(0);
   if (id.level != 0 || !g.contains(id))
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not a level-0 tile of this world");
@@ -46,7 +46,7 @@ Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id) {
   if (!tile) return make_error(tile.error().code, "tracks tile " + id.to_string() + ": " + tile.error().message);
   if (tile->cells + 1 != h->width || h->width != h->height)
     return make_error(ErrorCode::kCorrupt, "tracks tile " + id.to_string() + " does not match its height tile (db verify names such tiles)");
-  TileMesh tm = tile_mesh(*tile, heights);  // refined to the tile's resolution, float-safe
+  TileMesh tm = tile_mesh(*tile, heights, refine);  // refined to the tile's resolution (or not), float-safe
   // Into the tile's frame, as check_track_tile rounds it.
   for (Vec3& v : tm.mesh.vertices) v.x -= tile->origin_x, v.y -= tile->origin_y;
   s.mesh = std::move(tm.mesh);

@@ -33,8 +33,10 @@ struct TileSurface {
 };
 
 // Reads the tile's heights and tracks and builds its surface (the tracks refined to their
-// resolution). Fails on a tile that is not level 0 of the world, or on bad stored tiles.
-Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id);
+// resolution; refine false: the stored mesh as it is, stitched at kCoarseEdge_m for fine
+// resolutions: a renderer's far level of detail). Fails on a tile that is not level 0 of the
+// world, or on bad stored tiles.
+Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine = true);
 
 // The triangles the tracks cut (label != 0) with their vertices.
 TriMesh tracks_part(const TileSurface& surface);
