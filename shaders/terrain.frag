@@ -117,7 +117,7 @@ void main() {
       c = vec3(0.80, 0.74, 0.55);
     } else {
       c = land_colour(t, slope * 2.5);
-      float patches = smoothstep(0.55, 0.8, vnoise(wp / 420.0)) * max(1.0 - slope * 2.0, 0.0);
+      float patches = u_soil == 3 ? 0.0 : smoothstep(0.55, 0.8, vnoise(wp / 420.0)) * max(1.0 - slope * 2.0, 0.0);  // not on snow
       c = mix(c, c * vec3(1.7, 1.1, 1.4), fade * 0.5 * patches * (1.0 - t));
     }
     c *= mix(1.0, 0.78 + 0.44 * detail(wp), fade);
