@@ -92,11 +92,11 @@ double SeaMap::elevation(double x, double y, double t) const {
   return eta;
 }
 
-void SeaMap::sample(double x, double y, double z, double t, double& eta, double& head) const {
+template <typename F>
+void SeaMap::for_each_field(double x, double y, F&& fn) const {
   std::array<const WaveField*, 4> fields;
   std::array<double, 4> weights;
   blend(x, y, fields, weights);
-  eta = 0, head = 0;
   // Each distinct field once, with the sum of its weights (one field inside a tile).
   for (std::size_t k = 0; k < 4; ++k) {
     if (!fields[k]) continue;
@@ -106,29 +106,26 @@ void SeaMap::sample(double x, double y, double z, double t, double& eta, double&
     double w = weights[k];
     for (std::size_t m = k + 1; m < 4; ++m)
       if (fields[m] == fields[k]) w += weights[m];
-    double e = 0, h = 0;
-    fields[k]->sample(x, y, z, t, e, h);
-    eta += w * e;
-    head += w * h;
+    fn(*fields[k], w);
   }
 }
 
+void SeaMap::sample(double x, double y, double z, double t, double& eta, double& head) const {
+  eta = 0, head = 0;
+  for_each_field(x, y, [&](const WaveField& f, double w) {
+    double e = 0, h = 0;
+    f.sample(x, y, z, t, e, h);
+    eta += w * e;
+    head += w * h;
+  });
+}
+
 SeaSurface::Point SeaMap::surface(double x, double y, double t) const {
-  std::array<const WaveField*, 4> fields;
-  std::array<double, 4> weights;
-  blend(x, y, fields, weights);
   Point p;
-  for (std::size_t k = 0; k < 4; ++k) {
-    if (!fields[k]) continue;
-    bool seen = false;
-    for (std::size_t m = 0; m < k; ++m) seen = seen || fields[m] == fields[k];
-    if (seen) continue;
-    double w = weights[k];
-    for (std::size_t m = k + 1; m < 4; ++m)
-      if (fields[m] == fields[k]) w += weights[m];
-    const Point q = fields[k]->surface(x, y, t);
+  for_each_field(x, y, [&](const WaveField& f, double w) {
+    const Point q = f.surface(x, y, t);
     p.eta_m += w * q.eta_m, p.slope_x += w * q.slope_x, p.slope_y += w * q.slope_y, p.shift_x_m += w * q.shift_x_m, p.shift_y_m += w * q.shift_y_m;
-  }
+  });
   return p;
 }
 

@@ -245,27 +245,23 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   if (!capture) return std::move(capture).error();
   auto mesh = gl::link({&*mvs, &*fs});
   if (!mesh) return std::move(mesh).error();
-  auto dvs = gl::compile(GL_VERTEX_SHADER, shader_source("dust.vert"), "dust.vert");
-  if (!dvs) return std::move(dvs).error();
-  auto dfs = gl::compile(GL_FRAGMENT_SHADER, shader_source("dust.frag"), "dust.frag");
-  if (!dfs) return std::move(dfs).error();
-  auto dust = gl::link({&*dvs, &*dfs});
+  // A program of a vertex and a fragment shader of these names.
+  auto program = [](const char* vert, const char* frag) -> Result<gl::Program> {
+    auto v = gl::compile(GL_VERTEX_SHADER, shader_source(vert), vert);
+    if (!v) return std::move(v).error();
+    auto f = gl::compile(GL_FRAGMENT_SHADER, shader_source(frag), frag);
+    if (!f) return std::move(f).error();
+    return gl::link({&*v, &*f});
+  };
+  auto dust = program("dust.vert", "dust.frag");
   if (!dust) return std::move(dust).error();
-  auto svs = gl::compile(GL_VERTEX_SHADER, shader_source("sea.vert"), "sea.vert");
-  if (!svs) return std::move(svs).error();
-  auto sfs = gl::compile(GL_FRAGMENT_SHADER, shader_source("sea.frag"), "sea.frag");
-  if (!sfs) return std::move(sfs).error();
-  auto sea = gl::link({&*svs, &*sfs});
+  auto sea = program("sea.vert", "sea.frag");
   if (!sea) return std::move(sea).error();
-  auto ovs = gl::compile(GL_VERTEX_SHADER, shader_source("object.vert"), "object.vert");
-  if (!ovs) return std::move(ovs).error();
-  auto ofs = gl::compile(GL_FRAGMENT_SHADER, shader_source("object.frag"), "object.frag");
-  if (!ofs) return std::move(ofs).error();
-  auto object = gl::link({&*ovs, &*ofs});
+  auto object = program("object.vert", "object.frag");
   if (!object) return std::move(object).error();
   auto tvs = gl::compile(GL_VERTEX_SHADER, shader_source("track.vert"), "track.vert");
   if (!tvs) return std::move(tvs).error();
-  auto track = gl::link({&*tvs, &*fs});
+  auto track = gl::link({&*tvs, &*fs});  // the terrain's fragment shader: one shading for both
   if (!track) return std::move(track).error();
   impl->track_program = std::move(*track);
   impl->sea_program = std::move(*sea);

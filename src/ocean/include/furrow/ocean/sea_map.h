@@ -70,6 +70,9 @@ class SeaMap final : public SeaSurface {
   };
   // The four tiles around a point and their weights.
   void blend(double x_m, double y_m, std::array<const WaveField*, 4>& fields, std::array<double, 4>& weights) const;
+  // fn(field, weight) for each distinct field around a point.
+  template <typename F>
+  void for_each_field(double x_m, double y_m, F&& fn) const;
 
   double tile_w_, tile_h_, band_x_, band_y_;  // bands in tile units
   std::uint64_t seed_;
