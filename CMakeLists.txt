@@ -25,6 +25,7 @@ include(cmake/FurrowWarnings.cmake)
 include(cmake/FurrowModule.cmake)
 
 find_package(SQLite3 REQUIRED)
+find_package(PostgreSQL REQUIRED)  # libpq: worlds that many hosts share
 find_package(zstd CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Threads REQUIRED)

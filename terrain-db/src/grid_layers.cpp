@@ -162,4 +162,16 @@ Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob) {
   return t;
 }
 
+Result<std::vector<std::uint8_t>> merge_relief_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming) {
+  auto b = decode_relief_tile(incoming);
+  if (!b) return make_error(b.error().code, "the relief tile written: " + b.error().message);
+  auto a = decode_relief_tile(stored);
+  if (!a || a->width != b->width || a->height != b->height) return std::vector<std::uint8_t>(incoming.begin(), incoming.end());
+  bool changed = false;
+  for (std::size_t k = 0; k < b->depth_mm.size(); ++k)
+    if (a->depth_mm[k] < b->depth_mm[k]) b->depth_mm[k] = a->depth_mm[k], changed = true;
+  if (!changed) return std::vector<std::uint8_t>(incoming.begin(), incoming.end());
+  return encode_relief_tile(*b);
+}
+
 }  // namespace furrow::tdb

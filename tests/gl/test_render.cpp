@@ -179,7 +179,7 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
           tdb::ReliefTile r{g.tile_width(tx), g.tile_height(ty), {}};
           r.depth_mm.assign(std::size_t{r.width} * r.height, 0);
           for (std::uint32_t i = 0; i < r.width; ++i) r.depth_mm[std::size_t{J - g.tile_first(ty)} * r.width + i] = -100;
-          writes.push_back({tdb::Layer::kRelief, {level, tx, ty}, tdb::TileKind::kTerrain, 0, 0, tdb::encode_relief_tile(r)});
+          writes.push_back({tdb::Layer::kRelief, {level, tx, ty}, tdb::TileKind::kTerrain, 0, 0, tdb::encode_relief_tile(r), {}});
         }
       }
     }

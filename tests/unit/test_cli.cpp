@@ -553,7 +553,7 @@ void corrupt_blob(const fs::path& world, tdb::TileId id) {
   ASSERT_TRUE(info);
   ASSERT_GT(blob->size(), tdb::kHeightHeaderBytes + 64);
   for (std::size_t k = tdb::kHeightHeaderBytes + 16; k < tdb::kHeightHeaderBytes + 24; ++k) (*blob)[k] ^= 0xff;
-  const tdb::TileWrite w{tdb::Layer::kHeight, id, info->kind, info->min_m, info->max_m, *blob};
+  const tdb::TileWrite w{tdb::Layer::kHeight, id, info->kind, info->min_m, info->max_m, *blob, {}};
   ASSERT_TRUE(db->write_tiles({&w, 1}));
 }
 

@@ -270,11 +270,11 @@ TEST(Database, VerifyNamesEachBadTile) {
     ASSERT_TRUE(blob);
     (*blob)[blob->size() / 2] ^= 0xff;  // payload damage
     auto info = db->tile_info(Layer::kHeight, {0, 1, 1});
-    TileWrite w{Layer::kHeight, {0, 1, 1}, info->kind, info->min_m, info->max_m, *blob};
+    TileWrite w{Layer::kHeight, {0, 1, 1}, info->kind, info->min_m, info->max_m, *blob, {}};
     // A tile whose index row lies about its kind, and a pyramid tile that disagrees with level 0.
     auto good = db->read_blob(Layer::kHeight, {0, 2, 0});
     auto ginfo = db->tile_info(Layer::kHeight, {0, 2, 0});
-    TileWrite lie{Layer::kHeight, {0, 2, 0}, TileKind::kOcean, ginfo->min_m, ginfo->max_m, *good};
+    TileWrite lie{Layer::kHeight, {0, 2, 0}, TileKind::kOcean, ginfo->min_m, ginfo->max_m, *good, {}};
     std::vector<std::int32_t> q(257 * 200, 1234);
     auto coarse = make_height_write(db->meta(), {1, 0, 0}, q, 257, 200);
     ASSERT_TRUE(coarse);

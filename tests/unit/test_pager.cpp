@@ -236,7 +236,7 @@ TEST_F(PagerTest, ACorruptTileFailsOnceAndTheRestStreams) {
     auto blob = db->read_blob(tdb::Layer::kHeight, {0, 2, 2});
     auto info = db->tile_info(tdb::Layer::kHeight, {0, 2, 2});
     (*blob)[blob->size() - 10] ^= 0x42;
-    std::vector<tdb::TileWrite> w = {{tdb::Layer::kHeight, {0, 2, 2}, info->kind, info->min_m, info->max_m, *blob}};
+    std::vector<tdb::TileWrite> w = {{tdb::Layer::kHeight, {0, 2, 2}, info->kind, info->min_m, info->max_m, *blob, {}}};
     ASSERT_TRUE(db->write_tiles(w));
   }
   auto pager = Pager::open(path);

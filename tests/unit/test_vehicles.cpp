@@ -307,9 +307,9 @@ TEST(SoilMap, RuleTileAndDefaultAnswerPerCellAndTheWheelsFeelThem) {
     EXPECT_EQ(t.soil_at(10, 5), "sand");    // height 51
     EXPECT_EQ(t.soil_at(150, 5), "grass");  // height 65: no clause (slope 0.1 is not < 0.05)
     EXPECT_EQ(t.soil_at(250, 5), "snow");   // height 75
-    std::vector<tdb::TileWrite> w{{tdb::Layer::kSoil, {0, 0, 0}, tdb::TileKind::kTerrain, 0, 0, *tdb::encode_soil_tile(t)},
+    std::vector<tdb::TileWrite> w{{tdb::Layer::kSoil, {0, 0, 0}, tdb::TileKind::kTerrain, 0, 0, *tdb::encode_soil_tile(t), {}},
                                   {tdb::Layer::kSoil, {0, 1, 1}, tdb::TileKind::kTerrain, 0, 0,
-                                   *tdb::encode_soil_tile(terra::uniform_soil_tile(256, 256, "mud"))}};
+                                   *tdb::encode_soil_tile(terra::uniform_soil_tile(256, 256, "mud")), {}}};
     ASSERT_TRUE(db->write_tiles(w));
     ASSERT_TRUE(db->set_meta_value("default_soil", "snow"));
   }
@@ -365,8 +365,8 @@ TEST(SoilMap, DamagedOrUnknownSoilTilesAreErrorsNamingTheTile) {
     ASSERT_TRUE(db);
     auto blob = *tdb::encode_soil_tile(terra::uniform_soil_tile(256, 256, "quicksand"));  // a name furrow does not know
     auto wrong_size = *tdb::encode_soil_tile(terra::uniform_soil_tile(100, 256, "sand"));
-    std::vector<tdb::TileWrite> w{{tdb::Layer::kSoil, {0, 0, 0}, tdb::TileKind::kTerrain, 0, 0, blob},
-                                  {tdb::Layer::kSoil, {0, 1, 0}, tdb::TileKind::kTerrain, 0, 0, wrong_size}};
+    std::vector<tdb::TileWrite> w{{tdb::Layer::kSoil, {0, 0, 0}, tdb::TileKind::kTerrain, 0, 0, blob, {}},
+                                  {tdb::Layer::kSoil, {0, 1, 0}, tdb::TileKind::kTerrain, 0, 0, wrong_size, {}}};
     ASSERT_TRUE(db->write_tiles(w));
   }
   auto db = tdb::TerrainDb::open(world);
@@ -450,7 +450,7 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
     auto rw = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
     auto blob = *rw->read_blob(tdb::Layer::kRelief, {1, 0, 0});
     blob[blob.size() - 3] ^= 0x21;
-    const tdb::TileWrite w{tdb::Layer::kRelief, {1, 0, 0}, tdb::TileKind::kTerrain, 0, 0, blob};
+    const tdb::TileWrite w{tdb::Layer::kRelief, {1, 0, 0}, tdb::TileKind::kTerrain, 0, 0, blob, {}};
     ASSERT_TRUE(rw->write_tiles({&w, 1}));
   }
   auto bad = tdb::verify_world(world, o);

@@ -1,4 +1,4 @@
-// furrow db synth | import | info | verify | export, and furrow height.
+// furrow db synth | import | info | verify | push | pull | export, and furrow height.
 
 #include <cmath>
 #include <memory>
@@ -18,6 +18,7 @@
 #include "furrow/ocean/ocean_tile.h"
 #include "furrow/vehicles/trail.h"
 #include "furrow/preprocess/synth.h"
+#include "furrow/terrain_db/copy.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/format.h"
 #include "furrow/terrain_db/verify.h"
@@ -46,7 +47,8 @@ nlohmann::json world_info_json(const std::string& db_path, Error* error) {
   }
   const tdb::WorldMeta& m = db->meta();
   json j;
-  j["path"] = db_path;
+  j["path"] = db->location();
+  j["store"] = db->shared() ? "postgresql" : "sqlite";
   j["format_version"] = m.format_version;
   j["width"] = m.width;
   j["height"] = m.height;
@@ -310,6 +312,52 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
                                (r->errors.size() == 1 ? " problem: " : " problems, the first: ") + first);
     }
   });
+
+  // push, pull: a world between a file and a server (or any two locations)
+  struct CopyArgs { std::string from, to; bool force = false, json = false; };
+  auto add_copy = [&](const char* name, const char* help, const char* from_help, const char* to_help) {
+    auto ca = std::make_shared<CopyArgs>();
+    CLI::App* c = db->add_subcommand(name, help);
+    c->add_option("FROM", ca->from, from_help)->required();
+    c->add_option("TO", ca->to, to_help)->required();
+    c->add_flag("--force", ca->force, "Replace a world that exists at TO");
+    c->add_flag("--json", ca->json, "Print the report as JSON");
+    c->callback([ca, name, &outcome] {
+      // Both sides verified: the source before (a damaged world is not spread), the copy after.
+      Progress bar(name);
+      tdb::VerifyOptions vo;
+      vo.layers = &world_layers();
+      auto before = tdb::verify_world(ca->from, vo);
+      if (!before) return void(outcome.exit_code = fail(before.error()));
+      if (!before->ok)
+        return void(outcome.exit_code = fail(ca->from + " failed verification (" + std::to_string(before->errors.size()) +
+                                             " problems, the first: " + before->errors.front() + "); nothing was copied"));
+      tdb::CopyOptions o;
+      o.overwrite = ca->force;
+      o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
+      auto r = tdb::copy_world(ca->from, ca->to, o);
+      bar.finish();
+      if (!r) return void(outcome.exit_code = fail(r.error()));
+      auto after = tdb::verify_world(ca->to, vo);
+      if (!after) return void(outcome.exit_code = fail(after.error()));
+      if (!after->ok)
+        return void(outcome.exit_code = fail("the copy failed verification: " + after->errors.front()));
+      if (ca->json) {
+        print_json({{"from", ca->from}, {"to", ca->to}, {"tiles", r->tiles}, {"layers", r->layers}, {"blob_bytes", r->blob_bytes},
+                    {"digest", r->digest}, {"seconds", r->seconds}, {"verified_tiles_from", before->tiles_checked},
+                    {"verified_tiles_to", after->tiles_checked}});
+      } else {
+        std::printf("%s -> %s: %llu tiles in %llu layers, %.1f MB, %.1f s, digest %s, verified on both sides\n",
+                    ca->from.c_str(), ca->to.c_str(), static_cast<unsigned long long>(r->tiles),
+                    static_cast<unsigned long long>(r->layers), static_cast<double>(r->blob_bytes) / 1e6, r->seconds,
+                    r->digest.c_str());
+      }
+    });
+  };
+  add_copy("push", "Copy a world into a server that many hosts share (or anywhere): verified on both sides",
+           "World to copy (a file, or a server URL)", "Where to (postgresql://HOST/DB?world=NAME, or a file)");
+  add_copy("pull", "Copy a world out of a server into a file (or anywhere): verified on both sides",
+           "World to copy (postgresql://HOST/DB?world=NAME, or a file)", "Where to (a file, or a server URL)");
 
   // export
   struct ExportArgs { std::string db, out; std::uint32_t level = 0, cache_mb = 256, threads = 0; bool with_tracks = false, cog = false, json = false; };

@@ -98,7 +98,7 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
           for (std::uint32_t ci = 0; ci < t.cells_x; ++ci) ++cells[t.soil_at(ci, cj)];
         auto blob = tdb::encode_soil_tile(t);
         if (!blob) return std::move(blob).error();
-        writes.push_back({tdb::Layer::kSoil, id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob)});
+        writes.push_back({tdb::Layer::kSoil, id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob), {}});
       }
       if (auto st = db->write_tiles(writes); !st) return std::move(st).error();
       tiles += writes.size();
@@ -114,7 +114,7 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
     if (cx == 0 || cy == 0) return make_error(ErrorCode::kInvalidArgument, "--tile " + a.tile + " has no cells");
     auto blob = tdb::encode_soil_tile(terra::uniform_soil_tile(cx, cy, a.tile_soil));
     if (!blob) return std::move(blob).error();
-    const tdb::TileWrite w{tdb::Layer::kSoil, *id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob)};
+    const tdb::TileWrite w{tdb::Layer::kSoil, *id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob), {}};
     if (auto st = db->write_tiles({&w, 1}); !st) return std::move(st).error();
     cells[a.tile_soil] += std::uint64_t{cx} * cy;
     ++tiles;

@@ -11,7 +11,9 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <iterator>
 #include <numbers>
+#include <tuple>
 
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/tracks/mesh_check.h"
@@ -141,6 +143,45 @@ PatchField track_field(const TrackPatch& p) {
   return f;
 }
 
+namespace {
+auto patch_tuple(const TrackPatch& p) {
+  const auto& c = p.quad.corners;
+  return std::tuple(p.ground_passes, c[0].x, c[0].y, c[1].x, c[1].y, c[2].x, c[2].y, c[3].x, c[3].y, p.depth_m, p.rim_height_m,
+                    p.rim_fraction, p.distance_along_m, p.groove_m, p.taper_back, p.taper_front, p.froehlich_nu,
+                    p.contact_aspect, p.ground_max_pressure_pa, p.ground_virgin_sinkage_m, p.ground_sinkage_m);
+}
+}  // namespace
+
+bool patch_less(const TrackPatch& a, const TrackPatch& b) { return patch_tuple(a) < patch_tuple(b); }
+bool same_patch(const TrackPatch& a, const TrackPatch& b) { return patch_tuple(a) == patch_tuple(b); }
+
+Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming,
+                                     std::span<const float> heights, double max_edge_m) {
+  auto a = decode_track_tile(stored);
+  if (!a) return make_error(a.error().code, "the stored tracks tile: " + a.error().message);
+  auto b = decode_track_tile(incoming);
+  if (!b) return make_error(b.error().code, "the tracks tile written: " + b.error().message);
+  std::sort(a->patches.begin(), a->patches.end(), patch_less);
+  std::sort(b->patches.begin(), b->patches.end(), patch_less);
+  TrackMerge out;
+  if (std::includes(b->patches.begin(), b->patches.end(), a->patches.begin(), a->patches.end(), patch_less)) {
+    out.blob.assign(incoming.begin(), incoming.end());
+    return out;
+  }
+  if (std::includes(a->patches.begin(), a->patches.end(), b->patches.begin(), b->patches.end(), patch_less)) {
+    out.blob.assign(stored.begin(), stored.end());
+    return out;
+  }
+  std::vector<TrackPatch> both;
+  std::set_union(a->patches.begin(), a->patches.end(), b->patches.begin(), b->patches.end(), std::back_inserter(both), patch_less);
+  auto built = build_track_tile(heights, b->cells, b->spacing_m, b->origin_x, b->origin_y, std::move(both), max_edge_m);
+  if (!built) return make_error(built.error().code, "merging two tracks tiles: " + built.error().message);
+  out.blob = encode_track_tile(*built);
+  out.merged = true;
+  out.patches_dropped = built->patches_dropped;
+  return out;
+}
+
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
                                    std::vector<TrackPatch> patches, double max_edge_m) {
   const std::uint32_t n = cells + 1;
@@ -151,6 +192,10 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   tile.spacing_m = spacing;
   tile.cells = cells;
   for (auto& p : patches) tile.patches.push_back(quantise(p, ox, oy));
+  // The patch set, in its canonical order: the tile is the same whatever order its patches
+  // were laid or merged in, and a patch laid twice is there once.
+  std::sort(tile.patches.begin(), tile.patches.end(), patch_less);
+  tile.patches.erase(std::unique(tile.patches.begin(), tile.patches.end(), same_patch), tile.patches.end());
   const TriMesh grid = grid_mesh(heights, n, n, spacing, spacing, ox, oy);
   const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
   StitchOptions opt;

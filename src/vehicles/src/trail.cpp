@@ -179,6 +179,25 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
     w.min_m = h->min_m();
     w.max_m = h->max_m();
     w.blob = tracks::encode_track_tile(*tile);
+    // Another writer (a host sharing the server) may have stored patches this one never read:
+    // the tile written is the union of both sets, stitched under the tile's lock.
+    w.merge = [this, id, heights, blob = w.blob, resolution = options_.resolution_m](std::span<const std::uint8_t> stored)
+        -> Result<std::vector<std::uint8_t>> {
+      auto m = tracks::merge_track_tiles(stored, blob, heights, resolution);
+      if (!m) {
+        // Their tile stays as it is; this writer's patches of the tile are counted as lost.
+        ++stats_.write_failures;
+        last_error_ = "tile " + id.to_string() + ": " + m.error().message;
+        return std::vector<std::uint8_t>(stored.begin(), stored.end());
+      }
+      if (m->merged) {
+        ++stats_.tiles_merged;
+        stats_.patches_degenerate += m->patches_dropped;
+        stats_.hashes[id.to_string()] = tracks::blob_hash_hex(m->blob);
+        stats_.bytes[id.to_string()] = m->blob.size();
+      }
+      return std::move(m->blob);
+    };
     stats_.hashes[id.to_string()] = tracks::blob_hash_hex(w.blob);
     stats_.bytes[id.to_string()] = w.blob.size();
     names.push_back(id.to_string());
@@ -198,6 +217,7 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
       w.layer = tdb::Layer::kRelief;
       w.id = rid;
       w.blob = tdb::encode_relief_tile(r);
+      w.merge = [blob = w.blob](std::span<const std::uint8_t> stored) { return tdb::merge_relief_tiles(stored, blob); };
       writes.push_back(std::move(w));
       ++stats_.relief_writes;
     }

@@ -1,5 +1,9 @@
 #pragma once
-// TerrainDb: one world in one SQLite file (WAL mode).
+// TerrainDb: one world, in one SQLite file (WAL mode) or in a PostgreSQL database that many
+// hosts share. Every call that takes a world's path also takes a server's URL:
+//   postgresql://[USER@]HOST[:PORT]/DB?world=NAME    (libpq's URI: its keywords go in the query,
+//   postgresql:///DB?host=/run/socket-dir&world=NAME  unset ones come from PGHOST, PGUSER, ...)
+// One server database holds any number of worlds, each by name (world= defaults to "default").
 //
 // Thread safety: a TerrainDb is used by one thread at a time. Open one per thread; opening is
 // cheap. Any number of readers (threads or processes) run beside one writer; a reader sees
@@ -13,6 +17,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "furrow/terrain_db/height_codec.h"
@@ -44,6 +49,11 @@ struct TileInfo {
   std::uint64_t blob_bytes = 0;
 };
 
+// What a merging write stores when the tile is already there: merge(stored), computed under the
+// tile's lock inside the write's transaction, so that writers that did not see each other's
+// tiles (hosts sharing a server) combine them instead of overwriting.
+using TileMerge = std::function<Result<std::vector<std::uint8_t>>(std::span<const std::uint8_t> stored)>;
+
 struct TileWrite {
   Layer layer = Layer::kHeight;
   TileId id;
@@ -51,7 +61,22 @@ struct TileWrite {
   double min_m = 0.0;
   double max_m = 0.0;
   std::vector<std::uint8_t> blob;
+  TileMerge merge;  // empty: blob replaces what is stored
 };
+
+// A tile another host changed (TerrainDb::poll_changes).
+struct TileChange {
+  Layer layer = Layer::kHeight;
+  TileId id;
+  bool operator==(const TileChange&) const = default;
+};
+
+// Whether a location names a server world (postgresql:// or postgres://) rather than a file.
+bool is_server_location(std::string_view location);
+
+namespace detail {
+class Store;
+}
 
 struct TileCounts {
   std::uint64_t terrain = 0;
@@ -75,7 +100,12 @@ class TerrainDb {
   ~TerrainDb();
 
   const WorldMeta& meta() const;
+  // The file's path, or the server URL as given (what another open of the same world takes).
   const std::filesystem::path& path() const;
+  // path() without a password, for messages.
+  std::string location() const;
+  // Whether the world lives on a server that other hosts write to.
+  bool shared() const;
   LevelGrid grid(std::uint32_t level) const { return level_grid(meta(), level); }
 
   // The raw blob of a tile; kNotFound when the tile is absent.
@@ -88,8 +118,12 @@ class TerrainDb {
   // Decodes a height blob already read (by read_blob) with the same checks as read_height.
   Result<HeightTile> decode_height(TileId id, std::span<const std::uint8_t> blob) const;
 
-  // Writes tiles in one transaction (all or nothing); replaces tiles that exist.
+  // Writes tiles in one transaction (all or nothing); replaces tiles that exist, or merges with
+  // them (TileWrite::merge). On a server the commit notifies the other hosts of the tiles' keys.
   Status write_tiles(std::span<const TileWrite> tiles);
+  // The tiles other hosts wrote since the last call (a server world; a file world has none).
+  // Waits for nothing: it reads the notifications that have arrived.
+  Result<std::vector<TileChange>> poll_changes();
   // Marks the world complete (all levels written) or not.
   Status set_complete(bool complete);
   Status set_meta_value(const std::string& key, const std::string& value);
@@ -110,9 +144,9 @@ class TerrainDb {
   };
   Result<std::vector<LayerSummary>> layers();
 
-  // SQLite's own structural check of the file (PRAGMA quick_check).
+  // The store's own structural check (SQLite: PRAGMA quick_check; a server: the world's rows).
   Status check_structure();
-  // Bytes of the database file plus its WAL.
+  // Bytes of the database file plus its WAL; on a server, the bytes of the world's rows.
   std::uint64_t file_bytes() const;
 
   // Surface height at local position (x_m, y_m) from level 0, interpolated on the mesh's
@@ -121,6 +155,7 @@ class TerrainDb {
 
  private:
   struct Impl;
+  static Result<TerrainDb> wrap(std::unique_ptr<detail::Store> store, const std::filesystem::path& location);
   explicit TerrainDb(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };

@@ -51,5 +51,8 @@ struct ReliefTile {
 
 std::vector<std::uint8_t> encode_relief_tile(const ReliefTile& tile);
 Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob);
+// Two writers' relief tiles merged (TileWrite::merge): each sample the deeper of the two.
+// Commutative, associative and idempotent. A stored tile of another size is replaced.
+Result<std::vector<std::uint8_t>> merge_relief_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming);
 
 }  // namespace furrow::tdb

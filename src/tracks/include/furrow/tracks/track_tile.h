@@ -117,6 +117,26 @@ TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool r
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
                                    double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
 
+// The canonical order of a tile's patches and their identity (every stored field equal):
+// build_track_tile sorts a tile's patches so and keeps one of equal patches, so that a tile is a
+// function of its patch set.
+bool patch_less(const TrackPatch& a, const TrackPatch& b);
+bool same_patch(const TrackPatch& a, const TrackPatch& b);
+
+// The merge of a tracks tile already stored with one being written, when writers did not see
+// each other's patches (hosts sharing a server): the tile of the union of their patch sets.
+// When one set holds the other, that tile's bytes as they are (no stitching); else the union is
+// stitched again (heights: the tile's terrain; max_edge_m: the writer's resolution). The result
+// depends on the patch sets alone: merging is commutative, associative and idempotent (up to
+// patches build_track_tile drops as degenerate, which it reports).
+struct TrackMerge {
+  std::vector<std::uint8_t> blob;
+  bool merged = false;               // stitched from the union (neither set held the other)
+  std::uint32_t patches_dropped = 0;
+};
+Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming,
+                                     std::span<const float> heights, double max_edge_m);
+
 std::vector<std::uint8_t> encode_track_tile(const TrackTile& tile);
 // Checks every byte (header CRC, zstd checksum, counts, indices); kUnsupported for a newer version.
 Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob);

@@ -34,7 +34,8 @@ struct TrailStats {
   std::uint64_t patches_dropped = 0;   // in tiles that cannot hold tracks (partial edge tiles)
   std::uint64_t tiles_written = 0;     // tile writes (a tile written twice counts twice)
   std::uint64_t tiles_revisited = 0;   // tiles read back from the layer to add to them
-  std::uint64_t revisit_mismatches = 0;// read back differently from what was written (must be 0)
+  std::uint64_t revisit_mismatches = 0;// read back differently from what was written (must be 0 unless other hosts write)
+  std::uint64_t tiles_merged = 0;      // written as the union with patches another writer had stored
   std::uint64_t write_failures = 0;    // tiles whose stitched mesh failed its check (kept as they were)
   std::uint64_t relief_writes = 0;     // relief tiles written (all levels)
   std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over

@@ -1,0 +1,696 @@
+// The PostgreSQL store: worlds that many hosts share, each a set of rows in one server database.
+//
+//   furrow_worlds(id, name, format_version)        one row per world
+//   furrow_meta(world, key, type, value)           the world's metadata (type i, d or s)
+//   furrow_tiles(world, layer, level, x, y, kind, min_m, max_m, blob)
+//
+// A write is one transaction sent in two pipelined batches (libpq pipeline mode): the locks and
+// reads the merging writes need, then every upsert, the notifications and the commit; a host's
+// heartbeat costs two round trips whatever the number of tiles. A merging write takes a
+// transaction-scoped advisory lock on its tile's key (in key order, so that two hosts never
+// deadlock) before it reads the stored blob. The commit notifies channel furrow_<world id> with
+// the written tiles' keys (payloads under 8000 bytes: keys, never data). A lost connection is
+// re-established with backoff and the transaction sent again: merges are idempotent.
+#include <libpq-fe.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
+
+#include "furrow/terrain_db/format.h"
+#include "store.h"
+
+namespace furrow::tdb::detail {
+namespace {
+
+struct ConnDeleter {
+  void operator()(PGconn* c) const noexcept { PQfinish(c); }
+};
+using Conn = std::unique_ptr<PGconn, ConnDeleter>;
+struct ResDeleter {
+  void operator()(PGresult* r) const noexcept { PQclear(r); }
+};
+using Res = std::unique_ptr<PGresult, ResDeleter>;
+
+constexpr const char* kSchema = R"sql(
+SELECT pg_advisory_xact_lock(727377);
+CREATE TABLE IF NOT EXISTS furrow_worlds(
+  id serial PRIMARY KEY, name text UNIQUE NOT NULL, format_version integer NOT NULL);
+CREATE TABLE IF NOT EXISTS furrow_meta(
+  world integer NOT NULL REFERENCES furrow_worlds(id) ON DELETE CASCADE,
+  key text NOT NULL, type "char" NOT NULL, value text NOT NULL, PRIMARY KEY(world, key));
+CREATE TABLE IF NOT EXISTS furrow_tiles(
+  world integer NOT NULL REFERENCES furrow_worlds(id) ON DELETE CASCADE,
+  layer smallint NOT NULL, level smallint NOT NULL, x bigint NOT NULL, y bigint NOT NULL,
+  kind smallint NOT NULL, min_m double precision NOT NULL, max_m double precision NOT NULL,
+  blob bytea NOT NULL, PRIMARY KEY(world, layer, level, x, y));
+ALTER TABLE furrow_tiles ALTER COLUMN blob SET STORAGE EXTERNAL;
+)sql";
+
+std::string first_line(const char* s) {
+  std::string m = s ? s : "";
+  while (!m.empty() && (m.back() == '\n' || m.back() == ' ')) m.pop_back();
+  if (auto nl = m.find('\n'); nl != std::string::npos) m.resize(nl);
+  if (m.starts_with("ERROR:  ")) m.erase(0, 8);
+  return m;
+}
+
+// The URL split into libpq's connection string (the URI without world=) and the world's name.
+struct Location {
+  std::string conninfo, world, shown;
+};
+
+int hex_digit(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+Result<Location> parse_location(const std::string& url) {
+  Location loc;
+  loc.world = "default";
+  const auto q = url.find('?');
+  std::string base = url.substr(0, q), query = q == std::string::npos ? "" : url.substr(q + 1);
+  std::vector<std::string> kept;
+  bool timeout = false;
+  for (std::size_t p = 0; p <= query.size() && !query.empty();) {
+    const auto e = std::min(query.find('&', p), query.size());
+    const std::string kv = query.substr(p, e - p);
+    if (kv.starts_with("world=")) {
+      std::string w;
+      for (std::size_t i = 6; i < kv.size(); ++i) {
+        if (kv[i] == '%' && i + 2 < kv.size() && hex_digit(kv[i + 1]) >= 0 && hex_digit(kv[i + 2]) >= 0) {
+          w += static_cast<char>(hex_digit(kv[i + 1]) * 16 + hex_digit(kv[i + 2]));
+          i += 2;
+        } else {
+          w += kv[i];
+        }
+      }
+      loc.world = w;
+    } else if (!kv.empty()) {
+      if (kv.starts_with("connect_timeout=")) timeout = true;
+      kept.push_back(kv);
+    }
+    p = e + 1;
+  }
+  if (loc.world.empty() || loc.world.size() > 63 ||
+      !std::all_of(loc.world.begin(), loc.world.end(), [](char c) {
+        return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-' || c == '.';
+      }))
+    return make_error(ErrorCode::kInvalidArgument,
+                      "world name '" + loc.world + "' in " + without_password(url) + ": use 1 to 63 letters, digits, '_', '-' or '.'");
+  // An unreachable host must fail in seconds, not after the system's TCP timeout.
+  if (!timeout) kept.push_back("connect_timeout=10");
+  kept.push_back("application_name=furrow");
+  loc.conninfo = base;
+  for (std::size_t i = 0; i < kept.size(); ++i) loc.conninfo += (i == 0 ? "?" : "&") + kept[i];
+  loc.shown = without_password(url);
+  return loc;
+}
+
+// One statement's parameters: text values, or binary (a blob).
+struct Params {
+  std::vector<std::string> text;
+  std::vector<const char*> values;
+  std::vector<int> lengths, formats;
+  std::span<const std::uint8_t> blob;
+  int blob_at = -1;
+
+  Params& add(std::string v) {
+    text.push_back(std::move(v));
+    return *this;
+  }
+  Params& add(std::int64_t v) { return add(std::to_string(v)); }
+  Params& add_blob(std::span<const std::uint8_t> b) {
+    blob_at = static_cast<int>(text.size());
+    blob = b;
+    text.emplace_back();
+    return *this;
+  }
+  void finish() {
+    values.clear(), lengths.clear(), formats.clear();
+    for (std::size_t i = 0; i < text.size(); ++i) {
+      const bool bin = static_cast<int>(i) == blob_at;
+      values.push_back(bin ? reinterpret_cast<const char*>(blob.data()) : text[i].c_str());
+      lengths.push_back(bin ? static_cast<int>(blob.size()) : 0);
+      formats.push_back(bin ? 1 : 0);
+    }
+  }
+};
+
+struct Query {
+  const char* statement = nullptr;  // a prepared statement's name
+  Params params;
+  bool binary_result = false;
+};
+
+std::string hex_key_text(std::uint32_t v) { return std::to_string(static_cast<std::int32_t>(v)); }
+
+// The advisory lock's second key for a tile (collisions only serialise more).
+std::uint32_t lock_key(Layer layer, TileId id) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (std::uint64_t v : {std::uint64_t{static_cast<std::uint8_t>(layer)}, std::uint64_t{id.level}, std::uint64_t{id.x},
+                          std::uint64_t{id.y}}) {
+    h ^= v;
+    h *= 1099511628211ull;
+  }
+  return static_cast<std::uint32_t>(h ^ (h >> 32));
+}
+
+class PgStore final : public Store {
+ public:
+  Location loc;
+  Conn conn;
+  int world_id = 0;
+  bool read_only = false;
+  std::vector<TileChange> pending;  // notifications read while waiting for results
+
+  Error conn_error(const std::string& context) const {
+    return make_error(ErrorCode::kIo, context + " on " + loc.shown + ": " + first_line(PQerrorMessage(conn.get())));
+  }
+
+  bool connection_lost() const { return !conn || PQstatus(conn.get()) == CONNECTION_BAD; }
+
+  Status connect() {
+    conn.reset(PQconnectdb(loc.conninfo.c_str()));
+    if (!conn) return make_error(ErrorCode::kIo, "cannot connect to " + loc.shown + ": out of memory");
+    // The server's notices (CREATE TABLE IF NOT EXISTS ... skipping) are not the user's business.
+    PQsetNoticeProcessor(conn.get(), [](void*, const char*) {}, nullptr);
+    if (PQstatus(conn.get()) != CONNECTION_OK) {
+      const std::string m = first_line(PQerrorMessage(conn.get()));
+      const bool auth = m.find("authentication") != std::string::npos || m.find("password") != std::string::npos ||
+                        m.find("role") != std::string::npos;
+      return make_error(auth ? ErrorCode::kInvalidArgument : ErrorCode::kIo, "cannot connect to " + loc.shown + ": " + m);
+    }
+    return Status::Ok();
+  }
+
+  // A statement's result, or its error (kIo when the connection is gone: with_retry's cue).
+  Result<Res> checked(Res r, const std::string& context) const {
+    const auto st = PQresultStatus(r.get());
+    if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK)
+      return make_error(connection_lost() ? ErrorCode::kIo : ErrorCode::kCorrupt,
+                        context + " on " + loc.shown + ": " + first_line(PQresultErrorMessage(r.get())));
+    return r;
+  }
+
+  Result<Res> exec(const std::string& sql, const std::string& context) {
+    Res r(PQexec(conn.get(), sql.c_str()));
+    return checked(std::move(r), context);
+  }
+
+  Result<Res> exec_params(const char* sql, Params p, const std::string& context, bool binary = false) {
+    p.finish();
+    Res r(PQexecParams(conn.get(), sql, static_cast<int>(p.values.size()), nullptr, p.values.data(), p.lengths.data(),
+                       p.formats.data(), binary ? 1 : 0));
+    return checked(std::move(r), context);
+  }
+
+  Status prepare_all() {
+    const std::pair<const char*, const char*> stmts[] = {
+        {"read_blob", "SELECT blob FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 AND y=$5"},
+        {"tile_info",
+         "SELECT kind, min_m, max_m, octet_length(blob) FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 "
+         "AND y=$5"},
+        {"upsert",
+         "INSERT INTO furrow_tiles(world, layer, level, x, y, kind, min_m, max_m, blob) VALUES($1,$2,$3,$4,$5,$6,$7,$8,$9) "
+         "ON CONFLICT (world, layer, level, x, y) DO UPDATE SET kind=EXCLUDED.kind, min_m=EXCLUDED.min_m, "
+         "max_m=EXCLUDED.max_m, blob=EXCLUDED.blob"},
+        {"lock", "SELECT pg_advisory_xact_lock($1::integer, $2::integer)"},
+        {"notify", "SELECT pg_notify($1, $2)"},
+        {"begin", "BEGIN"},
+        {"commit", "COMMIT"},
+    };
+    for (const auto& [name, sql] : stmts) {
+      Res r(PQprepare(conn.get(), name, sql, 0, nullptr));
+      if (PQresultStatus(r.get()) != PGRES_COMMAND_OK)
+        return make_error(ErrorCode::kIo, std::string("preparing a statement on ") + loc.shown + ": " +
+                                              first_line(PQresultErrorMessage(r.get())));
+    }
+    if (read_only) FURROW_TRY(exec("SET default_transaction_read_only = on", "opening read-only"));
+    FURROW_TRY(exec("LISTEN " + channel(), "listening for other hosts' tiles"));
+    return Status::Ok();
+  }
+
+  std::string channel() const { return "furrow_" + std::to_string(world_id); }
+
+  // Connects again after a lost connection: backoff from 0.1 s doubling to 2 s, for at most
+  // FURROW_PG_RETRY_S seconds (default 30). The statements and LISTEN are set up again.
+  Status reconnect() {
+    double limit_s = 30;
+    if (const char* e = std::getenv("FURROW_PG_RETRY_S")) limit_s = std::max(0.0, std::atof(e));
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
+    double wait_s = 0.1;
+    Error last = make_error(ErrorCode::kIo, "the connection to " + loc.shown + " was lost");
+    for (;;) {
+      if (auto s = connect(); s) {
+        if (auto p = prepare_all(); p) return Status::Ok();
+        else last = std::move(p).error();
+      } else {
+        last = std::move(s).error();
+      }
+      if (std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_s) > until) break;
+      std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
+      wait_s = std::min(2.0, wait_s * 2);
+    }
+    last.message += " (gave up after " + std::to_string(static_cast<int>(limit_s)) + " s of retries)";
+    return last;
+  }
+
+  // Runs fn; when it fails because the connection was lost, reconnects and runs it again.
+  template <class F>
+  auto with_retry(F&& fn) -> decltype(fn()) {
+    for (int attempt = 0;; ++attempt) {
+      auto r = fn();
+      if (r || !connection_lost() || attempt >= 100) return r;
+      if (auto s = reconnect(); !s) return std::move(s).error();
+    }
+  }
+
+  void collect_notifications() {
+    PQconsumeInput(conn.get());
+    const int self = PQbackendPID(conn.get());
+    while (PGnotify* n = PQnotifies(conn.get())) {
+      if (n->be_pid != self) {
+        std::string_view payload(n->extra ? n->extra : "");
+        for (std::size_t p = 0; p < payload.size();) {
+          const auto e = std::min(payload.find(' ', p), payload.size());
+          if (auto c = parse_change_key(payload.substr(p, e - p))) pending.push_back(*c);
+          p = e + 1;
+        }
+      }
+      PQfreemem(n);
+    }
+  }
+
+  // Sends the queries in one pipeline and reads every result: one round trip. The first error
+  // fails the whole batch (the server aborts the rest of the pipeline).
+  Result<std::vector<Res>> pipeline(std::vector<Query>& queries, const std::string& context) {
+    PGconn* c = conn.get();
+    if (PQenterPipelineMode(c) != 1) return conn_error(context);
+    bool sent = true;
+    for (Query& q : queries) {
+      q.params.finish();
+      if (!PQsendQueryPrepared(c, q.statement, static_cast<int>(q.params.values.size()), q.params.values.data(),
+                               q.params.lengths.data(), q.params.formats.data(), q.binary_result ? 1 : 0)) {
+        sent = false;
+        break;
+      }
+    }
+    if (!sent || !PQpipelineSync(c)) {
+      Error e = conn_error(context);
+      PQexitPipelineMode(c);
+      return e;
+    }
+    std::vector<Res> out;
+    std::string failure;
+    for (;;) {
+      Res r(PQgetResult(c));
+      if (!r) {
+        if (connection_lost()) {
+          failure = first_line(PQerrorMessage(c));
+          break;
+        }
+        continue;  // the end of one query's results
+      }
+      const auto st = PQresultStatus(r.get());
+      if (st == PGRES_PIPELINE_SYNC) break;
+      if (st == PGRES_PIPELINE_ABORTED) continue;
+      if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) {
+        if (failure.empty()) failure = first_line(PQresultErrorMessage(r.get()));
+        continue;
+      }
+      out.push_back(std::move(r));
+    }
+    PQexitPipelineMode(c);
+    if (!failure.empty() || out.size() != queries.size())
+      return make_error(connection_lost() ? ErrorCode::kIo : ErrorCode::kCorrupt,
+                        context + " on " + loc.shown + ": " + (failure.empty() ? "the server answered too few results" : failure));
+    return out;
+  }
+
+  Params key_params(Layer layer, TileId id) const {
+    Params p;
+    p.add(std::int64_t{world_id}).add(std::int64_t{static_cast<std::uint8_t>(layer)}).add(std::int64_t{id.level});
+    p.add(std::int64_t{id.x}).add(std::int64_t{id.y});
+    return p;
+  }
+
+  Result<MetaRows> meta_rows() override {
+    return with_retry([&]() -> Result<MetaRows> {
+      auto r = exec_params("SELECT key, type, value FROM furrow_meta WHERE world=$1", Params().add(std::int64_t{world_id}),
+                           "reading metadata");
+      if (!r) return std::move(r).error();
+      MetaRows rows;
+      for (int i = 0; i < PQntuples(r->get()); ++i) {
+        const std::string key = PQgetvalue(r->get(), i, 0), value = PQgetvalue(r->get(), i, 2);
+        const char type = PQgetvalue(r->get(), i, 1)[0];
+        char* end = nullptr;
+        if (type == 'i') rows[key] = std::int64_t{std::strtoll(value.c_str(), &end, 10)};
+        else if (type == 'd') rows[key] = std::strtod(value.c_str(), &end);
+        else rows[key] = value;
+        if (end && *end != '\0') return make_error(ErrorCode::kCorrupt, "metadata '" + key + "' is malformed");
+      }
+      return rows;
+    });
+  }
+
+  static Params meta_params(int world, const std::string& key, const MetaValue& value) {
+    Params p;
+    p.add(std::int64_t{world}).add(key);
+    if (auto* i = std::get_if<std::int64_t>(&value)) p.add("i").add(std::to_string(*i));
+    else if (auto* d = std::get_if<double>(&value)) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.17g", *d);
+      p.add("d").add(buf);
+    } else {
+      p.add("s").add(std::get<std::string>(value));
+    }
+    return p;
+  }
+  static constexpr const char* kPutMeta =
+      "INSERT INTO furrow_meta(world, key, type, value) VALUES($1, $2, $3, $4) "
+      "ON CONFLICT (world, key) DO UPDATE SET type=EXCLUDED.type, value=EXCLUDED.value";
+
+  Status put_meta(const std::string& key, const MetaValue& value) override {
+    return with_retry([&]() -> Status {
+      auto r = exec_params(kPutMeta, meta_params(world_id, key, value), "writing metadata '" + key + "'");
+      return r ? Status::Ok() : Status(std::move(r).error());
+    });
+  }
+
+  Result<std::optional<std::string>> meta_value(const std::string& key) override {
+    return with_retry([&]() -> Result<std::optional<std::string>> {
+      auto r = exec_params("SELECT value FROM furrow_meta WHERE world=$1 AND key=$2", Params().add(std::int64_t{world_id}).add(key),
+                           "reading metadata");
+      if (!r) return std::move(r).error();
+      if (PQntuples(r->get()) == 0) return std::optional<std::string>{};
+      return std::optional<std::string>(PQgetvalue(r->get(), 0, 0));
+    });
+  }
+
+  Error not_found(Layer layer, TileId id) const {
+    return make_error(ErrorCode::kNotFound, std::string(to_string(layer)) + " tile " + id.to_string() + " is not in the database");
+  }
+
+  Result<Res> run_prepared(const char* name, Params p, const std::string& context, bool binary) {
+    p.finish();
+    Res r(PQexecPrepared(conn.get(), name, static_cast<int>(p.values.size()), p.values.data(), p.lengths.data(),
+                         p.formats.data(), binary ? 1 : 0));
+    return checked(std::move(r), context);
+  }
+
+  Status read_blob_into(Layer layer, TileId id, std::vector<std::uint8_t>& out) override {
+    return with_retry([&]() -> Status {
+      auto r = run_prepared("read_blob", key_params(layer, id), "reading tile " + id.to_string(), true);
+      if (!r) return std::move(r).error();
+      if (PQntuples(r->get()) == 0) return not_found(layer, id);
+      const auto* p = reinterpret_cast<const std::uint8_t*>(PQgetvalue(r->get(), 0, 0));
+      out.assign(p, p + PQgetlength(r->get(), 0, 0));
+      return Status::Ok();
+    });
+  }
+
+  Result<TileInfo> tile_info(Layer layer, TileId id) override {
+    return with_retry([&]() -> Result<TileInfo> {
+      auto r = run_prepared("tile_info", key_params(layer, id), "reading tile " + id.to_string(), false);
+      if (!r) return std::move(r).error();
+      if (PQntuples(r->get()) == 0) return not_found(layer, id);
+      TileInfo info;
+      info.layer = layer;
+      info.id = id;
+      const int kind = std::atoi(PQgetvalue(r->get(), 0, 0));
+      info.min_m = std::strtod(PQgetvalue(r->get(), 0, 1), nullptr);
+      info.max_m = std::strtod(PQgetvalue(r->get(), 0, 2), nullptr);
+      info.blob_bytes = std::strtoull(PQgetvalue(r->get(), 0, 3), nullptr, 10);
+      if (kind < 0 || kind > static_cast<int>(TileKind::kCoast))
+        return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + " has unknown kind " + std::to_string(kind));
+      info.kind = static_cast<TileKind>(kind);
+      return info;
+    });
+  }
+
+  Status write_once(std::span<const TileWrite> tiles) {
+    if (read_only) return make_error(ErrorCode::kInvalidArgument, loc.shown + " is open read-only");
+    // Key order: advisory locks taken in one order by every host cannot deadlock.
+    std::vector<std::size_t> order(tiles.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    auto key = [&](std::size_t i) { return std::tuple(static_cast<int>(tiles[i].layer), tiles[i].id.level, tiles[i].id.x, tiles[i].id.y); };
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key(a) < key(b); });
+
+    // Batch 1: BEGIN, then each merging write's lock and read.
+    std::vector<Query> first;
+    first.push_back({"begin", {}, false});
+    std::vector<std::size_t> merging;
+    for (std::size_t i : order) {
+      if (!tiles[i].merge) continue;
+      merging.push_back(i);
+      Params lk;
+      lk.add(std::int64_t{world_id}).add(hex_key_text(lock_key(tiles[i].layer, tiles[i].id)));
+      first.push_back({"lock", std::move(lk), false});
+      first.push_back({"read_blob", key_params(tiles[i].layer, tiles[i].id), true});
+    }
+    std::vector<std::vector<std::uint8_t>> merged(tiles.size());
+    std::vector<bool> use_merged(tiles.size(), false);
+    auto abort = [&](Error e) -> Status {
+      if (!connection_lost()) static_cast<void>(exec("ROLLBACK", "rolling back"));
+      return e;
+    };
+    auto r1 = pipeline(first, "starting a write transaction");
+    if (!r1) return abort(std::move(r1).error());
+    for (std::size_t k = 0; k < merging.size(); ++k) {
+      PGresult* rr = (*r1)[2 + 2 * k].get();
+      if (PQntuples(rr) == 0) continue;
+      const auto* p = reinterpret_cast<const std::uint8_t*>(PQgetvalue(rr, 0, 0));
+      const std::size_t i = merging[k];
+      auto m = tiles[i].merge(std::span<const std::uint8_t>(p, static_cast<std::size_t>(PQgetlength(rr, 0, 0))));
+      if (!m) return abort(std::move(m).error());
+      merged[i] = std::move(*m);
+      use_merged[i] = true;
+    }
+    // Batch 2: the upserts, the notifications, COMMIT.
+    std::vector<Query> second;
+    std::vector<std::string> payloads(1);
+    for (std::size_t i : order) {
+      const TileWrite& t = tiles[i];
+      Params p = key_params(t.layer, t.id);
+      p.add(std::int64_t{static_cast<int>(t.kind)});
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.17g", t.min_m);
+      p.add(buf);
+      std::snprintf(buf, sizeof buf, "%.17g", t.max_m);
+      p.add(buf);
+      p.add_blob(use_merged[i] ? std::span<const std::uint8_t>(merged[i]) : std::span<const std::uint8_t>(t.blob));
+      second.push_back({"upsert", std::move(p), false});
+      const std::string k = change_key(t.layer, t.id);
+      if (payloads.back().size() + k.size() + 1 > 7900) payloads.emplace_back();
+      payloads.back() += (payloads.back().empty() ? "" : " ") + k;
+    }
+    for (const std::string& pl : payloads)
+      if (!pl.empty()) second.push_back({"notify", Params().add(channel()).add(pl), false});
+    second.push_back({"commit", {}, false});
+    auto r2 = pipeline(second, "writing " + std::to_string(tiles.size()) + " tiles");
+    if (!r2) return abort(std::move(r2).error());
+    return Status::Ok();
+  }
+
+  Status write_tiles(std::span<const TileWrite> tiles) override {
+    if (tiles.empty()) return Status::Ok();
+    return with_retry([&]() { return write_once(tiles); });
+  }
+
+  Result<TileCounts> count_tiles(Layer layer, std::optional<std::uint32_t> level) override {
+    return with_retry([&]() -> Result<TileCounts> {
+      Params p;
+      p.add(std::int64_t{world_id}).add(std::int64_t{static_cast<std::uint8_t>(layer)});
+      if (level) p.add(std::int64_t{*level});
+      auto r = exec_params(level ? "SELECT kind, count(*) FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 GROUP BY kind"
+                                 : "SELECT kind, count(*) FROM furrow_tiles WHERE world=$1 AND layer=$2 GROUP BY kind",
+                           std::move(p), "counting tiles");
+      if (!r) return std::move(r).error();
+      TileCounts counts;
+      for (int i = 0; i < PQntuples(r->get()); ++i) {
+        const std::uint64_t n = std::strtoull(PQgetvalue(r->get(), i, 1), nullptr, 10);
+        switch (std::atoi(PQgetvalue(r->get(), i, 0))) {
+          case 0: counts.terrain += n; break;
+          case 1: counts.ocean += n; break;
+          case 2: counts.coast += n; break;
+          default: return make_error(ErrorCode::kCorrupt, "tile index holds an unknown tile kind");
+        }
+      }
+      return counts;
+    });
+  }
+
+  Result<std::vector<TerrainDb::LayerSummary>> layers() override {
+    return with_retry([&]() -> Result<std::vector<TerrainDb::LayerSummary>> {
+      auto r = exec_params("SELECT layer, count(*), sum(octet_length(blob)) FROM furrow_tiles WHERE world=$1 GROUP BY layer "
+                           "ORDER BY layer",
+                           Params().add(std::int64_t{world_id}), "listing layers");
+      if (!r) return std::move(r).error();
+      std::vector<TerrainDb::LayerSummary> out;
+      for (int i = 0; i < PQntuples(r->get()); ++i) {
+        const long id = std::atol(PQgetvalue(r->get(), i, 0));
+        if (id < 0 || id > 255) return make_error(ErrorCode::kCorrupt, "tile index holds an invalid layer id " + std::to_string(id));
+        out.push_back({static_cast<std::uint8_t>(id), std::strtoull(PQgetvalue(r->get(), i, 1), nullptr, 10),
+                       std::strtoull(PQgetvalue(r->get(), i, 2), nullptr, 10)});
+      }
+      return out;
+    });
+  }
+
+  Status for_each_tile(Layer layer, std::optional<std::uint32_t> level,
+                       const std::function<Status(const TileInfo&)>& visit) override {
+    // Pages of the index in key order (keyset pagination): visit may query the store itself.
+    std::int64_t after_level = -1, after_x = -1, after_y = -1;
+    constexpr int kPage = 4096;
+    for (;;) {
+      auto page = with_retry([&]() -> Result<Res> {
+        Params p;
+        p.add(std::int64_t{world_id}).add(std::int64_t{static_cast<std::uint8_t>(layer)});
+        p.add(after_level).add(after_x).add(after_y).add(std::int64_t{level ? static_cast<std::int64_t>(*level) : -1});
+        return exec_params(
+            "SELECT level, x, y, kind, min_m, max_m, octet_length(blob) FROM furrow_tiles WHERE world=$1 AND layer=$2 "
+            "AND (level, x, y) > ($3::integer, $4::bigint, $5::bigint) AND ($6::integer < 0 OR level = $6::integer) "
+            "ORDER BY level, x, y LIMIT 4096",
+            std::move(p), "listing tiles");
+      });
+      if (!page) return std::move(page).error();
+      PGresult* r = page->get();
+      const int n = PQntuples(r);
+      for (int i = 0; i < n; ++i) {
+        const long long lv = std::atoll(PQgetvalue(r, i, 0)), x = std::atoll(PQgetvalue(r, i, 1)), y = std::atoll(PQgetvalue(r, i, 2));
+        const int kind = std::atoi(PQgetvalue(r, i, 3));
+        if (lv < 0 || x < 0 || y < 0 || lv > 64 || x > 0xffffffffLL || y > 0xffffffffLL || kind < 0 || kind > 2)
+          return make_error(ErrorCode::kCorrupt, "tile index holds an invalid key or kind");
+        TileInfo info;
+        info.layer = layer;
+        info.id = TileId{static_cast<std::uint32_t>(lv), static_cast<std::uint32_t>(x), static_cast<std::uint32_t>(y)};
+        info.kind = static_cast<TileKind>(kind);
+        info.min_m = std::strtod(PQgetvalue(r, i, 4), nullptr);
+        info.max_m = std::strtod(PQgetvalue(r, i, 5), nullptr);
+        info.blob_bytes = std::strtoull(PQgetvalue(r, i, 6), nullptr, 10);
+        after_level = lv, after_x = x, after_y = y;
+        FURROW_TRY(visit(info));
+      }
+      if (n < kPage) return Status::Ok();
+    }
+  }
+
+  Status check_structure() override {
+    return with_retry([&]() -> Status {
+      auto r = exec_params(
+          "SELECT count(*) FILTER (WHERE kind NOT IN (0, 1, 2) OR octet_length(blob) = 0 OR level < 0 OR x < 0 OR y < 0 "
+          "OR min_m <> min_m OR max_m <> max_m) FROM furrow_tiles WHERE world=$1",
+          Params().add(std::int64_t{world_id}), "checking the world's rows");
+      if (!r) return std::move(r).error();
+      const long bad = std::atol(PQgetvalue(r->get(), 0, 0));
+      if (bad > 0) return make_error(ErrorCode::kCorrupt, std::to_string(bad) + " tile rows hold an invalid kind, key or range");
+      return Status::Ok();
+    });
+  }
+
+  std::uint64_t stored_bytes() override {
+    auto r = with_retry([&]() {
+      return exec_params("SELECT coalesce(sum(pg_column_size(t.*)), 0) FROM furrow_tiles t WHERE world=$1",
+                         Params().add(std::int64_t{world_id}), "measuring the world");
+    });
+    return r ? std::strtoull(PQgetvalue(r->get(), 0, 0), nullptr, 10) : 0;
+  }
+
+  Result<std::vector<TileChange>> poll_changes() override {
+    if (connection_lost())
+      if (auto s = reconnect(); !s) return std::move(s).error();
+    collect_notifications();
+    std::vector<TileChange> out;
+    out.swap(pending);
+    std::sort(out.begin(), out.end(), [](const TileChange& a, const TileChange& b) {
+      return std::tuple(static_cast<int>(a.layer), a.id.level, a.id.x, a.id.y) < std::tuple(static_cast<int>(b.layer), b.id.level, b.id.x, b.id.y);
+    });
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  }
+};
+
+Result<std::unique_ptr<PgStore>> connect_store(const std::string& url) {
+  auto loc = parse_location(url);
+  if (!loc) return std::move(loc).error();
+  auto store = std::make_unique<PgStore>();
+  store->loc = std::move(*loc);
+  FURROW_TRY(store->connect());
+  return store;
+}
+
+// The names of the worlds a server holds, for messages.
+std::string world_names(PgStore& s) {
+  auto r = s.exec("SELECT name FROM furrow_worlds ORDER BY name", "listing worlds");
+  if (!r) return "?";
+  std::string names;
+  for (int i = 0; i < PQntuples(r->get()); ++i) names += (i ? ", " : "") + std::string(PQgetvalue(r->get(), i, 0));
+  return names.empty() ? "none" : names;
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Store>> create_pg(const std::string& url, const WorldMeta& meta, const CreateOptions& options) {
+  auto s = connect_store(url);
+  if (!s) return std::move(s).error();
+  PgStore& st = **s;
+  FURROW_TRY(st.exec("BEGIN", "creating a world"));
+  auto body = [&]() -> Status {
+    FURROW_TRY(st.exec(kSchema, "creating furrow's tables"));
+    auto existing = st.exec_params("SELECT id FROM furrow_worlds WHERE name=$1", Params().add(st.loc.world), "looking up the world");
+    if (!existing) return std::move(existing).error();
+    if (PQntuples(existing->get()) > 0) {
+      if (!options.overwrite)
+        return make_error(ErrorCode::kInvalidArgument, st.loc.shown + " already exists (pass --force to replace it)");
+      FURROW_TRY(st.exec_params("DELETE FROM furrow_worlds WHERE name=$1", Params().add(st.loc.world), "replacing the world"));
+    }
+    auto id = st.exec_params("INSERT INTO furrow_worlds(name, format_version) VALUES($1, $2) RETURNING id",
+                             Params().add(st.loc.world).add(std::int64_t{format::kVersion}), "creating the world");
+    if (!id) return std::move(id).error();
+    st.world_id = std::atoi(PQgetvalue(id->get(), 0, 0));
+    for (const auto& [key, value] : to_rows(meta))
+      FURROW_TRY(st.exec_params(PgStore::kPutMeta, PgStore::meta_params(st.world_id, key, value), "writing metadata"));
+    FURROW_TRY(st.exec("COMMIT", "creating the world"));
+    return Status::Ok();
+  };
+  if (auto b = body(); !b) {
+    static_cast<void>(st.exec("ROLLBACK", "rolling back"));
+    return std::move(b).error();
+  }
+  FURROW_TRY(st.prepare_all());
+  return std::unique_ptr<Store>(std::move(*s));
+}
+
+Result<std::unique_ptr<Store>> open_pg(const std::string& url, OpenMode mode) {
+  auto s = connect_store(url);
+  if (!s) return std::move(s).error();
+  PgStore& st = **s;
+  auto has = st.exec("SELECT to_regclass('furrow_worlds') IS NOT NULL AND to_regclass('furrow_tiles') IS NOT NULL",
+                     "looking for furrow's tables");
+  if (!has) return std::move(has).error();
+  if (std::strcmp(PQgetvalue(has->get(), 0, 0), "t") != 0)
+    return make_error(ErrorCode::kInvalidArgument,
+                      st.loc.shown + " is not a furrow store (the database has no furrow tables; furrow db push creates them)");
+  auto w = st.exec_params("SELECT id, format_version FROM furrow_worlds WHERE name=$1", Params().add(st.loc.world),
+                          "looking up the world");
+  if (!w) return std::move(w).error();
+  if (PQntuples(w->get()) == 0)
+    return make_error(ErrorCode::kNotFound, st.loc.shown + ": the server has no world '" + st.loc.world +
+                                                "' (it has: " + world_names(st) + ")");
+  st.world_id = std::atoi(PQgetvalue(w->get(), 0, 0));
+  const long version = std::atol(PQgetvalue(w->get(), 0, 1));
+  if (version > static_cast<long>(format::kVersion) || version < static_cast<long>(format::kOldestReadable))
+    return make_error(ErrorCode::kUnsupported, st.loc.shown + " has format version " + std::to_string(version) +
+                                                   "; this build reads versions " + std::to_string(format::kOldestReadable) +
+                                                   " to " + std::to_string(format::kVersion));
+  st.read_only = mode == OpenMode::kReadOnly;
+  FURROW_TRY(st.prepare_all());
+  return std::unique_ptr<Store>(std::move(*s));
+}
+
+}  // namespace furrow::tdb::detail

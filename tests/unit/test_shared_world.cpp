@@ -1,0 +1,328 @@
+// Worlds on a PostgreSQL server that many hosts share: the store behind TerrainDb, push and
+// pull, the merge rules that make concurrent writers' order irrelevant, change notifications,
+// and the faults (bad locations, a server restarted under a writer). Each test binary starts its
+// own private server (pg_server.h); these tests fail when it cannot start.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <set>
+#include <thread>
+
+#include "furrow/terrain_db/copy.h"
+#include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/grid_layers.h"
+#include "furrow/terrain_db/verify.h"
+#include "furrow/tracks/track_tile.h"
+#include "furrow/vehicles/trail.h"
+#include "layers_support.h"
+#include "pg_server.h"
+#include "ramp_world.h"
+#include "test_support.h"
+
+namespace furrow {
+namespace {
+
+namespace fs = std::filesystem;
+using test::PgServer;
+using veh::Point;
+
+#define REQUIRE_SERVER()                                                             \
+  ASSERT_TRUE(PgServer::get().ok()) << "the private PostgreSQL server did not start: " \
+                                    << PgServer::get().why()
+
+// A world pushed to the server, by a name unique to the test.
+std::string pushed_ramp(const test::TempDir& dir, const std::string& world, double slope = 0.02) {
+  const fs::path file = test::make_ramp_world(dir / (world + ".furrow"), slope);
+  const std::string url = PgServer::get().url(world);
+  tdb::CopyOptions o;
+  o.overwrite = true;
+  auto r = tdb::copy_world(file, url, o);
+  EXPECT_TRUE(r) << (r ? "" : r.error().message);
+  return url;
+}
+
+TEST(SharedWorld, PushVerifyPullGivesTheSameTiles) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const fs::path file = test::make_ramp_world(dir / "a.furrow", 0.03);
+  // Some tracks and relief, so that more than one layer travels.
+  {
+    auto db = tdb::TerrainDb::open(file, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    veh::TrailWriter trail(*db, {});
+    std::array<Point, 2> back{Point{100, 200.5}, Point{100, 199.5}};
+    for (int k = 1; k <= 20; ++k) {
+      const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.5}, Point{100 + 0.5 * k, 199.5}};
+      ASSERT_TRUE(trail.lay(veh::wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5 * k)));
+      back = front;
+    }
+    ASSERT_TRUE(trail.flush_all());
+  }
+  const std::string url = PgServer::get().url("push_pull");
+  tdb::CopyOptions o;
+  o.overwrite = true;
+  auto pushed = tdb::copy_world(file, url, o);
+  ASSERT_TRUE(pushed) << pushed.error().message;
+  EXPECT_GE(pushed->layers, 3u);  // height, tracks, relief
+
+  tdb::VerifyOptions vo;
+  vo.layers = &test::world_layers();
+  auto v = tdb::verify_world(url, vo);
+  ASSERT_TRUE(v) << v.error().message;
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
+  EXPECT_EQ(v->tiles_checked, pushed->tiles);
+
+  auto server = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(server) << server.error().message;
+  EXPECT_TRUE(server->shared());
+  EXPECT_TRUE(server->meta().complete);
+  auto file_db = tdb::TerrainDb::open(file);
+  ASSERT_TRUE(file_db);
+  EXPECT_EQ(server->meta().width, file_db->meta().width);
+  EXPECT_EQ(server->meta().spacing_x_m, file_db->meta().spacing_x_m);
+  auto h1 = server->height_at(123.4, 321.0), h2 = file_db->height_at(123.4, 321.0);
+  ASSERT_TRUE(h1 && h2);
+  EXPECT_EQ(*h1, *h2);
+
+  const fs::path back = dir / "back.furrow";
+  auto pulled = tdb::copy_world(url, back);
+  ASSERT_TRUE(pulled) << pulled.error().message;
+  EXPECT_EQ(pulled->digest, pushed->digest);
+  auto back_db = tdb::TerrainDb::open(back);
+  ASSERT_TRUE(back_db);
+  auto d = tdb::world_digest(*back_db), d0 = tdb::world_digest(*file_db);
+  ASSERT_TRUE(d && d0);
+  EXPECT_EQ(*d, *d0);
+
+  // A second push over the same name is refused unless told to replace it.
+  auto again = tdb::copy_world(file, url);
+  ASSERT_FALSE(again);
+  EXPECT_NE(again.error().message.find("already exists"), std::string::npos) << again.error().message;
+}
+
+TEST(SharedWorld, BadLocationsFailWithAClearError) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  pushed_ramp(dir, "bad_locations");
+  const PgServer& s = PgServer::get();
+  struct Case {
+    std::string url, says;
+  };
+  const Case cases[] = {
+      {s.url("no_such_world"), "has no world 'no_such_world'"},
+      {s.url("bad_locations", "postgres"), "is not a furrow store"},
+      {"postgresql:///furrow?host=" + s.dir().string() + "&user=nobody&world=x", "cannot connect"},
+      {"postgresql:///furrow?host=" + (dir / "nowhere").string() + "&world=x", "cannot connect"},
+      {"postgresql:///no_such_db?host=" + s.dir().string() + "&user=postgres&world=x", "cannot connect"},
+      {s.url("bad name!"), "world name"},
+  };
+  for (const Case& c : cases) {
+    auto db = tdb::TerrainDb::open(c.url);
+    ASSERT_FALSE(db) << c.url;
+    EXPECT_NE(db.error().message.find(c.says), std::string::npos) << c.url << ": " << db.error().message;
+    EXPECT_EQ(db.error().message.find('\n'), std::string::npos) << db.error().message;
+  }
+  // Read-only opens refuse writes; nothing changes.
+  auto ro = tdb::TerrainDb::open(s.url("bad_locations"));
+  ASSERT_TRUE(ro);
+  auto before = tdb::world_digest(*ro);
+  tdb::TileWrite w;
+  w.layer = tdb::Layer::kRelief;
+  w.id = {0, 0, 0};
+  w.blob = {1, 2, 3};
+  EXPECT_FALSE(ro->write_tiles({&w, 1}));
+  auto after = tdb::world_digest(*ro);
+  ASSERT_TRUE(before && after);
+  EXPECT_EQ(*before, *after);
+}
+
+// A random patch on the ramp's tile (0, 0), some in one small area so that sets overlap.
+tracks::TrackPatch random_patch(std::mt19937& rng, int k) {
+  std::uniform_real_distribution<double> x(20, 230), y(20, 230), angle(0, 6.283185307179586), depth(0.01, 0.08);
+  const double cx = k % 3 == 0 ? 100 + (k % 7) : x(rng), cy = k % 3 == 0 ? 100 + (k % 5) : y(rng), a = angle(rng);
+  const double ux = std::cos(a), uy = std::sin(a);
+  const std::array<Point, 2> back{Point{cx - 0.25 * ux - 0.4 * uy, cy - 0.25 * uy + 0.4 * ux},
+                                  Point{cx - 0.25 * ux + 0.4 * uy, cy - 0.25 * uy - 0.4 * ux}};
+  const std::array<Point, 2> front{Point{cx + 0.25 * ux - 0.4 * uy, cy + 0.25 * uy + 0.4 * ux},
+                                   Point{cx + 0.25 * ux + 0.4 * uy, cy + 0.25 * uy - 0.4 * ux}};
+  tracks::TrackPatch p = veh::wheel_patch(back, front, depth(rng), 0.01, 0.2, 0.5 * k);
+  p.ground_passes = static_cast<std::uint32_t>(k % 4);
+  return p;
+}
+
+// Merging is commutative, associative and idempotent: the same patch sets applied in random
+// orders, some twice, through the same merge the trail writer installs, give one tile hash.
+TEST(SharedWorld, TrackMergesGiveOneTileWhateverTheOrder) {
+  test::TempDir dir;
+  const fs::path file = test::make_ramp_world(dir / "m.furrow", 0.02);
+  auto db = tdb::TerrainDb::open(file);
+  ASSERT_TRUE(db);
+  auto h = db->read_height({0, 0, 0});
+  ASSERT_TRUE(h);
+  const std::vector<float> heights = tracks::tile_heights_m(*h);
+  std::mt19937 rng(7);
+  std::vector<tracks::TrackPatch> all;
+  for (int k = 0; k < 36; ++k) all.push_back(random_patch(rng, k));
+  // Six hosts' sets, overlapping (each patch in one or two sets).
+  std::vector<std::vector<std::uint8_t>> sets;
+  for (int s = 0; s < 6; ++s) {
+    std::vector<tracks::TrackPatch> mine;
+    for (int k = 0; k < 36; ++k)
+      if (k % 6 == s || ((k + 1) % 6 == s && k % 2 == 0)) mine.push_back(all[static_cast<std::size_t>(k)]);
+    std::shuffle(mine.begin(), mine.end(), rng);
+    auto t = tracks::build_track_tile(heights, 256, 1.0, 0, 0, mine, 0.25);
+    ASSERT_TRUE(t) << t.error().message;
+    sets.push_back(tracks::encode_track_tile(*t));
+  }
+  auto reference = tracks::build_track_tile(heights, 256, 1.0, 0, 0, all, 0.25);
+  ASSERT_TRUE(reference);
+  ASSERT_EQ(reference->patches_dropped, 0u);
+  const std::string want = tracks::blob_hash_hex(tracks::encode_track_tile(*reference));
+  for (int trial = 0; trial < 5; ++trial) {
+    std::vector<std::size_t> order;
+    for (std::size_t s = 0; s < sets.size(); ++s) order.push_back(s);
+    order.push_back(static_cast<std::size_t>(trial) % sets.size());  // one set applied twice
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<std::uint8_t> stored = sets[order[0]];
+    for (std::size_t k = 1; k < order.size(); ++k) {
+      auto m = tracks::merge_track_tiles(stored, sets[order[k]], heights, 0.25);
+      ASSERT_TRUE(m) << m.error().message;
+      stored = std::move(m->blob);
+    }
+    EXPECT_EQ(tracks::blob_hash_hex(stored), want) << "trial " << trial;
+    // Idempotent: merging what is stored with itself, or with any set already in it, changes nothing.
+    auto self = tracks::merge_track_tiles(stored, stored, heights, 0.25);
+    ASSERT_TRUE(self);
+    EXPECT_FALSE(self->merged);
+    EXPECT_EQ(self->blob, stored);
+  }
+  // Relief: the deeper wins, whatever the order.
+  tdb::ReliefTile a{3, 1, {0, -5, -2}}, b{3, 1, {-4, -1, 0}};
+  auto ab = tdb::merge_relief_tiles(tdb::encode_relief_tile(a), tdb::encode_relief_tile(b));
+  auto ba = tdb::merge_relief_tiles(tdb::encode_relief_tile(b), tdb::encode_relief_tile(a));
+  ASSERT_TRUE(ab && ba);
+  EXPECT_EQ(*ab, *ba);
+  auto r = tdb::decode_relief_tile(*ab);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->depth_mm, (std::vector<std::int16_t>{-4, -5, -2}));
+}
+
+// Lays patches through a trail writer on its own connection and writes them.
+void lay_all(tdb::TerrainDb& db, const std::vector<tracks::TrackPatch>& patches, veh::TrailStats* stats = nullptr) {
+  veh::TrailOptions o;
+  o.resolution_m = 0.25;
+  veh::TrailWriter trail(db, o);
+  for (const auto& p : patches) ASSERT_TRUE(trail.lay(p));
+  ASSERT_TRUE(trail.flush_all()) << trail.last_error();
+  if (stats) *stats = trail.stats();
+}
+
+// Hosts that never saw each other's patches write the same tile at once, each through its own
+// connection: the server keeps the union, and its tile is the one a single writer laying every
+// patch into an SQLite file stores (one canonical encoding whatever the backend).
+TEST(SharedWorld, ConcurrentWritersMergeAndMatchASingleFileWriter) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "concurrent");
+  std::mt19937 rng(11);
+  std::vector<tracks::TrackPatch> all;
+  for (int k = 0; k < 40; ++k) all.push_back(random_patch(rng, k));
+  constexpr int kHosts = 4;
+  std::vector<std::thread> hosts;
+  std::vector<veh::TrailStats> stats(kHosts);
+  for (int hst = 0; hst < kHosts; ++hst)
+    hosts.emplace_back([&, hst] {
+      auto db = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+      ASSERT_TRUE(db) << db.error().message;
+      std::vector<tracks::TrackPatch> mine;
+      for (int k = hst; k < 40; k += kHosts) mine.push_back(all[static_cast<std::size_t>(k)]);
+      lay_all(*db, mine, &stats[static_cast<std::size_t>(hst)]);
+    });
+  for (auto& t : hosts) t.join();
+  std::uint64_t merged = 0;
+  for (const auto& s : stats) merged += s.tiles_merged;
+  EXPECT_GE(merged, 1u);  // at least the writers after the first merged
+
+  auto server = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(server);
+  auto blob = server->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(blob);
+  auto tile = tracks::decode_track_tile(*blob);
+  ASSERT_TRUE(tile);
+  EXPECT_EQ(tile->patches.size(), all.size());
+
+  const fs::path single = test::make_ramp_world(dir / "single.furrow", 0.02);
+  auto file_db = tdb::TerrainDb::open(single, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(file_db);
+  std::vector<tracks::TrackPatch> shuffled = all;
+  std::shuffle(shuffled.begin(), shuffled.end(), rng);
+  lay_all(*file_db, shuffled);
+  auto want = file_db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(want);
+  EXPECT_EQ(tracks::blob_hash_hex(*blob), tracks::blob_hash_hex(*want));
+  // Relief too: every level's relief tile is the same in both.
+  for (std::uint32_t level = 0; level < server->meta().levels; ++level) {
+    auto a = server->read_blob(tdb::Layer::kRelief, {level, 0, 0}), b = file_db->read_blob(tdb::Layer::kRelief, {level, 0, 0});
+    ASSERT_TRUE(a && b) << "level " << level;
+    EXPECT_EQ(*a, *b) << "level " << level;
+  }
+  tdb::VerifyOptions vo;
+  vo.layers = &test::world_layers();
+  auto v = tdb::verify_world(url, vo);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
+}
+
+// A host learns which tiles another host wrote from the notifications its commits send.
+TEST(SharedWorld, CommitsNotifyTheOtherHostsOfTheirTileKeys) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "notify");
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  auto b = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(a && b);
+  auto none = b->poll_changes();
+  ASSERT_TRUE(none);
+  EXPECT_TRUE(none->empty());
+  std::mt19937 rng(3);
+  lay_all(*a, {random_patch(rng, 1), random_patch(rng, 2)});
+  std::vector<tdb::TileChange> seen;
+  for (int k = 0; k < 100 && seen.empty(); ++k) {
+    auto c = b->poll_changes();
+    ASSERT_TRUE(c);
+    seen = *c;
+    if (seen.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  const tdb::TileChange tracks_tile{tdb::Layer::kTracks, {0, 0, 0}};
+  EXPECT_NE(std::find(seen.begin(), seen.end(), tracks_tile), seen.end());
+  EXPECT_TRUE(std::any_of(seen.begin(), seen.end(), [](const tdb::TileChange& c) { return c.layer == tdb::Layer::kRelief; }));
+  // The writer does not hear itself.
+  auto own = a->poll_changes();
+  ASSERT_TRUE(own);
+  EXPECT_TRUE(own->empty());
+}
+
+// The server restarted under a writer: the next write reconnects (with backoff) and goes in;
+// what was committed before is there, nothing twice.
+TEST(SharedWorld, AWriterRidesOutAServerRestart) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "restart");
+  auto db = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db);
+  std::mt19937 rng(5);
+  std::vector<tracks::TrackPatch> first, second;
+  for (int k = 0; k < 6; ++k) first.push_back(random_patch(rng, k));
+  for (int k = 6; k < 12; ++k) second.push_back(random_patch(rng, k));
+  lay_all(*db, first);
+  ASSERT_TRUE(PgServer::get().ctl("-m fast restart"));
+  lay_all(*db, second);  // the trail writer reads the tile back first: the reconnect is there
+  auto tile = tracks::decode_track_tile(*db->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
+  ASSERT_TRUE(tile);
+  EXPECT_EQ(tile->patches.size(), first.size() + second.size());
+}
+
+}  // namespace
+}  // namespace furrow
