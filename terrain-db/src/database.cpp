@@ -118,7 +118,7 @@ std::optional<TileChange> parse_change_key(std::string_view key) {
     }
   }
   if (p != end || v[0] > 255) return std::nullopt;
-  return TileChange{static_cast<Layer>(v[0]), TileId{v[1], v[2], v[3]}};
+  return TileChange{static_cast<Layer>(v[0]), TileId{v[1], v[2], v[3]}, 0};
 }
 
 }  // namespace detail

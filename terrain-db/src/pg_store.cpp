@@ -219,6 +219,7 @@ class PgStore final : public Store {
          "INSERT INTO furrow_tiles(world, layer, level, x, y, kind, min_m, max_m, blob) VALUES($1,$2,$3,$4,$5,$6,$7,$8,$9) "
          "ON CONFLICT (world, layer, level, x, y) DO UPDATE SET kind=EXCLUDED.kind, min_m=EXCLUDED.min_m, "
          "max_m=EXCLUDED.max_m, blob=EXCLUDED.blob"},
+        {"remove", "DELETE FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 AND y=$5"},
         {"lock", "SELECT pg_advisory_xact_lock($1::integer, $2::integer)"},
         {"notify", "SELECT pg_notify($1, $2)"},
         {"begin", "BEGIN"},
@@ -275,10 +276,18 @@ class PgStore final : public Store {
     const int self = PQbackendPID(conn.get());
     while (PGnotify* n = PQnotifies(conn.get())) {
       if (n->be_pid != self) {
+        // "@<commit time, unix ms> key key ..."
         std::string_view payload(n->extra ? n->extra : "");
+        double when = 0;
         for (std::size_t p = 0; p < payload.size();) {
           const auto e = std::min(payload.find(' ', p), payload.size());
-          if (auto c = parse_change_key(payload.substr(p, e - p))) pending.push_back(*c);
+          const std::string_view token = payload.substr(p, e - p);
+          if (token.starts_with('@')) {
+            when = std::strtod(std::string(token.substr(1)).c_str(), nullptr) / 1000.0;
+          } else if (auto c = parse_change_key(token)) {
+            c->committed_unix_s = when;
+            pending.push_back(*c);
+          }
           p = e + 1;
         }
       }
@@ -473,24 +482,31 @@ class PgStore final : public Store {
     }
     // Batch 2: the upserts, the notifications, COMMIT.
     std::vector<Query> second;
-    std::vector<std::string> payloads(1);
+    const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+    const std::string stamp = "@" + std::to_string(now_ms);
+    std::vector<std::string> payloads(1, stamp);
     for (std::size_t i : order) {
       const TileWrite& t = tiles[i];
-      Params p = key_params(t.layer, t.id);
-      p.add(std::int64_t{static_cast<int>(t.kind)});
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.17g", t.min_m);
-      p.add(buf);
-      std::snprintf(buf, sizeof buf, "%.17g", t.max_m);
-      p.add(buf);
-      p.add_blob(use_merged[i] ? std::span<const std::uint8_t>(merged[i]) : std::span<const std::uint8_t>(t.blob));
-      second.push_back({"upsert", std::move(p), false});
+      const std::span<const std::uint8_t> blob = use_merged[i] ? std::span<const std::uint8_t>(merged[i]) : std::span<const std::uint8_t>(t.blob);
+      if (blob.empty()) {
+        second.push_back({"remove", key_params(t.layer, t.id), false});
+      } else {
+        Params p = key_params(t.layer, t.id);
+        p.add(std::int64_t{static_cast<int>(t.kind)});
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.17g", t.min_m);
+        p.add(buf);
+        std::snprintf(buf, sizeof buf, "%.17g", t.max_m);
+        p.add(buf);
+        p.add_blob(blob);
+        second.push_back({"upsert", std::move(p), false});
+      }
       const std::string k = change_key(t.layer, t.id);
-      if (payloads.back().size() + k.size() + 1 > 7900) payloads.emplace_back();
-      payloads.back() += (payloads.back().empty() ? "" : " ") + k;
+      if (payloads.back().size() + k.size() + 1 > 7900) payloads.push_back(stamp);
+      payloads.back() += " " + k;
     }
     for (const std::string& pl : payloads)
-      if (!pl.empty()) second.push_back({"notify", Params().add(channel()).add(pl), false});
+      if (pl.size() > stamp.size()) second.push_back({"notify", Params().add(channel()).add(pl), false});
     second.push_back({"commit", {}, false});
     auto r2 = pipeline(second, "writing " + std::to_string(tiles.size()) + " tiles");
     if (!r2) return abort(std::move(r2).error());
@@ -607,8 +623,10 @@ class PgStore final : public Store {
     collect_notifications();
     std::vector<TileChange> out;
     out.swap(pending);
+    // One change per tile, the earliest commit's time.
     std::sort(out.begin(), out.end(), [](const TileChange& a, const TileChange& b) {
-      return std::tuple(static_cast<int>(a.layer), a.id.level, a.id.x, a.id.y) < std::tuple(static_cast<int>(b.layer), b.id.level, b.id.x, b.id.y);
+      return std::tuple(static_cast<int>(a.layer), a.id.level, a.id.x, a.id.y, a.committed_unix_s) <
+             std::tuple(static_cast<int>(b.layer), b.id.level, b.id.x, b.id.y, b.committed_unix_s);
     });
     out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;

@@ -83,7 +83,7 @@ class SqliteStore final : public Store {
  public:
   DbHandle db;
   fs::path path;
-  Stmt read_blob, tile_info_stmt, upsert, set_meta;
+  Stmt read_blob, tile_info_stmt, upsert, remove, set_meta;
 
   Status prepare_all() {
     auto a = prepare(db.get(), "SELECT blob FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4");
@@ -98,6 +98,9 @@ class SqliteStore final : public Store {
                      "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)");
     if (!c) return std::move(c).error();
     upsert = std::move(*c);
+    auto r = prepare(db.get(), "DELETE FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4");
+    if (!r) return std::move(r).error();
+    remove = std::move(*r);
     auto d = prepare(db.get(), "INSERT OR REPLACE INTO meta(key, value) VALUES(?1, ?2)");
     if (!d) return std::move(d).error();
     set_meta = std::move(*d);
@@ -229,6 +232,15 @@ class SqliteStore final : public Store {
           } else if (r.error().code != ErrorCode::kNotFound) {
             return r;
           }
+        }
+        if (blob->empty()) {
+          sqlite3_stmt* del = remove.get();
+          sqlite3_reset(del);
+          bind_key(del, t.layer, t.id);
+          const int rc = sqlite3_step(del);
+          sqlite3_reset(del);
+          if (rc != SQLITE_DONE) return sqlite_error(d, rc, "removing tile " + t.id.to_string());
+          continue;
         }
         sqlite3_reset(s);
         bind_key(s, t.layer, t.id);

@@ -47,6 +47,7 @@ const char* to_string(Layer layer) noexcept {
     case Layer::kDust: return "dust";
     case Layer::kOcean: return "ocean";
     case Layer::kRelief: return "relief";
+    case Layer::kTrackPatches: return "track_patches";
   }
   return "unknown";
 }

@@ -46,6 +46,7 @@
 #include "furrow/tracks/mesh_io.h"
 #include "furrow/tracks/tile_export.h"
 #include "furrow/tracks/track_tile.h"
+#include "pg_server.h"
 
 #ifndef FURROW_BINARY
 #error "FURROW_BINARY must name the furrow executable"
@@ -1944,6 +1945,101 @@ TEST_F(SoilCli, SeedDepthModelDrivesAndDiffers) {
   EXPECT_EQ(parse_json(rb)["depth_model"], "seed");
   EXPECT_NE(parse_json(ra)["tile_hashes"], parse_json(rb)["tile_hashes"]);
   EXPECT_TRUE(verifies(b));
+}
+
+// ---- worlds on a PostgreSQL server (the test process's private server: pg_server.h) ------------
+
+#define REQUIRE_PG_SERVER()                                                                   \
+  ASSERT_TRUE(test::PgServer::get().ok()) << "the private PostgreSQL server did not start: " \
+                                          << test::PgServer::get().why()
+
+// push, info, verify and pull on a URL; a drive into the server stores the tiles the same drive
+// into a file stores (heartbeats and all), and the pulled world is the server's.
+TEST_F(DriveCli, ServerWorldPushDriveVerifyPull) {
+  REQUIRE_PG_SERVER();
+  const fs::path file = fresh("s.furrow"), same = fresh("same.furrow");
+  const std::string url = test::PgServer::get().url("cli_push");
+  const RunResult push = furrow("db push " + shell_quote(file.string()) + " " + shell_quote(url) + " --force --json");
+  ASSERT_EQ(push.code, 0) << push;
+  EXPECT_GT(parse_json(push)["tiles"].get<int>(), 0);
+  const RunResult info = furrow("db info " + shell_quote(url) + " --json");
+  ASSERT_EQ(info.code, 0) << info;
+  EXPECT_EQ(parse_json(info)["store"], "postgresql");
+  const std::string args = " --wheel-model ellipse --route loop --km 0.6 --open-tiles 1 --speed 12 --json";
+  const RunResult on_server = furrow("drive " + shell_quote(url) + args);
+  ASSERT_EQ(on_server.code, 0) << on_server;
+  const RunResult on_file = furrow("drive " + shell_quote(same.string()) + args);
+  ASSERT_EQ(on_file.code, 0) << on_file;
+  const json js = parse_json(on_server), jf = parse_json(on_file);
+  EXPECT_GT(js["heartbeats"].get<int>(), 0);
+  EXPECT_GT(js["patches_published"].get<int>(), 0);
+  EXPECT_FALSE(js["tile_hashes"].empty());
+  EXPECT_EQ(js["tile_hashes"], jf["tile_hashes"]);
+  const RunResult verify = furrow("db verify " + shell_quote(url));
+  EXPECT_EQ(verify.code, 0) << verify;
+  const fs::path back = dir_ / "back.furrow";
+  const RunResult pull = furrow("db pull " + shell_quote(url) + " " + shell_quote(back.string()));
+  ASSERT_EQ(pull.code, 0) << pull;
+  EXPECT_TRUE(verifies(back));
+  EXPECT_EQ(stored_hashes(back), stored_hashes(same));
+  // Every patch published at a heartbeat is in a stitched tile now: the patches layer is empty.
+  auto db = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(db);
+  auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
+  ASSERT_TRUE(pending);
+  EXPECT_EQ(pending->total(), 0u);
+}
+
+TEST_F(DriveCli, ServerWorldBadLocationsFailWithOneLine) {
+  REQUIRE_PG_SERVER();
+  const test::PgServer& s = test::PgServer::get();
+  const RunResult push = furrow("db push " + shell_quote(fresh("b.furrow").string()) + " " + shell_quote(s.url("cli_bad")) + " --force");
+  ASSERT_EQ(push.code, 0) << push;
+  for (const std::string& url : {s.url("no_such_world"), s.url("cli_bad", "postgres"),
+                                 "postgresql:///furrow?host=" + s.dir().string() + "&user=nobody&world=x",
+                                 "postgresql:///furrow?host=" + (dir_ / "no_server").string() + "&world=x"}) {
+    for (const char* cmd : {"db info ", "db verify ", "drive "}) {
+      const RunResult r = furrow(std::string(cmd) + shell_quote(url));
+      EXPECT_NE(r.code, 0) << r;
+      EXPECT_TRUE(one_line(r.err)) << r;
+    }
+  }
+  // A push over an existing world without --force: refused, the world as it was.
+  const RunResult again = furrow("db push " + shell_quote(fresh("c.furrow").string()) + " " + shell_quote(s.url("cli_bad")));
+  EXPECT_NE(again.code, 0) << again;
+  EXPECT_TRUE(one_line(again.err)) << again;
+  EXPECT_NE(again.err.find("already exists"), std::string::npos) << again;
+}
+
+// Three hosts drive at once on one server, a loop and two random walks that cross it; the one on
+// the loop is killed with SIGKILL mid-drive.
+// The others drive on and finish; every tile the killed one committed is there; the hosts took
+// in each other's patches (their wheels rode in the others' ruts); the world verifies.
+TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
+  REQUIRE_PG_SERVER();
+  const std::string url = test::PgServer::get().url("cli_hosts");
+  const RunResult push = furrow("db push " + shell_quote(fresh("h.furrow").string()) + " " + shell_quote(url) + " --force");
+  ASSERT_EQ(push.code, 0) << push;
+  const fs::path log = dir_ / "killed.log", b = dir_ / "b.json", c = dir_ / "c.json";
+  const std::string drive = shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse --open-tiles 1 " + shell_quote(url);
+  const std::string script = "( " + drive + " --route loop --km 20 --speed 15 --commit-log " + shell_quote(log.string()) + " & pa=$!; " +
+                             drive + " --route random --seed 3 --km 0.7 --speed 10 --json > " + shell_quote(b.string()) + " & pb=$!; " +
+                             drive + " --route random --seed 4 --km 0.7 --speed 12 --json > " + shell_quote(c.string()) +
+                             " & pc=$!; wait $pb; eb=$?; wait $pc; ec=$?; sleep 0.5; kill -9 $pa; wait $pa; exit $((eb + ec)) )";
+  const RunResult r = run_shell(script, dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json jb = json::parse(read_file(b), nullptr, false), jc = json::parse(read_file(c), nullptr, false);
+  ASSERT_TRUE(jb.is_object() && jc.is_object()) << read_file(b) << read_file(c);
+  EXPECT_GT(jb["patches_from_others"].get<int>() + jc["patches_from_others"].get<int>(), 0);
+  EXPECT_EQ(jb["write_failures"].get<int>() + jc["write_failures"].get<int>(), 0) << jb.value("last_write_failure", "") << jc.value("last_write_failure", "");
+  std::ifstream in(log);
+  std::vector<std::string> committed;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) committed.push_back(line);
+  ASSERT_FALSE(committed.empty()) << "the killed host committed no tile before the kill";
+  const auto stored = stored_hashes(url);
+  for (const auto& id : committed) EXPECT_TRUE(stored.count(id)) << "committed tile " << id << " is missing after the kill";
+  EXPECT_TRUE(verifies(url));
 }
 
 }  // namespace

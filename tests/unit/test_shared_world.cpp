@@ -15,6 +15,7 @@
 #include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terrain_db/verify.h"
 #include "furrow/tracks/track_tile.h"
+#include "furrow/vehicles/drive.h"
 #include "furrow/vehicles/trail.h"
 #include "layers_support.h"
 #include "pg_server.h"
@@ -322,6 +323,112 @@ TEST(SharedWorld, AWriterRidesOutAServerRestart) {
   auto tile = tracks::decode_track_tile(*db->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
   ASSERT_TRUE(tile);
   EXPECT_EQ(tile->patches.size(), first.size() + second.size());
+}
+
+// One host of a shared world: a truck along a line on snow, through a Drive with heartbeats.
+struct Host {
+  std::unique_ptr<tdb::TerrainDb> db;
+  std::unique_ptr<stream::Pager> pager;
+  std::unique_ptr<veh::Drive> drive;
+  double rut_under_front_m = 0;  // the deepest surface offset the front wheels met in [from_x, to_x]
+};
+
+std::unique_ptr<Host> start_host(const std::string& url, Point from, Point to, double watch_x0 = 0, double watch_x1 = 0) {
+  auto h = std::make_unique<Host>();
+  auto db = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  EXPECT_TRUE(db) << (db ? "" : db.error().message);
+  if (!db) return nullptr;
+  h->db = std::make_unique<tdb::TerrainDb>(std::move(*db));
+  auto pager = stream::Pager::open(url);
+  EXPECT_TRUE(pager);
+  if (!pager) return nullptr;
+  h->pager = std::move(*pager);
+  auto route = veh::Route::polyline({from, to});
+  std::vector<veh::Vehicle> vs;
+  vs.emplace_back(*veh::preset("truck"), std::move(*route), 2.0);
+  veh::DriveConfig config;
+  config.trail.resolution_m = 0.25;
+  config.heartbeat_s = 0.5;
+  auto drive = veh::Drive::create({h->db.get(), h->pager.get(), nullptr, *terra::find_soil("snow"), {}}, config, std::move(vs));
+  EXPECT_TRUE(drive) << (drive ? "" : drive.error().message);
+  if (!drive) return nullptr;
+  h->drive = std::move(*drive);
+  Host* raw = h.get();
+  if (watch_x1 > watch_x0)
+    h->drive->add_wheel_hook([raw, watch_x0, watch_x1](const veh::WheelContact& c) {
+      // The truck's first axle: wheels 0 and 1 (left, right) meet the ground before its own ruts.
+      if (c.wheel < 2 && c.position.x > watch_x0 && c.position.x < watch_x1)
+        raw->rut_under_front_m = std::min(raw->rut_under_front_m, raw->drive->surface_offset(c.position.x, c.position.y));
+    });
+  return h;
+}
+
+void drive_to(Host& h, double metres, std::atomic<double>* progress = nullptr) {
+  while (!h.drive->done(metres)) {
+    auto st = h.drive->step(metres);
+    ASSERT_TRUE(st) << st.error().message;
+    if (progress) progress->store(h.drive->stats().driven_m);
+  }
+  ASSERT_TRUE(h.drive->finish());
+}
+
+// Hosts on crossing routes drive at once; a third follows the first's line later and rides in
+// its ruts, taken in through the heartbeats. Afterwards every host's view of every tile is the
+// server's (what a fresh pull holds), and nothing is left unstitched.
+TEST(SharedWorld, HostsRideInEachOthersRutsAndConverge) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const fs::path file = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const std::string url = PgServer::get().url("converge");
+  tdb::CopyOptions co;
+  co.overwrite = true;
+  ASSERT_TRUE(tdb::copy_world(file, url, co));
+  auto a = start_host(url, {100, 300}, {420, 300});
+  auto b = start_host(url, {260, 120}, {260, 460});
+  auto c = start_host(url, {100, 300}, {420, 300}, 150, 240);
+  ASSERT_TRUE(a && b && c);
+  std::atomic<double> a_driven{0};
+  std::thread ta([&] { drive_to(*a, 300, &a_driven); });
+  std::thread tb([&] { drive_to(*b, 320); });
+  // C sets off once A is 150 m down the line: it meets A's ruts from x = 100 on.
+  while (a_driven.load() < 150) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  std::thread tc([&] { drive_to(*c, 140); });
+  ta.join();
+  tb.join();
+  tc.join();
+  EXPECT_GT(c->drive->trail().stats().patches_from_others, 0u);
+  EXPECT_LT(c->rut_under_front_m, -0.01) << "the follower's front wheels did not meet the leader's ruts";
+  EXPECT_GT(c->drive->stats().heartbeats, 0u);
+
+  // Convergence: a fresh pull, and each host's view through its own connection, tile by tile.
+  const fs::path pulled = dir / "pulled.furrow";
+  ASSERT_TRUE(tdb::copy_world(url, pulled));
+  auto pdb = tdb::TerrainDb::open(pulled);
+  ASSERT_TRUE(pdb);
+  std::map<std::string, std::string> want;
+  ASSERT_TRUE(pdb->for_each_tile(tdb::Layer::kTracks, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
+    want[info.id.to_string()] = tracks::blob_hash_hex(*pdb->read_blob(tdb::Layer::kTracks, info.id));
+    return Status::Ok();
+  }));
+  EXPECT_GE(want.size(), 2u);
+  auto pending = pdb->count_tiles(tdb::Layer::kTrackPatches);
+  ASSERT_TRUE(pending);
+  EXPECT_EQ(pending->total(), 0u);
+  for (Host* h : {a.get(), b.get(), c.get()}) {
+    ASSERT_TRUE(h->db->poll_changes());
+    for (const auto& [key, hash] : want) {
+      auto id = tdb::parse_tile_id(key);
+      ASSERT_TRUE(id);
+      auto blob = h->db->read_blob(tdb::Layer::kTracks, *id);
+      ASSERT_TRUE(blob);
+      EXPECT_EQ(tracks::blob_hash_hex(*blob), hash) << key;
+    }
+  }
+  tdb::VerifyOptions vo;
+  vo.layers = &test::world_layers();
+  auto v = tdb::verify_world(url, vo);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
 }  // namespace

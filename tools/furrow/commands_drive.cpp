@@ -182,6 +182,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   dc.depth_model = a.depth_model == "seed" ? veh::DepthModel::kKrotkov : veh::DepthModel::kBekker;
   dc.tread_m = a.tread_m;
   dc.wheel_model = a.wheel_model == "ellipse" ? veh::WheelModel::kEllipse : veh::WheelModel::kArc;
+  dc.heartbeat_s = a.heartbeat_s >= 0 ? a.heartbeat_s : db->shared() ? 1.0 : 0.0;
   auto drive = veh::Drive::create(std::move(world), dc, std::move(vs));
   if (!drive) return drive.error();
   veh::Drive& d = **drive;
@@ -274,6 +275,26 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   j["slip_mean"] = slip_n > 0 ? slip_sum / static_cast<double>(slip_n) : 0.0;
   j["wheel_model"] = a.wheel_model;
   if (!loops.empty()) j["loops"] = loops;
+  j["store"] = d.db().shared() ? "postgresql" : "sqlite";
+  j["stored_bytes"] = d.db().file_bytes();
+  if (dc.heartbeat_s > 0) {
+    // A host among others: what it committed and what it took in from them.
+    const auto& ds = d.stats();
+    std::vector<double> lat = ds.change_latency_s;
+    std::sort(lat.begin(), lat.end());
+    auto pct = [&](double q) { return lat.empty() ? 0.0 : lat[std::min(lat.size() - 1, static_cast<std::size_t>(q * static_cast<double>(lat.size())))] * 1e3; };
+    j["heartbeat_s"] = dc.heartbeat_s;
+    j["heartbeats"] = ds.heartbeats;
+    j["changes_seen"] = ds.changes_seen;
+    j["tiles_merged"] = s.tiles_merged;
+    j["tiles_refreshed"] = s.tiles_refreshed;
+    j["patches_from_others"] = s.patches_from_others;
+    j["patch_placements"] = s.patch_placements;
+    j["patches_published"] = s.patches_published;
+    j["change_latency_ms_p50"] = pct(0.5);
+    j["change_latency_ms_p99"] = pct(0.99);
+    j["change_latency_samples"] = lat.size();
+  }
   if (dusty) j.update(dust_json(dusty->report(), d.vehicles().front().spec().mass_kg));  // water_points > 0: no loop on land; vehicles stop at the shore
   if (s.write_failures > 0) j["last_write_failure"] = d.trail().last_error();
   if (s.revisit_mismatches > 0)
@@ -304,6 +325,9 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--resolution", a->resolution_m, "Longest edge of the patch meshes [m]")->capture_default_str();
   cmd->add_option("--dt", a->dt_s, "Simulation step [s]")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the random route")->capture_default_str();
+  cmd->add_option("--heartbeat", a->heartbeat_s,
+                  "On a world other hosts share: commit the open tiles and take in the others' every this many simulated seconds "
+                  "(default 1 on a server world; 0: only as the vehicles leave tiles)");
   cmd->add_option("--commit-log", a->commit_log, "Append each committed tile's id to this file (fsync'd)");
   cmd->add_flag("--dust", a->dust, "Raise dust (AP-42 by size class): a plume in OctoMap octrees, the deposit in the dust layer");
   cmd->add_option("--wind", a->wind, "Wind VX,VY [m/s] that carries the dust")->capture_default_str();

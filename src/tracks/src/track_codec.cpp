@@ -100,7 +100,9 @@ TrackPatch quantise(const TrackPatch& p, double, double) {
   return r;
 }
 
-std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
+namespace {
+
+std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
   std::vector<std::uint8_t> pay;
   const std::uint32_t n = t.cells + 1;
   put_u(pay, t.patches.size());
@@ -165,7 +167,7 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
     tdb::le::put_f64(h + 6, t.spacing_m);
     tdb::le::put_f64(h + 14, t.origin_x);
     tdb::le::put_f64(h + 22, t.origin_y);
-    auto blob = tdb::seal_envelope(tdb::Layer::kTracks, t.version, h, pay);
+    auto blob = tdb::seal_envelope(layer, layer == tdb::Layer::kTracks ? t.version : kPatchSetVersion, h, pay);
     return blob ? std::move(*blob) : std::vector<std::uint8_t>{};  // fails only beyond 4 GiB
   }
   // v1 and v2, re-encoded as read.
@@ -192,18 +194,47 @@ std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) {
   return out;
 }
 
-Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
-  auto corrupt = [](const std::string& m) { return make_error(ErrorCode::kCorrupt, "tracks tile: " + m); };
+Result<TrackTile> decode_as(std::span<const std::uint8_t> blob, tdb::Layer layer);
+
+}  // namespace
+
+std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) { return encode_as(t, tdb::Layer::kTracks); }
+
+std::vector<std::uint8_t> encode_patch_set(const TrackTile& t) {
+  TrackTile set;
+  set.origin_x = t.origin_x, set.origin_y = t.origin_y, set.spacing_m = t.spacing_m, set.cells = t.cells;
+  set.patches = t.patches;
+  std::sort(set.patches.begin(), set.patches.end(), patch_less);
+  set.patches.erase(std::unique(set.patches.begin(), set.patches.end(), same_patch), set.patches.end());
+  set.version = 3;  // the tracks v3 patch records
+  return encode_as(set, tdb::Layer::kTrackPatches);
+}
+
+Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) { return decode_as(blob, tdb::Layer::kTracks); }
+
+Result<TrackTile> decode_patch_set(std::span<const std::uint8_t> blob) {
+  auto t = decode_as(blob, tdb::Layer::kTrackPatches);
+  if (t && (!t->mesh.triangles.empty() || !t->replaced.empty() || t->refine_m != 0))
+    return make_error(ErrorCode::kCorrupt, "track patches: a patch set that holds a mesh");
+  return t;
+}
+
+namespace {
+Result<TrackTile> decode_as(std::span<const std::uint8_t> blob, tdb::Layer layer) {
+  const bool set = layer == tdb::Layer::kTrackPatches;
+  auto corrupt = [set](const std::string& m) { return make_error(ErrorCode::kCorrupt, (set ? "track patches: " : "tracks tile: ") + m); };
   TrackTile t;
   std::uint16_t refine = 0;
   std::vector<std::uint8_t> pay;
   if (tdb::is_envelope(blob)) {
-    auto e = tdb::read_envelope(blob, {tdb::Layer::kTracks, "tracks", kTrackTileVersion, kMaxPayload});
+    auto e = set ? tdb::read_envelope(blob, {layer, "track patches", kPatchSetVersion, kMaxPayload})
+                 : tdb::read_envelope(blob, {layer, "tracks", kTrackTileVersion, kMaxPayload});
     if (!e) return std::move(e).error();
-    if (e->version < 3) return corrupt("version " + std::to_string(e->version) + " in an envelope");
+    if (set && e->version != kPatchSetVersion) return corrupt("version " + std::to_string(e->version));
+    if (!set && e->version < 3) return corrupt("version " + std::to_string(e->version) + " in an envelope");
     if (e->layer_header.size() != kLayerHeaderBytes) return corrupt("layer header of " + std::to_string(e->layer_header.size()) + " bytes");
     const std::uint8_t* h = e->layer_header.data();
-    t.version = e->version;
+    t.version = set ? std::uint16_t{3} : e->version;
     refine = tdb::le::get_u16(h);
     t.cells = tdb::le::get_u32(h + 2);
     t.spacing_m = tdb::le::get_f64(h + 6);
@@ -213,6 +244,8 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
     auto raw = tdb::unpack_payload(*e, "tracks");
     if (!raw) return std::move(raw).error();
     pay = std::move(*raw);
+  } else if (set) {
+    return corrupt("not a track patches blob");
   } else {
     // v1 and v2: the 48-byte header of their own.
     if (blob.size() < kHeaderBytes) return corrupt("truncated header");
@@ -342,6 +375,7 @@ Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob) {
   if (r.at != pay.size()) return corrupt("trailing bytes in the payload");
   return t;
 }
+}  // namespace
 
 bool grid_point(const TrackTile& t, double x, double y, std::uint32_t& i, std::uint32_t& j) {
   const double fi = std::round((x - t.origin_x) / t.spacing_m), fj = std::round((y - t.origin_y) / t.spacing_m);

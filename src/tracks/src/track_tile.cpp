@@ -182,6 +182,27 @@ Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::
   return out;
 }
 
+Result<std::vector<std::uint8_t>> merge_patch_sets(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming) {
+  auto a = decode_patch_set(stored);
+  if (!a) return make_error(a.error().code, "the stored track patches: " + a.error().message);
+  auto b = decode_patch_set(incoming);
+  if (!b) return make_error(b.error().code, "the track patches written: " + b.error().message);
+  b->patches.insert(b->patches.end(), a->patches.begin(), a->patches.end());
+  return encode_patch_set(*b);  // sorted, each once
+}
+
+Result<std::vector<std::uint8_t>> remove_stitched(std::span<const std::uint8_t> stored, std::vector<TrackPatch> stitched) {
+  auto a = decode_patch_set(stored);
+  if (!a) return make_error(a.error().code, "the stored track patches: " + a.error().message);
+  std::sort(stitched.begin(), stitched.end(), patch_less);
+  std::vector<TrackPatch> left;
+  for (TrackPatch& p : a->patches)
+    if (!std::binary_search(stitched.begin(), stitched.end(), p, patch_less)) left.push_back(std::move(p));
+  if (left.empty()) return std::vector<std::uint8_t>{};
+  a->patches = std::move(left);
+  return encode_patch_set(*a);
+}
+
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
                                    std::vector<TrackPatch> patches, double max_edge_m) {
   const std::uint32_t n = cells + 1;
@@ -507,7 +528,35 @@ Status register_tracks_layer(tdb::LayerRegistry& registry) {
     s += ", " + std::to_string(t->patches.size()) + " patches, " + std::to_string(t->mesh.triangles.size()) + " triangles";
     return s;
   };
-  return registry.add(std::move(c));
+  FURROW_TRY(registry.add(std::move(c)));
+
+  tdb::LayerCodec p;
+  p.id = tdb::Layer::kTrackPatches;
+  p.name = "track_patches";
+  p.newest_version = kPatchSetVersion;
+  p.decode = [](std::span<const std::uint8_t> blob) -> Status {
+    auto t = decode_patch_set(blob);
+    return t ? Status::Ok() : Status(std::move(t).error());
+  };
+  p.check = [](std::span<const std::uint8_t> blob, const tdb::LayerCheckContext& ctx) -> Status {
+    if (ctx.id.level != 0) return make_error(ErrorCode::kCorrupt, "track patches belong to level 0");
+    auto t = decode_patch_set(blob);
+    if (!t) return std::move(t).error();
+    auto height = ctx.height();
+    if (!height) return std::move(height).error();
+    if (height->width != t->cells + 1 || height->height != t->cells + 1)
+      return make_error(ErrorCode::kCorrupt, "track patches: " + std::to_string(t->cells) + " cells, the height tile has " +
+                                                 std::to_string(height->width) + " samples");
+    const auto again = encode_patch_set(*t);
+    if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
+      return make_error(ErrorCode::kCorrupt, "track patches: re-encoding gives other bytes (not in canonical order)");
+    return Status::Ok();
+  };
+  p.describe = [](std::span<const std::uint8_t> blob) -> std::string {
+    auto t = decode_patch_set(blob);
+    return t ? "v1, " + std::to_string(t->patches.size()) + " patches published, not stitched yet" : t.error().message;
+  };
+  return registry.add(std::move(p));
 }
 
 }  // namespace furrow::tracks

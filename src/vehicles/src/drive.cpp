@@ -1,6 +1,7 @@
 #include "furrow/vehicles/drive.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numbers>
 
@@ -222,6 +223,14 @@ Status Drive::step(double goal_m) {
       for (const auto& hook : hooks_) hook(c);
     }
   }
+  if (config_.heartbeat_s > 0) {
+    double t = 0;
+    for (const auto& v : vehicles_) t = std::max(t, v.state().time_s);
+    if (t >= next_heartbeat_s_) {
+      FURROW_TRY(heartbeat());
+      next_heartbeat_s_ = t + config_.heartbeat_s;
+    }
+  }
   if (++stats_.steps % config_.settle_every_steps == 0) {
     std::vector<Point> where;
     for (const auto& v : vehicles_) where.push_back(v.state().position);
@@ -299,6 +308,29 @@ Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, W
   return Status::Ok();
 }
 
-Status Drive::finish() { return trail_->flush_all(); }
+Status Drive::heartbeat() {
+  ++stats_.heartbeats;
+  FURROW_TRY(trail_->commit_open());
+  auto changes = world_.db->poll_changes();
+  if (!changes) return std::move(changes).error();
+  if (changes->empty()) return Status::Ok();
+  stats_.changes_seen += changes->size();
+  FURROW_TRY(trail_->refresh(*changes));
+  const double now = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  for (const tdb::TileChange& c : *changes)
+    if ((c.layer == tdb::Layer::kTracks || c.layer == tdb::Layer::kTrackPatches) && c.committed_unix_s > 0)
+      stats_.change_latency_s.push_back(std::max(0.0, now - c.committed_unix_s));
+  return Status::Ok();
+}
+
+Status Drive::finish() {
+  FURROW_TRY(trail_->flush_all());
+  if (config_.heartbeat_s > 0) {
+    // The last word from the other hosts, so that the figures count what arrived meanwhile.
+    auto changes = world_.db->poll_changes();
+    if (changes) stats_.changes_seen += changes->size();
+  }
+  return Status::Ok();
+}
 
 }  // namespace furrow::veh

@@ -59,8 +59,14 @@ TrackProbe TrailWriter::probe(double x, double y) {
   if (!id) return out;
   auto it = open_.find(*id);
   if (it == open_.end()) {
+    if (absent_.count(*id)) return out;
     auto info = db_.tile_info(tdb::Layer::kTracks, *id);
-    if (!info) return out;  // no tracks there (or unreadable: the lay that follows reports it)
+    if (!info && info.error().code == ErrorCode::kNotFound && db_.shared()) info = db_.tile_info(tdb::Layer::kTrackPatches, *id);
+    if (!info) {
+      // No tracks there (or unreadable: the lay that follows reports it).
+      if (info.error().code == ErrorCode::kNotFound) absent_.insert(*id);
+      return out;
+    }
     if (!open_tile(*id)) return out;
     it = open_.find(*id);
   }
@@ -107,10 +113,15 @@ Status TrailWriter::open_tile(tdb::TileId id) {
     ++stats_.tiles_revisited;
     const std::string key = id.to_string();
     auto it = stats_.hashes.find(key);
-    if (it != stats_.hashes.end() && it->second != tracks::blob_hash_hex(*blob)) ++stats_.revisit_mismatches;
+    if (it != stats_.hashes.end() && it->second != tracks::blob_hash_hex(*blob)) {
+      // On a shared world another host may have written it since (its patches merged in).
+      if (db_.shared()) ++stats_.tiles_refreshed;
+      else ++stats_.revisit_mismatches;
+    }
   } else if (blob.error().code != ErrorCode::kNotFound) {
     return std::move(blob).error();
   }
+  if (db_.shared()) FURROW_TRY(take_stored(t, true));
   open_.emplace(id, std::move(t));
   stats_.peak_open_tiles = std::max<std::uint64_t>(stats_.peak_open_tiles, open_.size());
   return Status::Ok();
@@ -133,9 +144,12 @@ Status TrailWriter::lay(const tracks::TrackPatch& patch) {
       if (g.tile_width(id.x) != g.tile_size + 1 || g.tile_height(id.y) != g.tile_size + 1) continue;
       if (!open_.count(id))
         if (auto st = open_tile(id); !st) return st;
+      absent_.erase(id);
+      ++stats_.patch_placements;
       OpenTile& t = open_.at(id);
       t.patches.push_back(patch);
       index_patch(t, t.patches.size() - 1);
+      if (db_.shared()) t.unpublished.push_back(patch);
       t.dirty = true;
       t.last_touch = clock_;
       placed = true;
@@ -202,6 +216,15 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
     stats_.bytes[id.to_string()] = w.blob.size();
     names.push_back(id.to_string());
     writes.push_back(std::move(w));
+    if (db_.shared()) {
+      // The published patches the tile now holds leave the track_patches layer (others' stay).
+      tdb::TileWrite pw;
+      pw.layer = tdb::Layer::kTrackPatches;
+      pw.id = id;
+      pw.merge = [stitched = tile->patches](std::span<const std::uint8_t> stored) { return tracks::remove_stitched(stored, stitched); };
+      writes.push_back(std::move(pw));
+    }
+    t.unpublished.clear();
     t.dirty = false;
   }
   if (!writes.empty()) {
@@ -308,6 +331,72 @@ Status TrailWriter::settle(std::span<const Point> positions) {
   std::sort(leaving.begin(), leaving.end());
   if (auto st = write(leaving); !st) return st;
   for (const auto& id : leaving) open_.erase(id);
+  return Status::Ok();
+}
+
+Status TrailWriter::commit_open() {
+  const tdb::LevelGrid g = db_.grid(0);
+  std::vector<tdb::TileWrite> writes;
+  std::vector<std::string> names;
+  std::uint64_t n = 0;
+  for (auto& [id, t] : open_) {
+    if (t.unpublished.empty()) continue;
+    tracks::TrackTile set;
+    set.origin_x = t.origin_x, set.origin_y = t.origin_y;
+    set.spacing_m = db_.meta().spacing_x_m;
+    set.cells = g.tile_size;
+    for (const auto& p : t.unpublished) set.patches.push_back(tracks::quantise(p, t.origin_x, t.origin_y));
+    tdb::TileWrite w;
+    w.layer = tdb::Layer::kTrackPatches;
+    w.id = id;
+    w.blob = tracks::encode_patch_set(set);
+    w.merge = [blob = w.blob](std::span<const std::uint8_t> stored) { return tracks::merge_patch_sets(stored, blob); };
+    writes.push_back(std::move(w));
+    n += t.unpublished.size();
+    t.unpublished.clear();
+  }
+  if (writes.empty()) return Status::Ok();
+  FURROW_TRY(db_.write_tiles(writes));
+  stats_.patches_published += n;
+  return Status::Ok();
+}
+
+Status TrailWriter::take_stored(OpenTile& t, bool count_as_others) {
+  std::vector<tracks::TrackPatch> stored;
+  for (tdb::Layer layer : {tdb::Layer::kTracks, tdb::Layer::kTrackPatches}) {
+    auto blob = db_.read_blob(layer, t.id);
+    if (!blob) {
+      if (blob.error().code == ErrorCode::kNotFound) continue;
+      return std::move(blob).error();
+    }
+    auto tile = layer == tdb::Layer::kTracks ? tracks::decode_track_tile(*blob) : tracks::decode_patch_set(*blob);
+    if (!tile) return make_error(tile.error().code, std::string(to_string(layer)) + " tile " + t.id.to_string() + ": " + tile.error().message);
+    stored.insert(stored.end(), tile->patches.begin(), tile->patches.end());
+  }
+  // What the tile holds already, as stored (quantised): stored patches are the same as read.
+  std::vector<tracks::TrackPatch> known;
+  known.reserve(t.patches.size());
+  for (const tracks::TrackPatch& q : t.patches) known.push_back(tracks::quantise(q, t.origin_x, t.origin_y));
+  std::sort(known.begin(), known.end(), tracks::patch_less);
+  for (tracks::TrackPatch& p : stored) {
+    if (std::binary_search(known.begin(), known.end(), p, tracks::patch_less)) continue;
+    known.insert(std::upper_bound(known.begin(), known.end(), p, tracks::patch_less), p);
+    t.patches.push_back(std::move(p));
+    index_patch(t, t.patches.size() - 1);
+    if (count_as_others) ++stats_.patches_from_others;
+  }
+  return Status::Ok();
+}
+
+Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
+  for (const tdb::TileChange& c : changes) {
+    if (c.layer != tdb::Layer::kTracks && c.layer != tdb::Layer::kTrackPatches) continue;
+    absent_.erase(c.id);
+    auto it = open_.find(c.id);
+    if (it == open_.end()) continue;
+    ++stats_.tiles_refreshed;
+    FURROW_TRY(take_stored(it->second, true));
+  }
   return Status::Ok();
 }
 

@@ -60,15 +60,16 @@ struct TileWrite {
   TileKind kind = TileKind::kTerrain;
   double min_m = 0.0;
   double max_m = 0.0;
-  std::vector<std::uint8_t> blob;
+  std::vector<std::uint8_t> blob;  // an empty blob (or merge result) removes the tile
   TileMerge merge;  // empty: blob replaces what is stored
 };
 
-// A tile another host changed (TerrainDb::poll_changes).
+// A tile another host changed (TerrainDb::poll_changes): equal when the keys are.
 struct TileChange {
   Layer layer = Layer::kHeight;
   TileId id;
-  bool operator==(const TileChange&) const = default;
+  double committed_unix_s = 0;  // when the other host committed it (its clock), 0 when unknown
+  bool operator==(const TileChange& o) const { return layer == o.layer && id == o.id; }
 };
 
 // Whether a location names a server world (postgresql:// or postgres://) rather than a file.

@@ -42,6 +42,7 @@ enum class Layer : std::uint8_t {
   kDust = 3,
   kOcean = 4,
   kRelief = 5,  // track depressions per height sample, every level (grid_layers.h)
+  kTrackPatches = 6,  // patches a host sharing a server published and no tracks tile holds yet (tracks/track_tile.h)
 };
 const char* to_string(Layer layer) noexcept;
 

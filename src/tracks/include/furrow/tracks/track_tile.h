@@ -138,6 +138,20 @@ Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::
                                      std::span<const float> heights, double max_edge_m);
 
 std::vector<std::uint8_t> encode_track_tile(const TrackTile& tile);
+
+// The track_patches layer (format v1): a tile's patches that a host sharing a server published
+// at a heartbeat and no tracks tile holds yet (TrailWriter::commit_open). Stitching a tile is
+// costly; publishing its new patches is not, so hosts see each other's ruts every heartbeat and
+// the tracks tile is stitched when the vehicles leave it. The blob: the envelope (layer
+// kTrackPatches) with the tracks v3 layer header and patch records, no mesh; the patches in
+// their canonical order, each once. Only the set and the tile's geometry of `tile` are stored.
+inline constexpr std::uint16_t kPatchSetVersion = 1;
+std::vector<std::uint8_t> encode_patch_set(const TrackTile& tile);
+Result<TrackTile> decode_patch_set(std::span<const std::uint8_t> blob);
+// The merge rules of the track_patches layer (TileWrite::merge): the union of two published
+// sets; and a stored set less the patches a tracks tile now holds (empty: the row goes).
+Result<std::vector<std::uint8_t>> merge_patch_sets(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming);
+Result<std::vector<std::uint8_t>> remove_stitched(std::span<const std::uint8_t> stored, std::vector<TrackPatch> stitched);
 // Checks every byte (header CRC, zstd checksum, counts, indices); kUnsupported for a newer version.
 Result<TrackTile> decode_track_tile(std::span<const std::uint8_t> blob);
 

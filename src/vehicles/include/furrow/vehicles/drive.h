@@ -52,6 +52,11 @@ struct DriveConfig {
   double tread_resolution_m = 0.02;
   std::uint32_t settle_every_steps = 20;  // how often tiles far from every vehicle are written
   std::uint32_t max_wait_rounds = 50;     // pager drains per step while a wheel's tile is not resident
+  // On a world other hosts share: every heartbeat (simulated seconds) the open tiles with new
+  // patches are committed (one transaction) and the tiles other hosts committed are taken in,
+  // so that each host's wheels ride in the others' ruts. 0: no heartbeat (tiles are written as
+  // the vehicles leave them, as on a file).
+  double heartbeat_s = 0;
 };
 
 // One wheel at one step, as hooks see it.
@@ -79,6 +84,11 @@ struct DriveStats {
   std::map<std::string, std::uint64_t> wheel_steps_by_soil;  // rut-laying wheel passes per soil name
   double slip_sum = 0;                                 // over the wheel steps of wheels carrying load
   std::uint64_t slip_samples = 0;
+  std::uint64_t heartbeats = 0;
+  std::uint64_t changes_seen = 0;                      // tiles other hosts committed, as notified
+  // Per tracks tile another host committed: the wall time from its commit to this host taking it
+  // in [s] (both clocks this machine's, or synchronised ones).
+  std::vector<double> change_latency_s;
 };
 
 // What a drive needs of the world, owned by the caller and outliving the drive: the world opened
@@ -144,6 +154,8 @@ class Drive {
   };
   Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
   Status wait_for_tiles();
+  Status heartbeat();
+  double next_heartbeat_s_ = 0;
   // Terramechanics of one wheel pass and the patch it closes; fills the contact's rut fields.
   Status lay(std::size_t vehicle, std::size_t wheel, const terra::SoilParams& soil, WheelContact& contact);
 

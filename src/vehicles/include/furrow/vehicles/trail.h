@@ -11,6 +11,7 @@
 #include <functional>
 #include <map>
 #include <optional>
+#include <set>
 #include <span>
 #include <string>
 #include <unordered_map>
@@ -40,6 +41,10 @@ struct TrailStats {
   std::uint64_t relief_writes = 0;     // relief tiles written (all levels)
   std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over
   std::uint64_t peak_open_tiles = 0;
+  std::uint64_t patch_placements = 0;  // patches laid into tiles (a patch over a border counts in each)
+  std::uint64_t tiles_refreshed = 0;   // open tiles re-read because another host wrote them
+  std::uint64_t patches_from_others = 0;  // patches other hosts laid, taken into open tiles
+  std::uint64_t patches_published = 0;    // patches published at heartbeats (track_patches layer)
   std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
   std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
   std::uint64_t track_bytes() const;
@@ -64,6 +69,15 @@ class TrailWriter {
   // used while more than max_open_tiles are open).
   Status settle(std::span<const Point> positions);
   Status flush_all();
+  // A heartbeat on a shared world: publishes the patches laid since the last one into the
+  // track_patches layer (one transaction, no stitching) and keeps the tiles open, so that the
+  // other hosts see the ruts while this one still drives there. The tracks tiles are stitched
+  // as the vehicles leave them (settle), which takes the published patches into them.
+  Status commit_open();
+  // Other hosts wrote these tiles (TerrainDb::poll_changes): the open ones take the patches they
+  // do not hold yet, so that the wheels ride in the other vehicles' ruts; the others are read
+  // afresh when next needed.
+  Status refresh(std::span<const tdb::TileChange> changes);
   // The displacement the tracks make at (x, y): the deepest cut of the patches there, else the
   // highest rim, 0 off the tracks. Opens the tile (reads its stored patches) if it has tracks.
   double displacement_at(double x, double y);
@@ -83,7 +97,10 @@ class TrailWriter {
     std::uint32_t buckets_per_side = 0;
     std::uint64_t last_touch = 0;
     bool dirty = false;
+    std::vector<tracks::TrackPatch> unpublished;  // laid since the last heartbeat (commit_open)
   };
+  // Takes the stored patches of a tile (its tracks tile and published set) the open tile lacks.
+  Status take_stored(OpenTile& t, bool count_as_others);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
@@ -97,6 +114,7 @@ class TrailWriter {
   TrailOptions options_;
   std::function<void(const std::vector<std::string>&)> on_commit_;
   std::map<tdb::TileId, OpenTile> open_;
+  std::set<tdb::TileId> absent_;  // tiles known to hold no tracks (probe asks the world once)
   std::uint64_t clock_ = 0;
   TrailStats stats_;
   std::string last_error_;
