@@ -8,7 +8,7 @@ namespace {
 
 // FNV-1a, 64-bit: a fingerprint to compare two copies, not a defence against forgery.
 struct Digest {
-  std::uint64_t h = 1469598103934665603ull;
+  std::uint64_t h = 14695981039346656037ull;
   void add(const void* p, std::size_t n) {
     const auto* b = static_cast<const std::uint8_t*>(p);
     for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;

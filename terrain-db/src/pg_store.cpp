@@ -151,7 +151,7 @@ std::string hex_key_text(std::uint32_t v) { return std::to_string(static_cast<st
 
 // The advisory lock's second key for a tile (collisions only serialise more).
 std::uint32_t lock_key(Layer layer, TileId id) {
-  std::uint64_t h = 1469598103934665603ull;
+  std::uint64_t h = 14695981039346656037ull;
   for (std::uint64_t v : {std::uint64_t{static_cast<std::uint8_t>(layer)}, std::uint64_t{id.level}, std::uint64_t{id.x},
                           std::uint64_t{id.y}}) {
     h ^= v;

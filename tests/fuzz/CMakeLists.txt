@@ -6,6 +6,7 @@
 #   fuzz_database      arbitrary bytes as a world file into TerrainDb::open and verify_world
 #   fuzz_dust          arbitrary bytes into decode_dust_tile (the dust layer's codec alone)
 #   fuzz_ocean         arbitrary bytes into decode_ocean_tile (the ocean layer's codec alone)
+#   fuzz_track_patches arbitrary bytes into decode_patch_set (the track_patches layer's codec)
 #
 # Each entry point is always built into <name>_regress as well: a plain executable (any compiler,
 # no libFuzzer, regress_main.cpp) that CTest runs over inputs generated from the public API, and
@@ -17,10 +18,11 @@
 #   build/fuzz/tests/fuzz/fuzz_height_codec_regress --write-seeds build/fuzz/corpus/height_codec
 #   build/fuzz/tests/fuzz/fuzz_height_codec build/fuzz/corpus/height_codec -max_total_time=30
 
-set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_database fuzz_dust fuzz_ocean)
+set(furrow_fuzz_targets fuzz_height_codec fuzz_soil fuzz_relief fuzz_tracks fuzz_track_patches fuzz_database fuzz_dust fuzz_ocean)
 set(fuzz_height_codec_libs ZLIB::ZLIB)        # the CRC fix-up
 set(fuzz_database_libs SQLite::SQLite3)       # compacting the seed worlds
 set(fuzz_tracks_regress_libs furrow::tracks)  # the regression runner links the module as built
+set(fuzz_track_patches_regress_libs furrow::tracks)
 set(fuzz_dust_regress_libs furrow::dust)
 set(fuzz_ocean_regress_libs furrow::ocean)
 
@@ -71,10 +73,12 @@ if(FURROW_FUZZ)
     ${PROJECT_SOURCE_DIR}/src/tracks/src/patch.cpp
     ${PROJECT_SOURCE_DIR}/src/terramechanics/src/sinkage.cpp
     ${PROJECT_SOURCE_DIR}/src/terramechanics/src/soil.cpp)
-  target_include_directories(furrow_tracks_codec_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/src/tracks/include ${PROJECT_SOURCE_DIR}/src/terramechanics/include)
+  target_include_directories(furrow_tracks_codec_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/src/tracks/include ${PROJECT_SOURCE_DIR}/src/terramechanics/include
+                             ${PROJECT_SOURCE_DIR}/src/mesh/include)
   target_link_libraries(furrow_tracks_codec_fuzz PUBLIC furrow_terrain_db_fuzz)
   target_compile_options(furrow_tracks_codec_fuzz PRIVATE -fsanitize=fuzzer-no-link ${furrow_fuzz_sanitizers})
   set(fuzz_tracks_fuzz_libs furrow_tracks_codec_fuzz)
+  set(fuzz_track_patches_fuzz_libs furrow_tracks_codec_fuzz)
 
   # The dust layer's codec alone (dust_tile.cpp depends on terrain-db only).
   add_library(furrow_dust_codec_fuzz STATIC ${PROJECT_SOURCE_DIR}/src/dust/src/dust_tile.cpp)

@@ -111,6 +111,17 @@ std::vector<tracks::TrackPatch> track_patches_v3() {
   return patches;
 }
 
+// The patches of the v3 tile as a host publishes them at a heartbeat (track_patches v1).
+tracks::TrackTile patch_set() {
+  tracks::TrackTile t;
+  t.cells = kCells;
+  t.spacing_m = 1.0;
+  t.origin_x = kOx;
+  t.origin_y = kOy;
+  t.patches = track_patches_v3();
+  return t;
+}
+
 Result<tracks::TrackTile> build_tracks(double resolution_m, bool v3 = false) {
   return tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, v3 ? track_patches_v3() : track_patches(), resolution_m);
 }
@@ -131,6 +142,7 @@ TEST(GoldenLayers, WriteOnRequest) {
   ASSERT_TRUE(s);
   write_new(v("soil", tdb::kSoilTileVersion), *s);
   write_new(v("relief", tdb::kReliefTileVersion), tdb::encode_relief_tile(relief_tile()));
+  write_new(v("track_patches", tracks::kPatchSetVersion), tracks::encode_patch_set(patch_set()));
   auto coarse = build_tracks(0.5);  // stored as stitched: v1 had no refinement
   ASSERT_TRUE(coarse) << coarse.error().message;
   coarse->version = 1;
@@ -212,6 +224,29 @@ void expect_tracks(const std::vector<std::uint8_t>& blob, std::uint16_t version,
 TEST(GoldenLayers, HeightV1) { expect_height(golden("height_v1.blob")); }
 TEST(GoldenLayers, SoilV1) { expect_soil(golden("soil_v1.blob")); }
 TEST(GoldenLayers, ReliefV1) { expect_relief(golden("relief_v1.blob")); }
+// Published patches: the set of the v3 tile's patches (in the canonical order, to the stored
+// precision), no mesh; it passes the layer's registered check against its terrain.
+TEST(GoldenLayers, TrackPatchesV1) {
+  const auto b = golden("track_patches_v1.blob");
+  EXPECT_TRUE(tdb::is_envelope(b));
+  auto t = tracks::decode_patch_set(b);
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_EQ(t->cells, kCells);
+  EXPECT_EQ(t->origin_x, kOx);
+  EXPECT_TRUE(t->mesh.triangles.empty());
+  const auto want = track_patches_v3();
+  ASSERT_EQ(t->patches.size(), want.size());
+  EXPECT_TRUE(std::is_sorted(t->patches.begin(), t->patches.end(), tracks::patch_less));
+  for (const auto& w : want) {
+    const auto q = tracks::quantise(w, kOx, kOy);
+    EXPECT_TRUE(std::any_of(t->patches.begin(), t->patches.end(), [&](const tracks::TrackPatch& p) { return tracks::same_patch(p, q); }));
+  }
+  EXPECT_EQ(tracks::encode_patch_set(*t), b);
+  // Not a tracks tile, and a tracks tile is not a patch set.
+  EXPECT_FALSE(tracks::decode_track_tile(b));
+  EXPECT_FALSE(tracks::decode_patch_set(golden("tracks_v3.blob")));
+}
+
 TEST(GoldenLayers, TracksV1) { expect_tracks(golden("tracks_v1.blob"), 1, 0.0); }
 TEST(GoldenLayers, TracksV2) { expect_tracks(golden("tracks_v2.blob"), 2, 0.1); }
 

@@ -6,6 +6,7 @@
 #include <zstd.h>
 
 #include <algorithm>
+#include <tuple>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -197,6 +198,39 @@ std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
 Result<TrackTile> decode_as(std::span<const std::uint8_t> blob, tdb::Layer layer);
 
 }  // namespace
+
+namespace {
+auto patch_tuple(const TrackPatch& p) {
+  const auto& c = p.quad.corners;
+  return std::tuple(p.ground_passes, c[0].x, c[0].y, c[1].x, c[1].y, c[2].x, c[2].y, c[3].x, c[3].y, p.depth_m, p.rim_height_m,
+                    p.rim_fraction, p.distance_along_m, p.groove_m, p.taper_back, p.taper_front, p.froehlich_nu,
+                    p.contact_aspect, p.ground_max_pressure_pa, p.ground_virgin_sinkage_m, p.ground_sinkage_m);
+}
+}  // namespace
+
+bool patch_less(const TrackPatch& a, const TrackPatch& b) { return patch_tuple(a) < patch_tuple(b); }
+bool same_patch(const TrackPatch& a, const TrackPatch& b) { return patch_tuple(a) == patch_tuple(b); }
+
+Result<std::vector<std::uint8_t>> merge_patch_sets(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming) {
+  auto a = decode_patch_set(stored);
+  if (!a) return make_error(a.error().code, "the stored track patches: " + a.error().message);
+  auto b = decode_patch_set(incoming);
+  if (!b) return make_error(b.error().code, "the track patches written: " + b.error().message);
+  b->patches.insert(b->patches.end(), a->patches.begin(), a->patches.end());
+  return encode_patch_set(*b);  // sorted, each once
+}
+
+Result<std::vector<std::uint8_t>> remove_stitched(std::span<const std::uint8_t> stored, std::vector<TrackPatch> stitched) {
+  auto a = decode_patch_set(stored);
+  if (!a) return make_error(a.error().code, "the stored track patches: " + a.error().message);
+  std::sort(stitched.begin(), stitched.end(), patch_less);
+  std::vector<TrackPatch> left;
+  for (TrackPatch& p : a->patches)
+    if (!std::binary_search(stitched.begin(), stitched.end(), p, patch_less)) left.push_back(std::move(p));
+  if (left.empty()) return std::vector<std::uint8_t>{};
+  a->patches = std::move(left);
+  return encode_patch_set(*a);
+}
 
 std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) { return encode_as(t, tdb::Layer::kTracks); }
 

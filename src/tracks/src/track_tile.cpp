@@ -143,18 +143,6 @@ PatchField track_field(const TrackPatch& p) {
   return f;
 }
 
-namespace {
-auto patch_tuple(const TrackPatch& p) {
-  const auto& c = p.quad.corners;
-  return std::tuple(p.ground_passes, c[0].x, c[0].y, c[1].x, c[1].y, c[2].x, c[2].y, c[3].x, c[3].y, p.depth_m, p.rim_height_m,
-                    p.rim_fraction, p.distance_along_m, p.groove_m, p.taper_back, p.taper_front, p.froehlich_nu,
-                    p.contact_aspect, p.ground_max_pressure_pa, p.ground_virgin_sinkage_m, p.ground_sinkage_m);
-}
-}  // namespace
-
-bool patch_less(const TrackPatch& a, const TrackPatch& b) { return patch_tuple(a) < patch_tuple(b); }
-bool same_patch(const TrackPatch& a, const TrackPatch& b) { return patch_tuple(a) == patch_tuple(b); }
-
 Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming,
                                      std::span<const float> heights, double max_edge_m) {
   auto a = decode_track_tile(stored);
@@ -180,27 +168,6 @@ Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::
   out.merged = true;
   out.patches_dropped = built->patches_dropped;
   return out;
-}
-
-Result<std::vector<std::uint8_t>> merge_patch_sets(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming) {
-  auto a = decode_patch_set(stored);
-  if (!a) return make_error(a.error().code, "the stored track patches: " + a.error().message);
-  auto b = decode_patch_set(incoming);
-  if (!b) return make_error(b.error().code, "the track patches written: " + b.error().message);
-  b->patches.insert(b->patches.end(), a->patches.begin(), a->patches.end());
-  return encode_patch_set(*b);  // sorted, each once
-}
-
-Result<std::vector<std::uint8_t>> remove_stitched(std::span<const std::uint8_t> stored, std::vector<TrackPatch> stitched) {
-  auto a = decode_patch_set(stored);
-  if (!a) return make_error(a.error().code, "the stored track patches: " + a.error().message);
-  std::sort(stitched.begin(), stitched.end(), patch_less);
-  std::vector<TrackPatch> left;
-  for (TrackPatch& p : a->patches)
-    if (!std::binary_search(stitched.begin(), stitched.end(), p, patch_less)) left.push_back(std::move(p));
-  if (left.empty()) return std::vector<std::uint8_t>{};
-  a->patches = std::move(left);
-  return encode_patch_set(*a);
 }
 
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
@@ -246,7 +213,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // Points closer than four storage steps merge; where that leaves a triangle that rounding
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
-    Point2 where{NAN, NAN};
+    Point2 where{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &where);
@@ -419,7 +386,7 @@ bool track_height_at(const TrackTile& t, std::span<const float> heights, double 
   const std::uint32_t n = t.cells + 1;
   const auto i = std::min<std::uint32_t>(static_cast<std::uint32_t>(fx), t.cells - 1), j = std::min<std::uint32_t>(static_cast<std::uint32_t>(fy), t.cells - 1);
   const double u = fx - i, v = fy - j;
-  z = tdb::cell_height(heights[j * n + i], heights[j * n + i + 1], heights[(j + 1) * n + i], heights[(j + 1) * n + i + 1], u, v);
+  z = tdb::cell_height(static_cast<double>(heights[j * n + i]), static_cast<double>(heights[j * n + i + 1]), static_cast<double>(heights[(j + 1) * n + i]), static_cast<double>(heights[(j + 1) * n + i + 1]), u, v);
   return true;
 }
 

@@ -329,6 +329,7 @@ Status Drive::finish() {
     // The last word from the other hosts, so that the figures count what arrived meanwhile.
     auto changes = world_.db->poll_changes();
     if (changes) stats_.changes_seen += changes->size();
+    FURROW_TRY(trail_->reread_hashes());
   }
   return Status::Ok();
 }

@@ -400,6 +400,21 @@ Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
   return Status::Ok();
 }
 
+Status TrailWriter::reread_hashes() {
+  for (auto& [key, hash] : stats_.hashes) {
+    auto id = tdb::parse_tile_id(key);
+    if (!id) continue;
+    auto blob = db_.read_blob(tdb::Layer::kTracks, *id);
+    if (!blob) {
+      if (blob.error().code == ErrorCode::kNotFound) continue;
+      return std::move(blob).error();
+    }
+    hash = tracks::blob_hash_hex(*blob);
+    stats_.bytes[key] = blob->size();
+  }
+  return Status::Ok();
+}
+
 Status TrailWriter::flush_all() {
   std::vector<tdb::TileId> all;
   for (const auto& [id, t] : open_) all.push_back(id);

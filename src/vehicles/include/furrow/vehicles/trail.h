@@ -78,6 +78,9 @@ class TrailWriter {
   // do not hold yet, so that the wheels ride in the other vehicles' ruts; the others are read
   // afresh when next needed.
   Status refresh(std::span<const tdb::TileChange> changes);
+  // Reads the stored hash of every tile in stats().hashes again (a shared world's tiles as this
+  // host sees them now, other hosts' merges included).
+  Status reread_hashes();
   // The displacement the tracks make at (x, y): the deepest cut of the patches there, else the
   // highest rim, 0 off the tracks. Opens the tile (reads its stored patches) if it has tracks.
   double displacement_at(double x, double y);
