@@ -243,6 +243,8 @@ Result<std::vector<TileChange>> TerrainDb::poll_changes() {
   return changes;
 }
 
+void TerrainDb::set_retry_limit(double seconds) { impl_->store->set_retry_limit(seconds); }
+
 Status TerrainDb::set_meta_value(const std::string& key, const std::string& value) {
   return impl_->store->put_meta(key, value);
 }

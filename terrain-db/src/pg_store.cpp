@@ -167,6 +167,14 @@ class PgStore final : public Store {
   int world_id = 0;
   bool read_only = false;
   std::vector<TileChange> pending;  // notifications read while waiting for results
+  double retry_limit_s = default_retry_limit();
+  std::chrono::steady_clock::time_point next_attempt{};
+
+  static double default_retry_limit() {
+    const char* e = std::getenv("FURROW_PG_RETRY_S");
+    return e ? std::max(0.0, std::atof(e)) : 30.0;
+  }
+  void set_retry_limit(double seconds) override { retry_limit_s = std::max(0.0, seconds); }
 
   Error conn_error(const std::string& context) const {
     return make_error(ErrorCode::kIo, context + " on " + loc.shown + ": " + first_line(PQerrorMessage(conn.get())));
@@ -239,11 +247,16 @@ class PgStore final : public Store {
   std::string channel() const { return "furrow_" + std::to_string(world_id); }
 
   // Connects again after a lost connection: backoff from 0.1 s doubling to 2 s, for at most
-  // FURROW_PG_RETRY_S seconds (default 30). The statements and LISTEN are set up again.
+  // the retry limit (FURROW_PG_RETRY_S, default 30 s; TerrainDb::set_retry_limit). The statements
+  // and LISTEN are set up again. After a failed attempt, calls fail at once for half a second
+  // (a host driving on while the server is away does not wait at every call).
   Status reconnect() {
-    double limit_s = 30;
-    if (const char* e = std::getenv("FURROW_PG_RETRY_S")) limit_s = std::max(0.0, std::atof(e));
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
+    if (std::chrono::steady_clock::now() < next_attempt) {
+      if (retry_limit_s < 0.5) return make_error(ErrorCode::kIo, "the server of " + loc.shown + " is unreachable (retrying every 0.5 s)");
+      std::this_thread::sleep_until(next_attempt);
+    }
+    const auto now = std::chrono::steady_clock::now();
+    const auto until = now + std::chrono::duration<double>(retry_limit_s);
     double wait_s = 0.1;
     Error last = make_error(ErrorCode::kIo, "the connection to " + loc.shown + " was lost");
     for (;;) {
@@ -257,17 +270,22 @@ class PgStore final : public Store {
       std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
       wait_s = std::min(2.0, wait_s * 2);
     }
-    last.message += " (gave up after " + std::to_string(static_cast<int>(limit_s)) + " s of retries)";
+    next_attempt = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+    char waited[48];
+    std::snprintf(waited, sizeof waited, " (gave up after %.1f s of retries)", retry_limit_s);
+    last.message += waited;
     return last;
   }
 
-  // Runs fn; when it fails because the connection was lost, reconnects and runs it again.
+  // Runs fn on a live connection; when it fails because the connection was lost, reconnects and
+  // runs it again (every write is idempotent: merges, upserts).
   template <class F>
   auto with_retry(F&& fn) -> decltype(fn()) {
     for (int attempt = 0;; ++attempt) {
+      if (connection_lost())
+        if (auto s = reconnect(); !s) return std::move(s).error();
       auto r = fn();
-      if (r || !connection_lost() || attempt >= 100) return r;
-      if (auto s = reconnect(); !s) return std::move(s).error();
+      if (r || !connection_lost() || attempt >= 3) return r;
     }
   }
 

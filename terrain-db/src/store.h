@@ -45,6 +45,7 @@ class Store {
   virtual std::uint64_t stored_bytes() = 0;
   // Keys of tiles other hosts changed since the last call (a server store); empty for a file.
   virtual Result<std::vector<TileChange>> poll_changes() { return std::vector<TileChange>{}; }
+  virtual void set_retry_limit(double /*seconds*/) {}
 };
 
 // A server URL as it may be shown: without its password.

@@ -431,5 +431,59 @@ TEST(SharedWorld, HostsRideInEachOthersRutsAndConverge) {
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
+// The server goes away for 10 s in the middle of a drive: the host drives on, on what it has,
+// its patches queued in memory; when the server is back they are committed, none lost, none
+// twice.
+TEST(SharedWorld, AHostDrivesOnWhileTheServerIsAway) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const fs::path file = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const std::string url = PgServer::get().url("away");
+  tdb::CopyOptions co;
+  co.overwrite = true;
+  ASSERT_TRUE(tdb::copy_world(file, url, co));
+  // The pager's own connections wait for the server at most 3 s each (in its workers).
+  ::setenv("FURROW_PG_RETRY_S", "3", 1);
+  auto h = start_host(url, {60, 300}, {250, 300});
+  ASSERT_TRUE(h);
+  while (!h->drive->done(40)) ASSERT_TRUE(h->drive->step(40));
+  ASSERT_TRUE(PgServer::get().ctl("-m fast stop"));
+  const auto away = std::chrono::steady_clock::now();
+  // On, while the server is down (the tiles under the wheels are resident in the pager).
+  double goal = 40;
+  while (goal < 120) {
+    goal += 5;
+    while (!h->drive->done(goal)) ASSERT_TRUE(h->drive->step(goal));
+  }
+  std::this_thread::sleep_until(away + std::chrono::seconds(10));
+  ASSERT_TRUE(PgServer::get().ctl("start"));
+  while (!h->drive->done(160)) ASSERT_TRUE(h->drive->step(160));
+  ASSERT_TRUE(h->drive->finish()) << h->drive->trail().last_error();
+  const auto& ts = h->drive->trail().stats();
+  EXPECT_GT(h->drive->stats().offline_heartbeats, 0u);
+  EXPECT_GT(ts.offline_commits, 0u);
+  EXPECT_GT(ts.peak_queued_patches, 0u);
+  EXPECT_LE(ts.peak_queued_patches, veh::TrailOptions{}.max_queued_patches);
+
+  auto db = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(db);
+  std::uint64_t stored = 0;
+  ASSERT_TRUE(db->for_each_tile(tdb::Layer::kTracks, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
+    auto t = tracks::decode_track_tile(*db->read_blob(tdb::Layer::kTracks, info.id));
+    EXPECT_TRUE(t);
+    if (t) stored += t->patches.size();
+    return Status::Ok();
+  }));
+  EXPECT_EQ(stored + ts.patches_degenerate, ts.patch_placements);
+  auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
+  ASSERT_TRUE(pending);
+  EXPECT_EQ(pending->total(), 0u);
+  tdb::VerifyOptions vo;
+  vo.layers = &test::world_layers();
+  auto v = tdb::verify_world(url, vo);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
+}
+
 }  // namespace
 }  // namespace furrow

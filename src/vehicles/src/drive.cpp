@@ -118,6 +118,8 @@ Result<std::unique_ptr<Drive>> Drive::create(DriveWorld world, DriveConfig confi
   if (!(config.tread_m < 0.2) || !std::isfinite(config.tread_m)) return invalid("the tread must be below 0.2 m");
   if (vehicles.empty()) return invalid("a drive needs a vehicle");
   if (config.settle_every_steps == 0) config.settle_every_steps = 1;
+  // A host among others drives on while the server is away, its patches queued.
+  if (world.db->shared() && config.heartbeat_s > 0) world.db->set_retry_limit(config.server_wait_s);
   auto drive = std::unique_ptr<Drive>(new Drive(std::move(world), config, std::move(vehicles)));
   if (!drive->world_.soil_map && !drive->world_.soil && !drive->paged_soil_)
     return invalid("the world's default soil '" + meta.default_soil + "' is unknown");
@@ -310,8 +312,15 @@ Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, W
 
 Status Drive::heartbeat() {
   ++stats_.heartbeats;
+  if (world_.db->shared()) world_.db->set_retry_limit(config_.server_wait_s);
+  const std::uint64_t deferred = trail_->stats().offline_commits;
   FURROW_TRY(trail_->commit_open());
   auto changes = world_.db->poll_changes();
+  if (!changes && changes.error().code == ErrorCode::kIo) {
+    ++stats_.offline_heartbeats;  // the server is away: drive on, on what this host has
+    return Status::Ok();
+  }
+  if (trail_->stats().offline_commits > deferred) ++stats_.offline_heartbeats;
   if (!changes) return std::move(changes).error();
   if (changes->empty()) return Status::Ok();
   stats_.changes_seen += changes->size();
@@ -324,7 +333,10 @@ Status Drive::heartbeat() {
 }
 
 Status Drive::finish() {
-  FURROW_TRY(trail_->flush_all());
+  if (world_.db->shared()) world_.db->set_retry_limit(30);  // the last commit waits for the server
+  Status flushed = trail_->flush_all();
+  if (world_.db->shared() && config_.heartbeat_s > 0) world_.db->set_retry_limit(config_.server_wait_s);
+  FURROW_TRY(std::move(flushed));
   if (config_.heartbeat_s > 0) {
     // The last word from the other hosts, so that the figures count what arrived meanwhile.
     auto changes = world_.db->poll_changes();

@@ -143,7 +143,17 @@ Status TrailWriter::lay(const tracks::TrackPatch& patch) {
       // Only full tiles hold tracks (the world's last row and column may be partial).
       if (g.tile_width(id.x) != g.tile_size + 1 || g.tile_height(id.y) != g.tile_size + 1) continue;
       if (!open_.count(id))
-        if (auto st = open_tile(id); !st) return st;
+        if (auto st = open_tile(id); !st) {
+          if (st.error().code != ErrorCode::kIo || !db_.shared()) return st;
+          // The server is away: the tile opens empty and takes in what is stored when it is back.
+          OpenTile fresh;
+          fresh.id = id;
+          fresh.origin_x = id.x * tile_m;
+          fresh.origin_y = id.y * tile_m;
+          fresh.buckets_per_side = static_cast<std::uint32_t>(std::ceil(tile_m / 2.0));
+          fresh.stale = true;
+          open_.emplace(id, std::move(fresh));
+        }
       absent_.erase(id);
       ++stats_.patch_placements;
       OpenTile& t = open_.at(id);
@@ -158,7 +168,32 @@ Status TrailWriter::lay(const tracks::TrackPatch& patch) {
   return Status::Ok();
 }
 
+Status TrailWriter::defer(const Error& why) {
+  ++stats_.offline_commits;
+  // What only this process holds: the patches not published yet (those published at a heartbeat
+  // are on the server already, in the track_patches layer).
+  std::size_t queued = 0;
+  for (const auto& [id, t] : open_) queued += t.unpublished.size();
+  stats_.peak_queued_patches = std::max<std::uint64_t>(stats_.peak_queued_patches, queued);
+  last_error_ = why.message;
+  if (queued > options_.max_queued_patches)
+    return make_error(ErrorCode::kIo, why.message + "; " + std::to_string(queued) + " patches are queued for it, more than the bound of " +
+                                          std::to_string(options_.max_queued_patches));
+  return Status::Ok();
+}
+
 Status TrailWriter::write(std::vector<tdb::TileId> ids) {
+  std::vector<tdb::TileId> dirty;
+  for (const auto& id : ids)
+    if (open_.at(id).dirty) dirty.push_back(id);
+  Status st = write_now(ids);
+  if (st || st.error().code != ErrorCode::kIo || !db_.shared()) return st;
+  // The server is away: the tiles stay open with their patches and are written later.
+  for (const auto& id : dirty) open_.at(id).dirty = true;
+  return defer(st.error());
+}
+
+Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   const auto& meta = db_.meta();
   const tdb::LevelGrid g = db_.grid(0);
   std::vector<tdb::TileWrite> writes;
@@ -330,7 +365,8 @@ Status TrailWriter::settle(std::span<const Point> positions) {
   if (leaving.empty()) return Status::Ok();
   std::sort(leaving.begin(), leaving.end());
   if (auto st = write(leaving); !st) return st;
-  for (const auto& id : leaving) open_.erase(id);
+  for (const auto& id : leaving)
+    if (!open_.at(id).dirty) open_.erase(id);  // dirty: the server is away, written later
   return Status::Ok();
 }
 
@@ -353,11 +389,20 @@ Status TrailWriter::commit_open() {
     w.merge = [blob = w.blob](std::span<const std::uint8_t> stored) { return tracks::merge_patch_sets(stored, blob); };
     writes.push_back(std::move(w));
     n += t.unpublished.size();
-    t.unpublished.clear();
   }
   if (writes.empty()) return Status::Ok();
-  FURROW_TRY(db_.write_tiles(writes));
+  if (auto st = db_.write_tiles(writes); !st) {
+    if (st.error().code == ErrorCode::kIo) return defer(st.error());  // queued; published at a later heartbeat
+    return st;
+  }
+  for (auto& [id, t] : open_) t.unpublished.clear();
   stats_.patches_published += n;
+  // Tiles opened while the server was away take in what it stores.
+  for (auto& [id, t] : open_)
+    if (t.stale) {
+      FURROW_TRY(take_stored(t, true));
+      t.stale = false;
+    }
   return Status::Ok();
 }
 
@@ -418,7 +463,8 @@ Status TrailWriter::reread_hashes() {
 Status TrailWriter::flush_all() {
   std::vector<tdb::TileId> all;
   for (const auto& [id, t] : open_) all.push_back(id);
-  if (auto st = write(all); !st) return st;
+  // The end: nothing is deferred (a server that stays away past the retry limit fails the drive).
+  if (auto st = write_now(all); !st) return st;
   open_.clear();
   return Status::Ok();
 }

@@ -125,6 +125,10 @@ class TerrainDb {
   // The tiles other hosts wrote since the last call (a server world; a file world has none).
   // Waits for nothing: it reads the notifications that have arrived.
   Result<std::vector<TileChange>> poll_changes();
+  // How long a call waits for a lost server to come back (reconnecting with backoff) before it
+  // fails with kIo; default FURROW_PG_RETRY_S or 30 s. A drive that keeps going while the server
+  // is away sets it short. No effect on a file.
+  void set_retry_limit(double seconds);
   // Marks the world complete (all levels written) or not.
   Status set_complete(bool complete);
   Status set_meta_value(const std::string& key, const std::string& value);

@@ -57,6 +57,10 @@ struct DriveConfig {
   // so that each host's wheels ride in the others' ruts. 0: no heartbeat (tiles are written as
   // the vehicles leave them, as on a file).
   double heartbeat_s = 0;
+  // On a shared world: how long a call waits for a server that went away before the drive goes
+  // on without it, its patches queued (TrailOptions::max_queued_patches) [s]. The final flush
+  // waits up to 30 s.
+  double server_wait_s = 0.2;
 };
 
 // One wheel at one step, as hooks see it.
@@ -86,6 +90,7 @@ struct DriveStats {
   std::uint64_t slip_samples = 0;
   std::uint64_t heartbeats = 0;
   std::uint64_t changes_seen = 0;                      // tiles other hosts committed, as notified
+  std::uint64_t offline_heartbeats = 0;                // heartbeats that found the server away
   // Per tracks tile another host committed: the wall time from its commit to this host taking it
   // in [s] (both clocks this machine's, or synchronised ones).
   std::vector<double> change_latency_s;

@@ -28,6 +28,11 @@ struct TrailOptions {
   double resolution_m = 0.1;         // the patch meshes' longest edge
   std::size_t max_open_tiles = 12;   // tiles with patches in memory at most
   double keep_distance_m = 0;        // 0: one tile's width; tiles farther from every vehicle are written
+  // On a shared world whose server is away: the most patches held in memory for it (laid, not
+  // yet committed) before the drive gives up. Each costs about sizeof(TrackPatch) +
+  // sizeof(PatchField) + its bucket entries, under 2 kB: 100,000 patches, under 200 MB, are
+  // about 8 km of a 6-wheeled truck's ruts.
+  std::size_t max_queued_patches = 100'000;
 };
 
 struct TrailStats {
@@ -45,6 +50,8 @@ struct TrailStats {
   std::uint64_t tiles_refreshed = 0;   // open tiles re-read because another host wrote them
   std::uint64_t patches_from_others = 0;  // patches other hosts laid, taken into open tiles
   std::uint64_t patches_published = 0;    // patches published at heartbeats (track_patches layer)
+  std::uint64_t offline_commits = 0;      // commits deferred because the server was away
+  std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
   std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
   std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
   std::uint64_t track_bytes() const;
@@ -101,7 +108,12 @@ class TrailWriter {
     std::uint64_t last_touch = 0;
     bool dirty = false;
     std::vector<tracks::TrackPatch> unpublished;  // laid since the last heartbeat (commit_open)
+    bool stale = false;  // opened while the server was away: what it stores is taken in later
   };
+  Status write_now(std::vector<tdb::TileId> ids);
+  // A commit failed because the server is away (a shared world): the patches stay queued; fails
+  // only when the queue outgrows max_queued_patches.
+  Status defer(const Error& why);
   // Takes the stored patches of a tile (its tracks tile and published set) the open tile lacks.
   Status take_stored(OpenTile& t, bool count_as_others);
   Status open_tile(tdb::TileId id);
