@@ -4,9 +4,10 @@
 #
 #   tests/bench/shared_world.sh [OUT_DIR] [--hosts "1 2 4 8"] [--km 1]
 #
-# The world: `furrow db synth --size 1025 --spacing 16` (16 km, gentle enough that a truck on
+# The world: `furrow db synth --size 1025 --spacing 8` (8 km, gentle enough that a truck on
 # 0.3 m of snow drives its whole route). Host k drives a truck along a straight line through the
-# centre at 22.5 k + 10 degrees: every route crosses every other there. The server is a private
+# middle of tile (1, 1) (x = y = 3072 m) at 22.5 k + 10 degrees: every route crosses every other
+# there, and all of them lie in that one 2 km tile (the most contention hosts can have). The server is a private
 # one (initdb into a temporary folder, a Unix socket only, fsync on: commits cost what they cost),
 # stopped at the end whatever happens. OUT_DIR (default bench-out/shared) receives
 #   shared_world.json   per host count, for the server and for the files: total wheel steps per
@@ -58,9 +59,9 @@ trap stop EXIT
 url() { echo "postgresql:///furrow?host=$pg&user=postgres&world=$1"; }
 
 world="$work/world.furrow"
-"$furrow" db synth "$world" --size 1025 --spacing 16 >/dev/null
+"$furrow" db synth "$world" --size 1025 --spacing 8 >/dev/null
 for k in 1 2 3 4 5 6 7 8; do
-  awk -v k="$k" 'BEGIN { a = (22.5 * k + 10) * 3.14159265358979 / 180; for (t = -60; t <= 60; ++t) printf "%.3f %.3f\n", 8192 + 10 * t * cos(a), 8192 + 10 * t * sin(a) }' >"$work/route$k.txt"
+  awk -v k="$k" 'BEGIN { a = (22.5 * k + 10) * 3.14159265358979 / 180; for (t = -60; t <= 60; ++t) printf "%.3f %.3f\n", 3072 + 10 * t * cos(a), 3072 + 10 * t * sin(a) }' >"$work/route$k.txt"
 done
 drive_args() { echo "--km $km --route $work/route$1.txt --soil snow@0.3 --json"; }
 
