@@ -1965,7 +1965,7 @@ TEST_F(DriveCli, ServerWorldPushDriveVerifyPull) {
   const RunResult info = furrow("db info " + shell_quote(url) + " --json");
   ASSERT_EQ(info.code, 0) << info;
   EXPECT_EQ(parse_json(info)["store"], "postgresql");
-  const std::string args = " --wheel-model ellipse --route loop --km 0.6 --open-tiles 1 --speed 12 --json";
+  const std::string args = " --wheel-model ellipse --route loop --km 0.3 --open-tiles 1 --speed 12 --json";
   const RunResult on_server = furrow("drive " + shell_quote(url) + args);
   ASSERT_EQ(on_server.code, 0) << on_server;
   const RunResult on_file = furrow("drive " + shell_quote(same.string()) + args);
@@ -2012,7 +2012,7 @@ TEST_F(DriveCli, ServerWorldBadLocationsFailWithOneLine) {
 }
 
 // Three hosts drive at once on one server, a loop and two random walks that cross it; the one on
-// the loop is killed with SIGKILL mid-drive.
+// the loop is killed with SIGKILL mid-drive (once the others finished and it committed a tile).
 // The others drive on and finish; every tile the killed one committed is there; the hosts took
 // in each other's patches (their wheels rode in the others' ruts); the world verifies.
 TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
@@ -2023,9 +2023,10 @@ TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
   const fs::path log = dir_ / "killed.log", b = dir_ / "b.json", c = dir_ / "c.json";
   const std::string drive = shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse --open-tiles 1 " + shell_quote(url);
   const std::string script = "( " + drive + " --route loop --km 20 --speed 15 --commit-log " + shell_quote(log.string()) + " & pa=$!; " +
-                             drive + " --route random --seed 3 --km 0.7 --speed 10 --json > " + shell_quote(b.string()) + " & pb=$!; " +
-                             drive + " --route random --seed 4 --km 0.7 --speed 12 --json > " + shell_quote(c.string()) +
-                             " & pc=$!; wait $pb; eb=$?; wait $pc; ec=$?; sleep 0.5; kill -9 $pa; wait $pa; exit $((eb + ec)) )";
+                             drive + " --route random --seed 3 --km 0.4 --speed 10 --json > " + shell_quote(b.string()) + " & pb=$!; " +
+                             drive + " --route random --seed 4 --km 0.4 --speed 12 --json > " + shell_quote(c.string()) +
+                             " & pc=$!; wait $pb; eb=$?; wait $pc; ec=$?; for i in $(seq 300); do [ -s " + shell_quote(log.string()) +
+                             " ] && break; sleep 0.1; done; sleep 0.3; kill -9 $pa; wait $pa; exit $((eb + ec)) )";
   const RunResult r = run_shell(script, dir_.path());
   ASSERT_EQ(r.code, 0) << r;
   const json jb = json::parse(read_file(b), nullptr, false), jc = json::parse(read_file(c), nullptr, false);

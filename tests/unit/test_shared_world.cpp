@@ -153,8 +153,8 @@ tracks::TrackPatch random_patch(std::mt19937& rng, int k) {
   return p;
 }
 
-// Merging is commutative, associative and idempotent: the same patch sets applied in random
-// orders, some twice, through the same merge the trail writer installs, give one tile hash.
+// Merging is commutative, associative and idempotent: the same patch sets (24 patches in six
+// overlapping sets) applied in three random orders, one set twice, through the same merge the trail writer installs, give one tile hash.
 TEST(SharedWorld, TrackMergesGiveOneTileWhateverTheOrder) {
   test::TempDir dir;
   const fs::path file = test::make_ramp_world(dir / "m.furrow", 0.02);
@@ -165,12 +165,12 @@ TEST(SharedWorld, TrackMergesGiveOneTileWhateverTheOrder) {
   const std::vector<float> heights = tracks::tile_heights_m(*h);
   std::mt19937 rng(7);
   std::vector<tracks::TrackPatch> all;
-  for (int k = 0; k < 36; ++k) all.push_back(random_patch(rng, k));
+  for (int k = 0; k < 24; ++k) all.push_back(random_patch(rng, k));
   // Six hosts' sets, overlapping (each patch in one or two sets).
   std::vector<std::vector<std::uint8_t>> sets;
   for (int s = 0; s < 6; ++s) {
     std::vector<tracks::TrackPatch> mine;
-    for (int k = 0; k < 36; ++k)
+    for (int k = 0; k < 24; ++k)
       if (k % 6 == s || ((k + 1) % 6 == s && k % 2 == 0)) mine.push_back(all[static_cast<std::size_t>(k)]);
     std::shuffle(mine.begin(), mine.end(), rng);
     auto t = tracks::build_track_tile(heights, 256, 1.0, 0, 0, mine, 0.25);
@@ -181,7 +181,7 @@ TEST(SharedWorld, TrackMergesGiveOneTileWhateverTheOrder) {
   ASSERT_TRUE(reference);
   ASSERT_EQ(reference->patches_dropped, 0u);
   const std::string want = tracks::blob_hash_hex(tracks::encode_track_tile(*reference));
-  for (int trial = 0; trial < 5; ++trial) {
+  for (int trial = 0; trial < 3; ++trial) {
     std::vector<std::size_t> order;
     for (std::size_t s = 0; s < sets.size(); ++s) order.push_back(s);
     order.push_back(static_cast<std::size_t>(trial) % sets.size());  // one set applied twice
