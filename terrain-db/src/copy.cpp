@@ -1,25 +1,13 @@
 #include "furrow/terrain_db/copy.h"
 
 #include <chrono>
-#include <cstdio>
+
+#include "furrow/terrain_db/fnv.h"
 
 namespace furrow::tdb {
 namespace {
 
-// FNV-1a, 64-bit: a fingerprint to compare two copies, not a defence against forgery.
-struct Digest {
-  std::uint64_t h = 14695981039346656037ull;
-  void add(const void* p, std::size_t n) {
-    const auto* b = static_cast<const std::uint8_t*>(p);
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
-  }
-  void add_u32(std::uint32_t v) { add(&v, sizeof v); }
-  std::string hex() const {
-    char buf[17];
-    std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-    return buf;
-  }
-};
+using Digest = Fnv1a64;
 
 // Every tile of every layer, in (layer, level, x, y) order, with its blob.
 Status walk(TerrainDb& db, const std::function<Status(const TileInfo&, const std::vector<std::uint8_t>&)>& visit) {
@@ -37,9 +25,9 @@ Status walk(TerrainDb& db, const std::function<Status(const TileInfo&, const std
 }
 
 void add_tile(Digest& d, const TileInfo& info, const std::vector<std::uint8_t>& blob) {
-  d.add_u32(static_cast<std::uint8_t>(info.layer));
-  d.add_u32(info.id.level), d.add_u32(info.id.x), d.add_u32(info.id.y);
-  d.add_u32(static_cast<std::uint32_t>(info.kind));
+  d.add_value(std::uint32_t{static_cast<std::uint8_t>(info.layer)});
+  d.add_value(info.id.level), d.add_value(info.id.x), d.add_value(info.id.y);
+  d.add_value(static_cast<std::uint32_t>(info.kind));
   const auto n = static_cast<std::uint64_t>(blob.size());
   d.add(&n, sizeof n);
   d.add(blob.data(), blob.size());

@@ -19,6 +19,7 @@
 #include <cstring>
 #include <thread>
 
+#include "furrow/terrain_db/fnv.h"
 #include "furrow/terrain_db/format.h"
 #include "store.h"
 
@@ -147,17 +148,14 @@ struct Query {
   bool binary_result = false;
 };
 
-std::string hex_key_text(std::uint32_t v) { return std::to_string(static_cast<std::int32_t>(v)); }
+// An advisory lock key as PostgreSQL's integer takes it (the same 32 bits, signed).
+std::string as_int4_text(std::uint32_t v) { return std::to_string(static_cast<std::int32_t>(v)); }
 
 // The advisory lock's second key for a tile (collisions only serialise more).
 std::uint32_t lock_key(Layer layer, TileId id) {
-  std::uint64_t h = 14695981039346656037ull;
-  for (std::uint64_t v : {std::uint64_t{static_cast<std::uint8_t>(layer)}, std::uint64_t{id.level}, std::uint64_t{id.x},
-                          std::uint64_t{id.y}}) {
-    h ^= v;
-    h *= 1099511628211ull;
-  }
-  return static_cast<std::uint32_t>(h ^ (h >> 32));
+  Fnv1a64 f;
+  f.add_value(static_cast<std::uint8_t>(layer)), f.add_value(id.level), f.add_value(id.x), f.add_value(id.y);
+  return static_cast<std::uint32_t>(f.h ^ (f.h >> 32));
 }
 
 class PgStore final : public Store {
@@ -476,7 +474,7 @@ class PgStore final : public Store {
       if (!tiles[i].merge) continue;
       merging.push_back(i);
       Params lk;
-      lk.add(std::int64_t{world_id}).add(hex_key_text(lock_key(tiles[i].layer, tiles[i].id)));
+      lk.add(std::int64_t{world_id}).add(as_int4_text(lock_key(tiles[i].layer, tiles[i].id)));
       first.push_back({"lock", std::move(lk), false});
       first.push_back({"read_blob", key_params(tiles[i].layer, tiles[i].id), true});
     }

@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "furrow/terrain_db/envelope.h"
+#include "furrow/terrain_db/fnv.h"
 #include "furrow/tracks/patch.h"
 #include "furrow/tracks/track_tile.h"
 #include "track_format.h"
@@ -421,11 +422,9 @@ bool grid_point(const TrackTile& t, double x, double y, std::uint32_t& i, std::u
 }
 
 std::string blob_hash_hex(std::span<const std::uint8_t> blob) {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-  for (std::uint8_t b : blob) h = (h ^ b) * 0x100000001b3ull;
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
-  return buf;
+  tdb::Fnv1a64 f;
+  f.add(blob.data(), blob.size());
+  return f.hex();
 }
 
 }  // namespace furrow::tracks

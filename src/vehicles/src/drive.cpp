@@ -312,7 +312,6 @@ Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, W
 
 Status Drive::heartbeat() {
   ++stats_.heartbeats;
-  if (world_.db->shared()) world_.db->set_retry_limit(config_.server_wait_s);
   const std::uint64_t deferred = trail_->stats().offline_commits;
   FURROW_TRY(trail_->commit_open());
   auto changes = world_.db->poll_changes();

@@ -121,7 +121,8 @@ Status TrailWriter::open_tile(tdb::TileId id) {
   } else if (blob.error().code != ErrorCode::kNotFound) {
     return std::move(blob).error();
   }
-  if (db_.shared()) FURROW_TRY(take_stored(t, true));
+  // The tracks tile was read above; on a shared world the published patches too.
+  if (db_.shared()) FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
   open_.emplace(id, std::move(t));
   stats_.peak_open_tiles = std::max<std::uint64_t>(stats_.peak_open_tiles, open_.size());
   return Status::Ok();
@@ -400,15 +401,15 @@ Status TrailWriter::commit_open() {
   // Tiles opened while the server was away take in what it stores.
   for (auto& [id, t] : open_)
     if (t.stale) {
-      FURROW_TRY(take_stored(t, true));
+      FURROW_TRY(take_stored(t, {tdb::Layer::kTracks, tdb::Layer::kTrackPatches}));
       t.stale = false;
     }
   return Status::Ok();
 }
 
-Status TrailWriter::take_stored(OpenTile& t, bool count_as_others) {
+Status TrailWriter::take_stored(OpenTile& t, std::initializer_list<tdb::Layer> layers) {
   std::vector<tracks::TrackPatch> stored;
-  for (tdb::Layer layer : {tdb::Layer::kTracks, tdb::Layer::kTrackPatches}) {
+  for (tdb::Layer layer : layers) {
     auto blob = db_.read_blob(layer, t.id);
     if (!blob) {
       if (blob.error().code == ErrorCode::kNotFound) continue;
@@ -428,7 +429,7 @@ Status TrailWriter::take_stored(OpenTile& t, bool count_as_others) {
     known.insert(std::upper_bound(known.begin(), known.end(), p, tracks::patch_less), p);
     t.patches.push_back(std::move(p));
     index_patch(t, t.patches.size() - 1);
-    if (count_as_others) ++stats_.patches_from_others;
+    ++stats_.patches_from_others;
   }
   return Status::Ok();
 }
@@ -440,7 +441,7 @@ Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
     auto it = open_.find(c.id);
     if (it == open_.end()) continue;
     ++stats_.tiles_refreshed;
-    FURROW_TRY(take_stored(it->second, true));
+    FURROW_TRY(take_stored(it->second, {c.layer}));
   }
   return Status::Ok();
 }

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <initializer_list>
 #include <map>
 #include <optional>
 #include <set>
@@ -114,8 +115,9 @@ class TrailWriter {
   // A commit failed because the server is away (a shared world): the patches stay queued; fails
   // only when the queue outgrows max_queued_patches.
   Status defer(const Error& why);
-  // Takes the stored patches of a tile (its tracks tile and published set) the open tile lacks.
-  Status take_stored(OpenTile& t, bool count_as_others);
+  // Takes the stored patches of a tile (from the given layers: its tracks tile, its published
+  // set) that the open tile lacks; they count as other hosts'.
+  Status take_stored(OpenTile& t, std::initializer_list<tdb::Layer> layers);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
