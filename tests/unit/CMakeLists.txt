@@ -22,7 +22,7 @@ furrow_unit_tests(streaming SOURCES test_pager.cpp
   LIBS furrow::streaming furrow::preprocess)
 furrow_unit_tests(lod SOURCES test_clipmap.cpp
   LIBS furrow::lod furrow::preprocess)
-furrow_unit_tests(terramechanics SOURCES test_terramechanics.cpp test_wheel.cpp
+furrow_unit_tests(terramechanics SOURCES test_terramechanics.cpp test_wheel.cpp test_soil_map.cpp
   LIBS furrow::terramechanics)
 # The tracks module, and the layer registry and golden blobs of every layer (tracks registers its
 # layer beside terrain-db's own).

@@ -1120,6 +1120,38 @@ TEST_F(Cli, SeaStatesFromARaster) {
 
 // furrow ship: the barge of MODEL.md 4 through the program, every contract key; an open hull file
 // is refused with one line.
+// The single-wheel soil-bin test: the contract's keys at one slip, the sweep and its plot, the
+// bulldozing resistance when asked for, and bad input as one line.
+TEST(CliWheel, ReportsTheForcesTheSweepAndTheBulldozing) {
+  TempDir dir;
+  RunResult r = furrow_cmd("wheel --soil sand --load 4905 --radius 0.5 --width 0.4 --slip 0.2 --json", dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  json j = parse_json(r);
+  for (const char* key : {"sinkage_m", "contact_length_m", "thrust_n", "motion_resistance_n", "compaction_resistance_n",
+                          "bulldozing_resistance_n", "drawbar_pull_n", "torque_nm", "bekker_closed_form_sinkage_m", "mohr_coulomb_limit_n"})
+    EXPECT_TRUE(j.contains(key) && j[key].is_number()) << key << "\n" << r;
+  EXPECT_EQ(j["bulldozing"], false);
+  EXPECT_EQ(j["bulldozing_resistance_n"].get<double>(), 0);
+  EXPECT_NEAR(j["drawbar_pull_n"].get<double>(), j["thrust_n"].get<double>() - j["motion_resistance_n"].get<double>(), 1e-6);
+  EXPECT_LE(j["thrust_n"].get<double>(), j["mohr_coulomb_limit_n"].get<double>());
+  r = furrow_cmd("wheel --soil sand --load 4905 --radius 0.5 --width 0.4 --slip 0.2 --bulldozing --json", dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json b = parse_json(r);
+  EXPECT_EQ(b["bulldozing"], true);
+  EXPECT_EQ(b["sinkage_m"].get<double>(), j["sinkage_m"].get<double>());
+  EXPECT_GT(b["bulldozing_resistance_n"].get<double>(), 1000);  // Bekker's formula: 2.4 kN for this wheel at 8 cm
+  EXPECT_NEAR(b["motion_resistance_n"].get<double>(), j["motion_resistance_n"].get<double>() + b["bulldozing_resistance_n"].get<double>(), 1e-6);
+  const fs::path plot = dir.path() / "sweep.png";
+  r = furrow_cmd("wheel --soil snow --slip-sweep --steps 6 --plot " + shell_quote(plot.string()) + " --json", dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  j = parse_json(r);
+  ASSERT_TRUE(j["sweep"].is_array());
+  EXPECT_EQ(j["sweep"].size(), 7u);
+  EXPECT_TRUE(fs::exists(plot) && read_file(plot).substr(1, 3) == "PNG") << plot;
+  for (const char* bad : {"--soil quicksand", "--plot x.png", "--shear coulomb", "--slip 1", "--load -5", "--layer-depth 0"})
+    EXPECT_TRUE(clean_failure(furrow_cmd(std::string("wheel ") + bad, dir.path()))) << bad;
+}
+
 TEST_F(Cli, ShipReportsTheBargesHydrostaticsAndRefusesAnOpenHull) {
   const fs::path plot = dir_ / "gz.png";
   const RunResult r = furrow("ship box:100x20x10 --mass 10250000 --kg 4 --plot " + shell_quote(plot.string()) + " --json");

@@ -45,7 +45,7 @@ struct DriveRun {
 
 // One vehicle from `from` towards `to` for `metres`, on one soil, through a Drive.
 DriveRun drive_line(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, Point from, Point to, double metres,
-                    double resolution_m = 0.1, WheelModel model = WheelModel::kArc) {
+                    double resolution_m = 0.1, WheelModel model = WheelModel::kArc, bool bulldozing = false) {
   DriveRun out;
   auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
   EXPECT_TRUE(db);
@@ -60,6 +60,7 @@ DriveRun drive_line(const fs::path& world, const std::string& vehicle, const ter
   DriveConfig config;
   config.trail.resolution_m = resolution_m;
   config.wheel_model = model;
+  config.bulldozing = bulldozing;
   auto drive = Drive::create({&*db, pager->get(), nullptr, soil, {}}, config, std::move(vs));
   EXPECT_TRUE(drive) << (drive ? "" : drive.error().message);
   if (!drive) return out;
@@ -257,6 +258,27 @@ TEST(Drive, ArcWheelLaysTheSinkageOfItsSlip) {
   ASSERT_NE(p, nullptr);
   EXPECT_NEAR(p->ground_virgin_sinkage_m, f->sinkage_m, 2e-3);
   EXPECT_GT(p->ground_virgin_sinkage_m, terra::bekker_closed_form_sinkage_m(sand, 500 * kG, 0.5, 0.4));
+}
+
+// Bekker's bulldozing resistance, asked for, is part of the drive's traction: the single wheel
+// in dry sand (compaction 0.6 kN at its 8 cm; bulldozing 2.4 kN more) needs more than its
+// Mohr-Coulomb limit (A c + W tan phi, 2.7 kN) and stops where it started, by traction.
+TEST(Drive, BulldozingAskedForStopsTheWheelInDrySand) {
+  test::TempDir dir;
+  const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+  const terra::SoilParams sand = *terra::find_soil("sand");
+  terra::RigidWheelQuery q;
+  q.load_n = 500 * kG;
+  q.slip = terra::RigidWheelTable::kMaxSlip;
+  q.bulldozing = true;
+  auto f = terra::rigid_wheel_forces(sand, q);
+  ASSERT_TRUE(f);
+  EXPECT_LT(f->drawbar_pull_n, 0) << "even at the table's largest slip the wheel cannot pull";
+  const DriveRun run = drive_line(world, "wheel", sand, {100, 300}, {140, 300}, 30, 0.1, WheelModel::kArc, true);
+  EXPECT_EQ(run.last.stuck, StuckCause::kTraction);
+  EXPECT_LT(run.last.distance_m, 2);
+  ASSERT_FALSE(run.contacts.empty());
+  EXPECT_GT(run.contacts.back().slip, 0.9);
 }
 
 // Vehicles the ground cannot carry or pull on stop, say why, and leave their last ruts as deep

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 
 #include "furrow/terramechanics/soil.h"
 #include "furrow/terramechanics/soil_map.h"
@@ -135,6 +136,82 @@ TEST(RigidWheelArc, ASoilNamedWithItsDepthIsThatLayer) {
   EXPECT_TRUE(find_soil("dry sand@2"));
   for (const char* bad : {"snow@0", "snow@-1", "snow@x", "snow@", "@1", "snow@0.5@1", "slush@1", "snow@1e9", "snow@nan"})
     EXPECT_FALSE(find_soil(bad)) << bad;
+}
+
+// Terzaghi's bearing capacity factors as his table gives them (Terzaghi 1943; Das, Principles of
+// Foundation Engineering; Bowles): N_c and N_q from the closed form, N_gamma from the table.
+TEST(Bulldozing, TerzaghisFactorsAreHisTables) {
+  constexpr double kDeg = std::numbers::pi / 180;
+  struct Row {
+    double deg, n_c, n_q, n_gamma;
+  };
+  for (const Row r : {Row{0, 5.70, 1.00, 0.0}, Row{10, 9.61, 2.69, 1.2}, Row{20, 17.69, 7.44, 5.0}, Row{30, 37.16, 22.46, 19.7},
+                      Row{35, 57.75, 41.44, 42.4}, Row{40, 95.66, 81.27, 100.4}}) {
+    const BearingCapacityFactors f = terzaghi_factors(r.deg * kDeg);
+    EXPECT_NEAR(f.n_c, r.n_c, 0.005 * r.n_c + 0.01) << r.deg;
+    EXPECT_NEAR(f.n_q, r.n_q, 0.005 * r.n_q) << r.deg;
+    EXPECT_NEAR(f.n_gamma, r.n_gamma, 1e-9) << r.deg;
+  }
+  double last = -1;
+  for (double deg = 0; deg <= 50; deg += 0.5) {
+    const double g = terzaghi_factors(deg * kDeg).n_gamma;
+    EXPECT_GT(g, last) << deg;
+    last = g;
+  }
+  EXPECT_NEAR(terzaghi_factors(80 * kDeg).n_gamma, 1153.2, 1e-9);  // clamped to the table's end
+  EXPECT_NEAR(terzaghi_factors(std::nan("")).n_c, 5.71, 0.01);
+}
+
+// Bekker's bulldozing resistance (Wong, Theory of Ground Vehicles): values worked out apart from
+// the code (a Python transcription of the textbook's formula, the same Terzaghi factors), its
+// growth with sinkage and width, and what it does to the wheel when asked for.
+TEST(Bulldozing, BekkersResistanceAheadOfTheWheel) {
+  SoilParams s = *wong_soil("dry sand");  // c 1.04 kPa, phi 28 deg
+  EXPECT_NEAR(s.density_kg_m3, 1600, 1e-9);
+  EXPECT_NEAR(bulldozing_resistance_n(s, 0.065, 0.5, 0.4), 2409.7, 1.0);
+  s.friction_angle_rad = 30 * std::numbers::pi / 180;  // on the table's entry: no interpolation
+  s.cohesion_pa = 0;
+  EXPECT_NEAR(bulldozing_resistance_n(s, 0.1, 0.5, 0.4), 2884.4, 1.0);
+  s.cohesion_pa = 1000;
+  EXPECT_NEAR(bulldozing_resistance_n(s, 0.1, 0.5, 0.4), 4829.9, 1.0);
+  s.friction_angle_rad = 20 * std::numbers::pi / 180;
+  s.cohesion_pa = 2000;
+  s.density_kg_m3 = 1800;
+  EXPECT_NEAR(bulldozing_resistance_n(s, 0.2, 0.3, 0.3), 5131.4, 1.0);
+  // None without sinkage; more with more sinkage; the width's share is linear (the sides' is not).
+  const SoilParams sand = *wong_soil("dry sand");
+  EXPECT_EQ(bulldozing_resistance_n(sand, 0, 0.5, 0.4), 0);
+  EXPECT_EQ(bulldozing_resistance_n(sand, -0.1, 0.5, 0.4), 0);
+  double last = 0;
+  for (double z = 0.01; z <= 0.5; z += 0.01) {
+    const double r = bulldozing_resistance_n(sand, z, 0.5, 0.4);
+    EXPECT_GT(r, last) << z;
+    last = r;
+  }
+  const double r1 = bulldozing_resistance_n(sand, 0.08, 0.5, 0.2), r2 = bulldozing_resistance_n(sand, 0.08, 0.5, 0.4),
+               r3 = bulldozing_resistance_n(sand, 0.08, 0.5, 0.6);
+  EXPECT_NEAR(r3 - r2, r2 - r1, 1e-6 * r3);
+  EXPECT_GT(r1, r2 - r1);  // the sides' share: a wheel of no width still pushes soil at its edges
+
+  // The wheel: the same sinkage (bulldozing is horizontal), the resistance the sum, the pull
+  // less by exactly the bulldozing.
+  RigidWheelQuery q = scm_wheel(0.2);
+  auto plain = rigid_wheel_forces(sand, q);
+  q.bulldozing = true;
+  auto pushed = rigid_wheel_forces(sand, q);
+  ASSERT_TRUE(plain && pushed);
+  EXPECT_EQ(plain->bulldozing_resistance_n, 0);
+  EXPECT_EQ(pushed->sinkage_m, plain->sinkage_m);
+  EXPECT_EQ(pushed->compaction_resistance_n, plain->compaction_resistance_n);
+  EXPECT_NEAR(pushed->bulldozing_resistance_n, bulldozing_resistance_n(sand, plain->sinkage_m, 0.5, 0.4), 1e-9);
+  EXPECT_NEAR(pushed->motion_resistance_n, pushed->compaction_resistance_n + pushed->bulldozing_resistance_n, 1e-9);
+  EXPECT_NEAR(plain->drawbar_pull_n - pushed->drawbar_pull_n, pushed->bulldozing_resistance_n, 1e-9);
+  // The table a drive uses carries it too.
+  auto table = RigidWheelTable::build(sand, 0.5, 0.4, 500 * kG, true);
+  ASSERT_TRUE(table);
+  const RigidWheelForces t = table->at(500 * kG, 0.2);
+  EXPECT_NEAR(t.bulldozing_resistance_n, pushed->bulldozing_resistance_n, 0.03 * pushed->bulldozing_resistance_n);
+  EXPECT_NEAR(t.motion_resistance_n, t.compaction_resistance_n + t.bulldozing_resistance_n, 1e-9);
 }
 
 TEST(RigidWheelArc, RefusesBadInput) {

@@ -44,6 +44,7 @@ struct DriveArgs {
   std::string soil = "map";          // the world's soil map, or one soil everywhere
   std::string depth_model = "bekker";  // or "seed" (Krotkov's power law)
   std::string wheel_model = "arc";     // the rigid wheel over its contact arc, with traction; or "ellipse" (the seed's)
+  bool bulldozing = false;             // --bulldozing: Bekker's bulldozing resistance ahead of each wheel
   double tread_m = -1;                 // tread groove depth [m]; < 0: the vehicle's own
   double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
   double heartbeat_s = -1;             // < 0: 1 s on a server world, none on a file

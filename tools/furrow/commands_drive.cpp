@@ -104,6 +104,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!use_map && !soil) return fail("unknown --soil '" + a.soil + "' (map, grass, mud, sand, snow, or a row of Wong's table)");
   if (a.depth_model != "bekker" && a.depth_model != "seed") return fail("--depth-model must be bekker or seed");
   if (a.wheel_model != "arc" && a.wheel_model != "ellipse") return fail("--wheel-model must be arc or ellipse");
+  if (a.bulldozing && a.wheel_model != "arc") return fail("--bulldozing needs --wheel-model arc");
   if (!(a.tread_m < 0.2) || !std::isfinite(a.tread_m)) return fail("--tread must be below 0.2 m");
   std::pair<double, double> wind{0, 0};
   if (a.dust) {
@@ -182,6 +183,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   dc.depth_model = a.depth_model == "seed" ? veh::DepthModel::kKrotkov : veh::DepthModel::kBekker;
   dc.tread_m = a.tread_m;
   dc.wheel_model = a.wheel_model == "ellipse" ? veh::WheelModel::kEllipse : veh::WheelModel::kArc;
+  dc.bulldozing = a.bulldozing;
   dc.heartbeat_s = a.heartbeat_s >= 0 ? a.heartbeat_s : db->shared() ? 1.0 : 0.0;
   auto drive = veh::Drive::create(std::move(world), dc, std::move(vs));
   if (!drive) return drive.error();
@@ -274,6 +276,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   j["stuck"] = stuck;
   j["slip_mean"] = slip_n > 0 ? slip_sum / static_cast<double>(slip_n) : 0.0;
   j["wheel_model"] = a.wheel_model;
+  j["bulldozing"] = a.bulldozing;
   if (!loops.empty()) j["loops"] = loops;
   j["store"] = d.db().shared() ? "postgresql" : "sqlite";
   j["stored_bytes"] = d.db().file_bytes();
@@ -319,6 +322,9 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
                   "arc (the rigid wheel's stresses over its contact arc: slip, traction, getting stuck) or ellipse (the seed's mean "
                   "pressure, at the set speed)")
       ->capture_default_str();
+  cmd->add_flag("--bulldozing", a->bulldozing,
+               "With --wheel-model arc: add Bekker's bulldozing resistance of the soil pushed ahead of each wheel (derived for deep "
+               "sinkage; too large at small sinkage in cohesive soils)");
   cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')");
   cmd->add_option("--cache-mb", a->cache_mb, "Pager budget [MiB]")->capture_default_str();
   cmd->add_option("--open-tiles", a->max_open_tiles, "Tiles with tracks in memory at most")->capture_default_str();

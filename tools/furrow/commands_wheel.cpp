@@ -17,7 +17,7 @@ namespace {
 struct WheelArgs {
   std::string soil = "sand", shear = "janosi", plot;
   double load_n = 500 * 9.81, radius_m = 0.5, width_m = 0.4, slip = 0.2, layer_depth_m = 0;
-  bool sweep = false, json = false;
+  bool sweep = false, json = false, bulldozing = false;
   unsigned steps = 19;
 };
 
@@ -28,6 +28,8 @@ nlohmann::json forces_json(const terra::RigidWheelForces& f, double slip) {
           {"contact_length_m", f.contact_length_m},
           {"thrust_n", f.thrust_n},
           {"motion_resistance_n", f.motion_resistance_n},
+          {"compaction_resistance_n", f.compaction_resistance_n},
+          {"bulldozing_resistance_n", f.bulldozing_resistance_n},
           {"drawbar_pull_n", f.drawbar_pull_n},
           {"torque_nm", f.torque_nm},
           {"soil_load_n", f.soil_load_n},
@@ -46,6 +48,7 @@ Result<nlohmann::json> run_wheel(const WheelArgs& a) {
   q.radius_m = a.radius_m;
   q.width_m = a.width_m;
   q.layer_depth_m = a.layer_depth_m;
+  q.bulldozing = a.bulldozing;
   q.displacement = a.shear == "janosi" ? terra::RigidWheelQuery::ShearDisplacement::kJanosi : terra::RigidWheelQuery::ShearDisplacement::kWongReece;
   nlohmann::json out = {{"soil", soil->name},
                         {"load_n", a.load_n},
@@ -53,6 +56,7 @@ Result<nlohmann::json> run_wheel(const WheelArgs& a) {
                         {"width_m", a.width_m},
                         {"layer_depth_m", a.layer_depth_m > 0 ? a.layer_depth_m : soil->layer_depth_m},
                         {"shear_displacement", a.shear},
+                        {"bulldozing", a.bulldozing},
                         {"bekker_closed_form_sinkage_m", terra::bekker_closed_form_sinkage_m(*soil, a.load_n, a.radius_m, a.width_m)},
                         {"mohr_coulomb_limit_n", nullptr}};
   if (!std::isfinite(out["layer_depth_m"].get<double>())) out["layer_depth_m"] = nullptr;  // no firm base
@@ -101,6 +105,9 @@ void add_wheel_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--slip", a->slip, "Slip i = 1 - v / (omega r), in [-1, 1)")->capture_default_str()->check(CLI::Range(-1.0, 0.999999));
   cmd->add_option("--layer-depth", a->layer_depth_m, "Depth of the soil layer over a firm base [m] (default: the soil's)")->check(CLI::PositiveNumber);
   cmd->add_option("--shear", a->shear, "Shear displacement: janosi (j = i x) or wong-reece (the rim's arc)")->capture_default_str();
+  cmd->add_flag("--bulldozing", a->bulldozing,
+                "Add Bekker's bulldozing resistance of the soil pushed ahead (derived for deep sinkage; too large at small sinkage "
+                "in cohesive soils)");
   cmd->add_flag("--slip-sweep", a->sweep, "The curve over slips 0 to 0.9 (--steps intervals)");
   cmd->add_option("--steps", a->steps, "Intervals of the sweep")->capture_default_str()->check(CLI::Range(1u, 1000u));
   cmd->add_option("--plot", a->plot, "With --slip-sweep: a PNG of thrust, resistance and drawbar pull against slip");

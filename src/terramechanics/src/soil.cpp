@@ -8,9 +8,10 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-// name, n, k_c [kN/m^(n+1)], k_phi [kN/m^(n+2)], c [kPa], phi [deg], K [m], nu, compaction, alpha
+// name, n, k_c [kN/m^(n+1)], k_phi [kN/m^(n+2)], c [kPa], phi [deg], K [m], nu, compaction, alpha,
+// bulk density [kg/m^3]
 SoilParams row(const char* name, double n, double kc, double kphi, double c_kpa, double phi_deg, double shear_k_m, double nu,
-               double compaction, double alpha) {
+               double compaction, double alpha, double density) {
   SoilParams s;
   s.name = name;
   s.n = n;
@@ -22,6 +23,7 @@ SoilParams row(const char* name, double n, double kc, double kphi, double c_kpa,
   s.nu = nu;
   s.compaction = compaction;
   s.multipass_alpha = alpha;
+  s.density_kg_m3 = density;
   return s;
 }
 
@@ -29,18 +31,20 @@ SoilParams row(const char* name, double n, double kc, double kphi, double c_kpa,
 SoilDust dry_sand_dust() { return SoilDust{.silt_percent = 4, .threshold_mps = 2.0}; }
 
 const std::array<SoilParams, 10>& wong() {
-  // Wong, Theory of Ground Vehicles: pressure-sinkage and shear parameters (MODEL.md 1.6).
+  // Wong, Theory of Ground Vehicles: pressure-sinkage and shear parameters (MODEL.md 1.6); the
+  // densities are typical bulk densities of such soils (dry sand 1.6 t/m^3, wet clays 1.65-2.0,
+  // settled snow 0.3-0.35), which the table does not give.
   static const std::array<SoilParams, 10> t = {
-      row("dry sand", 1.1, 0.99, 1528.43, 1.04, 28, 0.025, 6, 0.15, 0.10),
-      row("sandy loam, 15 % moisture", 0.7, 5.27, 1515.04, 1.72, 29, 0.010, 1, 0.60, 0.15),
-      row("sandy loam, 22 % moisture", 0.2, 2.56, 43.12, 1.38, 38, 0.010, 1, 0.60, 0.15),
-      row("clayey soil, 38 % moisture", 0.5, 13.19, 692.15, 4.14, 13, 0.006, 3, 0.45, 0.25),
-      row("clayey soil, 55 % moisture", 0.7, 16.03, 1262.53, 2.07, 10, 0.006, 3, 0.40, 0.25),
-      row("heavy clay, 25 % moisture", 0.13, 12.70, 1555.95, 68.95, 34, 0.006, 3, 0.40, 0.20),
-      row("heavy clay, 40 % moisture", 0.11, 1.84, 103.27, 20.69, 6, 0.006, 3, 0.40, 0.25),
-      row("LETE sand", 0.79, 102, 5301, 1.3, 31.1, 0.010, 6, 0.15, 0.10),
-      row("snow (US)", 1.6, 4.37, 196.72, 1.03, 19.7, 0.020, 3, 0.95, 0.20),
-      row("snow (Sweden)", 1.44, 10.55, 66.08, 6.0, 20.7, 0.020, 3, 0.95, 0.20),
+      row("dry sand", 1.1, 0.99, 1528.43, 1.04, 28, 0.025, 6, 0.15, 0.10, 1600),
+      row("sandy loam, 15 % moisture", 0.7, 5.27, 1515.04, 1.72, 29, 0.010, 1, 0.60, 0.15, 1700),
+      row("sandy loam, 22 % moisture", 0.2, 2.56, 43.12, 1.38, 38, 0.010, 1, 0.60, 0.15, 1850),
+      row("clayey soil, 38 % moisture", 0.5, 13.19, 692.15, 4.14, 13, 0.006, 3, 0.45, 0.25, 1800),
+      row("clayey soil, 55 % moisture", 0.7, 16.03, 1262.53, 2.07, 10, 0.006, 3, 0.40, 0.25, 1650),
+      row("heavy clay, 25 % moisture", 0.13, 12.70, 1555.95, 68.95, 34, 0.006, 3, 0.40, 0.20, 2000),
+      row("heavy clay, 40 % moisture", 0.11, 1.84, 103.27, 20.69, 6, 0.006, 3, 0.40, 0.25, 1800),
+      row("LETE sand", 0.79, 102, 5301, 1.3, 31.1, 0.010, 6, 0.15, 0.10, 1600),
+      row("snow (US)", 1.6, 4.37, 196.72, 1.03, 19.7, 0.020, 3, 0.95, 0.20, 300),
+      row("snow (Sweden)", 1.44, 10.55, 66.08, 6.0, 20.7, 0.020, 3, 0.95, 0.20, 350),
   };
   return t;
 }

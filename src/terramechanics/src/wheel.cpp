@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <numbers>
 
 namespace furrow::terra {
@@ -79,7 +80,9 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWhee
   f.sinkage_m = r * (1 - std::cos(hi));
   f.contact_length_m = r * std::sin(hi);
   f.thrust_n = at_hi.horizontal_shear;
-  f.motion_resistance_n = at_hi.horizontal_normal;
+  f.compaction_resistance_n = at_hi.horizontal_normal;
+  f.bulldozing_resistance_n = q.bulldozing ? bulldozing_resistance_n(s, f.sinkage_m, r, q.width_m) : 0;
+  f.motion_resistance_n = f.compaction_resistance_n + f.bulldozing_resistance_n;
   f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
   f.torque_nm = at_hi.shear;
   f.soil_load_n = std::min(at_hi.vertical, q.load_n);
@@ -96,7 +99,8 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWhee
   return f;
 }
 
-Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n) {
+Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n,
+                                               bool bulldozing) {
   if (!(nominal_load_n > 0) || !std::isfinite(nominal_load_n)) return make_error(ErrorCode::kInvalidArgument, "wheel table: the load must be positive");
   RigidWheelTable t;
   t.load0_ = nominal_load_n / 40;
@@ -109,6 +113,7 @@ Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double ra
       q.radius_m = radius_m;
       q.width_m = width_m;
       q.slip = kMaxSlip * k / (kSlips - 1);
+      q.bulldozing = bulldozing;
       auto f = rigid_wheel_forces(soil, q);
       if (!f) return std::move(f).error();
       t.entries_.push_back(*f);
@@ -139,7 +144,9 @@ RigidWheelForces RigidWheelTable::at(double load_n, double slip) const {
   f.entry_angle_rad = mix(&RigidWheelForces::entry_angle_rad);
   f.contact_length_m = mix(&RigidWheelForces::contact_length_m);
   f.thrust_n = mix(&RigidWheelForces::thrust_n) * scale;
-  f.motion_resistance_n = mix(&RigidWheelForces::motion_resistance_n) * scale;
+  f.compaction_resistance_n = mix(&RigidWheelForces::compaction_resistance_n) * scale;
+  f.bulldozing_resistance_n = mix(&RigidWheelForces::bulldozing_resistance_n) * scale;
+  f.motion_resistance_n = f.compaction_resistance_n + f.bulldozing_resistance_n;
   f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
   f.torque_nm = mix(&RigidWheelForces::torque_nm) * scale;
   f.soil_load_n = mix(&RigidWheelForces::soil_load_n) * scale;
@@ -149,6 +156,53 @@ RigidWheelForces RigidWheelTable::at(double load_n, double slip) const {
   f.on_base = nearest.on_base;
   f.carried = nearest.carried;
   return f;
+}
+
+BearingCapacityFactors terzaghi_factors(double friction_angle_rad) {
+  // Terzaghi's N_gamma (Terzaghi 1943; as tabulated in Bowles, Foundation Analysis and Design, and
+  // Das, Principles of Foundation Engineering) at 0, 5, ..., 50 degrees, with 34 and 48 between.
+  struct Entry {
+    double deg, n_gamma;
+  };
+  static constexpr Entry kGamma[] = {{0, 0.0},    {5, 0.5},     {10, 1.2},    {15, 2.5},    {20, 5.0},   {25, 9.7},   {30, 19.7},
+                                     {34, 36.0},  {35, 42.4},   {40, 100.4},  {45, 297.5},  {48, 780.1}, {50, 1153.2}};
+  constexpr double kDeg = std::numbers::pi / 180;
+  const double deg = std::clamp(std::isfinite(friction_angle_rad) ? friction_angle_rad / kDeg : 0.0, 0.0, 50.0);
+  const double phi = deg * kDeg;
+  BearingCapacityFactors f;
+  const double a = std::exp((0.75 * std::numbers::pi - phi / 2) * std::tan(phi));
+  const double c = std::cos(std::numbers::pi / 4 + phi / 2);
+  f.n_q = a * a / (2 * c * c);
+  f.n_c = phi > 1e-6 ? (f.n_q - 1) / std::tan(phi) : 1.5 * std::numbers::pi + 1;  // the limit at phi = 0
+  std::size_t k = 1;
+  while (k + 1 < std::size(kGamma) && kGamma[k].deg < deg) ++k;
+  const Entry& lo = kGamma[k - 1];
+  const Entry& hi = kGamma[k];
+  const double u = (deg - lo.deg) / (hi.deg - lo.deg);
+  // Geometric between the table's entries (N_gamma grows about exponentially), linear from 0.
+  f.n_gamma = lo.n_gamma > 0 ? lo.n_gamma * std::pow(hi.n_gamma / lo.n_gamma, u) : u * hi.n_gamma;
+  return f;
+}
+
+double bulldozing_resistance_n(const SoilParams& s, double sinkage_m, double radius_m, double width_m) {
+  const double D = 2 * radius_m;
+  if (!(sinkage_m > 0) || !(D > 0) || !(width_m > 0)) return 0;
+  constexpr double kG = 9.80665;
+  const double z = std::min(sinkage_m, D);
+  const BearingCapacityFactors nf = terzaghi_factors(s.friction_angle_rad);
+  // The factors' own clamp of phi, so that the bearing factors and the angles below agree.
+  const double phi = std::clamp(s.friction_angle_rad, 1e-4, 50 * std::numbers::pi / 180);
+  const double tan_phi = std::tan(phi), cos2 = std::cos(phi) * std::cos(phi);
+  const double k_c = (nf.n_c - tan_phi) * cos2;
+  const double k_gamma = (2 * nf.n_gamma / tan_phi + 1) * cos2;
+  const double gamma = s.density_kg_m3 * kG;
+  const double c = s.cohesion_pa;
+  const double alpha = std::acos(std::clamp(1 - 2 * z / D, -1.0, 1.0));
+  const double t = std::tan(std::numbers::pi / 4 - phi / 2);
+  const double l_r = z * t * t;
+  const double front = width_m * std::sin(alpha + phi) / (2 * std::sin(alpha) * std::cos(phi)) * (2 * z * c * k_c + gamma * z * z * k_gamma);
+  const double sides = l_r * l_r * l_r * gamma / 3 * (std::numbers::pi / 2 - phi) + c * l_r * l_r * (1 + std::tan(std::numbers::pi / 4 + phi / 2));
+  return std::max(front + sides, 0.0);
 }
 
 double bekker_closed_form_sinkage_m(const SoilParams& s, double load_n, double radius_m, double width_m) {

@@ -84,6 +84,7 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
     }
   };
   ground_.wheel_model = config_.wheel_model;
+  ground_.bulldozing = config_.bulldozing;
   ground_.sea_level_m = world_.db->meta().sea_level_m;
   ground_.soil = world_.soil.value_or(terra::SoilParams{});
   ground_.soil_map = paged_soil_ ? &*paged_soil_ : world_.soil_map;

@@ -171,13 +171,13 @@ Vehicle::Vehicle(VehicleSpec spec, Route route, double speed_mps)
   }
 }
 
-const terra::RigidWheelTable& Vehicle::table(const terra::SoilParams& soil, std::size_t wheel) {
+const terra::RigidWheelTable& Vehicle::table(const terra::SoilParams& soil, std::size_t wheel, bool bulldozing) {
   const WheelSpec& w = spec_.wheels[wheel];
-  const auto key = std::make_tuple(soil.name, w.radius_m, w.width_m);
+  const auto key = std::make_tuple(soil.name, w.radius_m, w.width_m, bulldozing);
   auto it = tables_.find(key);
   if (it == tables_.end()) {
     const double nominal = spec_.mass_kg * kG / static_cast<double>(std::max<std::size_t>(spec_.wheels.size(), 1));
-    auto t = terra::RigidWheelTable::build(soil, w.radius_m, w.width_m, nominal);
+    auto t = terra::RigidWheelTable::build(soil, w.radius_m, w.width_m, nominal, bulldozing);
     // A soil whose forces cannot be tabulated (not one of furrow's): an empty table carries
     // nothing, and the vehicle stops there (sinkage) rather than reading past it.
     it = tables_.emplace(key, t ? std::move(*t) : terra::RigidWheelTable{}).first;
@@ -185,7 +185,7 @@ const terra::RigidWheelTable& Vehicle::table(const terra::SoilParams& soil, std:
   return it->second;
 }
 
-Status Vehicle::traction(double dt_s, const Ground&) {
+Status Vehicle::traction(double dt_s, const Ground& ground) {
   VehicleState& st = state_;
   const std::size_t n = spec_.wheels.size();
   constexpr double kControlTime_s = 0.5;  // the speed controller closes the gap in about this
@@ -194,7 +194,7 @@ Status Vehicle::traction(double dt_s, const Ground&) {
   const double need_n = grade_n + spec_.mass_kg * (speed_mps_ - st.speed_mps) / kControlTime_s;
   std::vector<const terra::RigidWheelTable*> tables(n, nullptr);
   for (std::size_t k = 0; k < n; ++k)
-    if (st.wheels[k].load_n > 0 && st.wheels[k].soil) tables[k] = &table(*st.wheels[k].soil, k);
+    if (st.wheels[k].load_n > 0 && st.wheels[k].soil) tables[k] = &table(*st.wheels[k].soil, k, ground.bulldozing);
   auto total = [&](double slip, double& max_torque) {
     double dp = 0;
     max_torque = 0;
@@ -350,7 +350,7 @@ Status Vehicle::step(double dt_s, const Ground& ground) {
       ws.sinkage_m = 0;
       if (ws.load_n > 0 && arc) {
         // At the slip of the last step (traction below solves this step's).
-        const terra::RigidWheelForces f = table(*ws.soil, k).at(ws.load_n, ws.slip);
+        const terra::RigidWheelForces f = table(*ws.soil, k, ground.bulldozing).at(ws.load_n, ws.slip);
         ws.sinkage_m = f.sinkage_m;
         ws.contact_length_m = f.contact_length_m;
       } else if (ws.load_n > 0) {

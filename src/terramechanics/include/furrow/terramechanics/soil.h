@@ -48,6 +48,9 @@ struct SoilParams {
   // [m] (the layer compacted to its limiting density). Infinity: no base within reach.
   double layer_depth_m = std::numeric_limits<double>::infinity();
   double base_friction = 0.4;        // the firm base's friction coefficient under a wheel on it [-]
+  // Bulk density of the soil in place [kg/m^3]: its unit weight gamma = density g drives the
+  // bulldozing resistance (wheel.h). Wong's table gives none: typical values for each row.
+  double density_kg_m3 = 1600;
 };
 
 // Every row of Wong's table (MODEL.md 1.6), by name ("dry sand", "snow (US)", ...).

@@ -10,6 +10,10 @@
 // sinkage z = r (1 - cos theta_1); the horizontal components give thrust and the compaction
 // resistance, their difference the drawbar pull, and r^2 b Int tau the driving torque. MODEL.md 1.2.
 //
+// Ahead of a deeply sunk wheel the soil fails in passive shear and is pushed forward: Bekker's
+// bulldozing resistance (Wong, Theory of Ground Vehicles, sec. 2.4), from Terzaghi's bearing
+// capacity factors and the soil's unit weight, can be added to the compaction resistance.
+//
 // A soil may be a layer over a firm base (SoilParams::layer_depth_m): the wheel sinks no deeper
 // than the layer (compacted to its limit), the base carries what the layer cannot, and its
 // friction (SoilParams::base_friction) adds to the thrust, mobilised with slip.
@@ -34,6 +38,11 @@ struct RigidWheelQuery {
   // for sands and clays in Wong's fits); c1 = c2 = 0 and no shear reduce it to Bekker's closed form.
   double c1 = 0.4, c2 = 0.3;
   bool shear = true;       // false: normal stress alone (the closed form's assumption)
+  // Add Bekker's bulldozing resistance (bulldozing_resistance_n) to the compaction resistance.
+  // Off by default: the formula is derived for a large sinkage, and at small ones it is far too
+  // large in a cohesive soil (its front term grows as sqrt(z): 2.4 kN, half the load, for the
+  // 0.5 m, 500 kg wheel in dry sand at 8 cm, against 0.6 kN of compaction resistance).
+  bool bulldozing = false;
   // The shear displacement at theta: Janosi and Hanamoto's j = i x, x the distance from the
   // contact's front along travel, r (sin theta_1 - sin theta) (no shear without slip: the default),
   // or Wong and Reece's arc form r [(theta_1 - theta) - (1 - i)(sin theta_1 - sin theta)], which
@@ -46,7 +55,9 @@ struct RigidWheelForces {
   double entry_angle_rad = 0;      // theta_1
   double contact_length_m = 0;     // r sin theta_1: the contact's length along travel (projected)
   double thrust_n = 0;             // r b Int tau cos theta: the soil's shear forward (and the base's friction)
-  double motion_resistance_n = 0;  // r b Int sigma sin theta: compaction (and bulldozing) resistance
+  double motion_resistance_n = 0;  // compaction and bulldozing resistance together
+  double compaction_resistance_n = 0;  // r b Int sigma sin theta: the work of pressing the rut
+  double bulldozing_resistance_n = 0;  // the soil pushed ahead of the wheel (bulldozing_resistance_n())
   double drawbar_pull_n = 0;       // thrust - resistance: what pulls the vehicle
   double torque_nm = 0;            // r^2 b Int tau: what the axle must give
   double soil_load_n = 0;          // the vertical load the soil carries
@@ -71,7 +82,8 @@ class RigidWheelTable {
   static constexpr int kLoads = 28, kSlips = 20;
   static constexpr double kMaxSlip = 0.95;
   // Loads from nominal_load_n / 40 to nominal_load_n * 6.
-  static Result<RigidWheelTable> build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n);
+  static Result<RigidWheelTable> build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n,
+                                       bool bulldozing = false);
   // A default-constructed (never built) table answers carried = false and no forces.
   RigidWheelForces at(double load_n, double slip) const;
 
@@ -79,6 +91,24 @@ class RigidWheelTable {
   double load0_ = 1, dlog_ = 1;
   std::vector<RigidWheelForces> entries_;  // [load][slip]
 };
+
+// Terzaghi's bearing capacity factors for general shear failure at friction angle phi: N_c and N_q
+// in his closed form (a = exp((3 pi / 4 - phi / 2) tan phi), N_q = a^2 / (2 cos^2(pi / 4 + phi / 2)),
+// N_c = (N_q - 1) cot phi, 5.71 at phi = 0) and N_gamma interpolated in his published table
+// (0 to 50 degrees; beyond that clamped). Angles outside [0, pi / 2) are clamped to [0, 50 deg].
+struct BearingCapacityFactors {
+  double n_c = 0, n_q = 0, n_gamma = 0;
+};
+BearingCapacityFactors terzaghi_factors(double friction_angle_rad);
+
+// Bekker's bulldozing resistance of a wheel of diameter D and width b sunk by z (Wong, Theory of
+// Ground Vehicles, eq. 2.60 in the 4th edition):
+//   R_b = b sin(alpha + phi) / (2 sin alpha cos phi) (2 z c K_c + gamma z^2 K_gamma)
+//         + l_r^3 gamma / 3 (pi / 2 - phi) + c l_r^2 (1 + tan(pi / 4 + phi / 2)),
+// alpha = acos(1 - 2 z / D) the angle of the wheel's front face, l_r = z tan^2(pi / 4 - phi / 2) the
+// distance of the rupture ahead, K_c = (N_c - tan phi) cos^2 phi, K_gamma = (2 N_gamma / tan phi + 1)
+// cos^2 phi, gamma = density g. 0 for z <= 0; z is clamped to D.
+double bulldozing_resistance_n(const SoilParams& soil, double sinkage_m, double radius_m, double width_m);
 
 // Bekker's closed form for the rigid wheel's sinkage (normal stress alone, small angles):
 // z0 = [3 W / ((3 - n) (k_c + b k_phi) sqrt(D))]^(2 / (2n + 1)).

@@ -46,6 +46,7 @@ struct DriveConfig {
   // The rigid wheel over its contact arc, with slip and traction (the default), or the seed's
   // contact ellipse at the set speed.
   WheelModel wheel_model = WheelModel::kArc;
+  bool bulldozing = false;            // with kArc: Bekker's bulldozing resistance ahead of each wheel too
   double tread_m = -1;                // tread groove depth [m]; < 0: each tire's own
   // The finest tread feature (a lug's groove, about 1.7 cm wide) is aliased by coarser meshes:
   // tread is printed only at resolutions of this or finer [m].

@@ -124,6 +124,7 @@ struct Ground {
   // ride lower in ruts and tilt over rims. Empty: the bare terrain.
   std::function<double(double, double)> surface_offset;
   WheelModel wheel_model = WheelModel::kArc;
+  bool bulldozing = false;  // with kArc: Bekker's bulldozing resistance too (terra::RigidWheelQuery::bulldozing)
   double sea_level_m = -std::numeric_limits<double>::infinity();  // water above the ground below it
   // The terrain's height under a wheel at the finest level. Empty: the pager's answer as it
   // stands (a coarser level while the finest is still loading). veh::Drive sets one that waits
@@ -150,14 +151,14 @@ class Vehicle {
   // The traction model: the wheels' forces at a common slip, the slip the speed controller asks
   // for within the torque limit, the speed that follows; sets the wheels' traction fields.
   Status traction(double dt_s, const Ground& ground);
-  const terra::RigidWheelTable& table(const terra::SoilParams& soil, std::size_t wheel);
+  const terra::RigidWheelTable& table(const terra::SoilParams& soil, std::size_t wheel, bool bulldozing);
 
   VehicleSpec spec_;
   Route route_;
   double speed_mps_;
   VehicleState state_;
   double stalled_s_ = 0;  // time spent below walking pace with no force to accelerate
-  std::map<std::tuple<std::string, double, double>, terra::RigidWheelTable> tables_;  // (soil, radius, width)
+  std::map<std::tuple<std::string, double, double, bool>, terra::RigidWheelTable> tables_;  // (soil, radius, width, bulldozing)
 };
 
 }  // namespace furrow::veh
