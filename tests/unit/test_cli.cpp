@@ -1141,6 +1141,14 @@ TEST(CliWheel, ReportsTheForcesTheSweepAndTheBulldozing) {
   EXPECT_EQ(b["sinkage_m"].get<double>(), j["sinkage_m"].get<double>());
   EXPECT_GT(b["bulldozing_resistance_n"].get<double>(), 1000);  // Bekker's formula: 2.4 kN for this wheel at 8 cm
   EXPECT_NEAR(b["motion_resistance_n"].get<double>(), j["motion_resistance_n"].get<double>() + b["bulldozing_resistance_n"].get<double>(), 1e-6);
+  // A tyre aired down to 60 kPa flattens in sand: less sinkage, a flat.
+  r = furrow_cmd("wheel --soil sand --load 3678 --radius 0.33 --width 0.21 --tyre-pressure 60 --json", dir.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const json t = parse_json(r);
+  EXPECT_EQ(t["tyre_pressure_kpa"].get<double>(), 60);
+  EXPECT_GT(t["tyre_deflection_m"].get<double>(), 0);
+  EXPECT_GT(t["flat_length_m"].get<double>(), 0);
+  EXPECT_EQ(t["max_normal_stress_pa"].get<double>(), 60e3);
   const fs::path plot = dir.path() / "sweep.png";
   r = furrow_cmd("wheel --soil snow --slip-sweep --steps 6 --plot " + shell_quote(plot.string()) + " --json", dir.path());
   ASSERT_EQ(r.code, 0) << r;
@@ -1148,7 +1156,7 @@ TEST(CliWheel, ReportsTheForcesTheSweepAndTheBulldozing) {
   ASSERT_TRUE(j["sweep"].is_array());
   EXPECT_EQ(j["sweep"].size(), 7u);
   EXPECT_TRUE(fs::exists(plot) && read_file(plot).substr(1, 3) == "PNG") << plot;
-  for (const char* bad : {"--soil quicksand", "--plot x.png", "--shear coulomb", "--slip 1", "--load -5", "--layer-depth 0"})
+  for (const char* bad : {"--soil quicksand", "--plot x.png", "--shear coulomb", "--slip 1", "--load -5", "--layer-depth 0", "--tyre-pressure -3"})
     EXPECT_TRUE(clean_failure(furrow_cmd(std::string("wheel ") + bad, dir.path()))) << bad;
 }
 

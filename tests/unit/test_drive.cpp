@@ -45,7 +45,8 @@ struct DriveRun {
 
 // One vehicle from `from` towards `to` for `metres`, on one soil, through a Drive.
 DriveRun drive_line(const fs::path& world, const std::string& vehicle, const terra::SoilParams& soil, Point from, Point to, double metres,
-                    double resolution_m = 0.1, WheelModel model = WheelModel::kArc, bool bulldozing = false) {
+                    double resolution_m = 0.1, WheelModel model = WheelModel::kArc, bool bulldozing = false,
+                    double tyre_pressure_pa = -1) {
   DriveRun out;
   auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
   EXPECT_TRUE(db);
@@ -53,6 +54,8 @@ DriveRun drive_line(const fs::path& world, const std::string& vehicle, const ter
   EXPECT_TRUE(pager);
   auto spec = preset(vehicle);
   EXPECT_TRUE(spec);
+  if (spec && tyre_pressure_pa >= 0)
+    for (auto& w : spec->wheels) w.tyre_pressure_pa = tyre_pressure_pa;
   auto route = Route::polyline({from, to});
   EXPECT_TRUE(route);
   std::vector<Vehicle> vs;
@@ -279,6 +282,27 @@ TEST(Drive, BulldozingAskedForStopsTheWheelInDrySand) {
   EXPECT_LT(run.last.distance_m, 2);
   ASSERT_FALSE(run.contacts.empty());
   EXPECT_GT(run.contacts.back().slip, 0.9);
+}
+
+// Aired down, the car's tyres flatten in dry sand: shallower ruts (the sinkage where the sand's
+// pressure is the tyre's, z0 = (p_g / (k_c / b + k_phi))^(1/n)) and less slip for the same speed.
+TEST(Drive, TyresAiredDownLeaveShallowerRutsInSand) {
+  const terra::SoilParams sand = *terra::find_soil("sand");
+  auto deepest_and_slip = [&](double pressure_pa) {
+    test::TempDir dir;
+    const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);
+    const DriveRun run = drive_line(world, "car", sand, {100, 300}, {140, 300}, 25, 0.1, WheelModel::kArc, false, pressure_pa);
+    EXPECT_EQ(run.last.stuck, StuckCause::kNone) << pressure_pa;
+    double deepest = 0;
+    for (const auto& p : stored_patches(world, 115, 300)) deepest = std::max(deepest, p.ground_virgin_sinkage_m);
+    return std::make_pair(deepest, run.contacts.empty() ? 1.0 : run.contacts.back().slip);
+  };
+  const auto [z_road, slip_road] = deepest_and_slip(250e3);  // the preset's road pressure: round in sand
+  const auto [z_sand, slip_sand] = deepest_and_slip(60e3);
+  const double k_b = sand.k_c_n / 0.21 + sand.k_phi_n;
+  EXPECT_NEAR(z_sand, std::pow(60e3 / k_b, 1 / sand.n), 2e-3);
+  EXPECT_LT(z_sand, 0.75 * z_road);
+  EXPECT_LT(slip_sand, slip_road);
 }
 
 // Vehicles the ground cannot carry or pull on stop, say why, and leave their last ruts as deep

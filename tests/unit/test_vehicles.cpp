@@ -254,7 +254,8 @@ TEST(Simulation, RidesLowerInRutsAndRollsIntoOne) {
   ASSERT_TRUE(pager);
   auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
   ASSERT_TRUE(db);
-  const auto soil = *terra::seed_soil("sand");
+  // Grass: the car sinks 4 cm, so that the ruts and its sinkage stay within its 15 cm clearance.
+  const auto soil = *terra::seed_soil("grass");
   constexpr double kDepth = 0.06;
   const double track = preset("car")->wheels.front().y_m;  // half the track width (left wheels at +y)
   // The car drives north along x = 250: its left wheels run at x = 250 - track.
@@ -279,6 +280,7 @@ TEST(Simulation, RidesLowerInRutsAndRollsIntoOne) {
   lay_rut(both, 250 - track);
   lay_rut(both, 250 + track);
   const VehicleState in_ruts = ride(&both);
+  EXPECT_EQ(in_ruts.stuck, StuckCause::kNone);
   EXPECT_NEAR(bare.z_m - in_ruts.z_m, kDepth, 0.01 * kDepth + 1e-3);
   EXPECT_NEAR(in_ruts.roll_rad, bare.roll_rad, 1e-4);
   TrailWriter left_only(*db, {});

@@ -207,11 +207,108 @@ TEST(Bulldozing, BekkersResistanceAheadOfTheWheel) {
   EXPECT_NEAR(pushed->motion_resistance_n, pushed->compaction_resistance_n + pushed->bulldozing_resistance_n, 1e-9);
   EXPECT_NEAR(plain->drawbar_pull_n - pushed->drawbar_pull_n, pushed->bulldozing_resistance_n, 1e-9);
   // The table a drive uses carries it too.
-  auto table = RigidWheelTable::build(sand, 0.5, 0.4, 500 * kG, true);
+  RigidWheelQuery wheel = scm_wheel(0);
+  wheel.bulldozing = true;
+  auto table = RigidWheelTable::build(sand, wheel, 500 * kG);
   ASSERT_TRUE(table);
   const RigidWheelForces t = table->at(500 * kG, 0.2);
   EXPECT_NEAR(t.bulldozing_resistance_n, pushed->bulldozing_resistance_n, 0.03 * pushed->bulldozing_resistance_n);
   EXPECT_NEAR(t.motion_resistance_n, t.compaction_resistance_n + t.bulldozing_resistance_n, 1e-9);
+}
+
+// A car's tyre: 0.33 m radius, 0.21 m wide, a quarter of 1500 kg.
+RigidWheelQuery car_tyre(double pressure_pa, double slip) {
+  RigidWheelQuery q;
+  q.load_n = 1500 * kG / 4;
+  q.radius_m = 0.33;
+  q.width_m = 0.21;
+  q.slip = slip;
+  q.tyre_pressure_pa = pressure_pa;
+  return q;
+}
+
+// Wong's flattened tyre (elastic mode) against his closed forms: the sinkage where the soil's
+// pressure is p_g, z0 = (p_g / (k_c / b + k_phi))^(1/n); the compaction resistance
+// b (k_c / b + k_phi) z0^(n+1) / (n + 1); the flat's length from the deflection; the load carried.
+TEST(Tyre, FlattenedItSinksAndResistsAsWongsElasticMode) {
+  for (const char* name : {"dry sand", "sandy loam, 15 % moisture", "clayey soil, 55 % moisture"})
+    for (double p : {40e3, 70e3, 100e3}) {
+      const SoilParams s = *wong_soil(name);
+      const RigidWheelQuery q = car_tyre(p, 0.1);
+      auto f = rigid_wheel_forces(s, q);
+      ASSERT_TRUE(f);
+      if (!f->carried) continue;  // flattened to the rim (40 kPa in the softest)
+      const double k_b = s.k_c_n / q.width_m + s.k_phi_n;
+      const double z0 = std::pow(p / k_b, 1 / s.n);
+      EXPECT_GT(f->tyre_deflection_m, 0) << name << " " << p;
+      EXPECT_NEAR(f->sinkage_m, z0, 1e-9) << name << " " << p;
+      EXPECT_NEAR(f->compaction_resistance_n, q.width_m * k_b * std::pow(z0, s.n + 1) / (s.n + 1), 0.01 * f->compaction_resistance_n)
+          << name << " " << p;
+      const double d = f->tyre_deflection_m, r = q.radius_m;
+      EXPECT_NEAR(f->flat_length_m, 2 * std::sqrt(2 * r * d - d * d), 1e-9);
+      EXPECT_NEAR(f->soil_load_n + f->base_load_n, q.load_n, 1e-3 * q.load_n) << name << " " << p;
+      EXPECT_EQ(f->max_normal_stress_pa, p);
+      EXPECT_LE(f->thrust_n, max_thrust_n(s, f->contact_length_m * q.width_m, q.load_n) + 1e-6);
+    }
+}
+
+// While the soil pushes back less than p_g the tyre is round: Wong's rigid wheel with its stress
+// peaking under the axle. The modes meet where that stress is p_g: no step in sinkage or forces.
+TEST(Tyre, RoundUntilTheSoilPushesBackHarderAndNoStepBetween) {
+  const SoilParams sand = *wong_soil("dry sand");
+  RigidWheelQuery round = car_tyre(0, 0.2);
+  round.c1 = round.c2 = 0;
+  auto rigid = rigid_wheel_forces(sand, round);
+  auto stiff = rigid_wheel_forces(sand, car_tyre(1e6, 0.2));
+  ASSERT_TRUE(rigid && stiff);
+  EXPECT_EQ(stiff->tyre_deflection_m, 0);
+  EXPECT_EQ(stiff->sinkage_m, rigid->sinkage_m);
+  EXPECT_EQ(stiff->drawbar_pull_n, rigid->drawbar_pull_n);
+  const double p_switch = rigid->max_normal_stress_pa;
+  auto above = rigid_wheel_forces(sand, car_tyre(p_switch * 1.001, 0.2));
+  auto below = rigid_wheel_forces(sand, car_tyre(p_switch * 0.999, 0.2));
+  ASSERT_TRUE(above && below);
+  EXPECT_EQ(above->tyre_deflection_m, 0);
+  EXPECT_GT(below->tyre_deflection_m, 0);
+  EXPECT_NEAR(below->sinkage_m, above->sinkage_m, 0.002 * above->sinkage_m);
+  EXPECT_NEAR(below->compaction_resistance_n, above->compaction_resistance_n, 0.02 * above->compaction_resistance_n);
+  EXPECT_NEAR(below->thrust_n, above->thrust_n, 0.02 * above->thrust_n);
+}
+
+// Lower pressure in soft soil: a longer, shallower contact, less compaction resistance and more
+// drawbar pull (why drivers air down in sand). On firm ground the flat carries the load at p_g:
+// W / (b p_g) long. On a firm base under a layer it flattens on the base.
+TEST(Tyre, LowerPressureFloatsInSandAndTheFlatCarriesOnFirmGround) {
+  const SoilParams sand = *wong_soil("dry sand");
+  double last_z = 1, last_r = 1e9, last_dp = -1e9, last_len = 0;
+  for (double p : {200e3, 100e3, 80e3, 60e3, 40e3}) {  // round at 200 kPa (the soil gives 0.11 MPa), flattened below
+    auto f = rigid_wheel_forces(sand, car_tyre(p, 0.2));
+    ASSERT_TRUE(f);
+    EXPECT_LT(f->sinkage_m, last_z) << p;
+    EXPECT_LT(f->compaction_resistance_n, last_r) << p;
+    EXPECT_GT(f->drawbar_pull_n, last_dp) << p;
+    EXPECT_GT(f->contact_length_m, last_len) << p;
+    last_z = f->sinkage_m, last_r = f->compaction_resistance_n, last_dp = f->drawbar_pull_n, last_len = f->contact_length_m;
+  }
+  const SoilParams clay = *wong_soil("heavy clay, 25 % moisture");  // n = 0.13: firm at any sinkage
+  for (double p : {250e3, 100e3}) {
+    const RigidWheelQuery q = car_tyre(p, 0.1);
+    auto f = rigid_wheel_forces(clay, q);
+    ASSERT_TRUE(f);
+    EXPECT_NEAR(f->flat_length_m, q.load_n / (q.width_m * p), 0.03 * f->flat_length_m) << p;
+  }
+  const SoilParams snow = *seed_soil("snow");  // 0.3 m over frozen ground
+  auto rigid = rigid_wheel_forces(snow, car_tyre(0, 0.1));
+  auto tyre = rigid_wheel_forces(snow, car_tyre(60e3, 0.1));
+  ASSERT_TRUE(rigid && tyre);
+  EXPECT_TRUE(rigid->on_base && tyre->on_base);
+  EXPECT_GT(tyre->tyre_deflection_m, 0);
+  EXPECT_NEAR(tyre->sinkage_m, 0.3, 1e-9);
+  EXPECT_GT(tyre->contact_length_m, rigid->contact_length_m);
+  EXPECT_GT(tyre->base_load_n, 0);
+  EXPECT_NEAR(tyre->soil_load_n + tyre->base_load_n, car_tyre(60e3, 0.1).load_n, 1e-6);
+  // Bad pressures are refused.
+  for (double p : {-1.0, std::nan(""), HUGE_VAL}) EXPECT_FALSE(rigid_wheel_forces(sand, car_tyre(p, 0.1))) << p;
 }
 
 TEST(RigidWheelArc, RefusesBadInput) {

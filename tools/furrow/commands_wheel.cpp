@@ -16,7 +16,7 @@ namespace {
 
 struct WheelArgs {
   std::string soil = "sand", shear = "janosi", plot;
-  double load_n = 500 * 9.81, radius_m = 0.5, width_m = 0.4, slip = 0.2, layer_depth_m = 0;
+  double load_n = 500 * 9.81, radius_m = 0.5, width_m = 0.4, slip = 0.2, layer_depth_m = 0, tyre_pressure_kpa = 0;
   bool sweep = false, json = false, bulldozing = false;
   unsigned steps = 19;
 };
@@ -35,6 +35,8 @@ nlohmann::json forces_json(const terra::RigidWheelForces& f, double slip) {
           {"soil_load_n", f.soil_load_n},
           {"base_load_n", f.base_load_n},
           {"max_normal_stress_pa", f.max_normal_stress_pa},
+          {"tyre_deflection_m", f.tyre_deflection_m},
+          {"flat_length_m", f.flat_length_m},
           {"on_base", f.on_base},
           {"carried", f.carried}};
 }
@@ -49,6 +51,7 @@ Result<nlohmann::json> run_wheel(const WheelArgs& a) {
   q.width_m = a.width_m;
   q.layer_depth_m = a.layer_depth_m;
   q.bulldozing = a.bulldozing;
+  q.tyre_pressure_pa = a.tyre_pressure_kpa * 1e3;
   q.displacement = a.shear == "janosi" ? terra::RigidWheelQuery::ShearDisplacement::kJanosi : terra::RigidWheelQuery::ShearDisplacement::kWongReece;
   nlohmann::json out = {{"soil", soil->name},
                         {"load_n", a.load_n},
@@ -57,6 +60,7 @@ Result<nlohmann::json> run_wheel(const WheelArgs& a) {
                         {"layer_depth_m", a.layer_depth_m > 0 ? a.layer_depth_m : soil->layer_depth_m},
                         {"shear_displacement", a.shear},
                         {"bulldozing", a.bulldozing},
+                        {"tyre_pressure_kpa", a.tyre_pressure_kpa},
                         {"bekker_closed_form_sinkage_m", terra::bekker_closed_form_sinkage_m(*soil, a.load_n, a.radius_m, a.width_m)},
                         {"mohr_coulomb_limit_n", nullptr}};
   if (!std::isfinite(out["layer_depth_m"].get<double>())) out["layer_depth_m"] = nullptr;  // no firm base
@@ -108,6 +112,10 @@ void add_wheel_command(CLI::App& app, Outcome& outcome) {
   cmd->add_flag("--bulldozing", a->bulldozing,
                 "Add Bekker's bulldozing resistance of the soil pushed ahead (derived for deep sinkage; too large at small sinkage "
                 "in cohesive soils)");
+  cmd->add_option("--tyre-pressure", a->tyre_pressure_kpa,
+                  "A pneumatic tyre: inflation plus carcass pressure [kPa]; it flattens where the soil pushes back harder (0: rigid)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 2000.0));
   cmd->add_flag("--slip-sweep", a->sweep, "The curve over slips 0 to 0.9 (--steps intervals)");
   cmd->add_option("--steps", a->steps, "Intervals of the sweep")->capture_default_str()->check(CLI::Range(1u, 1000u));
   cmd->add_option("--plot", a->plot, "With --slip-sweep: a PNG of thrust, resistance and drawbar pull against slip");
@@ -118,9 +126,11 @@ void add_wheel_command(CLI::App& app, Outcome& outcome) {
     if (!j) return void(outcome.exit_code = fail(j.error()));
     if (a->json) return print_json(*j);
     auto line = [](const nlohmann::json& f) {
-      std::printf("slip %.2f: sinkage %.4f m, contact %.3f m, thrust %.0f N, resistance %.0f N, drawbar pull %.0f N, torque %.0f N m%s\n",
+      const double deflection = f["tyre_deflection_m"].get<double>();
+      const std::string flat = deflection > 0 ? ", tyre flattened " + std::to_string(std::lround(deflection * 1000)) + " mm" : "";
+      std::printf("slip %.2f: sinkage %.4f m, contact %.3f m, thrust %.0f N, resistance %.0f N, drawbar pull %.0f N, torque %.0f N m%s%s\n",
                   f["slip"].get<double>(), f["sinkage_m"].get<double>(), f["contact_length_m"].get<double>(), f["thrust_n"].get<double>(),
-                  f["motion_resistance_n"].get<double>(), f["drawbar_pull_n"].get<double>(), f["torque_nm"].get<double>(),
+                  f["motion_resistance_n"].get<double>(), f["drawbar_pull_n"].get<double>(), f["torque_nm"].get<double>(), flat.c_str(),
                   f["on_base"].get<bool>() ? " (on the firm base)" : f["carried"].get<bool>() ? "" : " (not carried: sunk to the axle)");
     };
     if (j->contains("sweep")) {

@@ -50,14 +50,9 @@ Integrals integrate(const SoilParams& s, const RigidWheelQuery& q, double theta1
   return out;
 }
 
-}  // namespace
-
-Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWheelQuery& q) {
-  if (!(q.load_n > 0) || !(q.radius_m > 0) || !(q.width_m > 0) || !std::isfinite(q.load_n + q.radius_m + q.width_m))
-    return make_error(ErrorCode::kInvalidArgument, "wheel load, radius and width must be positive and finite");
-  if (!(q.slip >= -1 && q.slip < 1)) return make_error(ErrorCode::kInvalidArgument, "slip must lie in [-1, 1)");
-  if (!(q.layer_depth_m >= 0)) return make_error(ErrorCode::kInvalidArgument, "layer depth must not be negative");
-  const double depth = q.layer_depth_m > 0 ? q.layer_depth_m : s.layer_depth_m;
+// The rigid wheel of q's radius: theta_1 solved from the load, the stresses' forces (no base
+// friction, no bulldozing: rigid_wheel_forces adds them).
+RigidWheelForces solve_rigid(const SoilParams& s, const RigidWheelQuery& q, double depth) {
   const double r = q.radius_m;
   // The deepest entry angle: the axle's depth, or the firm base's.
   const double axle = std::numbers::pi / 2;
@@ -81,12 +76,122 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWhee
   f.contact_length_m = r * std::sin(hi);
   f.thrust_n = at_hi.horizontal_shear;
   f.compaction_resistance_n = at_hi.horizontal_normal;
-  f.bulldozing_resistance_n = q.bulldozing ? bulldozing_resistance_n(s, f.sinkage_m, r, q.width_m) : 0;
-  f.motion_resistance_n = f.compaction_resistance_n + f.bulldozing_resistance_n;
-  f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
   f.torque_nm = at_hi.shear;
   f.soil_load_n = std::min(at_hi.vertical, q.load_n);
   f.base_load_n = f.on_base ? q.load_n - f.soil_load_n : 0;
+  f.max_normal_stress_pa = at_hi.max_sigma;
+  return f;
+}
+
+// The flattened tyre (Wong's elastic mode) at deflection delta: the flat at depth z0 carrying
+// p_g (the soil p_flat_soil of it, the firm base the rest), the undeflected circle's front arc
+// from the flat's front edge (theta_f) to the surface (theta_1) with Bekker's pressure at its
+// depth, Janosi-Hanamoto shear (j = i x, x from the contact's front) over both.
+struct TyreIntegrals {
+  double vertical = 0, soil_vertical = 0, thrust = 0, compaction = 0, torque = 0;
+  double theta1 = 0, half_flat = 0;
+  bool past_axle = false;
+};
+
+TyreIntegrals integrate_tyre(const SoilParams& s, const RigidWheelQuery& q, double z0, double p_flat_soil, double delta) {
+  constexpr int kFlatSteps = 48;
+  const double r = q.radius_m, b = q.width_m, i = q.slip, p_g = q.tyre_pressure_pa;
+  const double k_b = s.k_c_n / b + s.k_phi_n;
+  const double tan_phi = std::tan(s.friction_angle_rad), K = std::max(s.shear_modulus_m, 1e-6);
+  const double theta_f = std::acos(std::clamp(1 - delta / r, -1.0, 1.0));
+  TyreIntegrals out;
+  const double bottom = z0 + delta;  // the undeflected circle's lowest point below the surface
+  out.past_axle = bottom > r;
+  out.theta1 = std::acos(std::clamp(1 - bottom / r, 0.0, 1.0));
+  out.half_flat = r * std::sin(theta_f);
+  const double cos1 = std::cos(out.theta1), sin1 = std::sin(out.theta1);
+  auto shear = [&](double sigma, double x) {
+    if (!q.shear) return 0.0;
+    return std::copysign((s.cohesion_pa + sigma * tan_phi) * (1 - std::exp(-std::abs(i * x) / K)), i);
+  };
+  if (out.theta1 > theta_f) {
+    const double h = (out.theta1 - theta_f) / kArcSteps;
+    for (int step = 0; step < kArcSteps; ++step) {
+      const double t = theta_f + (step + 0.5) * h;
+      const double sigma = k_b * std::pow(std::max(r * (std::cos(t) - cos1), 0.0), s.n);
+      const double tau = shear(sigma, r * (sin1 - std::sin(t)));
+      const double c = std::cos(t), sn = std::sin(t);
+      out.soil_vertical += (sigma * c + tau * sn) * h * r * b;
+      out.thrust += tau * c * h * r * b;
+      out.compaction += sigma * sn * h * r * b;
+      out.torque += tau * h * r * r * b;
+    }
+  }
+  out.vertical = out.soil_vertical + p_g * 2 * out.half_flat * b;
+  out.soil_vertical += p_flat_soil * 2 * out.half_flat * b;
+  if (out.half_flat > 0) {
+    const double du = 2 * out.half_flat / kFlatSteps, x0 = r * sin1 - out.half_flat;
+    for (int step = 0; step < kFlatSteps; ++step) {
+      const double tau = shear(p_flat_soil, x0 + (step + 0.5) * du);
+      out.thrust += tau * du * b;
+      out.torque += tau * du * b * (r - delta);  // the flat is r - delta under the axle
+    }
+  }
+  return out;
+}
+
+// Wong's elastic mode: the deflection that carries the load, and the forces there. Replaces `f`
+// (the round tyre's answer, whose pressure under the axle exceeded p_g).
+void flatten_tyre(const SoilParams& s, const RigidWheelQuery& q, double depth, RigidWheelForces& f) {
+  const double r = q.radius_m, b = q.width_m, p_g = q.tyre_pressure_pa;
+  const double k_b = s.k_c_n / b + s.k_phi_n;
+  double z0 = std::pow(p_g / k_b, 1 / s.n);
+  const bool on_base = z0 >= depth;
+  if (on_base) z0 = depth;  // the flat rests on the firm base: the soil gives less than p_g, the base the rest
+  const double p_soil = std::min(p_g, k_b * std::pow(z0, s.n));
+  double lo = 0, hi = r;
+  TyreIntegrals at = integrate_tyre(s, q, z0, p_soil, hi);
+  bool carried = at.vertical >= q.load_n;  // else flat to the rim and still not carried
+  if (carried) {
+    for (int it = 0; it < 50 && hi - lo > 1e-9; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (integrate_tyre(s, q, z0, p_soil, mid).vertical < q.load_n ? lo : hi) = mid;
+    }
+    at = integrate_tyre(s, q, z0, p_soil, hi);
+    carried = !at.past_axle;
+  }
+  f = RigidWheelForces{};
+  f.carried = carried;
+  f.sinkage_m = z0;
+  f.entry_angle_rad = at.theta1;
+  f.tyre_deflection_m = hi;
+  f.flat_length_m = 2 * at.half_flat;
+  f.contact_length_m = r * std::sin(at.theta1) + at.half_flat;
+  f.thrust_n = at.thrust;
+  f.compaction_resistance_n = at.compaction;
+  f.torque_nm = at.torque;
+  f.soil_load_n = std::min(at.soil_vertical, q.load_n);
+  f.on_base = on_base;
+  f.base_load_n = on_base ? q.load_n - f.soil_load_n : 0;
+  f.max_normal_stress_pa = p_g;
+}
+
+}  // namespace
+
+Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWheelQuery& q) {
+  if (!(q.load_n > 0) || !(q.radius_m > 0) || !(q.width_m > 0) || !std::isfinite(q.load_n + q.radius_m + q.width_m))
+    return make_error(ErrorCode::kInvalidArgument, "wheel load, radius and width must be positive and finite");
+  if (!(q.slip >= -1 && q.slip < 1)) return make_error(ErrorCode::kInvalidArgument, "slip must lie in [-1, 1)");
+  if (!(q.layer_depth_m >= 0)) return make_error(ErrorCode::kInvalidArgument, "layer depth must not be negative");
+  if (!(q.tyre_pressure_pa >= 0) || !std::isfinite(q.tyre_pressure_pa))
+    return make_error(ErrorCode::kInvalidArgument, "tyre pressure must be finite and not negative (0: a rigid wheel)");
+  const double depth = q.layer_depth_m > 0 ? q.layer_depth_m : s.layer_depth_m;
+  const double r = q.radius_m;
+  // A tyre is Wong's: round, its normal stress peaking under the axle (theta_m = 0, as his closed
+  // form), until that stress would exceed p_g; then flattened, continuous with the round one.
+  RigidWheelQuery round = q;
+  if (q.tyre_pressure_pa > 0) round.c1 = round.c2 = 0;
+  RigidWheelForces f = solve_rigid(s, round, depth);
+  // On the firm base the base pushes back harder than any tyre holds: it flattens there too.
+  if (q.tyre_pressure_pa > 0 && (f.max_normal_stress_pa > q.tyre_pressure_pa || f.base_load_n > 0)) flatten_tyre(s, q, depth, f);
+  f.bulldozing_resistance_n = q.bulldozing ? bulldozing_resistance_n(s, f.sinkage_m, r, q.width_m) : 0;
+  f.motion_resistance_n = f.compaction_resistance_n + f.bulldozing_resistance_n;
+  f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
   if (f.base_load_n > 0 && q.shear) {
     // The firm base's friction under the part of the load it carries, mobilised with slip as
     // the soil's shear is (Janosi-Hanamoto over the contact's length).
@@ -95,12 +200,10 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWhee
     f.torque_nm += friction * r;
     f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
   }
-  f.max_normal_stress_pa = at_hi.max_sigma;
   return f;
 }
 
-Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n,
-                                               bool bulldozing) {
+Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, const RigidWheelQuery& wheel, double nominal_load_n) {
   if (!(nominal_load_n > 0) || !std::isfinite(nominal_load_n)) return make_error(ErrorCode::kInvalidArgument, "wheel table: the load must be positive");
   RigidWheelTable t;
   t.load0_ = nominal_load_n / 40;
@@ -108,12 +211,9 @@ Result<RigidWheelTable> RigidWheelTable::build(const SoilParams& soil, double ra
   t.entries_.reserve(std::size_t{kLoads} * kSlips);
   for (int l = 0; l < kLoads; ++l)
     for (int k = 0; k < kSlips; ++k) {
-      RigidWheelQuery q;
+      RigidWheelQuery q = wheel;
       q.load_n = t.load0_ * std::exp(t.dlog_ * l);
-      q.radius_m = radius_m;
-      q.width_m = width_m;
       q.slip = kMaxSlip * k / (kSlips - 1);
-      q.bulldozing = bulldozing;
       auto f = rigid_wheel_forces(soil, q);
       if (!f) return std::move(f).error();
       t.entries_.push_back(*f);
@@ -152,6 +252,8 @@ RigidWheelForces RigidWheelTable::at(double load_n, double slip) const {
   f.soil_load_n = mix(&RigidWheelForces::soil_load_n) * scale;
   f.base_load_n = mix(&RigidWheelForces::base_load_n) * scale;
   f.max_normal_stress_pa = mix(&RigidWheelForces::max_normal_stress_pa);
+  f.tyre_deflection_m = mix(&RigidWheelForces::tyre_deflection_m);
+  f.flat_length_m = mix(&RigidWheelForces::flat_length_m);
   const RigidWheelForces& nearest = e(l + (u >= 0.5), k + (v >= 0.5));
   f.on_base = nearest.on_base;
   f.carried = nearest.carried;

@@ -19,9 +19,9 @@ bool finite(Point p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 Result<VehicleSpec> preset(const std::string& name) {
   VehicleSpec v;
   v.name = name;
-  auto axle = [&](double x, double half_track, double r, double w, double tread) {
-    v.wheels.push_back({x, half_track, r, w, tread});
-    v.wheels.push_back({x, -half_track, r, w, tread});
+  auto axle = [&](double x, double half_track, double r, double w, double tread, double tyre_pa = 0) {
+    v.wheels.push_back({x, half_track, r, w, tread, tyre_pa});
+    v.wheels.push_back({x, -half_track, r, w, tread, tyre_pa});
   };
   if (name == "car") {
     v.mass_kg = 1500;
@@ -29,17 +29,17 @@ Result<VehicleSpec> preset(const std::string& name) {
     v.wheel_torque_nm = 700;  // all-wheel drive, first gear
     v.ground_clearance_m = 0.15;
     v.wading_depth_m = 0.3;
-    axle(1.35, 0.78, 0.33, 0.21, 0.008);
-    axle(-1.35, 0.78, 0.33, 0.21, 0.008);
+    axle(1.35, 0.78, 0.33, 0.21, 0.008, 250e3);  // 2.2 bar and the carcass's 0.3
+    axle(-1.35, 0.78, 0.33, 0.21, 0.008, 250e3);
   } else if (name == "truck") {
     v.mass_kg = 12000;
     v.cg_height_m = 0.8;
     v.wheel_torque_nm = 6000;  // 6 x 6, low range
     v.ground_clearance_m = 0.35;
     v.wading_depth_m = 0.8;
-    axle(2.5, 1.0, 0.5, 0.35, 0.015);
-    axle(-1.5, 1.0, 0.5, 0.35, 0.015);
-    axle(-2.8, 1.0, 0.5, 0.35, 0.015);
+    axle(2.5, 1.0, 0.5, 0.35, 0.015, 500e3);  // 4.5 bar and the carcass's 0.5
+    axle(-1.5, 1.0, 0.5, 0.35, 0.015, 500e3);
+    axle(-2.8, 1.0, 0.5, 0.35, 0.015, 500e3);
   } else if (name == "rover") {  // six wheels, rocker-bogie spacing
     v.mass_kg = 900;
     v.cg_height_m = 0.3;
@@ -55,7 +55,7 @@ Result<VehicleSpec> preset(const std::string& name) {
     v.wheel_torque_nm = 2000;  // the rig's drive
     v.ground_clearance_m = 0.45;
     v.wading_depth_m = 0.4;
-    v.wheels.push_back({0, 0, 0.5, 0.4, 0});  // smooth, as SCM's
+    v.wheels.push_back({0, 0, 0.5, 0.4, 0, 0});  // smooth and rigid, as SCM's
   } else {
     return make_error(ErrorCode::kInvalidArgument, "unknown vehicle '" + name + "' (car, truck, rover, wheel)");
   }
@@ -173,11 +173,16 @@ Vehicle::Vehicle(VehicleSpec spec, Route route, double speed_mps)
 
 const terra::RigidWheelTable& Vehicle::table(const terra::SoilParams& soil, std::size_t wheel, bool bulldozing) {
   const WheelSpec& w = spec_.wheels[wheel];
-  const auto key = std::make_tuple(soil.name, w.radius_m, w.width_m, bulldozing);
+  const auto key = std::make_tuple(soil.name, w.radius_m, w.width_m, w.tyre_pressure_pa, bulldozing);
   auto it = tables_.find(key);
   if (it == tables_.end()) {
     const double nominal = spec_.mass_kg * kG / static_cast<double>(std::max<std::size_t>(spec_.wheels.size(), 1));
-    auto t = terra::RigidWheelTable::build(soil, w.radius_m, w.width_m, nominal, bulldozing);
+    terra::RigidWheelQuery q;
+    q.radius_m = w.radius_m;
+    q.width_m = w.width_m;
+    q.tyre_pressure_pa = w.tyre_pressure_pa;
+    q.bulldozing = bulldozing;
+    auto t = terra::RigidWheelTable::build(soil, q, nominal);
     // A soil whose forces cannot be tabulated (not one of furrow's): an empty table carries
     // nothing, and the vehicle stops there (sinkage) rather than reading past it.
     it = tables_.emplace(key, t ? std::move(*t) : terra::RigidWheelTable{}).first;

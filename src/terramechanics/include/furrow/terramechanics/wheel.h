@@ -14,6 +14,17 @@
 // bulldozing resistance (Wong, Theory of Ground Vehicles, sec. 2.4), from Terzaghi's bearing
 // capacity factors and the soil's unit weight, can be added to the compaction resistance.
 //
+// A pneumatic tyre (RigidWheelQuery::tyre_pressure_pa, its inflation pressure plus the carcass's
+// stiffness pressure p_g = p_i + p_c) is Wong's (Theory of Ground Vehicles, sec. 2.6, after
+// Bekker): round, a rigid wheel whose normal stress peaks under the axle (theta_m = 0, as his
+// closed form), while that stress stays below p_g; flattened where it would exceed it (the
+// elastic mode): a flat at the sinkage where the soil's pressure is p_g,
+// z0 = (p_g / (k_c / b + k_phi))^(1/n), carrying p_g, behind the undeflected circle's front arc,
+// the deflection solved from the load. Its compaction resistance is then Wong's
+// b (k_c / b + k_phi) z0^(n+1) / (n + 1), and on firm ground the flat is W / (b p_g) long. The two
+// modes meet where the round tyre's pressure under the axle is p_g. Shear is Janosi-Hanamoto's.
+// The carcass is not limited in how far it flattens (to the rim), and its flexing costs nothing.
+//
 // A soil may be a layer over a firm base (SoilParams::layer_depth_m): the wheel sinks no deeper
 // than the layer (compacted to its limit), the base carries what the layer cannot, and its
 // friction (SoilParams::base_friction) adds to the thrust, mobilised with slip.
@@ -43,6 +54,9 @@ struct RigidWheelQuery {
   // large in a cohesive soil (its front term grows as sqrt(z): 2.4 kN, half the load, for the
   // 0.5 m, 500 kg wheel in dry sand at 8 cm, against 0.6 kN of compaction resistance).
   bool bulldozing = false;
+  // A pneumatic tyre's ground pressure limit p_i + p_c [Pa] (inflation plus carcass stiffness);
+  // 0: a rigid wheel.
+  double tyre_pressure_pa = 0;
   // The shear displacement at theta: Janosi and Hanamoto's j = i x, x the distance from the
   // contact's front along travel, r (sin theta_1 - sin theta) (no shear without slip: the default),
   // or Wong and Reece's arc form r [(theta_1 - theta) - (1 - i)(sin theta_1 - sin theta)], which
@@ -53,7 +67,7 @@ struct RigidWheelQuery {
 struct RigidWheelForces {
   double sinkage_m = 0;            // z = r (1 - cos theta_1)
   double entry_angle_rad = 0;      // theta_1
-  double contact_length_m = 0;     // r sin theta_1: the contact's length along travel (projected)
+  double contact_length_m = 0;     // r sin theta_1 (and the flat's rear half): the contact's length along travel (projected)
   double thrust_n = 0;             // r b Int tau cos theta: the soil's shear forward (and the base's friction)
   double motion_resistance_n = 0;  // compaction and bulldozing resistance together
   double compaction_resistance_n = 0;  // r b Int sigma sin theta: the work of pressing the rut
@@ -63,6 +77,8 @@ struct RigidWheelForces {
   double soil_load_n = 0;          // the vertical load the soil carries
   double base_load_n = 0;          // the rest, on the firm base under the layer (0 without one)
   double max_normal_stress_pa = 0;
+  double tyre_deflection_m = 0;    // delta: how far the tyre is flattened (0: round, or rigid)
+  double flat_length_m = 0;        // the flattened tyre's flat, 2 sqrt(2 r delta - delta^2)
   bool on_base = false;            // sunk through the layer to the firm base
   bool carried = true;             // false: sinks past its axle (theta_1 = pi / 2) and still not carried
 };
@@ -72,7 +88,8 @@ struct RigidWheelForces {
 // cannot carry is not an error: carried = false, at the sinkage of the axle.
 Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& soil, const RigidWheelQuery& query);
 
-// rigid_wheel_forces tabulated for one soil and wheel over loads (log-spaced) and driving slips,
+// rigid_wheel_forces tabulated for one soil and wheel (radius, width, bulldozing, tyre pressure of
+// `wheel`; its load and slip are the table's) over loads (log-spaced) and driving slips,
 // for simulations that ask every wheel every step: bilinear in (log load, slip) between entries
 // solved exactly (whether the soil carries the wheel and whether it stands on the base: the
 // nearest entry's). Outside the table's loads the angles and sinkage are the end entry's and the
@@ -82,8 +99,7 @@ class RigidWheelTable {
   static constexpr int kLoads = 28, kSlips = 20;
   static constexpr double kMaxSlip = 0.95;
   // Loads from nominal_load_n / 40 to nominal_load_n * 6.
-  static Result<RigidWheelTable> build(const SoilParams& soil, double radius_m, double width_m, double nominal_load_n,
-                                       bool bulldozing = false);
+  static Result<RigidWheelTable> build(const SoilParams& soil, const RigidWheelQuery& wheel, double nominal_load_n);
   // A default-constructed (never built) table answers carried = false and no forces.
   RigidWheelForces at(double load_n, double slip) const;
 

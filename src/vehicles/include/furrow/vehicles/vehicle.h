@@ -27,6 +27,9 @@ struct WheelSpec {
   double radius_m = 0.35;
   double width_m = 0.2;
   double tread_m = 0;  // tread groove depth [m] (0: smooth)
+  // A pneumatic tyre's inflation plus carcass pressure [Pa] (terra::RigidWheelQuery::tyre_pressure_pa):
+  // it flattens on ground that pushes back harder. 0: a rigid wheel.
+  double tyre_pressure_pa = 0;
 };
 
 struct VehicleSpec {
@@ -39,8 +42,9 @@ struct VehicleSpec {
   double wading_depth_m = 0.3;      // the deepest water it drives through [m]
 };
 
-// Presets: "car", "truck", "rover" (six wheels, rocker-bogie spacing), "wheel" (one rigid wheel of
-// 0.5 m radius and 0.4 m width carrying 500 kg: Chrono SCM's test case). Unknown name: an error.
+// Presets: "car" (tyres at 220 kPa, carcass 30 kPa), "truck" (6 x 6, 450 + 50 kPa), "rover" (six
+// rigid wheels, rocker-bogie spacing), "wheel" (one rigid wheel of 0.5 m radius and 0.4 m width
+// carrying 500 kg: Chrono SCM's test case). Unknown name: an error.
 Result<VehicleSpec> preset(const std::string& name);
 
 struct Point {
@@ -158,7 +162,7 @@ class Vehicle {
   double speed_mps_;
   VehicleState state_;
   double stalled_s_ = 0;  // time spent below walking pace with no force to accelerate
-  std::map<std::tuple<std::string, double, double, bool>, terra::RigidWheelTable> tables_;  // (soil, radius, width, bulldozing)
+  std::map<std::tuple<std::string, double, double, double, bool>, terra::RigidWheelTable> tables_;  // (soil, radius, width, tyre, bulldozing)
 };
 
 }  // namespace furrow::veh
