@@ -76,18 +76,22 @@ double thread_cpu_s() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
-// Fresh memory's pages in one call instead of a fault each as the decoder first writes them
-// (a fault costs ~13 us on this project's VMs: 64 of them made up most of a tile's load).
-// Best effort: kernels before 5.14 refuse it, and the decoder's writes fault as before.
+// Fresh memory made ready for the decoder: its pages in one call instead of a fault each
+// (MADV_POPULATE_WRITE; best effort, kernels before 5.14 refuse it), then one byte of each
+// written. The write matters on virtual machines whose host backs a guest's zeroed pages lazily
+// (this project's VMs): a populated page's first write still costs ~4.5 us in the host (measured:
+// the first memset of 64 MiB just populated runs at 0.9 GB/s, the second at 26-46 GB/s), and a
+// 257^2 tile has 64 of them, more than its decode. Done by idle workers (the ready buffers), it
+// leaves the load path nothing but the decode.
 void prefault(void* data, std::size_t bytes) {
-#ifdef MADV_POPULATE_WRITE
   const auto page = static_cast<std::uintptr_t>(sysconf(_SC_PAGESIZE));
   const auto begin = (reinterpret_cast<std::uintptr_t>(data) + page - 1) / page * page;
   const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) / page * page;
-  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
-#else
-  (void)data, (void)bytes;
+  if (end <= begin) return;
+#ifdef MADV_POPULATE_WRITE
+  (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
 #endif
+  for (std::uintptr_t a = begin; a < end; a += page) *reinterpret_cast<volatile unsigned char*>(a) = 0xA5;
 }
 
 struct Pager::Impl {
@@ -152,6 +156,7 @@ struct Pager::Impl {
   };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
+  double warm_cpu_s = 0;  // idle workers' CPU time making ready buffers (under mu)
   bool stopping = false;
 
   // --- the writer thread, under mu
@@ -262,11 +267,14 @@ struct Pager::Impl {
         const std::size_t ready = std::min<std::size_t>({kReadyBuffers, (8u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
         while (!stopping && queue.empty() && free_buffers.size() < ready) {
           lock.unlock();
+          const double warm0 = thread_cpu_s();
           std::vector<std::int32_t> b;
           b.reserve(full);
           prefault(b.data(), full * sizeof(std::int32_t));
+          const double warm_s = thread_cpu_s() - warm0;
           lock.lock();
           free_buffers.push_back(std::move(b));
+          warm_cpu_s += warm_s;
         }
         work_cv.wait(lock, [&] { return stopping || !queue.empty(); });
         if (stopping) return;
@@ -1066,6 +1074,10 @@ std::vector<tdb::TileChange> Pager::take_changes() { return std::exchange(impl_-
 
 const PagerStats& Pager::stats() const {
   impl_->compute_latency_stats();
+  {
+    std::lock_guard lock(impl_->mu);
+    impl_->stats.buffer_warm_cpu_s = impl_->warm_cpu_s;
+  }
   return impl_->stats;
 }
 

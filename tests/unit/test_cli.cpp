@@ -36,6 +36,8 @@
 #include <string>
 #include <vector>
 
+#include "furrow/terramechanics/soil_map.h"
+#include "furrow/terramechanics/wheel.h"
 #include "furrow/ocean/ocean_tile.h"
 #include "furrow/preprocess/synth.h"
 #include "furrow/dust/deposit.h"
@@ -1139,7 +1141,10 @@ TEST(CliWheel, ReportsTheForcesTheSweepAndTheBulldozing) {
   const json b = parse_json(r);
   EXPECT_EQ(b["bulldozing"], true);
   EXPECT_EQ(b["sinkage_m"].get<double>(), j["sinkage_m"].get<double>());
-  EXPECT_GT(b["bulldozing_resistance_n"].get<double>(), 1000);  // Bekker's formula: 2.4 kN for this wheel at 8 cm
+  // Bekker's formula at the wheel's own sinkage: 3.2 kN at 8.3 cm.
+  EXPECT_NEAR(b["bulldozing_resistance_n"].get<double>(),
+              terra::bulldozing_resistance_n(*terra::find_soil("sand"), b["sinkage_m"].get<double>(), 0.5, 0.4), 1e-6);
+  EXPECT_NEAR(b["bulldozing_resistance_n"].get<double>(), 3229, 5);
   EXPECT_NEAR(b["motion_resistance_n"].get<double>(), j["motion_resistance_n"].get<double>() + b["bulldozing_resistance_n"].get<double>(), 1e-6);
   // A tyre aired down to 60 kPa flattens in sand: less sinkage, a flat.
   r = furrow_cmd("wheel --soil sand --load 3678 --radius 0.33 --width 0.21 --tyre-pressure 60 --json", dir.path());
@@ -1148,7 +1153,7 @@ TEST(CliWheel, ReportsTheForcesTheSweepAndTheBulldozing) {
   EXPECT_EQ(t["tyre_pressure_kpa"].get<double>(), 60);
   EXPECT_GT(t["tyre_deflection_m"].get<double>(), 0);
   EXPECT_GT(t["flat_length_m"].get<double>(), 0);
-  EXPECT_EQ(t["max_normal_stress_pa"].get<double>(), 60e3);
+  EXPECT_NEAR(t["max_normal_stress_pa"].get<double>(), 60e3, 1);
   const fs::path plot = dir.path() / "sweep.png";
   r = furrow_cmd("wheel --soil snow --slip-sweep --steps 6 --plot " + shell_quote(plot.string()) + " --json", dir.path());
   ASSERT_EQ(r.code, 0) << r;

@@ -264,8 +264,8 @@ TEST(Drive, ArcWheelLaysTheSinkageOfItsSlip) {
 }
 
 // Bekker's bulldozing resistance, asked for, is part of the drive's traction: the single wheel
-// in dry sand (compaction 0.6 kN at its 8 cm; bulldozing 2.4 kN more) needs more than its
-// Mohr-Coulomb limit (A c + W tan phi, 2.7 kN) and stops where it started, by traction.
+// in dry sand (compaction 1.3 kN at 8.3 cm and 20 % slip; bulldozing 3.2 kN more) needs more than
+// its Mohr-Coulomb limit (A c + W tan phi, 2.7 kN) and stops where it started, by traction.
 TEST(Drive, BulldozingAskedForStopsTheWheelInDrySand) {
   test::TempDir dir;
   const fs::path world = test::make_ramp_world(dir / "flat.furrow", 0.0);

@@ -234,10 +234,12 @@ TEST(Tyre, FlattenedItSinksAndResistsAsWongsElasticMode) {
   for (const char* name : {"dry sand", "sandy loam, 15 % moisture", "clayey soil, 55 % moisture"})
     for (double p : {40e3, 70e3, 100e3}) {
       const SoilParams s = *wong_soil(name);
-      const RigidWheelQuery q = car_tyre(p, 0.1);
+      RigidWheelQuery q = car_tyre(p, 0.1);
+      q.tyre_max_deflection_m = 0.25;  // a carcass that does not bottom out here: the elastic mode alone
       auto f = rigid_wheel_forces(s, q);
       ASSERT_TRUE(f);
-      if (!f->carried) continue;  // flattened to the rim (40 kPa in the softest)
+      ASSERT_TRUE(f->carried) << name << " " << p;
+      ASSERT_LT(f->tyre_deflection_m, 0.25) << name << " " << p;
       const double k_b = s.k_c_n / q.width_m + s.k_phi_n;
       const double z0 = std::pow(p / k_b, 1 / s.n);
       EXPECT_GT(f->tyre_deflection_m, 0) << name << " " << p;
@@ -247,7 +249,7 @@ TEST(Tyre, FlattenedItSinksAndResistsAsWongsElasticMode) {
       const double d = f->tyre_deflection_m, r = q.radius_m;
       EXPECT_NEAR(f->flat_length_m, 2 * std::sqrt(2 * r * d - d * d), 1e-9);
       EXPECT_NEAR(f->soil_load_n + f->base_load_n, q.load_n, 1e-3 * q.load_n) << name << " " << p;
-      EXPECT_EQ(f->max_normal_stress_pa, p);
+      EXPECT_NEAR(f->max_normal_stress_pa, p, 1e-6 * p);
       EXPECT_LE(f->thrust_n, max_thrust_n(s, f->contact_length_m * q.width_m, q.load_n) + 1e-6);
     }
 }
@@ -309,6 +311,78 @@ TEST(Tyre, LowerPressureFloatsInSandAndTheFlatCarriesOnFirmGround) {
   EXPECT_NEAR(tyre->soil_load_n + tyre->base_load_n, car_tyre(60e3, 0.1).load_n, 1e-6);
   // Bad pressures are refused.
   for (double p : {-1.0, std::nan(""), HUGE_VAL}) EXPECT_FALSE(rigid_wheel_forces(sand, car_tyre(p, 0.1))) << p;
+}
+
+// Where it cannot flatten further (0.15 r by default) the carcass bottoms out: the flat sinks
+// below z0, pressing as the soil pushes back, and still carries the load; on a firm base the
+// base takes what the soil does not. Braking turns the shear; Wong-Reece's displacement meets the
+// round tyre's at the switch as Janosi's does.
+TEST(Tyre, BottomedOutItSinksDeeperBrakesAndShearsEitherWay) {
+  const SoilParams sand = *wong_soil("dry sand");
+  const RigidWheelQuery q = car_tyre(10e3, 0.1);
+  auto f = rigid_wheel_forces(sand, q);
+  ASSERT_TRUE(f);
+  const double k_b = sand.k_c_n / q.width_m + sand.k_phi_n;
+  EXPECT_TRUE(f->carried);
+  EXPECT_NEAR(f->tyre_deflection_m, 0.15 * q.radius_m, 1e-9);
+  EXPECT_GT(f->sinkage_m, 1.5 * std::pow(10e3 / k_b, 1 / sand.n));
+  EXPECT_NEAR(f->soil_load_n, q.load_n, 1e-3 * q.load_n);
+  EXPECT_NEAR(f->max_normal_stress_pa, k_b * std::pow(f->sinkage_m, sand.n), 1e-6 * f->max_normal_stress_pa);
+  RigidWheelQuery stiff_carcass = q;
+  stiff_carcass.tyre_max_deflection_m = 0.3;  // a tyre that can flatten almost to the axle
+  auto deep = rigid_wheel_forces(sand, stiff_carcass);
+  ASSERT_TRUE(deep);
+  EXPECT_LT(deep->sinkage_m, f->sinkage_m);
+  // The truck on snow aired down to 60 kPa rides on the frozen ground, carried.
+  const SoilParams snow = *seed_soil("snow");
+  RigidWheelQuery truck = car_tyre(60e3, 0.1);
+  truck.load_n = 12000 * kG / 6;
+  truck.radius_m = 0.5;
+  truck.width_m = 0.35;
+  auto t = rigid_wheel_forces(snow, truck);
+  ASSERT_TRUE(t);
+  EXPECT_TRUE(t->carried && t->on_base);
+  EXPECT_NEAR(t->soil_load_n + t->base_load_n, truck.load_n, 1e-6 * truck.load_n);
+  // Braking: the shear turns, within the Mohr-Coulomb limit.
+  auto brake = rigid_wheel_forces(sand, car_tyre(60e3, -0.2));
+  ASSERT_TRUE(brake);
+  EXPECT_LT(brake->thrust_n, 0);
+  EXPECT_LT(brake->torque_nm, 0);
+  EXPECT_LE(-brake->thrust_n, max_thrust_n(sand, brake->contact_length_m * 0.21, brake->soil_load_n));
+  // Wong-Reece's arc form across the switch.
+  RigidWheelQuery round = car_tyre(0, 0.2);
+  round.c1 = round.c2 = 0;
+  round.displacement = RigidWheelQuery::ShearDisplacement::kWongReece;
+  auto r0 = rigid_wheel_forces(sand, round);
+  ASSERT_TRUE(r0);
+  RigidWheelQuery above = car_tyre(r0->max_normal_stress_pa * 1.001, 0.2), below = car_tyre(r0->max_normal_stress_pa * 0.999, 0.2);
+  above.displacement = below.displacement = RigidWheelQuery::ShearDisplacement::kWongReece;
+  auto a = rigid_wheel_forces(sand, above);
+  auto b = rigid_wheel_forces(sand, below);
+  ASSERT_TRUE(a && b);
+  EXPECT_GT(b->tyre_deflection_m, 0);
+  EXPECT_NEAR(b->drawbar_pull_n, a->drawbar_pull_n, 0.03 * std::abs(a->drawbar_pull_n) + 5);
+  EXPECT_NEAR(b->torque_nm, a->torque_nm, 0.03 * a->torque_nm);
+}
+
+// The bulldozing resistance stays finite where the blade is all but flat (a flattened tyre's
+// tiny sinkage on firm soil), and continuous at phi -> 0.
+TEST(Bulldozing, FiniteAtTinySinkageAndContinuousAtNoFriction) {
+  SoilParams clay = *wong_soil("heavy clay, 40 % moisture");
+  for (double z : {1e-19, 1e-12, 1e-6}) {
+    const double r = bulldozing_resistance_n(clay, z, 0.33, 0.21);
+    EXPECT_TRUE(std::isfinite(r)) << z;
+    EXPECT_LT(r, 50) << z;
+  }
+  RigidWheelQuery q = car_tyre(1e3, 0.1);
+  q.bulldozing = true;
+  auto f = rigid_wheel_forces(clay, q);
+  ASSERT_TRUE(f);
+  EXPECT_TRUE(std::isfinite(f->drawbar_pull_n));
+  clay.friction_angle_rad = 0;
+  const double at0 = bulldozing_resistance_n(clay, 0.05, 0.5, 0.4);
+  clay.friction_angle_rad = 0.01 * std::numbers::pi / 180;
+  EXPECT_NEAR(bulldozing_resistance_n(clay, 0.05, 0.5, 0.4), at0, 0.01 * at0);
 }
 
 TEST(RigidWheelArc, RefusesBadInput) {

@@ -106,7 +106,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (a.wheel_model != "arc" && a.wheel_model != "ellipse") return fail("--wheel-model must be arc or ellipse");
   if (a.bulldozing && a.wheel_model != "arc") return fail("--bulldozing needs --wheel-model arc");
   if (!(a.tread_m < 0.2) || !std::isfinite(a.tread_m)) return fail("--tread must be below 0.2 m");
-  if (!std::isfinite(a.tyre_pressure_kpa) || a.tyre_pressure_kpa > 2000) return fail("--tyre-pressure must be 0 (rigid) to 2000 kPa");
+  if (!std::isfinite(a.tyre_pressure_kpa)) return fail("--tyre-pressure must be 0 (rigid) to 2000 kPa");
   if (a.tyre_pressure_kpa >= 0 && a.wheel_model != "arc") return fail("--tyre-pressure needs --wheel-model arc");
   if (a.tyre_pressure_kpa >= 0)
     for (auto& w : spec->wheels) w.tyre_pressure_pa = a.tyre_pressure_kpa * 1e3;
@@ -332,7 +332,8 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
                "sinkage; too large at small sinkage in cohesive soils)");
   cmd->add_option("--tyre-pressure", a->tyre_pressure_kpa,
                   "Every tyre's inflation plus carcass pressure [kPa] (0: rigid wheels; default: the vehicle's, car 250, truck 500); "
-                  "a tyre flattens on ground that pushes back harder");
+                  "a tyre flattens on ground that pushes back harder")
+      ->check(CLI::Range(0.0, 2000.0));
   cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')");
   cmd->add_option("--cache-mb", a->cache_mb, "Pager budget [MiB]")->capture_default_str();
   cmd->add_option("--open-tiles", a->max_open_tiles, "Tiles with tracks in memory at most")->capture_default_str();

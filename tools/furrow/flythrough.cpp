@@ -744,6 +744,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
       {"pagein_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_cpu_s / limit : 0},
+      {"buffer_warm_cpu_s", st.buffer_warm_cpu_s},
       {"pinned_over_budget", st.pinned_over_budget},
       {"failures", st.failures},
       {"frames_written", frames_written},

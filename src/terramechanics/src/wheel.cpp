@@ -83,51 +83,54 @@ RigidWheelForces solve_rigid(const SoilParams& s, const RigidWheelQuery& q, doub
   return f;
 }
 
-// The flattened tyre (Wong's elastic mode) at deflection delta: the flat at depth z0 carrying
-// p_g (the soil p_flat_soil of it, the firm base the rest), the undeflected circle's front arc
-// from the flat's front edge (theta_f) to the surface (theta_1) with Bekker's pressure at its
-// depth, Janosi-Hanamoto shear (j = i x, x from the contact's front) over both.
+// The flattened tyre (Wong's elastic mode) at deflection delta with its flat at depth z: the
+// undeflected circle's front arc from the flat's front edge (theta_f) to the surface (theta_1)
+// with Bekker's pressure at its depth, and the flat, whose soil pushes back p_flat_soil (the
+// caller adds what the flat itself carries). Shear over both: on the arc the query's shear
+// displacement, on the flat Janosi-Hanamoto's increment i dx from the arc's end.
 struct TyreIntegrals {
-  double vertical = 0, soil_vertical = 0, thrust = 0, compaction = 0, torque = 0;
+  double arc_vertical = 0, thrust = 0, compaction = 0, torque = 0;
   double theta1 = 0, half_flat = 0;
   bool past_axle = false;
 };
 
-TyreIntegrals integrate_tyre(const SoilParams& s, const RigidWheelQuery& q, double z0, double p_flat_soil, double delta) {
+TyreIntegrals integrate_tyre(const SoilParams& s, const RigidWheelQuery& q, double z, double p_flat_soil, double delta) {
   constexpr int kFlatSteps = 48;
-  const double r = q.radius_m, b = q.width_m, i = q.slip, p_g = q.tyre_pressure_pa;
+  const double r = q.radius_m, b = q.width_m, i = q.slip;
   const double k_b = s.k_c_n / b + s.k_phi_n;
   const double tan_phi = std::tan(s.friction_angle_rad), K = std::max(s.shear_modulus_m, 1e-6);
   const double theta_f = std::acos(std::clamp(1 - delta / r, -1.0, 1.0));
   TyreIntegrals out;
-  const double bottom = z0 + delta;  // the undeflected circle's lowest point below the surface
+  const double bottom = z + delta;  // the undeflected circle's lowest point below the surface
   out.past_axle = bottom > r;
   out.theta1 = std::acos(std::clamp(1 - bottom / r, 0.0, 1.0));
   out.half_flat = r * std::sin(theta_f);
-  const double cos1 = std::cos(out.theta1), sin1 = std::sin(out.theta1);
-  auto shear = [&](double sigma, double x) {
+  const double theta1 = out.theta1, cos1 = std::cos(theta1), sin1 = std::sin(theta1);
+  auto shear = [&](double sigma, double j) {
     if (!q.shear) return 0.0;
-    return std::copysign((s.cohesion_pa + sigma * tan_phi) * (1 - std::exp(-std::abs(i * x) / K)), i);
+    return std::copysign((s.cohesion_pa + sigma * tan_phi) * (1 - std::exp(-std::abs(j) / K)), j);
   };
-  if (out.theta1 > theta_f) {
-    const double h = (out.theta1 - theta_f) / kArcSteps;
+  auto displacement = [&](double t) {
+    return q.displacement == RigidWheelQuery::ShearDisplacement::kJanosi ? i * r * (sin1 - std::sin(t))
+                                                                           : r * ((theta1 - t) - (1 - i) * (sin1 - std::sin(t)));
+  };
+  if (theta1 > theta_f) {
+    const double h = (theta1 - theta_f) / kArcSteps;
     for (int step = 0; step < kArcSteps; ++step) {
       const double t = theta_f + (step + 0.5) * h;
       const double sigma = k_b * std::pow(std::max(r * (std::cos(t) - cos1), 0.0), s.n);
-      const double tau = shear(sigma, r * (sin1 - std::sin(t)));
+      const double tau = shear(sigma, displacement(t));
       const double c = std::cos(t), sn = std::sin(t);
-      out.soil_vertical += (sigma * c + tau * sn) * h * r * b;
+      out.arc_vertical += (sigma * c + tau * sn) * h * r * b;
       out.thrust += tau * c * h * r * b;
       out.compaction += sigma * sn * h * r * b;
       out.torque += tau * h * r * r * b;
     }
   }
-  out.vertical = out.soil_vertical + p_g * 2 * out.half_flat * b;
-  out.soil_vertical += p_flat_soil * 2 * out.half_flat * b;
   if (out.half_flat > 0) {
-    const double du = 2 * out.half_flat / kFlatSteps, x0 = r * sin1 - out.half_flat;
+    const double du = 2 * out.half_flat / kFlatSteps, j0 = displacement(std::min(theta_f, theta1));
     for (int step = 0; step < kFlatSteps; ++step) {
-      const double tau = shear(p_flat_soil, x0 + (step + 0.5) * du);
+      const double tau = shear(p_flat_soil, j0 + i * (step + 0.5) * du);
       out.thrust += tau * du * b;
       out.torque += tau * du * b * (r - delta);  // the flat is r - delta under the axle
     }
@@ -136,39 +139,70 @@ TyreIntegrals integrate_tyre(const SoilParams& s, const RigidWheelQuery& q, doub
 }
 
 // Wong's elastic mode: the deflection that carries the load, and the forces there. Replaces `f`
-// (the round tyre's answer, whose pressure under the axle exceeded p_g).
+// (the round tyre's answer, whose pressure under the axle exceeded p_g). The flat sits where the
+// soil's pressure is p_g, z0 = (p_g / k_b)^(1/n); where it cannot flatten further (its deflection
+// limit) the carcass is bottomed out and the flat sinks deeper, pressing as the soil pushes back
+// (k_b z^n > p_g), until the load is carried, the firm base takes the rest, or it sinks to the axle.
 void flatten_tyre(const SoilParams& s, const RigidWheelQuery& q, double depth, RigidWheelForces& f) {
   const double r = q.radius_m, b = q.width_m, p_g = q.tyre_pressure_pa;
   const double k_b = s.k_c_n / b + s.k_phi_n;
-  double z0 = std::pow(p_g / k_b, 1 / s.n);
-  const bool on_base = z0 >= depth;
-  if (on_base) z0 = depth;  // the flat rests on the firm base: the soil gives less than p_g, the base the rest
-  const double p_soil = std::min(p_g, k_b * std::pow(z0, s.n));
-  double lo = 0, hi = r;
-  TyreIntegrals at = integrate_tyre(s, q, z0, p_soil, hi);
-  bool carried = at.vertical >= q.load_n;  // else flat to the rim and still not carried
-  if (carried) {
+  const double limit = q.tyre_max_deflection_m > 0 ? std::min(q.tyre_max_deflection_m, r) : 0.15 * r;
+  auto soil_pressure = [&](double z) { return k_b * std::pow(z, s.n); };
+  // The load carried with the flat at depth z pressing p_flat (the soil gives at most its own).
+  TyreIntegrals at;
+  auto carried_at = [&](double z, double p_flat, double delta) {
+    at = integrate_tyre(s, q, z, std::min(p_flat, soil_pressure(z)), delta);
+    return at.arc_vertical + p_flat * 2 * at.half_flat * b;
+  };
+  const double z0 = std::min(std::pow(p_g / k_b, 1 / s.n), depth);
+  const bool base_at_z0 = z0 >= depth;
+  double z = z0, delta = limit, p_flat = p_g;
+  bool on_base = base_at_z0, carried = true;
+  if (carried_at(z0, p_g, limit) >= q.load_n) {
+    double lo = 0, hi = limit;  // the deflection that carries it, at z0 and p_g
     for (int it = 0; it < 50 && hi - lo > 1e-9; ++it) {
       const double mid = 0.5 * (lo + hi);
-      (integrate_tyre(s, q, z0, p_soil, mid).vertical < q.load_n ? lo : hi) = mid;
+      (carried_at(z0, p_g, mid) < q.load_n ? lo : hi) = mid;
     }
-    at = integrate_tyre(s, q, z0, p_soil, hi);
-    carried = !at.past_axle;
+    delta = hi;
+  } else if (base_at_z0) {
+    // Bottomed out on the firm base: the flat presses what the load needs; the base takes it.
+    (void)carried_at(z0, p_g, limit);
+    p_flat = (q.load_n - at.arc_vertical) / (2 * at.half_flat * b);
+  } else {
+    // Bottomed out in the soil: the flat sinks below z0, pressing as the soil pushes back.
+    const double z_max = std::min(depth, r - limit);
+    if (carried_at(z_max, soil_pressure(z_max), limit) < q.load_n) {
+      on_base = depth <= r - limit;
+      carried = on_base;  // else sunk to the axle
+      z = z_max;
+      p_flat = on_base ? (q.load_n - at.arc_vertical) / (2 * at.half_flat * b) : soil_pressure(z_max);
+    } else {
+      double lo = z0, hi = z_max;
+      for (int it = 0; it < 60 && hi - lo > 1e-10; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (carried_at(mid, soil_pressure(mid), limit) < q.load_n ? lo : hi) = mid;
+      }
+      z = hi;
+      p_flat = soil_pressure(z);
+    }
   }
+  (void)carried_at(z, p_flat, delta);
+  const double p_soil = std::min(p_flat, soil_pressure(z));
   f = RigidWheelForces{};
-  f.carried = carried;
-  f.sinkage_m = z0;
+  f.carried = carried && !at.past_axle;
+  f.sinkage_m = z;
   f.entry_angle_rad = at.theta1;
-  f.tyre_deflection_m = hi;
+  f.tyre_deflection_m = delta;
   f.flat_length_m = 2 * at.half_flat;
   f.contact_length_m = r * std::sin(at.theta1) + at.half_flat;
   f.thrust_n = at.thrust;
   f.compaction_resistance_n = at.compaction;
   f.torque_nm = at.torque;
-  f.soil_load_n = std::min(at.soil_vertical, q.load_n);
+  f.soil_load_n = std::min(at.arc_vertical + p_soil * 2 * at.half_flat * b, q.load_n);
   f.on_base = on_base;
-  f.base_load_n = on_base ? q.load_n - f.soil_load_n : 0;
-  f.max_normal_stress_pa = p_g;
+  f.base_load_n = on_base ? std::max(q.load_n - f.soil_load_n, 0.0) : 0;
+  f.max_normal_stress_pa = std::max(p_soil, at.half_flat > 0 ? 0.0 : p_soil);
 }
 
 }  // namespace
@@ -197,7 +231,7 @@ Result<RigidWheelForces> rigid_wheel_forces(const SoilParams& s, const RigidWhee
     // the soil's shear is (Janosi-Hanamoto over the contact's length).
     const double friction = s.base_friction * f.base_load_n * (1 - std::exp(-std::max(q.slip, 0.0) * f.contact_length_m / std::max(s.shear_modulus_m, 1e-6)));
     f.thrust_n += friction;
-    f.torque_nm += friction * r;
+    f.torque_nm += friction * (r - f.tyre_deflection_m);  // at the flattened tyre's height over its contact
     f.drawbar_pull_n = f.thrust_n - f.motion_resistance_n;
   }
   return f;
@@ -290,19 +324,23 @@ double bulldozing_resistance_n(const SoilParams& s, double sinkage_m, double rad
   const double D = 2 * radius_m;
   if (!(sinkage_m > 0) || !(D > 0) || !(width_m > 0)) return 0;
   constexpr double kG = 9.80665;
-  const double z = std::min(sinkage_m, D);
-  const BearingCapacityFactors nf = terzaghi_factors(s.friction_angle_rad);
-  // The factors' own clamp of phi, so that the bearing factors and the angles below agree.
-  const double phi = std::clamp(s.friction_angle_rad, 1e-4, 50 * std::numbers::pi / 180);
+  // The wheel's front face as a blade: past the axle the formula's geometry no longer holds.
+  const double z = std::min(sinkage_m, radius_m);
+  // phi clamped once, for the factors and the angles alike (tan phi divides K_gamma).
+  const double phi = std::clamp(std::isfinite(s.friction_angle_rad) ? s.friction_angle_rad : 0.0, 1e-4, 50 * std::numbers::pi / 180);
+  const BearingCapacityFactors nf = terzaghi_factors(phi);
   const double tan_phi = std::tan(phi), cos2 = std::cos(phi) * std::cos(phi);
   const double k_c = (nf.n_c - tan_phi) * cos2;
   const double k_gamma = (2 * nf.n_gamma / tan_phi + 1) * cos2;
   const double gamma = s.density_kg_m3 * kG;
   const double c = s.cohesion_pa;
-  const double alpha = std::acos(std::clamp(1 - 2 * z / D, -1.0, 1.0));
+  // alpha = acos(1 - 2 z / D), its sine without the cancellation of 1 - cos at small z.
+  const double u = z / D;
+  const double sin_a = 2 * std::sqrt(u * (1 - u)), cos_a = 1 - 2 * u;
+  const double sin_a_phi = sin_a * std::cos(phi) + cos_a * std::sin(phi);
   const double t = std::tan(std::numbers::pi / 4 - phi / 2);
   const double l_r = z * t * t;
-  const double front = width_m * std::sin(alpha + phi) / (2 * std::sin(alpha) * std::cos(phi)) * (2 * z * c * k_c + gamma * z * z * k_gamma);
+  const double front = width_m * sin_a_phi / (2 * sin_a * std::cos(phi)) * (2 * z * c * k_c + gamma * z * z * k_gamma);
   const double sides = l_r * l_r * l_r * gamma / 3 * (std::numbers::pi / 2 - phi) + c * l_r * l_r * (1 + std::tan(std::numbers::pi / 4 + phi / 2));
   return std::max(front + sides, 0.0);
 }

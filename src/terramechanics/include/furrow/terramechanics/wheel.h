@@ -22,8 +22,11 @@
 // z0 = (p_g / (k_c / b + k_phi))^(1/n), carrying p_g, behind the undeflected circle's front arc,
 // the deflection solved from the load. Its compaction resistance is then Wong's
 // b (k_c / b + k_phi) z0^(n+1) / (n + 1), and on firm ground the flat is W / (b p_g) long. The two
-// modes meet where the round tyre's pressure under the axle is p_g. Shear is Janosi-Hanamoto's.
-// The carcass is not limited in how far it flattens (to the rim), and its flexing costs nothing.
+// modes meet where the round tyre's pressure under the axle is p_g. A stiff tyre is therefore not
+// the default rigid wheel (whose stress peaks ahead of the axle, Wong-Reece): in dry sand the car's
+// tyre at 2 MPa sinks 9.1 cm, its rigid wheel 11.9 cm. The carcass flattens at most
+// tyre_max_deflection_m; beyond, the flat presses as hard as the soil pushes back and sinks below
+// z0. Its flexing costs nothing (no hysteresis loss).
 //
 // A soil may be a layer over a firm base (SoilParams::layer_depth_m): the wheel sinks no deeper
 // than the layer (compacted to its limit), the base carries what the layer cannot, and its
@@ -51,12 +54,15 @@ struct RigidWheelQuery {
   bool shear = true;       // false: normal stress alone (the closed form's assumption)
   // Add Bekker's bulldozing resistance (bulldozing_resistance_n) to the compaction resistance.
   // Off by default: the formula is derived for a large sinkage, and at small ones it is far too
-  // large in a cohesive soil (its front term grows as sqrt(z): 2.4 kN, half the load, for the
-  // 0.5 m, 500 kg wheel in dry sand at 8 cm, against 0.6 kN of compaction resistance).
+  // large in a cohesive soil (its front term grows as sqrt(z)): 3.2 kN, two thirds of the load,
+  // for the 0.5 m, 500 kg wheel in dry sand at 20 % slip (8.3 cm), against 1.3 kN of compaction.
   bool bulldozing = false;
   // A pneumatic tyre's ground pressure limit p_i + p_c [Pa] (inflation plus carcass stiffness);
   // 0: a rigid wheel.
   double tyre_pressure_pa = 0;
+  // How far the tyre can flatten [m] before its carcass bottoms out (about half its section
+  // height); 0: 0.15 r. Beyond it the flat presses as hard as the soil pushes back.
+  double tyre_max_deflection_m = 0;
   // The shear displacement at theta: Janosi and Hanamoto's j = i x, x the distance from the
   // contact's front along travel, r (sin theta_1 - sin theta) (no shear without slip: the default),
   // or Wong and Reece's arc form r [(theta_1 - theta) - (1 - i)(sin theta_1 - sin theta)], which
@@ -123,7 +129,7 @@ BearingCapacityFactors terzaghi_factors(double friction_angle_rad);
 //         + l_r^3 gamma / 3 (pi / 2 - phi) + c l_r^2 (1 + tan(pi / 4 + phi / 2)),
 // alpha = acos(1 - 2 z / D) the angle of the wheel's front face, l_r = z tan^2(pi / 4 - phi / 2) the
 // distance of the rupture ahead, K_c = (N_c - tan phi) cos^2 phi, K_gamma = (2 N_gamma / tan phi + 1)
-// cos^2 phi, gamma = density g. 0 for z <= 0; z is clamped to D.
+// cos^2 phi, gamma = density g. 0 for z <= 0; z is clamped to r (past the axle the blade fails).
 double bulldozing_resistance_n(const SoilParams& soil, double sinkage_m, double radius_m, double width_m);
 
 // Bekker's closed form for the rigid wheel's sinkage (normal stress alone, small angles):
