@@ -156,7 +156,8 @@ struct Pager::Impl {
   };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
-  double warm_cpu_s = 0;  // idle workers' CPU time making ready buffers (under mu)
+  double warm_cpu_s = 0;         // idle workers' CPU time making ready buffers (under mu)
+  std::uint64_t cold_loads = 0;  // height loads that found no ready buffer (under mu)
   bool stopping = false;
 
   // --- the writer thread, under mu
@@ -192,7 +193,10 @@ struct Pager::Impl {
   // faults on fresh memory) per loaded tile once the cache is warm. Under mu.
   std::vector<std::vector<std::int32_t>> free_buffers;
   static constexpr std::size_t kMaxFreeBuffers = 64;
-  static constexpr std::size_t kReadyBuffers = 8;  // kept ready by idle workers (2 MB for 256-sample tiles; at most 8 MB)
+  // Kept ready by idle workers: a burst of loads (a new region coming into view) decodes into
+  // warm memory. At most this many, 32 MB, and a sixteenth of the budget (16 MB, 63 tiles of 257^2
+  // at the default 256 MiB).
+  static constexpr std::size_t kReadyBuffers = 64;
 
   // Decodes a blob into a recycled buffer, with the database's grid and quantum checks.
   Result<tdb::HeightTile> decode(TileId id, std::span<const std::uint8_t> blob, std::vector<std::uint8_t>& scratch) {
@@ -207,6 +211,8 @@ struct Pager::Impl {
       if (!free_buffers.empty()) {
         t.q = std::move(free_buffers.back());
         free_buffers.pop_back();
+      } else {
+        ++cold_loads;
       }
     }
     const std::size_t samples = std::size_t{hdr->width} * hdr->height;
@@ -263,8 +269,7 @@ struct Pager::Impl {
         // load decodes into memory that is there (a fresh tile's 64 page faults cost more than
         // its decode on this project's VMs).
         const std::size_t full = std::size_t{meta.tile_size + 1} * (meta.tile_size + 1);
-        // At most 8 MB and a sixteenth of the budget.
-        const std::size_t ready = std::min<std::size_t>({kReadyBuffers, (8u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
+        const std::size_t ready = std::min<std::size_t>({kReadyBuffers, (32u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
         while (!stopping && queue.empty() && free_buffers.size() < ready) {
           lock.unlock();
           const double warm0 = thread_cpu_s();
@@ -1077,6 +1082,7 @@ const PagerStats& Pager::stats() const {
   {
     std::lock_guard lock(impl_->mu);
     impl_->stats.buffer_warm_cpu_s = impl_->warm_cpu_s;
+    impl_->stats.loads_without_ready_buffer = impl_->cold_loads;
   }
   return impl_->stats;
 }

@@ -577,7 +577,17 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const auto loop_start = Clock::now();
   auto next = loop_start;
   const double k = o.height / (2.0 * std::tan(fov / 2));
+  // The pager's figures after the start (a second of flight): the steady page-in, apart from the
+  // start's burst of coarse and first-view tiles, which decodes before idle workers have made
+  // any buffers ready.
+  const std::uint32_t steady_frame = std::min<std::uint32_t>(static_cast<std::uint32_t>(std::lround(1.0 / dt)), o.frames / 4);
+  std::uint64_t steady_bytes0 = 0;
+  double steady_busy0 = 0, steady_cpu0 = 0;
   for (std::uint32_t f = 0; f < o.frames; ++f) {
+    if (f == steady_frame) {
+      const stream::PagerStats& s0 = pager.stats();
+      steady_bytes0 = s0.bytes_decoded, steady_busy0 = s0.worker_busy_s, steady_cpu0 = s0.worker_cpu_s;
+    }
     const PathPoint pt = path->at(speed_mps * dt * f);
     auto ground = pager.height_at(pt.x_m, pt.y_m, 0);
     const double gz = ground ? std::max(ground->height_m, m.sea_level_m) : m.sea_level_m;
@@ -744,7 +754,13 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
       {"pagein_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_cpu_s / limit : 0},
+      // After the first second: loads into buffers idle workers made ready.
+      {"pagein_steady_ratio_vs_limit", limit > 0 && st.worker_busy_s > steady_busy0
+                                           ? static_cast<double>(st.bytes_decoded - steady_bytes0) / (st.worker_busy_s - steady_busy0) / limit : 0},
+      {"pagein_steady_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > steady_cpu0
+                                               ? static_cast<double>(st.bytes_decoded - steady_bytes0) / (st.worker_cpu_s - steady_cpu0) / limit : 0},
       {"buffer_warm_cpu_s", st.buffer_warm_cpu_s},
+      {"loads_without_ready_buffer", st.loads_without_ready_buffer},
       {"pinned_over_budget", st.pinned_over_budget},
       {"failures", st.failures},
       {"frames_written", frames_written},

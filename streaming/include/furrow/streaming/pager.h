@@ -162,6 +162,7 @@ struct PagerStats {
   double worker_busy_s = 0;                 // time workers spent reading and decoding
   double worker_cpu_s = 0;                  // of it, on the CPU (the rest: preempted, or the disk)
   double buffer_warm_cpu_s = 0;             // idle workers' CPU time making tile buffers ready (outside the loads)
+  std::uint64_t loads_without_ready_buffer = 0;  // height loads that had to fault in fresh memory themselves
   double last_update_ms = 0;                // main-thread time of the last update()
   double max_update_ms = 0;
   std::vector<std::string> failures;        // one line per failed tile, reported once
