@@ -6,6 +6,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define FURROW_HAVE_AVX2_PATH 1
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -123,6 +127,76 @@ std::pair<std::int32_t, std::int32_t> reconstruct(const std::uint8_t* planes, co
   }
   return {mn, mx};
 }
+
+#if defined(FURROW_HAVE_AVX2_PATH)
+// The Lorenzo predictor of 1- and 2-byte residuals (nearly every tile) in one AVX2 pass per row:
+// the residuals' bytes widened and unzigzagged, the row's prefix sum eight lanes at a time (a
+// log-step scan in each 128-bit lane, the low lane's total carried into the high one, then the
+// row's running total), the row above added, min and max kept in registers. Same arithmetic,
+// same answers as reconstruct<B> (modular uint32; min/max signed). Rows whose width leaves a
+// remainder finish it scalar.
+template <int B>
+__attribute__((target("avx2"))) std::pair<std::int32_t, std::int32_t> reconstruct_lorenzo_avx2(const std::uint8_t* planes,
+                                                                                                const HeightTileHeader& hdr, std::uint32_t* o) {
+  static_assert(B == 1 || B == 2);
+  const std::size_t w = hdr.width, h = hdr.height, n = w * h;
+  std::int32_t mn = std::numeric_limits<std::int32_t>::max(), mx = std::numeric_limits<std::int32_t>::min();
+  // The first row: the anchor and the row's own prefix.
+  load_residuals<B>(planes, n, 0, w, o);
+  std::uint32_t acc0 = static_cast<std::uint32_t>(hdr.anchor_q);
+  for (std::size_t i = 0; i < w; ++i) {
+    o[i] = acc0 = acc0 + o[i];
+    mn = std::min(mn, static_cast<std::int32_t>(o[i]));
+    mx = std::max(mx, static_cast<std::int32_t>(o[i]));
+  }
+  __m256i vmn = _mm256_set1_epi32(mn), vmx = _mm256_set1_epi32(mx);
+  const __m256i one = _mm256_set1_epi32(1), last = _mm256_set1_epi32(7);
+  for (std::size_t j = 1; j < h; ++j) {
+    std::uint32_t* row = o + j * w;
+    const std::uint32_t* prev = row - w;
+    const std::uint8_t* p0 = planes + j * w;
+    __m256i carry = _mm256_setzero_si256();
+    std::size_t i = 0;
+    for (; i + 8 <= w; i += 8) {
+      __m256i z = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p0 + i)));
+      if constexpr (B == 2)
+        z = _mm256_or_si256(z, _mm256_slli_epi32(_mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p0 + n + i))), 8));
+      // unzigzag: (z >> 1) ^ -(z & 1)
+      __m256i x = _mm256_xor_si256(_mm256_srli_epi32(z, 1), _mm256_sub_epi32(_mm256_setzero_si256(), _mm256_and_si256(z, one)));
+      x = _mm256_add_epi32(x, _mm256_slli_si256(x, 4));
+      x = _mm256_add_epi32(x, _mm256_slli_si256(x, 8));
+      const __m256i low_total = _mm256_shuffle_epi32(x, _MM_SHUFFLE(3, 3, 3, 3));
+      x = _mm256_add_epi32(x, _mm256_permute2x128_si256(low_total, low_total, 0x08));  // high lane += low lane's total
+      x = _mm256_add_epi32(x, carry);
+      carry = _mm256_permutevar8x32_epi32(x, last);
+      const __m256i q = _mm256_add_epi32(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + i)));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(row + i), q);
+      vmn = _mm256_min_epi32(vmn, q);
+      vmx = _mm256_max_epi32(vmx, q);
+    }
+    std::uint32_t acc = static_cast<std::uint32_t>(_mm256_cvtsi256_si32(carry));
+    if (i < w) {
+      load_residuals<B>(planes, n, j * w + i, w - i, row + i);
+      for (; i < w; ++i) {
+        acc += row[i];
+        row[i] = acc + prev[i];
+        mn = std::min(mn, static_cast<std::int32_t>(row[i]));
+        mx = std::max(mx, static_cast<std::int32_t>(row[i]));
+      }
+    }
+  }
+  alignas(32) std::int32_t lo[8], hi[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(lo), vmn);
+  _mm256_store_si256(reinterpret_cast<__m256i*>(hi), vmx);
+  for (int k = 0; k < 8; ++k) mn = std::min(mn, lo[k]), mx = std::max(mx, hi[k]);
+  return {mn, mx};
+}
+
+bool cpu_has_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2");
+  return yes;
+}
+#endif
 
 }  // namespace
 
@@ -296,7 +370,20 @@ Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> b
 
   auto* o = reinterpret_cast<std::uint32_t*>(out.data());
   std::pair<std::int32_t, std::int32_t> range;
-  switch (hdr.residual_bytes) {
+#if defined(FURROW_HAVE_AVX2_PATH)
+  const bool avx2 = hdr.predictor == Predictor::kLorenzo && hdr.width >= 8 && hdr.height >= 1 && cpu_has_avx2();
+#else
+  const bool avx2 = false;
+#endif
+  if (avx2 && hdr.residual_bytes == 1) {
+#if defined(FURROW_HAVE_AVX2_PATH)
+    range = reconstruct_lorenzo_avx2<1>(scratch.data(), hdr, o);
+#endif
+  } else if (avx2 && hdr.residual_bytes == 2) {
+#if defined(FURROW_HAVE_AVX2_PATH)
+    range = reconstruct_lorenzo_avx2<2>(scratch.data(), hdr, o);
+#endif
+  } else switch (hdr.residual_bytes) {
     case 0: range = reconstruct<0>(scratch.data(), hdr, o); break;
     case 1: range = reconstruct<1>(scratch.data(), hdr, o); break;
     case 2: range = reconstruct<2>(scratch.data(), hdr, o); break;

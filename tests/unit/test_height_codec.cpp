@@ -33,7 +33,8 @@ struct RoundTripCase {
   const char* name;
   std::uint32_t width, height;
   Predictor predictor;
-  int kind;  // 0 smooth, 1 constant, 2 white noise, 3 full int32 range
+  int kind;  // 0 smooth, 1 constant, 2 white noise, 3 full int32 range, 4 noise of 2-byte residuals, 5 of 1-byte
+  int residual_bytes = 0;  // the residual planes the encoder must choose (0: any): the decoder's paths per width
 };
 
 class RoundTrip : public ::testing::TestWithParam<RoundTripCase> {};
@@ -48,8 +49,16 @@ TEST_P(RoundTrip, DecodesExactlyWhatWasEncoded) {
   if (c.kind == 3)
     for (std::size_t k = 0; k < q.size(); ++k)
       q[k] = (k % 2) ? std::numeric_limits<std::int32_t>::max() : std::numeric_limits<std::int32_t>::min();
+  // Independent noise per sample: Lorenzo residuals of a few times its spread.
+  if (c.kind == 4) for (auto& v : q) v = static_cast<std::int32_t>(rng() % 12000) - 6000;
+  if (c.kind == 5) for (auto& v : q) v = static_cast<std::int32_t>(rng() % 30) - 15 - 2000000;
   auto blob = encode_height_tile(q, c.width, c.height, 0.01, {c.predictor, 3});
   ASSERT_TRUE(blob) << blob.error().message;
+  if (c.residual_bytes > 0) {
+    auto hdr = read_height_header(*blob);
+    ASSERT_TRUE(hdr);
+    ASSERT_EQ(hdr->residual_bytes, c.residual_bytes);
+  }
   auto tile = decode_height_tile(*blob);
   ASSERT_TRUE(tile) << tile.error().message;
   EXPECT_EQ(tile->width, c.width);
@@ -73,7 +82,15 @@ INSTANTIATE_TEST_SUITE_P(
                       RoundTripCase{"white_noise", 129, 129, Predictor::kLorenzo, 2},
                       RoundTripCase{"int32_extremes_lorenzo", 33, 33, Predictor::kLorenzo, 3},
                       RoundTripCase{"int32_extremes_row", 33, 33, Predictor::kRow, 3},
-                      RoundTripCase{"large_tile", 1025, 1025, Predictor::kLorenzo, 0}),
+                      RoundTripCase{"large_tile", 1025, 1025, Predictor::kLorenzo, 0},
+                      // Both residual widths the vectorised decoder takes, at widths around its 8 lanes.
+                      RoundTripCase{"one_byte_257", 257, 257, Predictor::kLorenzo, 5, 1},
+                      RoundTripCase{"two_byte_257", 257, 257, Predictor::kLorenzo, 4, 2},
+                      RoundTripCase{"one_byte_width_7", 7, 40, Predictor::kLorenzo, 5, 1},
+                      RoundTripCase{"one_byte_width_8", 8, 40, Predictor::kLorenzo, 5, 1},
+                      RoundTripCase{"two_byte_width_9", 9, 40, Predictor::kLorenzo, 4, 2},
+                      RoundTripCase{"two_byte_width_16", 16, 3, Predictor::kLorenzo, 4, 2},
+                      RoundTripCase{"one_byte_width_23", 23, 2, Predictor::kLorenzo, 5, 1}),
     [](const auto& p) { return std::string(p.param.name); });
 
 TEST(Codec, LorenzoCompressesTerrainBetterThanRowDeltas) {
