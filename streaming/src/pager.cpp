@@ -253,6 +253,25 @@ struct Pager::Impl {
     return r->depth_mm;
   }
 
+  // How many buffers idle workers keep ready: kReadyBuffers, 32 MB, a sixteenth of the budget.
+  std::size_t ready_buffers() const {
+    const std::size_t full = std::size_t{meta.tile_size + 1} * (meta.tile_size + 1);
+    return std::min<std::size_t>({kReadyBuffers, (32u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
+  }
+
+  // One full tile's buffer with its pages written (prefault), its CPU time counted in warm_cpu_s.
+  std::vector<std::int32_t> warm_buffer() {
+    const double warm0 = thread_cpu_s();
+    const std::size_t full = std::size_t{meta.tile_size + 1} * (meta.tile_size + 1);
+    std::vector<std::int32_t> b;
+    b.reserve(full);
+    prefault(b.data(), full * sizeof(std::int32_t));
+    const double warm_s = thread_cpu_s() - warm0;
+    std::lock_guard lock(mu);
+    warm_cpu_s += warm_s;
+    return b;
+  }
+
   void recycle(std::vector<std::int32_t>&& q) {
     std::lock_guard lock(mu);
     if (free_buffers.size() < kMaxFreeBuffers) free_buffers.push_back(std::move(q));
@@ -268,18 +287,11 @@ struct Pager::Impl {
         // Idle: a few tile buffers allocated with their pages faulted in ahead of need, so that a
         // load decodes into memory that is there (a fresh tile's 64 page faults cost more than
         // its decode on this project's VMs).
-        const std::size_t full = std::size_t{meta.tile_size + 1} * (meta.tile_size + 1);
-        const std::size_t ready = std::min<std::size_t>({kReadyBuffers, (32u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
-        while (!stopping && queue.empty() && free_buffers.size() < ready) {
+        while (!stopping && queue.empty() && free_buffers.size() < ready_buffers()) {
           lock.unlock();
-          const double warm0 = thread_cpu_s();
-          std::vector<std::int32_t> b;
-          b.reserve(full);
-          prefault(b.data(), full * sizeof(std::int32_t));
-          const double warm_s = thread_cpu_s() - warm0;
+          std::vector<std::int32_t> b = warm_buffer();
           lock.lock();
           free_buffers.push_back(std::move(b));
-          warm_cpu_s += warm_s;
         }
         work_cv.wait(lock, [&] { return stopping || !queue.empty(); });
         if (stopping) return;
@@ -921,6 +933,11 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
   // One core is the frame thread's: with a worker on every core the scheduler preempts it while
   // tiles decode (measured on 2 cores: frames of 3 ms at 1000 m/s, against 0.15 ms with one
   // worker, and the one worker pages in faster).
+  if (config.ready_buffers_on_open)
+    for (std::size_t k = impl->ready_buffers(); k > 0; --k) {
+      auto buffer = impl->warm_buffer();
+      impl->free_buffers.push_back(std::move(buffer));  // no worker runs yet
+    }
   const unsigned n = config.workers == 0 ? std::max(1u, tdb::default_threads() - 1) : config.workers;
   for (unsigned k = 0; k < n; ++k) impl->workers.emplace_back([p = impl.get()] { p->worker_loop(); });
   impl->writer = std::thread([p = impl.get()] { p->writer_loop(); });

@@ -95,6 +95,22 @@ TEST_F(PagerTest, LoadsWhatAViewerNeedsAndAnswersExactly) {
   EXPECT_GT(p.stats().bytes_read, 0u);
 }
 
+// With ready_buffers_on_open the first burst of loads decodes into buffers made before open()
+// returned (their pages written: no fault on the load path), counted apart as idle work.
+TEST_F(PagerTest, ReadyBuffersOnOpenTakeTheFirstBurst) {
+  PagerConfig config;
+  config.ready_buffers_on_open = true;
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  EXPECT_GT(p.stats().buffer_warm_cpu_s, 0);
+  settle(p, viewer_at(2000, 2000, 30));
+  const PagerStats& st = p.stats();
+  ASSERT_GT(st.tiles_loaded, 4u);
+  ASSERT_LT(st.tiles_loaded, 63u);  // within the 63 buffers a 256 MiB budget keeps ready
+  EXPECT_EQ(st.loads_without_ready_buffer, 0u);
+}
+
 TEST_F(PagerTest, BudgetHoldsWhileTheViewerCrossesTheWorld) {
   PagerConfig config;
   config.budget_bytes = 12 * kTileBytes;  // far less than the 85 tiles of the world

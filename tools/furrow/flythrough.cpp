@@ -483,6 +483,7 @@ struct FlySea {
 Result<json> run_flythrough(const FlyOptions& o) {
   namespace fs = std::filesystem;
   stream::PagerConfig config;
+  config.ready_buffers_on_open = true;  // the start's burst into warm memory too
   config.budget_bytes = static_cast<std::uint64_t>(o.cache_mb * 1024 * 1024);
   config.track_relief = o.track_relief;
   config.workers = o.workers;

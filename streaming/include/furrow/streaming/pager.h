@@ -59,6 +59,10 @@ struct PagerConfig {
   // track_relief a changed relief tile reloads the height tile it lowers. Tiles with edits of
   // their own not yet written keep them. No effect on a file.
   bool follow_changes = true;
+  // open() makes the ready tile buffers (what idle workers keep: up to 63, 16 MB at 256 MiB)
+  // before it returns, so that the first burst of loads decodes into warm memory too. Costs open
+  // about 0.3 ms a buffer on this project's VMs (18 ms at 256 MiB); for long jobs (furrow fly).
+  bool ready_buffers_on_open = false;
 };
 
 // A camera: position and velocity in local metres (x east, y north, z up).
