@@ -76,22 +76,22 @@ double thread_cpu_s() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
-// Fresh memory made ready for the decoder: its pages in one call instead of a fault each
-// (MADV_POPULATE_WRITE; best effort, kernels before 5.14 refuse it), then one byte of each
-// written. The write matters on virtual machines whose host backs a guest's zeroed pages lazily
-// (this project's VMs): a populated page's first write still costs ~4.5 us in the host (measured:
-// the first memset of 64 MiB just populated runs at 0.9 GB/s, the second at 26-46 GB/s), and a
-// 257^2 tile has 64 of them, more than its decode. Done by idle workers (the ready buffers), it
-// leaves the load path nothing but the decode.
-void prefault(void* data, std::size_t bytes) {
+// Fresh memory's pages in one call instead of a fault each (MADV_POPULATE_WRITE; best effort,
+// kernels before 5.14 refuse it). Not enough on its own on virtual machines whose host backs a
+// guest's zeroed pages lazily (this project's VMs): a populated page's first write still costs
+// ~4.5 us in the host (the first memset of 64 MiB just populated runs at 0.9 GB/s, the second
+// at 26-46 GB/s), and a 257^2 tile has 64 of them, more than its decode. So a buffer is made
+// ready by populating its pages and then writing them (the vector's resize zero-fills them):
+// done by idle workers (the ready buffers), it leaves the load path nothing but the decode.
+void populate(void* data, std::size_t bytes) {
+#ifdef MADV_POPULATE_WRITE
   const auto page = static_cast<std::uintptr_t>(sysconf(_SC_PAGESIZE));
   const auto begin = (reinterpret_cast<std::uintptr_t>(data) + page - 1) / page * page;
   const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) / page * page;
-  if (end <= begin) return;
-#ifdef MADV_POPULATE_WRITE
-  (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
+  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_WRITE);
+#else
+  (void)data, (void)bytes;
 #endif
-  for (std::uintptr_t a = begin; a < end; a += page) *reinterpret_cast<volatile unsigned char*>(a) = 0xA5;
 }
 
 struct Pager::Impl {
@@ -192,7 +192,6 @@ struct Pager::Impl {
   // Sample buffers of evicted tiles, reused by the workers: no allocation (and no page
   // faults on fresh memory) per loaded tile once the cache is warm. Under mu.
   std::vector<std::vector<std::int32_t>> free_buffers;
-  static constexpr std::size_t kMaxFreeBuffers = 64;
   // Kept ready by idle workers: a burst of loads (a new region coming into view) decodes into
   // warm memory. At most this many, 32 MB, and a sixteenth of the budget (16 MB, 63 tiles of 257^2
   // at the default 256 MiB).
@@ -206,21 +205,21 @@ struct Pager::Impl {
     if (hdr->width != g.tile_width(id.x) || hdr->height != g.tile_height(id.y) || hdr->quantum_m != meta.quantum_m)
       return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + " does not match the world's grid or quantum");
     tdb::HeightTile t;
+    const std::size_t samples = std::size_t{hdr->width} * hdr->height;
     {
       std::lock_guard lock(mu);
       if (!free_buffers.empty()) {
         t.q = std::move(free_buffers.back());
         free_buffers.pop_back();
-      } else {
-        ++cold_loads;
       }
+      if (t.q.capacity() < samples) ++cold_loads;  // fresh pages on the load path
     }
-    const std::size_t samples = std::size_t{hdr->width} * hdr->height;
     if (t.q.capacity() < samples) {
+      t.q.clear();           // nothing of the old contents to copy
       t.q.reserve(samples);  // allocated, not yet touched
-      prefault(t.q.data(), samples * sizeof(std::int32_t));
+      populate(t.q.data(), samples * sizeof(std::int32_t));
     }
-    t.q.resize(samples);
+    t.q.resize(samples);  // a ready buffer is full-sized already: no fill here
     auto decoded = tdb::decode_height_tile_into(blob, t.q, scratch);
     if (!decoded) return make_error(ErrorCode::kCorrupt, "tile " + id.to_string() + ": " + decoded.error().message);
     t.width = hdr->width;
@@ -259,22 +258,25 @@ struct Pager::Impl {
     return std::min<std::size_t>({kReadyBuffers, (32u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
   }
 
-  // One full tile's buffer with its pages written (prefault), its CPU time counted in warm_cpu_s.
+  // One full tile's buffer with its pages populated and written (populate, then the zero fill),
+  // its CPU time counted in warm_cpu_s.
   std::vector<std::int32_t> warm_buffer() {
     const double warm0 = thread_cpu_s();
     const std::size_t full = std::size_t{meta.tile_size + 1} * (meta.tile_size + 1);
     std::vector<std::int32_t> b;
     b.reserve(full);
-    prefault(b.data(), full * sizeof(std::int32_t));
+    populate(b.data(), full * sizeof(std::int32_t));
+    b.resize(full);
     const double warm_s = thread_cpu_s() - warm0;
     std::lock_guard lock(mu);
     warm_cpu_s += warm_s;
     return b;
   }
 
+  // An evicted tile's buffer, kept for the next load within the same bound as the ready ones.
   void recycle(std::vector<std::int32_t>&& q) {
     std::lock_guard lock(mu);
-    if (free_buffers.size() < kMaxFreeBuffers) free_buffers.push_back(std::move(q));
+    if (free_buffers.size() < ready_buffers()) free_buffers.push_back(std::move(q));
   }
 
   void worker_loop() {
@@ -291,7 +293,7 @@ struct Pager::Impl {
           lock.unlock();
           std::vector<std::int32_t> b = warm_buffer();
           lock.lock();
-          free_buffers.push_back(std::move(b));
+          if (free_buffers.size() < ready_buffers()) free_buffers.push_back(std::move(b));  // another worker may have filled it
         }
         work_cv.wait(lock, [&] { return stopping || !queue.empty(); });
         if (stopping) return;
@@ -930,14 +932,14 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
     // meanwhile are the tiles the next loads read anyway.
     impl->changes_db->set_retry_limit(0);
   }
-  // One core is the frame thread's: with a worker on every core the scheduler preempts it while
-  // tiles decode (measured on 2 cores: frames of 3 ms at 1000 m/s, against 0.15 ms with one
-  // worker, and the one worker pages in faster).
   if (config.ready_buffers_on_open)
     for (std::size_t k = impl->ready_buffers(); k > 0; --k) {
       auto buffer = impl->warm_buffer();
       impl->free_buffers.push_back(std::move(buffer));  // no worker runs yet
     }
+  // One core is the frame thread's: with a worker on every core the scheduler preempts it while
+  // tiles decode (measured on 2 cores: frames of 3 ms at 1000 m/s, against 0.15 ms with one
+  // worker, and the one worker pages in faster).
   const unsigned n = config.workers == 0 ? std::max(1u, tdb::default_threads() - 1) : config.workers;
   for (unsigned k = 0; k < n; ++k) impl->workers.emplace_back([p = impl.get()] { p->worker_loop(); });
   impl->writer = std::thread([p = impl.get()] { p->writer_loop(); });

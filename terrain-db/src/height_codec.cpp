@@ -12,6 +12,7 @@
 #endif
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -192,9 +193,11 @@ __attribute__((target("avx2"))) std::pair<std::int32_t, std::int32_t> reconstruc
   return {mn, mx};
 }
 
+std::atomic<bool> vectorised_decode{true};
+
 bool cpu_has_avx2() {
   static const bool yes = __builtin_cpu_supports("avx2");
-  return yes;
+  return yes && vectorised_decode.load(std::memory_order_relaxed);
 }
 #endif
 
@@ -394,6 +397,16 @@ Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> b
   if (mn != hdr.min_q || mx != hdr.max_q) return corrupt("decoded samples do not match the stored min/max");
   return header;
 }
+
+namespace detail {
+void set_vectorised_decode(bool on) {
+#if defined(FURROW_HAVE_AVX2_PATH)
+  vectorised_decode.store(on, std::memory_order_relaxed);
+#else
+  (void)on;
+#endif
+}
+}  // namespace detail
 
 Result<HeightTile> decode_height_tile(std::span<const std::uint8_t> blob) {
   auto header = read_height_header(blob);

@@ -48,6 +48,10 @@ void fix_header(std::vector<std::uint8_t>& blob) {
 void check_blob(std::span<const std::uint8_t> blob) {
   const auto header = tdb::read_height_header(blob);
   const auto tile = tdb::decode_height_tile(blob);
+  tdb::detail::set_vectorised_decode(false);
+  const bool scalar_ok = tdb::decode_height_tile(blob).ok();
+  tdb::detail::set_vectorised_decode(true);
+  require(scalar_ok == tile.ok(), "the scalar and the vectorised decode disagree on whether a blob decodes");
   if (!tile) return;
   require(header.ok(), "decoded a blob whose header does not validate");
   const std::size_t n = std::size_t{tile->width} * tile->height;
@@ -62,6 +66,11 @@ void check_blob(std::span<const std::uint8_t> blob) {
   std::vector<std::uint8_t> scratch;
   const auto into = tdb::decode_height_tile_into(blob, out, scratch);
   require(into.ok() && out == tile->q, "decode_height_tile_into differs from decode_height_tile");
+  // The scalar reconstruction answers the same as the vectorised one.
+  tdb::detail::set_vectorised_decode(false);
+  const auto scalar = tdb::decode_height_tile_into(blob, out, scratch);
+  tdb::detail::set_vectorised_decode(true);
+  require(scalar.ok() && out == tile->q, "the scalar decode differs from the vectorised one");
   require(!tdb::decode_height_tile_into(blob, std::span<std::int32_t>(out).first(n - 1), scratch).ok(),
           "decode_height_tile_into accepted a span of the wrong size");
 

@@ -93,6 +93,53 @@ INSTANTIATE_TEST_SUITE_P(
                       RoundTripCase{"one_byte_width_23", 23, 2, Predictor::kLorenzo, 5, 1}),
     [](const auto& p) { return std::string(p.param.name); });
 
+// The vectorised reconstruction (AVX2 where the CPU has it) and the scalar one agree sample for
+// sample on every width around the vector's 8 lanes, both residual widths it takes, values that
+// wrap the int32 range, and damaged blobs (the same answer or the same refusal).
+TEST(Codec, VectorisedAndScalarDecodeAgree) {
+  std::mt19937 rng(17);
+  struct Restore {
+    ~Restore() { detail::set_vectorised_decode(true); }
+  } restore;
+  auto both = [&](std::span<const std::uint8_t> blob, const std::string& what) {
+    detail::set_vectorised_decode(true);
+    auto a = decode_height_tile(blob);
+    detail::set_vectorised_decode(false);
+    auto b = decode_height_tile(blob);
+    ASSERT_EQ(a.ok(), b.ok()) << what;
+    if (a.ok()) {
+      EXPECT_EQ(a->q, b->q) << what;
+      EXPECT_EQ(a->min_q, b->min_q) << what;
+      EXPECT_EQ(a->max_q, b->max_q) << what;
+    }
+  };
+  for (std::uint32_t w : {1u, 7u, 8u, 9u, 15u, 16u, 17u, 31u, 33u, 45u, 257u})
+    for (std::uint32_t h : {1u, 2u, 3u, 40u})
+      for (int kind = 0; kind < 3; ++kind) {
+        std::vector<std::int32_t> q(std::size_t{w} * h);
+        std::int64_t walk = std::numeric_limits<std::int32_t>::max() - 500;
+        for (auto& v : q) {
+          if (kind == 0) v = static_cast<std::int32_t>(rng() % 40) - 20;                // 1-byte residuals
+          if (kind == 1) v = static_cast<std::int32_t>(rng() % 20000) - 10000;          // 2-byte residuals
+          if (kind == 2) v = static_cast<std::int32_t>(walk += static_cast<int>(rng() % 200) - 100);  // near the top of int32
+        }
+        auto blob = encode_height_tile(q, w, h, 0.01, {Predictor::kLorenzo, 3});
+        ASSERT_TRUE(blob) << blob.error().message;
+        const std::string what = std::to_string(w) + "x" + std::to_string(h) + " kind " + std::to_string(kind);
+        both(*blob, what);
+        detail::set_vectorised_decode(true);
+        auto tile = decode_height_tile(*blob);
+        ASSERT_TRUE(tile) << what;
+        EXPECT_EQ(tile->q, q) << what;
+        if (w == 45 && h == 40)  // damaged copies of one blob of each kind
+          for (std::size_t k = 0; k < blob->size(); k += 7) {
+            std::vector<std::uint8_t> bad = *blob;
+            bad[k] ^= 0x5A;
+            both(bad, what + " flipped at " + std::to_string(k));
+          }
+      }
+}
+
 TEST(Codec, LorenzoCompressesTerrainBetterThanRowDeltas) {
   const auto q = smooth_terrain(257, 257, 3);
   auto lorenzo = encode_height_tile(q, 257, 257, 0.01, {Predictor::kLorenzo, 3});

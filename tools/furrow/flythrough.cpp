@@ -578,17 +578,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const auto loop_start = Clock::now();
   auto next = loop_start;
   const double k = o.height / (2.0 * std::tan(fov / 2));
-  // The pager's figures after the start (a second of flight): the steady page-in, apart from the
-  // start's burst of coarse and first-view tiles, which decodes before idle workers have made
-  // any buffers ready.
-  const std::uint32_t steady_frame = std::min<std::uint32_t>(static_cast<std::uint32_t>(std::lround(1.0 / dt)), o.frames / 4);
-  std::uint64_t steady_bytes0 = 0;
-  double steady_busy0 = 0, steady_cpu0 = 0;
+  // The pager's figures after the start (the first second of wall time, paced or not): the
+  // steady page-in, apart from the start's burst of coarse and first-view tiles.
+  std::optional<stream::PagerStats> steady0;
   for (std::uint32_t f = 0; f < o.frames; ++f) {
-    if (f == steady_frame) {
-      const stream::PagerStats& s0 = pager.stats();
-      steady_bytes0 = s0.bytes_decoded, steady_busy0 = s0.worker_busy_s, steady_cpu0 = s0.worker_cpu_s;
-    }
+    if (!steady0 && Clock::now() - loop_start >= std::chrono::seconds(1)) steady0 = pager.stats();
     const PathPoint pt = path->at(speed_mps * dt * f);
     auto ground = pager.height_at(pt.x_m, pt.y_m, 0);
     const double gz = ground ? std::max(ground->height_m, m.sea_level_m) : m.sea_level_m;
@@ -755,17 +749,25 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
       {"pagein_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_cpu_s / limit : 0},
-      // After the first second: loads into buffers idle workers made ready.
-      {"pagein_steady_ratio_vs_limit", limit > 0 && st.worker_busy_s > steady_busy0
-                                           ? static_cast<double>(st.bytes_decoded - steady_bytes0) / (st.worker_busy_s - steady_busy0) / limit : 0},
-      {"pagein_steady_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > steady_cpu0
-                                               ? static_cast<double>(st.bytes_decoded - steady_bytes0) / (st.worker_cpu_s - steady_cpu0) / limit : 0},
-      {"buffer_warm_cpu_s", st.buffer_warm_cpu_s},
       {"loads_without_ready_buffer", st.loads_without_ready_buffer},
+      {"buffer_warm_cpu_s", st.buffer_warm_cpu_s},
       {"pinned_over_budget", st.pinned_over_budget},
       {"failures", st.failures},
       {"frames_written", frames_written},
   };
+  // After the first second of the flight: its loads, how many of them found no ready buffer, and
+  // their page-in against the limit; null where the flight was shorter or loaded nothing after.
+  {
+    const bool any = steady0 && st.tiles_loaded > steady0->tiles_loaded && st.worker_busy_s > steady0->worker_busy_s;
+    const double bytes = any ? static_cast<double>(st.bytes_decoded - steady0->bytes_decoded) : 0;
+    j["pagein_steady_loads"] = steady0 ? nlohmann::json(st.tiles_loaded - steady0->tiles_loaded) : nlohmann::json(nullptr);
+    j["pagein_steady_loads_without_ready_buffer"] =
+        steady0 ? nlohmann::json(st.loads_without_ready_buffer - steady0->loads_without_ready_buffer) : nlohmann::json(nullptr);
+    j["pagein_steady_ratio_vs_limit"] = any && limit > 0 ? nlohmann::json(bytes / (st.worker_busy_s - steady0->worker_busy_s) / limit) : nlohmann::json(nullptr);
+    j["pagein_steady_cpu_ratio_vs_limit"] = any && limit > 0 && st.worker_cpu_s > steady0->worker_cpu_s
+                                                ? nlohmann::json(bytes / (st.worker_cpu_s - steady0->worker_cpu_s) / limit)
+                                                : nlohmann::json(nullptr);
+  }
   if (dusty) j["dust"] = dust_json;
   j["track_meshes"] = track_meshes != nullptr;
   if (track_meshes) {

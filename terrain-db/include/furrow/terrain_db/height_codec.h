@@ -97,4 +97,10 @@ Result<HeightTile> decode_height_tile(std::span<const std::uint8_t> blob);
 Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> blob, std::span<std::int32_t> out,
                                                  std::vector<std::uint8_t>& scratch);
 
+namespace detail {
+// The decoder's vectorised reconstruction (AVX2, where the CPU has it) on or off, for the tests
+// and the fuzzer that hold it to the scalar one. Process-wide; on by default.
+void set_vectorised_decode(bool on);
+}  // namespace detail
+
 }  // namespace furrow::tdb
