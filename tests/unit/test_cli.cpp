@@ -895,6 +895,11 @@ TEST(CliDemo, SmallDemoRunsEndToEnd) {
   EXPECT_GT(j["dust"]["deposit_kg"].get<double>(), 0);
   EXPECT_TRUE(verifies(out / "world.furrow"));
   for (const char* f : {"dust_deposit.png", "dust_plume.png"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  // The plume picture shows a plume: its truck drove (beside the first trail, not stopped in its
+  // ruts) and voxels were drawn.
+  ASSERT_TRUE(j["dust"].contains("fly")) << j["dust"].dump();
+  EXPECT_GT(j["dust"]["fly"]["vehicle_km"].get<double>(), 0.05) << j["dust"]["fly"].dump();
+  EXPECT_GT(j["dust"]["fly"]["voxels_drawn_max"].get<double>(), 0) << j["dust"]["fly"].dump();
 }
 
 // The pager's figures, with streaming and clipmap updates but no drawing.
@@ -990,10 +995,14 @@ TEST_F(Cli, FlyDrawsTheSeaAndShipsOnIt) {
 }
 
 // fly --dust: a truck drives the loop ahead of the camera and its plume is drawn; it writes its
-// tracks and deposit into the world (a copy here), which still verifies.
+// tracks and deposit into the world (a copy here), which still verifies. The loop already has a
+// trail of 0.3 m snow ruts (the demo's first drive): the dusty truck drives beside it, not in its
+// ruts, where it would stop at once high-centred and draw nothing.
 TEST_F(Cli, FlyDustDrawsATrucksPlume) {
   const fs::path w = dir_ / "flydust.furrow";
   copy_world(good_, w);
+  const RunResult trail = furrow("drive " + shell_quote(w.string()) + " --vehicle truck --soil snow --route loop --km 0.4 --json");
+  ASSERT_EQ(trail.code, 0) << trail;
   const fs::path out = dir_ / "flydust";
   const RunResult r = furrow_gl_cmd("fly " + shell_quote(w.string()) + " --path trail --dust --dust-speed 15 --wind 2,1 --fps 5 --frames 20 --size 160x90 --n 63 "
                                     "--write-frames 1 --no-brute-force --out " + shell_quote(out.string()) + " --json",

@@ -155,8 +155,12 @@ struct FlyDust {
     auto pager = stream::Pager::open(o.db, pc);
     if (!pager) return pager.error();
     d->pager = std::move(*pager);
-    // The loop the trail camera flies beside (camera_path.h), from lead_m ahead of the camera.
-    const double cx = path.loop_x(), cy = path.loop_y(), r = path.loop_r(), a0 = lead_m / r;
+    // The loop the trail camera flies beside (camera_path.h), from lead_m ahead of the camera, 6 m
+    // outside it: on fresh ground beside the trail rather than in its ruts (a rut of 0.3 m of
+    // snow plus the sand's sinkage is more than the truck's clearance: it stopped at once, and
+    // the picture showed no plume).
+    constexpr double kBeside_m = 6.0;
+    const double cx = path.loop_x(), cy = path.loop_y(), r = path.loop_r() + kBeside_m, a0 = lead_m / r;
     std::vector<veh::Point> pts;
     for (int i = 0; i < 720; ++i) {
       const double a = a0 + 2 * std::numbers::pi * i / 720;
