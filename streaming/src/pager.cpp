@@ -793,7 +793,12 @@ struct Pager::Impl {
       const Entry& e = entries[key];
       return !e.reload || e.state != TileState::kResident || !once.insert(key).second;
     });
-    for (const Key& key : reloads) requests.push_back({key, 5e5, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get()});
+    // Within the queue's bound too: a reload that does not fit waits (still wanted) for a frame
+    // with room.
+    for (const Key& key : reloads) {
+      if (requests.size() >= config.max_queue) break;
+      requests.push_back({key, 5e5, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get()});
+    }
     // Replace the queue: requests no longer wanted are cancelled, the rest reprioritised. A
     // request that a worker took since the last frame (queued here, absent from the queue)
     // is loading and is not asked for again.

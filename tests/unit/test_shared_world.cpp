@@ -46,6 +46,15 @@ std::string pushed_ramp(const test::TempDir& dir, const std::string& world, doub
   return url;
 }
 
+// A pager that follows another host's commits on `url`: one worker, the track relief applied.
+Result<std::unique_ptr<stream::Pager>> following_pager(const std::string& url, std::uint32_t max_queue = 4096) {
+  stream::PagerConfig pc;
+  pc.track_relief = true;
+  pc.workers = 1;
+  pc.max_queue = max_queue;
+  return stream::Pager::open(url, pc);
+}
+
 TEST(SharedWorld, PushVerifyPullGivesTheSameTiles) {
   REQUIRE_SERVER();
   test::TempDir dir;
@@ -315,10 +324,7 @@ TEST(SharedWorld, APagerTakesInAnotherHostsTiles) {
   REQUIRE_SERVER();
   test::TempDir dir;
   const std::string url = pushed_ramp(dir, "pager_follow");
-  stream::PagerConfig pc;
-  pc.track_relief = true;
-  pc.workers = 1;
-  auto pager = stream::Pager::open(url, pc);
+  auto pager = following_pager(url);
   ASSERT_TRUE(pager) << pager.error().message;
   stream::Viewer v;
   v.x_m = 103, v.y_m = 102, v.z_m = 3, v.dir_x = 0, v.dir_z = -1;
@@ -366,6 +372,42 @@ TEST(SharedWorld, APagerTakesInAnotherHostsTiles) {
       deepest = std::min(deepest, now - before[k++]);
     }
   EXPECT_LT(deepest, -0.005);  // the ruts show
+}
+
+// Reloads keep to the queue's bound: with room for one request, a tile another host changed is
+// read again only when the queue has room, and is read again all the same.
+TEST(SharedWorld, ReloadsKeepToTheQueuesBound) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "pager_follow_bound");
+  auto pager = following_pager(url, 1);
+  ASSERT_TRUE(pager) << pager.error().message;
+  stream::Viewer v;
+  v.x_m = 103, v.y_m = 102, v.z_m = 3, v.dir_x = 0, v.dir_z = -1;
+  const tdb::TileId id{0, 0, 0};
+  for (int k = 0; k < 200 && (**pager).find(id) == nullptr; ++k) {
+    (**pager).update({&v, 1});
+    (**pager).drain();
+  }
+  ASSERT_NE((**pager).find(id), nullptr);
+  {
+    auto other = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(other);
+    std::mt19937 rng(7);
+    std::vector<tracks::TrackPatch> ruts;
+    for (int k = 0; k < 12; k += 3) ruts.push_back(random_patch(rng, k));
+    lay_all(*other, ruts);
+  }
+  // A second viewer sweeping the rest of the world keeps the one place in the queue wanted.
+  for (int k = 0; k < 300 && (**pager).stats().tiles_reloaded == 0; ++k) {
+    stream::Viewer views[2] = {v, v};
+    views[1].x_m = 20 + (k * 37) % 480, views[1].y_m = 20 + (k * 53) % 480, views[1].z_m = 2;
+    (**pager).update(views);
+    EXPECT_LE((**pager).stats().queue_depth, 1u);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_GE((**pager).stats().tiles_reloaded, 1u);
+  EXPECT_GE((**pager).find(id)->generation, 1u);
 }
 
 // A host's own edit of a tile stands against a change another host committed meanwhile (the
