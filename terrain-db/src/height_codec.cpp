@@ -199,6 +199,13 @@ bool cpu_has_avx2() {
   static const bool yes = __builtin_cpu_supports("avx2");
   return yes && vectorised_decode.load(std::memory_order_relaxed);
 }
+#else
+// No vectorised path on this target: the dispatch always takes the scalar one.
+constexpr bool cpu_has_avx2() { return false; }
+template <int B>
+std::pair<std::int32_t, std::int32_t> reconstruct_lorenzo_avx2(const std::uint8_t* planes, const HeightTileHeader& hdr, std::uint32_t* o) {
+  return reconstruct<B>(planes, hdr, o);
+}
 #endif
 
 }  // namespace
@@ -373,20 +380,10 @@ Result<HeightTileHeader> decode_height_tile_into(std::span<const std::uint8_t> b
 
   auto* o = reinterpret_cast<std::uint32_t*>(out.data());
   std::pair<std::int32_t, std::int32_t> range;
-#if defined(FURROW_HAVE_AVX2_PATH)
-  const bool avx2 = hdr.predictor == Predictor::kLorenzo && hdr.width >= 8 && hdr.height >= 1 && cpu_has_avx2();
-#else
-  const bool avx2 = false;
-#endif
-  if (avx2 && hdr.residual_bytes == 1) {
-#if defined(FURROW_HAVE_AVX2_PATH)
-    range = reconstruct_lorenzo_avx2<1>(scratch.data(), hdr, o);
-#endif
-  } else if (avx2 && hdr.residual_bytes == 2) {
-#if defined(FURROW_HAVE_AVX2_PATH)
-    range = reconstruct_lorenzo_avx2<2>(scratch.data(), hdr, o);
-#endif
-  } else switch (hdr.residual_bytes) {
+  const bool lorenzo_avx2 = hdr.predictor == Predictor::kLorenzo && hdr.width >= 8 && cpu_has_avx2();
+  if (lorenzo_avx2 && hdr.residual_bytes == 1) range = reconstruct_lorenzo_avx2<1>(scratch.data(), hdr, o);
+  else if (lorenzo_avx2 && hdr.residual_bytes == 2) range = reconstruct_lorenzo_avx2<2>(scratch.data(), hdr, o);
+  else switch (hdr.residual_bytes) {
     case 0: range = reconstruct<0>(scratch.data(), hdr, o); break;
     case 1: range = reconstruct<1>(scratch.data(), hdr, o); break;
     case 2: range = reconstruct<2>(scratch.data(), hdr, o); break;

@@ -202,7 +202,7 @@ void flatten_tyre(const SoilParams& s, const RigidWheelQuery& q, double depth, R
   f.soil_load_n = std::min(at.arc_vertical + p_soil * 2 * at.half_flat * b, q.load_n);
   f.on_base = on_base;
   f.base_load_n = on_base ? std::max(q.load_n - f.soil_load_n, 0.0) : 0;
-  f.max_normal_stress_pa = std::max(p_soil, at.half_flat > 0 ? 0.0 : p_soil);
+  f.max_normal_stress_pa = p_soil;
 }
 
 }  // namespace
