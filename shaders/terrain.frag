@@ -13,6 +13,9 @@ in float v_offset;             // track meshes: height above the untracked terra
 uniform sampler2D u_level;   // heights, repeating (toroidal), bilinear
 uniform sampler2D u_parent;
 uniform sampler2D u_relief;  // track relief of this level [m, <= 0], bilinear
+uniform sampler2D u_coverage;  // the share of each sample's footprint that is rut [0, 1], bilinear
+uniform sampler2D u_parent_relief;
+uniform sampler2D u_parent_coverage;
 uniform vec2 u_level_spacing;  // [m]
 uniform int u_n;
 uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in); 2: a track tile's mesh
@@ -68,6 +71,13 @@ vec3 normal_from(sampler2D t, vec2 uv, vec2 spacing) {
   float dzdx = (texture(t, uv + vec2(e, 0.0)).r - texture(t, uv - vec2(e, 0.0)).r) / (2.0 * spacing.x);
   float dzdy = (texture(t, uv + vec2(0.0, e)).r - texture(t, uv - vec2(0.0, e)).r) / (2.0 * spacing.y);
   return normalize(vec3(-dzdx, -dzdy, 1.0));
+}
+
+// How dark the trails make a level's sample: the share of its footprint that is rut (so a coarse
+// level shows a trail at its mean darkness, two ruts as two where the level resolves them and one
+// lighter band where it does not), full at 3 cm of depth.
+float trail_tint(sampler2D relief, sampler2D coverage, vec2 uv) {
+  return texture(coverage, uv).r * clamp(-texture(relief, uv).r / 0.03, 0.0, 1.0);
 }
 
 float dither() {
@@ -130,11 +140,11 @@ void main() {
       c = mix(c, min(c * 1.28, vec3(1.0)), 0.7 * rim);
     }
     if (u_mesh == 0) {
-      // Where vehicles drove: churned, compacted soil is darker; a rut of 3 cm or more fully so.
-      // The relief is sampled per level (the deepest rut in each sample's footprint), so a trail
-      // narrower than a coarse level's spacing still shows from far away.
-      float rut = clamp(-texture(u_relief, v_uv).r / 0.03, 0.0, 1.0);
-      c = mix(c, c * vec3(0.62, 0.54, 0.44), 0.8 * rut);
+      // Where vehicles drove: churned, compacted soil is darker. Near a level's border the tint
+      // bends toward the parent level's, as the heights do: no step where the levels meet.
+      float rut = trail_tint(u_relief, u_coverage, v_uv);
+      if (v_alpha > 0.0) rut = mix(rut, trail_tint(u_parent_relief, u_parent_coverage, v_parent_uv), v_alpha);
+      c = mix(c, c * vec3(0.58, 0.50, 0.40), 0.9 * rut);
     }
   }
   float light = 0.22 + 0.95 * max(dot(n, u_sun), 0.0);

@@ -22,6 +22,7 @@ Clipmap::Clipmap(const tdb::WorldMeta& meta, const ClipmapConfig& config) : meta
   for (auto& l : levels_) {
     l.heights.assign(std::size_t{config_.n} * config_.n, 0.0f);
     l.relief.assign(std::size_t{config_.n} * config_.n, 0.0f);
+    l.coverage.assign(std::size_t{config_.n} * config_.n, 0);
   }
 }
 
@@ -78,6 +79,7 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
     const std::int64_t lj = pj - std::int64_t{ty} * T;
     float* row = &lv.heights[static_cast<std::size_t>(mod(gj, N) * N)];
     float* relief_row = &lv.relief[static_cast<std::size_t>(mod(gj, N) * N)];
+    std::uint8_t* coverage_row = &lv.coverage[static_cast<std::size_t>(mod(gj, N) * N)];
     // The row in runs that share a source (outside, or one tile) and do not wrap the window.
     for (std::int64_t gi = r.x0; gi <= r.x1;) {
       const std::int64_t d0 = mod(gi, N);
@@ -87,6 +89,7 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
         if (!row_out) end = gi < 0 ? std::min(end, std::int64_t{-1}) : end;
         std::fill(row + d0, row + d0 + (end - gi + 1), outside);
         std::fill(relief_row + d0, relief_row + d0 + (end - gi + 1), 0.0f);
+        std::fill(coverage_row + d0, coverage_row + d0 + (end - gi + 1), std::uint8_t{0});
         gi = end + 1;
         continue;
       }
@@ -102,11 +105,18 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
       const std::int64_t li0 = pi - std::int64_t{tx} * T, count = end - gi + 1;
       float* out_h = row + d0;
       float* out_r = relief_row + d0;
+      std::uint8_t* out_c = coverage_row + d0;
+      const std::uint8_t* cover =
+          tile->relief_coverage.size() == tile->relief_mm.size() && relief ? tile->relief_coverage.data() + static_cast<std::size_t>(lj) * tile->tile.width : nullptr;
       for (std::int64_t k = 0; k < count; ++k) out_h[k] = static_cast<float>(q[li0 + k * st] * quantum);
       if (relief)
         for (std::int64_t k = 0; k < count; ++k) out_r[k] = 0.001f * relief[li0 + k * st];
       else
         std::fill(out_r, out_r + count, 0.0f);
+      if (cover)
+        for (std::int64_t k = 0; k < count; ++k) out_c[k] = cover[li0 + k * st];
+      else
+        std::fill(out_c, out_c + count, std::uint8_t{0});
       gi = end + 1;
     }
   }

@@ -151,6 +151,7 @@ struct Pager::Impl {
     double busy_s;
     bool transient;
     std::vector<std::int16_t> relief_mm = {};
+    std::vector<std::uint8_t> relief_coverage = {};
     std::shared_ptr<const LayerContent> content = {};
     double cpu_s = 0;  // of busy_s, on the CPU (the rest: preempted or waiting for the disk)
   };
@@ -232,15 +233,19 @@ struct Pager::Impl {
 
   // Lowers a decoded tile by its relief tile and returns the relief (empty: none). A damaged relief tile
   // fails the load like a damaged height tile: the picture would otherwise be silently wrong.
-  Result<std::vector<std::int16_t>> apply_relief(tdb::TerrainDb& db, TileId id, tdb::HeightTile& t, std::vector<std::uint8_t>& blob) {
+  struct Relief {
+    std::vector<std::int16_t> depth_mm;
+    std::vector<std::uint8_t> coverage;
+  };
+  Result<Relief> apply_relief(tdb::TerrainDb& db, TileId id, tdb::HeightTile& t, std::vector<std::uint8_t>& blob) {
     if (auto s = db.read_blob_into(tdb::Layer::kRelief, id, blob); !s) {
-      if (s.error().code == ErrorCode::kNotFound) return std::vector<std::int16_t>{};
+      if (s.error().code == ErrorCode::kNotFound) return Relief{};
       return std::move(s).error();
     }
     auto decoded = relief_loader->decode(id, blob, true, meta);
     if (!decoded) return make_error(decoded.error().code, "relief tile " + id.to_string() + ": " + decoded.error().message);
     const tdb::ReliefTile* r = *decoded ? &static_cast<const ReliefContent&>(**decoded).tile : nullptr;
-    if (!r) return std::vector<std::int16_t>{};
+    if (!r) return Relief{};
     if (r->width != t.width || r->height != t.height)
       return make_error(ErrorCode::kCorrupt, "relief tile " + id.to_string() + " does not match its height tile");
     const double per_mm = 0.001 / t.quantum_m;
@@ -249,7 +254,7 @@ struct Pager::Impl {
     const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
     t.min_q = *lo;
     t.max_q = *hi;
-    return r->depth_mm;
+    return Relief{r->depth_mm, r->coverage};
   }
 
   // How many buffers idle workers keep ready: kReadyBuffers, 32 MB, a sixteenth of the budget.
@@ -323,7 +328,8 @@ struct Pager::Impl {
             if (out.tile) recycle(std::move(out.tile->q));
             out.tile = std::move(st).error();
           } else {
-            out.relief_mm = std::move(*st);
+            out.relief_mm = std::move(st->depth_mm);
+            out.relief_coverage = std::move(st->coverage);
           }
         }
       }
@@ -562,8 +568,9 @@ struct Pager::Impl {
     resident->id = l.key.id;
     resident->tile = std::move(*l.tile);
     resident->relief_mm = std::move(l.relief_mm);
+    resident->relief_coverage = std::move(l.relief_coverage);
     resident->state = TileState::kResident;
-    bytes = tile_bytes(resident->tile) + resident->relief_mm.size() * sizeof(std::int16_t);
+    bytes = tile_bytes(resident->tile) + resident->relief_mm.size() * sizeof(std::int16_t) + resident->relief_coverage.size();
     return resident;
   }
 
@@ -914,17 +921,18 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
       const TileId id{impl->meta.levels - 1, x, y};
       auto tile = db->read_height(id);
       if (!tile) return std::move(tile).error();
-      std::vector<std::int16_t> relief;
+      Impl::Relief relief;
       if (config.track_relief) {
         std::vector<std::uint8_t> blob;
         auto r = impl->apply_relief(*db, id, *tile, blob);
         if (!r) return std::move(r).error();
         relief = std::move(*r);
-        if (!relief.empty()) ++impl->stats.relief_tiles_applied;
+        if (!relief.depth_mm.empty()) ++impl->stats.relief_tiles_applied;
       }
       auto& e = impl->entries[hk(id)];
-      e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), std::move(relief), TileState::kResident});
-      e.bytes = tile_bytes(e.resident->tile) + e.resident->relief_mm.size() * sizeof(std::int16_t);
+      e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), std::move(relief.depth_mm), TileState::kResident});
+      e.resident->relief_coverage = std::move(relief.coverage);
+      e.bytes = tile_bytes(e.resident->tile) + e.resident->relief_mm.size() * sizeof(std::int16_t) + e.resident->relief_coverage.size();
       e.state = TileState::kResident;
       e.pins = 1;
       impl->stats.resident_bytes += e.bytes;

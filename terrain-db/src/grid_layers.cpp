@@ -30,6 +30,7 @@ std::vector<std::uint8_t> pack(Layer layer, std::uint16_t version, std::uint32_t
 }
 
 struct Unpacked {
+  std::uint16_t version = 1;
   std::uint32_t width = 0, height = 0;
   std::vector<std::uint8_t> raw;
 };
@@ -72,6 +73,7 @@ Result<Unpacked> unpack(std::span<const std::uint8_t> blob, Layer layer, const c
   if (e->version < 2) return corrupt(name + " tile version " + std::to_string(e->version) + " in an envelope");
   if (e->layer_header.size() != 8) return corrupt(name + " tile has a layer header of " + std::to_string(e->layer_header.size()) + " bytes");
   Unpacked u;
+  u.version = e->version;
   u.width = get_u32(e->layer_header.data());
   u.height = get_u32(e->layer_header.data() + 4);
   if (u.width == 0 || u.height == 0 || u.width > kMaxSide || u.height > kMaxSide || e->raw_bytes > max_raw(u.width, u.height))
@@ -139,25 +141,33 @@ bool ReliefTile::empty() const {
 }
 
 std::vector<std::uint8_t> encode_relief_tile(const ReliefTile& t) {
-  std::vector<std::uint8_t> raw(t.depth_mm.size() * 2);
-  for (std::size_t k = 0; k < t.depth_mm.size(); ++k) {
+  // v3 payload: the depths (i16 each), then the coverages (u8 each); zstd takes the runs of zeros.
+  const std::size_t n = t.depth_mm.size();
+  std::vector<std::uint8_t> raw(n * 3);
+  for (std::size_t k = 0; k < n; ++k) {
     const auto v = static_cast<std::uint16_t>(t.depth_mm[k]);
     raw[2 * k] = std::uint8_t(v), raw[2 * k + 1] = std::uint8_t(v >> 8);
+    raw[2 * n + k] = t.depth_mm[k] < 0 ? (t.coverage.size() == n ? t.coverage[k] : std::uint8_t{255}) : std::uint8_t{0};
   }
   return pack(Layer::kRelief, kReliefTileVersion, t.width, t.height, raw);
 }
 
 Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob) {
-  auto u = unpack(blob, Layer::kRelief, "FREL", kReliefTileVersion, "relief", [](std::uint32_t w, std::uint32_t h) { return std::size_t{w} * h * 2; });
+  auto u = unpack(blob, Layer::kRelief, "FREL", kReliefTileVersion, "relief", [](std::uint32_t w, std::uint32_t h) { return std::size_t{w} * h * 3; });
   if (!u) return std::move(u).error();
   ReliefTile t;
   t.width = u->width;
   t.height = u->height;
-  if (u->raw.size() != std::size_t{t.width} * t.height * 2) return corrupt("relief tile holds the wrong number of samples");
-  t.depth_mm.resize(std::size_t{t.width} * t.height);
-  for (std::size_t k = 0; k < t.depth_mm.size(); ++k) {
+  const std::size_t n = std::size_t{t.width} * t.height;
+  const bool with_coverage = u->version >= 3;  // v1 and v2 hold depths only
+  if (u->raw.size() != n * (with_coverage ? 3 : 2)) return corrupt("relief tile holds the wrong number of samples");
+  t.depth_mm.resize(n);
+  t.coverage.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
     t.depth_mm[k] = static_cast<std::int16_t>(get_u16(u->raw.data() + 2 * k));
     if (t.depth_mm[k] > 0) return corrupt("relief tile raises the surface (relief is depressions only)");
+    t.coverage[k] = with_coverage ? u->raw[2 * n + k] : (t.depth_mm[k] < 0 ? 255 : 0);
+    if (t.coverage[k] != 0 && t.depth_mm[k] == 0) return corrupt("relief tile covers a sample without a rut");
   }
   return t;
 }
@@ -168,8 +178,10 @@ Result<std::vector<std::uint8_t>> merge_relief_tiles(std::span<const std::uint8_
   auto a = decode_relief_tile(stored);
   if (!a || a->width != b->width || a->height != b->height) return std::vector<std::uint8_t>(incoming.begin(), incoming.end());
   bool changed = false;
-  for (std::size_t k = 0; k < b->depth_mm.size(); ++k)
+  for (std::size_t k = 0; k < b->depth_mm.size(); ++k) {
     if (a->depth_mm[k] < b->depth_mm[k]) b->depth_mm[k] = a->depth_mm[k], changed = true;
+    if (a->coverage[k] > b->coverage[k]) b->coverage[k] = a->coverage[k], changed = true;
+  }
   if (!changed) return std::vector<std::uint8_t>(incoming.begin(), incoming.end());
   return encode_relief_tile(*b);
 }

@@ -1,6 +1,7 @@
 #include "furrow/terrain_db/layer_registry.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 
 #include "furrow/terrain_db/envelope.h"
@@ -104,7 +105,12 @@ LayerCodec relief_codec() {
     auto t = decode_relief_tile(blob);
     if (!t) return t.error().message;
     const int deepest = t->depth_mm.empty() ? 0 : *std::min_element(t->depth_mm.begin(), t->depth_mm.end());
-    return versioned(blob_version(blob), "deepest " + std::to_string(deepest) + " mm");
+    const auto rutted = std::count_if(t->depth_mm.begin(), t->depth_mm.end(), [](std::int16_t d) { return d < 0; });
+    double covered = 0;  // samples' worth of rut
+    for (std::uint8_t share : t->coverage) covered += share / 255.0;
+    char what[96];
+    std::snprintf(what, sizeof what, "deepest %d mm, %lld samples rutted, %.1f covered", deepest, static_cast<long long>(rutted), covered);
+    return versioned(blob_version(blob), what);
   };
   return c;
 }

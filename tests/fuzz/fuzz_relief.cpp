@@ -22,9 +22,13 @@ void check(std::span<const std::uint8_t> blob) {
   auto t = tdb::decode_relief_tile(blob);
   if (!t) return;
   require(t->depth_mm.size() == std::size_t{t->width} * t->height, "depths do not match the samples");
-  for (std::int16_t d : t->depth_mm) require(d <= 0, "relief above the surface");
+  require(t->coverage.size() == t->depth_mm.size(), "coverage does not match the samples");
+  for (std::size_t k = 0; k < t->depth_mm.size(); ++k) {
+    require(t->depth_mm[k] <= 0, "relief above the surface");
+    require(t->depth_mm[k] < 0 || t->coverage[k] == 0, "coverage without a rut");
+  }
   auto back = tdb::decode_relief_tile(tdb::encode_relief_tile(*t));
-  require(back.ok() && back->depth_mm == t->depth_mm && back->width == t->width && back->height == t->height,
+  require(back.ok() && back->depth_mm == t->depth_mm && back->coverage == t->coverage && back->width == t->width && back->height == t->height,
           "a decoded tile does not round-trip");
 }
 
@@ -37,11 +41,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
 std::vector<std::vector<std::uint8_t>> furrow::fuzz::seeds() {
   std::vector<std::vector<std::uint8_t>> out;
-  out.push_back(tdb::encode_relief_tile({1, 1, {0}}));
-  tdb::ReliefTile t{33, 17, {}};
-  for (std::uint32_t k = 0; k < 33 * 17; ++k) t.depth_mm.push_back(static_cast<std::int16_t>(k % 5 == 0 ? -static_cast<int>(k % 300) : 0));
+  out.push_back(tdb::encode_relief_tile({1, 1, {0}, {}}));
+  tdb::ReliefTile t{33, 17, {}, {}};
+  for (std::uint32_t k = 0; k < 33 * 17; ++k) {
+    t.depth_mm.push_back(static_cast<std::int16_t>(k % 5 == 0 ? -static_cast<int>(k % 300) : 0));
+    t.coverage.push_back(static_cast<std::uint8_t>(k % 251));
+  }
   out.push_back(tdb::encode_relief_tile(t));
   furrow::fuzz::add_damaged(out, out.back());
-  for (const char* g : {"relief_v1.blob", "relief_v2.blob"}) out.push_back(golden_blob(g));
+  for (const char* g : {"relief_v1.blob", "relief_v2.blob", "relief_v3.blob"}) out.push_back(golden_blob(g));
   return out;
 }

@@ -17,6 +17,7 @@
 #include "furrow/render/track_mesh.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/grid_layers.h"
+#include "furrow/vehicles/trail.h"
 
 namespace furrow::render {
 namespace {
@@ -176,7 +177,7 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
       for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty) {
         if (J < g.tile_first(ty) || J >= g.tile_first(ty) + g.tile_height(ty)) continue;
         for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
-          tdb::ReliefTile r{g.tile_width(tx), g.tile_height(ty), {}};
+          tdb::ReliefTile r{g.tile_width(tx), g.tile_height(ty), {}, {}};
           r.depth_mm.assign(std::size_t{r.width} * r.height, 0);
           for (std::uint32_t i = 0; i < r.width; ++i) r.depth_mm[std::size_t{J - g.tile_first(ty)} * r.width + i] = -100;
           writes.push_back({tdb::Layer::kRelief, {level, tx, ty}, tdb::TileKind::kTerrain, 0, 0, tdb::encode_relief_tile(r), {}});
@@ -219,6 +220,92 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
   EXPECT_GT(darker, 40u) << "the band is not darker";
   EXPECT_LT(lighter, darker / 10 + 1);
   EXPECT_LT(darker, plain.rgb.size() / 3 / 4) << "more than a band changed";
+}
+
+// The trails far away (the relief layer, where no track mesh is drawn), written by the trail
+// writer as a drive would: two ruts 12 m apart (3 samples of this 4 m world), each with 1.8 m of
+// floor. Looking down from 60 m, level 0 resolves them: two dark lines with the untouched ground
+// between. From 250 m level 2 (16 m) is the finest drawn: one band, and by the coverage the
+// darkening it adds up to over the ground keeps within a factor of two of the near view's (the
+// deepest-rut tint darkened whole coarse footprints).
+TEST_F(GlTest, TrailsFarAwayKeepTheirDarknessAcrossLevels) {
+  const fs::path w = dir_ / "coverage.furrow";
+  fs::copy_file(dir_ / "w.furrow", w, fs::copy_options::overwrite_existing);
+  {
+    auto db = tdb::TerrainDb::open(w, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    veh::TrailOptions o;
+    o.resolution_m = 1.0;
+    veh::TrailWriter trail(*db, o);
+    for (double y : {6192.0, 6204.0}) {  // on a plain 36 m above the sea, on samples 1548 and 1551
+      std::array<veh::Point, 2> back{veh::Point{5950, y + 1.5}, veh::Point{5950, y - 1.5}};
+      for (int k = 1; k <= 150; ++k) {
+        const std::array<veh::Point, 2> front{veh::Point{5950 + 4.0 * k, y + 1.5}, veh::Point{5950 + 4.0 * k, y - 1.5}};
+        ASSERT_TRUE(trail.lay(veh::wheel_patch(back, front, 0.08, 0.02, 0.2, 4.0 * k)));
+        back = front;
+      }
+    }
+    ASSERT_TRUE(trail.flush_all()) << trail.last_error();
+  }
+  // A frame looking (nearly) straight down from agl over (6250, 6198), with and without relief;
+  // returns the darkening per pixel (plain minus trail, summed over the channels).
+  const std::uint32_t W = 160, H = 96;
+  auto darkening = [&](double agl) {
+    std::vector<int> out;
+    Image frames[2];
+    for (bool relief : {false, true}) {
+      stream::PagerConfig pc;
+      pc.track_relief = relief;
+      auto pager = stream::Pager::open(w, pc);
+      EXPECT_TRUE(pager);
+      auto c = filled(**pager, 6250, 6198, agl);
+      auto ground = (*pager)->height_at(6250, 6198, 0);
+      EXPECT_TRUE(ground);
+      const double z = (ground ? ground->height_m : 0.0) + agl;
+      auto r = TerrainRenderer::create(*c, W, H);
+      EXPECT_TRUE(r);
+      (*r)->set_max_height(400);
+      (*r)->upload(*c);
+      Camera cam;
+      cam.x_m = 6250, cam.y_m = 6198, cam.z_m = z;
+      cam.yaw_rad = 1.5708;  // up the picture is north: the ruts run across it
+      cam.pitch_rad = -1.55;
+      cam.width = W, cam.height = H;
+      (*r)->render(*c, cam);
+      frames[relief] = (*r)->read_pixels();
+    }
+    for (std::size_t k = 0; k < frames[0].rgb.size(); k += 3)
+      out.push_back(frames[0].rgb[k] + frames[0].rgb[k + 1] + frames[0].rgb[k + 2] - frames[1].rgb[k] - frames[1].rgb[k + 1] - frames[1].rgb[k + 2]);
+    return out;
+  };
+  // Ground metres a pixel spans looking down from agl (fov 1 rad over H pixels).
+  auto pixel_m = [&](double agl) { return 2 * agl * std::tan(0.5) / H; };
+  const std::vector<int> near = darkening(60), far = darkening(250);
+  // Near: along the middle column, two dark runs (over half the darkest) with untouched ground
+  // between (under a fifth of it).
+  int peak = 0;
+  for (std::uint32_t y = 0; y < H; ++y) peak = std::max(peak, near[std::size_t{y} * W + W / 2]);
+  EXPECT_GT(peak, 25) << "no trail near the camera";
+  int runs = 0, gap_min = peak;
+  bool dark = false;
+  for (std::uint32_t y = 0; y < H; ++y) {
+    const int d = near[std::size_t{y} * W + W / 2];
+    if (2 * d > peak && !dark) ++runs;
+    dark = 2 * d > peak;
+    if (runs == 1 && !dark) gap_min = std::min(gap_min, d);
+  }
+  EXPECT_EQ(runs, 2) << "the two ruts are not two";
+  EXPECT_LT(5 * gap_min, peak) << "the ground between the ruts is darkened";
+  // The darkening summed over the ground, per metre of the trail in view (the frame's width).
+  auto mass = [&](const std::vector<int>& d, double agl) {
+    double m = 0;
+    for (int v : d) m += std::max(v, 0);
+    return m * pixel_m(agl) * pixel_m(agl) / std::min(600.0, W * pixel_m(agl));
+  };
+  const double m_near = mass(near, 60), m_far = mass(far, 250);
+  EXPECT_GT(m_near, 0);
+  EXPECT_GT(m_far, 0.5 * m_near) << "far " << m_far << " near " << m_near;
+  EXPECT_LT(m_far, 2.0 * m_near) << "far " << m_far << " near " << m_near;
 }
 
 // A slab of dust between the camera and the terrain tints the pixels it covers toward the dust's

@@ -26,7 +26,7 @@ furrow_unit_tests(terramechanics SOURCES test_terramechanics.cpp test_wheel.cpp 
   LIBS furrow::terramechanics)
 # The tracks module, and the layer registry and golden blobs of every layer (tracks registers its
 # layer beside terrain-db's own).
-furrow_unit_tests(tracks SOURCES test_patch.cpp test_stitch.cpp test_track_tile.cpp test_layer_golden.cpp test_layer_registry.cpp
+furrow_unit_tests(tracks SOURCES test_patch.cpp test_stitch.cpp test_track_tile.cpp test_relief.cpp test_layer_golden.cpp test_layer_registry.cpp
   LIBS furrow::tracks)
 furrow_unit_tests(vehicles SOURCES test_vehicles.cpp test_drive.cpp
   LIBS furrow::vehicles)

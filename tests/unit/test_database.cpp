@@ -516,7 +516,7 @@ TEST(GridLayers, SoilAndReliefTilesRoundTripAndRefuseDamage) {
   EXPECT_LT(ub->size(), 80u);
   EXPECT_EQ(decode_soil_tile(*ub)->soil_at(200, 100), "grass");
 
-  ReliefTile r{33, 17, std::vector<std::int16_t>(33 * 17, 0)};
+  ReliefTile r{33, 17, std::vector<std::int16_t>(33 * 17, 0), {}};
   r.depth_mm[5] = -120;
   r.depth_mm[300] = -3;
   const auto rb = encode_relief_tile(r);
@@ -524,6 +524,29 @@ TEST(GridLayers, SoilAndReliefTilesRoundTripAndRefuseDamage) {
   ASSERT_TRUE(rd) << rd.error().message;
   EXPECT_EQ(rd->depth_mm, r.depth_mm);
   EXPECT_FALSE(rd->empty());
+  // Without a coverage a rutted sample is all covered; with one it round-trips; a coverage where
+  // no rut is written as none, and a stored one is corrupt.
+  EXPECT_EQ(rd->coverage[5], 255);
+  EXPECT_EQ(rd->coverage[6], 0);
+  ReliefTile rc = r;
+  rc.coverage.assign(r.depth_mm.size(), 0);
+  rc.coverage[5] = 17, rc.coverage[300] = 200, rc.coverage[7] = 99;
+  auto rcd = decode_relief_tile(encode_relief_tile(rc));
+  ASSERT_TRUE(rcd) << rcd.error().message;
+  EXPECT_EQ(rcd->coverage[5], 17);
+  EXPECT_EQ(rcd->coverage[300], 200);
+  EXPECT_EQ(rcd->coverage[7], 0);
+  {
+    std::vector<std::uint8_t> raw(33 * 17 * 3, 0), header(8, 0);
+    header[0] = 33, header[4] = 17;
+    raw[2 * 33 * 17 + 9] = 5;  // sample 9: coverage, no depth
+    auto forged = seal_envelope(Layer::kRelief, kReliefTileVersion, header, raw);
+    ASSERT_TRUE(forged);
+    auto e = decode_relief_tile(*forged);
+    ASSERT_FALSE(e);
+    EXPECT_EQ(e.error().code, ErrorCode::kCorrupt);
+    EXPECT_NE(e.error().message.find("without a rut"), std::string::npos) << e.error().message;
+  }
 
   for (const std::vector<std::uint8_t>* blob : {static_cast<const std::vector<std::uint8_t>*>(&*sb), &rb}) {
     const bool soil = blob == &*sb;

@@ -50,12 +50,17 @@ tdb::SoilTile soil_tile() {
   return t;
 }
 std::int16_t relief_mm(std::uint32_t i, std::uint32_t j) { return static_cast<std::int16_t>(i % 7 == 3 ? -static_cast<int>(10 + j % 90) : 0); }
-tdb::ReliefTile relief_tile() {
+// v3 adds each sample's coverage (versions 1 and 2 read as all covered where rutted).
+std::uint8_t relief_coverage(std::uint32_t i, std::uint32_t j) { return relief_mm(i, j) < 0 ? static_cast<std::uint8_t>(1 + (i * 37 + j * 11) % 255) : 0; }
+tdb::ReliefTile relief_tile(bool with_coverage) {
   tdb::ReliefTile t;
   t.width = kW;
   t.height = kH;
   for (std::uint32_t j = 0; j < kH; ++j)
-    for (std::uint32_t i = 0; i < kW; ++i) t.depth_mm.push_back(relief_mm(i, j));
+    for (std::uint32_t i = 0; i < kW; ++i) {
+      t.depth_mm.push_back(relief_mm(i, j));
+      t.coverage.push_back(with_coverage ? relief_coverage(i, j) : relief_mm(i, j) < 0 ? 255 : 0);
+    }
   return t;
 }
 
@@ -141,7 +146,7 @@ TEST(GoldenLayers, WriteOnRequest) {
   auto s = tdb::encode_soil_tile(soil_tile());
   ASSERT_TRUE(s);
   write_new(v("soil", tdb::kSoilTileVersion), *s);
-  write_new(v("relief", tdb::kReliefTileVersion), tdb::encode_relief_tile(relief_tile()));
+  write_new(v("relief", tdb::kReliefTileVersion), tdb::encode_relief_tile(relief_tile(true)));
   write_new(v("track_patches", tracks::kPatchSetVersion), tracks::encode_patch_set(patch_set()));
   auto coarse = build_tracks(0.5);  // stored as stitched: v1 had no refinement
   ASSERT_TRUE(coarse) << coarse.error().message;
@@ -184,13 +189,16 @@ void expect_soil(const std::vector<std::uint8_t>& blob) {
   EXPECT_EQ(t->ids, want.ids);
 }
 
-void expect_relief(const std::vector<std::uint8_t>& blob) {
+void expect_relief_with(const std::vector<std::uint8_t>& blob, bool with_coverage) {
   auto t = tdb::decode_relief_tile(blob);
   ASSERT_TRUE(t) << t.error().message;
   EXPECT_EQ(t->width, kW);
   EXPECT_EQ(t->height, kH);
-  EXPECT_EQ(t->depth_mm, relief_tile().depth_mm);
+  const auto want = relief_tile(with_coverage);
+  EXPECT_EQ(t->depth_mm, want.depth_mm);
+  EXPECT_EQ(t->coverage, want.coverage);
 }
+void expect_relief(const std::vector<std::uint8_t>& blob) { expect_relief_with(blob, false); }
 
 // A tracks tile: the patches as laid (to the stored millimetre), a mesh that passes the tile
 // check against its terrain, ruts as deep as laid where the two cross.
@@ -224,6 +232,20 @@ void expect_tracks(const std::vector<std::uint8_t>& blob, std::uint16_t version,
 TEST(GoldenLayers, HeightV1) { expect_height(golden("height_v1.blob")); }
 TEST(GoldenLayers, SoilV1) { expect_soil(golden("soil_v1.blob")); }
 TEST(GoldenLayers, ReliefV1) { expect_relief(golden("relief_v1.blob")); }
+// Version 3: the coverage plane; written again byte for byte, and merged with a v2 tile of the
+// same depths it keeps its own coverage (the larger) and the depths.
+TEST(GoldenLayers, ReliefV3) {
+  const auto b = golden("relief_v3.blob");
+  EXPECT_TRUE(tdb::is_envelope(b));
+  expect_relief_with(b, true);
+  EXPECT_EQ(tdb::encode_relief_tile(relief_tile(true)), b);
+  auto merged = tdb::merge_relief_tiles(golden("relief_v2.blob"), b);
+  ASSERT_TRUE(merged) << merged.error().message;
+  auto m = tdb::decode_relief_tile(*merged);
+  ASSERT_TRUE(m);
+  EXPECT_EQ(m->depth_mm, relief_tile(true).depth_mm);
+  EXPECT_EQ(m->coverage, relief_tile(false).coverage);  // v2's rutted samples read as all covered: the larger
+}
 // Published patches: the set of the v3 tile's patches (in the canonical order, to the stored
 // precision), no mesh; it passes the layer's registered check against its terrain.
 TEST(GoldenLayers, TrackPatchesV1) {

@@ -210,8 +210,8 @@ TEST(SharedWorld, TrackMergesGiveOneTileWhateverTheOrder) {
     EXPECT_FALSE(self->merged);
     EXPECT_EQ(self->blob, stored);
   }
-  // Relief: the deeper wins, whatever the order.
-  tdb::ReliefTile a{3, 1, {0, -5, -2}}, b{3, 1, {-4, -1, 0}};
+  // Relief: the deeper wins and the larger coverage, whatever the order.
+  tdb::ReliefTile a{3, 1, {0, -5, -2}, {0, 10, 200}}, b{3, 1, {-4, -1, 0}, {90, 40, 0}};
   auto ab = tdb::merge_relief_tiles(tdb::encode_relief_tile(a), tdb::encode_relief_tile(b));
   auto ba = tdb::merge_relief_tiles(tdb::encode_relief_tile(b), tdb::encode_relief_tile(a));
   ASSERT_TRUE(ab && ba);
@@ -219,6 +219,10 @@ TEST(SharedWorld, TrackMergesGiveOneTileWhateverTheOrder) {
   auto r = tdb::decode_relief_tile(*ab);
   ASSERT_TRUE(r);
   EXPECT_EQ(r->depth_mm, (std::vector<std::int16_t>{-4, -5, -2}));
+  EXPECT_EQ(r->coverage, (std::vector<std::uint8_t>{90, 40, 200}));
+  auto again = tdb::merge_relief_tiles(*ab, tdb::encode_relief_tile(a));  // idempotent
+  ASSERT_TRUE(again);
+  EXPECT_EQ(tdb::decode_relief_tile(*again)->coverage, r->coverage);
 }
 
 // Lays patches through a trail writer on its own connection and writes them.
@@ -274,11 +278,23 @@ TEST(SharedWorld, ConcurrentWritersMergeAndMatchASingleFileWriter) {
   auto want = file_db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
   ASSERT_TRUE(want);
   EXPECT_EQ(tracks::blob_hash_hex(*blob), tracks::blob_hash_hex(*want));
-  // Relief too: every level's relief tile is the same in both.
+  // Relief too: every level's depths are the same in both. Coverage merges by the larger (each
+  // host's is of its own patches and the pyramid of its own view), so the server's is at most
+  // the single writer's (the union's) and has every sample it covers.
   for (std::uint32_t level = 0; level < server->meta().levels; ++level) {
     auto a = server->read_blob(tdb::Layer::kRelief, {level, 0, 0}), b = file_db->read_blob(tdb::Layer::kRelief, {level, 0, 0});
     ASSERT_TRUE(a && b) << "level " << level;
-    EXPECT_EQ(*a, *b) << "level " << level;
+    auto ra = tdb::decode_relief_tile(*a), rb = tdb::decode_relief_tile(*b);
+    ASSERT_TRUE(ra && rb) << "level " << level;
+    EXPECT_EQ(ra->depth_mm, rb->depth_mm) << "level " << level;
+    ASSERT_EQ(ra->coverage.size(), rb->coverage.size());
+    std::size_t above = 0, missing = 0;
+    for (std::size_t k = 0; k < ra->coverage.size(); ++k) {
+      above += ra->coverage[k] > rb->coverage[k];
+      missing += rb->coverage[k] >= 4 && ra->coverage[k] == 0;
+    }
+    EXPECT_EQ(above, 0u) << "level " << level;
+    EXPECT_EQ(missing, 0u) << "level " << level;
   }
   tdb::VerifyOptions vo;
   vo.layers = &test::world_layers();

@@ -334,11 +334,14 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
     auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
     ASSERT_TRUE(db);
     TrailWriter trail(*db, {});
-    std::array<Point, 2> back{Point{100, 200.2}, Point{100, 199.8}};
-    for (int k = 1; k <= 100; ++k) {
-      const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.2}, Point{100 + 0.5 * k, 199.8}};
-      ASSERT_TRUE(trail.lay(wheel_patch(back, front, kDepth, 0.01, 0.2, 0.5 * k)));
-      back = front;
+    // Two ruts 1.8 m apart, 0.4 m wide (0.24 m of floor between the rims), 50 m long.
+    for (double y : {200.0, 201.8}) {
+      std::array<Point, 2> back{Point{100, y + 0.2}, Point{100, y - 0.2}};
+      for (int k = 1; k <= 100; ++k) {
+        const std::array<Point, 2> front{Point{100 + 0.5 * k, y + 0.2}, Point{100 + 0.5 * k, y - 0.2}};
+        ASSERT_TRUE(trail.lay(wheel_patch(back, front, kDepth, 0.01, 0.2, 0.5 * k)));
+        back = front;
+      }
     }
     ASSERT_TRUE(trail.flush_all());
     EXPECT_EQ(trail.stats().relief_writes, db->meta().levels);  // one tile per level holds this rut
@@ -354,7 +357,26 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
     const std::int16_t under = r->depth_mm[std::size_t{200 / step} * r->width + 120 / step];
     EXPECT_EQ(under, -80) << "level " << level;
     EXPECT_EQ(r->depth_mm[std::size_t{240 / step} * r->width + 120 / step], 0) << "off the trail, level " << level;
+    // Coverage: the ruts' floor area (2 x 0.24 m x 50 m) at every level (the pyramid keeps a
+    // trail's mean darkness), to the rounding of a coverage and the ends' tapers.
+    const double cell = db->meta().spacing_x_m * step;
+    double area = 0;
+    for (std::uint8_t c : r->coverage) area += c / 255.0 * cell * cell;
+    EXPECT_NEAR(area, 24.0, 1.5) << "level " << level;
   }
+  // At level 0 (1 m) the two ruts stay two: the sample between them is untouched; at level 1
+  // (2 m) they are one band, lighter than either rut at level 0.
+  auto r0 = tdb::decode_relief_tile(*db->read_blob(tdb::Layer::kRelief, {0, 0, 0}));
+  auto r1 = tdb::decode_relief_tile(*db->read_blob(tdb::Layer::kRelief, {1, 0, 0}));
+  ASSERT_TRUE(r0 && r1);
+  auto at = [](const tdb::ReliefTile& t, std::uint32_t i, std::uint32_t j) { return t.coverage[std::size_t{j} * t.width + i]; };
+  EXPECT_NEAR(at(*r0, 120, 200), 0.24 * 255, 8);
+  EXPECT_NEAR(at(*r0, 120, 202), 0.24 * 255, 8);  // the floor at 201.68..201.92, in sample 202's cell
+  EXPECT_EQ(at(*r0, 120, 201), 0);
+  EXPECT_EQ(r0->depth_mm[std::size_t{201} * r0->width + 120], 0);
+  EXPECT_GT(at(*r1, 60, 100), 0);
+  EXPECT_GT(at(*r1, 60, 101), 0);
+  EXPECT_LT(at(*r1, 60, 100), at(*r0, 120, 200));
   auto height = [&](bool relief, std::uint32_t level) {
     stream::PagerConfig pc;
     pc.track_relief = relief;

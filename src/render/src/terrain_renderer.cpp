@@ -100,6 +100,7 @@ struct TerrainRenderer::Impl {
   bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
   std::vector<gl::Texture> textures;
   std::vector<gl::Texture> relief_textures;  // per level: the track relief [m] (trails are shaded darker)
+  std::vector<gl::Texture> coverage_textures;  // per level: the share of a sample's footprint that is rut
   std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
   MeshBuffers brute;
   std::vector<bool> uploaded_once;
@@ -137,8 +138,15 @@ struct TerrainRenderer::Impl {
     glBindTextureUnit(1, textures[parent ? l + 1 : l].get());
     glProgramUniform1i(p, glGetUniformLocation(p, "u_level"), 0);
     glProgramUniform1i(p, glGetUniformLocation(p, "u_parent"), 1);
+    // The trails' relief and coverage, this level's and the parent's (blended as the heights are).
     glBindTextureUnit(2, relief_textures[l].get());
     glProgramUniform1i(p, glGetUniformLocation(p, "u_relief"), 2);
+    glBindTextureUnit(3, coverage_textures[l].get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_coverage"), 3);
+    glBindTextureUnit(4, relief_textures[parent ? l + 1 : l].get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent_relief"), 4);
+    glBindTextureUnit(5, coverage_textures[parent ? l + 1 : l].get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent_coverage"), 5);
     glProgramUniform2i(p, glGetUniformLocation(p, "u_origin"), static_cast<GLint>(lv.origin_i), static_cast<GLint>(lv.origin_j));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_n"), static_cast<GLint>(c.n()));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_half"), static_cast<GLint>(c.half()));
@@ -284,9 +292,9 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   // One n x n float texture per level for the heights and one for the track relief. texelFetch
   // (heights, exact) ignores the filters; the fragment shader's normals and relief filter, and
   // the repeat wrap makes the toroidal addressing free.
-  auto level_texture = [n = static_cast<GLsizei>(impl->n)] {
+  auto level_texture = [n = static_cast<GLsizei>(impl->n)](GLenum format = GL_R32F) {
     gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
-    glTextureStorage2D(t.get(), 1, GL_R32F, n, n);
+    glTextureStorage2D(t.get(), 1, format, n, n);
     glTextureParameteri(t.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     glTextureParameteri(t.get(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     glTextureParameteri(t.get(), GL_TEXTURE_WRAP_S, GL_REPEAT);
@@ -296,6 +304,7 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
     impl->textures.push_back(level_texture());
     impl->relief_textures.push_back(level_texture());
+    impl->coverage_textures.push_back(level_texture(GL_R8));
   }
   impl->uploaded_once.assign(clipmap.levels(), false);
   return std::unique_ptr<TerrainRenderer>(new TerrainRenderer(std::move(impl)));
@@ -391,6 +400,7 @@ void TerrainRenderer::upload(lod::Clipmap& clipmap) {
     const std::vector<lod::IRect> dirty = clipmap.take_dirty(l);
     const float* data = clipmap.level(l).heights.data();
     const float* relief = clipmap.level(l).relief.data();
+    const std::uint8_t* coverage = clipmap.level(l).coverage.data();
     for (const lod::IRect& r : dirty) {
       // A rect in level samples lands in up to four texel rects of the toroidal texture.
       for (std::int64_t y = r.y0; y <= r.y1;) {
@@ -401,6 +411,10 @@ void TerrainRenderer::upload(lod::Clipmap& clipmap) {
                               static_cast<GLsizei>(h), GL_RED, GL_FLOAT, data + ty * N + tx);
           glTextureSubImage2D(impl_->relief_textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
                               static_cast<GLsizei>(h), GL_RED, GL_FLOAT, relief + ty * N + tx);
+          glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+          glTextureSubImage2D(impl_->coverage_textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
+                              static_cast<GLsizei>(h), GL_RED, GL_UNSIGNED_BYTE, coverage + ty * N + tx);
+          glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
           x += w;
         }
         y += h;

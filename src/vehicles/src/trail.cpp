@@ -1,5 +1,7 @@
 #include "furrow/vehicles/trail.h"
 
+#include "furrow/tracks/relief.h"
+
 #include <malloc.h>
 
 #include <algorithm>
@@ -265,17 +267,18 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   }
   if (!writes.empty()) {
     // The relief of every level, in the same transaction: it never disagrees with the tracks.
-    std::map<tdb::TileId, tdb::ReliefTile> relief;
+    std::map<tdb::TileId, ReliefEdit> relief;
     for (const tdb::TileId& id : ids) {
       const std::string key = id.to_string();
       if (std::find(names.begin(), names.end(), key) == names.end()) continue;  // not written
       if (auto st = add_relief(open_.at(id), relief); !st) return st;
     }
     for (auto& [rid, r] : relief) {
+      if (!r.changed) continue;  // read for the pyramid only
       tdb::TileWrite w;
       w.layer = tdb::Layer::kRelief;
       w.id = rid;
-      w.blob = tdb::encode_relief_tile(r);
+      w.blob = tdb::encode_relief_tile(r.tile);
       w.merge = [blob = w.blob](std::span<const std::uint8_t> stored) { return tdb::merge_relief_tiles(stored, blob); };
       writes.push_back(std::move(w));
       ++stats_.relief_writes;
@@ -290,57 +293,87 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   return Status::Ok();
 }
 
-Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, tdb::ReliefTile>& relief) {
+Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEdit>& relief) {
   const auto& meta = db_.meta();
-  for (std::uint32_t level = 0; level < meta.levels; ++level) {
+  Status failed = Status::Ok();
+  // The relief tile (level, tx, ty), from this transaction's edits or the database (a fresh one
+  // where none is stored); null once a read failed.
+  auto tile = [&](std::uint32_t level, std::uint32_t tx, std::uint32_t ty) -> ReliefEdit* {
+    const tdb::TileId id{level, tx, ty};
+    auto it = relief.find(id);
+    if (it != relief.end()) return &it->second;
     const tdb::LevelGrid g = db_.grid(level);
-    const double sx = meta.spacing_x_m * static_cast<double>(1u << level), sy = meta.spacing_y_m * static_cast<double>(1u << level);
-    // sample (I, J) -> deepest rut [mm] among the patches whose centre line passes its footprint
-    std::map<std::pair<std::int64_t, std::int64_t>, std::int16_t> deepest;
-    for (const tracks::TrackPatch& p : t.patches) {
-      const auto& c = p.quad.corners;
-      const tracks::Point2 a{(c[0].x + c[1].x) / 2, (c[0].y + c[1].y) / 2}, b{(c[2].x + c[3].x) / 2, (c[2].y + c[3].y) / 2};
-      const auto mm = static_cast<std::int16_t>(-std::clamp(std::lround(p.depth_m * 1000), 0L, 32767L));
-      if (mm == 0) continue;
-      const int n = 1 + static_cast<int>(std::ceil(std::hypot(b.x - a.x, b.y - a.y) / (0.5 * std::min(sx, sy))));
-      for (int k = 0; k <= n; ++k) {
-        const double f = static_cast<double>(k) / n;
-        const auto I = static_cast<std::int64_t>(std::lround((a.x + f * (b.x - a.x)) / sx));
-        const auto J = static_cast<std::int64_t>(std::lround((a.y + f * (b.y - a.y)) / sy));
-        if (I < 0 || J < 0 || I >= g.width || J >= g.height) continue;
-        auto [it, fresh] = deepest.emplace(std::make_pair(I, J), mm);
-        if (!fresh) it->second = std::min(it->second, mm);
+    const std::uint32_t w = g.tile_width(tx), h = g.tile_height(ty);
+    ReliefEdit e;
+    e.tile = tdb::ReliefTile{w, h, std::vector<std::int16_t>(std::size_t{w} * h, 0), std::vector<std::uint8_t>(std::size_t{w} * h, 0)};
+    auto blob = db_.read_blob(tdb::Layer::kRelief, id);
+    if (blob) {
+      auto old = tdb::decode_relief_tile(*blob);
+      if (!old) {
+        failed = make_error(old.error().code, "relief tile " + id.to_string() + ": " + old.error().message);
+        return nullptr;
       }
+      if (old->width == w && old->height == h) e.tile = std::move(*old);
+    } else if (blob.error().code != ErrorCode::kNotFound) {
+      failed = std::move(blob).error();
+      return nullptr;
     }
-    for (const auto& [ij, mm] : deepest) {
-      const auto [I, J] = ij;
-      // A sample on a tile edge belongs to the tiles on both sides.
-      for (std::int64_t tx : {I / g.tile_size, I / g.tile_size - 1})
-        for (std::int64_t ty : {J / g.tile_size, J / g.tile_size - 1}) {
-          if (tx < 0 || ty < 0 || tx >= g.tiles_x || ty >= g.tiles_y) continue;
-          const std::int64_t i = I - tx * g.tile_size, j = J - ty * g.tile_size;
-          const tdb::TileId id{level, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)};
-          const std::uint32_t w = g.tile_width(id.x), h = g.tile_height(id.y);
-          if (i < 0 || j < 0 || i >= w || j >= h) continue;
-          auto it = relief.find(id);
-          if (it == relief.end()) {
-            tdb::ReliefTile r{w, h, std::vector<std::int16_t>(std::size_t{w} * h, 0)};
-            auto blob = db_.read_blob(tdb::Layer::kRelief, id);
-            if (blob) {
-              auto old = tdb::decode_relief_tile(*blob);
-              if (!old) return make_error(old.error().code, "relief tile " + id.to_string() + ": " + old.error().message);
-              if (old->width == w && old->height == h) r = std::move(*old);
-            } else if (blob.error().code != ErrorCode::kNotFound) {
-              return std::move(blob).error();
-            }
-            it = relief.emplace(id, std::move(r)).first;
-          }
-          std::int16_t& d = it->second.depth_mm[static_cast<std::size_t>(j) * w + static_cast<std::size_t>(i)];
-          d = std::min(d, mm);
-        }
+    return &relief.emplace(id, std::move(e)).first->second;
+  };
+  // The stored value of level sample (I, J) (0 outside the world).
+  auto get = [&](std::uint32_t level, std::int64_t I, std::int64_t J) -> tracks::ReliefValue {
+    const tdb::LevelGrid g = db_.grid(level);
+    if (I < 0 || J < 0 || I >= g.width || J >= g.height || !failed) return {};
+    const auto tx = static_cast<std::uint32_t>(std::min<std::int64_t>(I / g.tile_size, g.tiles_x - 1));
+    const auto ty = static_cast<std::uint32_t>(std::min<std::int64_t>(J / g.tile_size, g.tiles_y - 1));
+    const ReliefEdit* e = tile(level, tx, ty);
+    if (!e) return {};
+    const std::size_t k = static_cast<std::size_t>(J - std::int64_t{ty} * g.tile_size) * e->tile.width + static_cast<std::size_t>(I - std::int64_t{tx} * g.tile_size);
+    return {e->tile.depth_mm[k], e->tile.coverage[k]};
+  };
+  // Writes (I, J) into every tile that holds it (a sample on a tile edge belongs to the tiles on
+  // both sides); level 0 keeps the deeper depth and the larger coverage of what is stored (this
+  // tile's patches are not every patch near its edge), a coarser level takes the pyramid's value.
+  // Whether anything changed.
+  auto set = [&](std::uint32_t level, std::int64_t I, std::int64_t J, tracks::ReliefValue v) {
+    const tdb::LevelGrid g = db_.grid(level);
+    bool changed = false;
+    for (std::int64_t tx : {I / g.tile_size, I / g.tile_size - 1})
+      for (std::int64_t ty : {J / g.tile_size, J / g.tile_size - 1}) {
+        if (tx < 0 || ty < 0 || tx >= g.tiles_x || ty >= g.tiles_y) continue;
+        const std::int64_t i = I - tx * g.tile_size, j = J - ty * g.tile_size;
+        if (i < 0 || j < 0 || i >= g.tile_width(static_cast<std::uint32_t>(tx)) || j >= g.tile_height(static_cast<std::uint32_t>(ty))) continue;
+        ReliefEdit* e = tile(level, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty));
+        if (!e) return false;
+        const std::size_t k = static_cast<std::size_t>(j) * e->tile.width + static_cast<std::size_t>(i);
+        std::int16_t& d = e->tile.depth_mm[k];
+        std::uint8_t& c = e->tile.coverage[k];
+        const std::int16_t nd = level == 0 ? std::min(d, v.depth_mm) : v.depth_mm;
+        const std::uint8_t nc = level == 0 ? std::max(c, v.coverage) : v.coverage;
+        if (nd != d || nc != c) d = nd, c = nc, e->changed = changed = true;
+      }
+    return changed;
+  };
+  const tdb::LevelGrid g0 = db_.grid(0);
+  std::vector<std::pair<std::int64_t, std::int64_t>> dirty;  // (J, I) samples changed at the level below
+  for (const tracks::ReliefSample& s : tracks::rasterise_ruts(t.patches, meta.spacing_x_m, meta.spacing_y_m, g0.width, g0.height))
+    if (set(0, s.i, s.j, s.value)) dirty.emplace_back(s.j, s.i);
+  // The pyramid above, only where a finer sample changed: coarse sample I rests on finer samples
+  // 2I - 1 .. 2I + 1.
+  for (std::uint32_t level = 1; level < meta.levels && !dirty.empty() && failed; ++level) {
+    std::vector<std::pair<std::int64_t, std::int64_t>> up;
+    for (const auto& [J, I] : dirty)
+      for (std::int64_t cj = J / 2; cj <= (J + 1) / 2; ++cj)
+        for (std::int64_t ci = I / 2; ci <= (I + 1) / 2; ++ci) up.emplace_back(cj, ci);
+    std::sort(up.begin(), up.end());
+    up.erase(std::unique(up.begin(), up.end()), up.end());
+    dirty.clear();
+    for (const auto& [J, I] : up) {
+      const auto v = tracks::reduce_relief([&](std::int64_t i, std::int64_t j) { return get(level - 1, i, j); }, I, J);
+      if (set(level, I, J, v)) dirty.emplace_back(J, I);
     }
   }
-  return Status::Ok();
+  return failed;
 }
 
 Status TrailWriter::settle(std::span<const Point> positions) {

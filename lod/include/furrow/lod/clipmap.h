@@ -45,6 +45,7 @@ struct ClipLevel {
   bool active = false;                       // drawn this frame
   std::vector<float> heights;                // n x n, toroidal [m]
   std::vector<float> relief;                 // n x n, toroidal: the track relief in the heights [m, <= 0] (0 without)
+  std::vector<std::uint8_t> coverage;        // n x n, toroidal: the share of each sample's footprint that is rut [255: all]
   std::vector<IRect> dirty;                  // filled since the last take_dirty (level samples)
 };
 

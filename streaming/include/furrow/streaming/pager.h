@@ -99,6 +99,8 @@ struct ResidentTile {
   TileState state = TileState::kResident;
   // 0 as first loaded; +1 each time another host's commit was taken in (PagerConfig::follow_changes).
   std::uint64_t generation = 0;
+  // With relief_mm: the share of each sample's footprint that is rut [255: all] (tdb::ReliefTile).
+  std::vector<std::uint8_t> relief_coverage = {};
 };
 
 // A tile of a layer other than heights, in memory, as its loader decoded it. Immutable once

@@ -11,8 +11,14 @@
 //
 // Relief (Layer::kRelief, every level): the depression tracks make at each height sample of the
 // tile [mm, <= 0]: the deepest rut inside the sample's footprint at that level, so that a rut
-// narrower than the sample spacing still lowers the coarse surface and a trail stays visible
-// from far away. Heights themselves stay as imported; renderers add the relief.
+// narrower than the sample spacing still lowers the coarse surface; and (version 3) the share of
+// the footprint the ruts cover [0, 255 = all], so that a renderer shades a coarse sample by how
+// much of it is rut (two ruts stay two where the level resolves them and fade into one band
+// where it does not) rather than darkening the whole footprint. Level 0's footprint is the
+// sample's cell (spacing on a side, centred on it); a coarser level's is its tent filter over
+// the finer level (the trail writer builds the pyramid, tracks::relief). Tiles of versions 1 and 2
+// hold no coverage: they decode with every rutted sample covered (what they were drawn as).
+// Heights themselves stay as imported; renderers add the relief.
 
 #include <cstdint>
 #include <span>
@@ -25,7 +31,7 @@
 namespace furrow::tdb {
 
 inline constexpr std::uint16_t kSoilTileVersion = 2;
-inline constexpr std::uint16_t kReliefTileVersion = 2;
+inline constexpr std::uint16_t kReliefTileVersion = 3;
 inline constexpr std::size_t kMaxSoilPalette = 255;
 
 struct SoilTile {
@@ -46,12 +52,19 @@ Result<SoilTile> decode_soil_tile(std::span<const std::uint8_t> blob);
 struct ReliefTile {
   std::uint32_t width = 0, height = 0;  // samples, as the height tile's
   std::vector<std::int16_t> depth_mm;   // width * height, row-major from the south, <= 0
+  // width * height: the footprint's share that is rut, 255 all of it; empty (when encoding): a
+  // rutted sample is all covered. A decoded tile always has it.
+  std::vector<std::uint8_t> coverage;
   bool empty() const;
+  std::uint8_t coverage_at(std::size_t k) const { return coverage.empty() ? (depth_mm[k] < 0 ? 255 : 0) : coverage[k]; }
 };
 
+// A coverage of the wrong count is written as none (every rutted sample covered).
 std::vector<std::uint8_t> encode_relief_tile(const ReliefTile& tile);
+// Checks every byte: a depth above 0, or coverage where no rut is, is kCorrupt.
 Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob);
-// Two writers' relief tiles merged (TileWrite::merge): each sample the deeper of the two.
+// Two writers' relief tiles merged (TileWrite::merge): each sample the deeper of the two depths
+// and the larger of the two coverages.
 // Commutative, associative and idempotent. A stored tile of another size is replaced.
 Result<std::vector<std::uint8_t>> merge_relief_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming);
 

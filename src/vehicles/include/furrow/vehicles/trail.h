@@ -125,7 +125,12 @@ class TrailWriter {
   // The relief tiles (every level) the patches of a tile lower, merged into `relief` (read from
   // the world the first time a tile is met): each sample whose footprint a rut's centre line
   // crosses takes the deepest such rut.
-  Status add_relief(const OpenTile& tile, std::map<tdb::TileId, tdb::ReliefTile>& relief);
+  // The relief this transaction writes: tiles of every level, and whether each changed.
+  struct ReliefEdit {
+    tdb::ReliefTile tile;
+    bool changed = false;
+  };
+  Status add_relief(const OpenTile& tile, std::map<tdb::TileId, ReliefEdit>& relief);
 
   tdb::TerrainDb& db_;
   TrailOptions options_;
