@@ -83,7 +83,7 @@ std::uint64_t SoilContent::bytes() const {
   for (const auto& n : tile.palette) b += n.capacity() + sizeof(n);
   return b;
 }
-std::uint64_t ReliefContent::bytes() const { return sizeof(*this) + tile.depth_mm.capacity() * sizeof(std::int16_t); }
+std::uint64_t ReliefContent::bytes() const { return sizeof(*this) + tile.depth_mm.capacity() * sizeof(std::int16_t) + tile.coverage.capacity(); }
 
 std::unique_ptr<LayerLoader> make_soil_loader() { return std::make_unique<SoilLoader>(); }
 std::unique_ptr<LayerLoader> make_relief_loader() { return std::make_unique<ReliefLoader>(); }

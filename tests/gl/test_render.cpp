@@ -225,7 +225,7 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
 // The trails far away (the relief layer, where no track mesh is drawn), written by the trail
 // writer as a drive would: two ruts 12 m apart (3 samples of this 4 m world), each with 1.8 m of
 // floor. Looking down from 60 m, level 0 resolves them: two dark lines with the untouched ground
-// between. From 250 m level 2 (16 m) is the finest drawn: one band, and by the coverage the
+// between. From 250 m level 3 (32 m) is the finest drawn: one band, and by the coverage the
 // darkening it adds up to over the ground keeps within a factor of two of the near view's (the
 // deepest-rut tint darkened whole coarse footprints).
 TEST_F(GlTest, TrailsFarAwayKeepTheirDarknessAcrossLevels) {
@@ -259,6 +259,10 @@ TEST_F(GlTest, TrailsFarAwayKeepTheirDarknessAcrossLevels) {
       auto pager = stream::Pager::open(w, pc);
       EXPECT_TRUE(pager);
       auto c = filled(**pager, 6250, 6198, agl);
+      EXPECT_TRUE(c->level(agl < 100 ? 0 : 3).active) << agl;
+      if (agl > 100) {
+        EXPECT_FALSE(c->level(2).active);
+      }
       auto ground = (*pager)->height_at(6250, 6198, 0);
       EXPECT_TRUE(ground);
       const double z = (ground ? ground->height_m : 0.0) + agl;

@@ -41,10 +41,10 @@ TEST(Relief, CoverageIsTheFloorsShareOfTheCell) {
   EXPECT_FALSE(m.count({5, 9}));
   EXPECT_FALSE(m.count({5, 11}));
   EXPECT_NEAR(area_of(s, 1.0), 0.3 * 6, 0.1);
-  for (const auto& x : s) EXPECT_LT(x.value.depth_mm, 0);  // coverage only where a rut is
-  // The rims are not rut: without them the floor is the quad's whole width.
+  // The rims are not rut: with the narrowest rims the mesh has (2 % each) the floor is nearly the
+  // quad's whole width.
   const auto bare = by_sample(rasterise_ruts(std::vector{rut(2, 8, 10, 0.5, 0.06, 0.0)}, 1.0, 1.0, 20, 20));
-  EXPECT_NEAR(bare.at({5, 10}).coverage, 0.5 * 255, 255.0 / 10);
+  EXPECT_NEAR(bare.at({5, 10}).coverage, 0.96 * 0.5 * 255, 255.0 / 10);
 }
 
 TEST(Relief, RutsOverlappingCountOnce) {
@@ -81,8 +81,39 @@ TEST(Relief, BadPatchesLowerNothing) {
   EXPECT_TRUE(rasterise_ruts(std::vector{rut(NAN, 8, 10, 0.5, 0.1)}, 1, 1, 20, 20).empty());
   EXPECT_TRUE(rasterise_ruts(std::vector{rut(50, 60, 50, 0.5, 0.1)}, 1, 1, 20, 20).empty());  // outside the grid
   EXPECT_TRUE(rasterise_ruts(std::vector{rut(2, 8, 10, 0.5, 0.1)}, 0, 1, 20, 20).empty());
+  EXPECT_TRUE(rasterise_ruts(std::vector{rut(2, 8, 10, 0.5, 0.1)}, INFINITY, 1, 20, 20).empty());
+  EXPECT_TRUE(rasterise_ruts(std::vector{rut(2, 8, 10, 0.5, 1e300)}, 1, 1, 20, 20).size() > 0);  // as deep as a tile stores
+  EXPECT_TRUE(rasterise_ruts(std::vector{rut(-1e300, 1e300, 10, 0.5, 0.1)}, 1, 1, 20, 20).empty());  // absurd: no cast overflows
+  EXPECT_TRUE(rasterise_ruts(std::vector{rut(2, 800, 10, 0.5, 0.1)}, 1, 1, 2000, 20).empty());     // 798 samples across
   // Partly outside: only the samples inside.
   for (const auto& x : rasterise_ruts(std::vector{rut(-5, 5, 10, 0.5, 0.1)}, 1, 1, 20, 20)) EXPECT_GE(x.i, 0);
+}
+
+// Rasterised and reduced twice (4 m samples): the ruts' floor area at every level.
+TEST(Relief, PyramidKeepsTheFloorAreaOverLevels) {
+  std::vector<TrackPatch> ruts;
+  for (int k = 0; k < 40; ++k) {
+    const double x = 10 + 0.5 * k, y = 20 + 0.07 * k;  // a slightly slanted pair
+    ruts.push_back(rut(x, x + 0.5, y, 0.5, 0.05));
+    ruts.push_back(rut(x, x + 0.5, y + 1.8, 0.5, 0.05));
+  }
+  std::map<std::pair<std::int64_t, std::int64_t>, ReliefValue> level = by_sample(rasterise_ruts(ruts, 1.0, 1.0, 64, 64));
+  double cell = 1.0;
+  for (int l = 0; l <= 2; ++l) {
+    double area = 0;
+    for (const auto& [ij, v] : level) area += v.coverage / 255.0 * cell * cell;
+    EXPECT_NEAR(area, 2 * 0.3 * 20, 0.6) << "level " << l;
+    std::map<std::pair<std::int64_t, std::int64_t>, ReliefValue> up;
+    auto get = [&](std::int64_t i, std::int64_t j) {
+      auto it = level.find({i, j});
+      return it == level.end() ? ReliefValue{} : it->second;
+    };
+    for (std::int64_t j = 0; j < 32; ++j)
+      for (std::int64_t i = 0; i < 32; ++i)
+        if (auto v = reduce_relief(get, i, j); v.depth_mm < 0) up[{i, j}] = v;
+    level = std::move(up);
+    cell *= 2;
+  }
 }
 
 TEST(Relief, PyramidStepIsATentThatKeepsTheMass) {

@@ -420,5 +420,37 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
   EXPECT_NE(bad->errors.front().find("relief tile 1/0/0"), std::string::npos) << bad->errors.front();
 }
 
+// Two ruts either side of a tile seam (x = 256 m), both in the footprint of the seam's samples:
+// those samples hold the union of both floors whichever tile writes them.
+TEST(Trail, ReliefOnATileSeamIsTheUnionOfBothSides) {
+  test::TempDir dir;
+  const fs::path world = make_ramp(dir);
+  {
+    auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    ASSERT_EQ(db->meta().tile_size, 256u);
+    ASSERT_EQ(db->meta().spacing_x_m, 1.0);
+    TrailWriter trail(*db, {});
+    for (double x : {255.7, 256.3}) {  // each rut in one tile only, both floors in the seam samples' footprints
+      std::array<Point, 2> back{Point{x - 0.2, 100}, Point{x + 0.2, 100}};
+      for (int k = 1; k <= 100; ++k) {
+        const std::array<Point, 2> front{Point{x - 0.2, 100 + 0.5 * k}, Point{x + 0.2, 100 + 0.5 * k}};
+        ASSERT_TRUE(trail.lay(wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5 * k)));
+        back = front;
+      }
+    }
+    ASSERT_TRUE(trail.flush_all());
+  }
+  auto db = tdb::TerrainDb::open(world);
+  ASSERT_TRUE(db);
+  auto west = tdb::decode_relief_tile(*db->read_blob(tdb::Layer::kRelief, {0, 0, 0}));
+  auto east = tdb::decode_relief_tile(*db->read_blob(tdb::Layer::kRelief, {0, 1, 0}));
+  ASSERT_TRUE(west && east);
+  for (std::uint32_t j : {120u, 130u}) {
+    EXPECT_NEAR(west->coverage[std::size_t{j} * west->width + 256], 2 * 0.24 * 255, 12) << j;
+    EXPECT_NEAR(east->coverage[std::size_t{j} * east->width + 0], 2 * 0.24 * 255, 12) << j;
+  }
+}
+
 }  // namespace
 }  // namespace furrow::veh

@@ -258,6 +258,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"write_failures", s.write_failures},
                       {"patches_degenerate", s.patches_degenerate},
                       {"relief_writes", s.relief_writes},
+                      {"relief_s", s.relief_s},
                       {"peak_open_tiles", s.peak_open_tiles},
                       {"track_bytes", s.track_bytes()},
                       {"track_bytes_per_km", km > 0 ? static_cast<double>(s.track_bytes()) / km : 0.0},

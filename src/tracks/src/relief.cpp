@@ -39,8 +39,8 @@ double jitter(std::int64_t I, std::int64_t J, int a, int b, int axis) {
 }  // namespace
 
 std::vector<ReliefSample> rasterise_ruts(std::span<const TrackPatch> patches, double sx, double sy, std::int64_t width, std::int64_t height) {
-  if (!(sx > 0) || !(sy > 0) || width <= 0 || height <= 0) return {};
-  const int K = std::clamp(static_cast<int>(std::ceil(std::max(sx, sy) / kMinSubsample)), 4, 32);
+  if (!(sx > 0) || !(sy > 0) || !std::isfinite(sx) || !std::isfinite(sy) || width <= 0 || height <= 0) return {};
+  const int K = static_cast<int>(std::clamp(std::ceil(std::max(sx, sy) / kMinSubsample), 4.0, 32.0));
   const std::size_t words = (static_cast<std::size_t>(K) * static_cast<std::size_t>(K) + 63) / 64;
   struct Acc {
     std::int64_t i, j;
@@ -56,15 +56,20 @@ std::vector<ReliefSample> rasterise_ruts(std::span<const TrackPatch> patches, do
     return acc[it->second];
   };
   for (const TrackPatch& p : patches) {
-    const auto mm = static_cast<std::int16_t>(-std::clamp(std::lround(p.depth_m * 1000), 0L, 32767L));
-    if (mm == 0 || !std::isfinite(p.depth_m)) continue;
+    if (!std::isfinite(p.depth_m)) continue;
+    const auto mm = static_cast<std::int16_t>(-std::lround(std::clamp(p.depth_m, 0.0, 32.767) * 1000));
+    if (mm == 0) continue;
     const auto& c = p.quad.corners;  // back-left, back-right, front-right, front-left
-    const double f = std::clamp(p.rim_fraction, 0.0, 0.49);
+    const double f = std::clamp(p.rim_fraction, 0.02, 0.45);  // as track_field has the rims
     auto lerp = [](const Point2& a, const Point2& b, double t) { return Point2{a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)}; };
     const std::array<Point2, 4> floor_{lerp(c[0], c[1], f), lerp(c[1], c[0], f), lerp(c[2], c[3], f), lerp(c[3], c[2], f)};
     if (!std::all_of(floor_.begin(), floor_.end(), [](const Point2& q) { return std::isfinite(q.x) && std::isfinite(q.y); })) continue;
     double x0 = floor_[0].x, x1 = x0, y0 = floor_[0].y, y1 = y0;
     for (const Point2& q : floor_) x0 = std::min(x0, q.x), x1 = std::max(x1, q.x), y0 = std::min(y0, q.y), y1 = std::max(y1, q.y);
+    // Only patches that reach the grid, and of a size a wheel's step can have (256 samples a
+    // side): the casts below stay in range.
+    if (x1 < -sx || y1 < -sy || x0 > (static_cast<double>(width) + 1) * sx || y0 > (static_cast<double>(height) + 1) * sy) continue;
+    if ((x1 - x0) / sx > 256 || (y1 - y0) / sy > 256) continue;
     {
       // The centre line lowers the samples it passes whatever the footprint's point samples
       // catch (a rut far narrower than a coarse DEM's spacing still lowers it).
@@ -83,7 +88,6 @@ std::vector<ReliefSample> rasterise_ruts(std::span<const TrackPatch> patches, do
       const std::int64_t i1 = std::min<std::int64_t>(width - 1, static_cast<std::int64_t>(std::floor(x1 / sx + 0.5)));
       const std::int64_t j0 = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::ceil(y0 / sy - 0.5)));
       const std::int64_t j1 = std::min<std::int64_t>(height - 1, static_cast<std::int64_t>(std::floor(y1 / sy + 0.5)));
-      if (i1 - i0 > 4096 || j1 - j0 > 4096) continue;  // a patch of absurd size lowers only its centre line
       for (std::int64_t J = j0; J <= j1; ++J)
         for (std::int64_t I = i0; I <= i1; ++I) {
           // The footprint's point samples inside the floor's box.

@@ -5,6 +5,7 @@
 #include <malloc.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 namespace furrow::veh {
@@ -267,6 +268,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   }
   if (!writes.empty()) {
     // The relief of every level, in the same transaction: it never disagrees with the tracks.
+    const auto relief_t0 = std::chrono::steady_clock::now();
     std::map<tdb::TileId, ReliefEdit> relief;
     for (const tdb::TileId& id : ids) {
       const std::string key = id.to_string();
@@ -283,6 +285,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       writes.push_back(std::move(w));
       ++stats_.relief_writes;
     }
+    stats_.relief_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - relief_t0).count();
     if (auto st = db_.write_tiles(writes); !st) return st;
     stats_.tiles_written += names.size();
     if (on_commit_) on_commit_(names);
@@ -332,9 +335,9 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
     return {e->tile.depth_mm[k], e->tile.coverage[k]};
   };
   // Writes (I, J) into every tile that holds it (a sample on a tile edge belongs to the tiles on
-  // both sides); level 0 keeps the deeper depth and the larger coverage of what is stored (this
-  // tile's patches are not every patch near its edge), a coarser level takes the pyramid's value.
-  // Whether anything changed.
+  // both sides), keeping the deeper depth and the larger coverage of what is stored, as the
+  // merge does (this tile's patches are not every patch near its edge; another host may have
+  // seen more; a v1 or v2 trail stays all covered). Whether anything changed.
   auto set = [&](std::uint32_t level, std::int64_t I, std::int64_t J, tracks::ReliefValue v) {
     const tdb::LevelGrid g = db_.grid(level);
     bool changed = false;
@@ -348,16 +351,33 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
         const std::size_t k = static_cast<std::size_t>(j) * e->tile.width + static_cast<std::size_t>(i);
         std::int16_t& d = e->tile.depth_mm[k];
         std::uint8_t& c = e->tile.coverage[k];
-        const std::int16_t nd = level == 0 ? std::min(d, v.depth_mm) : v.depth_mm;
-        const std::uint8_t nc = level == 0 ? std::max(c, v.coverage) : v.coverage;
+        const std::int16_t nd = std::min(d, v.depth_mm);
+        const std::uint8_t nc = std::max(c, v.coverage);
         if (nd != d || nc != c) d = nd, c = nc, e->changed = changed = true;
       }
     return changed;
   };
   const tdb::LevelGrid g0 = db_.grid(0);
+  // The samples on the tile's edges have footprints reaching half a spacing into the tiles
+  // beside: the patches there of the open tiles beside count too (the floors' union; a closed
+  // neighbour's were counted when it was written, if this tile was open then).
+  std::vector<tracks::TrackPatch> patches = t.patches;
+  const double tile_m = g0.tile_size * meta.spacing_x_m, hx = meta.spacing_x_m / 2, hy = meta.spacing_y_m / 2;
+  const double tx0 = t.id.x * tile_m, ty0 = t.id.y * tile_m, tx1 = tx0 + tile_m, ty1 = ty0 + tile_m;
+  for (const auto& [nid, n] : open_) {
+    if (nid == t.id || std::max(nid.x, t.id.x) - std::min(nid.x, t.id.x) > 1 || std::max(nid.y, t.id.y) - std::min(nid.y, t.id.y) > 1) continue;
+    for (const tracks::TrackPatch& p : n.patches) {
+      bool near = false;
+      for (const auto& c : p.quad.corners) near = near || (c.x > tx0 - hx && c.x < tx1 + hx && c.y > ty0 - hy && c.y < ty1 + hy);
+      if (near) patches.push_back(p);
+    }
+  }
+  const std::int64_t i0 = std::int64_t{t.id.x} * g0.tile_size, j0 = std::int64_t{t.id.y} * g0.tile_size;
   std::vector<std::pair<std::int64_t, std::int64_t>> dirty;  // (J, I) samples changed at the level below
-  for (const tracks::ReliefSample& s : tracks::rasterise_ruts(t.patches, meta.spacing_x_m, meta.spacing_y_m, g0.width, g0.height))
+  for (const tracks::ReliefSample& s : tracks::rasterise_ruts(patches, meta.spacing_x_m, meta.spacing_y_m, g0.width, g0.height)) {
+    if (s.i < i0 || s.j < j0 || s.i > i0 + g0.tile_size || s.j > j0 + g0.tile_size) continue;  // the tile's own samples
     if (set(0, s.i, s.j, s.value)) dirty.emplace_back(s.j, s.i);
+  }
   // The pyramid above, only where a finer sample changed: coarse sample I rests on finer samples
   // 2I - 1 .. 2I + 1.
   for (std::uint32_t level = 1; level < meta.levels && !dirty.empty() && failed; ++level) {

@@ -11,7 +11,8 @@
 //
 // Relief (Layer::kRelief, every level): the depression tracks make at each height sample of the
 // tile [mm, <= 0]: the deepest rut inside the sample's footprint at that level, so that a rut
-// narrower than the sample spacing still lowers the coarse surface; and (version 3) the share of
+// narrower than the sample spacing still lowers the coarse surface (at a coarser level the deepest
+// of the 3 x 3 finer samples it rests on); and (version 3) the share of
 // the footprint the ruts cover [0, 255 = all], so that a renderer shades a coarse sample by how
 // much of it is rut (two ruts stay two where the level resolves them and fade into one band
 // where it does not) rather than darkening the whole footprint. Level 0's footprint is the
@@ -56,7 +57,6 @@ struct ReliefTile {
   // rutted sample is all covered. A decoded tile always has it.
   std::vector<std::uint8_t> coverage;
   bool empty() const;
-  std::uint8_t coverage_at(std::size_t k) const { return coverage.empty() ? (depth_mm[k] < 0 ? 255 : 0) : coverage[k]; }
 };
 
 // A coverage of the wrong count is written as none (every rutted sample covered).

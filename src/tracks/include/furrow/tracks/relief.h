@@ -3,8 +3,8 @@
 // where the track meshes are not drawn.
 //
 // Level 0: each height sample's footprint is its cell, one spacing on a side centred on it. The
-// sample holds the deepest rut whose floor (the quad without its rims) reaches into the
-// footprint (or whose centre line passes nearest it), and the share of the footprint the floors
+// sample holds the deepest rut whose floor (the quad without its rims) holds one of the
+// footprint's points below (or whose centre line passes nearest it), and the share of the footprint the floors
 // cover: the union of every patch's floor, point-sampled at one jittered point in each of K x K
 // sub-cells of the footprint (K for sub-cells of 5 cm, 4 to 32), so that a rear wheel in a front
 // wheel's rut or a second pass counts once, and a rut narrower than a sub-cell (a coarse DEM)
@@ -37,8 +37,9 @@ struct ReliefSample {
 };
 
 // Level 0's values under the patches (world metres from the south-west corner), for the samples
-// of a width x height grid at spacing (sx, sy); sorted by (j, i). Patches without depth, or
-// whose floor has no width, lower nothing.
+// of a width x height grid at spacing (sx, sy); sorted by (j, i). Patches without a finite depth
+// of a millimetre or more, with a corner that is not finite, off the grid or over 256 samples
+// across (no wheel's step is) lower nothing.
 std::vector<ReliefSample> rasterise_ruts(std::span<const TrackPatch> patches, double spacing_x_m, double spacing_y_m,
                                          std::int64_t width, std::int64_t height);
 

@@ -45,6 +45,7 @@ struct TrailStats {
   std::uint64_t tiles_merged = 0;      // written as the union with patches another writer had stored
   std::uint64_t write_failures = 0;    // tiles whose stitched mesh failed its check (kept as they were)
   std::uint64_t relief_writes = 0;     // relief tiles written (all levels)
+  double relief_s = 0;                 // computing them (rasterising the ruts, the pyramid, encoding)
   std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over
   std::uint64_t peak_open_tiles = 0;
   std::uint64_t patch_placements = 0;  // patches laid into tiles (a patch over a border counts in each)
@@ -123,8 +124,9 @@ class TrailWriter {
   std::optional<tdb::TileId> tile_at(double x, double y) const;
   Status write(std::vector<tdb::TileId> ids);
   // The relief tiles (every level) the patches of a tile lower, merged into `relief` (read from
-  // the world the first time a tile is met): each sample whose footprint a rut's centre line
-  // crosses takes the deepest such rut.
+  // the world the first time a tile is met): level 0 from the tile's patches
+  // (tracks::rasterise_ruts), each level above from the one below (tracks::reduce_relief) where
+  // a sample below changed; depths only deepen and coverages only rise, as the merge has them.
   // The relief this transaction writes: tiles of every level, and whether each changed.
   struct ReliefEdit {
     tdb::ReliefTile tile;
