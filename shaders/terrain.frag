@@ -12,10 +12,15 @@ in float v_offset;             // track meshes: height above the untracked terra
 
 uniform sampler2D u_level;   // heights, repeating (toroidal), bilinear
 uniform sampler2D u_parent;
-uniform sampler2D u_relief;  // track relief of this level [m, <= 0], bilinear
-uniform sampler2D u_coverage;  // the share of each sample's footprint that is rut [0, 1], bilinear
-uniform sampler2D u_parent_relief;
-uniform sampler2D u_parent_coverage;
+uniform sampler2D u_gradient;  // this level's height gradient (dz/dx, dz/dy), bilinear
+uniform sampler2D u_parent_gradient;
+// The trails' tint: the share of each sample's footprint that is rut times its depth up to 3 cm
+// [0, 1], bilinear (so a coarse level shows a trail at its mean darkness, two ruts as two where
+// the level resolves them and one lighter band where it does not). u_has_tint: any in this level
+// or its parent.
+uniform sampler2D u_tint;
+uniform sampler2D u_parent_tint;
+uniform int u_has_tint;
 uniform vec2 u_level_spacing;  // [m]
 uniform int u_n;
 uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in); 2: a track tile's mesh
@@ -66,18 +71,12 @@ float vnoise(vec2 p) {
 }
 float detail(vec2 p) { return 0.6 * vnoise(p / 7.0) + 0.4 * vnoise(p / 37.0); }
 
-vec3 normal_from(sampler2D t, vec2 uv, vec2 spacing) {
-  float e = 1.0 / float(u_n);
-  float dzdx = (texture(t, uv + vec2(e, 0.0)).r - texture(t, uv - vec2(e, 0.0)).r) / (2.0 * spacing.x);
-  float dzdy = (texture(t, uv + vec2(0.0, e)).r - texture(t, uv - vec2(0.0, e)).r) / (2.0 * spacing.y);
-  return normalize(vec3(-dzdx, -dzdy, 1.0));
-}
-
-// How dark the trails make a level's sample: the share of its footprint that is rut (so a coarse
-// level shows a trail at its mean darkness, two ruts as two where the level resolves them and one
-// lighter band where it does not), full at 3 cm of depth.
-float trail_tint(sampler2D relief, sampler2D coverage, vec2 uv) {
-  return texture(coverage, uv).r * clamp(-texture(relief, uv).r / 0.03, 0.0, 1.0);
+// The surface normal from the level's gradient texture: central differences of the heights at
+// the texels, bilinear between them (the same as differencing the bilinear heights a texel
+// apart, in one fetch).
+vec3 normal_from(sampler2D gradient, vec2 uv) {
+  vec2 g = texture(gradient, uv).rg;
+  return normalize(vec3(-g, 1.0));
 }
 
 float dither() {
@@ -99,8 +98,8 @@ void main() {
   if (u_mesh != 0) {
     n = normalize(v_normal_in);
   } else {
-    n = normal_from(u_level, v_uv, u_level_spacing);
-    if (v_alpha > 0.0) n = normalize(mix(n, normal_from(u_parent, v_parent_uv, 2.0 * u_level_spacing), v_alpha));
+    n = normal_from(u_gradient, v_uv);
+    if (v_alpha > 0.0) n = normalize(mix(n, normal_from(u_parent_gradient, v_parent_uv), v_alpha));
   }
   float slope = 1.0 - n.z;  // 0 flat, 1 vertical
   float dist = length(v_rel);
@@ -139,11 +138,11 @@ void main() {
       c = mix(c, c * wet, 0.85 * rut);
       c = mix(c, min(c * 1.28, vec3(1.0)), 0.7 * rim);
     }
-    if (u_mesh == 0) {
+    if (u_mesh == 0 && u_has_tint != 0) {
       // Where vehicles drove: churned, compacted soil is darker. Near a level's border the tint
       // bends toward the parent level's, as the heights do: no step where the levels meet.
-      float rut = trail_tint(u_relief, u_coverage, v_uv);
-      if (v_alpha > 0.0) rut = mix(rut, trail_tint(u_parent_relief, u_parent_coverage, v_parent_uv), v_alpha);
+      float rut = texture(u_tint, v_uv).r;
+      if (v_alpha > 0.0) rut = mix(rut, texture(u_parent_tint, v_parent_uv).r, v_alpha);
       c = mix(c, c * vec3(0.58, 0.50, 0.40), 0.9 * rut);
     }
   }

@@ -99,8 +99,17 @@ struct TerrainRenderer::Impl {
   MeshBuffers dust, sea, objects;
   bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
   std::vector<gl::Texture> textures;
-  std::vector<gl::Texture> relief_textures;  // per level: the track relief [m] (trails are shaded darker)
-  std::vector<gl::Texture> coverage_textures;  // per level: the share of a sample's footprint that is rut
+  // Per level, toroidal as the heights, made on upload from the clipmap: the height gradient
+  // (central differences, RG32F: the fragment shader's normal in one fetch instead of four,
+  // the same after bilinear filtering) and the trails' tint (R8: the share of each sample's
+  // footprint that is rut, times its depth up to 3 cm; one fetch, none on a level without).
+  struct Shading {
+    gl::Texture gradient, tint;
+    std::vector<float> gradient_texels;  // n x n x 2
+    std::vector<std::uint8_t> tint_texels;
+    std::size_t tinted = 0;  // texels with a tint: none, and the shader skips the fetch
+  };
+  std::vector<Shading> shading;
   std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
   MeshBuffers brute;
   std::vector<bool> uploaded_once;
@@ -138,15 +147,18 @@ struct TerrainRenderer::Impl {
     glBindTextureUnit(1, textures[parent ? l + 1 : l].get());
     glProgramUniform1i(p, glGetUniformLocation(p, "u_level"), 0);
     glProgramUniform1i(p, glGetUniformLocation(p, "u_parent"), 1);
-    // The trails' relief and coverage, this level's and the parent's (blended as the heights are).
-    glBindTextureUnit(2, relief_textures[l].get());
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_relief"), 2);
-    glBindTextureUnit(3, coverage_textures[l].get());
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_coverage"), 3);
-    glBindTextureUnit(4, relief_textures[parent ? l + 1 : l].get());
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent_relief"), 4);
-    glBindTextureUnit(5, coverage_textures[parent ? l + 1 : l].get());
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent_coverage"), 5);
+    // The gradients and the trails' tint, this level's and the parent's (blended as the heights are).
+    const Shading& own = shading[l];
+    const Shading& up = shading[parent ? l + 1 : l];
+    glBindTextureUnit(2, own.gradient.get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_gradient"), 2);
+    glBindTextureUnit(3, up.gradient.get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent_gradient"), 3);
+    glBindTextureUnit(4, own.tint.get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_tint"), 4);
+    glBindTextureUnit(5, up.tint.get());
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent_tint"), 5);
+    glProgramUniform1i(p, glGetUniformLocation(p, "u_has_tint"), own.tinted > 0 || (parent && up.tinted > 0) ? 1 : 0);
     glProgramUniform2i(p, glGetUniformLocation(p, "u_origin"), static_cast<GLint>(lv.origin_i), static_cast<GLint>(lv.origin_j));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_n"), static_cast<GLint>(c.n()));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_half"), static_cast<GLint>(c.half()));
@@ -303,8 +315,12 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   };
   for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
     impl->textures.push_back(level_texture());
-    impl->relief_textures.push_back(level_texture());
-    impl->coverage_textures.push_back(level_texture(GL_R8));
+    Impl::Shading s;
+    s.gradient = level_texture(GL_RG32F);
+    s.tint = level_texture(GL_R8);
+    s.gradient_texels.assign(std::size_t{impl->n} * impl->n * 2, 0.0f);
+    s.tint_texels.assign(std::size_t{impl->n} * impl->n, 0);
+    impl->shading.push_back(std::move(s));
   }
   impl->uploaded_once.assign(clipmap.levels(), false);
   return std::unique_ptr<TerrainRenderer>(new TerrainRenderer(std::move(impl)));
@@ -393,34 +409,54 @@ FrameStats TerrainRenderer::render_objects(std::span<const float> vertices, std:
 
 void TerrainRenderer::upload(lod::Clipmap& clipmap) {
   const std::int64_t N = impl_->n;
-  glPixelStorei(GL_UNPACK_ROW_LENGTH, static_cast<GLint>(N));
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
   auto mod = [N](std::int64_t a) { const std::int64_t m = a % N; return m < 0 ? m + N : m; };
+  // A rect of level samples lands in up to four texel rects of a toroidal texture: each uploaded
+  // from the level's own toroidal array (row length N).
+  auto upload_rect = [&](GLuint texture, const lod::IRect& r, GLenum format, GLenum type, const void* texels, std::size_t texel_bytes) {
+    for (std::int64_t y = r.y0; y <= r.y1;) {
+      const std::int64_t ty = mod(y), h = std::min(r.y1 - y + 1, N - ty);
+      for (std::int64_t x = r.x0; x <= r.x1;) {
+        const std::int64_t tx = mod(x), w = std::min(r.x1 - x + 1, N - tx);
+        glTextureSubImage2D(texture, 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w), static_cast<GLsizei>(h), format,
+                            type, static_cast<const std::uint8_t*>(texels) + static_cast<std::size_t>(ty * N + tx) * texel_bytes);
+        x += w;
+      }
+      y += h;
+    }
+  };
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, static_cast<GLint>(N));
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
     const std::vector<lod::IRect> dirty = clipmap.take_dirty(l);
-    const float* data = clipmap.level(l).heights.data();
-    const float* relief = clipmap.level(l).relief.data();
-    const std::uint8_t* coverage = clipmap.level(l).coverage.data();
+    const lod::ClipLevel& lv = clipmap.level(l);
+    Impl::Shading& sh = impl_->shading[l];
+    const double f = std::ldexp(1.0, static_cast<int>(l));
+    const auto gx = static_cast<float>(1.0 / (2 * impl_->meta.spacing_x_m * f)), gy = static_cast<float>(1.0 / (2 * impl_->meta.spacing_y_m * f));
     for (const lod::IRect& r : dirty) {
-      // A rect in level samples lands in up to four texel rects of the toroidal texture.
-      for (std::int64_t y = r.y0; y <= r.y1;) {
-        const std::int64_t ty = mod(y), h = std::min(r.y1 - y + 1, N - ty);
-        for (std::int64_t x = r.x0; x <= r.x1;) {
-          const std::int64_t tx = mod(x), w = std::min(r.x1 - x + 1, N - tx);
-          glTextureSubImage2D(impl_->textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
-                              static_cast<GLsizei>(h), GL_RED, GL_FLOAT, data + ty * N + tx);
-          glTextureSubImage2D(impl_->relief_textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
-                              static_cast<GLsizei>(h), GL_RED, GL_FLOAT, relief + ty * N + tx);
-          glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-          glTextureSubImage2D(impl_->coverage_textures[l].get(), 0, static_cast<GLint>(tx), static_cast<GLint>(ty), static_cast<GLsizei>(w),
-                              static_cast<GLsizei>(h), GL_RED, GL_UNSIGNED_BYTE, coverage + ty * N + tx);
-          glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-          x += w;
+      upload_rect(impl_->textures[l].get(), r, GL_RED, GL_FLOAT, lv.heights.data(), sizeof(float));
+      // The trails' tint of the rect's samples.
+      for (std::int64_t y = r.y0; y <= r.y1 && y < r.y0 + N; ++y)
+        for (std::int64_t x = r.x0; x <= r.x1 && x < r.x0 + N; ++x) {
+          const auto k = static_cast<std::size_t>(mod(y) * N + mod(x));
+          const float depth = std::clamp(-lv.relief[k] / 0.03f, 0.0f, 1.0f);
+          const auto t = static_cast<std::uint8_t>(std::lround(lv.coverage[k] * depth));
+          if ((t != 0) != (sh.tint_texels[k] != 0)) t != 0 ? ++sh.tinted : --sh.tinted;
+          sh.tint_texels[k] = t;
         }
-        y += h;
-      }
+      upload_rect(sh.tint.get(), r, GL_RED, GL_UNSIGNED_BYTE, sh.tint_texels.data(), 1);
+      // The gradients of the rect and the samples beside it (their differences reach into it).
+      const lod::IRect g{r.x0 - 1, r.y0 - 1, std::min(r.x1 + 1, r.x0 - 1 + N - 1), std::min(r.y1 + 1, r.y0 - 1 + N - 1)};
+      for (std::int64_t y = g.y0; y <= g.y1; ++y)
+        for (std::int64_t x = g.x0; x <= g.x1; ++x) {
+          const std::int64_t row = mod(y) * N, up = mod(y + 1) * N, down = mod(y - 1) * N;
+          const auto k = static_cast<std::size_t>(row + mod(x));
+          sh.gradient_texels[2 * k] = (lv.heights[static_cast<std::size_t>(row + mod(x + 1))] - lv.heights[static_cast<std::size_t>(row + mod(x - 1))]) * gx;
+          sh.gradient_texels[2 * k + 1] = (lv.heights[static_cast<std::size_t>(up + mod(x))] - lv.heights[static_cast<std::size_t>(down + mod(x))]) * gy;
+        }
+      upload_rect(sh.gradient.get(), g, GL_RG, GL_FLOAT, sh.gradient_texels.data(), 2 * sizeof(float));
     }
   }
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
   glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
 }
 

@@ -142,7 +142,7 @@ std::pair<float, float> relative_xy(const tdb::WorldMeta& meta, const CameraOrig
 // Triangles are grouped in kBlocks x kBlocks blocks of cells (Asirvatham and Hoppe's blocks),
 // so a renderer can skip the blocks outside the view frustum.
 struct LevelMesh {
-  static constexpr std::uint32_t kBlocks = 4;
+  static constexpr std::uint32_t kBlocks = 8;
   std::vector<std::int32_t> vertices;  // pairs (hx, hy), half-units from the window origin
   std::vector<std::uint32_t> indices;  // triangles, block by block
   struct Block {
