@@ -10,8 +10,6 @@ in float v_alpha;
 in float v_height;
 in float v_offset;             // track meshes: height above the untracked terrain [m]
 
-uniform sampler2D u_level;   // heights, repeating (toroidal), bilinear
-uniform sampler2D u_parent;
 uniform sampler2D u_gradient;  // this level's height gradient (dz/dx, dz/dy), bilinear
 uniform sampler2D u_parent_gradient;
 // The trails' tint: the share of each sample's footprint that is rut times its depth up to 3 cm

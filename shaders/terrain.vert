@@ -5,8 +5,9 @@
 
 layout(location = 0) in ivec2 a_half;  // half-units relative to the level's window origin
 
-uniform sampler2D u_level;   // this level's heights [m], toroidal, n x n
-uniform sampler2D u_parent;  // the coarser level's heights
+// This level's heights [m], toroidal, n x n, row-major; and the coarser level's.
+layout(std430, binding = 0) readonly buffer LevelHeights { float level_heights[]; };
+layout(std430, binding = 1) readonly buffer ParentHeights { float parent_heights[]; };
 uniform ivec2 u_origin;      // window origin [level samples]
 uniform int u_n;
 uniform int u_half;          // (n - 1) / 2
@@ -34,11 +35,14 @@ int imod(int a, int n) {
   return m < 0 ? m + n : m;
 }
 
-float fetch(sampler2D t, ivec2 g) { return texelFetch(t, ivec2(imod(g.x, u_n), imod(g.y, u_n)), 0).r; }
+float fetch(bool parent, ivec2 g) {
+  int k = imod(g.y, u_n) * u_n + imod(g.x, u_n);
+  return parent ? parent_heights[k] : level_heights[k];
+}
 
 // Samples at even half-units, the mean of two on an edge midpoint, the south-west/north-east
 // mean at a cell centre: the same as lod::Clipmap::height_half.
-float height_half(sampler2D t, ivec2 h) {
+float height_half(bool t, ivec2 h) {
   bool ox = (h.x & 1) != 0, oy = (h.y & 1) != 0;
   if (!ox && !oy) return fetch(t, h >> 1);
   if (ox && !oy) return 0.5 * (fetch(t, ivec2((h.x - 1) >> 1, h.y >> 1)) + fetch(t, ivec2((h.x + 1) >> 1, h.y >> 1)));
@@ -48,7 +52,7 @@ float height_half(sampler2D t, ivec2 h) {
 
 void main() {
   ivec2 h = 2 * u_origin + a_half;
-  precise float zf = height_half(u_level, h);
+  precise float zf = height_half(false, h);
   precise float z = zf;
   float blend = 0.0;
   if (u_has_parent != 0) {
@@ -57,7 +61,7 @@ void main() {
     precise float a = clamp((float(d2) - float(2 * (u_half - u_tw))) / float(2 * u_tw), 0.0, 1.0);
     if (a > 0.0) {
       // Near the border the level bends toward its parent: exactly the parent on the border.
-      precise float zc = height_half(u_parent, h >> 1);
+      precise float zc = height_half(true, h >> 1);
       z = zf * (1.0 - a) + zc * a;
       blend = a;
     }

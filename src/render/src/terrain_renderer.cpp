@@ -98,7 +98,9 @@ struct TerrainRenderer::Impl {
   TrackDrawStats track_stats;
   MeshBuffers dust, sea, objects;
   bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
-  std::vector<gl::Texture> textures;
+  // Per level: the heights, n x n floats, toroidal, in a storage buffer the vertex shader reads
+  // (plain loads: llvmpipe's vertex texture fetches cost some 150 ns each, on one thread).
+  std::vector<gl::Buffer> heights;
   // Per level, toroidal as the heights, made on upload from the clipmap: the height gradient
   // (central differences, RG32F: the fragment shader's normal in one fetch instead of four,
   // the same after bilinear filtering) and the trails' tint (R8: the share of each sample's
@@ -143,10 +145,8 @@ struct TerrainRenderer::Impl {
     const tdb::WorldMeta& m = c.meta();
     const lod::CameraOrigin origin = lod::camera_origin(m, cam.x_m, cam.y_m);
     const bool parent = l + 1 < c.levels() && c.level(l + 1).valid;
-    glBindTextureUnit(0, textures[l].get());
-    glBindTextureUnit(1, textures[parent ? l + 1 : l].get());
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_level"), 0);
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_parent"), 1);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 0, heights[l].get());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, heights[parent ? l + 1 : l].get());
     // The gradients and the trails' tint, this level's and the parent's (blended as the heights are).
     const Shading& own = shading[l];
     const Shading& up = shading[parent ? l + 1 : l];
@@ -301,9 +301,8 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   if (glCheckNamedFramebufferStatus(impl->fbo.get(), GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
     return make_error(ErrorCode::kIo, "the framebuffer is incomplete");
 
-  // One n x n float texture per level for the heights and one for the track relief. texelFetch
-  // (heights, exact) ignores the filters; the fragment shader's normals and relief filter, and
-  // the repeat wrap makes the toroidal addressing free.
+  // Per level the heights' storage buffer and two n x n textures, filtered by the fragment
+  // shader, whose repeat wrap makes the toroidal addressing free.
   auto level_texture = [n = static_cast<GLsizei>(impl->n)](GLenum format = GL_R32F) {
     gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
     glTextureStorage2D(t.get(), 1, format, n, n);
@@ -314,7 +313,9 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
     return t;
   };
   for (std::uint32_t l = 0; l < clipmap.levels(); ++l) {
-    impl->textures.push_back(level_texture());
+    gl::Buffer h = gl::make_buffer();
+    glNamedBufferStorage(h.get(), static_cast<GLsizeiptr>(std::size_t{impl->n} * impl->n * sizeof(float)), nullptr, GL_DYNAMIC_STORAGE_BIT);
+    impl->heights.push_back(std::move(h));
     Impl::Shading s;
     s.gradient = level_texture(GL_RG32F);
     s.tint = level_texture(GL_R8);
@@ -433,7 +434,13 @@ void TerrainRenderer::upload(lod::Clipmap& clipmap) {
     const double f = std::ldexp(1.0, static_cast<int>(l));
     const auto gx = static_cast<float>(1.0 / (2 * impl_->meta.spacing_x_m * f)), gy = static_cast<float>(1.0 / (2 * impl_->meta.spacing_y_m * f));
     for (const lod::IRect& r : dirty) {
-      upload_rect(impl_->textures[l].get(), r, GL_RED, GL_FLOAT, lv.heights.data(), sizeof(float));
+      // The heights: the rect's rows whole (each run of rows between wraps in one copy).
+      for (std::int64_t y = r.y0; y <= r.y1 && y < r.y0 + N;) {
+        const std::int64_t ty = mod(y), h = std::min({r.y1 - y + 1, N - ty, r.y0 + N - y});
+        glNamedBufferSubData(impl_->heights[l].get(), static_cast<GLintptr>(ty * N * 4), static_cast<GLsizeiptr>(h * N * 4),
+                             lv.heights.data() + ty * N);
+        y += h;
+      }
       // The trails' tint of the rect's samples.
       for (std::int64_t y = r.y0; y <= r.y1 && y < r.y0 + N; ++y)
         for (std::int64_t x = r.x0; x <= r.x1 && x < r.x0 + N; ++x) {
@@ -497,8 +504,10 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       glProgramUniform1fv(p, glGetUniformLocation(p, "u_track_fades"), static_cast<GLsizei>(tracks.size()), fades.data());
     }
   }
-  for (std::uint32_t l = c.levels(); l-- > 0;) {
-    if (!c.level(l).active) break;
+  // Finest level first: near to far, so that the depth test rejects hidden fragments before
+  // they are shaded where the shader lets it (no track tiles in view: no discard).
+  for (std::uint32_t l = 0; l < c.levels(); ++l) {
+    if (!c.level(l).active) continue;
     std::optional<lod::IRect> hole;
     if (l > 0 && c.level(l - 1).active) hole = lod::hole_of(c.level(l - 1), c.level(l), c.n());
     MeshBuffers& mesh = impl_->mesh_for(hole);
