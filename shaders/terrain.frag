@@ -28,6 +28,8 @@ uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_nor
 uniform vec4 u_track_rects[16];
 uniform float u_track_fades[16];
 uniform int u_track_count;
+uniform int u_region_on;       // the clipmap only inside u_region (camera-relative x0, y0, x1, y1)
+uniform vec4 u_region;
 uniform float u_track_self;
 uniform vec2 u_cam_mod;        // the camera's position modulo 4096 m, for the surface detail
 in vec3 v_normal_in;
@@ -85,6 +87,7 @@ float dither() {
 
 void main() {
   if (u_mesh == 0) {
+    if (u_region_on != 0 && (v_rel.x < u_region.x || v_rel.x > u_region.z || v_rel.y < u_region.y || v_rel.y > u_region.w)) discard;
     for (int i = 0; i < u_track_count; ++i) {
       vec4 r = u_track_rects[i];
       if (v_rel.x >= r.x && v_rel.x <= r.z && v_rel.y >= r.y && v_rel.y <= r.w && dither() < u_track_fades[i]) discard;

@@ -934,6 +934,21 @@ TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
   EXPECT_TRUE(fs::exists(out / "fly.json"));
   ASSERT_TRUE(j["brute_force"].contains("fps")) << j["brute_force"].dump();
   EXPECT_GT(j["brute_force"]["triangles_p50"].get<double>(), 0);
+  // At equal area: the clipmap over the brute-force mesh's square only, fewer triangles than
+  // the mesh, and a picture close to the exact mesh's (the same shading up to its normals).
+  const json& eq = j["brute_force"]["equal_area"];
+  ASSERT_TRUE(eq.is_object()) << j["brute_force"].dump();
+  EXPECT_GT(eq["triangles_p50"].get<double>(), 0);
+  EXPECT_LT(eq["triangles_p50"].get<double>(), j["brute_force"]["triangles_p50"].get<double>());
+  EXPECT_LT(eq["triangles_p50"].get<double>(), j["triangles_p50"].get<double>());  // the whole view draws more
+  EXPECT_LT(eq["mean_channel_difference"].get<double>(), 6.0);
+  EXPECT_LT(eq["pixels_off_by_more_than_24"].get<double>(), 0.05);
+  ASSERT_FALSE(j["brute_force"]["frames_written"].empty());
+  for (const auto& f : j["brute_force"]["frames_written"]) {
+    std::string p = f.get<std::string>();
+    p.replace(p.rfind("_brute.png"), std::string("_brute.png").size(), "_equal_area.png");
+    EXPECT_TRUE(fs::exists(p)) << p;
+  }
 }
 
 // fly --path trail after a drive: the stitched track meshes of the tiles near the camera are

@@ -82,15 +82,31 @@ struct BruteMesh {
   double region_m = 0;
 };
 
+// The square of level-0 samples around the camera whose full-resolution mesh fits the triangle
+// cap: first sample and size.
+struct BruteRegion {
+  std::int64_t i0 = 0, j0 = 0, w = 0, h = 0, side = 0;
+  // Local metres x0, y0, x1, y1.
+  std::array<double, 4> rect(const tdb::WorldMeta& m) const {
+    return {static_cast<double>(i0) * m.spacing_x_m, static_cast<double>(j0) * m.spacing_y_m, static_cast<double>(i0 + w - 1) * m.spacing_x_m,
+            static_cast<double>(j0 + h - 1) * m.spacing_y_m};
+  }
+};
+BruteRegion brute_region(const tdb::WorldMeta& m, const render::Camera& cam, std::uint64_t max_triangles) {
+  BruteRegion r;
+  r.side = static_cast<std::int64_t>(std::min<double>(std::sqrt(static_cast<double>(max_triangles) / 2.0), std::max(m.width, m.height)));
+  const auto ci = static_cast<std::int64_t>(cam.x_m / m.spacing_x_m), cj = static_cast<std::int64_t>(cam.y_m / m.spacing_y_m);
+  r.i0 = std::clamp<std::int64_t>(ci - r.side / 2, 0, std::max<std::int64_t>(0, m.width - r.side));
+  r.j0 = std::clamp<std::int64_t>(cj - r.side / 2, 0, std::max<std::int64_t>(0, m.height - r.side));
+  r.w = std::min<std::int64_t>(r.side, m.width - r.i0), r.h = std::min<std::int64_t>(r.side, m.height - r.j0);
+  return r;
+}
+
 // The full-resolution level-0 mesh of the square around the camera that fits the triangle cap.
 Result<BruteMesh> brute_mesh(tdb::TerrainDb& db, const render::Camera& cam, std::uint64_t max_triangles) {
   const tdb::WorldMeta& m = db.meta();
-  const auto side = static_cast<std::int64_t>(std::min<double>(std::sqrt(static_cast<double>(max_triangles) / 2.0),
-                                                               std::max(m.width, m.height)));
-  const auto ci = static_cast<std::int64_t>(cam.x_m / m.spacing_x_m), cj = static_cast<std::int64_t>(cam.y_m / m.spacing_y_m);
-  const std::int64_t i0 = std::clamp<std::int64_t>(ci - side / 2, 0, std::max<std::int64_t>(0, m.width - side));
-  const std::int64_t j0 = std::clamp<std::int64_t>(cj - side / 2, 0, std::max<std::int64_t>(0, m.height - side));
-  const std::int64_t w = std::min<std::int64_t>(side, m.width - i0), h = std::min<std::int64_t>(side, m.height - j0);
+  const BruteRegion reg = brute_region(m, cam, max_triangles);
+  const std::int64_t side = reg.side, i0 = reg.i0, j0 = reg.j0, w = reg.w, h = reg.h;
   std::vector<float> z(static_cast<std::size_t>(w * h));
   const tdb::LevelGrid g = db.grid(0);
   const std::int64_t T = m.tile_size;
@@ -578,6 +594,13 @@ Result<json> run_flythrough(const FlyOptions& o) {
   std::uint64_t fallback_frames = 0, cropped_frames = 0;
   json frames_written = json::array();
   std::vector<std::pair<std::uint32_t, render::Camera>> sample_views;
+  // At each sampled view, the clipmap drawn again over the brute-force mesh's square only (equal
+  // area): its render time, triangles and picture.
+  struct EqualArea {
+    double render_ms = 0, triangles = 0;
+    render::Image image;
+  };
+  std::vector<EqualArea> equal_area;
   Progress bar("fly", o.progress);
   const auto loop_start = Clock::now();
   auto next = loop_start;
@@ -675,6 +698,12 @@ Result<json> run_flythrough(const FlyOptions& o) {
         png->write(p, renderer->read_pixels());  // encoded off the frame loop
         frames_written.push_back(p.string());
         sample_views.emplace_back(f, cam);
+        if (o.brute_force) {
+          renderer->set_region(brute_region(m, cam, o.brute_max_triangles).rect(m));
+          const render::FrameStats eq = renderer->render(clipmap, cam);
+          renderer->set_region(std::nullopt);
+          equal_area.push_back({eq.render_ms, static_cast<double>(eq.triangles), renderer->read_pixels()});
+        }
       }
     }
     bar.update(f + 1, o.frames);
@@ -825,10 +854,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
   // around the camera that fits the triangle cap.
   if (renderer && o.brute_force && !sample_views.empty()) {
     auto db = tdb::TerrainDb::open(o.db);
-    std::vector<double> b_render, b_build, b_tris;
+    std::vector<double> b_render, b_build, b_tris, eq_render, eq_tris, eq_diff, eq_differing;
     double region_m = 0;
     json b_frames = json::array();
-    for (const auto& [f, cam] : sample_views) {
+    for (std::size_t s = 0; s < sample_views.size(); ++s) {
+      const auto& [f, cam] = sample_views[s];
       const auto t0 = Clock::now();
       auto mesh = brute_mesh(*db, cam, o.brute_max_triangles);
       if (!mesh) {
@@ -840,10 +870,31 @@ Result<json> run_flythrough(const FlyOptions& o) {
       const render::FrameStats bs = renderer->render_mesh(mesh->vertices, mesh->indices, cam);
       b_render.push_back(bs.render_ms);
       b_tris.push_back(static_cast<double>(bs.triangles));
+      const render::Image brute = renderer->read_pixels();
       if (!o.out.empty()) {
         const fs::path p = fs::path(o.out) / ("frame_" + std::to_string(f) + "_brute.png");
-        png->write(p, renderer->read_pixels());
+        png->write(p, brute);
         b_frames.push_back(p.string());
+        if (s < equal_area.size()) png->write(fs::path(o.out) / ("frame_" + std::to_string(f) + "_equal_area.png"), equal_area[s].image);
+      }
+      if (s < equal_area.size() && equal_area[s].image.rgb.size() == brute.rgb.size() && !brute.rgb.empty()) {
+        // How far the clipmap's picture of the square is from the exact mesh's: the mean
+        // difference per channel, and the share of pixels off by more than 24 levels.
+        double sum = 0;
+        std::size_t off = 0;
+        const auto& a = equal_area[s].image.rgb;
+        for (std::size_t px = 0; px < a.size(); px += 3) {
+          int worst = 0;
+          for (std::size_t ch = 0; ch < 3; ++ch) {
+            const int d = std::abs(static_cast<int>(a[px + ch]) - static_cast<int>(brute.rgb[px + ch]));
+            sum += d, worst = std::max(worst, d);
+          }
+          off += worst > 24;
+        }
+        eq_render.push_back(equal_area[s].render_ms);
+        eq_tris.push_back(equal_area[s].triangles);
+        eq_diff.push_back(sum / static_cast<double>(a.size()));
+        eq_differing.push_back(static_cast<double>(off) / static_cast<double>(a.size() / 3));
       }
     }
     if (!b_render.empty()) {
@@ -862,6 +913,19 @@ Result<json> run_flythrough(const FlyOptions& o) {
           {"frame_ratio_clipmap_vs_brute", brute_frame > 0 ? clip_frame / brute_frame : 0},
           {"triangle_ratio_clipmap_vs_brute", percentile(b_tris, 0.5) > 0 ? percentile(tris, 0.5) / percentile(b_tris, 0.5) : 0},
       };
+      if (!eq_render.empty()) {
+        // The clipmap over the same square only: equal area. The image difference is what its
+        // levels' error (and its shading: normals from the level's gradients, the trails'
+        // tint) leaves against the exact mesh.
+        j["brute_force"]["equal_area"] = {
+            {"render_ms_p50", percentile(eq_render, 0.5)},
+            {"triangles_p50", percentile(eq_tris, 0.5)},
+            {"render_ratio_clipmap_vs_brute", percentile(b_render, 0.5) > 0 ? percentile(eq_render, 0.5) / percentile(b_render, 0.5) : 0},
+            {"triangle_ratio_clipmap_vs_brute", percentile(b_tris, 0.5) > 0 ? percentile(eq_tris, 0.5) / percentile(b_tris, 0.5) : 0},
+            {"mean_channel_difference", percentile(eq_diff, 0.5)},
+            {"pixels_off_by_more_than_24", percentile(eq_differing, 0.5)},
+        };
+      }
     }
   } else if (renderer && o.brute_force) {
     j["brute_force"] = {{"reason", "no frames were sampled (use --out)"}};

@@ -98,6 +98,7 @@ struct TerrainRenderer::Impl {
   TrackDrawStats track_stats;
   MeshBuffers dust, sea, objects;
   bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
+  std::optional<std::array<double, 4>> region;  // set_region
   // Per level: the heights, n x n floats, toroidal, in a storage buffer the vertex shader reads
   // (plain loads: llvmpipe's vertex texture fetches cost some 150 ns each, on one thread).
   std::vector<gl::Buffer> heights;
@@ -329,6 +330,7 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
 
 void TerrainRenderer::set_max_height(double max_m) { impl_->max_height = static_cast<float>(max_m); }
 void TerrainRenderer::set_sea_surface(bool drawn) { impl_->seabed = drawn; }
+void TerrainRenderer::set_region(const std::optional<std::array<double, 4>>& region) { impl_->region = region; }
 
 void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
   Impl::TrackTile tile;
@@ -506,6 +508,12 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   }
   // Finest level first: near to far, so that the depth test rejects hidden fragments before
   // they are shaded where the shader lets it (no track tiles in view: no discard).
+  const auto& reg = impl_->region;
+  float region_rel[4] = {0, 0, 0, 0};
+  if (reg)
+    for (int k = 0; k < 4; ++k) region_rel[k] = static_cast<float>((*reg)[static_cast<std::size_t>(k)] - (k % 2 == 0 ? cam.x_m : cam.y_m));
+  glProgramUniform1i(p, glGetUniformLocation(p, "u_region_on"), reg ? 1 : 0);
+  glProgramUniform4f(p, glGetUniformLocation(p, "u_region"), region_rel[0], region_rel[1], region_rel[2], region_rel[3]);
   for (std::uint32_t l = 0; l < c.levels(); ++l) {
     if (!c.level(l).active) continue;
     std::optional<lod::IRect> hole;
@@ -524,6 +532,7 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       const auto [x1, y1] = lod::relative_xy(m, origin, (2 * (lv.origin_i + b.cells.x1)) << l, (2 * (lv.origin_j + b.cells.y1)) << l);
       const float lo[3] = {x0, y0, zlo}, hi[3] = {x1, y1, zhi};
       if (!box_visible(vp, lo, hi)) continue;
+      if (reg && (x1 < region_rel[0] || x0 > region_rel[2] || y1 < region_rel[1] || y0 > region_rel[3])) continue;
       counts.push_back(static_cast<GLsizei>(b.count));
       offsets.push_back(reinterpret_cast<const void*>(static_cast<std::uintptr_t>(b.first) * sizeof(std::uint32_t)));
       st.triangles += b.count / 3;

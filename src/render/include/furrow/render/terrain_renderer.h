@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -71,6 +72,10 @@ class TerrainRenderer {
   // Whether a sea surface is drawn (render_sea) over this world: the terrain then shows the sea
   // floor where it lies, instead of a flat sea at sea level.
   void set_sea_surface(bool drawn);
+
+  // Draws the clipmap only over this rectangle (local metres x0, y0, x1, y1), or everywhere
+  // (nullopt): the brute-force comparison at equal area.
+  void set_region(const std::optional<std::array<double, 4>>& region);
 
   // Uploads what changed in the clipmap since the last call.
   void upload(lod::Clipmap& clipmap);
