@@ -462,7 +462,8 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   ASSERT_TRUE(r);
   (*r)->set_max_height(400);
   (*r)->upload(*c);
-  (*r)->set_track_tile(make_track_tile_mesh(7, m, cx, cy, (h.width - 1) * s, (h.height - 1) * s, terrain));
+  const TrackTileMesh tile_mesh = make_track_tile_mesh(7, m, cx, cy, (h.width - 1) * s, (h.height - 1) * s, terrain);
+  (*r)->set_track_tile(tile_mesh);
   Camera cam;
   cam.x_m = px, cam.y_m = py, cam.z_m = terrain(px - cx, py - cy) + 40, cam.yaw_rad = 0, cam.pitch_rad = -1.5, cam.width = 160, cam.height = 96;
   auto frame = [&](float fade) {
@@ -473,7 +474,11 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   const Image plain = frame(0), tracked = frame(1);
   if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_plain.png", plain), (void)write_png("/tmp/track_tracked.png", tracked);
   EXPECT_EQ((*r)->track_stats().tiles_drawn, 1u);
-  EXPECT_GT((*r)->track_stats().triangles_drawn, 2u * 255 * 255);
+  // Only the tile's blocks in view are drawn: looking down from 40 m at a corner, a few of 64.
+  EXPECT_GT(tile_mesh.indices.size() / 3, 2u * 255 * 255);
+  EXPECT_EQ(tile_mesh.blocks.size(), std::size_t{TrackTileMesh::kBlocks} * TrackTileMesh::kBlocks);
+  EXPECT_GT((*r)->track_stats().triangles_drawn, 0u);
+  EXPECT_LT((*r)->track_stats().triangles_drawn, tile_mesh.indices.size() / 3 / 8);
   // The largest darkening and lightening anywhere in the frame against the clipmap's picture.
   auto lum = [](const Image& im, std::uint32_t x, std::uint32_t y) {
     const std::size_t k = (std::size_t{y} * im.width + x) * 3;

@@ -89,6 +89,7 @@ struct TerrainRenderer::Impl {
   gl::Program terrain, capture, mesh_program, dust_program, sea_program, object_program, track_program;
   struct TrackTile {
     MeshBuffers buffers;
+    std::vector<TrackTileMesh::Block> blocks;  // relative to the origin
     double origin[3] = {0, 0, 0};
     double rect[4] = {0, 0, 0, 0};
     float fade = 0;
@@ -336,6 +337,13 @@ void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
   Impl::TrackTile tile;
   if (!t.vertices.empty() && !t.indices.empty()) Impl::upload_mesh(tile.buffers, t.vertices, t.indices, {3, 3, 1});
   tile.buffers.indices = static_cast<GLsizei>(t.indices.size());
+  tile.blocks = t.blocks;
+  if (tile.blocks.empty() && !t.indices.empty()) {  // one block of everything, boxed
+    TrackTileMesh::Block b;
+    b.count = static_cast<std::uint32_t>(t.indices.size());
+    for (int k = 0; k < 3; ++k) b.lo[k] = -1e30f, b.hi[k] = 1e30f;
+    tile.blocks.push_back(b);
+  }
   tile.origin[0] = t.origin_x_m, tile.origin[1] = t.origin_y_m, tile.origin[2] = t.origin_z_m;
   tile.rect[0] = t.x0_m, tile.rect[1] = t.y0_m, tile.rect[2] = t.x1_m, tile.rect[3] = t.y1_m;
   tile.bytes = t.vertices.size() * sizeof(float) + t.indices.size() * sizeof(std::uint32_t);
@@ -560,9 +568,23 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
                          static_cast<float>(t->origin[2] - cam.z_m));
       glProgramUniform1f(tp, glGetUniformLocation(tp, "u_track_self"), t->fade);
       glBindVertexArray(t->buffers.vao.get());
-      glDrawElements(GL_TRIANGLES, t->buffers.indices, GL_UNSIGNED_INT, nullptr);
+      // Only the tile's blocks in view.
+      std::vector<GLsizei> counts;
+      std::vector<const void*> offsets;
+      for (const auto& b : t->blocks) {
+        float lo[3], hi[3];
+        for (std::size_t k = 0; k < 3; ++k) {
+          const double o = t->origin[k] - (k == 0 ? cam.x_m : k == 1 ? cam.y_m : cam.z_m);
+          lo[k] = static_cast<float>(static_cast<double>(b.lo[k]) + o), hi[k] = static_cast<float>(static_cast<double>(b.hi[k]) + o);
+        }
+        if (!box_visible(vp, lo, hi)) continue;
+        counts.push_back(static_cast<GLsizei>(b.count));
+        offsets.push_back(reinterpret_cast<const void*>(static_cast<std::uintptr_t>(b.first) * sizeof(std::uint32_t)));
+        impl_->track_stats.triangles_drawn += b.count / 3;
+      }
+      if (counts.empty()) continue;
+      glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
       ++st.draws;
-      impl_->track_stats.triangles_drawn += static_cast<std::uint64_t>(t->buffers.indices / 3);
     }
     glEnable(GL_CULL_FACE);
     st.triangles += impl_->track_stats.triangles_drawn;

@@ -32,8 +32,19 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, do
       t.vertices.push_back(static_cast<float>(v));
   };
   for (std::size_t k = 0; k < m.vertices.size(); ++k) push(m.vertices[k], normals[k], m.vertices[k].z - terrain_z(m.vertices[k].x, m.vertices[k].y));
-  for (const auto& tri : m.triangles)
-    for (std::uint32_t k : tri) t.indices.push_back(k);
+  // Each triangle (and later its skirt quad) goes to the block its first vertex lies in.
+  constexpr std::uint32_t B = TrackTileMesh::kBlocks;
+  std::vector<std::vector<std::uint32_t>> by_block(B * B);
+  auto block_of = [&](std::uint32_t v) {
+    const auto& p = m.vertices[v];
+    const auto bx = static_cast<std::uint32_t>(std::clamp(p.x / w * B, 0.0, B - 1.0));  // positions from the corner
+    const auto by = static_cast<std::uint32_t>(std::clamp(p.y / h * B, 0.0, B - 1.0));
+    return by * B + bx;
+  };
+  for (const auto& tri : m.triangles) {
+    auto& list = by_block[block_of(tri[0])];
+    for (std::uint32_t k : tri) list.push_back(k);
+  }
   // Skirts: below each border edge (an edge of one triangle), a quad skirt_m deep.
   if (skirt_m > 0) {
     std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
@@ -52,8 +63,24 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, do
     for (const auto& [edge, count] : uses) {
       if (count != 1) continue;
       const std::uint32_t a = edge.first, b = edge.second, a2 = under(a), b2 = under(b);
-      for (std::uint32_t v : {a, b, b2, a, b2, a2}) t.indices.push_back(v);
+      auto& list = by_block[block_of(a)];
+      for (std::uint32_t v : {a, b, b2, a, b2, a2}) list.push_back(v);
     }
+  }
+  for (const auto& list : by_block) {
+    if (list.empty()) continue;
+    TrackTileMesh::Block b;
+    b.first = static_cast<std::uint32_t>(t.indices.size());
+    b.count = static_cast<std::uint32_t>(list.size());
+    for (int k = 0; k < 3; ++k) b.lo[k] = std::numeric_limits<float>::infinity(), b.hi[k] = -std::numeric_limits<float>::infinity();
+    for (std::uint32_t v : list) {
+      t.indices.push_back(v);
+      for (std::size_t k = 0; k < 3; ++k) {
+        const float c = t.vertices[std::size_t{v} * TrackTileMesh::kStride + k];
+        b.lo[k] = std::min(b.lo[k], c), b.hi[k] = std::max(b.hi[k], c);
+      }
+    }
+    t.blocks.push_back(b);
   }
   return t;
 }

@@ -43,11 +43,20 @@ struct TrackTileMesh {
   std::vector<float> vertices;
   std::vector<std::uint32_t> indices;
   static constexpr std::size_t kStride = 7;
+  // The triangles grouped by where they lie (kBlocks x kBlocks squares of the rectangle, skirts
+  // with their edge's triangle): index ranges and boxes (relative to the origin), so that the
+  // renderer draws only the blocks in view. Empty: one block of everything.
+  static constexpr std::uint32_t kBlocks = 8;
+  struct Block {
+    std::uint32_t first = 0, count = 0;  // index range
+    float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  };
+  std::vector<Block> blocks;
 };
 
 struct TrackDrawStats {
   std::uint32_t tiles_resident = 0, tiles_drawn = 0;  // uploaded; drawn in the last frame (fade > 0)
-  std::uint64_t triangles_drawn = 0;                  // in the last frame
+  std::uint64_t triangles_drawn = 0;                  // in the last frame (the blocks in view)
   std::uint64_t bytes = 0;                            // of the uploaded meshes
 };
 
