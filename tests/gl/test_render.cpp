@@ -146,6 +146,50 @@ TEST_F(GlTest, FrameMatchesTheGoldenImage) {
   if (diff->mean > kMeanDiff) (void)write_png(fs::temp_directory_path() / "furrow_render_actual.png", frame);
 }
 
+// The incremental upload (strips as the camera moves, wrapping the toroidal textures and
+// buffers; the gradients beside each strip; the trails' tint counted up and down) gives the
+// frame a fresh renderer's whole upload of the same clipmap gives.
+TEST_F(GlTest, IncrementalUploadsDrawWhatAWholeUploadDraws) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  double x = 3000, y = 2500;
+  auto c = filled(**pager, x, y, 150);
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r);
+  (*r)->set_max_height(400);
+  (*r)->upload(*c);
+  Camera cam;
+  cam.z_m = 300, cam.yaw_rad = 0.8, cam.pitch_rad = -0.35, cam.width = 160, cam.height = 96;
+  for (int step = 0; step < 12; ++step) {  // 12 moves of 37 m and 23 m: strips on every level, across the wrap
+    x += 37, y -= 23;
+    std::vector<stream::RegionRequest> regions;
+    for (const auto& q : c->needed_regions(x, y, 150)) regions.push_back({q.pyramid_level, q.x0_m, q.y0_m, q.x1_m, q.y1_m, q.priority});
+    (*pager)->update({}, {}, regions);
+    (*pager)->drain();
+    (*pager)->update({}, {}, regions);
+    c->update(x, y, 150, **pager);
+    (*r)->upload(*c);
+    cam.x_m = x, cam.y_m = y;
+    (*r)->render(*c, cam);
+  }
+  const Image moved = (*r)->read_pixels();
+  auto fresh = filled(**pager, x, y, 150);
+  for (std::uint32_t l = 0; l < c->levels(); ++l) {
+    ASSERT_EQ(c->level(l).origin_i, fresh->level(l).origin_i) << l;
+    ASSERT_EQ(c->level(l).origin_j, fresh->level(l).origin_j) << l;
+  }
+  auto r2 = TerrainRenderer::create(*fresh, 160, 96);
+  ASSERT_TRUE(r2);
+  (*r2)->set_max_height(400);
+  (*r2)->upload(*fresh);
+  (*r2)->render(*fresh, cam);
+  const Image whole = (*r2)->read_pixels();
+  auto diff = compare(moved, whole);
+  ASSERT_TRUE(diff);
+  EXPECT_LE(diff->max, 2.0);
+  EXPECT_LE(diff->mean, 0.01);
+}
+
 TEST(GlPlot, WritesALinePlot) {
   const fs::path p = fs::temp_directory_path() / ("furrow_plot_" + std::to_string(::getpid()) + ".png");
   PlotSeries a{"CLIPMAP", {1, 3, 2, 5, 4}, 200, 40, 40};
@@ -474,8 +518,8 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   const Image plain = frame(0), tracked = frame(1);
   if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_plain.png", plain), (void)write_png("/tmp/track_tracked.png", tracked);
   EXPECT_EQ((*r)->track_stats().tiles_drawn, 1u);
-  // Only the tile's blocks in view are drawn: looking down from 40 m at a corner, a few of 64.
-  EXPECT_GT(tile_mesh.indices.size() / 3, 2u * 255 * 255);
+  // Only the tile's blocks in view are drawn: looking down from 40 m, a few of its 64.
+  ASSERT_GT(tile_mesh.indices.size() / 3, 2u * 255 * 255);  // (the whole tile: every cell and the ruts)
   EXPECT_EQ(tile_mesh.blocks.size(), std::size_t{TrackTileMesh::kBlocks} * TrackTileMesh::kBlocks);
   EXPECT_GT((*r)->track_stats().triangles_drawn, 0u);
   EXPECT_LT((*r)->track_stats().triangles_drawn, tile_mesh.indices.size() / 3 / 8);

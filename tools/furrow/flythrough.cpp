@@ -601,6 +601,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
     render::Image image;
   };
   std::vector<EqualArea> equal_area;
+  double equal_area_s = 0;  // spent on them inside the flight's loop
   Progress bar("fly", o.progress);
   const auto loop_start = Clock::now();
   auto next = loop_start;
@@ -699,10 +700,12 @@ Result<json> run_flythrough(const FlyOptions& o) {
         frames_written.push_back(p.string());
         sample_views.emplace_back(f, cam);
         if (o.brute_force) {
+          const auto eq0 = Clock::now();
           renderer->set_region(brute_region(m, cam, o.brute_max_triangles).rect(m));
           const render::FrameStats eq = renderer->render(clipmap, cam);
           renderer->set_region(std::nullopt);
           equal_area.push_back({eq.render_ms, static_cast<double>(eq.triangles), renderer->read_pixels()});
+          equal_area_s += std::chrono::duration<double>(Clock::now() - eq0).count();  // not the flight's
         }
       }
     }
@@ -713,7 +716,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
     }
   }
   bar.finish();
-  const double loop_s = std::chrono::duration<double>(Clock::now() - loop_start).count();
+  const double loop_s = std::chrono::duration<double>(Clock::now() - loop_start).count() - equal_area_s;
   json dust_json;
   if (dusty) {
     FURROW_TRY(dusty->drive->finish());
@@ -854,7 +857,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   // around the camera that fits the triangle cap.
   if (renderer && o.brute_force && !sample_views.empty()) {
     auto db = tdb::TerrainDb::open(o.db);
-    std::vector<double> b_render, b_build, b_tris, eq_render, eq_tris, eq_diff, eq_differing;
+    std::vector<double> b_render, b_build, b_tris, eq_render, eq_tris, eq_diff, eq_differing, eq_drawn;
     double region_m = 0;
     json b_frames = json::array();
     for (std::size_t s = 0; s < sample_views.size(); ++s) {
@@ -877,13 +880,19 @@ Result<json> run_flythrough(const FlyOptions& o) {
         b_frames.push_back(p.string());
         if (s < equal_area.size()) png->write(fs::path(o.out) / ("frame_" + std::to_string(f) + "_equal_area.png"), equal_area[s].image);
       }
-      if (s < equal_area.size() && equal_area[s].image.rgb.size() == brute.rgb.size() && !brute.rgb.empty()) {
-        // How far the clipmap's picture of the square is from the exact mesh's: the mean
-        // difference per channel, and the share of pixels off by more than 24 levels.
+      if (s < equal_area.size() && equal_area[s].image.rgb.size() == brute.rgb.size()) {
+        // How far the clipmap's picture of the square is from the exact mesh's, over the pixels
+        // either draws (not the clear sky around the square): the mean difference per channel,
+        // and the share of pixels off by more than 24 levels.
+        const std::uint8_t sky[3] = {158, 189, 224};  // the clear colour (0.62, 0.74, 0.88)
         double sum = 0;
-        std::size_t off = 0;
+        std::size_t off = 0, drawn = 0;
         const auto& a = equal_area[s].image.rgb;
-        for (std::size_t px = 0; px < a.size(); px += 3) {
+        for (std::size_t px = 0; px + 2 < a.size(); px += 3) {
+          bool clear = true;
+          for (std::size_t ch = 0; ch < 3; ++ch) clear = clear && a[px + ch] == sky[ch] && brute.rgb[px + ch] == sky[ch];
+          if (clear) continue;
+          ++drawn;
           int worst = 0;
           for (std::size_t ch = 0; ch < 3; ++ch) {
             const int d = std::abs(static_cast<int>(a[px + ch]) - static_cast<int>(brute.rgb[px + ch]));
@@ -893,8 +902,9 @@ Result<json> run_flythrough(const FlyOptions& o) {
         }
         eq_render.push_back(equal_area[s].render_ms);
         eq_tris.push_back(equal_area[s].triangles);
-        eq_diff.push_back(sum / static_cast<double>(a.size()));
-        eq_differing.push_back(static_cast<double>(off) / static_cast<double>(a.size() / 3));
+        eq_diff.push_back(drawn ? sum / static_cast<double>(3 * drawn) : 0.0);
+        eq_differing.push_back(drawn ? static_cast<double>(off) / static_cast<double>(drawn) : 0.0);
+        eq_drawn.push_back(static_cast<double>(drawn) / static_cast<double>(a.size() / 3));
       }
     }
     if (!b_render.empty()) {
@@ -922,6 +932,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
             {"triangles_p50", percentile(eq_tris, 0.5)},
             {"render_ratio_clipmap_vs_brute", percentile(b_render, 0.5) > 0 ? percentile(eq_render, 0.5) / percentile(b_render, 0.5) : 0},
             {"triangle_ratio_clipmap_vs_brute", percentile(b_tris, 0.5) > 0 ? percentile(eq_tris, 0.5) / percentile(b_tris, 0.5) : 0},
+            {"pixels_drawn", percentile(eq_drawn, 0.5)},  // the share of the frame the square covers
             {"mean_channel_difference", percentile(eq_diff, 0.5)},
             {"pixels_off_by_more_than_24", percentile(eq_differing, 0.5)},
         };

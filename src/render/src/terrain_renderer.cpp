@@ -491,6 +491,7 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   // clipmap gives way inside their rectangles.
   std::vector<const Impl::TrackTile*> tracks;
   for (const auto& [key, t] : impl_->track_tiles) {
+    if (impl_->region) break;  // the equal-area frame: the clipmap alone, as the brute-force mesh has no tracks
     if (!(t.fade > 0) || t.buffers.indices == 0) continue;
     const float lo[3] = {static_cast<float>(t.rect[0] - cam.x_m), static_cast<float>(t.rect[1] - cam.y_m), static_cast<float>(m.sea_level_m - 500.0 - cam.z_m)};
     const float hi[3] = {static_cast<float>(t.rect[2] - cam.x_m), static_cast<float>(t.rect[3] - cam.y_m), impl_->max_height + 10.0f - static_cast<float>(cam.z_m)};
@@ -514,8 +515,8 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       glProgramUniform1fv(p, glGetUniformLocation(p, "u_track_fades"), static_cast<GLsizei>(tracks.size()), fades.data());
     }
   }
-  // Finest level first: near to far, so that the depth test rejects hidden fragments before
-  // they are shaded where the shader lets it (no track tiles in view: no discard).
+  // Finest level first: near to far, so that the depth test can reject hidden fragments before
+  // they are shaded on hardware that tests early despite the shader's discard.
   const auto& reg = impl_->region;
   float region_rel[4] = {0, 0, 0, 0};
   if (reg)
@@ -551,8 +552,10 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
     }
   }
   // The track tiles' meshes, each drawing the pixels its rectangle's clipmap left.
-  impl_->track_stats.tiles_drawn = static_cast<std::uint32_t>(tracks.size());
-  impl_->track_stats.triangles_drawn = 0;
+  if (!impl_->region) {  // an equal-area frame leaves the last frame's figures
+    impl_->track_stats.tiles_drawn = 0;
+    impl_->track_stats.triangles_drawn = 0;
+  }
   if (!tracks.empty()) {
     const GLuint tp = impl_->track_program.get();
     glUseProgram(tp);
@@ -585,6 +588,7 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       if (counts.empty()) continue;
       glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
       ++st.draws;
+      ++impl_->track_stats.tiles_drawn;
     }
     glEnable(GL_CULL_FACE);
     st.triangles += impl_->track_stats.triangles_drawn;

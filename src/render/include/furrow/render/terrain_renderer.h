@@ -1,6 +1,6 @@
 #pragma once
-// Draws a clipmap: one draw per active level, heights fetched from each level's toroidal
-// texture in the vertex shader, blended toward the coarser level near the level's border,
+// Draws a clipmap: one draw per active level, heights read from each level's toroidal storage
+// buffer in the vertex shader, blended toward the coarser level near the level's border,
 // lit and shaded by height, slope and soil. Positions are camera-relative (integers on the
 // GPU), so nothing jitters far from the origin.
 
