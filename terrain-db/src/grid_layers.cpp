@@ -166,7 +166,7 @@ Result<ReliefTile> decode_relief_tile(std::span<const std::uint8_t> blob) {
   for (std::size_t k = 0; k < n; ++k) {
     t.depth_mm[k] = static_cast<std::int16_t>(get_u16(u->raw.data() + 2 * k));
     if (t.depth_mm[k] > 0) return corrupt("relief tile raises the surface (relief is depressions only)");
-    t.coverage[k] = with_coverage ? u->raw[2 * n + k] : (t.depth_mm[k] < 0 ? 255 : 0);
+    t.coverage[k] = with_coverage ? u->raw[2 * n + k] : (t.depth_mm[k] < 0 ? std::uint8_t{255} : std::uint8_t{0});
     if (t.coverage[k] != 0 && t.depth_mm[k] == 0) return corrupt("relief tile covers a sample without a rut");
   }
   return t;

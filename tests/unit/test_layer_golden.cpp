@@ -51,7 +51,7 @@ tdb::SoilTile soil_tile() {
 }
 std::int16_t relief_mm(std::uint32_t i, std::uint32_t j) { return static_cast<std::int16_t>(i % 7 == 3 ? -static_cast<int>(10 + j % 90) : 0); }
 // v3 adds each sample's coverage (versions 1 and 2 read as all covered where rutted).
-std::uint8_t relief_coverage(std::uint32_t i, std::uint32_t j) { return relief_mm(i, j) < 0 ? static_cast<std::uint8_t>(1 + (i * 37 + j * 11) % 255) : 0; }
+std::uint8_t relief_coverage(std::uint32_t i, std::uint32_t j) { return relief_mm(i, j) < 0 ? static_cast<std::uint8_t>(1 + (i * 37 + j * 11) % 255) : std::uint8_t{0}; }
 tdb::ReliefTile relief_tile(bool with_coverage) {
   tdb::ReliefTile t;
   t.width = kW;

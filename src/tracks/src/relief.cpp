@@ -135,7 +135,7 @@ ReliefValue reduce_relief(const std::function<ReliefValue(std::int64_t, std::int
     }
   ReliefValue out;
   out.depth_mm = depth;
-  out.coverage = depth < 0 ? static_cast<std::uint8_t>((cover + 8) / 16) : 0;
+  out.coverage = depth < 0 ? static_cast<std::uint8_t>((cover + 8) / 16) : std::uint8_t{0};
   return out;
 }
 
