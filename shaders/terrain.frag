@@ -19,8 +19,6 @@ uniform sampler2D u_parent_gradient;
 uniform sampler2D u_tint;
 uniform sampler2D u_parent_tint;
 uniform int u_has_tint;
-uniform vec2 u_level_spacing;  // [m]
-uniform int u_n;
 uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in); 2: a track tile's mesh
 // Track tiles drawn as meshes: the clipmap gives way inside their rectangles (camera-relative
 // x0, y0, x1, y1) as their fade rises, pixel by pixel through a 4 x 4 ordered dither, and the

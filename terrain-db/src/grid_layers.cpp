@@ -178,10 +178,7 @@ Result<std::vector<std::uint8_t>> merge_relief_tiles(std::span<const std::uint8_
   auto a = decode_relief_tile(stored);
   if (!a || a->width != b->width || a->height != b->height) return std::vector<std::uint8_t>(incoming.begin(), incoming.end());
   bool changed = false;
-  for (std::size_t k = 0; k < b->depth_mm.size(); ++k) {
-    if (a->depth_mm[k] < b->depth_mm[k]) b->depth_mm[k] = a->depth_mm[k], changed = true;
-    if (a->coverage[k] > b->coverage[k]) b->coverage[k] = a->coverage[k], changed = true;
-  }
+  for (std::size_t k = 0; k < b->depth_mm.size(); ++k) changed |= deepen_relief(*b, k, a->depth_mm[k], a->coverage[k]);
   if (!changed) return std::vector<std::uint8_t>(incoming.begin(), incoming.end());
   return encode_relief_tile(*b);
 }

@@ -884,7 +884,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
         // How far the clipmap's picture of the square is from the exact mesh's, over the pixels
         // either draws (not the clear sky around the square): the mean difference per channel,
         // and the share of pixels off by more than 24 levels.
-        const std::uint8_t sky[3] = {158, 189, 224};  // the clear colour (0.62, 0.74, 0.88)
+        std::uint8_t sky[3];  // the clear colour as read back
+        for (std::size_t ch = 0; ch < 3; ++ch) sky[ch] = static_cast<std::uint8_t>(std::lround(255.0f * render::TerrainRenderer::kSky[ch]));
         double sum = 0;
         std::size_t off = 0, drawn = 0;
         const auto& a = equal_area[s].image.rgb;

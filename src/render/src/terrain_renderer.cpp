@@ -116,7 +116,6 @@ struct TerrainRenderer::Impl {
   std::vector<Shading> shading;
   std::map<std::tuple<bool, std::int64_t, std::int64_t>, MeshBuffers> meshes;
   MeshBuffers brute;
-  std::vector<bool> uploaded_once;
   float max_height = 1000;
   tdb::WorldMeta meta;
 
@@ -170,9 +169,6 @@ struct TerrainRenderer::Impl {
     glProgramUniform2f(p, glGetUniformLocation(p, "u_cam_mod"), static_cast<float>(std::fmod(cam.x_m, 4096.0)),
                        static_cast<float>(std::fmod(cam.y_m, 4096.0)));
     glProgramUniform1i(p, glGetUniformLocation(p, "u_mesh"), 0);
-    const double f = std::ldexp(1.0, static_cast<int>(l));
-    glProgramUniform2f(p, glGetUniformLocation(p, "u_level_spacing"), static_cast<float>(m.spacing_x_m * f),
-                       static_cast<float>(m.spacing_y_m * f));
     glProgramUniform2i(p, glGetUniformLocation(p, "u_cam_h"), static_cast<GLint>(origin.hx), static_cast<GLint>(origin.hy));
     glProgramUniform2f(p, glGetUniformLocation(p, "u_cam_frac"), static_cast<float>(origin.fx_m), static_cast<float>(origin.fy_m));
     glProgramUniform2f(p, glGetUniformLocation(p, "u_half_spacing"), static_cast<float>(m.spacing_x_m / 2),
@@ -189,7 +185,7 @@ struct TerrainRenderer::Impl {
     glProgramUniform1f(p, glGetUniformLocation(p, "u_max_height"), max_height);
     const Eigen::Vector3f sun = Eigen::Vector3f(0.55f, 0.35f, 0.6f).normalized();
     glProgramUniform3f(p, glGetUniformLocation(p, "u_sun"), sun.x(), sun.y(), sun.z());
-    glProgramUniform3f(p, glGetUniformLocation(p, "u_sky"), 0.62f, 0.74f, 0.88f);
+    glProgramUniform3f(p, glGetUniformLocation(p, "u_sky"), kSky[0], kSky[1], kSky[2]);
     // Aerial perspective scaled to the world: far terrain fades into the sky.
     const double extent = std::max((m.width - 1) * m.spacing_x_m, (m.height - 1) * m.spacing_y_m);
     glProgramUniform1f(p, glGetUniformLocation(p, "u_fog_distance"), static_cast<float>(std::clamp(1.2 * extent, 6000.0, 80000.0)));
@@ -237,7 +233,7 @@ struct TerrainRenderer::Impl {
     glDepthFunc(GL_GREATER);
     glEnable(GL_CULL_FACE);
     glCullFace(GL_BACK);
-    glClearColor(0.62f, 0.74f, 0.88f, 1.0f);
+    glClearColor(kSky[0], kSky[1], kSky[2], 1.0f);
     glClearDepth(0.0);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   }
@@ -305,7 +301,7 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
 
   // Per level the heights' storage buffer and two n x n textures, filtered by the fragment
   // shader, whose repeat wrap makes the toroidal addressing free.
-  auto level_texture = [n = static_cast<GLsizei>(impl->n)](GLenum format = GL_R32F) {
+  auto level_texture = [n = static_cast<GLsizei>(impl->n)](GLenum format) {
     gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
     glTextureStorage2D(t.get(), 1, format, n, n);
     glTextureParameteri(t.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
@@ -325,7 +321,6 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
     s.tint_texels.assign(std::size_t{impl->n} * impl->n, 0);
     impl->shading.push_back(std::move(s));
   }
-  impl->uploaded_once.assign(clipmap.levels(), false);
   return std::unique_ptr<TerrainRenderer>(new TerrainRenderer(std::move(impl)));
 }
 

@@ -298,6 +298,8 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
 
 Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEdit>& relief) {
   const auto& meta = db_.meta();
+  std::vector<tdb::LevelGrid> grids;
+  for (std::uint32_t level = 0; level < meta.levels; ++level) grids.push_back(db_.grid(level));
   Status failed = Status::Ok();
   // The relief tile (level, tx, ty), from this transaction's edits or the database (a fresh one
   // where none is stored); null once a read failed.
@@ -305,7 +307,7 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
     const tdb::TileId id{level, tx, ty};
     auto it = relief.find(id);
     if (it != relief.end()) return &it->second;
-    const tdb::LevelGrid g = db_.grid(level);
+    const tdb::LevelGrid& g = grids[level];
     const std::uint32_t w = g.tile_width(tx), h = g.tile_height(ty);
     ReliefEdit e;
     e.tile = tdb::ReliefTile{w, h, std::vector<std::int16_t>(std::size_t{w} * h, 0), std::vector<std::uint8_t>(std::size_t{w} * h, 0)};
@@ -325,7 +327,7 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
   };
   // The stored value of level sample (I, J) (0 outside the world).
   auto get = [&](std::uint32_t level, std::int64_t I, std::int64_t J) -> tracks::ReliefValue {
-    const tdb::LevelGrid g = db_.grid(level);
+    const tdb::LevelGrid& g = grids[level];
     if (I < 0 || J < 0 || I >= g.width || J >= g.height || !failed) return {};
     const auto tx = static_cast<std::uint32_t>(std::min<std::int64_t>(I / g.tile_size, g.tiles_x - 1));
     const auto ty = static_cast<std::uint32_t>(std::min<std::int64_t>(J / g.tile_size, g.tiles_y - 1));
@@ -339,7 +341,7 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
   // merge does (this tile's patches are not every patch near its edge; another host may have
   // seen more; a v1 or v2 trail stays all covered). Whether anything changed.
   auto set = [&](std::uint32_t level, std::int64_t I, std::int64_t J, tracks::ReliefValue v) {
-    const tdb::LevelGrid g = db_.grid(level);
+    const tdb::LevelGrid& g = grids[level];
     bool changed = false;
     for (std::int64_t tx : {I / g.tile_size, I / g.tile_size - 1})
       for (std::int64_t ty : {J / g.tile_size, J / g.tile_size - 1}) {
@@ -349,15 +351,11 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
         ReliefEdit* e = tile(level, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty));
         if (!e) return false;
         const std::size_t k = static_cast<std::size_t>(j) * e->tile.width + static_cast<std::size_t>(i);
-        std::int16_t& d = e->tile.depth_mm[k];
-        std::uint8_t& c = e->tile.coverage[k];
-        const std::int16_t nd = std::min(d, v.depth_mm);
-        const std::uint8_t nc = std::max(c, v.coverage);
-        if (nd != d || nc != c) d = nd, c = nc, e->changed = changed = true;
+        if (tdb::deepen_relief(e->tile, k, v.depth_mm, v.coverage)) e->changed = changed = true;
       }
     return changed;
   };
-  const tdb::LevelGrid g0 = db_.grid(0);
+  const tdb::LevelGrid& g0 = grids[0];
   // The samples on the tile's edges have footprints reaching half a spacing into the tiles
   // beside: the patches there of the open tiles beside count too (the floors' union; a closed
   // neighbour's were counted when it was written, if this tile was open then).

@@ -59,6 +59,15 @@ struct ReliefTile {
   bool empty() const;
 };
 
+// The merge rule of one sample (merge_relief_tiles, and every writer of relief): the deeper depth
+// and the larger coverage. Whether the sample changed.
+inline bool deepen_relief(ReliefTile& t, std::size_t k, std::int16_t depth_mm, std::uint8_t coverage) {
+  bool changed = false;
+  if (depth_mm < t.depth_mm[k]) t.depth_mm[k] = depth_mm, changed = true;
+  if (coverage > t.coverage[k]) t.coverage[k] = coverage, changed = true;
+  return changed;
+}
+
 // A coverage of the wrong count is written as none (every rutted sample covered).
 std::vector<std::uint8_t> encode_relief_tile(const ReliefTile& tile);
 // Checks every byte: a depth above 0, or coverage where no rut is, is kCorrupt.

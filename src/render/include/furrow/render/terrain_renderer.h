@@ -64,6 +64,8 @@ class TerrainRenderer {
  public:
   // At most this many track tiles are drawn in a frame (the nearest with a fade).
   static constexpr std::size_t kMaxTrackTiles = 16;
+  // The sky: the frame's clear colour (and the fog's), RGB in [0, 1].
+  static constexpr std::array<float, 3> kSky = {0.62f, 0.74f, 0.88f};
   // Needs a current GlContext. Fails if the shaders do not compile (with the GL log).
   static Result<std::unique_ptr<TerrainRenderer>> create(const lod::Clipmap& clipmap, std::uint32_t width,
                                                          std::uint32_t height);
