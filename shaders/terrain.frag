@@ -20,11 +20,16 @@ uniform sampler2D u_tint;
 uniform sampler2D u_parent_tint;
 uniform int u_has_tint;
 uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_normal_in); 2: a track tile's mesh
-// Track tiles drawn as meshes: the clipmap gives way inside their rectangles (camera-relative
-// x0, y0, x1, y1) as their fade rises, pixel by pixel through a 4 x 4 ordered dither, and the
-// mesh draws exactly the pixels the clipmap left (u_track_self: its own fade): no seam, no pop.
+// Track tiles drawn as meshes: in the cells of their rectangles (camera-relative x0, y0, x1, y1)
+// that they mesh (u_track_mask: 32 x 32 bits a tile, row y in word y, bit x; cells of
+// u_track_cells.yz metres from the rectangle's corner) the clipmap gives way as the fade
+// (u_track_cells.x) rises, pixel by pixel through a 4 x 4 ordered dither, and the mesh draws
+// exactly the pixels the clipmap left (u_track_self: its own fade): no seam, no pop. Elsewhere in
+// the rectangle the ground is untracked: the trails' tint there is only the clipmap's spread of a
+// rut beside it (bilinear, coarser levels wider), and fades out as the mesh fades in.
 uniform vec4 u_track_rects[16];
-uniform float u_track_fades[16];
+uniform vec4 u_track_cells[16];
+uniform uvec4 u_track_mask[16 * 8];
 uniform int u_track_count;
 uniform int u_region_on;       // the clipmap only inside u_region (camera-relative x0, y0, x1, y1)
 uniform vec4 u_region;
@@ -84,11 +89,20 @@ float dither() {
 }
 
 void main() {
+  float tint_kept = 1.0;  // the share of the trails' tint kept (untracked cells under a track mesh)
   if (u_mesh == 0) {
     if (u_region_on != 0 && (v_rel.x < u_region.x || v_rel.x > u_region.z || v_rel.y < u_region.y || v_rel.y > u_region.w)) discard;
     for (int i = 0; i < u_track_count; ++i) {
       vec4 r = u_track_rects[i];
-      if (v_rel.x >= r.x && v_rel.x <= r.z && v_rel.y >= r.y && v_rel.y <= r.w && dither() < u_track_fades[i]) discard;
+      if (v_rel.x < r.x || v_rel.x > r.z || v_rel.y < r.y || v_rel.y > r.w) continue;
+      vec4 info = u_track_cells[i];
+      ivec2 cell = clamp(ivec2(floor((v_rel.xy - r.xy) / info.yz)), ivec2(0), ivec2(31));
+      uint row = u_track_mask[i * 8 + cell.y / 4][cell.y % 4];
+      if (((row >> uint(cell.x)) & 1u) != 0u) {
+        if (dither() < info.x) discard;
+      } else {
+        tint_kept = min(tint_kept, 1.0 - info.x);
+      }
     }
   } else if (u_mesh == 2 && dither() >= u_track_self) {
     discard;
@@ -142,7 +156,7 @@ void main() {
       // bends toward the parent level's, as the heights do: no step where the levels meet.
       float rut = texture(u_tint, v_uv).r;
       if (v_alpha > 0.0) rut = mix(rut, texture(u_parent_tint, v_parent_uv).r, v_alpha);
-      c = mix(c, c * vec3(0.58, 0.50, 0.40), 0.9 * rut);
+      c = mix(c, c * vec3(0.58, 0.50, 0.40), 0.9 * rut * tint_kept);
     }
   }
   float light = 0.22 + 0.95 * max(dot(n, u_sun), 0.0);

@@ -506,7 +506,8 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   ASSERT_TRUE(r);
   (*r)->set_max_height(400);
   (*r)->upload(*c);
-  const TrackTileMesh tile_mesh = make_track_tile_mesh(7, m, cx, cy, (h.width - 1) * s, (h.height - 1) * s, terrain);
+  const TrackTileFrame tile_frame{cx, cy, s, s, h.width, h.height};
+  const TrackTileMesh tile_mesh = make_track_tile_mesh(7, m, tile_frame, terrain);
   (*r)->set_track_tile(tile_mesh);
   Camera cam;
   cam.x_m = px, cam.y_m = py, cam.z_m = terrain(px - cx, py - cy) + 40, cam.yaw_rad = 0, cam.pitch_rad = -1.5, cam.width = 160, cam.height = 96;
@@ -518,11 +519,14 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   const Image plain = frame(0), tracked = frame(1);
   if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_plain.png", plain), (void)write_png("/tmp/track_tracked.png", tracked);
   EXPECT_EQ((*r)->track_stats().tiles_drawn, 1u);
-  // Only the tile's blocks in view are drawn: looking down from 40 m, a few of its 64.
-  ASSERT_GT(tile_mesh.indices.size() / 3, 2u * 255 * 255);  // (the whole tile: every cell and the ruts)
-  EXPECT_EQ(tile_mesh.blocks.size(), std::size_t{TrackTileMesh::kBlocks} * TrackTileMesh::kBlocks);
+  // Only the cells the rut changed are meshed: a band of two 32 m cells (the rut at 512 m, its
+  // rims a sample either side, widened by a sample) down the whole tile, of its 32 x 32.
+  for (std::uint32_t row = 0; row < TrackTileMesh::kCells; ++row) EXPECT_EQ(tile_mesh.mask[row], 3u << 15) << "row " << row;
+  EXPECT_LT(tile_mesh.indices.size() / 3, tile_mesh.surface_triangles / 12);
+  // And of those only the blocks in view are drawn: looking down from 40 m, a few of the band's.
+  EXPECT_EQ(tile_mesh.blocks.size(), 2u * TrackTileMesh::kBlocks);  // two columns of 8 x 8 (the band crosses 512 m)
   EXPECT_GT((*r)->track_stats().triangles_drawn, 0u);
-  EXPECT_LT((*r)->track_stats().triangles_drawn, tile_mesh.indices.size() / 3 / 8);
+  EXPECT_LT((*r)->track_stats().triangles_drawn, tile_mesh.indices.size() / 3 / 4);
   // The largest darkening and lightening anywhere in the frame against the clipmap's picture.
   auto lum = [](const Image& im, std::uint32_t x, std::uint32_t y) {
     const std::size_t k = (std::size_t{y} * im.width + x) * 3;
@@ -541,25 +545,97 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   EXPECT_LT(darkest, -20) << "the rut's floor is darker";
   EXPECT_GT(lightest, 12) << "its rims are lighter";
   EXPECT_LT(flat_max, 12) << "flat ground looks the same in the mesh and the clipmap";
-  // Straight down at the tile's north-east corner: the mesh meets the clipmap of three other
-  // tiles, and nothing shows the sky.
-  cam.x_m = cx + 1024, cam.y_m = cy + 1024;
-  cam.z_m = terrain(1020, 1020) + 60;
-  cam.pitch_rad = -1.5707;
-  auto c2 = filled(**pager, cam.x_m, cam.y_m, 60);
-  auto r2 = TerrainRenderer::create(*c2, 160, 96);
-  ASSERT_TRUE(r2);
-  (*r2)->set_max_height(400);
-  (*r2)->upload(*c2);
-  (*r2)->set_track_tile(make_track_tile_mesh(7, m, cx, cy, (h.width - 1) * s, (h.height - 1) * s, terrain));
-  (*r2)->set_track_fade(7, 1);
-  (*r2)->render(*c2, cam);
-  const Image corner = (*r2)->read_pixels();
-  int sky = 0;
-  for (std::size_t k = 0; k < corner.rgb.size(); k += 3)
-    sky += std::abs(corner.rgb[k] - 158) < 6 && std::abs(corner.rgb[k + 1] - 189) < 6 && std::abs(corner.rgb[k + 2] - 224) < 6;
-  EXPECT_EQ(sky, 0) << "crack pixels along the track tile's border";
-  EXPECT_EQ((*r2)->track_stats().tiles_drawn, 1u);
+  // Straight down where the meshed band's east edge meets the tile's north border: the mesh
+  // meets the clipmap of its own tile's untracked cells and of the tile to the north, and nothing
+  // shows the sky; then the same from higher up, where the tile lies in a coarser clipmap level.
+  auto sky_pixels = [](const Image& im) {
+    int sky = 0;
+    for (std::size_t k = 0; k < im.rgb.size(); k += 3)
+      sky += std::abs(im.rgb[k] - 158) < 6 && std::abs(im.rgb[k + 1] - 189) < 6 && std::abs(im.rgb[k + 2] - 224) < 6;
+    return sky;
+  };
+  for (const double agl : {60.0, 400.0}) {
+    cam.x_m = cx + 544, cam.y_m = cy + 1024;
+    cam.z_m = terrain(544, 1020) + agl;
+    cam.pitch_rad = -1.5707;
+    auto c2 = filled(**pager, cam.x_m, cam.y_m, agl);
+    auto r2 = TerrainRenderer::create(*c2, 160, 96);
+    ASSERT_TRUE(r2);
+    (*r2)->set_max_height(400);
+    (*r2)->upload(*c2);
+    (*r2)->set_track_tile(make_track_tile_mesh(7, m, tile_frame, terrain));
+    (*r2)->set_track_fade(7, 1);
+    (*r2)->render(*c2, cam);
+    const Image corner = (*r2)->read_pixels();
+    if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_edge_" + std::to_string(static_cast<int>(agl)) + ".png", corner);
+    EXPECT_EQ(sky_pixels(corner), 0) << "crack pixels along the meshed cells' border, from " << agl << " m";
+    EXPECT_EQ((*r2)->track_stats().tiles_drawn, 1u);
+  }
+}
+
+// The mesh of a tile keeps exactly the cells its tracks changed: a rut 21 samples long on a
+// 65^2 grid of 1 m (mask cells of 2 m) marks the cells its triangles overlap, widened by a
+// sample; the triangles kept cover those cells and nothing else; skirts hang along their border.
+TEST(TrackTileMesh, KeepsTheCellsTheTracksChanged) {
+  const std::uint32_t n = 65;
+  auto plane = [](double x, double y) { return 100.0 + 0.1 * x + 0.05 * y; };
+  std::vector<float> z(std::size_t{n} * n);
+  for (std::uint32_t j = 0; j < n; ++j)
+    for (std::uint32_t i = 0; i < n; ++i) z[std::size_t{j} * n + i] = static_cast<float>(plane(i, j));
+  mesh::TriMesh m = mesh::grid_mesh(z, n, n, 1.0, 1.0);
+  const TrackTileFrame frame{1000, 2000, 1.0, 1.0, n, n};
+  {
+    const TrackTileMesh none = make_track_tile_mesh(1, m, frame, plane);
+    EXPECT_TRUE(none.indices.empty());
+    for (std::uint32_t row : none.mask) EXPECT_EQ(row, 0u);
+    EXPECT_EQ(none.surface_triangles, m.triangles.size());
+  }
+  for (std::uint32_t j = 10; j <= 30; ++j) m.vertices[std::size_t{j} * n + 20].z -= 0.1;
+  const TrackTileMesh t = make_track_tile_mesh(1, m, frame, plane, 0.5);
+  EXPECT_DOUBLE_EQ(t.cell_x_m, 2.0);
+  EXPECT_DOUBLE_EQ(t.x0_m, 1000.0);
+  EXPECT_DOUBLE_EQ(t.y1_m, 2064.0);
+  // The rut's triangles span x 19..21, y 9..31; widened by 1 m: cells x 9..11, y 4..16.
+  for (std::uint32_t cy = 0; cy < TrackTileMesh::kCells; ++cy) EXPECT_EQ(t.mask[cy], cy >= 4 && cy <= 16 ? 7u << 9 : 0u) << "row " << cy;
+  double area = 0;
+  std::size_t skirt_triangles = 0;
+  const auto& v = t.vertices;
+  for (std::size_t k = 0; k < t.indices.size(); k += 3) {
+    const float* a = &v[t.indices[k] * TrackTileMesh::kStride];
+    const float* b = &v[t.indices[k + 1] * TrackTileMesh::kStride];
+    const float* c = &v[t.indices[k + 2] * TrackTileMesh::kStride];
+    auto d = [](float f) { return static_cast<double>(f); };
+    const double cross = (d(b[0]) - d(a[0])) * (d(c[1]) - d(a[1])) - (d(b[1]) - d(a[1])) * (d(c[0]) - d(a[0]));
+    if (std::abs(cross) < 1e-9) {  // vertical: a skirt
+      ++skirt_triangles;
+      continue;
+    }
+    area += std::abs(cross) / 2;
+    const double mx = (d(a[0]) + d(b[0]) + d(c[0])) / 3, my = (d(a[1]) + d(b[1]) + d(c[1])) / 3;  // from the corner
+    EXPECT_GE(mx, 18.0);
+    EXPECT_LE(mx, 24.0);
+    EXPECT_GE(my, 8.0);
+    EXPECT_LE(my, 34.0);
+  }
+  EXPECT_NEAR(area, 6.0 * 26.0, 1e-6) << "the kept triangles cover the marked cells exactly";
+  // The border of a 6 x 26 m block of 1 m cells: 64 edges, a skirt quad (two triangles) each.
+  EXPECT_EQ(skirt_triangles, 2u * 64);
+  // Offsets: the rut's vertices 0.1 m below the terrain, the rest on it.
+  int in_rut = 0;
+  for (std::size_t k = 0; k < v.size(); k += TrackTileMesh::kStride) in_rut += v[k + 6] < -0.09f;
+  EXPECT_EQ(in_rut, 21);
+  // Untracked ground keeps the clipmap's normal (the grid's central differences): the plane's.
+  const double nl = std::sqrt(0.1 * 0.1 + 0.05 * 0.05 + 1);
+  int checked = 0;
+  for (std::size_t k = 0; k < v.size(); k += TrackTileMesh::kStride) {
+    if (std::abs(double{v[k]} - 18.0) > 1e-4 || std::abs(double{v[k + 1]} - 20.0) > 1e-4) continue;  // a vertex 2 m from the rut
+    ++checked;
+    EXPECT_NEAR(v[k + 3], -0.1 / nl, 1e-5);
+    EXPECT_NEAR(v[k + 4], -0.05 / nl, 1e-5);
+    EXPECT_NEAR(v[k + 5], 1.0 / nl, 1e-5);
+  }
+  EXPECT_EQ(checked, 2);  // on the band's edge, and its skirt's foot
+  for (const auto& b : t.blocks) EXPECT_LE(b.hi[0] - b.lo[0], 10.0f + 1e-4f) << "blocks of 8 m, and the triangles reaching out of them";
 }
 
 }  // namespace

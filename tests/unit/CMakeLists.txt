@@ -41,7 +41,7 @@ furrow_unit_tests(dust SOURCES test_dust.cpp
   LIBS furrow::dust furrow::tracks)
 # The furrow program end to end.
 furrow_unit_tests(cli SOURCES test_cli.cpp
-  LIBS furrow::dust furrow::ocean furrow::tracks furrow::preprocess SQLite::SQLite3 GDAL::GDAL nlohmann_json::nlohmann_json)
+  LIBS furrow::dust furrow::ocean furrow::tracks furrow::preprocess furrow::render SQLite::SQLite3 GDAL::GDAL nlohmann_json::nlohmann_json)
 target_compile_definitions(furrow_tests_cli PRIVATE FURROW_TESTS_KNOW_DUST FURROW_BINARY="$<TARGET_FILE:furrow>" FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   # Khronos' glTF-Validator, where scripts/furrow-setup test fetched it (FURROW_GLTF_VALIDATOR overrides)
   FURROW_GLTF_VALIDATOR_DIR="${PROJECT_SOURCE_DIR}/build/tools/gltf-validator/package")

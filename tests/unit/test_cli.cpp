@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "furrow/render/image.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/terramechanics/wheel.h"
 #include "furrow/ocean/ocean_tile.h"
@@ -984,6 +985,49 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   ASSERT_EQ(off.code, 0) << off;
   EXPECT_FALSE(parse_json(off)["track_meshes"].get<bool>());
   EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-range -5", dir_.path())));
+}
+
+// fly --view: a still view of a point, here a rut a route file put there: the meshes drawn, the
+// frame written, and it differs from the clipmap's own picture where the rut crosses it; a view
+// that is malformed, off the world or under the ground is refused with one line.
+TEST_F(Cli, FlyViewLooksAtThePointItNames) {
+  const fs::path w = dir_ / "flyview.furrow";
+  copy_world(good_, w);
+  const fs::path route = dir_ / "east.txt";
+  std::ofstream(route) << "700 800\n860 800\n";
+  ASSERT_EQ(furrow("drive --wheel-model ellipse " + shell_quote(w.string()) + " --route " + shell_quote(route.string()) + " --km 0.15 --speed 10").code, 0);
+  const std::string fly = "fly " + shell_quote(w.string()) + " --frames 2 --write-frames 1 --size 160x90 --n 63 --no-brute-force --tracks-wait";
+  std::vector<render::Image> frames;
+  for (const std::string extra : {"", " --no-tracks"}) {
+    const fs::path out = dir_ / ("view" + std::to_string(frames.size()));
+    const RunResult r = furrow_gl_cmd(fly + " --view 800,800,8,90,89 --out " + shell_quote(out.string()) + extra + " --json", dir_.path());
+    ASSERT_EQ(r.code, 0) << r;
+    const json j = parse_json(r);
+    EXPECT_EQ(j["path"].get<std::string>(), "view");
+    ASSERT_EQ(j["frames_written"].size(), 1u);
+    if (extra.empty()) {
+      EXPECT_EQ(j["track_tiles_drawn"].get<double>(), 1);
+    }
+    auto im = render::read_png(j["frames_written"][0].get<std::string>());
+    ASSERT_TRUE(im) << im.error().message;
+    frames.push_back(std::move(*im));
+  }
+  // Straight down on the rut from 8 m: it crosses the frame, darker than the clipmap draws it
+  // (which has only the relief's tint there); the ground far from it (the bottom rows) the same.
+  const render::Image& a = frames[0];
+  const render::Image& b = frames[1];
+  ASSERT_EQ(a.rgb.size(), b.rgb.size());
+  auto lum = [](const render::Image& im, std::size_t px) { return 0.3 * im.rgb[3 * px] + 0.59 * im.rgb[3 * px + 1] + 0.11 * im.rgb[3 * px + 2]; };
+  int darker = 0;
+  double far = 0;
+  for (std::size_t px = 0; px < std::size_t{a.width} * a.height; ++px) {
+    darker += lum(a, px) < lum(b, px) - 20;
+    if (px >= std::size_t{a.width} * (a.height - 15)) far += std::abs(lum(a, px) - lum(b, px));
+  }
+  EXPECT_GT(darker, 100) << "the rut's floor, drawn as geometry";
+  EXPECT_LT(far / (15.0 * a.width), 3.0) << "untracked ground looks the same in the mesh and the clipmap";
+  for (const char* bad : {"1,2,3", "800,800,6,90", "5000,800,6,90,30", "800,800,6,90,-30", "800,800,0,90,30", "800,nan,6,90,30", "800,800,6,90,30,1", "800,800,6,90,95"})
+    EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --view " + bad, dir_.path()))) << bad;
 }
 
 // fly over a world with sea states: the sea is drawn on its waves around water near a coast, and

@@ -16,6 +16,9 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   CLI::App* cmd = app.add_subcommand("fly", "Flythrough benchmark: streaming, clipmap updates and EGL rendering along a path");
   cmd->add_option("DB", o->db, "World database")->required();
   cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop), ruts (beside it at walking height), sea (low over water near a coast)")->capture_default_str();
+  auto view = std::make_shared<std::string>();
+  cmd->add_option("--view", *view, "A still view instead of --path: X,Y,DIST,HEADING,PITCH looks at the ground at X,Y [m] from DIST m away, "
+                                   "along HEADING (degrees, 0 east, 90 north), PITCH degrees down");
   cmd->add_option("--frames", o->frames, "Frames to run")->capture_default_str();
   cmd->add_option("--speed", o->speed_mps, "Camera speed [m/s]")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Simulation rate: the camera advances speed/fps per frame")->capture_default_str();
@@ -49,7 +52,18 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--sea-seed", o->sea_seed, "The irregular sea's seed")->capture_default_str();
   cmd->add_flag("--pacing", *pacing, "Without rendering: wait for each frame's deadline (real time)");
   cmd->add_flag("--json", *json_out, "Print figures as JSON");
-  cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, wind, &outcome] {
+  cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, wind, view, &outcome] {
+    if (!view->empty()) {
+      FlyOptions::View v;
+      char tail = 0;
+      if (std::sscanf(view->c_str(), "%lf,%lf,%lf,%lf,%lf%c", &v.x_m, &v.y_m, &v.distance_m, &v.heading_deg, &v.pitch_deg, &tail) != 5)
+        return void(outcome.exit_code = fail("--view must be X,Y,DIST,HEADING,PITCH (metres and degrees), got '" + *view + "'"));
+      if (!std::isfinite(v.x_m) || !std::isfinite(v.y_m) || !std::isfinite(v.heading_deg) || !(v.distance_m > 0.1 && v.distance_m <= 1e6) ||
+          !(v.pitch_deg >= -89 && v.pitch_deg <= 90))
+        return void(outcome.exit_code = fail("--view: DIST must be in (0.1, 1e6] m, PITCH in [-89, 90] degrees, X, Y and HEADING finite"));
+      if (o->dust) return void(outcome.exit_code = fail("--dust needs --path trail, not --view"));
+      o->view = v;
+    }
     if (o->dust || *wind != "0,0") {
       auto w = parse_wind(*wind);
       if (!w) return void(outcome.exit_code = fail(w.error()));
@@ -81,7 +95,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
       return;
     }
     std::printf("%u frames, %s path at %.0f m/s: %.2f fps, CPU update p50 %.2f ms (max %.2f), render p50 %.1f ms, %.0f triangles\n",
-                o->frames, o->path.c_str(), o->speed_mps, j["fps"].get<double>(), j["cpu_update_ms_p50"].get<double>(),
+                o->frames, o->view ? "view" : o->path.c_str(), o->speed_mps, j["fps"].get<double>(), j["cpu_update_ms_p50"].get<double>(),
                 j["cpu_update_ms_max"].get<double>(), j["render_ms_p50"].get<double>(), j["triangles_p50"].get<double>());
     std::printf("pager: %llu tiles loaded, peak %.1f MiB of %.1f, %llu fallback frames, load latency p50 %.1f ms p99 %.1f ms\n",
                 j["tiles_loaded"].get<unsigned long long>(), j["peak_resident_bytes"].get<double>() / 1048576.0,

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -254,6 +255,7 @@ struct FlyTracks {
   std::uint64_t pending_key = 0;
   double range_m = 300, fine_m = 100, tile_w = 256, tile_h = 256;
   std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
+  std::uint64_t kept_triangles = 0, surface_triangles = 0;  // of the tiles loaded: meshed, and their whole surfaces'
   std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles;
   std::vector<std::string> failures;
 
@@ -312,9 +314,9 @@ struct FlyTracks {
     Built b;
     b.key = key(id);
     b.fine = fine;
-    b.triangles = surface->mesh.triangles.size();
-    b.mesh = render::make_track_tile_mesh(b.key, surface->mesh, surface->corner_x_m, surface->corner_y_m, (surface->width - 1) * sx,
-                                          (surface->height - 1) * sy, terrain);
+    const render::TrackTileFrame frame{surface->corner_x_m, surface->corner_y_m, sx, sy, surface->width, surface->height};
+    b.mesh = render::make_track_tile_mesh(b.key, surface->mesh, frame, terrain);
+    b.triangles = b.mesh.indices.size() / 3;  // the cells the tracks changed, skirts included
     b.ms = ms_since(t0);
     return b;
   }
@@ -350,6 +352,8 @@ struct FlyTracks {
           stale.erase(built->key);
           load_ms.push_back(built->ms);
           ++loads;
+          kept_triangles += built->triangles;
+          surface_triangles += built->mesh.surface_triangles;
         }
       }
     }
@@ -523,6 +527,27 @@ Result<json> run_flythrough(const FlyOptions& o) {
     });
     path->set_loop(loop.centre_x_m, loop.centre_y_m, loop.radius_m);
   }
+  // A still view: the camera fixed, from the stored heights (before any tile is paged in).
+  std::optional<PathPoint> still;
+  double still_z = 0;
+  if (o.view) {
+    auto db = tdb::TerrainDb::open(o.db);
+    if (!db) return db.error();
+    const FlyOptions::View& v = *o.view;
+    auto target = db->height_at(v.x_m, v.y_m);
+    char where[160];
+    std::snprintf(where, sizeof where, "%.1f, %.1f is not in the world (0..%.1f, 0..%.1f m)", v.x_m, v.y_m, ex, ey);
+    if (!target) return make_error(ErrorCode::kInvalidArgument, std::string("--view: the point ") + where);
+    const double h = v.heading_deg * std::numbers::pi / 180, p = v.pitch_deg * std::numbers::pi / 180;
+    const double cx = v.x_m - v.distance_m * std::cos(p) * std::cos(h), cy = v.y_m - v.distance_m * std::cos(p) * std::sin(h);
+    auto below = db->height_at(cx, cy);
+    std::snprintf(where, sizeof where, "%.1f, %.1f", cx, cy);
+    if (!below) return make_error(ErrorCode::kInvalidArgument, std::string("--view: the camera (") + where + ") is outside the world (shorten DIST)");
+    still_z = std::max(*target, m.sea_level_m) + v.distance_m * std::sin(p);
+    const double ground = std::max(*below, m.sea_level_m);
+    if (still_z < ground + 0.2) return make_error(ErrorCode::kInvalidArgument, "--view: the camera would be under the ground (raise PITCH or shorten DIST)");
+    still = PathPoint{cx, cy, std::cos(h), std::sin(h), still_z - ground, -p};
+  }
   if (!o.out.empty()) {
     std::error_code ec;
     fs::create_directories(o.out, ec);
@@ -611,13 +636,13 @@ Result<json> run_flythrough(const FlyOptions& o) {
   std::optional<stream::PagerStats> steady0;
   for (std::uint32_t f = 0; f < o.frames; ++f) {
     if (!steady0 && Clock::now() - loop_start >= std::chrono::seconds(1)) steady0 = pager.stats();
-    const PathPoint pt = path->at(speed_mps * dt * f);
+    const PathPoint pt = still ? *still : path->at(speed_mps * dt * f);
     auto ground = pager.height_at(pt.x_m, pt.y_m, 0);
     const double gz = ground ? std::max(ground->height_m, m.sea_level_m) : m.sea_level_m;
     render::Camera cam;
     cam.x_m = pt.x_m;
     cam.y_m = pt.y_m;
-    cam.z_m = gz + pt.agl_m;
+    cam.z_m = still ? still_z : gz + pt.agl_m;
     cam.yaw_rad = std::atan2(pt.dy, pt.dx);
     cam.pitch_rad = pt.pitch_rad;
     cam.fov_y_rad = fov;
@@ -742,7 +767,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
 
   json j = {
       {"frames", o.frames},
-      {"path", o.path},
+      {"path", o.view ? std::string("view") : o.path},
       {"speed_mps", speed_mps},
       {"size", std::to_string(o.width) + "x" + std::to_string(o.height)},
       {"rendered", o.render},
@@ -812,6 +837,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_triangles_p50"] = percentile(track_meshes->drawn_triangles, 0.5);
     j["track_triangles_max"] = percentile(track_meshes->drawn_triangles, 1.0);
     j["track_mesh_bytes_peak"] = track_meshes->bytes_peak;
+    // What the tiles loaded kept of their surfaces (the cells the tracks changed, with skirts).
+    j["track_mesh_kept_share"] = track_meshes->surface_triangles ? static_cast<double>(track_meshes->kept_triangles) / static_cast<double>(track_meshes->surface_triangles) : 0.0;
     j["track_tiles_with_tracks"] = track_meshes->ids.size();
     j["track_tile_loads"] = track_meshes->loads;
     j["track_tile_load_ms_p50"] = percentile(track_meshes->load_ms, 0.5);  // on the worker

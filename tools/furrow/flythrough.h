@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "furrow/terrain_db/result.h"
@@ -14,7 +15,13 @@ namespace furrow::cli {
 
 struct FlyOptions {
   std::string db;
-  std::string path = "orbit";     // orbit, straight, low, high
+  std::string path = "orbit";     // orbit, straight, low, high, trail, ruts, sea
+  // A still view instead of a path: the camera looks at the ground point (x, y) [local m] from
+  // distance_m away, along heading_deg (0 east, 90 north) and pitch_deg down from level.
+  struct View {
+    double x_m = 0, y_m = 0, distance_m = 10, heading_deg = 0, pitch_deg = 30;
+  };
+  std::optional<View> view;
   std::uint32_t frames = 600;
   double speed_mps = 300;
   double fps = 60;                // simulation rate: the camera advances speed / fps per frame

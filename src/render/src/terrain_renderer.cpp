@@ -92,6 +92,8 @@ struct TerrainRenderer::Impl {
     std::vector<TrackTileMesh::Block> blocks;  // relative to the origin
     double origin[3] = {0, 0, 0};
     double rect[4] = {0, 0, 0, 0};
+    float cell[2] = {1, 1};                                   // the mask's cell [m]
+    std::array<std::uint32_t, TrackTileMesh::kCells> mask{};  // the cells the mesh draws
     float fade = 0;
     std::uint64_t bytes = 0;
   };
@@ -341,6 +343,8 @@ void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
   }
   tile.origin[0] = t.origin_x_m, tile.origin[1] = t.origin_y_m, tile.origin[2] = t.origin_z_m;
   tile.rect[0] = t.x0_m, tile.rect[1] = t.y0_m, tile.rect[2] = t.x1_m, tile.rect[3] = t.y1_m;
+  tile.cell[0] = static_cast<float>(t.cell_x_m), tile.cell[1] = static_cast<float>(t.cell_y_m);
+  tile.mask = t.mask;
   tile.bytes = t.vertices.size() * sizeof(float) + t.indices.size() * sizeof(std::uint32_t);
   auto it = impl_->track_tiles.find(t.key);
   if (it != impl_->track_tiles.end()) tile.fade = it->second.fade;
@@ -483,7 +487,7 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   const lod::CameraOrigin origin = lod::camera_origin(m, cam.x_m, cam.y_m);
   const Eigen::Matrix4f vp = view_projection(cam);
   // The track tiles drawn this frame (with a fade, in view, the nearest kMaxTrackTiles): the
-  // clipmap gives way inside their rectangles.
+  // clipmap gives way in the cells of their rectangles that they mesh.
   std::vector<const Impl::TrackTile*> tracks;
   for (const auto& [key, t] : impl_->track_tiles) {
     if (impl_->region) break;  // the equal-area frame: the clipmap alone, as the brute-force mesh has no tracks
@@ -499,15 +503,19 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   std::sort(tracks.begin(), tracks.end(), [&](const auto* a, const auto* b) { return distance(a) < distance(b); });
   if (tracks.size() > kMaxTrackTiles) tracks.resize(kMaxTrackTiles);
   {
-    std::vector<float> rects, fades;
+    std::vector<float> rects, cells;
+    std::vector<GLuint> masks;
     for (const auto* t : tracks) {
       for (double v : {t->rect[0] - cam.x_m, t->rect[1] - cam.y_m, t->rect[2] - cam.x_m, t->rect[3] - cam.y_m}) rects.push_back(static_cast<float>(v));
-      fades.push_back(t->fade);
+      for (float v : {t->fade, t->cell[0], t->cell[1], 0.0f}) cells.push_back(v);
+      masks.insert(masks.end(), t->mask.begin(), t->mask.end());
     }
     glProgramUniform1i(p, glGetUniformLocation(p, "u_track_count"), static_cast<GLint>(tracks.size()));
     if (!tracks.empty()) {
-      glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_rects"), static_cast<GLsizei>(tracks.size()), rects.data());
-      glProgramUniform1fv(p, glGetUniformLocation(p, "u_track_fades"), static_cast<GLsizei>(tracks.size()), fades.data());
+      const auto count = static_cast<GLsizei>(tracks.size());
+      glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_rects"), count, rects.data());
+      glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_cells"), count, cells.data());
+      glProgramUniform4uiv(p, glGetUniformLocation(p, "u_track_mask"), static_cast<GLsizei>(masks.size() / 4), masks.data());
     }
   }
   // Finest level first: near to far, so that the depth test can reject hidden fragments before
@@ -546,7 +554,7 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       ++st.draws;
     }
   }
-  // The track tiles' meshes, each drawing the pixels its rectangle's clipmap left.
+  // The track tiles' meshes, each drawing the pixels its cells' clipmap left.
   if (!impl_->region) {  // an equal-area frame leaves the last frame's figures
     impl_->track_stats.tiles_drawn = 0;
     impl_->track_stats.triangles_drawn = 0;

@@ -35,11 +35,19 @@ struct FrameStats {
 // A track tile's stitched surface for the renderer (ruts, rims and tread as geometry): vertices
 // relative to an origin near the tile (so 32-bit floats keep millimetres), 7 floats each: x, y, z,
 // the normal, and the offset from the untracked terrain [m] (shading: ruts darker, rims lighter).
-// Inside its rectangle the clipmap gives way to it as its fade rises (set_track_fade).
+// Only the cells of the tile where the tracks changed the surface are meshed (mask); in those the
+// clipmap gives way to the mesh as its fade rises (set_track_fade), and draws the rest itself.
 struct TrackTileMesh {
   std::uint64_t key = 0;
   double origin_x_m = 0, origin_y_m = 0, origin_z_m = 0;
   double x0_m = 0, y0_m = 0, x1_m = 0, y1_m = 0;  // the tile's rectangle, local metres
+  // The rectangle in cells of cell_x_m x cell_y_m from (x0_m, y0_m), at most kCells a side, their
+  // edges on the height grid's lines; bit cx of mask[cy]: the mesh draws cell (cx, cy) (its
+  // triangles cover it exactly, with skirts along the edges it shares with cells it does not).
+  static constexpr std::uint32_t kCells = 32;
+  double cell_x_m = 0, cell_y_m = 0;
+  std::array<std::uint32_t, kCells> mask{};
+  std::uint64_t surface_triangles = 0;  // of the tile's whole surface, for comparison
   std::vector<float> vertices;
   std::vector<std::uint32_t> indices;
   static constexpr std::size_t kStride = 7;

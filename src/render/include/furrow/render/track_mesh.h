@@ -10,13 +10,27 @@
 
 namespace furrow::render {
 
+// Where a tile's surface lies: its south-west corner in the local frame, the height grid's
+// spacing and the tile's samples (its rectangle is (width - 1) x (height - 1) grid cells).
+struct TrackTileFrame {
+  double corner_x_m = 0, corner_y_m = 0;
+  double spacing_x_m = 1, spacing_y_m = 1;
+  std::uint32_t width = 2, height = 2;
+};
+
 // From a tile's surface mesh (positions relative to the tile's south-west corner, as
-// tracks::TileSurface holds them, z in metres): vertex normals (area-weighted), each vertex's
-// offset from the untracked terrain (terrain_z at a point of the tile's frame: its grid
-// surface), and a skirt hanging skirt_m below every border edge (edges of one triangle), so that
-// where the tile meets a coarser clipmap level no crack opens. The origin is the corner at the
-// tile's lowest height; the rectangle is the corner plus (width_m, height_m).
-TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& surface, double corner_x_m, double corner_y_m, double width_m,
-                                   double height_m, const std::function<double(double, double)>& terrain_z, double skirt_m = 0.5);
+// tracks::TileSurface holds them, z in metres; it must cover the tile's rectangle, as a stitched
+// surface does): the part of it in the cells where the tracks changed the surface, as the
+// renderer draws it. A triangle is the terrain's own when its corners are grid samples of one grid
+// cell at the untracked height (terrain_z, the grid surface at a point of the tile's frame); every
+// other triangle marks the cells it overlaps, widened by one grid spacing (the clipmap's
+// interpolation reaches that far). The mesh keeps every triangle of a marked cell, so it covers
+// the marked cells exactly and the clipmap draws the rest. Per vertex: the area-weighted normal
+// and the offset from the untracked terrain; a skirt hangs skirt_m below every border edge of
+// the part kept (the tile's border and the marked cells' edges against unmarked ones), so that
+// where it meets a coarser clipmap level no crack opens. The origin is the corner at the tile's
+// lowest height. A surface the tracks did not change gives an empty mesh and mask.
+TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& surface, const TrackTileFrame& frame,
+                                   const std::function<double(double, double)>& terrain_z, double skirt_m = 0.5);
 
 }  // namespace furrow::render
