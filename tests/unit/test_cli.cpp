@@ -1030,6 +1030,21 @@ TEST_F(Cli, FlyViewLooksAtThePointItNames) {
     EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --view " + bad, dir_.path()))) << bad;
 }
 
+// scripts/track-pictures, small: its drives finish (it fails when a vehicle gets stuck) and it
+// writes its four views.
+TEST_F(Cli, TrackPicturesScriptWritesItsViews) {
+  const fs::path out = dir_ / "pictures";
+  const RunResult r = run_shell("ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 " + shell_quote(std::string(FURROW_SOURCE_DIR) + "/scripts/track-pictures") + " " +
+                                    shell_quote(out.string()) + " --furrow " + shell_quote(FURROW_BINARY) + " --size 160x90",
+                                dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  for (const char* name : {"crossing", "second_pass", "truck_sand", "rover_snow"}) {
+    auto im = render::read_png(out / (std::string(name) + ".png"));
+    ASSERT_TRUE(im) << name << ": " << im.error().message;
+    EXPECT_EQ(im->width, 160u);
+  }
+}
+
 // fly over a world with sea states: the sea is drawn on its waves around water near a coast, and
 // --ship puts ships on it that ride them; a world without sea states refuses --ship and --path sea.
 TEST_F(Cli, FlyDrawsTheSeaAndShipsOnIt) {
