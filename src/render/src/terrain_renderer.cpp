@@ -92,8 +92,21 @@ struct TerrainRenderer::Impl {
     std::vector<TrackTileMesh::Block> blocks;  // relative to the origin
     double origin[3] = {0, 0, 0};
     double rect[4] = {0, 0, 0, 0};
-    float cell[2] = {1, 1};                                   // the mask's cell [m]
+    double cell_m[2] = {1, 1};                                // the mask's cell [m]
     std::array<std::uint32_t, TrackTileMesh::kCells> mask{};  // the cells the mesh draws
+    // Whether the mesh draws any cell that the rectangle (local metres) overlaps.
+    bool meshes_any(double x0, double y0, double x1, double y1) const {
+      if (x1 < rect[0] || x0 > rect[2] || y1 < rect[1] || y0 > rect[3]) return false;
+      auto cell = [](double v, double size) {
+        return static_cast<std::uint32_t>(std::clamp(std::floor(v / size), 0.0, double{TrackTileMesh::kCells - 1}));
+      };
+      const std::uint32_t cx0 = cell(x0 - rect[0], cell_m[0]), cx1 = cell(x1 - rect[0], cell_m[0]);
+      const std::uint32_t cy0 = cell(y0 - rect[1], cell_m[1]), cy1 = cell(y1 - rect[1], cell_m[1]);
+      const std::uint32_t bits = static_cast<std::uint32_t>((std::uint64_t{2} << cx1) - (std::uint64_t{1} << cx0));
+      for (std::uint32_t cy = cy0; cy <= cy1; ++cy)
+        if ((mask[cy] & bits) != 0) return true;
+      return false;
+    }
     float fade = 0;
     std::uint64_t bytes = 0;
   };
@@ -343,7 +356,7 @@ void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
   }
   tile.origin[0] = t.origin_x_m, tile.origin[1] = t.origin_y_m, tile.origin[2] = t.origin_z_m;
   tile.rect[0] = t.x0_m, tile.rect[1] = t.y0_m, tile.rect[2] = t.x1_m, tile.rect[3] = t.y1_m;
-  tile.cell[0] = static_cast<float>(t.cell_x_m), tile.cell[1] = static_cast<float>(t.cell_y_m);
+  tile.cell_m[0] = t.cell_x_m > 0 ? t.cell_x_m : 1.0, tile.cell_m[1] = t.cell_y_m > 0 ? t.cell_y_m : 1.0;
   tile.mask = t.mask;
   tile.bytes = t.vertices.size() * sizeof(float) + t.indices.size() * sizeof(std::uint32_t);
   auto it = impl_->track_tiles.find(t.key);
@@ -502,15 +515,14 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   };
   std::sort(tracks.begin(), tracks.end(), [&](const auto* a, const auto* b) { return distance(a) < distance(b); });
   if (tracks.size() > kMaxTrackTiles) tracks.resize(kMaxTrackTiles);
+  std::vector<float> rects, cells;  // camera-relative x0, y0, x1, y1; fade and cell size
   {
-    std::vector<float> rects, cells;
     std::vector<GLuint> masks;
     for (const auto* t : tracks) {
       for (double v : {t->rect[0] - cam.x_m, t->rect[1] - cam.y_m, t->rect[2] - cam.x_m, t->rect[3] - cam.y_m}) rects.push_back(static_cast<float>(v));
-      for (float v : {t->fade, t->cell[0], t->cell[1], 0.0f}) cells.push_back(v);
+      for (double v : {double{t->fade}, t->cell_m[0], t->cell_m[1], 0.0}) cells.push_back(static_cast<float>(v));
       masks.insert(masks.end(), t->mask.begin(), t->mask.end());
     }
-    glProgramUniform1i(p, glGetUniformLocation(p, "u_track_count"), static_cast<GLint>(tracks.size()));
     if (!tracks.empty()) {
       const auto count = static_cast<GLsizei>(tracks.size());
       glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_rects"), count, rects.data());
@@ -533,10 +545,13 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
     MeshBuffers& mesh = impl_->mesh_for(hole);
     impl_->set_level_uniforms(p, c, l, cam);
     glBindVertexArray(mesh.vao.get());
-    // Only the blocks in the view frustum (tested on the CPU, conservatively in height).
+    // Only the blocks in the view frustum (tested on the CPU, conservatively in height), in two
+    // draws: the blocks under a track tile's rectangle test each fragment against the tiles'
+    // masks, the others do not (on llvmpipe that loop costs a fifth of a frame's shading).
     const lod::ClipLevel& lv = c.level(l);
-    std::vector<GLsizei> counts;
-    std::vector<const void*> offsets;
+    std::vector<GLsizei> counts[2];
+    std::vector<const void*> offsets[2];
+    const GLint track_count = glGetUniformLocation(p, "u_track_count");
     const float zlo = static_cast<float>(m.sea_level_m - 500.0 - cam.z_m), zhi = impl_->max_height + 10.0f - static_cast<float>(cam.z_m);
     for (const auto& b : mesh.blocks) {
       if (b.count == 0) continue;
@@ -545,12 +560,16 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       const float lo[3] = {x0, y0, zlo}, hi[3] = {x1, y1, zhi};
       if (!box_visible(vp, lo, hi)) continue;
       if (reg && (x1 < region_rel[0] || x0 > region_rel[2] || y1 < region_rel[1] || y0 > region_rel[3])) continue;
-      counts.push_back(static_cast<GLsizei>(b.count));
-      offsets.push_back(reinterpret_cast<const void*>(static_cast<std::uintptr_t>(b.first) * sizeof(std::uint32_t)));
+      bool under = false;  // over a cell a track tile meshes
+      for (std::size_t i = 0; i < tracks.size() && !under; ++i) under = tracks[i]->meshes_any(double{x0} + cam.x_m, double{y0} + cam.y_m, double{x1} + cam.x_m, double{y1} + cam.y_m);
+      counts[under].push_back(static_cast<GLsizei>(b.count));
+      offsets[under].push_back(reinterpret_cast<const void*>(static_cast<std::uintptr_t>(b.first) * sizeof(std::uint32_t)));
       st.triangles += b.count / 3;
     }
-    if (!counts.empty()) {
-      glMultiDrawElements(GL_TRIANGLES, counts.data(), GL_UNSIGNED_INT, offsets.data(), static_cast<GLsizei>(counts.size()));
+    for (int under = 0; under < 2; ++under) {
+      if (counts[under].empty()) continue;
+      glProgramUniform1i(p, track_count, under ? static_cast<GLint>(tracks.size()) : 0);
+      glMultiDrawElements(GL_TRIANGLES, counts[under].data(), GL_UNSIGNED_INT, offsets[under].data(), static_cast<GLsizei>(counts[under].size()));
       ++st.draws;
     }
   }
