@@ -36,6 +36,15 @@ uniform vec4 u_region;
 uniform float u_track_self;
 uniform vec2 u_cam_mod;        // the camera's position modulo 4096 m, for the surface detail
 in vec3 v_normal_in;
+// Track meshes coarser than the tread (u_tread_on): the tread as a normal map. v_tread: across
+// the rut floor [0, 1], along the travel [m], the pattern's depth there [m], the floor's width
+// [m]; v_tread_dir the travel's direction. u_tread: the pattern, unit depth (-1 in a groove),
+// across x along; u_tread_texel: its texel (1 / across, 1 / along) and its period along [m].
+in vec4 v_tread;
+in vec2 v_tread_dir;
+uniform int u_tread_on;
+uniform sampler2D u_tread;
+uniform vec3 u_tread_texel;
 
 uniform float u_sea_level;
 uniform int u_seabed;          // 1: a sea surface is drawn over this: shade the sea floor
@@ -108,8 +117,24 @@ void main() {
     discard;
   }
   vec3 n;
+  float groove = 0.0;  // how deep in a tread groove [0, 1], for its shade
   if (u_mesh != 0) {
     n = normalize(v_normal_in);
+    if (u_mesh == 2 && u_tread_on != 0 && v_tread.z > 1e-4) {
+      // The pattern's slope from central differences a texel apart (bilinear: the lugs' edges a
+      // texel wide), in metres along and across the travel, added to the mesh's own slope; it
+      // fades out where a period covers fewer than about four pixels (it would only shimmer).
+      vec2 tc = vec2(v_tread.x, v_tread.y / u_tread_texel.z);
+      vec2 e = u_tread_texel.xy;
+      float h = texture(u_tread, tc).r;
+      float dh_u = (texture(u_tread, tc + vec2(e.x, 0.0)).r - texture(u_tread, tc - vec2(e.x, 0.0)).r) / (2.0 * e.x);
+      float dh_v = (texture(u_tread, tc + vec2(0.0, e.y)).r - texture(u_tread, tc - vec2(0.0, e.y)).r) / (2.0 * e.y);
+      float resolved = 1.0 - smoothstep(0.12, 0.25, fwidth(tc.y));
+      vec2 along = normalize(v_tread_dir), right = vec2(along.y, -along.x);
+      vec2 slope = v_tread.z * resolved * (dh_v / u_tread_texel.z * along + dh_u / max(v_tread.w, 0.05) * right);
+      n = normalize(n / max(n.z, 0.05) - vec3(slope, 0.0));
+      groove = -h * resolved * clamp(v_tread.z / 0.01, 0.0, 1.0);
+    }
   } else {
     n = normal_from(u_gradient, v_uv);
     if (v_alpha > 0.0) n = normalize(mix(n, normal_from(u_parent_gradient, v_parent_uv), v_alpha));
@@ -150,6 +175,7 @@ void main() {
       vec3 wet = u_soil == 2 || u_soil == 1 ? vec3(0.52, 0.47, 0.40) : vec3(0.66, 0.62, 0.58);
       c = mix(c, c * wet, 0.85 * rut);
       c = mix(c, min(c * 1.28, vec3(1.0)), 0.7 * rim);
+      c *= 1.0 - 0.25 * groove;  // the tread's grooves in shade
     }
     if (u_mesh == 0 && u_has_tint != 0) {
       // Where vehicles drove: churned, compacted soil is darker. Near a level's border the tint

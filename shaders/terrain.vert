@@ -28,6 +28,8 @@ out vec2 v_parent_uv;
 out float v_alpha;    // blend toward the parent
 out float v_height;   // terrain height [m] (below the sea surface where it is drawn flat)
 out float v_offset;   // only track meshes have one (track.vert)
+out vec4 v_tread;      // and a tread
+out vec2 v_tread_dir;
 out vec3 v_normal_in; // unused here (the mesh path's)
 
 int imod(int a, int n) {
@@ -78,5 +80,7 @@ void main() {
   // Without a sea surface the sea is drawn as a flat surface at sea level over the terrain below
   // it; with one (u_seabed), the sea floor is drawn where it lies.
   v_offset = 0.0;
+  v_tread = vec4(0.0);
+  v_tread_dir = vec2(1.0, 0.0);
   gl_Position = u_view_proj * vec4(rel, (u_seabed != 0 ? z : max(z, u_sea_level)) - u_cam_z, 1.0);
 }

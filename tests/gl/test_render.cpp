@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 
 #include "furrow/lod/clipmap.h"
 #include "furrow/mesh/mesh.h"
@@ -60,6 +61,26 @@ class GlTest : public ::testing::Test {
     pager.update({}, {}, regions);
     c->update(x, y, agl, pager);
     return c;
+  }
+
+  // A land tile of the test world (every sample above the sea), away from its edges.
+  static std::optional<tdb::TileId> land_tile() {
+    std::optional<tdb::TileId> land;
+    auto db = tdb::TerrainDb::open(dir_ / "w.furrow");
+    if (!db) return land;
+    auto st = db->for_each_tile(tdb::Layer::kHeight, 0u, [&](const tdb::TileInfo& info) {
+      if (!land && info.kind == tdb::TileKind::kTerrain && info.id.x > 0 && info.id.y > 0 && info.id.x < 7 && info.id.y < 7) land = info.id;
+      return Status::Ok();
+    });
+    return st ? land : std::nullopt;
+  }
+  // A tile's grid surface at a point of its frame (metres from its south-west corner).
+  static std::function<double(double, double)> grid_surface(const tdb::HeightTile& h, double s) {
+    return [&h, s](double x, double y) {
+      const double fx = std::clamp(x / s, 0.0, h.width - 1.001), fy = std::clamp(y / s, 0.0, h.height - 1.001);
+      const auto i = static_cast<std::uint32_t>(fx), j = static_cast<std::uint32_t>(fy);
+      return tdb::cell_height(h.height_m(i, j), h.height_m(i + 1, j), h.height_m(i, j + 1), h.height_m(i + 1, j + 1), fx - i, fy - j);
+    };
   }
 
   static fs::path dir_;
@@ -469,19 +490,11 @@ TEST_F(GlTest, SeaCoversTheViewAndHidesWhatLiesUnderIt) {
 // A track tile drawn as a mesh in place of the clipmap (set_track_tile): a level-0 tile of
 // the test world (a land tile) as its grid, with a rut 0.15 m deep across its middle and rims
 // 0.06 m high beside it. Looking down at it, the rut's floor is darker and its rims lighter than the same pixels
-// drawn by the clipmap alone (fade 0), and flat ground beside them barely changes; looking
-// straight down at the tile's corner no pixel shows the sky through a crack.
+// drawn by the clipmap alone (fade 0), and flat ground beside them barely changes; only the
+// cells the rut changed are meshed; looking straight down where the meshed band's edge meets the
+// tile's border no pixel shows the sky through a crack.
 TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
-  // A land tile (every sample above the sea), its centre.
-  std::optional<tdb::TileId> land;
-  {
-    auto db = tdb::TerrainDb::open(dir_ / "w.furrow");
-    ASSERT_TRUE(db);
-    ASSERT_TRUE(db->for_each_tile(tdb::Layer::kHeight, 0u, [&](const tdb::TileInfo& info) {
-      if (!land && info.kind == tdb::TileKind::kTerrain && info.id.x > 0 && info.id.y > 0 && info.id.x < 7 && info.id.y < 7) land = info.id;
-      return Status::Ok();
-    }));
-  }
+  const std::optional<tdb::TileId> land = land_tile();  // its centre
   ASSERT_TRUE(land);
   const double s = 4.0, cx = land->x * 256 * s, cy = land->y * 256 * s, px = cx + 512, py = cy + 512;
   auto pager = stream::Pager::open(dir_ / "w.furrow");
@@ -490,11 +503,7 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   const stream::ResidentTile* tile = (*pager)->find(*land);
   ASSERT_NE(tile, nullptr);
   const tdb::HeightTile& h = tile->tile;
-  auto terrain = [&](double x, double y) {  // the grid surface in the tile's frame
-    const double fx = std::clamp(x / s, 0.0, h.width - 1.001), fy = std::clamp(y / s, 0.0, h.height - 1.001);
-    const auto i = static_cast<std::uint32_t>(fx), j = static_cast<std::uint32_t>(fy);
-    return tdb::cell_height(h.height_m(i, j), h.height_m(i + 1, j), h.height_m(i, j + 1), h.height_m(i + 1, j + 1), fx - i, fy - j);
-  };
+  const auto terrain = grid_surface(h, s);  // in the tile's frame
   mesh::TriMesh m = mesh::grid_mesh(std::vector<float>(std::size_t{h.width} * h.height, 0.0f), h.width, h.height, s, s);
   const std::uint32_t rut_i = static_cast<std::uint32_t>((px - cx) / s);
   for (std::uint32_t j = 0; j < h.height; ++j)
@@ -571,6 +580,84 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
     EXPECT_EQ(sky_pixels(corner), 0) << "crack pixels along the meshed cells' border, from " << agl << " m";
     EXPECT_EQ((*r2)->track_stats().tiles_drawn, 1u);
   }
+}
+
+// Where the mesh is coarser than the tread, the tread is a normal map: looking down from 3 m on a
+// rut whose floor has a tread (a pattern varying along the travel only), its floor's shading
+// repeats with the pattern's period, in stripes across the travel; with tread_normals off, or far
+// away (fewer pixels a period than the shader resolves), none.
+TEST_F(GlTest, TreadIsANormalMapWhereTheMeshIsCoarser) {
+  const std::optional<tdb::TileId> land = land_tile();
+  ASSERT_TRUE(land);
+  const double s = 4.0, cx = land->x * 256 * s, cy = land->y * 256 * s, px = cx + 512, py = cy + 512;
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  auto c = filled(**pager, px, py, 3);
+  const stream::ResidentTile* tile = (*pager)->find(*land);
+  ASSERT_NE(tile, nullptr);
+  const tdb::HeightTile& h = tile->tile;
+  const auto terrain = grid_surface(h, s);
+  mesh::TriMesh m = mesh::grid_mesh(std::vector<float>(std::size_t{h.width} * h.height, 0.0f), h.width, h.height, s, s);
+  const auto rut_i = static_cast<std::uint32_t>((px - cx) / s);
+  std::vector<TreadVertex> tread(m.vertices.size());
+  for (std::uint32_t j = 0; j < h.height; ++j)
+    for (std::uint32_t i = 0; i < h.width; ++i) {
+      const std::size_t k = std::size_t{j} * h.width + i;
+      m.vertices[k].z = h.height_m(i, j) + (i == rut_i ? -0.15 : 0.0);
+      // Travelling north along the rut: the distance along is y (wrapped to 100 periods).
+      tread[k] = {0.5f, static_cast<float>(std::fmod(j * s, 30.0)), i == rut_i ? 0.03f : 0.0f, 1.0f, 0.0f, 1.0f};
+    }
+  // A pattern of one groove across the floor, a third of each 0.3 m period along it.
+  const std::uint32_t across = 4, along = 24;
+  std::vector<float> pattern(std::size_t{across} * along);
+  for (std::uint32_t j = 0; j < along; ++j)
+    for (std::uint32_t i = 0; i < across; ++i) pattern[std::size_t{j} * across + i] = j < along / 3 ? -1.0f : 0.0f;
+  const TrackTileFrame frame{cx, cy, s, s, h.width, h.height};
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r);
+  (*r)->set_max_height(400);
+  (*r)->upload(*c);
+  (*r)->set_tread_pattern(across, along, pattern, 0.3);
+  Camera cam;
+  cam.x_m = px, cam.y_m = py + 1, cam.z_m = terrain(px - cx, py + 1 - cy) - 0.15 + 3, cam.yaw_rad = 1.5707963, cam.pitch_rad = -1.5707, cam.width = 160, cam.height = 96;
+  auto frame_with = [&](bool normals) {
+    TrackTileMesh t = make_track_tile_mesh(7, m, frame, terrain, 0.5, tread);
+    t.tread_normals = normals;
+    (*r)->set_track_tile(t);
+    (*r)->set_track_fade(7, 1);
+    (*r)->render(*c, cam);
+    return (*r)->read_pixels();
+  };
+  const Image plain = frame_with(false), treaded = frame_with(true);
+  if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/tread_plain.png", plain), (void)write_png("/tmp/tread_normals.png", treaded);
+  auto lum = [](const Image& im, std::uint32_t x, std::uint32_t y) {
+    const std::size_t k = (std::size_t{y} * im.width + x) * 3;
+    return 0.3 * im.rgb[k] + 0.59 * im.rgb[k + 1] + 0.11 * im.rgb[k + 2];
+  };
+  // Looking down with north up the frame (yaw 90 degrees): the rut is the middle column, along it
+  // the floor alternates between groove and lug with the pattern's period.
+  auto spread = [&](const Image& im, std::uint32_t x) {
+    double lo = 1e9, hi = -1e9;
+    for (std::uint32_t y = 8; y < 88; ++y) lo = std::min(lo, lum(im, x, y)), hi = std::max(hi, lum(im, x, y));
+    return hi - lo;
+  };
+  EXPECT_GT(spread(treaded, 80), spread(plain, 80) + 15) << "the tread's lugs and grooves along the rut's floor";
+  // The pattern varies along the travel only: across it (along a row of the frame, within the
+  // 4 m rut's floor that fills the view) each stripe is one shade.
+  std::vector<double> row_spreads;  // (the median row: a row on a stripe's edge sees both shades)
+  for (std::uint32_t y = 8; y < 88; ++y) {
+    double lo = 1e9, hi = -1e9;
+    for (std::uint32_t x = 60; x < 100; ++x) lo = std::min(lo, lum(treaded, x, y) - lum(plain, x, y)), hi = std::max(hi, lum(treaded, x, y) - lum(plain, x, y));
+    row_spreads.push_back(hi - lo);
+  }
+  std::nth_element(row_spreads.begin(), row_spreads.begin() + 40, row_spreads.end());
+  EXPECT_LT(row_spreads[40], 0.3 * spread(treaded, 80)) << "stripes across the travel, as the pattern has them";
+  // Far away a period covers under a pixel: the shader leaves the tread out rather than alias it.
+  cam.z_m += 200;
+  const Image far_plain = frame_with(false), far_treaded = frame_with(true);
+  double diff = 0;
+  for (std::size_t k = 0; k < far_plain.rgb.size(); ++k) diff = std::max(diff, std::abs(static_cast<double>(far_plain.rgb[k]) - static_cast<double>(far_treaded.rgb[k])));
+  EXPECT_LT(diff, 3.0);
 }
 
 // The mesh of a tile keeps exactly the cells its tracks changed: a rut 21 samples long on a

@@ -974,6 +974,8 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_GT(j["track_mesh_bytes_peak"].get<double>(), 0);
   EXPECT_TRUE(j["track_failures"].empty()) << j["track_failures"].dump();
   EXPECT_GE(j["track_fine_tiles_max"].get<double>(), 1);  // the nearest tile refined, the others as stored
+  EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: its middle level is its finest)
+  EXPECT_LE(j["track_finest_tiles_max"].get<double>(), j["track_fine_tiles_max"].get<double>());
   // Without --tracks-wait the tiles load on a worker: the flight runs, whatever arrived is drawn.
   const RunResult async = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
   ASSERT_EQ(async.code, 0) << async;

@@ -109,6 +109,47 @@ TEST(PatchTest, TreadGroovesTheRutFloorOnly) {
   EXPECT_LT(min_tread, min_smooth - 0.005);
 }
 
+// tread_at says where a point lies in the tread exactly as the displacement samples it: the
+// field with the tread is the field without plus weight times the pattern there, at every point
+// of a slanted, tapered quad; off the rut floor and outside the quad there is none.
+TEST(PatchTest, TreadPointIsWhereTheDisplacementSamplesTheTread) {
+  const Rut r = sand_rut();
+  const double w = r.section.width_m();
+  // Travelling north-east, 0.8 m long, starting 12.34 m along the path.
+  const double c = std::cos(0.6), s = std::sin(0.6);
+  auto at = [&](double across, double along) { return Point2{10 + across * s + along * c, 20 - across * c + along * s}; };
+  PatchField with{{{at(0, 0), at(w, 0), at(w, 0.8), at(0, 0.8)}}, r.section, Tread::chevron(0.015), {}};
+  with.options.distance_along_m = 12.34;
+  PatchField without = with;
+  without.tread = {};
+  ASSERT_GT(signed_area(with.quad), 0);
+  int on_floor = 0, off_floor = 0;
+  for (int i = 0; i <= 40; ++i)
+    for (int j = 0; j <= 60; ++j) {
+      const Point2 p = at(w * (i + 0.37) / 41.0, 0.8 * (j + 0.41) / 61.0);
+      TreadPoint tp;
+      if (with.tread_at(p, tp)) {
+        ++on_floor;
+        EXPECT_NEAR(with.at(p), without.at(p) + tp.weight * with.tread.at(tp.across, tp.along_m), 1e-12);
+        EXPECT_NEAR(tp.depth_m, 0.015 * tp.weight, 1e-12);
+        EXPECT_NEAR(tp.dir_x, c, 1e-9);
+        EXPECT_NEAR(tp.dir_y, s, 1e-9);
+        EXPECT_GE(tp.along_m, 12.34);
+        EXPECT_LE(tp.along_m, 12.34 + 0.8 + 1e-9);
+        EXPECT_GT(tp.width_m, 0.2 * w);
+        EXPECT_LT(tp.width_m, w);
+      } else {
+        ++off_floor;
+        EXPECT_NEAR(with.at(p), without.at(p), 1e-12) << "no tread where tread_at finds none";
+      }
+    }
+  EXPECT_GT(on_floor, 1000);
+  EXPECT_GT(off_floor, 100);  // the rims
+  TreadPoint tp;
+  EXPECT_FALSE(with.tread_at(at(-0.1, 0.4), tp));
+  EXPECT_FALSE(without.tread_at(at(w / 2, 0.4), tp));
+}
+
 TEST(PatchTest, RefusesBadQuadsAndSections) {
   const Rut r = sand_rut();
   const PatchQuad clockwise{{Point2{0, 0}, Point2{0, 1}, Point2{1, 1}, Point2{1, 0}}};

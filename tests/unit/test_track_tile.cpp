@@ -146,6 +146,77 @@ double terrain_at(const std::vector<float>& h, std::uint32_t cells, double ox, d
 // mesh is a valid height field (our check and CGAL's), its patch edges are at the resolution,
 // its new vertices lie on terrain + displacement, it is the same every time, neighbouring tiles
 // refine their shared border to the same points, and the blob does not grow with resolution.
+// A 0.02 m tile with a tread, read at a renderer's middle level of detail (refined to 0.1 m): a
+// valid height field with no patch edge over 0.1 m, far fewer triangles than the full refinement,
+// its new vertices on terrain plus the patches' cut without the tread (0.1 m edges would alias
+// its 5 cm lugs); tread_points finds the tread under the floor's vertices, with the depth the
+// displacement prints there, and none off the ruts.
+TEST(TrackTileRefine, MiddleLevelLeavesTheTreadToTheNormalMap) {
+  const auto heights = tile_heights(64);
+  std::vector<TrackPatch> patches = trail(1020, 2030, 120);
+  for (auto& p : patches) p.groove_m = 0.012;
+  auto tile = build_track_tile(heights, 64, 1.0, 1000, 2000, patches, 0.02);
+  ASSERT_TRUE(tile) << tile.error().message;
+  const TileMesh full = tile_mesh(*tile, heights);
+  const TileMesh mid = tile_mesh(*tile, heights, true, 0.1);
+  const TileMesh stored = tile_mesh(*tile, heights, true, kCoarseEdge_m);
+  EXPECT_EQ(stored.mesh.triangles.size(), tile_mesh(*tile, heights, false).mesh.triangles.size());
+  EXPECT_LT(mid.mesh.triangles.size() * 10, full.mesh.triangles.size());
+  EXPECT_GT(mid.mesh.triangles.size(), stored.mesh.triangles.size());
+  const TriMesh grid = grid_mesh(heights, 65, 65, 1.0, 1.0, 1000, 2000);
+  const MeshReport rep = check_height_field(mid.mesh, border_edges(grid));
+  ASSERT_TRUE(rep.ok) << rep.message;
+  std::size_t long_edges = 0, edges = 0;
+  for (std::size_t t = 0; t < mid.mesh.triangles.size(); ++t) {
+    if (mid.label[t] != 2) continue;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 &a = mid.mesh.vertices[mid.mesh.triangles[t][static_cast<std::size_t>(k)]],
+                 &b = mid.mesh.vertices[mid.mesh.triangles[t][static_cast<std::size_t>((k + 1) % 3)]];
+      ++edges;
+      long_edges += std::hypot(a.x - b.x, a.y - b.y) > 0.1 * (1 + 1e-9);
+    }
+  }
+  EXPECT_LE(static_cast<double>(long_edges), 1e-3 * static_cast<double>(edges));
+  std::vector<PatchField> plain, treaded;
+  for (const auto& p : tile->patches) {
+    treaded.push_back(track_field(p));
+    plain.push_back(treaded.back());
+    plain.back().tread = {};
+  }
+  auto cut = [](const std::vector<PatchField>& fields, Point2 q) {
+    double d = 0;
+    for (const auto& f : fields) d = deeper_wins(d, f.at(q));
+    return d;
+  };
+  const std::size_t first_new = 65 * 65 + tile->mesh.vertices.size();
+  std::size_t checked = 0, tread_differs = 0;
+  for (std::size_t v = first_new; v < mid.mesh.vertices.size(); v += 13) {
+    const Vec3& p = mid.mesh.vertices[v];
+    const double without = cut(plain, {p.x, p.y});
+    if (without == 0) continue;  // the seam
+    EXPECT_NEAR(p.z, terrain_at(heights, 64, 1000, 2000, p.x, p.y) + without, 1e-5) << "vertex " << v;
+    tread_differs += std::abs(cut(treaded, {p.x, p.y}) - without) > 1e-4;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
+  EXPECT_GT(tread_differs, checked / 10) << "(the tread would have moved these)";
+  const std::vector<TreadPoint> tread = tread_points(*tile, mid.mesh);
+  ASSERT_EQ(tread.size(), mid.mesh.vertices.size());
+  std::size_t on_floor = 0;
+  for (std::size_t v = 0; v < tread.size(); ++v) {
+    const Vec3& p = mid.mesh.vertices[v];
+    if (tread[v].depth_m > 0) {
+      ++on_floor;
+      EXPECT_LE(tread[v].depth_m, 0.012 + 1e-12);
+      EXPECT_LT(cut(plain, {p.x, p.y}), 0) << "a tread only on a rut's floor";
+      EXPECT_NEAR(std::hypot(tread[v].dir_x, tread[v].dir_y), 1.0, 1e-9);
+    }
+  }
+  EXPECT_GT(on_floor, 1000u);
+  EXPECT_LT(on_floor, tread.size() / 2);
+  EXPECT_TRUE(tread_points(*build_track_tile(heights, 64, 1.0, 1000, 2000, trail(1020, 2030, 120), 0.02), mid.mesh).empty());
+}
+
 TEST(TrackTileRefine, RefinedMeshIsValidAtItsResolutionOnTheSurfaceAndConforming) {
   const auto heights = tile_heights(64);
   // A trail, a second pass 3 cm to the side, and a crossing one; across the east border.

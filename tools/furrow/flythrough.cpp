@@ -229,20 +229,26 @@ struct FlyDust {
   }
 };
 
-// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in two levels of
-// detail: tiles within a third of the range refined to their resolution (0.1 m for the drives
-// here), the others as stored (stitched at 0.5 m: tracks::kCoarseEdge_m). Tiles are read and
+// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in three levels of
+// detail: tiles within a fifteenth of the range refined to their resolution (0.1 m for the
+// drives here, 0.02 m for a wheel's), those within a third to kMidEdge_m at the finest, the
+// others as stored (stitched at 0.5 m: tracks::kCoarseEdge_m); where the mesh is coarser than
+// the tread (tracks::kTreadEdge_m) the tread is a normal map. Tiles are read and
 // meshed on a worker thread (its own connection), one at a time, nearest first, so a frame never
 // waits for one; the frame thread only uploads. Resident triangles stay under the budget; the
 // fade rises over the outer quarter of the range; tiles beyond it are dropped.
 struct FlyTracks {
+  static constexpr double kMidEdge_m = 0.1;  // the middle level's longest patch edge
+  // 0 as stored, 1 refined to kMidEdge_m at the finest, 2 to the tile's resolution.
   struct Loaded {
     std::uint64_t triangles = 0;
-    bool fine = false;
+    int lod = 0;
+    bool one_fine_level = false;  // a tile at kMidEdge_m or coarser: levels 1 and 2 are the same mesh
   };
   struct Built {
     std::uint64_t key = 0;
-    bool fine = false;
+    int lod = 0;
+    bool one_fine_level = false;
     std::uint64_t triangles = 0;
     render::TrackTileMesh mesh;
     double ms = 0;
@@ -253,10 +259,10 @@ struct FlyTracks {
   std::set<std::uint64_t> refused;      // over the budget or unreadable: not asked again while in range
   std::future<Result<Built>> pending;
   std::uint64_t pending_key = 0;
-  double range_m = 300, fine_m = 100, tile_w = 256, tile_h = 256;
+  double range_m = 300, fine_m = 100, finest_m = 20, tile_w = 256, tile_h = 256;
   std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
   std::uint64_t kept_triangles = 0, surface_triangles = 0;  // of the tiles loaded: meshed, and their whole surfaces'
-  std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles;
+  std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles, finest_tiles;
   std::vector<std::string> failures;
 
   ~FlyTracks() {
@@ -276,6 +282,7 @@ struct FlyTracks {
     t->tile_h = m.tile_size * m.spacing_y_m;
     t->range_m = o.tracks_range_m;
     t->fine_m = o.tracks_range_m / 3;
+    t->finest_m = o.tracks_range_m / 15;
     t->budget = o.tracks_budget;
     t->wait = o.tracks_wait;
     return t;
@@ -297,9 +304,9 @@ struct FlyTracks {
   float fade(double d) const { return static_cast<float>(std::clamp((range_m - d) / (0.25 * range_m), 0.0, 1.0)); }
 
   // On the worker: the tile's surface (refined or not) and its mesh for the renderer.
-  static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, bool fine) {
+  static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, int lod) {
     const auto t0 = Clock::now();
-    auto surface = tracks::read_tile_surface(*db, id, fine);
+    auto surface = tracks::read_tile_surface(*db, id, lod > 0, lod == 1 ? kMidEdge_m : 0.0);
     if (!surface) return surface.error();
     auto heights = db->read_height(id);
     if (!heights) return heights.error();
@@ -313,9 +320,20 @@ struct FlyTracks {
     };
     Built b;
     b.key = key(id);
-    b.fine = fine;
+    b.lod = lod;
+    b.one_fine_level = !(surface->tile_resolution_m < kMidEdge_m);
     const render::TrackTileFrame frame{surface->corner_x_m, surface->corner_y_m, sx, sy, surface->width, surface->height};
-    b.mesh = render::make_track_tile_mesh(b.key, surface->mesh, frame, terrain);
+    // The tread under each vertex, its distance along wrapped to whole periods (float precision).
+    std::vector<render::TreadVertex> tread;
+    const double wrap = 100 * tracks::Tread::chevron(1.0).period_m;
+    tread.reserve(surface->tread.size());
+    for (const tracks::TreadPoint& p : surface->tread)
+      tread.push_back({static_cast<float>(p.across), static_cast<float>(std::fmod(p.along_m, wrap)), static_cast<float>(p.depth_m),
+                       static_cast<float>(p.width_m), static_cast<float>(p.dir_x), static_cast<float>(p.dir_y)});
+    b.mesh = render::make_track_tile_mesh(b.key, surface->mesh, frame, terrain, 0.5, tread);
+    // Normal-mapped where the mesh is coarser than the tread (its lugs 5 cm apart): the stored
+    // 0.5 m mesh and refinements coarser than 2.5 cm.
+    b.mesh.tread_normals = surface->resolution_m > tracks::kTreadEdge_m;
     b.triangles = b.mesh.indices.size() / 3;  // the cells the tracks changed, skirts included
     b.ms = ms_since(t0);
     return b;
@@ -348,7 +366,7 @@ struct FlyTracks {
           r.set_track_tile(built->mesh);
           upload_ms.push_back(ms_since(t0));
           resident_triangles = resident_triangles - before + built->triangles;
-          loaded[built->key] = {built->triangles, built->fine};
+          loaded[built->key] = {built->triangles, built->lod, built->one_fine_level};
           stale.erase(built->key);
           load_ms.push_back(built->ms);
           ++loads;
@@ -359,6 +377,7 @@ struct FlyTracks {
     }
     // Fades, drops, and the nearest tile whose level of detail is not the one wanted.
     std::optional<std::pair<double, tdb::TileId>> next;
+    int next_lod = 0;
     for (const auto& id : ids) {
       const double d = distance(id, cam);
       const std::uint64_t k = key(id);
@@ -369,13 +388,14 @@ struct FlyTracks {
         continue;
       }
       if (it != loaded.end()) r.set_track_fade(k, fade(d));
-      const bool want_fine = d < fine_m;
-      if (refused.count(k) || (it != loaded.end() && it->second.fine == want_fine && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
-      if (!next || d < next->first) next = {d, id};
+      const int want = d < finest_m ? 2 : d < fine_m ? 1 : 0;
+      const bool as_wanted = it != loaded.end() && (it->second.lod == want || (it->second.one_fine_level && it->second.lod > 0 && want > 0));
+      if (refused.count(k) || (as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
+      if (!next || d < next->first) next = {d, id}, next_lod = want;
     }
     if (next && !pending.valid()) {
       pending_key = key(next->second);
-      pending = std::async(std::launch::async, &FlyTracks::build, db.get(), next->second, next->first < fine_m);
+      pending = std::async(std::launch::async, &FlyTracks::build, db.get(), next->second, next_lod);
     }
     bytes_peak = std::max(bytes_peak, r.track_stats().bytes);
     return Status::Ok();
@@ -384,9 +404,10 @@ struct FlyTracks {
     const render::TrackDrawStats st = r.track_stats();
     drawn_tiles.push_back(st.tiles_drawn);
     drawn_triangles.push_back(static_cast<double>(st.triangles_drawn));
-    double fine = 0;
-    for (const auto& [k, l] : loaded) fine += l.fine;
+    double fine = 0, finest = 0;
+    for (const auto& [k, l] : loaded) fine += l.lod > 0, finest += l.lod == 2 || (l.lod == 1 && l.one_fine_level);
     fine_tiles.push_back(fine);
+    finest_tiles.push_back(finest);
   }
 };
 
@@ -610,6 +631,10 @@ Result<json> run_flythrough(const FlyOptions& o) {
     if (!(o.tracks_range_m > 0 && o.tracks_range_m <= 20000)) return make_error(ErrorCode::kInvalidArgument, "--tracks-range must be in (0, 20000] m");
     auto t = FlyTracks::start(o);
     if (!t) return t.error();
+    // The tread the patches print (tracks::track_field's), of unit depth, for the normal maps.
+    const tracks::Tread unit = tracks::Tread::chevron(1.0);
+    const std::vector<float> pattern(unit.depth_m.begin(), unit.depth_m.end());
+    renderer->set_tread_pattern(unit.across, unit.along, pattern, unit.period_m);
     track_meshes = std::move(*t);
   }
 
@@ -846,6 +871,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_upload_ms_max"] = percentile(track_meshes->upload_ms, 1.0);     // on the frame thread
     j["track_fine_tiles_max"] = percentile(track_meshes->fine_tiles, 1.0);
     j["track_fine_range_m"] = track_meshes->fine_m;
+    j["track_finest_tiles_max"] = percentile(track_meshes->finest_tiles, 1.0);
+    j["track_finest_range_m"] = track_meshes->finest_m;
     j["tracks_range_m"] = o.tracks_range_m;
     j["track_failures"] = track_meshes->failures;
   }

@@ -108,9 +108,13 @@ struct TerrainRenderer::Impl {
       return false;
     }
     float fade = 0;
+    bool tread_normals = false;
     std::uint64_t bytes = 0;
   };
   std::map<std::uint64_t, TrackTile> track_tiles;
+  gl::Texture tread;  // set_tread_pattern's heights (R32F, bilinear, repeating along the travel)
+  float tread_period_m = 0.3f;
+  std::uint32_t tread_across = 1, tread_along = 1;
   TrackDrawStats track_stats;
   MeshBuffers dust, sea, objects;
   bool seabed = false;  // a sea surface is drawn: the terrain shows the sea floor
@@ -345,7 +349,8 @@ void TerrainRenderer::set_region(const std::optional<std::array<double, 4>>& reg
 
 void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
   Impl::TrackTile tile;
-  if (!t.vertices.empty() && !t.indices.empty()) Impl::upload_mesh(tile.buffers, t.vertices, t.indices, {3, 3, 1});
+  if (!t.vertices.empty() && !t.indices.empty()) Impl::upload_mesh(tile.buffers, t.vertices, t.indices, {3, 3, 1, 4, 2});
+  tile.tread_normals = t.tread_normals;
   tile.buffers.indices = static_cast<GLsizei>(t.indices.size());
   tile.blocks = t.blocks;
   if (tile.blocks.empty() && !t.indices.empty()) {  // one block of everything, boxed
@@ -365,6 +370,22 @@ void TerrainRenderer::set_track_tile(const TrackTileMesh& t) {
 }
 
 void TerrainRenderer::drop_track_tile(std::uint64_t key) { impl_->track_tiles.erase(key); }
+
+void TerrainRenderer::set_tread_pattern(std::uint32_t across, std::uint32_t along, std::span<const float> heights, double period_m) {
+  if (across == 0 || along == 0 || heights.size() != std::size_t{across} * along || !(period_m > 0)) {
+    impl_->tread = {};
+    return;
+  }
+  impl_->tread = gl::make_texture(GL_TEXTURE_2D);
+  glTextureStorage2D(impl_->tread.get(), 1, GL_R32F, static_cast<GLsizei>(across), static_cast<GLsizei>(along));
+  glTextureSubImage2D(impl_->tread.get(), 0, 0, 0, static_cast<GLsizei>(across), static_cast<GLsizei>(along), GL_RED, GL_FLOAT, heights.data());
+  glTextureParameteri(impl_->tread.get(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTextureParameteri(impl_->tread.get(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTextureParameteri(impl_->tread.get(), GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(impl_->tread.get(), GL_TEXTURE_WRAP_T, GL_REPEAT);
+  impl_->tread_period_m = static_cast<float>(period_m);
+  impl_->tread_across = across, impl_->tread_along = along;
+}
 
 void TerrainRenderer::set_track_fade(std::uint64_t key, float fade) {
   auto it = impl_->track_tiles.find(key);
@@ -588,7 +609,16 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
     glProgramUniform1i(tp, glGetUniformLocation(tp, "u_track_count"), 0);
     glProgramUniform2f(tp, glGetUniformLocation(tp, "u_cam_mod"), static_cast<float>(std::fmod(cam.x_m, 4096.0)), static_cast<float>(std::fmod(cam.y_m, 4096.0)));
     glDisable(GL_CULL_FACE);  // the skirts hang down on every side
+    const bool tread = impl_->tread.get() != 0;
+    if (tread) {
+      glBindTextureUnit(6, impl_->tread.get());
+      glProgramUniform1i(tp, glGetUniformLocation(tp, "u_tread"), 6);
+      glProgramUniform3f(tp, glGetUniformLocation(tp, "u_tread_texel"), 1.0f / static_cast<float>(impl_->tread_across),
+                         1.0f / static_cast<float>(impl_->tread_along), impl_->tread_period_m);
+    }
+    const GLint tread_on = glGetUniformLocation(tp, "u_tread_on");
     for (const auto* t : tracks) {
+      glProgramUniform1i(tp, tread_on, tread && t->tread_normals ? 1 : 0);
       glProgramUniform3f(tp, glGetUniformLocation(tp, "u_origin_rel"), static_cast<float>(t->origin[0] - cam.x_m), static_cast<float>(t->origin[1] - cam.y_m),
                          static_cast<float>(t->origin[2] - cam.z_m));
       glProgramUniform1f(tp, glGetUniformLocation(tp, "u_track_self"), t->fade);

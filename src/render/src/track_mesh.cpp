@@ -31,7 +31,8 @@ bool terrain_triangle(const mesh::TriMesh& m, const std::array<std::uint32_t, 3>
 }  // namespace
 
 TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, const TrackTileFrame& f,
-                                   const std::function<double(double, double)>& terrain_z, double skirt_m) {
+                                   const std::function<double(double, double)>& terrain_z, double skirt_m,
+                                   std::span<const TreadVertex> tread) {
   TrackTileMesh t;
   t.key = key;
   t.surface_triangles = m.triangles.size();
@@ -104,10 +105,13 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, co
     const mesh::Vec3 n{uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx};
     for (std::uint32_t k : tri) normals[k].x += n.x, normals[k].y += n.y, normals[k].z += n.z;
   }
-  auto push = [&](const mesh::Vec3& p, const mesh::Vec3& n, double off) {
+  const bool has_tread = tread.size() == m.vertices.size();
+  auto push = [&](const mesh::Vec3& p, const mesh::Vec3& n, double off, std::uint32_t surface_vertex) {
     const double len = std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
     for (double v : {p.x, p.y, p.z - t.origin_z_m, len > 0 ? n.x / len : 0.0, len > 0 ? n.y / len : 0.0, len > 0 ? n.z / len : 1.0, off})
       t.vertices.push_back(static_cast<float>(v));
+    const TreadVertex tv = has_tread ? tread[surface_vertex] : TreadVertex{};
+    for (float v : {tv.across, tv.along_m, tv.depth_m, tv.width_m, tv.dir_x, tv.dir_y}) t.vertices.push_back(v);
   };
   // Untracked ground takes the clipmap's normal, the central differences of the grid at the sample
   // (the clipmap interpolates them bilinearly, which along a cell's edge is what the mesh's
@@ -122,7 +126,7 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, co
       const double gy = y1 > y0 ? (terrain_z(p.x, y1) - terrain_z(p.x, y0)) / (y1 - y0) : 0.0;
       normals[k] = {-gx, -gy, 1.0};
     }
-    push(p, normals[k], offset[source[k]]);
+    push(p, normals[k], offset[source[k]], source[k]);
   }
   // Each triangle (and later its skirt quad) goes to the culling block its first vertex lies in.
   constexpr std::uint32_t B = TrackTileMesh::kBlocks;
@@ -155,7 +159,7 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, co
       const auto index = static_cast<std::uint32_t>(t.vertices.size() / TrackTileMesh::kStride);
       mesh::Vec3 p = m.vertices[source[v]];
       p.z -= skirt_m;
-      push(p, normals[v], 0.0);
+      push(p, normals[v], 0.0, source[v]);
       return below[v] = index;
     };
     for (std::size_t k = 0; k < edges.size();) {

@@ -79,39 +79,89 @@ Tread Tread::chevron(double groove_m, std::uint32_t lugs) {
   return t;
 }
 
-double PatchField::at_uv(double u, double v) const {
-  const CrossSection& s = section;
+namespace {
+
+// The section's displacement at offset o across it (linear between its samples).
+double section_at(const CrossSection& s, double o) {
   const std::size_t cols = s.offset_m.size();
-  if (cols < 2 || !(u >= 0 && u <= 1 && v >= 0 && v <= 1)) return 0;
-  const double o = u * s.width_m();
   const auto hi = static_cast<std::size_t>(std::upper_bound(s.offset_m.begin(), s.offset_m.end(), o) - s.offset_m.begin());
   const std::size_t k = std::clamp<std::size_t>(hi, 1, cols - 1);
   const double span = s.offset_m[k] - s.offset_m[k - 1];
   const double f = span > 0 ? std::clamp((o - s.offset_m[k - 1]) / span, 0.0, 1.0) : 0.0;
-  double d = s.displacement_m[k - 1] + f * (s.displacement_m[k] - s.displacement_m[k - 1]);
-  if (!tread.depth_m.empty() && d < 0) {
-    // The tread prints on the rut floor, in phase with the distance travelled.
-    double rut_lo = s.width_m(), rut_hi = 0, deepest = 1e-9;
-    for (std::size_t c = 0; c < cols; ++c)
-      if (s.displacement_m[c] < 0) {
-        rut_lo = std::min(rut_lo, s.offset_m[c]);
-        rut_hi = std::max(rut_hi, s.offset_m[c]);
-        deepest = std::max(deepest, -s.displacement_m[c]);
-      }
-    if (rut_hi > rut_lo) {
-      const Point2 bl = quad.corners[0], br = quad.corners[1], fr = quad.corners[2], fl = quad.corners[3];
-      const double length_m = 0.5 * (std::hypot(fl.x - bl.x, fl.y - bl.y) + std::hypot(fr.x - br.x, fr.y - br.y));
-      const double tu = std::clamp((o - rut_lo) / (rut_hi - rut_lo), 0.0, 1.0);
-      const double along = std::fmod(options.distance_along_m + v * length_m, tread.period_m) / tread.period_m;
-      const auto ti = std::min<std::uint32_t>(static_cast<std::uint32_t>(tu * tread.across), tread.across - 1);
-      const auto tj = std::min<std::uint32_t>(static_cast<std::uint32_t>(along * tread.along), tread.along - 1);
-      d += tread.depth_m[std::size_t{tj} * tread.across + ti] * std::min(1.0, -d / deepest);  // fading toward the rut's walls
+  return s.displacement_m[k - 1] + f * (s.displacement_m[k] - s.displacement_m[k - 1]);
+}
+
+// The rut's floor across the section: the offsets its samples below the surface span, and the
+// deepest of them. False when none is.
+bool rut_floor(const CrossSection& s, double& lo, double& hi, double& deepest) {
+  lo = s.width_m(), hi = 0, deepest = 1e-9;
+  for (std::size_t c = 0; c < s.offset_m.size(); ++c)
+    if (s.displacement_m[c] < 0) {
+      lo = std::min(lo, s.offset_m[c]);
+      hi = std::max(hi, s.offset_m[c]);
+      deepest = std::max(deepest, -s.displacement_m[c]);
     }
-  }
+  return hi > lo;
+}
+
+double quad_length(const PatchQuad& q) {
+  const Point2 bl = q.corners[0], br = q.corners[1], fr = q.corners[2], fl = q.corners[3];
+  return 0.5 * (std::hypot(fl.x - bl.x, fl.y - bl.y) + std::hypot(fr.x - br.x, fr.y - br.y));
+}
+
+double taper_at(const PatchOptions& o, double v) {
   double taper = 1;
-  if (options.taper_back) taper *= smoothstep(0.0, 0.25, v);
-  if (options.taper_front) taper *= smoothstep(0.0, 0.25, 1.0 - v);
-  return d * taper;
+  if (o.taper_back) taper *= smoothstep(0.0, 0.25, v);
+  if (o.taper_front) taper *= smoothstep(0.0, 0.25, 1.0 - v);
+  return taper;
+}
+
+}  // namespace
+
+double Tread::at(double u, double along_m) const {
+  if (depth_m.empty() || !(period_m > 0) || across == 0 || along == 0) return 0;
+  const double phase = std::fmod(along_m, period_m) / period_m;
+  const double a = phase < 0 ? phase + 1 : phase;
+  const auto ti = std::min<std::uint32_t>(static_cast<std::uint32_t>(std::clamp(u, 0.0, 1.0) * across), across - 1);
+  const auto tj = std::min<std::uint32_t>(static_cast<std::uint32_t>(a * along), along - 1);
+  return depth_m[std::size_t{tj} * across + ti];
+}
+
+double PatchField::at_uv(double u, double v) const {
+  const CrossSection& s = section;
+  if (s.offset_m.size() < 2 || !(u >= 0 && u <= 1 && v >= 0 && v <= 1)) return 0;
+  const double o = u * s.width_m();
+  double d = section_at(s, o);
+  double rut_lo = 0, rut_hi = 0, deepest = 0;
+  if (!tread.depth_m.empty() && d < 0 && rut_floor(s, rut_lo, rut_hi, deepest)) {
+    // The tread prints on the rut floor, in phase with the distance travelled, fading toward the
+    // rut's walls.
+    const double tu = std::clamp((o - rut_lo) / (rut_hi - rut_lo), 0.0, 1.0);
+    d += tread.at(tu, options.distance_along_m + v * quad_length(quad)) * std::min(1.0, -d / deepest);
+  }
+  return d * taper_at(options, v);
+}
+
+bool PatchField::tread_at(Point2 p, TreadPoint& out) const {
+  const CrossSection& s = section;
+  double u = 0, v = 0, rut_lo = 0, rut_hi = 0, deepest = 0;
+  if (tread.depth_m.empty() || s.offset_m.size() < 2 || !quad_uv(quad, p, u, v) || !rut_floor(s, rut_lo, rut_hi, deepest)) return false;
+  const double o = u * s.width_m();
+  const double d = section_at(s, o);
+  if (!(d < 0)) return false;
+  // The travel's direction: from the back edge's midpoint to the front edge's.
+  const Point2 bl = quad.corners[0], br = quad.corners[1], fr = quad.corners[2], fl = quad.corners[3];
+  const double dx = 0.5 * (fl.x + fr.x - bl.x - br.x), dy = 0.5 * (fl.y + fr.y - bl.y - br.y), len = std::hypot(dx, dy);
+  if (!(len > 0)) return false;
+  out.across = std::clamp((o - rut_lo) / (rut_hi - rut_lo), 0.0, 1.0);
+  out.along_m = options.distance_along_m + v * quad_length(quad);
+  out.width_m = (rut_hi - rut_lo) / s.width_m() * 0.5 * (std::hypot(br.x - bl.x, br.y - bl.y) + std::hypot(fr.x - fl.x, fr.y - fl.y));
+  out.dir_x = dx / len, out.dir_y = dy / len;
+  out.weight = std::min(1.0, -d / deepest) * taper_at(options, v);
+  double groove = 0;
+  for (double h : tread.depth_m) groove = std::max(groove, -h);
+  out.depth_m = out.weight * groove;
+  return true;
 }
 
 bool quad_uv(const PatchQuad& q, Point2 p, double& u, double& v) {

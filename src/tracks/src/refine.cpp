@@ -39,8 +39,11 @@ constexpr auto combine = deeper_wins;
 
 class Refiner {
  public:
-  Refiner(const TrackTile& tile, std::span<const float> heights, TileMesh& out) : tile_(tile), heights_(heights), out_(out) {
-    for (const auto& p : tile.patches) fields_.push_back(track_field(p));
+  Refiner(const TrackTile& tile, std::span<const float> heights, TileMesh& out, bool with_tread) : tile_(tile), heights_(heights), out_(out) {
+    for (const auto& p : tile.patches) {
+      fields_.push_back(track_field(p));
+      if (!with_tread) fields_.back().tread = {};  // edges too long for its lugs: they would only alias
+    }
     n_ = tile.cells + 1;
     // Patches by 1 m buckets over the tile, for the displacement at new vertices.
     bucket_m_ = std::max(1.0, tile.spacing_m);
@@ -275,7 +278,7 @@ class Refiner {
 
 }  // namespace
 
-TileMesh tile_mesh(const TrackTile& t, std::span<const float> heights, bool refine) {
+TileMesh tile_mesh(const TrackTile& t, std::span<const float> heights, bool refine, double refine_edge_m) {
   TileMesh out;
   const std::uint32_t n = t.cells + 1;
   if (heights.size() != std::size_t{n} * n) return out;  // not this tile's heights: nothing to build
@@ -309,8 +312,11 @@ TileMesh tile_mesh(const TrackTile& t, std::span<const float> heights, bool refi
   }
   m.triangles = std::move(tris);
   if (refine && t.refine_m > 0 && !t.mesh.triangles.empty()) {
-    Refiner r(t, heights, out);
-    r.run(t.refine_m);
+    const double edge = std::max(t.refine_m, refine_edge_m);
+    if (edge < kCoarseEdge_m) {  // (the stored mesh is already that coarse)
+      Refiner r(t, heights, out, edge <= kTreadEdge_m);
+      r.run(edge);
+    }
   }
   return out;
 }

@@ -14,7 +14,7 @@ std::uint64_t TileSurface::stitched_triangles() const {
   return n;
 }
 
-Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine) {
+Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine, double refine_edge_m) {
   const tdb::LevelGrid g = db.grid(0);
   if (id.level != 0 || !g.contains(id))
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not a level-0 tile of this world");
@@ -46,13 +46,15 @@ Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool r
   if (!tile) return make_error(tile.error().code, "tracks tile " + id.to_string() + ": " + tile.error().message);
   if (tile->cells + 1 != h->width || h->width != h->height)
     return make_error(ErrorCode::kCorrupt, "tracks tile " + id.to_string() + " does not match its height tile (db verify names such tiles)");
-  TileMesh tm = tile_mesh(*tile, heights, refine);  // refined to the tile's resolution (or not), float-safe
+  TileMesh tm = tile_mesh(*tile, heights, refine, refine_edge_m);  // refined to the tile's resolution (or not), float-safe
+  s.tread = tread_points(*tile, tm.mesh);  // world positions, as the patches are
   // Into the tile's frame, as check_track_tile rounds it.
   for (Vec3& v : tm.mesh.vertices) v.x -= tile->origin_x, v.y -= tile->origin_y;
   s.mesh = std::move(tm.mesh);
   s.label = std::move(tm.label);
   s.has_tracks = true;
-  s.resolution_m = tile->refine_m > 0 ? tile->refine_m : 0;
+  s.resolution_m = tile->refine_m > 0 ? (refine ? std::max(tile->refine_m, refine_edge_m) : kCoarseEdge_m) : 0;
+  s.tile_resolution_m = tile->refine_m;
   s.edges_left_long = tm.edges_left_long;
   return s;
 }

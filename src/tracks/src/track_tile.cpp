@@ -143,6 +143,39 @@ PatchField track_field(const TrackPatch& p) {
   return f;
 }
 
+std::vector<TreadPoint> tread_points(const TrackTile& t, const TriMesh& mesh) {
+  std::vector<PatchField> fields;
+  for (const TrackPatch& p : t.patches)
+    if (p.groove_m > 0) fields.push_back(track_field(p));
+  if (fields.empty()) return {};
+  // Buckets of 2 m over the tile: the patches whose quad's box meets each.
+  constexpr double kBucket_m = 2.0;
+  const double size = t.cells * t.spacing_m;
+  const auto per_side = static_cast<std::uint32_t>(std::clamp(std::ceil(size / kBucket_m), 1.0, 4096.0));
+  const double bucket = size / per_side;
+  auto index = [&](double v) { return static_cast<std::uint32_t>(std::clamp(std::floor(v / bucket), 0.0, per_side - 1.0)); };
+  std::vector<std::vector<std::uint32_t>> buckets(std::size_t{per_side} * per_side);
+  for (std::size_t k = 0; k < fields.size(); ++k) {
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    for (const Point2& c : fields[k].quad.corners) x0 = std::min(x0, c.x), x1 = std::max(x1, c.x), y0 = std::min(y0, c.y), y1 = std::max(y1, c.y);
+    if (!(x1 >= t.origin_x && x0 <= t.origin_x + size && y1 >= t.origin_y && y0 <= t.origin_y + size)) continue;
+    for (std::uint32_t j = index(y0 - t.origin_y); j <= index(y1 - t.origin_y); ++j)
+      for (std::uint32_t i = index(x0 - t.origin_x); i <= index(x1 - t.origin_x); ++i) buckets[std::size_t{j} * per_side + i].push_back(static_cast<std::uint32_t>(k));
+  }
+  std::vector<TreadPoint> out(mesh.vertices.size());
+  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+    const Point2 p{mesh.vertices[v].x, mesh.vertices[v].y};
+    if (!(std::isfinite(p.x) && std::isfinite(p.y))) continue;
+    double deepest = 0;
+    for (std::uint32_t k : buckets[std::size_t{index(p.y - t.origin_y)} * per_side + index(p.x - t.origin_x)]) {
+      const double d = fields[k].at(p);
+      TreadPoint tp;
+      if (d < deepest && fields[k].tread_at(p, tp)) deepest = d, out[v] = tp;
+    }
+  }
+  return out;
+}
+
 Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming,
                                      std::span<const float> heights, double max_edge_m) {
   auto a = decode_track_tile(stored);

@@ -33,8 +33,10 @@ struct FrameStats {
 };
 
 // A track tile's stitched surface for the renderer (ruts, rims and tread as geometry): vertices
-// relative to an origin near the tile (so 32-bit floats keep millimetres), 7 floats each: x, y, z,
-// the normal, and the offset from the untracked terrain [m] (shading: ruts darker, rims lighter).
+// relative to an origin near the tile (so 32-bit floats keep millimetres), 13 floats each: x, y,
+// z, the normal, the offset from the untracked terrain [m] (shading: ruts darker, rims lighter),
+// and the tread under it (render::TreadVertex: across, along, depth, width, direction x, y), which
+// the shader draws as a normal map where tread_normals says the mesh is coarser than the tread.
 // Only the cells of the tile where the tracks changed the surface are meshed (mask); in those the
 // clipmap gives way to the mesh as its fade rises (set_track_fade), and draws the rest itself.
 struct TrackTileMesh {
@@ -50,7 +52,8 @@ struct TrackTileMesh {
   std::uint64_t surface_triangles = 0;  // of the tile's whole surface, for comparison
   std::vector<float> vertices;
   std::vector<std::uint32_t> indices;
-  static constexpr std::size_t kStride = 7;
+  static constexpr std::size_t kStride = 13;
+  bool tread_normals = false;
   // The triangles grouped by where they lie (kBlocks x kBlocks squares of the rectangle, skirts
   // with their edge's triangle): index ranges and boxes (relative to the origin), so that the
   // renderer draws only the blocks in view. Empty: one block of everything.
@@ -86,6 +89,10 @@ class TerrainRenderer {
   void set_track_tile(const TrackTileMesh& tile);
   void drop_track_tile(std::uint64_t key);
   void set_track_fade(std::uint64_t key, float fade);
+  // The tread pattern the track meshes' normal maps draw: across x along heights of unit depth
+  // (-1 in a groove, 0 on a lug), row-major by along, repeating every period_m along the travel
+  // (tracks::Tread). Until set, no tread is drawn.
+  void set_tread_pattern(std::uint32_t across, std::uint32_t along, std::span<const float> heights, double period_m);
   TrackDrawStats track_stats() const;
 
   // Whether a sea surface is drawn (render_sea) over this world: the terrain then shows the sea

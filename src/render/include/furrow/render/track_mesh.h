@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <span>
 
 #include "furrow/mesh/mesh.h"
 #include "furrow/render/terrain_renderer.h"
@@ -18,6 +19,16 @@ struct TrackTileFrame {
   std::uint32_t width = 2, height = 2;
 };
 
+// The tread under a surface vertex, for the normal map the renderer draws it with where the mesh
+// is coarser than the tread (tracks::TreadPoint, in the floats the shader takes): across the rut
+// floor (0 at its left edge, 1 at its right seen along the travel), the distance along the
+// travel [m] (wrapped by the caller to a whole number of pattern periods, so that a float keeps
+// its precision), the pattern's depth there [m] (0: none), the floor's width [m] and the travel's
+// direction (unit).
+struct TreadVertex {
+  float across = 0, along_m = 0, depth_m = 0, width_m = 1, dir_x = 1, dir_y = 0;
+};
+
 // From a tile's surface mesh (positions relative to the tile's south-west corner, as
 // tracks::TileSurface holds them, z in metres; it must cover the tile's rectangle, as a stitched
 // surface does): the part of it in the cells where the tracks changed the surface, as the
@@ -29,8 +40,10 @@ struct TrackTileFrame {
 // and the offset from the untracked terrain; a skirt hangs skirt_m below every border edge of
 // the part kept (the tile's border and the marked cells' edges against unmarked ones), so that
 // where it meets a coarser clipmap level no crack opens. The origin is the corner at the tile's
-// lowest height. A surface the tracks did not change gives an empty mesh and mask.
+// lowest height. A surface the tracks did not change gives an empty mesh and mask. tread: per
+// surface vertex (or empty: no tread), carried into the vertices (their tread attributes).
 TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& surface, const TrackTileFrame& frame,
-                                   const std::function<double(double, double)>& terrain_z, double skirt_m = 0.5);
+                                   const std::function<double(double, double)>& terrain_z, double skirt_m = 0.5,
+                                   std::span<const TreadVertex> tread = {});
 
 }  // namespace furrow::render

@@ -47,6 +47,20 @@ struct Tread {
   double period_m = 0.3;
   // A chevron-lug pattern of a given groove depth [m] (an off-road tire's), `lugs` per period.
   static Tread chevron(double groove_m, std::uint32_t lugs = 6);
+  // The pattern's height at u across the floor (0 at its left edge, 1 at its right) and along_m
+  // metres along the travel (periodic): the sample it falls in. 0 for an empty pattern.
+  double at(double u, double along_m) const;
+};
+
+// Where a point lies in a patch's tread: across the rut floor (0 at its left edge, 1 at its right
+// seen along the travel), the distance along the travel [m] (the tread's phase), the floor's
+// width [m], the travel's direction (unit), and the share of the pattern's depth that prints
+// there (faded toward the rut's walls and at the tapers, as the displacement fades it): the
+// displacement is the section's plus weight * tread.at(across, along_m); depth_m is weight times
+// the pattern's deepest groove. What a renderer needs to draw the tread where its mesh is too
+// coarse for it (a normal map).
+struct TreadPoint {
+  double across = 0, along_m = 0, width_m = 0, dir_x = 1, dir_y = 0, weight = 0, depth_m = 0;
 };
 
 struct PatchMesh {
@@ -76,6 +90,8 @@ struct PatchField {
   double at_uv(double u, double v) const;
   // 0 outside the quad.
   double at(Point2 p) const;
+  // The tread at p; false outside the quad, off the rut floor, or without a tread.
+  bool tread_at(Point2 p, TreadPoint& out) const;
 };
 
 // A plain rut of the given depth [m] with a low rim on each side, for quads that come with a

@@ -19,6 +19,9 @@ struct TileSurface {
   tdb::TileId id;
   TriMesh mesh;                       // local frame [m]
   std::vector<std::uint8_t> label;    // per triangle: 0 the grid's, 1 terrain the tracks cut, 2 under the patches
+  // Per vertex, the tread under it (tread_points; empty when no patch has one): the pattern that
+  // prints there is Tread::chevron, depth_m deep.
+  std::vector<TreadPoint> tread;
   std::uint32_t width = 0, height = 0;  // the tile's samples (fewer at the world's east and north edges)
   double spacing_x_m = 1, spacing_y_m = 1;
   double corner_x_m = 0, corner_y_m = 0;  // the south-west corner in the world's frame (metres from sample 0, 0)
@@ -27,7 +30,10 @@ struct TileSurface {
   double placed_x = 0, placed_y = 0;
   bool crs = false;
   bool has_tracks = false;
-  double resolution_m = 0;            // the tracks tile's patch resolution (0: none)
+  // The patch edges of this mesh, for a tile stored coarser than its resolution: the resolution,
+  // or what the mesh was refined to, or kCoarseEdge_m as stored (0: a tile stored final, or none).
+  double resolution_m = 0;
+  double tile_resolution_m = 0;  // the tile's own (TrackTile::refine_m): what refining can reach
   std::uint32_t edges_left_long = 0;  // see TileMesh
   std::uint64_t stitched_triangles() const;
 };
@@ -36,7 +42,9 @@ struct TileSurface {
 // resolution; refine false: the stored mesh as it is, stitched at kCoarseEdge_m for fine
 // resolutions: a renderer's far level of detail). Fails on a tile that is not level 0 of the
 // world, or on bad stored tiles.
-Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine = true);
+// refine_edge_m: refined only to that edge where it is coarser than the tile's resolution
+// (tile_mesh), the tread then left to a normal map.
+Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine = true, double refine_edge_m = 0);
 
 // The triangles the tracks cut (label != 0) with their vertices.
 TriMesh tracks_part(const TileSurface& surface);

@@ -35,6 +35,10 @@ inline constexpr std::uint16_t kTrackTileVersion = 3;
 // Resolutions finer than this are stored as a mesh stitched at this edge length plus the
 // resolution; readers refine it (tile_mesh). Coarser ones are stored as stitched.
 inline constexpr double kCoarseEdge_m = 0.5;
+// The longest edge that carries a tread's lugs (Tread::chevron's, 5 cm apart): refinements
+// coarser than this leave the tread out of the mesh (it would only alias), for a renderer to
+// draw as a normal map (tread_points).
+inline constexpr double kTreadEdge_m = 0.025;
 // The most passes a patch's ground state records (more are stored as this many).
 inline constexpr std::uint32_t kMaxGroundPasses = 1'000'000;
 
@@ -98,6 +102,12 @@ struct TileMesh {
   // mesh float-safe (a sliver of the stitched mesh lies along each). Rare; reported by db mesh.
   std::uint32_t edges_left_long = 0;
 };
+// The tread under each of the mesh's vertices (world metres, as tile_mesh gives them): the
+// patch whose cut is deepest there (as "deeper wins" combines them) and where the vertex lies in
+// its tread (PatchField::tread_at); weight 0 where no tread prints. Empty when no patch of the
+// tile has a tread.
+std::vector<TreadPoint> tread_points(const TrackTile& tile, const TriMesh& mesh);
+
 // The grid's untouched triangles, the stored ones, and (refine and refine_m > 0) the patch
 // triangles bisected along their longest edges (Rivara's LEPP) until none is longer than
 // refine_m: the same mesh from the same blob, every time, and valid whenever the stored mesh is
@@ -105,8 +115,10 @@ struct TileMesh {
 // relative to the tile's south-west corner rounded to 32-bit floats stay a height field: each
 // split point is chosen so, and an edge with none is left long, edges_left_long). New vertices
 // lie on the surface: terrain plus the patches' combined displacement, terrain alone on the seam.
-// Empty when heights are not (cells + 1)^2 samples.
-TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool refine = true);
+// Empty when heights are not (cells + 1)^2 samples. refine_edge_m above the tile's resolution:
+// refined only to that (a renderer's level of detail; the tread left out above kTreadEdge_m, and
+// the stored mesh as it is from kCoarseEdge_m up).
+TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool refine = true, double refine_edge_m = 0);
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
 // and keeps only what differs from the plain grid; positions are rounded to what the blob
