@@ -98,6 +98,10 @@ float dither() {
 }
 
 void main() {
+  // The tread's coordinates and their rate per pixel, before any discard or branch (derivatives
+  // are defined only where every pixel of a 2 x 2 quad computes them).
+  vec2 tread_tc = vec2(v_tread.x, v_tread.y / u_tread_texel.z);
+  float tread_rate = fwidth(tread_tc.y);
   float tint_kept = 1.0;  // the share of the trails' tint kept (untracked cells under a track mesh)
   if (u_mesh == 0) {
     if (u_region_on != 0 && (v_rel.x < u_region.x || v_rel.x > u_region.z || v_rel.y < u_region.y || v_rel.y > u_region.w)) discard;
@@ -124,13 +128,16 @@ void main() {
       // The pattern's slope from central differences a texel apart (bilinear: the lugs' edges a
       // texel wide), in metres along and across the travel, added to the mesh's own slope; it
       // fades out where a period covers fewer than about four pixels (it would only shimmer).
-      vec2 tc = vec2(v_tread.x, v_tread.y / u_tread_texel.z);
+      vec2 tc = tread_tc;
       vec2 e = u_tread_texel.xy;
-      float h = texture(u_tread, tc).r;
-      float dh_u = (texture(u_tread, tc + vec2(e.x, 0.0)).r - texture(u_tread, tc - vec2(e.x, 0.0)).r) / (2.0 * e.x);
-      float dh_v = (texture(u_tread, tc + vec2(0.0, e.y)).r - texture(u_tread, tc - vec2(0.0, e.y)).r) / (2.0 * e.y);
-      float resolved = 1.0 - smoothstep(0.12, 0.25, fwidth(tc.y));
-      vec2 along = normalize(v_tread_dir), right = vec2(along.y, -along.x);
+      float h = textureLod(u_tread, tc, 0.0).r;
+      float dh_u = (textureLod(u_tread, tc + vec2(e.x, 0.0), 0.0).r - textureLod(u_tread, tc - vec2(e.x, 0.0), 0.0).r) / (2.0 * e.x);
+      float dh_v = (textureLod(u_tread, tc + vec2(0.0, e.y), 0.0).r - textureLod(u_tread, tc - vec2(0.0, e.y), 0.0).r) / (2.0 * e.y);
+      // Faded where a period covers fewer than about four pixels, and where the directions of the
+      // passes a triangle's corners lie in disagree (their mean shorter than one).
+      float dir_len = length(v_tread_dir);
+      float resolved = (1.0 - smoothstep(0.12, 0.25, tread_rate)) * smoothstep(0.5, 0.9, dir_len);
+      vec2 along = dir_len > 1e-3 ? v_tread_dir / dir_len : vec2(1.0, 0.0), right = vec2(along.y, -along.x);
       vec2 slope = v_tread.z * resolved * (dh_v / u_tread_texel.z * along + dh_u / max(v_tread.w, 0.05) * right);
       n = normalize(n / max(n.z, 0.05) - vec3(slope, 0.0));
       groove = -h * resolved * clamp(v_tread.z / 0.01, 0.0, 1.0);

@@ -975,7 +975,6 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_TRUE(j["track_failures"].empty()) << j["track_failures"].dump();
   EXPECT_GE(j["track_fine_tiles_max"].get<double>(), 1);  // the nearest tile refined, the others as stored
   EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: its middle level is its finest)
-  EXPECT_LE(j["track_finest_tiles_max"].get<double>(), j["track_fine_tiles_max"].get<double>());
   // Without --tracks-wait the tiles load on a worker: the flight runs, whatever arrived is drawn.
   const RunResult async = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
   ASSERT_EQ(async.code, 0) << async;
@@ -1028,8 +1027,10 @@ TEST_F(Cli, FlyViewLooksAtThePointItNames) {
   }
   EXPECT_GT(darker, 100) << "the rut's floor, drawn as geometry";
   EXPECT_LT(far / (15.0 * a.width), 3.0) << "untracked ground looks the same in the mesh and the clipmap";
-  for (const char* bad : {"1,2,3", "800,800,6,90", "5000,800,6,90,30", "800,800,6,90,-30", "800,800,0,90,30", "800,nan,6,90,30", "800,800,6,90,30,1", "800,800,6,90,95"})
+  for (const char* bad : {"1,2,3", "800,800,6,90", "5000,800,6,90,30", "800,800,6,90,-30", "800,800,0,90,30", "800,nan,6,90,30", "800,800,6,90,30,1", "800,800,6,90,95",
+                          "''", "5,5,100,45,10"})
     EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --view " + bad, dir_.path()))) << bad;
+  EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --view 800,800,8,90,89 --path orbit", dir_.path())));
 }
 
 // scripts/track-pictures, small: its drives finish (it fails when a vehicle gets stuck) and it

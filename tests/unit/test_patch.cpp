@@ -128,7 +128,8 @@ TEST(PatchTest, TreadPointIsWhereTheDisplacementSamplesTheTread) {
     for (int j = 0; j <= 60; ++j) {
       const Point2 p = at(w * (i + 0.37) / 41.0, 0.8 * (j + 0.41) / 61.0);
       TreadPoint tp;
-      if (with.tread_at(p, tp)) {
+      ASSERT_TRUE(with.tread_at(p, tp));
+      if (tp.weight > 0) {
         ++on_floor;
         EXPECT_NEAR(with.at(p), without.at(p) + tp.weight * with.tread.at(tp.across, tp.along_m), 1e-12);
         EXPECT_NEAR(tp.depth_m, 0.015 * tp.weight, 1e-12);
@@ -140,14 +141,17 @@ TEST(PatchTest, TreadPointIsWhereTheDisplacementSamplesTheTread) {
         EXPECT_LT(tp.width_m, w);
       } else {
         ++off_floor;
-        EXPECT_NEAR(with.at(p), without.at(p), 1e-12) << "no tread where tread_at finds none";
+        EXPECT_NEAR(with.at(p), without.at(p), 1e-12) << "no tread where tread_at's weight is 0";
+        EXPECT_EQ(tp.depth_m, 0);
+        EXPECT_NEAR(tp.dir_x, c, 1e-9);  // the coordinates still there, for interpolation
       }
     }
   EXPECT_GT(on_floor, 1000);
   EXPECT_GT(off_floor, 100);  // the rims
   TreadPoint tp;
   EXPECT_FALSE(with.tread_at(at(-0.1, 0.4), tp));
-  EXPECT_FALSE(without.tread_at(at(w / 2, 0.4), tp));
+  ASSERT_TRUE(without.tread_at(at(w / 2, 0.4), tp));
+  EXPECT_EQ(tp.weight, 0);
 }
 
 TEST(PatchTest, RefusesBadQuadsAndSections) {

@@ -142,10 +142,6 @@ double terrain_at(const std::vector<float>& h, std::uint32_t cells, double ox, d
   return u >= v ? h00 + u * (h10 - h00) + v * (h11 - h10) : h00 + v * (h01 - h00) + u * (h11 - h01);
 }
 
-// Tiles finer than kCoarseEdge_m store the coarse stitch and refine it when read: the refined
-// mesh is a valid height field (our check and CGAL's), its patch edges are at the resolution,
-// its new vertices lie on terrain + displacement, it is the same every time, neighbouring tiles
-// refine their shared border to the same points, and the blob does not grow with resolution.
 // A 0.02 m tile with a tread, read at a renderer's middle level of detail (refined to 0.1 m): a
 // valid height field with no patch edge over 0.1 m, far fewer triangles than the full refinement,
 // its new vertices on terrain plus the patches' cut without the tread (0.1 m edges would alias
@@ -217,6 +213,10 @@ TEST(TrackTileRefine, MiddleLevelLeavesTheTreadToTheNormalMap) {
   EXPECT_TRUE(tread_points(*build_track_tile(heights, 64, 1.0, 1000, 2000, trail(1020, 2030, 120), 0.02), mid.mesh).empty());
 }
 
+// Tiles finer than kCoarseEdge_m store the coarse stitch and refine it when read: the refined
+// mesh is a valid height field (our check and CGAL's), its patch edges are at the resolution,
+// its new vertices lie on terrain + displacement, it is the same every time, neighbouring tiles
+// refine their shared border to the same points, and the blob does not grow with resolution.
 TEST(TrackTileRefine, RefinedMeshIsValidAtItsResolutionOnTheSurfaceAndConforming) {
   const auto heights = tile_heights(64);
   // A trail, a second pass 3 cm to the side, and a crossing one; across the east border.

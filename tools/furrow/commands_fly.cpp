@@ -52,8 +52,9 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--sea-seed", o->sea_seed, "The irregular sea's seed")->capture_default_str();
   cmd->add_flag("--pacing", *pacing, "Without rendering: wait for each frame's deadline (real time)");
   cmd->add_flag("--json", *json_out, "Print figures as JSON");
-  cmd->callback([o, size, no_render, json_out, pacing, no_brute, no_relief, wind, view, &outcome] {
-    if (!view->empty()) {
+  cmd->callback([cmd, o, size, no_render, json_out, pacing, no_brute, no_relief, wind, view, &outcome] {
+    if (cmd->count("--view") > 0) {
+      if (cmd->count("--path") > 0) return void(outcome.exit_code = fail("--view and --path: give one (--view is a still camera)"));
       FlyOptions::View v;
       char tail = 0;
       if (std::sscanf(view->c_str(), "%lf,%lf,%lf,%lf,%lf%c", &v.x_m, &v.y_m, &v.distance_m, &v.heading_deg, &v.pitch_deg, &tail) != 5)

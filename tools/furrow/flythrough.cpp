@@ -256,7 +256,7 @@ struct FlyTracks {
   std::unique_ptr<tdb::TerrainDb> db;  // the worker's
   std::vector<tdb::TileId> ids;         // level-0 tiles with tracks
   std::map<std::uint64_t, Loaded> loaded;
-  std::set<std::uint64_t> refused;      // over the budget or unreadable: not asked again while in range
+  std::map<std::uint64_t, int> refused;  // over the budget (at this level) or unreadable (-1): not asked again at it while in range
   std::future<Result<Built>> pending;
   std::uint64_t pending_key = 0;
   double range_m = 300, fine_m = 100, finest_m = 20, tile_w = 256, tile_h = 256;
@@ -323,9 +323,10 @@ struct FlyTracks {
     b.lod = lod;
     b.one_fine_level = !(surface->tile_resolution_m < kMidEdge_m);
     const render::TrackTileFrame frame{surface->corner_x_m, surface->corner_y_m, sx, sy, surface->width, surface->height};
-    // The tread under each vertex, its distance along wrapped to whole periods (float precision).
+    // The tread under each vertex, its distance along wrapped to whole periods (3 km: a float
+    // keeps a quarter of a millimetre there; a triangle across a wrap loses its tread).
     std::vector<render::TreadVertex> tread;
-    const double wrap = 100 * tracks::Tread::chevron(1.0).period_m;
+    const double wrap = 10000 * tracks::Tread::chevron(1.0).period_m;
     tread.reserve(surface->tread.size());
     for (const tracks::TreadPoint& p : surface->tread)
       tread.push_back({static_cast<float>(p.across), static_cast<float>(std::fmod(p.along_m, wrap)), static_cast<float>(p.depth_m),
@@ -356,11 +357,11 @@ struct FlyTracks {
       auto built = pending.get();
       if (!built) {
         failures.push_back("track tile " + std::to_string(pending_key >> 32) + "/" + std::to_string(pending_key & 0xffffffffu) + ": " + built.error().message);
-        refused.insert(pending_key);
+        refused[pending_key] = -1;
       } else {
         const std::uint64_t before = loaded.count(built->key) ? loaded[built->key].triangles : 0;
         if (resident_triangles - before + built->triangles > budget) {
-          refused.insert(built->key);
+          refused[built->key] = built->lod;  // a coarser level may fit
         } else {
           const auto t0 = Clock::now();
           r.set_track_tile(built->mesh);
@@ -388,9 +389,13 @@ struct FlyTracks {
         continue;
       }
       if (it != loaded.end()) r.set_track_fade(k, fade(d));
-      const int want = d < finest_m ? 2 : d < fine_m ? 1 : 0;
+      int want = d < finest_m ? 2 : d < fine_m ? 1 : 0;
+      if (const auto no = refused.find(k); no != refused.end()) {
+        if (no->second <= 0) continue;  // unreadable, or over the budget even as stored
+        want = std::min(want, no->second - 1);
+      }
       const bool as_wanted = it != loaded.end() && (it->second.lod == want || (it->second.one_fine_level && it->second.lod > 0 && want > 0));
-      if (refused.count(k) || (as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
+      if ((as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
       if (!next || d < next->first) next = {d, id}, next_lod = want;
     }
     if (next && !pending.valid()) {
@@ -555,15 +560,18 @@ Result<json> run_flythrough(const FlyOptions& o) {
     auto db = tdb::TerrainDb::open(o.db);
     if (!db) return db.error();
     const FlyOptions::View& v = *o.view;
-    auto target = db->height_at(v.x_m, v.y_m);
     char where[160];
     std::snprintf(where, sizeof where, "%.1f, %.1f is not in the world (0..%.1f, 0..%.1f m)", v.x_m, v.y_m, ex, ey);
-    if (!target) return make_error(ErrorCode::kInvalidArgument, std::string("--view: the point ") + where);
+    if (!(v.x_m >= 0 && v.y_m >= 0 && v.x_m <= ex && v.y_m <= ey)) return make_error(ErrorCode::kInvalidArgument, std::string("--view: the point ") + where);
+    auto target = db->height_at(v.x_m, v.y_m);
+    if (!target) return make_error(target.error().code, "--view: the ground there: " + target.error().message);
     const double h = v.heading_deg * std::numbers::pi / 180, p = v.pitch_deg * std::numbers::pi / 180;
     const double cx = v.x_m - v.distance_m * std::cos(p) * std::cos(h), cy = v.y_m - v.distance_m * std::cos(p) * std::sin(h);
-    auto below = db->height_at(cx, cy);
     std::snprintf(where, sizeof where, "%.1f, %.1f", cx, cy);
-    if (!below) return make_error(ErrorCode::kInvalidArgument, std::string("--view: the camera (") + where + ") is outside the world (shorten DIST)");
+    if (!(cx >= 0 && cy >= 0 && cx <= ex && cy <= ey))
+      return make_error(ErrorCode::kInvalidArgument, std::string("--view: the camera (") + where + ") is outside the world (shorten DIST)");
+    auto below = db->height_at(cx, cy);
+    if (!below) return make_error(below.error().code, "--view: the ground under the camera: " + below.error().message);
     still_z = std::max(*target, m.sea_level_m) + v.distance_m * std::sin(p);
     const double ground = std::max(*below, m.sea_level_m);
     if (still_z < ground + 0.2) return make_error(ErrorCode::kInvalidArgument, "--view: the camera would be under the ground (raise PITCH or shorten DIST)");

@@ -581,8 +581,13 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       const float lo[3] = {x0, y0, zlo}, hi[3] = {x1, y1, zhi};
       if (!box_visible(vp, lo, hi)) continue;
       if (reg && (x1 < region_rel[0] || x0 > region_rel[2] || y1 < region_rel[1] || y0 > region_rel[3])) continue;
-      bool under = false;  // over a cell a track tile meshes
-      for (std::size_t i = 0; i < tracks.size() && !under; ++i) under = tracks[i]->meshes_any(double{x0} + cam.x_m, double{y0} + cam.y_m, double{x1} + cam.x_m, double{y1} + cam.y_m);
+      // Over a cell a track tile meshes, or near enough for this level's tint (bilinear, blended
+      // with the parent's: two of the parent's samples) to reach into one's neighbours, where
+      // the mask loop fades it as the mesh fades in.
+      bool under = false;
+      const double pad = 4.0 * std::ldexp(std::max(m.spacing_x_m, m.spacing_y_m), static_cast<int>(l));
+      for (std::size_t i = 0; i < tracks.size() && !under; ++i)
+        under = tracks[i]->meshes_any(double{x0} + cam.x_m - pad, double{y0} + cam.y_m - pad, double{x1} + cam.x_m + pad, double{y1} + cam.y_m + pad);
       counts[under].push_back(static_cast<GLsizei>(b.count));
       offsets[under].push_back(reinterpret_cast<const void*>(static_cast<std::uintptr_t>(b.first) * sizeof(std::uint32_t)));
       st.triangles += b.count / 3;

@@ -145,10 +145,9 @@ double PatchField::at_uv(double u, double v) const {
 bool PatchField::tread_at(Point2 p, TreadPoint& out) const {
   const CrossSection& s = section;
   double u = 0, v = 0, rut_lo = 0, rut_hi = 0, deepest = 0;
-  if (tread.depth_m.empty() || s.offset_m.size() < 2 || !quad_uv(quad, p, u, v) || !rut_floor(s, rut_lo, rut_hi, deepest)) return false;
+  if (s.offset_m.size() < 2 || !quad_uv(quad, p, u, v) || !rut_floor(s, rut_lo, rut_hi, deepest)) return false;
   const double o = u * s.width_m();
   const double d = section_at(s, o);
-  if (!(d < 0)) return false;
   // The travel's direction: from the back edge's midpoint to the front edge's.
   const Point2 bl = quad.corners[0], br = quad.corners[1], fr = quad.corners[2], fl = quad.corners[3];
   const double dx = 0.5 * (fl.x + fr.x - bl.x - br.x), dy = 0.5 * (fl.y + fr.y - bl.y - br.y), len = std::hypot(dx, dy);
@@ -157,7 +156,7 @@ bool PatchField::tread_at(Point2 p, TreadPoint& out) const {
   out.along_m = options.distance_along_m + v * quad_length(quad);
   out.width_m = (rut_hi - rut_lo) / s.width_m() * 0.5 * (std::hypot(br.x - bl.x, br.y - bl.y) + std::hypot(fr.x - fl.x, fr.y - fl.y));
   out.dir_x = dx / len, out.dir_y = dy / len;
-  out.weight = std::min(1.0, -d / deepest) * taper_at(options, v);
+  out.weight = tread.depth_m.empty() || !(d < 0) ? 0.0 : std::min(1.0, -d / deepest) * taper_at(options, v);
   double groove = 0;
   for (double h : tread.depth_m) groove = std::max(groove, -h);
   out.depth_m = out.weight * groove;

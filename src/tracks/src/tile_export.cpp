@@ -47,13 +47,15 @@ Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool r
   if (tile->cells + 1 != h->width || h->width != h->height)
     return make_error(ErrorCode::kCorrupt, "tracks tile " + id.to_string() + " does not match its height tile (db verify names such tiles)");
   TileMesh tm = tile_mesh(*tile, heights, refine, refine_edge_m);  // refined to the tile's resolution (or not), float-safe
-  s.tread = tread_points(*tile, tm.mesh);  // world positions, as the patches are
+  s.resolution_m = tile->refine_m > 0 ? (refine ? std::min(std::max(tile->refine_m, refine_edge_m), kCoarseEdge_m) : kCoarseEdge_m) : 0;
+  // Where the mesh is too coarse for the tread, where it lies under each vertex (world positions,
+  // as the patches are), for a renderer's normal map.
+  if (s.resolution_m > kTreadEdge_m) s.tread = tread_points(*tile, tm.mesh);
   // Into the tile's frame, as check_track_tile rounds it.
   for (Vec3& v : tm.mesh.vertices) v.x -= tile->origin_x, v.y -= tile->origin_y;
   s.mesh = std::move(tm.mesh);
   s.label = std::move(tm.label);
   s.has_tracks = true;
-  s.resolution_m = tile->refine_m > 0 ? (refine ? std::max(tile->refine_m, refine_edge_m) : kCoarseEdge_m) : 0;
   s.tile_resolution_m = tile->refine_m;
   s.edges_left_long = tm.edges_left_long;
   return s;

@@ -144,10 +144,9 @@ PatchField track_field(const TrackPatch& p) {
 }
 
 std::vector<TreadPoint> tread_points(const TrackTile& t, const TriMesh& mesh) {
-  std::vector<PatchField> fields;
-  for (const TrackPatch& p : t.patches)
-    if (p.groove_m > 0) fields.push_back(track_field(p));
-  if (fields.empty()) return {};
+  if (std::none_of(t.patches.begin(), t.patches.end(), [](const TrackPatch& p) { return p.groove_m > 0; })) return {};
+  std::vector<PatchField> fields;  // every patch's: a deeper pass without a tread hides one below it
+  for (const TrackPatch& p : t.patches) fields.push_back(track_field(p));
   // Buckets of 2 m over the tile: the patches whose quad's box meets each.
   constexpr double kBucket_m = 2.0;
   const double size = t.cells * t.spacing_m;
@@ -166,11 +165,18 @@ std::vector<TreadPoint> tread_points(const TrackTile& t, const TriMesh& mesh) {
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
     const Point2 p{mesh.vertices[v].x, mesh.vertices[v].y};
     if (!(std::isfinite(p.x) && std::isfinite(p.y))) continue;
+    // The deepest cut's tread; where none cuts (the rims), the coordinates of a patch there
+    // (weight 0), so that they interpolate smoothly up to the floor.
     double deepest = 0;
+    bool found = false;
     for (std::uint32_t k : buckets[std::size_t{index(p.y - t.origin_y)} * per_side + index(p.x - t.origin_x)]) {
       const double d = fields[k].at(p);
       TreadPoint tp;
-      if (d < deepest && fields[k].tread_at(p, tp)) deepest = d, out[v] = tp;
+      if ((d < deepest || !found) && fields[k].tread_at(p, tp)) {
+        if (d < deepest) deepest = d;
+        if (!(d < 0)) tp.weight = tp.depth_m = 0;
+        out[v] = tp, found = true;
+      }
     }
   }
   return out;

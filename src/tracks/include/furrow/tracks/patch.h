@@ -90,7 +90,9 @@ struct PatchField {
   double at_uv(double u, double v) const;
   // 0 outside the quad.
   double at(Point2 p) const;
-  // The tread at p; false outside the quad, off the rut floor, or without a tread.
+  // The tread at p (its coordinates also off the floor and without a tread, where its weight is
+  // 0, so that they interpolate smoothly across a mesh); false outside the quad or for a section
+  // without a floor.
   bool tread_at(Point2 p, TreadPoint& out) const;
 };
 
