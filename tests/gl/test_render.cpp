@@ -580,6 +580,33 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
     EXPECT_EQ(sky_pixels(corner), 0) << "crack pixels along the meshed cells' border, from " << agl << " m";
     EXPECT_EQ((*r2)->track_stats().tiles_drawn, 1u);
   }
+  // At a grazing angle from 300 m, where the tile lies in a coarser clipmap level (16 m) than the
+  // mesh it meets: the ground below the horizon shows hardly more sky with the mesh than without
+  // it. Measured: one pixel of 32,000 (at the band's edge 10 rows under the horizon; deeper skirts
+  // do not close it), seven without the skirts (the test fails then: checked).
+  cam.x_m = cx + 544 + 300, cam.y_m = cy + 600;
+  cam.z_m = terrain(1020, 600) + 30;
+  cam.yaw_rad = 3.14159265, cam.pitch_rad = -0.12;
+  auto c3 = filled(**pager, cam.x_m, cam.y_m, 30);
+  auto r3 = TerrainRenderer::create(*c3, 320, 180);
+  ASSERT_TRUE(r3);
+  (*r3)->set_max_height(400);
+  (*r3)->upload(*c3);
+  (*r3)->set_track_tile(make_track_tile_mesh(7, m, tile_frame, terrain));
+  auto below_horizon_sky = [&](float fade) {
+    (*r3)->set_track_fade(7, fade);
+    Camera wide = cam;
+    wide.width = 320, wide.height = 180;
+    (*r3)->render(*c3, wide);
+    Image im = (*r3)->read_pixels();  // rows top to bottom: keep the bottom 100 (the horizon is at 75)
+    im.rgb.erase(im.rgb.begin(), im.rgb.begin() + static_cast<std::ptrdiff_t>(std::size_t{im.width} * (im.height - 100) * 3));
+    im.height = 100;
+    if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_grazing_" + std::to_string(static_cast<int>(fade)) + ".png", im);
+    return sky_pixels(im);
+  };
+  const int without = below_horizon_sky(0), with = below_horizon_sky(1);
+  EXPECT_GT((*r3)->track_stats().tiles_drawn, 0u);
+  EXPECT_LE(with, without + 1) << "cracks along the meshed cells' border at a grazing angle";
 }
 
 // Where the mesh is coarser than the tread, the tread is a normal map: looking down from 3 m on a
