@@ -74,6 +74,30 @@ class GlTest : public ::testing::Test {
     });
     return st ? land : std::nullopt;
   }
+  // A land tile's scene: the pager with it resident, a clipmap filled around its centre (px, py)
+  // from agl metres up, its heights, its corner and spacing, and its grid as a flat mesh.
+  struct LandScene {
+    std::unique_ptr<stream::Pager> pager;
+    std::unique_ptr<lod::Clipmap> clipmap;
+    const tdb::HeightTile* heights = nullptr;
+    double s = 4.0, cx = 0, cy = 0, px = 0, py = 0;
+    mesh::TriMesh grid;
+  };
+  static std::optional<LandScene> land_scene(double agl) {
+    const std::optional<tdb::TileId> land = land_tile();
+    auto pager = stream::Pager::open(dir_ / "w.furrow");
+    if (!land || !pager) return std::nullopt;
+    LandScene sc;
+    sc.pager = std::move(*pager);
+    sc.cx = land->x * 256 * sc.s, sc.cy = land->y * 256 * sc.s, sc.px = sc.cx + 512, sc.py = sc.cy + 512;
+    sc.clipmap = filled(*sc.pager, sc.px, sc.py, agl);
+    const stream::ResidentTile* tile = sc.pager->find(*land);
+    if (tile == nullptr) return std::nullopt;
+    sc.heights = &tile->tile;
+    const tdb::HeightTile& h = tile->tile;
+    sc.grid = mesh::grid_mesh(std::vector<float>(std::size_t{h.width} * h.height, 0.0f), h.width, h.height, sc.s, sc.s);
+    return sc;
+  }
   // A tile's grid surface at a point of its frame (metres from its south-west corner).
   static std::function<double(double, double)> grid_surface(const tdb::HeightTile& h, double s) {
     return [&h, s](double x, double y) {
@@ -494,17 +518,11 @@ TEST_F(GlTest, SeaCoversTheViewAndHidesWhatLiesUnderIt) {
 // cells the rut changed are meshed; looking straight down where the meshed band's edge meets the
 // tile's border no pixel shows the sky through a crack.
 TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
-  const std::optional<tdb::TileId> land = land_tile();  // its centre
-  ASSERT_TRUE(land);
-  const double s = 4.0, cx = land->x * 256 * s, cy = land->y * 256 * s, px = cx + 512, py = cy + 512;
-  auto pager = stream::Pager::open(dir_ / "w.furrow");
-  ASSERT_TRUE(pager);
-  auto c = filled(**pager, px, py, 40);
-  const stream::ResidentTile* tile = (*pager)->find(*land);
-  ASSERT_NE(tile, nullptr);
-  const tdb::HeightTile& h = tile->tile;
+  auto sc = land_scene(40);
+  ASSERT_TRUE(sc);
+  auto& [pager, c, heights, s, cx, cy, px, py, m] = *sc;
+  const tdb::HeightTile& h = *heights;
   const auto terrain = grid_surface(h, s);  // in the tile's frame
-  mesh::TriMesh m = mesh::grid_mesh(std::vector<float>(std::size_t{h.width} * h.height, 0.0f), h.width, h.height, s, s);
   const std::uint32_t rut_i = static_cast<std::uint32_t>((px - cx) / s);
   for (std::uint32_t j = 0; j < h.height; ++j)
     for (std::uint32_t i = 0; i < h.width; ++i) {
@@ -567,7 +585,7 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
     cam.x_m = cx + 544, cam.y_m = cy + 1024;
     cam.z_m = terrain(544, 1020) + agl;
     cam.pitch_rad = -1.5707;
-    auto c2 = filled(**pager, cam.x_m, cam.y_m, agl);
+    auto c2 = filled(*pager, cam.x_m, cam.y_m, agl);
     auto r2 = TerrainRenderer::create(*c2, 160, 96);
     ASSERT_TRUE(r2);
     (*r2)->set_max_height(400);
@@ -587,7 +605,7 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   cam.x_m = cx + 544 + 300, cam.y_m = cy + 600;
   cam.z_m = terrain(1020, 600) + 30;
   cam.yaw_rad = 3.14159265, cam.pitch_rad = -0.12;
-  auto c3 = filled(**pager, cam.x_m, cam.y_m, 30);
+  auto c3 = filled(*pager, cam.x_m, cam.y_m, 30);
   auto r3 = TerrainRenderer::create(*c3, 320, 180);
   ASSERT_TRUE(r3);
   (*r3)->set_max_height(400);
@@ -614,17 +632,12 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
 // repeats with the pattern's period, in stripes across the travel; with tread_normals off, or far
 // away (fewer pixels a period than the shader resolves), none.
 TEST_F(GlTest, TreadIsANormalMapWhereTheMeshIsCoarser) {
-  const std::optional<tdb::TileId> land = land_tile();
-  ASSERT_TRUE(land);
-  const double s = 4.0, cx = land->x * 256 * s, cy = land->y * 256 * s, px = cx + 512, py = cy + 512;
-  auto pager = stream::Pager::open(dir_ / "w.furrow");
-  ASSERT_TRUE(pager);
-  auto c = filled(**pager, px, py, 3);
-  const stream::ResidentTile* tile = (*pager)->find(*land);
-  ASSERT_NE(tile, nullptr);
-  const tdb::HeightTile& h = tile->tile;
+  auto sc = land_scene(3);
+  ASSERT_TRUE(sc);
+  auto& [pager, c, heights, s, cx, cy, px, py, m] = *sc;
+  static_cast<void>(pager);
+  const tdb::HeightTile& h = *heights;
   const auto terrain = grid_surface(h, s);
-  mesh::TriMesh m = mesh::grid_mesh(std::vector<float>(std::size_t{h.width} * h.height, 0.0f), h.width, h.height, s, s);
   const auto rut_i = static_cast<std::uint32_t>((px - cx) / s);
   std::vector<TreadVertex> tread(m.vertices.size());
   for (std::uint32_t j = 0; j < h.height; ++j)

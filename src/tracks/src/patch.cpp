@@ -143,9 +143,14 @@ double PatchField::at_uv(double u, double v) const {
 }
 
 bool PatchField::tread_at(Point2 p, TreadPoint& out) const {
+  double u = 0, v = 0;
+  return quad_uv(quad, p, u, v) && tread_at_uv(u, v, out);
+}
+
+bool PatchField::tread_at_uv(double u, double v, TreadPoint& out) const {
   const CrossSection& s = section;
-  double u = 0, v = 0, rut_lo = 0, rut_hi = 0, deepest = 0;
-  if (s.offset_m.size() < 2 || !quad_uv(quad, p, u, v) || !rut_floor(s, rut_lo, rut_hi, deepest)) return false;
+  double rut_lo = 0, rut_hi = 0, deepest = 0;
+  if (s.offset_m.size() < 2 || !rut_floor(s, rut_lo, rut_hi, deepest)) return false;
   const double o = u * s.width_m();
   const double d = section_at(s, o);
   // The travel's direction: from the back edge's midpoint to the front edge's.

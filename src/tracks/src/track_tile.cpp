@@ -170,9 +170,11 @@ std::vector<TreadPoint> tread_points(const TrackTile& t, const TriMesh& mesh) {
     double deepest = 0;
     bool found = false;
     for (std::uint32_t k : buckets[std::size_t{index(p.y - t.origin_y)} * per_side + index(p.x - t.origin_x)]) {
-      const double d = fields[k].at(p);
+      double u = 0, w = 0;  // the quad's coordinates, once for both
+      if (!quad_uv(fields[k].quad, p, u, w)) continue;
+      const double d = fields[k].at_uv(u, w);
       TreadPoint tp;
-      if ((d < deepest || !found) && fields[k].tread_at(p, tp)) {
+      if ((d < deepest || !found) && fields[k].tread_at_uv(u, w, tp)) {
         if (d < deepest) deepest = d;
         if (!(d < 0)) tp.weight = tp.depth_m = 0;
         out[v] = tp, found = true;

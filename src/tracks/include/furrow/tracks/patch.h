@@ -94,6 +94,7 @@ struct PatchField {
   // 0, so that they interpolate smoothly across a mesh); false outside the quad or for a section
   // without a floor.
   bool tread_at(Point2 p, TreadPoint& out) const;
+  bool tread_at_uv(double u, double v, TreadPoint& out) const;  // at quad coordinates
 };
 
 // A plain rut of the given depth [m] with a low rim on each side, for quads that come with a
