@@ -259,8 +259,22 @@ struct Pager::Impl {
 
   // How many buffers idle workers keep ready: kReadyBuffers, 32 MB, a sixteenth of the budget.
   std::size_t ready_buffers() const {
-    const std::size_t full = std::size_t{meta.tile_size + 1} * (meta.tile_size + 1);
-    return std::min<std::size_t>({kReadyBuffers, (32u << 20) / (full * 4), config.budget_bytes / 16 / (full * 4)});
+    return std::min<std::size_t>({kReadyBuffers, (32u << 20) / full_tile_bytes(), config.budget_bytes / 16 / full_tile_bytes()});
+  }
+  std::size_t full_tile_bytes() const { return std::size_t{meta.tile_size + 1} * (meta.tile_size + 1) * sizeof(std::int32_t); }
+
+  // What open() makes for the start's burst (PagerConfig::ready_buffers_on_open): as many buffers
+  // as the budget holds, at most 64 MiB. Those beyond ready_buffers() are spare: loads take them
+  // first, and they count against the budget (evict_for gives them back before it evicts a tile),
+  // so the tiles and the buffers together never hold more than the budget and the usual ready set.
+  static constexpr std::size_t kOpenBufferBytes = std::size_t{64} << 20;
+  std::size_t open_buffers() const {
+    const std::uint64_t room = config.budget_bytes > stats.resident_bytes ? config.budget_bytes - stats.resident_bytes : 0;
+    return std::min<std::uint64_t>(room, kOpenBufferBytes) / full_tile_bytes();
+  }
+  std::uint64_t spare_buffer_bytes() const {  // under mu
+    const std::size_t ready = ready_buffers();
+    return free_buffers.size() > ready ? std::uint64_t{free_buffers.size() - ready} * full_tile_bytes() : 0;
   }
 
   // One full tile's buffer with its pages populated and written (populate, then the zero fill),
@@ -509,6 +523,15 @@ struct Pager::Impl {
   }
 
   void evict_for(std::uint64_t incoming) {
+    std::vector<std::vector<std::int32_t>> given_back;  // freed outside the lock
+    {
+      // Spare buffers from open() first: the budget holds them and the tiles together.
+      std::lock_guard lock(mu);
+      while (spare_buffer_bytes() > 0 && stats.resident_bytes + incoming + spare_buffer_bytes() > config.budget_bytes) {
+        given_back.push_back(std::move(free_buffers.back()));
+        free_buffers.pop_back();
+      }
+    }
     if (stats.resident_bytes + incoming <= config.budget_bytes) return;
     // Every layer's tiles compete for the one budget: unwanted first, then least recently used.
     std::vector<std::tuple<std::uint64_t, std::uint8_t, TileId>> candidates;  // (rank, layer, id)
@@ -946,7 +969,7 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
     impl->changes_db->set_retry_limit(0);
   }
   if (config.ready_buffers_on_open)
-    for (std::size_t k = impl->ready_buffers(); k > 0; --k) {
+    for (std::size_t k = std::max(impl->ready_buffers(), impl->open_buffers()); k > 0; --k) {
       auto buffer = impl->warm_buffer();
       impl->free_buffers.push_back(std::move(buffer));  // no worker runs yet
     }
@@ -1115,6 +1138,7 @@ const PagerStats& Pager::stats() const {
     std::lock_guard lock(impl_->mu);
     impl_->stats.buffer_warm_cpu_s = impl_->warm_cpu_s;
     impl_->stats.loads_without_ready_buffer = impl_->cold_loads;
+    impl_->stats.free_buffer_bytes = impl_->free_buffers.size() * impl_->full_tile_bytes();
   }
   return impl_->stats;
 }

@@ -42,6 +42,34 @@ class PagerTest : public ::testing::Test {
     return p;
   }
 
+  // Stores one soil tile at each of `ids` in the world at `path`.
+  static void write_soil(const fs::path& path, const tdb::SoilTile& tile, std::span<const TileId> ids) {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    std::vector<tdb::TileWrite> writes(ids.size());
+    for (std::size_t k = 0; k < ids.size(); ++k) {
+      writes[k].layer = tdb::Layer::kSoil;
+      writes[k].id = ids[k];
+      writes[k].blob = *tdb::encode_soil_tile(tile);
+    }
+    ASSERT_TRUE(db->write_tiles(writes));
+  }
+
+  // A viewer crossing the world diagonally at 830 m/s, 200 frames, waiting for the loads every
+  // tenth; `check(frame)` after each.
+  template <class Check>
+  static void cross_world(Pager& p, Check check) {
+    for (int f = 0; f < 200; ++f) {
+      Viewer v = viewer_at(50.0 + f * 20.0, 100.0 + f * 19.0, 20);
+      v.vx_mps = 600;
+      v.vy_mps = 570;
+      p.update({&v, 1});
+      if (f % 10 == 0) p.drain();
+      check(f);
+      if (::testing::Test::HasFatalFailure()) return;
+    }
+  }
+
   // Asks for what a viewer needs, waits for it, and swaps it in.
   static void settle(Pager& p, const Viewer& v) {
     p.update({&v, 1});
@@ -111,20 +139,66 @@ TEST_F(PagerTest, ReadyBuffersOnOpenTakeTheFirstBurst) {
   EXPECT_EQ(st.loads_without_ready_buffer, 0u);
 }
 
+// At a small budget the start's burst is larger than the ready set idle workers keep (none at 12
+// tiles: a sixteenth of the budget is under one tile): open() makes as many buffers as the budget
+// holds beside the tiles it made resident, and the first loads take them. The tiles of every
+// layer and the buffers together stay within the budget: on a second open, soil tiles asked for
+// first take the buffers' room (given back), then the viewer crosses the world and tiles are
+// evicted.
+TEST_F(PagerTest, ReadyBuffersOnOpenFillTheBudgetAndStayWithinIt) {
+  const fs::path path = copy_world("spare.furrow");
+  {
+    tdb::SoilTile t;
+    t.cells_x = t.cells_y = 256;
+    t.palette = {"mud", "sand"};
+    t.ids.assign(256 * 256, 0);
+    t.ids[7] = 1;  // not uniform: a full tile of cells (64 kB resident)
+    std::vector<TileId> ids;
+    for (std::uint32_t y = 0; y < 8; ++y)
+      for (std::uint32_t x = 0; x < 8; ++x) ids.push_back({0, x, y});
+    write_soil(path, t, ids);
+  }
+  PagerConfig config;
+  config.budget_bytes = 12 * kTileBytes;
+  config.ready_buffers_on_open = true;
+  {
+    auto pager = Pager::open(path, config);
+    ASSERT_TRUE(pager);
+    Pager& p = **pager;
+    EXPECT_GT(p.stats().resident_bytes, 0u);  // the coarsest level
+    EXPECT_GE(p.stats().free_buffer_bytes, 10 * kTileBytes);
+    EXPECT_LE(p.stats().resident_bytes + p.stats().free_buffer_bytes, config.budget_bytes);
+    settle(p, viewer_at(2000, 2000, 30));
+    ASSERT_GT(p.stats().tiles_loaded, 4u);
+    EXPECT_EQ(p.stats().loads_without_ready_buffer, 0u);  // the start's burst in warm memory
+  }
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  ASSERT_TRUE(p.add_layer(make_soil_loader()));
+  const auto held = [&] { return p.stats().resident_bytes + p.stats().free_buffer_bytes; };
+  const std::uint64_t free0 = p.stats().free_buffer_bytes;
+  for (std::uint32_t k = 0; k < 8; ++k) {
+    std::vector<LayerRequest> asks;
+    for (std::uint32_t x = 0; x < 8; ++x) asks.push_back({tdb::Layer::kSoil, {0, x, k}, 1e6});
+    p.update({}, {}, {}, asks);
+    p.drain();
+    p.update({}, {}, {}, asks);
+    ASSERT_LE(held(), config.budget_bytes) << "row " << k;
+  }
+  EXPECT_LT(p.stats().free_buffer_bytes, free0);  // given back for the soil
+  cross_world(p, [&](int f) { ASSERT_LE(held(), config.budget_bytes) << "frame " << f; });
+  EXPECT_GT(p.stats().tiles_evicted, 0u);
+  EXPECT_GT(p.stats().loads_without_ready_buffer, 0u);  // no ready set at this budget: later loads fault
+}
+
 TEST_F(PagerTest, BudgetHoldsWhileTheViewerCrossesTheWorld) {
   PagerConfig config;
   config.budget_bytes = 12 * kTileBytes;  // far less than the 85 tiles of the world
   auto pager = Pager::open(dir_ / "w.furrow", config);
   ASSERT_TRUE(pager);
   Pager& p = **pager;
-  for (int f = 0; f < 200; ++f) {
-    Viewer v = viewer_at(50.0 + f * 20.0, 100.0 + f * 19.0, 20);
-    v.vx_mps = 600;
-    v.vy_mps = 570;
-    p.update({&v, 1});
-    if (f % 10 == 0) p.drain();
-    ASSERT_LE(p.stats().resident_bytes, config.budget_bytes) << "frame " << f;
-  }
+  cross_world(p, [&](int f) { ASSERT_LE(p.stats().resident_bytes, config.budget_bytes) << "frame " << f; });
   EXPECT_LE(p.stats().peak_resident_bytes, config.budget_bytes);
   EXPECT_GT(p.stats().tiles_evicted, 0u);
   EXPECT_FALSE(p.stats().pinned_over_budget);
@@ -366,16 +440,11 @@ TEST_F(PagerTest, EditRefusesTilesThatDoNotHoldTheirSamples) {
 TEST_F(PagerTest, ALayerLoadsThroughItsLoaderWhereItsLoaderFollows) {
   const fs::path path = copy_world("soil.furrow");
   {
-    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
-    ASSERT_TRUE(db);
     tdb::SoilTile t;
     t.cells_x = t.cells_y = 256;
     t.palette = {"mud"};
-    tdb::TileWrite w;
-    w.layer = tdb::Layer::kSoil;
-    w.id = {0, 1, 0};
-    w.blob = *tdb::encode_soil_tile(t);
-    ASSERT_TRUE(db->write_tiles({&w, 1}));
+    const TileId id{0, 1, 0};
+    write_soil(path, t, {&id, 1});
   }
   auto pager = Pager::open(path);
   ASSERT_TRUE(pager);

@@ -59,9 +59,12 @@ struct PagerConfig {
   // track_relief a changed relief tile reloads the height tile it lowers. Tiles with edits of
   // their own not yet written keep them. No effect on a file.
   bool follow_changes = true;
-  // open() makes the ready tile buffers (what idle workers keep: up to 63, 16 MB at 256 MiB)
-  // before it returns, so that the first burst of loads decodes into warm memory too. Costs open
-  // about 0.3 ms a buffer on this project's VMs (18 ms at 256 MiB); for long jobs (furrow fly).
+  // open() makes tile buffers for the start's burst before it returns, so that the first loads
+  // decode into warm memory too: as many as the budget holds, at most 64 MiB (254 tiles of 257^2).
+  // Beyond the ready set that idle workers keep (up to 63, 16 MB at 256 MiB) they count against
+  // the budget until loads take them, and are given back before a tile is evicted. Costs open
+  // about 0.3 ms a buffer on this project's VMs (38 ms at 32 MiB, 75 ms from 64 MiB up); for
+  // long jobs (furrow fly).
   bool ready_buffers_on_open = false;
 };
 
@@ -169,6 +172,7 @@ struct PagerStats {
   double worker_cpu_s = 0;                  // of it, on the CPU (the rest: preempted, or the disk)
   double buffer_warm_cpu_s = 0;             // idle workers' CPU time making tile buffers ready (outside the loads)
   std::uint64_t loads_without_ready_buffer = 0;  // height loads that had to fault in fresh memory themselves
+  std::uint64_t free_buffer_bytes = 0;      // tile buffers kept for loads (ready and spare), outside resident_bytes
   double last_update_ms = 0;                // main-thread time of the last update()
   double max_update_ms = 0;
   std::vector<std::string> failures;        // one line per failed tile, reported once
