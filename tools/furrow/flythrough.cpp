@@ -667,6 +667,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
   // The pager's figures after the start (the first second of wall time, paced or not): the
   // steady page-in, apart from the start's burst of coarse and first-view tiles.
   std::optional<stream::PagerStats> steady0;
+  std::set<tdb::TileId> flown_tiles;
+  std::uint64_t loads_seen = ~std::uint64_t{0};
   for (std::uint32_t f = 0; f < o.frames; ++f) {
     if (!steady0 && Clock::now() - loop_start >= std::chrono::seconds(1)) steady0 = pager.stats();
     const PathPoint pt = still ? *still : path->at(speed_mps * dt * f);
@@ -722,6 +724,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
     if (cs.cropped > 0) ++cropped_frames;
     if (renderer) renderer->upload(clipmap);
     cpu_ms.push_back(ms_since(t0));
+    // The tiles the flight loaded, for the limit below (outside the timed update).
+    if (pager.stats().tiles_loaded != loads_seen) {
+      loads_seen = pager.stats().tiles_loaded;
+      for (const auto& id : pager.resident_tiles()) flown_tiles.insert(id);
+    }
 
     // The ground the viewer sees, asked at the level the error metric wants: a coarser answer
     // is a fallback.
@@ -792,9 +799,15 @@ Result<json> run_flythrough(const FlyOptions& o) {
                  {"dust_render_ms_p50", percentile(dusty->render_ms, 0.5)}};
   }
   const stream::PagerStats& st = pager.stats();
-  // The limit on the same tiles the pager holds now (the same mix of levels and terrain).
-  std::vector<tdb::TileId> sample = pager.resident_tiles();
-  if (sample.size() > 400) sample.resize(400);
+  // The limit on the tiles the flight loaded (the same mix of levels and terrain; at a small
+  // budget those resident at the end are only the last view's), 400 of them spread over the set.
+  for (const auto& id : pager.resident_tiles()) flown_tiles.insert(id);
+  std::vector<tdb::TileId> sample;
+  {
+    const std::vector<tdb::TileId> all(flown_tiles.begin(), flown_tiles.end());
+    const std::size_t n = std::min<std::size_t>(all.size(), 400);
+    for (std::size_t i = 0; i < n; ++i) sample.push_back(all[i * all.size() / n]);
+  }
   const double limit = read_decode_limit(o.db, sample);
   const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
 
