@@ -344,7 +344,15 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
       }
     }
     ASSERT_TRUE(trail.flush_all());
-    EXPECT_EQ(trail.stats().relief_writes, db->meta().levels);  // one tile per level holds this rut
+    const TrailStats& st = trail.stats();
+    EXPECT_EQ(st.relief_writes, db->meta().levels);  // one tile per level holds this rut
+    // Where the write's time went and what the open tile held: 200 patches, the built tile more.
+    EXPECT_GT(st.build_s, 0);
+    EXPECT_GT(st.commit_s, 0);
+    EXPECT_GE(st.write_s_max, st.build_s + st.relief_s + st.commit_s - 1e-9);  // one write: all of it
+    EXPECT_EQ(st.peak_open_patches, 200u);
+    EXPECT_GT(st.peak_open_bytes, 200 * sizeof(tracks::TrackPatch));
+    EXPECT_GT(st.peak_built_tile_bytes, 200 * sizeof(tracks::TrackPatch));
   }
   auto db = tdb::TerrainDb::open(world);
   ASSERT_TRUE(db);

@@ -197,9 +197,29 @@ Status TrailWriter::write(std::vector<tdb::TileId> ids) {
   return defer(st.error());
 }
 
+// What the open tiles hold in memory: their patches, fields and buckets [bytes].
+std::uint64_t TrailWriter::open_bytes() const {
+  std::uint64_t b = 0;
+  for (const auto& [id, t] : open_) {
+    b += sizeof(OpenTile) + t.patches.capacity() * sizeof(tracks::TrackPatch) + t.unpublished.capacity() * sizeof(tracks::TrackPatch);
+    for (const auto& f : t.fields)
+      b += sizeof(f) + (f.section.offset_m.capacity() + f.section.displacement_m.capacity() + f.tread.depth_m.capacity()) * sizeof(double);
+    for (const auto& [cell, list] : t.buckets) b += sizeof(cell) + sizeof(list) + 2 * sizeof(void*) + list.capacity() * sizeof(std::uint32_t);
+  }
+  return b;
+}
+
 Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   const auto& meta = db_.meta();
   const tdb::LevelGrid g = db_.grid(0);
+  using Clock = std::chrono::steady_clock;
+  const auto write_t0 = Clock::now();
+  {
+    std::uint64_t patches = 0;
+    for (const auto& [id, t] : open_) patches += t.patches.size();
+    stats_.peak_open_patches = std::max(stats_.peak_open_patches, patches);
+    stats_.peak_open_bytes = std::max(stats_.peak_open_bytes, open_bytes());
+  }
   std::vector<tdb::TileWrite> writes;
   std::vector<std::string> names;
   for (const tdb::TileId& id : ids) {
@@ -209,7 +229,14 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     if (!h) return std::move(h).error();
     const std::vector<float> heights = tracks::tile_heights_m(*h);
     const double ox = g.tile_first(id.x) * meta.spacing_x_m, oy = g.tile_first(id.y) * meta.spacing_y_m;
+    const auto build_t0 = Clock::now();
     auto tile = tracks::build_track_tile(heights, g.tile_size, meta.spacing_x_m, ox, oy, t.patches, options_.resolution_m);
+    if (tile) {
+      const std::uint64_t built = sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) +
+                                  tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) + tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) +
+                                  tile->is_patch.capacity() + tile->replaced.capacity() * sizeof(std::uint32_t);
+      stats_.peak_built_tile_bytes = std::max(stats_.peak_built_tile_bytes, built);
+    }
     if (!tile) {
       // The tile keeps what it had; the failure is counted and reported, the drive goes on.
       ++stats_.write_failures;
@@ -232,6 +259,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     w.min_m = h->min_m();
     w.max_m = h->max_m();
     w.blob = tracks::encode_track_tile(*tile);
+    stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();
     // Another writer (a host sharing the server) may have stored patches this one never read:
     // the tile written is the union of both sets, stitched under the tile's lock.
     w.merge = [this, id, heights, blob = w.blob, resolution = options_.resolution_m](std::span<const std::uint8_t> stored)
@@ -285,13 +313,18 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       writes.push_back(std::move(w));
       ++stats_.relief_writes;
     }
-    stats_.relief_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - relief_t0).count();
+    const auto commit_t0 = Clock::now();
+    stats_.relief_s += std::chrono::duration<double>(commit_t0 - relief_t0).count();
     if (auto st = db_.write_tiles(writes); !st) return st;
+    stats_.commit_s += std::chrono::duration<double>(Clock::now() - commit_t0).count();
+    stats_.write_s_max = std::max(stats_.write_s_max, std::chrono::duration<double>(Clock::now() - write_t0).count());
     stats_.tiles_written += names.size();
     if (on_commit_) on_commit_(names);
   }
   // Stitching a tile allocates and frees hundreds of megabytes in pieces; hand the freed memory
-  // back so that the process does not keep the high-water mark of every tile it stitched.
+  // back so that the process does not keep the high-water mark of every tile it stitched. It
+  // costs: the next tile's build faults its pages in again (a 10 km drive on this project's VMs
+  // 10.6 s with it, 6.9 s without, RSS between writes 66 MB against 120 MB, the peak the same).
   malloc_trim(0);
   return Status::Ok();
 }

@@ -46,6 +46,18 @@ struct TrailStats {
   std::uint64_t write_failures = 0;    // tiles whose stitched mesh failed its check (kept as they were)
   std::uint64_t relief_writes = 0;     // relief tiles written (all levels)
   double relief_s = 0;                 // computing them (rasterising the ruts, the pyramid, encoding)
+  // Where a tile write's time goes (what a vehicle step that writes waits for): building the
+  // tracks tiles (stitching, the exact and the CGAL checks, encoding), the transactions, and the
+  // longest write (its tiles' build, their relief and the one transaction).
+  double build_s = 0;
+  double commit_s = 0;
+  double write_s_max = 0;
+  // What the open tiles hold at most: patches (each with its field and bucket entries, about
+  // 0.7 kB), and the decoded size a tracks tile has once built (mesh, labels, patches), the unit
+  // a pager would keep resident for the same tile.
+  std::uint64_t peak_open_patches = 0;
+  std::uint64_t peak_open_bytes = 0;
+  std::uint64_t peak_built_tile_bytes = 0;
   std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over
   std::uint64_t peak_open_tiles = 0;
   std::uint64_t patch_placements = 0;  // patches laid into tiles (a patch over a border counts in each)
@@ -113,6 +125,7 @@ class TrailWriter {
     bool stale = false;  // opened while the server was away: what it stores is taken in later
   };
   Status write_now(std::vector<tdb::TileId> ids);
+  std::uint64_t open_bytes() const;
   // A commit failed because the server is away (a shared world): the patches stay queued; fails
   // only when the queue outgrows max_queued_patches.
   Status defer(const Error& why);
