@@ -852,6 +852,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"load_latency_ms_p50", st.load_latency_ms_p50},
       {"load_latency_ms_p99", st.load_latency_ms_p99},
       {"pagein_bytes_per_s_per_worker", pager_rate},
+      {"worker_busy_s", st.worker_busy_s},
+      {"worker_cpu_s", st.worker_cpu_s},
       {"limit_bytes_per_s", limit},
       {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
