@@ -50,23 +50,41 @@ double percentile(std::vector<double> v, double p) {
 }
 
 // Single-thread read + decode rate on the same tiles [decoded bytes/s]: the limit a pager
-// worker could reach.
-double read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids) {
+// worker could reach. Each tile decodes into memory of its own, as a pager's must (64 buffers in
+// turn, their pages already there: 17 MB, more than the caches hold). Three passes: the first
+// (`first`) is the limit the pager has always been compared with, a fresh connection reading
+// each tile once as the pager's worker does; the best (returned) is with the code, the
+// connection's pages and the branch predictors warm from the passes before, which a worker that
+// loads a tile now and then between other work never has (SQLite's read takes half the time).
+struct Limit {
+  double first = 0, best = 0;
+};
+Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids) {
   auto db = tdb::TerrainDb::open(db_path);
-  if (!db || ids.empty()) return 0;
+  if (!db || ids.empty()) return {};
   std::vector<std::uint8_t> blob, scratch;
-  std::vector<std::int32_t> out;
-  std::uint64_t bytes = 0;
-  const auto t0 = Clock::now();
-  for (const auto& id : ids) {
-    if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
-    auto hdr = tdb::read_height_header(blob);
-    if (!hdr) continue;
-    out.resize(std::size_t{hdr->width} * hdr->height);
-    if (tdb::decode_height_tile_into(blob, out, scratch)) bytes += out.size() * 4;
+  std::vector<std::vector<std::int32_t>> outs(64);
+  const std::size_t full = std::size_t{db->meta().tile_size + 1} * (db->meta().tile_size + 1);
+  for (auto& o : outs) o.assign(full, 0);
+  Limit limit;
+  for (int pass = 0; pass < 3; ++pass) {
+    std::uint64_t bytes = 0;
+    std::size_t turn = 0;
+    const auto t0 = Clock::now();
+    for (const auto& id : ids) {
+      if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
+      auto hdr = tdb::read_height_header(blob);
+      if (!hdr) continue;
+      std::vector<std::int32_t>& out = outs[turn++ % outs.size()];
+      out.resize(std::size_t{hdr->width} * hdr->height);
+      if (tdb::decode_height_tile_into(blob, out, scratch)) bytes += out.size() * 4;
+    }
+    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double rate = s > 0 ? static_cast<double>(bytes) / s : 0;
+    if (pass == 0) limit.first = rate;
+    limit.best = std::max(limit.best, rate);
   }
-  const double s = std::chrono::duration<double>(Clock::now() - t0).count();
-  return s > 0 ? static_cast<double>(bytes) / s : 0;
+  return limit;
 }
 
 // Clipmap levels: as many as asked, but none whose whole window lies far outside the world.
@@ -667,8 +685,9 @@ Result<json> run_flythrough(const FlyOptions& o) {
   // The pager's figures after the start (the first second of wall time, paced or not): the
   // steady page-in, apart from the start's burst of coarse and first-view tiles.
   std::optional<stream::PagerStats> steady0;
-  std::set<tdb::TileId> flown_tiles;
-  std::uint64_t loads_seen = ~std::uint64_t{0};
+  std::set<tdb::TileId> resident_before;
+  std::vector<tdb::TileId> loaded_tiles;
+  std::uint64_t loads_seen = 0;
   for (std::uint32_t f = 0; f < o.frames; ++f) {
     if (!steady0 && Clock::now() - loop_start >= std::chrono::seconds(1)) steady0 = pager.stats();
     const PathPoint pt = still ? *still : path->at(speed_mps * dt * f);
@@ -724,10 +743,16 @@ Result<json> run_flythrough(const FlyOptions& o) {
     if (cs.cropped > 0) ++cropped_frames;
     if (renderer) renderer->upload(clipmap);
     cpu_ms.push_back(ms_since(t0));
-    // The tiles the flight loaded, for the limit below (outside the timed update).
+    // The tiles the flight loaded, each time it loaded them (a tile evicted and loaded again
+    // counts again), for the limit below; outside the timed update.
     if (pager.stats().tiles_loaded != loads_seen) {
       loads_seen = pager.stats().tiles_loaded;
-      for (const auto& id : pager.resident_tiles()) flown_tiles.insert(id);
+      std::set<tdb::TileId> now;
+      for (const auto& id : pager.resident_tiles()) {
+        now.insert(id);
+        if (!resident_before.count(id)) loaded_tiles.push_back(id);
+      }
+      resident_before = std::move(now);
     }
 
     // The ground the viewer sees, asked at the level the error metric wants: a coarser answer
@@ -799,16 +824,17 @@ Result<json> run_flythrough(const FlyOptions& o) {
                  {"dust_render_ms_p50", percentile(dusty->render_ms, 0.5)}};
   }
   const stream::PagerStats& st = pager.stats();
-  // The limit on the tiles the flight loaded (the same mix of levels and terrain; at a small
-  // budget those resident at the end are only the last view's), 400 of them spread over the set.
-  for (const auto& id : pager.resident_tiles()) flown_tiles.insert(id);
+  // The limit on the tiles the flight loaded, as often as it loaded them (the same mix of levels
+  // and terrain: at a small budget those resident at the end are only the last view's, and the
+  // coarse tiles evicted and loaded again count again), 400 of them spread over the loads.
   std::vector<tdb::TileId> sample;
+  if (loaded_tiles.empty()) loaded_tiles = pager.resident_tiles();
   {
-    const std::vector<tdb::TileId> all(flown_tiles.begin(), flown_tiles.end());
-    const std::size_t n = std::min<std::size_t>(all.size(), 400);
-    for (std::size_t i = 0; i < n; ++i) sample.push_back(all[i * all.size() / n]);
+    const std::size_t n = std::min<std::size_t>(loaded_tiles.size(), 400);
+    for (std::size_t i = 0; i < n; ++i) sample.push_back(loaded_tiles[i * loaded_tiles.size() / n]);
   }
-  const double limit = read_decode_limit(o.db, sample);
+  const Limit limits = read_decode_limit(o.db, sample);
+  const double limit = limits.first;
   const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
 
   json j = {
@@ -856,6 +882,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"worker_cpu_s", st.worker_cpu_s},
       {"limit_bytes_per_s", limit},
       {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
+      {"limit_warm_bytes_per_s", limits.best},
+      {"pagein_ratio_vs_warm_limit", limits.best > 0 ? pager_rate / limits.best : 0},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
       {"pagein_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_cpu_s / limit : 0},
       {"loads_without_ready_buffer", st.loads_without_ready_buffer},
