@@ -985,6 +985,13 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   const RunResult off = furrow_gl_cmd(fly + " --no-tracks --json", dir_.path());
   ASSERT_EQ(off.code, 0) << off;
   EXPECT_FALSE(parse_json(off)["track_meshes"].get<bool>());
+  // --path pass flies low over the ruts themselves: their tiles are drawn from the first frame.
+  std::string pass = fly;
+  pass.replace(pass.find("--path trail"), std::string("--path trail").size(), "--path pass");
+  const RunResult low = furrow_gl_cmd(pass + " --tracks-wait --json", dir_.path());
+  ASSERT_EQ(low.code, 0) << low;
+  EXPECT_EQ(parse_json(low)["path"], "pass");
+  EXPECT_GE(parse_json(low)["track_tiles_drawn_p50"].get<double>(), 1);
   EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-range -5", dir_.path())));
 }
 

@@ -1,6 +1,6 @@
 #pragma once
 // Camera paths for flythroughs: orbit, straight, low pass, high pass, trail, ruts (beside them at
-// walking height), sea (around ships). A path gives the
+// walking height), pass (low over them, looking along them), sea (around ships). A path gives the
 // horizontal position and heading at a distance flown; the height above ground is the path's.
 
 #include <algorithm>
@@ -21,7 +21,7 @@ struct PathPoint {
 class CameraPath {
  public:
   static std::optional<CameraPath> make(const std::string& name, double extent_x_m, double extent_y_m) {
-    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail" && name != "ruts" && name != "sea")
+    if (name != "orbit" && name != "straight" && name != "low" && name != "high" && name != "trail" && name != "ruts" && name != "pass" && name != "sea")
       return std::nullopt;
     return CameraPath(name, extent_x_m, extent_y_m);
   }
@@ -48,6 +48,7 @@ class CameraPath {
     }
     if (name_ == "ruts") return beside(s_m, 5.0, 0.05, 2.5, -0.2);   // walking height, looking along the ruts ahead
     if (name_ == "trail") return beside(s_m, 30.0, 0.12, 40.0, -0.16);  // the trail runs across the view into the distance
+    if (name_ == "pass") return beside(s_m, 4.0, 0.08, 20.0, -0.35);    // low over the ruts, looking along them ahead
     // Straight lines cross the world from its inland corner (synthetic worlds put the sea
     // toward the south-west) to the coast, and bounce back, so any length fits.
     const double x0 = 0.8 * ex_, y0 = 0.75 * ey_, x1 = 0.1 * ex_, y1 = 0.15 * ey_;

@@ -15,7 +15,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   auto no_brute = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("fly", "Flythrough benchmark: streaming, clipmap updates and EGL rendering along a path");
   cmd->add_option("DB", o->db, "World database")->required();
-  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop), ruts (beside it at walking height), sea (low over water near a coast)")->capture_default_str();
+  cmd->add_option("--path", o->path, "Camera path: orbit, straight, low, high, trail (beside the drive's loop), ruts (beside it at walking height), pass (20 m over it, looking along it), sea (low over water near a coast)")->capture_default_str();
   auto view = std::make_shared<std::string>();
   cmd->add_option("--view", *view, "A still view instead of --path: X,Y,DIST,HEADING,PITCH looks at the ground at X,Y [m] from DIST m away, "
                                    "along HEADING (degrees, 0 east, 90 north), PITCH degrees down");

@@ -562,7 +562,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
   auto path = CameraPath::make(o.path, ex, ey);
   if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high, trail, ruts or sea, got '" + o.path + "'");
-  if (o.path == "trail" || o.path == "ruts") {  // beside the loop furrow drive drives (drive_loop.h: the same heights decide)
+  if (o.path == "trail" || o.path == "ruts" || o.path == "pass") {  // beside the loop furrow drive drives (drive_loop.h: the same heights decide)
     auto db = tdb::TerrainDb::open(o.db);
     if (!db) return db.error();
     const DriveLoop loop = default_loop(ex, ey, 0, [&](double x, double y) {
