@@ -526,6 +526,55 @@ TEST(MeshCheck, RejectsBrokenMeshes) {
   }
 }
 
+// One topology under several sets of positions (a tile as computed and as floats): the same
+// verdicts as checking each set alone, in order, and the failing set named.
+TEST(MeshCheck, SeveralPositionSetsAreCheckedAsEachAlone) {
+  const TriMesh terrain = wavy_grid(9, 1.0);
+  const auto border = border_edges(terrain);
+  auto res = stitch(terrain, std::vector<Patch>{{{{2.2, 2.1}, {4.9, 2.4}, {4.6, 3.3}, {2.3, 3.0}}, nullptr}});
+  ASSERT_TRUE(res.ok());
+  const TriMesh& good = res->mesh;
+  // The second set: the mesh shifted by (100, 50), with its border shifted alike.
+  std::vector<Vec3> shifted = good.vertices;
+  for (Vec3& v : shifted) v.x += 100, v.y += 50;
+  std::vector<Segment2> shifted_border(border.begin(), border.end());
+  for (Segment2& e : shifted_border) e.a.x += 100, e.a.y += 50, e.b.x += 100, e.b.y += 50;
+  std::array<mesh::HeightFieldPositions, 2> both{{{good.vertices, border}, {shifted, shifted_border}}};
+  std::size_t failed = 9;
+  const MeshReport ok = check_height_field(good.triangles, both, &failed);
+  EXPECT_TRUE(ok.ok) << ok.message;
+  EXPECT_NEAR(ok.area_m2, check_height_field(good, border).area_m2, 1e-12);
+  // The second set's border not where it is expected: the first set passes, the second fails.
+  both[1].expected_border = border;
+  const MeshReport off = check_height_field(good.triangles, both, &failed);
+  EXPECT_FALSE(off.ok);
+  EXPECT_EQ(failed, 1u);
+  TriMesh alone = good;
+  alone.vertices = shifted;
+  EXPECT_EQ(off.message, check_height_field(alone, border).message);
+  // A vertex of the second set moved so that its triangles fold over.
+  both[1].expected_border = shifted_border;
+  shifted[good.triangles.back()[0]].x += 3.0;
+  const MeshReport folded = check_height_field(good.triangles, both, &failed);
+  EXPECT_FALSE(folded.ok);
+  EXPECT_EQ(failed, 1u);
+  alone.vertices = shifted;
+  EXPECT_EQ(folded.message, check_height_field(alone, shifted_border).message);
+  // A broken topology fails in the first set, as checking it alone would.
+  TriMesh twice = good;
+  twice.triangles.push_back(twice.triangles[5]);
+  const MeshReport dup = check_height_field(twice.triangles, both, &failed);
+  EXPECT_FALSE(dup.ok);
+  EXPECT_EQ(failed, 0u);
+  EXPECT_EQ(dup.message, check_height_field(twice, border).message);
+  // Sets of different sizes are refused.
+  shifted.pop_back();
+  both[1].vertices = shifted;
+  const MeshReport sizes = check_height_field(good.triangles, both, &failed);
+  EXPECT_FALSE(sizes.ok);
+  EXPECT_NE(sizes.message.find("number of vertices"), std::string::npos) << sizes.message;
+}
+
 TEST(Stitch, RefusesBadInput) {
   const TriMesh terrain = wavy_grid(9, 1.0);
   auto one = [&](std::vector<Point2> poly) { return stitch(terrain, std::vector<Patch>{{std::move(poly), nullptr}}); };

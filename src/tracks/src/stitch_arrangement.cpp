@@ -67,32 +67,54 @@ Status Stitcher::snap() {
 Status Stitcher::check_terrain() {
   const std::size_t nt = terrain_.triangles.size();
   tri_edge_.resize(nt);
-  std::unordered_map<std::uint64_t, std::uint32_t> edge_of;
-  edge_of.reserve(nt * 2);
   for (std::size_t t = 0; t < nt; ++t) {
     const auto& tri = terrain_.triangles[t];
     for (std::uint32_t v : tri)
       if (v >= tv_.size()) return make_error(ErrorCode::kInvalidArgument, "terrain triangle " + std::to_string(t) + " refers to a missing vertex");
+  }
+  // The edges under their lower vertex, in arrays indexed by vertex (the terrain's triangles come
+  // in grid order: nearly sequential, where a hash map of its 200,000 edges allocated a node each
+  // and missed the cache at every probe): each lower vertex's higher neighbours, sorted; an edge
+  // is numbered where the triangles first name it, as before.
+  const std::size_t nv = tv_.size();
+  std::vector<std::uint32_t> first(nv + 1, 0);
+  for (const auto& tri : terrain_.triangles)
+    for (int k = 0; k < 3; ++k) ++first[std::min(tri[static_cast<std::size_t>(k)], tri[static_cast<std::size_t>((k + 1) % 3)]) + 1];
+  for (std::size_t v = 0; v < nv; ++v) first[v + 1] += first[v];
+  std::vector<std::uint32_t> higher(first[nv]);
+  {
+    std::vector<std::uint32_t> next(first.begin(), first.end() - 1);
+    for (const auto& tri : terrain_.triangles)
+      for (int k = 0; k < 3; ++k) {
+        const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)];
+        higher[next[std::min(a, b)]++] = std::max(a, b);
+      }
+  }
+  for (std::size_t v = 0; v < nv; ++v) std::sort(higher.begin() + first[v], higher.begin() + first[v + 1]);
+  std::vector<std::uint32_t> edge_at(higher.size(), kNone);  // the edge at its first slot
+  for (std::size_t t = 0; t < nt; ++t) {
+    const auto& tri = terrain_.triangles[t];
     if (exact::orient(tv_[tri[0]], tv_[tri[1]], tv_[tri[2]]) <= 0)
       return make_error(ErrorCode::kInvalidArgument,
                         "terrain mesh is not a height field over the xy-plane: triangle " + std::to_string(t) +
                             " is clockwise or degenerate seen from above");
     for (int k = 0; k < 3; ++k) {
       const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)];
-      const std::uint64_t key = pair_key(a, b);
-      auto [it, fresh] = edge_of.try_emplace(key, static_cast<std::uint32_t>(edge_v_.size()));
-      if (fresh) {
-        edge_v_.push_back({std::min(a, b), std::max(a, b)});
+      const std::uint32_t lo = std::min(a, b), hi = std::max(a, b);
+      const auto slot = static_cast<std::size_t>(std::lower_bound(higher.begin() + first[lo], higher.begin() + first[lo + 1], hi) - higher.begin());
+      if (edge_at[slot] == kNone) {
+        edge_at[slot] = static_cast<std::uint32_t>(edge_v_.size());
+        edge_v_.push_back({lo, hi});
         edge_t_.push_back({kNone, kNone});
       }
-      auto& slots = edge_t_[it->second];
+      auto& slots = edge_t_[edge_at[slot]];
       // The triangle on the left of lo -> hi goes in slot 0, the one on its right in slot 1.
       const std::size_t side = a < b ? 0 : 1;
       if (slots[side] != kNone)
         return make_error(ErrorCode::kInvalidArgument,
                           "terrain mesh is not a height field over the xy-plane: an edge has two triangles on one side (overlap or inconsistent orientation)");
       slots[side] = static_cast<std::uint32_t>(t);
-      tri_edge_[t][static_cast<std::size_t>(k)] = it->second;
+      tri_edge_[t][static_cast<std::size_t>(k)] = edge_at[slot];
     }
   }
   edge_seg_.assign(edge_v_.size(), kNone);

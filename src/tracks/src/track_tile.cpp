@@ -351,15 +351,14 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
 
 namespace {
 
-// The mesh as an exporter or a renderer writes it: relative to (ox, oy), as 32-bit floats.
-TriMesh local_floats(TriMesh m, double ox, double oy) {
-  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
-    Vec3& v = m.vertices[i];
+// A mesh's positions as an exporter or a renderer writes them: relative to (ox, oy), as 32-bit floats.
+std::vector<Vec3> local_floats(std::vector<Vec3> vs, double ox, double oy) {
+  for (Vec3& v : vs) {
     v.x = float_rounded(v.x - ox);
     v.y = float_rounded(v.y - oy);
     v.z = float_rounded(v.z);
   }
-  return m;
+  return vs;
 }
 
 // check_track_tile on a tile already decoded from `blob`. The tile's mesh must be a height field
@@ -375,11 +374,14 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
   for (Segment2& s : local_border)
     for (Point2* p : {&s.a, &s.b}) *p = {float_rounded(p->x), float_rounded(p->y)};
   auto check = [&](const TriMesh& mesh, const char* what) -> Status {
-    MeshReport rep = check_height_field(mesh, border);
-    if (rep.ok) {
-      rep = check_height_field(local_floats(mesh, t->origin_x, t->origin_y), local_border);
+    // As computed and as floats, one topology: the edges are hashed once.
+    const std::vector<Vec3> as_floats = local_floats(mesh.vertices, t->origin_x, t->origin_y);
+    const std::array<mesh::HeightFieldPositions, 2> versions{{{mesh.vertices, border}, {as_floats, local_border}}};
+    std::size_t failed = 0;
+    MeshReport rep = check_height_field(mesh.triangles, versions, &failed);
+    if (!rep.ok && failed == 1) {
       if (rep.has_where) rep.where_x += t->origin_x, rep.where_y += t->origin_y;
-      if (!rep.ok) rep.message = "as 32-bit floats in the tile's frame (what exports and renderers write): " + rep.message;
+      rep.message = "as 32-bit floats in the tile's frame (what exports and renderers write): " + rep.message;
     }
     if (rep.ok) return Status::Ok();
     if (where && rep.has_where) *where = {rep.where_x, rep.where_y};

@@ -82,6 +82,17 @@ struct MeshReport {
 
 MeshReport check_height_field(const TriMesh& mesh, std::span<const Segment2> expected_border);
 
+// The same check of one set of triangles under several sets of positions (a tile's mesh as
+// computed and as 32-bit floats in the tile's frame): the edges' topology, (b), is built once;
+// (a) and (c) run for each set in turn. The report is the first failure; *failed_version says
+// whose. Equal to checking each set alone, in order.
+struct HeightFieldPositions {
+  std::span<const Vec3> vertices;
+  std::span<const Segment2> expected_border;
+};
+MeshReport check_height_field(std::span<const std::array<std::uint32_t, 3>> triangles, std::span<const HeightFieldPositions> versions,
+                              std::size_t* failed_version = nullptr);
+
 // The CGAL check (in its own translation unit). expected_area_m2 < 0 skips the area comparison;
 // expected_border_loops 0 skips counting the border's loops (a tile has one).
 MeshReport cgal_check(const TriMesh& mesh, double expected_area_m2, std::size_t expected_border_loops = 0);
