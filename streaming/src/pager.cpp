@@ -29,7 +29,9 @@ using Clock = std::chrono::steady_clock;
 
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-std::uint64_t tile_bytes(const tdb::HeightTile& t) { return t.q.size() * sizeof(std::int32_t) + sizeof(ResidentTile); }
+// What a resident height tile holds: its buffer's capacity (an edge tile decoded into a recycled
+// or ready full-sized buffer holds all of it).
+std::uint64_t tile_bytes(const tdb::HeightTile& t) { return t.q.capacity() * sizeof(std::int32_t) + sizeof(ResidentTile); }
 
 // A tile of any layer: the pager's one key space (heights are layer kHeight).
 struct Key {
@@ -272,7 +274,7 @@ struct Pager::Impl {
     const std::uint64_t room = config.budget_bytes > stats.resident_bytes ? config.budget_bytes - stats.resident_bytes : 0;
     return std::min<std::uint64_t>(room, kOpenBufferBytes) / full_tile_bytes();
   }
-  std::uint64_t spare_buffer_bytes() const {  // under mu
+  std::uint64_t spare_buffer_bytes() const {  // under mu; spares come only from open(): full-sized
     const std::size_t ready = ready_buffers();
     return free_buffers.size() > ready ? std::uint64_t{free_buffers.size() - ready} * full_tile_bytes() : 0;
   }
@@ -909,8 +911,12 @@ struct Pager::Impl {
     }
   }
 
+  // The load latencies' percentiles, computed again only when loads were added (stats() is
+  // asked every frame by long flights).
+  std::size_t latencies_computed = 0;
   void compute_latency_stats() {
-    if (latencies_ms.empty()) return;
+    if (latencies_ms.empty() || latencies_ms.size() == latencies_computed) return;
+    latencies_computed = latencies_ms.size();
     auto pct = [&](double p) {
       std::vector<double> v = latencies_ms;
       const auto k = static_cast<std::size_t>(p * static_cast<double>(v.size() - 1));
@@ -1138,7 +1144,8 @@ const PagerStats& Pager::stats() const {
     std::lock_guard lock(impl_->mu);
     impl_->stats.buffer_warm_cpu_s = impl_->warm_cpu_s;
     impl_->stats.loads_without_ready_buffer = impl_->cold_loads;
-    impl_->stats.free_buffer_bytes = impl_->free_buffers.size() * impl_->full_tile_bytes();
+    impl_->stats.free_buffer_bytes = 0;
+    for (const auto& b : impl_->free_buffers) impl_->stats.free_buffer_bytes += b.capacity() * sizeof(std::int32_t);
   }
   return impl_->stats;
 }

@@ -143,8 +143,8 @@ TEST_F(PagerTest, ReadyBuffersOnOpenTakeTheFirstBurst) {
 // tiles: a sixteenth of the budget is under one tile): open() makes as many buffers as the budget
 // holds beside the tiles it made resident, and the first loads take them. The tiles of every
 // layer and the buffers together stay within the budget: on a second open, soil tiles asked for
-// first take the buffers' room (given back), then the viewer crosses the world and tiles are
-// evicted.
+// first take some of the buffers' room (given back), then the viewer crosses the world, its loads
+// take the rest and tiles are evicted.
 TEST_F(PagerTest, ReadyBuffersOnOpenFillTheBudgetAndStayWithinIt) {
   const fs::path path = copy_world("spare.furrow");
   {
@@ -178,7 +178,9 @@ TEST_F(PagerTest, ReadyBuffersOnOpenFillTheBudgetAndStayWithinIt) {
   ASSERT_TRUE(p.add_layer(make_soil_loader()));
   const auto held = [&] { return p.stats().resident_bytes + p.stats().free_buffer_bytes; };
   const std::uint64_t free0 = p.stats().free_buffer_bytes;
-  for (std::uint32_t k = 0; k < 8; ++k) {
+  // Two rows of soil (16 tiles, about four height tiles' worth): some spare buffers are given
+  // back for them, some stay for the height loads of the crossing.
+  for (std::uint32_t k = 0; k < 2; ++k) {
     std::vector<LayerRequest> asks;
     for (std::uint32_t x = 0; x < 8; ++x) asks.push_back({tdb::Layer::kSoil, {0, x, k}, 1e6});
     p.update({}, {}, {}, asks);
@@ -187,7 +189,9 @@ TEST_F(PagerTest, ReadyBuffersOnOpenFillTheBudgetAndStayWithinIt) {
     ASSERT_LE(held(), config.budget_bytes) << "row " << k;
   }
   EXPECT_LT(p.stats().free_buffer_bytes, free0);  // given back for the soil
+  EXPECT_GT(p.stats().free_buffer_bytes, 0u);     // and some left
   cross_world(p, [&](int f) { ASSERT_LE(held(), config.budget_bytes) << "frame " << f; });
+  EXPECT_EQ(p.stats().free_buffer_bytes, 0u);  // taken by the loads or given back
   EXPECT_GT(p.stats().tiles_evicted, 0u);
   EXPECT_GT(p.stats().loads_without_ready_buffer, 0u);  // no ready set at this budget: later loads fault
 }

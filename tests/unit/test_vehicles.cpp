@@ -351,8 +351,15 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
     EXPECT_GT(st.commit_s, 0);
     EXPECT_GE(st.write_s_max, st.build_s + st.relief_s + st.commit_s - 1e-9);  // one write: all of it
     EXPECT_EQ(st.peak_open_patches, 200u);
-    EXPECT_GT(st.peak_open_bytes, 200 * sizeof(tracks::TrackPatch));
-    EXPECT_GT(st.peak_built_tile_bytes, 200 * sizeof(tracks::TrackPatch));
+    EXPECT_GE(st.peak_open_bytes, 200 * (sizeof(tracks::TrackPatch) + sizeof(tracks::PatchField)));
+    // The built tile at least holds what it stores: its patches and its mesh.
+    auto blob = db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+    ASSERT_TRUE(blob);
+    auto stored = tracks::decode_track_tile(*blob);
+    ASSERT_TRUE(stored);
+    EXPECT_GE(st.peak_built_tile_bytes, stored->patches.size() * sizeof(tracks::TrackPatch) + stored->mesh.vertices.size() * sizeof(mesh::Vec3) +
+                                            stored->mesh.triangles.size() * sizeof(stored->mesh.triangles[0]));
+    EXPECT_GT(stored->mesh.triangles.size(), 1000u);  // so that the bound above is the mesh's
   }
   auto db = tdb::TerrainDb::open(world);
   ASSERT_TRUE(db);

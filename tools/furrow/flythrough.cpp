@@ -561,7 +561,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const tdb::WorldMeta& m = pager.meta();
   const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
   auto path = CameraPath::make(o.path, ex, ey);
-  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high, trail, ruts or sea, got '" + o.path + "'");
+  if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high, trail, ruts, pass or sea, got '" + o.path + "'");
   if (o.path == "trail" || o.path == "ruts" || o.path == "pass") {  // beside the loop furrow drive drives (drive_loop.h: the same heights decide)
     auto db = tdb::TerrainDb::open(o.db);
     if (!db) return db.error();
@@ -685,9 +685,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
   // The pager's figures after the start (the first second of wall time, paced or not): the
   // steady page-in, apart from the start's burst of coarse and first-view tiles.
   std::optional<stream::PagerStats> steady0;
-  std::set<tdb::TileId> resident_before;
+  // Resident before the first frame (the world's coarsest level, loaded by open()): not loads.
+  const std::vector<tdb::TileId> at_open = pager.resident_tiles();
+  std::set<tdb::TileId> resident_before(at_open.begin(), at_open.end());
   std::vector<tdb::TileId> loaded_tiles;
-  std::uint64_t loads_seen = 0;
+  std::uint64_t loads_seen = pager.stats().tiles_loaded, loads_logged = 0, log_stride = 1;
   for (std::uint32_t f = 0; f < o.frames; ++f) {
     if (!steady0 && Clock::now() - loop_start >= std::chrono::seconds(1)) steady0 = pager.stats();
     const PathPoint pt = still ? *still : path->at(speed_mps * dt * f);
@@ -744,15 +746,22 @@ Result<json> run_flythrough(const FlyOptions& o) {
     if (renderer) renderer->upload(clipmap);
     cpu_ms.push_back(ms_since(t0));
     // The tiles the flight loaded, each time it loaded them (a tile evicted and loaded again
-    // counts again), for the limit below; outside the timed update.
+    // counts again; one loaded and evicted between two frames is missed), for the limit below;
+    // outside the timed update. Past 8,192 entries every other one is dropped and only every
+    // second load after is kept, and so on: a sample spread over the whole flight, bounded.
     if (pager.stats().tiles_loaded != loads_seen) {
       loads_seen = pager.stats().tiles_loaded;
       std::set<tdb::TileId> now;
       for (const auto& id : pager.resident_tiles()) {
         now.insert(id);
-        if (!resident_before.count(id)) loaded_tiles.push_back(id);
+        if (!resident_before.count(id) && loads_logged++ % log_stride == 0) loaded_tiles.push_back(id);
       }
       resident_before = std::move(now);
+      if (loaded_tiles.size() >= 8192) {
+        for (std::size_t i = 0; 2 * i < loaded_tiles.size(); ++i) loaded_tiles[i] = loaded_tiles[2 * i];
+        loaded_tiles.resize((loaded_tiles.size() + 1) / 2);
+        log_stride *= 2;
+      }
     }
 
     // The ground the viewer sees, asked at the level the error metric wants: a coarser answer

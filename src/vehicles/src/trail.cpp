@@ -213,7 +213,12 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   const auto& meta = db_.meta();
   const tdb::LevelGrid g = db_.grid(0);
   using Clock = std::chrono::steady_clock;
-  const auto write_t0 = Clock::now();
+  // The longest write, whatever it ends in (a failed commit is waited for too).
+  struct Longest {
+    double& max_s;
+    Clock::time_point t0 = Clock::now();
+    ~Longest() { max_s = std::max(max_s, std::chrono::duration<double>(Clock::now() - t0).count()); }
+  } longest{stats_.write_s_max};
   {
     std::uint64_t patches = 0;
     for (const auto& [id, t] : open_) patches += t.patches.size();
@@ -231,6 +236,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     const double ox = g.tile_first(id.x) * meta.spacing_x_m, oy = g.tile_first(id.y) * meta.spacing_y_m;
     const auto build_t0 = Clock::now();
     auto tile = tracks::build_track_tile(heights, g.tile_size, meta.spacing_x_m, ox, oy, t.patches, options_.resolution_m);
+    if (!tile) stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();  // a failed build took its time too
     if (tile) {
       const std::uint64_t built = sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) +
                                   tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) + tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) +
@@ -315,9 +321,9 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     }
     const auto commit_t0 = Clock::now();
     stats_.relief_s += std::chrono::duration<double>(commit_t0 - relief_t0).count();
-    if (auto st = db_.write_tiles(writes); !st) return st;
-    stats_.commit_s += std::chrono::duration<double>(Clock::now() - commit_t0).count();
-    stats_.write_s_max = std::max(stats_.write_s_max, std::chrono::duration<double>(Clock::now() - write_t0).count());
+    const Status committed = db_.write_tiles(writes);
+    stats_.commit_s += std::chrono::duration<double>(Clock::now() - commit_t0).count();  // a failed one too: it was waited for
+    if (!committed) return committed;
     stats_.tiles_written += names.size();
     if (on_commit_) on_commit_(names);
   }
