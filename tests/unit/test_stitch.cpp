@@ -534,18 +534,24 @@ TEST(MeshCheck, SeveralPositionSetsAreCheckedAsEachAlone) {
   auto res = stitch(terrain, std::vector<Patch>{{{{2.2, 2.1}, {4.9, 2.4}, {4.6, 3.3}, {2.3, 3.0}}, nullptr}});
   ASSERT_TRUE(res.ok());
   const TriMesh& good = res->mesh;
-  // The second set: the mesh shifted by (100, 50), with its border shifted alike.
+  // The second set: the mesh scaled by 2 about the origin and shifted by (100, 50), with its
+  // border alike (four times the area).
+  auto moved = [](double x, double y) { return Point2{2 * x + 100, 2 * y + 50}; };
   std::vector<Vec3> shifted = good.vertices;
-  for (Vec3& v : shifted) v.x += 100, v.y += 50;
+  for (Vec3& v : shifted) {
+    const Point2 p = moved(v.x, v.y);
+    v.x = p.x, v.y = p.y;
+  }
   std::vector<Segment2> shifted_border(border.begin(), border.end());
-  for (Segment2& e : shifted_border) e.a.x += 100, e.a.y += 50, e.b.x += 100, e.b.y += 50;
+  for (Segment2& e : shifted_border) e = {moved(e.a.x, e.a.y), moved(e.b.x, e.b.y)};
   std::array<mesh::HeightFieldPositions, 2> both{{{good.vertices, border}, {shifted, shifted_border}}};
   std::size_t failed = 9;
   const MeshReport ok = check_height_field(good.triangles, both, &failed);
   EXPECT_TRUE(ok.ok) << ok.message;
-  EXPECT_NEAR(ok.area_m2, check_height_field(good, border).area_m2, 1e-12);
+  EXPECT_NEAR(ok.area_m2, 64.0, 1e-9);  // the first set's
   // The second set's border not where it is expected: the first set passes, the second fails.
   both[1].expected_border = border;
+  failed = 9;
   const MeshReport off = check_height_field(good.triangles, both, &failed);
   EXPECT_FALSE(off.ok);
   EXPECT_EQ(failed, 1u);
@@ -554,24 +560,41 @@ TEST(MeshCheck, SeveralPositionSetsAreCheckedAsEachAlone) {
   EXPECT_EQ(off.message, check_height_field(alone, border).message);
   // A vertex of the second set moved so that its triangles fold over.
   both[1].expected_border = shifted_border;
-  shifted[good.triangles.back()[0]].x += 3.0;
+  std::vector<Vec3> folded_set = shifted;
+  folded_set[good.triangles.back()[0]].x += 6.0;
+  both[1].vertices = folded_set;
+  failed = 9;
   const MeshReport folded = check_height_field(good.triangles, both, &failed);
   EXPECT_FALSE(folded.ok);
   EXPECT_EQ(failed, 1u);
-  alone.vertices = shifted;
+  alone.vertices = folded_set;
   EXPECT_EQ(folded.message, check_height_field(alone, shifted_border).message);
+  // The first set folded, the second fine: the first fails.
+  std::vector<Vec3> first_folded = good.vertices;
+  first_folded[good.triangles.back()[0]].x += 3.0;
+  const std::array<mesh::HeightFieldPositions, 2> first_bad{{{first_folded, border}, {shifted, shifted_border}}};
+  failed = 9;
+  const MeshReport first = check_height_field(good.triangles, first_bad, &failed);
+  EXPECT_FALSE(first.ok);
+  EXPECT_EQ(failed, 0u);
+  alone.vertices = first_folded;
+  EXPECT_EQ(first.message, check_height_field(alone, border).message);
   // A broken topology fails in the first set, as checking it alone would.
+  both[1].vertices = shifted;
   TriMesh twice = good;
   twice.triangles.push_back(twice.triangles[5]);
+  failed = 9;
   const MeshReport dup = check_height_field(twice.triangles, both, &failed);
   EXPECT_FALSE(dup.ok);
   EXPECT_EQ(failed, 0u);
   EXPECT_EQ(dup.message, check_height_field(twice, border).message);
-  // Sets of different sizes are refused.
+  // Sets of different sizes are refused, naming the second.
   shifted.pop_back();
   both[1].vertices = shifted;
+  failed = 9;
   const MeshReport sizes = check_height_field(good.triangles, both, &failed);
   EXPECT_FALSE(sizes.ok);
+  EXPECT_EQ(failed, 1u);
   EXPECT_NE(sizes.message.find("number of vertices"), std::string::npos) << sizes.message;
 }
 

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <unordered_map>
-
 
 namespace furrow::mesh {
 
@@ -158,7 +158,8 @@ MeshReport check_height_field(std::span<const std::array<std::uint32_t, 3>> tria
   {
     // Each edge under its lower vertex, in arrays indexed by vertex (a tile's triangles come in
     // grid order, so this walks memory nearly in order; a hash map of its 400,000 edges missed
-    // the cache at nearly every probe): its other vertex, its direction and its triangle.
+    // the cache at nearly every probe): its other vertex and its direction.
+    if (triangles.size() > std::numeric_limits<std::uint32_t>::max() / 3) return fail("too many triangles to check");
     struct Half {
       std::uint32_t other;
       std::uint32_t up;  // 1: from the lower vertex to the higher

@@ -2,6 +2,8 @@
 
 #include "stitcher.h"
 
+#include <limits>
+
 namespace furrow::tracks::detail {
 
 // --------------------------------------------------------------------------------------------
@@ -66,6 +68,7 @@ Status Stitcher::snap() {
 
 Status Stitcher::check_terrain() {
   const std::size_t nt = terrain_.triangles.size();
+  if (nt > std::numeric_limits<std::uint32_t>::max() / 3) return make_error(ErrorCode::kInvalidArgument, "terrain mesh has too many triangles");
   tri_edge_.resize(nt);
   for (std::size_t t = 0; t < nt; ++t) {
     const auto& tri = terrain_.triangles[t];
