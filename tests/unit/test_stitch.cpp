@@ -549,45 +549,35 @@ TEST(MeshCheck, SeveralPositionSetsAreCheckedAsEachAlone) {
   const MeshReport ok = check_height_field(good.triangles, both, &failed);
   EXPECT_TRUE(ok.ok) << ok.message;
   EXPECT_NEAR(ok.area_m2, 64.0, 1e-9);  // the first set's
+  // Fails, naming set `index`, with the message of checking `positions` against `expected` alone.
+  auto fails_as = [&](std::span<const mesh::HeightFieldPositions> sets, const std::vector<std::array<std::uint32_t, 3>>& triangles,
+                      std::size_t index, const std::vector<Vec3>& positions, std::span<const Segment2> expected) {
+    std::size_t which = 9;
+    const MeshReport rep = check_height_field(triangles, sets, &which);
+    EXPECT_FALSE(rep.ok);
+    EXPECT_EQ(which, index);
+    TriMesh alone{positions, triangles};
+    EXPECT_EQ(rep.message, check_height_field(alone, expected).message);
+  };
   // The second set's border not where it is expected: the first set passes, the second fails.
   both[1].expected_border = border;
-  failed = 9;
-  const MeshReport off = check_height_field(good.triangles, both, &failed);
-  EXPECT_FALSE(off.ok);
-  EXPECT_EQ(failed, 1u);
-  TriMesh alone = good;
-  alone.vertices = shifted;
-  EXPECT_EQ(off.message, check_height_field(alone, border).message);
+  fails_as(both, good.triangles, 1, shifted, border);
   // A vertex of the second set moved so that its triangles fold over.
   both[1].expected_border = shifted_border;
   std::vector<Vec3> folded_set = shifted;
   folded_set[good.triangles.back()[0]].x += 6.0;
   both[1].vertices = folded_set;
-  failed = 9;
-  const MeshReport folded = check_height_field(good.triangles, both, &failed);
-  EXPECT_FALSE(folded.ok);
-  EXPECT_EQ(failed, 1u);
-  alone.vertices = folded_set;
-  EXPECT_EQ(folded.message, check_height_field(alone, shifted_border).message);
+  fails_as(both, good.triangles, 1, folded_set, shifted_border);
   // The first set folded, the second fine: the first fails.
   std::vector<Vec3> first_folded = good.vertices;
   first_folded[good.triangles.back()[0]].x += 3.0;
   const std::array<mesh::HeightFieldPositions, 2> first_bad{{{first_folded, border}, {shifted, shifted_border}}};
-  failed = 9;
-  const MeshReport first = check_height_field(good.triangles, first_bad, &failed);
-  EXPECT_FALSE(first.ok);
-  EXPECT_EQ(failed, 0u);
-  alone.vertices = first_folded;
-  EXPECT_EQ(first.message, check_height_field(alone, border).message);
+  fails_as(first_bad, good.triangles, 0, first_folded, border);
   // A broken topology fails in the first set, as checking it alone would.
   both[1].vertices = shifted;
-  TriMesh twice = good;
-  twice.triangles.push_back(twice.triangles[5]);
-  failed = 9;
-  const MeshReport dup = check_height_field(twice.triangles, both, &failed);
-  EXPECT_FALSE(dup.ok);
-  EXPECT_EQ(failed, 0u);
-  EXPECT_EQ(dup.message, check_height_field(twice, border).message);
+  std::vector<std::array<std::uint32_t, 3>> twice = good.triangles;
+  twice.push_back(twice[5]);
+  fails_as(both, twice, 0, good.vertices, border);
   // Sets of different sizes are refused, naming the second.
   shifted.pop_back();
   both[1].vertices = shifted;
