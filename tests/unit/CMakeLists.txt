@@ -46,3 +46,4 @@ target_compile_definitions(furrow_tests_cli PRIVATE FURROW_TESTS_KNOW_DUST FURRO
   # Khronos' glTF-Validator, where scripts/furrow-setup test fetched it (FURROW_GLTF_VALIDATOR overrides)
   FURROW_GLTF_VALIDATOR_DIR="${PROJECT_SOURCE_DIR}/build/tools/gltf-validator/package")
 add_dependencies(furrow_tests_cli furrow)
+target_include_directories(furrow_tests_cli PRIVATE ${PROJECT_SOURCE_DIR}/tools/furrow)  # its header-only parts (camera paths)

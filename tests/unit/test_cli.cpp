@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "camera_path.h"
 #include "export_support.h"
 #include "layers_support.h"
 #include "ramp_world.h"
@@ -956,6 +957,24 @@ TEST_F(Cli, FlyRendersFramesAPlotAndTheBruteForceComparison) {
     p.replace(at, std::string("_brute.png").size(), "_equal_area.png");
     EXPECT_TRUE(fs::exists(p)) << p;
   }
+}
+
+// The paths beside the drive's loop look along it, turned toward it: inward from outside the
+// loop, outward from inside it (where outside would leave the world).
+TEST(CameraPath, BesideTheLoopLooksTowardItFromEitherSide) {
+  auto pass = cli::CameraPath::make("pass", 1000, 1000);
+  ASSERT_TRUE(pass);
+  pass->set_loop(500, 500, 300);  // room outside: the camera 4 m out at the east point, facing north
+  const cli::PathPoint out = pass->at(0);
+  EXPECT_NEAR(out.x_m, 804, 1e-9);
+  EXPECT_GT(out.dy, 0.99);
+  EXPECT_LT(out.dx, 0);  // turned west, toward the loop
+  pass->set_loop(850, 500, 148);  // 4 m out would be off the world: 4 m in
+  const cli::PathPoint in = pass->at(0);
+  EXPECT_NEAR(in.x_m, 994, 1e-9);
+  EXPECT_GT(in.dy, 0.99);
+  EXPECT_GT(in.dx, 0);  // turned east, toward the loop
+  EXPECT_NEAR(std::hypot(in.dx, in.dy), 1, 1e-12);
 }
 
 // fly --path trail after a drive: the stitched track meshes of the tiles near the camera are

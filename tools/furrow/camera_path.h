@@ -8,6 +8,7 @@
 #include <numbers>
 #include <optional>
 #include <string>
+#include <utility>
 
 namespace furrow::cli {
 
@@ -64,13 +65,20 @@ class CameraPath {
 
  private:
   // Beside the drive's loop, `out` metres outside it (inside where outside would leave the world),
-  // looking ahead along it, turned `look` radians toward it.
+  // looking ahead along it, turned `look` radians toward it (inward from outside, outward from
+  // inside).
   PathPoint beside(double s_m, double out, double look, double agl_m, double pitch_rad) const {
     const double r = lr_, a = s_m / r;
-    const double hx = -std::sin(a) * std::cos(look) - std::cos(a) * std::sin(look);
-    const double hy = std::cos(a) * std::cos(look) - std::sin(a) * std::sin(look);
+    // The loop's tangent (counter-clockwise) turned toward the centre (inward > 0) or away from it.
+    auto heading = [&](double inward) {
+      return std::pair{-std::sin(a) * std::cos(inward) - std::cos(a) * std::sin(inward), std::cos(a) * std::cos(inward) - std::sin(a) * std::sin(inward)};
+    };
     const double x = lx_ + (r + out) * std::cos(a), y = ly_ + (r + out) * std::sin(a);
-    if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) return {x, y, hx, hy, agl_m, pitch_rad};
+    if (x >= 0 && y >= 0 && x <= ex_ && y <= ey_) {
+      const auto [hx, hy] = heading(look);
+      return {x, y, hx, hy, agl_m, pitch_rad};
+    }
+    const auto [hx, hy] = heading(-look);
     return {lx_ + (r - out) * std::cos(a), ly_ + (r - out) * std::sin(a), hx, hy, agl_m, pitch_rad};
   }
   CameraPath(std::string name, double ex, double ey)
