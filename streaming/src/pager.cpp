@@ -1031,6 +1031,11 @@ Status Pager::edit(tdb::Layer layer, TileId id, std::shared_ptr<const LayerConte
   auto& e = it->second;
   impl_->stats.resident_bytes -= e.bytes;
   e.bytes = content->bytes();
+  // An edit that grows the tile makes room within the budget as a load does (not by evicting
+  // the tile itself).
+  ++e.pins;
+  impl_->evict_for(e.bytes);
+  --e.pins;
   impl_->stats.resident_bytes += e.bytes;
   impl_->stats.peak_resident_bytes = std::max(impl_->stats.peak_resident_bytes, impl_->stats.resident_bytes);
   e.content = std::move(content);

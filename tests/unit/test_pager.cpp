@@ -42,6 +42,13 @@ class PagerTest : public ::testing::Test {
     return p;
   }
 
+  // A pager of the world at `path` that pages soil too.
+  static std::unique_ptr<Pager> soil_pager(const fs::path& path, const PagerConfig& config) {
+    auto p = Pager::open(path, config);
+    if (!p || !(*p)->add_layer(make_soil_loader())) return nullptr;
+    return std::move(*p);
+  }
+
   // Stores one soil tile at each of `ids` in the world at `path`.
   static void write_soil(const fs::path& path, const tdb::SoilTile& tile, std::span<const TileId> ids) {
     auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
@@ -480,10 +487,9 @@ TEST_F(PagerTest, OneBudgetAcrossLayers) {
   const fs::path path = copy_world("budget.furrow");
   PagerConfig config;
   config.budget_bytes = 12 * kTileBytes;
-  auto pager = Pager::open(path, config);
+  auto pager = soil_pager(path, config);
   ASSERT_TRUE(pager);
-  Pager& p = **pager;
-  ASSERT_TRUE(p.add_layer(make_soil_loader()));
+  Pager& p = *pager;
   for (int k = 0; k < 8; ++k) {
     VehicleRequest car;
     car.x_m = 256 + 512.0 * k;
@@ -536,6 +542,53 @@ TEST_F(PagerTest, EditedLayerTilesAreWrittenBack) {
   EXPECT_EQ(t->palette, (std::vector<std::string>{"sand", "snow"}));
   EXPECT_EQ(t->soil_at(5, 0), "snow");
   EXPECT_EQ(t->soil_at(6, 0), "sand");
+}
+
+// Edits that grow layer tiles (a uniform soil tile made a full one, 64 kB) keep the budget: the
+// least recently used clean tiles make room, never the tile edited, and nothing dirty is lost.
+TEST_F(PagerTest, EditsThatGrowTilesKeepTheBudget) {
+  const fs::path path = copy_world("soil_grow.furrow");
+  PagerConfig config;
+  config.budget_bytes = 12 * kTileBytes;
+  auto pager = soil_pager(path, config);
+  ASSERT_TRUE(pager);
+  Pager& p = *pager;
+  settle(p, viewer_at(2000, 2000, 30));  // heights fill most of the budget
+  std::vector<LayerRequest> asks;
+  for (std::uint32_t x = 0; x < 8; ++x)
+    for (std::uint32_t y = 0; y < 8; ++y) asks.push_back({tdb::Layer::kSoil, {0, x, y}, 1e6});
+  p.update({}, {}, {}, asks);
+  p.drain();
+  p.update({}, {}, {}, asks);
+  std::uint32_t edited = 0;
+  std::vector<TileId> edits;
+  for (const auto& ask : asks) {
+    if (edited == 30) break;  // 1.9 MB dirty: within the budget (dirty tiles wait for the write-back)
+    const tdb::SoilTile* t = find_soil(p, ask.id);
+    if (!t) continue;
+    auto grown = std::make_shared<SoilContent>();
+    grown->tile = *t;
+    grown->tile.palette = {"sand", "snow"};
+    grown->tile.ids.assign(std::size_t{256} * 256, 0);
+    grown->tile.ids[5] = 1;
+    ASSERT_TRUE(p.edit(tdb::Layer::kSoil, ask.id, grown));
+    ++edited;
+    edits.push_back(ask.id);
+    EXPECT_EQ(p.state(tdb::Layer::kSoil, ask.id), TileState::kDirty);
+    EXPECT_LE(p.stats().resident_bytes, config.budget_bytes) << ask.id.to_string();
+  }
+  EXPECT_GE(edited, 20u);  // more than the budget holds beside the heights
+  EXPECT_GT(p.stats().tiles_evicted, 0u);
+  ASSERT_TRUE(p.flush());
+  auto db = tdb::TerrainDb::open(path);
+  ASSERT_TRUE(db);
+  for (const TileId& id : edits) {  // every edit written
+    auto blob = db->read_blob(tdb::Layer::kSoil, id);
+    ASSERT_TRUE(blob) << id.to_string();
+    auto t = tdb::decode_soil_tile(*blob);
+    ASSERT_TRUE(t) << id.to_string();
+    EXPECT_EQ(t->palette.size(), 2u) << id.to_string();
+  }
 }
 
 TEST_F(PagerTest, ACorruptLayerTileFailsOnceNamingItsLayer) {
