@@ -53,7 +53,7 @@ double percentile(std::vector<double> v, double p) {
 // worker could reach. Each tile decodes into memory of its own, as a pager's must (64 buffers in
 // turn, their pages already there: 17 MB, more than the caches hold). Three passes: the first
 // (`first`) is the limit the pager has always been compared with, a fresh connection reading
-// each tile once as the pager's worker does; the best (returned) is with the code, the
+// each tile once as the pager's worker does; the best (`best`) is with the code, the
 // connection's pages and the branch predictors warm from the passes before, which a worker that
 // loads a tile now and then between other work never has (SQLite's read takes half the time).
 struct Limit {

@@ -236,14 +236,8 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     const double ox = g.tile_first(id.x) * meta.spacing_x_m, oy = g.tile_first(id.y) * meta.spacing_y_m;
     const auto build_t0 = Clock::now();
     auto tile = tracks::build_track_tile(heights, g.tile_size, meta.spacing_x_m, ox, oy, t.patches, options_.resolution_m);
-    if (!tile) stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();  // a failed build took its time too
-    if (tile) {
-      const std::uint64_t built = sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) +
-                                  tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) + tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) +
-                                  tile->is_patch.capacity() + tile->replaced.capacity() * sizeof(std::uint32_t);
-      stats_.peak_built_tile_bytes = std::max(stats_.peak_built_tile_bytes, built);
-    }
     if (!tile) {
+      stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();  // a failed build took its time too
       // The tile keeps what it had; the failure is counted and reported, the drive goes on.
       ++stats_.write_failures;
       last_error_ = "tile " + id.to_string() + ": " + tile.error().message;
@@ -266,6 +260,11 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     w.max_m = h->max_m();
     w.blob = tracks::encode_track_tile(*tile);
     stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();
+    stats_.peak_built_tile_bytes =
+        std::max<std::uint64_t>(stats_.peak_built_tile_bytes, sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) +
+                                                                  tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) +
+                                                                  tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) +
+                                                                  tile->is_patch.capacity() + tile->replaced.capacity() * sizeof(std::uint32_t));
     // Another writer (a host sharing the server) may have stored patches this one never read:
     // the tile written is the union of both sets, stitched under the tile's lock.
     w.merge = [this, id, heights, blob = w.blob, resolution = options_.resolution_m](std::span<const std::uint8_t> stored)
