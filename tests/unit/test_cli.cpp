@@ -2163,6 +2163,56 @@ TEST_F(DriveCli, ServerWorldPushDriveVerifyPull) {
   EXPECT_EQ(pending->total(), 0u);
 }
 
+// Hosts that drive one route at once (agents spawned at one place) lay copies of each other's
+// patches a millimetre apart. On 8 m cells (2 km tiles, whose 32-bit floats are 0.1-0.2 mm
+// apart) the union of three hosts' sets did not stitch through the corner of four tiles: every
+// host lost its patches of the tile (write_failures 1 each, in every run before near_copies and
+// the collapses). Now no tile is lost, nothing stays unstitched, the world verifies; some
+// patches are still dropped (up to 5 % of a host's, some leaving a gap: the note's figures).
+TEST_F(DriveCli, ServerHostsOnOneRouteLoseNoTile) {
+  REQUIRE_PG_SERVER();
+  const fs::path world = dir_ / "coarse.furrow", route = dir_ / "route.txt";
+  pre::SynthParams p;
+  p.size = 1025;
+  p.spacing_m = 8.0;
+  p.seed = 1;
+  pre::SynthOptions o;
+  o.threads = 2;
+  ASSERT_TRUE(pre::synth_world(world, p, o));
+  {
+    std::ofstream f(route);
+    const double c = std::cos(32.5 * std::numbers::pi / 180), sn = std::sin(32.5 * std::numbers::pi / 180);
+    for (int t = -60; t <= 60; ++t) f << 4096 + 10.0 * t * c << " " << 4096 + 10.0 * t * sn << "\n";
+  }
+  const std::string url = test::PgServer::get().url("cli_one_route");
+  const RunResult push = furrow("db push " + shell_quote(world.string()) + " " + shell_quote(url) + " --force");
+  ASSERT_EQ(push.code, 0) << push;
+  std::string cmd;
+  for (int k = 1; k <= 3; ++k)
+    cmd += shell_quote(FURROW_BINARY) + " drive " + shell_quote(url) + " --km 2 --route " + shell_quote(route.string()) +
+           " --soil snow@0.3 --json > " + shell_quote((dir_ / ("h" + std::to_string(k) + ".json")).string()) + " & p" + std::to_string(k) + "=$!; ";
+  const RunResult drives = run_shell("(" + cmd + "wait $p1 && wait $p2 && wait $p3)", dir_.path());
+  ASSERT_EQ(drives.code, 0) << drives;
+  std::uint64_t copies = 0, placements = 0;
+  for (int k = 1; k <= 3; ++k) {
+    std::ifstream f(dir_ / ("h" + std::to_string(k) + ".json"));
+    const json j = json::parse(f);
+    EXPECT_EQ(j["write_failures"].get<std::uint64_t>(), 0u) << j.value("last_write_failure", "");
+    const auto n = j["patch_placements"].get<std::uint64_t>();
+    EXPECT_LE(j["patches_degenerate"].get<std::uint64_t>(), n / 10) << "more than 10 % of a host's patches dropped";
+    copies += j["patches_near_copies"].get<std::uint64_t>();
+    placements += n;
+  }
+  EXPECT_GT(copies, placements / 10) << "the hosts did not lay copies: the test does not test them";
+  auto db = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(db);
+  auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
+  ASSERT_TRUE(pending);
+  EXPECT_EQ(pending->total(), 0u);
+  const RunResult verify = furrow("db verify " + shell_quote(url));
+  EXPECT_EQ(verify.code, 0) << verify;
+}
+
 TEST_F(DriveCli, ServerWorldBadLocationsFailWithOneLine) {
   REQUIRE_PG_SERVER();
   const test::PgServer& s = test::PgServer::get();

@@ -651,7 +651,7 @@ TEST(SharedWorld, AHostDrivesOnWhileTheServerIsAway) {
     if (t) stored += t->patches.size();
     return Status::Ok();
   }));
-  EXPECT_EQ(stored + ts.patches_degenerate, ts.patch_placements);
+  EXPECT_EQ(stored + ts.patches_degenerate + ts.patches_near_copies, ts.patch_placements);
   auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
   ASSERT_TRUE(pending);
   EXPECT_EQ(pending->total(), 0u);

@@ -3,8 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <random>
+#include <set>
+#include <tuple>
 
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/tracks/mesh_check.h"
@@ -125,6 +129,66 @@ TEST_F(TrackTileTest, EveryDamagedByteIsRefused) {
 TEST_F(TrackTileTest, RefusesHeightsOfTheWrongTile) {
   const auto other = tile_heights(32);
   EXPECT_FALSE(check_track_tile(blob_, other));
+}
+
+// A trail moved by (dx, dy), its tread phase by dphase and its rut deepened by ddepth.
+std::vector<TrackPatch> moved(std::vector<TrackPatch> ps, double dx, double dy, double dphase, double ddepth) {
+  for (TrackPatch& p : ps) {
+    for (Point2& c : p.quad.corners) c = {c.x + dx, c.y + dy};
+    p.distance_along_m += dphase;
+    p.depth_m += ddepth;
+  }
+  return ps;
+}
+
+std::vector<TrackPatch> joined(std::vector<TrackPatch> a, const std::vector<TrackPatch>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+
+// Hosts that drive one route lay copies of each other's patches a millimetre apart. Of a copy
+// and a slightly deeper one within the bounds (kCopyShift_m across every corner and the tread's
+// phase, kCopyDepth_m in depth), the shallower is left out, whatever the order of the set; the
+// tile stitched from both is the tile of the deeper trail alone, byte for byte. A copy moved
+// further, cut deeper or with another tread is a pass of its own and stays.
+TEST(NearCopies, TheShallowerOfTwoCopiesIsLeftOutWhateverTheOrder) {
+  const auto a = trail(1010, 2030, 60);
+  const auto b = moved(a, 0.6e-3, -0.4e-3, 0.4e-3, 3e-4);  // deeper by 0.3 mm: a is the copy (also as stored, in mm)
+  auto both = joined(a, b);
+  std::mt19937 rng(11);
+  std::set<std::tuple<double, double, double>> first;
+  for (int round = 0; round < 3; ++round) {
+    std::shuffle(both.begin(), both.end(), rng);
+    const auto mask = near_copies(both);
+    ASSERT_EQ(mask.size(), both.size());
+    std::set<std::tuple<double, double, double>> copies;
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < both.size(); ++k)
+      if (mask[k]) {
+        ++n;
+        copies.insert({both[k].quad.corners[0].x, both[k].quad.corners[0].y, both[k].depth_m});
+        EXPECT_DOUBLE_EQ(both[k].depth_m, 0.06) << "a deeper patch was left out";
+      }
+    EXPECT_EQ(n, a.size());
+    if (round == 0) first = copies;
+    EXPECT_EQ(copies, first) << "the patches left out depend on the order";
+  }
+  const auto h = tile_heights(64);
+  auto tile = build_track_tile(h, 64, 1.0, 1000, 2000, both, 0.1);
+  ASSERT_TRUE(tile) << tile.error().message;
+  EXPECT_EQ(tile->patches_near_copies, a.size());
+  EXPECT_EQ(tile->patches_dropped, 0u);
+  auto alone = build_track_tile(h, 64, 1.0, 1000, 2000, b, 0.1);
+  ASSERT_TRUE(alone) << alone.error().message;
+  EXPECT_EQ(encode_track_tile(*tile), encode_track_tile(*alone));
+
+  // Not copies: moved 3 mm, 1 mm deeper, the tread's phase 5 mm on, another tread.
+  auto grooved = moved(a, 0.5e-3, 0, 0, 1e-4);
+  for (TrackPatch& p : grooved) p.groove_m = 0.01;
+  for (const auto& other : {moved(a, 3e-3, 0, 0, 1e-4), moved(a, 0, 0, 0, 1e-3), moved(a, 0, 0, 5e-3, 1e-4), grooved}) {
+    const auto mask = near_copies(joined(a, other));
+    EXPECT_EQ(std::count(mask.begin(), mask.end(), std::uint8_t{1}), 0);
+  }
 }
 
 }  // namespace

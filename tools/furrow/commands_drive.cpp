@@ -257,6 +257,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"revisit_mismatches", s.revisit_mismatches},
                       {"write_failures", s.write_failures},
                       {"patches_degenerate", s.patches_degenerate},
+                      {"patches_near_copies", s.patches_near_copies},
+                      {"drop_excess_m", s.drop_excess_m},
                       {"relief_writes", s.relief_writes},
                       {"relief_s", s.relief_s},
                       {"tile_build_s", s.build_s},

@@ -2,6 +2,10 @@
 
 #include "stitcher.h"
 
+#include <algorithm>
+#include <limits>
+#include <unordered_map>
+
 namespace furrow::tracks::detail {
 
 // A triangle thinner than min_height, or one that turns over when its corners are rounded to
@@ -10,15 +14,13 @@ namespace furrow::tracks::detail {
 // across it. Returns the flips made.
 std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
                              const StitchOptions& options) {
-  auto rx = [&](double v) { return round_output(v, options.output_origin_x, options.output_grid_m); };
-  auto ry = [&](double v) { return round_output(v, options.output_origin_y, options.output_grid_m); };
   auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     const Vec3 &p = m.vertices[a], &q = m.vertices[b], &w = m.vertices[c];
     const double area2 = (q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x);
     const double l2 = std::max({(q.x - p.x) * (q.x - p.x) + (q.y - p.y) * (q.y - p.y), (w.x - q.x) * (w.x - q.x) + (w.y - q.y) * (w.y - q.y),
                                 (p.x - w.x) * (p.x - w.x) + (p.y - w.y) * (p.y - w.y)});
     if (!(area2 > 0) || area2 * area2 < min_height * min_height * l2) return false;
-    return orient2d(rx(p.x), ry(p.y), rx(q.x), ry(q.y), rx(w.x), ry(w.y)) > 0;
+    return rounded_ccw(p.x, p.y, q.x, q.y, w.x, w.y, options);
   };
   std::vector<std::uint32_t> bad;
   for (std::uint32_t t = 0; t < check_upto; ++t)
@@ -86,6 +88,110 @@ std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::
     bad.swap(again);
   }
   return flips;
+}
+
+// A triangle still bad after the flips (two of its corners within rounding distance of each
+// other: points the exact arithmetic kept apart, made on different segments) loses its shortest
+// edge, max_edge long at most, by an edge collapse: one end moves onto the other, the triangles
+// on the edge go, and every other triangle around the moved end must be good after. An end that
+// must not move: a `fixed` one (the input mesh's own vertices) or one on the border of
+// [0, check_upto) (which meets triangles beyond it, or the mesh's edge). Triangles removed leave
+// [0, check_upto) compacted, the rest moved down after it; the new check_upto is returned
+// through it. Returns the collapses made.
+std::uint64_t collapse_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t& check_upto, double max_edge,
+                               const std::vector<std::uint8_t>& fixed, const StitchOptions& options) {
+  // Here only what the checks refuse counts: a triangle turned over or flat as stored.
+  auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    if (a == b || b == c || c == a) return false;
+    const Vec3 &p = m.vertices[a], &q = m.vertices[b], &w = m.vertices[c];
+    return orient2d(p.x, p.y, q.x, q.y, w.x, w.y) > 0 && rounded_ccw(p.x, p.y, q.x, q.y, w.x, w.y, options);
+  };
+  std::vector<std::uint32_t> bad;
+  for (std::uint32_t t = 0; t < check_upto; ++t)
+    if (!good(m.triangles[t][0], m.triangles[t][1], m.triangles[t][2])) bad.push_back(t);
+  if (bad.empty()) return 0;
+  // The vertices that stay: fixed ones, and the ends of every edge of [0, check_upto) with no
+  // twin there.
+  std::vector<std::uint8_t> stays(m.vertices.size(), 0);
+  for (std::size_t v = 0; v < fixed.size() && v < stays.size(); ++v) stays[v] = fixed[v];
+  {
+    EdgeMap directed(check_upto * 3 + 16);
+    auto dkey = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t{a} << 32) | b; };
+    for (std::uint32_t t = 0; t < check_upto; ++t)
+      for (int k = 0; k < 3; ++k)
+        directed.try_emplace(dkey(m.triangles[t][static_cast<std::size_t>(k)], m.triangles[t][static_cast<std::size_t>((k + 1) % 3)]));
+    for (std::uint32_t t = 0; t < check_upto; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const std::uint32_t a = m.triangles[t][static_cast<std::size_t>(k)], b = m.triangles[t][static_cast<std::size_t>((k + 1) % 3)];
+        if (directed.find(dkey(b, a)) == nullptr) stays[a] = stays[b] = 1;
+      }
+  }
+  // The triangles of [0, check_upto) around each vertex that a collapse may touch.
+  std::vector<std::uint8_t> near(m.vertices.size(), 0);
+  for (std::uint32_t t : bad)
+    for (std::uint32_t v : m.triangles[t]) near[v] = 1;
+  std::unordered_map<std::uint32_t, std::vector<std::uint32_t>> around;
+  for (std::uint32_t t = 0; t < check_upto; ++t)
+    for (std::uint32_t v : m.triangles[t])
+      if (near[v]) around[v].push_back(t);
+  std::vector<std::uint8_t> gone(check_upto, 0);
+  std::uint64_t collapses = 0;
+  for (std::uint32_t t : bad) {
+    if (gone[t]) continue;
+    const auto tri = m.triangles[t];
+    if (good(tri[0], tri[1], tri[2])) continue;
+    // The shortest edge (a, b).
+    int k = 0;
+    double best = std::numeric_limits<double>::infinity();
+    for (int e = 0; e < 3; ++e) {
+      const Vec3 &p = m.vertices[tri[static_cast<std::size_t>(e)]], &q = m.vertices[tri[static_cast<std::size_t>((e + 1) % 3)]];
+      const double l = std::hypot(q.x - p.x, q.y - p.y);
+      if (l < best) best = l, k = e;
+    }
+    if (!(best <= max_edge)) continue;
+    const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)];
+    // Move `from` onto `to`: the triangles around `from` without `to` must all be good after.
+    auto try_collapse = [&](std::uint32_t from, std::uint32_t to) {
+      if (stays[from]) return false;
+      auto it = around.find(from);
+      if (it == around.end()) return false;
+      for (std::uint32_t u : it->second) {
+        if (gone[u]) continue;
+        auto x = m.triangles[u];
+        if (x[0] == to || x[1] == to || x[2] == to) continue;  // on the edge: goes
+        for (std::uint32_t& v : x)
+          if (v == from) v = to;
+        if (!good(x[0], x[1], x[2])) return false;
+      }
+      for (std::uint32_t u : it->second) {
+        if (gone[u]) continue;
+        auto& x = m.triangles[u];
+        if (x[0] == to || x[1] == to || x[2] == to) {
+          gone[u] = 1;
+          continue;
+        }
+        for (std::uint32_t& v : x)
+          if (v == from) v = to;
+        around[to].push_back(u);
+      }
+      around.erase(from);
+      return true;
+    };
+    if (try_collapse(b, a) || try_collapse(a, b)) ++collapses;
+  }
+  if (collapses == 0) return 0;
+  // Compact: [0, check_upto) without the triangles gone, then the rest as they were.
+  std::size_t out = 0;
+  for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+    if (t < check_upto && gone[t]) continue;
+    m.triangles[out] = m.triangles[t];
+    label[out] = label[t];
+    ++out;
+  }
+  check_upto -= static_cast<std::size_t>(std::count(gone.begin(), gone.end(), std::uint8_t{1}));
+  m.triangles.resize(out);
+  label.resize(out);
+  return collapses;
 }
 
 }  // namespace furrow::tracks::detail

@@ -179,7 +179,37 @@ Result<StitchResult> Stitcher::run() {
   r.mesh.triangles = std::move(out_tris_);
   r.is_patch = std::move(out_patch_);
   stats_.slivers_flipped = remove_slivers(r.mesh, r.is_patch, cut_triangles, eps_ * unit_, options_);
-  r.first_untouched = cut_triangles;
+  // Points closer than eps that lie on different segments (near-parallel patch edges a
+  // millimetre apart) are not merged above; where the flips cannot part them, one moves onto the
+  // other, and the flips run again.
+  std::size_t cut = cut_triangles;
+  for (int round = 0; round < 4; ++round) {
+    std::vector<std::uint8_t> fixed(r.mesh.vertices.size(), 0);
+    for (std::size_t v = 0; v < fixed.size(); ++v) fixed[v] = r.input_vertex[v] != kNone ? 1 : 0;
+    const std::uint64_t c = collapse_slivers(r.mesh, r.is_patch, cut, eps_ * unit_, fixed, options_);
+    if (c == 0) break;
+    stats_.slivers_collapsed += c;
+    stats_.slivers_flipped += remove_slivers(r.mesh, r.is_patch, cut, eps_ * unit_, options_);
+  }
+  if (stats_.slivers_collapsed > 0) {
+    // The vertices moved away are in no triangle now: drop them.
+    std::vector<std::uint32_t> keep(r.mesh.vertices.size(), kNone);
+    for (const auto& tri : r.mesh.triangles)
+      for (std::uint32_t v : tri) keep[v] = 0;
+    std::uint32_t n = 0;
+    for (std::size_t v = 0; v < keep.size(); ++v)
+      if (keep[v] != kNone) {
+        keep[v] = n;
+        r.mesh.vertices[n] = r.mesh.vertices[v];
+        r.input_vertex[n] = r.input_vertex[v];
+        ++n;
+      }
+    r.mesh.vertices.resize(n);
+    r.input_vertex.resize(n);
+    for (auto& tri : r.mesh.triangles)
+      for (std::uint32_t& v : tri) v = keep[v];
+  }
+  r.first_untouched = cut;
   r.cut_triangles = affected_;
   std::sort(r.cut_triangles.begin(), r.cut_triangles.end());
   r.stats = stats_;

@@ -36,7 +36,7 @@ bool Stitcher::well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) co
   const double l = std::max({std::hypot(q.x - p.x, q.y - p.y), std::hypot(w.x - q.x, w.y - q.y), std::hypot(p.x - w.x, p.y - w.y)});
   if (!(area2 >= eps_ * l)) return false;
   const Point2 wp = world(p), wq = world(q), ww = world(w);
-  return orient2d(round_x(wp.x), round_y(wp.y), round_x(wq.x), round_y(wq.y), round_x(ww.x), round_y(ww.y)) > 0;
+  return rounded_ccw(wp.x, wp.y, wq.x, wq.y, ww.x, ww.y, options_);
 }
 
 double Stitcher::plane_z(std::uint32_t t, double x, double y) const {

@@ -60,6 +60,8 @@ inline constexpr auto combine = deeper_wins;
 
 std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
                              const StitchOptions& options);
+std::uint64_t collapse_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t& check_upto, double max_edge,
+                               const std::vector<std::uint8_t>& fixed, const StitchOptions& options);
 
 // What a coordinate becomes when the mesh is stored and then written (StitchOptions::output_grid_m):
 // on the output grid from its origin, and that grid point relative to the origin as a 32-bit
@@ -68,6 +70,20 @@ std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::
 inline double round_output(double v, double origin, double grid) {
   if (grid > 0) return origin + float_rounded(std::round((v - origin) / grid) * grid);
   return float_rounded(v);
+}
+
+// Whether a triangle stays counter-clockwise as it is kept: on the output grid (the positions
+// stored, as doubles: what a reader of the tracks layer computes with) and as the 32-bit floats
+// of those (round_output).
+inline bool rounded_ccw(double px, double py, double qx, double qy, double wx, double wy, const StitchOptions& o) {
+  if (o.output_grid_m > 0) {
+    auto gx = [&](double v) { return o.output_origin_x + std::round((v - o.output_origin_x) / o.output_grid_m) * o.output_grid_m; };
+    auto gy = [&](double v) { return o.output_origin_y + std::round((v - o.output_origin_y) / o.output_grid_m) * o.output_grid_m; };
+    if (orient2d(gx(px), gy(py), gx(qx), gy(qy), gx(wx), gy(wy)) <= 0) return false;
+  }
+  auto rx = [&](double v) { return round_output(v, o.output_origin_x, o.output_grid_m); };
+  auto ry = [&](double v) { return round_output(v, o.output_origin_y, o.output_grid_m); };
+  return orient2d(rx(px), ry(py), rx(qx), ry(qy), rx(wx), ry(wy)) > 0;
 }
 
 struct Event {
@@ -154,10 +170,8 @@ class Stitcher {
   // --- predicates on vertices (exact, with combinatorial collinearity)
   bool share_line(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
   int orient_v(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
-  // Not a sliver: at least eps high, and still counter-clockwise with its corners as 32-bit floats.
+  // Not a sliver: at least eps high, and still counter-clockwise as stored (rounded_ccw).
   bool well_shaped(std::uint32_t a, std::uint32_t b, std::uint32_t c) const;
-  double round_x(double x) const { return round_output(x, options_.output_origin_x, options_.output_grid_m); }
-  double round_y(double y) const { return round_output(y, options_.output_origin_y, options_.output_grid_m); }
   void tag(std::uint32_t v, std::uint32_t line);
 
   std::uint32_t new_vertex(double x, double y) {

@@ -14,10 +14,13 @@
 #include <iterator>
 #include <numbers>
 #include <tuple>
+#include <unordered_map>
+#include <unordered_set>
 
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/patch.h"
+#include "cover.h"
 #include "track_format.h"
 
 namespace furrow::tracks {
@@ -61,12 +64,15 @@ std::vector<Point2> clip_to_square(const PatchQuad& quad, double x0, double y0, 
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
-                              const StitchOptions& opt, TrackTile tile, Point2* where);
+                              const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures);
 namespace {
-// Patches build_track_tile may drop from one tile where near-degenerate overlaps defeat rounding.
-constexpr std::uint32_t kMaxDroppedPatches = 16;
-Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where = nullptr,
-                     bool refined = false);
+// Patches build_track_tile may drop from one tile where near-degenerate overlaps defeat rounding:
+// 16, and one more for every 16 patches the tile stitches.
+std::size_t max_dropped_patches(std::size_t patches) { return 16 + patches / 16; }
+// A dropped patch that changes the surface by no more than this is covered by another pass.
+constexpr double kDropCovered_m = 2e-3;
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights,
+                     std::vector<Point2>* failures = nullptr, bool refined = false);
 }  // namespace
 
 namespace {
@@ -208,8 +214,110 @@ Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::
   out.blob = encode_track_tile(*built);
   out.merged = true;
   out.patches_dropped = built->patches_dropped;
+  out.patches_near_copies = built->patches_near_copies;
+  out.drop_excess_m = built->drop_excess_m;
   return out;
 }
+
+namespace {
+
+// The patches build_track_tile drops after a failed stitch: at each place where the check failed,
+// of the patches wholly inside the tile that cover it or whose edges pass within `slack` of it
+// (a failure inside overlapping patches is in their meshes), the one that adds
+// least to the surface of the others there (detail::surface_excess; ties: the later in the
+// canonical order, the newer pass); each patch once, with what it adds. Only patches wholly
+// inside: the neighbouring tile stores one that crosses the border too, and would keep it.
+// Whether p lies within d of one of the quad's edges.
+bool near_edge(const PatchQuad& q, Point2 p, double d) {
+  for (std::size_t k = 0; k < 4; ++k) {
+    const Point2 a = q.corners[k], b = q.corners[(k + 1) % 4];
+    const double ex = b.x - a.x, ey = b.y - a.y, l2 = ex * ex + ey * ey;
+    const double t = l2 > 0 ? std::clamp(((p.x - a.x) * ex + (p.y - a.y) * ey) / l2, 0.0, 1.0) : 0.0;
+    if (std::hypot(p.x - (a.x + t * ex), p.y - (a.y + t * ey)) <= d) return true;
+  }
+  return false;
+}
+
+struct Victim {
+  std::size_t patch;
+  double excess_m;
+};
+std::vector<Victim> drop_candidates(const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields,
+                                    const std::vector<Point2>& failures, double ox, double oy, double x1, double y1,
+                                    double slack = 2e-3) {
+  struct Box {
+    double x0, y0, x1, y1;
+  };
+  // The patches' boxes on a grid of 1 m cells.
+  constexpr double kCell = 1.0;
+  auto cell = [](double v) { return static_cast<std::int64_t>(std::floor(v / kCell)); };
+  auto key = [](std::int64_t i, std::int64_t j) { return static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint64_t>(j); };
+  std::vector<Box> boxes(patches.size());
+  std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> grid;
+  for (std::size_t k = 0; k < patches.size(); ++k) {
+    Box b{1e300, 1e300, -1e300, -1e300};
+    for (const Point2& c : patches[k].quad.corners) b = {std::min(b.x0, c.x), std::min(b.y0, c.y), std::max(b.x1, c.x), std::max(b.y1, c.y)};
+    boxes[k] = b;
+    if (!(std::isfinite(b.x0) && std::isfinite(b.y0) && std::isfinite(b.x1) && std::isfinite(b.y1)) || b.x1 - b.x0 > 64 || b.y1 - b.y0 > 64) continue;
+    for (std::int64_t i = cell(b.x0 - slack); i <= cell(b.x1 + slack); ++i)
+      for (std::int64_t j = cell(b.y0 - slack); j <= cell(b.y1 + slack); ++j) grid[key(i, j)].push_back(static_cast<std::uint32_t>(k));
+  }
+  // The places once each (a turned-over triangle names three corners, its neighbours some of them).
+  std::vector<Point2> places;
+  {
+    std::unordered_set<std::uint64_t> seen;
+    for (const Point2& f : failures)
+      if (std::isfinite(f.x) && std::isfinite(f.y) && seen.insert(key(std::llround(f.x * 1e4), std::llround(f.y * 1e4))).second) places.push_back(f);
+  }
+  std::vector<std::uint8_t> taken(patches.size(), 0);
+  std::vector<Victim> victims;
+  std::vector<const PatchField*> others;
+  std::vector<std::uint32_t> near;
+  auto gather = [&](const Box& b, std::vector<std::uint32_t>& out) {
+    out.clear();
+    if (b.x1 - b.x0 > 64 || b.y1 - b.y0 > 64) {  // a hand-made quad: every patch
+      for (std::size_t k = 0; k < patches.size(); ++k) out.push_back(static_cast<std::uint32_t>(k));
+      return;
+    }
+    for (std::int64_t i = cell(b.x0); i <= cell(b.x1); ++i)
+      for (std::int64_t j = cell(b.y0); j <= cell(b.y1); ++j)
+        if (auto it = grid.find(key(i, j)); it != grid.end()) out.insert(out.end(), it->second.begin(), it->second.end());
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+  };
+  for (const Point2& f : places) {
+    std::vector<std::size_t> here;
+    bool settled = false;  // a patch dropped already reaches this place
+    gather({f.x, f.y, f.x, f.y}, near);
+    for (std::uint32_t k : near) {
+      const Box& b = boxes[k];
+      if (!(f.x >= b.x0 - slack && f.x <= b.x1 + slack && f.y >= b.y0 - slack && f.y <= b.y1 + slack)) continue;
+      double u = 0, v = 0;
+      if (!near_edge(patches[k].quad, f, slack) && !quad_uv(patches[k].quad, f, u, v)) continue;  // neither its edges nor its mesh are there
+      if (taken[k]) settled = true;
+      if (b.x0 <= ox || b.y0 <= oy || b.x1 >= x1 || b.y1 >= y1) continue;
+      here.push_back(k);
+    }
+    if (settled || here.empty()) continue;
+    std::size_t best = here.back();
+    double least = std::numeric_limits<double>::infinity();
+    for (std::size_t k : here) {
+      // The others: every patch whose box meets this one's, but those dropped already.
+      const Box& b = boxes[k];
+      gather(b, near);
+      others.clear();
+      for (std::uint32_t o : near)
+        if (o != k && !taken[o] && boxes[o].x0 <= b.x1 && boxes[o].x1 >= b.x0 && boxes[o].y0 <= b.y1 && boxes[o].y1 >= b.y0) others.push_back(&fields[o]);
+      const double e = detail::surface_excess(fields[k], others);
+      if (e <= least) least = e, best = k;  // later ones win ties
+    }
+    taken[best] = 1;
+    victims.push_back({best, least});
+  }
+  return victims;
+}
+
+}  // namespace
 
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
                                    std::vector<TrackPatch> patches, double max_edge_m) {
@@ -225,6 +333,14 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   // were laid or merged in, and a patch laid twice is there once.
   std::sort(tile.patches.begin(), tile.patches.end(), patch_less);
   tile.patches.erase(std::unique(tile.patches.begin(), tile.patches.end(), same_patch), tile.patches.end());
+  {
+    const std::vector<std::uint8_t> copy = near_copies(tile.patches);
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k < tile.patches.size(); ++k)
+      if (copy[k] == 0) tile.patches[kept++] = tile.patches[k];
+    tile.patches_near_copies = static_cast<std::uint32_t>(tile.patches.size() - kept);
+    tile.patches.resize(kept);
+  }
   const TriMesh grid = grid_mesh(heights, n, n, spacing, spacing, ox, oy);
   const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
   StitchOptions opt;
@@ -240,6 +356,8 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   opt.output_origin_y = oy;
   Error last{ErrorCode::kCorrupt, ""};
   std::uint32_t dropped = 0;
+  double drop_excess = 0;
+  std::uint32_t rounds = 0;
   for (;;) {
     std::vector<PatchField> fields;
     fields.reserve(tile.patches.size());
@@ -254,42 +372,47 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // Points closer than four storage steps merge; where that leaves a triangle that rounding
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
-    Point2 where{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+    std::vector<Point2> failures;
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
-      auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &where);
+      failures.clear();
+      auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &failures);
       if (built) {
         built->patches_dropped = dropped;
+        built->drop_excess_m = drop_excess;
+        built->patches_near_copies = tile.patches_near_copies;
         return std::move(*built);
       }
       last = std::move(built).error();
     }
-    // Still invalid after rounding: a near-degenerate overlap of passes. Rather than lose the
-    // tile, drop the newest patch at the failure (an older pass lies within a millimetre of it)
-    // and stitch again; the tile reports how many it dropped.
-    if (!std::isfinite(where.x) || dropped >= kMaxDroppedPatches) return last;
-    std::size_t victim = tile.patches.size();
-    for (std::size_t k = tile.patches.size(); k-- > 0;) {
-      double bx0 = 1e300, by0 = 1e300, bx1 = -1e300, by1 = -1e300;
-      for (const Point2& c : tile.patches[k].quad.corners) bx0 = std::min(bx0, c.x), by0 = std::min(by0, c.y), bx1 = std::max(bx1, c.x), by1 = std::max(by1, c.y);
-      constexpr double kSlack = 2e-3;
-      // Only a patch wholly inside the tile: the neighbouring tile stores one that crosses the
-      // border too, and would keep it.
-      if (bx0 <= ox || by0 <= oy || bx1 >= x1 || by1 >= y1) continue;
-      if (where.x >= bx0 - kSlack && where.x <= bx1 + kSlack && where.y >= by0 - kSlack && where.y <= by1 + kSlack) {
-        victim = k;
-        break;
-      }
+    // Still invalid after rounding: near-degenerate overlaps of passes. Rather than lose the
+    // tile, drop at every place where it failed the patch there that adds least to the surface
+    // the others make (another pass lies within a millimetre of it: often nothing), and stitch
+    // again; the tile reports how many it dropped.
+    std::vector<Victim> victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1);
+    // None within 2 mm of where it failed (a merge moved the point off the edges): those within 5 cm.
+    if (victims.empty()) victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1, 0.05);
+    const std::size_t budget = max_dropped_patches(tile.patches.size() + dropped);
+    if (victims.empty() || dropped >= budget) return last;
+    // One place in the first round, then twice as many each round (one bad spot can turn over
+    // hundreds of triangles, so the places are not independent), those another pass covers
+    // first: dropping them may mend places where every patch would leave a gap.
+    std::stable_sort(victims.begin(), victims.end(), [](const Victim& a, const Victim& b) {
+      return (a.excess_m > kDropCovered_m) < (b.excess_m > kDropCovered_m);
+    });
+    victims.resize(std::min({victims.size(), budget - dropped, std::size_t{1} << std::min(rounds++, 20u)}));
+    std::sort(victims.begin(), victims.end(), [](const Victim& a, const Victim& b) { return a.patch > b.patch; });
+    for (const Victim& v : victims) {
+      tile.patches.erase(tile.patches.begin() + static_cast<std::ptrdiff_t>(v.patch));
+      drop_excess = std::max(drop_excess, v.excess_m);
     }
-    if (victim == tile.patches.size()) return last;
-    tile.patches.erase(tile.patches.begin() + static_cast<std::ptrdiff_t>(victim));
-    ++dropped;
+    dropped += static_cast<std::uint32_t>(victims.size());
   }
 }
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>&, const std::vector<PatchField>&, const std::vector<Patch>& cut,
-                              const StitchOptions& opt, TrackTile tile, Point2* where) {
+                              const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures) {
   const std::uint32_t n = cells + 1;
   auto r = stitch(grid, cut, opt);
   if (!r) return std::move(r).error();
@@ -340,7 +463,7 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
   // refined mesh checked too before storing.
   auto dyadic = [](double v) { return std::ldexp(v, 16) == std::round(std::ldexp(v, 16)); };
   const bool exact = dyadic(back->spacing_m) && dyadic(back->origin_x) && dyadic(back->origin_y);
-  if (auto st = check_decoded(&*back, blob, heights, where, !exact); !st) return std::move(st).error();
+  if (auto st = check_decoded(&*back, blob, heights, failures, !exact); !st) return std::move(st).error();
   // And CGAL's check of the stitched part as stored: a valid oriented 2-manifold, no degenerate
   // face, no self-intersection, every face up, covering exactly the grid triangles it replaces.
   const double replaced_area = static_cast<double>(back->replaced.size()) * 0.5 * back->spacing_m * back->spacing_m;
@@ -366,7 +489,8 @@ std::vector<Vec3> local_floats(std::vector<Vec3> vs, double ox, double oy) {
 // south-west corner as 32-bit floats, which is what db mesh writes and a renderer uploads. The
 // stitcher rounds so (StitchOptions::output_grid_m) and refinement splits so (tile_mesh); this
 // proves it.
-Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, Point2* where, bool refined) {
+Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, std::vector<Point2>* failures,
+                     bool refined) {
   const std::uint32_t n = t->cells + 1;
   if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
   const auto border = mesh::grid_border(n, n, t->spacing_m, t->spacing_m, t->origin_x, t->origin_y);
@@ -384,7 +508,32 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
       rep.message = "as 32-bit floats in the tile's frame (what exports and renderers write): " + rep.message;
     }
     if (rep.ok) return Status::Ok();
-    if (where && rep.has_where) *where = {rep.where_x, rep.where_y};
+    if (failures) {
+      // Where it failed: the check's first place, and every triangle turned over or flat in
+      // either version (what near-degenerate overlaps leave; the check stops at the first).
+      if (rep.has_where) failures->push_back({rep.where_x, rep.where_y});
+      for (const auto& tri : mesh.triangles) {
+        for (const std::vector<Vec3>* vs : {&mesh.vertices, &as_floats}) {
+          const Vec3 &a = (*vs)[tri[0]], &b = (*vs)[tri[1]], &c = (*vs)[tri[2]];
+          if (mesh::orient2d(a.x, a.y, b.x, b.y, c.x, c.y) > 0) continue;
+          // The places: its corners, not its centroid (a remainder triangle of a coarse grid cell
+          // reaches metres away from where it turned over), the one nearest the line of the
+          // other two first (a needle's short side, a cap's apex).
+          const Vec3* corner[3] = {&a, &b, &c};
+          std::size_t at = 0;
+          double nearest = std::numeric_limits<double>::infinity();
+          for (std::size_t k = 0; k < 3; ++k) {
+            const Vec3 &p = *corner[k], &q = *corner[(k + 1) % 3], &w = *corner[(k + 2) % 3];
+            const double len = std::hypot(w.x - q.x, w.y - q.y);
+            const double d = len > 0 ? std::abs((q.x - p.x) * (w.y - p.y) - (q.y - p.y) * (w.x - p.x)) / len : 0.0;
+            if (d < nearest) nearest = d, at = k;
+          }
+          const double dx = vs == &as_floats ? t->origin_x : 0, dy = vs == &as_floats ? t->origin_y : 0;
+          for (std::size_t k = 0; k < 3; ++k) failures->push_back({corner[(at + k) % 3]->x + dx, corner[(at + k) % 3]->y + dy});
+          break;
+        }
+      }
+    }
     return make_error(ErrorCode::kCorrupt, std::string("tracks tile: ") + what + " fails the check: " + rep.message);
   };
   if (auto st = check(tile_mesh(*t, heights, false).mesh, "stitched mesh"); !st) return st;

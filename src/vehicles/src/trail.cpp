@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <memory>
 #include <cmath>
 
 namespace furrow::veh {
@@ -244,9 +245,16 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       t.dirty = false;
       continue;
     }
-    if (tile->patches_dropped > 0) {
-      // The tile stores what it could stitch: its patches become the stored ones.
+    // Every patch this writer laid or took in: the tile accounts for all of them (stitched, left
+    // out as near copies of deeper ones, or dropped as degenerate).
+    std::vector<tracks::TrackPatch> accounted;
+    if (db_.shared())
+      for (const tracks::TrackPatch& p : t.patches) accounted.push_back(tracks::quantise(p, t.origin_x, t.origin_y));  // as published
+    if (tile->patches_dropped > 0 || tile->patches_near_copies > 0) {
+      // The tile stores what it stitched: its patches become the stored ones.
       stats_.patches_degenerate += tile->patches_dropped;
+      stats_.drop_excess_m = std::max(stats_.drop_excess_m, tile->drop_excess_m);
+      stats_.patches_near_copies += tile->patches_near_copies;
       t.patches = tile->patches;
       t.fields.clear();
       t.buckets.clear();
@@ -267,11 +275,16 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
                                                                   tile->is_patch.capacity() + tile->replaced.capacity() * sizeof(std::uint32_t));
     // Another writer (a host sharing the server) may have stored patches this one never read:
     // the tile written is the union of both sets, stitched under the tile's lock.
-    w.merge = [this, id, heights, blob = w.blob, resolution = options_.resolution_m](std::span<const std::uint8_t> stored)
+    // Set by the tracks tile's merge, read by the published patches' (which the store runs after
+    // it, in the same transaction: layers in key order): false when the union did not stitch.
+    auto stitched = std::make_shared<bool>(true);
+    w.merge = [this, id, heights, blob = w.blob, resolution = options_.resolution_m, stitched](std::span<const std::uint8_t> stored)
         -> Result<std::vector<std::uint8_t>> {
       auto m = tracks::merge_track_tiles(stored, blob, heights, resolution);
+      *stitched = static_cast<bool>(m);
       if (!m) {
-        // Their tile stays as it is; this writer's patches of the tile are counted as lost.
+        // Their tile stays as it is; this writer's patches of the tile stay published (below),
+        // for a later write to stitch, and the failure is counted.
         ++stats_.write_failures;
         last_error_ = "tile " + id.to_string() + ": " + m.error().message;
         return std::vector<std::uint8_t>(stored.begin(), stored.end());
@@ -279,6 +292,8 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       if (m->merged) {
         ++stats_.tiles_merged;
         stats_.patches_degenerate += m->patches_dropped;
+        stats_.drop_excess_m = std::max(stats_.drop_excess_m, m->drop_excess_m);
+        stats_.patches_near_copies += m->patches_near_copies;
         stats_.hashes[id.to_string()] = tracks::blob_hash_hex(m->blob);
         stats_.bytes[id.to_string()] = m->blob.size();
       }
@@ -293,7 +308,12 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       tdb::TileWrite pw;
       pw.layer = tdb::Layer::kTrackPatches;
       pw.id = id;
-      pw.merge = [stitched = tile->patches](std::span<const std::uint8_t> stored) { return tracks::remove_stitched(stored, stitched); };
+      // The published patches the tracks tile now accounts for leave the layer, unless the merge
+      // above kept the stored tile: then they stay, not lost, for a later write to stitch.
+      pw.merge = [accounted = std::move(accounted), stitched](std::span<const std::uint8_t> stored) -> Result<std::vector<std::uint8_t>> {
+        if (!*stitched) return std::vector<std::uint8_t>(stored.begin(), stored.end());
+        return tracks::remove_stitched(stored, accounted);
+      };
       writes.push_back(std::move(pw));
     }
     t.unpublished.clear();

@@ -62,6 +62,7 @@ struct StitchStats {
   std::uint64_t seam_vertices = 0;
   std::uint64_t crossings = 0;            // segment crossings computed
   std::uint64_t slivers_flipped = 0;      // near-incidences below float precision, flipped away
+  std::uint64_t slivers_collapsed = 0;    // points within the merge distance on different segments, made one
   std::uint64_t triangulation_failures = 0;  // loops ear clipping could not finish (the check then fails)
 };
 

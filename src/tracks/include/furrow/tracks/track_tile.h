@@ -85,8 +85,14 @@ struct TrackTile {
   std::vector<std::uint8_t> is_patch;
   std::vector<std::uint32_t> replaced;
   // Not stored: patches build_track_tile dropped because, laid within a millimetre of an older
-  // pass, they left a mesh that rounding turns over (at most 16 per tile; else the tile fails).
+  // pass, they left a mesh that rounding turns over (at most 16 and one per 16 patches of the
+  // tile; else the tile fails),
+  // and the near copies of deeper patches it left out (near_copies). drop_excess_m: the most a
+  // dropped patch would have changed the surface the others make [m] (sampled on its quad: 0
+  // for one another pass covers, its rut's depth where it leaves a gap).
   std::uint32_t patches_dropped = 0;
+  double drop_excess_m = 0;
+  std::uint32_t patches_near_copies = 0;
   // The patch meshes' longest edge [m] when the stored mesh is coarser than the tile's resolution
   // (format v2): tile_mesh bisects its patch triangles down to it. 0: the stored mesh is final.
   double refine_m = 0;
@@ -122,10 +128,12 @@ TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool r
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
 // and keeps only what differs from the plain grid; positions are rounded to what the blob
-// stores and the whole tile mesh is checked (check_height_field) after rounding. Where the check
-// fails even with coarser merges, the newest patch at the failure is dropped and the tile
-// stitched again (patches_dropped counts them). Fails when a patch is bad or that does not
-// help: such a tile is not stored. max_edge_m is the patch meshes' resolution (see kCoarseEdge_m).
+// stores and the whole tile mesh is checked (check_height_field) after rounding. Near copies
+// (near_copies) are left out first. Where the check fails even with coarser merges, at every
+// place it failed the patch there that adds least to the surface the others make is dropped and
+// the tile stitched again (patches_dropped counts them, drop_excess_m says what they held).
+// Fails when a patch is bad or dropping does not help: such a tile is not stored. max_edge_m is
+// the patch meshes' resolution (see kCoarseEdge_m).
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
                                    double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
 
@@ -134,6 +142,25 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
 // function of its patch set.
 bool patch_less(const TrackPatch& a, const TrackPatch& b);
 bool same_patch(const TrackPatch& a, const TrackPatch& b);
+
+// Near copies: a patch is a near copy of another that ranks above it (the deeper rut, then the
+// higher rim, then the later in the canonical order) when each of its corners lies within
+// kCopyShift_m of the other's, its tread phase too, its depth and rim are within kCopyDepth_m of
+// the other's, its section's shape within a few of its stored steps (the contact's aspect within
+// kCopyAspect, the rims' share within kCopyRimFraction, the soil's nu the same) and its tapers
+// and tread are the other's: its surface is the other's moved by about kCopyShift_m and at most
+// kCopyDepth_m higher (measured on three hosts' 1,183 copies in a 2 km tile: at most 2.4 mm
+// apart where they stand, 0.3 mm once moved by up to 2 mm). Hosts sharing a server that drive
+// one route lay such copies (SynChrono's same-node case); where two copies' edges lie a
+// millimetre apart they make slivers no rounding keeps, and the tile would drop patch after
+// patch. build_track_tile leaves near copies out before it stitches (patches_near_copies counts
+// them). Which are left out depends on the set alone; merging sets already filtered gives the
+// same tile but for chains of copies each within the bounds of the next and not of the last. A
+// mask over `patches`.
+inline constexpr double kCopyShift_m = 2e-3;
+inline constexpr double kCopyDepth_m = 5e-4;
+inline constexpr double kCopyAspect = 0.01, kCopyRimFraction = 2.0 / 255;
+std::vector<std::uint8_t> near_copies(std::span<const TrackPatch> patches);
 
 // The merge of a tracks tile already stored with one being written, when writers did not see
 // each other's patches (hosts sharing a server): the tile of the union of their patch sets.
@@ -145,6 +172,8 @@ struct TrackMerge {
   std::vector<std::uint8_t> blob;
   bool merged = false;               // stitched from the union (neither set held the other)
   std::uint32_t patches_dropped = 0;
+  double drop_excess_m = 0;
+  std::uint32_t patches_near_copies = 0;
 };
 Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming,
                                      std::span<const float> heights, double max_edge_m);
