@@ -121,6 +121,11 @@ struct Pager::Impl {
     bool reload_taken = false;  // a worker is reading it
     bool reload_again = false;  // changed again while being read: once more after this one
     std::uint64_t generation = 0;
+    // The read it waits for: bumped when a load is queued from unloaded, when a reload is asked
+    // for and at an edit. A worker's answer carries its request's ticket; one with another is
+    // stale (a reload that was in flight when the tile was evicted and asked for again, which
+    // would otherwise be taken for the new load's answer and leave older data resident).
+    std::uint64_t ticket = 0;
   };
   std::unordered_map<Key, Entry, KeyHash> entries;
   // Loaders of the other layers: read by the main thread only (requests and write jobs carry
@@ -143,7 +148,7 @@ struct Pager::Impl {
   std::condition_variable work_cv, done_cv;
   // A request carries its loader (nullptr for heights): workers never look into `loaders`, which
   // the main thread may grow.
-  struct Request { Key key; double priority; const LayerLoader* loader = nullptr; };
+  struct Request { Key key; double priority; const LayerLoader* loader = nullptr; std::uint64_t ticket = 0; };
   std::vector<Request> queue;  // sorted ascending by priority: workers take the back
   // A finished load: heights in `tile`; another layer's content in `content` (its failure in `tile`).
   struct Loaded {
@@ -156,6 +161,7 @@ struct Pager::Impl {
     std::vector<std::uint8_t> relief_coverage = {};
     std::shared_ptr<const LayerContent> content = {};
     double cpu_s = 0;  // of busy_s, on the CPU (the rest: preempted or waiting for the disk)
+    std::uint64_t ticket = 0;  // its request's (Entry::ticket)
   };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
@@ -325,6 +331,7 @@ struct Pager::Impl {
       const auto t0 = Clock::now();
       const double cpu0 = thread_cpu_s();
       Loaded out{req.key, make_error(ErrorCode::kIo, ""), 0, 0, false};
+      out.ticket = req.ticket;
       const TileId id = req.key.id;
       if (!db) db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);  // retry a failed open
       if (!db) {
@@ -555,6 +562,13 @@ struct Pager::Impl {
     }
   }
 
+  // A reload asked for: a new read, with its own ticket.
+  void ask_reload(Entry& e, const Key& key) {
+    e.reload = true;
+    ++e.ticket;
+    reloads.push_back(key);
+  }
+
   // Another host's commits: mark what is resident for reading again.
   void follow_changes() {
     auto got = changes_db->poll_changes();
@@ -578,7 +592,7 @@ struct Pager::Impl {
         case TileState::kResident:
           // Asked for already: a worker may have read it before this commit, so once more after.
           if (e.reload_taken || e.reload_queued) e.reload_again = true;
-          else if (!e.reload) e.reload = true, reloads.push_back(key);
+          else if (!e.reload) ask_reload(e, key);
           break;
         default: break;  // unloaded or failed: the next load reads it; dirty or writing: its own edit stands
       }
@@ -605,7 +619,7 @@ struct Pager::Impl {
     e.reload = e.reload_queued = e.reload_taken = false;
     if (!l.tile) {
       if (!l.transient && reported_failures.insert(l.key).second) stats.failures.push_back(key_name(l.key) + " (another host's version): " + l.tile.error().message);
-      if (l.transient || e.reload_again) e.reload = true, e.reload_again = false, reloads.push_back(l.key);  // ask again
+      if (l.transient || e.reload_again) e.reload_again = false, ask_reload(e, l.key);  // ask again
       return;
     }
     std::uint64_t bytes = 0;
@@ -626,7 +640,7 @@ struct Pager::Impl {
     stats.resident_bytes += bytes;
     stats.peak_resident_bytes = std::max(stats.peak_resident_bytes, stats.resident_bytes);
     ++stats.tiles_reloaded;
-    if (e.reload_again) e.reload = true, e.reload_again = false, reloads.push_back(l.key);
+    if (e.reload_again) e.reload_again = false, ask_reload(e, l.key);
   }
 
   // A finished load of any layer: stale, transient, failed, or resident (within the budget).
@@ -638,6 +652,11 @@ struct Pager::Impl {
     stats.worker_cpu_s += l.cpu_s;
     if (height && l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
     if (!l.relief_mm.empty()) ++stats.relief_tiles_applied;
+    if (l.ticket != e.ticket) {  // the answer to a request that is not the one the tile waits for
+      ++stats.stale_loads;
+      if (height && l.tile) recycle(std::move(l.tile->q));
+      return;
+    }
     // A reload's answer (taken by a worker, or answered before this frame could see it taken).
     if (e.state == TileState::kResident && (e.reload_taken || (e.reload && e.reload_queued))) return swap_reloaded(e, std::move(l));
     if (e.state != TileState::kLoading && e.state != TileState::kQueued) {  // a stale answer
@@ -674,7 +693,7 @@ struct Pager::Impl {
     ++stats.tiles_loaded;
     if (!height) ++stats.layer_tiles_loaded;
     latencies_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - e.requested).count());
-    if (e.reload_again) e.reload = true, e.reload_again = false, reloads.push_back(l.key);  // changed while it was read
+    if (e.reload_again) e.reload_again = false, ask_reload(e, l.key);  // changed while it was read
   }
 
   void finish_writes(Written&& w) {
@@ -815,8 +834,9 @@ struct Pager::Impl {
         e.requested_frame = frame;
         ++stats.misses;
         e.state = TileState::kQueued;
+        ++e.ticket;
       }
-      requests.push_back({key, p, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get()});
+      requests.push_back({key, p, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get(), e.ticket});
     }
     // Tiles another host changed, read again after the vehicles' tiles (which must be there) and
     // before the viewers' (what is shown of them is stale, but shown).
@@ -829,7 +849,7 @@ struct Pager::Impl {
     // with room.
     for (const Key& key : reloads) {
       if (requests.size() >= config.max_queue) break;
-      requests.push_back({key, 5e5, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get()});
+      requests.push_back({key, 5e5, key.layer == tdb::Layer::kHeight ? nullptr : loaders.at(key.layer).get(), entries[key].ticket});
     }
     // Replace the queue: requests no longer wanted are cancelled, the rest reprioritised. A
     // request that a worker took since the last frame (queued here, absent from the queue)
@@ -1043,6 +1063,7 @@ Status Pager::edit(tdb::Layer layer, TileId id, std::shared_ptr<const LayerConte
   e.state = TileState::kDirty;
   // Its own edit stands: a reload in flight is dropped when it answers (stale), none is asked.
   e.reload = e.reload_queued = e.reload_taken = e.reload_again = false;
+  ++e.ticket;
   return Status::Ok();
 }
 
@@ -1125,6 +1146,7 @@ Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
   e.state = TileState::kDirty;
   // Its own edit stands: a reload in flight is dropped when it answers (stale), none is asked.
   e.reload = e.reload_queued = e.reload_taken = e.reload_again = false;
+  ++e.ticket;
   e.resident->state = TileState::kDirty;
   return Status::Ok();
 }
