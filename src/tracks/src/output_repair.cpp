@@ -152,7 +152,7 @@ std::uint64_t collapse_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std
     const std::uint32_t a = tri[static_cast<std::size_t>(k)], b = tri[static_cast<std::size_t>((k + 1) % 3)];
     // Move `from` onto `to`: the triangles around `from` without `to` must all be good after.
     auto try_collapse = [&](std::uint32_t from, std::uint32_t to) {
-      if (stays[from]) return false;
+      if (from == to || stays[from]) return false;
       auto it = around.find(from);
       if (it == around.end()) return false;
       for (std::uint32_t u : it->second) {

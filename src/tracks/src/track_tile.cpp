@@ -69,6 +69,8 @@ namespace {
 // Patches build_track_tile may drop from one tile where near-degenerate overlaps defeat rounding:
 // 16, and one more for every 16 patches the tile stitches.
 std::size_t max_dropped_patches(std::size_t patches) { return 16 + patches / 16; }
+// Stitching rounds that drop patches (each stitches the tile up to three times): 16.
+constexpr std::uint32_t kMaxDropRounds = 16;
 // A dropped patch that changes the surface by no more than this is covered by another pass.
 constexpr double kDropCovered_m = 2e-3;
 Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights,
@@ -372,11 +374,12 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // Points closer than four storage steps merge; where that leaves a triangle that rounding
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
-    std::vector<Point2> failures;
+    std::vector<Point2> failures, at_level;  // the last merge level's places that has some
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
-      failures.clear();
-      auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &failures);
+      at_level.clear();
+      auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level);
+      if (!at_level.empty()) failures.swap(at_level);
       if (built) {
         built->patches_dropped = dropped;
         built->drop_excess_m = drop_excess;
@@ -393,7 +396,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // None within 2 mm of where it failed (a merge moved the point off the edges): those within 5 cm.
     if (victims.empty()) victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1, 0.05);
     const std::size_t budget = max_dropped_patches(tile.patches.size() + dropped);
-    if (victims.empty() || dropped >= budget) return last;
+    if (victims.empty() || dropped >= budget || rounds >= kMaxDropRounds) return last;
     // One place in the first round, then twice as many each round (one bad spot can turn over
     // hundreds of triangles, so the places are not independent), those another pass covers
     // first: dropping them may mend places where every patch would leave a gap.

@@ -250,11 +250,13 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     std::vector<tracks::TrackPatch> accounted;
     if (db_.shared())
       for (const tracks::TrackPatch& p : t.patches) accounted.push_back(tracks::quantise(p, t.origin_x, t.origin_y));  // as published
-    if (tile->patches_dropped > 0 || tile->patches_near_copies > 0) {
-      // The tile stores what it stitched: its patches become the stored ones.
-      stats_.patches_degenerate += tile->patches_dropped;
-      stats_.drop_excess_m = std::max(stats_.drop_excess_m, tile->drop_excess_m);
-      stats_.patches_near_copies += tile->patches_near_copies;
+    stats_.patches_degenerate += tile->patches_dropped;
+    stats_.drop_excess_m = std::max(stats_.drop_excess_m, tile->drop_excess_m);
+    stats_.patches_near_copies += tile->patches_near_copies;
+    if ((tile->patches_dropped > 0 || tile->patches_near_copies > 0) && !db_.shared()) {
+      // The tile stores what it stitched: its patches become the stored ones. (On a shared world
+      // they stay all it laid or took in, until a commit has taken them out of track_patches:
+      // the next build leaves out and drops the same ones again.)
       t.patches = tile->patches;
       t.fields.clear();
       t.buckets.clear();
@@ -309,10 +311,22 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       pw.layer = tdb::Layer::kTrackPatches;
       pw.id = id;
       // The published patches the tracks tile now accounts for leave the layer, unless the merge
-      // above kept the stored tile: then they stay, not lost, for a later write to stitch.
-      pw.merge = [accounted = std::move(accounted), stitched](std::span<const std::uint8_t> stored) -> Result<std::vector<std::uint8_t>> {
-        if (!*stitched) return std::vector<std::uint8_t>(stored.begin(), stored.end());
-        return tracks::remove_stitched(stored, accounted);
+      // above kept the stored tile: then they stay, and the patches not published yet join
+      // them, not lost, for a later write to stitch.
+      std::vector<std::uint8_t> unpublished;
+      if (!t.unpublished.empty()) {
+        tracks::TrackTile set;
+        set.origin_x = t.origin_x, set.origin_y = t.origin_y;
+        set.spacing_m = meta.spacing_x_m;
+        set.cells = g.tile_size;
+        for (const auto& p : t.unpublished) set.patches.push_back(tracks::quantise(p, t.origin_x, t.origin_y));
+        unpublished = tracks::encode_patch_set(set);
+      }
+      pw.merge = [accounted = std::move(accounted), stitched, unpublished = std::move(unpublished)](
+                     std::span<const std::uint8_t> stored) -> Result<std::vector<std::uint8_t>> {
+        if (*stitched) return tracks::remove_stitched(stored, accounted);
+        if (unpublished.empty()) return std::vector<std::uint8_t>(stored.begin(), stored.end());
+        return tracks::merge_patch_sets(stored, unpublished);
       };
       writes.push_back(std::move(pw));
     }

@@ -59,7 +59,7 @@ struct TrailStats {
   std::uint64_t peak_open_bytes = 0;
   std::uint64_t peak_built_tile_bytes = 0;
   std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over
-  std::uint64_t patches_near_copies = 0;   // left out when stitched: deeper ruts make the surface they would (tracks::covered_patches)
+  std::uint64_t patches_near_copies = 0;   // left out when stitched: deeper ruts make the surface they would (tracks::near_copies)
   double drop_excess_m = 0;           // the most a dropped patch held (TrackTile::drop_excess_m): 0 when another pass covered each
   std::uint64_t peak_open_tiles = 0;
   std::uint64_t patch_placements = 0;  // patches laid into tiles (a patch over a border counts in each)
