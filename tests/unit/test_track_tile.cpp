@@ -149,8 +149,9 @@ std::vector<TrackPatch> joined(std::vector<TrackPatch> a, const std::vector<Trac
 // Hosts that drive one route lay copies of each other's patches a millimetre apart. Of a copy
 // and a slightly deeper one within the bounds (kCopyShift_m across every corner and the tread's
 // phase, kCopyDepth_m in depth), the shallower is left out, whatever the order of the set; the
-// tile stitched from both is the tile of the deeper trail alone, byte for byte. A copy moved
-// further, cut deeper or with another tread is a pass of its own and stays.
+// tile stitched from both is the tile of the deeper trail alone, byte for byte; copies that
+// cross the tile's border stay. A copy moved further, cut deeper or with another tread is a pass
+// of its own and stays.
 TEST(NearCopies, TheShallowerOfTwoCopiesIsLeftOutWhateverTheOrder) {
   const auto a = trail(1010, 2030, 60);
   const auto b = moved(a, 0.6e-3, -0.4e-3, 0.4e-3, 3e-4);  // deeper by 0.3 mm: a is the copy (also as stored, in mm)
@@ -181,6 +182,20 @@ TEST(NearCopies, TheShallowerOfTwoCopiesIsLeftOutWhateverTheOrder) {
   auto alone = build_track_tile(h, 64, 1.0, 1000, 2000, b, 0.1);
   ASSERT_TRUE(alone) << alone.error().message;
   EXPECT_EQ(encode_track_tile(*tile), encode_track_tile(*alone));
+
+  // Across the east border (x = 1064) only the copies wholly inside are left out: the
+  // neighbouring tile keeps those that cross it, so this one keeps them too.
+  const auto long_a = trail(1020, 2030, 120);
+  std::size_t inside = 0;
+  for (const TrackPatch& p : long_a) {
+    bool in = true;
+    for (const Point2& c : p.quad.corners) in = in && c.x < 1064;
+    if (in) ++inside;
+  }
+  ASSERT_LT(inside, long_a.size());
+  auto across = build_track_tile(h, 64, 1.0, 1000, 2000, joined(long_a, moved(long_a, 0.6e-3, -0.4e-3, 0.4e-3, 3e-4)), 0.1);
+  ASSERT_TRUE(across) << across.error().message;
+  EXPECT_EQ(across->patches_near_copies, inside);
 
   // Not copies: moved 3 mm, 1 mm deeper, the tread's phase 5 mm on, another tread.
   auto grooved = moved(a, 0.5e-3, 0, 0, 1e-4);

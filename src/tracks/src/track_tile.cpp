@@ -336,10 +336,18 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   std::sort(tile.patches.begin(), tile.patches.end(), patch_less);
   tile.patches.erase(std::unique(tile.patches.begin(), tile.patches.end(), same_patch), tile.patches.end());
   {
+    // Only copies wholly inside the tile: one that crosses the border is kept by the
+    // neighbouring tile, whose set may not hold the deeper patch (a step at the seam).
     const std::vector<std::uint8_t> copy = near_copies(tile.patches);
+    const double tx1 = ox + cells * spacing, ty1 = oy + cells * spacing;
+    auto inside = [&](const TrackPatch& p) {
+      for (const Point2& c : p.quad.corners)
+        if (!(c.x > ox && c.y > oy && c.x < tx1 && c.y < ty1)) return false;
+      return true;
+    };
     std::size_t kept = 0;
     for (std::size_t k = 0; k < tile.patches.size(); ++k)
-      if (copy[k] == 0) tile.patches[kept++] = tile.patches[k];
+      if (copy[k] == 0 || !inside(tile.patches[k])) tile.patches[kept++] = tile.patches[k];
     tile.patches_near_copies = static_cast<std::uint32_t>(tile.patches.size() - kept);
     tile.patches.resize(kept);
   }

@@ -153,8 +153,9 @@ bool same_patch(const TrackPatch& a, const TrackPatch& b);
 // apart where they stand, 0.3 mm once moved by up to 2 mm). Hosts sharing a server that drive
 // one route lay such copies (SynChrono's same-node case); where two copies' edges lie a
 // millimetre apart they make slivers no rounding keeps, and the tile would drop patch after
-// patch. build_track_tile leaves near copies out before it stitches (patches_near_copies counts
-// them). Which are left out depends on the set alone; merging sets already filtered gives the
+// patch. build_track_tile leaves near copies wholly inside the tile out before it stitches
+// (patches_near_copies counts them; one that crosses the border is kept, as the neighbouring
+// tile keeps it). Which are left out depends on the set alone; merging sets already filtered gives the
 // same tile but for chains of copies each within the bounds of the next and not of the last. A
 // mask over `patches`.
 inline constexpr double kCopyShift_m = 2e-3;
