@@ -48,7 +48,7 @@ std::vector<std::uint8_t> near_copies(std::span<const TrackPatch> patches) {
   // twice that size, and look in the cell and its neighbours.
   constexpr double kCell = 2 * kCopyShift_m;
   auto cell = [](double v) { return static_cast<std::int64_t>(std::floor(v / kCell)); };
-  auto key = [](std::int64_t i, std::int64_t j) { return static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint64_t>(j); };
+  const auto key = detail::cell_key;
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> grid;
   grid.reserve(n);
   for (std::size_t k = 0; k < n; ++k) {

@@ -183,9 +183,9 @@ Result<StitchResult> Stitcher::run() {
   // millimetre apart) are not merged above; where the flips cannot part them, one moves onto the
   // other, and the flips run again.
   std::size_t cut = cut_triangles;
+  std::vector<std::uint8_t> fixed(r.mesh.vertices.size(), 0);  // collapses move no vertex of the input
+  for (std::size_t v = 0; v < fixed.size(); ++v) fixed[v] = r.input_vertex[v] != kNone ? 1 : 0;
   for (int round = 0; round < 4; ++round) {
-    std::vector<std::uint8_t> fixed(r.mesh.vertices.size(), 0);
-    for (std::size_t v = 0; v < fixed.size(); ++v) fixed[v] = r.input_vertex[v] != kNone ? 1 : 0;
     const std::uint64_t c = collapse_slivers(r.mesh, r.is_patch, cut, eps_ * unit_, fixed, options_);
     if (c == 0) break;
     stats_.slivers_collapsed += c;

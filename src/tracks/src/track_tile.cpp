@@ -253,7 +253,7 @@ std::vector<Victim> drop_candidates(const std::vector<TrackPatch>& patches, cons
   // The patches' boxes on a grid of 1 m cells.
   constexpr double kCell = 1.0;
   auto cell = [](double v) { return static_cast<std::int64_t>(std::floor(v / kCell)); };
-  auto key = [](std::int64_t i, std::int64_t j) { return static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint64_t>(j); };
+  const auto key = detail::cell_key;
   std::vector<Box> boxes(patches.size());
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> grid;
   for (std::size_t k = 0; k < patches.size(); ++k) {
@@ -297,7 +297,7 @@ std::vector<Victim> drop_candidates(const std::vector<TrackPatch>& patches, cons
       double u = 0, v = 0;
       if (!near_edge(patches[k].quad, f, slack) && !quad_uv(patches[k].quad, f, u, v)) continue;  // neither its edges nor its mesh are there
       if (taken[k]) settled = true;
-      if (b.x0 <= ox || b.y0 <= oy || b.x1 >= x1 || b.y1 >= y1) continue;
+      if (!detail::wholly_inside(patches[k].quad, ox, oy, x1, y1)) continue;
       here.push_back(k);
     }
     if (settled || here.empty()) continue;
@@ -340,14 +340,9 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // neighbouring tile, whose set may not hold the deeper patch (a step at the seam).
     const std::vector<std::uint8_t> copy = near_copies(tile.patches);
     const double tx1 = ox + cells * spacing, ty1 = oy + cells * spacing;
-    auto inside = [&](const TrackPatch& p) {
-      for (const Point2& c : p.quad.corners)
-        if (!(c.x > ox && c.y > oy && c.x < tx1 && c.y < ty1)) return false;
-      return true;
-    };
     std::size_t kept = 0;
     for (std::size_t k = 0; k < tile.patches.size(); ++k)
-      if (copy[k] == 0 || !inside(tile.patches[k])) tile.patches[kept++] = tile.patches[k];
+      if (copy[k] == 0 || !detail::wholly_inside(tile.patches[k].quad, ox, oy, tx1, ty1)) tile.patches[kept++] = tile.patches[k];
     tile.patches_near_copies = static_cast<std::uint32_t>(tile.patches.size() - kept);
     tile.patches.resize(kept);
   }
