@@ -1,5 +1,5 @@
 // Fuzz target: arbitrary bytes into the tracks tile decoder (decode_track_tile: the envelope,
-// v3, and the 48-byte header of v1 and v2). A tile that decodes has sane geometry, convex
+// v3 and v4, and the 48-byte header of v1 and v2). A tile that decodes has sane geometry, convex
 // counter-clockwise patches, triangles that name existing vertices, replaced triangles in
 // order within the tile, and re-encodes to bytes that decode to the same tile. Inputs are also
 // tried with their envelope resealed.
@@ -26,7 +26,9 @@ void check(std::span<const std::uint8_t> blob) {
   if (!t) return;
   require(t->cells >= 1 && t->cells <= 4096 && t->spacing_m > 0, "bad geometry decoded");
   require(t->refine_m == 0 || t->refine_m >= 0.01, "a resolution finer than 0.01 m decoded");
-  for (const auto& p : t->patches) require(tracks::is_convex_ccw(p.quad), "a patch that is not convex");
+  for (const auto& list : {&t->patches, &t->set_aside})
+    for (const auto& p : *list) require(tracks::is_convex_ccw(p.quad), "a patch that is not convex");
+  require(t->version >= 4 || t->set_aside.empty(), "patches set aside in a tile older than v4");
   for (const auto& tri : t->mesh.triangles)
     for (std::uint32_t v : tri) require(v < t->mesh.vertices.size(), "a triangle names a missing vertex");
   for (std::size_t k = 1; k < t->replaced.size(); ++k) require(t->replaced[k - 1] < t->replaced[k], "replaced triangles out of order");
@@ -45,7 +47,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
 std::vector<std::vector<std::uint8_t>> furrow::fuzz::seeds() {
   std::vector<std::vector<std::uint8_t>> out;
-  for (const char* g : {"tracks_v1.blob", "tracks_v2.blob", "tracks_v3.blob"}) out.push_back(golden_blob(g));
+  for (const char* g : {"tracks_v1.blob", "tracks_v2.blob", "tracks_v3.blob", "tracks_v4.blob"}) out.push_back(golden_blob(g));
   furrow::fuzz::add_damaged(out, out.back());
   return out;
 }

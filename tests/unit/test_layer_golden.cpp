@@ -127,6 +127,20 @@ tracks::TrackTile patch_set() {
   return t;
 }
 
+// From v4 on, the patches of the set the mesh leaves out are stored too: the v3 patches and a
+// near copy of the second (a millimetre east and north, 0.2 mm shallower), set aside.
+tracks::TrackPatch near_copy() {
+  tracks::TrackPatch p = track_patches_v3()[1];
+  for (auto& c : p.quad.corners) c = {c.x + 1e-3, c.y + 1e-3};
+  p.depth_m -= 2e-4;
+  return p;
+}
+Result<tracks::TrackTile> build_tracks_v4() {
+  auto patches = track_patches_v3();
+  patches.push_back(near_copy());
+  return tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, patches, 0.1);
+}
+
 Result<tracks::TrackTile> build_tracks(double resolution_m, bool v3 = false) {
   return tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, v3 ? track_patches_v3() : track_patches(), resolution_m);
 }
@@ -158,7 +172,13 @@ TEST(GoldenLayers, WriteOnRequest) {
   write_new(v("tracks", 2), tracks::encode_track_tile(*fine));
   auto v3 = build_tracks(0.1, true);
   ASSERT_TRUE(v3) << v3.error().message;
-  write_new(v("tracks", tracks::kTrackTileVersion), tracks::encode_track_tile(*v3));
+  ASSERT_TRUE(v3->set_aside.empty());
+  v3->version = 3;
+  write_new(v("tracks", 3), tracks::encode_track_tile(*v3));
+  auto v4 = build_tracks_v4();
+  ASSERT_TRUE(v4) << v4.error().message;
+  ASSERT_EQ(v4->set_aside.size(), 1u);
+  write_new(v("tracks", tracks::kTrackTileVersion), tracks::encode_track_tile(*v4));
 }
 
 // --- every golden blob stays readable ---------------------------------------------------------
@@ -212,13 +232,14 @@ void expect_tracks(const std::vector<std::uint8_t>& blob, std::uint16_t version,
   EXPECT_NEAR(t->refine_m, refine_m, 1e-9);
   const auto want = track_patches();
   ASSERT_EQ(t->patches.size(), want.size());
-  for (std::size_t k = 0; k < want.size(); ++k) {
-    for (std::size_t c = 0; c < 4; ++c) {
-      EXPECT_NEAR(t->patches[k].quad.corners[c].x, want[k].quad.corners[c].x, 5e-4);
-      EXPECT_NEAR(t->patches[k].quad.corners[c].y, want[k].quad.corners[c].y, 5e-4);
-    }
-    EXPECT_NEAR(t->patches[k].depth_m, want[k].depth_m, 1e-4);
-    EXPECT_EQ(t->patches[k].taper_back, want[k].taper_back);
+  // In the order laid (v1 to v3) or the canonical order (v4): each laid patch is there.
+  for (const tracks::TrackPatch& w : want) {
+    const bool found = std::any_of(t->patches.begin(), t->patches.end(), [&](const tracks::TrackPatch& p) {
+      for (std::size_t c = 0; c < 4; ++c)
+        if (std::abs(p.quad.corners[c].x - w.quad.corners[c].x) > 5e-4 || std::abs(p.quad.corners[c].y - w.quad.corners[c].y) > 5e-4) return false;
+      return std::abs(p.depth_m - w.depth_m) <= 1e-4 && p.taper_back == w.taper_back;
+    });
+    EXPECT_TRUE(found) << "no patch at (" << w.quad.corners[0].x << ", " << w.quad.corners[0].y << ")";
   }
   const auto heights = track_heights();
   auto st = tracks::check_track_tile(blob, heights);
@@ -283,11 +304,14 @@ TEST(GoldenLayers, EnvelopeVersions) {
     expect(b);
   }
 }
-TEST(GoldenLayers, TracksV3) {
-  const auto b = golden("tracks_v3.blob");
+// A tracks tile in the envelope (v3 on), checked as expect_tracks does; and decoded.
+Result<tracks::TrackTile> enveloped_tracks(const std::vector<std::uint8_t>& b, std::uint16_t version) {
   EXPECT_TRUE(tdb::is_envelope(b));
-  expect_tracks(b, 3, 0.1);
-  auto t = tracks::decode_track_tile(b);
+  expect_tracks(b, version, 0.1);
+  return tracks::decode_track_tile(b);
+}
+TEST(GoldenLayers, TracksV3) {
+  auto t = enveloped_tracks(golden("tracks_v3.blob"), 3);
   ASSERT_TRUE(t);
   const auto want = track_patches_v3();
   for (std::size_t k = 0; k < want.size(); ++k) {
@@ -298,6 +322,22 @@ TEST(GoldenLayers, TracksV3) {
     EXPECT_NEAR(t->patches[k].ground_sinkage_m, want[k].ground_sinkage_m, 1e-4);
     EXPECT_EQ(t->patches[k].ground_passes, want[k].ground_passes);
   }
+}
+
+// Version 4: the patches set aside. The near copy is stored (to the stored precision), not in
+// the mesh's patches; the tile is the one its whole set builds, byte for byte.
+TEST(GoldenLayers, TracksV4) {
+  const auto b = golden("tracks_v4.blob");
+  auto t = enveloped_tracks(b, 4);
+  ASSERT_TRUE(t);
+  for (const auto& w : track_patches_v3())  // every field, to the stored precision
+    EXPECT_TRUE(std::any_of(t->patches.begin(), t->patches.end(), [&](const tracks::TrackPatch& p) { return tracks::same_patch(p, tracks::quantise(w, kOx, kOy)); }));
+  ASSERT_EQ(t->set_aside.size(), 1u);
+  EXPECT_TRUE(tracks::same_patch(t->set_aside[0], tracks::quantise(near_copy(), kOx, kOy)));
+  EXPECT_EQ(tracks::encode_track_tile(*t), b);
+  auto again = tracks::build_track_tile(track_heights(), kCells, 1.0, kOx, kOy, tracks::all_patches(*t), 0.1);
+  ASSERT_TRUE(again) << again.error().message;
+  EXPECT_EQ(tracks::encode_track_tile(*again), b);
 }
 
 // Old tiles re-encode as they were read (verify's re-encoding check holds for them).

@@ -57,7 +57,7 @@ TEST(LayerRegistry, ModulesRegisterTheirLayersOnce) {
 // Each registered layer's newest golden blob: in the envelope, described, and every damage refused.
 TEST(LayerRegistry, EveryDecoderRefusesEveryDamage) {
   const std::map<std::string, std::string> newest = {
-      {"height", "height_v2.blob"}, {"soil", "soil_v2.blob"}, {"relief", "relief_v3.blob"}, {"tracks", "tracks_v3.blob"},
+      {"height", "height_v2.blob"}, {"soil", "soil_v2.blob"}, {"relief", "relief_v3.blob"}, {"tracks", "tracks_v4.blob"},
       {"track_patches", "track_patches_v1.blob"}};
   for (const auto& codec : test::world_layers().codecs()) {
     ASSERT_TRUE(newest.count(codec.name)) << "no golden blob for layer " << codec.name;

@@ -648,10 +648,10 @@ TEST(SharedWorld, AHostDrivesOnWhileTheServerIsAway) {
   ASSERT_TRUE(db->for_each_tile(tdb::Layer::kTracks, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
     auto t = tracks::decode_track_tile(*db->read_blob(tdb::Layer::kTracks, info.id));
     EXPECT_TRUE(t);
-    if (t) stored += t->patches.size();
+    if (t) stored += t->patches.size() + t->set_aside.size();  // those left out or dropped are kept too
     return Status::Ok();
   }));
-  EXPECT_EQ(stored + ts.patches_degenerate + ts.patches_near_copies, ts.patch_placements);
+  EXPECT_EQ(stored, ts.patch_placements);
   auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
   ASSERT_TRUE(pending);
   EXPECT_EQ(pending->total(), 0u);

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <set>
 #include <tuple>
@@ -179,6 +181,12 @@ TEST(NearCopies, TheShallowerOfTwoCopiesIsLeftOutWhateverTheOrder) {
   ASSERT_TRUE(tile) << tile.error().message;
   EXPECT_EQ(tile->patches_near_copies, a.size());
   EXPECT_EQ(tile->patches_dropped, 0u);
+  // The copies are kept, set aside (the next merge decides on them too); the rest is the tile
+  // of the deeper trail alone.
+  ASSERT_EQ(tile->set_aside.size(), a.size());
+  for (const TrackPatch& p : a)
+    EXPECT_TRUE(std::any_of(tile->set_aside.begin(), tile->set_aside.end(), [&](const TrackPatch& s) { return same_patch(s, quantise(p, 1000, 2000)); }));
+  tile->set_aside.clear();
   auto alone = build_track_tile(h, 64, 1.0, 1000, 2000, b, 0.1);
   ASSERT_TRUE(alone) << alone.error().message;
   EXPECT_EQ(encode_track_tile(*tile), encode_track_tile(*alone));
@@ -204,6 +212,65 @@ TEST(NearCopies, TheShallowerOfTwoCopiesIsLeftOutWhateverTheOrder) {
     const auto mask = near_copies(joined(a, other));
     EXPECT_EQ(std::count(mask.begin(), mask.end(), std::uint8_t{1}), 0);
   }
+}
+
+// A chain of copies: b within the bounds of a, c within those of b and not of a (2.8 mm from it,
+// 0.6 mm shallower). Whatever order three writers' tiles merge in ({a, b} then c, {a, c} then b,
+// {b, c} then a), the tile is the one of all three (before the left-out patches were stored,
+// {a, b} kept a alone, and c, no copy of a, came back in). The stored set holds every patch.
+TEST(NearCopies, AChainOfCopiesMergesToOneTileWhateverTheOrder) {
+  const auto a = trail(1010, 2030, 60);
+  const auto b = moved(a, 1e-3, 1e-3, 0, -3e-4), c = moved(a, 2e-3, 2e-3, 0, -6e-4);
+  const auto h = tile_heights(64);
+  auto tile_of = [&](const std::vector<TrackPatch>& ps) {
+    auto t = build_track_tile(h, 64, 1.0, 1000, 2000, ps, 0.1);
+    EXPECT_TRUE(t) << t.error().message;
+    return t ? encode_track_tile(*t) : std::vector<std::uint8_t>{};
+  };
+  const auto want = tile_of(joined(joined(a, b), c));
+  auto reference = decode_track_tile(want);
+  ASSERT_TRUE(reference);
+  EXPECT_EQ(reference->patches.size(), a.size());
+  EXPECT_EQ(reference->set_aside.size(), 2 * a.size());
+  EXPECT_EQ(all_patches(*reference).size(), 3 * a.size());
+  const std::vector<TrackPatch>* sets[] = {&a, &b, &c};
+  for (int last = 0; last < 3; ++last) {
+    const auto& x = *sets[(last + 1) % 3];
+    const auto& y = *sets[(last + 2) % 3];
+    auto m = merge_track_tiles(tile_of(joined(x, y)), tile_of(*sets[last]), h, 0.1);
+    ASSERT_TRUE(m) << m.error().message;
+    EXPECT_EQ(m->blob, want) << "the set written last: " << "abc"[last];
+    auto back = merge_track_tiles(tile_of(*sets[last]), tile_of(joined(x, y)), h, 0.1);  // the other way round
+    ASSERT_TRUE(back) << back.error().message;
+    EXPECT_EQ(back->blob, want);
+  }
+}
+
+std::vector<std::uint8_t> data_file(const std::string& name) {
+  std::ifstream in(std::string(FURROW_TEST_DATA_DIR) + "/tracks/" + name, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// A tile of a 6 km lap drive (`db synth --size 1025 --seed 5`, `drive --km 6 --soil sand
+// --wheel-model ellipse`: 2,244 patches of four laps, tile 0/3/2) whose write failed: the
+// coarsest merge level failed at a grid edge with two triangles on one side, where no patch
+// lies, so the drop loop found nothing to drop and gave up, although the finer levels named the
+// overlaps that caused it. It stitches now, dropping a few patches that other passes cover.
+TEST(DropLoop, AFailureWhereNoPatchLiesFollowsTheFinerLevels) {
+  auto height = tdb::decode_height_tile(data_file("lap_tile_0_3_2.height.blob"));
+  ASSERT_TRUE(height) << height.error().message;
+  auto set = decode_patch_set(data_file("lap_tile_0_3_2.patches.blob"));
+  ASSERT_TRUE(set) << set.error().message;
+  ASSERT_EQ(set->patches.size(), 2244u);
+  const auto heights = tile_heights_m(*height);
+  auto tile = build_track_tile(heights, set->cells, set->spacing_m, set->origin_x, set->origin_y, set->patches, 0.1);
+  ASSERT_TRUE(tile) << tile.error().message;
+  EXPECT_GT(tile->patches_dropped, 0u);
+  EXPECT_LE(tile->patches_dropped, 16u);
+  EXPECT_LT(tile->drop_excess_m, 0.01);  // covered by the other laps: no gap
+  EXPECT_EQ(tile->set_aside.size(), tile->patches_dropped + tile->patches_near_copies);
+  EXPECT_EQ(all_patches(*tile).size(), set->patches.size());
+  EXPECT_TRUE(check_track_tile(encode_track_tile(*tile), heights));
 }
 
 }  // namespace

@@ -107,9 +107,8 @@ namespace {
 std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
   std::vector<std::uint8_t> pay;
   const std::uint32_t n = t.cells + 1;
-  put_u(pay, t.patches.size());
-  std::int64_t px = 0, py = 0;
-  for (const TrackPatch& p : t.patches) {
+  std::int64_t px = 0, py = 0;  // corners are deltas from the previous patch's, through both lists
+  auto put_patch = [&](const TrackPatch& p) {
     for (const Point2& c : p.quad.corners) {
       const std::int64_t x = q(c.x, 1e-3), y = q(c.y, 1e-3);
       put_s(pay, x - px);
@@ -130,6 +129,12 @@ std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
       put_u(pay, static_cast<std::uint64_t>(q(p.ground_sinkage_m, kZ)));
       put_u(pay, std::min(p.ground_passes, kMaxGroundPasses));
     }
+  };
+  put_u(pay, t.patches.size());
+  for (const TrackPatch& p : t.patches) put_patch(p);
+  if (layer == tdb::Layer::kTracks && t.version >= 4) {
+    put_u(pay, t.set_aside.size());
+    for (const TrackPatch& p : t.set_aside) put_patch(p);
   }
   put_u(pay, t.replaced.size());
   std::uint32_t prev = 0;
@@ -325,23 +330,21 @@ Result<TrackTile> decode_as(std::span<const std::uint8_t> blob, tdb::Layer layer
   const double extent_m = t.cells * t.spacing_m + 1.0;                  // the tile, and a metre around it
   const auto max_local = static_cast<std::int64_t>(extent_m / kGrid);
   constexpr std::int64_t kMaxHeight = 1'000'000'000;                    // 100 km in 0.1 mm
-  const std::uint64_t np = r.u();
-  if (np > kMaxCount) return corrupt("absurd patch count");
   std::int64_t px = 0, py = 0;
-  for (std::uint64_t i = 0; i < np && !r.bad; ++i) {
-    TrackPatch p;
+  // One patch record (patches, then set_aside): what is wrong with it, or empty when it is sound.
+  auto read_patch = [&](TrackPatch& p) -> std::string {
     for (Point2& c : p.quad.corners) {
       px = add(px, r.s());
       py = add(py, r.s());
       if (px > kMaxCornerMm || px < -kMaxCornerMm || py > kMaxCornerMm || py < -kMaxCornerMm)
-        return corrupt("patch " + std::to_string(i) + " lies beyond any world");
+        return "lies beyond any world";
       c = {static_cast<double>(px) * 1e-3, static_cast<double>(py) * 1e-3};
     }
     const std::uint64_t depth = r.u(), rim = r.u();
     p.rim_fraction = static_cast<double>(r.byte()) / 255;
     const std::uint64_t distance = r.u(), groove = r.u();
     if (depth > kMaxDepth || rim > kMaxDepth || groove > kMaxDepth || distance > kMaxDistanceMm)
-      return corrupt("patch " + std::to_string(i) + " has an absurd depth, rim, groove or distance");
+      return "has an absurd depth, rim, groove or distance";
     p.depth_m = static_cast<double>(depth) * kZ;
     p.rim_height_m = static_cast<double>(rim) * kZ;
     p.distance_along_m = static_cast<double>(distance) * 1e-3;
@@ -353,16 +356,33 @@ Result<TrackTile> decode_as(std::span<const std::uint8_t> blob, tdb::Layer layer
       p.froehlich_nu = static_cast<double>(r.byte()) * 0.1;
       const std::uint64_t aspect = r.u(), pressure = r.u(), virgin = r.u(), sinkage = r.u(), passes = r.u();
       if (passes > kMaxGroundPasses || aspect > 65535 || pressure > kMaxPressure || virgin > kMaxDepth || sinkage > kMaxDepth)
-        return corrupt("patch " + std::to_string(i) + " has an absurd ground state");
+        return "has an absurd ground state";
       p.contact_aspect = static_cast<double>(aspect) * 1e-3;
       p.ground_max_pressure_pa = static_cast<double>(pressure) * 10;
       p.ground_virgin_sinkage_m = static_cast<double>(virgin) * kZ;
       p.ground_sinkage_m = static_cast<double>(sinkage) * kZ;
       p.ground_passes = static_cast<std::uint32_t>(passes);
     }
-    if (!is_convex_ccw(p.quad)) return corrupt("patch " + std::to_string(i) + " is not convex and counter-clockwise");
-    t.patches.push_back(p);
-  }
+    if (!is_convex_ccw(p.quad)) return "is not convex and counter-clockwise";
+    return {};
+  };
+  auto read_list = [&](std::vector<TrackPatch>& list, const std::string& what) -> std::string {
+    const std::uint64_t np = r.u();
+    if (np > kMaxCount) return std::string("absurd ").append(what).append(" count");
+    for (std::uint64_t i = 0; i < np && !r.bad; ++i) {
+      TrackPatch p;
+      if (std::string m = read_patch(p); !m.empty()) {
+        std::string out = what;
+        out.append(" ").append(std::to_string(i)).append(" ").append(m);
+        return out;
+      }
+      list.push_back(p);
+    }
+    return {};
+  };
+  if (std::string m = read_list(t.patches, "patch"); !m.empty()) return corrupt(m);
+  if (!set && t.version >= 4)
+    if (std::string m = read_list(t.set_aside, "set-aside patch"); !m.empty()) return corrupt(m);
   const std::uint64_t nr = r.u();
   if (nr > std::uint64_t{2} * t.cells * t.cells) return corrupt("more replaced triangles than the tile has");
   std::uint64_t prev = 0;

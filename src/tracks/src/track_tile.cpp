@@ -192,25 +192,32 @@ std::vector<TreadPoint> tread_points(const TrackTile& t, const TriMesh& mesh) {
   return out;
 }
 
+std::vector<TrackPatch> all_patches(const TrackTile& tile) {
+  std::vector<TrackPatch> all = tile.patches;
+  all.insert(all.end(), tile.set_aside.begin(), tile.set_aside.end());
+  std::sort(all.begin(), all.end(), patch_less);
+  all.erase(std::unique(all.begin(), all.end(), same_patch), all.end());
+  return all;
+}
+
 Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::span<const std::uint8_t> incoming,
                                      std::span<const float> heights, double max_edge_m) {
   auto a = decode_track_tile(stored);
   if (!a) return make_error(a.error().code, "the stored tracks tile: " + a.error().message);
   auto b = decode_track_tile(incoming);
   if (!b) return make_error(b.error().code, "the tracks tile written: " + b.error().message);
-  std::sort(a->patches.begin(), a->patches.end(), patch_less);
-  std::sort(b->patches.begin(), b->patches.end(), patch_less);
+  const std::vector<TrackPatch> sa = all_patches(*a), sb = all_patches(*b);
   TrackMerge out;
-  if (std::includes(b->patches.begin(), b->patches.end(), a->patches.begin(), a->patches.end(), patch_less)) {
+  if (std::includes(sb.begin(), sb.end(), sa.begin(), sa.end(), patch_less)) {
     out.blob.assign(incoming.begin(), incoming.end());
     return out;
   }
-  if (std::includes(a->patches.begin(), a->patches.end(), b->patches.begin(), b->patches.end(), patch_less)) {
+  if (std::includes(sa.begin(), sa.end(), sb.begin(), sb.end(), patch_less)) {
     out.blob.assign(stored.begin(), stored.end());
     return out;
   }
   std::vector<TrackPatch> both;
-  std::set_union(a->patches.begin(), a->patches.end(), b->patches.begin(), b->patches.end(), std::back_inserter(both), patch_less);
+  std::set_union(sa.begin(), sa.end(), sb.begin(), sb.end(), std::back_inserter(both), patch_less);
   auto built = build_track_tile(heights, b->cells, b->spacing_m, b->origin_x, b->origin_y, std::move(both), max_edge_m);
   if (!built) return make_error(built.error().code, "merging two tracks tiles: " + built.error().message);
   out.blob = encode_track_tile(*built);
@@ -341,8 +348,10 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     const std::vector<std::uint8_t> copy = near_copies(tile.patches);
     const double tx1 = ox + cells * spacing, ty1 = oy + cells * spacing;
     std::size_t kept = 0;
-    for (std::size_t k = 0; k < tile.patches.size(); ++k)
+    for (std::size_t k = 0; k < tile.patches.size(); ++k) {
       if (copy[k] == 0 || !detail::wholly_inside(tile.patches[k].quad, ox, oy, tx1, ty1)) tile.patches[kept++] = tile.patches[k];
+      else tile.set_aside.push_back(tile.patches[k]);
+    }
     tile.patches_near_copies = static_cast<std::uint32_t>(tile.patches.size() - kept);
     tile.patches.resize(kept);
   }
@@ -377,13 +386,16 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // Points closer than four storage steps merge; where that leaves a triangle that rounding
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
-    std::vector<Point2> failures, at_level;  // the last merge level's places that has some
+    // The last merge level's places that has some, and every level's.
+    std::vector<Point2> failures, at_level, at_any;
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       at_level.clear();
       auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level);
+      at_any.insert(at_any.end(), at_level.begin(), at_level.end());
       if (!at_level.empty()) failures.swap(at_level);
       if (built) {
+        std::sort(built->set_aside.begin(), built->set_aside.end(), patch_less);
         built->patches_dropped = dropped;
         built->drop_excess_m = drop_excess;
         built->patches_near_copies = tile.patches_near_copies;
@@ -396,8 +408,13 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // the others make (another pass lies within a millimetre of it: often nothing), and stitch
     // again; the tile reports how many it dropped.
     std::vector<Victim> victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1);
-    // None within 2 mm of where it failed (a merge moved the point off the edges): those within 5 cm.
+    // None within 2 mm of where it failed (a merge moved the point off the edges): those within
+    // 5 cm; then the finer levels' places too (the coarsest merge can fail where no patch is,
+    // an edge with two triangles on one side, while the finer ones name the overlap that is
+    // the cause: seen on a 6 km lap drive).
     if (victims.empty()) victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1, 0.05);
+    if (victims.empty()) victims = drop_candidates(tile.patches, fields, at_any, ox, oy, x1, y1);
+    if (victims.empty()) victims = drop_candidates(tile.patches, fields, at_any, ox, oy, x1, y1, 0.05);
     const std::size_t budget = max_dropped_patches(tile.patches.size() + dropped);
     if (victims.empty() || dropped >= budget || rounds >= kMaxDropRounds) return last;
     // One place in the first round, then twice as many each round (one bad spot can turn over
@@ -409,6 +426,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     victims.resize(std::min({victims.size(), budget - dropped, std::size_t{1} << std::min(rounds++, 20u)}));
     std::sort(victims.begin(), victims.end(), [](const Victim& a, const Victim& b) { return a.patch > b.patch; });
     for (const Victim& v : victims) {
+      tile.set_aside.push_back(tile.patches[v.patch]);
       tile.patches.erase(tile.patches.begin() + static_cast<std::ptrdiff_t>(v.patch));
       drop_excess = std::max(drop_excess, v.excess_m);
     }
@@ -689,7 +707,9 @@ Status register_tracks_layer(tdb::LayerRegistry& registry) {
     if (!t) return t.error().message;
     std::string s = "v";
     s += std::to_string(t->version);
-    s += ", " + std::to_string(t->patches.size()) + " patches, " + std::to_string(t->mesh.triangles.size()) + " triangles";
+    s += ", " + std::to_string(t->patches.size()) + " patches";
+    if (!t->set_aside.empty()) s += " (" + std::to_string(t->set_aside.size()) + " more set aside)";
+    s += ", " + std::to_string(t->mesh.triangles.size()) + " triangles";
     return s;
   };
   FURROW_TRY(registry.add(std::move(c)));

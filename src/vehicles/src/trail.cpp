@@ -112,7 +112,7 @@ Status TrailWriter::open_tile(tdb::TileId id) {
   if (blob) {
     auto tile = tracks::decode_track_tile(*blob);
     if (!tile) return std::move(tile).error();
-    t.patches = std::move(tile->patches);
+    t.patches = tracks::all_patches(*tile);  // those set aside too: the next build decides on the whole set
     for (std::size_t k = 0; k < t.patches.size(); ++k) index_patch(t, k);
     ++stats_.tiles_revisited;
     const std::string key = id.to_string();
@@ -253,15 +253,6 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     stats_.patches_degenerate += tile->patches_dropped;
     stats_.drop_excess_m = std::max(stats_.drop_excess_m, tile->drop_excess_m);
     stats_.patches_near_copies += tile->patches_near_copies;
-    if ((tile->patches_dropped > 0 || tile->patches_near_copies > 0) && !db_.shared()) {
-      // The tile stores what it stitched: its patches become the stored ones. (On a shared world
-      // they stay all it laid or took in, until a commit has taken them out of track_patches:
-      // the next build leaves out and drops the same ones again.)
-      t.patches = tile->patches;
-      t.fields.clear();
-      t.buckets.clear();
-      for (std::size_t k = 0; k < t.patches.size(); ++k) index_patch(t, k);
-    }
     tdb::TileWrite w;
     w.layer = tdb::Layer::kTracks;
     w.id = id;
@@ -540,7 +531,8 @@ Status TrailWriter::take_stored(OpenTile& t, std::initializer_list<tdb::Layer> l
     }
     auto tile = layer == tdb::Layer::kTracks ? tracks::decode_track_tile(*blob) : tracks::decode_patch_set(*blob);
     if (!tile) return make_error(tile.error().code, std::string(to_string(layer)) + " tile " + t.id.to_string() + ": " + tile.error().message);
-    stored.insert(stored.end(), tile->patches.begin(), tile->patches.end());
+    const std::vector<tracks::TrackPatch> set = tracks::all_patches(*tile);
+    stored.insert(stored.end(), set.begin(), set.end());
   }
   // What the tile holds already, as stored (quantised): stored patches are the same as read.
   std::vector<tracks::TrackPatch> known;

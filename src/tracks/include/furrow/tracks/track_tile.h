@@ -1,19 +1,22 @@
 #pragma once
-// One tile of the `tracks` layer (format v3; v1 and v2 are read too): the patches laid in the tile, which
+// One tile of the `tracks` layer (format v4; v1 to v3 are read too): the patches laid in the tile, which
 // are the source of truth (a later pass over the tile merges with them, the deeper rut winning),
-// and the mesh they stitch into the tile's terrain, which is what height queries, exports and
+// those of them the mesh leaves out (near copies of deeper ones, patches dropped as degenerate:
+// kept, so that the tile stays a function of every patch laid in it), and the mesh they stitch
+// into the tile's terrain, which is what height queries, exports and
 // renderers read. At resolutions finer than kCoarseEdge_m the stored mesh is the stitch at
 // kCoarseEdge_m and the header holds the resolution; tile_mesh refines it, deterministically and
 // exactly, when read (a coarse mesh and its subdivision rule, as a subdivision surface stores its
 // control mesh): storage and the drive's stitching cost do not grow with the resolution.
 //
-// Blob, v3: the blob envelope (terrain_db/envelope.h, layer kTracks) with a 30-byte layer header
+// Blob, v4: the blob envelope (terrain_db/envelope.h, layer kTracks) with a 30-byte layer header
 // (the resolution in 0.1 mm (0: the mesh is final), cells, spacing, origin) and a zstd payload
 // holding the patches (quantised to millimetres and tenths of a millimetre, with the Froehlich
-// section's parameters and the ground state each leaves) and the mesh (positions on a 2^-16 m
+// section's parameters and the ground state each leaves), the patches set aside (v4; the same
+// records) and the mesh (positions on a 2^-16 m
 // grid relative to the tile's south-west corner, heights in 0.1 mm, triangles, which of the
-// tile's grid triangles the mesh replaces). v1 and v2 (a 48-byte header of their own, magic
-// "FTRK") are still read and re-encode as they were. Encoding is deterministic: equal tiles give
+// tile's grid triangles the mesh replaces). v3 is v4 without the patches set aside; v1 and v2
+// (a 48-byte header of their own, magic "FTRK") are still read. Old tiles re-encode as they were. Encoding is deterministic: equal tiles give
 // equal bytes.
 
 #include <array>
@@ -31,7 +34,7 @@
 
 namespace furrow::tracks {
 
-inline constexpr std::uint16_t kTrackTileVersion = 3;
+inline constexpr std::uint16_t kTrackTileVersion = 4;
 // Resolutions finer than this are stored as a mesh stitched at this edge length plus the
 // resolution; readers refine it (tile_mesh). Coarser ones are stored as stitched.
 inline constexpr double kCoarseEdge_m = 0.5;
@@ -77,19 +80,25 @@ struct TrackTile {
   double origin_x = 0, origin_y = 0;  // the tile's south-west corner [m]
   double spacing_m = 1;               // grid spacing
   std::uint32_t cells = 256;          // cells per side
-  std::vector<TrackPatch> patches;
+  std::vector<TrackPatch> patches;  // those the mesh holds, in the canonical order
+  // v4: the rest of the tile's patch set, in the canonical order: the near copies of deeper
+  // patches build_track_tile left out and those it dropped (below). Readers of the surface
+  // ignore them (the mesh does); whoever adds patches to the tile builds from patches and
+  // set_aside together (all_patches), so that which are left out is decided on the whole set
+  // and a merge's result does not depend on the order of writes.
+  std::vector<TrackPatch> set_aside;
   // The stitched mesh of the cells the patches cut: vertices in world metres, triangles, and
   // which triangles lie under the patches; `replaced` lists the tile's grid triangles (2 per
   // cell, index 2 * (row * cells + column) + {0 south-east, 1 north-west}) that it replaces.
   TriMesh mesh;
   std::vector<std::uint8_t> is_patch;
   std::vector<std::uint32_t> replaced;
-  // Not stored: patches build_track_tile dropped because, laid within a millimetre of an older
-  // pass, they left a mesh that rounding turns over (at most 16 and one per 16 patches of the
-  // tile; else the tile fails),
-  // and the near copies of deeper patches it left out (near_copies). drop_excess_m: the most a
-  // dropped patch would have changed the surface the others make [m] (sampled on its quad: 0
-  // for one another pass covers, its rut's depth where it leaves a gap).
+  // Counts of the last build, not stored (the patches are, in set_aside): patches
+  // build_track_tile dropped because, laid within a millimetre of an older pass, they left a
+  // mesh that rounding turns over (at most 16 and one per 16 patches of the tile; else the tile
+  // fails), and the near copies of deeper patches it left out (near_copies). drop_excess_m: the
+  // most a dropped patch would have changed the surface the others make [m] (sampled on its
+  // quad: 0 for one another pass covers, its rut's depth where it leaves a gap).
   std::uint32_t patches_dropped = 0;
   double drop_excess_m = 0;
   std::uint32_t patches_near_copies = 0;
@@ -132,10 +141,15 @@ TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool r
 // (near_copies) are left out first. Where the check fails even with coarser merges, at every
 // place it failed the patch there that adds least to the surface the others make is dropped and
 // the tile stitched again (patches_dropped counts them, drop_excess_m says what they held).
+// Patches left out or dropped go to set_aside: `patches` is the tile's whole set (a stored
+// tile's all_patches and whatever is added), and the tile is a function of that set.
 // Fails when a patch is bad or dropping does not help: such a tile is not stored. max_edge_m is
 // the patch meshes' resolution (see kCoarseEdge_m).
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
                                    double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
+
+// The tile's whole patch set: patches and set_aside, in the canonical order.
+std::vector<TrackPatch> all_patches(const TrackTile& tile);
 
 // The canonical order of a tile's patches and their identity (every stored field equal):
 // build_track_tile sorts a tile's patches so and keeps one of equal patches, so that a tile is a
@@ -155,9 +169,9 @@ bool same_patch(const TrackPatch& a, const TrackPatch& b);
 // millimetre apart they make slivers no rounding keeps, and the tile would drop patch after
 // patch. build_track_tile leaves near copies wholly inside the tile out before it stitches
 // (patches_near_copies counts them; one that crosses the border is kept, as the neighbouring
-// tile keeps it). Which are left out depends on the set alone; merging sets already filtered gives the
-// same tile but for chains of copies each within the bounds of the next and not of the last. A
-// mask over `patches`.
+// tile keeps it) and keeps them in the tile's set_aside. Which are left out depends on the set
+// alone (a chain of copies, each within the bounds of the next and not of the last, leaves all
+// but the first out, whatever order they came in). A mask over `patches`.
 inline constexpr double kCopyShift_m = 2e-3;
 inline constexpr double kCopyDepth_m = 5e-4;
 inline constexpr double kCopyAspect = 0.01, kCopyRimFraction = 2.0 / 255;
@@ -165,10 +179,11 @@ std::vector<std::uint8_t> near_copies(std::span<const TrackPatch> patches);
 
 // The merge of a tracks tile already stored with one being written, when writers did not see
 // each other's patches (hosts sharing a server): the tile of the union of their patch sets.
-// When one set holds the other, that tile's bytes as they are (no stitching); else the union is
-// stitched again (heights: the tile's terrain; max_edge_m: the writer's resolution). The result
-// depends on the patch sets alone: merging is commutative, associative and idempotent (up to
-// patches build_track_tile drops as degenerate, which it reports).
+// The sets are each tile's patches and set_aside. When one set holds the other, that tile's
+// bytes as they are (no stitching); else the union is stitched again (heights: the tile's
+// terrain; max_edge_m: the writer's resolution). The result depends on the union alone:
+// merging is commutative, associative and idempotent (patches left out or dropped stay in the
+// set, so a later merge decides on every patch).
 struct TrackMerge {
   std::vector<std::uint8_t> blob;
   bool merged = false;               // stitched from the union (neither set held the other)
