@@ -232,7 +232,12 @@ void expect_tracks(const std::vector<std::uint8_t>& blob, std::uint16_t version,
   EXPECT_NEAR(t->refine_m, refine_m, 1e-9);
   const auto want = track_patches();
   ASSERT_EQ(t->patches.size(), want.size());
-  // In the order laid (v1 to v3) or the canonical order (v4): each laid patch is there.
+  // v1 to v3 in the order laid; v4 in the canonical order: each laid patch is there.
+  if (version < 4)
+    for (std::size_t k = 0; k < want.size(); ++k) {
+      EXPECT_NEAR(t->patches[k].quad.corners[0].x, want[k].quad.corners[0].x, 5e-4) << k;
+      EXPECT_NEAR(t->patches[k].depth_m, want[k].depth_m, 1e-4) << k;
+    }
   for (const tracks::TrackPatch& w : want) {
     const bool found = std::any_of(t->patches.begin(), t->patches.end(), [&](const tracks::TrackPatch& p) {
       for (std::size_t c = 0; c < 4; ++c)

@@ -271,6 +271,30 @@ TEST(DropLoop, AFailureWhereNoPatchLiesFollowsTheFinerLevels) {
   EXPECT_EQ(tile->set_aside.size(), tile->patches_dropped + tile->patches_near_copies);
   EXPECT_EQ(all_patches(*tile).size(), set->patches.size());
   EXPECT_TRUE(check_track_tile(encode_track_tile(*tile), heights));
+
+  // A near copy of each patch dropped (a millimetre east, 0.3 mm shallower): left out while its
+  // keeper is stitched, it comes back when the keeper is dropped (a copy of a dropped patch
+  // left out too would leave the rut's gap for good: every later pass there would be a copy).
+  ASSERT_EQ(tile->patches_near_copies, 0u);
+  const std::vector<TrackPatch> dropped = tile->set_aside;
+  std::vector<TrackPatch> copies;
+  for (TrackPatch p : dropped) {
+    for (Point2& c : p.quad.corners) c.x += 1e-3;
+    p.depth_m -= 3e-4;
+    copies.push_back(quantise(p, set->origin_x, set->origin_y));
+  }
+  auto with = build_track_tile(heights, set->cells, set->spacing_m, set->origin_x, set->origin_y, joined(set->patches, copies), 0.1);
+  ASSERT_TRUE(with) << with.error().message;
+  auto in = [](const std::vector<TrackPatch>& list, const TrackPatch& p) {
+    return std::any_of(list.begin(), list.end(), [&](const TrackPatch& q) { return same_patch(p, q); });
+  };
+  std::size_t keepers_dropped = 0;
+  for (std::size_t k = 0; k < copies.size(); ++k)
+    if (!in(with->patches, dropped[k])) ++keepers_dropped;
+  EXPECT_GT(keepers_dropped, 0u);  // the case is exercised
+  EXPECT_EQ(with->set_aside.size(), with->patches_dropped + with->patches_near_copies);
+  // The copies left out are those of keepers stitched; the others were stitched or dropped.
+  EXPECT_EQ(with->patches_near_copies, copies.size() - keepers_dropped) << "a copy of a dropped patch was left out";
 }
 
 }  // namespace

@@ -154,12 +154,14 @@ TEST(Simulation, FixedStepsGiveTheSameStateWhateverTheStepCount) {
 }
 
 
-// A 10 m rut, 5 cm deep and 1 m wide with 1 cm rims, east from (100, 200), in 0.5 m patches.
-void lay_straight_rut(TrailWriter& trail) {
-  std::array<Point, 2> back{Point{100, 200.5}, Point{100, 199.5}};
+// A 10 m rut, 5 cm deep and 1 m wide with 1 cm rims, east from (100, 200), in 0.5 m patches
+// (or from (100 + shift, y), `depth` deep).
+void lay_straight_rut(TrailWriter& trail, double y = 200, double shift = 0, double depth = 0.05) {
+  const double x0 = 100 + shift;
+  std::array<Point, 2> back{Point{x0, y + 0.5}, Point{x0, y - 0.5}};
   for (int k = 1; k <= 20; ++k) {
-    const std::array<Point, 2> front{Point{100 + 0.5 * k, 200.5}, Point{100 + 0.5 * k, 199.5}};
-    ASSERT_TRUE(trail.lay(wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5 * k)));
+    const std::array<Point, 2> front{Point{x0 + 0.5 * k, y + 0.5}, Point{x0 + 0.5 * k, y - 0.5}};
+    ASSERT_TRUE(trail.lay(wheel_patch(back, front, depth, 0.01, 0.2, 0.5 * k)));
     back = front;
   }
 }
@@ -195,6 +197,31 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
+// A tile written again counts what it leaves out once, as built last: a rut and its near copy
+// (half a millimetre aside, 0.3 mm shallower), written; another rut in the same tile, written
+// again. The copies are stored, set aside (the tile is its whole patch set), and counted once.
+TEST(Trail, LeftOutPatchesCountOnceWhenATileIsWrittenAgain) {
+  test::TempDir dir;
+  const fs::path world = make_ramp(dir);
+  auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db);
+  TrailWriter trail(*db, {});
+  lay_straight_rut(trail);
+  lay_straight_rut(trail, 200, 5e-4, 0.0497);
+  ASSERT_TRUE(trail.flush_all()) << trail.last_error();
+  EXPECT_EQ(trail.stats().patches_near_copies, 20u);
+  lay_straight_rut(trail, 210);
+  ASSERT_TRUE(trail.flush_all()) << trail.last_error();
+  EXPECT_EQ(trail.stats().tiles_written, 2u);
+  EXPECT_EQ(trail.stats().patches_near_copies, 20u);
+  EXPECT_EQ(trail.stats().write_failures, 0u);
+  auto blob = db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(blob);
+  auto tile = tracks::decode_track_tile(*blob);
+  ASSERT_TRUE(tile);
+  EXPECT_EQ(tile->patches.size(), 40u);
+  EXPECT_EQ(tile->set_aside.size(), 20u);
+}
 
 // What the tracks do to each level's samples (export --with-tracks burns these in), and to the
 // surface at a point (furrow height): the rut's

@@ -337,24 +337,43 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   tile.origin_y = oy;
   tile.spacing_m = spacing;
   tile.cells = cells;
-  for (auto& p : patches) tile.patches.push_back(quantise(p, ox, oy));
+  std::vector<TrackPatch> all;  // the tile's patch set
+  all.reserve(patches.size());
+  for (auto& p : patches) all.push_back(quantise(p, ox, oy));
   // The patch set, in its canonical order: the tile is the same whatever order its patches
   // were laid or merged in, and a patch laid twice is there once.
-  std::sort(tile.patches.begin(), tile.patches.end(), patch_less);
-  tile.patches.erase(std::unique(tile.patches.begin(), tile.patches.end(), same_patch), tile.patches.end());
-  {
-    // Only copies wholly inside the tile: one that crosses the border is kept by the
-    // neighbouring tile, whose set may not hold the deeper patch (a step at the seam).
-    const std::vector<std::uint8_t> copy = near_copies(tile.patches);
+  std::sort(all.begin(), all.end(), patch_less);
+  all.erase(std::unique(all.begin(), all.end(), same_patch), all.end());
+  std::vector<std::uint8_t> is_dropped(all.size(), 0);
+  std::vector<std::uint32_t> stitched_of;  // tile.patches[i] is all[stitched_of[i]]
+  // The patches stitched: those not dropped but the near copies among them (of patches not
+  // dropped: a copy of a dropped patch comes back) that lie wholly inside the tile; one that
+  // crosses the border is kept by the neighbouring tile, whose set may not hold the deeper
+  // patch (a step at the seam). The rest is set aside, in the canonical order.
+  auto choose = [&] {
+    std::vector<TrackPatch> candidates;
+    std::vector<std::uint32_t> index;
+    for (std::size_t k = 0; k < all.size(); ++k)
+      if (!is_dropped[k]) candidates.push_back(all[k]), index.push_back(static_cast<std::uint32_t>(k));
+    const std::vector<std::uint8_t> copy = near_copies(candidates);
     const double tx1 = ox + cells * spacing, ty1 = oy + cells * spacing;
-    std::size_t kept = 0;
-    for (std::size_t k = 0; k < tile.patches.size(); ++k) {
-      if (copy[k] == 0 || !detail::wholly_inside(tile.patches[k].quad, ox, oy, tx1, ty1)) tile.patches[kept++] = tile.patches[k];
-      else tile.set_aside.push_back(tile.patches[k]);
+    std::vector<std::uint8_t> aside = is_dropped;
+    tile.patches.clear();
+    stitched_of.clear();
+    tile.patches_near_copies = 0;
+    for (std::size_t i = 0; i < candidates.size(); ++i) {
+      if (copy[i] != 0 && detail::wholly_inside(candidates[i].quad, ox, oy, tx1, ty1)) {
+        aside[index[i]] = 1;
+        ++tile.patches_near_copies;
+      } else {
+        tile.patches.push_back(candidates[i]);
+        stitched_of.push_back(index[i]);
+      }
     }
-    tile.patches_near_copies = static_cast<std::uint32_t>(tile.patches.size() - kept);
-    tile.patches.resize(kept);
-  }
+    tile.set_aside.clear();
+    for (std::size_t k = 0; k < all.size(); ++k)
+      if (aside[k]) tile.set_aside.push_back(all[k]);
+  };
   const TriMesh grid = grid_mesh(heights, n, n, spacing, spacing, ox, oy);
   const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
   StitchOptions opt;
@@ -373,6 +392,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   double drop_excess = 0;
   std::uint32_t rounds = 0;
   for (;;) {
+    choose();
     std::vector<PatchField> fields;
     fields.reserve(tile.patches.size());
     for (const auto& p : tile.patches) fields.push_back(track_field(p));
@@ -395,7 +415,6 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
       at_any.insert(at_any.end(), at_level.begin(), at_level.end());
       if (!at_level.empty()) failures.swap(at_level);
       if (built) {
-        std::sort(built->set_aside.begin(), built->set_aside.end(), patch_less);
         built->patches_dropped = dropped;
         built->drop_excess_m = drop_excess;
         built->patches_near_copies = tile.patches_near_copies;
@@ -424,10 +443,8 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
       return (a.excess_m > kDropCovered_m) < (b.excess_m > kDropCovered_m);
     });
     victims.resize(std::min({victims.size(), budget - dropped, std::size_t{1} << std::min(rounds++, 20u)}));
-    std::sort(victims.begin(), victims.end(), [](const Victim& a, const Victim& b) { return a.patch > b.patch; });
     for (const Victim& v : victims) {
-      tile.set_aside.push_back(tile.patches[v.patch]);
-      tile.patches.erase(tile.patches.begin() + static_cast<std::ptrdiff_t>(v.patch));
+      is_dropped[stitched_of[v.patch]] = 1;
       drop_excess = std::max(drop_excess, v.excess_m);
     }
     dropped += static_cast<std::uint32_t>(victims.size());

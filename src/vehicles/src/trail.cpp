@@ -250,9 +250,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     std::vector<tracks::TrackPatch> accounted;
     if (db_.shared())
       for (const tracks::TrackPatch& p : t.patches) accounted.push_back(tracks::quantise(p, t.origin_x, t.origin_y));  // as published
-    stats_.patches_degenerate += tile->patches_dropped;
-    stats_.drop_excess_m = std::max(stats_.drop_excess_m, tile->drop_excess_m);
-    stats_.patches_near_copies += tile->patches_near_copies;
+    count_left_out(id.to_string(), {tile->patches_near_copies, tile->patches_dropped, tile->drop_excess_m});
     tdb::TileWrite w;
     w.layer = tdb::Layer::kTracks;
     w.id = id;
@@ -284,9 +282,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       }
       if (m->merged) {
         ++stats_.tiles_merged;
-        stats_.patches_degenerate += m->patches_dropped;
-        stats_.drop_excess_m = std::max(stats_.drop_excess_m, m->drop_excess_m);
-        stats_.patches_near_copies += m->patches_near_copies;
+        count_left_out(id.to_string(), {m->patches_near_copies, m->patches_dropped, m->drop_excess_m});
         stats_.hashes[id.to_string()] = tracks::blob_hash_hex(m->blob);
         stats_.bytes[id.to_string()] = m->blob.size();
       }
@@ -357,6 +353,17 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   // 10.6 s with it, 6.9 s without, RSS between writes 66 MB against 120 MB, the peak the same).
   malloc_trim(0);
   return Status::Ok();
+}
+
+void TrailWriter::count_left_out(const std::string& tile, LeftOut l) {
+  left_out_[tile] = l;
+  stats_.patches_near_copies = stats_.patches_degenerate = 0;
+  stats_.drop_excess_m = 0;
+  for (const auto& [key, t] : left_out_) {
+    stats_.patches_near_copies += t.near_copies;
+    stats_.patches_degenerate += t.dropped;
+    stats_.drop_excess_m = std::max(stats_.drop_excess_m, t.excess_m);
+  }
 }
 
 Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEdit>& relief) {

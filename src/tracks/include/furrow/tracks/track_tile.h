@@ -169,9 +169,11 @@ bool same_patch(const TrackPatch& a, const TrackPatch& b);
 // millimetre apart they make slivers no rounding keeps, and the tile would drop patch after
 // patch. build_track_tile leaves near copies wholly inside the tile out before it stitches
 // (patches_near_copies counts them; one that crosses the border is kept, as the neighbouring
-// tile keeps it) and keeps them in the tile's set_aside. Which are left out depends on the set
-// alone (a chain of copies, each within the bounds of the next and not of the last, leaves all
-// but the first out, whatever order they came in). A mask over `patches`.
+// tile keeps it) and keeps them in the tile's set_aside; a copy of a patch it drops comes back
+// (else the gap a dropped patch leaves would stay for good: every later pass there would be a
+// copy). Which are left out depends on the set alone (a chain of copies, each within the
+// bounds of the next and not of the last, leaves all but the first out, whatever order they
+// came in). A mask over `patches`.
 inline constexpr double kCopyShift_m = 2e-3;
 inline constexpr double kCopyDepth_m = 5e-4;
 inline constexpr double kCopyAspect = 0.01, kCopyRimFraction = 2.0 / 255;

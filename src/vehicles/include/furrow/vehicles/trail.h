@@ -58,6 +58,8 @@ struct TrailStats {
   std::uint64_t peak_open_patches = 0;
   std::uint64_t peak_open_bytes = 0;
   std::uint64_t peak_built_tile_bytes = 0;
+  // The patches the tiles as this writer last wrote them leave out of their meshes (kept in
+  // their set_aside; a tile written again counts once, as built last):
   std::uint64_t patches_degenerate = 0;// dropped when stitched: within a millimetre of an older pass, rounding turned them over
   std::uint64_t patches_near_copies = 0;   // left out when stitched: deeper ruts make the surface they would (tracks::near_copies)
   double drop_excess_m = 0;           // the most a dropped patch held (TrackTile::drop_excess_m): 0 when another pass covered each
@@ -152,6 +154,13 @@ class TrailWriter {
   tdb::TerrainDb& db_;
   TrailOptions options_;
   std::function<void(const std::vector<std::string>&)> on_commit_;
+  // What each tile as last written leaves out (the sums and the most are in stats_).
+  struct LeftOut {
+    std::uint32_t near_copies = 0, dropped = 0;
+    double excess_m = 0;
+  };
+  void count_left_out(const std::string& tile, LeftOut l);
+  std::map<std::string, LeftOut> left_out_;
   std::map<tdb::TileId, OpenTile> open_;
   std::set<tdb::TileId> absent_;  // tiles known to hold no tracks (probe asks the world once)
   std::uint64_t clock_ = 0;
