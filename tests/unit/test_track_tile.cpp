@@ -12,6 +12,7 @@
 #include <set>
 #include <tuple>
 
+#include "furrow/mesh/mesh.h"
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/track_tile.h"
@@ -251,12 +252,68 @@ std::vector<std::uint8_t> data_file(const std::string& name) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+// The stitcher leaves the terrain triangles it does not cut as they were: on the lap tile below
+// (its 2,221 patches wholly inside), at each merge level the tile builds try, every triangle from
+// first_untouched on is the input's. A sliver flip once crossed the cut region's border into an
+// untouched grid triangle (at the 1 mm merge): the tile's stored mesh then overlapped the grid
+// triangle it still drew, "an edge with two triangles on one side", and the tile dropped patch
+// after patch.
+TEST(StitchTile, TrianglesLeftUncutAreTheInputs) {
+  auto height = tdb::decode_height_tile(data_file("lap_tile_0_3_2.height.blob"));
+  ASSERT_TRUE(height) << height.error().message;
+  auto set = decode_patch_set(data_file("lap_tile_0_3_2.patches.blob"));
+  ASSERT_TRUE(set) << set.error().message;
+  const auto heights = tile_heights_m(*height);
+  const std::uint32_t n = set->cells + 1;
+  const double ox = set->origin_x, oy = set->origin_y, size = set->cells * set->spacing_m;
+  const TriMesh grid = mesh::grid_mesh(heights, n, n, set->spacing_m, set->spacing_m, ox, oy);
+  std::vector<TrackPatch> inside;
+  for (const TrackPatch& p : set->patches)
+    if (std::all_of(p.quad.corners.begin(), p.quad.corners.end(), [&](const Point2& c) { return c.x > ox && c.x < ox + size && c.y > oy && c.y < oy + size; }))
+      inside.push_back(p);
+  std::vector<PatchField> fields(inside.size());
+  std::vector<Patch> cut(inside.size());
+  for (std::size_t k = 0; k < inside.size(); ++k) {
+    fields[k] = track_field(inside[k]);
+    cut[k].polygon.assign(fields[k].quad.corners.begin(), fields[k].quad.corners.end());
+    cut[k].field = &fields[k];
+  }
+  ASSERT_EQ(cut.size(), 2221u);
+  for (const int steps : {0, 16, 64}) {  // build_track_tile's merge levels, in storage steps
+    StitchOptions o;
+    o.max_edge_m = kCoarseEdge_m;
+    o.clip_to_mesh = true;
+    o.output_grid_m = std::ldexp(1.0, -16);
+    o.output_origin_x = ox;
+    o.output_origin_y = oy;
+    o.merge_distance_m = steps * o.output_grid_m;
+    auto r = stitch(grid, cut, o);
+    ASSERT_TRUE(r) << r.error().message;
+    std::vector<std::uint8_t> is_cut(grid.triangles.size(), 0);
+    for (std::uint32_t t : r->cut_triangles) is_cut[t] = 1;
+    std::size_t k = r->first_untouched, changed = 0;
+    for (std::size_t t = 0; t < grid.triangles.size(); ++t) {
+      if (is_cut[t]) continue;
+      ASSERT_LT(k, r->mesh.triangles.size());
+      for (std::size_t c = 0; c < 3; ++c) {
+        const Vec3 &a = grid.vertices[grid.triangles[t][c]], &b = r->mesh.vertices[r->mesh.triangles[k][c]];
+        if (a.x != b.x || a.y != b.y) {
+          ++changed;
+          break;
+        }
+      }
+      ++k;
+    }
+    EXPECT_EQ(k, r->mesh.triangles.size());
+    EXPECT_EQ(changed, 0u) << "merge at " << steps << " steps";
+  }
+}
+
 // A tile of a 6 km lap drive (`db synth --size 1025 --seed 5`, `drive --km 6 --soil sand
-// --wheel-model ellipse`: 2,244 patches of four laps, tile 0/3/2) whose write failed: the
-// coarsest merge level failed at a grid edge with two triangles on one side, where no patch
-// lies, so the drop loop found nothing to drop and gave up, although the finer levels named the
-// overlaps that caused it. It stitches now, dropping a few patches that other passes cover.
-TEST(DropLoop, AFailureWhereNoPatchLiesFollowsTheFinerLevels) {
+// --wheel-model ellipse`: 2,244 patches of four laps, tile 0/3/2) whose write failed at c059564
+// and before (the flip into an untouched triangle, above): it stitches, dropping a few patches
+// that other passes cover, and keeps every patch of its set.
+TEST(DropLoop, TheLapTileStitchesAndCopiesOfDroppedPatchesComeBack) {
   auto height = tdb::decode_height_tile(data_file("lap_tile_0_3_2.height.blob"));
   ASSERT_TRUE(height) << height.error().message;
   auto set = decode_patch_set(data_file("lap_tile_0_3_2.patches.blob"));

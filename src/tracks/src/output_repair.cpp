@@ -11,7 +11,7 @@ namespace furrow::tracks::detail {
 // A triangle thinner than min_height, or one that turns over when its corners are rounded to
 // 32-bit floats (a vertex within rounding distance of the opposite edge: a near-incidence the
 // exact arithmetic kept apart), is removed by flipping its longest edge with the neighbour
-// across it. Returns the flips made.
+// across it, one of [0, check_upto) too. Returns the flips made.
 std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::size_t check_upto, double min_height,
                              const StitchOptions& options) {
   auto good = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
@@ -67,6 +67,15 @@ std::uint64_t remove_slivers(TriMesh& m, std::vector<std::uint8_t>& label, std::
         continue;
       }
       const std::uint32_t u = it->second[0];
+      if (u >= check_upto) {
+        // Across the edge lies a triangle the output keeps as the input's (the untouched
+        // terrain): flipping into it would leave the output claiming it unchanged (a tile's
+        // stored mesh would overlap the grid triangle it still draws: an edge with two
+        // triangles on one side). Taking it in among the new ones instead was tried: on the
+        // lap tile of the tests it dropped as many patches.
+        again.push_back(t);
+        continue;
+      }
       std::uint32_t d = m.triangles[u][0];
       for (std::uint32_t v : m.triangles[u])
         if (v != a && v != b) d = v;

@@ -406,13 +406,11 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // Points closer than four storage steps merge; where that leaves a triangle that rounding
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
-    // The last merge level's places that has some, and every level's.
-    std::vector<Point2> failures, at_level, at_any;
+    std::vector<Point2> failures, at_level;  // the last merge level's places that has some
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       at_level.clear();
       auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level);
-      at_any.insert(at_any.end(), at_level.begin(), at_level.end());
       if (!at_level.empty()) failures.swap(at_level);
       if (built) {
         built->patches_dropped = dropped;
@@ -427,13 +425,8 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // the others make (another pass lies within a millimetre of it: often nothing), and stitch
     // again; the tile reports how many it dropped.
     std::vector<Victim> victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1);
-    // None within 2 mm of where it failed (a merge moved the point off the edges): those within
-    // 5 cm; then the finer levels' places too (the coarsest merge can fail where no patch is,
-    // an edge with two triangles on one side, while the finer ones name the overlap that is
-    // the cause: seen on a 6 km lap drive).
+    // None within 2 mm of where it failed (a merge moved the point off the edges): those within 5 cm.
     if (victims.empty()) victims = drop_candidates(tile.patches, fields, failures, ox, oy, x1, y1, 0.05);
-    if (victims.empty()) victims = drop_candidates(tile.patches, fields, at_any, ox, oy, x1, y1);
-    if (victims.empty()) victims = drop_candidates(tile.patches, fields, at_any, ox, oy, x1, y1, 0.05);
     const std::size_t budget = max_dropped_patches(tile.patches.size() + dropped);
     if (victims.empty() || dropped >= budget || rounds >= kMaxDropRounds) return last;
     // One place in the first round, then twice as many each round (one bad spot can turn over
