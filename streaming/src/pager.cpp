@@ -441,15 +441,7 @@ struct Pager::Impl {
   tdb::LevelGrid grid(std::uint32_t level) const { return tdb::level_grid(meta, level); }
 
   // The tile of `level` holding local point (x, y).
-  TileId tile_at(std::uint32_t level, double x_m, double y_m) const {
-    const tdb::LevelGrid g = grid(level);
-    const double f = std::ldexp(1.0, static_cast<int>(level));
-    const double u = x_m / (meta.spacing_x_m * f), v = y_m / (meta.spacing_y_m * f);
-    auto clampi = [](double s, std::uint32_t n) {
-      return static_cast<std::uint32_t>(std::clamp(s, 0.0, static_cast<double>(n - 1)));
-    };
-    return {level, clampi(std::floor(u / meta.tile_size), g.tiles_x), clampi(std::floor(v / meta.tile_size), g.tiles_y)};
-  }
+  TileId tile_at(std::uint32_t level, double x_m, double y_m) const { return tdb::tile_at(meta, level, x_m, y_m).id; }
 
   // Tile extent in local metres: x0, y0, x1, y1.
   std::array<double, 4> extent(TileId id) const {

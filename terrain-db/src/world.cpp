@@ -125,6 +125,25 @@ LevelGrid level_grid(const WorldMeta& meta, std::uint32_t level) {
   return g;
 }
 
+TileAtPoint tile_at(const WorldMeta& meta, std::uint32_t level, double x_m, double y_m) {
+  const LevelGrid g = level_grid(meta, level);
+  TileAtPoint p;
+  p.id.level = level;
+  const double f = std::ldexp(1.0, static_cast<int>(level));
+  const double ci = std::floor(x_m / (meta.spacing_x_m * f)), cj = std::floor(y_m / (meta.spacing_y_m * f));
+  if (!(std::isfinite(ci) && std::isfinite(cj))) return p;
+  constexpr double kFar = 1e15;  // beyond any world, within an int64
+  p.i = static_cast<std::int64_t>(std::clamp(ci, -kFar, kFar));
+  p.j = static_cast<std::int64_t>(std::clamp(cj, -kFar, kFar));
+  const auto ts = static_cast<std::int64_t>(g.tile_size);
+  auto tile = [ts](std::int64_t c) { return c >= 0 ? c / ts : -((-c + ts - 1) / ts); };  // floor division
+  const std::int64_t tx = tile(p.i), ty = tile(p.j);
+  p.inside = tx >= 0 && ty >= 0 && tx < g.tiles_x && ty < g.tiles_y;
+  p.id.x = static_cast<std::uint32_t>(std::clamp<std::int64_t>(tx, 0, std::int64_t{g.tiles_x} - 1));
+  p.id.y = static_cast<std::uint32_t>(std::clamp<std::int64_t>(ty, 0, std::int64_t{g.tiles_y} - 1));
+  return p;
+}
+
 std::uint64_t total_tiles(const WorldMeta& meta) {
   std::uint64_t tiles = 0;
   for (std::uint32_t l = 0; l < meta.levels; ++l) tiles += level_grid(meta, l).tile_count();

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -99,6 +100,38 @@ TEST(WorldGrid, LevelsAndTileSizes) {
   EXPECT_EQ(g1.height, 200u);
   EXPECT_EQ(g1.tiles_x, 2u);
   EXPECT_EQ(g1.tiles_y, 1u);
+}
+
+// The tile at a point: the cell at the level's spacing on each axis (cells 1 x 2 m here, so a
+// reader using the x spacing for y would get the wrong row), its tile by integer division (the
+// cell always lies in it), clamped to the world's tiles with `inside` false beyond them.
+TEST(WorldGrid, TheTileAtAPointUsesEachAxissSpacing) {
+  WorldMeta m = small_meta(600, 400);
+  m.spacing_x_m = 1.0;
+  m.spacing_y_m = 2.0;
+  TileAtPoint p = tile_at(m, 0, 300.5, 300.5);
+  EXPECT_TRUE(p.inside);
+  EXPECT_EQ(p.id, (TileId{0, 1, 0}));  // row 150 of tile row 0 (x spacing for y: 300 -> tile row 1)
+  EXPECT_EQ(p.i, 300);
+  EXPECT_EQ(p.j, 150);
+  EXPECT_EQ(tile_at(m, 0, 256.0, 512.0).id, (TileId{0, 1, 1}));     // on a tile's south-west corner: that tile
+  EXPECT_EQ(tile_at(m, 0, 255.999, 511.999).id, (TileId{0, 0, 0}));
+  EXPECT_EQ(tile_at(m, 1, 512.0, 1023.0).id, (TileId{1, 1, 0}));    // level 1: cells of 2 x 4 m
+  for (const auto& [x, y] : {std::pair{-0.5, 10.0}, std::pair{10.0, -1e-9}, std::pair{800.0, 10.0}, std::pair{10.0, 1e6}}) {
+    p = tile_at(m, 0, x, y);
+    EXPECT_FALSE(p.inside) << x << "," << y;
+    EXPECT_LT(p.id.x, 3u);
+    EXPECT_LT(p.id.y, 2u);
+  }
+  EXPECT_EQ(tile_at(m, 0, -0.5, 10.0).id, (TileId{0, 0, 0}));
+  EXPECT_EQ(tile_at(m, 0, 800.0, 10.0).id, (TileId{0, 2, 0}));  // the last column
+  EXPECT_FALSE(tile_at(m, 0, std::nan(""), 1.0).inside);
+  EXPECT_FALSE(tile_at(m, 0, 1.0, std::numeric_limits<double>::infinity()).inside);
+  // The cell is always in its tile, wherever the point falls between doubles.
+  for (double x = 255.9999999; x < 256.0000001; x += 1e-8) {
+    p = tile_at(m, 0, x, 1.0);
+    EXPECT_EQ(p.i / 256, std::int64_t{p.id.x}) << x;
+  }
 }
 
 TEST(WorldGrid, ValidateRejectsAbsurdWorlds) {

@@ -61,16 +61,14 @@ struct CellAt {
 };
 bool cell_at(const tdb::WorldMeta& meta, double x, double y, CellAt& out) {
   const tdb::LevelGrid g = tdb::level_grid(meta, 0);
-  const double tile_m = meta.tile_size * meta.spacing_x_m, tile_my = meta.tile_size * meta.spacing_y_m;
-  if (!(x >= 0) || !(y >= 0)) return false;
-  const auto tx = static_cast<std::uint64_t>(x / tile_m), ty = static_cast<std::uint64_t>(y / tile_my);
-  if (tx >= g.tiles_x || ty >= g.tiles_y) return false;
-  out.id = {0, static_cast<std::uint32_t>(tx), static_cast<std::uint32_t>(ty)};
+  const tdb::TileAtPoint at = tdb::tile_at(meta, 0, x, y);
+  if (!at.inside) return false;
+  out.id = at.id;
   out.cells_x = g.tile_width(out.id.x) - 1;
   const std::uint32_t cells_y = g.tile_height(out.id.y) - 1;
   if (out.cells_x == 0 || cells_y == 0) return false;
-  out.i = std::min(out.cells_x - 1, static_cast<std::uint32_t>((x - static_cast<double>(tx) * tile_m) / meta.spacing_x_m));
-  out.j = std::min(cells_y - 1, static_cast<std::uint32_t>((y - static_cast<double>(ty) * tile_my) / meta.spacing_y_m));
+  out.i = static_cast<std::uint32_t>(std::min<std::int64_t>(out.cells_x - 1, at.i - std::int64_t{g.tile_first(out.id.x)}));
+  out.j = static_cast<std::uint32_t>(std::min<std::int64_t>(cells_y - 1, at.j - std::int64_t{g.tile_first(out.id.y)}));
   return true;
 }
 

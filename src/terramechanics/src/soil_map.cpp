@@ -207,17 +207,15 @@ Result<SoilMap::Cached*> SoilMap::tile(tdb::TileId id) {
 }
 
 Result<const SoilParams*> SoilMap::at(double x, double y) {
-  const tdb::WorldMeta& m = meta_;
-  const tdb::LevelGrid g = tdb::level_grid(meta_, 0);
-  const double ci = std::floor(x / m.spacing_x_m), cj = std::floor(y / m.spacing_y_m);
-  if (!(ci >= 0 && cj >= 0 && ci < m.width - 1 && cj < m.height - 1)) return &default_soil();
-  const auto i = static_cast<std::uint32_t>(ci), j = static_cast<std::uint32_t>(cj);
-  const tdb::TileId id{0, i / g.tile_size, j / g.tile_size};
+  const tdb::TileAtPoint at = tdb::tile_at(meta_, 0, x, y);
+  if (!(at.i >= 0 && at.j >= 0 && at.i < std::int64_t{meta_.width} - 1 && at.j < std::int64_t{meta_.height} - 1)) return &default_soil();
+  const auto i = static_cast<std::uint32_t>(at.i), j = static_cast<std::uint32_t>(at.j);
+  const tdb::TileId id = at.id;
   auto c = tile(id);
   if (!c) return std::move(c).error();
   const tdb::SoilTile* t = (*c)->get();
   if (!t) return &default_soil();
-  const std::uint32_t ci2 = i % g.tile_size, cj2 = j % g.tile_size;
+  const std::uint32_t ci2 = i % meta_.tile_size, cj2 = j % meta_.tile_size;
   // A tile from a source was not necessarily decoded here (an edit in the pager): check it.
   if (ci2 >= t->cells_x || cj2 >= t->cells_y || (!t->ids.empty() && t->ids.size() != std::size_t{t->cells_x} * t->cells_y))
     return make_error(ErrorCode::kCorrupt, "soil tile " + id.to_string() + " does not match its height tile's cells");

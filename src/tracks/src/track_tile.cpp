@@ -626,12 +626,7 @@ Result<SurfaceHeight> surface_height(tdb::TerrainDb& db, double x, double y) {
   if (!terrain) return std::move(terrain).error();
   SurfaceHeight out;
   out.height_m = out.terrain_height_m = *terrain;
-  const tdb::WorldMeta& m = db.meta();
-  const tdb::LevelGrid g = db.grid(0);
-  const double tile_m = g.tile_size * m.spacing_x_m;
-  const auto tx = static_cast<std::uint32_t>(std::min(std::max(x / tile_m, 0.0), g.tiles_x - 1.0));
-  const auto ty = static_cast<std::uint32_t>(std::min(std::max(y / tile_m, 0.0), g.tiles_y - 1.0));
-  const tdb::TileId id{0, tx, ty};
+  const tdb::TileId id = tdb::tile_at(db.meta(), 0, x, y).id;
   auto blob = db.read_blob(tdb::Layer::kTracks, id);
   if (!blob) {
     if (blob.error().code == ErrorCode::kNotFound) return out;

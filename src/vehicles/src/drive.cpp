@@ -76,10 +76,7 @@ Drive::Drive(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles
       if (!h) return std::move(h).error();
       if (!h->fallback || round >= config_.max_wait_rounds) return h->height_m;
       // A damaged tile does not load: the coarser level answers, as wait_for_tiles lets it.
-      const tdb::WorldMeta& meta = pager.meta();
-      const double tile_m = meta.tile_size * meta.spacing_x_m;
-      const tdb::TileId id{0, static_cast<std::uint32_t>(std::max(0.0, std::floor(x / tile_m))), static_cast<std::uint32_t>(std::max(0.0, std::floor(y / tile_m)))};
-      if (pager.state(id) == stream::TileState::kFailed) return h->height_m;
+      if (pager.state(tdb::tile_at(pager.meta(), 0, x, y).id) == stream::TileState::kFailed) return h->height_m;
       pump_pager({{x, y, 0, 0, 1}}, {});
     }
   };
@@ -147,15 +144,12 @@ Status Drive::wait_for_tiles() {
   stream::Pager& pager = *world_.pager;
   const std::vector<stream::LayerRequest> layers = layer_requests();
   pager.update({}, reqs, {}, layers);
-  const tdb::WorldMeta& meta = pager.meta();
-  const double tile_m = meta.tile_size * meta.spacing_x_m;
   auto resident_at = [&](Point p) {
     auto h = pager.height_at(p.x, p.y, 0);
     if (!h || h->fallback) return false;
-    const auto tx = static_cast<std::uint32_t>(std::max(0.0, std::floor(p.x / tile_m)));
-    const auto ty = static_cast<std::uint32_t>(std::max(0.0, std::floor(p.y / tile_m)));
+    const tdb::TileId id = tdb::tile_at(pager.meta(), 0, p.x, p.y).id;
     auto ready = [&](tdb::Layer layer) {
-      const stream::TileState s = pager.state(layer, {0, tx, ty});
+      const stream::TileState s = pager.state(layer, id);
       return s == stream::TileState::kResident || s == stream::TileState::kDirty || s == stream::TileState::kWriting ||
              s == stream::TileState::kFailed;  // a damaged tile: the step reports it
     };

@@ -34,11 +34,9 @@ tracks::TrackPatch wheel_patch(const std::array<Point, 2>& back, const std::arra
 }
 
 std::optional<tdb::TileId> TrailWriter::tile_at(double x, double y) const {
-  const tdb::LevelGrid g = db_.grid(0);
-  const double tile_m = g.tile_size * db_.meta().spacing_x_m;
-  const double fx = std::floor(x / tile_m), fy = std::floor(y / tile_m);
-  if (fx < 0 || fy < 0 || fx >= g.tiles_x || fy >= g.tiles_y) return std::nullopt;
-  return tdb::TileId{0, static_cast<std::uint32_t>(fx), static_cast<std::uint32_t>(fy)};
+  const tdb::TileAtPoint p = tdb::tile_at(db_.meta(), 0, x, y);
+  if (!p.inside) return std::nullopt;
+  return p.id;
 }
 
 void TrailWriter::index_patch(OpenTile& t, std::size_t k) {

@@ -76,6 +76,19 @@ struct LevelGrid {
 
 LevelGrid level_grid(const WorldMeta& meta, std::uint32_t level);
 
+// Where a point (x, y) of the world's frame [m] lies at `level`: its cell (i, j) =
+// (floor(x / spacing_x), floor(y / spacing_y)) at that level's spacing, unclamped, and the tile
+// holding that cell (integer division by the tile size, so the cell always lies in the tile),
+// clamped to the level's tiles; `inside` is whether the tile was within them before clamping.
+// A point that is not finite is outside, in tile (0, 0). The one rule for "the tile at a point"
+// (the pager, the trail writer, the drive, surface heights, the soil map, dust).
+struct TileAtPoint {
+  TileId id;
+  bool inside = false;
+  std::int64_t i = -1, j = -1;
+};
+TileAtPoint tile_at(const WorldMeta& meta, std::uint32_t level, double x_m, double y_m);
+
 // Tiles of all levels together (what a complete world stores per layer).
 std::uint64_t total_tiles(const WorldMeta& meta);
 
