@@ -2235,7 +2235,7 @@ TEST_F(DriveCli, ServerWorldBadLocationsFailWithOneLine) {
 }
 
 // Three hosts drive at once on one server, a loop and two random walks that cross it; the one on
-// the loop is killed with SIGKILL mid-drive (once the others finished and it committed a tile).
+// the loop is killed with SIGKILL mid-drive (once it committed a tile, the others still driving).
 // The others drive on and finish; every tile the killed one committed is there; the hosts took
 // in each other's patches (their wheels rode in the others' ruts); the world verifies.
 TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
@@ -2243,19 +2243,26 @@ TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
   const std::string url = test::PgServer::get().url("cli_hosts");
   const RunResult push = furrow("db push " + shell_quote(fresh("h.furrow").string()) + " " + shell_quote(url) + " --force");
   ASSERT_EQ(push.code, 0) << push;
-  const fs::path log = dir_ / "killed.log", b = dir_ / "b.json", c = dir_ / "c.json";
+  const fs::path log = dir_ / "killed.log", b = dir_ / "b.json", c = dir_ / "c.json", alive = dir_ / "alive";
   const std::string drive = shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse --open-tiles 1 " + shell_quote(url);
+  // Host a is killed as soon as it has committed a tile, while b and c still drive ("alive"
+  // records which of them were running at the kill); they must finish their routes.
   const std::string script = "( " + drive + " --route loop --km 20 --speed 15 --commit-log " + shell_quote(log.string()) + " & pa=$!; " +
-                             drive + " --route random --seed 3 --km 0.4 --speed 10 --json > " + shell_quote(b.string()) + " & pb=$!; " +
-                             drive + " --route random --seed 4 --km 0.4 --speed 12 --json > " + shell_quote(c.string()) +
-                             " & pc=$!; wait $pb; eb=$?; wait $pc; ec=$?; for i in $(seq 300); do [ -s " + shell_quote(log.string()) +
-                             " ] && break; sleep 0.1; done; sleep 0.3; kill -9 $pa; wait $pa; exit $((eb + ec)) )";
+                             drive + " --route random --seed 4 --km 1 --speed 10 --json > " + shell_quote(b.string()) + " & pb=$!; " +
+                             drive + " --route random --seed 5 --km 0.6 --speed 12 --json > " + shell_quote(c.string()) +
+                             " & pc=$!; for i in $(seq 600); do [ -s " + shell_quote(log.string()) +
+                             " ] && break; sleep 0.05; done; kill -9 $pa; wait $pa; : > " + shell_quote(alive.string()) + "; kill -0 $pb && echo b >> " +
+                             shell_quote(alive.string()) + "; kill -0 $pc && echo c >> " + shell_quote(alive.string()) +
+                             "; wait $pb; eb=$?; wait $pc; ec=$?; exit $((eb + ec)) )";
   const RunResult r = run_shell(script, dir_.path());
   ASSERT_EQ(r.code, 0) << r;
+  EXPECT_FALSE(read_file(alive).empty()) << "b and c had finished before the kill: the case is not exercised";
   const json jb = json::parse(read_file(b), nullptr, false), jc = json::parse(read_file(c), nullptr, false);
   ASSERT_TRUE(jb.is_object() && jc.is_object()) << read_file(b) << read_file(c);
   EXPECT_GT(jb["patches_from_others"].get<int>() + jc["patches_from_others"].get<int>(), 0);
   EXPECT_EQ(jb["write_failures"].get<int>() + jc["write_failures"].get<int>(), 0) << jb.value("last_write_failure", "") << jc.value("last_write_failure", "");
+  EXPECT_NEAR(jb["km"].get<double>(), 1.0, 1e-3);  // on to the end of their routes
+  EXPECT_NEAR(jc["km"].get<double>(), 0.6, 1e-3);
   std::ifstream in(log);
   std::vector<std::string> committed;
   for (std::string line; std::getline(in, line);)
