@@ -25,6 +25,10 @@
 #                 and of 20 components, in a regular sea and in calm water (the baseline): ships per
 #                 core in real time, and what the waves cost over calm water; the 60-component sea
 #                 also summed at every vertex (the exact baseline the wave grid is measured against)
+#   stream.json   `furrow fly --no-render --pacing --path straight --frames 900` over that world at 300
+#                 and 1000 m/s, 32 and 256 MiB (FURROW_FLY_REPS runs each, default 3): the main
+#                 thread's worst frame after the first, page-in against the read+decode limit (whole
+#                 flight, steady state, warm limit), medians and every run
 #   stitch.json   furrow_bench_stitch: quads per second stitched into a 256 x 256-cell tile against
 #                 CGAL's Boolean cut of the same trail (Polygon_set_2 union, PMP::split), medians
 #   env.json      the machine and the commit; raw/ the commands' own output; summary.txt
@@ -233,6 +237,40 @@ result = {"input": {"path": f"in.tif (furrow db export of the {size}^2 synth wor
                      "size_furrow_over_gdal": furrow["file_bytes"] / gdal["file_bytes"]}}
 json.dump(result, open(out, "w"), indent=2)
 EOF
+# --- 3b. streaming: a paced flight (60 frames a second of wall time, as a viewer would fly) over
+# the synth world without drawing, at 300 and 1000 m/s, 32 and 256 MiB, FURROW_FLY_REPS runs each
+# (default 3): the main thread's worst frame after the first, page-in against the read+decode limit
+# measured in the same run (the whole flight, after the first second, and against the warm limit)
+echo "== furrow fly --no-render --pacing" >&2
+: >"$raw/fly.jsonl"
+for speed in 300 1000; do
+  for cache in 32 256; do
+    for ((rep = 0; rep < ${FURROW_FLY_REPS:-3}; ++rep)); do
+      "$furrow" fly "$world" --no-render --pacing --path straight --frames 900 --speed "$speed" --cache-mb "$cache" --json \
+        | python3 -c "import json, sys; j = json.load(sys.stdin); j['bench_speed'] = $speed; j['bench_cache_mb'] = $cache; print(json.dumps(j))" \
+        >>"$raw/fly.jsonl"
+    done
+  done
+done
+py "$out/stream.json" "$raw/fly.jsonl" <<'EOF'
+import json, statistics, sys
+out, log = sys.argv[1:]
+keys = ["max_main_thread_stall_ms", "first_frame_ms", "cpu_update_ms_p99", "pagein_ratio_vs_limit",
+        "pagein_steady_ratio_vs_limit", "pagein_ratio_vs_warm_limit", "loads_without_ready_buffer"]
+runs = [json.loads(line) for line in open(log) if line.strip()]
+groups = {}
+for r in runs:
+    groups.setdefault((r["bench_speed"], r["bench_cache_mb"]), []).append(r)
+def median(rs, k):
+    v = [r[k] for r in rs if r.get(k) is not None]
+    return statistics.median(v) if v else None
+result = {"command": "furrow fly WORLD --no-render --pacing --path straight --frames 900 --speed S --cache-mb C --json",
+          "goals": {"max_main_thread_stall_ms": 1.0, "pagein_ratio_vs_limit": 0.8},
+          "configurations": [{"speed_m_s": s, "cache_mb": c, "runs": len(rs), **{k: median(rs, k) for k in keys},
+                              "all": {k: [r.get(k) for r in rs] for k in keys}} for (s, c), rs in sorted(groups.items())]}
+json.dump(result, open(out, "w"), indent=2)
+EOF
+
 # --- 4. drives: a truck laying tracks over the world (RSS sampled along the way), and one rigid
 # wheel of 0.5 m radius, 0.4 m width, 500 kg (Chrono SCM's case) at 2 m/s with 0.01 s steps.
 echo "== furrow drive" >&2
@@ -359,6 +397,14 @@ for key, label in (("furrow", "furrow db import (with pyramid)"), ("gdal", "gdal
     print(f"  {label:<36} {r['wall_s']:>8.1f} s {mb(r['peak_rss_bytes']):>12} {mb(r['file_bytes']):>12}   {r['bytes_per_sample']:.3f}")
 print(f"  furrow / GDAL: {i['ratios']['time_furrow_over_gdal']:.2f}x the time, {i['ratios']['size_furrow_over_gdal']:.2f}x the size"
       f"; imported world verifies: {'ok' if i['furrow']['verify_ok'] else 'FAILED'}")
+print()
+fl = json.load(open(f"{out}/stream.json"))
+print("Streaming (fly --no-render --pacing, straight, 900 frames; medians)   worst frame   page-in vs limit: flight  steady  warm")
+for c in fl["configurations"]:
+    f = lambda v, spec: format(v, spec) if v is not None else "-"
+    print(f"  {c['speed_m_s']:>5} m/s, {c['cache_mb']:>4} MiB ({c['runs']} runs)                       {f(c['max_main_thread_stall_ms'], '.2f'):>8} ms"
+          f"   {f(c['pagein_ratio_vs_limit'], '.2f'):>14}x {f(c['pagein_steady_ratio_vs_limit'], '.2f'):>6}x {f(c['pagein_ratio_vs_warm_limit'], '.2f'):>5}x")
+print("  goals: every frame after the first under 1 ms; page-in 0.8x the limit")
 print()
 st = json.load(open(f"{out}/stitch.json"))
 print(f"Stitching {st['quads']} quads into a {st['tile_cells']}^2-cell tile ({st['terrain_triangles']} triangles), medians")
