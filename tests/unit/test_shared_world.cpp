@@ -502,6 +502,47 @@ TEST(SharedWorld, AWriterRidesOutAServerRestart) {
   EXPECT_EQ(tile->patches.size(), first.size() + second.size());
 }
 
+// The offline queue's bound (TrailOptions::max_queued_patches): while the server is away a
+// writer's heartbeats queue its new patches; past the bound a heartbeat fails with kIo and says
+// so (a drive stops there), and still nothing is lost: once the server is back the writer
+// publishes and stitches every patch, those published before it left and those it queued.
+TEST(SharedWorld, PastTheQueuesBoundAHeartbeatFailsAndLosesNothing) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "bound");
+  auto db = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db);
+  db->set_retry_limit(0.2);  // as a driving host waits
+  veh::TrailOptions o;
+  o.resolution_m = 0.25;
+  o.max_queued_patches = 8;
+  veh::TrailWriter trail(*db, o);
+  std::mt19937 rng(9);
+  std::vector<tracks::TrackPatch> all;
+  for (int k = 0; k < 14; ++k) all.push_back(random_patch(rng, k));
+  for (int k = 0; k < 4; ++k) ASSERT_TRUE(trail.lay(all[static_cast<std::size_t>(k)]));
+  ASSERT_TRUE(trail.commit_open()) << trail.last_error();
+  ASSERT_TRUE(PgServer::get().ctl("-m fast stop"));
+  for (int k = 4; k < 10; ++k) ASSERT_TRUE(trail.lay(all[static_cast<std::size_t>(k)]));
+  EXPECT_TRUE(trail.commit_open());  // 6 queued: within the bound
+  for (int k = 10; k < 14; ++k) ASSERT_TRUE(trail.lay(all[static_cast<std::size_t>(k)]));
+  const Status over = trail.commit_open();  // 10 queued
+  ASSERT_TRUE(PgServer::get().ctl("start"));
+  ASSERT_FALSE(over);
+  EXPECT_EQ(over.error().code, ErrorCode::kIo);
+  EXPECT_NE(over.error().message.find("more than the bound of 8"), std::string::npos) << over.error().message;
+  EXPECT_EQ(trail.stats().peak_queued_patches, 10u);
+  db->set_retry_limit(30);
+  ASSERT_TRUE(trail.commit_open()) << trail.last_error();
+  ASSERT_TRUE(trail.flush_all()) << trail.last_error();
+  auto tile = tracks::decode_track_tile(*db->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
+  ASSERT_TRUE(tile);
+  EXPECT_EQ(tracks::all_patches(*tile).size(), all.size());
+  auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
+  ASSERT_TRUE(pending);
+  EXPECT_EQ(pending->total(), 0u);
+}
+
 // One host of a shared world: a truck along a line on snow, through a Drive with heartbeats.
 struct Host {
   std::unique_ptr<tdb::TerrainDb> db;
