@@ -649,10 +649,10 @@ TEST(SharedWorld, HostsRideInEachOthersRutsAndConverge) {
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
 }
 
-// The server goes away for 10 s in the middle of a drive: the host drives on, on what it has,
-// its patches queued in memory; when the server is back they are committed, none lost, none
-// twice.
-TEST(SharedWorld, AHostDrivesOnWhileTheServerIsAway) {
+// The server goes away for 10 s in the middle of a drive of two hosts whose routes cross: each
+// drives on, on what it has, its patches queued in memory; when the server is back they are
+// committed and merged, none lost, none twice.
+TEST(SharedWorld, HostsDriveOnWhileTheServerIsAway) {
   REQUIRE_SERVER();
   test::TempDir dir;
   const fs::path file = test::make_ramp_world(dir / "flat.furrow", 0.0);
@@ -662,26 +662,33 @@ TEST(SharedWorld, AHostDrivesOnWhileTheServerIsAway) {
   ASSERT_TRUE(tdb::copy_world(file, url, co));
   // The pager's own connections wait for the server at most 3 s each (in its workers).
   ::setenv("FURROW_PG_RETRY_S", "3", 1);
-  auto h = start_host(url, {60, 300}, {250, 300});
-  ASSERT_TRUE(h);
-  while (!h->drive->done(40)) ASSERT_TRUE(h->drive->step(40));
+  std::vector<std::unique_ptr<Host>> hosts;
+  hosts.push_back(start_host(url, {60, 300}, {250, 300}));
+  hosts.push_back(start_host(url, {150, 270}, {150, 460}));  // crosses the first at (150, 300)
+  for (const auto& h : hosts) ASSERT_TRUE(h);
+  auto drive_to = [&](double t) {
+    for (const auto& h : hosts)
+      while (!h->drive->done(t)) ASSERT_TRUE(h->drive->step(t));
+  };
+  drive_to(40);
   ASSERT_TRUE(PgServer::get().ctl("-m fast stop"));
   const auto away = std::chrono::steady_clock::now();
   // On, while the server is down (the tiles under the wheels are resident in the pager).
-  double goal = 40;
-  while (goal < 120) {
-    goal += 5;
-    while (!h->drive->done(goal)) ASSERT_TRUE(h->drive->step(goal));
-  }
+  for (double goal = 45; goal <= 120; goal += 5) drive_to(goal);
   std::this_thread::sleep_until(away + std::chrono::seconds(10));
   ASSERT_TRUE(PgServer::get().ctl("start"));
-  while (!h->drive->done(160)) ASSERT_TRUE(h->drive->step(160));
-  ASSERT_TRUE(h->drive->finish()) << h->drive->trail().last_error();
-  const auto& ts = h->drive->trail().stats();
-  EXPECT_GT(h->drive->stats().offline_heartbeats, 0u);
-  EXPECT_GT(ts.offline_commits, 0u);
-  EXPECT_GT(ts.peak_queued_patches, 0u);
-  EXPECT_LE(ts.peak_queued_patches, veh::TrailOptions{}.max_queued_patches);
+  drive_to(160);
+  std::uint64_t placements = 0;
+  for (const auto& h : hosts) {
+    ASSERT_TRUE(h->drive->finish()) << h->drive->trail().last_error();
+    const auto& ts = h->drive->trail().stats();
+    EXPECT_GT(h->drive->stats().offline_heartbeats, 0u);
+    EXPECT_GT(ts.offline_commits, 0u);
+    EXPECT_GT(ts.peak_queued_patches, 0u);
+    EXPECT_LE(ts.peak_queued_patches, veh::TrailOptions{}.max_queued_patches);
+    EXPECT_EQ(ts.write_failures, 0u) << ts.write_failures;
+    placements += ts.patch_placements;
+  }
 
   auto db = tdb::TerrainDb::open(url);
   ASSERT_TRUE(db);
@@ -692,7 +699,7 @@ TEST(SharedWorld, AHostDrivesOnWhileTheServerIsAway) {
     if (t) stored += t->patches.size() + t->set_aside.size();  // those left out or dropped are kept too
     return Status::Ok();
   }));
-  EXPECT_EQ(stored, ts.patch_placements);
+  EXPECT_EQ(stored, placements);
   auto pending = db->count_tiles(tdb::Layer::kTrackPatches);
   ASSERT_TRUE(pending);
   EXPECT_EQ(pending->total(), 0u);
