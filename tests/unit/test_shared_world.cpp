@@ -332,6 +332,57 @@ TEST(SharedWorld, CommitsNotifyTheOtherHostsOfTheirTileKeys) {
   EXPECT_TRUE(own->empty());
 }
 
+// A commit of more tiles than one notification can name (payloads are at most 8000 bytes: the
+// keys are split over several): 1,024 height tiles of a world of 16-cell tiles in one
+// transaction, and the other host hears of every one.
+TEST(SharedWorld, ACommitOfMoreKeysThanOneNotificationHoldsIsHeardWhole) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  tdb::WorldMeta m;
+  m.width = m.height = 513;
+  m.tile_size = 16;
+  m.spacing_x_m = m.spacing_y_m = m.crs_spacing_x = m.crs_spacing_y = 1.0;
+  m.levels = tdb::count_levels(513, 513, 16);
+  m.source = "small tiles";
+  const fs::path file = dir / "small.furrow";
+  std::vector<tdb::TileWrite> writes;
+  {
+    auto db = tdb::TerrainDb::create(file, m);
+    ASSERT_TRUE(db) << db.error().message;
+    const tdb::LevelGrid g = db->grid(0);
+    for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty)
+      for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
+        const std::uint32_t w = g.tile_width(tx), h = g.tile_height(ty);
+        std::vector<std::int32_t> q(std::size_t{w} * h, 5000 + static_cast<std::int32_t>(tx + ty));
+        auto write = tdb::make_height_write(db->meta(), {0, tx, ty}, q, w, h);
+        ASSERT_TRUE(write);
+        writes.push_back(std::move(*write));
+      }
+    ASSERT_EQ(writes.size(), 1024u);
+    ASSERT_TRUE(db->write_tiles(writes));
+    ASSERT_TRUE(tdb::build_pyramid(*db));
+    ASSERT_TRUE(db->set_complete(true));
+  }
+  const std::string url = PgServer::get().url("keys");
+  tdb::CopyOptions co;
+  co.overwrite = true;
+  ASSERT_TRUE(tdb::copy_world(file, url, co));
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  auto b = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(a && b);
+  ASSERT_TRUE(b->poll_changes());
+  ASSERT_TRUE(a->write_tiles(writes));  // one transaction, 1,024 keys
+  std::set<tdb::TileId> heard;
+  for (int k = 0; k < 300 && heard.size() < writes.size(); ++k) {
+    auto c = b->poll_changes();
+    ASSERT_TRUE(c) << c.error().message;
+    for (const tdb::TileChange& change : *c)
+      if (change.layer == tdb::Layer::kHeight) heard.insert(change.id);
+    if (heard.size() < writes.size()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_EQ(heard.size(), writes.size());
+}
+
 // A renderer's pager takes in what another host commits: the relief tile under the new ruts
 // reloads the height tile it lowers (swapped while the old one stayed visible), the heights there
 // come out lower, the tile's generation counts the swap, and the tracks change is listed for the
