@@ -18,6 +18,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 namespace furrow::test {
@@ -33,6 +35,8 @@ class PgServer {
   const std::string& why() const { return why_; }
   const std::filesystem::path& dir() const { return dir_; }
   // postgresql:///furrow?host=<socket dir>&user=postgres&world=<world>
+  static constexpr const char* kPasswordRole = "furrow_pw";
+  static constexpr const char* kPassword = "right-password";
   std::string url(const std::string& world, const std::string& db = "furrow") const {
     return "postgresql:///" + db + "?host=" + dir_.string() + "&user=postgres&world=" + world;
   }
@@ -84,6 +88,14 @@ class PgServer {
       why_ = "initdb failed (" + (dir_ / "setup.log").string() + ")";
       return false;
     }
+    {
+      // One role that must give its password (kPasswordRole, kPassword: the wrong-credentials
+      // tests), every other connection trusted. The first matching line of pg_hba.conf wins.
+      const std::filesystem::path hba = dir_ / "data" / "pg_hba.conf";
+      std::ostringstream rest;
+      rest << std::ifstream(hba).rdbuf();
+      std::ofstream(hba) << "local all " << kPasswordRole << " scram-sha-256\n" << rest.str();
+    }
     if (!ctl("start")) {
       why_ = "pg_ctl start failed (" + (dir_ / "log").string() + ")";
       return false;
@@ -91,6 +103,11 @@ class PgServer {
     watchdog(bin);
     if (!run((bin / "createdb").string() + " -h " + dir_.string() + " -U postgres furrow")) {
       why_ = "createdb failed";
+      return false;
+    }
+    if (!run((bin / "psql").string() + " -h " + dir_.string() + " -U postgres -d furrow -c \"CREATE ROLE " + kPasswordRole +
+             " LOGIN PASSWORD '" + kPassword + "'\"")) {
+      why_ = "creating the password role failed";
       return false;
     }
     return true;

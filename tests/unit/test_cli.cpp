@@ -2218,8 +2218,10 @@ TEST_F(DriveCli, ServerWorldBadLocationsFailWithOneLine) {
   const test::PgServer& s = test::PgServer::get();
   const RunResult push = furrow("db push " + shell_quote(fresh("b.furrow").string()) + " " + shell_quote(s.url("cli_bad")) + " --force");
   ASSERT_EQ(push.code, 0) << push;
+  const std::string wrong_password = "postgresql:///furrow?host=" + s.dir().string() + "&user=" + test::PgServer::kPasswordRole +
+                                     "&password=wrong&world=cli_bad";
   for (const std::string& url : {s.url("no_such_world"), s.url("cli_bad", "postgres"),
-                                 "postgresql:///furrow?host=" + s.dir().string() + "&user=nobody&world=x",
+                                 "postgresql:///furrow?host=" + s.dir().string() + "&user=nobody&world=x", wrong_password,
                                  "postgresql:///furrow?host=" + (dir_ / "no_server").string() + "&world=x"}) {
     for (const char* cmd : {"db info ", "db verify ", "drive "}) {
       const RunResult r = furrow(std::string(cmd) + shell_quote(url));
@@ -2227,6 +2229,8 @@ TEST_F(DriveCli, ServerWorldBadLocationsFailWithOneLine) {
       EXPECT_TRUE(one_line(r.err)) << r;
     }
   }
+  const RunResult pw = furrow("db info " + shell_quote(wrong_password));
+  EXPECT_NE(pw.err.find("password authentication failed"), std::string::npos) << pw;
   // A push over an existing world without --force: refused, the world as it was.
   const RunResult again = furrow("db push " + shell_quote(fresh("c.furrow").string()) + " " + shell_quote(s.url("cli_bad")));
   EXPECT_NE(again.code, 0) << again;

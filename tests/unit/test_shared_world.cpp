@@ -129,12 +129,20 @@ TEST(SharedWorld, BadLocationsFailWithAClearError) {
       {"postgresql:///furrow?host=" + (dir / "nowhere").string() + "&world=x", "cannot connect"},
       {"postgresql:///no_such_db?host=" + s.dir().string() + "&user=postgres&world=x", "cannot connect"},
       {s.url("bad name!"), "world name"},
+      {"postgresql:///furrow?host=" + s.dir().string() + "&user=" + PgServer::kPasswordRole + "&password=wrong&world=bad_locations",
+       "password authentication failed"},
   };
   for (const Case& c : cases) {
     auto db = tdb::TerrainDb::open(c.url);
     ASSERT_FALSE(db) << c.url;
     EXPECT_NE(db.error().message.find(c.says), std::string::npos) << c.url << ": " << db.error().message;
     EXPECT_EQ(db.error().message.find('\n'), std::string::npos) << db.error().message;
+  }
+  // The right password authenticates (the role may read nothing: then another error).
+  auto right = tdb::TerrainDb::open("postgresql:///furrow?host=" + s.dir().string() + "&user=" + PgServer::kPasswordRole + "&password=" +
+                                    PgServer::kPassword + "&world=bad_locations");
+  if (!right) {
+    EXPECT_EQ(right.error().message.find("password authentication failed"), std::string::npos) << right.error().message;
   }
   // Read-only opens refuse writes; nothing changes.
   auto ro = tdb::TerrainDb::open(s.url("bad_locations"));
