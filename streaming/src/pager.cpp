@@ -265,9 +265,11 @@ struct Pager::Impl {
     return Relief{r->depth_mm, r->coverage};
   }
 
-  // How many buffers idle workers keep ready: kReadyBuffers, 32 MB, a sixteenth of the budget.
+  // How many buffers idle workers keep ready: kReadyBuffers, the config's most, 32 MB, a
+  // sixteenth of the budget.
   std::size_t ready_buffers() const {
-    return std::min<std::size_t>({kReadyBuffers, (32u << 20) / full_tile_bytes(), config.budget_bytes / 16 / full_tile_bytes()});
+    return std::min<std::size_t>({kReadyBuffers, std::size_t{config.max_ready_buffers}, (32u << 20) / full_tile_bytes(),
+                                  config.budget_bytes / 16 / full_tile_bytes()});
   }
   std::size_t full_tile_bytes() const { return std::size_t{meta.tile_size + 1} * (meta.tile_size + 1) * sizeof(std::int32_t); }
 

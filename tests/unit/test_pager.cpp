@@ -2,6 +2,9 @@
 // write-back and failure handling, on small synthetic worlds. Run under tsan for races.
 
 #include <gtest/gtest.h>
+
+#include <chrono>
+#include <thread>
 #include <unistd.h>
 
 #include <cmath>
@@ -144,6 +147,23 @@ TEST_F(PagerTest, ReadyBuffersOnOpenTakeTheFirstBurst) {
   ASSERT_GT(st.tiles_loaded, 4u);
   ASSERT_LT(st.tiles_loaded, 63u);  // within the 63 buffers a 256 MiB budget keeps ready
   EXPECT_EQ(st.loads_without_ready_buffer, 0u);
+}
+
+// Idle workers keep at most PagerConfig::max_ready_buffers buffers ready (a drive asks for 4:
+// the 63 a flight keeps at 256 MiB were 16 MB of a drive's RSS for nothing).
+TEST_F(PagerTest, IdleWorkersKeepAtMostTheReadyBuffersAskedFor) {
+  for (const std::uint32_t most : {3u, 64u}) {
+    PagerConfig config;
+    config.max_ready_buffers = most;
+    auto pager = Pager::open(dir_ / "w.furrow", config);
+    ASSERT_TRUE(pager);
+    Pager& p = **pager;
+    settle(p, viewer_at(2000, 2000, 30));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the workers idle: they fill the ready set
+    const std::uint64_t held = p.stats().free_buffer_bytes;
+    if (most == 3) EXPECT_LE(held, 3 * kTileBytes);
+    else EXPECT_GT(held, 8 * kTileBytes);  // the flight's ready set: up to 63 at this budget
+  }
 }
 
 // At a small budget the start's burst is larger than the ready set idle workers keep (none at 12

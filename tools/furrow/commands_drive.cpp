@@ -132,6 +132,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     if (auto st = check_dust_soils(*db, soil); !st) return st.error();
   stream::PagerConfig pc;
   pc.budget_bytes = static_cast<std::uint64_t>(a.cache_mb * 1048576.0);
+  pc.max_ready_buffers = 4;  // a vehicle crosses a tile every few seconds, not every frame
   auto pager = stream::Pager::open(a.db, pc);
   if (!pager) return pager.error();
   const auto& meta = db->meta();

@@ -66,6 +66,11 @@ struct PagerConfig {
   // about 0.3 ms a buffer on this project's VMs (38 ms at 32 MiB, 75 ms from 64 MiB up); for
   // long jobs (furrow fly).
   bool ready_buffers_on_open = false;
+  // The most tile buffers idle workers keep populated and written for the next loads (a burst
+  // into fresh pages costs more than the decode on this project's VMs), besides the limits of
+  // 32 MB and a sixteenth of the budget. A flight crossing tiles every frame wants them all; a
+  // drive, crossing a tile every few seconds, a few (furrow drive: 4), and the memory back.
+  std::uint32_t max_ready_buffers = 64;
 };
 
 // A camera: position and velocity in local metres (x east, y north, z up).
