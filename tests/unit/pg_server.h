@@ -105,8 +105,10 @@ class PgServer {
       why_ = "createdb failed";
       return false;
     }
-    if (!run((bin / "psql").string() + " -h " + dir_.string() + " -U postgres -d furrow -c \"CREATE ROLE " + kPasswordRole +
-             " LOGIN PASSWORD '" + kPassword + "'\"")) {
+    // Stored as SCRAM whatever the server's default (md5 before PostgreSQL 14, which the
+    // scram-sha-256 line above would refuse); -X: no ~/.psqlrc.
+    if (!run((bin / "psql").string() + " -X -h " + dir_.string() + " -U postgres -d furrow -c \"SET password_encryption = 'scram-sha-256'; CREATE ROLE " +
+             kPasswordRole + " LOGIN PASSWORD '" + kPassword + "'\"")) {
       why_ = "creating the password role failed";
       return false;
     }

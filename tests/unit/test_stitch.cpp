@@ -482,6 +482,22 @@ namespace furrow::tracks {
 namespace {
 
 // The checks themselves must fail on broken meshes.
+// The mesh module's "deeper wins" (MODEL.md 2.3): the deepest cut where any cuts, else the
+// highest rim; commutative and associative (a tile is the same whatever order its patches merge).
+TEST(MeshRules, DeeperWinsIsTheDeepestCutElseTheHighestRim) {
+  EXPECT_EQ(mesh::deeper_wins(-0.05, -0.02), -0.05);
+  EXPECT_EQ(mesh::deeper_wins(0.03, -0.02), -0.02);  // a cut beats a rim
+  EXPECT_EQ(mesh::deeper_wins(0.01, 0.03), 0.03);
+  EXPECT_EQ(mesh::deeper_wins(0.0, 0.0), 0.0);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> d(-0.1, 0.05);
+  for (int k = 0; k < 1000; ++k) {
+    const double a = d(rng), b = d(rng), c = d(rng);
+    EXPECT_EQ(mesh::deeper_wins(a, b), mesh::deeper_wins(b, a));
+    EXPECT_EQ(mesh::deeper_wins(mesh::deeper_wins(a, b), c), mesh::deeper_wins(a, mesh::deeper_wins(b, c)));
+  }
+}
+
 TEST(MeshCheck, RejectsBrokenMeshes) {
   const TriMesh terrain = wavy_grid(9, 1.0);
   const auto border = border_edges(terrain);

@@ -45,6 +45,12 @@ inline double float_rounded(double v) noexcept {
   return static_cast<double>(f);
 }
 
+// Where displacements of a surface overlap (tracks' patches, MODEL.md 2.3), "deeper wins":
+// where any of them cuts down, the deepest cut; otherwise the highest rim. Commutative and
+// associative, so the order does not matter. The one implementation of the rule (the stitcher,
+// the refiner, the trail writer, tread points, the drop loop; tracks::deeper_wins is this).
+constexpr double deeper_wins(double a, double b) noexcept { return (a < 0 || b < 0) ? (a < b ? a : b) : (a > b ? a : b); }
+
 // Triangles counter-clockwise seen from above (+z).
 struct TriMesh {
   std::vector<Vec3> vertices;

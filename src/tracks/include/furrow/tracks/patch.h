@@ -101,10 +101,8 @@ struct PatchField {
 // depth only (`furrow stitch`): the rut spans the middle 60 % of the width, each rim 20 %.
 PatchField plain_rut_field(const PatchQuad& quad, double depth_m, const PatchOptions& options = {});
 
-// Where patches overlap, "deeper wins" (MODEL.md 2.3): where any covering patch cuts down, the
-// deepest cut; otherwise the highest rim. Commutative and associative, so the order of the
-// patches does not matter. The one implementation of the rule (stitcher, refiner, trail writer).
-constexpr double deeper_wins(double a, double b) noexcept { return (a < 0 || b < 0) ? (a < b ? a : b) : (a > b ? a : b); }
+// Where patches overlap, "deeper wins" (MODEL.md 2.3): the mesh module's rule.
+using mesh::deeper_wins;
 
 // Quad coordinates of p, by inverting the bilinear map; false when p is outside the quad.
 bool quad_uv(const PatchQuad& quad, Point2 p, double& u, double& v);
