@@ -201,10 +201,8 @@ struct Pager::Impl {
   // Sample buffers of evicted tiles, reused by the workers: no allocation (and no page
   // faults on fresh memory) per loaded tile once the cache is warm. Under mu.
   std::vector<std::vector<std::int32_t>> free_buffers;
-  // Kept ready by idle workers: a burst of loads (a new region coming into view) decodes into
-  // warm memory. At most this many, 32 MB, and a sixteenth of the budget (16 MB, 63 tiles of 257^2
-  // at the default 256 MiB).
-  static constexpr std::size_t kReadyBuffers = 64;
+  // Kept ready by idle workers (ready_buffers()): a burst of loads (a new region coming into
+  // view) decodes into warm memory.
 
   // Decodes a blob into a recycled buffer, with the database's grid and quantum checks.
   Result<tdb::HeightTile> decode(TileId id, std::span<const std::uint8_t> blob, std::vector<std::uint8_t>& scratch) {
@@ -265,11 +263,10 @@ struct Pager::Impl {
     return Relief{r->depth_mm, r->coverage};
   }
 
-  // How many buffers idle workers keep ready: kReadyBuffers, the config's most, 32 MB, a
-  // sixteenth of the budget.
+  // How many buffers idle workers keep ready: the config's most (64 by default), 32 MB, a
+  // sixteenth of the budget (16 MB, 63 tiles of 257^2 at the default 256 MiB).
   std::size_t ready_buffers() const {
-    return std::min<std::size_t>({kReadyBuffers, std::size_t{config.max_ready_buffers}, (32u << 20) / full_tile_bytes(),
-                                  config.budget_bytes / 16 / full_tile_bytes()});
+    return std::min<std::size_t>({std::size_t{config.max_ready_buffers}, (32u << 20) / full_tile_bytes(), config.budget_bytes / 16 / full_tile_bytes()});
   }
   std::size_t full_tile_bytes() const { return std::size_t{meta.tile_size + 1} * (meta.tile_size + 1) * sizeof(std::int32_t); }
 

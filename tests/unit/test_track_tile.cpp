@@ -252,6 +252,19 @@ std::vector<std::uint8_t> data_file(const std::string& name) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+// The lap tile of the tests below (tests/data/tracks): its patch set and its terrain's heights.
+struct LapTile {
+  TrackTile set;
+  std::vector<float> heights;
+};
+Result<LapTile> lap_tile() {
+  auto height = tdb::decode_height_tile(data_file("lap_tile_0_3_2.height.blob"));
+  if (!height) return std::move(height).error();
+  auto set = decode_patch_set(data_file("lap_tile_0_3_2.patches.blob"));
+  if (!set) return std::move(set).error();
+  return LapTile{std::move(*set), tile_heights_m(*height)};
+}
+
 // The stitcher leaves the terrain triangles it does not cut as they were: on the lap tile below
 // (its 2,221 patches wholly inside), at each merge level the tile builds try, every triangle from
 // first_untouched on is the input's. A sliver flip once crossed the cut region's border into an
@@ -259,11 +272,10 @@ std::vector<std::uint8_t> data_file(const std::string& name) {
 // triangle it still drew, "an edge with two triangles on one side", and the tile dropped patch
 // after patch.
 TEST(StitchTile, TrianglesLeftUncutAreTheInputs) {
-  auto height = tdb::decode_height_tile(data_file("lap_tile_0_3_2.height.blob"));
-  ASSERT_TRUE(height) << height.error().message;
-  auto set = decode_patch_set(data_file("lap_tile_0_3_2.patches.blob"));
-  ASSERT_TRUE(set) << set.error().message;
-  const auto heights = tile_heights_m(*height);
+  auto lap = lap_tile();
+  ASSERT_TRUE(lap) << lap.error().message;
+  const TrackTile* set = &lap->set;
+  const std::vector<float>& heights = lap->heights;
   const std::uint32_t n = set->cells + 1;
   const double ox = set->origin_x, oy = set->origin_y, size = set->cells * set->spacing_m;
   const TriMesh grid = mesh::grid_mesh(heights, n, n, set->spacing_m, set->spacing_m, ox, oy);
@@ -314,12 +326,11 @@ TEST(StitchTile, TrianglesLeftUncutAreTheInputs) {
 // and before (the flip into an untouched triangle, above): it stitches, dropping a few patches
 // that other passes cover, and keeps every patch of its set.
 TEST(DropLoop, TheLapTileStitchesAndCopiesOfDroppedPatchesComeBack) {
-  auto height = tdb::decode_height_tile(data_file("lap_tile_0_3_2.height.blob"));
-  ASSERT_TRUE(height) << height.error().message;
-  auto set = decode_patch_set(data_file("lap_tile_0_3_2.patches.blob"));
-  ASSERT_TRUE(set) << set.error().message;
+  auto lap = lap_tile();
+  ASSERT_TRUE(lap) << lap.error().message;
+  const TrackTile* set = &lap->set;
+  const std::vector<float>& heights = lap->heights;
   ASSERT_EQ(set->patches.size(), 2244u);
-  const auto heights = tile_heights_m(*height);
   auto tile = build_track_tile(heights, set->cells, set->spacing_m, set->origin_x, set->origin_y, set->patches, 0.1);
   ASSERT_TRUE(tile) << tile.error().message;
   EXPECT_GT(tile->patches_dropped, 0u);
