@@ -83,23 +83,6 @@ Result<WorldMeta> from_rows(const MetaRows& rows) {
   return m;
 }
 
-std::string without_password(std::string s) {
-  // postgresql://user:secret@host -> postgresql://user@host; password=... in the query too.
-  const auto scheme = s.find("://");
-  if (scheme == std::string::npos) return s;
-  const auto at = s.find('@', scheme + 3);
-  const auto slash = s.find('/', scheme + 3);
-  if (at != std::string::npos && (slash == std::string::npos || at < slash)) {
-    const auto colon = s.find(':', scheme + 3);
-    if (colon != std::string::npos && colon < at) s.erase(colon, at - colon);
-  }
-  for (auto p = s.find("password="); p != std::string::npos; p = s.find("password=", p + 1)) {
-    const auto e = s.find('&', p);
-    s.replace(p + 9, (e == std::string::npos ? s.size() : e) - (p + 9), "...");
-  }
-  return s;
-}
-
 std::string change_key(Layer layer, TileId id) {
   return std::to_string(static_cast<unsigned>(layer)) + "/" + id.to_string();
 }
@@ -124,7 +107,7 @@ std::optional<TileChange> parse_change_key(std::string_view key) {
 }  // namespace detail
 
 bool is_server_location(std::string_view location) {
-  return location.starts_with("postgresql://") || location.starts_with("postgres://");
+  return location.starts_with("postgresql://") || location.starts_with("postgres://") || detail::is_keyword_location(location);
 }
 
 TileKind classify(double min_m, double max_m, double sea_level_m) {

@@ -58,7 +58,7 @@ std::string first_line(const char* s) {
   return m;
 }
 
-// The URL split into libpq's connection string (the URI without world=) and the world's name.
+// A location split into libpq's connection string (without world=) and the world's name.
 struct Location {
   std::string conninfo, world, shown;
 };
@@ -70,7 +70,114 @@ int hex_digit(char c) {
   return -1;
 }
 
+bool is_url(std::string_view s) { return s.starts_with("postgresql://") || s.starts_with("postgres://"); }
+
+// One "keyword = value" of libpq's keyword/value form: [begin, end) is the whole pair in the
+// string, [value_begin, end) its value as written (quoted or not), value what it means.
+struct KeywordPair {
+  std::string key, value;
+  std::size_t begin = 0, value_begin = 0, end = 0;
+};
+
+// The pairs of a keyword/value string as libpq reads them (values unquoted up to white space,
+// or in single quotes; a backslash escapes the next character), or nullopt when malformed.
+std::optional<std::vector<KeywordPair>> keyword_pairs(std::string_view s) {
+  auto space = [](char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\f' || c == '\v'; };
+  std::vector<KeywordPair> out;
+  std::size_t i = 0;
+  for (;;) {
+    while (i < s.size() && space(s[i])) ++i;
+    if (i == s.size()) return out;
+    KeywordPair kp;
+    kp.begin = i;
+    while (i < s.size() && !space(s[i]) && s[i] != '=') kp.key += s[i++];
+    while (i < s.size() && space(s[i])) ++i;
+    if (kp.key.empty() || i == s.size() || s[i] != '=') return std::nullopt;
+    ++i;
+    while (i < s.size() && space(s[i])) ++i;
+    kp.value_begin = i;
+    if (i < s.size() && s[i] == '\'') {
+      for (++i;; ++i) {
+        if (i == s.size()) return std::nullopt;  // unterminated quote
+        if (s[i] == '\\' && i + 1 < s.size()) kp.value += s[++i];
+        else if (s[i] == '\'') break;
+        else kp.value += s[i];
+      }
+      ++i;
+    } else {
+      for (; i < s.size() && !space(s[i]); ++i) {
+        if (s[i] == '\\' && i + 1 < s.size()) ++i;
+        kp.value += s[i];
+      }
+    }
+    kp.end = i;
+    out.push_back(std::move(kp));
+  }
+}
+
+// libpq's connection keywords (host, dbname, user, sslmode, ...), as this libpq knows them.
+const std::vector<std::string>& libpq_keywords() {
+  static const std::vector<std::string> keys = [] {
+    std::vector<std::string> k;
+    if (PQconninfoOption* opts = PQconndefaults()) {
+      for (PQconninfoOption* o = opts; o->keyword; ++o) k.emplace_back(o->keyword);
+      PQconninfoFree(opts);
+    }
+    if (k.empty())  // no defaults to be had (a service file that does not parse): the common ones
+      k = {"host", "hostaddr", "port", "dbname", "user", "password", "passfile", "service", "options", "sslmode", "connect_timeout",
+           "application_name", "target_session_attrs"};
+    return k;
+  }();
+  return keys;
+}
+
+std::string valid_world_name(const std::string& world, const std::string& shown) {
+  const bool ok = !world.empty() && world.size() <= 63 && std::all_of(world.begin(), world.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-' || c == '.';
+  });
+  return ok ? std::string() : "world name '" + world + "' in " + shown + ": use 1 to 63 letters, digits, '_', '-' or '.'";
+}
+
+// The keyword/value form: world= taken out, the rest given to libpq as written (unset keywords
+// come from PGHOST, PGDATABASE, PGUSER, PGPASSWORD, ... and the service file, as for psql).
+Result<Location> parse_keyword_location(const std::string& s) {
+  Location loc;
+  loc.world = "default";
+  loc.shown = without_password(s);
+  auto pairs = keyword_pairs(s);
+  if (!pairs) return make_error(ErrorCode::kInvalidArgument, "cannot read the connection string '" + loc.shown + "'");
+  bool timeout = false, name = false;
+  std::string rest;
+  std::size_t from = 0;
+  for (const KeywordPair& kp : *pairs) {
+    if (kp.key == "world") {
+      loc.world = kp.value;
+      rest += s.substr(from, kp.begin - from);
+      from = kp.end;
+    }
+    timeout = timeout || kp.key == "connect_timeout";
+    name = name || kp.key == "application_name";
+  }
+  rest += s.substr(from);
+  if (auto why = valid_world_name(loc.world, loc.shown); !why.empty()) return make_error(ErrorCode::kInvalidArgument, why);
+  // libpq's own reading: an unknown keyword or a bad value is named in one line.
+  char* err = nullptr;
+  if (PQconninfoOption* opts = PQconninfoParse(rest.c_str(), &err)) {
+    PQconninfoFree(opts);
+  } else {
+    const std::string why = first_line(err ? err : "out of memory");
+    PQfreemem(err);
+    return make_error(ErrorCode::kInvalidArgument, "cannot read the connection string '" + loc.shown + "': " + why);
+  }
+  // An unreachable host must fail in seconds, not after the system's TCP timeout.
+  loc.conninfo = rest;
+  if (!timeout) loc.conninfo += " connect_timeout=10";
+  if (!name) loc.conninfo += " application_name=furrow";
+  return loc;
+}
+
 Result<Location> parse_location(const std::string& url) {
+  if (!is_url(url)) return parse_keyword_location(url);
   Location loc;
   loc.world = "default";
   const auto q = url.find('?');
@@ -97,12 +204,7 @@ Result<Location> parse_location(const std::string& url) {
     }
     p = e + 1;
   }
-  if (loc.world.empty() || loc.world.size() > 63 ||
-      !std::all_of(loc.world.begin(), loc.world.end(), [](char c) {
-        return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-' || c == '.';
-      }))
-    return make_error(ErrorCode::kInvalidArgument,
-                      "world name '" + loc.world + "' in " + without_password(url) + ": use 1 to 63 letters, digits, '_', '-' or '.'");
+  if (auto why = valid_world_name(loc.world, without_password(url)); !why.empty()) return make_error(ErrorCode::kInvalidArgument, why);
   // An unreachable host must fail in seconds, not after the system's TCP timeout.
   if (!timeout) kept.push_back("connect_timeout=10");
   kept.push_back("application_name=furrow");
@@ -725,6 +827,62 @@ Result<std::unique_ptr<Store>> open_pg(const std::string& url, OpenMode mode) {
   st.read_only = mode == OpenMode::kReadOnly;
   FURROW_TRY(st.prepare_all());
   return std::unique_ptr<Store>(std::move(*s));
+}
+
+std::string without_password(std::string s) {
+  if (!is_url(s)) {
+    // Keyword/value form: each password's value, quoted or not, becomes "..." (also in a string
+    // that does not parse: it is shown in the error that says so).
+    auto space = [](char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\f' || c == '\v'; };
+    for (std::size_t p = s.find("password"); p != std::string::npos; p = s.find("password", p + 1)) {
+      if (p > 0 && !space(s[p - 1])) continue;
+      std::size_t i = p + 8;
+      while (i < s.size() && space(s[i])) ++i;
+      if (i == s.size() || s[i] != '=') continue;
+      ++i;
+      while (i < s.size() && space(s[i])) ++i;
+      std::size_t e = i;
+      if (e < s.size() && s[e] == '\'') {
+        for (++e; e < s.size() && s[e] != '\''; ++e)
+          if (s[e] == '\\') ++e;
+        e = std::min(e + 1, s.size());
+      } else {
+        for (; e < s.size() && !space(s[e]); ++e)
+          if (s[e] == '\\') ++e;
+        e = std::min(e, s.size());
+      }
+      s.replace(i, e - i, "...");
+    }
+    return s;
+  }
+  // postgresql://user:secret@host -> postgresql://user@host; password=... in the query too.
+  const auto scheme = s.find("://");
+  const auto at = s.find('@', scheme + 3);
+  const auto slash = s.find('/', scheme + 3);
+  if (at != std::string::npos && (slash == std::string::npos || at < slash)) {
+    const auto colon = s.find(':', scheme + 3);
+    if (colon != std::string::npos && colon < at) s.erase(colon, at - colon);
+  }
+  for (auto p = s.find("password="); p != std::string::npos; p = s.find("password=", p + 1)) {
+    const auto e = s.find('&', p);
+    s.replace(p + 9, (e == std::string::npos ? s.size() : e) - (p + 9), "...");
+  }
+  return s;
+}
+
+bool is_keyword_location(std::string_view location) {
+  // The first keyword decides (a malformed rest is then the connection string's error, not a
+  // file that does not exist).
+  if (location.find("://") != std::string_view::npos) return false;
+  std::size_t i = location.find_first_not_of(" \t\n\r\f\v");
+  if (i == std::string_view::npos) return false;
+  const std::size_t e = location.find_first_of("= \t\n\r\f\v", i);
+  if (e == std::string_view::npos) return false;
+  const std::size_t eq = location.find_first_not_of(" \t\n\r\f\v", e);
+  if (eq == std::string_view::npos || location[eq] != '=') return false;
+  const std::string key(location.substr(i, e - i));
+  const auto& known = libpq_keywords();
+  return key == "world" || std::find(known.begin(), known.end(), key) != known.end();
 }
 
 }  // namespace furrow::tdb::detail

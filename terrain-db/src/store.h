@@ -48,8 +48,12 @@ class Store {
   virtual void set_retry_limit(double /*seconds*/) {}
 };
 
-// A server URL as it may be shown: without its password.
-std::string without_password(std::string url);
+// A server location as it may be shown: without its password.
+std::string without_password(std::string location);
+
+// Whether a location is libpq's keyword/value form ("host=/run/pg dbname=furrow world=NAME"):
+// every keyword is libpq's or world (a file named "host=x" is written "./host=x").
+bool is_keyword_location(std::string_view location);
 
 // A tile key's text in change notifications: "layer/level/x/y".
 std::string change_key(Layer layer, TileId id);

@@ -2150,6 +2150,15 @@ TEST_F(DriveCli, ServerWorldPushDriveVerifyPull) {
   EXPECT_EQ(js["tile_hashes"], jf["tile_hashes"]);
   const RunResult verify = furrow("db verify " + shell_quote(url));
   EXPECT_EQ(verify.code, 0) << verify;
+  // libpq's keyword/value form names the same world, for every command.
+  const std::string keywords = "host=" + test::PgServer::get().dir().string() + " dbname=furrow user=postgres world=cli_push";
+  const RunResult info_kw = furrow("db info " + shell_quote(keywords) + " --json");
+  ASSERT_EQ(info_kw.code, 0) << info_kw;
+  json jk = parse_json(info_kw), ju = parse_json(furrow("db info " + shell_quote(url) + " --json"));
+  EXPECT_EQ(jk["path"], keywords);
+  jk.erase("path"), ju.erase("path");
+  EXPECT_EQ(jk, ju);
+  EXPECT_EQ(furrow("db verify " + shell_quote(keywords)).code, 0);
   const fs::path back = dir_ / "back.furrow";
   const RunResult pull = furrow("db pull " + shell_quote(url) + " " + shell_quote(back.string()));
   ASSERT_EQ(pull.code, 0) << pull;

@@ -158,6 +158,91 @@ TEST(SharedWorld, BadLocationsFailWithAClearError) {
   EXPECT_EQ(*before, *after);
 }
 
+// libpq's other two ways to name a server: keyword/value pairs (quoted values too) and the
+// environment (PGHOST, PGDATABASE, PGUSER) under a keyword string or URL that names only the
+// world. Each opens the world the URL opens; a password in one is never shown; a malformed or
+// unknown keyword is one line naming it; a file whose name merely has an '=' stays a file.
+TEST(SharedWorld, KeywordStringsAndTheEnvironmentNameAServerToo) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const PgServer& s = PgServer::get();
+  const std::string url = pushed_ramp(dir, "keywords");
+  auto by_url = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(by_url) << by_url.error().message;
+  auto want = tdb::world_digest(*by_url);
+  ASSERT_TRUE(want);
+  const std::string host = s.dir().string();
+  for (const std::string& loc : {"host=" + host + " dbname=furrow user=postgres world=keywords",
+                                 "  host = '" + host + "'\tdbname='furrow' user=postgres world = 'keywords' "}) {
+    EXPECT_TRUE(tdb::is_server_location(loc)) << loc;
+    auto db = tdb::TerrainDb::open(loc);
+    ASSERT_TRUE(db) << loc << ": " << db.error().message;
+    EXPECT_TRUE(db->shared());
+    auto got = tdb::world_digest(*db);
+    ASSERT_TRUE(got);
+    EXPECT_EQ(*got, *want) << loc;
+  }
+  {
+    // Everything but the world from the environment, as psql takes it.
+    struct Env {
+      const char* name;
+      std::optional<std::string> old;
+    };
+    std::vector<Env> saved;
+    for (const char* n : {"PGHOST", "PGDATABASE", "PGUSER"}) {
+      const char* v = std::getenv(n);
+      saved.push_back({n, v ? std::optional<std::string>(v) : std::nullopt});
+    }
+    ::setenv("PGHOST", host.c_str(), 1);
+    ::setenv("PGDATABASE", "furrow", 1);
+    ::setenv("PGUSER", "postgres", 1);
+    for (const char* loc : {"world=keywords", "postgresql://?world=keywords", "postgresql:///?world=keywords"}) {
+      auto db = tdb::TerrainDb::open(loc);
+      ASSERT_TRUE(db) << loc << ": " << db.error().message;
+      auto got = tdb::world_digest(*db);
+      ASSERT_TRUE(got);
+      EXPECT_EQ(*got, *want) << loc;
+    }
+    for (const Env& e : saved) {
+      if (e.old) ::setenv(e.name, e.old->c_str(), 1);
+      else ::unsetenv(e.name);
+    }
+  }
+  // A wrong password: refused in one line that does not show it, quoted or not.
+  for (const std::string& pw : {std::string("wrong"), std::string("'wrong one'")}) {
+    const std::string loc = "host=" + host + " dbname=furrow user=" + PgServer::kPasswordRole + " password=" + pw + " world=keywords";
+    auto db = tdb::TerrainDb::open(loc);
+    ASSERT_FALSE(db) << loc;
+    EXPECT_NE(db.error().message.find("password authentication failed"), std::string::npos) << db.error().message;
+    EXPECT_EQ(db.error().message.find("wrong"), std::string::npos) << db.error().message;
+    EXPECT_EQ(db.error().message.find('\n'), std::string::npos) << db.error().message;
+  }
+  struct Case {
+    std::string loc, says;
+  };
+  const Case bad[] = {
+      {"host=" + host + " dbnme=furrow world=keywords", "dbnme"},
+      {"host=" + host + " dbname=furrow world=keywords password='unterminated", "cannot read the connection string"},
+      {"host=" + host + " dbname=furrow world=bad name", "cannot read the connection string"},
+      {"host=" + host + " dbname=furrow user=postgres world=no_such", "has no world 'no_such'"},
+      {"host=" + host + " dbname=furrow user=postgres world=a/b", "world name"},
+  };
+  for (const Case& c : bad) {
+    auto db = tdb::TerrainDb::open(c.loc);
+    ASSERT_FALSE(db) << c.loc;
+    EXPECT_NE(db.error().message.find(c.says), std::string::npos) << c.loc << ": " << db.error().message;
+    EXPECT_EQ(db.error().message.find("unterminated"), std::string::npos) << db.error().message;  // a password stays unshown
+    EXPECT_EQ(db.error().message.find('\n'), std::string::npos) << db.error().message;
+  }
+  // Names with an '=' that are not libpq's keywords are files.
+  for (const std::string& f : {std::string("w=1.furrow"), std::string("./host=x.furrow"), (dir / "a b=c.furrow").string(), std::string("hots=x")})
+    EXPECT_FALSE(tdb::is_server_location(f)) << f;
+  const fs::path eq = test::make_ramp_world(dir / "slope=2.furrow", 0.02);
+  auto file = tdb::TerrainDb::open(eq);
+  ASSERT_TRUE(file) << file.error().message;
+  EXPECT_FALSE(file->shared());
+}
+
 // A random patch on the ramp's tile (0, 0), some in one small area so that sets overlap.
 tracks::TrackPatch random_patch(std::mt19937& rng, int k) {
   std::uniform_real_distribution<double> x(20, 230), y(20, 230), angle(0, 6.283185307179586), depth(0.01, 0.08);

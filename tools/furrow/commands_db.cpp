@@ -355,9 +355,9 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     });
   };
   add_copy("push", "Copy a world into a server that many hosts share (or anywhere): verified on both sides",
-           "World to copy (a file, or a server URL)", "Where to (postgresql://HOST/DB?world=NAME, or a file)");
+           "World to copy (a file, or a server URL)", "Where to (postgresql://HOST/DB?world=NAME, \"host=... dbname=... world=NAME\", or a file)");
   add_copy("pull", "Copy a world out of a server into a file (or anywhere): verified on both sides",
-           "World to copy (postgresql://HOST/DB?world=NAME, or a file)", "Where to (a file, or a server URL)");
+           "World to copy (postgresql://HOST/DB?world=NAME, \"host=... dbname=... world=NAME\", or a file)", "Where to (a file, or a server URL)");
 
   // export
   struct ExportArgs { std::string db, out; std::uint32_t level = 0, cache_mb = 256, threads = 0; bool with_tracks = false, cog = false, json = false; };

@@ -3,6 +3,8 @@
 // hosts share. Every call that takes a world's path also takes a server's URL:
 //   postgresql://[USER@]HOST[:PORT]/DB?world=NAME    (libpq's URI: its keywords go in the query,
 //   postgresql:///DB?host=/run/socket-dir&world=NAME  unset ones come from PGHOST, PGUSER, ...)
+//   host=/run/socket-dir dbname=DB world=NAME         (libpq's keyword/value form; "world=NAME"
+//                                                      alone takes everything else from PG*)
 // One server database holds any number of worlds, each by name (world= defaults to "default").
 //
 // Thread safety: a TerrainDb is used by one thread at a time. Open one per thread; opening is
@@ -72,7 +74,8 @@ struct TileChange {
   bool operator==(const TileChange& o) const { return layer == o.layer && id == o.id; }
 };
 
-// Whether a location names a server world (postgresql:// or postgres://) rather than a file.
+// Whether a location names a server world (postgresql://, postgres://, or keyword/value pairs
+// whose every keyword is libpq's or world) rather than a file; write "./host=x" for such a file.
 bool is_server_location(std::string_view location);
 
 namespace detail {
