@@ -735,8 +735,8 @@ void drive_to(Host& h, double metres, std::atomic<double>* progress = nullptr) {
 }
 
 // Hosts on crossing routes drive at once; a third follows the first's line later and rides in
-// its ruts, taken in through the heartbeats. Afterwards every host's view of every tile is the
-// server's (what a fresh pull holds), and nothing is left unstitched.
+// its ruts, taken in through the heartbeats. Afterwards every host's view (its tiles' hashes, the
+// ruts under its wheels) is what a fresh pull holds, and nothing is left unstitched.
 TEST(SharedWorld, HostsRideInEachOthersRutsAndConverge) {
   REQUIRE_SERVER();
   test::TempDir dir;
@@ -776,15 +776,41 @@ TEST(SharedWorld, HostsRideInEachOthersRutsAndConverge) {
   auto pending = pdb->count_tiles(tdb::Layer::kTrackPatches);
   ASSERT_TRUE(pending);
   EXPECT_EQ(pending->total(), 0u);
+  // Each host's own view, once it has taken in what the others committed after it finished:
+  // the hashes of the tiles it wrote, and the ruts its wheels would meet, sampled every 0.1 m
+  // across both routes, are those of a reader of the pulled file.
+  auto pulled_db = tdb::TerrainDb::open(pulled);
+  ASSERT_TRUE(pulled_db);
+  veh::TrailOptions fresh_options;
+  fresh_options.resolution_m = 0.25;
+  veh::TrailWriter fresh(*pulled_db, fresh_options);
+  std::vector<Point> probes;
+  for (double t = 100; t <= 420; t += 0.1)
+    for (double off : {-1.2, -0.9, -0.6, 0.6, 0.9, 1.2}) probes.push_back({t, 300 + off});
+  for (double t = 120; t <= 460; t += 0.1)
+    for (double off : {-1.2, -0.9, -0.6, 0.6, 0.9, 1.2}) probes.push_back({260 + off, t});
+  std::vector<double> want_ruts;
+  std::size_t in_ruts = 0;
+  for (const Point& q : probes) {
+    want_ruts.push_back(fresh.displacement_at(q.x, q.y));
+    if (want_ruts.back() < -0.01) ++in_ruts;
+  }
+  EXPECT_GT(in_ruts, probes.size() / 10) << "the probes miss the ruts";
   for (Host* h : {a.get(), b.get(), c.get()}) {
-    ASSERT_TRUE(h->db->poll_changes());
-    for (const auto& [key, hash] : want) {
-      auto id = tdb::parse_tile_id(key);
-      ASSERT_TRUE(id);
-      auto blob = h->db->read_blob(tdb::Layer::kTracks, *id);
-      ASSERT_TRUE(blob);
-      EXPECT_EQ(tracks::blob_hash_hex(*blob), hash) << key;
+    auto changes = h->db->poll_changes();
+    ASSERT_TRUE(changes);
+    ASSERT_TRUE(h->drive->trail().refresh(*changes));
+    ASSERT_TRUE(h->drive->trail().reread_hashes());
+    const auto& hashes = h->drive->trail().stats().hashes;
+    EXPECT_FALSE(hashes.empty());
+    for (const auto& [key, hash] : hashes) {
+      ASSERT_TRUE(want.contains(key)) << key;
+      EXPECT_EQ(hash, want.at(key)) << key;
     }
+    std::size_t differ = 0;
+    for (std::size_t k = 0; k < probes.size(); ++k)
+      if (std::abs(h->drive->trail().displacement_at(probes[k].x, probes[k].y) - want_ruts[k]) > 1e-6) ++differ;
+    EXPECT_EQ(differ, 0u) << "of " << probes.size() << " probes";
   }
   tdb::VerifyOptions vo;
   vo.layers = &test::world_layers();
