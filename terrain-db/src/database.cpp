@@ -227,6 +227,7 @@ Result<std::vector<TileChange>> TerrainDb::poll_changes() {
 }
 
 void TerrainDb::set_retry_limit(double seconds) { impl_->store->set_retry_limit(seconds); }
+std::uint64_t TerrainDb::round_trips() const { return impl_->store->round_trips(); }
 
 Status TerrainDb::set_meta_value(const std::string& key, const std::string& value) {
   return impl_->store->put_meta(key, value);

@@ -17,6 +17,8 @@
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
+#include <map>
 #include <thread>
 
 #include "furrow/terrain_db/fnv.h"
@@ -269,6 +271,32 @@ class PgStore final : public Store {
   std::vector<TileChange> pending;  // notifications read while waiting for results
   double retry_limit_s = default_retry_limit();
   std::chrono::steady_clock::time_point next_attempt{};
+  std::uint64_t round_trips_ = 0;
+  // What this host last stored of its small merging tiles (TileWrite::small_merge), by change
+  // key, with the server's md5 of it; dropped when another host's commit names the tile.
+  struct Known {
+    std::vector<std::uint8_t> blob;
+    std::string md5;  // empty: the tile is not stored (a patch set emptied by a stitch)
+  };
+  std::map<std::string, Known> known;
+  std::size_t known_bytes = 0;
+  static constexpr std::size_t kKnownTileBytes = 1u << 20, kKnownBytes = 32u << 20;
+
+  std::uint64_t round_trips() const override { return round_trips_; }
+
+  void forget(const std::string& key) {
+    if (auto it = known.find(key); it != known.end()) {
+      known_bytes -= it->second.blob.size();
+      known.erase(it);
+    }
+  }
+  void remember(const std::string& key, std::span<const std::uint8_t> blob, std::string md5) {
+    forget(key);
+    if (blob.size() > kKnownTileBytes || blob.empty() != md5.empty()) return;
+    if (known_bytes + blob.size() > kKnownBytes) known.clear(), known_bytes = 0;  // rare: start again
+    known_bytes += blob.size();
+    known[key] = Known{std::vector<std::uint8_t>(blob.begin(), blob.end()), std::move(md5)};
+  }
 
   static double default_retry_limit() {
     const char* e = std::getenv("FURROW_PG_RETRY_S");
@@ -306,12 +334,14 @@ class PgStore final : public Store {
   }
 
   Result<Res> exec(const std::string& sql, const std::string& context) {
+    ++round_trips_;
     Res r(PQexec(conn.get(), sql.c_str()));
     return checked(std::move(r), context);
   }
 
   Result<Res> exec_params(const char* sql, Params p, const std::string& context, bool binary = false) {
     p.finish();
+    ++round_trips_;
     Res r(PQexecParams(conn.get(), sql, static_cast<int>(p.values.size()), nullptr, p.values.data(), p.lengths.data(),
                        p.formats.data(), binary ? 1 : 0));
     return checked(std::move(r), context);
@@ -327,6 +357,18 @@ class PgStore final : public Store {
          "INSERT INTO furrow_tiles(world, layer, level, x, y, kind, min_m, max_m, blob) VALUES($1,$2,$3,$4,$5,$6,$7,$8,$9) "
          "ON CONFLICT (world, layer, level, x, y) DO UPDATE SET kind=EXCLUDED.kind, min_m=EXCLUDED.min_m, "
          "max_m=EXCLUDED.max_m, blob=EXCLUDED.blob"},
+        {"upsert_md5",
+         "INSERT INTO furrow_tiles(world, layer, level, x, y, kind, min_m, max_m, blob) VALUES($1,$2,$3,$4,$5,$6,$7,$8,$9) "
+         "ON CONFLICT (world, layer, level, x, y) DO UPDATE SET kind=EXCLUDED.kind, min_m=EXCLUDED.min_m, "
+         "max_m=EXCLUDED.max_m, blob=EXCLUDED.blob RETURNING md5(blob)"},
+        // Fails (division by zero, SQLSTATE 22012) unless the stored blob's md5 is $6: an
+        // optimistic write's check, under the tile's lock, that the tile is what it merged onto.
+        {"expect",
+         "SELECT 1 / (SELECT count(*)::integer FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 AND y=$5 "
+         "AND md5(blob)=$6)"},
+        {"expect_absent",
+         "SELECT 1 / (1 - (SELECT count(*)::integer FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 "
+         "AND y=$5))"},
         {"remove", "DELETE FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 AND y=$5"},
         {"lock", "SELECT pg_advisory_xact_lock($1::integer, $2::integer)"},
         {"notify", "SELECT pg_notify($1, $2)"},
@@ -334,6 +376,7 @@ class PgStore final : public Store {
         {"commit", "COMMIT"},
     };
     for (const auto& [name, sql] : stmts) {
+      ++round_trips_;
       Res r(PQprepare(conn.get(), name, sql, 0, nullptr));
       if (PQresultStatus(r.get()) != PGRES_COMMAND_OK)
         return make_error(ErrorCode::kIo, std::string("preparing a statement on ") + loc.shown + ": " +
@@ -405,6 +448,7 @@ class PgStore final : public Store {
           } else if (auto c = parse_change_key(token)) {
             c->committed_unix_s = when;
             pending.push_back(*c);
+            forget(std::string(token));  // what this host last stored there is not the tile now
           }
           p = e + 1;
         }
@@ -415,8 +459,10 @@ class PgStore final : public Store {
 
   // Sends the queries in one pipeline and reads every result: one round trip. The first error
   // fails the whole batch (the server aborts the rest of the pipeline).
-  Result<std::vector<Res>> pipeline(std::vector<Query>& queries, const std::string& context) {
+  // `sqlstate`, when given, gets the failed statement's SQLSTATE.
+  Result<std::vector<Res>> pipeline(std::vector<Query>& queries, const std::string& context, std::string* sqlstate = nullptr) {
     PGconn* c = conn.get();
+    ++round_trips_;
     if (PQenterPipelineMode(c) != 1) return conn_error(context);
     bool sent = true;
     for (Query& q : queries) {
@@ -447,7 +493,13 @@ class PgStore final : public Store {
       if (st == PGRES_PIPELINE_SYNC) break;
       if (st == PGRES_PIPELINE_ABORTED) continue;
       if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) {
-        if (failure.empty()) failure = first_line(PQresultErrorMessage(r.get()));
+        if (failure.empty()) {
+          failure = first_line(PQresultErrorMessage(r.get()));
+          if (sqlstate) {
+            const char* code = PQresultErrorField(r.get(), PG_DIAG_SQLSTATE);
+            *sqlstate = code ? code : "";
+          }
+        }
         continue;
       }
       out.push_back(std::move(r));
@@ -525,6 +577,7 @@ class PgStore final : public Store {
 
   Result<Res> run_prepared(const char* name, Params p, const std::string& context, bool binary) {
     p.finish();
+    ++round_trips_;
     Res r(PQexecPrepared(conn.get(), name, static_cast<int>(p.values.size()), p.values.data(), p.lengths.data(),
                          p.formats.data(), binary ? 1 : 0));
     return checked(std::move(r), context);
@@ -560,6 +613,56 @@ class PgStore final : public Store {
     });
   }
 
+  // Appends the upserts (or removals), the notifications and COMMIT to `queries` (BEGIN and
+  // whatever else the transaction holds before them), sends them in one pipeline and keeps the
+  // small merging tiles as stored. `blobs[i]` is what tile i stores. `sqlstate`: as pipeline's.
+  Status upsert_and_commit(std::span<const TileWrite> tiles, const std::vector<std::size_t>& order,
+                           const std::vector<std::span<const std::uint8_t>>& blobs, std::vector<Query> queries,
+                           std::string* sqlstate = nullptr) {
+    const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+    const std::string stamp = "@" + std::to_string(now_ms);
+    std::vector<std::string> payloads(1, stamp);
+    std::vector<std::pair<std::size_t, std::size_t>> md5_at;  // (tile, its upsert's result)
+    for (std::size_t i : order) {
+      const TileWrite& t = tiles[i];
+      const std::span<const std::uint8_t> blob = blobs[i];
+      if (blob.empty()) {
+        if (t.small_merge) md5_at.emplace_back(i, std::numeric_limits<std::size_t>::max());  // known: not stored
+        queries.push_back({"remove", key_params(t.layer, t.id), false});
+      } else {
+        Params p = key_params(t.layer, t.id);
+        p.add(std::int64_t{static_cast<int>(t.kind)});
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.17g", t.min_m);
+        p.add(buf);
+        std::snprintf(buf, sizeof buf, "%.17g", t.max_m);
+        p.add(buf);
+        p.add_blob(blob);
+        const bool keep = t.small_merge && blob.size() <= kKnownTileBytes;
+        if (keep) md5_at.emplace_back(i, queries.size());
+        queries.push_back({keep ? "upsert_md5" : "upsert", std::move(p), false});
+      }
+      const std::string k = change_key(t.layer, t.id);
+      if (payloads.back().size() + k.size() + 1 > 7900) payloads.push_back(stamp);
+      payloads.back() += " " + k;
+    }
+    for (const std::string& pl : payloads)
+      if (pl.size() > stamp.size()) queries.push_back({"notify", Params().add(channel()).add(pl), false});
+    queries.push_back({"commit", {}, false});
+    for (std::size_t i : order) forget(change_key(tiles[i].layer, tiles[i].id));
+    auto r = pipeline(queries, "writing " + std::to_string(tiles.size()) + " tiles", sqlstate);
+    if (!r) return std::move(r).error();
+    for (const auto& [i, at] : md5_at) {
+      if (at == std::numeric_limits<std::size_t>::max()) {
+        remember(change_key(tiles[i].layer, tiles[i].id), {}, "");
+        continue;
+      }
+      PGresult* res = (*r)[at].get();
+      if (PQntuples(res) == 1) remember(change_key(tiles[i].layer, tiles[i].id), blobs[i], PQgetvalue(res, 0, 0));
+    }
+    return Status::Ok();
+  }
+
   Status write_once(std::span<const TileWrite> tiles) {
     if (read_only) return make_error(ErrorCode::kInvalidArgument, loc.shown + " is open read-only");
     // Key order: advisory locks taken in one order by every host cannot deadlock.
@@ -567,25 +670,68 @@ class PgStore final : public Store {
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     auto key = [&](std::size_t i) { return std::tuple(static_cast<int>(tiles[i].layer), tiles[i].id.level, tiles[i].id.x, tiles[i].id.y); };
     std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key(a) < key(b); });
-
-    // Batch 1: BEGIN, then each merging write's lock and read.
-    std::vector<Query> first;
-    first.push_back({"begin", {}, false});
     std::vector<std::size_t> merging;
-    for (std::size_t i : order) {
-      if (!tiles[i].merge) continue;
-      merging.push_back(i);
+    for (std::size_t i : order)
+      if (tiles[i].merge) merging.push_back(i);
+    auto lock_query = [&](std::size_t i) {
       Params lk;
       lk.add(std::int64_t{world_id}).add(as_int4_text(lock_key(tiles[i].layer, tiles[i].id)));
-      first.push_back({"lock", std::move(lk), false});
-      first.push_back({"read_blob", key_params(tiles[i].layer, tiles[i].id), true});
-    }
-    std::vector<std::vector<std::uint8_t>> merged(tiles.size());
-    std::vector<bool> use_merged(tiles.size(), false);
+      return Query{"lock", std::move(lk), false};
+    };
     auto abort = [&](Error e) -> Status {
       if (!connection_lost()) static_cast<void>(exec("ROLLBACK", "rolling back"));
       return e;
     };
+    std::vector<std::vector<std::uint8_t>> merged(tiles.size());
+    std::vector<std::span<const std::uint8_t>> blobs(tiles.size());
+    for (std::size_t i = 0; i < tiles.size(); ++i) blobs[i] = tiles[i].blob;
+
+    // One round trip when every merging write is small and this host stored its tile last:
+    // merged onto that, the server checking under the lock that the tile is still the same.
+    // The notifications that have arrived first (no round trip: what the socket holds): a tile
+    // another host wrote goes the long way at once, not after a refused try.
+    collect_notifications();
+    const bool on_known = !merging.empty() && std::all_of(merging.begin(), merging.end(), [&](std::size_t i) {
+      return tiles[i].small_merge && known.contains(change_key(tiles[i].layer, tiles[i].id));
+    });
+    if (on_known) {
+      std::vector<Query> head;
+      head.push_back({"begin", {}, false});
+      bool merged_all = true;
+      for (std::size_t i : merging) {
+        const Known& k = known.at(change_key(tiles[i].layer, tiles[i].id));
+        head.push_back(lock_query(i));
+        Params ex = key_params(tiles[i].layer, tiles[i].id);
+        if (k.md5.empty()) {
+          head.push_back({"expect_absent", std::move(ex), false});  // nothing to merge onto
+          continue;
+        }
+        auto m = tiles[i].merge(k.blob);
+        if (!m) {
+          merged_all = false;  // the long way reports it against the stored tile
+          break;
+        }
+        merged[i] = std::move(*m);
+        blobs[i] = merged[i];
+        ex.add(k.md5);
+        head.push_back({"expect", std::move(ex), false});
+      }
+      if (merged_all) {
+        std::string sqlstate;
+        Status st = upsert_and_commit(tiles, order, blobs, std::move(head), &sqlstate);
+        if (st || sqlstate != "22012") return st ? st : abort(std::move(st).error());
+        static_cast<void>(abort(Error{}));  // another host changed a tile: the long way
+      }
+      for (std::size_t i : merging) blobs[i] = tiles[i].blob;
+    }
+
+    // Batch 1: BEGIN, then each merging write's lock and read.
+    std::vector<Query> first;
+    first.push_back({"begin", {}, false});
+    for (std::size_t i : merging) {
+      first.push_back(lock_query(i));
+      first.push_back({"read_blob", key_params(tiles[i].layer, tiles[i].id), true});
+    }
     auto r1 = pipeline(first, "starting a write transaction");
     if (!r1) return abort(std::move(r1).error());
     for (std::size_t k = 0; k < merging.size(); ++k) {
@@ -596,39 +742,11 @@ class PgStore final : public Store {
       auto m = tiles[i].merge(std::span<const std::uint8_t>(p, static_cast<std::size_t>(PQgetlength(rr, 0, 0))));
       if (!m) return abort(std::move(m).error());
       merged[i] = std::move(*m);
-      use_merged[i] = true;
+      blobs[i] = merged[i];
     }
     // Batch 2: the upserts, the notifications, COMMIT.
-    std::vector<Query> second;
-    const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-    const std::string stamp = "@" + std::to_string(now_ms);
-    std::vector<std::string> payloads(1, stamp);
-    for (std::size_t i : order) {
-      const TileWrite& t = tiles[i];
-      const std::span<const std::uint8_t> blob = use_merged[i] ? std::span<const std::uint8_t>(merged[i]) : std::span<const std::uint8_t>(t.blob);
-      if (blob.empty()) {
-        second.push_back({"remove", key_params(t.layer, t.id), false});
-      } else {
-        Params p = key_params(t.layer, t.id);
-        p.add(std::int64_t{static_cast<int>(t.kind)});
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%.17g", t.min_m);
-        p.add(buf);
-        std::snprintf(buf, sizeof buf, "%.17g", t.max_m);
-        p.add(buf);
-        p.add_blob(blob);
-        second.push_back({"upsert", std::move(p), false});
-      }
-      const std::string k = change_key(t.layer, t.id);
-      if (payloads.back().size() + k.size() + 1 > 7900) payloads.push_back(stamp);
-      payloads.back() += " " + k;
-    }
-    for (const std::string& pl : payloads)
-      if (pl.size() > stamp.size()) second.push_back({"notify", Params().add(channel()).add(pl), false});
-    second.push_back({"commit", {}, false});
-    auto r2 = pipeline(second, "writing " + std::to_string(tiles.size()) + " tiles");
-    if (!r2) return abort(std::move(r2).error());
-    return Status::Ok();
+    Status st = upsert_and_commit(tiles, order, blobs, {});
+    return st ? st : abort(std::move(st).error());
   }
 
   Status write_tiles(std::span<const TileWrite> tiles) override {

@@ -46,6 +46,7 @@ class Store {
   // Keys of tiles other hosts changed since the last call (a server store); empty for a file.
   virtual Result<std::vector<TileChange>> poll_changes() { return std::vector<TileChange>{}; }
   virtual void set_retry_limit(double /*seconds*/) {}
+  virtual std::uint64_t round_trips() const { return 0; }
 };
 
 // A server location as it may be shown: without its password.

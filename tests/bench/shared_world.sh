@@ -15,7 +15,9 @@
 #                       committed per second, bytes stored per km of track, and on the server the
 #                       time from one host's commit to another host taking the tiles in (p50 and
 #                       p99 over the hosts' medians and 99th percentiles), heartbeats, patches taken
-#                       in from other hosts; and whether a fresh pull has the tiles the last host
+#                       in from other hosts, round trips per heartbeat (every statement and
+#                       pipeline of the hosts' connections over their heartbeats); and whether a
+#                       fresh pull has the tiles the last host
 #                       to finish sees
 #   raw/                every drive's JSON
 # and prints a table. Needs python3 and PostgreSQL's server binaries (postgresql-15).
@@ -133,6 +135,10 @@ for n in hosts:
             s["change_latency_ms_p50"] = statistics.median(lat50) if lat50 else None
             s["change_latency_ms_p99"] = max(lat99) if lat99 else None
             s["heartbeats"] = sum(x["heartbeats"] for x in runs)
+            # Every statement and pipeline of the hosts' connections, opening and tile reads
+            # included, over their heartbeats.
+            s["server_round_trips"] = sum(x.get("server_round_trips", 0) for x in runs)
+            s["round_trips_per_heartbeat"] = s["server_round_trips"] / s["heartbeats"] if s["heartbeats"] else None
             s["patches_from_others"] = sum(x["patches_from_others"] for x in runs)
             s["tiles_merged"] = sum(x["tiles_merged"] for x in runs)
             s["server_world_bytes"] = info["file_bytes"]
@@ -152,10 +158,10 @@ for n in hosts:
     r["server_vs_files_steps"] = r["server"]["wheel_steps_per_s"] / r["file"]["wheel_steps_per_s"]
     rows.append(r)
 json.dump({"hosts": rows, "note": "bytes_per_km on the server: the whole world's rows (terrain included) over the km driven; on files: what the files grew by"}, open(os.path.join(out, "shared_world.json"), "w"), indent=1)
-print(f"{'hosts':>5} {'server steps/s':>15} {'files steps/s':>14} {'ratio':>6} {'patches/s':>10} {'latency p50':>12} {'p99 ms':>7} {'taken in':>9}")
+print(f"{'hosts':>5} {'server steps/s':>15} {'files steps/s':>14} {'ratio':>6} {'patches/s':>10} {'latency p50':>12} {'p99 ms':>7} {'taken in':>9} {'trips/beat':>10}")
 for r in rows:
     s, f = r["server"], r["file"]
     p50 = "-" if s["change_latency_ms_p50"] is None else f"{s['change_latency_ms_p50']:.1f}"
     p99 = "-" if s["change_latency_ms_p99"] is None else f"{s['change_latency_ms_p99']:.1f}"
-    print(f"{r['hosts']:>5} {s['wheel_steps_per_s']:>15.0f} {f['wheel_steps_per_s']:>14.0f} {r['server_vs_files_steps']:>6.2f} {s['patches_per_s']:>10.0f} {p50:>12} {p99:>7} {s['patches_from_others']:>9}")
+    print(f"{r['hosts']:>5} {s['wheel_steps_per_s']:>15.0f} {f['wheel_steps_per_s']:>14.0f} {r['server_vs_files_steps']:>6.2f} {s['patches_per_s']:>10.0f} {p50:>12} {p99:>7} {s['patches_from_others']:>9} {s['round_trips_per_heartbeat'] or 0:>10.2f}")
 PY

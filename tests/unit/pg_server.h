@@ -40,6 +40,11 @@ class PgServer {
   std::string url(const std::string& world, const std::string& db = "furrow") const {
     return "postgresql:///" + db + "?host=" + dir_.string() + "&user=postgres&world=" + world;
   }
+  // Runs the SQL in `file` on database furrow as the server's superuser (psql, stopping at the
+  // first error); true on success. For tests that change rows behind furrow's back.
+  bool run_sql(const std::filesystem::path& file) const {
+    return run(psql_ + " -X -q -v ON_ERROR_STOP=1 -h " + dir_.string() + " -U postgres -d furrow < " + file.string());
+  }
   // Runs pg_ctl with the given action (restart, stop, start) and its flags; true on success.
   bool ctl(const std::string& action) const {
     return run(pg_ctl_ + " -D " + (dir_ / "data").string() + " -l " + (dir_ / "log").string() + " -o \"" + options_ + "\" -w " +
@@ -83,6 +88,7 @@ class PgServer {
       }
     }
     pg_ctl_ = (bin / "pg_ctl").string();
+    psql_ = (bin / "psql").string();
     options_ = "-k " + dir_.string() + " -c listen_addresses='' -c fsync=off -c max_connections=64";
     if (!run((bin / "initdb").string() + " -D " + (dir_ / "data").string() + " -A trust -U postgres --no-sync -E UTF8")) {
       why_ = "initdb failed (" + (dir_ / "setup.log").string() + ")";
@@ -139,7 +145,7 @@ class PgServer {
   bool ok_ = false;
   std::string why_;
   std::filesystem::path dir_;
-  std::string pg_ctl_, options_;
+  std::string pg_ctl_, psql_, options_;
 };
 
 }  // namespace furrow::test

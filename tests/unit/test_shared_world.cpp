@@ -882,3 +882,97 @@ TEST(SharedWorld, HostsDriveOnWhileTheServerIsAway) {
 
 }  // namespace
 }  // namespace furrow
+
+namespace furrow {
+namespace {
+
+// A heartbeat's publish is one round trip while no other host publishes in its tiles: the store
+// keeps the patch set it last stored, merges onto it, and the server checks under the tile's
+// lock that the tile is still that. A tile another host wrote, heard of, goes the long way at
+// once (lock and read, then write); one changed unheard of is refused by the check and goes the
+// long way after (4 trips). No patch lost, none twice. A tile emptied by a stitch is known
+// empty: its next publish is one trip too.
+TEST(SharedWorld, AHeartbeatIsOneRoundTripWhileNoOtherHostPublishesInItsTiles) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "round_trips");
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite), b = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(a && b);
+  veh::TrailOptions o;
+  o.resolution_m = 0.25;
+  veh::TrailWriter ta(*a, o), tb(*b, o);
+  std::mt19937 rng(11);
+  int k = 0;
+  std::vector<tracks::TrackPatch> laid;
+  auto publish = [&](veh::TrailWriter& t, tdb::TerrainDb& db) -> std::uint64_t {
+    for (int n = 0; n < 4; ++n) {
+      laid.push_back(random_patch(rng, k++));
+      EXPECT_TRUE(t.lay(laid.back()));
+    }
+    const std::uint64_t before = db.round_trips();
+    EXPECT_TRUE(t.commit_open()) << t.last_error();
+    return db.round_trips() - before;
+  };
+  EXPECT_EQ(publish(ta, *a), 2u);  // the tile's first publish: lock and read, then write
+  EXPECT_EQ(publish(ta, *a), 1u);
+  EXPECT_EQ(publish(ta, *a), 1u);
+  // b's first, onto a's set; a hears of it before its next write (the notification is on its
+  // socket by then: 2 trips), or else its try is refused (4: tried, rolled back, the long way).
+  EXPECT_EQ(publish(tb, *b), 2u);
+  const std::uint64_t after_b = publish(ta, *a);
+  EXPECT_TRUE(after_b == 2u || after_b == 4u) << after_b;
+  EXPECT_EQ(publish(ta, *a), 1u);
+  auto set = [&]() {
+    auto blob = a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0});
+    EXPECT_TRUE(blob);
+    auto tile = blob ? tracks::decode_patch_set(*blob) : Result<tracks::TrackTile>(make_error(ErrorCode::kNotFound, "none"));
+    EXPECT_TRUE(tile);
+    return tile ? tile->patches : std::vector<tracks::TrackPatch>{};
+  };
+  auto each_once = [&](const std::vector<tracks::TrackPatch>& want) {
+    const auto published = set();
+    EXPECT_EQ(published.size(), want.size());
+    for (const tracks::TrackPatch& p : want)
+      EXPECT_EQ(std::count_if(published.begin(), published.end(),
+                              [&](const tracks::TrackPatch& q) { return tracks::same_patch(tracks::quantise(p, 0, 0), q); }),
+                1);
+  };
+  each_once(laid);
+  // A stitch takes the published patches into the tracks tile and empties the set: known
+  // empty, the next publish is one trip.
+  ASSERT_TRUE(tb.flush_all()) << tb.last_error();
+  ASSERT_TRUE(ta.flush_all()) << ta.last_error();
+  EXPECT_FALSE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));
+  laid.clear();
+  EXPECT_EQ(publish(ta, *a), 1u);
+  // A tile changed without a word reaching a (its notification lost or late; here a row
+  // rewritten behind furrow's back to the union with three patches of another host): a's try
+  // is refused by the server's check and it merges onto what is stored.
+  {
+    auto stored = b->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0});
+    ASSERT_TRUE(stored);
+    auto others = tracks::decode_patch_set(*stored);
+    ASSERT_TRUE(others);
+    others->patches.clear();
+    for (int n = 0; n < 3; ++n) {
+      laid.push_back(random_patch(rng, k++));
+      others->patches.push_back(tracks::quantise(laid.back(), others->origin_x, others->origin_y));
+    }
+    auto merged = tracks::merge_patch_sets(*stored, tracks::encode_patch_set(*others));
+    ASSERT_TRUE(merged);
+    static const char* hex = "0123456789abcdef";
+    std::string sql = "UPDATE furrow_tiles SET blob = '\\x";
+    for (std::uint8_t c : *merged) sql += hex[c >> 4], sql += hex[c & 15];
+    sql += "'::bytea WHERE world = (SELECT id FROM furrow_worlds WHERE name = 'round_trips') AND layer = " +
+           std::to_string(static_cast<int>(tdb::Layer::kTrackPatches)) + " AND level = 0 AND x = 0 AND y = 0;\n";
+    const fs::path file = dir / "behind.sql";
+    std::ofstream(file) << sql;
+    ASSERT_TRUE(PgServer::get().run_sql(file));
+  }
+  EXPECT_EQ(publish(ta, *a), 4u);
+  EXPECT_EQ(publish(ta, *a), 1u);
+  each_once(laid);  // a's 12 since the stitch and the other's 3
+}
+
+}  // namespace
+}  // namespace furrow

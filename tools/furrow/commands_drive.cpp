@@ -303,6 +303,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     auto pct = [&](double q) { return lat.empty() ? 0.0 : lat[std::min(lat.size() - 1, static_cast<std::size_t>(q * static_cast<double>(lat.size())))] * 1e3; };
     j["heartbeat_s"] = dc.heartbeat_s;
     j["heartbeats"] = ds.heartbeats;
+    j["server_round_trips"] = d.db().round_trips();  // every statement and pipeline, opening included
     j["changes_seen"] = ds.changes_seen;
     j["tiles_merged"] = s.tiles_merged;
     j["tiles_refreshed"] = s.tiles_refreshed;

@@ -295,6 +295,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       tdb::TileWrite pw;
       pw.layer = tdb::Layer::kTrackPatches;
       pw.id = id;
+      pw.small_merge = true;  // kept by the store: the next heartbeat's publish is one round trip
       // The published patches the tracks tile now accounts for leave the layer, unless the merge
       // above kept the stored tile: then they stay, and the patches not published yet join
       // them, not lost, for a later write to stitch.
@@ -507,6 +508,7 @@ Status TrailWriter::commit_open() {
     w.id = id;
     w.blob = tracks::encode_patch_set(set);
     w.merge = [blob = w.blob](std::span<const std::uint8_t> stored) { return tracks::merge_patch_sets(stored, blob); };
+    w.small_merge = true;  // while no other host publishes in the tile: one round trip a heartbeat
     writes.push_back(std::move(w));
     n += t.unpublished.size();
   }

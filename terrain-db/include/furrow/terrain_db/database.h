@@ -64,6 +64,13 @@ struct TileWrite {
   double max_m = 0.0;
   std::vector<std::uint8_t> blob;  // an empty blob (or merge result) removes the tile
   TileMerge merge;  // empty: blob replaces what is stored
+  // A small tile (a patch set): a server store keeps what the write leaves stored, and a later
+  // call whose every merging write is such a tile, unchanged by other hosts since, is merged onto
+  // what was kept and sent in one round trip, the server checking under the tile's lock that the
+  // tile is still that (one round trip a heartbeat, not two; a tile another host changed costs
+  // the lock-and-read trip after all). Its merge may then run twice and must give what the
+  // stored blob it is handed makes, nothing else.
+  bool small_merge = false;
 };
 
 // A tile another host changed (TerrainDb::poll_changes): equal when the keys are.
@@ -128,6 +135,8 @@ class TerrainDb {
   // The tiles other hosts wrote since the last call (a server world; a file world has none).
   // Waits for nothing: it reads the notifications that have arrived.
   Result<std::vector<TileChange>> poll_changes();
+  // Round trips to the server so far (statements, and pipelines of them, each one); 0 for a file.
+  std::uint64_t round_trips() const;
   // How long a call waits for a lost server to come back (reconnecting with backoff) before it
   // fails with kIo; default FURROW_PG_RETRY_S or 30 s. A drive that keeps going while the server
   // is away sets it short. No effect on a file.
