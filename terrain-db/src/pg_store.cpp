@@ -5,10 +5,12 @@
 //   furrow_tiles(world, layer, level, x, y, kind, min_m, max_m, blob)
 //
 // A write is one transaction sent in two pipelined batches (libpq pipeline mode): the locks and
-// reads the merging writes need, then every upsert, the notifications and the commit; a host's
-// heartbeat costs two round trips whatever the number of tiles. A merging write takes a
-// transaction-scoped advisory lock on its tile's key (in key order, so that two hosts never
-// deadlock) before it reads the stored blob. The commit notifies channel furrow_<world id> with
+// reads the merging writes need, then every upsert, the notifications and the commit, whatever
+// the number of tiles. A merging write takes a transaction-scoped advisory lock on its tile's key
+// (in key order, so that two hosts never deadlock) before it reads the stored blob. A heartbeat's
+// publish (small patch sets, TileWrite::small_merge) is one batch while no other host wrote its
+// tiles: merged onto the set this store last stored there, the server checking that set's md5
+// under the lock. The commit notifies channel furrow_<world id> with
 // the written tiles' keys (payloads under 8000 bytes: keys, never data). A lost connection is
 // re-established with backoff and the transaction sent again: merges are idempotent.
 #include <libpq-fe.h>
@@ -284,18 +286,22 @@ class PgStore final : public Store {
 
   std::uint64_t round_trips() const override { return round_trips_; }
 
+  // Memory an entry holds: its blob, and the key, the md5 and the map's node.
+  static std::size_t known_cost(const std::string& key, const Known& k) { return k.blob.size() + key.size() + k.md5.size() + 96; }
   void forget(const std::string& key) {
     if (auto it = known.find(key); it != known.end()) {
-      known_bytes -= it->second.blob.size();
+      known_bytes -= known_cost(key, it->second);
       known.erase(it);
     }
   }
   void remember(const std::string& key, std::span<const std::uint8_t> blob, std::string md5) {
     forget(key);
     if (blob.size() > kKnownTileBytes || blob.empty() != md5.empty()) return;
-    if (known_bytes + blob.size() > kKnownBytes) known.clear(), known_bytes = 0;  // rare: start again
-    known_bytes += blob.size();
-    known[key] = Known{std::vector<std::uint8_t>(blob.begin(), blob.end()), std::move(md5)};
+    Known k{std::vector<std::uint8_t>(blob.begin(), blob.end()), std::move(md5)};
+    const std::size_t cost = known_cost(key, k);
+    if (known_bytes + cost > kKnownBytes) known.clear(), known_bytes = 0;  // rare: start again
+    known_bytes += cost;
+    known[key] = std::move(k);
   }
 
   static double default_retry_limit() {
@@ -372,7 +378,7 @@ class PgStore final : public Store {
         {"remove", "DELETE FROM furrow_tiles WHERE world=$1 AND layer=$2 AND level=$3 AND x=$4 AND y=$5"},
         {"lock", "SELECT pg_advisory_xact_lock($1::integer, $2::integer)"},
         {"notify", "SELECT pg_notify($1, $2)"},
-        {"begin", "BEGIN"},
+        {"begin", "BEGIN ISOLATION LEVEL READ COMMITTED"},  // each statement sees what committed before it
         {"commit", "COMMIT"},
     };
     for (const auto& [name, sql] : stmts) {
@@ -394,6 +400,7 @@ class PgStore final : public Store {
   // and LISTEN are set up again. After a failed attempt, calls fail at once for half a second
   // (a host driving on while the server is away does not wait at every call).
   Status reconnect() {
+    known.clear();  // notifications sent while the connection was down are lost
     if (std::chrono::steady_clock::now() < next_attempt) {
       if (retry_limit_s < 0.5) return make_error(ErrorCode::kIo, "the server of " + loc.shown + " is unreachable (retrying every 0.5 s)");
       std::this_thread::sleep_until(next_attempt);
@@ -721,6 +728,7 @@ class PgStore final : public Store {
         Status st = upsert_and_commit(tiles, order, blobs, std::move(head), &sqlstate);
         if (st || sqlstate != "22012") return st ? st : abort(std::move(st).error());
         static_cast<void>(abort(Error{}));  // another host changed a tile: the long way
+        collect_notifications();  // its word may have come meanwhile: forgotten now, not at the next write
       }
       for (std::size_t i : merging) blobs[i] = tiles[i].blob;
     }
@@ -949,28 +957,15 @@ Result<std::unique_ptr<Store>> open_pg(const std::string& url, OpenMode mode) {
 
 std::string without_password(std::string s) {
   if (!is_url(s)) {
-    // Keyword/value form: each password's value, quoted or not, becomes "..." (also in a string
-    // that does not parse: it is shown in the error that says so).
-    auto space = [](char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\f' || c == '\v'; };
-    for (std::size_t p = s.find("password"); p != std::string::npos; p = s.find("password", p + 1)) {
-      if (p > 0 && !space(s[p - 1])) continue;
-      std::size_t i = p + 8;
-      while (i < s.size() && space(s[i])) ++i;
-      if (i == s.size() || s[i] != '=') continue;
-      ++i;
-      while (i < s.size() && space(s[i])) ++i;
-      std::size_t e = i;
-      if (e < s.size() && s[e] == '\'') {
-        for (++e; e < s.size() && s[e] != '\''; ++e)
-          if (s[e] == '\\') ++e;
-        e = std::min(e + 1, s.size());
-      } else {
-        for (; e < s.size() && !space(s[e]); ++e)
-          if (s[e] == '\\') ++e;
-        e = std::min(e, s.size());
-      }
-      s.replace(i, e - i, "...");
+    // Keyword/value form: the values of password and sslpassword, quoted or not, become "...".
+    if (auto pairs = keyword_pairs(s)) {
+      for (auto it = pairs->rbegin(); it != pairs->rend(); ++it)
+        if (it->key == "password" || it->key == "sslpassword") s.replace(it->value_begin, it->end - it->value_begin, "...");
+      return s;
     }
+    // A string that does not parse (shown in the error that says so): everything after the
+    // first "password" (sslpassword too) goes.
+    if (auto p = s.find("password"); p != std::string::npos) s = s.substr(0, p) + "password...";
     return s;
   }
   // postgresql://user:secret@host -> postgresql://user@host; password=... in the query too.
@@ -989,18 +984,20 @@ std::string without_password(std::string s) {
 }
 
 bool is_keyword_location(std::string_view location) {
-  // The first keyword decides (a malformed rest is then the connection string's error, not a
-  // file that does not exist).
-  if (location.find("://") != std::string_view::npos) return false;
-  std::size_t i = location.find_first_not_of(" \t\n\r\f\v");
+  // A server when the first keyword is libpq's or world (a malformed rest is then the connection
+  // string's error, not a file that does not exist), or when the whole string reads as pairs and
+  // any of them is (a misspelt first keyword is then libpq's one-line error, not a file named
+  // after the password).
+  const auto& known = libpq_keywords();
+  auto is_known = [&](const std::string& key) { return key == "world" || std::find(known.begin(), known.end(), key) != known.end(); };
+  if (auto pairs = keyword_pairs(location); pairs && !pairs->empty())
+    return std::any_of(pairs->begin(), pairs->end(), [&](const KeywordPair& kp) { return is_known(kp.key); });
+  const std::size_t i = location.find_first_not_of(" \t\n\r\f\v");
   if (i == std::string_view::npos) return false;
   const std::size_t e = location.find_first_of("= \t\n\r\f\v", i);
   if (e == std::string_view::npos) return false;
   const std::size_t eq = location.find_first_not_of(" \t\n\r\f\v", e);
-  if (eq == std::string_view::npos || location[eq] != '=') return false;
-  const std::string key(location.substr(i, e - i));
-  const auto& known = libpq_keywords();
-  return key == "world" || std::find(known.begin(), known.end(), key) != known.end();
+  return eq != std::string_view::npos && location[eq] == '=' && is_known(std::string(location.substr(i, e - i)));
 }
 
 }  // namespace furrow::tdb::detail

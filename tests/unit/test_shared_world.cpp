@@ -226,6 +226,9 @@ TEST(SharedWorld, KeywordStringsAndTheEnvironmentNameAServerToo) {
       {"host=" + host + " dbname=furrow world=bad name", "cannot read the connection string"},
       {"host=" + host + " dbname=furrow user=postgres world=no_such", "has no world 'no_such'"},
       {"host=" + host + " dbname=furrow user=postgres world=a/b", "world name"},
+      // A misspelt first keyword: libpq's error, not a file named after the password.
+      {"hots=" + host + " dbname=furrow password=unterminated world=keywords", "hots"},
+      {"host='" + host + "'sslpassword=unterminated dbname=nodb world=keywords", "cannot connect"},
   };
   for (const Case& c : bad) {
     auto db = tdb::TerrainDb::open(c.loc);
@@ -889,8 +892,8 @@ namespace {
 // A heartbeat's publish is one round trip while no other host publishes in its tiles: the store
 // keeps the patch set it last stored, merges onto it, and the server checks under the tile's
 // lock that the tile is still that. A tile another host wrote, heard of, goes the long way at
-// once (lock and read, then write); one changed unheard of is refused by the check and goes the
-// long way after (4 trips). No patch lost, none twice. A tile emptied by a stitch is known
+// once (lock and read, then write: 2 trips); one changed unheard of is refused by the check and
+// goes the long way after (4 trips). No patch lost, none twice. A tile emptied by a stitch is known
 // empty: its next publish is one trip too.
 TEST(SharedWorld, AHeartbeatIsOneRoundTripWhileNoOtherHostPublishesInItsTiles) {
   REQUIRE_SERVER();
@@ -916,11 +919,23 @@ TEST(SharedWorld, AHeartbeatIsOneRoundTripWhileNoOtherHostPublishesInItsTiles) {
   EXPECT_EQ(publish(ta, *a), 2u);  // the tile's first publish: lock and read, then write
   EXPECT_EQ(publish(ta, *a), 1u);
   EXPECT_EQ(publish(ta, *a), 1u);
-  // b's first, onto a's set; a hears of it before its next write (the notification is on its
-  // socket by then: 2 trips), or else its try is refused (4: tried, rolled back, the long way).
+  // a waits until it has heard of another host's commit of the tile (at most 10 s).
+  auto hear = [](tdb::TerrainDb& db) {
+    for (int n = 0; n < 1000; ++n) {
+      auto changes = db.poll_changes();
+      EXPECT_TRUE(changes);
+      if (changes && std::any_of(changes->begin(), changes->end(), [](const tdb::TileChange& c) {
+            return c.layer == tdb::Layer::kTrackPatches && c.id == tdb::TileId{0, 0, 0};
+          }))
+        return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  };
+  // b's first, onto a's set; a, having heard of it, goes the long way at once (2 trips).
   EXPECT_EQ(publish(tb, *b), 2u);
-  const std::uint64_t after_b = publish(ta, *a);
-  EXPECT_TRUE(after_b == 2u || after_b == 4u) << after_b;
+  ASSERT_TRUE(hear(*a));
+  EXPECT_EQ(publish(ta, *a), 2u);
   EXPECT_EQ(publish(ta, *a), 1u);
   auto set = [&]() {
     auto blob = a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0});
@@ -941,6 +956,7 @@ TEST(SharedWorld, AHeartbeatIsOneRoundTripWhileNoOtherHostPublishesInItsTiles) {
   // A stitch takes the published patches into the tracks tile and empties the set: known
   // empty, the next publish is one trip.
   ASSERT_TRUE(tb.flush_all()) << tb.last_error();
+  ASSERT_TRUE(hear(*a));
   ASSERT_TRUE(ta.flush_all()) << ta.last_error();
   EXPECT_FALSE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));
   laid.clear();

@@ -295,7 +295,10 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       tdb::TileWrite pw;
       pw.layer = tdb::Layer::kTrackPatches;
       pw.id = id;
-      pw.small_merge = true;  // kept by the store: the next heartbeat's publish is one round trip
+      // Kept by the store, so that the next heartbeat's publish is one round trip. Its merge reads
+      // `stitched`, which the tracks tile's merge sets: fine, as this write always travels with
+      // that tile (not small), so the store never merges it onto a kept set, only keeps its result.
+      pw.small_merge = true;
       // The published patches the tracks tile now accounts for leave the layer, unless the merge
       // above kept the stored tile: then they stay, and the patches not published yet join
       // them, not lost, for a later write to stitch.
