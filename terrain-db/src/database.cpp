@@ -107,7 +107,7 @@ std::optional<TileChange> parse_change_key(std::string_view key) {
 }  // namespace detail
 
 bool is_server_location(std::string_view location) {
-  return location.starts_with("postgresql://") || location.starts_with("postgres://") || detail::is_keyword_location(location);
+  return detail::is_server_url(location) || detail::is_keyword_location(location);
 }
 
 TileKind classify(double min_m, double max_m, double sea_level_m) {

@@ -74,8 +74,6 @@ int hex_digit(char c) {
   return -1;
 }
 
-bool is_url(std::string_view s) { return s.starts_with("postgresql://") || s.starts_with("postgres://"); }
-
 // One "keyword = value" of libpq's keyword/value form: [begin, end) is the whole pair in the
 // string, [value_begin, end) its value as written (quoted or not), value what it means.
 struct KeywordPair {
@@ -181,7 +179,7 @@ Result<Location> parse_keyword_location(const std::string& s) {
 }
 
 Result<Location> parse_location(const std::string& url) {
-  if (!is_url(url)) return parse_keyword_location(url);
+  if (!is_server_url(url)) return parse_keyword_location(url);
   Location loc;
   loc.world = "default";
   const auto q = url.find('?');
@@ -956,7 +954,7 @@ Result<std::unique_ptr<Store>> open_pg(const std::string& url, OpenMode mode) {
 }
 
 std::string without_password(std::string s) {
-  if (!is_url(s)) {
+  if (!is_server_url(s)) {
     // Keyword/value form: the values of password and sslpassword, quoted or not, become "...".
     if (auto pairs = keyword_pairs(s)) {
       for (auto it = pairs->rbegin(); it != pairs->rend(); ++it)
@@ -982,6 +980,8 @@ std::string without_password(std::string s) {
   }
   return s;
 }
+
+bool is_server_url(std::string_view s) { return s.starts_with("postgresql://") || s.starts_with("postgres://"); }
 
 bool is_keyword_location(std::string_view location) {
   // A server when the first keyword is libpq's or world (a malformed rest is then the connection

@@ -52,6 +52,9 @@ class Store {
 // A server location as it may be shown: without its password.
 std::string without_password(std::string location);
 
+// Whether a location is libpq's URI (postgresql:// or postgres://).
+bool is_server_url(std::string_view location);
+
 // Whether a location is libpq's keyword/value form ("host=/run/pg dbname=furrow world=NAME"):
 // every keyword is libpq's or world (a file named "host=x" is written "./host=x").
 bool is_keyword_location(std::string_view location);
