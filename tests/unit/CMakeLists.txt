@@ -22,6 +22,9 @@ furrow_unit_tests(streaming SOURCES test_pager.cpp
   LIBS furrow::streaming furrow::preprocess)
 furrow_unit_tests(lod SOURCES test_clipmap.cpp
   LIBS furrow::lod furrow::preprocess)
+# The mesh module alone: no physics, no tracks (assimp's files, the checks, exact orientation).
+furrow_unit_tests(mesh SOURCES test_mesh.cpp
+  LIBS furrow::mesh nlohmann_json::nlohmann_json)
 furrow_unit_tests(terramechanics SOURCES test_terramechanics.cpp test_wheel.cpp test_soil_map.cpp
   LIBS furrow::terramechanics)
 # The tracks module, and the layer registry and golden blobs of every layer (tracks registers its

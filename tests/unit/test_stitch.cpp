@@ -15,6 +15,7 @@
 
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/stitch.h"
+#include "mesh_support.h"
 
 namespace furrow::tracks {
 namespace {
@@ -119,13 +120,7 @@ TriMesh case_mesh() {
   return m;
 }
 
-TriMesh wavy_grid(std::uint32_t n, double spacing) {
-  std::vector<float> h(std::size_t{n} * n);
-  for (std::uint32_t j = 0; j < n; ++j)
-    for (std::uint32_t i = 0; i < n; ++i)
-      h[std::size_t{j} * n + i] = static_cast<float>(std::sin(i * 0.37) + 0.5 * std::cos(j * 0.23) + 0.01 * i);
-  return grid_mesh(h, n, n, spacing, spacing);
-}
+using test::wavy_grid;
 
 struct Checked {
   StitchResult r;
@@ -272,51 +267,6 @@ INSTANTIATE_TEST_SUITE_P(Table, SeedCase, ::testing::ValuesIn(kCases), [](const 
     if (std::isalnum(static_cast<unsigned char>(ch))) s += ch;
   return "Q" + s;
 });
-
-// float_rounded gives 32-bit floats in loops the vectorizer packs (Debian's g++ 12.2 drops the
-// plain static_cast round trip there: stitch.h): every result has a float's 24-bit mantissa.
-// The grid's border without the grid is the grid's border: the same edges, points and
-// orientation, for square and long grids, unit and odd spacings, at the origin and far from it;
-// and check_height_field's bucketed match still refuses a border edge off the expected border.
-TEST(MeshCheck, GridBorderIsTheGridMeshsBorder) {
-  struct Case {
-    std::uint32_t nx, ny;
-    double sx, sy, ox, oy;
-  };
-  for (const Case& c : {Case{2, 2, 1, 1, 0, 0}, Case{257, 257, 1, 1, 512, 768}, Case{33, 5, 0.3, 0.7, 512345.5, 5012345.25}, Case{9, 17, 4, 4, -64, 0}}) {
-    const TriMesh grid = grid_mesh(std::vector<float>(std::size_t{c.nx} * c.ny, 1.f), c.nx, c.ny, c.sx, c.sy, c.ox, c.oy);
-    auto order = [](std::vector<Segment2> v) {
-      auto key = [](const Segment2& e) { return std::array<double, 4>{e.a.x, e.a.y, e.b.x, e.b.y}; };
-      std::sort(v.begin(), v.end(), [&](const Segment2& a, const Segment2& b) { return key(a) < key(b); });
-      std::vector<std::array<double, 4>> out;
-      for (const auto& e : v) out.push_back(key(e));
-      return out;
-    };
-    const auto border = mesh::grid_border(c.nx, c.ny, c.sx, c.sy, c.ox, c.oy);
-    EXPECT_EQ(order(border), order(border_edges(grid))) << c.nx << "x" << c.ny;
-    EXPECT_TRUE(check_height_field(grid, border).ok) << c.nx << "x" << c.ny;
-    // Without its last row the grid's border runs inside the expected one: refused.
-    TriMesh cut = grid;
-    cut.triangles.resize(cut.triangles.size() - 2 * (c.nx - 1));
-    if (!cut.triangles.empty()) {
-      EXPECT_FALSE(check_height_field(cut, border).ok) << c.nx << "x" << c.ny;
-    }
-  }
-}
-
-TEST(Stitch, FloatRoundedHoldsInVectorisedLoops) {
-  struct P {
-    double x, y, z;
-  };
-  for (std::size_t n : {1u, 3u, 7u, 1001u}) {
-    std::vector<P> v(n);
-    for (std::size_t i = 0; i < n; ++i) v[i] = {704.610172958017 + 1e-7 * static_cast<double>(i), 699.301162910992, 1.23456789};
-    const double ox = static_cast<double>(n % 2);  // not a constant the compiler can fold
-    for (P& p : v) p = {float_rounded(p.x - ox), float_rounded(p.y), float_rounded(p.z)};
-    for (const P& p : v)
-      for (double c : {p.x, p.y, p.z}) EXPECT_EQ(std::bit_cast<std::uint64_t>(c) & ((std::uint64_t{1} << 29) - 1), 0u) << c;
-  }
-}
 
 TEST(Stitch, TableCoversEverySeedCase) {
   std::vector<std::string> names;
@@ -482,22 +432,6 @@ namespace furrow::tracks {
 namespace {
 
 // The checks themselves must fail on broken meshes.
-// The mesh module's "deeper wins" (MODEL.md 2.3): the deepest cut where any cuts, else the
-// highest rim; commutative and associative (a tile is the same whatever order its patches merge).
-TEST(MeshRules, DeeperWinsIsTheDeepestCutElseTheHighestRim) {
-  EXPECT_EQ(mesh::deeper_wins(-0.05, -0.02), -0.05);
-  EXPECT_EQ(mesh::deeper_wins(0.03, -0.02), -0.02);  // a cut beats a rim
-  EXPECT_EQ(mesh::deeper_wins(0.01, 0.03), 0.03);
-  EXPECT_EQ(mesh::deeper_wins(0.0, 0.0), 0.0);
-  std::mt19937 rng(4);
-  std::uniform_real_distribution<double> d(-0.1, 0.05);
-  for (int k = 0; k < 1000; ++k) {
-    const double a = d(rng), b = d(rng), c = d(rng);
-    EXPECT_EQ(mesh::deeper_wins(a, b), mesh::deeper_wins(b, a));
-    EXPECT_EQ(mesh::deeper_wins(mesh::deeper_wins(a, b), c), mesh::deeper_wins(a, mesh::deeper_wins(b, c)));
-  }
-}
-
 TEST(MeshCheck, RejectsBrokenMeshes) {
   const TriMesh terrain = wavy_grid(9, 1.0);
   const auto border = border_edges(terrain);
@@ -540,68 +474,6 @@ TEST(MeshCheck, RejectsBrokenMeshes) {
     EXPECT_FALSE(check_height_field(m, border).ok);
     EXPECT_FALSE(cgal_check(m, 64.0, 1).ok);  // CGAL agrees
   }
-}
-
-// One topology under several sets of positions (a tile as computed and as floats): the same
-// verdicts as checking each set alone, in order, and the failing set named.
-TEST(MeshCheck, SeveralPositionSetsAreCheckedAsEachAlone) {
-  const TriMesh terrain = wavy_grid(9, 1.0);
-  const auto border = border_edges(terrain);
-  auto res = stitch(terrain, std::vector<Patch>{{{{2.2, 2.1}, {4.9, 2.4}, {4.6, 3.3}, {2.3, 3.0}}, nullptr}});
-  ASSERT_TRUE(res.ok());
-  const TriMesh& good = res->mesh;
-  // The second set: the mesh scaled by 2 about the origin and shifted by (100, 50), with its
-  // border alike (four times the area).
-  auto moved = [](double x, double y) { return Point2{2 * x + 100, 2 * y + 50}; };
-  std::vector<Vec3> shifted = good.vertices;
-  for (Vec3& v : shifted) {
-    const Point2 p = moved(v.x, v.y);
-    v.x = p.x, v.y = p.y;
-  }
-  std::vector<Segment2> shifted_border(border.begin(), border.end());
-  for (Segment2& e : shifted_border) e = {moved(e.a.x, e.a.y), moved(e.b.x, e.b.y)};
-  std::array<mesh::HeightFieldPositions, 2> both{{{good.vertices, border}, {shifted, shifted_border}}};
-  std::size_t failed = 9;
-  const MeshReport ok = check_height_field(good.triangles, both, &failed);
-  EXPECT_TRUE(ok.ok) << ok.message;
-  EXPECT_NEAR(ok.area_m2, 64.0, 1e-9);  // the first set's
-  // Fails, naming set `index`, with the message of checking `positions` against `expected` alone.
-  auto fails_as = [&](std::span<const mesh::HeightFieldPositions> sets, const std::vector<std::array<std::uint32_t, 3>>& triangles,
-                      std::size_t index, const std::vector<Vec3>& positions, std::span<const Segment2> expected) {
-    std::size_t which = 9;
-    const MeshReport rep = check_height_field(triangles, sets, &which);
-    EXPECT_FALSE(rep.ok);
-    EXPECT_EQ(which, index);
-    TriMesh alone{positions, triangles};
-    EXPECT_EQ(rep.message, check_height_field(alone, expected).message);
-  };
-  // The second set's border not where it is expected: the first set passes, the second fails.
-  both[1].expected_border = border;
-  fails_as(both, good.triangles, 1, shifted, border);
-  // A vertex of the second set moved so that its triangles fold over.
-  both[1].expected_border = shifted_border;
-  std::vector<Vec3> folded_set = shifted;
-  folded_set[good.triangles.back()[0]].x += 6.0;
-  both[1].vertices = folded_set;
-  fails_as(both, good.triangles, 1, folded_set, shifted_border);
-  // The first set folded, the second fine: the first fails.
-  std::vector<Vec3> first_folded = good.vertices;
-  first_folded[good.triangles.back()[0]].x += 3.0;
-  const std::array<mesh::HeightFieldPositions, 2> first_bad{{{first_folded, border}, {shifted, shifted_border}}};
-  fails_as(first_bad, good.triangles, 0, first_folded, border);
-  // A broken topology fails in the first set, as checking it alone would.
-  both[1].vertices = shifted;
-  std::vector<std::array<std::uint32_t, 3>> twice = good.triangles;
-  twice.push_back(twice[5]);
-  fails_as(both, twice, 0, good.vertices, border);
-  // Sets of different sizes are refused, naming the second.
-  shifted.pop_back();
-  both[1].vertices = shifted;
-  failed = 9;
-  const MeshReport sizes = check_height_field(good.triangles, both, &failed);
-  EXPECT_FALSE(sizes.ok);
-  EXPECT_EQ(failed, 1u);
-  EXPECT_NE(sizes.message.find("number of vertices"), std::string::npos) << sizes.message;
 }
 
 TEST(Stitch, RefusesBadInput) {
