@@ -230,7 +230,12 @@ void TerrainDb::set_retry_limit(double seconds) { impl_->store->set_retry_limit(
 std::uint64_t TerrainDb::round_trips() const { return impl_->store->round_trips(); }
 
 Status TerrainDb::set_meta_value(const std::string& key, const std::string& value) {
-  return impl_->store->put_meta(key, value);
+  std::string* field = key == "default_soil" ? &impl_->meta.default_soil : key == "source" ? &impl_->meta.source : nullptr;
+  if (field == nullptr && detail::to_rows(impl_->meta).count(key) != 0)
+    return make_error(ErrorCode::kInvalidArgument, "metadata key '" + key + "' is fixed when the world is created");
+  FURROW_TRY(impl_->store->put_meta(key, value));
+  if (field != nullptr) *field = value;
+  return Status::Ok();
 }
 
 Result<std::optional<std::string>> TerrainDb::meta_value(const std::string& key) { return impl_->store->meta_value(key); }

@@ -183,6 +183,37 @@ TEST(Database, MetadataRoundTrip) {
   EXPECT_FALSE(r.complete);
 }
 
+// The default soil and the source change after creation and meta() follows at once; the world's
+// shape does not change (a width stored as text would leave a world that no longer opens); other
+// keys are the caller's.
+TEST(Database, OnlyTheMutableMetadataChangesAfterCreation) {
+  TempDir dir;
+  { ASSERT_TRUE(TerrainDb::create(dir / "w.furrow", small_meta())); }
+  {
+    auto db = TerrainDb::open(dir / "w.furrow", OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    ASSERT_TRUE(db->set_meta_value("default_soil", "snow"));
+    EXPECT_EQ(db->meta().default_soil, "snow");
+    ASSERT_TRUE(db->set_meta_value("source", "survey 2026"));
+    EXPECT_EQ(db->meta().source, "survey 2026");
+    for (const char* fixed : {"width", "spacing_x_m", "crs_wkt", "format_version", "quantum_m", "complete"}) {
+      const Status st = db->set_meta_value(fixed, "abc");
+      ASSERT_FALSE(st) << fixed;
+      EXPECT_EQ(st.error().code, ErrorCode::kInvalidArgument);
+      EXPECT_NE(st.error().message.find(fixed), std::string::npos) << st.error().message;
+    }
+    ASSERT_TRUE(db->set_meta_value("survey_note", "flown 2026-12"));
+  }
+  auto db = TerrainDb::open(dir / "w.furrow");
+  ASSERT_TRUE(db) << db.error().message;
+  EXPECT_EQ(db->meta().default_soil, "snow");
+  EXPECT_EQ(db->meta().source, "survey 2026");
+  EXPECT_EQ(db->meta().width, small_meta().width);
+  auto note = db->meta_value("survey_note");
+  ASSERT_TRUE(note);
+  EXPECT_EQ(note->value_or(""), "flown 2026-12");
+}
+
 TEST(Database, CreateDoesNotReplaceAnExistingWorldUnlessAsked) {
   TempDir dir;
   { make_plane_world(dir / "w.furrow", small_meta()); }

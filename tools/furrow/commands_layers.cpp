@@ -70,54 +70,32 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
     classes = std::move(*c);
   }
   nlohmann::json j = {{"db", a.db}};
-  {
-    auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
-    if (!db) return std::move(db).error();
-    if (!a.set_default.empty()) {
-      if (auto st = db->set_meta_value("default_soil", a.set_default); !st) return std::move(st).error();
-      j["default_soil"] = a.set_default;
-    }
-  }
-  auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);  // reopened: the default may have changed
+  auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return std::move(db).error();
+  if (!a.set_default.empty()) {
+    if (auto st = db->set_meta_value("default_soil", a.set_default); !st) return std::move(st).error();
+    j["default_soil"] = a.set_default;
+  }
   const std::string default_soil = db->meta().default_soil;
-  const tdb::LevelGrid g = db->grid(0);
   std::map<std::string, std::uint64_t> cells;
   std::uint64_t tiles = 0;
+  auto add = [&](const terra::SoilWriteReport& r) {
+    tiles += r.tiles_written;
+    for (const auto& [k, v] : r.cells_by_soil) cells[k] += v;
+  };
   if (rule) {
     Progress bar("soil", !a.json);
-    for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty) {
-      std::vector<tdb::TileWrite> writes;
-      for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
-        const tdb::TileId id{0, tx, ty};
-        auto h = db->read_height(id);
-        if (!h) return std::move(h).error();
-        if (h->width < 2 || h->height < 2) continue;
-        const tdb::SoilTile t = terra::soil_tile_from_rule(*rule, *h, db->meta().spacing_x_m, default_soil);
-        for (std::uint32_t cj = 0; cj < t.cells_y; ++cj)
-          for (std::uint32_t ci = 0; ci < t.cells_x; ++ci) ++cells[t.soil_at(ci, cj)];
-        auto blob = tdb::encode_soil_tile(t);
-        if (!blob) return std::move(blob).error();
-        writes.push_back({tdb::Layer::kSoil, id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob), {}});
-      }
-      if (auto st = db->write_tiles(writes); !st) return std::move(st).error();
-      tiles += writes.size();
-      bar.update(ty + 1, g.tiles_y);
-    }
+    auto r = terra::write_soil_from_rule(*db, *rule, [&](std::uint64_t done, std::uint64_t total) { bar.update(done, total); });
     bar.finish();
+    if (!r) return std::move(r).error();
+    add(*r);
   }
   if (!a.tile.empty()) {
     auto id = tdb::parse_tile_id(a.tile);
     if (!id) return std::move(id).error();
-    if (id->level != 0 || !g.contains(*id)) return make_error(ErrorCode::kInvalidArgument, "--tile " + a.tile + " is not a level-0 tile of this world");
-    const std::uint32_t cx = g.tile_width(id->x) - 1, cy = g.tile_height(id->y) - 1;
-    if (cx == 0 || cy == 0) return make_error(ErrorCode::kInvalidArgument, "--tile " + a.tile + " has no cells");
-    auto blob = tdb::encode_soil_tile(terra::uniform_soil_tile(cx, cy, a.tile_soil));
-    if (!blob) return std::move(blob).error();
-    const tdb::TileWrite w{tdb::Layer::kSoil, *id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob), {}};
-    if (auto st = db->write_tiles({&w, 1}); !st) return std::move(st).error();
-    cells[a.tile_soil] += std::uint64_t{cx} * cy;
-    ++tiles;
+    auto r = terra::write_uniform_soil(*db, *id, a.tile_soil);
+    if (!r) return std::move(r).error();
+    add(*r);
   }
   if (!a.raster.empty()) {
     Progress bar("soil", !a.json);

@@ -94,7 +94,8 @@ const std::string* SoilRule::soil_for(double height_m, double slope) const {
   return nullptr;
 }
 
-tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& h, double spacing, const std::string& default_soil) {
+tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& h, double spacing_x, double spacing_y,
+                                  const std::string& default_soil) {
   tdb::SoilTile t;
   t.cells_x = h.width - 1;
   t.cells_y = h.height - 1;
@@ -108,8 +109,11 @@ tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& h
   for (std::uint32_t j = 0; j < t.cells_y; ++j)
     for (std::uint32_t i = 0; i < t.cells_x; ++i) {
       const double z00 = h.height_m(i, j), z10 = h.height_m(i + 1, j), z01 = h.height_m(i, j + 1), z11 = h.height_m(i + 1, j + 1);
-      // The cell's two triangles (split south-west to north-east); the steeper one's slope.
-      const double s1 = std::hypot(z10 - z00, z11 - z10) / spacing, s2 = std::hypot(z11 - z01, z01 - z00) / spacing;
+      // The cell's two triangles (split south-west to north-east); the steeper one's slope: the
+      // lower one's gradient is ((z10 - z00) / sx, (z11 - z10) / sy), the upper's
+      // ((z11 - z01) / sx, (z01 - z00) / sy).
+      const double s1 = std::hypot((z10 - z00) / spacing_x, (z11 - z10) / spacing_y),
+                   s2 = std::hypot((z11 - z01) / spacing_x, (z01 - z00) / spacing_y);
       const std::string* soil = rule.soil_for(0.25 * (z00 + z10 + z01 + z11), std::max(s1, s2));
       t.ids[std::size_t{j} * t.cells_x + i] = id_of(soil ? *soil : default_soil);
     }
@@ -123,6 +127,65 @@ tdb::SoilTile uniform_soil_tile(std::uint32_t cx, std::uint32_t cy, const std::s
   t.cells_y = cy;
   t.palette = {soil};
   return t;
+}
+
+namespace {
+
+void count_cells(const tdb::SoilTile& t, std::map<std::string, std::uint64_t>& cells) {
+  if (t.ids.empty()) {
+    if (!t.palette.empty()) cells[t.palette.front()] += std::uint64_t{t.cells_x} * t.cells_y;
+    return;
+  }
+  std::vector<std::uint64_t> per_id(t.palette.size());
+  for (std::uint8_t id : t.ids) ++per_id[id];
+  for (std::size_t k = 0; k < per_id.size(); ++k)
+    if (per_id[k] != 0) cells[t.palette[k]] += per_id[k];
+}
+
+}  // namespace
+
+Result<SoilWriteReport> write_soil_from_rule(tdb::TerrainDb& db, const SoilRule& rule,
+                                             const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
+  const tdb::WorldMeta meta = db.meta();
+  if (!find_soil(meta.default_soil))
+    return make_error(ErrorCode::kInvalidArgument, "the world's default soil '" + meta.default_soil + "' is unknown");
+  const tdb::LevelGrid g = db.grid(0);
+  SoilWriteReport report;
+  for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty) {
+    std::vector<tdb::TileWrite> writes;
+    for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx) {
+      const tdb::TileId id{0, tx, ty};
+      auto h = db.read_height(id);
+      if (!h) return std::move(h).error();
+      if (h->width < 2 || h->height < 2) continue;  // a one-sample edge tile: no cells
+      const tdb::SoilTile t = soil_tile_from_rule(rule, *h, meta.spacing_x_m, meta.spacing_y_m, meta.default_soil);
+      auto blob = tdb::encode_soil_tile(t);
+      if (!blob) return std::move(blob).error();
+      count_cells(t, report.cells_by_soil);
+      writes.push_back({tdb::Layer::kSoil, id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob), {}});
+    }
+    if (auto st = db.write_tiles(writes); !st) return std::move(st).error();
+    report.tiles_written += writes.size();
+    if (progress) progress(ty + 1, g.tiles_y);
+  }
+  return report;
+}
+
+Result<SoilWriteReport> write_uniform_soil(tdb::TerrainDb& db, tdb::TileId id, const std::string& soil) {
+  if (!find_soil(soil)) return make_error(ErrorCode::kInvalidArgument, "unknown soil '" + soil + "'");
+  const tdb::LevelGrid g = db.grid(0);
+  if (id.level != 0 || !g.contains(id)) return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not a level-0 tile of this world");
+  const std::uint32_t cx = g.tile_width(id.x) - 1, cy = g.tile_height(id.y) - 1;
+  if (cx == 0 || cy == 0) return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " has no cells");
+  const tdb::SoilTile t = uniform_soil_tile(cx, cy, soil);
+  auto blob = tdb::encode_soil_tile(t);
+  if (!blob) return std::move(blob).error();
+  const tdb::TileWrite w{tdb::Layer::kSoil, id, tdb::TileKind::kTerrain, 0, 0, std::move(*blob), {}};
+  if (auto st = db.write_tiles({&w, 1}); !st) return std::move(st).error();
+  SoilWriteReport report;
+  report.tiles_written = 1;
+  count_cells(t, report.cells_by_soil);
+  return report;
 }
 
 Result<SoilMap> SoilMap::open(tdb::TerrainDb& db, std::size_t cached_tiles) {

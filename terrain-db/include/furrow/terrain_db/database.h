@@ -143,6 +143,10 @@ class TerrainDb {
   void set_retry_limit(double seconds);
   // Marks the world complete (all levels written) or not.
   Status set_complete(bool complete);
+  // A metadata value by key. Of WorldMeta's own keys only "default_soil" and "source" change after
+  // creation (meta() follows at once); the others (sizes, spacings, the CRS, the encoding, the
+  // format version, "complete": set_complete) are refused with kInvalidArgument, so a world is
+  // never left with metadata that does not open. Other keys are the caller's, stored as given.
   Status set_meta_value(const std::string& key, const std::string& value);
   Result<std::optional<std::string>> meta_value(const std::string& key);
 

@@ -50,12 +50,27 @@ struct SoilRule {
   const std::string* soil_for(double height_m, double slope) const;
 };
 
-// The soil tile a rule gives one level-0 height tile (spacing: the world's, square cells).
-// Uniform tiles store no ids.
-tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& heights, double spacing_m,
+// The soil tile a rule gives one level-0 height tile, cells spacing_x_m by spacing_y_m (the
+// world's; a cell's slope is its steeper triangle's gradient). Uniform tiles store no ids.
+tdb::SoilTile soil_tile_from_rule(const SoilRule& rule, const tdb::HeightTile& heights, double spacing_x_m, double spacing_y_m,
                                   const std::string& default_soil);
 // A tile of one soil.
 tdb::SoilTile uniform_soil_tile(std::uint32_t cells_x, std::uint32_t cells_y, const std::string& soil);
+
+// What a write of soil tiles did: the tiles written, and how many cells each soil got.
+struct SoilWriteReport {
+  std::uint64_t tiles_written = 0;
+  std::map<std::string, std::uint64_t> cells_by_soil;
+};
+// Writes the soil tile `rule` gives every level-0 tile of the world (cells no clause takes get the
+// world's default soil), a row of tiles a transaction, so an interrupted run keeps whole rows and
+// a rerun writes the same tiles. progress(rows done, rows), if given, after each row. Fails (and
+// writes nothing more) on a height tile that does not read, an unknown default soil, or a write
+// the store refuses.
+Result<SoilWriteReport> write_soil_from_rule(tdb::TerrainDb& db, const SoilRule& rule,
+                                             const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
+// Sets one level-0 tile of the world to one soil (a soil find_soil knows).
+Result<SoilWriteReport> write_uniform_soil(tdb::TerrainDb& db, tdb::TileId id, const std::string& soil);
 
 // Where a soil map's tiles come from when it does not read them itself: the decoded soil tile of
 // a level-0 tile (nullptr: the world stores none there, the default soil holds), or an error
