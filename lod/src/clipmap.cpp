@@ -1,5 +1,7 @@
 #include "furrow/lod/clipmap.h"
 
+#include "furrow/streaming/layer_loaders.h"
+
 #include <algorithm>
 #include <cassert>
 #include <chrono>
@@ -101,13 +103,14 @@ bool Clipmap::fill(std::uint32_t level, const IRect& r, stream::Pager& pager) {
       const stream::ResidentTile* tile = pager.find({p, tx, ty});
       const std::int32_t* q = tile->tile.q.data() + static_cast<std::size_t>(lj) * tile->tile.width;
       const double quantum = tile->tile.quantum_m;
-      const std::int16_t* relief = tile->relief_mm.empty() ? nullptr : tile->relief_mm.data() + static_cast<std::size_t>(lj) * tile->tile.width;
+      const tdb::ReliefTile* lowered = stream::find_relief(*tile);  // the relief overlay's, if the pager has it
+      const std::int16_t* relief = lowered ? lowered->depth_mm.data() + static_cast<std::size_t>(lj) * tile->tile.width : nullptr;
       const std::int64_t li0 = pi - std::int64_t{tx} * T, count = end - gi + 1;
       float* out_h = row + d0;
       float* out_r = relief_row + d0;
       std::uint8_t* out_c = coverage_row + d0;
       const std::uint8_t* cover =
-          tile->relief_coverage.size() == tile->relief_mm.size() && relief ? tile->relief_coverage.data() + static_cast<std::size_t>(lj) * tile->tile.width : nullptr;
+          lowered && lowered->coverage.size() == lowered->depth_mm.size() ? lowered->coverage.data() + static_cast<std::size_t>(lj) * tile->tile.width : nullptr;
       for (std::int64_t k = 0; k < count; ++k) out_h[k] = static_cast<float>(q[li0 + k * st] * quantum);
       if (relief)
         for (std::int64_t k = 0; k < count; ++k) out_r[k] = 0.001f * relief[li0 + k * st];

@@ -1,5 +1,8 @@
 #include "furrow/streaming/layer_loaders.h"
 
+#include <algorithm>
+#include <cmath>
+
 namespace furrow::stream {
 namespace {
 
@@ -76,6 +79,30 @@ class ReliefLoader final : public LayerLoader {
   static constexpr std::uint64_t kEmptyBytes = 64;
 };
 
+class ReliefOverlay final : public HeightOverlay {
+ public:
+  tdb::Layer layer() const override { return tdb::Layer::kRelief; }
+  const char* name() const override { return "relief"; }
+  Result<std::shared_ptr<const LayerContent>> apply(TileId id, std::span<const std::uint8_t> blob, bool present, tdb::HeightTile& t,
+                                                   const tdb::WorldMeta& meta) const override {
+    auto decoded = loader_.decode(id, blob, present, meta);
+    if (!decoded || !*decoded) return decoded;
+    const tdb::ReliefTile& r = static_cast<const ReliefContent&>(**decoded).tile;
+    if (r.width != t.width || r.height != t.height || r.depth_mm.size() != t.q.size())
+      return corrupt(id, "relief", "does not match its height tile");
+    const double per_mm = 0.001 / t.quantum_m;
+    for (std::size_t k = 0; k < t.q.size(); ++k)
+      if (r.depth_mm[k] != 0) t.q[k] += static_cast<std::int32_t>(std::lround(r.depth_mm[k] * per_mm));
+    const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
+    t.min_q = *lo;
+    t.max_q = *hi;
+    return decoded;
+  }
+
+ private:
+  ReliefLoader loader_;
+};
+
 }  // namespace
 
 std::uint64_t SoilContent::bytes() const {
@@ -87,6 +114,7 @@ std::uint64_t ReliefContent::bytes() const { return sizeof(*this) + tile.depth_m
 
 std::unique_ptr<LayerLoader> make_soil_loader() { return std::make_unique<SoilLoader>(); }
 std::unique_ptr<LayerLoader> make_relief_loader() { return std::make_unique<ReliefLoader>(); }
+std::shared_ptr<const HeightOverlay> make_relief_overlay() { return std::make_shared<ReliefOverlay>(); }
 
 const tdb::SoilTile* find_soil(Pager& pager, TileId id) {
   const auto* c = dynamic_cast<const SoilContent*>(pager.find(tdb::Layer::kSoil, id));
@@ -94,6 +122,10 @@ const tdb::SoilTile* find_soil(Pager& pager, TileId id) {
 }
 const tdb::ReliefTile* find_relief(Pager& pager, TileId id) {
   const auto* c = dynamic_cast<const ReliefContent*>(pager.find(tdb::Layer::kRelief, id));
+  return c ? &c->tile : nullptr;
+}
+const tdb::ReliefTile* find_relief(const ResidentTile& tile) {
+  const auto* c = dynamic_cast<const ReliefContent*>(tile.overlay(tdb::Layer::kRelief));
   return c ? &c->tile : nullptr;
 }
 

@@ -131,7 +131,6 @@ struct Pager::Impl {
   // Loaders of the other layers: read by the main thread only (requests and write jobs carry
   // the loader's address to the workers and the writer).
   std::unordered_map<tdb::Layer, std::unique_ptr<LayerLoader>> loaders;
-  std::unique_ptr<LayerLoader> relief_loader;  // with config.track_relief: lowers heights as they load
   std::uint64_t frame = 0;
   PagerStats stats;
   std::vector<double> latencies_ms;
@@ -157,8 +156,7 @@ struct Pager::Impl {
     std::uint64_t blob_bytes;
     double busy_s;
     bool transient;
-    std::vector<std::int16_t> relief_mm = {};
-    std::vector<std::uint8_t> relief_coverage = {};
+    std::vector<AppliedOverlay> overlays = {};  // a height tile's, as its overlays changed it
     std::shared_ptr<const LayerContent> content = {};
     double cpu_s = 0;  // of busy_s, on the CPU (the rest: preempted or waiting for the disk)
     std::uint64_t ticket = 0;  // its request's (Entry::ticket)
@@ -237,30 +235,26 @@ struct Pager::Impl {
     return t;
   }
 
-  // Lowers a decoded tile by its relief tile and returns the relief (empty: none). A damaged relief tile
-  // fails the load like a damaged height tile: the picture would otherwise be silently wrong.
-  struct Relief {
-    std::vector<std::int16_t> depth_mm;
-    std::vector<std::uint8_t> coverage;
-  };
-  Result<Relief> apply_relief(tdb::TerrainDb& db, TileId id, tdb::HeightTile& t, std::vector<std::uint8_t>& blob) {
-    if (auto s = db.read_blob_into(tdb::Layer::kRelief, id, blob); !s) {
-      if (s.error().code == ErrorCode::kNotFound) return Relief{};
-      return std::move(s).error();
+  // Applies every height overlay (PagerConfig::height_overlays) to a decoded tile, in order; what
+  // they applied goes to `out`. Each overlay's tile is read into `blob`.
+  Status apply_overlays(tdb::TerrainDb& db, TileId id, tdb::HeightTile& t, std::vector<std::uint8_t>& blob, std::vector<AppliedOverlay>& out) {
+    for (const auto& overlay : config.height_overlays) {
+      const Status read = db.read_blob_into(overlay->layer(), id, blob);
+      if (!read && read.error().code != ErrorCode::kNotFound) return read;
+      const bool present = static_cast<bool>(read);
+      auto applied = overlay->apply(id, present ? std::span<const std::uint8_t>(blob) : std::span<const std::uint8_t>{}, present, t, meta);
+      if (!applied) return std::move(applied).error();
+      if (*applied) out.push_back({overlay->layer(), std::move(*applied)});
     }
-    auto decoded = relief_loader->decode(id, blob, true, meta);
-    if (!decoded) return make_error(decoded.error().code, "relief tile " + id.to_string() + ": " + decoded.error().message);
-    const tdb::ReliefTile* r = *decoded ? &static_cast<const ReliefContent&>(**decoded).tile : nullptr;
-    if (!r) return Relief{};
-    if (r->width != t.width || r->height != t.height)
-      return make_error(ErrorCode::kCorrupt, "relief tile " + id.to_string() + " does not match its height tile");
-    const double per_mm = 0.001 / t.quantum_m;
-    for (std::size_t k = 0; k < t.q.size(); ++k)
-      if (r->depth_mm[k] != 0) t.q[k] += static_cast<std::int32_t>(std::lround(r->depth_mm[k] * per_mm));
-    const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
-    t.min_q = *lo;
-    t.max_q = *hi;
-    return Relief{r->depth_mm, r->coverage};
+    return Status::Ok();
+  }
+  bool is_overlay(tdb::Layer layer) const {
+    return std::any_of(config.height_overlays.begin(), config.height_overlays.end(), [&](const auto& o) { return o->layer() == layer; });
+  }
+  static std::uint64_t overlay_bytes(const std::vector<AppliedOverlay>& overlays) {
+    std::uint64_t b = 0;
+    for (const AppliedOverlay& o : overlays) b += o.content ? o.content->bytes() : 0;
+    return b;
   }
 
   // How many buffers idle workers keep ready: the config's most (64 by default), 32 MB, a
@@ -343,15 +337,12 @@ struct Pager::Impl {
       } else {
         out.blob_bytes = blob.size();
         out.tile = decode(id, blob, scratch);
-        if (out.tile && config.track_relief) {
-          auto st = apply_relief(*db, id, *out.tile, blob);
-          if (!st) {
+        if (out.tile && !config.height_overlays.empty()) {
+          if (auto st = apply_overlays(*db, id, *out.tile, blob, out.overlays); !st) {
             out.transient = st.error().code != ErrorCode::kCorrupt;  // a read that failed, not a damaged tile: ask again
-            if (out.tile) recycle(std::move(out.tile->q));
+            recycle(std::move(out.tile->q));
             out.tile = std::move(st).error();
-          } else {
-            out.relief_mm = std::move(st->depth_mm);
-            out.relief_coverage = std::move(st->coverage);
+            out.overlays.clear();
           }
         }
       }
@@ -572,7 +563,7 @@ struct Pager::Impl {
       ++stats.changes_seen;
       changes_log.push_back(c);
       Key key{c.layer, c.id};
-      if (c.layer == tdb::Layer::kRelief && config.track_relief) key.layer = tdb::Layer::kHeight;  // it lowers that height tile
+      if (is_overlay(c.layer)) key.layer = tdb::Layer::kHeight;  // it changes that height tile
       if (key.layer != tdb::Layer::kHeight && !loaders.count(key.layer)) continue;
       auto it = entries.find(key);
       if (it == entries.end()) continue;
@@ -597,10 +588,9 @@ struct Pager::Impl {
     auto resident = std::make_unique<ResidentTile>();
     resident->id = l.key.id;
     resident->tile = std::move(*l.tile);
-    resident->relief_mm = std::move(l.relief_mm);
-    resident->relief_coverage = std::move(l.relief_coverage);
+    resident->overlays = std::move(l.overlays);
     resident->state = TileState::kResident;
-    bytes = tile_bytes(resident->tile) + resident->relief_mm.size() * sizeof(std::int16_t) + resident->relief_coverage.size();
+    bytes = tile_bytes(resident->tile) + overlay_bytes(resident->overlays);
     return resident;
   }
 
@@ -642,7 +632,7 @@ struct Pager::Impl {
     stats.worker_busy_s += l.busy_s;
     stats.worker_cpu_s += l.cpu_s;
     if (height && l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
-    if (!l.relief_mm.empty()) ++stats.relief_tiles_applied;
+    if (!l.overlays.empty()) ++stats.overlay_tiles_applied;
     if (l.ticket != e.ticket) {  // the answer to a request that is not the one the tile waits for
       ++stats.stale_loads;
       if (height && l.tile) recycle(std::move(l.tile->q));
@@ -946,13 +936,19 @@ Pager::~Pager() {
 
 Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path, const PagerConfig& config) {
   if (config.budget_bytes == 0) return make_error(ErrorCode::kInvalidArgument, "pager budget must be positive");
+  for (std::size_t k = 0; k < config.height_overlays.size(); ++k) {
+    const auto& o = config.height_overlays[k];
+    if (!o || o->layer() == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "a height overlay must be a layer other than heights");
+    for (std::size_t m = 0; m < k; ++m)
+      if (config.height_overlays[m] && config.height_overlays[m]->layer() == o->layer())
+        return make_error(ErrorCode::kInvalidArgument, std::string("height overlay '") + o->name() + "' is given twice");
+  }
   auto db = tdb::TerrainDb::open(db_path, tdb::OpenMode::kReadOnly);
   if (!db) return std::move(db).error();
   auto impl = std::make_unique<Impl>();
   impl->meta = db->meta();
   impl->path = db_path;
   impl->config = config;
-  if (config.track_relief) impl->relief_loader = make_relief_loader();
   // The coarsest level is loaded now and pinned: every height query has an answer from the
   // first frame on, however far the viewer is from what has streamed in.
   const tdb::LevelGrid top = impl->grid(impl->meta.levels - 1);
@@ -961,18 +957,18 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
       const TileId id{impl->meta.levels - 1, x, y};
       auto tile = db->read_height(id);
       if (!tile) return std::move(tile).error();
-      Impl::Relief relief;
-      if (config.track_relief) {
+      std::vector<AppliedOverlay> overlays;
+      if (!config.height_overlays.empty()) {
         std::vector<std::uint8_t> blob;
-        auto r = impl->apply_relief(*db, id, *tile, blob);
-        if (!r) return std::move(r).error();
-        relief = std::move(*r);
-        if (!relief.depth_mm.empty()) ++impl->stats.relief_tiles_applied;
+        if (auto st = impl->apply_overlays(*db, id, *tile, blob, overlays); !st) return std::move(st).error();
+        if (!overlays.empty()) ++impl->stats.overlay_tiles_applied;
       }
       auto& e = impl->entries[hk(id)];
-      e.resident = std::make_unique<ResidentTile>(ResidentTile{id, std::move(*tile), std::move(relief.depth_mm), TileState::kResident});
-      e.resident->relief_coverage = std::move(relief.coverage);
-      e.bytes = tile_bytes(e.resident->tile) + e.resident->relief_mm.size() * sizeof(std::int16_t) + e.resident->relief_coverage.size();
+      e.resident = std::make_unique<ResidentTile>();
+      e.resident->id = id;
+      e.resident->tile = std::move(*tile);
+      e.resident->overlays = std::move(overlays);
+      e.bytes = tile_bytes(e.resident->tile) + Impl::overlay_bytes(e.resident->overlays);
       e.state = TileState::kResident;
       e.pins = 1;
       impl->stats.resident_bytes += e.bytes;
@@ -1118,8 +1114,9 @@ Result<HeightSample> Pager::height_at(double x_m, double y_m, std::uint32_t want
 }
 
 Status Pager::edit(TileId id, const tdb::HeightTile& tile) {
-  if (impl_->config.track_relief)
-    return make_error(ErrorCode::kInvalidArgument, "a pager that shows track relief cannot edit heights (its samples are not the stored ones)");
+  if (!impl_->config.height_overlays.empty())
+    return make_error(ErrorCode::kInvalidArgument, std::string("a pager with height overlays (") + impl_->config.height_overlays.front()->name() +
+                                                       ") cannot edit heights (its samples are not the stored ones)");
   auto it = impl_->entries.find(hk(id));
   if (it == impl_->entries.end() || !it->second.resident)
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not resident");

@@ -16,6 +16,7 @@
 #include "furrow/render/image.h"
 #include "furrow/render/terrain_renderer.h"
 #include "furrow/render/track_mesh.h"
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/grid_layers.h"
 #include "furrow/vehicles/trail.h"
@@ -277,7 +278,7 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
   }
   auto frame = [&](bool relief) {
     stream::PagerConfig pc;
-    pc.track_relief = relief;
+    if (relief) pc.height_overlays.push_back(stream::make_relief_overlay());
     auto pager = stream::Pager::open(w, pc);
     EXPECT_TRUE(pager);
     auto c = filled(**pager, 3000, 2450, 60);
@@ -295,7 +296,7 @@ TEST_F(GlTest, TrackReliefDarkensTheTrail) {
     cam.height = 96;
     (*r)->render(*c, cam);
     if (relief) {
-      EXPECT_GT((*pager)->stats().relief_tiles_applied, 0u);
+      EXPECT_GT((*pager)->stats().overlay_tiles_applied, 0u);
     }
     return (*r)->read_pixels();
   };
@@ -344,7 +345,7 @@ TEST_F(GlTest, TrailsFarAwayKeepTheirDarknessAcrossLevels) {
     Image frames[2];
     for (bool relief : {false, true}) {
       stream::PagerConfig pc;
-      pc.track_relief = relief;
+      if (relief) pc.height_overlays.push_back(stream::make_relief_overlay());
       auto pager = stream::Pager::open(w, pc);
       EXPECT_TRUE(pager);
       auto c = filled(**pager, 6250, 6198, agl);

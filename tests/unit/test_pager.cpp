@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <random>
 
@@ -634,6 +635,117 @@ TEST_F(PagerTest, ACorruptLayerTileFailsOnceNamingItsLayer) {
   ASSERT_EQ(p.stats().failures.size(), 1u);
   EXPECT_NE(p.stats().failures[0].find("soil tile 0/1/1"), std::string::npos) << p.stats().failures[0];
   EXPECT_EQ(p.stats().tiles_failed, 1u);
+}
+
+// A module's own height overlay, through the seam alone: a layer (here the dust layer's id) whose
+// tiles hold one int32, centimetres to raise the tile by. Tiles with an overlay tile load raised
+// (the coarsest level too, at open), keep what was applied, and count it in the budget; others
+// load as stored; a damaged overlay tile fails its height tile once, naming it; the pager
+// refuses edits, and overlays of heights or the same layer twice.
+struct RaiseContent final : LayerContent {
+  std::int32_t cm = 0;
+  std::uint64_t bytes() const override { return 100000; }  // large enough to see in the budget
+};
+class RaiseOverlay final : public HeightOverlay {
+ public:
+  explicit RaiseOverlay(tdb::Layer layer = tdb::Layer::kDust) : layer_(layer) {}
+  tdb::Layer layer() const override { return layer_; }
+  const char* name() const override { return "raise"; }
+  Result<std::shared_ptr<const LayerContent>> apply(TileId id, std::span<const std::uint8_t> blob, bool present, tdb::HeightTile& t,
+                                                   const tdb::WorldMeta&) const override {
+    if (!present) return std::shared_ptr<const LayerContent>{};
+    if (blob.size() != 4) return make_error(ErrorCode::kCorrupt, "raise tile " + id.to_string() + ": not 4 bytes");
+    auto c = std::make_shared<RaiseContent>();
+    std::memcpy(&c->cm, blob.data(), 4);
+    const std::int32_t dq = static_cast<std::int32_t>(std::lround(c->cm * 0.01 / t.quantum_m));
+    for (auto& q : t.q) q += dq;
+    t.min_q += dq;
+    t.max_q += dq;
+    return std::shared_ptr<const LayerContent>(std::move(c));
+  }
+
+ private:
+  tdb::Layer layer_;
+};
+
+TEST_F(PagerTest, AHeightOverlayChangesTheTilesItHasAsTheyLoad) {
+  const fs::path path = copy_world("overlay.furrow");
+  const std::uint32_t top = 3;  // the world's coarsest level (4 levels)
+  std::vector<tdb::HeightTile> stored;
+  {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    ASSERT_EQ(db->meta().levels, top + 1);
+    std::vector<tdb::TileWrite> w(3);
+    const std::int32_t raise = 250, bad_raise = 0;
+    w[0].layer = w[1].layer = w[2].layer = tdb::Layer::kDust;
+    w[0].id = {0, 1, 1};
+    w[0].blob.resize(4);
+    std::memcpy(w[0].blob.data(), &raise, 4);
+    w[1].id = {top, 0, 0};
+    w[1].blob = w[0].blob;
+    w[2].id = {0, 2, 1};
+    w[2].blob.resize(3);  // damaged
+    std::memcpy(w[2].blob.data(), &bad_raise, 3);
+    ASSERT_TRUE(db->write_tiles(w));
+    for (TileId id : {TileId{0, 1, 1}, TileId{0, 0, 1}, TileId{top, 0, 0}}) stored.push_back(*db->read_height(id));
+  }
+  PagerConfig config;
+  config.height_overlays.push_back(std::make_shared<RaiseOverlay>());
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager) << pager.error().message;
+  Pager& p = **pager;
+  EXPECT_EQ(p.stats().overlay_tiles_applied, 1u);  // the coarsest level's, at open
+  const ResidentTile* coarse = p.find({top, 0, 0});
+  ASSERT_NE(coarse, nullptr);
+  ASSERT_NE(coarse->overlay(tdb::Layer::kDust), nullptr);
+  EXPECT_EQ(coarse->tile.q[100], stored[2].q[100] + 250);
+  for (TileId id : {TileId{0, 1, 1}, TileId{0, 0, 1}, TileId{0, 2, 1}}) {
+    RegionRequest r{0, id.x * 512.0 + 10, id.y * 512.0 + 10, id.x * 512.0 + 20, id.y * 512.0 + 20, 1e6};
+    for (int f = 0; f < 3; ++f) {
+      p.update({}, {}, {&r, 1});
+      p.drain();
+    }
+  }
+  const ResidentTile* raised = p.find({0, 1, 1});
+  const ResidentTile* plain = p.find({0, 0, 1});
+  ASSERT_NE(raised, nullptr);
+  ASSERT_NE(plain, nullptr);
+  for (std::size_t k : {std::size_t{0}, std::size_t{1000}, raised->tile.q.size() - 1}) {
+    EXPECT_EQ(raised->tile.q[k], stored[0].q[k] + 250) << k;  // 2.5 m at a quantum of 0.01 m
+    EXPECT_EQ(plain->tile.q[k], stored[1].q[k]) << k;
+  }
+  EXPECT_EQ(raised->tile.min_q, stored[0].min_q + 250);
+  ASSERT_NE(raised->overlay(tdb::Layer::kDust), nullptr);
+  EXPECT_EQ(static_cast<const RaiseContent*>(raised->overlay(tdb::Layer::kDust))->cm, 250);
+  EXPECT_TRUE(plain->overlays.empty());
+  EXPECT_EQ(find_relief(*raised), nullptr);  // not the relief's
+  auto h = p.height_at(1 * 512.0 + 15, 1 * 512.0 + 15, 0);
+  ASSERT_TRUE(h);
+  EXPECT_EQ(p.stats().overlay_tiles_applied, 2u);
+  // The damaged overlay tile failed its height tile, once, naming it.
+  EXPECT_EQ(p.state({0, 2, 1}), TileState::kFailed);
+  ASSERT_EQ(p.stats().failures.size(), 1u);
+  EXPECT_NE(p.stats().failures[0].find("raise tile 0/2/1"), std::string::npos) << p.stats().failures[0];
+  // What the overlay kept counts in the budget: resident bytes are the tiles' and the contents'.
+  std::uint64_t tiles = 0;
+  for (TileId id : p.resident_tiles()) tiles += p.find(id)->tile.q.size() * sizeof(std::int32_t);
+  EXPECT_GE(p.stats().resident_bytes, tiles + 2 * 100000);
+  // Its samples are not the stored heights: no edits.
+  const Status edit = p.edit(raised->id, raised->tile);
+  ASSERT_FALSE(edit);
+  EXPECT_NE(edit.error().message.find("raise"), std::string::npos) << edit.error().message;
+  // Overlays of heights, empty ones, or of one layer twice are refused at open.
+  for (const std::vector<std::shared_ptr<const HeightOverlay>>& bad :
+       {std::vector<std::shared_ptr<const HeightOverlay>>{std::make_shared<RaiseOverlay>(tdb::Layer::kHeight)},
+        std::vector<std::shared_ptr<const HeightOverlay>>{nullptr},
+        std::vector<std::shared_ptr<const HeightOverlay>>{std::make_shared<RaiseOverlay>(), std::make_shared<RaiseOverlay>()}}) {
+    PagerConfig c;
+    c.height_overlays = bad;
+    auto refused = Pager::open(path, c);
+    ASSERT_FALSE(refused);
+    EXPECT_EQ(refused.error().code, ErrorCode::kInvalidArgument);
+  }
 }
 
 TEST(PagerOpen, BadInput) {

@@ -15,6 +15,7 @@
 #include "furrow/terrain_db/grid_layers.h"
 #include "furrow/terrain_db/pyramid.h"
 #include "furrow/terrain_db/verify.h"
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/streaming/pager.h"
 #include "furrow/tracks/track_tile.h"
 #include "furrow/vehicles/drive.h"
@@ -49,7 +50,7 @@ std::string pushed_ramp(const test::TempDir& dir, const std::string& world, doub
 // A pager that follows another host's commits on `url`: one worker, the track relief applied.
 Result<std::unique_ptr<stream::Pager>> following_pager(const std::string& url, std::uint32_t max_queue = 4096) {
   stream::PagerConfig pc;
-  pc.track_relief = true;
+  pc.height_overlays.push_back(stream::make_relief_overlay());
   pc.workers = 1;
   pc.max_queue = max_queue;
   return stream::Pager::open(url, pc);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/terrain_db/pyramid.h"
 #include "furrow/terrain_db/verify.h"
 #include "furrow/tracks/track_tile.h"
@@ -421,7 +422,7 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
   EXPECT_LT(at(*r1, 60, 100), at(*r0, 120, 200));
   auto height = [&](bool relief, std::uint32_t level) {
     stream::PagerConfig pc;
-    pc.track_relief = relief;
+    if (relief) pc.height_overlays.push_back(stream::make_relief_overlay());
     auto pager = stream::Pager::open(world, pc);
     EXPECT_TRUE(pager);
     stream::RegionRequest req{level, 110, 190, 130, 210, 1e6};
@@ -431,11 +432,11 @@ TEST(Trail, ReliefReachesEveryLevelAndThePagerShowsIt) {
     auto h = (*pager)->height_at(120, 200, level);
     EXPECT_TRUE(h);
     if (relief) {
-      EXPECT_GT((*pager)->stats().relief_tiles_applied, 0u);
+      EXPECT_GT((*pager)->stats().overlay_tiles_applied, 0u);
       const stream::ResidentTile* tile = (*pager)->find({level, 0, 0});
       EXPECT_NE(tile, nullptr);
       if (tile) {
-        EXPECT_FALSE(tile->relief_mm.empty());
+        EXPECT_NE(stream::find_relief(*tile), nullptr);
         EXPECT_FALSE((*pager)->edit(tile->id, tile->tile));
       }
     }

@@ -28,6 +28,7 @@
 #include "furrow/render/terrain_renderer.h"
 #include "furrow/render/track_mesh.h"
 #include "furrow/tracks/tile_export.h"
+#include "furrow/streaming/layer_loaders.h"
 #include "furrow/streaming/pager.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/vehicles/drive.h"
@@ -553,7 +554,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   stream::PagerConfig config;
   config.ready_buffers_on_open = true;  // the start's burst into warm memory too
   config.budget_bytes = static_cast<std::uint64_t>(o.cache_mb * 1024 * 1024);
-  config.track_relief = o.track_relief;
+  if (o.track_relief) config.height_overlays.push_back(stream::make_relief_overlay());
   config.workers = o.workers;
   auto opened = stream::Pager::open(o.db, config);
   if (!opened) return std::move(opened).error();
@@ -881,7 +882,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"stale_loads", st.stale_loads},
       {"bytes_read", st.bytes_read},
       {"bytes_decoded", st.bytes_decoded},
-      {"relief_tiles_applied", st.relief_tiles_applied},
+      {"relief_tiles_applied", st.overlay_tiles_applied},
       {"changes_seen", st.changes_seen},
       {"tiles_reloaded", st.tiles_reloaded},
       {"load_latency_ms_p50", st.load_latency_ms_p50},

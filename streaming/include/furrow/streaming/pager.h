@@ -38,6 +38,8 @@ using tdb::TileId;
 enum class TileState : std::uint8_t { kUnloaded, kQueued, kLoading, kResident, kDirty, kWriting, kFailed };
 const char* to_string(TileState state) noexcept;
 
+class HeightOverlay;
+
 struct PagerConfig {
   std::uint64_t budget_bytes = 256ull << 20;   // resident tiles, decoded [bytes]
   unsigned workers = 0;                        // load/decode threads; 0: one per core but one (the frame thread's)
@@ -46,17 +48,18 @@ struct PagerConfig {
   double prefetch_horizon_s = 2.0;             // how far ahead along a viewer's motion to prefetch [s]
   double pixel_error = 2.0;                    // screen-space error a viewer tolerates [px]
   std::uint32_t max_queue = 4096;              // requests kept queued at once
-  // Add the relief layer (track depressions, every level) to the heights as tiles load, for
-  // renderers: a trail then shows from far away. The relief tile is decoded by the relief
-  // layer's loader (layer_loaders.h) in the same worker job as the height tile it lowers, so a
-  // height tile is never visible unlowered. Such a pager refuses edit(): its samples are not the
-  // stored heights. Vehicles, which see tracks through the tracks layer, leave it off.
-  bool track_relief = false;
+  // Layers that change the heights they lie on as they load, for renderers (HeightOverlay: the
+  // tracks' relief, make_relief_overlay() in layer_loaders.h, shows a trail from far away). A
+  // height tile's worker job reads each overlay's tile of the same id and applies it before the
+  // tile is visible, so a height tile is never seen without them. Such a pager refuses edit():
+  // its samples are not the stored heights. Vehicles, which see tracks through the tracks layer,
+  // leave it empty.
+  std::vector<std::shared_ptr<const HeightOverlay>> height_overlays;
   // On a world that hosts share (a PostgreSQL world): take in the tiles other hosts commit. Each
   // update() polls the server's notifications; a resident tile of a paged layer that another
   // host changed is read again on a worker while the old one stays visible, then swapped in
   // (ResidentTile::generation counts the swaps; take_reloaded() lists them for clipmaps). With
-  // track_relief a changed relief tile reloads the height tile it lowers. Tiles with edits of
+  // height_overlays a changed overlay tile reloads the height tile it changes. Tiles with edits of
   // their own not yet written keep them. No effect on a file.
   bool follow_changes = true;
   // open() makes tile buffers for the start's burst before it returns, so that the first loads
@@ -96,27 +99,36 @@ struct RegionRequest {
   double priority = 1e5;  // viewers' tiles rank by screen-space error [px], vehicles' at 1e6
 };
 
-// A resident tile: decoded samples. Pointers stay valid until the next update(), drain() or
-// flush() call (each may swap tiles in and evict others).
-struct ResidentTile {
-  TileId id;
-  tdb::HeightTile tile;
-  // With PagerConfig::track_relief: the relief the samples were lowered by [mm, <= 0], one per
-  // sample (renderers shade trails with it); empty where the tile has no relief tile.
-  std::vector<std::int16_t> relief_mm;
-  TileState state = TileState::kResident;
-  // 0 as first loaded; +1 each time another host's commit was taken in (PagerConfig::follow_changes).
-  std::uint64_t generation = 0;
-  // With relief_mm: the share of each sample's footprint that is rut [255: all] (tdb::ReliefTile).
-  std::vector<std::uint8_t> relief_coverage = {};
-};
-
 // A tile of a layer other than heights, in memory, as its loader decoded it. Immutable once
 // handed to the pager (an edit replaces it), so the writer can encode it while the main thread
 // reads it.
 struct LayerContent {
   virtual ~LayerContent() = default;
   virtual std::uint64_t bytes() const = 0;  // memory it holds, for the budget
+};
+
+// What a height overlay applied to a resident tile (PagerConfig::height_overlays).
+struct AppliedOverlay {
+  tdb::Layer layer = tdb::Layer::kRelief;
+  std::shared_ptr<const LayerContent> content;
+};
+
+// A resident tile: decoded samples. Pointers stay valid until the next update(), drain() or
+// flush() call (each may swap tiles in and evict others).
+struct ResidentTile {
+  TileId id;
+  tdb::HeightTile tile;
+  TileState state = TileState::kResident;
+  // 0 as first loaded; +1 each time another host's commit was taken in (PagerConfig::follow_changes).
+  std::uint64_t generation = 0;
+  // The height overlays that changed the samples, in PagerConfig::height_overlays' order (those
+  // the world stores no tile of here are not listed). Renderers shade with them (find_relief).
+  std::vector<AppliedOverlay> overlays = {};
+  const LayerContent* overlay(tdb::Layer layer) const {
+    for (const AppliedOverlay& o : overlays)
+      if (o.layer == layer) return o.content.get();
+    return nullptr;
+  }
 };
 
 // Loads, and writes back, one layer's tiles. decode and encode run on the pager's worker and
@@ -142,6 +154,22 @@ class LayerLoader {
   virtual Result<tdb::TileWrite> encode(TileId id, const LayerContent& content, const tdb::WorldMeta& meta) const = 0;
 };
 
+// A layer that changes the heights it lies on as they load (PagerConfig::height_overlays). apply
+// runs on the pager's worker threads (and in open() for the coarsest level): it must touch
+// nothing but its arguments (and the overlay's own constants).
+class HeightOverlay {
+ public:
+  virtual ~HeightOverlay() = default;
+  virtual tdb::Layer layer() const = 0;
+  virtual const char* name() const = 0;
+  // Changes `heights` (samples, min_q, max_q) by the layer's tile of the same id, from its blob
+  // (present false, blob empty: the world stores none there), and returns what the resident tile
+  // keeps of it (nullptr: nothing, the heights untouched). A kCorrupt error fails the height tile
+  // (the picture would otherwise be silently wrong); others are transient (asked again).
+  virtual Result<std::shared_ptr<const LayerContent>> apply(TileId id, std::span<const std::uint8_t> blob, bool present,
+                                                           tdb::HeightTile& heights, const tdb::WorldMeta& meta) const = 0;
+};
+
 // One tile of a layer wanted now (in addition to what loaders follow).
 struct LayerRequest {
   tdb::Layer layer = tdb::Layer::kSoil;
@@ -162,7 +190,7 @@ struct PagerStats {
   std::uint64_t stale_loads = 0;            // loads that finished after the tile stopped being wanted
   std::uint64_t bytes_read = 0;             // blob bytes read from the database
   std::uint64_t bytes_decoded = 0;          // decoded sample bytes
-  std::uint64_t relief_tiles_applied = 0;   // loaded tiles lowered by the relief layer
+  std::uint64_t overlay_tiles_applied = 0;  // loaded height tiles a height overlay changed
   std::uint64_t changes_seen = 0;           // tiles other hosts committed (PagerConfig::follow_changes)
   std::uint64_t tiles_reloaded = 0;         // resident tiles read again for them
   std::uint64_t resident_bytes = 0;
