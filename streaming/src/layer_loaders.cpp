@@ -1,6 +1,5 @@
 #include "furrow/streaming/layer_loaders.h"
 
-#include <algorithm>
 #include <cmath>
 
 namespace furrow::stream {
@@ -83,6 +82,7 @@ class ReliefOverlay final : public HeightOverlay {
  public:
   tdb::Layer layer() const override { return tdb::Layer::kRelief; }
   const char* name() const override { return "relief"; }
+  std::uint64_t expected_bytes(const tdb::WorldMeta& meta) const override { return loader_.expected_bytes(meta); }  // most tiles have none
   Result<std::shared_ptr<const LayerContent>> apply(TileId id, std::span<const std::uint8_t> blob, bool present, tdb::HeightTile& t,
                                                    const tdb::WorldMeta& meta) const override {
     auto decoded = loader_.decode(id, blob, present, meta);
@@ -93,10 +93,7 @@ class ReliefOverlay final : public HeightOverlay {
     const double per_mm = 0.001 / t.quantum_m;
     for (std::size_t k = 0; k < t.q.size(); ++k)
       if (r.depth_mm[k] != 0) t.q[k] += static_cast<std::int32_t>(std::lround(r.depth_mm[k] * per_mm));
-    const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
-    t.min_q = *lo;
-    t.max_q = *hi;
-    return decoded;
+    return decoded;  // the pager computes the bounds again
   }
 
  private:

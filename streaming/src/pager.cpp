@@ -236,15 +236,27 @@ struct Pager::Impl {
   }
 
   // Applies every height overlay (PagerConfig::height_overlays) to a decoded tile, in order; what
-  // they applied goes to `out`. Each overlay's tile is read into `blob`.
+  // they applied goes to `out`. Each overlay's tile is read into `blob`. An overlay may change
+  // the samples, not the tile's shape or quantum (refused as kCorrupt, naming it); the bounds
+  // (min_q, max_q) are computed again here, once, after all of them.
   Status apply_overlays(tdb::TerrainDb& db, TileId id, tdb::HeightTile& t, std::vector<std::uint8_t>& blob, std::vector<AppliedOverlay>& out) {
+    const std::uint32_t width = t.width, height = t.height;
+    const std::size_t samples = t.q.size();
+    const double quantum = t.quantum_m;
     for (const auto& overlay : config.height_overlays) {
       const Status read = db.read_blob_into(overlay->layer(), id, blob);
       if (!read && read.error().code != ErrorCode::kNotFound) return read;
       const bool present = static_cast<bool>(read);
       auto applied = overlay->apply(id, present ? std::span<const std::uint8_t>(blob) : std::span<const std::uint8_t>{}, present, t, meta);
       if (!applied) return std::move(applied).error();
+      if (t.width != width || t.height != height || t.q.size() != samples || t.quantum_m != quantum)
+        return make_error(ErrorCode::kCorrupt, std::string("height overlay '") + overlay->name() + "' changed the shape of tile " + id.to_string());
       if (*applied) out.push_back({overlay->layer(), std::move(*applied)});
+    }
+    if (!out.empty() && !t.q.empty()) {
+      const auto [lo, hi] = std::minmax_element(t.q.begin(), t.q.end());
+      t.min_q = *lo;
+      t.max_q = *hi;
     }
     return Status::Ok();
   }
@@ -788,7 +800,8 @@ struct Pager::Impl {
       if (a.second.layer != b.second.layer) return a.second.layer < b.second.layer;
       return a.second.id < b.second.id;
     });
-    const std::uint64_t full_tile = (std::uint64_t{meta.tile_size} + 1) * (meta.tile_size + 1) * 4 + sizeof(ResidentTile);
+    std::uint64_t full_tile = (std::uint64_t{meta.tile_size} + 1) * (meta.tile_size + 1) * 4 + sizeof(ResidentTile);
+    for (const auto& overlay : config.height_overlays) full_tile += overlay->expected_bytes(meta);
     stats.pinned_bytes = 0;
     for (auto& [key, e] : entries) {
       e.wanted = false;
@@ -797,7 +810,11 @@ struct Pager::Impl {
     std::uint64_t planned = stats.pinned_bytes;
     std::vector<Request> requests;
     for (const auto& [p, key] : order) {
-      const std::uint64_t cost = key.layer == tdb::Layer::kHeight ? full_tile : loaders.at(key.layer)->expected_bytes(meta);
+      // A resident tile costs what it holds (its overlays' contents too); another, the estimate.
+      const auto held = entries.find(key);
+      const std::uint64_t cost = held != entries.end() && is_resident(held->second) ? held->second.bytes
+                                 : key.layer == tdb::Layer::kHeight                  ? full_tile
+                                                                                     : loaders.at(key.layer)->expected_bytes(meta);
       if (planned + cost > config.budget_bytes * 9 / 10) break;
       planned += cost;
       Entry& e = entries[key];
@@ -938,7 +955,8 @@ Result<std::unique_ptr<Pager>> Pager::open(const std::filesystem::path& db_path,
   if (config.budget_bytes == 0) return make_error(ErrorCode::kInvalidArgument, "pager budget must be positive");
   for (std::size_t k = 0; k < config.height_overlays.size(); ++k) {
     const auto& o = config.height_overlays[k];
-    if (!o || o->layer() == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "a height overlay must be a layer other than heights");
+    if (!o) return make_error(ErrorCode::kInvalidArgument, "a height overlay is null");
+    if (o->layer() == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "a height overlay must be a layer other than heights");
     for (std::size_t m = 0; m < k; ++m)
       if (config.height_overlays[m] && config.height_overlays[m]->layer() == o->layer())
         return make_error(ErrorCode::kInvalidArgument, std::string("height overlay '") + o->name() + "' is given twice");
@@ -1008,6 +1026,10 @@ Status Pager::add_layer(std::unique_ptr<LayerLoader> loader) {
   if (layer == tdb::Layer::kHeight) return make_error(ErrorCode::kInvalidArgument, "heights are the pager's own layer");
   if (impl_->loaders.count(layer))
     return make_error(ErrorCode::kInvalidArgument, std::string("the ") + loader->name() + " layer is paged already");
+  // A height overlay's tiles are read with the height tiles they change, and another host's
+  // commit of one reloads the height tile: paged on its own too, its resident copy would go stale.
+  if (impl_->is_overlay(layer))
+    return make_error(ErrorCode::kInvalidArgument, std::string("the ") + loader->name() + " layer is a height overlay of this pager");
   // Only the main thread reads the map; workers and the writer get the loader's address with
   // each request and job (a unique_ptr's target does not move when the map grows).
   impl_->loaders.emplace(layer, std::move(loader));

@@ -464,13 +464,17 @@ TEST_F(MeshFiles, BadPathsAndBadFilesAreOneLineErrors) {
   one_line(write_mesh(m, path("m.fbx")), ErrorCode::kInvalidArgument, "unknown extension");
   one_line(write_mesh(m, path("no/such/dir/m.obj"), {10, 10}), ErrorCode::kIo, "missing folder, placed");
   one_line(write_mesh(m, path("no/such/dir/m.glb")), ErrorCode::kIo, "missing folder, local");
-  // A placed write that fails (into a folder named like the file) leaves no partial file.
+  // A placed write that fails leaves the file that was there: over a file whose partial cannot
+  // be made (a folder of that name), and over a folder (the rename fails), no partial left.
   ASSERT_TRUE(write_mesh(m, path("keep.obj"), {10, 10}).ok());
   const std::string before = text(path("keep.obj"));
-  fs::create_directories(path("dir.obj"));
-  EXPECT_FALSE(write_mesh(m, path("dir.obj"), {10, 10}).ok());
-  EXPECT_FALSE(fs::exists(path("dir.obj.partial")));
+  fs::create_directories(path("keep.obj.partial"));
+  one_line(write_mesh(wavy_grid(5, 1.0), path("keep.obj"), {20, 20}), ErrorCode::kIo, "partial blocked");
   EXPECT_EQ(text(path("keep.obj")), before);
+  fs::create_directories(path("dir.obj"));
+  one_line(write_mesh(m, path("dir.obj"), {10, 10}), ErrorCode::kIo, "onto a folder");
+  EXPECT_FALSE(fs::exists(path("dir.obj.partial")));
+  EXPECT_TRUE(fs::is_directory(path("dir.obj")));
 
   one_line(read_mesh(path("absent.obj")), ErrorCode::kNotFound, "missing file");
   auto write_text = [&](const char* name, const std::string& body) {
@@ -481,13 +485,19 @@ TEST_F(MeshFiles, BadPathsAndBadFilesAreOneLineErrors) {
   one_line(read_mesh(write_text("lines.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nl 1 2\nl 2 3\n")), ErrorCode::kCorrupt,
            "no triangles");
   one_line(read_mesh(write_text("empty.stl", "")), ErrorCode::kCorrupt, "empty STL");
-  // A NaN position is refused whether assimp's parser hands it on or refuses it first.
-  const auto nan = read_mesh(write_text("nan.obj", "v 0 0 0\nv 1 0 nan\nv 1 1 0\nf 1 2 3\n"));
-  if (!nan.ok()) {
-    EXPECT_EQ(nan.error().message.find('\n'), std::string::npos);
-  } else {
-    for (const Vec3& v : nan->vertices) EXPECT_TRUE(std::isfinite(v.z)) << "a NaN read as a mesh";
+  // Coordinates that are no finite number are refused, not read as a mesh (assimp's OBJ parser
+  // reads "nan" as nothing and takes the next token: a triangle silently degenerate).
+  for (const char* bad : {"nan", "-inf", "1e999", "abc", "0x1p3"}) {
+    const std::string body = std::string("v 0 0 0\nv 1 0 ") + bad + "\nv 1 1 0\nf 1 2 3\n";
+    const auto r = read_mesh(write_text("bad.obj", body));
+    one_line(r, ErrorCode::kCorrupt, bad);
+    if (!r) {
+      EXPECT_NE(r.error().message.find("line 2"), std::string::npos) << r.error().message;
+    }
   }
+  auto fine = read_mesh(write_text("fine.obj", "# comment\nv 0 0 0 1\nv 1e0 0 -0.5\r\nv\t1 1 0\nvn 0 0 1\nf 1 2 3\n"));
+  ASSERT_TRUE(fine.ok()) << fine.error().message;  // a w, a CR, a tab, normals: fine
+  EXPECT_EQ(fine->vertices.size(), 3u);
 }
 
 }  // namespace

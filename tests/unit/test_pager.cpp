@@ -648,9 +648,10 @@ struct RaiseContent final : LayerContent {
 };
 class RaiseOverlay final : public HeightOverlay {
  public:
-  explicit RaiseOverlay(tdb::Layer layer = tdb::Layer::kDust) : layer_(layer) {}
+  explicit RaiseOverlay(tdb::Layer layer = tdb::Layer::kDust, bool reshape = false) : layer_(layer), reshape_(reshape) {}
   tdb::Layer layer() const override { return layer_; }
   const char* name() const override { return "raise"; }
+  std::uint64_t expected_bytes(const tdb::WorldMeta&) const override { return 0; }
   Result<std::shared_ptr<const LayerContent>> apply(TileId id, std::span<const std::uint8_t> blob, bool present, tdb::HeightTile& t,
                                                    const tdb::WorldMeta&) const override {
     if (!present) return std::shared_ptr<const LayerContent>{};
@@ -659,13 +660,13 @@ class RaiseOverlay final : public HeightOverlay {
     std::memcpy(&c->cm, blob.data(), 4);
     const std::int32_t dq = static_cast<std::int32_t>(std::lround(c->cm * 0.01 / t.quantum_m));
     for (auto& q : t.q) q += dq;
-    t.min_q += dq;
-    t.max_q += dq;
-    return std::shared_ptr<const LayerContent>(std::move(c));
+    if (reshape_) t.q.pop_back(), --t.height;  // a broken overlay: the pager must refuse it
+    return std::shared_ptr<const LayerContent>(std::move(c));  // the pager computes min_q, max_q
   }
 
  private:
   tdb::Layer layer_;
+  bool reshape_;
 };
 
 TEST_F(PagerTest, AHeightOverlayChangesTheTilesItHasAsTheyLoad) {
@@ -715,7 +716,8 @@ TEST_F(PagerTest, AHeightOverlayChangesTheTilesItHasAsTheyLoad) {
     EXPECT_EQ(raised->tile.q[k], stored[0].q[k] + 250) << k;  // 2.5 m at a quantum of 0.01 m
     EXPECT_EQ(plain->tile.q[k], stored[1].q[k]) << k;
   }
-  EXPECT_EQ(raised->tile.min_q, stored[0].min_q + 250);
+  EXPECT_EQ(raised->tile.min_q, stored[0].min_q + 250);  // computed by the pager
+  EXPECT_EQ(raised->tile.max_q, stored[0].max_q + 250);
   ASSERT_NE(raised->overlay(tdb::Layer::kDust), nullptr);
   EXPECT_EQ(static_cast<const RaiseContent*>(raised->overlay(tdb::Layer::kDust))->cm, 250);
   EXPECT_TRUE(plain->overlays.empty());
@@ -735,6 +737,26 @@ TEST_F(PagerTest, AHeightOverlayChangesTheTilesItHasAsTheyLoad) {
   const Status edit = p.edit(raised->id, raised->tile);
   ASSERT_FALSE(edit);
   EXPECT_NE(edit.error().message.find("raise"), std::string::npos) << edit.error().message;
+  // The overlay's layer is not paged on its own beside it (its resident copy would go stale).
+  struct DustLoader final : LayerLoader {
+    tdb::Layer layer() const override { return tdb::Layer::kDust; }
+    const char* name() const override { return "dust"; }
+    std::uint64_t expected_bytes(const tdb::WorldMeta&) const override { return 64; }
+    Result<std::shared_ptr<const LayerContent>> decode(TileId, std::span<const std::uint8_t>, bool, const tdb::WorldMeta&) const override {
+      return std::shared_ptr<const LayerContent>{};
+    }
+    Result<tdb::TileWrite> encode(TileId, const LayerContent&, const tdb::WorldMeta&) const override { return tdb::TileWrite{}; }
+  };
+  EXPECT_FALSE(p.add_layer(std::make_unique<DustLoader>()));
+  EXPECT_TRUE(p.add_layer(make_soil_loader()));
+  // An overlay that changes a tile's shape fails that tile, naming the overlay.
+  {
+    PagerConfig c;
+    c.height_overlays.push_back(std::make_shared<RaiseOverlay>(tdb::Layer::kDust, true));
+    auto broken = Pager::open(path, c);
+    ASSERT_FALSE(broken);  // the coarsest level's tile has an overlay tile: open fails
+    EXPECT_NE(broken.error().message.find("'raise' changed the shape"), std::string::npos) << broken.error().message;
+  }
   // Overlays of heights, empty ones, or of one layer twice are refused at open.
   for (const std::vector<std::shared_ptr<const HeightOverlay>>& bad :
        {std::vector<std::shared_ptr<const HeightOverlay>>{std::make_shared<RaiseOverlay>(tdb::Layer::kHeight)},
@@ -746,6 +768,45 @@ TEST_F(PagerTest, AHeightOverlayChangesTheTilesItHasAsTheyLoad) {
     ASSERT_FALSE(refused);
     EXPECT_EQ(refused.error().code, ErrorCode::kInvalidArgument);
   }
+}
+
+// The relief as a height overlay: a damaged relief tile, or one of another size than its height
+// tile, fails that height tile once, naming the relief tile; the others load lowered or as stored.
+TEST_F(PagerTest, ADamagedReliefTileFailsTheHeightTileItLowers) {
+  const fs::path path = copy_world("relief_bad.furrow");
+  {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    tdb::ReliefTile small;
+    small.width = small.height = 100;
+    small.depth_mm.assign(100 * 100, 0);
+    small.coverage.assign(100 * 100, 0);
+    std::vector<tdb::TileWrite> w(2);
+    w[0].layer = w[1].layer = tdb::Layer::kRelief;
+    w[0].id = {0, 1, 0};
+    w[0].blob = {'F', 'R', 'L', 'B', 5, 1, 2, 3};
+    w[1].id = {0, 2, 0};
+    w[1].blob = tdb::encode_relief_tile(small);
+    ASSERT_TRUE(db->write_tiles(w));
+  }
+  PagerConfig config;
+  config.height_overlays.push_back(make_relief_overlay());
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager) << pager.error().message;
+  Pager& p = **pager;
+  RegionRequest r{0, 10, 10, 1500, 20, 1e6};  // tiles 0/0/0 .. 0/2/0
+  for (int f = 0; f < 4; ++f) {
+    p.update({}, {}, {&r, 1});
+    p.drain();
+  }
+  EXPECT_EQ(p.state({0, 0, 0}), TileState::kResident);
+  EXPECT_EQ(p.state({0, 1, 0}), TileState::kFailed);
+  EXPECT_EQ(p.state({0, 2, 0}), TileState::kFailed);
+  ASSERT_EQ(p.stats().failures.size(), 2u);
+  std::string all = p.stats().failures[0] + " | " + p.stats().failures[1];
+  EXPECT_NE(all.find("relief tile 0/1/0"), std::string::npos) << all;
+  EXPECT_NE(all.find("relief tile 0/2/0"), std::string::npos) << all;
+  EXPECT_EQ(find_relief(*p.find({0, 0, 0})), nullptr);  // no relief tile there
 }
 
 TEST(PagerOpen, BadInput) {

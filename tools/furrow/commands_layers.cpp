@@ -94,7 +94,7 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
     auto id = tdb::parse_tile_id(a.tile);
     if (!id) return std::move(id).error();
     auto r = terra::write_uniform_soil(*db, *id, a.tile_soil);
-    if (!r) return std::move(r).error();
+    if (!r) return make_error(r.error().code, "--tile: " + r.error().message);
     add(*r);
   }
   if (!a.raster.empty()) {

@@ -238,16 +238,50 @@ Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement
   if (exporter.Export(scene.get(), format, path) != AI_SUCCESS) {
     std::string why = exporter.GetErrorString();
     if (why.empty()) why = "assimp could not write it";
+    std::replace(why.begin(), why.end(), '\n', ' ');
     return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + why);
   }
   return Status::Ok();
 }
+
+namespace {
+
+// assimp's OBJ parser reads "nan" as no number and takes the next token for it (a vertex silently
+// moved, a triangle gone degenerate): every vertex line's three coordinates are checked first.
+Status check_obj_vertices(const std::string& path) {
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
+  if (!f) return make_error(ErrorCode::kIo, "cannot read '" + path + "': " + std::strerror(errno));
+  std::string line;
+  std::uint64_t number = 0;
+  for (int c = 0; c != EOF;) {
+    line.clear();
+    while ((c = std::fgetc(f.get())) != EOF && c != '\n') line.push_back(static_cast<char>(c));
+    ++number;
+    if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
+    const char* p = line.data() + 2;
+    const char* end = line.data() + line.size();
+    for (int k = 0; k < 3; ++k) {
+      while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) ++p;
+      const char* token = p;
+      while (p < end && *p != ' ' && *p != '\t' && *p != '\r') ++p;
+      double v = 0;
+      const auto r = std::from_chars(token, p, v);
+      if (token == p || r.ec != std::errc{} || r.ptr != p || !std::isfinite(v))
+        return make_error(ErrorCode::kCorrupt, "cannot read '" + path + "': line " + std::to_string(number) + ": vertex coordinate '" +
+                                                   std::string(token, p).substr(0, 32) + "' is not a finite number");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
 
 Result<TriMesh> read_mesh(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return make_error(ErrorCode::kNotFound, "cannot read '" + path + "': no such file");
   Assimp::Importer importer;
   const std::string e = extension(path);
+  if (e == ".obj") FURROW_TRY(check_obj_vertices(path));
   unsigned int flags = aiProcess_JoinIdenticalVertices;
   if (e != ".ply") flags |= aiProcess_Triangulate;  // Debian's assimp asserts on triangulating its own binary PLY
   if (e == ".gltf" || e == ".glb") flags &= ~static_cast<unsigned int>(aiProcess_JoinIdenticalVertices);

@@ -161,11 +161,15 @@ class HeightOverlay {
  public:
   virtual ~HeightOverlay() = default;
   virtual tdb::Layer layer() const = 0;
-  virtual const char* name() const = 0;
-  // Changes `heights` (samples, min_q, max_q) by the layer's tile of the same id, from its blob
-  // (present false, blob empty: the world stores none there), and returns what the resident tile
-  // keeps of it (nullptr: nothing, the heights untouched). A kCorrupt error fails the height tile
-  // (the picture would otherwise be silently wrong); others are transient (asked again).
+  virtual const char* name() const = 0;  // never null
+  // What it adds to a height tile resident, before one is loaded (for planning; a loaded tile
+  // counts what it holds) [bytes].
+  virtual std::uint64_t expected_bytes(const tdb::WorldMeta& meta) const = 0;
+  // Changes the samples of `heights` by the layer's tile of the same id, from its blob (present
+  // false, blob empty: the world stores none there), and returns what the resident tile keeps of
+  // it (nullptr: nothing, the heights untouched). Not the tile's shape or quantum (refused); the
+  // pager computes min_q and max_q again after the overlays. A kCorrupt error fails the height
+  // tile (the picture would otherwise be silently wrong); others are transient (asked again).
   virtual Result<std::shared_ptr<const LayerContent>> apply(TileId id, std::span<const std::uint8_t> blob, bool present,
                                                            tdb::HeightTile& heights, const tdb::WorldMeta& meta) const = 0;
 };
@@ -233,8 +237,8 @@ class Pager {
   void update(std::span<const Viewer> viewers, std::span<const VehicleRequest> vehicles = {},
               std::span<const RegionRequest> regions = {}, std::span<const LayerRequest> layers = {});
 
-  // Pages another layer through its loader from now on. Fails for heights (the pager's own) and
-  // for a layer already added.
+  // Pages another layer through its loader from now on. Fails for heights (the pager's own), for
+  // a layer already added, and for one of PagerConfig::height_overlays.
   Status add_layer(std::unique_ptr<LayerLoader> loader);
   bool pages(tdb::Layer layer) const;
   // A layer's tile if resident with content, else nullptr (absent and not-yet-loaded alike: see

@@ -144,7 +144,8 @@ class TerrainDb {
   // Marks the world complete (all levels written) or not.
   Status set_complete(bool complete);
   // A metadata value by key. Of WorldMeta's own keys only "default_soil" and "source" change after
-  // creation (meta() follows at once); the others (sizes, spacings, the CRS, the encoding, the
+  // creation (this handle's meta() follows at once; other handles and hosts, and a pager opened
+  // before, read the new value when they open the world again); the others (sizes, spacings, the CRS, the encoding, the
   // format version, "complete": set_complete) are refused with kInvalidArgument, so a world is
   // never left with metadata that does not open. Other keys are the caller's, stored as given.
   Status set_meta_value(const std::string& key, const std::string& value);

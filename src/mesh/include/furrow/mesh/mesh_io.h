@@ -43,7 +43,10 @@ Status write_mesh(const TriMesh& mesh, const std::string& path, const MeshPlacem
 
 // Reads every mesh in the file as triangles, welding vertices at the same position (assimp keeps
 // one copy per face corner when normals or texture coordinates differ). Fails on a missing or
-// unreadable file, a file without triangles, or non-finite positions.
+// unreadable file, a file without triangles, or non-finite positions. Positions are the meshes'
+// own, as 32-bit floats: node transforms are not applied (a placed glTF reads back local and z
+// up, as written; another tool's glTF comes back in its own frame, y up), and world doubles in
+// furrow's placed OBJ and PLY read back rounded to floats.
 Result<TriMesh> read_mesh(const std::string& path);
 
 }  // namespace furrow::mesh
