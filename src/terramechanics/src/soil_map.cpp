@@ -78,8 +78,12 @@ Result<SoilRule> SoilRule::parse(std::string_view text) {
         if (!cond.empty() && cond[0] == '=') k.or_equal = true, cond.remove_prefix(1);
         cond = trim(cond);
         const auto [end, ec] = std::from_chars(cond.data(), cond.data() + cond.size(), k.value);
-        if (ec != std::errc() || end != cond.data() + cond.size() || !std::isfinite(k.value))
-          return bad(clause, std::string(cond).append(" is not a number"));
+        if (ec != std::errc() || end != cond.data() + cond.size() || !std::isfinite(k.value)) {
+          if (cond.empty()) return bad(clause, "a number must follow the comparison");
+          std::string why(1, '\'');
+          why.append(cond).append("' is not a number");
+          return bad(clause, why);
+        }
         c.conditions.push_back(k);
       }
     }
