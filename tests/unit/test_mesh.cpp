@@ -471,6 +471,21 @@ TEST_F(MeshFiles, BadPathsAndBadFilesAreOneLineErrors) {
   fs::create_directories(path("keep.obj.partial"));
   one_line(write_mesh(wavy_grid(5, 1.0), path("keep.obj"), {20, 20}), ErrorCode::kIo, "partial blocked");
   EXPECT_EQ(text(path("keep.obj")), before);
+  // The same for what assimp writes (local meshes, glTF placed): staged in a folder beside it.
+  for (const char* name : {"keep.glb", "keep.gltf", "keep.stl", "keep_local.obj"}) {
+    ASSERT_TRUE(write_mesh(m, path(name)).ok()) << name;
+    const std::string was = text(path(name));
+    std::ofstream(path(std::string(".") + name + ".partial")) << "a file where the stage folder would go";
+    const MeshPlacement at = std::string(name).ends_with(".obj") ? MeshPlacement{} : MeshPlacement{20, 20};  // a placed OBJ is furrow's own
+    one_line(write_mesh(wavy_grid(5, 1.0), path(name), at), ErrorCode::kIo, name);
+    EXPECT_EQ(text(path(name)), was) << name;
+    fs::remove(path(std::string(".") + name + ".partial"));
+    ASSERT_TRUE(write_mesh(wavy_grid(5, 1.0), path(name)).ok()) << name;  // and then it writes
+    EXPECT_NE(text(path(name)), was) << name;
+    EXPECT_FALSE(fs::exists(path(std::string(".") + name + ".partial"))) << name;
+  }
+  EXPECT_TRUE(fs::exists(path("keep.bin")));  // the glTF's buffer, beside it, as its URI says
+  EXPECT_TRUE(read_mesh(path("keep.gltf")).ok());
   fs::create_directories(path("dir.obj"));
   one_line(write_mesh(m, path("dir.obj"), {10, 10}), ErrorCode::kIo, "onto a folder");
   EXPECT_FALSE(fs::exists(path("dir.obj.partial")));

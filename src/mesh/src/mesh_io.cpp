@@ -234,12 +234,39 @@ Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement
     f.mNumIndices = 3;
     f.mIndices = new unsigned int[3]{m.triangles[t][0], m.triangles[t][1], m.triangles[t][2]};
   }
+  // assimp writes into a folder of its own beside PATH (a glTF's .bin and an OBJ's .mtl come
+  // with it, named after PATH), and what it wrote is renamed into place once whole: a failed
+  // write leaves what was there.
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  std::string stage_name(1, '.');
+  stage_name.append(target.filename().string()).append(".partial");
+  const fs::path stage = target.parent_path() / stage_name;
+  std::error_code ec;
+  if (fs::is_directory(fs::symlink_status(stage, ec))) fs::remove_all(stage, ec);  // a stage a killed write left
+  if (!fs::create_directory(stage, ec)) return make_error(ErrorCode::kIo, "cannot write '" + path + "': cannot make " + stage.string() + ": " + ec.message());
+  struct RemoveStage {
+    const fs::path& p;
+    ~RemoveStage() {
+      std::error_code ignored;
+      fs::remove_all(p, ignored);
+    }
+  } cleanup{stage};
   Assimp::Exporter exporter;
-  if (exporter.Export(scene.get(), format, path) != AI_SUCCESS) {
+  if (exporter.Export(scene.get(), format, (stage / target.filename()).string()) != AI_SUCCESS) {
     std::string why = exporter.GetErrorString();
     if (why.empty()) why = "assimp could not write it";
     std::replace(why.begin(), why.end(), '\n', ' ');
     return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + why);
+  }
+  // The companions first, the file that names them last.
+  std::vector<fs::path> written;
+  for (const auto& entry : fs::directory_iterator(stage, ec))
+    if (entry.path().filename() != target.filename()) written.push_back(entry.path());
+  written.push_back(stage / target.filename());
+  for (const fs::path& f : written) {
+    fs::rename(f, target.parent_path() / f.filename(), ec);
+    if (ec) return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + ec.message());
   }
   return Status::Ok();
 }

@@ -39,6 +39,9 @@ const char* to_string(MeshPrecision precision) noexcept;
 // nodes' translations (split in two floats, hi + lo, so that the sum holds the origin to
 // micrometres at 10^7 m), STL holds world floats. glTF's own frame is y up: its root node turns
 // the z-up mesh so (a rotation of -90 degrees about x), so Blender and engines show it flat.
+// Every format is written whole beside PATH first (PATH.partial, or a folder .NAME.partial for
+// what assimp writes, with its companions: a glTF's .bin, an OBJ's .mtl) and renamed over PATH
+// when whole: a failed write leaves the file that was there.
 Status write_mesh(const TriMesh& mesh, const std::string& path, const MeshPlacement& at = {});
 
 // Reads every mesh in the file as triangles, welding vertices at the same position (assimp keeps
