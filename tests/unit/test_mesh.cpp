@@ -488,6 +488,13 @@ TEST_F(MeshFiles, BadPathsAndBadFilesAreOneLineErrors) {
   EXPECT_TRUE(read_mesh(path("keep.gltf")).ok());
   fs::create_directories(path("dir.obj"));
   one_line(write_mesh(m, path("dir.obj"), {10, 10}), ErrorCode::kIo, "onto a folder");
+  // A glTF whose file cannot be replaced keeps its old buffer too (the .bin goes first).
+  ASSERT_TRUE(write_mesh(m, path("pair.gltf")).ok());
+  const std::string bin_was = text(path("pair.bin"));
+  fs::rename(path("pair.gltf"), path("pair.gltf.kept"));
+  fs::create_directories(path("pair.gltf"));
+  one_line(write_mesh(wavy_grid(5, 1.0), path("pair.gltf")), ErrorCode::kIo, "glTF onto a folder");
+  EXPECT_EQ(text(path("pair.bin")), bin_was);
   EXPECT_FALSE(fs::exists(path("dir.obj.partial")));
   EXPECT_TRUE(fs::is_directory(path("dir.obj")));
 
@@ -502,7 +509,7 @@ TEST_F(MeshFiles, BadPathsAndBadFilesAreOneLineErrors) {
   one_line(read_mesh(write_text("empty.stl", "")), ErrorCode::kCorrupt, "empty STL");
   // Coordinates that are no finite number are refused, not read as a mesh (assimp's OBJ parser
   // reads "nan" as nothing and takes the next token: a triangle silently degenerate).
-  for (const char* bad : {"nan", "-inf", "1e999", "abc", "0x1p3"}) {
+  for (const char* bad : {"nan", "-inf", "1e999", "abc", "0x1p3", "+-1"}) {
     const std::string body = std::string("v 0 0 0\nv 1 0 ") + bad + "\nv 1 1 0\nf 1 2 3\n";
     const auto r = read_mesh(write_text("bad.obj", body));
     one_line(r, ErrorCode::kCorrupt, bad);
@@ -510,9 +517,18 @@ TEST_F(MeshFiles, BadPathsAndBadFilesAreOneLineErrors) {
       EXPECT_NE(r.error().message.find("line 2"), std::string::npos) << r.error().message;
     }
   }
-  auto fine = read_mesh(write_text("fine.obj", "# comment\nv 0 0 0 1\nv 1e0 0 -0.5\r\nv\t1 1 0\nvn 0 0 1\nf 1 2 3\n"));
-  ASSERT_TRUE(fine.ok()) << fine.error().message;  // a w, a CR, a tab, normals: fine
+  auto fine = read_mesh(write_text("fine.obj", "# comment\nv 0 0 0 1\nv 1e0 +0 -0.5\r\nv\t1. 0.5E-0 0\nvn 0 0 1\nvt 0.5 0.5\nf 1 2 3\n"));
+  ASSERT_TRUE(fine.ok()) << fine.error().message;  // a w, a CR, a tab, '+', '1.', exponents, normals, uvs: fine
   EXPECT_EQ(fine->vertices.size(), 3u);
+  // A vertex of 2 or 5 numbers (assimp would drop it and shift every later index) is refused.
+  for (const char* body : {"v 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", "v 0 0 0 1 2\nv 1 0 0\nv 1 1 0\nf 1 2 3\n"}) {
+    const auto r = read_mesh(write_text("count.obj", body));
+    one_line(r, ErrorCode::kCorrupt, body);
+    if (!r) {
+      EXPECT_NE(r.error().message.find("line 1"), std::string::npos) << r.error().message;
+    }
+  }
+  ASSERT_TRUE(read_mesh(write_text("colour.obj", "v 0 0 0 1 0 0 # red\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\nf 1 2 3\n")).ok());
 }
 
 }  // namespace

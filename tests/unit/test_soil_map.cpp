@@ -158,7 +158,7 @@ TEST(SoilMap, RulesThatDoNotParseSayWhichClause) {
   }
   // What is wrong, said plainly: a missing number, a word where a number goes.
   EXPECT_NE(SoilRule::parse("sand:height<").error().message.find("a number must follow"), std::string::npos);
-  EXPECT_NE(SoilRule::parse("sand:height<x").error().message.find("'x' is not a number"), std::string::npos);
+  EXPECT_NE(SoilRule::parse("sand:height<x").error().message.find("'x' is not a finite number"), std::string::npos);
   auto wong = SoilRule::parse("snow (Sweden):height>1000,LETE sand");
   ASSERT_TRUE(wong) << wong.error().message;
   EXPECT_EQ(*wong->soil_for(1200, 0), "snow (Sweden)");

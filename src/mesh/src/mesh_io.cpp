@@ -243,8 +243,10 @@ Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement
   stage_name.append(target.filename().string()).append(".partial");
   const fs::path stage = target.parent_path() / stage_name;
   std::error_code ec;
+  if (fs::is_directory(fs::status(target, ec))) return make_error(ErrorCode::kIo, "cannot write '" + path + "': it is a folder");
   if (fs::is_directory(fs::symlink_status(stage, ec))) fs::remove_all(stage, ec);  // a stage a killed write left
-  if (!fs::create_directory(stage, ec)) return make_error(ErrorCode::kIo, "cannot write '" + path + "': cannot make " + stage.string() + ": " + ec.message());
+  if (!fs::create_directory(stage, ec))
+    return make_error(ErrorCode::kIo, "cannot write '" + path + "': cannot make " + stage.string() + ": " + (ec ? ec.message() : "something is in the way"));
   struct RemoveStage {
     const fs::path& p;
     ~RemoveStage() {
@@ -259,15 +261,36 @@ Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement
     std::replace(why.begin(), why.end(), '\n', ' ');
     return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + why);
   }
-  // The companions first, the file that names them last.
-  std::vector<fs::path> written;
-  for (const auto& entry : fs::directory_iterator(stage, ec))
-    if (entry.path().filename() != target.filename()) written.push_back(entry.path());
-  written.push_back(stage / target.filename());
-  for (const fs::path& f : written) {
-    fs::rename(f, target.parent_path() / f.filename(), ec);
-    if (ec) return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + ec.message());
+  // The companions first, the file that names them last; the companions they replace are kept
+  // in the stage (as "was.NAME") until the file is in place, and put back if it cannot be.
+  auto fail = [&](const std::error_code& why) { return make_error(ErrorCode::kIo, "cannot write '" + path + "': " + why.message()); };
+  std::vector<fs::path> companions;
+  fs::directory_iterator it(stage, ec);
+  if (ec) return fail(ec);
+  for (; it != fs::directory_iterator(); it.increment(ec)) {
+    if (ec) return fail(ec);
+    if (it->path().filename() != target.filename()) companions.push_back(it->path().filename());
   }
+  if (ec) return fail(ec);
+  const fs::path folder = target.parent_path();
+  std::vector<fs::path> kept, placed;
+  auto undo = [&] {
+    std::error_code ignored;
+    for (const fs::path& name : placed) fs::remove(folder / name, ignored);
+    for (const fs::path& name : kept) fs::rename(stage / ("was." + name.string()), folder / name, ignored);
+  };
+  for (const fs::path& name : companions) {
+    if (fs::exists(fs::symlink_status(folder / name, ec))) {
+      fs::rename(folder / name, stage / ("was." + name.string()), ec);
+      if (ec) return undo(), fail(ec);
+      kept.push_back(name);
+    }
+    fs::rename(stage / name, folder / name, ec);
+    if (ec) return undo(), fail(ec);
+    placed.push_back(name);
+  }
+  fs::rename(stage / target.filename(), target, ec);
+  if (ec) return undo(), fail(ec);
   return Status::Ok();
 }
 
@@ -282,21 +305,30 @@ Status check_obj_vertices(const std::string& path) {
   std::uint64_t number = 0;
   for (int c = 0; c != EOF;) {
     line.clear();
-    while ((c = std::fgetc(f.get())) != EOF && c != '\n') line.push_back(static_cast<char>(c));
+    while ((c = getc_unlocked(f.get())) != EOF && c != '\n') line.push_back(static_cast<char>(c));  // one thread: no lock per byte
     ++number;
     if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
     const char* p = line.data() + 2;
-    const char* end = line.data() + line.size();
-    for (int k = 0; k < 3; ++k) {
+    const char* end = std::find(line.data(), line.data() + line.size(), '#');  // a comment ends the line
+    const std::string at = "cannot read '" + path + "': line " + std::to_string(number) + ": ";
+    int count = 0;
+    for (;; ++count) {
       while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) ++p;
+      if (p == end) break;
       const char* token = p;
       while (p < end && *p != ' ' && *p != '\t' && *p != '\r') ++p;
+      if (count >= 3) continue;  // w, or a colour: only counted
       double v = 0;
-      const auto r = std::from_chars(token, p, v);
-      if (token == p || r.ec != std::errc{} || r.ptr != p || !std::isfinite(v))
-        return make_error(ErrorCode::kCorrupt, "cannot read '" + path + "': line " + std::to_string(number) + ": vertex coordinate '" +
-                                                   std::string(token, p).substr(0, 32) + "' is not a finite number");
+      const bool plus = *token == '+';  // from_chars takes no '+'
+      const char* digits = plus ? token + 1 : token;
+      const bool two_signs = plus && digits < p && (*digits == '+' || *digits == '-');
+      const auto r = two_signs ? std::from_chars_result{digits, std::errc::invalid_argument} : std::from_chars(digits, p, v);
+      if (digits == p || r.ec != std::errc{} || r.ptr != p || !std::isfinite(v))
+        return make_error(ErrorCode::kCorrupt, at + "vertex coordinate '" + std::string(token, p).substr(0, 32) + "' is not a finite number");
     }
+    // assimp makes no vertex of another count, and every later face index then points one off.
+    if (count != 3 && count != 4 && count != 6)
+      return make_error(ErrorCode::kCorrupt, at + "a vertex has " + std::to_string(count) + " numbers (3, 4 with w, or 6 with a colour)");
   }
   return Status::Ok();
 }

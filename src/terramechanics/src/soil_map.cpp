@@ -81,7 +81,7 @@ Result<SoilRule> SoilRule::parse(std::string_view text) {
         if (ec != std::errc() || end != cond.data() + cond.size() || !std::isfinite(k.value)) {
           if (cond.empty()) return bad(clause, "a number must follow the comparison");
           std::string why(1, '\'');
-          why.append(cond).append("' is not a number");
+          why.append(cond).append("' is not a finite number");
           return bad(clause, why);
         }
         c.conditions.push_back(k);
