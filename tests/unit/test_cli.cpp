@@ -529,9 +529,24 @@ TEST_F(Cli, VerifyNamesTheTileUnderOverwrittenBytes) {
   const fs::path bad = dir_ / "scribbled.furrow";
   copy_world(good_, bad);
   {
-    constexpr std::size_t kPage = 4096, kBytes = 256;
-    const auto size = fs::file_size(bad);
-    const std::size_t at = (size / 2) / kPage * kPage + 1024;  // mid-page: overflow payload, not b-tree links
+    // Bytes in the middle of a page that holds only blob payload (an overflow page of the tiles
+    // table, found through SQLite's dbstat), never b-tree links: the file's layout varies with the
+    // order synth's two threads commit tiles, and a scribbled leaf page reads as "malformed",
+    // naming no tile (this test failed so once in a while when it took the file's middle page).
+    constexpr std::size_t kBytes = 256;
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open_v2(bad.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+    sqlite3_stmt* st = nullptr;
+    const char* sql =
+        "SELECT pageno, (SELECT page_size FROM pragma_page_size) FROM dbstat WHERE name = 'tiles' AND pagetype = 'overflow' "
+        "ORDER BY pageno LIMIT 1 OFFSET (SELECT count(*) / 2 FROM dbstat WHERE name = 'tiles' AND pagetype = 'overflow')";
+    ASSERT_EQ(sqlite3_prepare_v2(db, sql, -1, &st, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+    ASSERT_EQ(sqlite3_step(st), SQLITE_ROW) << "no overflow page in the tiles table";
+    const auto page = static_cast<std::size_t>(sqlite3_column_int64(st, 0)), page_size = static_cast<std::size_t>(sqlite3_column_int64(st, 1));
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    ASSERT_FALSE(fs::exists(bad.string() + "-wal") && fs::file_size(bad.string() + "-wal") > 0);  // the page's bytes are the file's
+    const std::size_t at = (page - 1) * page_size + page_size / 4;
     std::mt19937 rng(12345);
     std::string junk(kBytes, '\0');
     for (char& ch : junk) ch = static_cast<char>(rng() & 0xff);
