@@ -5,6 +5,7 @@
 #include <deque>
 #include <mutex>
 #include <optional>
+#include <system_error>
 #include <thread>
 
 namespace furrow::tdb {
@@ -15,7 +16,7 @@ unsigned default_threads() {
 }
 
 Status run_tile_pipeline(TerrainDb& db, std::uint64_t items, const TileProducer& produce, const PipelineOptions& options) {
-  const unsigned threads = options.threads == 0 ? default_threads() : options.threads;
+  unsigned threads = resolve_threads(options.threads);
   const std::size_t window = options.window == 0 ? std::size_t{4} * threads : options.window;
   const std::size_t batch = std::max<std::size_t>(1, options.batch_tiles);
 
@@ -53,7 +54,18 @@ Status run_tile_pipeline(TerrainDb& db, std::uint64_t items, const TileProducer&
 
   std::vector<std::thread> pool;
   pool.reserve(threads);
-  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker, t);
+  for (unsigned t = 0; t < threads; ++t) {
+    try {
+      pool.emplace_back(worker, t);
+    } catch (const std::system_error&) {  // the system gives no more threads: run on those it gave
+      std::lock_guard lock(mu);
+      running -= threads - t;
+      ready.notify_all();
+      if (t == 0) return make_error(ErrorCode::kIo, "cannot start a worker thread");
+      threads = t;
+      break;
+    }
+  }
 
   std::vector<TileWrite> pending;
   std::uint64_t finished_items = 0, committed_items = 0;

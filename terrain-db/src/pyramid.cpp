@@ -75,7 +75,7 @@ Result<TileWrite> build_coarse_tile(TerrainDb& reader, const WorldMeta& meta, Ti
 
 Status build_pyramid(TerrainDb& db, const PipelineOptions& options) {
   const WorldMeta meta = db.meta();
-  const unsigned threads = options.threads == 0 ? default_threads() : options.threads;
+  const unsigned threads = resolve_threads(options.threads);
   std::uint64_t total = 0;
   for (std::uint32_t level = 1; level < meta.levels; ++level) total += level_grid(meta, level).tile_count();
   std::uint64_t before = 0;

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <mutex>
 #include <optional>
+#include <system_error>
 #include <thread>
 
 #include "furrow/terrain_db/database.h"
@@ -138,7 +139,7 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
       for (std::uint32_t x = 0; x < g.tiles_x; ++x) ids.push_back({level, x, y});
   }
 
-  const unsigned threads = options.threads == 0 ? default_threads() : options.threads;
+  const unsigned threads = resolve_threads(options.threads);
   std::atomic<std::size_t> next{0};
   std::atomic<std::uint64_t> checked{0}, missing{0}, suppressed{0};
   std::mutex mu;
@@ -172,7 +173,13 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
     errors.insert(errors.end(), local.begin(), local.end());
   };
   std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker, t);
+  for (unsigned t = 1; t < threads; ++t) {
+    try {
+      pool.emplace_back(worker, t);
+    } catch (const std::system_error&) {  // the system gives no more threads: those it gave do the work
+      break;
+    }
+  }
   worker(0);
   for (auto& t : pool) t.join();
   if (options.progress) options.progress(ids.size(), ids.size());

@@ -625,6 +625,52 @@ TEST_F(Cli, VerifyNamesEveryBadTileButKeepsStderrToOneLine) {
 // a full disk
 // =============================================================================================
 
+// An output that is an input, or not a regular file, is refused before anything is written: an
+// export of a world over itself (it replaced the world with a GeoTIFF), an import over its own
+// raster (with --force), a stitch over its terrain mesh, an export onto a device (the rename
+// replaced /dev/null's node); absurd thread counts are usage errors (they aborted the program).
+TEST_F(Cli, OutputsThatAreInputsOrNotFilesAreRefusedAndNothingIsLost) {
+  const fs::path world = dir_ / "self.furrow";
+  copy_world(good_, world);
+  const std::string before = read_file(world);
+  for (const std::string& out : std::vector<std::string>{world.string(), (dir_ / "." / "self.furrow").string()}) {
+    const RunResult r = furrow("db export " + shell_quote(world.string()) + " " + shell_quote(out));
+    EXPECT_TRUE(clean_failure(r)) << out;
+    EXPECT_NE(r.err.find("input"), std::string::npos) << r;
+    EXPECT_TRUE(read_file(world) == before) << "the world changed";
+  }
+  ASSERT_TRUE(furrow("db export " + shell_quote(world.string()) + " " + shell_quote((dir_ / "w.tif").string())).code == 0);
+  const std::string tif = read_file(dir_ / "w.tif");
+  {
+    const RunResult r = furrow("db import " + shell_quote((dir_ / "w.tif").string()) + " " + shell_quote((dir_ / "w.tif").string()) + " --force");
+    EXPECT_TRUE(clean_failure(r));
+    EXPECT_TRUE(read_file(dir_ / "w.tif") == tif) << "the raster changed";
+  }
+  {
+    const RunResult r = furrow("db export " + shell_quote(world.string()) + " /dev/null");
+    EXPECT_TRUE(clean_failure(r));
+    EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << r;
+    EXPECT_TRUE(fs::is_character_file("/dev/null"));
+  }
+  {
+    ASSERT_TRUE(furrow("db mesh " + shell_quote(world.string()) + " 0/0/0 " + shell_quote((dir_ / "t.obj").string())).code == 0);
+    std::ofstream(dir_ / "q.json") << R"({"quads": [{"corners": [[10, 10], [12, 10], [12, 11], [10, 11]], "depth": 0.05}]})";
+    const std::string mesh = read_file(dir_ / "t.obj");
+    const RunResult r = furrow("stitch " + shell_quote((dir_ / "t.obj").string()) + " " + shell_quote((dir_ / "q.json").string()) + " " +
+                               shell_quote((dir_ / "t.obj").string()));
+    EXPECT_TRUE(clean_failure(r));
+    EXPECT_TRUE(read_file(dir_ / "t.obj") == mesh) << "the terrain mesh changed";
+  }
+  for (const char* cmd : {"db verify {w} --threads 99999", "db synth {d}/big.furrow --size 513 --threads 99999"}) {
+    std::string c = cmd;
+    c.replace(c.find('{'), 3, c.find("{w}") != std::string::npos ? shell_quote(world.string()) : shell_quote(dir_.path().string()));
+    const RunResult r = furrow(c);
+    EXPECT_EQ(r.code, 2) << r;  // a usage error, not an abort
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "big.furrow.partial"));
+  expect_good_untouched();
+}
+
 TEST_F(Cli, FullDiskIsOneLineAndExitOne) {
   const fs::path out = dir_ / "full.furrow";
   // 200 KiB of file size; the 600 x 600 world needs about 320 KiB. SIGXFSZ is ignored so that

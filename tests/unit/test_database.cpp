@@ -20,6 +20,7 @@
 #include <thread>
 
 #include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/pipeline.h"
 #include "furrow/terrain_db/format.h"
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/grid_layers.h"
@@ -212,6 +213,14 @@ TEST(Database, OnlyTheMutableMetadataChangesAfterCreation) {
   auto note = db->meta_value("survey_note");
   ASSERT_TRUE(note);
   EXPECT_EQ(note->value_or(""), "flown 2026-12");
+}
+
+// Thread counts: 0 is every core; past kMaxThreads the jobs run on kMaxThreads (a count the
+// system refuses aborted the program).
+TEST(Pipeline, ThreadCountsAreBounded) {
+  EXPECT_EQ(resolve_threads(0), default_threads());
+  EXPECT_EQ(resolve_threads(3), 3u);
+  EXPECT_EQ(resolve_threads(99999), kMaxThreads);
 }
 
 TEST(Database, CreateDoesNotReplaceAnExistingWorldUnlessAsked) {

@@ -21,6 +21,7 @@
 #include "furrow/terrain_db/copy.h"
 #include "furrow/terrain_db/database.h"
 #include "furrow/terrain_db/format.h"
+#include "furrow/terrain_db/pipeline.h"
 #include "furrow/terrain_db/verify.h"
 #include "progress.h"
 
@@ -166,7 +167,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   synth->add_option("--seed", sa->seed, "Random seed")->capture_default_str();
   synth->add_option("--sea-level", sa->sea_level, "Sea level [m]")->capture_default_str();
   synth->add_option("--quantum", sa->quantum, "Height quantum [m]")->capture_default_str();
-  synth->add_option("--threads", sa->threads, "Worker threads (0: all cores)")->capture_default_str();
+  synth->add_option("--threads", sa->threads, "Worker threads (0: all cores)")->capture_default_str()->check(CLI::Range(0u, tdb::kMaxThreads));
   synth->add_option("--default-soil", sa->default_soil, "The world's default soil (grass if not given)");
   synth->add_flag("--force", sa->force, "Replace OUT if it exists");
   synth->add_flag("--json", sa->json, "Print figures as JSON");
@@ -212,7 +213,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   imp->add_option("--quantum", ia->quantum, "Height quantum [m]")->capture_default_str();
   imp->add_option("--sea-level", ia->sea_level, "Sea level [m]")->capture_default_str();
   imp->add_option("--band", ia->band, "Raster band")->capture_default_str();
-  imp->add_option("--threads", ia->threads, "Worker threads (0: all cores)")->capture_default_str();
+  imp->add_option("--threads", ia->threads, "Worker threads (0: all cores)")->capture_default_str()->check(CLI::Range(0u, tdb::kMaxThreads));
   imp->add_option("--gdal-cache-mb", ia->cache_mb, "GDAL block cache [MiB]")->capture_default_str();
   imp->add_option("--default-soil", ia->default_soil, "The world's default soil (grass if not given)");
   imp->add_option("--soil-raster", ia->soil_raster, "A raster of integer soil class codes in the DEM's CRS: the soil map (with --soil-classes)");
@@ -284,7 +285,7 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
   auto vthreads = std::make_shared<unsigned>(0);
   CLI::App* verify = db->add_subcommand("verify", "Decode and check every tile, its checksums and the pyramid");
   verify->add_option("DB", *vdb, "World database")->required();
-  verify->add_option("--threads", *vthreads, "Worker threads (0: all cores)");
+  verify->add_option("--threads", *vthreads, "Worker threads (0: all cores)")->check(CLI::Range(0u, tdb::kMaxThreads));
   verify->add_flag("--json", *vjson, "Print as JSON");
   verify->callback([vdb, vjson, vthreads, &outcome] {
     Progress bar("verify");

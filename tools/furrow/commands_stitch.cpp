@@ -2,6 +2,7 @@
 // that is a height field over the xy-plane (see src/tracks/include/furrow/tracks/stitch.h).
 
 #include <chrono>
+#include <filesystem>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -91,6 +92,11 @@ int run_stitch(const StitchArgs& a) {
   if (a.check != "fast" && a.check != "cgal" && a.check != "none") return fail("--check must be fast, cgal or none");
   if (!(a.picture_z > 0) || !std::isfinite(a.picture_z) || a.picture_z > 1000) return fail("--picture-z-scale must be positive");
   if (tracks::exporter_for(a.out).empty()) return fail("cannot write '" + a.out + "': use .obj, .ply, .gltf, .glb or .stl");
+  {
+    std::error_code ec;
+    for (const std::string& in : {a.terrain, a.quads})
+      if (std::filesystem::equivalent(a.out, in, ec)) return fail(a.out + " is an input of this command: name another file to write");
+  }
   auto terrain = tracks::read_mesh(a.terrain);
   if (!terrain) return fail(terrain.error());
   auto quads = read_quads(a.quads);

@@ -183,6 +183,13 @@ aiNode* translated(double x, double y, double z) {
 
 Status write_mesh(const TriMesh& m, const std::string& path, const MeshPlacement& at) {
   const std::string format = exporter_for(path);
+  {
+    std::error_code ec;
+    const auto st = std::filesystem::status(path, ec);
+    if (std::filesystem::is_directory(st)) return make_error(ErrorCode::kIo, "cannot write '" + path + "': it is a folder");
+    if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+      return make_error(ErrorCode::kIo, "cannot write '" + path + "': not a regular file");
+  }
   if (format.empty())
     return make_error(ErrorCode::kInvalidArgument, "cannot write '" + path + "': use .obj, .ply, .gltf, .glb or .stl");
   const MeshPrecision precision = precision_for(path, at);

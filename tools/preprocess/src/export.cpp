@@ -61,6 +61,7 @@ Status set_furrow_metadata(GDALDatasetH ds, const tdb::WorldMeta& m, std::uint32
 
 Result<ExportReport> export_geotiff(const fs::path& db_path, const fs::path& out_tif, const ExportOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
+  FURROW_TRY(check_output(out_tif, {db_path}));
   register_gdal();
   auto db = tdb::TerrainDb::open(db_path, tdb::OpenMode::kReadOnly);
   if (!db) return std::move(db).error();

@@ -155,6 +155,7 @@ Result<ImportReport> import_grid(const fs::path& raster, const std::string& name
   meta.levels = tdb::count_levels(meta.width, meta.height, meta.tile_size);
   FURROW_TRY(tdb::validate(meta));
 
+  FURROW_TRY(check_output(out, {raster}));
   StagedOutput staged(out);
   FURROW_TRY(staged.prepare(options.overwrite));
   auto created = tdb::TerrainDb::create(staged.temp(), meta, tdb::CreateOptions{true, tdb::Durability::kNormal});
@@ -163,7 +164,7 @@ Result<ImportReport> import_grid(const fs::path& raster, const std::string& name
   const tdb::LevelGrid g0 = db.grid(0);
   const std::uint64_t total = tdb::total_tiles(meta);
 
-  const unsigned threads = options.threads == 0 ? tdb::default_threads() : options.threads;
+  const unsigned threads = tdb::resolve_threads(options.threads);
   std::vector<Dataset> handles(threads);  // GDAL datasets are used by one thread at a time
   tdb::PipelineOptions popts;
   popts.threads = threads;
@@ -237,6 +238,7 @@ std::pair<int, std::string> utm_zone(double lon_deg, double lat_deg) {
 }  // namespace
 
 Result<ImportReport> import_raster(const fs::path& raster, const fs::path& out, const ImportOptions& options) {
+  FURROW_TRY(check_output(out, {raster}));
   register_gdal();
   if (options.keep_grid) return import_grid(raster, raster.string(), out, options);
   // A geographic raster (SRTM, Copernicus, 3DEP in degrees) has cells that are not square in

@@ -4,12 +4,27 @@
 // left by a killed build is ours to replace.
 
 #include <filesystem>
+#include <initializer_list>
 #include <string>
 #include <system_error>
 
 #include "furrow/terrain_db/database.h"
 
 namespace furrow::pre {
+
+// An output path a command may write: not the file of any of its inputs (an export of a world
+// over the world, an import over its raster), and, where something is there already, a regular
+// file (not a folder or a device: a rename would replace /dev/full).
+inline Status check_output(const std::filesystem::path& out, std::initializer_list<std::filesystem::path> inputs) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(out, ec);
+  if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+    return make_error(ErrorCode::kInvalidArgument, out.string() + " is not a regular file");
+  for (const auto& in : inputs)
+    if (!in.empty() && std::filesystem::equivalent(out, in, ec))
+      return make_error(ErrorCode::kInvalidArgument, out.string() + " is an input of this command: name another file to write");
+  return Status::Ok();
+}
 
 class StagedOutput {
  public:

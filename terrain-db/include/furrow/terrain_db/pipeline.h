@@ -29,5 +29,10 @@ Status run_tile_pipeline(TerrainDb& db, std::uint64_t items, const TileProducer&
                          const PipelineOptions& options = {});
 
 unsigned default_threads();
+// The threads a job runs on when asked for `asked`: 0 means default_threads(); more than
+// kMaxThreads (1024) is that many (a thread per tile beyond it buys nothing, and the system's
+// limit would otherwise abort the program).
+inline constexpr unsigned kMaxThreads = 1024;
+inline unsigned resolve_threads(unsigned asked) { return asked == 0 ? default_threads() : (asked > kMaxThreads ? kMaxThreads : asked); }
 
 }  // namespace furrow::tdb
