@@ -1866,6 +1866,8 @@ const BadDrive kBadDrive[] = {
     {"too_many_vehicles", "--vehicles 99", "--vehicles"},
     {"unknown_depth_model", "--depth-model hooke", "--depth-model"},
     {"nan_tread", "--tread nan", "--tread"},
+    {"tiny_step", "--dt 1e-9", "--dt"},  // billions of steps: a hang, refused
+    {"negative_tread", "--tread -1", "--tread"},
     {"soil_map_unknown_default", "--soil map", "quicksand"},  // the world's default soil set to an unknown name below
 };
 
@@ -2059,6 +2061,12 @@ TEST_F(SoilCli, RasterOfClassCodesBecomesTheSoilMap) {
   EXPECT_EQ(soil_at(300, 200), "snow");
   EXPECT_EQ(soil_at(10, 505), "grass");  // nodata: the world's default
   EXPECT_TRUE(verifies(w));
+  // Codes --classes does not map (or a raster beside the world): no cell takes a class, which is
+  // a mistake to say, not "tiles written".
+  const RunResult none = furrow("db soil " + q + " --raster " + shell_quote(tif.string()) + " --classes 7=sand");
+  EXPECT_TRUE(clean_failure(none));
+  EXPECT_NE(none.err.find("no cell of the world took a class"), std::string::npos) << none;
+  EXPECT_TRUE(verifies(w));
 }
 
 using BadSoil = BadDrive;  // a name, the arguments, what stderr must say
@@ -2161,6 +2169,16 @@ TEST_F(SoilCli, ImportTakesASoilRasterAndSynthADefaultSoil) {
   EXPECT_TRUE(clean_failure(furrow("db import " + shell_quote(dem.string()) + " " + shell_quote(none.string()) + " --soil-raster " +
                                    shell_quote(classes.string()) + " --soil-classes 1=lava")));
   EXPECT_FALSE(fs::exists(none));
+  // A soil raster that fails (not a raster) leaves the world at OUT as it was, even with --force:
+  // the world and its soil are built beside OUT and renamed over it only when both are done.
+  std::ofstream(dir_ / "not_a_raster.tif") << "not a raster";
+  const std::string kept = read_file(out);
+  const RunResult bad = furrow("db import " + shell_quote(dem.string()) + " " + shell_quote(out.string()) + " --force --soil-raster " +
+                               shell_quote((dir_ / "not_a_raster.tif").string()) + " --soil-classes 1=mud");
+  EXPECT_TRUE(clean_failure(bad));
+  EXPECT_TRUE(read_file(out) == kept) << "the world at OUT changed";
+  EXPECT_FALSE(fs::exists(out.string() + ".soil-partial"));
+  EXPECT_EQ(soil_at(out, 200, 700), "mud");
   // synth --default-soil.
   const fs::path s = dir_ / "s.furrow";
   ASSERT_EQ(furrow("db synth " + shell_quote(s.string()) + " --size 257 --default-soil snow").code, 0);

@@ -94,7 +94,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.speed_mps > 0) || !std::isfinite(a.speed_mps) || a.speed_mps > 100) return fail("--speed must be in (0, 100] m/s");
   if (!(a.cache_mb > 0) || !std::isfinite(a.cache_mb) || a.cache_mb > 1e6) return fail("--cache-mb must be a positive number of MiB");
   if (!(a.resolution_m >= 0.01) || !std::isfinite(a.resolution_m) || a.resolution_m > 5) return fail("--resolution must be in [0.01, 5] m");
-  if (!(a.dt_s > 0) || !std::isfinite(a.dt_s) || a.dt_s > 1) return fail("--dt must be in (0, 1] s");
+  if (!(a.dt_s >= 1e-4) || !std::isfinite(a.dt_s) || a.dt_s > 1) return fail("--dt must be in [0.0001, 1] s");
   if (a.vehicles < 1 || a.vehicles > 16) return fail("--vehicles must be 1..16");
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
   auto spec = veh::preset(a.vehicle);
@@ -345,7 +345,7 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
                   "Every tyre's inflation plus carcass pressure [kPa] (0: rigid wheels; default: the vehicle's, car 250, truck 500); "
                   "a tyre flattens on ground that pushes back harder")
       ->check(CLI::Range(0.0, 2000.0));
-  cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')");
+  cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')")->check(CLI::NonNegativeNumber);
   cmd->add_option("--cache-mb", a->cache_mb, "Pager budget [MiB]")->capture_default_str();
   cmd->add_option("--open-tiles", a->max_open_tiles, "Tiles with tracks in memory at most")->capture_default_str();
   cmd->add_option("--resolution", a->resolution_m, "Longest edge of the patch meshes [m]")->capture_default_str();
@@ -374,6 +374,10 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
                 (*j)["seconds"].get<double>(), (*j)["wheel_steps"].get<unsigned long long>(), (*j)["wheel_steps_per_s"].get<double>(),
                 (*j)["patches"].get<unsigned long long>(), (*j)["tile_hashes"].size(), (*j)["track_bytes"].get<double>() / 1e3,
                 (*j)["track_bytes_per_km"].get<double>() / 1e3);
+    // A vehicle the ground stopped is what a reader of this line most needs to know.
+    for (const auto& st : (*j)["stuck"])
+      std::printf("vehicle %zu stuck (%s) at %.1f, %.1f after %.2f km\n", st["vehicle"].get<std::size_t>(), st["cause"].get<std::string>().c_str(),
+                  st["position_m"][0].get<double>(), st["position_m"][1].get<double>(), st["km"].get<double>());
   });
 }
 

@@ -110,6 +110,10 @@ Result<nlohmann::json> run_soil(const SoilArgs& a) {
     for (const auto& [k, v] : r->cells_by_soil) cells[k] += v;
     j["cells_from_raster"] = r->cells_from_raster;
     j["cells_default"] = r->cells_default;
+    // Almost always the wrong raster or CRS: say so rather than report tiles written.
+    if (r->cells_from_raster == 0)
+      return make_error(ErrorCode::kInvalidArgument, "no cell of the world took a class from " + a.raster +
+                                                         " (it lies outside the world, is all nodata, or holds only codes --classes does not map); the world's cells keep the default soil");
   }
   j["tiles_written"] = tiles;
   j["cells_by_soil"] = cells;

@@ -118,7 +118,8 @@ Result<std::unique_ptr<Drive>> Drive::create(DriveWorld world, DriveConfig confi
   const auto& meta = world.db->meta();
   if (std::abs(meta.spacing_x_m - meta.spacing_y_m) > 1e-12)
     return invalid("furrow drive needs square cells (spacing x = spacing y); import the DEM resampled to a square grid");
-  if (!(config.dt_s > 0) || !std::isfinite(config.dt_s) || config.dt_s > 1) return invalid("the step must be in (0, 1] s");
+  // Below 0.1 ms a drive is billions of steps (a hang, not a finer answer): 10 kHz is past any wheel's dynamics.
+  if (!(config.dt_s >= 1e-4) || !std::isfinite(config.dt_s) || config.dt_s > 1) return invalid("the step must be in [0.0001, 1] s");
   if (!(config.patch_spacing_m > 0) || !std::isfinite(config.patch_spacing_m)) return invalid("the patch spacing must be positive");
   if (!(config.trail.resolution_m >= 0.01) || !std::isfinite(config.trail.resolution_m) || config.trail.resolution_m > 5)
     return invalid("the resolution must be in [0.01, 5] m");
