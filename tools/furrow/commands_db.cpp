@@ -237,46 +237,22 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     o.gdal_cache_mb = ia->cache_mb;
     Progress bar("import");
     o.progress = [&](std::uint64_t d, std::uint64_t t) { bar.update(d, t); };
-    // With a soil map to write, the world is imported and given its soil under OUT.soil-partial
-    // and renamed over OUT only when both are done: a soil raster that fails leaves OUT as it was.
-    namespace fs = std::filesystem;
-    const bool with_soil = !soil.set_default.empty() || !soil.raster.empty();
-    const std::string staged = ia->out + ".soil-partial";
-    auto remove_staged = [&] {
-      std::error_code ec;
-      for (const char* suffix : {"", "-wal", "-shm", "-journal"}) fs::remove(staged + suffix, ec);
-    };
-    if (with_soil) {
-      std::error_code ec;
-      if (fs::exists(ia->out, ec) && !ia->force) return void(outcome.exit_code = fail(ia->out + " already exists (pass --force to replace it)"));
-      if (fs::equivalent(ia->out, ia->raster, ec)) return void(outcome.exit_code = fail(ia->out + " is an input of this command: name another file to write"));
-      o.overwrite = true;  // the stage is ours
-      soil.db = staged;
-    }
-    auto r = pre::import_raster(ia->raster, with_soil ? staged : ia->out, o);
-    bar.finish();
-    if (!r) {
-      if (with_soil) remove_staged();
-      return void(outcome.exit_code = fail(r.error()));
-    }
+    // The soil map is written into the staged world before it is renamed over OUT: a soil raster
+    // that fails leaves OUT as it was.
     json soil_report;
-    if (with_soil) {
-      auto sr = run_soil(soil);
-      if (!sr) {
-        remove_staged();
-        return void(outcome.exit_code = fail("the soil map: " + sr.error().message + " (nothing written)"));
-      }
-      soil_report = std::move(*sr);
-      soil_report["db"] = ia->out;
-      std::error_code ec;
-      for (const char* suffix : {"-wal", "-shm"}) fs::remove(ia->out + suffix, ec);
-      fs::rename(staged, ia->out, ec);
-      if (ec) {
-        remove_staged();
-        return void(outcome.exit_code = fail("renaming " + staged + " to " + ia->out + ": " + ec.message()));
-      }
-      remove_staged();
-    }
+    if (!soil.set_default.empty() || !soil.raster.empty())
+      o.before_commit = [&](const std::filesystem::path& staged) -> Status {
+        SoilArgs staged_soil = soil;
+        staged_soil.db = staged.string();
+        auto sr = run_soil(staged_soil);
+        if (!sr) return make_error(sr.error().code, "the soil map: " + sr.error().message + " (nothing written)");
+        soil_report = std::move(*sr);
+        soil_report["db"] = ia->out;
+        return Status::Ok();
+      };
+    auto r = pre::import_raster(ia->raster, ia->out, o);
+    bar.finish();
+    if (!r) return void(outcome.exit_code = fail(r.error()));
     Error err;
     json info = world_info_json(ia->out, &err);
     if (info.is_null()) return void(outcome.exit_code = fail(err));

@@ -222,6 +222,7 @@ Result<ImportReport> import_grid(const fs::path& raster, const std::string& name
     status = tdb::build_pyramid(db, pyr);
   }
   if (status) status = db.set_complete(true);
+  if (status && options.before_commit) status = options.before_commit(staged.temp());
   if (status) status = staged.commit(std::move(db));
   if (!status) return std::move(status).error();  // the staged file is removed; OUT is untouched
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

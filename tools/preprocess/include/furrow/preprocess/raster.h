@@ -31,6 +31,9 @@ struct ImportOptions {
   unsigned threads = 0;
   std::size_t gdal_cache_mb = 256;  // GDAL's block cache: import memory stays bounded by it
   std::function<void(std::uint64_t, std::uint64_t)> progress;
+  // Called with the staged world's path once it is whole, before it is renamed over OUT (the
+  // soil map of `db import --soil-raster`): an error leaves OUT as it was.
+  std::function<Status(const std::filesystem::path& staged)> before_commit;
 };
 
 struct ImportReport {
