@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <tuple>
 
 #include "furrow/tracks/mesh_check.h"
 #include "furrow/tracks/stitch.h"
@@ -382,6 +383,54 @@ TEST(Stitch, QuadInsideOneTriangleLeavesAHole) {
   const TriMesh terrain = wavy_grid(5, 4.0);
   Checked c = stitch_and_check(terrain, {{{4.6, 0.4}, {5.6, 0.5}, {5.5, 1.2}, {4.7, 1.1}}}, {0.05});
   EXPECT_GT(c.r.stats.remainder_triangles, 3u);
+}
+
+// At fine resolutions the patch mesh is well shaped and no larger than its resolution needs. The
+// points of a terrain triangle's finely split border alone triangulated into needles, which
+// bisection keeps (it at most halves the smallest angle): a 2 m^2 quad at 1 cm made 1.09 million
+// triangles, at 5 mm 8 GB, and 2 km from the origin its needles turned over as 32-bit floats. What
+// no memory holds is refused before anything is built.
+TEST(Stitch, FineResolutionsGiveWellShapedMeshesOfTheSizeTheyNeed) {
+  const TriMesh near_origin = wavy_grid(33, 0.5);
+  const TriMesh far = [&] {  // where a float's step is 0.12 mm
+    TriMesh m = near_origin;
+    for (Vec3& v : m.vertices) v.x += 1000, v.y += 2000;
+    return m;
+  }();
+  for (const auto& [terrain, x0, y0] : {std::tuple{&near_origin, 0.0, 0.0}, std::tuple{&far, 1000.0, 2000.0}})
+  for (double h : {0.02, 0.01}) {
+    const std::vector<Point2> quad = {{x0 + 8.0, y0 + 8.0}, {x0 + 10.0, y0 + 8.0}, {x0 + 10.0, y0 + 9.0}, {x0 + 8.0, y0 + 9.0}};
+    const Checked c = stitch_and_check(*terrain, {quad}, {0.02}, {h});
+    const auto& m = c.r.mesh;
+    std::size_t patch = 0;
+    double smallest_deg = 180, longest = 0;
+    for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+      if (!c.r.is_patch[t]) continue;
+      ++patch;
+      std::array<double, 3> len;
+      for (std::size_t k = 0; k < 3; ++k) {
+        const Vec3 &a = m.vertices[m.triangles[t][k]], &b = m.vertices[m.triangles[t][(k + 1) % 3]];
+        len[k] = std::hypot(b.x - a.x, b.y - a.y);
+      }
+      longest = std::max({longest, len[0], len[1], len[2]});
+      for (std::size_t k = 0; k < 3; ++k) {  // the angle opposite edge k
+        const double a = len[k], b = len[(k + 1) % 3], d = len[(k + 2) % 3];
+        smallest_deg = std::min(smallest_deg, std::acos(std::clamp((b * b + d * d - a * a) / (2 * b * d), -1.0, 1.0)) * 180 / std::numbers::pi);
+      }
+    }
+    // An equilateral triangle of side h covers 0.43 h^2; 2 m^2 at 0.3 h^2 a triangle leaves room
+    // for the border's smaller ones (measured: 0.36 h^2 at 1 cm).
+    EXPECT_LE(static_cast<double>(patch), 2.0 / (0.3 * h * h)) << "at " << h << " m, " << x0 << " m out";
+    EXPECT_GE(smallest_deg, 20.0) << "at " << h << " m, " << x0 << " m out";
+    EXPECT_LE(longest, h * (1 + 1e-6)) << "at " << h << " m, " << x0 << " m out";
+  }
+  const TriMesh& terrain = near_origin;
+  const std::vector<Point2> quad = {{8.0, 8.0}, {10.0, 8.0}, {10.0, 9.0}, {8.0, 9.0}};
+  const PatchField field = plain_rut_field(PatchQuad{{quad[0], quad[1], quad[2], quad[3]}}, 0.02);
+  const std::vector<Patch> patches = {{quad, &field}};
+  const auto refused = stitch(terrain, patches, {1e-4});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().message.find("use a coarser resolution"), std::string::npos) << refused.error().message;
 }
 
 TEST(Stitch, RandomQuadsByTheThousand) {

@@ -2,6 +2,7 @@
 
 #include "stitcher.h"
 
+#include <cstdio>
 #include <limits>
 
 namespace furrow::tracks::detail {
@@ -35,6 +36,24 @@ Status Stitcher::snap() {
     return make_error(ErrorCode::kInvalidArgument, "patch resolution must be a positive length");
   if (options_.max_edge_m < extent * 1e-6)
     return make_error(ErrorCode::kInvalidArgument, "patch resolution is absurdly fine for the mesh's extent");
+  {
+    // A well-shaped mesh whose longest edge is h has triangles of about h^2 / 3: refuse what would
+    // not fit in memory before making it (a 2 m^2 quad at 0.1 mm: 600 million triangles).
+    double area = 0;
+    for (const Patch& p : patches_)
+      for (std::size_t k = 0; k < p.polygon.size(); ++k) {
+        const Point2 &a = p.polygon[k], &b = p.polygon[(k + 1) % p.polygon.size()];
+        const double cross = 0.5 * (a.x * b.y - b.x * a.y);
+        if (std::isfinite(cross)) area += cross;  // a corner that is not finite is refused below
+      }
+    const double triangles = std::abs(area) / (0.25 * options_.max_edge_m * options_.max_edge_m);
+    if (triangles > static_cast<double>(kMaxPatchTriangles)) {
+      char what[200];
+      std::snprintf(what, sizeof what, "the patches' %.3g m^2 at a resolution of %.3g m would make about %.3g million triangles (at most %zu million): use a coarser resolution",
+                    std::abs(area), options_.max_edge_m, triangles / 1e6, kMaxPatchTriangles / 1000000);
+      return make_error(ErrorCode::kInvalidArgument, what);
+    }
+  }
   auto q = [&](double v, double o) { return static_cast<i64>(std::llround((v - o) / unit_)); };
   tv_.reserve(terrain_.vertices.size());
   vertices_.reserve(terrain_.vertices.size() + 1024);

@@ -4,6 +4,7 @@
 
 namespace furrow::tracks::detail {
 
+
 // --------------------------------------------------------------------------------------------
 // predicates on vertices
 
@@ -313,8 +314,21 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
   // Lawson flips toward the Delaunay triangulation of the region (interior edges only; the
   // border is the seam and the cut terrain edges): the fans ear clipping leaves would otherwise
   // bisect into many more triangles than the resolution needs.
-  auto delaunay = [&](std::vector<std::uint64_t> work) {
-    std::size_t budget = 20 * work.size() + 100;
+  // Lawson's flips end: an edge flipped away never comes back (each flip lowers the lifted
+  // surface), so n vertices take at most n(n-1)/2 flips, each queueing 4 edges. The fan that ear
+  // clipping leaves along a finely split border needs O(n^2) of them (a 0.5 m cell's triangle at
+  // 0.01 m: 170 border vertices, 14 k flips); a budget of 20 per edge stopped them early, and the
+  // needles left bisected into ten times the triangles the resolution needs (8 GB at 0.005 m).
+  auto full_budget = [&](std::size_t queued) {
+    std::vector<std::uint32_t> ids;
+    ids.reserve(tris.size() * 3);
+    for (const auto& t : tris) ids.insert(ids.end(), t.begin(), t.end());
+    std::sort(ids.begin(), ids.end());
+    const auto n = static_cast<std::size_t>(std::unique(ids.begin(), ids.end()) - ids.begin());
+    return queued + 2 * n * n + 100;
+  };
+  // No flip makes an edge longer than longest (squared): the last pass keeps the resolution.
+  auto delaunay = [&](std::vector<std::uint64_t> work, std::size_t budget, double longest2) {
     while (!work.empty() && budget-- > 0) {
       const std::uint64_t key = work.back();
       work.pop_back();
@@ -340,7 +354,7 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
                          (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady);
       const double scale = (adx * adx + ady * ady + bdx * bdx + bdy * bdy + cdx * cdx + cdy * cdy);
       if (!(det > 1e-12 * scale * scale)) continue;
-      if (orient_v(a, d, c) <= 0 || orient_v(d, b, c) <= 0 || !well_shaped(a, d, c) || !well_shaped(d, b, c)) continue;
+      if (orient_v(a, d, c) <= 0 || orient_v(d, b, c) <= 0 || !well_shaped(a, d, c) || !well_shaped(d, b, c) || len2(c, d) > longest2) continue;
       for (std::uint32_t tt : {t1, t2}) {
         const auto tri = tris[tt];
         drop(tt, tri[0], tri[1]);
@@ -363,8 +377,107 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
     std::sort(e.begin(), e.end());  // deterministic order
     return e;
   };
-  delaunay(all_edges());
+  {
+    auto e = all_edges();
+    const std::size_t b = full_budget(e.size());
+    delaunay(std::move(e), b, std::numeric_limits<double>::infinity());
+  }
   const double h2 = h_ * h_ * (1 + 1e-9);
+  bool any_long = false;
+  for (std::uint32_t t = 0; t < tris.size() && !any_long; ++t) any_long = longest(t).second > h2;
+  // Points of a triangular lattice of spacing h inside the region, at least h/2 from its border,
+  // each inserted by splitting the triangle that holds it in three and flipping back to Delaunay.
+  // The border's points alone triangulate into needles as long as the region is wide, and
+  // bisection keeps a mesh's smallest angle (halved at worst): from needles it made 5 times the
+  // triangles of a well-shaped mesh at the same longest edge.
+  if (any_long) {
+    std::vector<std::array<std::uint32_t, 2>> border;
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    adj.for_each([&](const EdgeMap::Entry& en) {
+      if (en.second[1] != kNone) return;
+      const auto a = static_cast<std::uint32_t>(en.first >> 32), b = static_cast<std::uint32_t>(en.first & 0xFFFFFFFFu);
+      border.push_back({a, b});
+      for (std::uint32_t v : {a, b}) {
+        x0 = std::min(x0, vertices_[v].x), x1 = std::max(x1, vertices_[v].x);
+        y0 = std::min(y0, vertices_[v].y), y1 = std::max(y1, vertices_[v].y);
+      }
+    });
+    const double s = 0.98 * h_, row = s * std::sqrt(3.0) / 2, clear2 = 0.25 * s * s;
+    auto side = [&](std::uint32_t a, std::uint32_t b, double x, double y) {
+      const Vertex &p = vertices_[a], &q = vertices_[b];
+      return (q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x);
+    };
+    auto near_border = [&](double x, double y) {
+      for (const auto& e : border) {
+        const Vertex &p = vertices_[e[0]], &q = vertices_[e[1]];
+        const double dx = q.x - p.x, dy = q.y - p.y, l2 = dx * dx + dy * dy;
+        const double u = l2 > 0 ? std::clamp(((x - p.x) * dx + (y - p.y) * dy) / l2, 0.0, 1.0) : 0.0;
+        const double ex = p.x + u * dx - x, ey = p.y + u * dy - y;
+        if (ex * ex + ey * ey < clear2) return true;
+      }
+      return false;
+    };
+    // The triangle holding (x, y): a walk from the last one (a Delaunay triangulation's walk ends),
+    // all of them where it leaves a region that is not convex.
+    auto holds = [&](std::uint32_t t, double x, double y) {
+      return side(tris[t][0], tris[t][1], x, y) > 0 && side(tris[t][1], tris[t][2], x, y) > 0 && side(tris[t][2], tris[t][0], x, y) > 0;
+    };
+    std::uint32_t at = 0;
+    auto locate = [&](double x, double y) -> std::uint32_t {
+      std::uint32_t cur = at;
+      for (std::size_t step = 0; step < 64 + tris.size(); ++step) {
+        int out = -1;
+        for (std::size_t i = 0; i < 3 && out < 0; ++i) {
+          const int k = static_cast<int>((i + step) % 3);  // not always the first edge: such a walk can cycle
+          if (side(tris[cur][static_cast<std::size_t>(k)], tris[cur][static_cast<std::size_t>((k + 1) % 3)], x, y) <= 0) out = k;
+        }
+        if (out < 0) return cur;
+        const EdgeMap::Entry* en =
+            adj.find(pair_key(tris[cur][static_cast<std::size_t>(out)], tris[cur][static_cast<std::size_t>((out + 1) % 3)]));
+        const std::uint32_t nb = en == nullptr ? kNone : en->second[0] == cur ? en->second[1] : en->second[0];
+        if (nb == kNone) break;
+        cur = nb;
+      }
+      for (std::uint32_t t = 0; t < tris.size(); ++t)
+        if (holds(t, x, y)) return t;
+      return kNone;
+    };
+    const auto rows = static_cast<long>(std::floor((y1 - y0) / row));
+    std::vector<double> cuts;
+    for (long j = 1; j <= rows; ++j) {
+      const double y = y0 + static_cast<double>(j) * row, off = (j % 2) ? 0.5 * s : 0.0;
+      // The row's runs inside the region: between pairs of its crossings with the border.
+      cuts.clear();
+      for (const auto& e : border) {
+        const Vertex &p = vertices_[e[0]], &q = vertices_[e[1]];
+        if ((p.y > y) != (q.y > y)) cuts.push_back(p.x + (y - p.y) * (q.x - p.x) / (q.y - p.y));
+      }
+      std::sort(cuts.begin(), cuts.end());
+      for (std::size_t r = 0; r + 1 < cuts.size(); r += 2) {
+      for (double x = x0 + off + s * std::ceil((cuts[r] + 0.5 * s - x0 - off) / s); x < cuts[r + 1] - 0.5 * s; x += s) {
+        if (near_border(x, y)) continue;
+        const std::uint32_t t = locate(x, y);
+        if (t == kNone) continue;  // outside the region
+        const auto [a, b, c] = tris[t];
+        const std::uint32_t m = new_vertex(x, y);
+        if (!well_shaped(a, b, m) || !well_shaped(b, c, m) || !well_shaped(c, a, m)) {
+          vertices_.pop_back();
+          parent_.pop_back();
+          continue;
+        }
+        drop(t, a, b);
+        drop(t, b, c);
+        drop(t, c, a);
+        tris[t] = {a, b, m};
+        tris.push_back({b, c, m});
+        tris.push_back({c, a, m});
+        for (std::uint32_t u : {t, static_cast<std::uint32_t>(tris.size() - 2), static_cast<std::uint32_t>(tris.size() - 1)}) add(u);
+        at = t;
+        delaunay({pair_key(a, b), pair_key(b, c), pair_key(c, a)}, 4 * tris.size() + 100, std::numeric_limits<double>::infinity());
+      }
+      }
+    }
+  }
   for (std::uint32_t t = 0; t < tris.size(); ++t) {
     for (int guard = 0; guard < 100000 && longest(t).second > h2; ++guard) {
       // Walk the longest-edge propagation path to a terminal edge, then split it.
@@ -410,7 +523,9 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
       }
     }
   }
-  delaunay(all_edges());
+  auto e = all_edges();
+  const std::size_t b = full_budget(e.size());
+  delaunay(std::move(e), b, h2);
 }
 
 }  // namespace furrow::tracks::detail

@@ -39,6 +39,10 @@ struct Patch {
   const PatchField* field = nullptr; // its displacement (nullptr: a flat cut, displacement 0)
 };
 
+// The most patch triangles a stitch may make (about 100 bytes each while it runs): finer
+// resolutions over larger patches are refused before anything is built.
+inline constexpr std::size_t kMaxPatchTriangles = 20'000'000;
+
 struct StitchOptions {
   double max_edge_m = 0.05;      // the patch mesh's resolution: no patch edge longer
   bool clip_to_mesh = false;     // ignore the parts of patches outside the mesh instead of failing
