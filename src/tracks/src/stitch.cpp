@@ -109,6 +109,7 @@ Result<StitchResult> Stitcher::run() {
   if (auto st = snap(); !st) return std::move(st).error();
   if (auto st = check_terrain(); !st) return std::move(st).error();
   if (auto st = check_patches(); !st) return std::move(st).error();
+  if (auto st = check_size(); !st) return std::move(st).error();
   build_grid();
   if (auto st = find_contacts(); !st) return std::move(st).error();
   stats_.patches = patches_.size();
@@ -150,6 +151,10 @@ Result<StitchResult> Stitcher::run() {
   for (std::uint32_t t : affected_) {
     tri_done_[t] = 1;
     stitch_triangle(t);
+    if (grew_past_cap_)
+      return make_error(ErrorCode::kInvalidArgument, "the patch mesh grew past " + std::to_string(triangle_cap_) +
+                                                         " triangles, 8 times what its area needs (long thin patches across a large terrain "
+                                                         "triangle at a fine resolution): use a finer terrain mesh or a coarser resolution");
   }
   const std::size_t cut_triangles = out_tris_.size();
   for (std::uint32_t t = 0; t < terrain_.triangles.size(); ++t)

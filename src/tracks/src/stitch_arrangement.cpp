@@ -36,24 +36,6 @@ Status Stitcher::snap() {
     return make_error(ErrorCode::kInvalidArgument, "patch resolution must be a positive length");
   if (options_.max_edge_m < extent * 1e-6)
     return make_error(ErrorCode::kInvalidArgument, "patch resolution is absurdly fine for the mesh's extent");
-  {
-    // A well-shaped mesh whose longest edge is h has triangles of about h^2 / 3: refuse what would
-    // not fit in memory before making it (a 2 m^2 quad at 0.1 mm: 600 million triangles).
-    double area = 0;
-    for (const Patch& p : patches_)
-      for (std::size_t k = 0; k < p.polygon.size(); ++k) {
-        const Point2 &a = p.polygon[k], &b = p.polygon[(k + 1) % p.polygon.size()];
-        const double cross = 0.5 * (a.x * b.y - b.x * a.y);
-        if (std::isfinite(cross)) area += cross;  // a corner that is not finite is refused below
-      }
-    const double triangles = std::abs(area) / (0.25 * options_.max_edge_m * options_.max_edge_m);
-    if (triangles > static_cast<double>(kMaxPatchTriangles)) {
-      char what[200];
-      std::snprintf(what, sizeof what, "the patches' %.3g m^2 at a resolution of %.3g m would make about %.3g million triangles (at most %zu million): use a coarser resolution",
-                    std::abs(area), options_.max_edge_m, triangles / 1e6, kMaxPatchTriangles / 1000000);
-      return make_error(ErrorCode::kInvalidArgument, what);
-    }
-  }
   auto q = [&](double v, double o) { return static_cast<i64>(std::llround((v - o) / unit_)); };
   tv_.reserve(terrain_.vertices.size());
   vertices_.reserve(terrain_.vertices.size() + 1024);
@@ -156,6 +138,50 @@ Status Stitcher::check_terrain() {
   for (std::size_t v = 0; v < tv_.size(); ++v)
     if (!on_border[v] && angle[v] > 0 && std::abs(angle[v] - 2 * std::numbers::pi) > 1.0)
       return make_error(ErrorCode::kInvalidArgument, "terrain mesh is not a height field over the xy-plane: it folds over itself at vertex " + std::to_string(v));
+  return Status::Ok();
+}
+
+// A well-shaped mesh whose longest edge is h has triangles of 0.36 to 0.4 h^2 (measured): refuse
+// what would not fit in memory before making it (2 m^2 at 0.1 mm: 500 million triangles). Each
+// polygon counts as far as it lies over the mesh's bounding box (with clip_to_mesh, parts
+// outside are dropped); overlapping patches count once each, so this is an upper bound.
+Status Stitcher::check_size() {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const Vec3& v : terrain_.vertices) x0 = std::min(x0, v.x), y0 = std::min(y0, v.y), x1 = std::max(x1, v.x), y1 = std::max(y1, v.y);
+  double area = 0;
+  std::vector<Point2> poly, next;
+  for (const Patch& p : patches_) {
+    poly = p.polygon;
+    // Sutherland-Hodgman against the box's four sides.
+    for (int side = 0; side < 4 && !poly.empty(); ++side) {
+      auto inside = [&](const Point2& c) { return side == 0 ? c.x >= x0 : side == 1 ? c.x <= x1 : side == 2 ? c.y >= y0 : c.y <= y1; };
+      auto cut = [&](const Point2& a, const Point2& b) {
+        const double t = side < 2 ? ((side == 0 ? x0 : x1) - a.x) / (b.x - a.x) : ((side == 2 ? y0 : y1) - a.y) / (b.y - a.y);
+        return Point2{a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)};
+      };
+      next.clear();
+      for (std::size_t k = 0; k < poly.size(); ++k) {
+        const Point2 &a = poly[k], &b = poly[(k + 1) % poly.size()];
+        if (inside(a)) next.push_back(a);
+        if (inside(a) != inside(b)) next.push_back(cut(a, b));
+      }
+      poly.swap(next);
+    }
+    for (std::size_t k = 0; k < poly.size(); ++k) {
+      const Point2 &a = poly[k], &b = poly[(k + 1) % poly.size()];
+      area += 0.5 * (a.x * b.y - b.x * a.y);
+    }
+  }
+  area = std::abs(area);
+  const double triangles = area / (0.36 * options_.max_edge_m * options_.max_edge_m);
+  if (!(triangles <= static_cast<double>(kMaxPatchTriangles))) {
+    char what[240];
+    std::snprintf(what, sizeof what,
+                  "the patches' %.4g m^2 at a resolution of %.3g m would make about %.0f million triangles (at most %zu million): use a coarser resolution",
+                  area, options_.max_edge_m, triangles / 1e6, kMaxPatchTriangles / 1000000);
+    return make_error(ErrorCode::kInvalidArgument, what);
+  }
+  triangle_cap_ = static_cast<std::size_t>(std::min(static_cast<double>(kMaxPatchTriangles), 8 * triangles + 1e6));
   return Status::Ok();
 }
 

@@ -479,6 +479,11 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
     }
   }
   for (std::uint32_t t = 0; t < tris.size(); ++t) {
+    // Needles that no flip could mend bisect without end: stop at the cap (run() refuses the stitch).
+    if (stats_.patch_triangles + tris.size() > triangle_cap_) {
+      grew_past_cap_ = true;
+      return;
+    }
     for (int guard = 0; guard < 100000 && longest(t).second > h2; ++guard) {
       // Walk the longest-edge propagation path to a terminal edge, then split it.
       std::uint32_t cur = t;

@@ -162,6 +162,7 @@ class Stitcher {
   void split_pieces(std::uint32_t s);
   void subdivide(std::uint32_t s, std::uint32_t k);
   // --- per triangle
+  Status check_size();  // what the resolution would make fits in memory; sets triangle_cap_
   void stitch_triangle(std::uint32_t t);
   void append_piece(std::uint32_t s, std::uint32_t k, bool forward, std::vector<std::pair<std::uint32_t, std::uint32_t>>& out);
   void triangulate_loops(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& edges, std::vector<std::array<std::uint32_t, 3>>& out);
@@ -185,6 +186,10 @@ class Stitcher {
   std::span<const Patch> patches_;
   StitchOptions options_;
   StitchStats stats_;
+  // Refinement stops past this many patch triangles (8 times check_size's estimate, at most
+  // kMaxPatchTriangles), and run() refuses the stitch.
+  std::size_t triangle_cap_ = kMaxPatchTriangles;
+  bool grew_past_cap_ = false;
 
   double unit_ = 1, origin_x_ = 0, origin_y_ = 0;
   double h_ = 0;    // max edge, lattice units

@@ -58,10 +58,13 @@ class EdgeMap {
   static constexpr std::uint64_t kEmpty = ~std::uint64_t{0}, kTomb = ~std::uint64_t{0} - 1;
   static constexpr std::size_t kNoSlot = ~std::size_t{0};
   std::size_t hash(std::uint64_t k) const { return static_cast<std::size_t>((k * 0x9E3779B97F4A7C15ull) >> 20) & (slots_.size() - 1); }
+  // Rehash when live and dead slots fill half the table: at twice the size only while live ones
+  // fill a quarter of it (a map whose keys are replaced again and again, as flips do, grew
+  // without bound on its tombstones).
   void grow() {
     std::vector<Entry> old;
     old.swap(slots_);
-    slots_.assign(old.size() * 2, {});
+    slots_.assign(live_ * 4 >= old.size() ? old.size() * 2 : old.size(), {});
     used_ = live_ = 0;
     for (const Entry& e : old)
       if (e.first != kEmpty && e.first != kTomb) *try_emplace(e.first).first = e;
