@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <string>
 
 namespace furrow {
@@ -17,6 +19,21 @@ const char* to_string(ErrorCode code) noexcept {
     case ErrorCode::kBusy: return "busy";
   }
   return "unknown";
+}
+
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+Status check_input_file(const std::string& path) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st)) return make_error(ErrorCode::kNotFound, path + ": no such file");
+  if (std::filesystem::is_directory(st)) return make_error(ErrorCode::kInvalidArgument, path + ": is a folder, not a file");
+  if (!std::filesystem::is_regular_file(st)) return make_error(ErrorCode::kInvalidArgument, path + ": not a regular file");
+  return Status::Ok();
 }
 
 namespace tdb {
@@ -67,10 +84,10 @@ Status validate(const WorldMeta& m) {
       m.height > kMaxWorldSamples)
     return bad("world size " + std::to_string(m.width) + "x" + std::to_string(m.height) + " samples is outside " +
                std::to_string(kMinWorldSamples) + ".." + std::to_string(kMaxWorldSamples) + " per side");
-  auto spacing_ok = [](double s) { return std::isfinite(s) && s > 0.0 && s <= 100000.0; };
+  // A millimetre to 100 km: finer is no terrain (1e-300 m made a world of nothing), coarser no world.
+  auto spacing_ok = [](double s) { return std::isfinite(s) && s >= 1e-3 && s <= 100000.0; };
   if (!spacing_ok(m.spacing_x_m) || !spacing_ok(m.spacing_y_m))
-    return bad("spacing must be positive and finite, got " + std::to_string(m.spacing_x_m) + " x " +
-               std::to_string(m.spacing_y_m) + " m");
+    return bad("spacing must be in [0.001, 100000] m, got " + number(m.spacing_x_m) + " x " + number(m.spacing_y_m) + " m");
   if (!std::isfinite(m.crs_spacing_x) || !std::isfinite(m.crs_spacing_y) || m.crs_spacing_x <= 0 || m.crs_spacing_y <= 0)
     return bad("CRS spacing must be positive and finite");
   if (!std::isfinite(m.origin_x) || !std::isfinite(m.origin_y)) return bad("origin must be finite");
@@ -78,7 +95,7 @@ Status validate(const WorldMeta& m) {
     return bad("tile size must be a power of two in 16.." + std::to_string(kMaxTileSamples - 1) + ", got " +
                std::to_string(m.tile_size));
   if (!std::isfinite(m.quantum_m) || m.quantum_m < 1e-6 || m.quantum_m > 100.0)
-    return bad("height quantum must be in [1e-6, 100] m, got " + std::to_string(m.quantum_m));
+    return bad("height quantum must be in [1e-6, 100] m, got " + number(m.quantum_m));
   if (!std::isfinite(m.sea_level_m) || std::fabs(m.sea_level_m) > 1e6) return bad("sea level must be finite");
   if (m.levels != count_levels(m.width, m.height, m.tile_size))
     return bad("levels " + std::to_string(m.levels) + " does not match the size (expected " +

@@ -449,6 +449,20 @@ const BadCliCase kBadCases[] = {
     {"synth_spacing_inf", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing inf", "--spacing", "s.furrow"},
     {"synth_sea_level_nan", Damage::kNone, "db synth {dir}/s.furrow --size 65 --sea-level nan", "sea level", "s.furrow"},
     {"synth_quantum_zero", Damage::kNone, "db synth {dir}/s.furrow --size 65 --quantum 0", "quantum", "s.furrow"},
+    {"synth_quantum_tiny", Damage::kNone, "db synth {dir}/s.furrow --size 65 --quantum 1e-9", "got 1e-09", "s.furrow"},
+    {"synth_spacing_absurdly_fine", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing 1e-300", "spacing must be in [0.001", "s.furrow"},
+    {"synth_seed_negative", Damage::kNone, "db synth {dir}/s.furrow --size 65 --seed -1", "without a sign", "s.furrow"},
+    {"drive_vehicles_negative", Damage::kNone, "drive {good} --vehicles -2", "without a sign", ""},
+    {"drive_heartbeat_nan", Damage::kNone, "drive {good} --km 0.01 --heartbeat nan", "--heartbeat", ""},
+    {"fly_tracks_range_nan", Damage::kNone, "fly {good} --no-render --frames 3 --tracks-range nan", "--tracks-range", ""},
+    {"ship_folder_as_hull", Damage::kNone, "ship {dir} --mass 1000 --kg 1", "is a folder, not a file", ""},
+    {"dust_folder_as_snapshot", Damage::kNone, "dust {dir} --at 1,2,3", "is a folder, not a file", ""},
+    {"drive_folder_as_route", Damage::kNone, "drive {good} --route {dir} --km 0.01", "is a folder, not a file", ""},
+    {"drive_soil_bad_layer_depth", Damage::kNone, "drive {good} --soil sand@-1 --km 0.01", "depth after '@'", ""},
+    {"ship_feather_mass", Damage::kNone, "ship box:10x4x3 --mass 1e-300 --kg 1", "less than 0.01 %", ""},
+    {"ship_mass_in_message", Damage::kNone, "ship box:10x4x3 --mass 1e300 --kg 1", "cannot float 1e+300 kg", ""},
+    {"ship_wave_too_short", Damage::kNone, "ship box:100x20x10 --mass 10250000 --kg 4 --waves regular:1e-9:1", "period must be in [0.5", ""},
+    {"ship_wave_breaking", Damage::kNone, "ship box:100x20x10 --mass 10250000 --kg 4 --waves regular:2:1", "steeper than waves break", ""},
     {"synth_over_existing", Damage::kNone, "db synth {good} --size 65", "already exists", ""},
     {"height_east_of_world", Damage::kNone, "height {good} 1e7 5", "outside the world", ""},
     {"height_south_of_world", Damage::kNone, "height {good} 5 -1", "outside the world", ""},
@@ -463,6 +477,7 @@ const BadCliCase kBadCases[] = {
     {"export_unwritable", Damage::kNone, "db export {good} /proc/forbidden.tif", "/proc/forbidden.tif", ""},
     {"export_level_beyond", Damage::kNone, "db export {good} {dir}/l.tif --level 3", "--level 3", "l.tif"},
     {"export_with_tracks", Damage::kNone, "db export {good} {dir}/t.tif --with-tracks", "tracks", "t.tif"},
+    {"export_not_a_tif_name", Damage::kNone, "db export {good} {dir}/x.xyz", "name", "x.xyz"},
     // fly
     {"fly_missing_db", Damage::kMissing, "fly {bad} --no-render --frames 3", "no such file", ""},
     {"fly_truncated_db", Damage::kTruncated100, "fly {bad} --no-render --frames 3", "", ""},
@@ -1520,6 +1535,9 @@ const BadStitch kBadStitch[] = {
     {"unknown_output", nullptr, "{t} {q} {d}/out.xyz", "use .obj"},
     {"bad_resolution", nullptr, "{t} {q} {o} --resolution 0", "--resolution"},
     {"bad_check", nullptr, "{t} {q} {o} --check maybe", "--check"},
+    {"folder_as_terrain", nullptr, "{d} {q} {o}", "is a folder, not a file"},
+    {"folder_as_quads", nullptr, "{t} {d} {o}", "is a folder, not a file"},
+    {"resolution_no_memory_holds", nullptr, "{t} {q} {o} --resolution 0.0001", "use a coarser resolution"},
 };
 
 class StitchRejects : public StitchCli, public ::testing::WithParamInterface<BadStitch> {};
@@ -1674,6 +1692,14 @@ TEST_F(DriveCli, DustPlumeSnapshotsAndDepositEndToEnd) {
   EXPECT_TRUE(clean_failure(truncated));
   EXPECT_NE(truncated.err.find("truncated"), std::string::npos) << truncated;
   EXPECT_TRUE(clean_failure(furrow("dust " + shell_quote(ot) + " --los 1,2,3")));
+  // A region given twice (the file, or a copy of it) is refused: it counted the dust twice.
+  const fs::path copy = dir_ / "copy.ot";
+  fs::copy_file(ot, copy);
+  for (const std::string& twice : {shell_quote(ot) + " " + shell_quote(ot), shell_quote(ot) + " " + shell_quote(copy.string())}) {
+    const RunResult dup = furrow("dust " + twice + " --at " + std::to_string(ox) + "," + std::to_string(oy) + "," + std::to_string(oz));
+    EXPECT_TRUE(clean_failure(dup));
+    EXPECT_NE(dup.err.find("cover the same ground"), std::string::npos) << dup;
+  }
   // The deposit: in the dust layer, verified, named by info.
   EXPECT_GT(j["dust_deposit_kg"].get<double>(), 0);
   EXPECT_TRUE(verifies(w));

@@ -97,11 +97,17 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.dt_s >= 1e-4) || !std::isfinite(a.dt_s) || a.dt_s > 1) return fail("--dt must be in [0.0001, 1] s");
   if (a.vehicles < 1 || a.vehicles > 16) return fail("--vehicles must be 1..16");
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
+  // Unset is -1; given, a heartbeat is a number of seconds (nan silently meant the default).
+  if (a.heartbeat_s != -1 && !(a.heartbeat_s >= 0 && a.heartbeat_s <= 3600)) return fail("--heartbeat must be in [0, 3600] s");
   auto spec = veh::preset(a.vehicle);
   if (!spec) return spec.error();
   const bool use_map = a.soil == "map";
-  std::optional<terra::SoilParams> soil = use_map ? std::nullopt : terra::find_soil(a.soil);
-  if (!use_map && !soil) return fail("unknown --soil '" + a.soil + "' (map, grass, mud, sand, snow, or a row of Wong's table)");
+  std::optional<terra::SoilParams> soil;
+  if (!use_map) {
+    auto parsed = terra::parse_soil(a.soil);
+    if (!parsed) return fail("--soil: " + parsed.error().message + "; or map, the world's soil map");
+    soil = *parsed;
+  }
   if (a.depth_model != "bekker" && a.depth_model != "seed") return fail("--depth-model must be bekker or seed");
   if (a.wheel_model != "arc" && a.wheel_model != "ellipse") return fail("--wheel-model must be arc or ellipse");
   if (a.bulldozing && a.wheel_model != "arc") return fail("--bulldozing needs --wheel-model arc");

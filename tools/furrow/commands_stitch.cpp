@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -29,8 +31,9 @@ struct StitchArgs {
 };
 
 Result<std::vector<std::pair<tracks::PatchQuad, double>>> read_quads(const std::string& path) {
+  if (auto st = check_input_file(path); !st) return make_error(st.error().code, "cannot read quads " + st.error().message);
   std::ifstream f(path);
-  if (!f) return make_error(ErrorCode::kNotFound, "cannot read '" + path + "': no such file");
+  if (!f) return make_error(ErrorCode::kIo, "cannot read quads " + path + ": " + std::strerror(errno));
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(f);

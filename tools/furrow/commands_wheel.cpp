@@ -42,8 +42,8 @@ nlohmann::json forces_json(const terra::RigidWheelForces& f, double slip) {
 }
 
 Result<nlohmann::json> run_wheel(const WheelArgs& a) {
-  auto soil = terra::find_soil(a.soil);
-  if (!soil) return make_error(ErrorCode::kInvalidArgument, "unknown soil '" + a.soil + "' (grass, mud, sand, snow, or a row of Wong's table)");
+  auto soil = terra::parse_soil(a.soil);
+  if (!soil) return make_error(ErrorCode::kInvalidArgument, "--soil: " + soil.error().message);
   if (a.shear != "janosi" && a.shear != "wong-reece") return make_error(ErrorCode::kInvalidArgument, "--shear must be janosi or wong-reece");
   terra::RigidWheelQuery q;
   q.load_n = a.load_n;

@@ -563,6 +563,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const double ex = (m.width - 1) * m.spacing_x_m, ey = (m.height - 1) * m.spacing_y_m;
   auto path = CameraPath::make(o.path, ex, ey);
   if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high, trail, ruts, pass or sea, got '" + o.path + "'");
+  // Checked whether or not meshes are drawn (--no-render took nan).
+  if (!(o.tracks_range_m > 0 && o.tracks_range_m <= 20000)) return make_error(ErrorCode::kInvalidArgument, "--tracks-range must be in (0, 20000] m");
   if (o.path == "trail" || o.path == "ruts" || o.path == "pass") {  // beside the loop furrow drive drives (drive_loop.h: the same heights decide)
     auto db = tdb::TerrainDb::open(o.db);
     if (!db) return db.error();
@@ -655,7 +657,6 @@ Result<json> run_flythrough(const FlyOptions& o) {
   }
   std::unique_ptr<FlyTracks> track_meshes;
   if (renderer && o.track_meshes) {
-    if (!(o.tracks_range_m > 0 && o.tracks_range_m <= 20000)) return make_error(ErrorCode::kInvalidArgument, "--tracks-range must be in (0, 20000] m");
     auto t = FlyTracks::start(o);
     if (!t) return t.error();
     // The tread the patches print (tracks::track_field's), of unit depth, for the normal maps.

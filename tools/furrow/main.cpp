@@ -26,6 +26,25 @@ std::uint64_t peak_rss_bytes() {
   return static_cast<std::uint64_t>(u.ru_maxrss) * 1024;  // ru_maxrss is in KiB on Linux
 }
 
+namespace {
+
+// CLI11 reads "-1" into an unsigned option as 2^64 - 1 (a seed of -1 was taken, a count of -1
+// asked for 18 quintillion): every unsigned option of every command refuses a sign.
+void refuse_negative_counts(CLI::App& app) {
+  for (CLI::Option* opt : app.get_options()) {
+    if (!opt->get_type_name().starts_with("UINT")) continue;
+    opt->check(CLI::Validator(
+        [](std::string& v) {
+          const auto at = v.find_first_not_of(" \t");
+          return at != std::string::npos && (v[at] == '-' || v[at] == '+') ? std::string("must be a whole number without a sign, got ") + v
+                                                                            : std::string();
+        },
+        ""));
+  }
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) refuse_negative_counts(*sub);
+}
+
+}  // namespace
 }  // namespace furrow::cli
 
 int main(int argc, char** argv) {
@@ -43,6 +62,7 @@ int main(int argc, char** argv) {
   add_dust_command(app, outcome);
   add_ship_command(app, outcome);
   add_demo_command(app, outcome);
+  refuse_negative_counts(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -178,7 +178,7 @@ Result<std::uint64_t> check_bt_nodes(const std::filesystem::path& path, std::str
 
 Result<std::string> slurp(const std::filesystem::path& path) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return make_error(ErrorCode::kNotFound, path.string() + ": no such file");
+  FURROW_TRY(check_input_file(path.string()));
   const auto size = std::filesystem::file_size(path, ec);
   if (ec) return make_error(ErrorCode::kIo, path.string() + ": " + ec.message());
   if (size > (4ull << 30)) return corrupt(path, "larger than any dust snapshot (4 GiB)");

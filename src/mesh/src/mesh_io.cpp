@@ -343,8 +343,7 @@ Status check_obj_vertices(const std::string& path) {
 }  // namespace
 
 Result<TriMesh> read_mesh(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return make_error(ErrorCode::kNotFound, "cannot read '" + path + "': no such file");
+  if (auto st = check_input_file(path); !st) return make_error(st.error().code, "cannot read mesh " + st.error().message);
   Assimp::Importer importer;
   const std::string e = extension(path);
   if (e == ".obj") FURROW_TRY(check_obj_vertices(path));

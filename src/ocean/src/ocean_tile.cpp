@@ -18,8 +18,7 @@ Error corrupt(const std::string& m) { return make_error(ErrorCode::kCorrupt, "oc
 Status check_sea_state(const SeaState& s) {
   auto bad = [](const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); };
   if (static_cast<int>(s.spectrum) < 0 || static_cast<int>(s.spectrum) > 3) return bad("unknown spectrum");
-  if (!(s.tp_s > 0 && s.tp_s < 100)) return bad("the period must be in (0, 100) s");
-  if (!(s.hs_m > 0 && s.hs_m < 50)) return bad("the wave height must be in (0, 50) m");
+  FURROW_TRY(check_wave_shape(s.tp_s, s.hs_m));
   if (!(s.gamma >= 1 && s.gamma <= 10)) return bad("JONSWAP's gamma must be in [1, 10]");
   if (!std::isfinite(s.direction_deg) || std::abs(s.direction_deg) > 3600) return bad("the direction must be finite degrees");
   if (!(s.spreading_s >= 0 && s.spreading_s <= 100)) return bad("the spreading must be in [0, 100]");

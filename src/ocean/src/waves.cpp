@@ -31,6 +31,16 @@ const char* to_string(Spectrum s) noexcept {
   return "?";
 }
 
+Status check_wave_shape(double tp_s, double hs_m) {
+  if (!(tp_s >= 0.5 && tp_s < 100)) return invalid("the period must be in [0.5, 100) s, got " + number(tp_s) + " s");
+  if (!(hs_m > 0 && hs_m < 50)) return invalid("the wave height must be in (0, 50) m, got " + number(hs_m) + " m");
+  const double length_m = kGravity * tp_s * tp_s / (2 * std::numbers::pi);
+  if (hs_m > length_m / 7)
+    return invalid("a wave " + number(hs_m) + " m high of period " + number(tp_s) + " s is steeper than waves break (height over length " +
+                   number(hs_m / length_m) + ", at most 1/7)");
+  return Status::Ok();
+}
+
 Result<SeaState> parse_sea_state(const std::string& spec) {
   std::vector<std::string> parts;
   std::size_t pos = 0;
@@ -64,8 +74,7 @@ Result<SeaState> parse_sea_state(const std::string& spec) {
   } else {
     return invalid(usage);
   }
-  if (!(s.tp_s > 0 && s.tp_s < 100)) return invalid("--waves: the period must be in (0, 100) s");
-  if (!(s.hs_m > 0 && s.hs_m < 50)) return invalid("--waves: the wave height must be in (0, 50) m");
+  if (auto st = check_wave_shape(s.tp_s, s.hs_m); !st) return invalid("--waves: " + st.error().message);
   if (!(s.gamma >= 1 && s.gamma <= 10)) return invalid("--waves: JONSWAP's gamma must be in [1, 10]");
   return s;
 }

@@ -193,8 +193,13 @@ Result<Hydrostatics> hydrostatics(const Hull& hull, const LoadCase& load) {
   if (!(load.kg_m >= 0) || !(load.kg_m <= hull.depth_m * 3)) return invalid("--kg must be a height above the keel [m] (0 .. 3x the hull's depth)");
   const double volume = load.mass_kg / load.density;
   if (volume >= hull.volume_m3)
-    return invalid("the hull cannot float " + std::to_string(static_cast<long long>(load.mass_kg)) + " kg: fully submerged it displaces " +
-                   std::to_string(static_cast<long long>(hull.volume_m3 * load.density)) + " kg");
+    return invalid("the hull cannot float " + number(load.mass_kg) + " kg: fully submerged it displaces " +
+                   number(hull.volume_m3 * load.density) + " kg");
+  // Below a ten-thousandth of its volume a hull floats on a film of water whose waterplane is a
+  // rounding error (a mass of 1e-300 kg was taken and its motions printed).
+  if (volume < 1e-4 * hull.volume_m3)
+    return invalid("--mass " + number(load.mass_kg) + " kg puts less than 0.01 % of the hull under water: give at least " +
+                   number(1e-4 * hull.volume_m3 * load.density) + " kg");
   Hydrostatics h;
   // LCG: given, or where the hull floats on an even keel (the LCB at that draft).
   const double even_offset = offset_for(hull, {0, 0, 1}, volume);

@@ -43,6 +43,16 @@ std::optional<SoilParams> find_soil(std::string_view name) {
   return base;
 }
 
+Result<SoilParams> parse_soil(std::string_view name) {
+  if (auto s = find_soil(name)) return *s;
+  std::string quoted = "'";  // appended: GCC 12 warns falsely (restrict) on "'" + std::string(...)
+  quoted.append(name).append("'");
+  const auto at = name.rfind('@');
+  if (at != std::string_view::npos && at > 0 && name.substr(0, at).find('@') == std::string_view::npos && find_soil(name.substr(0, at)))
+    return make_error(ErrorCode::kInvalidArgument, "soil " + quoted + ": the layer's depth after '@' must be a number of metres in (0, 100]");
+  return make_error(ErrorCode::kInvalidArgument, "unknown soil " + quoted + " (grass, mud, sand, snow, a row of Wong's table, or one of them as SOIL@DEPTH)");
+}
+
 bool SoilRule::Condition::holds(double height_m, double s) const {
   const double v = slope ? s : height_m;
   if (greater) return or_equal ? v >= value : v > value;
@@ -63,7 +73,7 @@ Result<SoilRule> SoilRule::parse(std::string_view text) {
     Clause c;
     const std::size_t colon = clause.find(':');
     c.soil = std::string(trim(clause.substr(0, colon)));
-    if (!find_soil(c.soil)) return bad(clause, "unknown soil '" + c.soil + "' (grass, mud, sand, snow, or a row of Wong's table)");
+    if (auto known = parse_soil(c.soil); !known) return bad(clause, known.error().message);
     if (colon != std::string_view::npos) {
       for (std::string_view rc : split(clause.substr(colon + 1), '&')) {
         std::string_view cond = trim(rc);

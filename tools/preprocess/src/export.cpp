@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <memory>
@@ -62,6 +64,14 @@ Status set_furrow_metadata(GDALDatasetH ds, const tdb::WorldMeta& m, std::uint32
 Result<ExportReport> export_geotiff(const fs::path& db_path, const fs::path& out_tif, const ExportOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   FURROW_TRY(check_output(out_tif, {db_path}));
+  {
+    // What is written is a GeoTIFF, whatever the name says: a name that promises another format
+    // (x.xyz, x.png) would hold a TIFF that the next program misreads.
+    std::string ext = out_tif.extension().string();
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (ext != ".tif" && ext != ".tiff")
+      return make_error(ErrorCode::kInvalidArgument, "the export writes a GeoTIFF: name " + out_tif.string() + " .tif or .tiff");
+  }
   register_gdal();
   auto db = tdb::TerrainDb::open(db_path, tdb::OpenMode::kReadOnly);
   if (!db) return std::move(db).error();

@@ -69,6 +69,14 @@ class [[nodiscard]] Status {
 
 inline Error make_error(ErrorCode code, std::string message) { return Error{code, std::move(message)}; }
 
+// A number as a message should show it: six significant digits, an exponent where needed ("1e-09",
+// "1e+300", "nan"). std::to_string prints 1e-9 as "0.000000" and 1e300 as 301 digits.
+std::string number(double v);
+
+// A file a command reads: "P: no such file", "P: is a folder, not a file", "P: not a regular
+// file" (a device, a pipe), kNotFound or kInvalidArgument; Ok for a regular file or a link to one.
+Status check_input_file(const std::string& path);
+
 }  // namespace furrow
 
 // Propagate an error from an expression that yields Status or Result<T>.

@@ -40,8 +40,14 @@ struct SeaState {
   double spreading_s = 0;   // cos^2s spreading exponent; 0: long-crested (no spreading)
 };
 
+// The period and height of a sea a ship can meet: a period in [0.5, 100) s, a height in (0, 50) m,
+// and no steeper than a deep-water wave breaks, H / L <= 1/7 with L = g T^2 / (2 pi) (a 2 m wave
+// of 1e-9 s was taken). kInvalidArgument with one line naming the limit.
+Status check_wave_shape(double tp_s, double hs_m);
+
 // "regular:PERIOD:AMPLITUDE", "jonswap:HS:TP[:GAMMA]", "pm:HS:TP", "ittc:HS:TP": kInvalidArgument
-// with one line for anything else, a non-positive period or height, gamma outside [1, 10].
+// with one line for anything else, a period or height check_wave_shape refuses, gamma outside
+// [1, 10].
 Result<SeaState> parse_sea_state(const std::string& spec);
 
 // Spectral density S(w) [m^2 s/rad] of a state (0 for the regular wave).

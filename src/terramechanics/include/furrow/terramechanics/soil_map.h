@@ -25,6 +25,10 @@ namespace furrow::terra {
 // Empty for anything else.
 std::optional<SoilParams> find_soil(std::string_view name);
 
+// find_soil, or one line saying why not: an unknown soil, or a known one whose depth after '@'
+// is not a number of metres in (0, 100] ("sand@-1").
+Result<SoilParams> parse_soil(std::string_view name);
+
 // A rule that picks a soil per cell from its height [m] and slope (rise over run, the steepest
 // of the cell's two triangles): comma-separated clauses "SOIL:COND&COND...", the first whose
 // conditions all hold wins; a clause without conditions always holds. A condition is
