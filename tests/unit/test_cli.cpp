@@ -636,6 +636,41 @@ TEST_F(Cli, VerifyNamesEveryBadTileButKeepsStderrToOneLine) {
   expect_good_untouched();
 }
 
+// A flight over damaged tiles draws their parents, prints its figures and exits non-zero with one
+// line naming a tile (it exited 0: the failures were only in the JSON).
+TEST_F(Cli, FlyOverDamagedTilesSaysSoInItsExit) {
+  const fs::path bad = dir_ / "fly.furrow";
+  copy_world(good_, bad);
+  for (std::uint32_t y = 0; y < 3; ++y)
+    for (std::uint32_t x = 0; x < 3; ++x) corrupt_blob(bad, {0, x, y});
+  const std::string fly = "fly " + shell_quote(bad.string()) + " --no-render --path low --pacing --frames 90";
+  const RunResult j = furrow(fly + " --json");
+  EXPECT_TRUE(clean_failure(j));
+  EXPECT_NE(j.err.find("could not be read"), std::string::npos) << j;
+  EXPECT_NE(j.err.find("height tile 0/"), std::string::npos) << j;
+  EXPECT_GT(parse_json(j)["tiles_failed"].get<int>(), 0) << j;  // the figures still come out
+  const RunResult text = furrow(fly);
+  EXPECT_TRUE(clean_failure(text));
+  EXPECT_NE(text.out.find("frames"), std::string::npos) << text;
+  EXPECT_EQ(furrow("fly " + shell_quote(good_.string()) + " --no-render --path low --pacing --frames 30").code, 0);
+  expect_good_untouched();
+}
+
+// A drive whose loop crosses a tile that cannot be read stops before it starts, naming the tile,
+// and writes nothing (the loop was planned around it as if it were sea, without a word).
+TEST_F(Cli, DriveOverADamagedTileStopsBeforeItStarts) {
+  const fs::path bad = dir_ / "drive.furrow";
+  copy_world(good_, bad);
+  corrupt_blob(bad, {0, 1, 1});
+  const std::string before = read_file(bad);
+  const RunResult r = furrow("drive " + shell_quote(bad.string()) + " --km 0.2 --soil sand");
+  EXPECT_TRUE(clean_failure(r));
+  EXPECT_NE(r.err.find("cannot plan the route"), std::string::npos) << r;
+  EXPECT_NE(r.err.find("0/1/1"), std::string::npos) << r;
+  EXPECT_TRUE(read_file(bad) == before) << "the failed drive changed the world";
+  expect_good_untouched();
+}
+
 // =============================================================================================
 // a full disk
 // =============================================================================================

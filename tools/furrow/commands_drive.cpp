@@ -144,8 +144,12 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   const auto& meta = db->meta();
   const double ex = (meta.width - 1) * meta.spacing_x_m, ey = (meta.height - 1) * meta.spacing_y_m;
   // Routes, one per vehicle. The loop: drive_loop.h's (kept to land where it can be).
+  // A tile that cannot be read is not water: the first such error stops the drive before it
+  // starts (the loop was planned around damaged tiles without a word).
+  std::optional<Error> unreadable;
   auto land = [&](double x, double y) {
     auto h = db->height_at(x, y);
+    if (!h && h.error().code != ErrorCode::kInvalidArgument && h.error().code != ErrorCode::kNotFound && !unreadable) unreadable = h.error();
     return h && *h > meta.sea_level_m + 0.5;
   };
   nlohmann::json loops = nlohmann::json::array();
@@ -170,6 +174,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     } else {
       route = veh::Route::from_file(a.route);
     }
+    if (unreadable) return make_error(unreadable->code, "cannot plan the route: " + unreadable->message + " (run furrow db verify " + a.db + ")");
     if (!route) return route.error();
     vs.emplace_back(*spec, std::move(*route), a.speed_mps);
   }

@@ -91,9 +91,18 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
     auto r = run_flythrough(*o);
     if (!r) return void(outcome.exit_code = fail(r.error()));
     const auto& j = *r;
+    // Tiles that could not be read were drawn as their parents: the figures are printed, and the
+    // exit says the world is damaged (a script reading only the exit saw a clean flight).
+    auto damaged = [&] {
+      const auto failed = j.value("tiles_failed", std::uint64_t{0});
+      if (failed == 0) return;
+      std::string first = j.contains("failures") && !j["failures"].empty() ? j["failures"][0].get<std::string>() : std::string("?");
+      outcome.exit_code = fail(std::to_string(failed) + " tiles could not be read and were drawn as their parents (first: " + first +
+                               "): run furrow db verify " + o->db);
+    };
     if (*json_out) {
       print_json(j);
-      return;
+      return damaged();
     }
     std::printf("%u frames, %s path at %.0f m/s: %.2f fps, CPU update p50 %.2f ms (max %.2f), render p50 %.1f ms, %.0f triangles\n",
                 o->frames, o->view ? "view" : o->path.c_str(), o->speed_mps, j["fps"].get<double>(), j["cpu_update_ms_p50"].get<double>(),
@@ -106,6 +115,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
       std::printf("brute force (%.0f m square): %.2f fps, render p50 %.1f ms, %.0f triangles\n", j["brute_force"]["region_m"].get<double>(),
                   j["brute_force"]["fps"].get<double>(), j["brute_force"]["render_ms_p50"].get<double>(),
                   j["brute_force"]["triangles_p50"].get<double>());
+    damaged();
   });
 }
 
