@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "furrow/terrain_db/database.h"
+#include "furrow/terrain_db/height_codec.h"
 #include "furrow/terrain_db/pyramid.h"
 #include "furrow/terrain_db/verify.h"
 #include "furrow/terramechanics/soil_map.h"
@@ -31,12 +32,12 @@ TEST(SoilWrites, ARuleOverTheWorldIsEachTilesRuleAndOneTileIsOneSoil) {
   ASSERT_TRUE(rule);
   std::vector<std::uint64_t> rows;
   auto r = write_soil_from_rule(*db, *rule, [&](std::uint64_t done, std::uint64_t total) {
-    EXPECT_EQ(total, db->grid(0).tiles_y);
+    EXPECT_EQ(total, 2 * db->grid(0).tiles_y);  // the rows read, then the rows written
     rows.push_back(done);
   });
   ASSERT_TRUE(r) << r.error().message;
   const tdb::LevelGrid g = db->grid(0);
-  EXPECT_EQ(rows, (std::vector<std::uint64_t>{1, 2}));
+  EXPECT_EQ(rows, (std::vector<std::uint64_t>{1, 2, 3, 4}));
   EXPECT_EQ(r->tiles_written, std::uint64_t{g.tiles_x} * g.tiles_y);
   std::uint64_t all = 0;
   for (const auto& [soil, n] : r->cells_by_soil) all += n;
@@ -77,6 +78,22 @@ TEST(SoilWrites, ARuleOverTheWorldIsEachTilesRuleAndOneTileIsOneSoil) {
   ASSERT_FALSE(refused);
   EXPECT_NE(refused.error().message.find("quicksand"), std::string::npos);
   EXPECT_EQ(*db->read_blob(tdb::Layer::kSoil, {0, 0, 0}), *before);
+  // A height tile in the last row that does not read: refused before the first row is written
+  // (rows are transactions; the rows before it were rewritten, a soil map of two rules).
+  ASSERT_TRUE(db->set_meta_value("default_soil", "grass"));
+  auto height = db->read_blob(tdb::Layer::kHeight, {0, 1, 1});
+  auto info = db->tile_info(tdb::Layer::kHeight, {0, 1, 1});
+  ASSERT_TRUE(height && info);
+  ASSERT_GT(height->size(), tdb::kHeightHeaderBytes + 24);
+  for (std::size_t k = tdb::kHeightHeaderBytes + 16; k < tdb::kHeightHeaderBytes + 24; ++k) (*height)[k] ^= 0xff;
+  const tdb::TileWrite scribbled{tdb::Layer::kHeight, {0, 1, 1}, info->kind, info->min_m, info->max_m, *height, {}};
+  ASSERT_TRUE(db->write_tiles({&scribbled, 1}));
+  before = db->read_blob(tdb::Layer::kSoil, {0, 0, 0});
+  auto damaged = write_soil_from_rule(*db, *SoilRule::parse("mud"));
+  ASSERT_FALSE(damaged);
+  EXPECT_NE(damaged.error().message.find("0/1/1"), std::string::npos) << damaged.error().message;
+  EXPECT_NE(damaged.error().message.find("no soil written"), std::string::npos) << damaged.error().message;
+  EXPECT_EQ(*db->read_blob(tdb::Layer::kSoil, {0, 0, 0}), *before) << "the first row was rewritten";
 }
 
 // Cells longer in x than in y: a cell's slope is its gradient in metres on each axis. A world of

@@ -164,6 +164,14 @@ Result<SoilWriteReport> write_soil_from_rule(tdb::TerrainDb& db, const SoilRule&
   if (!find_soil(meta.default_soil))
     return make_error(ErrorCode::kInvalidArgument, "the world's default soil '" + meta.default_soil + "' is unknown");
   const tdb::LevelGrid g = db.grid(0);
+  // Every height tile is read once before anything is written: rows are transactions (progress,
+  // bounded memory), and a damaged tile found halfway left the rows before it rewritten and the
+  // rest not, a soil map of two rules.
+  for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty) {
+    for (std::uint32_t tx = 0; tx < g.tiles_x; ++tx)
+      if (auto h = db.read_height({0, tx, ty}); !h) return make_error(h.error().code, h.error().message + ": no soil written");
+    if (progress) progress(ty + 1, 2 * std::uint64_t{g.tiles_y});
+  }
   SoilWriteReport report;
   for (std::uint32_t ty = 0; ty < g.tiles_y; ++ty) {
     std::vector<tdb::TileWrite> writes;
@@ -180,7 +188,7 @@ Result<SoilWriteReport> write_soil_from_rule(tdb::TerrainDb& db, const SoilRule&
     }
     if (auto st = db.write_tiles(writes); !st) return std::move(st).error();
     report.tiles_written += writes.size();
-    if (progress) progress(ty + 1, g.tiles_y);
+    if (progress) progress(g.tiles_y + ty + 1, 2 * std::uint64_t{g.tiles_y});
   }
   return report;
 }

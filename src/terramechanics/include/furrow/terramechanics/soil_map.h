@@ -68,9 +68,10 @@ struct SoilWriteReport {
 };
 // Writes the soil tile `rule` gives every level-0 tile of the world (cells no clause takes get the
 // world's default soil), a row of tiles a transaction, so an interrupted run keeps whole rows and
-// a rerun writes the same tiles. progress(rows done, rows), if given, after each row. Fails (and
-// writes nothing more) on a height tile that does not read, an unknown default soil, or a write
-// the store refuses.
+// a rerun writes the same tiles. Every height tile is read first: one that does not read fails the
+// call before anything is written. progress(done, 2 x rows), if given, after each row read and
+// each row written. Fails (writing nothing more) on an unknown default soil or a write the store
+// refuses.
 Result<SoilWriteReport> write_soil_from_rule(tdb::TerrainDb& db, const SoilRule& rule,
                                              const std::function<void(std::uint64_t, std::uint64_t)>& progress = {});
 // Sets one level-0 tile of the world to one soil (a soil find_soil knows).
