@@ -395,7 +395,11 @@ Result<std::unique_ptr<Store>> open_sqlite(const fs::path& path, OpenMode mode, 
   std::error_code ec;
   if (!fs::exists(path, ec)) return make_error(ErrorCode::kNotFound, path.string() + ": no such file");
   if (!fs::is_regular_file(path, ec)) return make_error(ErrorCode::kInvalidArgument, path.string() + ": not a regular file");
-  const int flags = (mode == OpenMode::kReadOnly ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE) | SQLITE_OPEN_NOMUTEX;
+  // Readers open read-write where the file allows it (SQLite falls back to read-only where it does
+  // not) and refuse writes with query_only: the last connection to close then checkpoints and
+  // removes the -wal and -shm files, which a read-only connection cannot (db info, verify, fly and
+  // height left both behind).
+  const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX;
   sqlite3* raw = nullptr;
   const int rc = sqlite3_open_v2(path.c_str(), &raw, flags, nullptr);
   DbHandle db(raw);
@@ -415,6 +419,7 @@ Result<std::unique_ptr<Store>> open_sqlite(const fs::path& path, OpenMode mode, 
   }
   if (*app != format::kApplicationId) return make_error(ErrorCode::kInvalidArgument, path.string() + " is not a furrow world");
   FURROW_TRY(store->configure(durability));
+  if (mode == OpenMode::kReadOnly) FURROW_TRY(exec(d, "PRAGMA query_only=1", "opening " + path.string() + " read-only"));
   auto version = pragma_int(d, "PRAGMA user_version");
   if (!version) return std::move(version).error();
   if (*version > format::kVersion || *version < format::kOldestReadable)

@@ -27,12 +27,12 @@ std::string number(double v) {
   return buf;
 }
 
-Status check_input_file(const std::string& path) {
+Status check_input_file(const std::string& path, bool streams) {
   std::error_code ec;
   const auto st = std::filesystem::status(path, ec);
   if (ec || !std::filesystem::exists(st)) return make_error(ErrorCode::kNotFound, path + ": no such file");
   if (std::filesystem::is_directory(st)) return make_error(ErrorCode::kInvalidArgument, path + ": is a folder, not a file");
-  if (!std::filesystem::is_regular_file(st)) return make_error(ErrorCode::kInvalidArgument, path + ": not a regular file");
+  if (!streams && !std::filesystem::is_regular_file(st)) return make_error(ErrorCode::kInvalidArgument, path + ": not a regular file");
   return Status::Ok();
 }
 
@@ -84,10 +84,11 @@ Status validate(const WorldMeta& m) {
       m.height > kMaxWorldSamples)
     return bad("world size " + std::to_string(m.width) + "x" + std::to_string(m.height) + " samples is outside " +
                std::to_string(kMinWorldSamples) + ".." + std::to_string(kMaxWorldSamples) + " per side");
-  // A millimetre to 100 km: finer is no terrain (1e-300 m made a world of nothing), coarser no world.
-  auto spacing_ok = [](double s) { return std::isfinite(s) && s >= 1e-3 && s <= 100000.0; };
+  // A micrometre (a laboratory scan, as fine as the height quantum may be) to 100 km: 1e-300 m
+  // made a world of nothing.
+  auto spacing_ok = [](double s) { return std::isfinite(s) && s >= 1e-6 && s <= 100000.0; };
   if (!spacing_ok(m.spacing_x_m) || !spacing_ok(m.spacing_y_m))
-    return bad("spacing must be in [0.001, 100000] m, got " + number(m.spacing_x_m) + " x " + number(m.spacing_y_m) + " m");
+    return bad("spacing must be in [1e-6, 100000] m, got " + number(m.spacing_x_m) + " x " + number(m.spacing_y_m) + " m");
   if (!std::isfinite(m.crs_spacing_x) || !std::isfinite(m.crs_spacing_y) || m.crs_spacing_x <= 0 || m.crs_spacing_y <= 0)
     return bad("CRS spacing must be positive and finite");
   if (!std::isfinite(m.origin_x) || !std::isfinite(m.origin_y)) return bad("origin must be finite");

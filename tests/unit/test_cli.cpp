@@ -450,9 +450,9 @@ const BadCliCase kBadCases[] = {
     {"synth_sea_level_nan", Damage::kNone, "db synth {dir}/s.furrow --size 65 --sea-level nan", "sea level", "s.furrow"},
     {"synth_quantum_zero", Damage::kNone, "db synth {dir}/s.furrow --size 65 --quantum 0", "quantum", "s.furrow"},
     {"synth_quantum_tiny", Damage::kNone, "db synth {dir}/s.furrow --size 65 --quantum 1e-9", "got 1e-09", "s.furrow"},
-    {"synth_spacing_absurdly_fine", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing 1e-300", "spacing must be in [0.001", "s.furrow"},
-    {"synth_seed_negative", Damage::kNone, "db synth {dir}/s.furrow --size 65 --seed -1", "without a sign", "s.furrow"},
-    {"drive_vehicles_negative", Damage::kNone, "drive {good} --vehicles -2", "without a sign", ""},
+    {"synth_spacing_absurdly_fine", Damage::kNone, "db synth {dir}/s.furrow --size 65 --spacing 1e-300", "spacing must be in [1e-6", "s.furrow"},
+    {"synth_seed_negative", Damage::kNone, "db synth {dir}/s.furrow --size 65 --seed -1", "not negative", "s.furrow"},
+    {"drive_vehicles_negative", Damage::kNone, "drive {good} --vehicles -2", "not negative", ""},
     {"drive_heartbeat_nan", Damage::kNone, "drive {good} --km 0.01 --heartbeat nan", "--heartbeat", ""},
     {"fly_tracks_range_nan", Damage::kNone, "fly {good} --no-render --frames 3 --tracks-range nan", "--tracks-range", ""},
     {"ship_folder_as_hull", Damage::kNone, "ship {dir} --mass 1000 --kg 1", "is a folder, not a file", ""},
@@ -653,6 +653,21 @@ TEST_F(Cli, FlyOverDamagedTilesSaysSoInItsExit) {
   EXPECT_TRUE(clean_failure(text));
   EXPECT_NE(text.out.find("frames"), std::string::npos) << text;
   EXPECT_EQ(furrow("fly " + shell_quote(good_.string()) + " --no-render --path low --pacing --frames 30").code, 0);
+  expect_good_untouched();
+}
+
+// Commands that only read a world leave no -wal or -shm beside it (a read-only SQLite connection
+// cannot remove them: readers open read-write where the file allows it, with query_only).
+TEST_F(Cli, ReadingAWorldLeavesNoFilesBesideIt) {
+  const fs::path w = dir_ / "read.furrow";
+  copy_world(good_, w);
+  const std::string before = read_file(w);
+  for (const std::string& cmd : {"db info " + shell_quote(w.string()), "db verify " + shell_quote(w.string()),
+                                 "height " + shell_quote(w.string()) + " 10 10", "fly " + shell_quote(w.string()) + " --no-render --frames 5"}) {
+    ASSERT_EQ(furrow(cmd).code, 0) << cmd;
+    for (const char* side : {"-wal", "-shm"}) EXPECT_FALSE(fs::exists(w.string() + side)) << cmd << " left " << side;
+  }
+  EXPECT_TRUE(read_file(w) == before) << "reading changed the world";
   expect_good_untouched();
 }
 

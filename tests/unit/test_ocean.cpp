@@ -257,6 +257,20 @@ TEST(OceanTile, RoundTripsAndRefusesDamage) {
   t.sea.hs_m = 2;
   t.current_x_mps = 40;
   EXPECT_FALSE(encode_ocean_tile(t));
+  // A sea that older builds stored and that check_wave_shape now refuses (0.4 s; 5 m at 4 s is
+  // steeper than waves break) still reads: refusing it would make those worlds unreadable.
+  for (const auto& [hs, tp] : {std::pair{0.02, 0.4}, std::pair{5.0, 4.0}}) {
+    std::uint8_t raw[64] = {};
+    raw[0] = static_cast<std::uint8_t>(Spectrum::kPiersonMoskowitz);
+    const double v[7] = {hs, tp, 3.3, 0, 0, 0, 0};
+    for (std::size_t k = 0; k < 7; ++k) tdb::le::put_f64(raw + 8 + 8 * k, v[k]);
+    auto old_blob = tdb::seal_envelope(tdb::Layer::kOcean, kOceanTileVersion, {}, {raw, sizeof raw});
+    ASSERT_TRUE(old_blob);
+    auto old_tile = decode_ocean_tile(*old_blob);
+    ASSERT_TRUE(old_tile) << old_tile.error().message;
+    EXPECT_EQ(old_tile->sea.tp_s, tp);
+    EXPECT_FALSE(encode_ocean_tile(*old_tile)) << "a new tile of that sea is refused";
+  }
 }
 
 }  // namespace

@@ -144,8 +144,9 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   const auto& meta = db->meta();
   const double ex = (meta.width - 1) * meta.spacing_x_m, ey = (meta.height - 1) * meta.spacing_y_m;
   // Routes, one per vehicle. The loop: drive_loop.h's (kept to land where it can be).
-  // A tile that cannot be read is not water: the first such error stops the drive before it
-  // starts (the loop was planned around damaged tiles without a word).
+  // A tile that cannot be read is not water: a route that crosses one stops the drive before it
+  // starts (the loop was planned around damaged tiles without a word); one met only while trying
+  // other loops is named in the JSON.
   std::optional<Error> unreadable;
   auto land = [&](double x, double y) {
     auto h = db->height_at(x, y);
@@ -153,6 +154,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     return h && *h > meta.sea_level_m + 0.5;
   };
   nlohmann::json loops = nlohmann::json::array();
+  std::string planning_unreadable;
   std::vector<veh::Vehicle> vs;
   for (unsigned k = 0; k < a.vehicles; ++k) {
     Result<veh::Route> route = make_error(ErrorCode::kInvalidArgument, "");
@@ -168,6 +170,9 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
         pts.push_back({centre.x + r * std::cos(t), centre.y + r * std::sin(t)});
       }
       loops.push_back({{"centre_m", {centre.x, centre.y}}, {"radius_m", r}, {"water_points", wet_points}});
+      if (unreadable) planning_unreadable = unreadable->message;
+      unreadable.reset();
+      for (const auto& p : pts) land(p.x, p.y);  // the chosen loop itself
       route = veh::Route::polyline(pts, true);
     } else if (a.route == "random") {
       route = veh::Route::random_walk({centre.x + 5.0 * k, centre.y}, a.km * 1000 + 50, a.seed + k, ex, ey, land);
@@ -304,6 +309,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   j["bulldozing"] = a.bulldozing;
   j["tyre_pressure_kpa"] = spec->wheels.empty() ? 0.0 : spec->wheels.front().tyre_pressure_pa / 1e3;
   if (!loops.empty()) j["loops"] = loops;
+  if (!planning_unreadable.empty()) j["planning_unreadable"] = planning_unreadable;  // a loop tried and left for it
   j["store"] = d.db().shared() ? "postgresql" : "sqlite";
   j["stored_bytes"] = d.db().file_bytes();
   if (dc.heartbeat_s > 0) {

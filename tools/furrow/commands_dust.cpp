@@ -66,6 +66,10 @@ void add_dust_command(CLI::App& app, Outcome& outcome) {
       }
       if (snaps.empty()) return invalid("give a snapshot");
       const double time_s = snaps[0].frame.time_s;
+      for (const auto& s : snaps) {
+        if (s.frame.time_s != time_s) return invalid("the snapshots are of different times (" + number(time_s) + " and " + number(s.frame.time_s) + " s)");
+        views.push_back({s.tree.get(), {s.frame.origin_x, s.frame.origin_y, s.frame.origin_z}, s.frame.block_m});
+      }
       // Each place once: a region given twice (the same file, or a copy) counted its dust twice.
       for (std::size_t i = 0; i < snaps.size(); ++i)
         for (std::size_t k = 0; k < i; ++k) {
@@ -74,10 +78,6 @@ void add_dust_command(CLI::App& app, Outcome& outcome) {
           if (std::abs(f.origin_x - g.origin_x) < reach && std::abs(f.origin_y - g.origin_y) < reach)
             return invalid(a->snapshots[k] + " and " + a->snapshots[i] + " cover the same ground (the same region twice?): give each region once");
         }
-      for (const auto& s : snaps) {
-        if (s.frame.time_s != time_s) return invalid("the snapshots are of different times (" + number(time_s) + " and " + number(s.frame.time_s) + " s)");
-        views.push_back({s.tree.get(), {s.frame.origin_x, s.frame.origin_y, s.frame.origin_z}, s.frame.block_m});
-      }
       nlohmann::json j = {{"time_s", time_s}, {"snapshots", a->snapshots.size()}};
       if (!a->at.empty()) {
         auto p = parse_point(a->at, "--at");

@@ -97,7 +97,7 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
       const auto failed = j.value("tiles_failed", std::uint64_t{0});
       if (failed == 0) return;
       std::string first = j.contains("failures") && !j["failures"].empty() ? j["failures"][0].get<std::string>() : std::string("?");
-      outcome.exit_code = fail(std::to_string(failed) + " tiles could not be read and were drawn as their parents (first: " + first +
+      outcome.exit_code = fail(std::to_string(failed) + (failed == 1 ? " tile" : " tiles") + " could not be read and were drawn as their parents (first: " + first +
                                "): run furrow db verify " + o->db);
     };
     if (*json_out) {

@@ -31,7 +31,7 @@ struct StitchArgs {
 };
 
 Result<std::vector<std::pair<tracks::PatchQuad, double>>> read_quads(const std::string& path) {
-  if (auto st = check_input_file(path); !st) return make_error(st.error().code, "cannot read quads " + st.error().message);
+  if (auto st = check_input_file(path, true); !st) return make_error(st.error().code, "cannot read quads " + st.error().message);
   std::ifstream f(path);
   if (!f) return make_error(ErrorCode::kIo, "cannot read quads " + path + ": " + std::strerror(errno));
   nlohmann::json j;

@@ -29,15 +29,14 @@ std::uint64_t peak_rss_bytes() {
 namespace {
 
 // CLI11 reads "-1" into an unsigned option as 2^64 - 1 (a seed of -1 was taken, a count of -1
-// asked for 18 quintillion): every unsigned option of every command refuses a sign.
+// asked for 18 quintillion): every unsigned option of every command refuses a minus sign.
 void refuse_negative_counts(CLI::App& app) {
   for (CLI::Option* opt : app.get_options()) {
     if (!opt->get_type_name().starts_with("UINT")) continue;
     opt->check(CLI::Validator(
         [](std::string& v) {
           const auto at = v.find_first_not_of(" \t");
-          return at != std::string::npos && (v[at] == '-' || v[at] == '+') ? std::string("must be a whole number without a sign, got ") + v
-                                                                            : std::string();
+          return at != std::string::npos && v[at] == '-' ? std::string("must be a whole number, not negative, got ") + v : std::string();
         },
         ""));
   }

@@ -18,7 +18,9 @@ Error corrupt(const std::string& m) { return make_error(ErrorCode::kCorrupt, "oc
 Status check_sea_state(const SeaState& s) {
   auto bad = [](const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); };
   if (static_cast<int>(s.spectrum) < 0 || static_cast<int>(s.spectrum) > 3) return bad("unknown spectrum");
-  FURROW_TRY(check_wave_shape(s.tp_s, s.hs_m));
+  // What older worlds stored (decoded and sailed as they are); new tiles also pass check_wave_shape.
+  if (!(s.tp_s > 0 && s.tp_s < 100)) return bad("the period must be in (0, 100) s");
+  if (!(s.hs_m > 0 && s.hs_m < 50)) return bad("the wave height must be in (0, 50) m");
   if (!(s.gamma >= 1 && s.gamma <= 10)) return bad("JONSWAP's gamma must be in [1, 10]");
   if (!std::isfinite(s.direction_deg) || std::abs(s.direction_deg) > 3600) return bad("the direction must be finite degrees");
   if (!(s.spreading_s >= 0 && s.spreading_s <= 100)) return bad("the spreading must be in [0, 100]");
@@ -27,6 +29,7 @@ Status check_sea_state(const SeaState& s) {
 
 Result<std::vector<std::uint8_t>> encode_ocean_tile(const OceanTile& t) {
   FURROW_TRY(check_sea_state(t.sea));
+  FURROW_TRY(check_wave_shape(t.sea.tp_s, t.sea.hs_m));
   if (!(std::hypot(t.current_x_mps, t.current_y_mps) < 10)) return make_error(ErrorCode::kInvalidArgument, "the current must be under 10 m/s");
   std::uint8_t raw[kPayloadBytes] = {};
   raw[0] = static_cast<std::uint8_t>(t.sea.spectrum);

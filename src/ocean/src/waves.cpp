@@ -74,7 +74,8 @@ Result<SeaState> parse_sea_state(const std::string& spec) {
   } else {
     return invalid(usage);
   }
-  if (auto st = check_wave_shape(s.tp_s, s.hs_m); !st) return invalid("--waves: " + st.error().message);
+  if (auto st = check_wave_shape(s.tp_s, s.hs_m); !st)
+    return invalid("--waves: " + st.error().message + (s.spectrum == Spectrum::kRegular ? " (a regular wave's height is twice its amplitude)" : ""));
   if (!(s.gamma >= 1 && s.gamma <= 10)) return invalid("--waves: JONSWAP's gamma must be in [1, 10]");
   return s;
 }

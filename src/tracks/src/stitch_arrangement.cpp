@@ -177,7 +177,7 @@ Status Stitcher::check_size() {
   if (!(triangles <= static_cast<double>(kMaxPatchTriangles))) {
     char what[240];
     std::snprintf(what, sizeof what,
-                  "the patches' %.4g m^2 at a resolution of %.3g m would make about %.0f million triangles (at most %zu million): use a coarser resolution",
+                  "the patches' %.4g m^2 at a resolution of %.3g m would make about %.1f million triangles (at most %zu million): use a coarser resolution",
                   area, options_.max_edge_m, triangles / 1e6, kMaxPatchTriangles / 1000000);
     return make_error(ErrorCode::kInvalidArgument, what);
   }

@@ -108,7 +108,7 @@ Result<Route> Route::random_walk(Point start, double length_m, std::uint64_t see
 }
 
 Result<Route> Route::from_file(const std::filesystem::path& path) {
-  if (auto st = check_input_file(path.string()); !st) return make_error(st.error().code, "route " + st.error().message);
+  if (auto st = check_input_file(path.string(), true); !st) return make_error(st.error().code, "route " + st.error().message);
   std::ifstream in(path);
   if (!in) return make_error(ErrorCode::kIo, path.string() + ": cannot read the route");
   std::vector<Point> pts;

@@ -74,8 +74,9 @@ inline Error make_error(ErrorCode code, std::string message) { return Error{code
 std::string number(double v);
 
 // A file a command reads: "P: no such file", "P: is a folder, not a file", "P: not a regular
-// file" (a device, a pipe), kNotFound or kInvalidArgument; Ok for a regular file or a link to one.
-Status check_input_file(const std::string& path);
+// file" (a device, a pipe: unless streams, for inputs read once from the start such as a route
+// from <(...)), kNotFound or kInvalidArgument; Ok for a regular file or a link to one.
+Status check_input_file(const std::string& path, bool streams = false);
 
 }  // namespace furrow
 

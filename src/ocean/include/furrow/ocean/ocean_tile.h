@@ -29,7 +29,8 @@ struct OceanTile {
 
 Result<std::vector<std::uint8_t>> encode_ocean_tile(const OceanTile& tile);
 Result<OceanTile> decode_ocean_tile(std::span<const std::uint8_t> blob);
-// A state the codec would refuse (for encode and for `furrow db sea`), with its reason.
+// A state the codec refuses to decode, with its reason; encode also refuses what check_wave_shape
+// does (tiles written before that check, with shorter or steeper seas, still read).
 Status check_sea_state(const SeaState& sea);
 
 // Registers the ocean layer's codec (decode; check: a level-0 tile whose height tile reaches the
