@@ -32,6 +32,25 @@ bool is_convex_ccw(const PatchQuad& q) {
   return true;
 }
 
+std::vector<Point2> clip_to_box(std::span<const Point2> polygon, double x0, double y0, double x1, double y1) {
+  std::vector<Point2> p(polygon.begin(), polygon.end());
+  auto clip = [&p](auto inside, auto cross) {
+    std::vector<Point2> out;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const Point2 a = p[i], b = p[(i + 1) % p.size()];
+      const bool ia = inside(a), ib = inside(b);
+      if (ia) out.push_back(a);
+      if (ia != ib) out.push_back(cross(a, b));
+    }
+    p = std::move(out);
+  };
+  clip([&](Point2 a) { return a.x >= x0; }, [&](Point2 a, Point2 b) { return Point2{x0, a.y + (x0 - a.x) / (b.x - a.x) * (b.y - a.y)}; });
+  clip([&](Point2 a) { return a.x <= x1; }, [&](Point2 a, Point2 b) { return Point2{x1, a.y + (x1 - a.x) / (b.x - a.x) * (b.y - a.y)}; });
+  clip([&](Point2 a) { return a.y >= y0; }, [&](Point2 a, Point2 b) { return Point2{a.x + (y0 - a.y) / (b.y - a.y) * (b.x - a.x), y0}; });
+  clip([&](Point2 a) { return a.y <= y1; }, [&](Point2 a, Point2 b) { return Point2{a.x + (y1 - a.y) / (b.y - a.y) * (b.x - a.x), y1}; });
+  return p;
+}
+
 CrossSection make_cross_section(const terra::SoilParams& soil, const terra::Contact& contact, double b, double depth_m,
                                 const terra::RimResult& rim, std::uint32_t n) {
   n = std::max<std::uint32_t>(n, 4);

@@ -149,24 +149,8 @@ Status Stitcher::check_size() {
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   for (const Vec3& v : terrain_.vertices) x0 = std::min(x0, v.x), y0 = std::min(y0, v.y), x1 = std::max(x1, v.x), y1 = std::max(y1, v.y);
   double area = 0;
-  std::vector<Point2> poly, next;
   for (const Patch& p : patches_) {
-    poly = p.polygon;
-    // Sutherland-Hodgman against the box's four sides.
-    for (int side = 0; side < 4 && !poly.empty(); ++side) {
-      auto inside = [&](const Point2& c) { return side == 0 ? c.x >= x0 : side == 1 ? c.x <= x1 : side == 2 ? c.y >= y0 : c.y <= y1; };
-      auto cut = [&](const Point2& a, const Point2& b) {
-        const double t = side < 2 ? ((side == 0 ? x0 : x1) - a.x) / (b.x - a.x) : ((side == 2 ? y0 : y1) - a.y) / (b.y - a.y);
-        return Point2{a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)};
-      };
-      next.clear();
-      for (std::size_t k = 0; k < poly.size(); ++k) {
-        const Point2 &a = poly[k], &b = poly[(k + 1) % poly.size()];
-        if (inside(a)) next.push_back(a);
-        if (inside(a) != inside(b)) next.push_back(cut(a, b));
-      }
-      poly.swap(next);
-    }
+    const std::vector<Point2> poly = clip_to_box(p.polygon, x0, y0, x1, y1);
     for (std::size_t k = 0; k < poly.size(); ++k) {
       const Point2 &a = poly[k], &b = poly[(k + 1) % poly.size()];
       area += 0.5 * (a.x * b.y - b.x * a.y);

@@ -4,7 +4,6 @@
 
 namespace furrow::tracks::detail {
 
-
 // --------------------------------------------------------------------------------------------
 // predicates on vertices
 
@@ -407,8 +406,9 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
       const Vertex &p = vertices_[a], &q = vertices_[b];
       return (q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x);
     };
+    std::vector<std::array<std::uint32_t, 2>> near_row;  // the border edges within reach of the row
     auto near_border = [&](double x, double y) {
-      for (const auto& e : border) {
+      for (const auto& e : near_row) {
         const Vertex &p = vertices_[e[0]], &q = vertices_[e[1]];
         const double dx = q.x - p.x, dy = q.y - p.y, l2 = dx * dx + dy * dy;
         const double u = l2 > 0 ? std::clamp(((x - p.x) * dx + (y - p.y) * dy) / l2, 0.0, 1.0) : 0.0;
@@ -448,9 +448,12 @@ void Stitcher::refine(std::vector<std::array<std::uint32_t, 3>>& tris) {
       const double y = y0 + static_cast<double>(j) * row, off = (j % 2) ? 0.5 * s : 0.0;
       // The row's runs inside the region: between pairs of its crossings with the border.
       cuts.clear();
+      near_row.clear();
+      const double reach = 0.5 * s;  // sqrt(clear2)
       for (const auto& e : border) {
         const Vertex &p = vertices_[e[0]], &q = vertices_[e[1]];
         if ((p.y > y) != (q.y > y)) cuts.push_back(p.x + (y - p.y) * (q.x - p.x) / (q.y - p.y));
+        if (std::min(p.y, q.y) - reach <= y && y <= std::max(p.y, q.y) + reach) near_row.push_back(e);
       }
       std::sort(cuts.begin(), cuts.end());
       for (std::size_t r = 0; r + 1 < cuts.size(); r += 2) {

@@ -40,26 +40,6 @@ std::array<std::uint32_t, 3> grid_triangle(std::uint32_t t, std::uint32_t n) {
   return t % 2 == 0 ? std::array<std::uint32_t, 3>{a, b, c} : std::array<std::uint32_t, 3>{a, c, d};
 }
 
-// The part of a convex quad inside the tile's square (Sutherland-Hodgman against 4 half-planes).
-std::vector<Point2> clip_to_square(const PatchQuad& quad, double x0, double y0, double x1, double y1) {
-  std::vector<Point2> p(quad.corners.begin(), quad.corners.end());
-  auto clip = [&p](auto inside, auto cross) {
-    std::vector<Point2> out;
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      const Point2 a = p[i], b = p[(i + 1) % p.size()];
-      const bool ia = inside(a), ib = inside(b);
-      if (ia) out.push_back(a);
-      if (ia != ib) out.push_back(cross(a, b));
-    }
-    p = std::move(out);
-  };
-  clip([&](Point2 a) { return a.x >= x0; }, [&](Point2 a, Point2 b) { return Point2{x0, a.y + (x0 - a.x) / (b.x - a.x) * (b.y - a.y)}; });
-  clip([&](Point2 a) { return a.x <= x1; }, [&](Point2 a, Point2 b) { return Point2{x1, a.y + (x1 - a.x) / (b.x - a.x) * (b.y - a.y)}; });
-  clip([&](Point2 a) { return a.y >= y0; }, [&](Point2 a, Point2 b) { return Point2{a.x + (y0 - a.y) / (b.y - a.y) * (b.x - a.x), y0}; });
-  clip([&](Point2 a) { return a.y <= y1; }, [&](Point2 a, Point2 b) { return Point2{a.x + (y1 - a.y) / (b.y - a.y) * (b.x - a.x), y1}; });
-  return p;
-}
-
 }  // namespace
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
@@ -398,7 +378,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     for (const auto& p : tile.patches) fields.push_back(track_field(p));
     std::vector<Patch> cut;
     for (std::size_t i = 0; i < fields.size(); ++i) {
-      auto poly = clip_to_square(fields[i].quad, ox, oy, x1, y1);
+      auto poly = clip_to_box(fields[i].quad.corners, ox, oy, x1, y1);
       double area = 0;
       for (std::size_t k = 0; k < poly.size(); ++k) area += poly[k].x * poly[(k + 1) % poly.size()].y - poly[(k + 1) % poly.size()].x * poly[k].y;
       if (poly.size() >= 3 && area > 1e-8) cut.push_back({std::move(poly), &fields[i]});

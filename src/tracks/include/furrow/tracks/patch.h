@@ -116,4 +116,8 @@ Result<PatchMesh> build_patch(const PatchQuad& quad, const CrossSection& section
 double signed_area(const PatchQuad& quad);
 bool is_convex_ccw(const PatchQuad& quad);
 
+// The part of a convex polygon inside the box [x0, x1] x [y0, y1] (Sutherland-Hodgman against its
+// four sides); empty when they do not meet.
+std::vector<Point2> clip_to_box(std::span<const Point2> polygon, double x0, double y0, double x1, double y1);
+
 }  // namespace furrow::tracks
