@@ -36,25 +36,42 @@ MetaRows to_rows(const WorldMeta& m) {
 }
 
 Result<WorldMeta> from_rows(const MetaRows& rows) {
-  std::string missing;
-  auto get_int = [&](const char* key, auto& out) {
+  std::string problem;  // the first key that is missing or not what it must be, said as such
+  auto shown = [](const MetaValue& v) {
+    if (auto* i = std::get_if<std::int64_t>(&v)) return std::to_string(*i);
+    if (auto* d = std::get_if<double>(&v)) return number(*d);
+    std::string t = std::get<std::string>(v);
+    if (t.size() > 40) t = t.substr(0, 40) + "...";
+    return "'" + t + "' (text)";
+  };
+  auto find = [&](const char* key) -> const MetaValue* {
+    if (!problem.empty()) return nullptr;
     auto it = rows.find(key);
-    if (it == rows.end() || !std::holds_alternative<std::int64_t>(it->second)) { missing = key; return; }
-    const std::int64_t v = std::get<std::int64_t>(it->second);
-    if (v < 0 || v > 0xffffffffLL) { missing = key; return; }
-    out = static_cast<std::remove_reference_t<decltype(out)>>(v);
+    if (it == rows.end()) problem = std::string("metadata key '") + key + "' is missing";
+    return it == rows.end() ? nullptr : &it->second;
+  };
+  auto malformed = [&](const char* key, const MetaValue& v, const char* wanted) {
+    problem = std::string("metadata key '") + key + "' is " + shown(v) + ", not " + wanted;
+  };
+  auto get_int = [&](const char* key, auto& out) {
+    const MetaValue* v = find(key);
+    if (!v) return;
+    const std::int64_t* i = std::get_if<std::int64_t>(v);
+    if (!i || *i < 0 || *i > 0xffffffffLL) return malformed(key, *v, "an integer in [0, 4294967295]");
+    out = static_cast<std::remove_reference_t<decltype(out)>>(*i);
   };
   auto get_double = [&](const char* key, double& out) {
-    auto it = rows.find(key);
-    if (it == rows.end()) { missing = key; return; }
-    if (auto* d = std::get_if<double>(&it->second)) out = *d;
-    else if (auto* i = std::get_if<std::int64_t>(&it->second)) out = static_cast<double>(*i);
-    else missing = key;
+    const MetaValue* v = find(key);
+    if (!v) return;
+    if (auto* d = std::get_if<double>(v)) out = *d;
+    else if (auto* i = std::get_if<std::int64_t>(v)) out = static_cast<double>(*i);
+    else malformed(key, *v, "a number");
   };
   auto get_string = [&](const char* key, std::string& out) {
-    auto it = rows.find(key);
-    if (it == rows.end() || !std::holds_alternative<std::string>(it->second)) { missing = key; return; }
-    out = std::get<std::string>(it->second);
+    const MetaValue* v = find(key);
+    if (!v) return;
+    if (auto* t = std::get_if<std::string>(v)) out = *t;
+    else malformed(key, *v, "text");
   };
   WorldMeta m;
   std::uint32_t predictor = 0, complete = 0;
@@ -76,7 +93,7 @@ Result<WorldMeta> from_rows(const MetaRows& rows) {
   get_string("default_soil", m.default_soil);
   get_string("source", m.source);
   get_int("complete", complete);
-  if (!missing.empty()) return make_error(ErrorCode::kCorrupt, "metadata key '" + missing + "' is missing or malformed");
+  if (!problem.empty()) return make_error(ErrorCode::kCorrupt, problem);
   m.predictor = static_cast<Predictor>(predictor);
   m.complete = complete != 0;
   if (auto s = validate(m); !s) return make_error(ErrorCode::kCorrupt, "metadata: " + s.error().message);

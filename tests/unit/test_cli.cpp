@@ -454,6 +454,8 @@ const BadCliCase kBadCases[] = {
     {"synth_seed_negative", Damage::kNone, "db synth {dir}/s.furrow --size 65 --seed -1", "not negative", "s.furrow"},
     {"drive_vehicles_negative", Damage::kNone, "drive {good} --vehicles -2", "not negative", ""},
     {"drive_heartbeat_nan", Damage::kNone, "drive {good} --km 0.01 --heartbeat nan", "--heartbeat", ""},
+    {"drive_keep_free_negative", Damage::kNone, "drive {good} --km 0.01 --keep-free-mb -1", "--keep-free-mb", ""},
+    {"drive_keep_free_nan", Damage::kNone, "drive {good} --km 0.01 --keep-free-mb nan", "--keep-free-mb", ""},
     {"fly_tracks_range_nan", Damage::kNone, "fly {good} --no-render --frames 3 --tracks-range nan", "--tracks-range", ""},
     {"ship_folder_as_hull", Damage::kNone, "ship {dir} --mass 1000 --kg 1", "is a folder, not a file", ""},
     {"dust_folder_as_snapshot", Damage::kNone, "dust {dir} --at 1,2,3", "is a folder, not a file", ""},
@@ -1681,6 +1683,19 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   const RunResult v = furrow("db verify " + shell_quote(w.string()));
   EXPECT_EQ(v.code, 0) << v;
   EXPECT_TRUE(test::every_tracks_tile_exports(w));
+
+  // Freed memory kept for the next stitch (--keep-free-mb, default 128) or handed back after every
+  // write (0): the same tiles either way; only the lean drive trims.
+  EXPECT_EQ(j["heap_trims"].get<int>(), 0);
+  EXPECT_LE(j["peak_free_heap_bytes"].get<double>(), 128.0 * 1048576);
+  const fs::path lean = fresh("lean.furrow");
+  const RunResult l = furrow("drive --wheel-model ellipse " + shell_quote(lean.string()) + " --km 0.4 --json --open-tiles 2 --keep-free-mb 0");
+  ASSERT_EQ(l.code, 0) << l;
+  const json lj = parse_json(l);
+  EXPECT_EQ(lj["tile_hashes"], j["tile_hashes"]);
+#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+  EXPECT_GE(lj["heap_trims"].get<int>(), 1);  // (the sanitizers' allocators leave glibc's heap empty)
+#endif
 }
 
 // A truck on 10 cm of sand at 15 m/s with a wind: the dust keys of the contract, a mass balance

@@ -270,6 +270,26 @@ TEST(Database, RefusesWhatItCannotRead) {
   auto bad_meta = TerrainDb::open(dir / "meta.furrow");
   ASSERT_FALSE(bad_meta);
   EXPECT_EQ(bad_meta.error().code, ErrorCode::kCorrupt);
+
+  // A key stored as the wrong type is named with what it holds; a key gone is said to be missing.
+  const std::pair<const char*, const char*> damaged[] = {
+      {"UPDATE meta SET value='99' WHERE key='format_version'", "metadata key 'format_version' is '99' (text), not an integer"},
+      {"UPDATE meta SET value=2.5 WHERE key='tile_size'", "metadata key 'tile_size' is 2.5, not an integer"},
+      {"UPDATE meta SET value='wide' WHERE key='spacing_y_m'", "metadata key 'spacing_y_m' is 'wide' (text), not a number"},
+      {"UPDATE meta SET value=7 WHERE key='default_soil'", "metadata key 'default_soil' is 7, not text"},
+      {"DELETE FROM meta WHERE key='levels'", "metadata key 'levels' is missing"},
+  };
+  for (const auto& [sql, said] : damaged) {
+    { make_plane_world(dir / "typed.furrow", small_meta()); }
+    ASSERT_EQ(sqlite3_open((dir / "typed.furrow").c_str(), &raw), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(raw, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sql;
+    sqlite3_close(raw);
+    auto typed = TerrainDb::open(dir / "typed.furrow");
+    ASSERT_FALSE(typed) << sql;
+    EXPECT_EQ(typed.error().code, ErrorCode::kCorrupt) << sql;
+    EXPECT_NE(typed.error().message.find(said), std::string::npos) << typed.error().message;
+    fs::remove(dir / "typed.furrow");
+  }
 }
 
 TEST(Database, TruncatedFilesFailCleanly) {

@@ -48,6 +48,7 @@ struct DriveArgs {
   double tread_m = -1;                 // tread groove depth [m]; < 0: the vehicle's own
   double tyre_pressure_kpa = -1;       // every tyre's inflation plus carcass pressure [kPa]; 0: rigid; < 0: the vehicle's own
   double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
+  double keep_free_mb = 128;  // TrailOptions::kept_free_bytes
   double heartbeat_s = -1;             // < 0: 1 s on a server world, none on a file
   unsigned vehicles = 1, max_open_tiles = 12;
   std::uint64_t seed = 1;

@@ -97,6 +97,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.dt_s >= 1e-4) || !std::isfinite(a.dt_s) || a.dt_s > 1) return fail("--dt must be in [0.0001, 1] s");
   if (a.vehicles < 1 || a.vehicles > 16) return fail("--vehicles must be 1..16");
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
+  if (!(a.keep_free_mb >= 0) || a.keep_free_mb > 1e6) return fail("--keep-free-mb must be a number of MiB in [0, 1000000]");
   // Unset is -1; given, a heartbeat is a number of seconds (nan silently meant the default).
   if (a.heartbeat_s != -1 && !(a.heartbeat_s >= 0 && a.heartbeat_s <= 3600)) return fail("--heartbeat must be in [0, 3600] s");
   auto spec = veh::preset(a.vehicle);
@@ -201,6 +202,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   dc.dt_s = a.dt_s;
   dc.trail.resolution_m = a.resolution_m;
   dc.trail.max_open_tiles = a.max_open_tiles;
+  dc.trail.kept_free_bytes = static_cast<std::size_t>(a.keep_free_mb * 1048576.0);
   dc.depth_model = a.depth_model == "seed" ? veh::DepthModel::kKrotkov : veh::DepthModel::kBekker;
   dc.tread_m = a.tread_m;
   dc.wheel_model = a.wheel_model == "ellipse" ? veh::WheelModel::kEllipse : veh::WheelModel::kArc;
@@ -288,6 +290,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"track_bytes", s.track_bytes()},
                       {"track_bytes_per_km", km > 0 ? static_cast<double>(s.track_bytes()) / km : 0.0},
                       {"peak_rss_bytes", peak_rss_bytes()},
+                      {"peak_free_heap_bytes", s.peak_free_heap_bytes},
+                      {"heap_trims", s.heap_trims},
                       {"peak_resident_bytes", (*pager)->stats().peak_resident_bytes},
                       {"rss_by_km", rss_by_km},
                       {"tile_hashes", hashes}};
@@ -365,6 +369,10 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--tread", a->tread_m, "Tread groove depth [m] (default: the vehicle's tires')")->check(CLI::NonNegativeNumber);
   cmd->add_option("--cache-mb", a->cache_mb, "Pager budget [MiB]")->capture_default_str();
   cmd->add_option("--open-tiles", a->max_open_tiles, "Tiles with tracks in memory at most")->capture_default_str();
+  cmd->add_option("--keep-free-mb", a->keep_free_mb,
+                  "Freed memory kept for the next tile's stitch [MiB]; more is handed back after each write (0: all of it, "
+                  "smaller between writes and slower: each stitch faults its pages in again)")
+      ->capture_default_str();
   cmd->add_option("--resolution", a->resolution_m, "Longest edge of the patch meshes [m]")->capture_default_str();
   cmd->add_option("--dt", a->dt_s, "Simulation step [s]")->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the random route")->capture_default_str();

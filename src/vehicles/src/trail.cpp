@@ -349,11 +349,14 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     stats_.tiles_written += names.size();
     if (on_commit_) on_commit_(names);
   }
-  // Stitching a tile allocates and frees hundreds of megabytes in pieces; hand the freed memory
-  // back so that the process does not keep the high-water mark of every tile it stitched. It
-  // costs: the next tile's build faults its pages in again (a 10 km drive on this project's VMs
-  // 10.6 s with it, 6.9 s without, RSS between writes 66 MB against 120 MB, the peak the same).
-  malloc_trim(0);
+  // Freed memory beyond TrailOptions::kept_free_bytes goes back to the system; what is kept is
+  // reused by the next tile's build instead of being faulted in again.
+  const std::size_t free_bytes = mallinfo2().fordblks;
+  stats_.peak_free_heap_bytes = std::max<std::uint64_t>(stats_.peak_free_heap_bytes, free_bytes);
+  if (free_bytes > options_.kept_free_bytes) {
+    malloc_trim(0);
+    ++stats_.heap_trims;
+  }
   return Status::Ok();
 }
 

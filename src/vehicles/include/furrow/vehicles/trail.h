@@ -34,6 +34,12 @@ struct TrailOptions {
   // sizeof(PatchField) + its bucket entries, under 2 kB: 100,000 patches, under 200 MB, are
   // about 8 km of a 6-wheeled truck's ruts.
   std::size_t max_queued_patches = 100'000;
+  // Stitching a tile allocates and frees tens of megabytes in pieces. Freed heap memory up to
+  // this much is kept for the next tile's build; beyond it, after a write, it is handed back
+  // (malloc_trim). Handing it all back after every write kept the process 40 MB smaller between
+  // writes (the peak is the same) and made a drive 1.5 times slower: each build faulted its
+  // pages in again (on this project's VMs a fresh page's first write costs ~4.5 us).
+  std::size_t kept_free_bytes = std::size_t{128} << 20;
 };
 
 struct TrailStats {
@@ -70,6 +76,8 @@ struct TrailStats {
   std::uint64_t patches_published = 0;    // patches published at heartbeats (track_patches layer)
   std::uint64_t offline_commits = 0;      // commits deferred because the server was away
   std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
+  std::uint64_t heap_trims = 0;           // writes after which freed memory was handed back (kept_free_bytes)
+  std::uint64_t peak_free_heap_bytes = 0; // the most freed heap memory the process held after a write
   std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
   std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
   std::uint64_t track_bytes() const;
