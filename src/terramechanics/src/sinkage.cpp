@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 
@@ -28,21 +29,15 @@ Result<Contact> rigid_wheel_contact(const SoilParams& s, const WheelLoad& w) {
   if (!(w.load_n > 0) || !(w.width_m > 0) || !(w.radius_m > 0) || !std::isfinite(w.load_n + w.width_m + w.radius_m))
     return make_error(ErrorCode::kInvalidArgument, "wheel load, width and radius must be positive and finite");
   const double b = w.width_m, r = w.radius_m, W = w.load_n;
-  // f(z) = soil resistance - demanded pressure; both sides depend on z through a = sqrt(2 r z).
-  auto demand = [&](double z) { return W / (std::numbers::pi * std::sqrt(2 * r * z) * b / 2); };
-  auto f = [&](double z) { return bekker_pressure_pa(s, z, b) - demand(z); };
-  double lo = 1e-12, hi = 1e-4;
-  while (f(hi) < 0) {
-    hi *= 2;
-    if (hi > r)
-      return make_error(ErrorCode::kInvalidArgument, "the wheel sinks deeper than its radius in " + s.name + ": the soil cannot carry it");
-  }
-  for (int it = 0; it < 200 && hi - lo > 1e-12 * hi; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    (f(mid) < 0 ? lo : hi) = mid;
-  }
+  // The soil's resistance K z^n (Bekker) equals the demanded pressure W / (pi a b / 2) over the
+  // contact ellipse of half-length a = sqrt(2 r z): K z^n = C z^(-1/2) with C = 2 W / (pi b
+  // sqrt(2 r)), so z = (C / K)^(1 / (n + 1/2)), exactly (it was bisected, 40 powers a wheel step).
+  const double K = s.k_c_n / b + s.k_phi_n;
+  const double C = 2 * W / (std::numbers::pi * b * std::sqrt(2 * r));
+  const double z = K > 0 && s.n >= 0 ? std::pow(C / K, 1 / (s.n + 0.5)) : std::numeric_limits<double>::infinity();
+  if (!(z <= r)) return make_error(ErrorCode::kInvalidArgument, "the wheel sinks deeper than its radius in " + s.name + ": the soil cannot carry it");
   Contact c;
-  c.sinkage_m = 0.5 * (lo + hi);
+  c.sinkage_m = z;
   c.half_length_m = std::sqrt(2 * r * c.sinkage_m);
   c.area_m2 = std::numbers::pi * c.half_length_m * b / 2;
   c.pressure_pa = W / c.area_m2;
