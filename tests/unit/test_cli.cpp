@@ -1685,16 +1685,18 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   EXPECT_TRUE(test::every_tracks_tile_exports(w));
 
   // Freed memory kept for the next stitch (--keep-free-mb, default 128) or handed back after every
-  // write (0): the same tiles either way; only the lean drive trims.
-  EXPECT_EQ(j["heap_trims"].get<int>(), 0);
-  EXPECT_LE(j["peak_free_heap_bytes"].get<double>(), 128.0 * 1048576);
+  // write (0): the same tiles either way; only the lean drive trims. (Under the sanitizers glibc's
+  // heap is empty and the process's memory is the sanitizer's: what is counted means nothing.)
   const fs::path lean = fresh("lean.furrow");
   const RunResult l = furrow("drive --wheel-model ellipse " + shell_quote(lean.string()) + " --km 0.4 --json --open-tiles 2 --keep-free-mb 0");
   ASSERT_EQ(l.code, 0) << l;
   const json lj = parse_json(l);
   EXPECT_EQ(lj["tile_hashes"], j["tile_hashes"]);
 #if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
-  EXPECT_GE(lj["heap_trims"].get<int>(), 1);  // (the sanitizers' allocators leave glibc's heap empty)
+  EXPECT_EQ(j["heap_trims"].get<int>(), 0);
+  EXPECT_LE(j["peak_free_heap_bytes"].get<double>(), 128.0 * 1048576);
+  EXPECT_GE(lj["heap_trims"].get<int>(), 1);
+  EXPECT_GT(j["peak_free_heap_bytes"].get<double>(), 0);  // the default drive kept what it freed
 #endif
 }
 

@@ -37,7 +37,7 @@ Result<Contact> rigid_wheel_contact(const SoilParams& s, const WheelLoad& w) {
   const double z = K > 0 && s.n >= 0 ? std::pow(C / K, 1 / (s.n + 0.5)) : std::numeric_limits<double>::infinity();
   if (!(z <= r)) return make_error(ErrorCode::kInvalidArgument, "the wheel sinks deeper than its radius in " + s.name + ": the soil cannot carry it");
   Contact c;
-  c.sinkage_m = z;
+  c.sinkage_m = std::max(z, 1e-12);  // a load too small to sink it still has a contact
   c.half_length_m = std::sqrt(2 * r * c.sinkage_m);
   c.area_m2 = std::numbers::pi * c.half_length_m * b / 2;
   c.pressure_pa = W / c.area_m2;

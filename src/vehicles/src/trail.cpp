@@ -3,11 +3,13 @@
 #include "furrow/tracks/relief.h"
 
 #include <malloc.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <memory>
 #include <cmath>
+#include <cstdio>
 
 namespace furrow::veh {
 
@@ -17,8 +19,31 @@ std::uint64_t TrailStats::track_bytes() const {
   return s;
 }
 
+namespace {
+
+// This process's resident bytes (/proc/self/statm), 0 where that cannot be read.
+std::uint64_t resident_bytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  unsigned long long pages = 0, resident = 0;
+  const bool read = std::fscanf(f, "%llu %llu", &pages, &resident) == 2;
+  std::fclose(f);
+  return read ? resident * static_cast<std::uint64_t>(sysconf(_SC_PAGESIZE)) : 0;
+}
+
+// Resident memory that is not in the heap's live blocks (every arena, mmapped blocks included).
+// mallinfo2's free counts (fordblks) are no measure of it: malloc_trim hands the pages of free
+// blocks back but leaves the blocks on the free lists.
+std::uint64_t resident_beyond_live() {
+  const struct mallinfo2 mi = mallinfo2();
+  const std::uint64_t live = mi.uordblks + mi.hblkhd, rss = resident_bytes();
+  return rss > live ? rss - live : 0;
+}
+
+}  // namespace
+
 TrailWriter::TrailWriter(tdb::TerrainDb& db, TrailOptions o, std::function<void(const std::vector<std::string>&)> on_commit)
-    : db_(db), options_(o), on_commit_(std::move(on_commit)) {}
+    : db_(db), options_(o), on_commit_(std::move(on_commit)), baseline_beyond_live_(resident_beyond_live()) {}
 
 tracks::TrackPatch wheel_patch(const std::array<Point, 2>& back, const std::array<Point, 2>& front, double depth_m, double rim_height_m,
                                double rim_fraction, double distance_m) {
@@ -349,11 +374,12 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     stats_.tiles_written += names.size();
     if (on_commit_) on_commit_(names);
   }
-  // Freed memory beyond TrailOptions::kept_free_bytes goes back to the system; what is kept is
-  // reused by the next tile's build instead of being faulted in again.
-  const std::size_t free_bytes = mallinfo2().fordblks;
-  stats_.peak_free_heap_bytes = std::max<std::uint64_t>(stats_.peak_free_heap_bytes, free_bytes);
-  if (free_bytes > options_.kept_free_bytes) {
+  // Freed memory the process holds beyond TrailOptions::kept_free_bytes goes back to the
+  // system, all of it (malloc_trim); what is kept is reused by the next tile's build instead of
+  // being faulted in again.
+  const std::uint64_t held = held_free_bytes();
+  stats_.peak_free_heap_bytes = std::max(stats_.peak_free_heap_bytes, held);
+  if (held > options_.kept_free_bytes) {
     malloc_trim(0);
     ++stats_.heap_trims;
   }
@@ -587,6 +613,11 @@ Status TrailWriter::reread_hashes() {
     stats_.bytes[key] = blob->size();
   }
   return Status::Ok();
+}
+
+std::uint64_t TrailWriter::held_free_bytes() const {
+  const std::uint64_t beyond = resident_beyond_live();
+  return beyond > baseline_beyond_live_ ? beyond - baseline_beyond_live_ : 0;
 }
 
 Status TrailWriter::flush_all() {

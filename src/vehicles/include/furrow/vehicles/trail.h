@@ -34,11 +34,12 @@ struct TrailOptions {
   // sizeof(PatchField) + its bucket entries, under 2 kB: 100,000 patches, under 200 MB, are
   // about 8 km of a 6-wheeled truck's ruts.
   std::size_t max_queued_patches = 100'000;
-  // Stitching a tile allocates and frees tens of megabytes in pieces. Freed heap memory up to
-  // this much is kept for the next tile's build; beyond it, after a write, it is handed back
-  // (malloc_trim). Handing it all back after every write kept the process 40 MB smaller between
-  // writes (the peak is the same) and made a drive 1.5 times slower: each build faulted its
-  // pages in again (on this project's VMs a fresh page's first write costs ~4.5 us).
+  // Stitching a tile allocates and frees tens of megabytes in pieces. Freed memory the process
+  // holds (resident beyond the heap's live blocks, over what it held when the writer was made)
+  // is kept for the next tile's build up to this much; when it holds more after a write, all of
+  // it is handed back (malloc_trim). Handing it all back after every write (0) keeps a drive
+  // 40 MB smaller between writes and 6-8 % lower at its peak, and makes it 1.4 times slower:
+  // each build faults its pages in again (on this project's VMs ~4.5 us a page).
   std::size_t kept_free_bytes = std::size_t{128} << 20;
 };
 
@@ -77,7 +78,7 @@ struct TrailStats {
   std::uint64_t offline_commits = 0;      // commits deferred because the server was away
   std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
   std::uint64_t heap_trims = 0;           // writes after which freed memory was handed back (kept_free_bytes)
-  std::uint64_t peak_free_heap_bytes = 0; // the most freed heap memory the process held after a write
+  std::uint64_t peak_free_heap_bytes = 0; // the most freed memory the process held after a write (as kept_free_bytes counts it)
   std::map<std::string, std::string> hashes;     // tile "level/x/y" -> hash of its blob as written last
   std::map<std::string, std::uint64_t> bytes;    // tile -> blob bytes
   std::uint64_t track_bytes() const;
@@ -137,6 +138,7 @@ class TrailWriter {
     bool stale = false;  // opened while the server was away: what it stores is taken in later
   };
   Status write_now(std::vector<tdb::TileId> ids);
+  std::uint64_t held_free_bytes() const;  // as TrailOptions::kept_free_bytes counts it
   std::uint64_t open_bytes() const;
   // A commit failed because the server is away (a shared world): the patches stay queued; fails
   // only when the queue outgrows max_queued_patches.
@@ -162,6 +164,7 @@ class TrailWriter {
   tdb::TerrainDb& db_;
   TrailOptions options_;
   std::function<void(const std::vector<std::string>&)> on_commit_;
+  std::uint64_t baseline_beyond_live_ = 0;  // resident memory beyond the live heap when made
   // What each tile as last written leaves out (the sums and the most are in stats_).
   struct LeftOut {
     std::uint32_t near_copies = 0, dropped = 0;
