@@ -599,6 +599,40 @@ class PgStore final : public Store {
     });
   }
 
+  // A writer's presence in a tile: a session-level shared advisory lock on a bigint key (that
+  // key space is apart from the (integer, integer) keys the merging writes lock in their
+  // transactions, and world ids start at 1, above the schema's lock). Lost with the session.
+  std::int64_t presence_key(TileId id) const {
+    return static_cast<std::int64_t>((static_cast<std::uint64_t>(static_cast<std::uint32_t>(world_id)) << 32) | lock_key(Layer::kTracks, id));
+  }
+  Status enter_tile(TileId id) override {
+    return with_retry([&]() -> Status {
+      auto r = exec_params("SELECT pg_advisory_lock_shared($1::bigint)", Params().add(presence_key(id)), "entering tile " + id.to_string());
+      if (!r) return std::move(r).error();
+      return Status::Ok();
+    });
+  }
+  // Whether no other session is present: the exclusive lock, taken for a moment, is free of
+  // every session but this one (PostgreSQL never counts a session's own locks against it).
+  // `leaving`: unlocks this session's presence first (nothing where a reconnect lost it: the
+  // server's warning is not shown); else only where it was alone.
+  Result<bool> leave_tile(TileId id, bool leaving) {
+    return with_retry([&]() -> Result<bool> {
+      const std::string context = "leaving tile " + id.to_string();
+      if (leaving)
+        if (auto r = exec_params("SELECT pg_advisory_unlock_shared($1::bigint)", Params().add(presence_key(id)), context); !r)
+          return std::move(r).error();
+      auto r = exec_params(leaving ? "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END"
+                                   : "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) AND "
+                                     "pg_advisory_unlock_shared($1::bigint) ELSE false END",
+                           Params().add(presence_key(id)), context);
+      if (!r) return std::move(r).error();
+      return PQntuples(r->get()) == 1 && PQgetvalue(r->get(), 0, 0)[0] == 't';
+    });
+  }
+  Result<bool> leave_tile_if_alone(TileId id) override { return leave_tile(id, false); }
+  Result<bool> leave_tile(TileId id) override { return leave_tile(id, true); }
+
   Result<TileInfo> tile_info(Layer layer, TileId id) override {
     return with_retry([&]() -> Result<TileInfo> {
       auto r = run_prepared("tile_info", key_params(layer, id), "reading tile " + id.to_string(), false);

@@ -47,6 +47,10 @@ class Store {
   virtual Result<std::vector<TileChange>> poll_changes() { return std::vector<TileChange>{}; }
   virtual void set_retry_limit(double /*seconds*/) {}
   virtual std::uint64_t round_trips() const { return 0; }
+  // A writer's presence in a tile (TerrainDb::enter_tile, leave_tile); a file has one writer.
+  virtual Status enter_tile(TileId /*id*/) { return Status::Ok(); }
+  virtual Result<bool> leave_tile_if_alone(TileId /*id*/) { return true; }
+  virtual Result<bool> leave_tile(TileId /*id*/) { return true; }
 };
 
 // A server location as it may be shown: without its password.

@@ -354,9 +354,11 @@ TEST(SharedWorld, ConcurrentWritersMergeAndMatchASingleFileWriter) {
       lay_all(*db, mine, &stats[static_cast<std::size_t>(hst)]);
     });
   for (auto& t : hosts) t.join();
-  std::uint64_t merged = 0;
-  for (const auto& s : stats) merged += s.tiles_merged;
-  EXPECT_GE(merged, 1u);  // at least the writers after the first merged
+  // The writers after the first merged under the tile's lock, or left the tile to the last of
+  // them to leave (it took their published patches in).
+  std::uint64_t merged = 0, left = 0;
+  for (const auto& s : stats) merged += s.tiles_merged, left += s.tiles_left_to_others;
+  EXPECT_GE(merged + left, 1u);
 
   auto server = tdb::TerrainDb::open(url);
   ASSERT_TRUE(server);
@@ -955,10 +957,13 @@ TEST(SharedWorld, AHeartbeatIsOneRoundTripWhileNoOtherHostPublishesInItsTiles) {
   };
   each_once(laid);
   // A stitch takes the published patches into the tracks tile and empties the set: known
-  // empty, the next publish is one trip.
+  // empty, the next publish is one trip. b leaves first, while a still lays tracks there: b
+  // leaves the tile to a (its patches are all published), and a, the last, stitches them all.
   ASSERT_TRUE(tb.flush_all()) << tb.last_error();
-  ASSERT_TRUE(hear(*a));
+  EXPECT_EQ(tb.stats().tiles_left_to_others, 1u);
+  EXPECT_EQ(tb.stats().tiles_written, 0u);
   ASSERT_TRUE(ta.flush_all()) << ta.last_error();
+  EXPECT_EQ(ta.stats().tiles_left_to_others, 0u);
   EXPECT_FALSE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));
   laid.clear();
   EXPECT_EQ(publish(ta, *a), 1u);

@@ -328,6 +328,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     j["changes_seen"] = ds.changes_seen;
     j["tiles_merged"] = s.tiles_merged;
     j["tiles_refreshed"] = s.tiles_refreshed;
+    j["tiles_left_to_others"] = s.tiles_left_to_others;
     j["patches_from_others"] = s.patches_from_others;
     j["patch_placements"] = s.patch_placements;
     j["patches_published"] = s.patches_published;

@@ -187,7 +187,13 @@ Status TrailWriter::lay(const tracks::TrackPatch& patch) {
       OpenTile& t = open_.at(id);
       t.patches.push_back(patch);
       index_patch(t, t.patches.size() - 1);
-      if (db_.shared()) t.unpublished.push_back(patch);
+      if (db_.shared()) {
+        t.unpublished.push_back(patch);
+        // Present in the tile while laying tracks there (not when only reading others' ruts):
+        // of the hosts laying in one tile only the last to leave stitches it. Where the server
+        // is away, not present: this host stitches the tile itself when it leaves.
+        if (!t.present && !t.stale) t.present = static_cast<bool>(db_.enter_tile(id));
+      }
       t.dirty = true;
       t.last_touch = clock_;
       placed = true;
@@ -249,6 +255,11 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     stats_.peak_open_patches = std::max(stats_.peak_open_patches, patches);
     stats_.peak_open_bytes = std::max(stats_.peak_open_bytes, open_bytes());
   }
+  // On a shared world a tile that other hosts still lay tracks in is left to them: this host's
+  // patches are published first (committed before it says it leaves), and the last host to leave
+  // takes them in and stitches the tile once, instead of every host stitching the whole tile and
+  // stitching it again under the lock when another wrote it meanwhile.
+  if (db_.shared()) FURROW_TRY(leave_to_others(ids));
   std::vector<tdb::TileWrite> writes;
   std::vector<std::string> names;
   for (const tdb::TileId& id : ids) {
@@ -462,6 +473,7 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
   // neighbour's were counted when it was written, if this tile was open then).
   std::vector<tracks::TrackPatch> patches = t.patches;
   const double tile_m = g0.tile_size * meta.spacing_x_m, hx = meta.spacing_x_m / 2, hy = meta.spacing_y_m / 2;
+  patches.reserve(patches.size() * 5 / 4);
   const double tx0 = t.id.x * tile_m, ty0 = t.id.y * tile_m, tx1 = tx0 + tile_m, ty1 = ty0 + tile_m;
   for (const auto& [nid, n] : open_) {
     if (nid == t.id || std::max(nid.x, t.id.x) - std::min(nid.x, t.id.x) > 1 || std::max(nid.y, t.id.y) - std::min(nid.y, t.id.y) > 1) continue;
@@ -471,6 +483,13 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
       if (near) patches.push_back(p);
     }
   }
+  // As stored (quantised, in the tiles' canonical order): the relief of a set of patches is the
+  // same whoever laid them and in whatever order (a host that took the others' patches in, as
+  // published, and one that laid them all).
+  for (tracks::TrackPatch& p : patches) p = tracks::quantise(p, t.origin_x, t.origin_y);
+  std::sort(patches.begin(), patches.end(), tracks::patch_less);
+  patches.erase(std::unique(patches.begin(), patches.end(), [](const auto& a, const auto& b) { return !tracks::patch_less(a, b) && !tracks::patch_less(b, a); }),
+                patches.end());
   const std::int64_t i0 = std::int64_t{t.id.x} * g0.tile_size, j0 = std::int64_t{t.id.y} * g0.tile_size;
   std::vector<std::pair<std::int64_t, std::int64_t>> dirty;  // (J, I) samples changed at the level below
   for (const tracks::ReliefSample& s : tracks::rasterise_ruts(patches, meta.spacing_x_m, meta.spacing_y_m, g0.width, g0.height)) {
@@ -560,6 +579,44 @@ Status TrailWriter::commit_open() {
   return Status::Ok();
 }
 
+Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids) {
+  // Alone in a tile (the usual case): this host stitches it, in one transaction as before.
+  std::vector<tdb::TileId> shared_with_others;
+  for (const tdb::TileId& id : ids) {
+    OpenTile& t = open_.at(id);
+    if (!t.dirty || !t.present) continue;  // never marked present (the server was away): it stitches
+    auto alone = db_.leave_tile_if_alone(id);
+    if (!alone) {  // the server is away: this host stitches the tile (its write waits for the server)
+      t.present = false;
+      continue;
+    }
+    if (!*alone) {
+      shared_with_others.push_back(id);
+      continue;
+    }
+    t.present = false;
+    FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));  // what hosts that left before published
+  }
+  if (shared_with_others.empty()) return Status::Ok();
+  // Others are there: this host's patches are published (committed before it says it leaves),
+  // then it leaves; the last to leave (one of those leaving at once, at least) stitches.
+  FURROW_TRY(commit_open());  // deferred where the server is away: then nothing is left to others
+  for (const tdb::TileId& id : shared_with_others) {
+    OpenTile& t = open_.at(id);
+    t.present = false;
+    auto last = db_.leave_tile(id);
+    if (!last) continue;  // the server is away: this host stitches the tile
+    if (!*last && t.unpublished.empty()) {
+      t.dirty = false;
+      ++stats_.tiles_left_to_others;
+      left_to_others_.insert(id.to_string());  // its hash once another host stitched it (reread_hashes)
+      continue;
+    }
+    FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
+  }
+  return Status::Ok();
+}
+
 Status TrailWriter::take_stored(OpenTile& t, std::initializer_list<tdb::Layer> layers) {
   std::vector<tracks::TrackPatch> stored;
   for (tdb::Layer layer : layers) {
@@ -578,10 +635,14 @@ Status TrailWriter::take_stored(OpenTile& t, std::initializer_list<tdb::Layer> l
   known.reserve(t.patches.size());
   for (const tracks::TrackPatch& q : t.patches) known.push_back(tracks::quantise(q, t.origin_x, t.origin_y));
   std::sort(known.begin(), known.end(), tracks::patch_less);
-  for (tracks::TrackPatch& p : stored) {
+  // The stored patches the tile lacks, each once (a patch may be in both layers): sorted, not
+  // inserted one by one into `known` (a tile of 8 hosts' ruts takes in 17,000).
+  std::sort(stored.begin(), stored.end(), tracks::patch_less);
+  for (std::size_t k = 0; k < stored.size(); ++k) {
+    tracks::TrackPatch& p = stored[k];
+    if (k > 0 && !tracks::patch_less(stored[k - 1], p)) continue;  // the same as the one before
     if (std::binary_search(known.begin(), known.end(), p, tracks::patch_less)) continue;
-    known.insert(std::upper_bound(known.begin(), known.end(), p, tracks::patch_less), p);
-    t.patches.push_back(std::move(p));
+    t.patches.push_back(p);
     index_patch(t, t.patches.size() - 1);
     ++stats_.patches_from_others;
   }
@@ -601,16 +662,24 @@ Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
 }
 
 Status TrailWriter::reread_hashes() {
-  for (auto& [key, hash] : stats_.hashes) {
+  for (const std::string& key : left_to_others_) stats_.hashes.try_emplace(key);
+  for (auto it = stats_.hashes.begin(); it != stats_.hashes.end();) {
+    auto& [key, hash] = *it;
     auto id = tdb::parse_tile_id(key);
-    if (!id) continue;
+    if (!id) {
+      ++it;
+      continue;
+    }
     auto blob = db_.read_blob(tdb::Layer::kTracks, *id);
     if (!blob) {
-      if (blob.error().code == ErrorCode::kNotFound) continue;
-      return std::move(blob).error();
+      if (blob.error().code != ErrorCode::kNotFound) return std::move(blob).error();
+      // A tile left to other hosts that none has stitched yet: no hash to report (yet).
+      it = hash.empty() ? stats_.hashes.erase(it) : std::next(it);
+      continue;
     }
     hash = tracks::blob_hash_hex(*blob);
     stats_.bytes[key] = blob->size();
+    ++it;
   }
   return Status::Ok();
 }

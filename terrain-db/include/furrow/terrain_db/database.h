@@ -137,6 +137,16 @@ class TerrainDb {
   Result<std::vector<TileChange>> poll_changes();
   // Round trips to the server so far (statements, and pipelines of them, each one); 0 for a file.
   std::uint64_t round_trips() const;
+  // A writer's presence in a level-0 tile, so that of the hosts laying tracks in one tile only
+  // the last to leave stitches it (the others publish their patches and move on). enter_tile
+  // marks this connection present (a shared advisory lock held by its session: a host that dies
+  // or loses its connection is present no more). leave_tile_if_alone: where no other host is
+  // present, unmarks it and says true; else false and it stays present. leave_tile unmarks it
+  // and says whether no other host was present then: of hosts that leave at once, one at least
+  // hears true. A file world has one writer: always true.
+  Status enter_tile(TileId id);
+  Result<bool> leave_tile_if_alone(TileId id);
+  Result<bool> leave_tile(TileId id);
   // How long a call waits for a lost server to come back (reconnecting with backoff) before it
   // fails with kIo; default FURROW_PG_RETRY_S or 30 s. A drive that keeps going while the server
   // is away sets it short. No effect on a file.

@@ -76,6 +76,7 @@ struct TrailStats {
   std::uint64_t patches_from_others = 0;  // patches other hosts laid, taken into open tiles
   std::uint64_t patches_published = 0;    // patches published at heartbeats (track_patches layer)
   std::uint64_t offline_commits = 0;      // commits deferred because the server was away
+  std::uint64_t tiles_left_to_others = 0; // tiles left while other hosts laid tracks there: published, not stitched (the last to leave stitches)
   std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
   std::uint64_t heap_trims = 0;           // writes after which freed memory was handed back (kept_free_bytes)
   std::uint64_t peak_free_heap_bytes = 0; // the most freed memory the process held after a write (as kept_free_bytes counts it)
@@ -136,6 +137,7 @@ class TrailWriter {
     bool dirty = false;
     std::vector<tracks::TrackPatch> unpublished;  // laid since the last heartbeat (commit_open)
     bool stale = false;  // opened while the server was away: what it stores is taken in later
+    bool present = false;  // marked present in the tile on the server (TerrainDb::enter_tile)
   };
   Status write_now(std::vector<tdb::TileId> ids);
   std::uint64_t held_free_bytes() const;  // as TrailOptions::kept_free_bytes counts it
@@ -146,6 +148,10 @@ class TrailWriter {
   // Takes the stored patches of a tile (from the given layers: its tracks tile, its published
   // set) that the open tile lacks; they count as other hosts'.
   Status take_stored(OpenTile& t, std::initializer_list<tdb::Layer> layers);
+  // On a shared world, before the tiles `ids` are written as this host leaves them: publishes
+  // their patches, says it leaves each, and leaves those that other hosts still lay tracks in
+  // to them (not dirty any more); takes in the others' published patches where it is the last.
+  Status leave_to_others(std::span<const tdb::TileId> ids);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
@@ -174,6 +180,7 @@ class TrailWriter {
   std::map<std::string, LeftOut> left_out_;
   std::map<tdb::TileId, OpenTile> open_;
   std::set<tdb::TileId> absent_;  // tiles known to hold no tracks (probe asks the world once)
+  std::set<std::string> left_to_others_;  // tiles this host left to others to stitch (their hashes: reread_hashes)
   std::uint64_t clock_ = 0;
   TrailStats stats_;
   std::string last_error_;
