@@ -387,6 +387,14 @@ class PgStore final : public Store {
                                               first_line(PQresultErrorMessage(r.get())));
     }
     if (read_only) FURROW_TRY(exec("SET default_transaction_read_only = on", "opening read-only"));
+    // A host whose machine or network died holds its tiles' presence until the server drops its
+    // connection: within about 20 s over TCP, not the system's two hours of keepalive or the 15
+    // minutes of retransmission while notifications to it go unacknowledged (tcp_user_timeout,
+    // PostgreSQL 12 and later). No effect on a Unix socket, where a dead process closes it at once.
+    FURROW_TRY(exec(PQserverVersion(conn.get()) >= 120000
+                        ? "SET tcp_keepalives_idle = 10; SET tcp_keepalives_interval = 5; SET tcp_keepalives_count = 2; SET tcp_user_timeout = 20000"
+                        : "SET tcp_keepalives_idle = 10; SET tcp_keepalives_interval = 5; SET tcp_keepalives_count = 2",
+                    "setting keepalives"));
     FURROW_TRY(exec("LISTEN " + channel(), "listening for other hosts' tiles"));
     return Status::Ok();
   }
@@ -599,39 +607,59 @@ class PgStore final : public Store {
     });
   }
 
-  // A writer's presence in a tile: a session-level shared advisory lock on a bigint key (that
-  // key space is apart from the (integer, integer) keys the merging writes lock in their
-  // transactions, and world ids start at 1, above the schema's lock). Lost with the session.
-  std::int64_t presence_key(TileId id) const {
-    return static_cast<std::int64_t>((static_cast<std::uint64_t>(static_cast<std::uint32_t>(world_id)) << 32) | lock_key(Layer::kTracks, id));
+  // A writer's presence in a level-0 tile: a session-level shared advisory lock on a bigint key,
+  // the world and the tile packed exactly (world << 40 | x << 20 | y; no hash: two tiles sharing
+  // a key would each count the other's hosts as present). That key space is apart from the
+  // (integer, integer) keys the merging writes lock in their transactions, and world ids start
+  // at 1, above the schema's lock. Tiles past 2^20 a side, or worlds past id 2^23, have no key:
+  // a host there is never present and stitches what it leaves itself.
+  std::optional<std::int64_t> presence_key(TileId id) const {
+    if (id.level != 0 || id.x >= (1u << 20) || id.y >= (1u << 20) || world_id <= 0 || world_id >= (1 << 23)) return std::nullopt;
+    return static_cast<std::int64_t>((std::uint64_t(world_id) << 40) | (std::uint64_t(id.x) << 20) | id.y);
   }
-  Status enter_tile(TileId id) override {
-    return with_retry([&]() -> Status {
-      auto r = exec_params("SELECT pg_advisory_lock_shared($1::bigint)", Params().add(presence_key(id)), "entering tile " + id.to_string());
-      if (!r) return std::move(r).error();
-      return Status::Ok();
-    });
-  }
-  // Whether no other session is present: the exclusive lock, taken for a moment, is free of
-  // every session but this one (PostgreSQL never counts a session's own locks against it).
-  // `leaving`: unlocks this session's presence first (nothing where a reconnect lost it: the
-  // server's warning is not shown); else only where it was alone.
-  Result<bool> leave_tile(TileId id, bool leaving) {
+  Result<bool> presence_query(TileId id, const char* sql, const char* doing) {
+    const auto key = presence_key(id);
+    if (!key) return false;
     return with_retry([&]() -> Result<bool> {
-      const std::string context = "leaving tile " + id.to_string();
-      if (leaving)
-        if (auto r = exec_params("SELECT pg_advisory_unlock_shared($1::bigint)", Params().add(presence_key(id)), context); !r)
-          return std::move(r).error();
-      auto r = exec_params(leaving ? "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END"
-                                   : "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) AND "
-                                     "pg_advisory_unlock_shared($1::bigint) ELSE false END",
-                           Params().add(presence_key(id)), context);
+      auto r = exec_params(sql, Params().add(*key), std::string(doing) + " tile " + id.to_string());
       if (!r) return std::move(r).error();
       return PQntuples(r->get()) == 1 && PQgetvalue(r->get(), 0, 0)[0] == 't';
     });
   }
-  Result<bool> leave_tile_if_alone(TileId id) override { return leave_tile(id, false); }
-  Result<bool> leave_tile(TileId id) override { return leave_tile(id, true); }
+  // Never waits: a tile whose exclusive lock is held (for a moment, by a host leaving it) is not
+  // entered, and the host stitches it itself when it leaves.
+  Result<bool> enter_tile(TileId id) override {
+    return presence_query(id, "SELECT pg_try_advisory_lock_shared($1::bigint)", "entering");
+  }
+  // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
+  // never counts a session's own locks against it): no other host is present. Where it is free,
+  // this session's presence is released too. The unlocks are summed so that both run.
+  Result<bool> leave_tile_if_alone(TileId id) override {
+    return presence_query(id,
+                          "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN "
+                          "(pg_advisory_unlock($1::bigint)::integer + pg_advisory_unlock_shared($1::bigint)::integer) >= 1 ELSE false END",
+                          "leaving");
+  }
+  // Unlocks this session's presence (nothing where a reconnect lost it: the server's warning is
+  // not shown), then whether any other host is present.
+  Result<bool> leave_tile(TileId id) override {
+    if (auto r = presence_query(id, "SELECT pg_advisory_unlock_shared($1::bigint)", "leaving"); !r) return std::move(r).error();
+    return tile_unoccupied(id);
+  }
+  Result<bool> tile_unoccupied(TileId id) override {
+    const auto key = presence_key(id);
+    if (!key) return true;
+    return presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
+                          "asking who is in");
+  }
+  // Presence is the only session-level advisory lock furrow takes.
+  Status leave_all_tiles() override {
+    return with_retry([&]() -> Status {
+      auto r = exec("SELECT pg_advisory_unlock_all()", "leaving every tile");
+      if (!r) return std::move(r).error();
+      return Status::Ok();
+    });
+  }
 
   Result<TileInfo> tile_info(Layer layer, TileId id) override {
     return with_retry([&]() -> Result<TileInfo> {

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <random>
 #include <set>
+#include <atomic>
 #include <thread>
 
 #include "furrow/terrain_db/copy.h"
@@ -367,6 +368,9 @@ TEST(SharedWorld, ConcurrentWritersMergeAndMatchASingleFileWriter) {
   auto tile = tracks::decode_track_tile(*blob);
   ASSERT_TRUE(tile);
   EXPECT_EQ(tile->patches.size(), all.size());
+  auto published = server->count_tiles(tdb::Layer::kTrackPatches, std::nullopt);  // every published patch stitched
+  ASSERT_TRUE(published);
+  EXPECT_EQ(published->total(), 0u);
 
   const fs::path single = test::make_ramp_world(dir / "single.furrow", 0.02);
   auto file_db = tdb::TerrainDb::open(single, tdb::OpenMode::kReadWrite);
@@ -891,6 +895,106 @@ TEST(SharedWorld, HostsDriveOnWhileTheServerIsAway) {
 
 namespace furrow {
 namespace {
+
+// Presence in a tile (TerrainDb::enter_tile ...): a host is alone where no other connection is
+// present; of two leaving at once one at least hears that it was the last; two tiles whose
+// 32-bit hashes collide are still two tiles; a file world is never shared.
+TEST(SharedWorld, PresenceInATileSaysWhoIsLastToLeave) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "presence");
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite), b = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(a && b);
+  const tdb::TileId t{0, 0, 0};
+  auto yes = [](const Result<bool>& r) { return r && *r; };
+  auto no = [](const Result<bool>& r) { return r && !*r; };
+  EXPECT_TRUE(yes(a->enter_tile(t)));
+  EXPECT_TRUE(yes(b->enter_tile(t)));
+  EXPECT_TRUE(no(a->leave_tile_if_alone(t)));  // b is there: a stays present
+  EXPECT_TRUE(no(b->tile_unoccupied(t)));
+  EXPECT_TRUE(no(a->leave_tile(t)));           // b is there still
+  EXPECT_TRUE(yes(b->leave_tile_if_alone(t)));
+  EXPECT_TRUE(yes(a->tile_unoccupied(t)));
+  // Tiles (44, 91) and (82, 457) share the 32-bit key the merging writes lock: not their presence.
+  EXPECT_TRUE(yes(a->enter_tile({0, 44, 91})));
+  EXPECT_TRUE(yes(b->enter_tile({0, 82, 457})));
+  EXPECT_TRUE(yes(b->leave_tile_if_alone({0, 82, 457})));
+  EXPECT_TRUE(no(b->tile_unoccupied({0, 44, 91})));
+  ASSERT_TRUE(a->leave_all_tiles());
+  EXPECT_TRUE(yes(b->tile_unoccupied({0, 44, 91})));
+  // Two hosts leaving at once, 100 times: never both told that the other is still there.
+  for (int round = 0; round < 100; ++round) {
+    ASSERT_TRUE(yes(a->enter_tile(t)));
+    ASSERT_TRUE(yes(b->enter_tile(t)));
+    std::atomic<int> ready{0};
+    Result<bool> la = false, lb = false;
+    std::thread other([&] {
+      ++ready;
+      while (ready < 2) std::this_thread::yield();
+      lb = b->leave_tile(t);
+    });
+    ++ready;
+    while (ready < 2) std::this_thread::yield();
+    la = a->leave_tile(t);
+    other.join();
+    ASSERT_TRUE(la && lb);
+    EXPECT_TRUE(*la || *lb) << "round " << round;
+    EXPECT_TRUE(yes(a->tile_unoccupied(t))) << "round " << round;
+  }
+  const fs::path file = test::make_ramp_world(dir / "file.furrow", 0.02);
+  auto f = tdb::TerrainDb::open(file, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(f);
+  EXPECT_TRUE(no(f->enter_tile(t)));
+  EXPECT_TRUE(yes(f->leave_tile_if_alone(t)));
+}
+
+// A host leaves a tile to another still laying tracks there, which then stops without stitching
+// it (killed: its connection, and its presence, gone): at its next heartbeat the first host
+// finds the tile empty of hosts with patches still published, and stitches them all, its own
+// and those the stopped host had committed.
+TEST(SharedWorld, ATileLeftToAHostThatStopsIsTakenOver) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "take_over");
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  auto bo = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(a && bo);
+  auto b = std::make_unique<tdb::TerrainDb>(std::move(*bo));
+  veh::TrailOptions o;
+  o.resolution_m = 0.25;
+  veh::TrailWriter ta(*a, o);
+  auto tb = std::make_unique<veh::TrailWriter>(*b, o);
+  std::mt19937 rng(5);
+  std::vector<tracks::TrackPatch> laid;
+  for (int k = 0; k < 6; ++k) {
+    laid.push_back(random_patch(rng, k));
+    ASSERT_TRUE((k % 2 ? ta : *tb).lay(laid.back()));
+  }
+  ASSERT_TRUE(tb->commit_open()) << tb->last_error();  // b's patches committed (published)
+  ASSERT_TRUE(ta.flush_all()) << ta.last_error();
+  EXPECT_EQ(ta.stats().tiles_left_to_others, 1u);
+  EXPECT_EQ(ta.stats().tiles_written, 0u);
+  EXPECT_FALSE(a->read_blob(tdb::Layer::kTracks, {0, 0, 0}));  // nobody stitched yet
+  ASSERT_TRUE(ta.commit_open());  // b is still there: a waits
+  EXPECT_EQ(ta.stats().tiles_taken_over, 0u);
+  tb.reset();
+  b.reset();  // b stops: its session ends
+  std::uint64_t taken = 0;
+  for (int n = 0; n < 1000 && taken == 0; ++n) {  // the server drops b's session at once (a Unix socket)
+    ASSERT_TRUE(ta.commit_open()) << ta.last_error();
+    taken = ta.stats().tiles_taken_over;
+    if (taken == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_EQ(taken, 1u);
+  auto blob = a->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(blob);
+  auto tile = tracks::decode_track_tile(*blob);
+  ASSERT_TRUE(tile);
+  EXPECT_EQ(tracks::all_patches(*tile).size(), laid.size());
+  EXPECT_FALSE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));  // nothing left published
+  ASSERT_TRUE(ta.reread_hashes());
+  EXPECT_EQ(ta.stats().hashes.count("0/0/0"), 1u);
+}
 
 // A heartbeat's publish is one round trip while no other host publishes in its tiles: the store
 // keeps the patch set it last stored, merges onto it, and the server checks under the tile's

@@ -192,7 +192,11 @@ Status TrailWriter::lay(const tracks::TrackPatch& patch) {
         // Present in the tile while laying tracks there (not when only reading others' ruts):
         // of the hosts laying in one tile only the last to leave stitches it. Where the server
         // is away, not present: this host stitches the tile itself when it leaves.
-        if (!t.present && !t.stale) t.present = static_cast<bool>(db_.enter_tile(id));
+        if (!t.entered && !t.stale) {
+          t.entered = true;  // asked once per opening (where the server is away, not at every patch)
+          auto in = db_.enter_tile(id);
+          t.present = in && *in;
+        }
       }
       t.dirty = true;
       t.last_touch = clock_;
@@ -259,12 +263,31 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   // patches are published first (committed before it says it leaves), and the last host to leave
   // takes them in and stitches the tile once, instead of every host stitching the whole tile and
   // stitching it again under the lock when another wrote it meanwhile.
-  if (db_.shared()) FURROW_TRY(leave_to_others(ids));
+  // The tiles this host stitches while present there: unmarked once written, or on any failure.
+  std::vector<tdb::TileId> stitching;
+  struct Unmark {
+    TrailWriter& w;
+    std::vector<tdb::TileId>& ids;
+    ~Unmark() {
+      for (const tdb::TileId& id : ids)
+        if (auto it = w.open_.find(id); it != w.open_.end() && it->second.present) {
+          it->second.present = false;
+          (void)w.db_.leave_tile(id);
+          // Hosts that left the tile to this one while it stitched published patches its stitch
+          // did not hold: looked at again once it is not there (take_over_left).
+          w.left_to_others_.insert(id);
+        }
+    }
+  } unmark{*this, stitching};
+  if (db_.shared()) FURROW_TRY(leave_to_others(ids, stitching));
   std::vector<tdb::TileWrite> writes;
   std::vector<std::string> names;
   for (const tdb::TileId& id : ids) {
     OpenTile& t = open_.at(id);
     if (!t.dirty) continue;
+    // What every host published there (those that left the tile to this one included), read
+    // now, whatever the notifications said.
+    if (db_.shared()) FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
     auto h = db_.read_height(id);
     if (!h) return std::move(h).error();
     const std::vector<float> heights = tracks::tile_heights_m(*h);
@@ -563,13 +586,14 @@ Status TrailWriter::commit_open() {
     writes.push_back(std::move(w));
     n += t.unpublished.size();
   }
-  if (writes.empty()) return Status::Ok();
+  if (writes.empty()) return left_to_others_.empty() ? Status::Ok() : take_over_left(false);
   if (auto st = db_.write_tiles(writes); !st) {
     if (st.error().code == ErrorCode::kIo) return defer(st.error());  // queued; published at a later heartbeat
     return st;
   }
   for (auto& [id, t] : open_) t.unpublished.clear();
   stats_.patches_published += n;
+  if (!left_to_others_.empty()) FURROW_TRY(take_over_left(false));
   // Tiles opened while the server was away take in what it stores.
   for (auto& [id, t] : open_)
     if (t.stale) {
@@ -579,40 +603,78 @@ Status TrailWriter::commit_open() {
   return Status::Ok();
 }
 
-Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids) {
-  // Alone in a tile (the usual case): this host stitches it, in one transaction as before.
+Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids, std::vector<tdb::TileId>& stitching) {
+  // Alone in a tile (the usual case): this host stitches it, in one transaction as before, and
+  // stays present until it has (so that hosts that left it to this one do not take it over).
   std::vector<tdb::TileId> shared_with_others;
   for (const tdb::TileId& id : ids) {
     OpenTile& t = open_.at(id);
-    if (!t.dirty || !t.present) continue;  // never marked present (the server was away): it stitches
-    auto alone = db_.leave_tile_if_alone(id);
-    if (!alone) {  // the server is away: this host stitches the tile (its write waits for the server)
-      t.present = false;
-      continue;
-    }
-    if (!*alone) {
-      shared_with_others.push_back(id);
-      continue;
-    }
-    t.present = false;
-    FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));  // what hosts that left before published
+    if (!t.dirty || !t.present) continue;  // never present (the server was away): it stitches
+    auto alone = db_.tile_unoccupied(id);  // this host's own presence does not count
+    if (alone && !*alone) shared_with_others.push_back(id);
+    else if (alone) stitching.push_back(id);
+    else t.present = false;  // the server is away: this host stitches the tile (leave_all_tiles unmarks it)
   }
   if (shared_with_others.empty()) return Status::Ok();
   // Others are there: this host's patches are published (committed before it says it leaves),
-  // then it leaves; the last to leave (one of those leaving at once, at least) stitches.
+  // then it leaves; the last to leave (one of those leaving at once, at least) stitches. Where
+  // the one it leaves the tile to stops first, this host takes the tile over (take_over_left).
   FURROW_TRY(commit_open());  // deferred where the server is away: then nothing is left to others
   for (const tdb::TileId& id : shared_with_others) {
     OpenTile& t = open_.at(id);
     t.present = false;
     auto last = db_.leave_tile(id);
-    if (!last) continue;  // the server is away: this host stitches the tile
-    if (!*last && t.unpublished.empty()) {
+    if (last && !*last && t.unpublished.empty()) {
       t.dirty = false;
       ++stats_.tiles_left_to_others;
-      left_to_others_.insert(id.to_string());  // its hash once another host stitched it (reread_hashes)
+      left_to_others_.insert(id);
+      left_keys_.insert(id.to_string());  // its hash once another host stitched it (reread_hashes)
+    } else if (last && *last) {
+      // The last: present again while it stitches (where another host holds the tile's lock
+      // this moment, not: then a host that left it may stitch it too, which merges).
+      auto in = db_.enter_tile(id);
+      t.present = in && *in;
+      if (t.present) stitching.push_back(id);
+    }
+  }
+  return Status::Ok();
+}
+
+Status TrailWriter::take_over_left(bool at_end) {
+  for (auto it = left_to_others_.begin(); it != left_to_others_.end();) {
+    const tdb::TileId id = *it;
+    if (auto o = open_.find(id); o != open_.end() && o->second.dirty) {  // laying there again: it leaves it once more
+      it = left_to_others_.erase(it);
       continue;
     }
-    FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
+    auto empty = db_.tile_unoccupied(id);
+    if (!empty) return empty.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : Status(std::move(empty).error());  // away: later
+    if (!*empty) {  // the hosts it was left to are still there
+      ++it;
+      continue;
+    }
+    auto info = db_.tile_info(tdb::Layer::kTrackPatches, id);
+    if (!info) {
+      if (info.error().code == ErrorCode::kIo && !at_end) return Status::Ok();  // the server is away: later
+      if (info.error().code != ErrorCode::kNotFound) return std::move(info).error();
+      it = left_to_others_.erase(it);  // stitched: nothing published is left there
+      continue;
+    }
+    // Published patches and nobody there: the host it was left to stopped before it stitched
+    // them (killed, or its connection lost). This host stitches the tile.
+    if (!open_.count(id))
+      if (auto st = open_tile(id); !st) return st.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : st;  // away: later
+    it = left_to_others_.erase(it);
+    OpenTile& t = open_.at(id);
+    t.dirty = true;
+    t.entered = true;  // not present: it stitches the tile
+    // Mid-drive, where the server is away, it stays open and dirty and is written later; at
+    // the end nothing is deferred.
+    FURROW_TRY(at_end ? write_now({id}) : write({id}));
+    if (!open_.at(id).dirty) {
+      ++stats_.tiles_taken_over;
+      open_.erase(id);
+    }
   }
   return Status::Ok();
 }
@@ -662,7 +724,7 @@ Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
 }
 
 Status TrailWriter::reread_hashes() {
-  for (const std::string& key : left_to_others_) stats_.hashes.try_emplace(key);
+  for (const std::string& key : left_keys_) stats_.hashes.try_emplace(key);
   for (auto it = stats_.hashes.begin(); it != stats_.hashes.end();) {
     auto& [key, hash] = *it;
     auto id = tdb::parse_tile_id(key);
@@ -690,10 +752,21 @@ std::uint64_t TrailWriter::held_free_bytes() const {
 }
 
 Status TrailWriter::flush_all() {
+  // Whatever happens, this host is present in no tile after it (a presence an error left
+  // behind would make other hosts leave tiles to it).
+  struct LeaveAll {
+    tdb::TerrainDb& db;
+    ~LeaveAll() {
+      if (db.shared()) (void)db.leave_all_tiles();
+    }
+  } leave_all{db_};
   std::vector<tdb::TileId> all;
   for (const auto& [id, t] : open_) all.push_back(id);
   // The end: nothing is deferred (a server that stays away past the retry limit fails the drive).
   if (auto st = write_now(all); !st) return st;
+  open_.clear();
+  // Tiles left to hosts that stopped before stitching them: this host's last chance to.
+  if (!left_to_others_.empty()) FURROW_TRY(take_over_left(true));
   open_.clear();
   return Status::Ok();
 }

@@ -139,14 +139,20 @@ class TerrainDb {
   std::uint64_t round_trips() const;
   // A writer's presence in a level-0 tile, so that of the hosts laying tracks in one tile only
   // the last to leave stitches it (the others publish their patches and move on). enter_tile
-  // marks this connection present (a shared advisory lock held by its session: a host that dies
-  // or loses its connection is present no more). leave_tile_if_alone: where no other host is
-  // present, unmarks it and says true; else false and it stays present. leave_tile unmarks it
-  // and says whether no other host was present then: of hosts that leave at once, one at least
-  // hears true. A file world has one writer: always true.
-  Status enter_tile(TileId id);
+  // marks this connection present where it can at once (a shared advisory lock of its session:
+  // a host that dies or loses its connection is present no more) and says whether it did.
+  // leave_tile_if_alone: where no other host is present, unmarks it and says true; else false
+  // and it stays present. leave_tile unmarks it and says whether no other host was present
+  // then: of hosts that leave at once, one at least hears true. tile_unoccupied: whether no
+  // other host is present (this connection's presence does not count). leave_all_tiles unmarks
+  // every tile. Tiles of level 0 under 2^20 a side (worlds of ids under 2^23) only; elsewhere
+  // nobody is ever present. A file
+  // world has one writer: never present, always alone.
+  Result<bool> enter_tile(TileId id);
   Result<bool> leave_tile_if_alone(TileId id);
   Result<bool> leave_tile(TileId id);
+  Result<bool> tile_unoccupied(TileId id);
+  Status leave_all_tiles();
   // How long a call waits for a lost server to come back (reconnecting with backoff) before it
   // fails with kIo; default FURROW_PG_RETRY_S or 30 s. A drive that keeps going while the server
   // is away sets it short. No effect on a file.

@@ -77,6 +77,7 @@ struct TrailStats {
   std::uint64_t patches_published = 0;    // patches published at heartbeats (track_patches layer)
   std::uint64_t offline_commits = 0;      // commits deferred because the server was away
   std::uint64_t tiles_left_to_others = 0; // tiles left while other hosts laid tracks there: published, not stitched (the last to leave stitches)
+  std::uint64_t tiles_taken_over = 0;     // tiles left to hosts that stopped before stitching them, stitched by this one
   std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
   std::uint64_t heap_trims = 0;           // writes after which freed memory was handed back (kept_free_bytes)
   std::uint64_t peak_free_heap_bytes = 0; // the most freed memory the process held after a write (as kept_free_bytes counts it)
@@ -138,6 +139,7 @@ class TrailWriter {
     std::vector<tracks::TrackPatch> unpublished;  // laid since the last heartbeat (commit_open)
     bool stale = false;  // opened while the server was away: what it stores is taken in later
     bool present = false;  // marked present in the tile on the server (TerrainDb::enter_tile)
+    bool entered = false;  // enter_tile asked (once per opening)
   };
   Status write_now(std::vector<tdb::TileId> ids);
   std::uint64_t held_free_bytes() const;  // as TrailOptions::kept_free_bytes counts it
@@ -150,8 +152,12 @@ class TrailWriter {
   Status take_stored(OpenTile& t, std::initializer_list<tdb::Layer> layers);
   // On a shared world, before the tiles `ids` are written as this host leaves them: publishes
   // their patches, says it leaves each, and leaves those that other hosts still lay tracks in
-  // to them (not dirty any more); takes in the others' published patches where it is the last.
-  Status leave_to_others(std::span<const tdb::TileId> ids);
+  // to them (not dirty any more); `stitching` gets those it stitches while present there.
+  Status leave_to_others(std::span<const tdb::TileId> ids, std::vector<tdb::TileId>& stitching);
+  // Tiles this host left to others that nobody is in any more while patches are still published
+  // there (the host they were left to stopped first): stitched by this host. At heartbeats and
+  // at the end.
+  Status take_over_left(bool at_end);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
@@ -180,7 +186,8 @@ class TrailWriter {
   std::map<std::string, LeftOut> left_out_;
   std::map<tdb::TileId, OpenTile> open_;
   std::set<tdb::TileId> absent_;  // tiles known to hold no tracks (probe asks the world once)
-  std::set<std::string> left_to_others_;  // tiles this host left to others to stitch (their hashes: reread_hashes)
+  std::set<tdb::TileId> left_to_others_;  // tiles left to others to stitch, until stitched or taken over (take_over_left)
+  std::set<std::string> left_keys_;       // every tile it left to others (their hashes: reread_hashes)
   std::uint64_t clock_ = 0;
   TrailStats stats_;
   std::string last_error_;
