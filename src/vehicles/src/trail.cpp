@@ -566,6 +566,11 @@ Status TrailWriter::settle(std::span<const Point> positions) {
 }
 
 Status TrailWriter::commit_open() {
+  FURROW_TRY(publish_open());
+  return left_to_others_.empty() ? Status::Ok() : take_over_left(false);
+}
+
+Status TrailWriter::publish_open() {
   const tdb::LevelGrid g = db_.grid(0);
   std::vector<tdb::TileWrite> writes;
   std::vector<std::string> names;
@@ -586,14 +591,13 @@ Status TrailWriter::commit_open() {
     writes.push_back(std::move(w));
     n += t.unpublished.size();
   }
-  if (writes.empty()) return left_to_others_.empty() ? Status::Ok() : take_over_left(false);
+  if (writes.empty()) return Status::Ok();
   if (auto st = db_.write_tiles(writes); !st) {
     if (st.error().code == ErrorCode::kIo) return defer(st.error());  // queued; published at a later heartbeat
     return st;
   }
   for (auto& [id, t] : open_) t.unpublished.clear();
   stats_.patches_published += n;
-  if (!left_to_others_.empty()) FURROW_TRY(take_over_left(false));
   // Tiles opened while the server was away take in what it stores.
   for (auto& [id, t] : open_)
     if (t.stale) {
@@ -619,7 +623,9 @@ Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids, std::vecto
   // Others are there: this host's patches are published (committed before it says it leaves),
   // then it leaves; the last to leave (one of those leaving at once, at least) stitches. Where
   // the one it leaves the tile to stops first, this host takes the tile over (take_over_left).
-  FURROW_TRY(commit_open());  // deferred where the server is away: then nothing is left to others
+  // Only the publish (no take-over of other tiles here: it would write, and may close, tiles of
+  // the write this is part of). Deferred where the server is away: then nothing is left to others.
+  FURROW_TRY(publish_open());
   for (const tdb::TileId& id : shared_with_others) {
     OpenTile& t = open_.at(id);
     t.present = false;
@@ -670,9 +676,10 @@ Status TrailWriter::take_over_left(bool at_end) {
     t.entered = true;  // not present: it stitches the tile
     // Mid-drive, where the server is away, it stays open and dirty and is written later; at
     // the end nothing is deferred.
+    const std::uint64_t written = stats_.tiles_written;
     FURROW_TRY(at_end ? write_now({id}) : write({id}));
     if (!open_.at(id).dirty) {
-      ++stats_.tiles_taken_over;
+      if (stats_.tiles_written > written) ++stats_.tiles_taken_over;  // (a failed build leaves them published)
       open_.erase(id);
     }
   }

@@ -110,6 +110,8 @@ class TrailWriter {
   // other hosts see the ruts while this one still drives there. The tracks tiles are stitched
   // as the vehicles leave them (settle), which takes the published patches into them.
   Status commit_open();
+  // commit_open's publish alone (no take-over of tiles left to others).
+  Status publish_open();
   // Other hosts wrote these tiles (TerrainDb::poll_changes): the open ones take the patches they
   // do not hold yet, so that the wheels ride in the other vehicles' ruts; the others are read
   // afresh when next needed.
