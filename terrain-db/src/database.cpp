@@ -246,7 +246,6 @@ Result<std::vector<TileChange>> TerrainDb::poll_changes() {
 void TerrainDb::set_retry_limit(double seconds) { impl_->store->set_retry_limit(seconds); }
 std::uint64_t TerrainDb::round_trips() const { return impl_->store->round_trips(); }
 Result<bool> TerrainDb::enter_tile(TileId id) { return impl_->store->enter_tile(id); }
-Result<bool> TerrainDb::leave_tile_if_alone(TileId id) { return impl_->store->leave_tile_if_alone(id); }
 Result<bool> TerrainDb::leave_tile(TileId id) { return impl_->store->leave_tile(id); }
 Result<bool> TerrainDb::tile_unoccupied(TileId id) { return impl_->store->tile_unoccupied(id); }
 Status TerrainDb::leave_all_tiles() { return impl_->store->leave_all_tiles(); }

@@ -631,21 +631,14 @@ class PgStore final : public Store {
   Result<bool> enter_tile(TileId id) override {
     return presence_query(id, "SELECT pg_try_advisory_lock_shared($1::bigint)", "entering");
   }
-  // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
-  // never counts a session's own locks against it): no other host is present. Where it is free,
-  // this session's presence is released too. The unlocks are summed so that both run.
-  Result<bool> leave_tile_if_alone(TileId id) override {
-    return presence_query(id,
-                          "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN "
-                          "(pg_advisory_unlock($1::bigint)::integer + pg_advisory_unlock_shared($1::bigint)::integer) >= 1 ELSE false END",
-                          "leaving");
-  }
   // Unlocks this session's presence (nothing where a reconnect lost it: the server's warning is
   // not shown), then whether any other host is present.
   Result<bool> leave_tile(TileId id) override {
     if (auto r = presence_query(id, "SELECT pg_advisory_unlock_shared($1::bigint)", "leaving"); !r) return std::move(r).error();
     return tile_unoccupied(id);
   }
+  // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
+  // never counts a session's own locks against it): no other host is present.
   Result<bool> tile_unoccupied(TileId id) override {
     const auto key = presence_key(id);
     if (!key) return true;

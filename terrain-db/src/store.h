@@ -49,7 +49,6 @@ class Store {
   virtual std::uint64_t round_trips() const { return 0; }
   // A writer's presence in a tile (TerrainDb::enter_tile, leave_tile); a file has one writer.
   virtual Result<bool> enter_tile(TileId /*id*/) { return false; }
-  virtual Result<bool> leave_tile_if_alone(TileId /*id*/) { return true; }
   virtual Result<bool> leave_tile(TileId /*id*/) { return true; }
   virtual Result<bool> tile_unoccupied(TileId /*id*/) { return true; }
   virtual Status leave_all_tiles() { return Status::Ok(); }

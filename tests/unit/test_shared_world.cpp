@@ -910,15 +910,15 @@ TEST(SharedWorld, PresenceInATileSaysWhoIsLastToLeave) {
   auto no = [](const Result<bool>& r) { return r && !*r; };
   EXPECT_TRUE(yes(a->enter_tile(t)));
   EXPECT_TRUE(yes(b->enter_tile(t)));
-  EXPECT_TRUE(no(a->leave_tile_if_alone(t)));  // b is there: a stays present
+  EXPECT_TRUE(no(a->tile_unoccupied(t)));  // b is there: a stays present
   EXPECT_TRUE(no(b->tile_unoccupied(t)));
   EXPECT_TRUE(no(a->leave_tile(t)));           // b is there still
-  EXPECT_TRUE(yes(b->leave_tile_if_alone(t)));
+  EXPECT_TRUE(yes(b->leave_tile(t)));
   EXPECT_TRUE(yes(a->tile_unoccupied(t)));
   // Tiles (44, 91) and (82, 457) share the 32-bit key the merging writes lock: not their presence.
   EXPECT_TRUE(yes(a->enter_tile({0, 44, 91})));
   EXPECT_TRUE(yes(b->enter_tile({0, 82, 457})));
-  EXPECT_TRUE(yes(b->leave_tile_if_alone({0, 82, 457})));
+  EXPECT_TRUE(yes(b->leave_tile({0, 82, 457})));
   EXPECT_TRUE(no(b->tile_unoccupied({0, 44, 91})));
   ASSERT_TRUE(a->leave_all_tiles());
   EXPECT_TRUE(yes(b->tile_unoccupied({0, 44, 91})));
@@ -945,7 +945,7 @@ TEST(SharedWorld, PresenceInATileSaysWhoIsLastToLeave) {
   auto f = tdb::TerrainDb::open(file, tdb::OpenMode::kReadWrite);
   ASSERT_TRUE(f);
   EXPECT_TRUE(no(f->enter_tile(t)));
-  EXPECT_TRUE(yes(f->leave_tile_if_alone(t)));
+  EXPECT_TRUE(yes(f->leave_tile(t)));
 }
 
 // A host leaves a tile to another still laying tracks there, which then stops without stitching

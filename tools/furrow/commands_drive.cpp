@@ -6,7 +6,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <memory>
 #include <numbers>
 #include <set>
@@ -232,12 +231,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
   double next_sample_m = 0;
   nlohmann::json rss_by_km = nlohmann::json::array();  // [km, resident set bytes now, pager resident bytes]
-  auto current_rss = [] {
-    std::ifstream statm("/proc/self/statm");
-    std::uint64_t pages = 0, resident = 0;
-    statm >> pages >> resident;
-    return resident * static_cast<std::uint64_t>(sysconf(_SC_PAGESIZE));
-  };
+  auto current_rss = [] { return veh::resident_bytes(); };
   while (!d.done(goal_m)) {
     if (auto st = d.step(goal_m); !st) return st.error();
     if (dusty)

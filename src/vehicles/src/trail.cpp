@@ -19,9 +19,6 @@ std::uint64_t TrailStats::track_bytes() const {
   return s;
 }
 
-namespace {
-
-// This process's resident bytes (/proc/self/statm), 0 where that cannot be read.
 std::uint64_t resident_bytes() {
   std::FILE* f = std::fopen("/proc/self/statm", "r");
   if (!f) return 0;
@@ -30,6 +27,8 @@ std::uint64_t resident_bytes() {
   std::fclose(f);
   return read ? resident * static_cast<std::uint64_t>(sysconf(_SC_PAGESIZE)) : 0;
 }
+
+namespace {
 
 // Resident memory that is not in the heap's live blocks (every arena, mmapped blocks included).
 // mallinfo2's free counts (fordblks) are no measure of it: malloc_trim hands the pages of free

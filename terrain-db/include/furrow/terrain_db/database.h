@@ -141,15 +141,13 @@ class TerrainDb {
   // the last to leave stitches it (the others publish their patches and move on). enter_tile
   // marks this connection present where it can at once (a shared advisory lock of its session:
   // a host that dies or loses its connection is present no more) and says whether it did.
-  // leave_tile_if_alone: where no other host is present, unmarks it and says true; else false
-  // and it stays present. leave_tile unmarks it and says whether no other host was present
+  // leave_tile unmarks it and says whether no other host was present
   // then: of hosts that leave at once, one at least hears true. tile_unoccupied: whether no
   // other host is present (this connection's presence does not count). leave_all_tiles unmarks
   // every tile. Tiles of level 0 under 2^20 a side (worlds of ids under 2^23) only; elsewhere
   // nobody is ever present. A file
   // world has one writer: never present, always alone.
   Result<bool> enter_tile(TileId id);
-  Result<bool> leave_tile_if_alone(TileId id);
   Result<bool> leave_tile(TileId id);
   Result<bool> tile_unoccupied(TileId id);
   Status leave_all_tiles();

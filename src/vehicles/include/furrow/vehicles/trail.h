@@ -25,6 +25,9 @@
 
 namespace furrow::veh {
 
+// This process's resident bytes (/proc/self/statm), 0 where that cannot be read.
+std::uint64_t resident_bytes();
+
 struct TrailOptions {
   double resolution_m = 0.1;         // the patch meshes' longest edge
   std::size_t max_open_tiles = 12;   // tiles with patches in memory at most
