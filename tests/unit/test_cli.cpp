@@ -416,6 +416,9 @@ const BadCliCase kBadCases[] = {
     // missing files
     {"missing_db_info", Damage::kMissing, "db info {bad}", "no such file", ""},
     {"missing_db_verify", Damage::kMissing, "db verify {bad} --json", "no such file", ""},
+    {"missing_db_settle", Damage::kMissing, "db settle {bad} --json", "no such file", ""},
+    {"truncated_half_settle", Damage::kTruncatedHalf, "db settle {bad}", "", ""},
+    {"settle_resolution_zero", Damage::kNone, "db settle {good} --resolution 0", "--resolution", ""},
     {"missing_db_height", Damage::kMissing, "height {bad} 10 10", "no such file", ""},
     {"missing_db_export", Damage::kMissing, "db export {bad} {dir}/out.tif", "no such file", "out.tif"},
     {"missing_raster_import", Damage::kMissing, "db import {bad} {dir}/imp.furrow", "no such file", "imp.furrow"},
@@ -2457,6 +2460,54 @@ TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
   const auto stored = stored_hashes(url);
   for (const auto& id : committed) EXPECT_TRUE(stored.count(id)) << "committed tile " << id << " is missing after the kill";
   EXPECT_TRUE(verifies(url));
+  // What a published at heartbeats in the tile it was killed in, b and c stitched as they
+  // finished, in their ruts or not (take_over_published): nothing is left for db settle.
+  const RunResult settle = furrow("db settle " + shell_quote(url) + " --json");
+  ASSERT_EQ(settle.code, 0) << settle;
+  const json js = parse_json(settle);
+  EXPECT_EQ(js["tiles_published"].get<int>(), 0) << settle;
+  EXPECT_EQ(js["tiles_settled"].get<int>(), 0);
+}
+
+// A host killed alone, after its heartbeats published what it laid in the tile it is in: no
+// other host is left to stitch that tile. `furrow db settle` does (the next drive's end would):
+// nothing is left published, every tile the host committed is as it was, the world verifies, and
+// a second settle has nothing to do. Bad input to it: a missing world, a bad --resolution (the
+// bad-input table).
+TEST_F(DriveCli, ServerWorldPatchesOfAHostKilledAloneAreSettled) {
+  REQUIRE_PG_SERVER();
+  const std::string url = test::PgServer::get().url("cli_settle");
+  const RunResult push = furrow("db push " + shell_quote(fresh("k.furrow").string()) + " " + shell_quote(url) + " --force");
+  ASSERT_EQ(push.code, 0) << push;
+  const fs::path log = dir_ / "killed.log";
+  // Killed 1.5 heartbeats after its first committed tile: it lays tracks in a second tile by then.
+  const std::string script = "( " + shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse --open-tiles 1 " + shell_quote(url) +
+                             " --route loop --km 20 --speed 15 --heartbeat 1 --commit-log " + shell_quote(log.string()) +
+                             " & pa=$!; for i in $(seq 600); do [ -s " + shell_quote(log.string()) +
+                             " ] && break; sleep 0.05; done; sleep 1.5; kill -9 $pa; wait $pa; exit 0 )";
+  const RunResult r = run_shell(script, dir_.path());
+  ASSERT_EQ(r.code, 0) << r;
+  const auto before = stored_hashes(url);
+  ASSERT_FALSE(before.empty()) << "the killed host committed no tile";
+  const RunResult settle = furrow("db settle " + shell_quote(url) + " --json");
+  ASSERT_EQ(settle.code, 0) << settle;
+  const json js = parse_json(settle);
+  EXPECT_GE(js["tiles_published"].get<int>(), 1) << settle;
+  EXPECT_EQ(js["tiles_settled"], js["tiles_published"]) << settle;
+  EXPECT_EQ(js["tiles_still_published"].get<int>(), 0) << settle;
+  EXPECT_EQ(js["write_failures"].get<int>(), 0) << settle;
+  EXPECT_EQ(js["tile_hashes"].size(), js["tiles_settled"].get<std::size_t>()) << settle;
+  const auto after = stored_hashes(url);
+  for (const auto& [id, hash] : before) {
+    ASSERT_TRUE(after.count(id)) << id;
+    if (!js["tile_hashes"].contains(id)) {
+      EXPECT_EQ(after.at(id), hash) << "a tile settle did not stitch changed: " << id;
+    }
+  }
+  EXPECT_TRUE(verifies(url));
+  const RunResult again = furrow("db settle " + shell_quote(url));
+  EXPECT_EQ(again.code, 0) << again;
+  EXPECT_NE(again.out.find("0 tiles with published patches"), std::string::npos) << again;
 }
 
 }  // namespace

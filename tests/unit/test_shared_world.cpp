@@ -996,6 +996,72 @@ TEST(SharedWorld, ATileLeftToAHostThatStopsIsTakenOver) {
   EXPECT_EQ(ta.stats().hashes.count("0/0/0"), 1u);
 }
 
+// A host killed while alone in a tile, after its heartbeat published its patches there (every
+// host that shared the tile had finished): nobody is left to stitch them. The next drive's end, or
+// `furrow db settle`, stitches them (take_over_published): the tile as a single writer of the
+// same patches makes it, nothing left published; a tile another host is in is left to that host.
+TEST(SharedWorld, PatchesOfAHostThatDiedAloneInATileAreSettled) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "settle");
+  veh::TrailOptions o;
+  o.resolution_m = 0.25;
+  std::mt19937 rng(8);
+  std::vector<tracks::TrackPatch> laid;
+  for (int k = 0; k < 5; ++k) laid.push_back(random_patch(rng, k));
+  {
+    auto bo = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(bo);
+    veh::TrailWriter b(*bo, o);
+    for (const auto& p : laid) ASSERT_TRUE(b.lay(p));
+    ASSERT_TRUE(b.commit_open()) << b.last_error();  // published at a heartbeat
+    // b dies here: no flush, its session ends with the handle (the server drops its presence).
+  }
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(a);
+  ASSERT_TRUE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));
+  EXPECT_FALSE(a->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
+  // A host present in the tile (c, still driving there): the tile is left to it.
+  auto co = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(co);
+  auto entered = co->enter_tile({0, 0, 0});
+  ASSERT_TRUE(entered && *entered);
+  {
+    veh::TrailWriter early(*a, o);
+    ASSERT_TRUE(early.take_over_published()) << early.last_error();
+    EXPECT_EQ(early.stats().tiles_settled, 0u);
+    EXPECT_FALSE(a->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
+  }
+  ASSERT_TRUE(co->leave_all_tiles());
+  veh::TrailWriter settler(*a, o);
+  std::uint64_t settled = 0;
+  for (int n = 0; n < 500 && settled == 0; ++n) {  // c's unlock is seen at once; b's end too (a Unix socket)
+    ASSERT_TRUE(settler.take_over_published()) << settler.last_error();
+    settled = settler.stats().tiles_settled;
+    if (settled == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_EQ(settled, 1u);
+  EXPECT_EQ(settler.stats().tiles_taken_over, 0u);
+  auto blob = a->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(blob);
+  EXPECT_FALSE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));  // nothing left published
+  const fs::path single = test::make_ramp_world(dir / "single.furrow", 0.02);
+  auto file_db = tdb::TerrainDb::open(single, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(file_db);
+  {
+    veh::TrailWriter w(*file_db, o);
+    for (const auto& p : laid) ASSERT_TRUE(w.lay(p));
+    ASSERT_TRUE(w.flush_all()) << w.last_error();
+  }
+  auto want = file_db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(want);
+  EXPECT_EQ(tracks::blob_hash_hex(*blob), tracks::blob_hash_hex(*want));
+  // Settling again finds nothing to do.
+  veh::TrailWriter again(*a, o);
+  ASSERT_TRUE(again.take_over_published());
+  EXPECT_EQ(again.stats().tiles_settled, 0u);
+}
+
 // A heartbeat's publish is one round trip while no other host publishes in its tiles: the store
 // keeps the patch set it last stored, merges onto it, and the server checks under the tile's
 // lock that the tile is still that. A tile another host wrote, heard of, goes the long way at

@@ -322,6 +322,41 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     }
   });
 
+  // settle: stitch what hosts published and nobody is left to stitch
+  struct SettleArgs { std::string db; double resolution_m = 0.1; bool json = false; };
+  auto st_args = std::make_shared<SettleArgs>();
+  CLI::App* settle = db->add_subcommand(
+      "settle", "Stitch the tracks hosts published in tiles that no host is in any more (one killed while alone in its tile)");
+  settle->add_option("DB", st_args->db, "World (a file, or a server URL)")->required();
+  settle->add_option("--resolution", st_args->resolution_m, "Longest edge of the patch meshes [m]: the drives' --resolution")->capture_default_str();
+  settle->add_flag("--json", st_args->json, "Print the report as JSON");
+  settle->callback([st_args, &outcome] {
+    if (!(st_args->resolution_m >= 0.01 && st_args->resolution_m <= 5)) return void(outcome.exit_code = fail("--resolution must be in [0.01, 5] m"));
+    auto opened = tdb::TerrainDb::open(st_args->db, tdb::OpenMode::kReadWrite);
+    if (!opened) return void(outcome.exit_code = fail(opened.error()));
+    tdb::TerrainDb& w = *opened;
+    auto published = w.count_tiles(tdb::Layer::kTrackPatches, 0);
+    if (!published) return void(outcome.exit_code = fail(published.error()));
+    veh::TrailOptions o;
+    o.resolution_m = st_args->resolution_m;
+    veh::TrailWriter trail(w, o);
+    if (auto st = trail.take_over_published(); !st) return void(outcome.exit_code = fail(st.error()));
+    auto left = w.count_tiles(tdb::Layer::kTrackPatches, 0);
+    if (!left) return void(outcome.exit_code = fail(left.error()));
+    const veh::TrailStats& s = trail.stats();
+    if (st_args->json) {
+      json hashes = json::object();
+      for (const auto& [k, v] : s.hashes) hashes[k] = v;
+      print_json({{"world", st_args->db}, {"tiles_published", published->total()}, {"tiles_settled", s.tiles_settled},
+                  {"tiles_still_published", left->total()}, {"write_failures", s.write_failures}, {"tile_hashes", hashes}});
+    } else {
+      std::printf("%s: %llu tiles with published patches, %llu stitched, %llu left (a host is in them, or a stitch failed)\n",
+                  st_args->db.c_str(), static_cast<unsigned long long>(published->total()), static_cast<unsigned long long>(s.tiles_settled),
+                  static_cast<unsigned long long>(left->total()));
+    }
+    if (s.write_failures > 0) outcome.exit_code = fail("a settled tile's stitched mesh failed its check: " + trail.last_error());
+  });
+
   // push, pull: a world between a file and a server (or any two locations)
   struct CopyArgs { std::string from, to; bool force = false, json = false; };
   auto add_copy = [&](const char* name, const char* help, const char* from_help, const char* to_help) {

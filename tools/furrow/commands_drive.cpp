@@ -324,6 +324,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     j["tiles_refreshed"] = s.tiles_refreshed;
     j["tiles_left_to_others"] = s.tiles_left_to_others;
     j["tiles_taken_over"] = s.tiles_taken_over;
+    j["tiles_settled"] = s.tiles_settled;
     j["patches_from_others"] = s.patches_from_others;
     j["patch_placements"] = s.patch_placements;
     j["patches_published"] = s.patches_published;

@@ -645,11 +645,13 @@ Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids, std::vecto
   return Status::Ok();
 }
 
-Status TrailWriter::take_over_left(bool at_end) {
-  for (auto it = left_to_others_.begin(); it != left_to_others_.end();) {
+Status TrailWriter::take_over_left(bool at_end) { return take_over(left_to_others_, stats_.tiles_taken_over, at_end); }
+
+Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end) {
+  for (auto it = tiles.begin(); it != tiles.end();) {
     const tdb::TileId id = *it;
     if (auto o = open_.find(id); o != open_.end() && o->second.dirty) {  // laying there again: it leaves it once more
-      it = left_to_others_.erase(it);
+      it = tiles.erase(it);
       continue;
     }
     auto empty = db_.tile_unoccupied(id);
@@ -662,14 +664,14 @@ Status TrailWriter::take_over_left(bool at_end) {
     if (!info) {
       if (info.error().code == ErrorCode::kIo && !at_end) return Status::Ok();  // the server is away: later
       if (info.error().code != ErrorCode::kNotFound) return std::move(info).error();
-      it = left_to_others_.erase(it);  // stitched: nothing published is left there
+      it = tiles.erase(it);  // stitched: nothing published is left there
       continue;
     }
     // Published patches and nobody there: the host it was left to stopped before it stitched
     // them (killed, or its connection lost). This host stitches the tile.
     if (!open_.count(id))
       if (auto st = open_tile(id); !st) return st.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : st;  // away: later
-    it = left_to_others_.erase(it);
+    it = tiles.erase(it);
     OpenTile& t = open_.at(id);
     t.dirty = true;
     t.entered = true;  // not present: it stitches the tile
@@ -678,7 +680,7 @@ Status TrailWriter::take_over_left(bool at_end) {
     const std::uint64_t written = stats_.tiles_written;
     FURROW_TRY(at_end ? write_now({id}) : write({id}));
     if (!open_.at(id).dirty) {
-      if (stats_.tiles_written > written) ++stats_.tiles_taken_over;  // (a failed build leaves them published)
+      if (stats_.tiles_written > written) ++stitched;  // (a failed build leaves them published)
       open_.erase(id);
     }
   }
@@ -774,7 +776,19 @@ Status TrailWriter::flush_all() {
   // Tiles left to hosts that stopped before stitching them: this host's last chance to.
   if (!left_to_others_.empty()) FURROW_TRY(take_over_left(true));
   open_.clear();
+  // And any other tile whose patches nobody is left to stitch (a host killed while alone there).
+  if (db_.shared()) FURROW_TRY(take_over_published());
   return Status::Ok();
+}
+
+Status TrailWriter::take_over_published() {
+  std::set<tdb::TileId> published;
+  FURROW_TRY(db_.for_each_tile(tdb::Layer::kTrackPatches, 0, [&](const tdb::TileInfo& info) {
+    // Those left to others are take_over_left's; an open one this writer stitches as it leaves.
+    if (!left_to_others_.count(info.id) && !open_.count(info.id)) published.insert(info.id);
+    return Status::Ok();
+  }));
+  return take_over(published, stats_.tiles_settled, true);
 }
 
 }  // namespace furrow::veh

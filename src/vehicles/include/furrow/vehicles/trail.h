@@ -81,6 +81,7 @@ struct TrailStats {
   std::uint64_t offline_commits = 0;      // commits deferred because the server was away
   std::uint64_t tiles_left_to_others = 0; // tiles left while other hosts laid tracks there: published, not stitched (the last to leave stitches)
   std::uint64_t tiles_taken_over = 0;     // tiles left to hosts that stopped before stitching them, stitched by this one
+  std::uint64_t tiles_settled = 0;        // other tiles with published patches and nobody present, stitched (take_over_published)
   std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
   std::uint64_t heap_trims = 0;           // writes after which freed memory was handed back (kept_free_bytes)
   std::uint64_t peak_free_heap_bytes = 0; // the most freed memory the process held after a write (as kept_free_bytes counts it)
@@ -115,6 +116,13 @@ class TrailWriter {
   Status commit_open();
   // commit_open's publish alone (no take-over of tiles left to others).
   Status publish_open();
+  // Every level-0 tile of the world with published patches (the track_patches layer) that no
+  // host is present in and this writer has not open: stitched, as if this host had been the
+  // last to leave it (tiles_settled). Such patches are left by a host that died while it was in
+  // the tile after every other host there had finished, or by one that never entered it. A
+  // shared world's drive calls it at its end (flush_all); `furrow db settle` alone. A tile
+  // another host is in is left to that host.
+  Status take_over_published();
   // Other hosts wrote these tiles (TerrainDb::poll_changes): the open ones take the patches they
   // do not hold yet, so that the wheels ride in the other vehicles' ruts; the others are read
   // afresh when next needed.
@@ -163,6 +171,8 @@ class TrailWriter {
   // there (the host they were left to stopped first): stitched by this host. At heartbeats and
   // at the end.
   Status take_over_left(bool at_end);
+  // The same for any set of tiles: those stitched leave the set and count in `stitched`.
+  Status take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
