@@ -8,6 +8,9 @@
 #include <gdal.h>
 #include <ogr_srs_api.h>
 #include <sqlite3.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -22,6 +25,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <thread>
 #include <cctype>
 #include <cmath>
 #include <numbers>
@@ -2461,41 +2466,91 @@ TEST_F(DriveCli, ServerWorldHostKilledMidDriveOthersDriveOn) {
   for (const auto& id : committed) EXPECT_TRUE(stored.count(id)) << "committed tile " << id << " is missing after the kill";
   EXPECT_TRUE(verifies(url));
   // What a published at heartbeats in the tile it was killed in, b and c stitched as they
-  // finished, in their ruts or not (take_over_published): nothing is left for db settle.
+  // finished (take_over_published) where a's presence had gone by then; db settle the rest.
+  EXPECT_EQ(jb["settle_failures"].get<int>() + jc["settle_failures"].get<int>(), 0);
   const RunResult settle = furrow("db settle " + shell_quote(url) + " --json");
   ASSERT_EQ(settle.code, 0) << settle;
-  const json js = parse_json(settle);
-  EXPECT_EQ(js["tiles_published"].get<int>(), 0) << settle;
-  EXPECT_EQ(js["tiles_settled"].get<int>(), 0);
+  EXPECT_EQ(parse_json(settle)["tiles_still_published"].get<int>(), 0) << settle;
 }
 
-// A host killed alone, after its heartbeats published what it laid in the tile it is in: no
-// other host is left to stitch that tile. `furrow db settle` does (the next drive's end would):
-// nothing is left published, every tile the host committed is as it was, the world verifies, and
-// a second settle has nothing to do. Bad input to it: a missing world, a bad --resolution (the
-// bad-input table).
+// A host killed alone while its heartbeats' patches are published in the tile it drives in (it
+// is frozen with SIGSTOP until the server holds some, then killed with SIGKILL): no other host
+// is left to stitch that tile. `furrow db settle` does (the next drive's end would): nothing is
+// left published, every tile the host committed is as it was, the world verifies, and a second
+// settle has nothing to do. Bad input to it: the bad-input table.
 TEST_F(DriveCli, ServerWorldPatchesOfAHostKilledAloneAreSettled) {
   REQUIRE_PG_SERVER();
   const std::string url = test::PgServer::get().url("cli_settle");
   const RunResult push = furrow("db push " + shell_quote(fresh("k.furrow").string()) + " " + shell_quote(url) + " --force");
   ASSERT_EQ(push.code, 0) << push;
   const fs::path log = dir_ / "killed.log";
-  // Killed 1.5 heartbeats after its first committed tile: it lays tracks in a second tile by then.
-  const std::string script = "( " + shell_quote(FURROW_BINARY) + " drive --wheel-model ellipse --open-tiles 1 " + shell_quote(url) +
-                             " --route loop --km 20 --speed 15 --heartbeat 1 --commit-log " + shell_quote(log.string()) +
-                             " & pa=$!; for i in $(seq 600); do [ -s " + shell_quote(log.string()) +
-                             " ] && break; sleep 0.05; done; sleep 1.5; kill -9 $pa; wait $pa; exit 0 )";
-  const RunResult r = run_shell(script, dir_.path());
-  ASSERT_EQ(r.code, 0) << r;
+  std::vector<std::string> args = {FURROW_BINARY, "drive", "--wheel-model", "ellipse", "--open-tiles", "1", url, "--route", "loop",
+                                   "--km", "20", "--speed", "15", "--heartbeat", "1", "--commit-log", log.string()};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t quiet;
+  posix_spawn_file_actions_init(&quiet);
+  posix_spawn_file_actions_addopen(&quiet, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&quiet, 2, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  ASSERT_EQ(posix_spawn(&pid, FURROW_BINARY, &quiet, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&quiet);
+  struct Reap {  // killed and waited for whatever the test does
+    pid_t pid;
+    ~Reap() {
+      if (pid <= 0) return;  // waited for already (never kill(-1): every process)
+      ::kill(pid, SIGKILL);
+      int status = 0;
+      ::waitpid(pid, &status, 0);
+    }
+  } reap{pid};
+  for (int i = 0; i < 1200 && (!fs::exists(log) || fs::file_size(log) == 0); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_GT(fs::exists(log) ? fs::file_size(log) : 0, 0u) << "the host committed no tile";
+  auto db = tdb::TerrainDb::open(url);
+  ASSERT_TRUE(db);
+  auto published = [&] {
+    auto n = db->count_tiles(tdb::Layer::kTrackPatches, 0);
+    return n ? n->total() : 0;
+  };
+  bool held = false;  // frozen while the server holds patches it published and has not stitched
+  for (int k = 0; k < 300 && !held; ++k) {
+    ::kill(pid, SIGSTOP);
+    held = published() > 0;
+    if (!held) {
+      ::kill(pid, SIGCONT);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  }
+  ASSERT_TRUE(held) << "the host never had patches published and unstitched";
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  reap.pid = -1;
+  // Its presence goes with its session (at once on a Unix socket: waited for all the same).
+  std::vector<tdb::TileId> left;
+  ASSERT_TRUE(db->for_each_tile(tdb::Layer::kTrackPatches, 0, [&](const tdb::TileInfo& i) {
+    left.push_back(i.id);
+    return Status::Ok();
+  }));
+  auto rw = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(rw);
+  for (const auto& id : left)
+    for (int n = 0; n < 500; ++n) {
+      auto free = rw->tile_unoccupied(id);
+      ASSERT_TRUE(free);
+      if (*free) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
   const auto before = stored_hashes(url);
   ASSERT_FALSE(before.empty()) << "the killed host committed no tile";
   const RunResult settle = furrow("db settle " + shell_quote(url) + " --json");
   ASSERT_EQ(settle.code, 0) << settle;
   const json js = parse_json(settle);
-  EXPECT_GE(js["tiles_published"].get<int>(), 1) << settle;
+  EXPECT_EQ(js["tiles_published"].get<std::size_t>(), left.size()) << settle;
   EXPECT_EQ(js["tiles_settled"], js["tiles_published"]) << settle;
   EXPECT_EQ(js["tiles_still_published"].get<int>(), 0) << settle;
-  EXPECT_EQ(js["write_failures"].get<int>(), 0) << settle;
+  EXPECT_EQ(js["settle_failures"].get<int>(), 0) << settle;
   EXPECT_EQ(js["tile_hashes"].size(), js["tiles_settled"].get<std::size_t>()) << settle;
   const auto after = stored_hashes(url);
   for (const auto& [id, hash] : before) {
@@ -2503,6 +2558,10 @@ TEST_F(DriveCli, ServerWorldPatchesOfAHostKilledAloneAreSettled) {
     if (!js["tile_hashes"].contains(id)) {
       EXPECT_EQ(after.at(id), hash) << "a tile settle did not stitch changed: " << id;
     }
+  }
+  for (const auto& [id, hash] : js["tile_hashes"].items()) {
+    ASSERT_TRUE(after.count(id)) << id;
+    EXPECT_EQ(after.at(id), hash.get<std::string>()) << id;
   }
   EXPECT_TRUE(verifies(url));
   const RunResult again = furrow("db settle " + shell_quote(url));

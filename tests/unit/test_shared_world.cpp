@@ -1021,6 +1021,17 @@ TEST(SharedWorld, PatchesOfAHostThatDiedAloneInATileAreSettled) {
   ASSERT_TRUE(a);
   ASSERT_TRUE(a->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));
   EXPECT_FALSE(a->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
+  bool gone = false;  // the server drops b's session, and its presence, at once (a Unix socket)
+  for (int n = 0; n < 500 && !gone; ++n) {
+    auto free = a->tile_unoccupied({0, 0, 0});
+    ASSERT_TRUE(free);
+    gone = *free;
+    if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(gone);
+  // A copy pulled now holds the published patches too (settled below, as a file).
+  const fs::path pulled = dir / "pulled.furrow";
+  ASSERT_TRUE(tdb::copy_world(url, pulled, {}));
   // A host present in the tile (c, still driving there): the tile is left to it.
   auto co = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
   ASSERT_TRUE(co);
@@ -1035,7 +1046,7 @@ TEST(SharedWorld, PatchesOfAHostThatDiedAloneInATileAreSettled) {
   ASSERT_TRUE(co->leave_all_tiles());
   veh::TrailWriter settler(*a, o);
   std::uint64_t settled = 0;
-  for (int n = 0; n < 500 && settled == 0; ++n) {  // c's unlock is seen at once; b's end too (a Unix socket)
+  for (int n = 0; n < 500 && settled == 0; ++n) {  // c's unlock is seen at once
     ASSERT_TRUE(settler.take_over_published()) << settler.last_error();
     settled = settler.stats().tiles_settled;
     if (settled == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -1056,10 +1067,23 @@ TEST(SharedWorld, PatchesOfAHostThatDiedAloneInATileAreSettled) {
   auto want = file_db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
   ASSERT_TRUE(want);
   EXPECT_EQ(tracks::blob_hash_hex(*blob), tracks::blob_hash_hex(*want));
+  EXPECT_EQ(settler.settled_hashes().at("0/0/0"), tracks::blob_hash_hex(*want));
+  EXPECT_EQ(settler.stats().tiles_written, 0u);  // the settled tile is not counted as this writer's own
+  EXPECT_TRUE(settler.stats().hashes.empty());
   // Settling again finds nothing to do.
   veh::TrailWriter again(*a, o);
   ASSERT_TRUE(again.take_over_published());
   EXPECT_EQ(again.stats().tiles_settled, 0u);
+  // The file pulled while the patches were only published settles to the same tile.
+  auto file = tdb::TerrainDb::open(pulled, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(file);
+  veh::TrailWriter local(*file, o);
+  ASSERT_TRUE(local.take_over_published()) << local.last_error();
+  EXPECT_EQ(local.stats().tiles_settled, 1u);
+  auto settled_file = file->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(settled_file);
+  EXPECT_EQ(tracks::blob_hash_hex(*settled_file), tracks::blob_hash_hex(*want));
+  EXPECT_FALSE(file->read_blob(tdb::Layer::kTrackPatches, {0, 0, 0}));
 }
 
 // A heartbeat's publish is one round trip while no other host publishes in its tiles: the store

@@ -340,21 +340,24 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     veh::TrailOptions o;
     o.resolution_m = st_args->resolution_m;
     veh::TrailWriter trail(w, o);
-    if (auto st = trail.take_over_published(); !st) return void(outcome.exit_code = fail(st.error()));
+    const Status settled = trail.take_over_published();
+    if (!settled) return void(outcome.exit_code = fail(settled.error()));
     auto left = w.count_tiles(tdb::Layer::kTrackPatches, 0);
     if (!left) return void(outcome.exit_code = fail(left.error()));
     const veh::TrailStats& s = trail.stats();
     if (st_args->json) {
-      json hashes = json::object();
-      for (const auto& [k, v] : s.hashes) hashes[k] = v;
-      print_json({{"world", st_args->db}, {"tiles_published", published->total()}, {"tiles_settled", s.tiles_settled},
-                  {"tiles_still_published", left->total()}, {"write_failures", s.write_failures}, {"tile_hashes", hashes}});
+      print_json({{"world", w.location()}, {"tiles_published", published->total()}, {"tiles_settled", s.tiles_settled},
+                  {"settle_failures", s.settle_failures}, {"tiles_still_published", left->total()}, {"seconds", s.settle_s},
+                  {"tile_hashes", trail.settled_hashes()}});
     } else {
-      std::printf("%s: %llu tiles with published patches, %llu stitched, %llu left (a host is in them, or a stitch failed)\n",
-                  st_args->db.c_str(), static_cast<unsigned long long>(published->total()), static_cast<unsigned long long>(s.tiles_settled),
+      std::printf("%s: %llu tiles with published patches, %llu stitched, %llu still published (a host is in them, or their stitch failed)\n",
+                  w.location().c_str(), static_cast<unsigned long long>(published->total()), static_cast<unsigned long long>(s.tiles_settled),
                   static_cast<unsigned long long>(left->total()));
     }
-    if (s.write_failures > 0) outcome.exit_code = fail("a settled tile's stitched mesh failed its check: " + trail.last_error());
+    if (s.settle_failures > 0) {
+      std::fflush(stdout);
+      outcome.exit_code = fail(std::to_string(s.settle_failures) + " tiles could not be settled, the last: " + trail.last_error());
+    }
   });
 
   // push, pull: a world between a file and a server (or any two locations)

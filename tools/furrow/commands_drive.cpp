@@ -309,6 +309,13 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!loops.empty()) j["loops"] = loops;
   if (!planning_unreadable.empty()) j["planning_unreadable"] = planning_unreadable;  // a loop tried and left for it
   j["store"] = d.db().shared() ? "postgresql" : "sqlite";
+  if (d.db().shared()) {
+    // Other hosts' published patches that nobody was left to stitch, stitched at the end (not
+    // in the figures above, which are this drive's own tracks).
+    j["tiles_settled"] = s.tiles_settled;
+    j["settle_failures"] = s.settle_failures;
+    j["settle_s"] = s.settle_s;
+  }
   j["stored_bytes"] = d.db().file_bytes();
   if (dc.heartbeat_s > 0) {
     // A host among others: what it committed and what it took in from them.
@@ -324,7 +331,6 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     j["tiles_refreshed"] = s.tiles_refreshed;
     j["tiles_left_to_others"] = s.tiles_left_to_others;
     j["tiles_taken_over"] = s.tiles_taken_over;
-    j["tiles_settled"] = s.tiles_settled;
     j["patches_from_others"] = s.patches_from_others;
     j["patch_placements"] = s.patch_placements;
     j["patches_published"] = s.patches_published;
@@ -333,7 +339,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     j["change_latency_samples"] = lat.size();
   }
   if (dusty) j.update(dust_json(dusty->report(), d.vehicles().front().spec().mass_kg));  // water_points > 0: no loop on land; vehicles stop at the shore
-  if (s.write_failures > 0) j["last_write_failure"] = d.trail().last_error();
+  if (s.write_failures > 0 || s.settle_failures > 0) j["last_write_failure"] = d.trail().last_error();
   if (s.revisit_mismatches > 0)
     return make_error(ErrorCode::kCorrupt, "tracks read back differently from what was written (" + std::to_string(s.revisit_mismatches) + " tiles)");
   return j;

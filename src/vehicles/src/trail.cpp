@@ -42,7 +42,14 @@ std::uint64_t resident_beyond_live() {
 }  // namespace
 
 TrailWriter::TrailWriter(tdb::TerrainDb& db, TrailOptions o, std::function<void(const std::vector<std::string>&)> on_commit)
-    : db_(db), options_(o), on_commit_(std::move(on_commit)), baseline_beyond_live_(resident_beyond_live()) {}
+    : db_(db), options_(o), on_commit_(std::move(on_commit)), baseline_beyond_live_(resident_beyond_live()) {
+  if (db_.shared()) {
+    reads_published_ = true;
+  } else {
+    auto published = db_.count_tiles(tdb::Layer::kTrackPatches, 0);
+    reads_published_ = published && published->total() > 0;
+  }
+}
 
 tracks::TrackPatch wheel_patch(const std::array<Point, 2>& back, const std::array<Point, 2>& front, double depth_m, double rim_height_m,
                                double rim_fraction, double distance_m) {
@@ -147,8 +154,8 @@ Status TrailWriter::open_tile(tdb::TileId id) {
   } else if (blob.error().code != ErrorCode::kNotFound) {
     return std::move(blob).error();
   }
-  // The tracks tile was read above; on a shared world the published patches too.
-  if (db_.shared()) FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
+  // The tracks tile was read above; on a shared world (or a file pulled from one) the published patches too.
+  if (reads_published_) FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
   open_.emplace(id, std::move(t));
   stats_.peak_open_tiles = std::max<std::uint64_t>(stats_.peak_open_tiles, open_.size());
   return Status::Ok();
@@ -286,7 +293,8 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     if (!t.dirty) continue;
     // What every host published there (those that left the tile to this one included), read
     // now, whatever the notifications said.
-    if (db_.shared()) FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
+    if (reads_published_) FURROW_TRY(take_stored(t, {tdb::Layer::kTrackPatches}));
+    tried_.insert(id);
     auto h = db_.read_height(id);
     if (!h) return std::move(h).error();
     const std::vector<float> heights = tracks::tile_heights_m(*h);
@@ -304,7 +312,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     // Every patch this writer laid or took in: the tile accounts for all of them (stitched, left
     // out as near copies of deeper ones, or dropped as degenerate).
     std::vector<tracks::TrackPatch> accounted;
-    if (db_.shared())
+    if (reads_published_)
       for (const tracks::TrackPatch& p : t.patches) accounted.push_back(tracks::quantise(p, t.origin_x, t.origin_y));  // as published
     count_left_out(id.to_string(), {tile->patches_near_copies, tile->patches_dropped, tile->drop_excess_m});
     tdb::TileWrite w;
@@ -348,7 +356,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     stats_.bytes[id.to_string()] = w.blob.size();
     names.push_back(id.to_string());
     writes.push_back(std::move(w));
-    if (db_.shared()) {
+    if (reads_published_) {
       // The published patches the tile now holds leave the track_patches layer (others' stay).
       tdb::TileWrite pw;
       pw.layer = tdb::Layer::kTrackPatches;
@@ -565,6 +573,13 @@ Status TrailWriter::settle(std::span<const Point> positions) {
 }
 
 Status TrailWriter::commit_open() {
+  // A tile this host lays tracks in without being present (its try met another host's momentary
+  // probe): tried again, so that others leave it to this host rather than stitch it under it.
+  for (auto& [id, t] : open_)
+    if (t.dirty && t.entered && !t.present && !t.stale) {
+      auto in = db_.enter_tile(id);
+      t.present = in && *in;
+    }
   FURROW_TRY(publish_open());
   return left_to_others_.empty() ? Status::Ok() : take_over_left(false);
 }
@@ -647,7 +662,17 @@ Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids, std::vecto
 
 Status TrailWriter::take_over_left(bool at_end) { return take_over(left_to_others_, stats_.tiles_taken_over, at_end); }
 
-Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end) {
+Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end, std::uint64_t* failed,
+                              std::set<tdb::TileId>* done) {
+  // With `failed`: a tile that cannot be read or stitched is counted and left (the server away
+  // is still returned: every other tile would fail the same).
+  auto skip = [&](const Error& e, std::set<tdb::TileId>::iterator& it) {
+    if (!failed || e.code == ErrorCode::kIo) return false;
+    ++*failed;
+    last_error_ = "tile " + it->to_string() + ": " + e.message;
+    it = tiles.erase(it);
+    return true;
+  };
   for (auto it = tiles.begin(); it != tiles.end();) {
     const tdb::TileId id = *it;
     if (auto o = open_.find(id); o != open_.end() && o->second.dirty) {  // laying there again: it leaves it once more
@@ -669,18 +694,42 @@ Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitc
     }
     // Published patches and nobody there: the host it was left to stopped before it stitched
     // them (killed, or its connection lost). This host stitches the tile.
-    if (!open_.count(id))
-      if (auto st = open_tile(id); !st) return st.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : st;  // away: later
+    const bool was_open = open_.count(id) > 0;
+    if (!was_open)
+      if (auto st = open_tile(id); !st) {
+        if (skip(st.error(), it)) continue;
+        return st.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : st;  // away: later
+      }
     it = tiles.erase(it);
     OpenTile& t = open_.at(id);
     t.dirty = true;
-    t.entered = true;  // not present: it stitches the tile
+    // Present while it stitches, as a host that is last to leave is: another host looking for
+    // tiles to take over leaves this one to it (and where a host entered meanwhile, this one
+    // leaves the tile to that host). Where the try fails, not present: it stitches anyway.
+    t.entered = true;
+    if (db_.shared() && !t.present) {
+      auto in = db_.enter_tile(id);
+      t.present = in && *in;
+    }
     // Mid-drive, where the server is away, it stays open and dirty and is written later; at
     // the end nothing is deferred.
-    const std::uint64_t written = stats_.tiles_written;
-    FURROW_TRY(at_end ? write_now({id}) : write({id}));
+    const std::uint64_t written = stats_.tiles_written, failures = stats_.write_failures;
+    if (Status st = at_end ? write_now({id}) : write({id}); !st) {
+      if (failed && st.error().code != ErrorCode::kIo) {
+        if (!was_open) open_.erase(id);
+        ++*failed;
+        last_error_ = "tile " + id.to_string() + ": " + st.error().message;
+        continue;
+      }
+      return st;
+    }
     if (!open_.at(id).dirty) {
-      if (stats_.tiles_written > written) ++stitched;  // (a failed build leaves them published)
+      // Stitched only where the tile was written and its stitch (or the merge with what another
+      // host stored meanwhile) passed its check: else its patches stay published.
+      if (stats_.tiles_written > written && stats_.write_failures == failures) {
+        ++stitched;
+        if (done) done->insert(id);
+      } else if (failed && stats_.write_failures > failures) ++*failed;
       open_.erase(id);
     }
   }
@@ -776,19 +825,45 @@ Status TrailWriter::flush_all() {
   // Tiles left to hosts that stopped before stitching them: this host's last chance to.
   if (!left_to_others_.empty()) FURROW_TRY(take_over_left(true));
   open_.clear();
-  // And any other tile whose patches nobody is left to stitch (a host killed while alone there).
-  if (db_.shared()) FURROW_TRY(take_over_published());
+  // And a few other tiles whose patches nobody is left to stitch (a host killed while alone
+  // there): best effort, the drive's own tracks are committed (a failure is counted and said).
+  if (db_.shared() && options_.settle_tiles_at_end > 0)
+    if (Status st = take_over_published(options_.settle_tiles_at_end); !st) {
+      ++stats_.settle_failures;
+      last_error_ = "settling other hosts' published patches: " + st.error().message;
+    }
   return Status::Ok();
 }
 
-Status TrailWriter::take_over_published() {
+Status TrailWriter::take_over_published(std::size_t max_tiles) {
+  const auto t0 = std::chrono::steady_clock::now();
   std::set<tdb::TileId> published;
   FURROW_TRY(db_.for_each_tile(tdb::Layer::kTrackPatches, 0, [&](const tdb::TileInfo& info) {
-    // Those left to others are take_over_left's; an open one this writer stitches as it leaves.
-    if (!left_to_others_.count(info.id) && !open_.count(info.id)) published.insert(info.id);
+    // Those left to others are take_over_left's; an open one this writer stitches as it leaves;
+    // one it wrote or tried to is not tried again (a stitch that failed fails again).
+    if (published.size() < max_tiles && !left_to_others_.count(info.id) && !open_.count(info.id) && !tried_.count(info.id))
+      published.insert(info.id);
     return Status::Ok();
   }));
-  return take_over(published, stats_.tiles_settled, true);
+  if (published.empty()) return Status::Ok();
+  // The drive's own figures stay the drive's: what settling adds is put back, but for its counts.
+  const TrailStats drive = stats_;
+  const std::map<std::string, LeftOut> left_out = left_out_;
+  reads_published_ = true;
+  std::uint64_t settled = 0, failed = 0;
+  std::set<tdb::TileId> done;
+  const Status st = take_over(published, settled, true, &failed, &done);
+  for (const tdb::TileId& id : done)
+    if (auto h = stats_.hashes.find(id.to_string()); h != stats_.hashes.end()) settled_hashes_[h->first] = h->second;
+  const std::uint64_t peak_free = stats_.peak_free_heap_bytes, trims = stats_.heap_trims;
+  const double longest = stats_.write_s_max;
+  stats_ = drive;
+  left_out_ = left_out;
+  stats_.peak_free_heap_bytes = peak_free, stats_.heap_trims = trims, stats_.write_s_max = longest;
+  stats_.tiles_settled += settled;
+  stats_.settle_failures += failed;
+  stats_.settle_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return st;
 }
 
 }  // namespace furrow::veh

@@ -44,6 +44,10 @@ struct TrailOptions {
   // 40 MB smaller between writes and 6-8 % lower at its peak, and makes it 1.4 times slower:
   // each build faults its pages in again (on this project's VMs ~4.5 us a page).
   std::size_t kept_free_bytes = std::size_t{128} << 20;
+  // At the end of a drive on a shared world: the most tiles of other hosts' published patches
+  // that nobody is left to stitch (take_over_published) this writer stitches; the rest are left
+  // to the next drive's end or `furrow db settle`. 0: none.
+  std::size_t settle_tiles_at_end = 4;
 };
 
 struct TrailStats {
@@ -81,7 +85,13 @@ struct TrailStats {
   std::uint64_t offline_commits = 0;      // commits deferred because the server was away
   std::uint64_t tiles_left_to_others = 0; // tiles left while other hosts laid tracks there: published, not stitched (the last to leave stitches)
   std::uint64_t tiles_taken_over = 0;     // tiles left to hosts that stopped before stitching them, stitched by this one
-  std::uint64_t tiles_settled = 0;        // other tiles with published patches and nobody present, stitched (take_over_published)
+  // take_over_published: tiles of published patches nobody was left to stitch, stitched by this
+  // writer; those whose stitch or read failed (left published); the time it took. Not part of
+  // the figures above (tile counts, hashes, bytes, patches taken in, build and commit times):
+  // they are the drive's own tiles.
+  std::uint64_t tiles_settled = 0;
+  std::uint64_t settle_failures = 0;
+  double settle_s = 0;
   std::uint64_t peak_queued_patches = 0;  // the most patches held for a server that was away
   std::uint64_t heap_trims = 0;           // writes after which freed memory was handed back (kept_free_bytes)
   std::uint64_t peak_free_heap_bytes = 0; // the most freed memory the process held after a write (as kept_free_bytes counts it)
@@ -122,7 +132,12 @@ class TrailWriter {
   // the tile after every other host there had finished, or by one that never entered it. A
   // shared world's drive calls it at its end (flush_all); `furrow db settle` alone. A tile
   // another host is in is left to that host.
-  Status take_over_published();
+  // At most max_tiles of them (in key order). A tile that fails (unreadable, or its stitch fails
+  // its check) is counted in settle_failures, its reason in last_error(), and the others are
+  // still settled; only a failure to list them or a server that is away is returned.
+  Status take_over_published(std::size_t max_tiles = SIZE_MAX);
+  // The tiles take_over_published stitched, "level/x/y" -> the hash of the tracks tile stored.
+  const std::map<std::string, std::string>& settled_hashes() const { return settled_hashes_; }
   // Other hosts wrote these tiles (TerrainDb::poll_changes): the open ones take the patches they
   // do not hold yet, so that the wheels ride in the other vehicles' ruts; the others are read
   // afresh when next needed.
@@ -171,8 +186,11 @@ class TrailWriter {
   // there (the host they were left to stopped first): stitched by this host. At heartbeats and
   // at the end.
   Status take_over_left(bool at_end);
-  // The same for any set of tiles: those stitched leave the set and count in `stitched`.
-  Status take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end);
+  // The same for any set of tiles: those stitched leave the set, count in `stitched` and go into
+  // `done`; with `failed`, a tile that cannot be read or stitched counts there and is left (else
+  // its error is returned).
+  Status take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end, std::uint64_t* failed = nullptr,
+                   std::set<tdb::TileId>* done = nullptr);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
@@ -203,6 +221,11 @@ class TrailWriter {
   std::set<tdb::TileId> absent_;  // tiles known to hold no tracks (probe asks the world once)
   std::set<tdb::TileId> left_to_others_;  // tiles left to others to stitch, until stitched or taken over (take_over_left)
   std::set<std::string> left_keys_;       // every tile it left to others (their hashes: reread_hashes)
+  std::set<tdb::TileId> tried_;           // every tile this writer wrote or tried to (not settled again)
+  std::map<std::string, std::string> settled_hashes_;
+  // Whether tiles take in and clear the published patches (track_patches): a shared world, or a
+  // file that holds some (pulled from a server where hosts had published them).
+  bool reads_published_ = false;
   std::uint64_t clock_ = 0;
   TrailStats stats_;
   std::string last_error_;
