@@ -248,6 +248,7 @@ std::uint64_t TerrainDb::round_trips() const { return impl_->store->round_trips(
 Result<bool> TerrainDb::enter_tile(TileId id) { return impl_->store->enter_tile(id); }
 Result<bool> TerrainDb::leave_tile(TileId id) { return impl_->store->leave_tile(id); }
 Result<bool> TerrainDb::tile_unoccupied(TileId id) { return impl_->store->tile_unoccupied(id); }
+void TerrainDb::set_presence_timeout(double seconds) { impl_->store->set_presence_timeout(seconds); }
 Status TerrainDb::leave_all_tiles() { return impl_->store->leave_all_tiles(); }
 
 Status TerrainDb::set_meta_value(const std::string& key, const std::string& value) {

@@ -17,10 +17,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <map>
+#include <optional>
 #include <thread>
 
 #include "furrow/terrain_db/fnv.h"
@@ -270,6 +272,7 @@ class PgStore final : public Store {
   bool read_only = false;
   std::vector<TileChange> pending;  // notifications read while waiting for results
   double retry_limit_s = default_retry_limit();
+  double presence_timeout_s = default_presence_timeout();
   std::chrono::steady_clock::time_point next_attempt{};
   std::uint64_t round_trips_ = 0;
   // What this host last stored of its small merging tiles (TileWrite::small_merge), by change
@@ -307,6 +310,12 @@ class PgStore final : public Store {
     return e ? std::max(0.0, std::atof(e)) : 30.0;
   }
   void set_retry_limit(double seconds) override { retry_limit_s = std::max(0.0, seconds); }
+  static double default_presence_timeout() {
+    const char* e = std::getenv("FURROW_PRESENCE_TIMEOUT_S");
+    const double v = e ? std::atof(e) : 60.0;
+    return std::isfinite(v) ? std::max(0.0, v) : 60.0;
+  }
+  void set_presence_timeout(double seconds) override { presence_timeout_s = std::isfinite(seconds) ? std::max(0.0, seconds) : 0.0; }
 
   Error conn_error(const std::string& context) const {
     return make_error(ErrorCode::kIo, context + " on " + loc.shown + ": " + first_line(PQerrorMessage(conn.get())));
@@ -617,11 +626,14 @@ class PgStore final : public Store {
     if (id.level != 0 || id.x >= (1u << 20) || id.y >= (1u << 20) || world_id <= 0 || world_id >= (1 << 23)) return std::nullopt;
     return static_cast<std::int64_t>((std::uint64_t(world_id) << 40) | (std::uint64_t(id.x) << 20) | id.y);
   }
-  Result<bool> presence_query(TileId id, const char* sql, const char* doing) {
+  Result<bool> presence_query(TileId id, const char* sql, const char* doing, std::optional<std::int64_t> timeout_ms = std::nullopt) {
     const auto key = presence_key(id);
     if (!key) return false;
     return with_retry([&]() -> Result<bool> {
-      auto r = exec_params(sql, Params().add(*key), std::string(doing) + " tile " + id.to_string());
+      Params params;
+      params.add(*key);
+      if (timeout_ms) params.add(*timeout_ms);
+      auto r = exec_params(sql, params, std::string(doing) + " tile " + id.to_string());
       if (!r) return std::move(r).error();
       return PQntuples(r->get()) == 1 && PQgetvalue(r->get(), 0, 0)[0] == 't';
     });
@@ -639,11 +651,25 @@ class PgStore final : public Store {
   }
   // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
   // never counts a session's own locks against it): no other host is present.
+  // Where it is held, the sessions holding it (pg_locks: a bigint advisory key is classid, its
+  // high half, objid, its low half, objsubid 1) are looked at: only those that ran something
+  // within the presence timeout, or are inside a statement or transaction, count (a session whose
+  // state this role may not see counts).
   Result<bool> tile_unoccupied(TileId id) override {
     const auto key = presence_key(id);
     if (!key) return true;
-    return presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
-                          "asking who is in");
+    if (!(presence_timeout_s > 0))
+      return presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
+                            "asking who is in");
+    return presence_query(
+        id,
+        "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE NOT EXISTS ("
+        "SELECT 1 FROM pg_locks l LEFT JOIN pg_stat_activity a ON a.pid = l.pid "
+        "WHERE l.locktype = 'advisory' AND l.granted AND l.pid <> pg_backend_pid() "
+        "AND l.database = (SELECT oid FROM pg_database WHERE datname = current_database()) "
+        "AND l.classid = ($1::bigint >> 32)::oid AND l.objid = ($1::bigint & 4294967295)::oid AND l.objsubid = 1 "
+        "AND (coalesce(a.state, '') <> 'idle' OR coalesce(a.state_change, now()) > now() - $2::bigint * interval '1 millisecond')) END",
+        "asking who is in", static_cast<std::int64_t>(std::llround(presence_timeout_s * 1000)));
   }
   // Presence is the only session-level advisory lock furrow takes.
   Status leave_all_tiles() override {

@@ -52,6 +52,7 @@ class Store {
   virtual Result<bool> leave_tile(TileId /*id*/) { return true; }
   virtual Result<bool> tile_unoccupied(TileId /*id*/) { return true; }
   virtual Status leave_all_tiles() { return Status::Ok(); }
+  virtual void set_presence_timeout(double /*seconds*/) {}
 };
 
 // A server location as it may be shown: without its password.

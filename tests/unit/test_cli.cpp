@@ -462,6 +462,8 @@ const BadCliCase kBadCases[] = {
     {"synth_seed_negative", Damage::kNone, "db synth {dir}/s.furrow --size 65 --seed -1", "not negative", "s.furrow"},
     {"drive_vehicles_negative", Damage::kNone, "drive {good} --vehicles -2", "not negative", ""},
     {"drive_heartbeat_nan", Damage::kNone, "drive {good} --km 0.01 --heartbeat nan", "--heartbeat", ""},
+    {"drive_presence_timeout_nan", Damage::kNone, "drive {good} --km 0.01 --presence-timeout nan", "--presence-timeout", ""},
+    {"drive_presence_timeout_negative", Damage::kNone, "drive {good} --km 0.01 --presence-timeout -3", "--presence-timeout", ""},
     {"drive_keep_free_negative", Damage::kNone, "drive {good} --km 0.01 --keep-free-mb -1", "--keep-free-mb", ""},
     {"drive_keep_free_nan", Damage::kNone, "drive {good} --km 0.01 --keep-free-mb nan", "--keep-free-mb", ""},
     {"fly_tracks_range_nan", Damage::kNone, "fly {good} --no-render --frames 3 --tracks-range nan", "--tracks-range", ""},
@@ -2516,6 +2518,10 @@ TEST_F(DriveCli, ServerWorldPatchesOfAHostKilledAloneAreSettled) {
   bool held = false;  // frozen while the server holds patches it published and has not stitched
   for (int k = 0; k < 300 && !held; ++k) {
     ::kill(pid, SIGSTOP);
+    int stopped = 0;  // stopped for sure, and a commit it had sent given the time to land, before looking
+    ASSERT_EQ(::waitpid(pid, &stopped, WUNTRACED), pid);
+    ASSERT_TRUE(WIFSTOPPED(stopped));
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
     held = published() > 0;
     if (!held) {
       ::kill(pid, SIGCONT);
@@ -2533,6 +2539,7 @@ TEST_F(DriveCli, ServerWorldPatchesOfAHostKilledAloneAreSettled) {
     left.push_back(i.id);
     return Status::Ok();
   }));
+  ASSERT_FALSE(left.empty()) << "what was published was stitched before the kill";
   auto rw = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
   ASSERT_TRUE(rw);
   for (const auto& id : left)

@@ -996,6 +996,43 @@ TEST(SharedWorld, ATileLeftToAHostThatStopsIsTakenOver) {
   EXPECT_EQ(ta.stats().hashes.count("0/0/0"), 1u);
 }
 
+// A host hung with its connection open (its session idle, nothing sent) holds its presence; past
+// the presence timeout the others count it as gone and may stitch its tiles. A statement from it
+// makes it present again; a timeout of 0 never counts it gone.
+TEST(SharedWorld, AHostSilentPastThePresenceTimeoutCountsAsGone) {
+  REQUIRE_SERVER();
+  test::TempDir dir;
+  const std::string url = pushed_ramp(dir, "silent");
+  auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  auto c = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(a && c);
+  const tdb::TileId tile{0, 0, 0};
+  auto entered = c->enter_tile(tile);
+  ASSERT_TRUE(entered && *entered);
+  a->set_presence_timeout(0.4);
+  auto unoccupied = [&] {
+    auto r = a->tile_unoccupied(tile);
+    EXPECT_TRUE(r) << (r ? "" : r.error().message);
+    return r && *r;
+  };
+  EXPECT_FALSE(unoccupied());  // c just spoke
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  EXPECT_TRUE(unoccupied());  // silent for twice the timeout: gone
+  a->set_presence_timeout(0);
+  EXPECT_FALSE(unoccupied());  // no timeout: present however long silent
+  a->set_presence_timeout(0.4);
+  ASSERT_TRUE(c->meta_value("anything"));  // c speaks again
+  EXPECT_FALSE(unoccupied());
+  // Leaving, a host that finds only a silent one there is the last.
+  auto ae = a->enter_tile(tile);
+  ASSERT_TRUE(ae && *ae);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  auto last = a->leave_tile(tile);
+  ASSERT_TRUE(last);
+  EXPECT_TRUE(*last);
+  ASSERT_TRUE(c->leave_all_tiles());
+}
+
 // A host killed while alone in a tile, after its heartbeat published its patches there (every
 // host that shared the tile had finished): nobody is left to stitch them. The next drive's end, or
 // `furrow db settle`, stitches them (take_over_published): the tile as a single writer of the

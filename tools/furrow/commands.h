@@ -50,6 +50,7 @@ struct DriveArgs {
   double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
   double keep_free_mb = 128;  // TrailOptions::kept_free_bytes
   double heartbeat_s = -1;             // < 0: 1 s on a server world, none on a file
+  double presence_timeout_s = -1;      // < 0: TerrainDb's default (FURROW_PRESENCE_TIMEOUT_S or 60 s)
   unsigned vehicles = 1, max_open_tiles = 12;
   std::uint64_t seed = 1;
   bool json = false;

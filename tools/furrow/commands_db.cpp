@@ -340,10 +340,10 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
     veh::TrailOptions o;
     o.resolution_m = st_args->resolution_m;
     veh::TrailWriter trail(w, o);
+    // What it did is reported whatever stopped it (a server that went away midway).
     const Status settled = trail.take_over_published();
-    if (!settled) return void(outcome.exit_code = fail(settled.error()));
     auto left = w.count_tiles(tdb::Layer::kTrackPatches, 0);
-    if (!left) return void(outcome.exit_code = fail(left.error()));
+    if (!left) return void(outcome.exit_code = fail(settled ? left.error() : settled.error()));
     const veh::TrailStats& s = trail.stats();
     if (st_args->json) {
       print_json({{"world", w.location()}, {"tiles_published", published->total()}, {"tiles_settled", s.tiles_settled},
@@ -354,10 +354,10 @@ void add_db_commands(CLI::App& app, Outcome& outcome) {
                   w.location().c_str(), static_cast<unsigned long long>(published->total()), static_cast<unsigned long long>(s.tiles_settled),
                   static_cast<unsigned long long>(left->total()));
     }
-    if (s.settle_failures > 0) {
-      std::fflush(stdout);
-      outcome.exit_code = fail(std::to_string(s.settle_failures) + " tiles could not be settled, the last: " + trail.last_error());
-    }
+    std::fflush(stdout);
+    if (!settled) outcome.exit_code = fail("settling stopped: " + settled.error().message);
+    else if (s.settle_failures > 0)
+      outcome.exit_code = fail(std::to_string(s.settle_failures) + " tiles could not be settled, the last: " + trail.last_settle_error());
   });
 
   // push, pull: a world between a file and a server (or any two locations)

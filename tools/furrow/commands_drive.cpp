@@ -99,6 +99,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.keep_free_mb >= 0) || a.keep_free_mb > 1e6) return fail("--keep-free-mb must be a number of MiB in [0, 1000000]");
   // Unset is -1; given, a heartbeat is a number of seconds (nan silently meant the default).
   if (a.heartbeat_s != -1 && !(a.heartbeat_s >= 0 && a.heartbeat_s <= 3600)) return fail("--heartbeat must be in [0, 3600] s");
+  if (a.presence_timeout_s != -1 && !(a.presence_timeout_s >= 0 && a.presence_timeout_s <= 86400))
+    return fail("--presence-timeout must be in [0, 86400] s");
   auto spec = veh::preset(a.vehicle);
   if (!spec) return spec.error();
   const bool use_map = a.soil == "map";
@@ -134,6 +136,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   }
   auto db = tdb::TerrainDb::open(a.db, tdb::OpenMode::kReadWrite);
   if (!db) return db.error();
+  if (a.presence_timeout_s >= 0) db->set_presence_timeout(a.presence_timeout_s);
   if (a.dust)
     if (auto st = check_dust_soils(*db, soil); !st) return st.error();
   stream::PagerConfig pc;
@@ -339,7 +342,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     j["change_latency_samples"] = lat.size();
   }
   if (dusty) j.update(dust_json(dusty->report(), d.vehicles().front().spec().mass_kg));  // water_points > 0: no loop on land; vehicles stop at the shore
-  if (s.write_failures > 0 || s.settle_failures > 0) j["last_write_failure"] = d.trail().last_error();
+  if (s.write_failures > 0) j["last_write_failure"] = d.trail().last_error();
+  if (s.settle_failures > 0) j["last_settle_failure"] = d.trail().last_settle_error();
   if (s.revisit_mismatches > 0)
     return make_error(ErrorCode::kCorrupt, "tracks read back differently from what was written (" + std::to_string(s.revisit_mismatches) + " tiles)");
   return j;
@@ -382,6 +386,9 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--heartbeat", a->heartbeat_s,
                   "On a world other hosts share: commit the open tiles and take in the others' every this many simulated seconds "
                   "(default 1 on a server world; 0: only as the vehicles leave tiles)");
+  cmd->add_option("--presence-timeout", a->presence_timeout_s,
+                  "On a world other hosts share: another host silent this long [s, wall time] counts as gone from its tiles, "
+                  "which this host may then stitch (default 60, FURROW_PRESENCE_TIMEOUT_S; 0: never)");
   cmd->add_option("--commit-log", a->commit_log, "Append each committed tile's id to this file (fsync'd)");
   cmd->add_flag("--dust", a->dust, "Raise dust (AP-42 by size class): a plume in OctoMap octrees, the deposit in the dust layer");
   cmd->add_option("--wind", a->wind, "Wind VX,VY [m/s] that carries the dust")->capture_default_str();

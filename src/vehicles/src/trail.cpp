@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <random>
 #include <chrono>
 #include <memory>
 #include <cmath>
@@ -94,7 +95,7 @@ TrackProbe TrailWriter::probe(double x, double y) {
   if (it == open_.end()) {
     if (absent_.count(*id)) return out;
     auto info = db_.tile_info(tdb::Layer::kTracks, *id);
-    if (!info && info.error().code == ErrorCode::kNotFound && db_.shared()) info = db_.tile_info(tdb::Layer::kTrackPatches, *id);
+    if (!info && info.error().code == ErrorCode::kNotFound && reads_published_) info = db_.tile_info(tdb::Layer::kTrackPatches, *id);
     if (!info) {
       // No tracks there (or unreadable: the lay that follows reports it).
       if (info.error().code == ErrorCode::kNotFound) absent_.insert(*id);
@@ -680,7 +681,10 @@ Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitc
       continue;
     }
     auto empty = db_.tile_unoccupied(id);
-    if (!empty) return empty.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : Status(std::move(empty).error());  // away: later
+    if (!empty) {
+      if (skip(empty.error(), it)) continue;
+      return empty.error().code == ErrorCode::kIo && !at_end ? Status::Ok() : Status(std::move(empty).error());  // away: later
+    }
     if (!*empty) {  // the hosts it was left to are still there
       ++it;
       continue;
@@ -688,12 +692,16 @@ Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitc
     auto info = db_.tile_info(tdb::Layer::kTrackPatches, id);
     if (!info) {
       if (info.error().code == ErrorCode::kIo && !at_end) return Status::Ok();  // the server is away: later
-      if (info.error().code != ErrorCode::kNotFound) return std::move(info).error();
+      if (info.error().code != ErrorCode::kNotFound) {
+        if (skip(info.error(), it)) continue;
+        return std::move(info).error();
+      }
       it = tiles.erase(it);  // stitched: nothing published is left there
       continue;
     }
     // Published patches and nobody there: the host it was left to stopped before it stitched
     // them (killed, or its connection lost). This host stitches the tile.
+    ++take_over_attempts_;
     const bool was_open = open_.count(id) > 0;
     if (!was_open)
       if (auto st = open_tile(id); !st) {
@@ -716,7 +724,10 @@ Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitc
     const std::uint64_t written = stats_.tiles_written, failures = stats_.write_failures;
     if (Status st = at_end ? write_now({id}) : write({id}); !st) {
       if (failed && st.error().code != ErrorCode::kIo) {
-        if (!was_open) open_.erase(id);
+        if (auto o = open_.find(id); o != open_.end() && !was_open) {
+          if (o->second.present) (void)db_.leave_tile(id);  // not left present in a tile it gave up
+          open_.erase(o);
+        }
         ++*failed;
         last_error_ = "tile " + id.to_string() + ": " + st.error().message;
         continue;
@@ -828,38 +839,52 @@ Status TrailWriter::flush_all() {
   // And a few other tiles whose patches nobody is left to stitch (a host killed while alone
   // there): best effort, the drive's own tracks are committed (a failure is counted and said).
   if (db_.shared() && options_.settle_tiles_at_end > 0)
-    if (Status st = take_over_published(options_.settle_tiles_at_end); !st) {
-      ++stats_.settle_failures;
-      last_error_ = "settling other hosts' published patches: " + st.error().message;
-    }
+    if (Status st = take_over_published(options_.settle_tiles_at_end); !st) ++stats_.settle_failures;  // said in last_settle_error
   return Status::Ok();
 }
 
 Status TrailWriter::take_over_published(std::size_t max_tiles) {
   const auto t0 = std::chrono::steady_clock::now();
-  std::set<tdb::TileId> published;
+  std::vector<tdb::TileId> published;
   FURROW_TRY(db_.for_each_tile(tdb::Layer::kTrackPatches, 0, [&](const tdb::TileInfo& info) {
     // Those left to others are take_over_left's; an open one this writer stitches as it leaves;
     // one it wrote or tried to is not tried again (a stitch that failed fails again).
-    if (published.size() < max_tiles && !left_to_others_.count(info.id) && !open_.count(info.id) && !tried_.count(info.id))
-      published.insert(info.id);
+    if (!left_to_others_.count(info.id) && !open_.count(info.id) && !tried_.count(info.id)) published.push_back(info.id);
     return Status::Ok();
   }));
   if (published.empty()) return Status::Ok();
-  // The drive's own figures stay the drive's: what settling adds is put back, but for its counts.
+  // From a place of its own in the list, so that hosts ending at once, or a tile that fails at
+  // every try, do not all spend their few tries on the same tiles; at most max_tiles tried
+  // (tiles others are in are passed over, not counted).
+  if (max_tiles < published.size())
+    std::rotate(published.begin(), published.begin() + static_cast<std::ptrdiff_t>(std::random_device{}() % published.size()), published.end());
+  // The drive's own figures stay the drive's: what settling changes is put back, but its counts.
   const TrailStats drive = stats_;
   const std::map<std::string, LeftOut> left_out = left_out_;
+  const std::set<std::string> left_keys = left_keys_;
+  const std::string last_error = last_error_;
+  last_error_.clear();
   reads_published_ = true;
   std::uint64_t settled = 0, failed = 0;
   std::set<tdb::TileId> done;
-  const Status st = take_over(published, settled, true, &failed, &done);
+  Status st = Status::Ok();
+  const std::uint64_t attempts0 = take_over_attempts_;
+  for (const tdb::TileId& id : published) {
+    if (take_over_attempts_ - attempts0 >= max_tiles) break;
+    std::set<tdb::TileId> one{id};
+    st = take_over(one, settled, true, &failed, &done);
+    if (!st) break;  // the server is away: every other tile would fail the same
+  }
   for (const tdb::TileId& id : done)
     if (auto h = stats_.hashes.find(id.to_string()); h != stats_.hashes.end()) settled_hashes_[h->first] = h->second;
   const std::uint64_t peak_free = stats_.peak_free_heap_bytes, trims = stats_.heap_trims;
-  const double longest = stats_.write_s_max;
   stats_ = drive;
   left_out_ = left_out;
-  stats_.peak_free_heap_bytes = peak_free, stats_.heap_trims = trims, stats_.write_s_max = longest;
+  left_keys_ = left_keys;  // a tile handed to a host that entered meanwhile is not this drive's
+  if (!last_error_.empty()) last_settle_error_ = last_error_;
+  if (!st) last_settle_error_ = st.error().message;
+  last_error_ = last_error;
+  stats_.peak_free_heap_bytes = peak_free, stats_.heap_trims = trims;  // the process's memory
   stats_.tiles_settled += settled;
   stats_.settle_failures += failed;
   stats_.settle_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -151,6 +151,15 @@ class TerrainDb {
   Result<bool> leave_tile(TileId id);
   Result<bool> tile_unoccupied(TileId id);
   Status leave_all_tiles();
+  // A host present in a tile whose connection has sent nothing for this long (idle, outside a
+  // transaction, for seconds: hung, or stopped in a debugger, with its connection still open)
+  // counts as absent for leave_tile and tile_unoccupied, so that its tiles are stitched by the
+  // others (a merge: the hung host's own write, if it ever comes, merges with theirs). Default
+  // FURROW_PRESENCE_TIMEOUT_S or 60 s; 0: a present host counts however long it is silent.
+  // A driving host sends a heartbeat every second of simulated time; one driving at real time
+  // with --heartbeat 0 may be silent in a tile for minutes: set it longer there. No effect on a
+  // file.
+  void set_presence_timeout(double seconds);
   // How long a call waits for a lost server to come back (reconnecting with backoff) before it
   // fails with kIo; default FURROW_PG_RETRY_S or 30 s. A drive that keeps going while the server
   // is away sets it short. No effect on a file.

@@ -132,12 +132,15 @@ class TrailWriter {
   // the tile after every other host there had finished, or by one that never entered it. A
   // shared world's drive calls it at its end (flush_all); `furrow db settle` alone. A tile
   // another host is in is left to that host.
-  // At most max_tiles of them (in key order). A tile that fails (unreadable, or its stitch fails
-  // its check) is counted in settle_failures, its reason in last_error(), and the others are
+  // At most max_tiles of them tried (from a random place in the list; tiles others are in are
+  // passed over, not counted). A tile that fails (unreadable, or its stitch fails
+  // its check) is counted in settle_failures, its reason in last_settle_error(), and the others are
   // still settled; only a failure to list them or a server that is away is returned.
   Status take_over_published(std::size_t max_tiles = SIZE_MAX);
-  // The tiles take_over_published stitched, "level/x/y" -> the hash of the tracks tile stored.
+  // The tiles take_over_published stitched, "level/x/y" -> the hash of the tracks tile stored;
+  // why the last tile it could not settle failed (empty: none did).
   const std::map<std::string, std::string>& settled_hashes() const { return settled_hashes_; }
+  std::string last_settle_error() const { return last_settle_error_; }
   // Other hosts wrote these tiles (TerrainDb::poll_changes): the open ones take the patches they
   // do not hold yet, so that the wheels ride in the other vehicles' ruts; the others are read
   // afresh when next needed.
@@ -223,6 +226,8 @@ class TrailWriter {
   std::set<std::string> left_keys_;       // every tile it left to others (their hashes: reread_hashes)
   std::set<tdb::TileId> tried_;           // every tile this writer wrote or tried to (not settled again)
   std::map<std::string, std::string> settled_hashes_;
+  std::string last_settle_error_;
+  std::uint64_t take_over_attempts_ = 0;  // tiles take_over opened to stitch (take_over_published's bound)
   // Whether tiles take in and clear the published patches (track_patches): a shared world, or a
   // file that holds some (pulled from a server where hosts had published them).
   bool reads_published_ = false;
