@@ -23,6 +23,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <set>
 #include <thread>
 
 #include "furrow/terrain_db/fnv.h"
@@ -273,6 +274,12 @@ class PgStore final : public Store {
   std::vector<TileChange> pending;  // notifications read while waiting for results
   double retry_limit_s = default_retry_limit();
   double presence_timeout_s = default_presence_timeout();
+  std::chrono::steady_clock::time_point last_spoke = std::chrono::steady_clock::now();
+  // The presence keys this session holds (enter_tile), taken again after a reconnect (a new
+  // session holds none); and when each tile another host held was first seen held (the
+  // holders are looked at only once the timeout has passed since: pg_locks is not free).
+  std::set<std::int64_t> present_in;
+  std::map<std::int64_t, std::chrono::steady_clock::time_point> first_seen_held;
   std::chrono::steady_clock::time_point next_attempt{};
   std::uint64_t round_trips_ = 0;
   // What this host last stored of its small merging tiles (TileWrite::small_merge), by change
@@ -286,6 +293,11 @@ class PgStore final : public Store {
   static constexpr std::size_t kKnownTileBytes = 1u << 20, kKnownBytes = 32u << 20;
 
   std::uint64_t round_trips() const override { return round_trips_; }
+  // Every statement or pipeline sent: counted, and when (the presence keep-alive's clock).
+  void count_round_trip() {
+    ++round_trips_;
+    last_spoke = std::chrono::steady_clock::now();
+  }
 
   // Memory an entry holds: its blob, and the key, the md5 and the map's node.
   static std::size_t known_cost(const std::string& key, const Known& k) { return k.blob.size() + key.size() + k.md5.size() + 96; }
@@ -310,12 +322,18 @@ class PgStore final : public Store {
     return e ? std::max(0.0, std::atof(e)) : 30.0;
   }
   void set_retry_limit(double seconds) override { retry_limit_s = std::max(0.0, seconds); }
+  static constexpr double kMaxPresenceTimeout = 86400.0 * 365;
   static double default_presence_timeout() {
     const char* e = std::getenv("FURROW_PRESENCE_TIMEOUT_S");
-    const double v = e ? std::atof(e) : 60.0;
-    return std::isfinite(v) ? std::max(0.0, v) : 60.0;
+    if (!e || !*e) return 60.0;
+    char* end = nullptr;
+    const double v = std::strtod(e, &end);
+    if (end == e || *end != '\0' || !std::isfinite(v) || v < 0) return 60.0;  // not a number of seconds: the default
+    return std::min(v, kMaxPresenceTimeout);
   }
-  void set_presence_timeout(double seconds) override { presence_timeout_s = std::isfinite(seconds) ? std::max(0.0, seconds) : 0.0; }
+  void set_presence_timeout(double seconds) override {
+    presence_timeout_s = std::isfinite(seconds) ? std::clamp(seconds, 0.0, kMaxPresenceTimeout) : 60.0;
+  }
 
   Error conn_error(const std::string& context) const {
     return make_error(ErrorCode::kIo, context + " on " + loc.shown + ": " + first_line(PQerrorMessage(conn.get())));
@@ -347,14 +365,14 @@ class PgStore final : public Store {
   }
 
   Result<Res> exec(const std::string& sql, const std::string& context) {
-    ++round_trips_;
+    count_round_trip();
     Res r(PQexec(conn.get(), sql.c_str()));
     return checked(std::move(r), context);
   }
 
   Result<Res> exec_params(const char* sql, Params p, const std::string& context, bool binary = false) {
     p.finish();
-    ++round_trips_;
+    count_round_trip();
     Res r(PQexecParams(conn.get(), sql, static_cast<int>(p.values.size()), nullptr, p.values.data(), p.lengths.data(),
                        p.formats.data(), binary ? 1 : 0));
     return checked(std::move(r), context);
@@ -389,7 +407,7 @@ class PgStore final : public Store {
         {"commit", "COMMIT"},
     };
     for (const auto& [name, sql] : stmts) {
-      ++round_trips_;
+      count_round_trip();
       Res r(PQprepare(conn.get(), name, sql, 0, nullptr));
       if (PQresultStatus(r.get()) != PGRES_COMMAND_OK)
         return make_error(ErrorCode::kIo, std::string("preparing a statement on ") + loc.shown + ": " +
@@ -426,8 +444,12 @@ class PgStore final : public Store {
     Error last = make_error(ErrorCode::kIo, "the connection to " + loc.shown + " was lost");
     for (;;) {
       if (auto s = connect(); s) {
-        if (auto p = prepare_all(); p) return Status::Ok();
-        else last = std::move(p).error();
+        if (auto p = prepare_all(); p) {
+          retake_presence();
+          return Status::Ok();
+        } else {
+          last = std::move(p).error();
+        }
       } else {
         last = std::move(s).error();
       }
@@ -484,7 +506,7 @@ class PgStore final : public Store {
   // `sqlstate`, when given, gets the failed statement's SQLSTATE.
   Result<std::vector<Res>> pipeline(std::vector<Query>& queries, const std::string& context, std::string* sqlstate = nullptr) {
     PGconn* c = conn.get();
-    ++round_trips_;
+    count_round_trip();
     if (PQenterPipelineMode(c) != 1) return conn_error(context);
     bool sent = true;
     for (Query& q : queries) {
@@ -599,7 +621,7 @@ class PgStore final : public Store {
 
   Result<Res> run_prepared(const char* name, Params p, const std::string& context, bool binary) {
     p.finish();
-    ++round_trips_;
+    count_round_trip();
     Res r(PQexecPrepared(conn.get(), name, static_cast<int>(p.values.size()), p.values.data(), p.lengths.data(),
                          p.formats.data(), binary ? 1 : 0));
     return checked(std::move(r), context);
@@ -641,12 +663,41 @@ class PgStore final : public Store {
   // Never waits: a tile whose exclusive lock is held (for a moment, by a host leaving it) is not
   // entered, and the host stitches it itself when it leaves.
   Result<bool> enter_tile(TileId id) override {
-    return presence_query(id, "SELECT pg_try_advisory_lock_shared($1::bigint)", "entering");
+    auto in = presence_query(id, "SELECT pg_try_advisory_lock_shared($1::bigint)", "entering");
+    if (in && *in) present_in.insert(*presence_key(id));
+    return in;
+  }
+  // The presence this session held before its connection was lost (a new session holds none):
+  // taken again where it can be at once; a tile it cannot re-enter, it stitches itself (as a
+  // host that could not enter does). No retry here: called from reconnect.
+  void retake_presence() {
+    for (auto it = present_in.begin(); it != present_in.end();) {
+      count_round_trip();
+      Params p;
+      p.add(*it);
+      p.finish();
+      Res r(PQexecParams(conn.get(), "SELECT pg_try_advisory_lock_shared($1::bigint)", 1, nullptr, p.values.data(), p.lengths.data(),
+                         p.formats.data(), 0));
+      const bool ok = PQresultStatus(r.get()) == PGRES_TUPLES_OK && PQntuples(r.get()) == 1 && PQgetvalue(r.get(), 0, 0)[0] == 't';
+      it = ok ? std::next(it) : present_in.erase(it);
+    }
+  }
+  // A host present somewhere that has sent nothing for a third of the presence timeout (a
+  // heartbeat with nothing to publish, a vehicle halted) says it is there.
+  void keep_present() {
+    if (present_in.empty() || !(presence_timeout_s > 0)) return;
+    if (std::chrono::steady_clock::now() - last_spoke < std::chrono::duration<double>(presence_timeout_s / 3)) return;
+    (void)with_retry([&]() -> Status {
+      auto r = exec("SELECT 1", "saying this host is present");
+      if (!r) return std::move(r).error();
+      return Status::Ok();
+    });
   }
   // Unlocks this session's presence (nothing where a reconnect lost it: the server's warning is
   // not shown), then whether any other host is present.
   Result<bool> leave_tile(TileId id) override {
     if (auto r = presence_query(id, "SELECT pg_advisory_unlock_shared($1::bigint)", "leaving"); !r) return std::move(r).error();
+    if (const auto key = presence_key(id)) present_in.erase(*key);
     return tile_unoccupied(id);
   }
   // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
@@ -658,9 +709,26 @@ class PgStore final : public Store {
   Result<bool> tile_unoccupied(TileId id) override {
     const auto key = presence_key(id);
     if (!key) return true;
-    if (!(presence_timeout_s > 0))
-      return presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
-                            "asking who is in");
+    // The holders are looked at only where this session has seen the tile held for the timeout.
+    const auto now = std::chrono::steady_clock::now();
+    auto seen = first_seen_held.find(*key);
+    const bool look = presence_timeout_s > 0 && seen != first_seen_held.end() &&
+                      now - seen->second >= std::chrono::duration<double>(presence_timeout_s);
+    Result<bool> free = look ? holders_gone(id) : presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
+                                                                 "asking who is in");
+    if (!free) return free;
+    if (*free) {
+      // Free at the plain try: forgotten. Free because the holders are silent: remembered, so
+      // that the next look (this host entering to stitch, then leaving) says the same.
+      if (!look) first_seen_held.erase(*key);
+    } else if (seen == first_seen_held.end() || look) {  // held: from now (a live holder looked at: again a timeout on)
+      if (first_seen_held.size() > 65536) first_seen_held.clear();  // bounded: it only delays a verdict
+      first_seen_held[*key] = now;
+    }
+    return free;
+  }
+  // The exclusive try, and where it fails whether every other holder is silent past the timeout.
+  Result<bool> holders_gone(TileId id) {
     return presence_query(
         id,
         "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE NOT EXISTS ("
@@ -676,6 +744,7 @@ class PgStore final : public Store {
     return with_retry([&]() -> Status {
       auto r = exec("SELECT pg_advisory_unlock_all()", "leaving every tile");
       if (!r) return std::move(r).error();
+      present_in.clear();
       return Status::Ok();
     });
   }
@@ -943,6 +1012,7 @@ class PgStore final : public Store {
   Result<std::vector<TileChange>> poll_changes() override {
     if (connection_lost())
       if (auto s = reconnect(); !s) return std::move(s).error();
+    keep_present();
     collect_notifications();
     std::vector<TileChange> out;
     out.swap(pending);

@@ -654,6 +654,19 @@ TEST(SharedWorld, AWriterRidesOutAServerRestart) {
   auto tile = tracks::decode_track_tile(*db->read_blob(tdb::Layer::kTracks, {0, 0, 0}));
   ASSERT_TRUE(tile);
   EXPECT_EQ(tile->patches.size(), first.size() + second.size());
+  // A host present in a tile is present again after the reconnect (the restart ended its
+  // session, and the presence with it).
+  auto in = db->enter_tile({0, 1, 0});
+  ASSERT_TRUE(in && *in);
+  ASSERT_TRUE(PgServer::get().ctl("-m fast restart"));
+  ASSERT_TRUE(db->meta_value("anything"));  // reconnects
+  auto other = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(other);
+  other->set_presence_timeout(0);
+  auto free = other->tile_unoccupied({0, 1, 0});
+  ASSERT_TRUE(free);
+  EXPECT_FALSE(*free);
+  ASSERT_TRUE(db->leave_all_tiles());
 }
 
 // The offline queue's bound (TrailOptions::max_queued_patches): while the server is away a
@@ -998,7 +1011,10 @@ TEST(SharedWorld, ATileLeftToAHostThatStopsIsTakenOver) {
 
 // A host hung with its connection open (its session idle, nothing sent) holds its presence; past
 // the presence timeout the others count it as gone and may stitch its tiles. A statement from it
-// makes it present again; a timeout of 0 never counts it gone.
+// makes it present again; a timeout of 0 never counts it gone; a host leaving a tile where only a
+// silent one is left is the last. A prober looks at the holders only once it has seen the tile
+// held for the timeout. Each check depends on the clock one way only: "present" with a long
+// timeout or right after the holder spoke, "gone" after sleeping past a short one.
 TEST(SharedWorld, AHostSilentPastThePresenceTimeoutCountsAsGone) {
   REQUIRE_SERVER();
   test::TempDir dir;
@@ -1006,31 +1022,51 @@ TEST(SharedWorld, AHostSilentPastThePresenceTimeoutCountsAsGone) {
   auto a = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
   auto c = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
   ASSERT_TRUE(a && c);
-  const tdb::TileId tile{0, 0, 0};
-  auto entered = c->enter_tile(tile);
-  ASSERT_TRUE(entered && *entered);
-  a->set_presence_timeout(0.4);
-  auto unoccupied = [&] {
-    auto r = a->tile_unoccupied(tile);
+  // The second tile's key has its low half at or above 2^31 (x = 2048: bit 31).
+  const tdb::TileId tiles[2] = {{0, 0, 0}, {0, 2048, 0}};
+  for (const auto& t : tiles) {
+    auto entered = c->enter_tile(t);
+    ASSERT_TRUE(entered && *entered);
+  }
+  auto unoccupied = [&](const tdb::TileId& t) {
+    auto r = a->tile_unoccupied(t);
     EXPECT_TRUE(r) << (r ? "" : r.error().message);
     return r && *r;
   };
-  EXPECT_FALSE(unoccupied());  // c just spoke
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
-  EXPECT_TRUE(unoccupied());  // silent for twice the timeout: gone
+  a->set_presence_timeout(60);
+  for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();
+  a->set_presence_timeout(1.0);
+  for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();  // seen held from now
+  std::this_thread::sleep_for(std::chrono::milliseconds(1300));
+  for (const auto& t : tiles) EXPECT_TRUE(unoccupied(t)) << t.to_string();  // c silent past the timeout: gone
+  for (const auto& t : tiles) EXPECT_TRUE(unoccupied(t)) << t.to_string();  // and still (a stitcher asks twice)
   a->set_presence_timeout(0);
-  EXPECT_FALSE(unoccupied());  // no timeout: present however long silent
-  a->set_presence_timeout(0.4);
-  ASSERT_TRUE(c->meta_value("anything"));  // c speaks again
-  EXPECT_FALSE(unoccupied());
-  // Leaving, a host that finds only a silent one there is the last.
-  auto ae = a->enter_tile(tile);
-  ASSERT_TRUE(ae && *ae);
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
-  auto last = a->leave_tile(tile);
+  for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();  // no timeout: present however long silent
+  a->set_presence_timeout(1.0);
+  ASSERT_TRUE(c->meta_value("anything"));  // c speaks
+  EXPECT_FALSE(unoccupied(tiles[0]));      // the holders looked at: c spoke within the timeout
+  // Leaving, a host that finds only a silent one there is the last; c still holds the tile.
+  auto in = a->enter_tile(tiles[0]);
+  ASSERT_TRUE(in && *in);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1300));
+  auto last = a->leave_tile(tiles[0]);
   ASSERT_TRUE(last);
   EXPECT_TRUE(*last);
+  a->set_presence_timeout(0);
+  EXPECT_FALSE(unoccupied(tiles[0]));  // c's presence was there all along
+  // A host with nothing to send, polling for changes as a heartbeat does, says it is there
+  // every third of its timeout: never counted gone.
+  c->set_presence_timeout(0.9);
+  a->set_presence_timeout(1.0);
+  ASSERT_TRUE(c->poll_changes());      // silent for over 0.3 s: it speaks
+  EXPECT_FALSE(unoccupied(tiles[1]));  // looked at: present
+  for (int k = 0; k < 16; ++k) {
+    ASSERT_TRUE(c->poll_changes());
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_FALSE(unoccupied(tiles[1]));  // looked at again (seen held 1.6 s): c spoke within about 0.4 s
   ASSERT_TRUE(c->leave_all_tiles());
+  EXPECT_TRUE(unoccupied(tiles[0]));
 }
 
 // A host killed while alone in a tile, after its heartbeat published its patches there (every
