@@ -444,11 +444,12 @@ class PgStore final : public Store {
     Error last = make_error(ErrorCode::kIo, "the connection to " + loc.shown + " was lost");
     for (;;) {
       if (auto s = connect(); s) {
-        if (auto p = prepare_all(); p) {
-          retake_presence();
-          return Status::Ok();
-        } else {
+        if (auto p = prepare_all(); !p) {
           last = std::move(p).error();
+        } else if (auto r = retake_presence(); !r) {
+          last = std::move(r).error();  // lost again: tried again as a failed attempt
+        } else {
+          return Status::Ok();
         }
       } else {
         last = std::move(s).error();
@@ -662,15 +663,26 @@ class PgStore final : public Store {
   }
   // Never waits: a tile whose exclusive lock is held (for a moment, by a host leaving it) is not
   // entered, and the host stitches it itself when it leaves.
+  // Present already (advisory locks count: a second lock would need a second unlock): true at
+  // once, also where a reconnect inside the call took it again.
   Result<bool> enter_tile(TileId id) override {
-    auto in = presence_query(id, "SELECT pg_try_advisory_lock_shared($1::bigint)", "entering");
-    if (in && *in) present_in.insert(*presence_key(id));
-    return in;
+    const auto key = presence_key(id);
+    if (!key) return false;
+    return with_retry([&]() -> Result<bool> {
+      if (present_in.count(*key)) return true;
+      auto r = exec_params("SELECT pg_try_advisory_lock_shared($1::bigint)", Params().add(*key), "entering tile " + id.to_string());
+      if (!r) return std::move(r).error();
+      const bool in = PQntuples(r->get()) == 1 && PQgetvalue(r->get(), 0, 0)[0] == 't';
+      if (in) present_in.insert(*key);
+      return in;
+    });
   }
   // The presence this session held before its connection was lost (a new session holds none):
   // taken again where it can be at once; a tile it cannot re-enter, it stitches itself (as a
   // host that could not enter does). No retry here: called from reconnect.
-  void retake_presence() {
+  // A key it cannot take at once is dropped (a definite false); a connection lost again keeps
+  // them all for the next attempt.
+  Status retake_presence() {
     for (auto it = present_in.begin(); it != present_in.end();) {
       count_round_trip();
       Params p;
@@ -678,16 +690,19 @@ class PgStore final : public Store {
       p.finish();
       Res r(PQexecParams(conn.get(), "SELECT pg_try_advisory_lock_shared($1::bigint)", 1, nullptr, p.values.data(), p.lengths.data(),
                          p.formats.data(), 0));
-      const bool ok = PQresultStatus(r.get()) == PGRES_TUPLES_OK && PQntuples(r.get()) == 1 && PQgetvalue(r.get(), 0, 0)[0] == 't';
-      it = ok ? std::next(it) : present_in.erase(it);
+      if (PQresultStatus(r.get()) != PGRES_TUPLES_OK || PQntuples(r.get()) != 1) return conn_error("re-entering the tiles this host was in");
+      it = PQgetvalue(r.get(), 0, 0)[0] == 't' ? std::next(it) : present_in.erase(it);
     }
+    return Status::Ok();
   }
   // A host present somewhere that has sent nothing for a third of the presence timeout (a
   // heartbeat with nothing to publish, a vehicle halted) says it is there.
-  void keep_present() {
-    if (present_in.empty() || !(presence_timeout_s > 0)) return;
-    if (std::chrono::steady_clock::now() - last_spoke < std::chrono::duration<double>(presence_timeout_s / 3)) return;
-    (void)with_retry([&]() -> Status {
+  // Keyed to this host's timeout, or to the default where it has none (others may have one).
+  Status keep_present() {
+    if (present_in.empty()) return Status::Ok();
+    const double every_s = (presence_timeout_s > 0 ? presence_timeout_s : 60.0) / 3;
+    if (std::chrono::steady_clock::now() - last_spoke < std::chrono::duration<double>(every_s)) return Status::Ok();
+    return with_retry([&]() -> Status {
       auto r = exec("SELECT 1", "saying this host is present");
       if (!r) return std::move(r).error();
       return Status::Ok();
@@ -695,9 +710,10 @@ class PgStore final : public Store {
   }
   // Unlocks this session's presence (nothing where a reconnect lost it: the server's warning is
   // not shown), then whether any other host is present.
+  // Forgotten first: a reconnect during the unlock does not take it again.
   Result<bool> leave_tile(TileId id) override {
-    if (auto r = presence_query(id, "SELECT pg_advisory_unlock_shared($1::bigint)", "leaving"); !r) return std::move(r).error();
     if (const auto key = presence_key(id)) present_in.erase(*key);
+    if (auto r = presence_query(id, "SELECT pg_advisory_unlock_shared($1::bigint)", "leaving"); !r) return std::move(r).error();
     return tile_unoccupied(id);
   }
   // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
@@ -709,11 +725,14 @@ class PgStore final : public Store {
   Result<bool> tile_unoccupied(TileId id) override {
     const auto key = presence_key(id);
     if (!key) return true;
-    // The holders are looked at only where this session has seen the tile held for the timeout.
+    // The holders (pg_locks, not free) are looked at where the tile is new to this session, or
+    // it has seen it held for the timeout since it last looked.
     const auto now = std::chrono::steady_clock::now();
     auto seen = first_seen_held.find(*key);
-    const bool look = presence_timeout_s > 0 && seen != first_seen_held.end() &&
-                      now - seen->second >= std::chrono::duration<double>(presence_timeout_s);
+    // At first sight too (a one-time prober, db settle, must see a hung host gone); then, once a
+    // live holder was seen, only after a timeout more.
+    const bool look = presence_timeout_s > 0 &&
+                      (seen == first_seen_held.end() || now - seen->second >= std::chrono::duration<double>(presence_timeout_s));
     Result<bool> free = look ? holders_gone(id) : presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
                                                                  "asking who is in");
     if (!free) return free;
@@ -741,10 +760,10 @@ class PgStore final : public Store {
   }
   // Presence is the only session-level advisory lock furrow takes.
   Status leave_all_tiles() override {
+    present_in.clear();  // first: a reconnect during it does not take them again
     return with_retry([&]() -> Status {
       auto r = exec("SELECT pg_advisory_unlock_all()", "leaving every tile");
       if (!r) return std::move(r).error();
-      present_in.clear();
       return Status::Ok();
     });
   }
@@ -1012,7 +1031,7 @@ class PgStore final : public Store {
   Result<std::vector<TileChange>> poll_changes() override {
     if (connection_lost())
       if (auto s = reconnect(); !s) return std::move(s).error();
-    keep_present();
+    if (auto k = keep_present(); !k) return std::move(k).error();
     collect_notifications();
     std::vector<TileChange> out;
     out.swap(pending);

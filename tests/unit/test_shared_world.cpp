@@ -1012,8 +1012,8 @@ TEST(SharedWorld, ATileLeftToAHostThatStopsIsTakenOver) {
 // A host hung with its connection open (its session idle, nothing sent) holds its presence; past
 // the presence timeout the others count it as gone and may stitch its tiles. A statement from it
 // makes it present again; a timeout of 0 never counts it gone; a host leaving a tile where only a
-// silent one is left is the last. A prober looks at the holders only once it has seen the tile
-// held for the timeout. Each check depends on the clock one way only: "present" with a long
+// silent one is left is the last. A prober looks at the holders at first sight and then once a
+// timeout after each look that found them live. Each check depends on the clock one way only: "present" with a long
 // timeout or right after the holder spoke, "gone" after sleeping past a short one.
 TEST(SharedWorld, AHostSilentPastThePresenceTimeoutCountsAsGone) {
   REQUIRE_SERVER();
@@ -1036,10 +1036,19 @@ TEST(SharedWorld, AHostSilentPastThePresenceTimeoutCountsAsGone) {
   a->set_presence_timeout(60);
   for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();
   a->set_presence_timeout(1.0);
-  for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();  // seen held from now
+  for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();  // looked at first sight: c just spoke
   std::this_thread::sleep_for(std::chrono::milliseconds(1300));
   for (const auto& t : tiles) EXPECT_TRUE(unoccupied(t)) << t.to_string();  // c silent past the timeout: gone
   for (const auto& t : tiles) EXPECT_TRUE(unoccupied(t)) << t.to_string();  // and still (a stitcher asks twice)
+  {
+    // A prober that asks once (db settle, a drive's end) sees it gone at first sight.
+    auto once = tdb::TerrainDb::open(url, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(once);
+    once->set_presence_timeout(1.0);
+    auto r = once->tile_unoccupied(tiles[0]);
+    ASSERT_TRUE(r);
+    EXPECT_TRUE(*r);
+  }
   a->set_presence_timeout(0);
   for (const auto& t : tiles) EXPECT_FALSE(unoccupied(t)) << t.to_string();  // no timeout: present however long silent
   a->set_presence_timeout(1.0);
@@ -1060,11 +1069,18 @@ TEST(SharedWorld, AHostSilentPastThePresenceTimeoutCountsAsGone) {
   a->set_presence_timeout(1.0);
   ASSERT_TRUE(c->poll_changes());      // silent for over 0.3 s: it speaks
   EXPECT_FALSE(unoccupied(tiles[1]));  // looked at: present
+  const std::uint64_t trips = c->round_trips();
   for (int k = 0; k < 16; ++k) {
     ASSERT_TRUE(c->poll_changes());
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  EXPECT_FALSE(unoccupied(tiles[1]));  // looked at again (seen held 1.6 s): c spoke within about 0.4 s
+  EXPECT_GE(c->round_trips() - trips, 3u);  // a keep-alive every 0.3 s or so
+  // Probed right after one (the clock then matters one way only: gone needs a second of silence).
+  for (std::uint64_t before = c->round_trips(), k = 0; c->round_trips() == before && k < 200; ++k) {
+    ASSERT_TRUE(c->poll_changes());
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_FALSE(unoccupied(tiles[1]));  // looked at again (seen held 1.6 s): c spoke just now
   ASSERT_TRUE(c->leave_all_tiles());
   EXPECT_TRUE(unoccupied(tiles[0]));
 }
