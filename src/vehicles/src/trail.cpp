@@ -632,7 +632,13 @@ Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids, std::vecto
     auto alone = db_.tile_unoccupied(id);  // this host's own presence does not count
     if (alone && !*alone) shared_with_others.push_back(id);
     else if (alone) stitching.push_back(id);
-    else t.present = false;  // the server is away: this host stitches the tile (leave_all_tiles unmarks it)
+    else {
+      // The server is away: this host stitches the tile. Left, so that the store forgets it
+      // (else a reconnect would take the presence again under a tile this host has closed);
+      // where the unlock cannot reach the server, the lost session took the presence with it.
+      t.present = false;
+      (void)db_.leave_tile(id);
+    }
   }
   if (shared_with_others.empty()) return Status::Ok();
   // Others are there: this host's patches are published (committed before it says it leaves),
