@@ -677,27 +677,21 @@ class PgStore final : public Store {
       return in;
     });
   }
-  // The presence this session held before its connection was lost (a new session holds none):
-  // taken again where it can be at once; a tile it cannot re-enter, it stitches itself (as a
-  // host that could not enter does). No retry here: called from reconnect.
-  // A key it cannot take at once is dropped (a definite false); a connection lost again keeps
-  // them all for the next attempt.
+  // The presence this session held before its connection was lost (a new session holds none),
+  // taken again where it can be at once (a key it cannot take, a definite false, is dropped: a
+  // host that could not enter stitches the tile itself); a connection lost again keeps them all
+  // for the next attempt. No retry here: called from reconnect.
   Status retake_presence() {
     for (auto it = present_in.begin(); it != present_in.end();) {
-      count_round_trip();
-      Params p;
-      p.add(*it);
-      p.finish();
-      Res r(PQexecParams(conn.get(), "SELECT pg_try_advisory_lock_shared($1::bigint)", 1, nullptr, p.values.data(), p.lengths.data(),
-                         p.formats.data(), 0));
-      if (PQresultStatus(r.get()) != PGRES_TUPLES_OK || PQntuples(r.get()) != 1) return conn_error("re-entering the tiles this host was in");
-      it = PQgetvalue(r.get(), 0, 0)[0] == 't' ? std::next(it) : present_in.erase(it);
+      auto r = exec_params("SELECT pg_try_advisory_lock_shared($1::bigint)", Params().add(*it), "re-entering the tiles this host was in");
+      if (!r) return std::move(r).error();
+      it = PQntuples(r->get()) == 1 && PQgetvalue(r->get(), 0, 0)[0] == 't' ? std::next(it) : present_in.erase(it);
     }
     return Status::Ok();
   }
-  // A host present somewhere that has sent nothing for a third of the presence timeout (a
-  // heartbeat with nothing to publish, a vehicle halted) says it is there.
-  // Keyed to this host's timeout, or to the default where it has none (others may have one).
+  // A host present somewhere that has sent nothing for a third of its presence timeout (of the
+  // default where it has none: others may have one) says it is there: a heartbeat with nothing
+  // to publish, a vehicle halted.
   Status keep_present() {
     if (present_in.empty()) return Status::Ok();
     const double every_s = (presence_timeout_s > 0 ? presence_timeout_s : 60.0) / 3;
@@ -709,28 +703,23 @@ class PgStore final : public Store {
     });
   }
   // Unlocks this session's presence (nothing where a reconnect lost it: the server's warning is
-  // not shown), then whether any other host is present.
-  // Forgotten first: a reconnect during the unlock does not take it again.
+  // not shown; forgotten first, so that a reconnect during the unlock does not take it again),
+  // then whether any other host is present.
   Result<bool> leave_tile(TileId id) override {
     if (const auto key = presence_key(id)) present_in.erase(*key);
     if (auto r = presence_query(id, "SELECT pg_advisory_unlock_shared($1::bigint)", "leaving"); !r) return std::move(r).error();
     return tile_unoccupied(id);
   }
   // The exclusive lock, taken for a moment, is free of every session but this one (PostgreSQL
-  // never counts a session's own locks against it): no other host is present.
-  // Where it is held, the sessions holding it (pg_locks: a bigint advisory key is classid, its
-  // high half, objid, its low half, objsubid 1) are looked at: only those that ran something
-  // within the presence timeout, or are inside a statement or transaction, count (a session whose
-  // state this role may not see counts).
+  // never counts a session's own locks against it): no other host is present. Where it is held,
+  // the holders (holders_gone; pg_locks is not free) are looked at the first time this session
+  // finds the tile held (a one-time prober, db settle, must see a hung host gone) and then a
+  // timeout after each look that found them live.
   Result<bool> tile_unoccupied(TileId id) override {
     const auto key = presence_key(id);
     if (!key) return true;
-    // The holders (pg_locks, not free) are looked at where the tile is new to this session, or
-    // it has seen it held for the timeout since it last looked.
     const auto now = std::chrono::steady_clock::now();
     auto seen = first_seen_held.find(*key);
-    // At first sight too (a one-time prober, db settle, must see a hung host gone); then, once a
-    // live holder was seen, only after a timeout more.
     const bool look = presence_timeout_s > 0 &&
                       (seen == first_seen_held.end() || now - seen->second >= std::chrono::duration<double>(presence_timeout_s));
     Result<bool> free = look ? holders_gone(id) : presence_query(id, "SELECT CASE WHEN pg_try_advisory_lock($1::bigint) THEN pg_advisory_unlock($1::bigint) ELSE false END",
@@ -740,13 +729,16 @@ class PgStore final : public Store {
       // Free at the plain try: forgotten. Free because the holders are silent: remembered, so
       // that the next look (this host entering to stitch, then leaving) says the same.
       if (!look) first_seen_held.erase(*key);
-    } else if (seen == first_seen_held.end() || look) {  // held: from now (a live holder looked at: again a timeout on)
+    } else if (look) {  // a live holder: looked at again a timeout on
       if (first_seen_held.size() > 65536) first_seen_held.clear();  // bounded: it only delays a verdict
       first_seen_held[*key] = now;
     }
     return free;
   }
-  // The exclusive try, and where it fails whether every other holder is silent past the timeout.
+  // The exclusive try, and where it fails whether every other holder is silent past the timeout
+  // (pg_locks: a bigint advisory key is classid, its high half, objid, its low half, objsubid 1;
+  // only sessions inside a statement or transaction, or that spoke within the timeout, count, and
+  // one whose state this role may not see).
   Result<bool> holders_gone(TileId id) {
     return presence_query(
         id,

@@ -669,14 +669,17 @@ Status TrailWriter::leave_to_others(std::span<const tdb::TileId> ids, std::vecto
 
 Status TrailWriter::take_over_left(bool at_end) { return take_over(left_to_others_, stats_.tiles_taken_over, at_end); }
 
-Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end, std::uint64_t* failed,
-                              std::set<tdb::TileId>* done) {
+Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end, std::uint64_t* failed) {
   // With `failed`: a tile that cannot be read or stitched is counted and left (the server away
   // is still returned: every other tile would fail the same).
-  auto skip = [&](const Error& e, std::set<tdb::TileId>::iterator& it) {
+  auto counted = [&](const Error& e, const tdb::TileId& id) {
     if (!failed || e.code == ErrorCode::kIo) return false;
     ++*failed;
-    last_error_ = "tile " + it->to_string() + ": " + e.message;
+    last_error_ = "tile " + id.to_string() + ": " + e.message;
+    return true;
+  };
+  auto skip = [&](const Error& e, std::set<tdb::TileId>::iterator& it) {
+    if (!counted(e, *it)) return false;
     it = tiles.erase(it);
     return true;
   };
@@ -729,23 +732,18 @@ Status TrailWriter::take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitc
     // the end nothing is deferred.
     const std::uint64_t written = stats_.tiles_written, failures = stats_.write_failures;
     if (Status st = at_end ? write_now({id}) : write({id}); !st) {
-      if (failed && st.error().code != ErrorCode::kIo) {
-        if (auto o = open_.find(id); o != open_.end() && !was_open) {
-          if (o->second.present) (void)db_.leave_tile(id);  // not left present in a tile it gave up
-          open_.erase(o);
-        }
-        ++*failed;
-        last_error_ = "tile " + id.to_string() + ": " + st.error().message;
-        continue;
+      if (!counted(st.error(), id)) return st;
+      if (auto o = open_.find(id); o != open_.end() && !was_open) {
+        if (o->second.present) (void)db_.leave_tile(id);  // not left present in a tile it gave up
+        open_.erase(o);
       }
-      return st;
+      continue;
     }
     if (!open_.at(id).dirty) {
       // Stitched only where the tile was written and its stitch (or the merge with what another
       // host stored meanwhile) passed its check: else its patches stay published.
       if (stats_.tiles_written > written && stats_.write_failures == failures) {
         ++stitched;
-        if (done) done->insert(id);
       } else if (failed && stats_.write_failures > failures) ++*failed;
       open_.erase(id);
     }
@@ -872,17 +870,17 @@ Status TrailWriter::take_over_published(std::size_t max_tiles) {
   last_error_.clear();
   reads_published_ = true;
   std::uint64_t settled = 0, failed = 0;
-  std::set<tdb::TileId> done;
   Status st = Status::Ok();
   const std::uint64_t attempts0 = take_over_attempts_;
   for (const tdb::TileId& id : published) {
     if (take_over_attempts_ - attempts0 >= max_tiles) break;
     std::set<tdb::TileId> one{id};
-    st = take_over(one, settled, true, &failed, &done);
+    const std::uint64_t before = settled;
+    st = take_over(one, settled, true, &failed);
+    if (settled > before)  // stitched: the hash of the tile as stored
+      if (auto h = stats_.hashes.find(id.to_string()); h != stats_.hashes.end()) settled_hashes_[h->first] = h->second;
     if (!st) break;  // the server is away: every other tile would fail the same
   }
-  for (const tdb::TileId& id : done)
-    if (auto h = stats_.hashes.find(id.to_string()); h != stats_.hashes.end()) settled_hashes_[h->first] = h->second;
   const std::uint64_t peak_free = stats_.peak_free_heap_bytes, trims = stats_.heap_trims;
   stats_ = drive;
   left_out_ = left_out;

@@ -189,11 +189,10 @@ class TrailWriter {
   // there (the host they were left to stopped first): stitched by this host. At heartbeats and
   // at the end.
   Status take_over_left(bool at_end);
-  // The same for any set of tiles: those stitched leave the set, count in `stitched` and go into
-  // `done`; with `failed`, a tile that cannot be read or stitched counts there and is left (else
-  // its error is returned).
-  Status take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end, std::uint64_t* failed = nullptr,
-                   std::set<tdb::TileId>* done = nullptr);
+  // The same for any set of tiles: those stitched leave the set and count in `stitched`; with
+  // `failed`, a tile that cannot be read or stitched counts there and is left (else its error is
+  // returned).
+  Status take_over(std::set<tdb::TileId>& tiles, std::uint64_t& stitched, bool at_end, std::uint64_t* failed = nullptr);
   Status open_tile(tdb::TileId id);
   void index_patch(OpenTile& t, std::size_t k);
   std::optional<tdb::TileId> tile_at(double x, double y) const;
