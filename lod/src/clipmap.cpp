@@ -330,13 +330,24 @@ IRect hole_of(const ClipLevel& fine, const ClipLevel& coarse, std::uint32_t n) {
 LevelMesh build_level_mesh(std::uint32_t n, const std::optional<IRect>& hole) {
   LevelMesh m;
   const auto N = static_cast<std::int64_t>(n);
-  m.vertices.reserve(static_cast<std::size_t>(2 * N * N + 8 * N));
+  // The grid's rows are numbered S apart, S >= N: a software rasteriser's vertex cache is small
+  // and direct-mapped on the index (Mesa's draw module, used by llvmpipe: 256 slots, index mod
+  // 256, cleared every 1,024 indices), and with S = 255 the row above a vertex lands one slot
+  // below it, so every cell shades its corners again (3.25 shadings a cell, against 1.26 with
+  // rows a block's width apart in the slots). Where N's own rows already fall at least a block
+  // row apart in the slots, S = N; else the next S that does. The extra vertices of a row repeat
+  // its last one (never indexed; a level's capture reads valid positions).
+  constexpr std::int64_t kSlots = 256;
+  const std::int64_t row_vertices = (N - 1 + LevelMesh::kBlocks - 1) / LevelMesh::kBlocks + 1;
+  std::int64_t S = N;
+  if (const std::int64_t r = N % kSlots; r < row_vertices || r > kSlots - row_vertices) S = N + ((row_vertices - r) % kSlots + kSlots) % kSlots;
+  m.vertices.reserve(static_cast<std::size_t>(2 * S * N + 8 * N));
   for (std::int64_t j = 0; j < N; ++j)
-    for (std::int64_t i = 0; i < N; ++i) {
-      m.vertices.push_back(static_cast<std::int32_t>(2 * i));
+    for (std::int64_t i = 0; i < S; ++i) {
+      m.vertices.push_back(static_cast<std::int32_t>(2 * std::min(i, N - 1)));
       m.vertices.push_back(static_cast<std::int32_t>(2 * j));
     }
-  auto grid = [&](std::int64_t i, std::int64_t j) { return static_cast<std::uint32_t>(j * N + i); };
+  auto grid = [&](std::int64_t i, std::int64_t j) { return static_cast<std::uint32_t>(j * S + i); };
   auto add_vertex = [&](std::int64_t hx, std::int64_t hy) {
     m.vertices.push_back(static_cast<std::int32_t>(hx));
     m.vertices.push_back(static_cast<std::int32_t>(hy));

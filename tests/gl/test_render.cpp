@@ -49,10 +49,10 @@ class GlTest : public ::testing::Test {
   }
 
   // A clipmap streamed and filled around (x, y).
-  static std::unique_ptr<lod::Clipmap> filled(stream::Pager& pager, double x, double y, double agl) {
+  static std::unique_ptr<lod::Clipmap> filled(stream::Pager& pager, double x, double y, double agl, std::uint32_t n = 63) {
     lod::ClipmapConfig cfg;
     cfg.levels = 7;
-    cfg.n = 63;
+    cfg.n = n;
     cfg.fill_budget_samples = 1u << 30;
     auto c = std::make_unique<lod::Clipmap>(pager.meta(), cfg);
     std::vector<stream::RegionRequest> regions;
@@ -152,6 +152,35 @@ TEST_F(GlTest, VertexShaderMatchesItsCpuReference) {
     EXPECT_LT(worst, kTolerance_m) << "level " << l;
   }
   EXPECT_GT(compared, 7u * 63 * 63);
+}
+
+// The level meshes' vertex numbering suits a small direct-mapped post-transform cache (Mesa's
+// draw module: llvmpipe shaded each vertex of a 255-sample level 2.6 times over before the rows
+// were numbered apart): at most 0.8 vertex shader runs a triangle (a regular grid needs 0.5) at
+// every level size, as the driver counts them.
+TEST_F(GlTest, LevelMeshesShadeEachVertexAboutOnce) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  for (const std::uint32_t n : {63u, 127u, 255u}) {
+    auto c = filled(**pager, 4100.3, 3900.7, 300, n);
+    auto r = TerrainRenderer::create(*c, 160, 96);
+    ASSERT_TRUE(r) << r.error().message;
+    (*r)->upload(*c);
+    Camera cam;
+    cam.x_m = 4100.3;
+    cam.y_m = 3900.7;
+    cam.z_m = 600;
+    cam.pitch_rad = -0.6;
+    cam.width = 160;
+    cam.height = 96;
+    const FrameStats st = (*r)->render(*c, cam);
+    if (st.vertex_invocations == 0) GTEST_SKIP() << "the driver has no pipeline statistics";
+    ASSERT_GT(st.triangles, 5000u) << n;
+    const double per_triangle = static_cast<double>(st.vertex_invocations) / static_cast<double>(st.triangles);
+    EXPECT_LT(per_triangle, 0.8) << "n " << n;
+    EXPECT_GT(st.fragment_invocations, 0u) << n;
+    RecordProperty("vertex_runs_per_triangle_n" + std::to_string(n), std::to_string(per_triangle));
+  }
 }
 
 TEST_F(GlTest, FrameMatchesTheGoldenImage) {

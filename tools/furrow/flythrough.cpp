@@ -669,6 +669,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const double dt = 1.0 / o.fps;
   const double fov = 1.0;
   std::vector<double> cpu_ms, render_ms, tris, clip_ms;
+  std::vector<double> vertex_runs, fragment_runs;  // the driver's pipeline statistics, per triangle and per pixel
   std::uint64_t fallback_frames = 0, cropped_frames = 0;
   json frames_written = json::array();
   std::vector<std::pair<std::uint32_t, render::Camera>> sample_views;
@@ -794,6 +795,10 @@ Result<json> run_flythrough(const FlyOptions& o) {
       }
       if (dusty) dusty->render_ms.push_back(renderer->render_dust(dusty->points, dusty->dust->plume().config().resolution_m, cam).render_ms);
       tris.push_back(static_cast<double>(fs_.triangles));
+      if (fs_.vertex_invocations > 0 && fs_.triangles > 0) {
+        vertex_runs.push_back(static_cast<double>(fs_.vertex_invocations) / static_cast<double>(fs_.triangles));
+        fragment_runs.push_back(static_cast<double>(fs_.fragment_invocations) / (static_cast<double>(o.width) * o.height));
+      }
       const std::uint32_t every = std::max<std::uint32_t>(1, o.frames / std::max<std::uint32_t>(1, o.frames_to_write));
       if (!o.out.empty() && o.frames_to_write > 0 && f % every == every / 2 && frames_written.size() < o.frames_to_write) {
         const fs::path p = fs::path(o.out) / ("frame_" + std::to_string(f) + ".png");
@@ -875,6 +880,12 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"pager_update_ms_max", st.max_update_ms},
       {"render_ms_p50", percentile(render_ms, 0.5)},
       {"triangles_p50", percentile(tris, 0.5)},
+      // Where the driver counts them (0 otherwise): vertex shader runs a triangle (a vertex the
+      // post-transform cache lost is shaded again) and fragment shader runs a pixel of the frame
+      // (llvmpipe counts every pixel of each 4 x 4 block a triangle touches: small triangles
+      // cost a block each).
+      {"vertex_invocations_per_triangle_p50", vertex_runs.empty() ? 0.0 : percentile(vertex_runs, 0.5)},
+      {"fragment_invocations_per_pixel_p50", fragment_runs.empty() ? 0.0 : percentile(fragment_runs, 0.5)},
       {"fps", loop_s > 0 ? o.frames / loop_s : 0},
       {"tiles_loaded", st.tiles_loaded},
       {"tiles_evicted", st.tiles_evicted},

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <cstdlib>
 #include <fstream>
 #include <map>
@@ -87,6 +88,9 @@ struct TerrainRenderer::Impl {
   gl::Framebuffer fbo;
   gl::Renderbuffer colour, depth;
   gl::Program terrain, capture, mesh_program, dust_program, sea_program, object_program, track_program;
+  // Pipeline statistics of each terrain frame, where the driver has them (GL 4.6 or
+  // ARB_pipeline_statistics_query): the vertex and fragment shader invocations.
+  gl::Query vertex_invocations, fragment_invocations;
   struct TrackTile {
     MeshBuffers buffers;
     std::vector<TrackTileMesh::Block> blocks;  // relative to the origin
@@ -307,6 +311,21 @@ Result<std::unique_ptr<TerrainRenderer>> TerrainRenderer::create(const lod::Clip
   impl->terrain = std::move(*terrain);
   impl->capture = std::move(*capture);
   impl->mesh_program = std::move(*mesh);
+  {
+    GLint count = 0, major = 0, minor = 0;
+    glGetIntegerv(GL_NUM_EXTENSIONS, &count);
+    glGetIntegerv(GL_MAJOR_VERSION, &major);
+    glGetIntegerv(GL_MINOR_VERSION, &minor);
+    bool statistics = major > 4 || (major == 4 && minor >= 6);
+    for (GLint k = 0; k < count && !statistics; ++k)
+      statistics = std::strcmp(reinterpret_cast<const char*>(glGetStringi(GL_EXTENSIONS, static_cast<GLuint>(k))), "GL_ARB_pipeline_statistics_query") == 0;
+    if (statistics) {  // named, not created: Mesa 22's glCreateQueries refuses these targets
+      GLuint ids[2] = {0, 0};
+      glGenQueries(2, ids);
+      impl->vertex_invocations = gl::Query(ids[0]);
+      impl->fragment_invocations = gl::Query(ids[1]);
+    }
+  }
 
   impl->fbo = gl::make_framebuffer();
   impl->colour = gl::make_renderbuffer();
@@ -514,6 +533,11 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
   const auto t0 = Clock::now();
   FrameStats st;
   impl_->begin_frame();
+  const bool statistics = impl_->vertex_invocations.get() != 0;
+  if (statistics) {
+    glBeginQuery(GL_VERTEX_SHADER_INVOCATIONS, impl_->vertex_invocations.get());
+    glBeginQuery(GL_FRAGMENT_SHADER_INVOCATIONS, impl_->fragment_invocations.get());
+  }
   const GLuint p = impl_->terrain.get();
   glUseProgram(p);
   const tdb::WorldMeta& m = c.meta();
@@ -650,8 +674,19 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
     glEnable(GL_CULL_FACE);
     st.triangles += impl_->track_stats.triangles_drawn;
   }
+  if (statistics) {
+    glEndQuery(GL_VERTEX_SHADER_INVOCATIONS);
+    glEndQuery(GL_FRAGMENT_SHADER_INVOCATIONS);
+  }
   glFinish();
   st.render_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  if (statistics) {  // after glFinish: the results are there, no wait
+    GLuint64 v = 0;
+    glGetQueryObjectui64v(impl_->vertex_invocations.get(), GL_QUERY_RESULT, &v);
+    st.vertex_invocations = v;
+    glGetQueryObjectui64v(impl_->fragment_invocations.get(), GL_QUERY_RESULT, &v);
+    st.fragment_invocations = v;
+  }
   return st;
 }
 

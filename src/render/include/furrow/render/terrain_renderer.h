@@ -30,6 +30,11 @@ struct FrameStats {
   std::uint32_t draws = 0;
   double render_ms = 0;  // CPU side of submission plus glFinish
   double upload_ms = 0;
+  // From the driver's pipeline statistics (0 where it has none; TerrainRenderer::render only):
+  // vertex shader runs (a vertex shaded again because the post-transform cache lost it counts
+  // again) and fragment shader runs (drivers count differently: llvmpipe counts every pixel of
+  // each 4 x 4 block a triangle touches, covered or not).
+  std::uint64_t vertex_invocations = 0, fragment_invocations = 0;
 };
 
 // A track tile's stitched surface for the renderer (ruts, rims and tread as geometry): vertices
