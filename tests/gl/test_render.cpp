@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <functional>
+#include <random>
 
 #include "furrow/lod/clipmap.h"
 #include "furrow/mesh/mesh.h"
@@ -564,18 +566,29 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   (*r)->set_max_height(400);
   (*r)->upload(*c);
   const TrackTileFrame tile_frame{cx, cy, s, s, h.width, h.height};
+  // The triangles in no particular order, as a stitcher may leave them.
+  std::shuffle(m.triangles.begin(), m.triangles.end(), std::mt19937(11));
   const TrackTileMesh tile_mesh = make_track_tile_mesh(7, m, tile_frame, terrain);
   (*r)->set_track_tile(tile_mesh);
   Camera cam;
   cam.x_m = px, cam.y_m = py, cam.z_m = terrain(px - cx, py - cy) + 40, cam.yaw_rad = 0, cam.pitch_rad = -1.5, cam.width = 160, cam.height = 96;
+  std::uint64_t vertex_runs[2] = {0, 0};
   auto frame = [&](float fade) {
     (*r)->set_track_fade(7, fade);
-    (*r)->render(*c, cam);
+    vertex_runs[fade > 0] = (*r)->render(*c, cam).vertex_invocations;
     return (*r)->read_pixels();
   };
   const Image plain = frame(0), tracked = frame(1);
   if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/track_plain.png", plain), (void)write_png("/tmp/track_tracked.png", tracked);
   EXPECT_EQ((*r)->track_stats().tiles_drawn, 1u);
+  // The mesh's triangles are drawn in Morton order and its vertices numbered in the order they
+  // use them: each vertex is shaded about once (as the driver counts; in the shuffled order 1.6
+  // runs a triangle on llvmpipe before). The clipmap's runs are those of the frame without it.
+  if (vertex_runs[1] > 0) {
+    const double per_triangle = static_cast<double>(vertex_runs[1] - vertex_runs[0]) / static_cast<double>((*r)->track_stats().triangles_drawn);
+    EXPECT_LT(per_triangle, 0.8);
+    RecordProperty("track_vertex_runs_per_triangle", std::to_string(per_triangle));
+  }
   // Only the cells the rut changed are meshed: a band of two 32 m cells (the rut at 512 m, its
   // rims a sample either side, widened by a sample) down the whole tile, of its 32 x 32.
   for (std::uint32_t row = 0; row < TrackTileMesh::kCells; ++row) EXPECT_EQ(tile_mesh.mask[row], 3u << 15) << "row " << row;

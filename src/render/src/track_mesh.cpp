@@ -174,6 +174,52 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, co
       k = e;
     }
   }
+  // Each block's triangles in Morton order of their centroids, and the vertices numbered in the
+  // order the index stream first uses them: a software rasteriser's small direct-mapped vertex
+  // cache (see lod::build_level_mesh) then finds a triangle's corners among the last vertices it
+  // shaded (the stitcher's order shaded each vertex of a trail's mesh about 2.7 times on llvmpipe).
+  auto spread = [](std::uint32_t v) {  // the low 16 bits of v to the even bits
+    v &= 0xffffu;
+    v = (v | (v << 8)) & 0x00ff00ffu;
+    v = (v | (v << 4)) & 0x0f0f0f0fu;
+    v = (v | (v << 2)) & 0x33333333u;
+    return (v | (v << 1)) & 0x55555555u;
+  };
+  for (auto& list : by_block) {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> order;  // (Morton key, first index)
+    order.reserve(list.size() / 3);
+    for (std::size_t k = 0; k + 2 < list.size(); k += 3) {
+      double cx = 0, cy = 0;
+      for (std::size_t corner = 0; corner < 3; ++corner) {
+        cx += static_cast<double>(t.vertices[std::size_t{list[k + corner]} * TrackTileMesh::kStride]) / 3.0;
+        cy += static_cast<double>(t.vertices[std::size_t{list[k + corner]} * TrackTileMesh::kStride + 1]) / 3.0;
+      }
+      const auto qx = static_cast<std::uint32_t>(std::clamp(cx / w * 65535.0, 0.0, 65535.0));
+      const auto qy = static_cast<std::uint32_t>(std::clamp(cy / h * 65535.0, 0.0, 65535.0));
+      order.emplace_back(spread(qx) | (spread(qy) << 1), static_cast<std::uint32_t>(k));
+    }
+    std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::vector<std::uint32_t> sorted;
+    sorted.reserve(list.size());
+    for (const auto& [morton, k] : order) sorted.insert(sorted.end(), {list[k], list[k + 1], list[k + 2]});
+    list = std::move(sorted);
+  }
+  {
+    constexpr auto kUnset = std::numeric_limits<std::uint32_t>::max();
+    std::vector<std::uint32_t> renumbered(t.vertices.size() / TrackTileMesh::kStride, kUnset);
+    std::vector<float> vertices;
+    vertices.reserve(t.vertices.size());
+    for (auto& list : by_block)
+      for (std::uint32_t& v : list) {
+        if (renumbered[v] == kUnset) {
+          renumbered[v] = static_cast<std::uint32_t>(vertices.size() / TrackTileMesh::kStride);
+          const auto from = t.vertices.begin() + static_cast<std::ptrdiff_t>(std::size_t{v} * TrackTileMesh::kStride);
+          vertices.insert(vertices.end(), from, from + TrackTileMesh::kStride);
+        }
+        v = renumbered[v];
+      }
+    t.vertices = std::move(vertices);  // a vertex no triangle uses is dropped
+  }
   for (const auto& list : by_block) {
     if (list.empty()) continue;
     TrackTileMesh::Block b;
