@@ -335,12 +335,15 @@ LevelMesh build_level_mesh(std::uint32_t n, const std::optional<IRect>& hole) {
   // 256, cleared every 1,024 indices), and with S = 255 the row above a vertex lands one slot
   // below it, so every cell shades its corners again (3.25 shadings a cell, against 1.26 with
   // rows a block's width apart in the slots). Where N's own rows already fall at least a block
-  // row apart in the slots, S = N; else the next S that does. The extra vertices of a row repeat
-  // its last one (never indexed; a level's capture reads valid positions).
+  // row apart in the slots, S = N; else the next S that does. A block row over half the slots
+  // cannot be kept whole: S = 128 in the slots then keeps at least a cell's corners apart. The
+  // extra vertices of a row repeat its last one (never indexed; a level's capture reads valid
+  // positions).
   constexpr std::int64_t kSlots = 256;
   const std::int64_t row_vertices = (N - 1 + LevelMesh::kBlocks - 1) / LevelMesh::kBlocks + 1;
+  const std::int64_t apart = std::min(row_vertices, kSlots / 2);
   std::int64_t S = N;
-  if (const std::int64_t r = N % kSlots; r < row_vertices || r > kSlots - row_vertices) S = N + ((row_vertices - r) % kSlots + kSlots) % kSlots;
+  if (const std::int64_t r = N % kSlots; r < apart || r > kSlots - apart) S = N + ((apart - r) % kSlots + kSlots) % kSlots;
   m.vertices.reserve(static_cast<std::size_t>(2 * S * N + 8 * N));
   for (std::int64_t j = 0; j < N; ++j)
     for (std::int64_t i = 0; i < S; ++i) {

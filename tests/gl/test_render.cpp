@@ -179,9 +179,12 @@ TEST_F(GlTest, LevelMeshesShadeEachVertexAboutOnce) {
     if (st.vertex_invocations == 0) GTEST_SKIP() << "the driver has no pipeline statistics";
     ASSERT_GT(st.triangles, 5000u) << n;
     const double per_triangle = static_cast<double>(st.vertex_invocations) / static_cast<double>(st.triangles);
-    EXPECT_LT(per_triangle, 0.8) << "n " << n;
-    EXPECT_GT(st.fragment_invocations, 0u) << n;
     RecordProperty("vertex_runs_per_triangle_n" + std::to_string(n), std::to_string(per_triangle));
+    EXPECT_GT(st.fragment_invocations, 0u) << n;
+    // The bound is a CPU rasteriser's cache; a GPU reuses vertices within its own batches.
+    if (context_->software()) {
+      EXPECT_LT(per_triangle, 0.8) << "n " << n;
+    }
   }
 }
 
@@ -584,8 +587,9 @@ TEST_F(GlTest, TrackMeshShadesRutsAndRimsWithoutCracks) {
   // The mesh's triangles are drawn in Morton order and its vertices numbered in the order they
   // use them: each vertex is shaded about once (as the driver counts; in the shuffled order 1.6
   // runs a triangle on llvmpipe before). The clipmap's runs are those of the frame without it.
-  if (vertex_runs[1] > 0) {
-    const double per_triangle = static_cast<double>(vertex_runs[1] - vertex_runs[0]) / static_cast<double>((*r)->track_stats().triangles_drawn);
+  if (vertex_runs[1] > 0 && context_->software()) {  // a CPU rasteriser's cache (see LevelMeshesShadeEachVertexAboutOnce)
+    const double per_triangle = (static_cast<double>(vertex_runs[1]) - static_cast<double>(vertex_runs[0])) /
+                                static_cast<double>((*r)->track_stats().triangles_drawn);
     EXPECT_LT(per_triangle, 0.8);
     RecordProperty("track_vertex_runs_per_triangle", std::to_string(per_triangle));
   }

@@ -145,60 +145,70 @@ TEST_F(ClipmapTest, CoarseAndFineLevelsAgreeAtSharedSamples) {
 
 // Every level's mesh, with vertices keyed by exact finest-level half-units: each interior edge
 // has exactly two triangles, the only border is the coarsest window's, positions shared by two
-// levels have bit-identical heights, and the projected area is the coarsest window's.
+// levels have bit-identical heights, and the projected area is the coarsest window's. At 63
+// samples a level and at 255, whose rows are numbered further apart than they are long (the
+// vertex cache's layout, build_level_mesh).
 TEST_F(ClipmapTest, RingMeshesAreCrackFree) {
   auto pager = stream::Pager::open(dir_ / "w.furrow");
   ASSERT_TRUE(pager);
-  Clipmap c((*pager)->meta(), small_config());
-  for (const auto& [x, y] : {std::pair{1500.0, 2100.0}, std::pair{1503.0, 2098.0}, std::pair{977.0, 3001.0}}) {
-    stream_for(c, **pager, x, y, 5);
-    c.update(x, y, 5, **pager);
-    using Key = std::pair<std::int64_t, std::int64_t>;
-    std::map<Key, float> height_at;
-    std::map<std::pair<Key, Key>, int> edges;
-    double area = 0;
-    const std::uint32_t finest = 0, coarsest = c.levels() - 1;
-    for (std::uint32_t l = finest; l <= coarsest; ++l) {
-      const ClipLevel& lv = c.level(l);
-      ASSERT_TRUE(lv.active);
-      std::optional<IRect> hole;
-      if (l > finest) hole = hole_of(c.level(l - 1), lv, c.n());
-      const LevelMesh mesh = build_level_mesh(c.n(), hole);
-      std::vector<Key> keys;
-      std::vector<bool> used(mesh.vertices.size() / 2, false);
-      for (const std::uint32_t idx : mesh.indices) used[idx] = true;
-      for (std::size_t v = 0; v < mesh.vertices.size(); v += 2) {
-        const std::int64_t hx = 2 * lv.origin_i + mesh.vertices[v], hy = 2 * lv.origin_j + mesh.vertices[v + 1];
-        const Key key{hx << l, hy << l};  // finest half-units
-        keys.push_back(key);
-        if (!used[v / 2]) continue;  // grid vertices under the hole are never drawn
-        const float z = c.vertex_height(l, hx, hy);
-        auto [it, inserted] = height_at.emplace(key, z);
-        if (!inserted) {
-          ASSERT_TRUE(bits_equal(it->second, z)) << "level " << l << " vertex " << hx << "," << hy;
+  for (const std::uint32_t n : {63u, 255u}) {
+    ClipmapConfig config = small_config();
+    config.n = n;
+    if (n > 63) config.levels = 4;
+    Clipmap c((*pager)->meta(), config);
+    if (n > 63) {
+      EXPECT_GT(build_level_mesh(n, std::nullopt).vertices.size() / 2, std::size_t{n} * n);  // padded rows
+    }
+    for (const auto& [x, y] : {std::pair{1500.0, 2100.0}, std::pair{1503.0, 2098.0}, std::pair{977.0, 3001.0}}) {
+      stream_for(c, **pager, x, y, 5);
+      c.update(x, y, 5, **pager);
+      using Key = std::pair<std::int64_t, std::int64_t>;
+      std::map<Key, float> height_at;
+      std::map<std::pair<Key, Key>, int> edges;
+      double area = 0;
+      const std::uint32_t finest = 0, coarsest = c.levels() - 1;
+      for (std::uint32_t l = finest; l <= coarsest; ++l) {
+        const ClipLevel& lv = c.level(l);
+        ASSERT_TRUE(lv.active);
+        std::optional<IRect> hole;
+        if (l > finest) hole = hole_of(c.level(l - 1), lv, c.n());
+        const LevelMesh mesh = build_level_mesh(c.n(), hole);
+        std::vector<Key> keys;
+        std::vector<bool> used(mesh.vertices.size() / 2, false);
+        for (const std::uint32_t idx : mesh.indices) used[idx] = true;
+        for (std::size_t v = 0; v < mesh.vertices.size(); v += 2) {
+          const std::int64_t hx = 2 * lv.origin_i + mesh.vertices[v], hy = 2 * lv.origin_j + mesh.vertices[v + 1];
+          const Key key{hx << l, hy << l};  // finest half-units
+          keys.push_back(key);
+          if (!used[v / 2]) continue;  // grid vertices under the hole are never drawn
+          const float z = c.vertex_height(l, hx, hy);
+          auto [it, inserted] = height_at.emplace(key, z);
+          if (!inserted) {
+            ASSERT_TRUE(bits_equal(it->second, z)) << "level " << l << " vertex " << hx << "," << hy;
+          }
+        }
+        for (std::size_t t = 0; t < mesh.indices.size(); t += 3) {
+          const Key a = keys[mesh.indices[t]], b = keys[mesh.indices[t + 1]], d = keys[mesh.indices[t + 2]];
+          const double cross = static_cast<double>(b.first - a.first) * static_cast<double>(d.second - a.second) -
+                               static_cast<double>(b.second - a.second) * static_cast<double>(d.first - a.first);
+          ASSERT_GT(cross, 0) << "triangle not counter-clockwise seen from above";
+          area += cross / 2;
+          for (auto [p, q] : {std::pair{a, b}, std::pair{b, d}, std::pair{d, a}}) ++edges[p < q ? std::pair{p, q} : std::pair{q, p}];
         }
       }
-      for (std::size_t t = 0; t < mesh.indices.size(); t += 3) {
-        const Key a = keys[mesh.indices[t]], b = keys[mesh.indices[t + 1]], d = keys[mesh.indices[t + 2]];
-        const double cross = static_cast<double>(b.first - a.first) * static_cast<double>(d.second - a.second) -
-                             static_cast<double>(b.second - a.second) * static_cast<double>(d.first - a.first);
-        ASSERT_GT(cross, 0) << "triangle not counter-clockwise seen from above";
-        area += cross / 2;
-        for (auto [p, q] : {std::pair{a, b}, std::pair{b, d}, std::pair{d, a}}) ++edges[p < q ? std::pair{p, q} : std::pair{q, p}];
+      const ClipLevel& top = c.level(coarsest);
+      const std::int64_t x0 = (2 * top.origin_i) << coarsest, y0 = (2 * top.origin_j) << coarsest;
+      const std::int64_t side = (2 * std::int64_t{c.n() - 1}) << coarsest;
+      EXPECT_DOUBLE_EQ(area, static_cast<double>(side) * static_cast<double>(side));
+      for (const auto& [e, count] : edges) {
+        const auto on_border = [&](const Key& k) {
+          return k.first == x0 || k.first == x0 + side || k.second == y0 || k.second == y0 + side;
+        };
+        const bool border = on_border(e.first) && on_border(e.second) &&
+                            (e.first.first == e.second.first || e.first.second == e.second.second);
+        ASSERT_EQ(count, border ? 1 : 2) << "edge (" << e.first.first << "," << e.first.second << ")-(" << e.second.first << ","
+                                         << e.second.second << ")";
       }
-    }
-    const ClipLevel& top = c.level(coarsest);
-    const std::int64_t x0 = (2 * top.origin_i) << coarsest, y0 = (2 * top.origin_j) << coarsest;
-    const std::int64_t side = (2 * std::int64_t{c.n() - 1}) << coarsest;
-    EXPECT_DOUBLE_EQ(area, static_cast<double>(side) * static_cast<double>(side));
-    for (const auto& [e, count] : edges) {
-      const auto on_border = [&](const Key& k) {
-        return k.first == x0 || k.first == x0 + side || k.second == y0 || k.second == y0 + side;
-      };
-      const bool border = on_border(e.first) && on_border(e.second) &&
-                          (e.first.first == e.second.first || e.first.second == e.second.second);
-      ASSERT_EQ(count, border ? 1 : 2) << "edge (" << e.first.first << "," << e.first.second << ")-(" << e.second.first << ","
-                                       << e.second.second << ")";
     }
   }
 }

@@ -218,7 +218,7 @@ TrackTileMesh make_track_tile_mesh(std::uint64_t key, const mesh::TriMesh& m, co
         }
         v = renumbered[v];
       }
-    t.vertices = std::move(vertices);  // a vertex no triangle uses is dropped
+    t.vertices = std::move(vertices);  // every vertex is a kept triangle's or a skirt's: none is dropped
   }
   for (const auto& list : by_block) {
     if (list.empty()) continue;
