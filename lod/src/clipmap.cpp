@@ -6,6 +6,7 @@
 #include <cassert>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 namespace furrow::lod {
 namespace {
@@ -297,6 +298,34 @@ float Clipmap::vertex_height(std::uint32_t level, std::int64_t hx, std::int64_t 
   // A sample of this level is a half-unit of its parent.
   const float zc = height_half(level + 1, hx / 2, hy / 2);
   return zf * (1.0f - a) + zc * a;  // GLSL mix(): exactly zc on the border
+}
+
+std::pair<float, float> Clipmap::height_range(std::uint32_t level, const IRect& cells) const {
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  const ClipLevel& lv = levels_[level];
+  float lo = kInf, hi = -kInf;
+  bool finite = true;
+  auto take = [&](std::uint32_t l, std::int64_t i0, std::int64_t j0, std::int64_t i1, std::int64_t j1) {
+    for (std::int64_t j = j0; j <= j1; ++j)
+      for (std::int64_t i = i0; i <= i1; ++i) {
+        const float z = sample(l, i, j);
+        finite = finite && std::isfinite(z);
+        lo = std::min(lo, z), hi = std::max(hi, z);
+      }
+  };
+  if (!lv.valid) return {-kInf, kInf};
+  const std::int64_t i0 = lv.origin_i + cells.x0, j0 = lv.origin_j + cells.y0, i1 = lv.origin_i + cells.x1, j1 = lv.origin_j + cells.y1;
+  take(level, i0, j0, i1, j1);
+  if (level + 1 < config_.levels && levels_[level + 1].valid) {
+    // A sample (i, j) of this level is the parent's half-unit (i, j): between the parent's samples
+    // floor(i / 2) and ceil(i / 2). (A renderer blends toward a parent only where it is filled.)
+    auto floor_half = [](std::int64_t v) { return v >= 0 ? v / 2 : -((-v + 1) / 2); };
+    take(level + 1, floor_half(i0), floor_half(j0), floor_half(i1 + 1), floor_half(j1 + 1));
+  }
+  if (!finite || !(lo <= hi)) return {-kInf, kInf};
+  // The blend rounds: a mix of two heights may fall an ulp or two outside them.
+  const float margin = 1e-6f * std::max(std::abs(lo), std::abs(hi)) + 1e-6f;
+  return {lo - margin, hi + margin};
 }
 
 std::vector<IRect> Clipmap::take_dirty(std::uint32_t level) {

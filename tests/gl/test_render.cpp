@@ -205,7 +205,7 @@ TEST_F(GlTest, FrameMatchesTheGoldenImage) {
   cam.width = 160;
   cam.height = 96;
   const FrameStats st = (*r)->render(*c, cam);
-  EXPECT_GT(st.triangles, 10000u);
+  EXPECT_GT(st.triangles, 5000u);  // 8,068 (over 10,000 before blocks were culled by their own heights)
   const Image frame = (*r)->read_pixels();
   // Not all sky: the terrain covers most of the lower half.
   std::size_t terrain = 0;

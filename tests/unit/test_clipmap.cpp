@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <map>
 
@@ -211,6 +212,51 @@ TEST_F(ClipmapTest, RingMeshesAreCrackFree) {
       }
     }
   }
+}
+
+// A block's height range holds every height drawn at its vertices (the renderer culls blocks
+// by it: a range too narrow would leave a hole in the frame), and is no wider than its samples'
+// and its parent's.
+TEST_F(ClipmapTest, BlockHeightRangesHoldTheirVertices) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  Clipmap c((*pager)->meta(), small_config());
+  for (const auto& [x, y] : {std::pair{1500.0, 2100.0}, std::pair{977.3, 3001.9}}) {
+    stream_for(c, **pager, x, y, 5);
+    c.update(x, y, 5, **pager);
+    std::size_t checked = 0, narrower = 0;
+    for (std::uint32_t l = 0; l < c.levels(); ++l) {
+      const ClipLevel& lv = c.level(l);
+      ASSERT_TRUE(lv.valid);
+      std::optional<IRect> hole;
+      if (l > 0) hole = hole_of(c.level(l - 1), lv, c.n());
+      const LevelMesh mesh = build_level_mesh(c.n(), hole);
+      float level_lo = std::numeric_limits<float>::infinity(), level_hi = -level_lo;
+      for (const float z : lv.heights) level_lo = std::min(level_lo, z), level_hi = std::max(level_hi, z);
+      for (const auto& b : mesh.blocks) {
+        const auto [lo, hi] = c.height_range(l, b.cells);
+        ASSERT_TRUE(std::isfinite(lo) && std::isfinite(hi) && lo <= hi);
+        if (l + 1 == c.levels()) {  // no parent: within the level's own heights (and the margin)
+          EXPECT_GE(lo, level_lo - 1e-3f);
+          EXPECT_LE(hi, level_hi + 1e-3f);
+        }
+        narrower += hi - lo < level_hi - level_lo;
+        for (std::uint32_t k = b.first; k < b.first + b.count; ++k) {
+          const std::uint32_t v = mesh.indices[k];
+          const std::int64_t hx = 2 * lv.origin_i + mesh.vertices[2 * v], hy = 2 * lv.origin_j + mesh.vertices[2 * v + 1];
+          const float z = c.vertex_height(l, hx, hy);
+          ASSERT_GE(z, lo) << "level " << l << " vertex " << hx << "," << hy;
+          ASSERT_LE(z, hi) << "level " << l << " vertex " << hx << "," << hy;
+          ++checked;
+        }
+      }
+    }
+    EXPECT_GT(checked, 100000u);
+    EXPECT_GT(narrower, 0u);
+  }
+  // A level not filled has no range.
+  Clipmap empty((*pager)->meta(), small_config());
+  EXPECT_FALSE(std::isfinite(empty.height_range(0, IRect{0, 0, 8, 8}).first));
 }
 
 TEST(ClipmapPrecision, CameraRelativePositionsHoldFarFromTheOrigin) {

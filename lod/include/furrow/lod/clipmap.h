@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "furrow/streaming/pager.h"
@@ -96,6 +97,12 @@ class Clipmap {
   float blend_alpha(std::uint32_t level, std::int64_t hx, std::int64_t hy) const;
   // The surface height drawn at a vertex: the level's height blended toward its parent's.
   float vertex_height(std::uint32_t level, std::int64_t hx, std::int64_t hy) const;
+  // The range of the heights drawn at a level's vertices over a rect of its cells (window-relative
+  // samples, x1 and y1 the exclusive corner, as LevelMesh::Block::cells): its own samples and,
+  // where it has a filled parent, the parent's under the rect (a vertex near the border blends
+  // toward them), widened by a millionth for the blend's rounding. {-inf, inf} where the level is
+  // not filled or a height is not finite.
+  std::pair<float, float> height_range(std::uint32_t level, const IRect& cells) const;
 
   std::vector<IRect> take_dirty(std::uint32_t level);
 
