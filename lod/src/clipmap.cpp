@@ -305,13 +305,22 @@ std::pair<float, float> Clipmap::height_range(std::uint32_t level, const IRect& 
   const ClipLevel& lv = levels_[level];
   float lo = kInf, hi = -kInf;
   bool finite = true;
+  const std::int64_t N = n();
+  // Samples i0..i1 x j0..j1 of a level (toroidal: each row in at most two runs).
   auto take = [&](std::uint32_t l, std::int64_t i0, std::int64_t j0, std::int64_t i1, std::int64_t j1) {
-    for (std::int64_t j = j0; j <= j1; ++j)
-      for (std::int64_t i = i0; i <= i1; ++i) {
-        const float z = sample(l, i, j);
-        finite = finite && std::isfinite(z);
-        lo = std::min(lo, z), hi = std::max(hi, z);
+    const std::vector<float>& h = levels_[l].heights;
+    for (std::int64_t j = j0; j <= j1; ++j) {
+      const std::size_t row = static_cast<std::size_t>(mod(j, N) * N);
+      for (std::int64_t i = i0; i <= i1;) {
+        const std::int64_t start = mod(i, N), run = std::min(i1 - i + 1, N - start);
+        for (std::size_t k = row + static_cast<std::size_t>(start), e = k + static_cast<std::size_t>(run); k < e; ++k) {
+          const float z = h[k];
+          finite = finite && std::isfinite(z);
+          lo = std::min(lo, z), hi = std::max(hi, z);
+        }
+        i += run;
       }
+    }
   };
   if (!lv.valid) return {-kInf, kInf};
   const std::int64_t i0 = lv.origin_i + cells.x0, j0 = lv.origin_j + cells.y0, i1 = lv.origin_i + cells.x1, j1 = lv.origin_j + cells.y1;

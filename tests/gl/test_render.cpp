@@ -491,6 +491,45 @@ TEST_F(GlTest, DustSlabTintsTheFrameByItsOpacity) {
 // (blue over red); a red box floating above it shows red; the same box 6 m under the surface
 // is hidden by it (the translucent water: its red is mostly gone); and waves change the frame
 // against a calm sea.
+// Ground under the sea is drawn at the sea's surface where no sea surface is drawn over it (the
+// vertex shader lifts it there), so a block culled by its own heights is tested at that surface:
+// looking across deep water from 5 m above it, no pixel below the horizon shows the sky (with
+// the blocks' boxes at their sea floor, the near blocks fell under the view and left holes).
+TEST_F(GlTest, GroundUnderTheSeaIsNotCulledBelowTheSurfaceItIsDrawnAt) {
+  auto pager = stream::Pager::open(dir_ / "w.furrow");
+  ASSERT_TRUE(pager);
+  const tdb::WorldMeta& meta = (*pager)->meta();
+  // The deepest point of the world's coarsest level, away from the edges.
+  double best_x = 0, best_y = 0, deepest = 0;
+  const double ex = (meta.width - 1) * meta.spacing_x_m, ey = (meta.height - 1) * meta.spacing_y_m;
+  for (double y = 0.2 * ey; y <= 0.8 * ey; y += ey / 64)
+    for (double x = 0.2 * ex; x <= 0.8 * ex; x += ex / 64) {
+      auto h = (*pager)->height_at(x, y, meta.levels - 1);
+      ASSERT_TRUE(h);
+      if (meta.sea_level_m - h->height_m > deepest) deepest = meta.sea_level_m - h->height_m, best_x = x, best_y = y;
+    }
+  ASSERT_GT(deepest, 15.0) << "the test world has deep water";
+  auto c = filled(**pager, best_x, best_y, 5);
+  auto r = TerrainRenderer::create(*c, 160, 96);
+  ASSERT_TRUE(r);
+  (*r)->set_max_height(400);
+  (*r)->upload(*c);
+  int sky = 0;
+  for (const double yaw : {0.0, 1.6, 3.2, 4.8}) {
+    Camera cam;
+    cam.x_m = best_x, cam.y_m = best_y, cam.z_m = meta.sea_level_m + 5, cam.yaw_rad = yaw, cam.pitch_rad = -0.3, cam.width = 160, cam.height = 96;
+    (*r)->render(*c, cam);
+    const Image im = (*r)->read_pixels();
+    if (std::getenv("FURROW_GL_DEBUG")) (void)write_png("/tmp/sea_cull_" + std::to_string(static_cast<int>(yaw * 10)) + ".png", im);
+    for (std::uint32_t y = 60; y < 96; ++y)  // rows top to bottom: the bottom 36, well under the horizon
+      for (std::uint32_t x = 0; x < 160; ++x) {
+        const std::size_t k = (std::size_t{y} * 160 + x) * 3;
+        sky += std::abs(im.rgb[k] - 158) < 6 && std::abs(im.rgb[k + 1] - 189) < 6 && std::abs(im.rgb[k + 2] - 224) < 6;
+      }
+  }
+  EXPECT_EQ(sky, 0);
+}
+
 TEST_F(GlTest, SeaCoversTheViewAndHidesWhatLiesUnderIt) {
   auto pager = stream::Pager::open(dir_ / "w.furrow");
   ASSERT_TRUE(pager);

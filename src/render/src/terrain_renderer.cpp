@@ -605,12 +605,20 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       const auto [x1, y1] = lod::relative_xy(m, origin, (2 * (lv.origin_i + b.cells.x1)) << l, (2 * (lv.origin_j + b.cells.y1)) << l);
       const float lo[3] = {x0, y0, zlo}, hi[3] = {x1, y1, zhi};
       if (!box_visible(vp, lo, hi)) continue;
-      if (const auto [zmin, zmax] = c.height_range(l, b.cells); std::isfinite(zmin)) {
-        const float tight_lo[3] = {x0, y0, static_cast<float>(static_cast<double>(zmin) - cam.z_m)};
-        const float tight_hi[3] = {x1, y1, static_cast<float>(static_cast<double>(zmax) - cam.z_m)};
-        if (!box_visible(vp, tight_lo, tight_hi)) continue;
-      }
       if (reg && (x1 < region_rel[0] || x0 > region_rel[2] || y1 < region_rel[1] || y0 > region_rel[3])) continue;
+      // Blocks of up to 64 x 64 cells (n <= 511): a larger one's scan would cost more than its
+      // triangles.
+      if (b.cells.x1 - b.cells.x0 <= 64 && b.cells.y1 - b.cells.y0 <= 64) {
+        if (auto [zmin, zmax] = c.height_range(l, b.cells); std::isfinite(zmin)) {
+          if (!impl_->seabed) {  // the vertex shader lifts ground under the sea to its surface
+            const auto sea = static_cast<float>(m.sea_level_m);
+            zmin = std::max(zmin, sea), zmax = std::max(zmax, sea);
+          }
+          const float tight_lo[3] = {x0, y0, static_cast<float>(static_cast<double>(zmin) - cam.z_m)};
+          const float tight_hi[3] = {x1, y1, static_cast<float>(static_cast<double>(zmax) - cam.z_m)};
+          if (!box_visible(vp, tight_lo, tight_hi)) continue;
+        }
+      }
       // Over a cell a track tile meshes, or near enough for this level's tint (bilinear, blended
       // with the parent's: two of the parent's samples) to reach into one's neighbours, where
       // the mask loop fades it as the mesh fades in.

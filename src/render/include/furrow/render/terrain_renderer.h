@@ -108,8 +108,11 @@ class TerrainRenderer {
   // (nullopt): the brute-force comparison at equal area.
   void set_region(const std::optional<std::array<double, 4>>& region);
 
-  // Uploads what changed in the clipmap since the last call.
+  // Uploads what changed in the clipmap since the last call (it takes the clipmap's dirty rects:
+  // one renderer a clipmap).
   void upload(lod::Clipmap& clipmap);
+  // Draws the clipmap as last uploaded: call upload after each Clipmap::update and before this
+  // (the blocks are culled by the clipmap's heights, which must be those on the GPU).
   FrameStats render(const lod::Clipmap& clipmap, const Camera& camera);
   Image read_pixels() const;
 
