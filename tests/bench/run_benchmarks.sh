@@ -61,6 +61,12 @@ out="${out:-$root/bench-out}"
 build="${FURROW_BUILD:-$root/build/release}"
 furrow="$build/tools/furrow"
 bench="$build/tests/bench/furrow_bench"
+# The benchmarks are not in the default build: built here (and the program) where the build
+# folder is a CMake one.
+if [[ -f "$build/CMakeCache.txt" ]]; then
+  cmake --build "$build" -j"$(nproc)" --target furrow furrow_bench furrow_bench_stitch furrow_bench_dust furrow_bench_ships >/dev/null ||
+    die "building the benchmarks in $build failed (cmake --build $build --target furrow_bench ... shows why)"
+fi
 for bin in "$furrow" "$bench" "$build/tests/bench/furrow_bench_stitch" "$build/tests/bench/furrow_bench_dust" "$build/tests/bench/furrow_bench_ships"; do
   [[ -x "$bin" ]] || die "$bin not found; build it first: cmake --preset release && cmake --build build/release --target furrow furrow_bench furrow_bench_stitch furrow_bench_dust furrow_bench_ships -j2 (or set FURROW_BUILD)"
 done
