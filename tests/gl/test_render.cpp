@@ -169,12 +169,7 @@ TEST_F(GlTest, LevelMeshesShadeEachVertexAboutOnce) {
     ASSERT_TRUE(r) << r.error().message;
     (*r)->upload(*c);
     Camera cam;
-    cam.x_m = 4100.3;
-    cam.y_m = 3900.7;
-    cam.z_m = 600;
-    cam.pitch_rad = -0.6;
-    cam.width = 160;
-    cam.height = 96;
+    cam.x_m = 4100.3, cam.y_m = 3900.7, cam.z_m = 600, cam.pitch_rad = -0.6, cam.width = 160, cam.height = 96;
     const FrameStats st = (*r)->render(*c, cam);
     if (st.vertex_invocations == 0) GTEST_SKIP() << "the driver has no pipeline statistics";
     ASSERT_GT(st.triangles, 5000u) << n;

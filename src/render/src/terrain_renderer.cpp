@@ -592,8 +592,9 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
     glBindVertexArray(mesh.vao.get());
     // Only the blocks in the view frustum (tested on the CPU: first between the world's lowest
     // and highest ground, then, if that passes, between the heights the block's vertices take;
-    // 11-18 % of the triangles the first test kept are out of view), in two draws: the blocks under a track tile's rectangle test each fragment against the tiles'
-    // masks, the others do not (on llvmpipe that loop costs a fifth of a frame's shading).
+    // 11-18 % of the triangles the first test kept are out of view), in two draws: the blocks
+    // under a track tile's rectangle test each fragment against the tiles' masks, the others do
+    // not (on llvmpipe that loop costs a fifth of a frame's shading).
     const lod::ClipLevel& lv = c.level(l);
     std::vector<GLsizei> counts[2];
     std::vector<const void*> offsets[2];
