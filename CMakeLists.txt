@@ -14,6 +14,16 @@ option(FURROW_BUILD_TESTS "Build the unit tests" ON)
 option(FURROW_BUILD_BENCH "Build the Google Benchmark targets" ON)
 option(FURROW_FUZZ "Build libFuzzer targets (requires clang)" OFF)
 option(FURROW_WERROR "Treat warnings as errors" ON)
+# Each target's sources compiled in batches of 8 (one translation unit each): a header such as
+# CLI11 (its validators are objects every including unit compiles again: 100 KB of code, 7 s of
+# g++ -O2) or gtest is then parsed and compiled once a batch, not once a file. Six of the
+# program's command files took 90 s alone and 32 s as one unit. Names at file scope must
+# therefore be unique within a target (or the file marked SKIP_UNITY_BUILD_INCLUSION).
+option(FURROW_UNITY_BUILD "Compile each target's sources in batches (faster cold builds)" ON)
+if(FURROW_UNITY_BUILD AND NOT DEFINED CMAKE_UNITY_BUILD)
+  set(CMAKE_UNITY_BUILD ON)
+  set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)

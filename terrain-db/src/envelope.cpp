@@ -1,4 +1,5 @@
 #include "furrow/terrain_db/envelope.h"
+#include "errors.h"
 
 #include <zlib.h>
 #include <zstd.h>
@@ -39,8 +40,6 @@ std::uint32_t header_crc(const std::uint8_t* envelope, std::span<const std::uint
   if (!layer_header.empty()) crc = ::crc32(crc, layer_header.data(), static_cast<uInt>(layer_header.size()));
   return static_cast<std::uint32_t>(crc);
 }
-
-Error corrupt(const char* name, const std::string& what) { return make_error(ErrorCode::kCorrupt, std::string(name) + " tile: " + what); }
 
 }  // namespace
 

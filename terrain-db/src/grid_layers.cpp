@@ -6,6 +6,7 @@
 #include <algorithm>
 
 #include "furrow/terrain_db/envelope.h"
+#include "errors.h"
 #include <cstring>
 
 namespace furrow::tdb {
@@ -17,8 +18,6 @@ constexpr std::uint32_t kMaxSide = 4097;  // samples (or cells) per side of one 
 using le::get_u16;
 using le::get_u32;
 using le::put_u32;
-
-Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, what); }
 
 // Written now: the blob envelope (layer header: width u32, height u32).
 std::vector<std::uint8_t> pack(Layer layer, std::uint16_t version, std::uint32_t w, std::uint32_t h, std::span<const std::uint8_t> raw) {

@@ -21,6 +21,7 @@
 
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/format.h"
+#include "errors.h"
 
 namespace furrow::tdb {
 namespace {
@@ -43,8 +44,6 @@ std::uint32_t zigzag(std::uint32_t r) { return (r << 1) ^ (0u - (r >> 31)); }
 std::uint32_t unzigzag(std::uint32_t z) { return (z >> 1) ^ (0u - (z & 1u)); }
 
 bool quantum_ok(double quantum_m) { return std::isfinite(quantum_m) && quantum_m >= 1e-6 && quantum_m <= 100.0; }
-
-Error corrupt(const std::string& what) { return make_error(ErrorCode::kCorrupt, what); }
 
 // Residuals of row j, unzigzagged, into `row`: B byte planes of n samples each. Vectorisable.
 template <int B>

@@ -7,11 +7,10 @@
 #include "furrow/terrain_db/envelope.h"
 #include "furrow/terrain_db/format.h"
 #include "furrow/terrain_db/grid_layers.h"
+#include "errors.h"
 
 namespace furrow::tdb {
 namespace {
-
-Error corrupt(const std::string& m) { return make_error(ErrorCode::kCorrupt, m); }
 
 // "v<version>, <what>" (built by appending: GCC 12 warns falsely on a chain of + here).
 std::string versioned(std::uint16_t version, const std::string& what) {

@@ -42,7 +42,7 @@ struct ResDeleter {
 };
 using Res = std::unique_ptr<PGresult, ResDeleter>;
 
-constexpr const char* kSchema = R"sql(
+constexpr const char* kPgSchema = R"sql(
 SELECT pg_advisory_xact_lock(727377);
 CREATE TABLE IF NOT EXISTS furrow_worlds(
   id serial PRIMARY KEY, name text UNIQUE NOT NULL, format_version integer NOT NULL);
@@ -1063,7 +1063,7 @@ Result<std::unique_ptr<Store>> create_pg(const std::string& url, const WorldMeta
   PgStore& st = **s;
   FURROW_TRY(st.exec("BEGIN", "creating a world"));
   auto body = [&]() -> Status {
-    FURROW_TRY(st.exec(kSchema, "creating furrow's tables"));
+    FURROW_TRY(st.exec(kPgSchema, "creating furrow's tables"));
     auto existing = st.exec_params("SELECT id FROM furrow_worlds WHERE name=$1", Params().add(st.loc.world), "looking up the world");
     if (!existing) return std::move(existing).error();
     if (PQntuples(existing->get()) > 0) {

@@ -71,7 +71,7 @@ Result<std::int64_t> pragma_int(sqlite3* db, const char* sql) {
   return sqlite3_column_int64(st->get(), 0);
 }
 
-constexpr const char* kSchema = R"sql(
+constexpr const char* kSqliteSchema = R"sql(
 CREATE TABLE meta(key TEXT PRIMARY KEY NOT NULL, value NOT NULL) WITHOUT ROWID;
 CREATE TABLE tiles(
   layer INTEGER NOT NULL, level INTEGER NOT NULL, x INTEGER NOT NULL, y INTEGER NOT NULL,
@@ -379,7 +379,7 @@ Result<std::unique_ptr<Store>> create_sqlite(const fs::path& path, const WorldMe
   FURROW_TRY(exec(d, "BEGIN IMMEDIATE", "creating " + path.string()));
   auto body = [&]() -> Status {
     FURROW_TRY(exec(d, ids.c_str(), "writing the file header"));
-    FURROW_TRY(exec(d, kSchema, "creating the schema"));
+    FURROW_TRY(exec(d, kSqliteSchema, "creating the schema"));
     FURROW_TRY(store->prepare_all());
     for (const auto& [key, value] : to_rows(meta)) FURROW_TRY(store->put_meta(key, value));
     return exec(d, "COMMIT", "creating " + path.string());

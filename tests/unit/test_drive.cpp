@@ -22,7 +22,7 @@ namespace furrow::veh {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr double kG = 9.81;
+using test::kG;
 constexpr double kSectionTolerance_m = 1e-3;  // the bound: stored rut vs make_cross_section
 
 // The section's displacement at offset o [m] from its left edge (linear between samples).

@@ -6,11 +6,12 @@
 #include <map>
 
 #include "furrow/tracks/patch.h"
+#include "test_support.h"
 
 namespace furrow::tracks {
 namespace {
 
-constexpr double kG = 9.81;
+using test::kG;
 
 struct Rut {
   CrossSection section;

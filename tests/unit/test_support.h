@@ -11,6 +11,8 @@
 
 namespace furrow::test {
 
+inline constexpr double kG = 9.81;  // [m/s^2], as the models take it
+
 class TempDir {
  public:
   TempDir() {

@@ -8,11 +8,12 @@
 
 #include "furrow/terramechanics/sinkage.h"
 #include "furrow/terramechanics/soil.h"
+#include "test_support.h"
 
 namespace furrow::terra {
 namespace {
 
-constexpr double kG = 9.81;
+using test::kG;
 
 SoilParams seed(const char* name) {
   auto s = seed_soil(name);

@@ -20,7 +20,7 @@ namespace furrow::veh {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr double kG = 9.81;
+using test::kG;
 constexpr double kSlope = 0.1;  // the test world rises 10 cm per metre toward the east
 
 fs::path make_ramp(const test::TempDir& dir) { return test::make_ramp_world(dir / "ramp.furrow", kSlope); }

@@ -10,11 +10,12 @@
 #include "furrow/terramechanics/soil.h"
 #include "furrow/terramechanics/soil_map.h"
 #include "furrow/terramechanics/wheel.h"
+#include "test_support.h"
 
 namespace furrow::terra {
 namespace {
 
-constexpr double kG = 9.81;
+using test::kG;
 
 // Chrono SCM's single wheel: 0.5 m radius, 0.4 m wide, 500 kg, on Wong's dry sand.
 RigidWheelQuery scm_wheel(double slip) {

@@ -22,6 +22,8 @@ struct Outcome {
 // The one-line error every command prints on failure.
 int fail(const std::string& message);
 int fail(const Error& error);
+// A bad argument, as the commands' checks return it.
+inline Error invalid(const std::string& message) { return make_error(ErrorCode::kInvalidArgument, message); }
 void print_json(const nlohmann::json& j);
 std::uint64_t peak_rss_bytes();
 

@@ -13,8 +13,6 @@
 namespace furrow::cli {
 namespace {
 
-Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
-
 Result<dust::Vec3d> parse_point(const std::string& text, const char* what) {
   dust::Vec3d p;
   char tail = 0;

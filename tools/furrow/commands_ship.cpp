@@ -22,8 +22,6 @@
 namespace furrow::cli {
 namespace {
 
-Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
-
 Result<std::vector<double>> numbers(const std::string& text, char sep, std::size_t count, const char* what) {
   std::vector<double> out;
   std::size_t pos = 0;

@@ -11,7 +11,7 @@ namespace {
 
 constexpr int kFillSamples = 8;  // per side of a cell, for its fill level
 
-Error corrupt(const std::string& m) { return make_error(ErrorCode::kCorrupt, "dust tile: " + m); }
+Error corrupt_deposit(const std::string& m) { return make_error(ErrorCode::kCorrupt, "dust tile: " + m); }
 
 }  // namespace
 
@@ -28,7 +28,7 @@ class DustLoader final : public stream::LayerLoader {
   Result<std::shared_ptr<const stream::LayerContent>> decode(tdb::TileId id, std::span<const std::uint8_t> blob, bool present,
                                                              const tdb::WorldMeta& meta) const override {
     const tdb::LevelGrid g = tdb::level_grid(meta, 0);
-    if (id.level != 0 || !g.contains(id)) return corrupt("tile " + id.to_string() + " is not a level-0 tile of the world");
+    if (id.level != 0 || !g.contains(id)) return corrupt_deposit("tile " + id.to_string() + " is not a level-0 tile of the world");
     auto c = std::make_shared<DustContent>();
     if (!present) {
       c->tile.cells_x = g.tile_width(id.x) - 1;
@@ -39,7 +39,7 @@ class DustLoader final : public stream::LayerLoader {
     auto t = decode_dust_tile(blob);
     if (!t) return make_error(ErrorCode::kCorrupt, "dust tile " + id.to_string() + ": " + t.error().message);
     if (t->cells_x != g.tile_width(id.x) - 1 || t->cells_y != g.tile_height(id.y) - 1)
-      return corrupt(id.to_string() + " does not match its height tile's cells");
+      return corrupt_deposit(id.to_string() + " does not match its height tile's cells");
     c->tile = std::move(*t);
     return std::shared_ptr<const stream::LayerContent>(std::move(c));
   }

@@ -12,7 +12,7 @@
 namespace furrow::render {
 namespace {
 
-constexpr const char* kVertex = R"(#version 450 core
+constexpr const char* kMeshViewVertex = R"(#version 450 core
 layout(location = 0) in vec3 a_position;
 layout(location = 1) in float a_label;
 uniform mat4 u_mvp;
@@ -27,7 +27,7 @@ void main() {
 }
 )";
 
-constexpr const char* kFragment = R"(#version 450 core
+constexpr const char* kMeshViewFragment = R"(#version 450 core
 in vec3 v_pos;
 flat in float v_label;
 uniform int u_lines;
@@ -50,9 +50,9 @@ Result<Image> render_mesh_view(std::span<const float> xyz, std::span<const std::
   if (xyz.size() % 3 != 0 || tris.size() % 3 != 0) return make_error(ErrorCode::kInvalidArgument, "mesh arrays must hold triples");
   if (!labels.empty() && labels.size() != tris.size() / 3) return make_error(ErrorCode::kInvalidArgument, "one label per triangle");
   if (v.width == 0 || v.height == 0 || v.width > 8192 || v.height > 8192) return make_error(ErrorCode::kInvalidArgument, "picture size must be 1..8192");
-  auto vs = gl::compile(GL_VERTEX_SHADER, kVertex, "mesh view vertex");
+  auto vs = gl::compile(GL_VERTEX_SHADER, kMeshViewVertex, "mesh view vertex");
   if (!vs) return std::move(vs).error();
-  auto fs = gl::compile(GL_FRAGMENT_SHADER, kFragment, "mesh view fragment");
+  auto fs = gl::compile(GL_FRAGMENT_SHADER, kMeshViewFragment, "mesh view fragment");
   if (!fs) return std::move(fs).error();
   auto prog = gl::link({&*vs, &*fs});
   if (!prog) return std::move(prog).error();

@@ -11,7 +11,7 @@ std::string shader_source(const std::string& name);
 
 namespace {
 
-constexpr const char* kVertex = R"(#version 450 core
+constexpr const char* kStitchVertex = R"(#version 450 core
 layout(location = 0) in vec3 a_position;
 out vec3 v_world;
 void main() { v_world = a_position; gl_Position = vec4(0.0); }
@@ -38,7 +38,7 @@ GsStitcher::~GsStitcher() = default;
 Result<std::unique_ptr<GsStitcher>> GsStitcher::create() {
   const std::string geom = shader_source("stitch.geom");
   if (geom.empty()) return make_error(ErrorCode::kNotFound, "shader stitch.geom is missing");
-  auto vs = gl::compile(GL_VERTEX_SHADER, kVertex, "stitch vertex");
+  auto vs = gl::compile(GL_VERTEX_SHADER, kStitchVertex, "stitch vertex");
   if (!vs) return std::move(vs).error();
   auto gs_classify = gl::compile(GL_GEOMETRY_SHADER, with_define(geom, "FURROW_CLASSIFY"), "stitch.geom (classify)");
   if (!gs_classify) return std::move(gs_classify).error();

@@ -9,17 +9,9 @@
 #include <vector>
 
 #include "furrow/mesh/mesh_io.h"
+#include "common.h"
 
 namespace furrow::ships {
-namespace {
-
-Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
-
-mesh::Vec3 sub(const mesh::Vec3& a, const mesh::Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-double dot(const mesh::Vec3& a, const mesh::Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-mesh::Vec3 cross(const mesh::Vec3& a, const mesh::Vec3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-
-}  // namespace
 
 Result<Hull> make_hull(mesh::TriMesh m, const HullOptions& o) {
   if (m.triangles.empty() || m.vertices.empty()) return invalid("the hull mesh is empty");

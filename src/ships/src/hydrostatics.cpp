@@ -5,19 +5,12 @@
 #include <numbers>
 #include <string>
 
+#include "common.h"
+
 namespace furrow::ships {
 namespace {
 
 using mesh::Vec3;
-Vec3 add(const Vec3& a, const Vec3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-Vec3 mul(const Vec3& a, double s) { return {a.x * s, a.y * s, a.z * s}; }
-double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-Vec3 cross(const Vec3& a, const Vec3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-Vec3 unit(const Vec3& a) { return mul(a, 1 / std::sqrt(dot(a, a))); }
-constexpr double kDeg = std::numbers::pi / 180;
-
-Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
 
 // The plane's in-plane axes: u along the hull's x (horizontal, forward), w = n x u.
 void plane_axes(const Vec3& n, Vec3& u, Vec3& w) {

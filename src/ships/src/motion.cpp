@@ -5,12 +5,13 @@
 #include <map>
 #include <numbers>
 
+#include "common.h"
+
 namespace furrow::ships {
 namespace {
 
 using V3 = std::array<double, 3>;
 using Q = std::array<double, 4>;
-constexpr double kDeg = std::numbers::pi / 180;
 
 V3 rotate(const Q& q, const V3& v) {  // q v q*
   const double w = q[0], x = q[1], y = q[2], z = q[3];

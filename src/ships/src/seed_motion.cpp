@@ -4,10 +4,9 @@
 #include <cmath>
 #include <numbers>
 
+#include "common.h"
+
 namespace furrow::ships {
-namespace {
-constexpr double kDeg = std::numbers::pi / 180;
-}
 
 SeedMotion::SeedMotion(const Hull& hull, const Hydrostatics& eq, const LoadCase& load, const ocean::WaveField* waves, const MotionConfig& config)
     : waves_(waves), config_(config) {

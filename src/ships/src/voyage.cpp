@@ -6,11 +6,11 @@
 #include <numbers>
 
 #include "furrow/ocean/paged_sea.h"
+#include "common.h"
 
 namespace furrow::ships {
 namespace {
 
-Error invalid(const std::string& m) { return make_error(ErrorCode::kInvalidArgument, m); }
 std::string metres(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.2f", v);
