@@ -20,10 +20,8 @@ option(FURROW_WERROR "Treat warnings as errors" ON)
 # program's command files took 90 s alone and 32 s as one unit. Names at file scope must
 # therefore be unique within a target (or the file marked SKIP_UNITY_BUILD_INCLUSION).
 option(FURROW_UNITY_BUILD "Compile each target's sources in batches (faster cold builds)" ON)
-if(FURROW_UNITY_BUILD AND NOT DEFINED CMAKE_UNITY_BUILD)
-  set(CMAKE_UNITY_BUILD ON)
-  set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
-endif()
+set(CMAKE_UNITY_BUILD ${FURROW_UNITY_BUILD})  # this option decides, whatever CMAKE_UNITY_BUILD says
+set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)

@@ -6,3 +6,6 @@ find_package(assimp REQUIRED)
 furrow_module(mesh SOURCES src/orient.cpp src/grid_mesh.cpp src/mesh_check.cpp src/cgal_check.cpp src/mesh_io.cpp
   PUBLIC furrow::terrain_db)
 target_link_libraries(furrow_mesh PRIVATE CGAL::CGAL assimp::assimp)
+# Out of the unity batches: CGAL's headers then reach no other file, and an edit elsewhere in the
+# module does not compile CGAL again.
+set_source_files_properties(src/cgal_check.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)

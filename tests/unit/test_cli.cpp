@@ -1150,6 +1150,19 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_EQ(parse_json(low)["path"], "pass");
   EXPECT_GE(parse_json(low)["track_tiles_drawn_p50"].get<double>(), 1);
   EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-range -5", dir_.path())));
+  // Levels of detail by the edges' size on screen: at 90 px high (a focal length of 82.3 px) the
+  // stored 0.5 m mesh is 4 px long from 10.3 m on, so tiles are refined within that; asked for
+  // 0.25 px edges, within 165 m, and never with fewer triangles drawn.
+  const json coarse = parse_json(r);
+  EXPECT_NEAR(coarse["track_fine_range_m"].get<double>(), 0.5 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
+  EXPECT_NEAR(coarse["track_finest_range_m"].get<double>(), 0.05 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
+  const RunResult fine = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-wait --tracks-edge-px 0.25 --json", dir_.path());
+  ASSERT_EQ(fine.code, 0) << fine;
+  const json f = parse_json(fine);
+  EXPECT_NEAR(f["track_fine_range_m"].get<double>(), 16 * coarse["track_fine_range_m"].get<double>(), 1e-6);
+  EXPECT_GE(f["track_fine_tiles_max"].get<double>(), coarse["track_fine_tiles_max"].get<double>());
+  EXPECT_GE(f["track_triangles_p50"].get<double>(), coarse["track_triangles_p50"].get<double>());
+  EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-edge-px 0", dir_.path())));
 }
 
 // fly --view: a still view of a point, here a rut a route file put there: the meshes drawn, the

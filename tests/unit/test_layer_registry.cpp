@@ -20,7 +20,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::vector<std::uint8_t> golden(const std::string& name) {
+std::vector<std::uint8_t> newest_golden(const std::string& name) {
   std::ifstream in(fs::path(FURROW_TEST_DATA_DIR) / "layers" / name, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
@@ -61,7 +61,7 @@ TEST(LayerRegistry, EveryDecoderRefusesEveryDamage) {
       {"track_patches", "track_patches_v1.blob"}};
   for (const auto& codec : test::world_layers().codecs()) {
     ASSERT_TRUE(newest.count(codec.name)) << "no golden blob for layer " << codec.name;
-    const auto blob = golden(newest.at(codec.name));
+    const auto blob = newest_golden(newest.at(codec.name));
     ASSERT_GT(blob.size(), tdb::kEnvelopeHeaderBytes) << codec.name;
     ASSERT_TRUE(tdb::is_envelope(blob)) << codec.name;
     EXPECT_EQ(tdb::blob_version(blob), codec.newest_version) << codec.name;

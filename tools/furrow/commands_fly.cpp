@@ -42,6 +42,9 @@ void add_fly_command(CLI::App& app, Outcome& outcome) {
   cmd->add_option("--dust-speed", o->dust_speed_mps, "With --dust: the truck's speed (and the camera's) [m/s]")->capture_default_str();
   cmd->add_flag("--no-tracks", [o](std::int64_t) { o->track_meshes = false; }, "Do not draw the stitched track meshes near the camera (the clipmap only)");
   cmd->add_option("--tracks-range", o->tracks_range_m, "Draw the track meshes of tiles within this distance of the camera [m]")->capture_default_str();
+  cmd->add_option("--tracks-edge-px", o->tracks_edge_px,
+                  "Refine each track tile until its patch edges are at most this long on screen, at its nearest point [px]")
+      ->capture_default_str();
   cmd->add_option("--tracks-budget", o->tracks_budget, "Track mesh triangles kept resident at most")->capture_default_str();
   cmd->add_flag("--tracks-wait", o->tracks_wait, "Each frame waits for the track tiles it wants (reproducible frames; otherwise they load on a worker and appear when ready)");
   cmd->add_flag("--no-sea", [o](std::int64_t) { o->sea = false; }, "Draw the sea flat at sea level, not on the waves of the world's ocean layer");

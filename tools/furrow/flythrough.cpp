@@ -1,6 +1,7 @@
 #include "flythrough.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -248,26 +249,35 @@ struct FlyDust {
   }
 };
 
-// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in three levels of
-// detail: tiles within a fifteenth of the range refined to their resolution (0.1 m for the
-// drives here, 0.02 m for a wheel's), those within a third to kMidEdge_m at the finest, the
-// others as stored (stitched at 0.5 m: tracks::kCoarseEdge_m); where the mesh is coarser than
-// the tread (tracks::kTreadEdge_m) the tread is a normal map. Tiles are read and
-// meshed on a worker thread (its own connection), one at a time, nearest first, so a frame never
-// waits for one; the frame thread only uploads. Resident triangles stay under the budget; the
-// fade rises over the outer quarter of the range; tiles beyond it are dropped.
+// The camera's vertical field of view [rad], for every path.
+constexpr double kFovY_rad = 1.0;
+
+// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in levels of
+// detail by their edges' size on screen: a tile is read at the coarsest level whose patch edges
+// (kEdges_m, or the tile's own resolution where that is coarser) are at most edge_px pixels long
+// at the tile's nearest point (--tracks-edge-px, 4): the stored mesh (stitched at 0.5 m:
+// tracks::kCoarseEdge_m) from 82 m on at 1280x720, refined to 0.25 m within that, to 0.1 m
+// within 41 m, and so on down to the tile's own resolution (0.1 m for the drives here, 0.02 m
+// for a wheel's). Where the mesh is coarser than the tread (tracks::kTreadEdge_m) the tread is a
+// normal map. Tiles are read and meshed on a worker thread (its own connection), one at a time,
+// nearest first, so a frame never waits for one; the frame thread only uploads. Resident
+// triangles stay under the budget; the fade rises over the outer quarter of the range; tiles
+// beyond it are dropped.
 struct FlyTracks {
-  static constexpr double kMidEdge_m = 0.1;  // the middle level's longest patch edge
-  // 0 as stored, 1 refined to kMidEdge_m at the finest, 2 to the tile's resolution.
+  // The levels' patch edges, coarsest first; 0: the tile's resolution. Level 0 is the mesh as stored.
+  static constexpr std::array<double, 5> kEdges_m = {tracks::kCoarseEdge_m, 0.25, 0.1, 0.05, 0.0};
+  static constexpr int kLevels = static_cast<int>(kEdges_m.size());
+  // A level's patch edge on a tile of that resolution (0: not known yet).
+  static double edge_of(int lod, double resolution_m) { return std::max(kEdges_m[static_cast<std::size_t>(lod)], resolution_m); }
   struct Loaded {
     std::uint64_t triangles = 0;
     int lod = 0;
-    bool one_fine_level = false;  // a tile at kMidEdge_m or coarser: levels 1 and 2 are the same mesh
+    double resolution_m = 0;  // the tile's own (what refining reaches)
   };
   struct Built {
     std::uint64_t key = 0;
     int lod = 0;
-    bool one_fine_level = false;
+    double resolution_m = 0;
     std::uint64_t triangles = 0;
     render::TrackTileMesh mesh;
     double ms = 0;
@@ -278,7 +288,8 @@ struct FlyTracks {
   std::map<std::uint64_t, int> refused;  // over the budget (at this level) or unreadable (-1): not asked again at it while in range
   std::future<Result<Built>> pending;
   std::uint64_t pending_key = 0;
-  double range_m = 300, fine_m = 100, finest_m = 20, tile_w = 256, tile_h = 256;
+  double range_m = 300, tile_w = 256, tile_h = 256;
+  double focal_px = 659, edge_px = 4;  // the camera's focal length; the longest patch edge wanted on screen
   std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
   std::uint64_t kept_triangles = 0, surface_triangles = 0;  // of the tiles loaded: meshed, and their whole surfaces'
   std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles, finest_tiles;
@@ -300,8 +311,8 @@ struct FlyTracks {
     t->tile_w = m.tile_size * m.spacing_x_m;
     t->tile_h = m.tile_size * m.spacing_y_m;
     t->range_m = o.tracks_range_m;
-    t->fine_m = o.tracks_range_m / 3;
-    t->finest_m = o.tracks_range_m / 15;
+    t->focal_px = o.height / (2.0 * std::tan(kFovY_rad / 2));
+    t->edge_px = o.tracks_edge_px;
     t->budget = o.tracks_budget;
     t->wait = o.tracks_wait;
     return t;
@@ -321,11 +332,21 @@ struct FlyTracks {
     return std::hypot(dx, dy);
   }
   float fade(double d) const { return static_cast<float>(std::clamp((range_m - d) / (0.25 * range_m), 0.0, 1.0)); }
+  // The coarsest level whose patch edges are at most edge_px on screen at distance d (the last,
+  // the tile's resolution, where none is).
+  int wanted_lod(double d, double resolution_m) const {
+    const double longest_m = edge_px * d / focal_px;
+    for (int lod = 0; lod + 1 < kLevels; ++lod)
+      if (edge_of(lod, resolution_m) <= longest_m) return lod;
+    return kLevels - 1;
+  }
+  // Within this distance a tile is read at least at the level (of a tile whose resolution is finer).
+  double range_of(int lod) const { return lod == 0 ? range_m : kEdges_m[static_cast<std::size_t>(lod - 1)] * focal_px / edge_px; }
 
   // On the worker: the tile's surface (refined or not) and its mesh for the renderer.
   static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, int lod) {
     const auto t0 = Clock::now();
-    auto surface = tracks::read_tile_surface(*db, id, lod > 0, lod == 1 ? kMidEdge_m : 0.0);
+    auto surface = tracks::read_tile_surface(*db, id, lod > 0, kEdges_m[static_cast<std::size_t>(lod)]);
     if (!surface) return surface.error();
     auto heights = db->read_height(id);
     if (!heights) return heights.error();
@@ -340,7 +361,8 @@ struct FlyTracks {
     Built b;
     b.key = key(id);
     b.lod = lod;
-    b.one_fine_level = !(surface->tile_resolution_m < kMidEdge_m);
+    // A tile stored final (refine_m 0) is the same mesh at every level.
+    b.resolution_m = surface->tile_resolution_m > 0 ? surface->tile_resolution_m : tracks::kCoarseEdge_m;
     const render::TrackTileFrame frame{surface->corner_x_m, surface->corner_y_m, sx, sy, surface->width, surface->height};
     // The tread under each vertex, its distance along wrapped to whole periods (3 km: a float
     // keeps a quarter of a millimetre there; a triangle across a wrap loses its tread).
@@ -386,7 +408,7 @@ struct FlyTracks {
           r.set_track_tile(built->mesh);
           upload_ms.push_back(ms_since(t0));
           resident_triangles = resident_triangles - before + built->triangles;
-          loaded[built->key] = {built->triangles, built->lod, built->one_fine_level};
+          loaded[built->key] = {built->triangles, built->lod, built->resolution_m};
           stale.erase(built->key);
           load_ms.push_back(built->ms);
           ++loads;
@@ -408,12 +430,13 @@ struct FlyTracks {
         continue;
       }
       if (it != loaded.end()) r.set_track_fade(k, fade(d));
-      int want = d < finest_m ? 2 : d < fine_m ? 1 : 0;
+      const double resolution_m = it != loaded.end() ? it->second.resolution_m : 0.0;
+      int want = wanted_lod(d, resolution_m);
       if (const auto no = refused.find(k); no != refused.end()) {
         if (no->second <= 0) continue;  // unreadable, or over the budget even as stored
         want = std::min(want, no->second - 1);
       }
-      const bool as_wanted = it != loaded.end() && (it->second.lod == want || (it->second.one_fine_level && it->second.lod > 0 && want > 0));
+      const bool as_wanted = it != loaded.end() && edge_of(it->second.lod, resolution_m) == edge_of(want, resolution_m);
       if ((as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
       if (!next || d < next->first) next = {d, id}, next_lod = want;
     }
@@ -429,7 +452,7 @@ struct FlyTracks {
     drawn_tiles.push_back(st.tiles_drawn);
     drawn_triangles.push_back(static_cast<double>(st.triangles_drawn));
     double fine = 0, finest = 0;
-    for (const auto& [k, l] : loaded) fine += l.lod > 0, finest += l.lod == 2 || (l.lod == 1 && l.one_fine_level);
+    for (const auto& [k, l] : loaded) fine += l.lod > 0, finest += l.lod > 0 && edge_of(l.lod, l.resolution_m) == l.resolution_m;
     fine_tiles.push_back(fine);
     finest_tiles.push_back(finest);
   }
@@ -565,6 +588,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   if (!path) return make_error(ErrorCode::kInvalidArgument, "--path must be orbit, straight, low, high, trail, ruts, pass or sea, got '" + o.path + "'");
   // Checked whether or not meshes are drawn (--no-render took nan).
   if (!(o.tracks_range_m > 0 && o.tracks_range_m <= 20000)) return make_error(ErrorCode::kInvalidArgument, "--tracks-range must be in (0, 20000] m");
+  if (!(o.tracks_edge_px >= 0.25 && o.tracks_edge_px <= 1000)) return make_error(ErrorCode::kInvalidArgument, "--tracks-edge-px must be in [0.25, 1000] px");
   if (o.path == "trail" || o.path == "ruts" || o.path == "pass") {  // beside the loop furrow drive drives (drive_loop.h: the same heights decide)
     auto db = tdb::TerrainDb::open(o.db);
     if (!db) return db.error();
@@ -667,7 +691,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   }
 
   const double dt = 1.0 / o.fps;
-  const double fov = 1.0;
+  const double fov = kFovY_rad;
   std::vector<double> cpu_ms, render_ms, tris, clip_ms;
   std::vector<double> vertex_runs, fragment_runs;  // the driver's pipeline statistics, per triangle and per pixel
   std::uint64_t fallback_frames = 0, cropped_frames = 0;
@@ -943,9 +967,10 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_tile_load_ms_max"] = percentile(track_meshes->load_ms, 1.0);
     j["track_upload_ms_max"] = percentile(track_meshes->upload_ms, 1.0);     // on the frame thread
     j["track_fine_tiles_max"] = percentile(track_meshes->fine_tiles, 1.0);
-    j["track_fine_range_m"] = track_meshes->fine_m;
+    j["track_fine_range_m"] = track_meshes->range_of(1);  // refined at all within
     j["track_finest_tiles_max"] = percentile(track_meshes->finest_tiles, 1.0);
-    j["track_finest_range_m"] = track_meshes->finest_m;
+    j["track_finest_range_m"] = track_meshes->range_of(FlyTracks::kLevels - 1);  // at their resolution within (for 0.05 m and finer)
+    j["track_edge_px"] = o.tracks_edge_px;
     j["tracks_range_m"] = o.tracks_range_m;
     j["track_failures"] = track_meshes->failures;
   }

@@ -42,6 +42,8 @@ struct FlyOptions {
   // resident; track_meshes false: the clipmap (and the relief's tint) only.
   bool track_meshes = true;
   double tracks_range_m = 300;
+  // Levels of detail: each tile refined until its patch edges are at most this long on screen [px].
+  double tracks_edge_px = 4;
   std::uint64_t tracks_budget = 6'000'000;
   bool tracks_wait = false;       // each frame waits for the track tiles it wants (for pictures and tests)
   // --dust: a truck drives the trail path's loop ahead of the camera (which keeps its pace) and

@@ -22,7 +22,7 @@ constexpr unsigned kTreeDepth = 16;
 // Log-odds bounds a voxel is held within: occupancy 1e-4 .. 0.9999.
 constexpr float kMinLogOdds = -9.21f, kMaxLogOdds = 9.21f;
 
-Error corrupt(const std::filesystem::path& p, const std::string& m) {
+Error corrupt_file(const std::filesystem::path& p, const std::string& m) {
   return make_error(ErrorCode::kCorrupt, p.string() + ": " + m);
 }
 Error foreign(const std::filesystem::path& p, const std::string& m) {
@@ -89,7 +89,7 @@ Result<Header> parse_header(const std::filesystem::path& path, const std::string
   }
   bool have_res = false, have_size = false;
   for (int lines = 0;; ++lines) {
-    if (lines > 64 || !next_line(line)) return corrupt(path, "header ends before its data");
+    if (lines > 64 || !next_line(line)) return corrupt_file(path, "header ends before its data");
     if (line == "data") break;
     if (line.rfind(kFrameTag, 0) == 0) {
       std::istringstream in(line.substr(std::strlen(kFrameTag)));
@@ -98,7 +98,7 @@ Result<Header> parse_header(const std::filesystem::path& path, const std::string
       if (!(in >> f.origin_x >> f.origin_y >> f.origin_z >> time_word >> f.time_s >> block_word >> f.block_m) || time_word != "time" ||
           block_word != "block" || !std::isfinite(f.origin_x) || !std::isfinite(f.origin_y) || !std::isfinite(f.origin_z) ||
           !std::isfinite(f.time_s) || !(f.block_m > 0 && f.block_m < 1e6))
-        return corrupt(path, "damaged furrow-dust header line");
+        return corrupt_file(path, "damaged furrow-dust header line");
       h.frame = f;
       continue;
     }
@@ -109,16 +109,16 @@ Result<Header> parse_header(const std::filesystem::path& path, const std::string
     if (key == "id") {
       in >> h.id;
     } else if (key == "size") {
-      if (!(in >> h.size)) return corrupt(path, "damaged size in the header");
+      if (!(in >> h.size)) return corrupt_file(path, "damaged size in the header");
       have_size = true;
     } else if (key == "res") {
-      if (!(in >> h.res) || !(h.res >= 1e-3 && h.res <= 100)) return corrupt(path, "resolution out of range (1 mm .. 100 m)");
+      if (!(in >> h.res) || !(h.res >= 1e-3 && h.res <= 100)) return corrupt_file(path, "resolution out of range (1 mm .. 100 m)");
       have_res = true;
     } else {
-      return corrupt(path, "unknown header line '" + line.substr(0, 40) + "'");
+      return corrupt_file(path, "unknown header line '" + line.substr(0, 40) + "'");
     }
   }
-  if (!have_res || !have_size || h.id.empty()) return corrupt(path, "header lacks id, size or res");
+  if (!have_res || !have_size || h.id.empty()) return corrupt_file(path, "header lacks id, size or res");
   h.data = pos;
   return h;
 }
@@ -135,19 +135,19 @@ Result<std::uint64_t> check_ot_nodes(const std::filesystem::path& path, std::str
   while (!todo.empty()) {
     const unsigned depth = todo.back();
     todo.pop_back();
-    if (data.size() - pos < kNodeBytes + 1) return corrupt(path, "truncated node data");
+    if (data.size() - pos < kNodeBytes + 1) return corrupt_file(path, "truncated node data");
     float v[3];
     std::memcpy(v, data.data() + pos, kNodeBytes);
     pos += kNodeBytes;
     if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]) || v[1] < 0 || v[2] < 0)
-      return corrupt(path, "a node holds a value that is not finite or a negative concentration");
+      return corrupt_file(path, "a node holds a value that is not finite or a negative concentration");
     const auto mask = static_cast<unsigned char>(data[pos++]);
     ++nodes;
-    if (mask != 0 && depth >= kTreeDepth) return corrupt(path, "nodes deeper than OctoMap's 16 levels");
+    if (mask != 0 && depth >= kTreeDepth) return corrupt_file(path, "nodes deeper than OctoMap's 16 levels");
     for (int i = 7; i >= 0; --i)
       if (mask & (1u << i)) todo.push_back(depth + 1);
   }
-  if (pos != data.size()) return corrupt(path, "bytes after the tree's last node");
+  if (pos != data.size()) return corrupt_file(path, "bytes after the tree's last node");
   return nodes;
 }
 
@@ -159,7 +159,7 @@ Result<std::uint64_t> check_bt_nodes(const std::filesystem::path& path, std::str
   while (!todo.empty()) {
     const unsigned depth = todo.back();
     todo.pop_back();
-    if (data.size() - pos < 2) return corrupt(path, "truncated node data");
+    if (data.size() - pos < 2) return corrupt_file(path, "truncated node data");
     const std::uint16_t codes = static_cast<std::uint16_t>(static_cast<unsigned char>(data[pos]) | (static_cast<unsigned char>(data[pos + 1]) << 8));
     pos += 2;
     for (int i = 7; i >= 0; --i) {
@@ -167,12 +167,12 @@ Result<std::uint64_t> check_bt_nodes(const std::filesystem::path& path, std::str
       if (code == 0) continue;
       ++nodes;
       if (code == 3) {
-        if (depth + 1 >= kTreeDepth) return corrupt(path, "nodes deeper than OctoMap's 16 levels");
+        if (depth + 1 >= kTreeDepth) return corrupt_file(path, "nodes deeper than OctoMap's 16 levels");
         todo.push_back(depth + 1);
       }
     }
   }
-  if (pos != data.size()) return corrupt(path, "bytes after the tree's last node");
+  if (pos != data.size()) return corrupt_file(path, "bytes after the tree's last node");
   return nodes;
 }
 
@@ -181,7 +181,7 @@ Result<std::string> slurp(const std::filesystem::path& path) {
   FURROW_TRY(check_input_file(path.string()));
   const auto size = std::filesystem::file_size(path, ec);
   if (ec) return make_error(ErrorCode::kIo, path.string() + ": " + ec.message());
-  if (size > (4ull << 30)) return corrupt(path, "larger than any dust snapshot (4 GiB)");
+  if (size > (4ull << 30)) return corrupt_file(path, "larger than any dust snapshot (4 GiB)");
   std::ifstream in(path, std::ios::binary);
   std::string bytes(size, '\0');
   if (!in.read(bytes.data(), static_cast<std::streamsize>(size))) return make_error(ErrorCode::kIo, path.string() + ": cannot read");
@@ -291,14 +291,14 @@ Result<Snapshot> read_ot(const std::filesystem::path& path) {
   const std::string_view data = std::string_view(*bytes).substr(h->data);
   auto nodes = check_ot_nodes(path, data);
   if (!nodes) return nodes.error();
-  if (*nodes != h->size) return corrupt(path, "holds " + std::to_string(*nodes) + " nodes, its header says " + std::to_string(h->size));
+  if (*nodes != h->size) return corrupt_file(path, "holds " + std::to_string(*nodes) + " nodes, its header says " + std::to_string(h->size));
   Snapshot snap;
   snap.frame = *h->frame;
   snap.tree = std::make_unique<DustOcTree>(h->res);
   if (!data.empty()) {
     std::istringstream in(std::string(data), std::ios::binary);
     snap.tree->readData(in);
-    if (!in) return corrupt(path, "OctoMap could not read the node data");
+    if (!in) return corrupt_file(path, "OctoMap could not read the node data");
   }
   return snap;
 }
@@ -311,7 +311,7 @@ Result<SnapshotFrame> check_bt(const std::filesystem::path& path) {
   if (!h->frame) return foreign(path, "has no furrow-dust header line (its origin is unknown)");
   auto nodes = check_bt_nodes(path, std::string_view(*bytes).substr(h->data));
   if (!nodes) return nodes.error();
-  if (*nodes != h->size) return corrupt(path, "holds " + std::to_string(*nodes) + " nodes, its header says " + std::to_string(h->size));
+  if (*nodes != h->size) return corrupt_file(path, "holds " + std::to_string(*nodes) + " nodes, its header says " + std::to_string(h->size));
   return *h->frame;
 }
 
