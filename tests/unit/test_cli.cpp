@@ -1131,7 +1131,7 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_GT(j["track_mesh_bytes_peak"].get<double>(), 0);
   EXPECT_TRUE(j["track_failures"].empty()) << j["track_failures"].dump();
   EXPECT_GE(j["track_fine_tiles_max"].get<double>(), 1);  // the nearest tile refined, the others as stored
-  EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: its middle level is its finest)
+  EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: at its resolution from the 0.1 m level on)
   // Without --tracks-wait the tiles load on a worker: the flight runs, whatever arrived is drawn.
   const RunResult async = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
   ASSERT_EQ(async.code, 0) << async;
@@ -1151,11 +1151,12 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_GE(parse_json(low)["track_tiles_drawn_p50"].get<double>(), 1);
   EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-range -5", dir_.path())));
   // Levels of detail by the edges' size on screen: at 90 px high (a focal length of 82.3 px) the
-  // stored 0.5 m mesh is 4 px long from 10.3 m on, so tiles are refined within that; asked for
-  // 0.25 px edges, within 165 m, and never with fewer triangles drawn.
+  // stored 0.5 m mesh is 4 px long from 10.3 m on, so tiles are refined within that, and these
+  // 0.1 m tiles are at their resolution within 5.1 m (where 0.25 m edges would be 4 px); asked
+  // for 0.25 px edges, refined within 165 m, and never with fewer triangles drawn.
   const json coarse = parse_json(r);
   EXPECT_NEAR(coarse["track_fine_range_m"].get<double>(), 0.5 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
-  EXPECT_NEAR(coarse["track_finest_range_m"].get<double>(), 0.05 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
+  EXPECT_NEAR(coarse["track_finest_range_m"].get<double>(), 0.25 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
   const RunResult fine = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-wait --tracks-edge-px 0.25 --json", dir_.path());
   ASSERT_EQ(fine.code, 0) << fine;
   const json f = parse_json(fine);

@@ -255,10 +255,12 @@ constexpr double kFovY_rad = 1.0;
 // The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in levels of
 // detail by their edges' size on screen: a tile is read at the coarsest level whose patch edges
 // (kEdges_m, or the tile's own resolution where that is coarser) are at most edge_px pixels long
-// at the tile's nearest point (--tracks-edge-px, 4): the stored mesh (stitched at 0.5 m:
-// tracks::kCoarseEdge_m) from 82 m on at 1280x720, refined to 0.25 m within that, to 0.1 m
-// within 41 m, and so on down to the tile's own resolution (0.1 m for the drives here, 0.02 m
-// for a wheel's). Where the mesh is coarser than the tread (tracks::kTreadEdge_m) the tread is a
+// at the tile's nearest point, horizontally (--tracks-edge-px, 4): the stored mesh (stitched at
+// 0.5 m: tracks::kCoarseEdge_m) from 82 m on at 1280x720, refined to 0.25 m within that, to
+// 0.1 m within 41 m, and so on down to the tile's own resolution (0.1 m for the drives here,
+// 0.02 m for a wheel's, within 8 m). A level is given up for a coarser one only at twice the
+// distance it was taken at, so a camera moving to and fro across a threshold does not read the
+// tile each time. Where the mesh is coarser than the tread (tracks::kTreadEdge_m) the tread is a
 // normal map. Tiles are read and meshed on a worker thread (its own connection), one at a time,
 // nearest first, so a frame never waits for one; the frame thread only uploads. Resident
 // triangles stay under the budget; the fade rises over the outer quarter of the range; tiles
@@ -289,7 +291,8 @@ struct FlyTracks {
   std::future<Result<Built>> pending;
   std::uint64_t pending_key = 0;
   double range_m = 300, tile_w = 256, tile_h = 256;
-  double focal_px = 659, edge_px = 4;  // the camera's focal length; the longest patch edge wanted on screen
+  double focal_px = 659, edge_px = 4;  // the camera's focal length (set each step); the longest patch edge wanted on screen
+  double finest_resolution_m = 0;        // of the tiles read (0: none yet)
   std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
   std::uint64_t kept_triangles = 0, surface_triangles = 0;  // of the tiles loaded: meshed, and their whole surfaces'
   std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles, finest_tiles;
@@ -311,7 +314,6 @@ struct FlyTracks {
     t->tile_w = m.tile_size * m.spacing_x_m;
     t->tile_h = m.tile_size * m.spacing_y_m;
     t->range_m = o.tracks_range_m;
-    t->focal_px = o.height / (2.0 * std::tan(kFovY_rad / 2));
     t->edge_px = o.tracks_edge_px;
     t->budget = o.tracks_budget;
     t->wait = o.tracks_wait;
@@ -340,8 +342,21 @@ struct FlyTracks {
       if (edge_of(lod, resolution_m) <= longest_m) return lod;
     return kLevels - 1;
   }
-  // Within this distance a tile is read at least at the level (of a tile whose resolution is finer).
-  double range_of(int lod) const { return lod == 0 ? range_m : kEdges_m[static_cast<std::size_t>(lod - 1)] * focal_px / edge_px; }
+  // Within this distance a tile is read at least at the level (of a tile whose resolution is finer),
+  // at most the range.
+  double range_of(int lod) const {
+    return lod == 0 ? range_m : std::min(range_m, kEdges_m[static_cast<std::size_t>(lod - 1)] * focal_px / edge_px);
+  }
+  // Within this distance the finest tiles read so far are read at their own resolution.
+  double finest_range() const {
+    if (finest_resolution_m <= 0) return range_of(kLevels - 1);
+    int lod = 0;
+    while (edge_of(lod, finest_resolution_m) > finest_resolution_m) ++lod;
+    return range_of(lod);
+  }
+  // A tile read at a level finer than the stored mesh, and at its own resolution.
+  static bool refined(const Loaded& l) { return edge_of(l.lod, l.resolution_m) < tracks::kCoarseEdge_m; }
+  static bool at_resolution(const Loaded& l) { return refined(l) && edge_of(l.lod, l.resolution_m) == l.resolution_m; }
 
   // On the worker: the tile's surface (refined or not) and its mesh for the renderer.
   static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, int lod) {
@@ -401,8 +416,12 @@ struct FlyTracks {
         refused[pending_key] = -1;
       } else {
         const std::uint64_t before = loaded.count(built->key) ? loaded[built->key].triangles : 0;
+        finest_resolution_m = finest_resolution_m > 0 ? std::min(finest_resolution_m, built->resolution_m) : built->resolution_m;
         if (resident_triangles - before + built->triangles > budget) {
-          refused[built->key] = built->lod;  // a coarser level may fit
+          // A coarser level may fit: the next one whose mesh differs from this one.
+          int lod = built->lod;
+          while (lod > 0 && edge_of(lod - 1, built->resolution_m) == edge_of(lod, built->resolution_m)) --lod;
+          refused[built->key] = lod;
         } else {
           const auto t0 = Clock::now();
           r.set_track_tile(built->mesh);
@@ -418,6 +437,7 @@ struct FlyTracks {
       }
     }
     // Fades, drops, and the nearest tile whose level of detail is not the one wanted.
+    focal_px = cam.height / (2.0 * std::tan(cam.fov_y_rad / 2));
     std::optional<std::pair<double, tdb::TileId>> next;
     int next_lod = 0;
     for (const auto& id : ids) {
@@ -432,11 +452,14 @@ struct FlyTracks {
       if (it != loaded.end()) r.set_track_fade(k, fade(d));
       const double resolution_m = it != loaded.end() ? it->second.resolution_m : 0.0;
       int want = wanted_lod(d, resolution_m);
+      int finest_kept = wanted_lod(d / 2, resolution_m);  // a finer level loaded is given up
       if (const auto no = refused.find(k); no != refused.end()) {
         if (no->second <= 0) continue;  // unreadable, or over the budget even as stored
         want = std::min(want, no->second - 1);
+        finest_kept = std::min(finest_kept, no->second - 1);
       }
-      const bool as_wanted = it != loaded.end() && edge_of(it->second.lod, resolution_m) == edge_of(want, resolution_m);
+      const double edge_loaded = it != loaded.end() ? edge_of(it->second.lod, resolution_m) : 0.0;
+      const bool as_wanted = it != loaded.end() && edge_loaded <= edge_of(want, resolution_m) && edge_loaded >= edge_of(finest_kept, resolution_m);
       if ((as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
       if (!next || d < next->first) next = {d, id}, next_lod = want;
     }
@@ -452,7 +475,7 @@ struct FlyTracks {
     drawn_tiles.push_back(st.tiles_drawn);
     drawn_triangles.push_back(static_cast<double>(st.triangles_drawn));
     double fine = 0, finest = 0;
-    for (const auto& [k, l] : loaded) fine += l.lod > 0, finest += l.lod > 0 && edge_of(l.lod, l.resolution_m) == l.resolution_m;
+    for (const auto& [k, l] : loaded) fine += refined(l), finest += at_resolution(l);
     fine_tiles.push_back(fine);
     finest_tiles.push_back(finest);
   }
@@ -969,7 +992,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_fine_tiles_max"] = percentile(track_meshes->fine_tiles, 1.0);
     j["track_fine_range_m"] = track_meshes->range_of(1);  // refined at all within
     j["track_finest_tiles_max"] = percentile(track_meshes->finest_tiles, 1.0);
-    j["track_finest_range_m"] = track_meshes->range_of(FlyTracks::kLevels - 1);  // at their resolution within (for 0.05 m and finer)
+    j["track_finest_range_m"] = track_meshes->finest_range();  // the finest tiles read at their resolution within
     j["track_edge_px"] = o.tracks_edge_px;
     j["tracks_range_m"] = o.tracks_range_m;
     j["track_failures"] = track_meshes->failures;
