@@ -303,6 +303,7 @@ float Clipmap::vertex_height(std::uint32_t level, std::int64_t hx, std::int64_t 
 std::pair<float, float> Clipmap::height_range(std::uint32_t level, const IRect& cells) const {
   constexpr float kInf = std::numeric_limits<float>::infinity();
   const ClipLevel& lv = levels_[level];
+  if (!lv.valid) return {-kInf, kInf};
   float lo = kInf, hi = -kInf;
   bool finite = true;
   const std::int64_t N = n();
@@ -322,7 +323,6 @@ std::pair<float, float> Clipmap::height_range(std::uint32_t level, const IRect& 
       }
     }
   };
-  if (!lv.valid) return {-kInf, kInf};
   const std::int64_t i0 = lv.origin_i + cells.x0, j0 = lv.origin_j + cells.y0, i1 = lv.origin_i + cells.x1, j1 = lv.origin_j + cells.y1;
   take(level, i0, j0, i1, j1);
   if (level + 1 < config_.levels && levels_[level + 1].valid) {

@@ -437,7 +437,7 @@ struct FlyTracks {
       }
     }
     // Fades, drops, and the nearest tile whose level of detail is not the one wanted.
-    focal_px = cam.height / (2.0 * std::tan(cam.fov_y_rad / 2));
+    focal_px = cam.focal_px();
     std::optional<std::pair<double, tdb::TileId>> next;
     int next_lod = 0;
     for (const auto& id : ids) {
@@ -458,8 +458,9 @@ struct FlyTracks {
         want = std::min(want, no->second - 1);
         finest_kept = std::min(finest_kept, no->second - 1);
       }
-      const double edge_loaded = it != loaded.end() ? edge_of(it->second.lod, resolution_m) : 0.0;
-      const bool as_wanted = it != loaded.end() && edge_loaded <= edge_of(want, resolution_m) && edge_loaded >= edge_of(finest_kept, resolution_m);
+      // Loaded fine enough, and not finer than half the distance would want.
+      const bool as_wanted = it != loaded.end() && edge_of(it->second.lod, resolution_m) <= edge_of(want, resolution_m) &&
+                             edge_of(it->second.lod, resolution_m) >= edge_of(finest_kept, resolution_m);
       if ((as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
       if (!next || d < next->first) next = {d, id}, next_lod = want;
     }
@@ -714,7 +715,6 @@ Result<json> run_flythrough(const FlyOptions& o) {
   }
 
   const double dt = 1.0 / o.fps;
-  const double fov = kFovY_rad;
   std::vector<double> cpu_ms, render_ms, tris, clip_ms;
   std::vector<double> vertex_runs, fragment_runs;  // the driver's pipeline statistics, per triangle and per pixel
   std::uint64_t fallback_frames = 0, cropped_frames = 0;
@@ -731,7 +731,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   Progress bar("fly", o.progress);
   const auto loop_start = Clock::now();
   auto next = loop_start;
-  const double k = o.height / (2.0 * std::tan(fov / 2));
+  const double k = o.height / (2.0 * std::tan(kFovY_rad / 2));
   // The pager's figures after the start (the first second of wall time, paced or not): the
   // steady page-in, apart from the start's burst of coarse and first-view tiles.
   std::optional<stream::PagerStats> steady0;
@@ -751,7 +751,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
     cam.z_m = still ? still_z : gz + pt.agl_m;
     cam.yaw_rad = std::atan2(pt.dy, pt.dx);
     cam.pitch_rad = pt.pitch_rad;
-    cam.fov_y_rad = fov;
+    cam.fov_y_rad = kFovY_rad;
     cam.width = o.width;
     cam.height = o.height;
     if (dusty) {
@@ -775,7 +775,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
     v.dir_x = pt.dx * std::cos(pt.pitch_rad);
     v.dir_y = pt.dy * std::cos(pt.pitch_rad);
     v.dir_z = std::sin(pt.pitch_rad);
-    v.fov_y_rad = fov;
+    v.fov_y_rad = kFovY_rad;
     v.screen_height_px = o.height;
     std::vector<stream::RegionRequest> regions;
     // What the clipmap needs now and a little ahead (it moves by strips toward its prediction).

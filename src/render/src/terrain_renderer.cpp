@@ -777,7 +777,7 @@ FrameStats TerrainRenderer::render_dust(std::span<const float> points, double vo
   glUseProgram(p);
   glProgramUniformMatrix4fv(p, glGetUniformLocation(p, "u_view_proj"), 1, GL_FALSE, view_projection(cam).data());
   glProgramUniform1f(p, glGetUniformLocation(p, "u_voxel_m"), static_cast<float>(voxel_m));
-  glProgramUniform1f(p, glGetUniformLocation(p, "u_px_per_m"), static_cast<float>(cam.height / (2 * std::tan(cam.fov_y_rad / 2))));
+  glProgramUniform1f(p, glGetUniformLocation(p, "u_px_per_m"), static_cast<float>(cam.focal_px()));
   glBindVertexArray(b.vao.get());
   glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(points.size() / 4));
   glDisable(GL_BLEND);

@@ -5,6 +5,7 @@
 // GPU), so nothing jitters far from the origin.
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -23,6 +24,8 @@ struct Camera {
   double pitch_rad = -0.3;            // negative looks down
   double fov_y_rad = 1.0;
   std::uint32_t width = 1280, height = 720;
+  // The focal length in pixels: how many pixels a metre covers a metre away.
+  double focal_px() const { return height / (2.0 * std::tan(fov_y_rad / 2)); }
 };
 
 struct FrameStats {
