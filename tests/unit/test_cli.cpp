@@ -1131,14 +1131,20 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_GT(j["track_mesh_bytes_peak"].get<double>(), 0);
   EXPECT_TRUE(j["track_failures"].empty()) << j["track_failures"].dump();
   EXPECT_GE(j["track_fine_tiles_max"].get<double>(), 1);  // the nearest tile refined, the others as stored
-  EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: at its resolution from the 0.1 m level on)
+  EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: at its resolution near the camera)
+  // Graded around the camera, the tile is meshed again as the camera flies along it (8 m here,
+  // where its resolution's range is 2 m).
+  EXPECT_GE(j["track_tile_loads"].get<double>(), 2);
   // Without --tracks-wait the tiles load on a worker: the flight runs, whatever arrived is drawn.
   const RunResult async = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
   ASSERT_EQ(async.code, 0) << async;
-  // A budget smaller than one tile: nothing is drawn, nothing fails.
+  // A budget smaller than one tile: nothing is drawn, nothing fails, and the tile is given up
+  // after a few coarser tries (each frame waits for them here), not retried without end.
   const RunResult small = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-budget 10 --tracks-wait --json", dir_.path());
   ASSERT_EQ(small.code, 0) << small;
   EXPECT_EQ(parse_json(small)["track_tiles_drawn"].get<double>(), 0);
+  EXPECT_GE(parse_json(small)["track_tile_refusals"].get<double>(), 1);
+  EXPECT_LE(parse_json(small)["track_tile_refusals"].get<double>(), 5);  // edges 1, 2, 4 and 8 times the wanted, then as stored
   const RunResult off = furrow_gl_cmd(fly + " --no-tracks --json", dir_.path());
   ASSERT_EQ(off.code, 0) << off;
   EXPECT_FALSE(parse_json(off)["track_meshes"].get<bool>());
@@ -1150,13 +1156,15 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_EQ(parse_json(low)["path"], "pass");
   EXPECT_GE(parse_json(low)["track_tiles_drawn_p50"].get<double>(), 1);
   EXPECT_TRUE(clean_failure(furrow_gl_cmd(fly + " --tracks-range -5", dir_.path())));
-  // Levels of detail by the edges' size on screen: at 90 px high (a focal length of 82.3 px) the
-  // stored 0.5 m mesh is 4 px long from 10.3 m on, so tiles are refined within that, and these
-  // 0.1 m tiles are at their resolution within 5.1 m (where 0.25 m edges would be 4 px); asked
-  // for 0.25 px edges, refined within 165 m, and never with fewer triangles drawn.
+  // Levels of detail inside a tile by the edges' size on screen: at 90 px high (a focal length
+  // of 82.3 px) the stored 0.5 m mesh is 4 px long 10.3 m away and these 0.1 m tiles' edges are
+  // 4 px at 2.1 m; each field keeps a margin of half that (1 m) for the camera to move in, so
+  // tiles are refined within 11.3 m of where it was and at their resolution within 3.1 m; asked
+  // for 0.25 px edges, 16 times that, and never with fewer triangles drawn.
   const json coarse = parse_json(r);
-  EXPECT_NEAR(coarse["track_fine_range_m"].get<double>(), 0.5 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
-  EXPECT_NEAR(coarse["track_finest_range_m"].get<double>(), 0.25 * 90 / (2 * std::tan(0.5)) / 4, 1e-6);
+  const double focal_px = 90 / (2 * std::tan(0.5));
+  EXPECT_NEAR(coarse["track_fine_range_m"].get<double>(), (0.5 + 0.05) * focal_px / 4, 1e-6);
+  EXPECT_NEAR(coarse["track_finest_range_m"].get<double>(), 1.5 * 0.1 * focal_px / 4, 1e-6);
   const RunResult fine = furrow_gl_cmd(fly + " --tracks-range 400 --tracks-wait --tracks-edge-px 0.25 --json", dir_.path());
   ASSERT_EQ(fine.code, 0) << fine;
   const json f = parse_json(fine);

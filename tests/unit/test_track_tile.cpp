@@ -451,6 +451,69 @@ TEST(TrackTileRefine, MiddleLevelLeavesTheTreadToTheNormalMap) {
   EXPECT_TRUE(tread_points(*build_track_tile(heights, 64, 1.0, 1000, 2000, trail(1020, 2030, 120), 0.02), mid.mesh).empty());
 }
 
+// A renderer's level of detail inside a tile: refinement graded by a field of edge lengths (here
+// 1 % of the distance to a camera over the trail, as furrow fly asks for 4 px edges). The mesh is
+// a valid height field (no crack where the grade changes: LEPP splits across every longest
+// edge), each patch triangle is no longer than the field at its centroid wants, the tile's
+// resolution is reached under the camera, the mesh is a fraction of the full refinement's, new
+// vertices lie on terrain plus the cut without the tread (left to the normal map), and a
+// constant field is the uniform refinement exactly.
+TEST(TrackTileRefine, GradedByAFieldFineNearTheCameraValidAndConforming) {
+  const auto heights = tile_heights(64);
+  std::vector<TrackPatch> patches = trail(1020, 2030, 120);
+  for (auto& p : patches) p.groove_m = 0.012;
+  auto tile = build_track_tile(heights, 64, 1.0, 1000, 2000, patches, 0.02);
+  ASSERT_TRUE(tile) << tile.error().message;
+  const double cx = 1040, cy = 2030 + 3 * std::sin(0.02 * 40);  // over the trail's centre line
+  const EdgeField field = [&](double x, double y) { return 0.01 * std::hypot(x - cx, y - cy); };
+  const TileMesh graded = graded_tile_mesh(*tile, heights, field);
+  const TileMesh again = graded_tile_mesh(*tile, heights, field);
+  ASSERT_EQ(graded.mesh.triangles, again.mesh.triangles);
+  const TileMesh full = tile_mesh(*tile, heights);
+  const TileMesh stored = tile_mesh(*tile, heights, false);
+  EXPECT_LT(graded.mesh.triangles.size() * 5, full.mesh.triangles.size());
+  EXPECT_GT(graded.mesh.triangles.size(), stored.mesh.triangles.size());
+  const TriMesh grid = grid_mesh(heights, 65, 65, 1.0, 1.0, 1000, 2000);
+  const MeshReport rep = check_height_field(graded.mesh, border_edges(grid));
+  ASSERT_TRUE(rep.ok) << rep.message;
+  const MeshReport cg = cgal_check(graded.mesh, 64.0 * 64.0, 1);
+  EXPECT_TRUE(cg.ok) << cg.message;
+  std::size_t tris = 0, too_long = 0, near_camera = 0;
+  double near_longest = 0;
+  for (std::size_t t = 0; t < graded.mesh.triangles.size(); ++t) {
+    if (graded.label[t] != 2) continue;
+    const auto& c = graded.mesh.triangles[t];
+    const Vec3 &a = graded.mesh.vertices[c[0]], &b = graded.mesh.vertices[c[1]], &d = graded.mesh.vertices[c[2]];
+    const double longest = std::max({std::hypot(a.x - b.x, a.y - b.y), std::hypot(b.x - d.x, b.y - d.y), std::hypot(d.x - a.x, d.y - a.y)});
+    const double mx = (a.x + b.x + d.x) / 3, my = (a.y + b.y + d.y) / 3;
+    ++tris;
+    too_long += longest > std::clamp(field(mx, my), 0.02, kCoarseEdge_m) * (1 + 1e-9);
+    if (std::hypot(mx - cx, my - cy) < 1.5) ++near_camera, near_longest = std::max(near_longest, longest);
+  }
+  EXPECT_LE(static_cast<double>(too_long), 2e-3 * static_cast<double>(tris)) << "of " << tris;
+  EXPECT_GT(near_camera, 1000u);
+  EXPECT_LE(near_longest, 0.02 * 3);  // (but for an edge left long along a sliver)
+  std::vector<PatchField> plain;
+  for (const auto& p : tile->patches) plain.push_back(track_field(p)), plain.back().tread = {};
+  const std::size_t first_new = 65 * 65 + tile->mesh.vertices.size();
+  std::size_t checked = 0;
+  for (std::size_t v = first_new; v < graded.mesh.vertices.size(); v += 13) {
+    const Vec3& p = graded.mesh.vertices[v];
+    double d = 0;
+    for (const auto& f : plain) d = deeper_wins(d, f.at({p.x, p.y}));
+    if (d == 0) continue;  // the seam
+    EXPECT_NEAR(p.z, terrain_at(heights, 64, 1000, 2000, p.x, p.y) + d, 1e-5) << "vertex " << v;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
+  // A constant field is the uniform refinement; one at the stored edge is the stored mesh.
+  const TileMesh constant = graded_tile_mesh(*tile, heights, [](double, double) { return 0.1; });
+  const TileMesh uniform = tile_mesh(*tile, heights, true, 0.1);
+  EXPECT_EQ(constant.mesh.triangles, uniform.mesh.triangles);
+  EXPECT_EQ(constant.mesh.vertices.size(), uniform.mesh.vertices.size());
+  EXPECT_EQ(graded_tile_mesh(*tile, heights, [](double, double) { return 1.0; }).mesh.triangles, stored.mesh.triangles);
+}
+
 // Tiles finer than kCoarseEdge_m store the coarse stitch and refine it when read: the refined
 // mesh is a valid height field (our check and CGAL's), its patch edges are at the resolution,
 // its new vertices lie on terrain + displacement, it is the same every time, neighbouring tiles

@@ -252,48 +252,62 @@ struct FlyDust {
 // The camera's vertical field of view [rad], for every path.
 constexpr double kFovY_rad = 1.0;
 
-// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), in levels of
-// detail by their edges' size on screen: a tile is read at the coarsest level whose patch edges
-// (kEdges_m, or the tile's own resolution where that is coarser) are at most edge_px pixels long
-// at the tile's nearest point, horizontally (--tracks-edge-px, 4): the stored mesh (stitched at
-// 0.5 m: tracks::kCoarseEdge_m) from 82 m on at 1280x720, refined to 0.25 m within that, to
-// 0.1 m within 41 m, and so on down to the tile's own resolution (0.1 m for the drives here,
-// 0.02 m for a wheel's, within 8 m). A level is given up for a coarser one only at twice the
-// distance it was taken at, so a camera moving to and fro across a threshold does not read the
-// tile each time. Where the mesh is coarser than the tread (tracks::kTreadEdge_m) the tread is a
-// normal map. Tiles are read and meshed on a worker thread (its own connection), one at a time,
-// nearest first, so a frame never waits for one; the frame thread only uploads. Resident
-// triangles stay under the budget; the fade rises over the outer quarter of the range; tiles
-// beyond it are dropped.
+// The stitched track meshes near the camera (TerrainRenderer::set_track_tile), with a level of
+// detail inside each tile: its patches refined graded by place around the camera
+// (tracks::read_graded_tile_surface), so that a patch edge d metres from the camera is about
+// edge_px pixels long on screen (--tracks-edge-px, 4): edge_px * d / focal_px, clamped between
+// the tile's resolution (0.1 m for the drives here, 0.02 m for a wheel's) and the stored mesh
+// (stitched at 0.5 m: tracks::kCoarseEdge_m). At 1280x720 that is the stored mesh from 82 m on,
+// 0.25 m edges at 41 m and 0.1 m within 16 m, and only around the camera: a tile it flies over is
+// no longer refined to its resolution over all of its 256 m. The field is built for where the
+// camera was, less a margin (half the distance at which the tile's resolution is reached), and a
+// tile is meshed again when the camera has moved so far that, somewhere in the tile, its edges
+// are half as long again as wanted (or three times finer: behind a camera flying on), or when it
+// no longer needs refining at all. A tile stored final (refine_m 0) is the same mesh however it
+// is read, so it is read once. Where the mesh is coarser than the tread (its lugs 5 cm apart:
+// tracks::kTreadEdge_m) the tread is a normal map. Tiles are read and meshed on a worker thread
+// (its own connection), one at a time, nearest first, so a frame never waits for one; the frame
+// thread only uploads. Resident triangles stay under the budget (a tile over it is meshed again
+// with edges twice as long, up to 8 times, then as stored); the fade rises over the outer quarter of
+// the range; tiles beyond it are dropped.
+// How a tile's mesh was graded: around (x, y), edges scale times the wanted (the budget's
+// retries); graded false: the stored mesh.
+struct TrackGrade {
+  bool graded = false;
+  double x = 0, y = 0, scale = 1, margin_m = 0;
+};
+struct LoadedTrackTile {
+  std::uint64_t triangles = 0;
+  TrackGrade grade;
+  double resolution_m = 0;  // the tile's own (what refining reaches)
+  bool final = false;       // stored final: the same mesh at every grade
+  double finest_m = tracks::kCoarseEdge_m;  // the shortest edge its field wants
+};
+struct BuiltTrackTile {
+  std::uint64_t key = 0;
+  TrackGrade grade;
+  double resolution_m = 0;
+  bool final = false;
+  double finest_m = tracks::kCoarseEdge_m;
+  std::uint64_t triangles = 0;
+  render::TrackTileMesh mesh;
+  double ms = 0;
+};
 struct FlyTracks {
-  // The levels' patch edges, coarsest first; 0: the tile's resolution. Level 0 is the mesh as stored.
-  static constexpr std::array<double, 5> kEdges_m = {tracks::kCoarseEdge_m, 0.25, 0.1, 0.05, 0.0};
-  static constexpr int kLevels = static_cast<int>(kEdges_m.size());
-  // A level's patch edge on a tile of that resolution (0: not known yet).
-  static double edge_of(int lod, double resolution_m) { return std::max(kEdges_m[static_cast<std::size_t>(lod)], resolution_m); }
-  struct Loaded {
-    std::uint64_t triangles = 0;
-    int lod = 0;
-    double resolution_m = 0;  // the tile's own (what refining reaches)
-  };
-  struct Built {
-    std::uint64_t key = 0;
-    int lod = 0;
-    double resolution_m = 0;
-    std::uint64_t triangles = 0;
-    render::TrackTileMesh mesh;
-    double ms = 0;
-  };
+  using Grade = TrackGrade;
+  using Loaded = LoadedTrackTile;
+  using Built = BuiltTrackTile;
   std::unique_ptr<tdb::TerrainDb> db;  // the worker's
   std::vector<tdb::TileId> ids;         // level-0 tiles with tracks
   std::map<std::uint64_t, Loaded> loaded;
-  std::map<std::uint64_t, int> refused;  // over the budget (at this level) or unreadable (-1): not asked again at it while in range
+  std::map<std::uint64_t, double> refused;  // over the budget: the scale to retry at (twice the last), or unreadable (0): while in range
+  static constexpr double kMaxScale = 8;     // a tile over the budget with edges 8 times the wanted is next read as stored
   std::future<Result<Built>> pending;
   std::uint64_t pending_key = 0;
   double range_m = 300, tile_w = 256, tile_h = 256;
   double focal_px = 659, edge_px = 4;  // the camera's focal length (set each step); the longest patch edge wanted on screen
   double finest_resolution_m = 0;        // of the tiles read (0: none yet)
-  std::uint64_t budget = 0, resident_triangles = 0, loads = 0, bytes_peak = 0;
+  std::uint64_t budget = 0, resident_triangles = 0, loads = 0, refusals = 0, bytes_peak = 0;
   std::uint64_t kept_triangles = 0, surface_triangles = 0;  // of the tiles loaded: meshed, and their whole surfaces'
   std::vector<double> load_ms, upload_ms, drawn_tiles, drawn_triangles, fine_tiles, finest_tiles;
   std::vector<std::string> failures;
@@ -328,40 +342,76 @@ struct FlyTracks {
     stale.insert(key(id));
     refused.erase(key(id));
   }
-  double distance(const tdb::TileId& id, const render::Camera& cam) const {
+  // The tile's nearest point to (x, y), and its distance.
+  std::pair<double, double> nearest(const tdb::TileId& id, double x, double y) const {
     const double x0 = id.x * tile_w, y0 = id.y * tile_h;
-    const double dx = std::max({x0 - cam.x_m, 0.0, cam.x_m - (x0 + tile_w)}), dy = std::max({y0 - cam.y_m, 0.0, cam.y_m - (y0 + tile_h)});
-    return std::hypot(dx, dy);
+    return {std::clamp(x, x0, x0 + tile_w), std::clamp(y, y0, y0 + tile_h)};
+  }
+  double distance(const tdb::TileId& id, double x, double y) const {
+    const auto [nx, ny] = nearest(id, x, y);
+    return std::hypot(nx - x, ny - y);
   }
   float fade(double d) const { return static_cast<float>(std::clamp((range_m - d) / (0.25 * range_m), 0.0, 1.0)); }
-  // The coarsest level whose patch edges are at most edge_px on screen at distance d (the last,
-  // the tile's resolution, where none is).
-  int wanted_lod(double d, double resolution_m) const {
-    const double longest_m = edge_px * d / focal_px;
-    for (int lod = 0; lod + 1 < kLevels; ++lod)
-      if (edge_of(lod, resolution_m) <= longest_m) return lod;
-    return kLevels - 1;
+  // Metres of edge per metre of distance: edge_px pixels on screen.
+  double slope() const { return edge_px / focal_px; }
+  // The distance from the camera within which a tile of this resolution is at it, and the margin
+  // its field keeps (half that: the camera moves that far before the tile's edges there grow).
+  double resolution_range(double resolution_m) const { return resolution_m / slope(); }
+  double margin(double resolution_m) const { return 0.5 * resolution_range(resolution_m); }
+  // The edge a grade gives at (x, y) (before the tile's resolution clamps it).
+  double graded_edge(const Grade& g, double x, double y) const {
+    if (!g.graded) return tracks::kCoarseEdge_m;
+    return std::min(tracks::kCoarseEdge_m, g.scale * slope() * std::max(0.0, std::hypot(x - g.x, y - g.y) - g.margin_m));
   }
-  // Within this distance a tile is read at least at the level (of a tile whose resolution is finer),
+  // The edge wanted at (x, y) with the camera at (cx, cy).
+  double wanted_edge(double cx, double cy, double scale, double x, double y) const {
+    return std::min(tracks::kCoarseEdge_m, scale * slope() * std::hypot(x - cx, y - cy));
+  }
+  // Whether a tile needs refining at all with the camera at (cx, cy): some of it wants edges under
+  // the stored ones.
+  bool wants_refining(const tdb::TileId& id, double cx, double cy, double scale) const {
+    return wanted_edge(cx, cy, scale, nearest(id, cx, cy).first, nearest(id, cx, cy).second) < tracks::kCoarseEdge_m;
+  }
+  // How far the loaded mesh is from what the camera at (cx, cy) wants, over the tile: the largest
+  // ratio of its edges to the wanted ones and the smallest, sampled on rings around the camera
+  // and around where the mesh was graded (where the two differ most), both clamped to the tile's
+  // resolution and the stored mesh.
+  std::pair<double, double> mismatch(const tdb::TileId& id, const Loaded& l, double cx, double cy) const {
+    const double res = std::max(l.resolution_m, 1e-3), x0 = id.x * tile_w, y0 = id.y * tile_h;
+    double worst = 0, finest = 1e300;
+    auto at = [&](double x, double y) {
+      if (x < x0 || x > x0 + tile_w || y < y0 || y > y0 + tile_h) return;
+      const double have = std::max(res, graded_edge(l.grade, x, y)), want = std::max(res, wanted_edge(cx, cy, l.grade.scale, x, y));
+      worst = std::max(worst, have / want), finest = std::min(finest, have / want);
+    };
+    const auto [nx, ny] = nearest(id, cx, cy);
+    at(nx, ny);
+    auto rings = [&](double px, double py) {
+      for (double r = resolution_range(res); r < 2 * resolution_range(tracks::kCoarseEdge_m); r *= 1.3)
+        for (int k = 0; k < 16; ++k) at(px + r * std::cos(k * std::numbers::pi / 8), py + r * std::sin(k * std::numbers::pi / 8));
+    };
+    rings(cx, cy);
+    if (l.grade.graded) {
+      const auto [gx, gy] = nearest(id, l.grade.x, l.grade.y);  // where the mesh is finest
+      at(gx, gy);
+      rings(l.grade.x, l.grade.y);
+    }
+    return {worst, finest > 1e299 ? 1.0 : finest};
+  }
+  // Within this distance tiles are refined at all (of the finest tiles read, with their margin),
   // at most the range.
-  double range_of(int lod) const {
-    return lod == 0 ? range_m : std::min(range_m, kEdges_m[static_cast<std::size_t>(lod - 1)] * focal_px / edge_px);
-  }
-  // Within this distance the finest tiles read so far are read at their own resolution.
-  double finest_range() const {
-    if (finest_resolution_m <= 0) return range_of(kLevels - 1);
-    int lod = 0;
-    while (edge_of(lod, finest_resolution_m) > finest_resolution_m) ++lod;
-    return range_of(lod);
-  }
-  // A tile read at a level finer than the stored mesh, and at its own resolution.
-  static bool refined(const Loaded& l) { return edge_of(l.lod, l.resolution_m) < tracks::kCoarseEdge_m; }
-  static bool at_resolution(const Loaded& l) { return refined(l) && edge_of(l.lod, l.resolution_m) == l.resolution_m; }
+  double fine_range() const { return std::min(range_m, resolution_range(tracks::kCoarseEdge_m) + margin(finest_resolution_m)); }
+  // Within this distance the finest tiles read so far are at their own resolution.
+  double finest_range() const { return std::min(range_m, resolution_range(finest_resolution_m) + margin(finest_resolution_m)); }
 
-  // On the worker: the tile's surface (refined or not) and its mesh for the renderer.
-  static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, int lod) {
+  // On the worker: the tile's surface (graded around the camera, or as stored) and its mesh for
+  // the renderer.
+  static Result<Built> build(tdb::TerrainDb* db, tdb::TileId id, Grade grade, double slope) {
     const auto t0 = Clock::now();
-    auto surface = tracks::read_tile_surface(*db, id, lod > 0, kEdges_m[static_cast<std::size_t>(lod)]);
+    const tracks::EdgeField field = [&](double x, double y) {
+      return grade.scale * slope * std::max(0.0, std::hypot(x - grade.x, y - grade.y) - grade.margin_m);
+    };
+    auto surface = grade.graded ? tracks::read_graded_tile_surface(*db, id, field) : tracks::read_tile_surface(*db, id, false);
     if (!surface) return surface.error();
     auto heights = db->read_height(id);
     if (!heights) return heights.error();
@@ -375,9 +425,14 @@ struct FlyTracks {
     };
     Built b;
     b.key = key(id);
-    b.lod = lod;
-    // A tile stored final (refine_m 0) is the same mesh at every level.
-    b.resolution_m = surface->tile_resolution_m > 0 ? surface->tile_resolution_m : tracks::kCoarseEdge_m;
+    b.grade = grade;
+    b.final = surface->tile_resolution_m <= 0;
+    b.resolution_m = b.final ? tracks::kCoarseEdge_m : surface->tile_resolution_m;
+    if (grade.graded && !b.final) {
+      const double x0 = surface->corner_x_m, y0 = surface->corner_y_m;
+      const double dx = std::clamp(grade.x, x0, x0 + (surface->width - 1) * sx) - grade.x, dy = std::clamp(grade.y, y0, y0 + (surface->height - 1) * sy) - grade.y;
+      b.finest_m = std::clamp(grade.scale * slope * std::max(0.0, std::hypot(dx, dy) - grade.margin_m), b.resolution_m, tracks::kCoarseEdge_m);
+    }
     const render::TrackTileFrame frame{surface->corner_x_m, surface->corner_y_m, sx, sy, surface->width, surface->height};
     // The tread under each vertex, its distance along wrapped to whole periods (3 km: a float
     // keeps a quarter of a millimetre there; a triangle across a wrap loses its tread).
@@ -388,9 +443,9 @@ struct FlyTracks {
       tread.push_back({static_cast<float>(p.across), static_cast<float>(std::fmod(p.along_m, wrap)), static_cast<float>(p.depth_m),
                        static_cast<float>(p.width_m), static_cast<float>(p.dir_x), static_cast<float>(p.dir_y)});
     b.mesh = render::make_track_tile_mesh(b.key, surface->mesh, frame, terrain, 0.5, tread);
-    // Normal-mapped where the mesh is coarser than the tread (its lugs 5 cm apart): the stored
-    // 0.5 m mesh and refinements coarser than 2.5 cm.
-    b.mesh.tread_normals = surface->resolution_m > tracks::kTreadEdge_m;
+    // Normal-mapped where the mesh is coarser than the tread: graded meshes everywhere (the
+    // graded refinement leaves the tread out), the stored 0.5 m mesh.
+    b.mesh.tread_normals = surface->graded || surface->resolution_m > tracks::kTreadEdge_m;
     b.triangles = b.mesh.indices.size() / 3;  // the cells the tracks changed, skirts included
     b.ms = ms_since(t0);
     return b;
@@ -413,21 +468,21 @@ struct FlyTracks {
       auto built = pending.get();
       if (!built) {
         failures.push_back("track tile " + std::to_string(pending_key >> 32) + "/" + std::to_string(pending_key & 0xffffffffu) + ": " + built.error().message);
-        refused[pending_key] = -1;
+        refused[pending_key] = 0;
       } else {
         const std::uint64_t before = loaded.count(built->key) ? loaded[built->key].triangles : 0;
-        finest_resolution_m = finest_resolution_m > 0 ? std::min(finest_resolution_m, built->resolution_m) : built->resolution_m;
+        if (!built->final)
+          finest_resolution_m = finest_resolution_m > 0 ? std::min(finest_resolution_m, built->resolution_m) : built->resolution_m;
         if (resident_triangles - before + built->triangles > budget) {
-          // A coarser level may fit: the next one whose mesh differs from this one.
-          int lod = built->lod;
-          while (lod > 0 && edge_of(lod - 1, built->resolution_m) == edge_of(lod, built->resolution_m)) --lod;
-          refused[built->key] = lod;
+          // Over the budget: edges twice as long next time, or (as stored already) not again.
+          refused[built->key] = built->grade.graded && !built->final ? 2 * built->grade.scale : 0;
+          ++refusals;
         } else {
           const auto t0 = Clock::now();
           r.set_track_tile(built->mesh);
           upload_ms.push_back(ms_since(t0));
           resident_triangles = resident_triangles - before + built->triangles;
-          loaded[built->key] = {built->triangles, built->lod, built->resolution_m};
+          loaded[built->key] = {built->triangles, built->grade, built->resolution_m, built->final, built->finest_m};
           stale.erase(built->key);
           load_ms.push_back(built->ms);
           ++loads;
@@ -436,12 +491,12 @@ struct FlyTracks {
         }
       }
     }
-    // Fades, drops, and the nearest tile whose level of detail is not the one wanted.
+    // Fades, drops, and the nearest tile whose mesh is not the one wanted.
     focal_px = cam.focal_px();
     std::optional<std::pair<double, tdb::TileId>> next;
-    int next_lod = 0;
+    Grade next_grade;
     for (const auto& id : ids) {
-      const double d = distance(id, cam);
+      const double d = distance(id, cam.x_m, cam.y_m);
       const std::uint64_t k = key(id);
       auto it = loaded.find(k);
       if (d > 1.1 * range_m) {
@@ -450,23 +505,35 @@ struct FlyTracks {
         continue;
       }
       if (it != loaded.end()) r.set_track_fade(k, fade(d));
-      const double resolution_m = it != loaded.end() ? it->second.resolution_m : 0.0;
-      int want = wanted_lod(d, resolution_m);
-      int finest_kept = wanted_lod(d / 2, resolution_m);  // a finer level loaded is given up
+      double scale = 1;
       if (const auto no = refused.find(k); no != refused.end()) {
         if (no->second <= 0) continue;  // unreadable, or over the budget even as stored
-        want = std::min(want, no->second - 1);
-        finest_kept = std::min(finest_kept, no->second - 1);
+        scale = no->second;
       }
-      // Loaded fine enough, and not finer than half the distance would want.
-      const bool as_wanted = it != loaded.end() && edge_of(it->second.lod, resolution_m) <= edge_of(want, resolution_m) &&
-                             edge_of(it->second.lod, resolution_m) >= edge_of(finest_kept, resolution_m);
+      const double res = it != loaded.end() ? it->second.resolution_m : finest_resolution_m > 0 ? finest_resolution_m : 0.1;
+      Grade want{scale <= kMaxScale && wants_refining(id, cam.x_m, cam.y_m, scale), cam.x_m, cam.y_m, scale, margin(res)};
+      if (!want.graded) want = {};
+      bool as_wanted = false;
+      if (it != loaded.end()) {
+        const Loaded& l = it->second;
+        if (l.final) {
+          as_wanted = true;
+        } else if (!l.grade.graded) {
+          as_wanted = !want.graded;
+        } else {
+          // Graded: kept while it still wants refining and its edges are within half as long
+          // again and a third of the wanted ones (a tile wanting no refinement is given up for
+          // the stored mesh only at twice that distance).
+          const auto [worst, finest] = mismatch(id, l, cam.x_m, cam.y_m);
+          as_wanted = (want.graded || d < 2 * resolution_range(tracks::kCoarseEdge_m)) && worst <= 1.5 && finest >= 1.0 / 3;
+        }
+      }
       if ((as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
-      if (!next || d < next->first) next = {d, id}, next_lod = want;
+      if (!next || d < next->first) next = {d, id}, next_grade = want;
     }
     if (next && !pending.valid()) {
       pending_key = key(next->second);
-      pending = std::async(std::launch::async, &FlyTracks::build, db.get(), next->second, next_lod);
+      pending = std::async(std::launch::async, &FlyTracks::build, db.get(), next->second, next_grade, slope());
     }
     bytes_peak = std::max(bytes_peak, r.track_stats().bytes);
     return Status::Ok();
@@ -476,7 +543,7 @@ struct FlyTracks {
     drawn_tiles.push_back(st.tiles_drawn);
     drawn_triangles.push_back(static_cast<double>(st.triangles_drawn));
     double fine = 0, finest = 0;
-    for (const auto& [k, l] : loaded) fine += refined(l), finest += at_resolution(l);
+    for (const auto& [k, l] : loaded) fine += !l.final && l.finest_m < tracks::kCoarseEdge_m, finest += !l.final && l.finest_m <= l.resolution_m;
     fine_tiles.push_back(fine);
     finest_tiles.push_back(finest);
   }
@@ -986,11 +1053,12 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_mesh_kept_share"] = track_meshes->surface_triangles ? static_cast<double>(track_meshes->kept_triangles) / static_cast<double>(track_meshes->surface_triangles) : 0.0;
     j["track_tiles_with_tracks"] = track_meshes->ids.size();
     j["track_tile_loads"] = track_meshes->loads;
+    j["track_tile_refusals"] = track_meshes->refusals;  // meshes over the budget
     j["track_tile_load_ms_p50"] = percentile(track_meshes->load_ms, 0.5);  // on the worker
     j["track_tile_load_ms_max"] = percentile(track_meshes->load_ms, 1.0);
     j["track_upload_ms_max"] = percentile(track_meshes->upload_ms, 1.0);     // on the frame thread
     j["track_fine_tiles_max"] = percentile(track_meshes->fine_tiles, 1.0);
-    j["track_fine_range_m"] = track_meshes->range_of(1);  // refined at all within
+    j["track_fine_range_m"] = track_meshes->fine_range();  // refined at all within
     j["track_finest_tiles_max"] = percentile(track_meshes->finest_tiles, 1.0);
     j["track_finest_range_m"] = track_meshes->finest_range();  // the finest tiles read at their resolution within
     j["track_edge_px"] = o.tracks_edge_px;

@@ -56,14 +56,36 @@ class Refiner {
       for (std::uint32_t j = b0.second; j <= b1.second; ++j)
         for (std::uint32_t i = b0.first; i <= b1.first; ++i) buckets_[std::size_t{j} * per_side_ + i].push_back(k);
     }
+    // Adjacency only across the patch triangles' edges: refinement splits no other edge (the
+    // longest-edge path walks through patch triangles; a split's new edges are attached as they
+    // are made), and the whole tile's edges would cost more than the refinement near a camera.
     const auto& tris = out_.mesh.triangles;
-    adj_ = std::make_unique<EdgeMap>(tris.size() * 2);
+    std::size_t patch = 0;
+    for (std::uint8_t l : out_.label) patch += l == 2;
+    adj_ = std::make_unique<EdgeMap>(patch * 3 + 16);
     for (std::uint32_t t = 0; t < tris.size(); ++t)
-      for (int k = 0; k < 3; ++k) attach(edge(t, k), t);
+      if (out_.label[t] == 2)
+        for (int k = 0; k < 3; ++k) attach(edge(t, k), t);
+    // The others only where both ends are a patch triangle's corners (a look-up in a map of
+    // megabytes misses the cache; the tile's grid triangles are most of the mesh).
+    std::vector<std::uint8_t> corner(out_.mesh.vertices.size(), 0);
+    for (std::uint32_t t = 0; t < tris.size(); ++t)
+      if (out_.label[t] == 2)
+        for (std::uint32_t v : tris[t]) corner[v] = 1;
+    for (std::uint32_t t = 0; t < tris.size(); ++t) {
+      if (out_.label[t] == 2) continue;
+      for (int k = 0; k < 3; ++k) {
+        const std::uint32_t a = tris[t][static_cast<std::size_t>(k)], b = tris[t][static_cast<std::size_t>((k + 1) % 3)];
+        if (corner[a] && corner[b] && adj_->find(edge(t, k))) attach(edge(t, k), t);
+      }
+    }
   }
 
-  void run(double h) {
+  // Refines to edges of at most h everywhere, or (field) of at most the field's edge at each
+  // triangle's centroid (at each border piece's midpoint), clamped to [h, kCoarseEdge_m].
+  void run(double h, const EdgeField* field = nullptr) {
     h2_ = h * h;
+    field_ = field;
     auto& tris = out_.mesh.triangles;
     // 1. Tile-border edges of the patch region: halved until short enough.
     for (std::uint32_t t = 0; t < tris.size(); ++t) {
@@ -80,7 +102,7 @@ class Refiner {
     for (std::size_t w = 0; w < work.size(); ++w) {
       const std::uint32_t t = work[w];
       if (out_.label[t] != 2) continue;
-      while (longest(t).second > h2_) {
+      while (longest(t).second > wanted2(t)) {
         std::uint32_t cur = t;
         for (int steps = 0; steps < 1 << 20; ++steps) {
           const std::uint64_t e = edge(cur, longest(cur).first);
@@ -147,6 +169,24 @@ class Refiner {
       if (l > bl || (l == bl && e > bk)) best = k, bl = l, bk = e;
     }
     return {best, bl};
+  }
+  // The square of the longest edge wanted for a triangle (at its centroid) or a border edge (at
+  // its midpoint).
+  double wanted2_at(double x, double y) const {
+    if (!field_) return h2_;
+    const double e = std::clamp((*field_)(x, y), std::sqrt(h2_), kCoarseEdge_m);
+    return e * e;
+  }
+  double wanted2(std::uint32_t t) const {
+    if (!field_) return h2_;
+    const auto& c = out_.mesh.triangles[t];
+    const auto& v = out_.mesh.vertices;
+    return wanted2_at((v[c[0]].x + v[c[1]].x + v[c[2]].x) / 3, (v[c[0]].y + v[c[1]].y + v[c[2]].y) / 3);
+  }
+  double wanted2(std::uint64_t e) const {
+    if (!field_) return h2_;
+    const Vec3 &p = out_.mesh.vertices[e >> 32], &q = out_.mesh.vertices[e & 0xFFFFFFFFu];
+    return wanted2_at((p.x + q.x) / 2, (p.y + q.y) / 2);
   }
   double terrain_z(double x, double y) const {
     const double fx = (x - tile_.origin_x) / tile_.spacing_m, fy = (y - tile_.origin_y) / tile_.spacing_m;
@@ -255,7 +295,7 @@ class Refiner {
   // Halves a border edge of t until its pieces are no longer than h: the same points whatever
   // the triangles, as the neighbouring tile computes them.
   void split_border(std::uint32_t t, std::uint64_t e) {
-    if (len2(e) <= h2_) return;
+    if (len2(e) <= wanted2(e)) return;
     const auto a = static_cast<std::uint32_t>(e >> 32), b = static_cast<std::uint32_t>(e & 0xFFFFFFFFu);
     const auto m = static_cast<std::uint32_t>(out_.mesh.vertices.size());
     const auto made = bisect(t, e, 0.5);
@@ -274,6 +314,7 @@ class Refiner {
   std::unique_ptr<EdgeMap> adj_;
   std::unordered_set<std::uint64_t> left_long_;  // edges no split point keeps float-safe
   double h2_ = 0;
+  const EdgeField* field_ = nullptr;
 };
 
 }  // namespace
@@ -317,6 +358,15 @@ TileMesh tile_mesh(const TrackTile& t, std::span<const float> heights, bool refi
       Refiner r(t, heights, out, edge <= kTreadEdge_m);
       r.run(edge);
     }
+  }
+  return out;
+}
+
+TileMesh graded_tile_mesh(const TrackTile& t, std::span<const float> heights, const EdgeField& edge_at) {
+  TileMesh out = tile_mesh(t, heights, false);
+  if (t.refine_m > 0 && t.refine_m < kCoarseEdge_m && !t.mesh.triangles.empty() && !out.mesh.triangles.empty() && edge_at) {
+    Refiner r(t, heights, out, false);
+    r.run(t.refine_m, &edge_at);
   }
   return out;
 }

@@ -14,7 +14,16 @@ std::uint64_t TileSurface::stitched_triangles() const {
   return n;
 }
 
-Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine, double refine_edge_m) {
+namespace {
+
+// How read_tile_surface refines: to one edge (refine, refine_edge_m) or graded by a field.
+struct Refinement {
+  bool refine = true;
+  double edge_m = 0;
+  const EdgeField* field = nullptr;
+};
+
+Result<TileSurface> read_surface(tdb::TerrainDb& db, tdb::TileId id, const Refinement& how) {
   const tdb::LevelGrid g = db.grid(0);
   if (id.level != 0 || !g.contains(id))
     return make_error(ErrorCode::kInvalidArgument, "tile " + id.to_string() + " is not a level-0 tile of this world");
@@ -46,11 +55,14 @@ Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool r
   if (!tile) return make_error(tile.error().code, "tracks tile " + id.to_string() + ": " + tile.error().message);
   if (tile->cells + 1 != h->width || h->width != h->height)
     return make_error(ErrorCode::kCorrupt, "tracks tile " + id.to_string() + " does not match its height tile (db verify names such tiles)");
-  TileMesh tm = tile_mesh(*tile, heights, refine, refine_edge_m);  // refined to the tile's resolution (or not), float-safe
-  s.resolution_m = tile->refine_m > 0 ? (refine ? std::min(std::max(tile->refine_m, refine_edge_m), kCoarseEdge_m) : kCoarseEdge_m) : 0;
-  // Where the mesh is too coarse for the tread, where it lies under each vertex (world positions,
-  // as the patches are), for a renderer's normal map.
-  if (s.resolution_m > kTreadEdge_m) s.tread = tread_points(*tile, tm.mesh);
+  // Refined to the tile's resolution (or not, or graded), float-safe.
+  TileMesh tm = how.field ? graded_tile_mesh(*tile, heights, *how.field) : tile_mesh(*tile, heights, how.refine, how.edge_m);
+  s.graded = how.field != nullptr && tile->refine_m > 0;
+  s.resolution_m = tile->refine_m > 0 ? (how.refine && !how.field ? std::min(std::max(tile->refine_m, how.edge_m), kCoarseEdge_m) : kCoarseEdge_m) : 0;
+  // Where the mesh is too coarse for the tread (or graded, the tread left out at every edge),
+  // where it lies under each vertex (world positions, as the patches are), for a renderer's
+  // normal map.
+  if (s.resolution_m > kTreadEdge_m || s.graded) s.tread = tread_points(*tile, tm.mesh);
   // Into the tile's frame, as check_track_tile rounds it.
   for (Vec3& v : tm.mesh.vertices) v.x -= tile->origin_x, v.y -= tile->origin_y;
   s.mesh = std::move(tm.mesh);
@@ -59,6 +71,16 @@ Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool r
   s.tile_resolution_m = tile->refine_m;
   s.edges_left_long = tm.edges_left_long;
   return s;
+}
+
+}  // namespace
+
+Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine, double refine_edge_m) {
+  return read_surface(db, id, {refine, refine_edge_m, nullptr});
+}
+
+Result<TileSurface> read_graded_tile_surface(tdb::TerrainDb& db, tdb::TileId id, const EdgeField& edge_at) {
+  return read_surface(db, id, {true, 0, &edge_at});
 }
 
 TriMesh tracks_part(const TileSurface& s) {

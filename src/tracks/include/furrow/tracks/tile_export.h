@@ -12,6 +12,7 @@
 #include "furrow/terrain_db/result.h"
 #include "furrow/tracks/mesh_io.h"
 #include "furrow/tracks/stitch.h"
+#include "furrow/tracks/track_tile.h"
 
 namespace furrow::tracks {
 
@@ -34,6 +35,9 @@ struct TileSurface {
   // or what the mesh was refined to, or kCoarseEdge_m as stored (0: a tile stored final, or none).
   double resolution_m = 0;
   double tile_resolution_m = 0;  // the tile's own (TrackTile::refine_m): what refining can reach
+  // Refined by an EdgeField (resolution_m then says kCoarseEdge_m, the longest; the tread is in
+  // `tread`, for a normal map, at every edge length).
+  bool graded = false;
   std::uint32_t edges_left_long = 0;  // see TileMesh
   std::uint64_t stitched_triangles() const;
 };
@@ -45,6 +49,9 @@ struct TileSurface {
 // refine_edge_m: refined only to that edge where it is coarser than the tile's resolution
 // (tile_mesh), the tread then left to a normal map.
 Result<TileSurface> read_tile_surface(tdb::TerrainDb& db, tdb::TileId id, bool refine = true, double refine_edge_m = 0);
+// The same with the patches refined graded by place (tile_mesh with an EdgeField, in the world
+// frame's metres: graded_tile_mesh): a renderer's level of detail inside the tile.
+Result<TileSurface> read_graded_tile_surface(tdb::TerrainDb& db, tdb::TileId id, const EdgeField& edge_at);
 
 // The triangles the tracks cut (label != 0) with their vertices.
 TriMesh tracks_part(const TileSurface& surface);

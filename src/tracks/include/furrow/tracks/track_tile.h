@@ -22,6 +22,7 @@
 #include <array>
 #include <map>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -134,6 +135,20 @@ std::vector<TreadPoint> tread_points(const TrackTile& tile, const TriMesh& mesh)
 // refined only to that (a renderer's level of detail; the tread left out above kTreadEdge_m, and
 // the stored mesh as it is from kCoarseEdge_m up).
 TileMesh tile_mesh(const TrackTile& tile, std::span<const float> heights, bool refine = true, double refine_edge_m = 0);
+
+// The longest patch edge wanted at a point (x, y) of the tile, in the coordinates tile_mesh gives
+// (the world frame's metres) [m].
+using EdgeField = std::function<double(double x, double y)>;
+
+// The same refinement graded by place (a renderer's level of detail inside a tile: fine near the
+// camera, the stored mesh far from it): a patch triangle is bisected while its longest edge is
+// over edge_at at its centroid, clamped to [the tile's resolution, kCoarseEdge_m] (a tile-border
+// edge while it is over edge_at at its midpoint). LEPP keeps the mesh conforming wherever the
+// grade changes (a bisection across a longest edge splits the triangle beyond it too), so the
+// result is valid and float-safe as tile_mesh's is, and the same for the same field. The tread is
+// left to a normal map (tread_points) at every edge length. A tile stored final, or a field that
+// wants nothing finer than the stored mesh: the stored mesh as it is.
+TileMesh graded_tile_mesh(const TrackTile& tile, std::span<const float> heights, const EdgeField& edge_at);
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
 // and keeps only what differs from the plain grid; positions are rounded to what the blob
