@@ -1134,7 +1134,8 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   EXPECT_GE(j["track_finest_tiles_max"].get<double>(), 1);  // (0.1 m: at its resolution near the camera)
   // Graded around the camera, the tile is meshed again as the camera flies along it (8 m here,
   // where its resolution's range is 2 m).
-  EXPECT_GE(j["track_tile_loads"].get<double>(), 2);
+  EXPECT_GT(j["track_tile_loads"].get<double>(), j["track_tiles_with_tracks"].get<double>());
+  EXPECT_LE(j["track_tile_loads"].get<double>(), 8 * j["track_tiles_with_tracks"].get<double>());  // not every frame
   // Without --tracks-wait the tiles load on a worker: the flight runs, whatever arrived is drawn.
   const RunResult async = furrow_gl_cmd(fly + " --tracks-range 400 --json", dir_.path());
   ASSERT_EQ(async.code, 0) << async;
@@ -1144,7 +1145,8 @@ TEST_F(Cli, FlyDrawsTheTrackMeshesNearTheCamera) {
   ASSERT_EQ(small.code, 0) << small;
   EXPECT_EQ(parse_json(small)["track_tiles_drawn"].get<double>(), 0);
   EXPECT_GE(parse_json(small)["track_tile_refusals"].get<double>(), 1);
-  EXPECT_LE(parse_json(small)["track_tile_refusals"].get<double>(), 5);  // edges 1, 2, 4 and 8 times the wanted, then as stored
+  // Edges 1, 2, 4 and 8 times the wanted, then as stored: five tries a tile at most.
+  EXPECT_LE(parse_json(small)["track_tile_refusals"].get<double>(), 5 * parse_json(small)["track_tiles_with_tracks"].get<double>());
   const RunResult off = furrow_gl_cmd(fly + " --no-tracks --json", dir_.path());
   ASSERT_EQ(off.code, 0) << off;
   EXPECT_FALSE(parse_json(off)["track_meshes"].get<bool>());

@@ -510,8 +510,14 @@ TEST(TrackTileRefine, GradedByAFieldFineNearTheCameraValidAndConforming) {
   const TileMesh constant = graded_tile_mesh(*tile, heights, [](double, double) { return 0.1; });
   const TileMesh uniform = tile_mesh(*tile, heights, true, 0.1);
   EXPECT_EQ(constant.mesh.triangles, uniform.mesh.triangles);
-  EXPECT_EQ(constant.mesh.vertices.size(), uniform.mesh.vertices.size());
+  ASSERT_EQ(constant.mesh.vertices.size(), uniform.mesh.vertices.size());
+  for (std::size_t v = 0; v < constant.mesh.vertices.size(); ++v) {  // (0.1 m: the uniform mesh leaves the tread out too)
+    EXPECT_EQ(constant.mesh.vertices[v].x, uniform.mesh.vertices[v].x);
+    EXPECT_EQ(constant.mesh.vertices[v].y, uniform.mesh.vertices[v].y);
+    EXPECT_EQ(constant.mesh.vertices[v].z, uniform.mesh.vertices[v].z);
+  }
   EXPECT_EQ(graded_tile_mesh(*tile, heights, [](double, double) { return 1.0; }).mesh.triangles, stored.mesh.triangles);
+  EXPECT_EQ(graded_tile_mesh(*tile, heights, [](double, double) { return std::nan(""); }).mesh.triangles, stored.mesh.triangles);
 }
 
 // Tiles finer than kCoarseEdge_m store the coarse stitch and refine it when read: the refined

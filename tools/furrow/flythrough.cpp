@@ -355,9 +355,12 @@ struct FlyTracks {
   // Metres of edge per metre of distance: edge_px pixels on screen.
   double slope() const { return edge_px / focal_px; }
   // The distance from the camera within which a tile of this resolution is at it, and the margin
-  // its field keeps (half that: the camera moves that far before the tile's edges there grow).
+  // its field keeps (half that, at the scale the field has: the camera moves that far before the
+  // tile's edges there grow, and right after a build its edges are never under two thirds of the
+  // wanted).
   double resolution_range(double resolution_m) const { return resolution_m / slope(); }
-  double margin(double resolution_m) const { return 0.5 * resolution_range(resolution_m); }
+  static double margin_for(double resolution_m, double scale, double slope) { return 0.5 * resolution_m / (scale * slope); }
+  double margin(double resolution_m) const { return margin_for(resolution_m, 1, slope()); }
   // The edge a grade gives at (x, y) (before the tile's resolution clamps it).
   double graded_edge(const Grade& g, double x, double y) const {
     if (!g.graded) return tracks::kCoarseEdge_m;
@@ -413,6 +416,13 @@ struct FlyTracks {
     };
     auto surface = grade.graded ? tracks::read_graded_tile_surface(*db, id, field) : tracks::read_tile_surface(*db, id, false);
     if (!surface) return surface.error();
+    // The margin was for a guessed resolution (a tile not read before): graded again with the
+    // tile's own, once.
+    if (const double res = surface->tile_resolution_m; grade.graded && res > 0 && grade.margin_m != margin_for(res, grade.scale, slope)) {
+      grade.margin_m = margin_for(res, grade.scale, slope);
+      surface = tracks::read_graded_tile_surface(*db, id, field);
+      if (!surface) return surface.error();
+    }
     auto heights = db->read_height(id);
     if (!heights) return heights.error();
     const tdb::HeightTile& h = *heights;
@@ -511,7 +521,7 @@ struct FlyTracks {
         scale = no->second;
       }
       const double res = it != loaded.end() ? it->second.resolution_m : finest_resolution_m > 0 ? finest_resolution_m : 0.1;
-      Grade want{scale <= kMaxScale && wants_refining(id, cam.x_m, cam.y_m, scale), cam.x_m, cam.y_m, scale, margin(res)};
+      Grade want{scale <= kMaxScale && wants_refining(id, cam.x_m, cam.y_m, scale), cam.x_m, cam.y_m, scale, margin_for(res, scale, slope())};
       if (!want.graded) want = {};
       bool as_wanted = false;
       if (it != loaded.end()) {

@@ -56,9 +56,11 @@ class Refiner {
       for (std::uint32_t j = b0.second; j <= b1.second; ++j)
         for (std::uint32_t i = b0.first; i <= b1.first; ++i) buckets_[std::size_t{j} * per_side_ + i].push_back(k);
     }
-    // Adjacency only across the patch triangles' edges: refinement splits no other edge (the
-    // longest-edge path walks through patch triangles; a split's new edges are attached as they
-    // are made), and the whole tile's edges would cost more than the refinement near a camera.
+    // Adjacency only across the patch triangles' edges: refinement splits no other edge and asks
+    // for no other edge's neighbour (the longest-edge path walks through patch triangles; a
+    // split's new edges are attached as they are made; a split seam triangle's far edge may get
+    // an entry with one side only, never looked up), and the whole tile's edges would cost more
+    // than the refinement near a camera.
     const auto& tris = out_.mesh.triangles;
     std::size_t patch = 0;
     for (std::uint8_t l : out_.label) patch += l == 2;
@@ -174,7 +176,8 @@ class Refiner {
   // its midpoint).
   double wanted2_at(double x, double y) const {
     if (!field_) return h2_;
-    const double e = std::clamp((*field_)(x, y), std::sqrt(h2_), kCoarseEdge_m);
+    const double f = (*field_)(x, y);
+    const double e = std::isfinite(f) ? std::clamp(f, std::sqrt(h2_), kCoarseEdge_m) : kCoarseEdge_m;  // (NaN: as stored)
     return e * e;
   }
   double wanted2(std::uint32_t t) const {

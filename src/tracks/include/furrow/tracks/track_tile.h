@@ -147,7 +147,10 @@ using EdgeField = std::function<double(double x, double y)>;
 // grade changes (a bisection across a longest edge splits the triangle beyond it too), so the
 // result is valid and float-safe as tile_mesh's is, and the same for the same field. The tread is
 // left to a normal map (tread_points) at every edge length. A tile stored final, or a field that
-// wants nothing finer than the stored mesh: the stored mesh as it is.
+// wants nothing finer than the stored mesh (or is not finite): the stored mesh as it is. The
+// tile-border edges are halved while over the field at their midpoints, but a longest-edge path
+// may end on one and split it elsewhere: a neighbouring tile matches the border's points only
+// under a uniform refinement (a renderer hangs skirts there).
 TileMesh graded_tile_mesh(const TrackTile& tile, std::span<const float> heights, const EdgeField& edge_at);
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
