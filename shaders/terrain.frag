@@ -29,7 +29,7 @@ uniform int u_mesh;            // 1: a plain mesh with per-vertex normals (v_nor
 // rut beside it (bilinear, coarser levels wider), and fades out as the mesh fades in.
 uniform vec4 u_track_rects[16];
 uniform vec4 u_track_cells[16];
-uniform uvec4 u_track_mask[16 * 8];
+uniform uint u_track_mask[16 * 32];
 uniform int u_track_count;
 uniform int u_region_on;       // the clipmap only inside u_region (camera-relative x0, y0, x1, y1)
 uniform vec4 u_region;
@@ -91,10 +91,13 @@ vec3 normal_from(sampler2D gradient, vec2 uv) {
   return normalize(vec3(-g, 1.0));
 }
 
+// The 4 x 4 Bayer matrix (0 8 2 10 / 12 4 14 6 / 3 11 1 9 / 15 7 13 5, row y = pixel y mod 4), in
+// [0, 1): its entry's bits are those of x ^ y and y interleaved, computed rather than looked up
+// (llvmpipe gathers a local array's entries lane by lane: the look-up cost 3-4 ms a frame).
 float dither() {
-  const float bayer[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0, 3.0, 11.0, 1.0, 9.0, 15.0, 7.0, 13.0, 5.0);
   ivec2 p = ivec2(gl_FragCoord.xy) & 3;
-  return (bayer[p.y * 4 + p.x] + 0.5) / 16.0;
+  int e = p.x ^ p.y;
+  return (float(((e & 1) << 3) | ((p.y & 1) << 2) | (e & 2) | (p.y >> 1)) + 0.5) / 16.0;
 }
 
 void main() {
@@ -110,7 +113,7 @@ void main() {
       if (v_rel.x < r.x || v_rel.x > r.z || v_rel.y < r.y || v_rel.y > r.w) continue;
       vec4 info = u_track_cells[i];
       ivec2 cell = clamp(ivec2(floor((v_rel.xy - r.xy) / info.yz)), ivec2(0), ivec2(31));
-      uint row = u_track_mask[i * 8 + cell.y / 4][cell.y % 4];
+      uint row = u_track_mask[i * 32 + cell.y];
       if (((row >> uint(cell.x)) & 1u) != 0u) {
         if (dither() < info.x) discard;
       } else {

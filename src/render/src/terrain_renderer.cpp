@@ -572,7 +572,7 @@ FrameStats TerrainRenderer::render(const lod::Clipmap& c, const Camera& cam) {
       const auto count = static_cast<GLsizei>(tracks.size());
       glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_rects"), count, rects.data());
       glProgramUniform4fv(p, glGetUniformLocation(p, "u_track_cells"), count, cells.data());
-      glProgramUniform4uiv(p, glGetUniformLocation(p, "u_track_mask"), static_cast<GLsizei>(masks.size() / 4), masks.data());
+      glProgramUniform1uiv(p, glGetUniformLocation(p, "u_track_mask"), static_cast<GLsizei>(masks.size()), masks.data());
     }
   }
   // Finest level first: near to far, so that the depth test can reject hidden fragments before
