@@ -20,6 +20,7 @@
 #include "export_support.h"
 #include "layers_support.h"
 #include "ramp_world.h"
+#include "track_refusals.h"
 #include "test_support.h"
 #include <nlohmann/json.hpp>
 
@@ -1113,6 +1114,44 @@ TEST(CameraPath, BesideTheLoopLooksTowardItFromEitherSide) {
   EXPECT_GT(in.dy, 0.99);
   EXPECT_GT(in.dx, 0);  // turned east, toward the loop
   EXPECT_NEAR(std::hypot(in.dx, in.dy), 1, 1e-12);
+}
+
+// fly's refusals of track tiles as FlyTracks uses them: a tile over the budget is tried with edges
+// 2, 4 and 8 times the wanted, then as stored, then not again; once the resident meshes have shrunk
+// by what its last mesh was over the budget it tries the wanted mesh again (a smaller shrink
+// retries nothing, even many of them until they add up); an unreadable tile never does.
+TEST(TrackRefusals, CoarserThenStoredThenSkippedAndAgainWhenTheBudgetFrees) {
+  cli::TrackRefusals r;
+  EXPECT_FALSE(r.next(1).skip);
+  EXPECT_EQ(r.next(1).scale, 1);
+  std::vector<double> tried;
+  while (!r.next(1).skip && tried.size() < 10) {
+    const double scale = r.next(1).scale;
+    tried.push_back(scale);
+    r.over_budget(1, scale <= cli::TrackRefusals::kMaxScale, scale, 1000);  // past kMaxScale fly reads it as stored
+  }
+  EXPECT_EQ(tried, (std::vector<double>{1, 2, 4, 8, 16}));
+  r.unreadable(2);
+  EXPECT_TRUE(r.next(2).skip);
+  r.over_budget(3, true, 1, 5000);
+  r.budget_freed(999);  // not enough for either
+  EXPECT_TRUE(r.next(1).skip);
+  EXPECT_EQ(r.next(3).scale, 2);
+  r.budget_freed(1);  // 1,000 in all: tile 1's stored mesh fits now, tile 3's does not
+  EXPECT_FALSE(r.next(1).skip);
+  EXPECT_EQ(r.next(1).scale, 1);
+  EXPECT_EQ(r.next(3).scale, 2);
+  r.budget_freed(4000);
+  EXPECT_EQ(r.next(3).scale, 1);
+  EXPECT_TRUE(r.next(2).skip);
+  EXPECT_EQ(r.size(), 1u);
+  r.over_budget(3, true, 1, 10);  // refused again: what was freed before no longer counts
+  EXPECT_EQ(r.next(3).scale, 2);
+  r.forget(2);  // out of range, or changed by another host
+  r.forget(3);
+  EXPECT_FALSE(r.next(2).skip);
+  EXPECT_EQ(r.next(3).scale, 1);
+  EXPECT_EQ(r.size(), 0u);
 }
 
 // fly --path trail after a drive: the stitched track meshes of the tiles near the camera are

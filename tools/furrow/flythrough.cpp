@@ -13,9 +13,11 @@
 #include <numbers>
 #include <set>
 #include <thread>
+#include <utility>
 
 #include "camera_path.h"
 #include "drive_loop.h"
+#include "track_refusals.h"
 #include "furrow/terrain_db/random.h"
 #include "furrow/ocean/paged_sea.h"
 #include "furrow/ocean/surface_mesh.h"
@@ -300,8 +302,7 @@ struct FlyTracks {
   std::unique_ptr<tdb::TerrainDb> db;  // the worker's
   std::vector<tdb::TileId> ids;         // level-0 tiles with tracks
   std::map<std::uint64_t, Loaded> loaded;
-  std::map<std::uint64_t, double> refused;  // over the budget: the scale to retry at (twice the last), or unreadable (0): while in range
-  static constexpr double kMaxScale = 8;     // a tile over the budget with edges 8 times the wanted is next read as stored
+  cli::TrackRefusals refused;  // over the budget or unreadable: while in range
   std::future<Result<Built>> pending;
   std::uint64_t pending_key = 0;
   double range_m = 300, tile_w = 256, tile_h = 256;
@@ -335,12 +336,14 @@ struct FlyTracks {
   }
   static std::uint64_t key(const tdb::TileId& id) { return (std::uint64_t{id.x} << 32) | id.y; }
   std::set<std::uint64_t> stale;  // changed by another host since it was read: read again
+  bool pending_changed = false;   // the tile being read changed meanwhile: still stale after it
   // Another host committed tracks there (a tile new to this flight joins the list).
   void changed(const tdb::TileId& id) {
     if (id.level != 0) return;
     if (std::find(ids.begin(), ids.end(), id) == ids.end()) ids.push_back(id);
     stale.insert(key(id));
-    refused.erase(key(id));
+    if (pending.valid() && pending_key == key(id)) pending_changed = true;
+    refused.forget(key(id));
   }
   // The tile's nearest point to (x, y), and its distance.
   std::pair<double, double> nearest(const tdb::TileId& id, double x, double y) const {
@@ -476,24 +479,27 @@ struct FlyTracks {
     // A finished tile: upload it (or refuse it over the budget).
     if (pending.valid() && pending.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
       auto built = pending.get();
+      const bool changed_meanwhile = std::exchange(pending_changed, false);
       if (!built) {
         failures.push_back("track tile " + std::to_string(pending_key >> 32) + "/" + std::to_string(pending_key & 0xffffffffu) + ": " + built.error().message);
-        refused[pending_key] = 0;
+        refused.unreadable(pending_key);
       } else {
         const std::uint64_t before = loaded.count(built->key) ? loaded[built->key].triangles : 0;
         if (!built->final)
           finest_resolution_m = finest_resolution_m > 0 ? std::min(finest_resolution_m, built->resolution_m) : built->resolution_m;
         if (resident_triangles - before + built->triangles > budget) {
           // Over the budget: edges twice as long next time, or (as stored already) not again.
-          refused[built->key] = built->grade.graded && !built->final ? 2 * built->grade.scale : 0;
+          refused.over_budget(built->key, built->grade.graded && !built->final, built->grade.scale,
+                              resident_triangles - before + built->triangles - budget);
           ++refusals;
         } else {
           const auto t0 = Clock::now();
           r.set_track_tile(built->mesh);
           upload_ms.push_back(ms_since(t0));
           resident_triangles = resident_triangles - before + built->triangles;
+          if (built->triangles < before) refused.budget_freed(before - built->triangles);  // meshed again smaller
           loaded[built->key] = {built->triangles, built->grade, built->resolution_m, built->final, built->finest_m};
-          stale.erase(built->key);
+          if (!changed_meanwhile) stale.erase(built->key);  // a change the read may have missed: read again
           load_ms.push_back(built->ms);
           ++loads;
           kept_triangles += built->triangles;
@@ -505,23 +511,23 @@ struct FlyTracks {
     focal_px = cam.focal_px();
     std::optional<std::pair<double, tdb::TileId>> next;
     Grade next_grade;
+    std::uint64_t dropped = 0;  // triangles of the tiles dropped this step
     for (const auto& id : ids) {
       const double d = distance(id, cam.x_m, cam.y_m);
       const std::uint64_t k = key(id);
       auto it = loaded.find(k);
       if (d > 1.1 * range_m) {
-        if (it != loaded.end()) r.drop_track_tile(k), resident_triangles -= it->second.triangles, loaded.erase(it);
-        refused.erase(k);
+        if (it != loaded.end())
+          r.drop_track_tile(k), resident_triangles -= it->second.triangles, dropped += it->second.triangles, loaded.erase(it);
+        refused.forget(k);
         continue;
       }
       if (it != loaded.end()) r.set_track_fade(k, fade(d));
-      double scale = 1;
-      if (const auto no = refused.find(k); no != refused.end()) {
-        if (no->second <= 0) continue;  // unreadable, or over the budget even as stored
-        scale = no->second;
-      }
+      const cli::TrackRefusals::Next no = refused.next(k);
+      if (no.skip) continue;  // unreadable, or over the budget even as stored
+      const double scale = no.scale;
       const double res = it != loaded.end() ? it->second.resolution_m : finest_resolution_m > 0 ? finest_resolution_m : 0.1;
-      Grade want{scale <= kMaxScale && wants_refining(id, cam.x_m, cam.y_m, scale), cam.x_m, cam.y_m, scale, margin_for(res, scale, slope())};
+      Grade want{scale <= cli::TrackRefusals::kMaxScale && wants_refining(id, cam.x_m, cam.y_m, scale), cam.x_m, cam.y_m, scale, margin_for(res, scale, slope())};
       if (!want.graded) want = {};
       bool as_wanted = false;
       if (it != loaded.end()) {
@@ -541,6 +547,7 @@ struct FlyTracks {
       if ((as_wanted && !stale.count(k)) || (pending.valid() && pending_key == k)) continue;
       if (!next || d < next->first) next = {d, id}, next_grade = want;
     }
+    if (dropped) refused.budget_freed(dropped);  // the next step tries those that now fit
     if (next && !pending.valid()) {
       pending_key = key(next->second);
       pending = std::async(std::launch::async, &FlyTracks::build, db.get(), next->second, next_grade, slope());
@@ -1070,7 +1077,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["track_fine_tiles_max"] = percentile(track_meshes->fine_tiles, 1.0);
     j["track_fine_range_m"] = track_meshes->fine_range();  // refined at all within
     j["track_finest_tiles_max"] = percentile(track_meshes->finest_tiles, 1.0);
-    j["track_finest_range_m"] = track_meshes->finest_range();  // the finest tiles read at their resolution within
+    // The finest tiles read at their resolution within; null before a tile that refines was read.
+    j["track_finest_range_m"] = track_meshes->finest_resolution_m > 0 ? nlohmann::json(track_meshes->finest_range()) : nlohmann::json(nullptr);
     j["track_edge_px"] = o.tracks_edge_px;
     j["tracks_range_m"] = o.tracks_range_m;
     j["track_failures"] = track_meshes->failures;
