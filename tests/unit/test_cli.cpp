@@ -1912,6 +1912,35 @@ TEST_F(DriveCli, SameSeedAndRouteGiveTheSameTracks) {
   EXPECT_EQ(stored_hashes(a), stored_hashes(b));
 }
 
+// Tiles the vehicles leave are stitched beside the drive (--build-threads, here up to two writes at
+// once, one tile open at a time so that the loop leaves and comes back to tiles) and committed in
+// order: the same tiles as a drive that stitches each on its own thread, waiting.
+TEST_F(DriveCli, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
+  const fs::path a = fresh("a.furrow"), b = fresh("b.furrow");
+  const std::string args = " --km 0.6 --route loop --open-tiles 1 --json --wheel-model ellipse";
+  const RunResult ra = furrow("drive " + shell_quote(a.string()) + args + " --build-threads 0");
+  const RunResult rb = furrow("drive " + shell_quote(b.string()) + args + " --build-threads 2 --pace 400");
+  ASSERT_EQ(ra.code, 0) << ra;
+  ASSERT_EQ(rb.code, 0) << rb;
+  const json ja = parse_json(ra), jb = parse_json(rb);
+  EXPECT_EQ(ja["background_tile_writes"].get<int>(), 0);
+  EXPECT_GE(jb["background_tile_writes"].get<int>(), 2);
+  EXPECT_LT(jb["background_tile_writes"].get<int>(), jb["tile_writes"].get<int>());  // the end's writes are at once
+  EXPECT_EQ(jb["tile_writes"], ja["tile_writes"]);
+  EXPECT_GE(ja["tiles_revisited"].get<int>(), 1);
+  EXPECT_EQ(jb["tiles_revisited"], ja["tiles_revisited"]);
+  EXPECT_EQ(jb["revisit_mismatches"].get<int>(), 0);
+  EXPECT_EQ(jb["tile_hashes"], ja["tile_hashes"]);
+  EXPECT_EQ(stored_hashes(b), stored_hashes(a));
+  EXPECT_TRUE(verifies(b));
+  // --pace 400: no faster than 400 simulated seconds a second (0.6 km at 8 m/s: 75 s, so 0.19 s at least).
+  EXPECT_GE(jb["seconds"].get<double>(), 0.6e3 / 8 / 400);
+  EXPECT_GT(jb["step_ms_p99"].get<double>(), 0);
+  EXPECT_GE(jb["step_ms_max"].get<double>(), jb["step_ms_p99"].get<double>() / 1.1);  // p99 is its bucket's upper edge
+  EXPECT_NE(furrow("drive " + shell_quote(b.string()) + " --km 0.1 --build-threads 17").code, 0);
+  EXPECT_NE(furrow("drive " + shell_quote(b.string()) + " --km 0.1 --pace -1").code, 0);
+}
+
 TEST_F(DriveCli, ReturningOverTheTrailFindsItAsWritten) {
   // A loop of about 0.97 km driven 1.2 km with one open tile: the first tiles are written and
   // dropped, then read back when the loop comes round (the drive fails if one differs).

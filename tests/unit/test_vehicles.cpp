@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "furrow/streaming/layer_loaders.h"
 #include "furrow/terrain_db/pyramid.h"
@@ -196,6 +197,73 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
   auto v = tdb::verify_world(world, o);
   ASSERT_TRUE(v);
   EXPECT_TRUE(v->ok) << (v->errors.empty() ? "" : v->errors.front());
+}
+
+// A tile the vehicles leave is stitched on a thread of its own (TrailOptions::build_threads)
+// and committed at the next settle; a wheel back on it first waits for that write and reads the
+// tile as written (a probe, then a lay, each on a tile still building). Every tracks and relief
+// tile, the hashes and the counts are those of a writer that stitches at once.
+TEST(Trail, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
+  test::TempDir dir;
+  const fs::path beside = make_ramp(dir), at_once = dir / "at_once.furrow";
+  fs::copy_file(beside, at_once);
+  struct Run {
+    TrailStats stats;
+    double probed_m = 0;
+    std::map<std::string, std::vector<std::uint8_t>> blobs;  // "layer level/x/y" -> blob
+  };
+  auto lay_and_leave = [](const fs::path& world, bool background) {
+    Run out;
+    auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    EXPECT_TRUE(db);
+    if (!db) return out;
+    TrailOptions o;
+    o.build_threads = background ? 1 : 0;
+    std::vector<std::string> committed;
+    TrailWriter trail(*db, o, [&committed](const std::vector<std::string>& tiles) { committed.insert(committed.end(), tiles.begin(), tiles.end()); });
+    const std::vector<Point> far{{5000, 5000}};
+    lay_straight_rut(trail);
+    EXPECT_TRUE(trail.settle(far));
+    // Beside the drive the tile is not stored yet (committed at the next settle), at once it is.
+    EXPECT_EQ(static_cast<bool>(db->read_blob(tdb::Layer::kTracks, {0, 0, 0})), !background);
+    EXPECT_EQ(committed.size(), background ? 0u : 1u);
+    out.probed_m = trail.displacement_at(105.1, 200.0);  // waits for the write, reads the tile back
+    EXPECT_EQ(committed.size(), 1u);
+    lay_straight_rut(trail, 203);
+    EXPECT_TRUE(trail.settle(far));
+    lay_straight_rut(trail, 206);  // a lay on the tile still building: waits, reads it back
+    EXPECT_TRUE(trail.flush_all()) << trail.last_error();
+    EXPECT_EQ(committed.size(), 3u);
+    out.stats = trail.stats();
+    for (tdb::Layer layer : {tdb::Layer::kTracks, tdb::Layer::kRelief})
+      EXPECT_TRUE(db->for_each_tile(layer, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
+        auto blob = db->read_blob(layer, info.id);
+        if (!blob) return std::move(blob).error();
+        out.blobs[std::string(tdb::to_string(layer)) + " " + info.id.to_string()] = std::move(*blob);
+        return Status::Ok();
+      }));
+    return out;
+  };
+  const Run a = lay_and_leave(at_once, false), b = lay_and_leave(beside, true);
+  EXPECT_EQ(a.stats.background_writes, 0u);
+  EXPECT_EQ(b.stats.background_writes, 2u);  // the last write, at the end, is at once
+  EXPECT_LT(a.probed_m, -0.03);
+  EXPECT_EQ(b.probed_m, a.probed_m);
+  for (const Run* r : {&a, &b}) {
+    EXPECT_EQ(r->stats.tiles_written, 3u);
+    EXPECT_EQ(r->stats.tiles_revisited, 2u);
+    EXPECT_EQ(r->stats.revisit_mismatches, 0u);
+    EXPECT_EQ(r->stats.write_failures, 0u);
+  }
+  EXPECT_EQ(b.stats.hashes, a.stats.hashes);
+  EXPECT_EQ(b.stats.relief_writes, a.stats.relief_writes);
+  EXPECT_GT(a.blobs.size(), 2u);  // the tracks tile and relief tiles of several levels
+  EXPECT_TRUE(b.blobs == a.blobs);
+  tdb::VerifyOptions v;
+  v.layers = &test::world_layers();
+  auto verified = tdb::verify_world(beside, v);
+  ASSERT_TRUE(verified);
+  EXPECT_TRUE(verified->ok) << (verified->errors.empty() ? "" : verified->errors.front());
 }
 
 // A tile written again counts what it leaves out once, as built last: a rut and its near copy

@@ -3,6 +3,9 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
+#include <thread>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -94,6 +97,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.cache_mb > 0) || !std::isfinite(a.cache_mb) || a.cache_mb > 1e6) return fail("--cache-mb must be a positive number of MiB");
   if (!(a.resolution_m >= 0.01) || !std::isfinite(a.resolution_m) || a.resolution_m > 5) return fail("--resolution must be in [0.01, 5] m");
   if (!(a.dt_s >= 1e-4) || !std::isfinite(a.dt_s) || a.dt_s > 1) return fail("--dt must be in [0.0001, 1] s");
+  if (!(a.pace >= 0) || a.pace > 1e6) return fail("--pace must be a number in [0, 1000000] (simulated seconds per second; 0: as fast as it goes)");
   if (a.vehicles < 1 || a.vehicles > 16) return fail("--vehicles must be 1..16");
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
   if (!(a.keep_free_mb >= 0) || a.keep_free_mb > 1e6) return fail("--keep-free-mb must be a number of MiB in [0, 1000000]");
@@ -205,6 +209,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   dc.trail.resolution_m = a.resolution_m;
   dc.trail.max_open_tiles = a.max_open_tiles;
   dc.trail.kept_free_bytes = static_cast<std::size_t>(a.keep_free_mb * 1048576.0);
+  dc.trail.build_threads = a.build_threads;
   dc.depth_model = a.depth_model == "seed" ? veh::DepthModel::kKrotkov : veh::DepthModel::kBekker;
   dc.tread_m = a.tread_m;
   dc.wheel_model = a.wheel_model == "ellipse" ? veh::WheelModel::kEllipse : veh::WheelModel::kArc;
@@ -235,10 +240,23 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   double next_sample_m = 0;
   nlohmann::json rss_by_km = nlohmann::json::array();  // [km, resident set bytes now, pager resident bytes]
   auto current_rss = [] { return veh::resident_bytes(); };
+  // How long each step takes on this thread (the vehicles' physics, the tracks laid, a tile write
+  // waited for): a histogram of 8 buckets per doubling from 1 us, for its 99th percentile and most.
+  std::array<std::uint64_t, 256> step_hist{};
+  double step_ms_max = 0;
+  std::uint64_t steps_timed = 0;
   while (!d.done(goal_m)) {
+    const auto s0 = std::chrono::steady_clock::now();
     if (auto st = d.step(goal_m); !st) return st.error();
     if (dusty)
       if (auto st = dusty->after_step(); !st) return st.error();
+    const double step_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - s0).count();
+    step_ms_max = std::max(step_ms_max, step_us / 1000);
+    ++step_hist[static_cast<std::size_t>(std::clamp(std::floor(8 * std::log2(std::max(step_us, 1.0))), 0.0, 255.0))];
+    ++steps_timed;
+    if (a.pace > 0)  // no faster than --pace simulated seconds a second
+      std::this_thread::sleep_until(t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                             std::chrono::duration<double>(static_cast<double>(d.stats().steps) * a.dt_s / a.pace)));
     const double driven = d.stats().driven_m;
     if (driven >= next_sample_m) {
       rss_by_km.push_back({driven / 1000, current_rss(), (*pager)->stats().resident_bytes});
@@ -251,6 +269,12 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
     if (auto st = dusty->finish(); !st) return st.error();
   progress.finish();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  double step_ms_p99 = 0;  // the upper edge of the bucket holding the 99th percentile
+  for (std::uint64_t k = 0, seen = 0; k < step_hist.size(); ++k)
+    if ((seen += step_hist[k]) * 100 >= steps_timed * 99) {
+      step_ms_p99 = std::exp2(static_cast<double>(k + 1) / 8) / 1000;
+      break;
+    }
   const auto& s = d.trail().stats();
   const double km = d.stats().driven_m / 1000;
   const std::uint64_t wheel_steps = d.stats().wheel_steps;
@@ -280,6 +304,10 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"tile_build_s", s.build_s},
                       {"tile_commit_s", s.commit_s},
                       {"tile_write_s_max", s.write_s_max},
+                      {"background_tile_writes", s.background_writes},
+                      {"step_ms_max", step_ms_max},
+                      {"step_ms_p99", step_ms_p99},
+                      {"tile_build_wait_s", s.build_wait_s},
                       {"peak_open_patches", s.peak_open_patches},
                       {"peak_open_bytes", s.peak_open_bytes},
                       {"peak_built_tile_bytes", s.peak_built_tile_bytes},
@@ -380,8 +408,16 @@ void add_drive_command(CLI::App& app, Outcome& outcome) {
                   "Freed memory kept for the next tile's stitch [MiB]; holding more after a write, the drive hands all of it back "
                   "(0: after every write, 40 MB smaller and 1.4 times slower: each stitch faults its pages in again)")
       ->capture_default_str();
+  cmd->add_option("--build-threads", a->build_threads,
+                  "Tiles the vehicles leave are stitched beside the drive, this many writes at once, and committed in order "
+                  "(0: on the drive's thread, the drive waiting; a shared world always writes at once); the tiles are the same")
+      ->check(CLI::Range(0, 16))
+      ->capture_default_str();
   cmd->add_option("--resolution", a->resolution_m, "Longest edge of the patch meshes [m]")->capture_default_str();
   cmd->add_option("--dt", a->dt_s, "Simulation step [s]")->capture_default_str();
+  cmd->add_option("--pace", a->pace,
+                  "Drive no faster than this many simulated seconds a second (1: real time, as a simulator steps it; 0: as fast as it "
+                  "goes); step_ms_max and step_ms_p99 in --json say how long a step took");
   cmd->add_option("--seed", a->seed, "Seed of the random route")->capture_default_str();
   cmd->add_option("--heartbeat", a->heartbeat_s,
                   "On a world other hosts share: commit the open tiles and take in the others' every this many simulated seconds "

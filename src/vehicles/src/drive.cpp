@@ -346,6 +346,10 @@ Status Drive::heartbeat() {
   return Status::Ok();
 }
 
+Drive::~Drive() {
+  if (trail_) (void)trail_->finish_writes();
+}
+
 Status Drive::finish() {
   if (world_.db->shared()) world_.db->set_retry_limit(30);  // the last commit waits for the server
   Status flushed = trail_->flush_all();

@@ -7,7 +7,13 @@
 
 #include <algorithm>
 #include <random>
+#include <system_error>
 #include <chrono>
+#include <future>
+#include <deque>
+#include <thread>
+#include <mutex>
+#include <condition_variable>
 #include <memory>
 #include <cmath>
 #include <cstdio>
@@ -30,6 +36,14 @@ std::uint64_t resident_bytes() {
 }
 
 namespace {
+
+// Keeps the longest of the writes it times (TrailStats::write_s_max): from its making to its end,
+// whatever the write ends in (a failed commit is waited for too).
+struct LongestWrite {
+  double& max_s;
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+  ~LongestWrite() { max_s = std::max(max_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()); }
+};
 
 // Resident memory that is not in the heap's live blocks (every arena, mmapped blocks included).
 // mallinfo2's free counts (fordblks) are no measure of it: malloc_trim hands the pages of free
@@ -93,6 +107,7 @@ TrackProbe TrailWriter::probe(double x, double y) {
   if (!id) return out;
   auto it = open_.find(*id);
   if (it == open_.end()) {
+    if (pending_has(*id) && !finish_writes()) return out;  // the commit's failure: the next lay or settle reports it
     if (absent_.count(*id)) return out;
     auto info = db_.tile_info(tdb::Layer::kTracks, *id);
     if (!info && info.error().code == ErrorCode::kNotFound && reads_published_) info = db_.tile_info(tdb::Layer::kTrackPatches, *id);
@@ -129,6 +144,7 @@ TrackProbe TrailWriter::probe(double x, double y) {
 }
 
 Status TrailWriter::open_tile(tdb::TileId id) {
+  if (pending_has(id)) FURROW_TRY(finish_writes());  // a wheel back on a tile being written: read it as written
   OpenTile t;
   t.id = id;
   {
@@ -163,6 +179,7 @@ Status TrailWriter::open_tile(tdb::TileId id) {
 }
 
 Status TrailWriter::lay(const tracks::TrackPatch& patch) {
+  if (write_error_) return *write_error_;
   const auto& meta = db_.meta();
   const tdb::LevelGrid g = db_.grid(0);
   const double tile_m = g.tile_size * meta.spacing_x_m;
@@ -251,21 +268,8 @@ std::uint64_t TrailWriter::open_bytes() const {
 }
 
 Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
-  const auto& meta = db_.meta();
-  const tdb::LevelGrid g = db_.grid(0);
-  using Clock = std::chrono::steady_clock;
-  // The longest write, whatever it ends in (a failed commit is waited for too).
-  struct Longest {
-    double& max_s;
-    Clock::time_point t0 = Clock::now();
-    ~Longest() { max_s = std::max(max_s, std::chrono::duration<double>(Clock::now() - t0).count()); }
-  } longest{stats_.write_s_max};
-  {
-    std::uint64_t patches = 0;
-    for (const auto& [id, t] : open_) patches += t.patches.size();
-    stats_.peak_open_patches = std::max(stats_.peak_open_patches, patches);
-    stats_.peak_open_bytes = std::max(stats_.peak_open_bytes, open_bytes());
-  }
+  FURROW_TRY(finish_writes());  // in the order the tiles were left
+  const LongestWrite longest{stats_.write_s_max};
   // On a shared world a tile that other hosts still lay tracks in is left to them: this host's
   // patches are published first (committed before it says it leaves), and the last host to leave
   // takes them in and stitches the tile once, instead of every host stitching the whole tile and
@@ -287,8 +291,21 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     }
   } unmark{*this, stitching};
   if (db_.shared()) FURROW_TRY(leave_to_others(ids, stitching));
-  std::vector<tdb::TileWrite> writes;
-  std::vector<std::string> names;
+  std::vector<TileBuild> builds;
+  FURROW_TRY(prepare(ids, builds));
+  for (TileBuild& b : builds) build(b, db_.grid(0).tile_size, db_.meta().spacing_x_m, options_.resolution_m);
+  return commit(builds);
+}
+
+Status TrailWriter::prepare(std::span<const tdb::TileId> ids, std::vector<TileBuild>& builds) {
+  const auto& meta = db_.meta();
+  const tdb::LevelGrid g = db_.grid(0);
+  {
+    std::uint64_t patches = 0;
+    for (const auto& [id, t] : open_) patches += t.patches.size();
+    stats_.peak_open_patches = std::max(stats_.peak_open_patches, patches);
+    stats_.peak_open_bytes = std::max(stats_.peak_open_bytes, open_bytes());
+  }
   for (const tdb::TileId& id : ids) {
     OpenTile& t = open_.at(id);
     if (!t.dirty) continue;
@@ -298,44 +315,89 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     tried_.insert(id);
     auto h = db_.read_height(id);
     if (!h) return std::move(h).error();
-    const std::vector<float> heights = tracks::tile_heights_m(*h);
-    const double ox = g.tile_first(id.x) * meta.spacing_x_m, oy = g.tile_first(id.y) * meta.spacing_y_m;
-    const auto build_t0 = Clock::now();
-    auto tile = tracks::build_track_tile(heights, g.tile_size, meta.spacing_x_m, ox, oy, t.patches, options_.resolution_m);
+    TileBuild b;
+    b.id = id;
+    b.heights = tracks::tile_heights_m(*h);
+    b.min_m = h->min_m();
+    b.max_m = h->max_m();
+    b.origin_x = g.tile_first(id.x) * meta.spacing_x_m;
+    b.origin_y = g.tile_first(id.y) * meta.spacing_y_m;
+    b.patches = t.patches;
+    if (reads_published_) {
+      // Every patch this writer laid or took in: the tile accounts for all of them (stitched,
+      // left out as near copies of deeper ones, or dropped as degenerate).
+      for (const tracks::TrackPatch& p : t.patches) b.accounted.push_back(tracks::quantise(p, t.origin_x, t.origin_y));  // as published
+      if (!t.unpublished.empty()) {
+        tracks::TrackTile set;
+        set.origin_x = t.origin_x, set.origin_y = t.origin_y;
+        set.spacing_m = meta.spacing_x_m;
+        set.cells = g.tile_size;
+        for (const auto& p : t.unpublished) set.patches.push_back(tracks::quantise(p, t.origin_x, t.origin_y));
+        b.unpublished = tracks::encode_patch_set(set);
+      }
+    }
+    t.dirty = false;
+    builds.push_back(std::move(b));
+  }
+  // Now, with the tiles beside open as they are (and all of these taken in): the relief is the
+  // same whenever it is written.
+  for (TileBuild& b : builds) b.relief_patches = relief_patches(open_.at(b.id));
+  return Status::Ok();
+}
+
+void TrailWriter::build(TileBuild& b, std::uint32_t cells, double spacing_m, double resolution_m) {
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    auto tile = tracks::build_track_tile(b.heights, cells, spacing_m, b.origin_x, b.origin_y, b.patches, resolution_m);
     if (!tile) {
-      stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();  // a failed build took its time too
+      b.failed = std::move(tile).error();
+    } else {
+      b.near_copies = tile->patches_near_copies;
+      b.dropped = tile->patches_dropped;
+      b.excess_m = tile->drop_excess_m;
+      b.blob = tracks::encode_track_tile(*tile);
+      b.built_bytes = sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) + tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) +
+                      tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) + tile->is_patch.capacity() +
+                      tile->replaced.capacity() * sizeof(std::uint32_t);
+    }
+  } catch (const std::bad_alloc&) {  // nothing throws across the thread: the tile fails, as an unbuildable one does
+    b.failed = Error{ErrorCode::kIo, "out of memory stitching it"};
+  } catch (const std::exception& e) {
+    b.failed = Error{ErrorCode::kIo, std::string("stitching it failed: ") + e.what()};
+  }
+  b.build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();  // a failed build took its time too
+}
+
+Status TrailWriter::commit(std::vector<TileBuild>& builds) {
+  using Clock = std::chrono::steady_clock;
+  std::vector<tdb::TileWrite> writes;
+  std::vector<std::string> names;
+  std::vector<const TileBuild*> built;
+  for (TileBuild& b : builds) {
+    const tdb::TileId id = b.id;
+    stats_.build_s += b.build_s;
+    if (b.failed) {
       // The tile keeps what it had; the failure is counted and reported, the drive goes on.
       ++stats_.write_failures;
-      last_error_ = "tile " + id.to_string() + ": " + tile.error().message;
-      t.dirty = false;
+      last_error_ = "tile " + id.to_string() + ": " + b.failed->message;
       continue;
     }
-    // Every patch this writer laid or took in: the tile accounts for all of them (stitched, left
-    // out as near copies of deeper ones, or dropped as degenerate).
-    std::vector<tracks::TrackPatch> accounted;
-    if (reads_published_)
-      for (const tracks::TrackPatch& p : t.patches) accounted.push_back(tracks::quantise(p, t.origin_x, t.origin_y));  // as published
-    count_left_out(id.to_string(), {tile->patches_near_copies, tile->patches_dropped, tile->drop_excess_m});
+    count_left_out(id.to_string(), {b.near_copies, b.dropped, b.excess_m});
+    stats_.peak_built_tile_bytes = std::max(stats_.peak_built_tile_bytes, b.built_bytes);
     tdb::TileWrite w;
     w.layer = tdb::Layer::kTracks;
     w.id = id;
     w.kind = tdb::TileKind::kTerrain;
-    w.min_m = h->min_m();
-    w.max_m = h->max_m();
-    w.blob = tracks::encode_track_tile(*tile);
-    stats_.build_s += std::chrono::duration<double>(Clock::now() - build_t0).count();
-    stats_.peak_built_tile_bytes =
-        std::max<std::uint64_t>(stats_.peak_built_tile_bytes, sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) +
-                                                                  tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) +
-                                                                  tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) +
-                                                                  tile->is_patch.capacity() + tile->replaced.capacity() * sizeof(std::uint32_t));
+    w.min_m = b.min_m;
+    w.max_m = b.max_m;
+    w.blob = b.blob;
     // Another writer (a host sharing the server) may have stored patches this one never read:
     // the tile written is the union of both sets, stitched under the tile's lock.
     // Set by the tracks tile's merge, read by the published patches' (which the store runs after
     // it, in the same transaction: layers in key order): false when the union did not stitch.
     auto stitched = std::make_shared<bool>(true);
-    w.merge = [this, id, heights, blob = w.blob, resolution = options_.resolution_m, stitched](std::span<const std::uint8_t> stored)
-        -> Result<std::vector<std::uint8_t>> {
+    w.merge = [this, id, heights = std::move(b.heights), blob = std::move(b.blob), resolution = options_.resolution_m, stitched](
+                  std::span<const std::uint8_t> stored) -> Result<std::vector<std::uint8_t>> {
       auto m = tracks::merge_track_tiles(stored, blob, heights, resolution);
       *stitched = static_cast<bool>(m);
       if (!m) {
@@ -356,6 +418,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
     stats_.hashes[id.to_string()] = tracks::blob_hash_hex(w.blob);
     stats_.bytes[id.to_string()] = w.blob.size();
     names.push_back(id.to_string());
+    built.push_back(&b);
     writes.push_back(std::move(w));
     if (reads_published_) {
       // The published patches the tile now holds leave the track_patches layer (others' stay).
@@ -369,16 +432,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       // The published patches the tracks tile now accounts for leave the layer, unless the merge
       // above kept the stored tile: then they stay, and the patches not published yet join
       // them, not lost, for a later write to stitch.
-      std::vector<std::uint8_t> unpublished;
-      if (!t.unpublished.empty()) {
-        tracks::TrackTile set;
-        set.origin_x = t.origin_x, set.origin_y = t.origin_y;
-        set.spacing_m = meta.spacing_x_m;
-        set.cells = g.tile_size;
-        for (const auto& p : t.unpublished) set.patches.push_back(tracks::quantise(p, t.origin_x, t.origin_y));
-        unpublished = tracks::encode_patch_set(set);
-      }
-      pw.merge = [accounted = std::move(accounted), stitched, unpublished = std::move(unpublished)](
+      pw.merge = [accounted = std::move(b.accounted), stitched, unpublished = std::move(b.unpublished)](
                      std::span<const std::uint8_t> stored) -> Result<std::vector<std::uint8_t>> {
         if (*stitched) return tracks::remove_stitched(stored, accounted);
         if (unpublished.empty()) return std::vector<std::uint8_t>(stored.begin(), stored.end());
@@ -386,18 +440,13 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
       };
       writes.push_back(std::move(pw));
     }
-    t.unpublished.clear();
-    t.dirty = false;
+    if (auto it = open_.find(id); it != open_.end()) it->second.unpublished.clear();  // in this write's published set now
   }
   if (!writes.empty()) {
     // The relief of every level, in the same transaction: it never disagrees with the tracks.
-    const auto relief_t0 = std::chrono::steady_clock::now();
+    const auto relief_t0 = Clock::now();
     std::map<tdb::TileId, ReliefEdit> relief;
-    for (const tdb::TileId& id : ids) {
-      const std::string key = id.to_string();
-      if (std::find(names.begin(), names.end(), key) == names.end()) continue;  // not written
-      if (auto st = add_relief(open_.at(id), relief); !st) return st;
-    }
+    for (const TileBuild* b : built) FURROW_TRY(add_relief(b->id, b->relief_patches, relief));
     for (auto& [rid, r] : relief) {
       if (!r.changed) continue;  // read for the pyramid only
       tdb::TileWrite w;
@@ -428,6 +477,93 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   return Status::Ok();
 }
 
+Status TrailWriter::finish_front() {
+  using Clock = std::chrono::steady_clock;
+  const LongestWrite longest{stats_.write_s_max};
+  const auto t0 = Clock::now();
+  std::vector<TileBuild> builds = pending_.front().built.get();
+  stats_.build_wait_s += std::chrono::duration<double>(Clock::now() - t0).count();
+  pending_.pop_front();
+  stats_.background_writes += builds.size();
+  Status committed = commit(builds);
+  if (!committed) write_error_ = committed.error();  // every later write says so, as a write at once would have failed the drive
+  return committed;
+}
+
+Status TrailWriter::finish_writes() {
+  if (write_error_) return *write_error_;
+  while (!pending_.empty()) FURROW_TRY(finish_front());
+  return Status::Ok();
+}
+
+Status TrailWriter::finish_writes_if_built() {
+  if (write_error_) return *write_error_;
+  while (!pending_.empty() && pending_.front().built.wait_for(std::chrono::seconds(0)) == std::future_status::ready) FURROW_TRY(finish_front());
+  return Status::Ok();
+}
+
+bool TrailWriter::pending_has(tdb::TileId id) const {
+  return std::any_of(pending_.begin(), pending_.end(), [&](const PendingWrite& w) { return w.ids.count(id) > 0; });
+}
+
+// Threads that build the writes queued for them, in order; the drive's thread commits them.
+struct TrailWriter::Builders {
+  explicit Builders(std::size_t threads) {
+    for (std::size_t k = 0; k < threads; ++k) {
+      try {
+        threads_.emplace_back([this] { loop(); });
+      } catch (const std::system_error&) {
+        break;  // no more threads to be had: those made do the work (none: run() builds at once)
+      }
+    }
+  }
+  ~Builders() {
+    {
+      std::lock_guard lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    for (std::thread& t : threads_) t.join();  // the jobs left are built first: no future is left unfulfilled
+  }
+  void run(std::packaged_task<std::vector<TileBuild>()> job) {
+    if (threads_.empty()) {
+      job();
+      return;
+    }
+    {
+      std::lock_guard lock(mu_);
+      jobs_.push_back(std::move(job));
+    }
+    cv_.notify_one();
+  }
+
+ private:
+  void loop() {
+    for (;;) {
+      std::packaged_task<std::vector<TileBuild>()> job;
+      {
+        std::unique_lock lock(mu_);
+        cv_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+        if (jobs_.empty()) return;
+        job = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      job();
+    }
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::packaged_task<std::vector<TileBuild>()>> jobs_;
+  bool stop_ = false;
+  std::vector<std::thread> threads_;
+};
+
+TrailWriter::~TrailWriter() {
+  while (!write_error_ && !pending_.empty() && finish_front()) {}  // what a write at once would have committed already
+  pending_.clear();  // after a failed commit the rest is not committed (their builds end with the builders)
+  builders_.reset();
+}
+
 void TrailWriter::count_left_out(const std::string& tile, LeftOut l) {
   left_out_[tile] = l;
   stats_.patches_near_copies = stats_.patches_degenerate = 0;
@@ -439,7 +575,35 @@ void TrailWriter::count_left_out(const std::string& tile, LeftOut l) {
   }
 }
 
-Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEdit>& relief) {
+std::vector<tracks::TrackPatch> TrailWriter::relief_patches(const OpenTile& t) const {
+  const auto& meta = db_.meta();
+  const tdb::LevelGrid g0 = db_.grid(0);
+  // The samples on the tile's edges have footprints reaching half a spacing into the tiles
+  // beside: the patches there of the open tiles beside count too (the floors' union; a closed
+  // neighbour's were counted when it was written, if this tile was open then).
+  std::vector<tracks::TrackPatch> patches = t.patches;
+  const double tile_m = g0.tile_size * meta.spacing_x_m, hx = meta.spacing_x_m / 2, hy = meta.spacing_y_m / 2;
+  patches.reserve(patches.size() * 5 / 4);
+  const double tx0 = t.id.x * tile_m, ty0 = t.id.y * tile_m, tx1 = tx0 + tile_m, ty1 = ty0 + tile_m;
+  for (const auto& [nid, n] : open_) {
+    if (nid == t.id || std::max(nid.x, t.id.x) - std::min(nid.x, t.id.x) > 1 || std::max(nid.y, t.id.y) - std::min(nid.y, t.id.y) > 1) continue;
+    for (const tracks::TrackPatch& p : n.patches) {
+      bool near = false;
+      for (const auto& c : p.quad.corners) near = near || (c.x > tx0 - hx && c.x < tx1 + hx && c.y > ty0 - hy && c.y < ty1 + hy);
+      if (near) patches.push_back(p);
+    }
+  }
+  // As stored (quantised, in the tiles' canonical order): the relief of a set of patches is the
+  // same whoever laid them and in whatever order (a host that took the others' patches in, as
+  // published, and one that laid them all).
+  for (tracks::TrackPatch& p : patches) p = tracks::quantise(p, t.origin_x, t.origin_y);
+  std::sort(patches.begin(), patches.end(), tracks::patch_less);
+  patches.erase(std::unique(patches.begin(), patches.end(), [](const auto& a, const auto& b) { return !tracks::patch_less(a, b) && !tracks::patch_less(b, a); }),
+                patches.end());
+  return patches;
+}
+
+Status TrailWriter::add_relief(tdb::TileId tile_id, const std::vector<tracks::TrackPatch>& patches, std::map<tdb::TileId, ReliefEdit>& relief) {
   const auto& meta = db_.meta();
   std::vector<tdb::LevelGrid> grids;
   for (std::uint32_t level = 0; level < meta.levels; ++level) grids.push_back(db_.grid(level));
@@ -499,29 +663,7 @@ Status TrailWriter::add_relief(const OpenTile& t, std::map<tdb::TileId, ReliefEd
     return changed;
   };
   const tdb::LevelGrid& g0 = grids[0];
-  // The samples on the tile's edges have footprints reaching half a spacing into the tiles
-  // beside: the patches there of the open tiles beside count too (the floors' union; a closed
-  // neighbour's were counted when it was written, if this tile was open then).
-  std::vector<tracks::TrackPatch> patches = t.patches;
-  const double tile_m = g0.tile_size * meta.spacing_x_m, hx = meta.spacing_x_m / 2, hy = meta.spacing_y_m / 2;
-  patches.reserve(patches.size() * 5 / 4);
-  const double tx0 = t.id.x * tile_m, ty0 = t.id.y * tile_m, tx1 = tx0 + tile_m, ty1 = ty0 + tile_m;
-  for (const auto& [nid, n] : open_) {
-    if (nid == t.id || std::max(nid.x, t.id.x) - std::min(nid.x, t.id.x) > 1 || std::max(nid.y, t.id.y) - std::min(nid.y, t.id.y) > 1) continue;
-    for (const tracks::TrackPatch& p : n.patches) {
-      bool near = false;
-      for (const auto& c : p.quad.corners) near = near || (c.x > tx0 - hx && c.x < tx1 + hx && c.y > ty0 - hy && c.y < ty1 + hy);
-      if (near) patches.push_back(p);
-    }
-  }
-  // As stored (quantised, in the tiles' canonical order): the relief of a set of patches is the
-  // same whoever laid them and in whatever order (a host that took the others' patches in, as
-  // published, and one that laid them all).
-  for (tracks::TrackPatch& p : patches) p = tracks::quantise(p, t.origin_x, t.origin_y);
-  std::sort(patches.begin(), patches.end(), tracks::patch_less);
-  patches.erase(std::unique(patches.begin(), patches.end(), [](const auto& a, const auto& b) { return !tracks::patch_less(a, b) && !tracks::patch_less(b, a); }),
-                patches.end());
-  const std::int64_t i0 = std::int64_t{t.id.x} * g0.tile_size, j0 = std::int64_t{t.id.y} * g0.tile_size;
+  const std::int64_t i0 = std::int64_t{tile_id.x} * g0.tile_size, j0 = std::int64_t{tile_id.y} * g0.tile_size;
   std::vector<std::pair<std::int64_t, std::int64_t>> dirty;  // (J, I) samples changed at the level below
   for (const tracks::ReliefSample& s : tracks::rasterise_ruts(patches, meta.spacing_x_m, meta.spacing_y_m, g0.width, g0.height)) {
     if (s.i < i0 || s.j < j0 || s.i > i0 + g0.tile_size || s.j > j0 + g0.tile_size) continue;  // the tile's own samples
@@ -565,8 +707,32 @@ Status TrailWriter::settle(std::span<const Point> positions) {
     std::sort(lru.begin(), lru.end());
     for (std::size_t k = 0; k + options_.max_open_tiles < lru.size(); ++k) leaving.push_back(lru[k].second);
   }
-  if (leaving.empty()) return Status::Ok();
+  if (leaving.empty()) return finish_writes_if_built();
   std::sort(leaving.begin(), leaving.end());
+  if (builds_in_background()) {
+    const LongestWrite longest{stats_.write_s_max};  // the oldest write waited for, these tiles' preparation
+    // These tiles are stitched on a builder thread while the drive goes on, and committed after
+    // the writes before them (a later settle, or whoever needs them first). With one write
+    // building on each thread and one queued, the oldest is waited for.
+    FURROW_TRY(finish_writes_if_built());
+    while (pending_.size() > options_.build_threads) FURROW_TRY(finish_front());  // one building on each thread, one queued
+    std::vector<TileBuild> builds;
+    FURROW_TRY(prepare(leaving, builds));
+    for (const auto& id : leaving) open_.erase(id);
+    if (builds.empty()) return Status::Ok();
+    PendingWrite w;
+    for (const TileBuild& b : builds) w.ids.insert(b.id);
+    std::packaged_task<std::vector<TileBuild>()> job(
+        [builds = std::move(builds), cells = db_.grid(0).tile_size, spacing = db_.meta().spacing_x_m, resolution = options_.resolution_m]() mutable {
+          for (TileBuild& b : builds) build(b, cells, spacing, resolution);
+          return std::move(builds);
+        });
+    w.built = job.get_future();
+    if (!builders_) builders_ = std::make_unique<Builders>(options_.build_threads);
+    builders_->run(std::move(job));
+    pending_.push_back(std::move(w));
+    return Status::Ok();
+  }
   if (auto st = write(leaving); !st) return st;
   for (const auto& id : leaving)
     if (!open_.at(id).dirty) open_.erase(id);  // dirty: the server is away, written later
@@ -574,6 +740,7 @@ Status TrailWriter::settle(std::span<const Point> positions) {
 }
 
 Status TrailWriter::commit_open() {
+  FURROW_TRY(finish_writes());
   // A tile this host lays tracks in without being present (its try met another host's momentary
   // probe): tried again, so that others leave it to this host rather than stitch it under it.
   for (auto& [id, t] : open_)
@@ -586,6 +753,7 @@ Status TrailWriter::commit_open() {
 }
 
 Status TrailWriter::publish_open() {
+  FURROW_TRY(finish_writes());
   const tdb::LevelGrid g = db_.grid(0);
   std::vector<tdb::TileWrite> writes;
   std::vector<std::string> names;
@@ -784,6 +952,7 @@ Status TrailWriter::take_stored(OpenTile& t, std::initializer_list<tdb::Layer> l
 }
 
 Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
+  FURROW_TRY(finish_writes());
   for (const tdb::TileChange& c : changes) {
     if (c.layer != tdb::Layer::kTracks && c.layer != tdb::Layer::kTrackPatches) continue;
     absent_.erase(c.id);
@@ -796,6 +965,7 @@ Status TrailWriter::refresh(std::span<const tdb::TileChange> changes) {
 }
 
 Status TrailWriter::reread_hashes() {
+  FURROW_TRY(finish_writes());
   for (const std::string& key : left_keys_) stats_.hashes.try_emplace(key);
   for (auto it = stats_.hashes.begin(); it != stats_.hashes.end();) {
     auto& [key, hash] = *it;
@@ -848,6 +1018,7 @@ Status TrailWriter::flush_all() {
 }
 
 Status TrailWriter::take_over_published(std::size_t max_tiles) {
+  FURROW_TRY(finish_writes());
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<tdb::TileId> published;
   FURROW_TRY(db_.for_each_tile(tdb::Layer::kTrackPatches, 0, [&](const tdb::TileInfo& info) {

@@ -113,6 +113,8 @@ class Drive {
  public:
   // Fails on a world without square cells, bad configuration, or an unknown default soil.
   static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
+  // Commits a tile write still building in the background (its hooks still alive), then goes.
+  ~Drive();
   Drive(const Drive&) = delete;  // its trail writer calls back into it: it stays where it was made
   Drive& operator=(const Drive&) = delete;
 

@@ -8,9 +8,12 @@
 // open tiles, not by the distance driven.
 
 #include <cstdint>
+#include <deque>
 #include <functional>
+#include <future>
 #include <initializer_list>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <span>
@@ -48,6 +51,14 @@ struct TrailOptions {
   // that nobody is left to stitch (take_over_published) this writer stitches; the rest are left
   // to the next drive's end or `furrow db settle`. 0: none.
   std::size_t settle_tiles_at_end = 4;
+  // A local world's tiles that the vehicles leave are stitched, checked and encoded on threads
+  // of their own while the drive goes on (at most this many writes at once; 0: on the drive's
+  // thread, the drive waiting), and committed (their relief with them) in the order they were
+  // left, at a later settle or as soon as anything needs them: a wheel coming back to one, a
+  // heartbeat, the end. So every tile, relief and hash is what the drive writes at once. A shared
+  // world (or a file with published patches) always writes at once: its writes publish, leave
+  // and merge with other hosts' under the lock.
+  std::size_t build_threads = 1;
 };
 
 struct TrailStats {
@@ -66,6 +77,10 @@ struct TrailStats {
   double build_s = 0;
   double commit_s = 0;
   double write_s_max = 0;
+  // Tile writes built beside the drive (TrailOptions::build_threads), and how long the drive's
+  // thread waited for them to be built (the rest of build_s ran beside the drive).
+  std::uint64_t background_writes = 0;
+  double build_wait_s = 0;
   // What the open tiles hold at most: patches (each with its field and bucket entries, about
   // 0.7 kB), and the decoded size a tracks tile has once built (mesh, labels, patches), the unit
   // a pager would keep resident for the same tile.
@@ -112,6 +127,10 @@ class TrailWriter {
  public:
   // on_commit is called after each committed transaction with the tiles it wrote.
   TrailWriter(tdb::TerrainDb& db, TrailOptions options, std::function<void(const std::vector<std::string>&)> on_commit = {});
+  // Commits a write still building (finish_writes); on_commit must still be callable then.
+  ~TrailWriter();
+  TrailWriter(const TrailWriter&) = delete;
+  TrailWriter& operator=(const TrailWriter&) = delete;
 
   // Adds one patch (world metres) to every level-0 tile it overlaps.
   Status lay(const tracks::TrackPatch& patch);
@@ -119,6 +138,9 @@ class TrailWriter {
   // used while more than max_open_tiles are open).
   Status settle(std::span<const Point> positions);
   Status flush_all();
+  // Waits for the writes building beside the drive (TrailOptions::build_threads), if any, and
+  // commits them in order. Every other call that reads or writes the stored tracks does so first.
+  Status finish_writes();
   // A heartbeat on a shared world: publishes the patches laid since the last one into the
   // track_patches layer (one transaction, no stitching) and keeps the tiles open, so that the
   // other hosts see the ruts while this one still drives there. The tracks tiles are stitched
@@ -173,6 +195,41 @@ class TrailWriter {
     bool entered = false;  // enter_tile asked (once per opening)
   };
   Status write_now(std::vector<tdb::TileId> ids);
+  // One tile of a write: what its build needs, taken from the open tile on the drive's thread,
+  // and what the build gives (on the background thread or at once).
+  struct TileBuild {
+    tdb::TileId id;
+    std::vector<float> heights;
+    double min_m = 0, max_m = 0, origin_x = 0, origin_y = 0;
+    std::vector<tracks::TrackPatch> patches;         // the tile's, to stitch
+    std::vector<tracks::TrackPatch> relief_patches;  // for its relief (relief_patches)
+    std::vector<tracks::TrackPatch> accounted;       // on a shared world: its patches as published
+    std::vector<std::uint8_t> unpublished;           // on a shared world: those not published yet, encoded
+    // The build's result:
+    std::optional<Error> failed;
+    std::vector<std::uint8_t> blob;
+    std::uint32_t near_copies = 0, dropped = 0;
+    double excess_m = 0, build_s = 0;
+    std::uint64_t built_bytes = 0;
+  };
+  // The dirty tiles of ids, ready to build (their open tiles are not dirty any more).
+  Status prepare(std::span<const tdb::TileId> ids, std::vector<TileBuild>& builds);
+  // Stitches, checks and encodes one tile; touches nothing but its argument.
+  static void build(TileBuild& b, std::uint32_t cells, double spacing_m, double resolution_m);
+  // The built tiles, their published sets and their relief in one transaction.
+  Status commit(std::vector<TileBuild>& builds);
+  bool builds_in_background() const { return options_.build_threads > 0 && !reads_published_ && !db_.shared(); }
+  struct PendingWrite {
+    std::future<std::vector<TileBuild>> built;
+    std::set<tdb::TileId> ids;
+  };
+  std::deque<PendingWrite> pending_;   // writes building beside the drive (or queued for it), oldest first
+  struct Builders;                     // the threads that build them (TrailOptions::build_threads), made at the first
+  std::unique_ptr<Builders> builders_;
+  std::optional<Error> write_error_;   // a background write's commit failed: every later write returns it
+  Status finish_front();               // waits for the oldest pending write and commits it
+  bool pending_has(tdb::TileId id) const;
+  Status finish_writes_if_built();     // commits the pending writes, oldest first, that are built
   std::uint64_t held_free_bytes() const;  // as TrailOptions::kept_free_bytes counts it
   std::uint64_t open_bytes() const;
   // A commit failed because the server is away (a shared world): the patches stay queued; fails
@@ -206,7 +263,10 @@ class TrailWriter {
     tdb::ReliefTile tile;
     bool changed = false;
   };
-  Status add_relief(const OpenTile& tile, std::map<tdb::TileId, ReliefEdit>& relief);
+  Status add_relief(tdb::TileId tile_id, const std::vector<tracks::TrackPatch>& patches, std::map<tdb::TileId, ReliefEdit>& relief);
+  // The patches whose ruts lower the tile's relief samples: its own and the open tiles' beside it
+  // that reach its edge samples' footprints, as stored (quantised, canonical order, once each).
+  std::vector<tracks::TrackPatch> relief_patches(const OpenTile& tile) const;
 
   tdb::TerrainDb& db_;
   TrailOptions options_;
