@@ -1936,7 +1936,9 @@ TEST_F(DriveCli, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
   // --pace 400: no faster than 400 simulated seconds a second (0.6 km at 8 m/s: 75 s, so 0.19 s at least).
   EXPECT_GE(jb["seconds"].get<double>(), 0.6e3 / 8 / 400);
   EXPECT_GT(jb["step_ms_p99"].get<double>(), 0);
-  EXPECT_GE(jb["step_ms_max"].get<double>(), jb["step_ms_p99"].get<double>() / 1.1);  // p99 is its bucket's upper edge
+  // At once, a step that stitches a tile takes far longer than 99 % of them (a few writes in
+  // thousands of steps); p99 is its bucket's upper edge, 9 % over the step it holds.
+  EXPECT_LT(4 * ja["step_ms_p99"].get<double>(), ja["step_ms_max"].get<double>());
   EXPECT_NE(furrow("drive " + shell_quote(b.string()) + " --km 0.1 --build-threads 17").code, 0);
   EXPECT_NE(furrow("drive " + shell_quote(b.string()) + " --km 0.1 --pace -1").code, 0);
 }

@@ -465,6 +465,7 @@ TEST(DriveDust, DepositIsWrittenRightAfterEachTracksCommit) {
   config.trail.resolution_m = 0.2;
   config.trail.max_open_tiles = 1;   // a tile is written as soon as the truck leaves it
   config.trail.keep_distance_m = 10;
+  config.trail.commit_after_settles = 5;  // the tile left is stitched beside the drive and committed 5 settles (30 m) later
   int commits = 0;
   auto drive = veh::Drive::create({&*db, pager->get(), nullptr, terra::find_soil("sand@0.1"), [&](const std::vector<std::string>&) { ++commits; }},
                                   config, std::move(vs));
@@ -481,12 +482,6 @@ TEST(DriveDust, DepositIsWrittenRightAfterEachTracksCommit) {
   const double goal = 380;
   while (commits == 0 && !(*drive)->done(goal)) {
     ASSERT_TRUE((*drive)->step(goal));
-    ASSERT_TRUE((*dusty)->after_step());
-  }
-  if (commits == 0) {
-    // The tile left is still being stitched beside the drive (TrailOptions::build_threads): its
-    // commit, as a later step or the end would make it.
-    ASSERT_TRUE((*drive)->trail().finish_writes());
     ASSERT_TRUE((*dusty)->after_step());
   }
   ASSERT_GT(commits, 0) << "the trail writer never committed before the end";

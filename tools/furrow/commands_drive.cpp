@@ -97,7 +97,8 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   if (!(a.cache_mb > 0) || !std::isfinite(a.cache_mb) || a.cache_mb > 1e6) return fail("--cache-mb must be a positive number of MiB");
   if (!(a.resolution_m >= 0.01) || !std::isfinite(a.resolution_m) || a.resolution_m > 5) return fail("--resolution must be in [0.01, 5] m");
   if (!(a.dt_s >= 1e-4) || !std::isfinite(a.dt_s) || a.dt_s > 1) return fail("--dt must be in [0.0001, 1] s");
-  if (!(a.pace >= 0) || a.pace > 1e6) return fail("--pace must be a number in [0, 1000000] (simulated seconds per second; 0: as fast as it goes)");
+  if (!(a.pace == 0 || (a.pace >= 1e-3 && a.pace <= 1e6)))
+    return fail("--pace must be 0 (as fast as it goes) or in [0.001, 1000000] simulated seconds a second");
   if (a.vehicles < 1 || a.vehicles > 16) return fail("--vehicles must be 1..16");
   if (a.max_open_tiles < 1 || a.max_open_tiles > 4096) return fail("--open-tiles must be 1..4096");
   if (!(a.keep_free_mb >= 0) || a.keep_free_mb > 1e6) return fail("--keep-free-mb must be a number of MiB in [0, 1000000]");
@@ -270,7 +271,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
   progress.finish();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   double step_ms_p99 = 0;  // the upper edge of the bucket holding the 99th percentile
-  for (std::uint64_t k = 0, seen = 0; k < step_hist.size(); ++k)
+  for (std::uint64_t k = 0, seen = 0; steps_timed > 0 && k < step_hist.size(); ++k)
     if ((seen += step_hist[k]) * 100 >= steps_timed * 99) {
       step_ms_p99 = std::exp2(static_cast<double>(k + 1) / 8) / 1000;
       break;

@@ -347,6 +347,9 @@ Status Drive::heartbeat() {
 }
 
 Drive::~Drive() {
+  // The layers that added commit hooks may be gone already (their owners are made after the
+  // drive, so destroyed before it): the world's on_commit alone hears of this last commit.
+  commit_hooks_.clear();
   if (trail_) (void)trail_->finish_writes();
 }
 

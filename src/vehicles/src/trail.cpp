@@ -270,6 +270,7 @@ std::uint64_t TrailWriter::open_bytes() const {
 Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   FURROW_TRY(finish_writes());  // in the order the tiles were left
   const LongestWrite longest{stats_.write_s_max};
+  note_open_peak();
   // On a shared world a tile that other hosts still lay tracks in is left to them: this host's
   // patches are published first (committed before it says it leaves), and the last host to leave
   // takes them in and stitches the tile once, instead of every host stitching the whole tile and
@@ -297,15 +298,16 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   return commit(builds);
 }
 
+void TrailWriter::note_open_peak() {
+  std::uint64_t patches = 0;
+  for (const auto& [id, t] : open_) patches += t.patches.size();
+  stats_.peak_open_patches = std::max(stats_.peak_open_patches, patches);
+  stats_.peak_open_bytes = std::max(stats_.peak_open_bytes, open_bytes());
+}
+
 Status TrailWriter::prepare(std::span<const tdb::TileId> ids, std::vector<TileBuild>& builds) {
   const auto& meta = db_.meta();
   const tdb::LevelGrid g = db_.grid(0);
-  {
-    std::uint64_t patches = 0;
-    for (const auto& [id, t] : open_) patches += t.patches.size();
-    stats_.peak_open_patches = std::max(stats_.peak_open_patches, patches);
-    stats_.peak_open_bytes = std::max(stats_.peak_open_bytes, open_bytes());
-  }
   for (const tdb::TileId& id : ids) {
     OpenTile& t = open_.at(id);
     if (!t.dirty) continue;
@@ -496,9 +498,9 @@ Status TrailWriter::finish_writes() {
   return Status::Ok();
 }
 
-Status TrailWriter::finish_writes_if_built() {
+Status TrailWriter::finish_due_writes() {
   if (write_error_) return *write_error_;
-  while (!pending_.empty() && pending_.front().built.wait_for(std::chrono::seconds(0)) == std::future_status::ready) FURROW_TRY(finish_front());
+  while (!pending_.empty() && pending_.front().due_settle <= settles_) FURROW_TRY(finish_front());
   return Status::Ok();
 }
 
@@ -521,9 +523,10 @@ struct TrailWriter::Builders {
     {
       std::lock_guard lock(mu_);
       stop_ = true;
+      jobs_.clear();  // only writes nobody will commit are left (a commit failed): not built
     }
     cv_.notify_all();
-    for (std::thread& t : threads_) t.join();  // the jobs left are built first: no future is left unfulfilled
+    for (std::thread& t : threads_) t.join();
   }
   void run(std::packaged_task<std::vector<TileBuild>()> job) {
     if (threads_.empty()) {
@@ -707,14 +710,16 @@ Status TrailWriter::settle(std::span<const Point> positions) {
     std::sort(lru.begin(), lru.end());
     for (std::size_t k = 0; k + options_.max_open_tiles < lru.size(); ++k) leaving.push_back(lru[k].second);
   }
-  if (leaving.empty()) return finish_writes_if_built();
+  ++settles_;
+  if (leaving.empty()) return finish_due_writes();
   std::sort(leaving.begin(), leaving.end());
   if (builds_in_background()) {
     const LongestWrite longest{stats_.write_s_max};  // the oldest write waited for, these tiles' preparation
     // These tiles are stitched on a builder thread while the drive goes on, and committed after
-    // the writes before them (a later settle, or whoever needs them first). With one write
-    // building on each thread and one queued, the oldest is waited for.
-    FURROW_TRY(finish_writes_if_built());
+    // the writes before them: at the settle they are due, or when something needs them first.
+    // With one write building on each thread and one queued, the oldest is committed first.
+    note_open_peak();
+    FURROW_TRY(finish_due_writes());
     while (pending_.size() > options_.build_threads) FURROW_TRY(finish_front());  // one building on each thread, one queued
     std::vector<TileBuild> builds;
     FURROW_TRY(prepare(leaving, builds));
@@ -722,6 +727,7 @@ Status TrailWriter::settle(std::span<const Point> positions) {
     if (builds.empty()) return Status::Ok();
     PendingWrite w;
     for (const TileBuild& b : builds) w.ids.insert(b.id);
+    w.due_settle = settles_ + std::max<std::uint64_t>(options_.commit_after_settles, 1);
     std::packaged_task<std::vector<TileBuild>()> job(
         [builds = std::move(builds), cells = db_.grid(0).tile_size, spacing = db_.meta().spacing_x_m, resolution = options_.resolution_m]() mutable {
           for (TileBuild& b : builds) build(b, cells, spacing, resolution);

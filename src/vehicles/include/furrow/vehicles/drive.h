@@ -113,15 +113,16 @@ class Drive {
  public:
   // Fails on a world without square cells, bad configuration, or an unknown default soil.
   static Result<std::unique_ptr<Drive>> create(DriveWorld world, DriveConfig config, std::vector<Vehicle> vehicles);
-  // Commits a tile write still building in the background (its hooks still alive), then goes.
+  // Commits a tile write still building beside the drive (TrailOptions::build_threads), then goes.
   ~Drive();
   Drive(const Drive&) = delete;  // its trail writer calls back into it: it stays where it was made
   Drive& operator=(const Drive&) = delete;
 
   void add_wheel_hook(WheelHook hook) { hooks_.push_back(std::move(hook)); }
-  // Called (on the drive's thread, inside step() or finish()) after each committed transaction of
-  // the trail writer, with its tiles: a layer that keeps its own edits (the dust deposit) writes
-  // them then, so that they reach the disk with the tracks beside them.
+  // Called (on the drive's thread, inside step(), surface_offset() or finish()) after each
+  // committed transaction of the trail writer, with its tiles: a layer that keeps its own edits
+  // (the dust deposit) writes them then, so that they reach the disk with the tracks beside them.
+  // Not called from the destructor, which commits a write still building (the world's on_commit is).
   void add_commit_hook(std::function<void(const std::vector<std::string>&)> hook) { commit_hooks_.push_back(std::move(hook)); }
   // Another layer's tiles the pager is asked for with the vehicles' (where dust falls).
   void add_layer_requests(std::function<void(std::vector<stream::LayerRequest>&)> source) { request_sources_.push_back(std::move(source)); }

@@ -54,11 +54,18 @@ struct TrailOptions {
   // A local world's tiles that the vehicles leave are stitched, checked and encoded on threads
   // of their own while the drive goes on (at most this many writes at once; 0: on the drive's
   // thread, the drive waiting), and committed (their relief with them) in the order they were
-  // left, at a later settle or as soon as anything needs them: a wheel coming back to one, a
-  // heartbeat, the end. So every tile, relief and hash is what the drive writes at once. A shared
-  // world (or a file with published patches) always writes at once: its writes publish, leave
-  // and merge with other hosts' under the lock.
+  // left: at the commit_after_settles-th settle after, or sooner when anything needs them (a
+  // wheel coming back to one, more writes than threads, a heartbeat, the end), waiting for a build
+  // not done yet. The commits fall on the same steps however fast the machine is, and every tile,
+  // relief and hash is what the drive writes at once. A shared world (or a file with published
+  // patches) always writes at once: its writes publish, leave and merge with other hosts' under
+  // the lock.
   std::size_t build_threads = 1;
+  // At the Drive's defaults (a settle every 20 steps of 0.05 s) 100 settles are 100 s of driving
+  // (a tile stays open, uncommitted, for as long while vehicles are near it): the longest a tile
+  // left goes uncommitted. Driving flat out that is about half a second, longer than a build
+  // takes (20 settles: the drive waited for most builds).
+  std::uint64_t commit_after_settles = 100;
 };
 
 struct TrailStats {
@@ -222,14 +229,17 @@ class TrailWriter {
   struct PendingWrite {
     std::future<std::vector<TileBuild>> built;
     std::set<tdb::TileId> ids;
+    std::uint64_t due_settle = 0;  // committed at this settle at the latest
   };
+  std::uint64_t settles_ = 0;
   std::deque<PendingWrite> pending_;   // writes building beside the drive (or queued for it), oldest first
   struct Builders;                     // the threads that build them (TrailOptions::build_threads), made at the first
   std::unique_ptr<Builders> builders_;
   std::optional<Error> write_error_;   // a background write's commit failed: every later write returns it
   Status finish_front();               // waits for the oldest pending write and commits it
   bool pending_has(tdb::TileId id) const;
-  Status finish_writes_if_built();     // commits the pending writes, oldest first, that are built
+  Status finish_due_writes();          // commits the pending writes, oldest first, due at this settle
+  void note_open_peak();               // TrailStats' peaks of what the open tiles hold
   std::uint64_t held_free_bytes() const;  // as TrailOptions::kept_free_bytes counts it
   std::uint64_t open_bytes() const;
   // A commit failed because the server is away (a shared world): the patches stay queued; fails
