@@ -51,7 +51,7 @@ struct DriveArgs {
   double tyre_pressure_kpa = -1;       // every tyre's inflation plus carcass pressure [kPa]; 0: rigid; < 0: the vehicle's own
   double km = 1, speed_mps = 8, cache_mb = 64, resolution_m = 0.1, dt_s = 0.05;
   double keep_free_mb = 128;  // TrailOptions::kept_free_bytes
-  std::size_t build_threads = 1;  // TrailOptions::build_threads
+  std::size_t build_threads = 2;  // TrailOptions::build_threads
   double pace = 0;                // simulated seconds per wall-clock second at most (0: as fast as it goes)
   double heartbeat_s = -1;             // < 0: 1 s on a server world, none on a file
   double presence_timeout_s = -1;      // < 0: TerrainDb's default (FURROW_PRESENCE_TIMEOUT_S or 60 s)

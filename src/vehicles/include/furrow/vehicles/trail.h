@@ -59,8 +59,11 @@ struct TrailOptions {
   // not done yet. The commits fall on the same steps however fast the machine is, and every tile,
   // relief and hash is what the drive writes at once. A shared world (or a file with published
   // patches) always writes at once: its writes publish, leave and merge with other hosts' under
-  // the lock.
-  std::size_t build_threads = 1;
+  // the lock. Two by default: on this project's 2-core machine a 100 km drive took 61 s at once,
+  // 47 s with one builder (the drive waited for it) and 28 s with two, for 20 and 55 MB more
+  // memory. A fixed number, not the machine's cores: the commits (so a drive with dust's
+  // deposit, whose sums they group) fall on the same steps on every machine.
+  std::size_t build_threads = 2;
   // At the Drive's defaults (a settle every 20 steps of 0.05 s) 100 settles are 100 s of driving
   // (a tile stays open, uncommitted, for as long while vehicles are near it): the longest a tile
   // left goes uncommitted. Driving flat out that is about half a second, longer than a build
