@@ -14,7 +14,8 @@
 #                 `gdal_translate -co COMPRESS=ZSTD -co PREDICTOR=2 -co TILED=YES` + `gdaladdo`
 #                 on the same input: times (the GDAL pair timed together) and file sizes
 #   drive.json    `furrow drive` of a truck, FURROW_DRIVE_KM km (default 10) around a loop on the
-#                 synth world, 256 MiB cache: wheel steps/s, track bytes per km, rss_by_km
+#                 synth world, 256 MiB cache: wheel steps/s, track bytes per km, rss_by_km;
+#                 drive_at_once.json the same drive with --build-threads 0 (the baseline)
 #   drive_wheel.json  one rigid wheel (0.5 m, 0.4 m, 500 kg; Chrono SCM's case), 1 km at a 0.02 m
 #                 resolution, with "refined": each tile's 0.02 m mesh (furrow db mesh) timed
 #   dust.json     `furrow drive --dust` against the same drive without it (a truck on sand at
@@ -282,9 +283,12 @@ EOF
 echo "== furrow drive" >&2
 wheel_world="$work/wheel.furrow"  # the wheel drives a copy without the truck's tracks (the same loop)
 cp "$world" "$wheel_world"
+at_once_world="$work/at_once.furrow"  # the same drive with --build-threads 0 (the baseline: every tile stitched on the drive's thread)
+cp "$world" "$at_once_world"
 # The truck at its set speed (the seed's contact ellipse: on the rigid wheel's arc it gets stuck in
 # dry sand within metres), so that the figures compare with earlier runs.
 "$furrow" drive "$world" --km "${FURROW_DRIVE_KM:-10}" --soil sand --route loop --cache-mb 256 --wheel-model ellipse --json >"$out/drive.json"
+"$furrow" drive "$at_once_world" --km "${FURROW_DRIVE_KM:-10}" --soil sand --route loop --cache-mb 256 --wheel-model ellipse --build-threads 0 --json >"$out/drive_at_once.json"
 "$furrow" drive "$wheel_world" --vehicle wheel --soil sand --km 1 --speed 2 --dt 0.01 --resolution 0.02 --route loop --json >"$out/drive_wheel.json"
 # The wheel's ruts at their 0.02 m resolution: each tile's mesh refined from what is stored
 # (furrow db mesh), timed, and the world verified (verify checks the refined meshes too).
@@ -425,6 +429,10 @@ for name in ("drive", "drive_wheel"):
     print(f"furrow drive ({dj['vehicle']} on {dj['soil']}): {dj['km']:.1f} km in {dj['seconds']:.0f} s, {dj['wheel_steps_per_s']:.0f} wheel steps/s"
           f" ({1e3 / dj['wheel_steps_per_s']:.3f} ms each), {dj['track_bytes_per_km'] / 1e3:.0f} kB of tracks per km, peak RSS {mb(dj['peak_rss_bytes'])}"
           + (f", RSS along the drive {mb(min(rss))} .. {mb(max(rss))}" if rss else ""))
+dj, aj = json.load(open(f"{out}/drive.json")), json.load(open(f"{out}/drive_at_once.json"))
+print(f"  the truck's drive with every tile stitched on the drive's thread (--build-threads 0, the baseline): {aj['seconds']:.1f} s;"
+      f" beside it ({dj['build_threads']} builder threads): {dj['seconds'] / aj['seconds']:.2f}x the time,"
+      f" peak RSS {mb(dj['peak_rss_bytes'] - aj['peak_rss_bytes'])} more; same tile hashes: {'yes' if dj['tile_hashes'] == aj['tile_hashes'] else 'NO'}")
 dj = json.load(open(f"{out}/dust.json"))
 print()
 print(f"furrow drive --dust (truck, sand, 15 m/s): {dj['dust']['km']:.2f} km in {dj['dust']['seconds']:.1f} s against {dj['plain']['seconds']:.1f} s"

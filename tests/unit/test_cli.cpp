@@ -1923,6 +1923,8 @@ TEST_F(DriveCli, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
   ASSERT_EQ(ra.code, 0) << ra;
   ASSERT_EQ(rb.code, 0) << rb;
   const json ja = parse_json(ra), jb = parse_json(rb);
+  EXPECT_EQ(ja["build_threads"].get<int>(), 0);
+  EXPECT_EQ(jb["build_threads"].get<int>(), 2);
   EXPECT_EQ(ja["background_tile_writes"].get<int>(), 0);
   EXPECT_GE(jb["background_tile_writes"].get<int>(), 2);
   EXPECT_LT(jb["background_tile_writes"].get<int>(), jb["tile_writes"].get<int>());  // the end's writes are at once

@@ -784,6 +784,9 @@ TEST(SharedWorld, HostsRideInEachOthersRutsAndConverge) {
   EXPECT_GT(c->drive->trail().stats().patches_from_others, 0u);
   EXPECT_LT(c->rut_under_front_m, -0.01) << "the follower's front wheels did not meet the leader's ruts";
   EXPECT_GT(c->drive->stats().heartbeats, 0u);
+  // A shared world writes at once (under the lock), whatever TrailOptions::build_threads says.
+  EXPECT_EQ(c->drive->trail().builder_threads(), 0u);
+  EXPECT_EQ(c->drive->trail().stats().background_writes, 0u);
 
   // Convergence: a fresh pull, and each host's view through its own connection, tile by tile.
   const fs::path pulled = dir / "pulled.furrow";

@@ -305,6 +305,7 @@ Result<nlohmann::json> drive(const DriveArgs& a) {
                       {"tile_build_s", s.build_s},
                       {"tile_commit_s", s.commit_s},
                       {"tile_write_s_max", s.write_s_max},
+                      {"build_threads", d.trail().builder_threads()},
                       {"background_tile_writes", s.background_writes},
                       {"step_ms_max", step_ms_max},
                       {"step_ms_p99", step_ms_p99},

@@ -59,9 +59,9 @@ struct TrailOptions {
   // not done yet. The commits fall on the same steps however fast the machine is, and every tile,
   // relief and hash is what the drive writes at once. A shared world (or a file with published
   // patches) always writes at once: its writes publish, leave and merge with other hosts' under
-  // the lock. Two by default: on this project's 2-core machine a 100 km drive took 61 s at once,
-  // 47 s with one builder (the drive waited for it) and 28 s with two, for 20 and 55 MB more
-  // memory. A fixed number, not the machine's cores: the commits (so a drive with dust's
+  // the lock. Two by default: on this project's 2-core machine a 100 km drive took 54 s at once and
+  // 28 s with two builders, for 55 MB more memory (one builder: 47 s against 61 s at once on
+  // another day; the drive waited for it). A fixed number, not the machine's cores: the commits (so a drive with dust's
   // deposit, whose sums they group) fall on the same steps on every machine.
   std::size_t build_threads = 2;
   // At the Drive's defaults (a settle every 20 steps of 0.05 s) 100 settles are 100 s of driving
@@ -151,6 +151,10 @@ class TrailWriter {
   // Waits for the writes building beside the drive (TrailOptions::build_threads), if any, and
   // commits them in order. Every other call that reads or writes the stored tracks does so first.
   Status finish_writes();
+  // How many builder threads stitch beside the drive: TrailOptions::build_threads on a local
+  // world, 0 where every write is made at once (build_threads 0, a shared world, a file with
+  // published patches).
+  std::size_t builder_threads() const { return builds_in_background() ? options_.build_threads : 0; }
   // A heartbeat on a shared world: publishes the patches laid since the last one into the
   // track_patches layer (one transaction, no stitching) and keeps the tiles open, so that the
   // other hosts see the ruts while this one still drives there. The tracks tiles are stitched
