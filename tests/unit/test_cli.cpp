@@ -1718,13 +1718,13 @@ class DriveCli : public ::testing::Test {
     return to;
   }
   RunResult furrow(const std::string& args) { return furrow_cmd(args, dir_.path()); }
-  static std::map<std::string, std::string> stored_hashes(const fs::path& world) {
+  static std::map<std::string, std::string> stored_hashes(const fs::path& world, tdb::Layer layer = tdb::Layer::kTracks) {
     std::map<std::string, std::string> out;
     auto db = tdb::TerrainDb::open(world);
     EXPECT_TRUE(db) << db.error().message;
     if (!db) return out;
-    EXPECT_TRUE(db->for_each_tile(tdb::Layer::kTracks, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
-      auto blob = db->read_blob(tdb::Layer::kTracks, info.id);
+    EXPECT_TRUE(db->for_each_tile(layer, std::nullopt, [&](const tdb::TileInfo& info) -> Status {
+      auto blob = db->read_blob(layer, info.id);
       if (!blob) return std::move(blob).error();
       out[info.id.to_string()] = tracks::blob_hash_hex(*blob);
       return Status::Ok();
@@ -1771,6 +1771,25 @@ TEST_F(DriveCli, LaysTracksThatVerifyAndAnotherProcessSeesTheSame) {
   EXPECT_GE(lj["heap_trims"].get<int>(), 1);
   EXPECT_GT(j["peak_free_heap_bytes"].get<double>(), 0);  // the default drive kept what it freed
 #endif
+}
+
+// With dust, the tracks' commits write the deposit after them but do not merge it (that is the
+// tree interval's): a drive whose tiles are stitched beside it, committed on later steps, stores
+// the same dust tiles, byte for byte, as one that writes each tile at once, and the same tracks.
+TEST_F(DriveCli, DustDepositIsTheSameWhateverTheBuilderThreads) {
+  const fs::path a = fresh("dust_a.furrow"), b = fresh("dust_b.furrow");
+  const std::string args = " --wheel-model ellipse --vehicle truck --soil sand@0.1 --speed 15 --km 0.6 --route loop --open-tiles 1 --dust --wind 2,1 --json";
+  const RunResult ra = furrow("drive " + shell_quote(a.string()) + args + " --build-threads 0");
+  const RunResult rb = furrow("drive " + shell_quote(b.string()) + args + " --build-threads 2");
+  ASSERT_EQ(ra.code, 0) << ra;
+  ASSERT_EQ(rb.code, 0) << rb;
+  const json ja = parse_json(ra), jb = parse_json(rb);
+  EXPECT_GE(jb["background_tile_writes"].get<int>(), 1);
+  EXPECT_EQ(jb["tile_hashes"], ja["tile_hashes"]);
+  const auto dust_a = stored_hashes(a, tdb::Layer::kDust);
+  EXPECT_FALSE(dust_a.empty());
+  EXPECT_EQ(stored_hashes(b, tdb::Layer::kDust), dust_a);
+  EXPECT_DOUBLE_EQ(jb["dust_settled_kg"].get<double>(), ja["dust_settled_kg"].get<double>());
 }
 
 // A truck on 10 cm of sand at 15 m/s with a wind: the dust keys of the contract, a mass balance

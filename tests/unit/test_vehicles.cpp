@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <thread>
 
 #include "furrow/streaming/layer_loaders.h"
 #include "furrow/terrain_db/pyramid.h"
@@ -200,8 +202,8 @@ TEST(Trail, LaidPatchesAreRutsNowAndAfterReopening) {
 }
 
 // A tile the vehicles leave is stitched on a thread of its own (TrailOptions::build_threads)
-// and committed at the next settle; a wheel back on it first waits for that write and reads the
-// tile as written (a probe, then a lay, each on a tile still building). Every tracks and relief
+// and committed later; a wheel back on it first waits for that write and reads the tile as
+// written (a probe, then a lay, each on a tile still building). Every tracks and relief
 // tile, the hashes and the counts are those of a writer that stitches at once.
 TEST(Trail, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
   test::TempDir dir;
@@ -224,7 +226,7 @@ TEST(Trail, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
     const std::vector<Point> far{{5000, 5000}};
     lay_straight_rut(trail);
     EXPECT_TRUE(trail.settle(far));
-    // Beside the drive the tile is not stored yet (committed at the next settle), at once it is.
+    // Beside the drive the tile is not stored yet (committed commit_after_settles later), at once it is.
     EXPECT_EQ(static_cast<bool>(db->read_blob(tdb::Layer::kTracks, {0, 0, 0})), !background);
     EXPECT_EQ(committed.size(), background ? 0u : 1u);
     out.probed_m = trail.displacement_at(105.1, 200.0);  // waits for the write, reads the tile back
@@ -264,6 +266,49 @@ TEST(Trail, TilesStitchedBesideTheDriveAreThoseWrittenAtOnce) {
   auto verified = tdb::verify_world(beside, v);
   ASSERT_TRUE(verified);
   EXPECT_TRUE(verified->ok) << (verified->errors.empty() ? "" : verified->errors.front());
+}
+
+// A write beside the drive is committed at the commit_after_settles-th settle after its tile
+// was left, with nothing else asking for it, however soon its build is done (here long before):
+// the commits fall on the same steps on any machine. The tile is the one written at once.
+TEST(Trail, ABackgroundWriteIsCommittedAtItsScheduledSettle) {
+  test::TempDir dir;
+  const fs::path beside = make_ramp(dir), at_once = dir / "at_once.furrow";
+  fs::copy_file(beside, at_once);
+  const std::vector<Point> far{{5000, 5000}};
+  std::vector<std::uint8_t> want;
+  {
+    auto db = tdb::TerrainDb::open(at_once, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    TrailOptions o;
+    o.build_threads = 0;
+    TrailWriter trail(*db, o);
+    lay_straight_rut(trail);
+    ASSERT_TRUE(trail.settle(far));
+    auto blob = db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+    ASSERT_TRUE(blob);
+    want = std::move(*blob);
+  }
+  auto db = tdb::TerrainDb::open(beside, tdb::OpenMode::kReadWrite);
+  ASSERT_TRUE(db);
+  TrailOptions o;
+  o.build_threads = 2;
+  o.commit_after_settles = 4;
+  std::vector<std::size_t> committed_at;  // the settles after the leaving one at which a commit came
+  std::size_t settles_after = 0;
+  TrailWriter trail(*db, o, [&](const std::vector<std::string>&) { committed_at.push_back(settles_after); });
+  lay_straight_rut(trail);
+  ASSERT_TRUE(trail.settle(far));  // left: building beside
+  for (settles_after = 1; settles_after <= 6; ++settles_after) {
+    if (settles_after == 2) std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the build is long done
+    ASSERT_TRUE(trail.settle(far));
+    EXPECT_EQ(static_cast<bool>(db->read_blob(tdb::Layer::kTracks, {0, 0, 0})), settles_after >= 4) << settles_after;
+  }
+  EXPECT_EQ(committed_at, std::vector<std::size_t>{4});
+  EXPECT_EQ(trail.stats().background_writes, 1u);
+  auto blob = db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+  ASSERT_TRUE(blob);
+  EXPECT_TRUE(*blob == want);
 }
 
 // A tile written again counts what it leaves out once, as built last: a rut and its near copy

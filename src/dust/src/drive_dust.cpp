@@ -135,11 +135,13 @@ Status DriveDust::after_step() {
     FURROW_TRY(deposit_->apply());
     next_apply_s_ = time_s_ + options_.plume.tree_interval_s;
   }
-  // The tracks were committed: the deposit merged so far follows them to the disk now (its own
-  // transaction, right after theirs), not at the pager's next write-back.
+  // The tracks were committed: the deposit merged so far (at the last tree interval) follows
+  // them to the disk now (its own transaction, right after theirs), not at the pager's next
+  // write-back. Only written, not merged: the merges stay on the tree interval's schedule, so
+  // the float sums in the dust tiles do not depend on when the trail writer commits (at once, or
+  // beside the drive with however many builder threads).
   if (tracks_committed_) {
     tracks_committed_ = false;
-    FURROW_TRY(deposit_->apply());
     FURROW_TRY(drive_.pager().flush());
   }
   if (!options_.out_dir.empty() && options_.snapshot_every_s > 0 && time_s_ + 1e-9 >= next_snapshot_s_ + options_.snapshot_every_s) {

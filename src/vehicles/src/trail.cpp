@@ -362,10 +362,15 @@ void TrailWriter::build(TileBuild& b, std::uint32_t cells, double spacing_m, dou
                       tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) + tile->is_patch.capacity() +
                       tile->replaced.capacity() * sizeof(std::uint32_t);
     }
-  } catch (const std::bad_alloc&) {  // nothing throws across the thread: the tile fails, as an unbuildable one does
+  } catch (const std::bad_alloc&) {
+    // Nothing throws across the thread. Not a tile that fails its check (which keeps what it had
+    // while the drive goes on): its commit stops the drive, as the exception did on the drive's
+    // thread, keeping every tile committed before.
     b.failed = Error{ErrorCode::kIo, "out of memory stitching it"};
+    b.fatal = true;
   } catch (const std::exception& e) {
     b.failed = Error{ErrorCode::kIo, std::string("stitching it failed: ") + e.what()};
+    b.fatal = true;
   }
   b.build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();  // a failed build took its time too
 }
@@ -375,6 +380,8 @@ Status TrailWriter::commit(std::vector<TileBuild>& builds) {
   std::vector<tdb::TileWrite> writes;
   std::vector<std::string> names;
   std::vector<const TileBuild*> built;
+  for (const TileBuild& b : builds)  // nothing of the transaction is written: the tiles keep what they had
+    if (b.fatal) return make_error(b.failed->code, "tile " + b.id.to_string() + ": " + b.failed->message);
   for (TileBuild& b : builds) {
     const tdb::TileId id = b.id;
     stats_.build_s += b.build_s;

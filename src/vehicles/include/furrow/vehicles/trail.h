@@ -221,6 +221,7 @@ class TrailWriter {
     std::vector<std::uint8_t> unpublished;           // on a shared world: those not published yet, encoded
     // The build's result:
     std::optional<Error> failed;
+    bool fatal = false;  // failed by running out of memory or an exception: the drive stops (commit returns it)
     std::vector<std::uint8_t> blob;
     std::uint32_t near_copies = 0, dropped = 0;
     double excess_m = 0, build_s = 0;
