@@ -311,6 +311,60 @@ TEST(Trail, ABackgroundWriteIsCommittedAtItsScheduledSettle) {
   EXPECT_TRUE(*blob == want);
 }
 
+// A write whose commit fails (here: the stored relief tile its ruts deepen is damaged) fails
+// beside the drive as at once, naming the tile, and nothing of it is stored: the tracks tile
+// stays as committed before. Beside the drive every later write returns that error, as the
+// drive that wrote at once would have stopped there.
+TEST(Trail, AFailedBackgroundCommitFailsEveryLaterWrite) {
+  for (const bool background : {false, true}) {
+    SCOPED_TRACE(background ? "beside the drive" : "at once");
+    test::TempDir dir;
+    const fs::path world = make_ramp(dir);
+    auto db = tdb::TerrainDb::open(world, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    TrailOptions o;
+    o.build_threads = background ? 2 : 0;
+    std::size_t commits = 0;
+    TrailWriter trail(*db, o, [&](const std::vector<std::string>&) { ++commits; });
+    const std::vector<Point> far{{5000, 5000}};
+    lay_straight_rut(trail);
+    ASSERT_TRUE(trail.settle(far));
+    ASSERT_TRUE(trail.finish_writes());
+    ASSERT_EQ(commits, 1u);
+    auto first = db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+    ASSERT_TRUE(first);
+    {
+      auto blob = db->read_blob(tdb::Layer::kRelief, {1, 0, 0});
+      ASSERT_TRUE(blob);
+      (*blob)[blob->size() - 3] ^= 0x21;
+      const tdb::TileWrite w{tdb::Layer::kRelief, {1, 0, 0}, tdb::TileKind::kTerrain, 0, 0, *blob, {}};
+      ASSERT_TRUE(db->write_tiles({&w, 1}));
+    }
+    lay_straight_rut(trail, 203);
+    Status st = trail.settle(far);
+    if (background) {
+      ASSERT_TRUE(st);  // left and building: its commit comes later
+      EXPECT_EQ(trail.stats().tiles_written, 1u);
+      st = trail.finish_writes();
+    }
+    ASSERT_FALSE(st);
+    EXPECT_NE(st.error().message.find("relief tile 1/0/0"), std::string::npos) << st.error().message;
+    EXPECT_EQ(commits, 1u);
+    EXPECT_EQ(trail.stats().tiles_written, 1u);
+    auto stored = db->read_blob(tdb::Layer::kTracks, {0, 0, 0});
+    ASSERT_TRUE(stored);
+    EXPECT_TRUE(*stored == *first);
+    if (background) {
+      const std::array<Point, 2> back{Point{100, 206.5}, Point{100, 205.5}}, front{Point{100.5, 206.5}, Point{100.5, 205.5}};
+      for (const Status& later : {trail.lay(wheel_patch(back, front, 0.05, 0.01, 0.2, 0.5)), trail.settle(far), trail.finish_writes(), trail.flush_all()}) {
+        ASSERT_FALSE(later);
+        EXPECT_EQ(later.error().message, st.error().message);
+      }
+      EXPECT_EQ(commits, 1u);
+    }
+  }
+}
+
 // A tile written again counts what it leaves out once, as built last: a rut and its near copy
 // (half a millimetre aside, 0.3 mm shallower), written; another rut in the same tile, written
 // again. The copies are stored, set aside (the tile is its whole patch set), and counted once.
