@@ -314,7 +314,8 @@ TEST(Trail, ABackgroundWriteIsCommittedAtItsScheduledSettle) {
 // A write whose commit fails (here: the stored relief tile its ruts deepen is damaged) fails
 // beside the drive as at once, naming the tile, and nothing of it is stored: the tracks tile
 // stays as committed before. Beside the drive every later write returns that error, as the
-// drive that wrote at once would have stopped there.
+// drive that wrote at once would have stopped there, and so does write_status after a probe
+// (which has no error channel) met the failure.
 TEST(Trail, AFailedBackgroundCommitFailsEveryLaterWrite) {
   for (const bool background : {false, true}) {
     SCOPED_TRACE(background ? "beside the drive" : "at once");
@@ -345,7 +346,11 @@ TEST(Trail, AFailedBackgroundCommitFailsEveryLaterWrite) {
     if (background) {
       ASSERT_TRUE(st);  // left and building: its commit comes later
       EXPECT_EQ(trail.stats().tiles_written, 1u);
-      st = trail.finish_writes();
+      EXPECT_TRUE(trail.write_status());
+      // A wheel's probe there commits the write first; that fails, and the probe, which has no
+      // error to return, sees no rut: write_status (which the drive's step returns) has it.
+      EXPECT_EQ(trail.displacement_at(105.1, 203.0), 0.0);
+      st = trail.write_status();
     }
     ASSERT_FALSE(st);
     EXPECT_NE(st.error().message.find("relief tile 1/0/0"), std::string::npos) << st.error().message;

@@ -253,7 +253,9 @@ Status Drive::step(double goal_m) {
     for (const auto& v : vehicles_) where.push_back(v.state().position);
     FURROW_TRY(trail_->settle(where));
   }
-  return Status::Ok();
+  // A wheel's probe that had to commit a write building beside the drive, and failed, has no
+  // error to return: the step that saw it ends the drive.
+  return trail_->write_status();
 }
 
 Status Drive::lay(std::size_t k, std::size_t w, const terra::SoilParams& soil, WheelContact& c) {

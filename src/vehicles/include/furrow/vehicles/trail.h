@@ -155,6 +155,10 @@ class TrailWriter {
   // world, 0 where every write is made at once (build_threads 0, a shared world, a file with
   // published patches).
   std::size_t builder_threads() const { return builds_in_background() ? options_.build_threads : 0; }
+  // The failed commit of a write built beside the drive, which every later write returns (Ok
+  // while none failed). A probe (displacement_at) that commits such a write first cannot
+  // return it; the drive's step does.
+  Status write_status() const { return write_error_ ? Status(*write_error_) : Status::Ok(); }
   // A heartbeat on a shared world: publishes the patches laid since the last one into the
   // track_patches layer (one transaction, no stitching) and keeps the tiles open, so that the
   // other hosts see the ruts while this one still drives there. The tracks tiles are stitched
