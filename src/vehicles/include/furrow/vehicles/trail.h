@@ -61,8 +61,9 @@ struct TrailOptions {
   // patches) always writes at once: its writes publish, leave and merge with other hosts' under
   // the lock. Two by default: on this project's 2-core machine a 100 km drive took 54 s at once and
   // 28 s with two builders, for 55 MB more memory (one builder: 47 s against 61 s at once on
-  // another day; the drive waited for it). A fixed number, not the machine's cores: the commits (so a drive with dust's
-  // deposit, whose sums they group) fall on the same steps on every machine.
+  // another day; the drive waited for it). A fixed number, not the machine's cores: when the
+  // commits fall depends on it (more writes waiting than builders commit the oldest), and a
+  // drive commits on the same steps on every machine, its memory as measured here.
   std::size_t build_threads = 2;
   // At the Drive's defaults (a settle every 20 steps of 0.05 s) 100 settles are 100 s of driving
   // (a tile stays open, uncommitted, for as long while vehicles are near it): the longest a tile
