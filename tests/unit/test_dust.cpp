@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <numbers>
+#include <random>
 #include <octomap/OcTree.h>
 
 #include "furrow/dust/deposit.h"
@@ -488,6 +489,68 @@ TEST(DriveDust, DepositIsWrittenRightAfterEachTracksCommit) {
   EXPECT_GT(stored_tiles(), 0u) << "the deposit did not follow the tracks' commit";
   ASSERT_TRUE((*drive)->finish());
   ASSERT_TRUE((*dusty)->finish());
+}
+
+// Mass that settles on a dust tile the pager has not loaded yet is held one apply at a time and
+// merged in that order once the tile is there: its floats are those of a tile resident at every
+// apply (summing the applies first rounds differently), so the deposit does not depend on when
+// the pager's worker loads a tile.
+TEST(Deposit, MassHeldForATileNotYetResidentMergesAsIfItHadBeenThere) {
+  test::TempDir dir;
+  const fs::path first = test::make_ramp_world(dir / "a.db", 0.0), late = dir / "b.db";
+  fs::copy_file(first, late);
+  const tdb::TileId id{0, 0, 0};
+  constexpr std::size_t kApplies = 3, kCells = 400;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> grams(0.01, 3.0);
+  std::vector<std::vector<double>> added(kApplies, std::vector<double>(kCells));  // cell (k, 7) of the tile
+  for (auto& round : added)
+    for (double& g : round) g = grams(rng);
+  auto run = [&](const fs::path& world, bool resident_at_every_apply) {
+    std::vector<float> out;
+    auto pager = stream::Pager::open(world);
+    EXPECT_TRUE(pager);
+    if (!pager) return out;
+    EXPECT_TRUE((*pager)->add_layer(make_dust_loader()));
+    DepositLayer deposit(**pager, [](double, double) { return 0.0; });
+    auto load = [&] {
+      const std::vector<stream::LayerRequest> want{{tdb::Layer::kDust, id, 1e5}};
+      (*pager)->update({}, {}, {}, want);
+      (*pager)->drain();
+    };
+    if (resident_at_every_apply) load();
+    for (const auto& round : added) {
+      for (std::size_t k = 0; k < kCells; ++k) deposit.add(static_cast<double>(k % 200) + 0.5, 7.5 + 10.0 * static_cast<double>(k / 200), round[k], 1500);
+      EXPECT_TRUE(deposit.apply());
+    }
+    if (!resident_at_every_apply) {
+      EXPECT_GT(deposit.grams_pending(), 0);  // held: the tile was never asked for
+      // A wheel on the tile once it arrived sees it as it would have been (held mass merged), so the
+      // surface does not depend on when it came either.
+      load();
+      EXPECT_GT(deposit.raise_m(0.5, 7.5, 0.0), 0.0);
+      EXPECT_TRUE(deposit.apply());
+    }
+    EXPECT_NEAR(deposit.grams_pending(), 0.0, 1e-9);
+    const auto* tile = static_cast<const DustContent*>((*pager)->find(tdb::Layer::kDust, id));
+    EXPECT_TRUE(tile);
+    if (tile) out = tile->tile.grams_m2;
+    EXPECT_DOUBLE_EQ(tile ? tile->tile.density_kg_m3 : 0, 1500);
+    return out;
+  };
+  const std::vector<float> a = run(first, true), b = run(late, false);
+  ASSERT_FALSE(a.empty());
+  EXPECT_TRUE(a == b);
+  // The test can tell: the applies' mass summed first and merged once differs in some cell.
+  const std::uint32_t cells_x = 256;
+  int differ = 0;
+  for (std::size_t k = 0; k < kCells; ++k) {
+    double sum = 0;
+    for (const auto& round : added) sum += round[k];
+    const std::size_t cell = (7 + 10 * (k / 200)) * cells_x + k % 200;
+    if (static_cast<float>(sum) != a[cell]) ++differ;
+  }
+  EXPECT_GT(differ, 0);
 }
 
 TEST(DriveDust, RefusesASoilWithoutDustParameters) {

@@ -120,29 +120,50 @@ void DepositLayer::add(double x, double y, double grams, double density) {
   p.cells[std::uint64_t{c.j} * c.cells_x + c.i] += grams;
 }
 
-Status DepositLayer::apply() {
+// Merges the mass held from earlier applies (and with_current, this one's) into the resident
+// tile, each apply's in order, as those applies would have had the tile been here.
+Status DepositLayer::merge_into(tdb::TileId id, const DustContent& resident, Pending& p, bool with_current) {
   const double area = meta_.spacing_x_m * meta_.spacing_y_m;
+  auto next = std::make_shared<DustContent>();
+  next->tile = resident.tile;
+  const bool clean = std::all_of(next->tile.grams_m2.begin(), next->tile.grams_m2.end(), [](float v) { return v == 0; });
+  if (clean && dust_density_ok(p.density_kg_m3)) next->tile.density_kg_m3 = p.density_kg_m3;
+  auto merge = [&](const Cells& cells) {
+    for (const auto& [cell, grams] : cells) {
+      if (cell >= next->tile.grams_m2.size()) continue;
+      next->tile.grams_m2[cell] = static_cast<float>(static_cast<double>(next->tile.grams_m2[cell]) + grams / area);
+      grams_applied_ += grams;
+    }
+  };
+  for (const Cells& cells : p.held) merge(cells);
+  if (with_current) merge(p.cells);
+  FURROW_TRY(pager_.edit(tdb::Layer::kDust, id, std::move(next)));
+  ++tiles_edited_;
+  p.held.clear();
+  if (with_current) p.cells.clear();
+  return Status::Ok();
+}
+
+Status DepositLayer::apply() {
   for (auto it = pending_.begin(); it != pending_.end();) {
     const tdb::TileId id = it->first;
     const stream::TileState s = pager_.state(tdb::Layer::kDust, id);
     if (s == stream::TileState::kFailed)
       return make_error(ErrorCode::kCorrupt, "dust tile " + id.to_string() + " is damaged (furrow db verify names it)");
+    Pending& p = it->second;
     const auto* resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
     if (!resident) {
+      // Held as this apply's, merged on its own once the tile is here.
+      if (!p.cells.empty()) p.held.push_back(std::move(p.cells));
+      p.cells.clear();
+      if (p.held.size() > kMaxHeld) {
+        for (const auto& [cell, grams] : p.held[0]) p.held[1][cell] += grams;
+        p.held.erase(p.held.begin());
+      }
       ++it;
       continue;
     }
-    auto next = std::make_shared<DustContent>();
-    next->tile = resident->tile;
-    const bool clean = std::all_of(next->tile.grams_m2.begin(), next->tile.grams_m2.end(), [](float v) { return v == 0; });
-    if (clean && dust_density_ok(it->second.density_kg_m3)) next->tile.density_kg_m3 = it->second.density_kg_m3;
-    for (const auto& [cell, grams] : it->second.cells) {
-      if (cell >= next->tile.grams_m2.size()) continue;
-      next->tile.grams_m2[cell] = static_cast<float>(static_cast<double>(next->tile.grams_m2[cell]) + grams / area);
-      grams_applied_ += grams;
-    }
-    FURROW_TRY(pager_.edit(tdb::Layer::kDust, id, std::move(next)));
-    ++tiles_edited_;
+    FURROW_TRY(merge_into(id, *resident, p, true));
     it = pending_.erase(it);
   }
   return Status::Ok();
@@ -155,15 +176,24 @@ void DepositLayer::requests(std::vector<stream::LayerRequest>& out) const {
 double DepositLayer::cell_thickness_m(tdb::TileId id, std::uint32_t i, std::uint32_t j) {
   double h = 0;
   const auto* resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
+  auto p = pending_.find(id);
+  if (resident && p != pending_.end() && !p->second.held.empty()) {
+    // The tile arrived since mass was held for it: merged now, so that what a wheel sees is what
+    // it would see had the tile been resident at every apply (a failure is apply's to report).
+    if (merge_into(id, *resident, p->second, false)) resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
+  }
   double density = 1400;
   std::uint32_t cells_x = tdb::level_grid(meta_, 0).tile_width(id.x) - 1;
   if (resident && i < resident->tile.cells_x && j < resident->tile.cells_y) {
     h = resident->tile.thickness_m(i, j);
     density = resident->tile.density_kg_m3;
   }
-  if (auto p = pending_.find(id); p != pending_.end()) {
-    if (auto c = p->second.cells.find(std::uint64_t{j} * cells_x + i); c != p->second.cells.end())
-      h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / (resident ? density : p->second.density_kg_m3);
+  if (p != pending_.end()) {
+    const std::uint64_t key = std::uint64_t{j} * cells_x + i;
+    const double rho = resident ? density : p->second.density_kg_m3;
+    for (const Cells& held : p->second.held)  // not resident: every apply's held mass
+      if (auto c = held.find(key); c != held.end()) h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / rho;
+    if (auto c = p->second.cells.find(key); c != p->second.cells.end()) h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / rho;
   }
   return h;
 }

@@ -39,8 +39,10 @@ double fill_level_m(std::span<const double> displacement, double thickness_m);
 
 // The deposit as a drive adds to it: mass settles into pending cells, which are merged into the
 // resident tile and handed to the pager (edit) every apply(); tiles not resident yet are asked for
-// (requests()) and merged when they arrive. raise_m answers the surface's rise at a point from
-// the resident tiles and the pending mass together.
+// (requests()) and merged when they arrive, each apply's mass on its own and in order, so that the
+// float sums are those of a tile that was resident at every apply (whenever the pager's worker
+// loaded it). raise_m answers the surface's rise at a point from the resident tiles and the
+// pending mass together.
 class DepositLayer {
  public:
   // displacement(x, y): what tracks do to the surface there [m] (negative in a rut).
@@ -61,11 +63,17 @@ class DepositLayer {
   std::uint64_t tiles_edited() const { return tiles_edited_; }
 
  private:
+  using Cells = std::map<std::uint64_t, double>;  // j * cells_x + i -> grams
   struct Pending {
-    std::map<std::uint64_t, double> cells;  // j * cells_x + i -> grams
+    Cells cells;              // since the last apply
+    std::vector<Cells> held;  // of earlier applies while the tile was not resident, oldest first
     double density_kg_m3 = 1400;
   };
+  // At most this many applies held for a tile that does not arrive; beyond, the oldest two are
+  // summed (the merge's float sums then depend on when the pager loads it).
+  static constexpr std::size_t kMaxHeld = 64;
   double cell_thickness_m(tdb::TileId id, std::uint32_t i, std::uint32_t j);
+  Status merge_into(tdb::TileId id, const DustContent& resident, Pending& p, bool with_current);
 
   stream::Pager& pager_;
   std::function<double(double, double)> displacement_;
