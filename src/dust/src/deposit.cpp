@@ -120,9 +120,9 @@ void DepositLayer::add(double x, double y, double grams, double density) {
   p.cells[std::uint64_t{c.j} * c.cells_x + c.i] += grams;
 }
 
-// Merges the mass held from earlier applies (and with_current, this one's) into the resident
-// tile, each apply's in order, as those applies would have had the tile been here.
-Status DepositLayer::merge_into(tdb::TileId id, const DustContent& resident, Pending& p, bool with_current) {
+// Merges the mass held from the applies so far into the resident tile, each apply's in order, as
+// those applies would have had the tile been here.
+Status DepositLayer::merge_held(tdb::TileId id, const DustContent& resident, Pending& p) {
   const double area = meta_.spacing_x_m * meta_.spacing_y_m;
   auto next = std::make_shared<DustContent>();
   next->tile = resident.tile;
@@ -136,11 +136,9 @@ Status DepositLayer::merge_into(tdb::TileId id, const DustContent& resident, Pen
     }
   };
   for (const Cells& cells : p.held) merge(cells);
-  if (with_current) merge(p.cells);
   FURROW_TRY(pager_.edit(tdb::Layer::kDust, id, std::move(next)));
   ++tiles_edited_;
   p.held.clear();
-  if (with_current) p.cells.clear();
   return Status::Ok();
 }
 
@@ -152,10 +150,10 @@ Status DepositLayer::apply() {
       return make_error(ErrorCode::kCorrupt, "dust tile " + id.to_string() + " is damaged (furrow db verify names it)");
     Pending& p = it->second;
     const auto* resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
+    // This apply's mass, merged on its own: now, or once the tile is here.
+    if (!p.cells.empty()) p.held.push_back(std::move(p.cells));
+    p.cells.clear();
     if (!resident) {
-      // Held as this apply's, merged on its own once the tile is here.
-      if (!p.cells.empty()) p.held.push_back(std::move(p.cells));
-      p.cells.clear();
       if (p.held.size() > kMaxHeld) {
         for (const auto& [cell, grams] : p.held[0]) p.held[1][cell] += grams;
         p.held.erase(p.held.begin());
@@ -163,7 +161,7 @@ Status DepositLayer::apply() {
       ++it;
       continue;
     }
-    FURROW_TRY(merge_into(id, *resident, p, true));
+    FURROW_TRY(merge_held(id, *resident, p));
     it = pending_.erase(it);
   }
   return Status::Ok();
@@ -180,7 +178,7 @@ double DepositLayer::cell_thickness_m(tdb::TileId id, std::uint32_t i, std::uint
   if (resident && p != pending_.end() && !p->second.held.empty()) {
     // The tile arrived since mass was held for it: merged now, so that what a wheel sees is what
     // it would see had the tile been resident at every apply (a failure is apply's to report).
-    if (merge_into(id, *resident, p->second, false)) resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
+    if (merge_held(id, *resident, p->second)) resident = static_cast<const DustContent*>(pager_.find(tdb::Layer::kDust, id));
   }
   double density = 1400;
   std::uint32_t cells_x = tdb::level_grid(meta_, 0).tile_width(id.x) - 1;

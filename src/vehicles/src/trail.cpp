@@ -179,7 +179,7 @@ Status TrailWriter::open_tile(tdb::TileId id) {
 }
 
 Status TrailWriter::lay(const tracks::TrackPatch& patch) {
-  if (write_error_) return *write_error_;
+  FURROW_TRY(write_status());
   const auto& meta = db_.meta();
   const tdb::LevelGrid g = db_.grid(0);
   const double tile_m = g.tile_size * meta.spacing_x_m;
@@ -294,7 +294,7 @@ Status TrailWriter::write_now(std::vector<tdb::TileId> ids) {
   if (db_.shared()) FURROW_TRY(leave_to_others(ids, stitching));
   std::vector<TileBuild> builds;
   FURROW_TRY(prepare(ids, builds));
-  for (TileBuild& b : builds) build(b, db_.grid(0).tile_size, db_.meta().spacing_x_m, options_.resolution_m);
+  for (TileBuild& b : builds) build(b, build_params());
   return commit(builds);
 }
 
@@ -347,10 +347,10 @@ Status TrailWriter::prepare(std::span<const tdb::TileId> ids, std::vector<TileBu
   return Status::Ok();
 }
 
-void TrailWriter::build(TileBuild& b, std::uint32_t cells, double spacing_m, double resolution_m) {
+void TrailWriter::build(TileBuild& b, const BuildParams& params) {
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    auto tile = tracks::build_track_tile(b.heights, cells, spacing_m, b.origin_x, b.origin_y, b.patches, resolution_m);
+    auto tile = tracks::build_track_tile(b.heights, params.cells, params.spacing_m, b.origin_x, b.origin_y, b.patches, params.resolution_m);
     if (!tile) {
       b.failed = std::move(tile).error();
     } else {
@@ -500,13 +500,13 @@ Status TrailWriter::finish_front() {
 }
 
 Status TrailWriter::finish_writes() {
-  if (write_error_) return *write_error_;
+  FURROW_TRY(write_status());
   while (!pending_.empty()) FURROW_TRY(finish_front());
   return Status::Ok();
 }
 
 Status TrailWriter::finish_due_writes() {
-  if (write_error_) return *write_error_;
+  FURROW_TRY(write_status());
   while (!pending_.empty() && pending_.front().due_settle <= settles_) FURROW_TRY(finish_front());
   return Status::Ok();
 }
@@ -735,11 +735,10 @@ Status TrailWriter::settle(std::span<const Point> positions) {
     PendingWrite w;
     for (const TileBuild& b : builds) w.ids.insert(b.id);
     w.due_settle = settles_ + std::max<std::uint64_t>(options_.commit_after_settles, 1);
-    std::packaged_task<std::vector<TileBuild>()> job(
-        [builds = std::move(builds), cells = db_.grid(0).tile_size, spacing = db_.meta().spacing_x_m, resolution = options_.resolution_m]() mutable {
-          for (TileBuild& b : builds) build(b, cells, spacing, resolution);
-          return std::move(builds);
-        });
+    std::packaged_task<std::vector<TileBuild>()> job([builds = std::move(builds), params = build_params()]() mutable {
+      for (TileBuild& b : builds) build(b, params);
+      return std::move(builds);
+    });
     w.built = job.get_future();
     if (!builders_) builders_ = std::make_unique<Builders>(options_.build_threads);
     builders_->run(std::move(job));

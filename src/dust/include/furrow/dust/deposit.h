@@ -66,14 +66,14 @@ class DepositLayer {
   using Cells = std::map<std::uint64_t, double>;  // j * cells_x + i -> grams
   struct Pending {
     Cells cells;              // since the last apply
-    std::vector<Cells> held;  // of earlier applies while the tile was not resident, oldest first
+    std::vector<Cells> held;  // of the applies while the tile was not resident, oldest first
     double density_kg_m3 = 1400;
   };
   // At most this many applies held for a tile that does not arrive; beyond, the oldest two are
   // summed (the merge's float sums then depend on when the pager loads it).
   static constexpr std::size_t kMaxHeld = 64;
   double cell_thickness_m(tdb::TileId id, std::uint32_t i, std::uint32_t j);
-  Status merge_into(tdb::TileId id, const DustContent& resident, Pending& p, bool with_current);
+  Status merge_held(tdb::TileId id, const DustContent& resident, Pending& p);
 
   stream::Pager& pager_;
   std::function<double(double, double)> displacement_;

@@ -234,8 +234,14 @@ class TrailWriter {
   };
   // The dirty tiles of ids, ready to build (their open tiles are not dirty any more).
   Status prepare(std::span<const tdb::TileId> ids, std::vector<TileBuild>& builds);
+  // What every tile's build takes from the world and the options (copied to the builders).
+  struct BuildParams {
+    std::uint32_t cells = 0;
+    double spacing_m = 0, resolution_m = 0;
+  };
+  BuildParams build_params() const { return {db_.grid(0).tile_size, db_.meta().spacing_x_m, options_.resolution_m}; }
   // Stitches, checks and encodes one tile; touches nothing but its argument.
-  static void build(TileBuild& b, std::uint32_t cells, double spacing_m, double resolution_m);
+  static void build(TileBuild& b, const BuildParams& params);
   // The built tiles, their published sets and their relief in one transaction.
   Status commit(std::vector<TileBuild>& builds);
   bool builds_in_background() const { return options_.build_threads > 0 && !reads_published_ && !db_.shared(); }
