@@ -365,6 +365,36 @@ TEST(DropLoop, TheLapTileStitchesAndCopiesOfDroppedPatchesComeBack) {
   EXPECT_EQ(with->patches_near_copies, copies.size() - keepers_dropped) << "a copy of a dropped patch was left out";
 }
 
+// The stitch works on the cells around the patches only (build_track_tile's part of the grid),
+// and makes the tile the whole grid's stitch makes, byte for byte: a trail leaving across the
+// tile's border, two crossing it, the lap tile that drops patches and whose repair flipped into
+// an untouched triangle, and a 0.02 m tile refined when read.
+TEST(StitchTile, ThePartOfTheGridAroundThePatchesStitchesAsTheWholeGrid) {
+  auto same = [](const std::vector<float>& h, std::uint32_t cells, double ox, double oy, const std::vector<TrackPatch>& ps, double res) {
+    auto part = build_track_tile(h, cells, 1.0, ox, oy, ps, res);
+    auto whole = build_track_tile(h, cells, 1.0, ox, oy, ps, res, true);
+    ASSERT_TRUE(part) << part.error().message;
+    ASSERT_TRUE(whole) << whole.error().message;
+    EXPECT_GT(part->replaced.size(), 0u);
+    EXPECT_EQ(part->replaced, whole->replaced);
+    EXPECT_EQ(part->patches_dropped, whole->patches_dropped);
+    EXPECT_TRUE(encode_track_tile(*part) == encode_track_tile(*whole));
+  };
+  const std::vector<float> h = tile_heights(64);
+  same(h, 64, 1000, 2000, trail(1020, 2030, 120), 0.1);
+  std::vector<TrackPatch> across = trail(1002, 2010, 120);
+  for (TrackPatch p : trail(1002, 2010, 120)) {  // the same chain turned a quarter about (1032, 2032)
+    for (Point2& c : p.quad.corners) c = {1032 - (c.y - 2032), 2032 + (c.x - 1032)};
+    across.push_back(p);
+  }
+  same(h, 64, 1000, 2000, across, 0.1);
+  same(h, 64, 1000, 2000, trail(1020, 2030, 120), 0.02);
+  auto lap = lap_tile();
+  ASSERT_TRUE(lap) << lap.error().message;
+  ASSERT_EQ(lap->set.spacing_m, 1.0);
+  same(lap->heights, lap->set.cells, lap->set.origin_x, lap->set.origin_y, lap->set.patches, 0.1);
+}
+
 }  // namespace
 }  // namespace furrow::tracks
 

@@ -22,6 +22,11 @@ Status Stitcher::snap() {
     hi_x = std::max(hi_x, v.x);
     hi_y = std::max(hi_y, v.y);
   }
+  if (const auto& f = options_.frame_m) {
+    if (!((*f)[0] <= lo_x && (*f)[1] <= lo_y && (*f)[2] >= hi_x && (*f)[3] >= hi_y))
+      return make_error(ErrorCode::kInvalidArgument, "the stitch's frame does not hold the terrain mesh");
+    lo_x = (*f)[0], lo_y = (*f)[1], hi_x = (*f)[2], hi_y = (*f)[3];
+  }
   const double extent = std::max({hi_x - lo_x, hi_y - lo_y, 1e-6});
   // The largest power-of-two step that still puts the extent within 2^28 steps (with a margin).
   unit_ = std::exp2(std::ceil(std::log2(extent)) - (exact::kLatticeBits - 1));

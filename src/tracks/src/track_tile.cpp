@@ -40,9 +40,59 @@ std::array<std::uint32_t, 3> grid_triangle(std::uint32_t t, std::uint32_t n) {
   return t % 2 == 0 ? std::array<std::uint32_t, 3>{a, b, c} : std::array<std::uint32_t, 3>{a, c, d};
 }
 
+// The part of a tile's grid that a stitch needs: the cells that the patches' bounding boxes
+// reach and two cells around them (the triangles a sliver flip or a seam may look at beside the
+// cut ones), or every cell (whole). In the grid's order, vertices and triangles alike, so that
+// with the whole grid's box as the stitch's frame it stitches as the whole grid does. A truck's
+// trail across a 256-cell tile is a band of a few cells: the stitch's arrays shrink with it.
+struct TerrainPart {
+  TriMesh mesh;
+  std::vector<std::uint32_t> grid_vertex, grid_triangle;  // per part vertex and triangle: its id in the grid
+};
+TerrainPart terrain_part(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy, const std::vector<Patch>& cut,
+                         bool whole) {
+  const std::uint32_t n = cells + 1;
+  std::vector<std::uint8_t> use(std::size_t{cells} * cells, whole ? 1 : 0);
+  if (!whole) {
+    constexpr std::int64_t kRing = 2;
+    const auto cell_of = [&](double v, double o) { return static_cast<std::int64_t>(std::floor((v - o) / spacing)); };
+    for (const Patch& p : cut) {
+      double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+      for (const Point2& c : p.polygon) x0 = std::min(x0, c.x), y0 = std::min(y0, c.y), x1 = std::max(x1, c.x), y1 = std::max(y1, c.y);
+      const std::int64_t last = static_cast<std::int64_t>(cells) - 1;
+      const std::int64_t i0 = std::clamp<std::int64_t>(cell_of(x0, ox) - kRing, 0, last), i1 = std::clamp<std::int64_t>(cell_of(x1, ox) + kRing, 0, last);
+      const std::int64_t j0 = std::clamp<std::int64_t>(cell_of(y0, oy) - kRing, 0, last), j1 = std::clamp<std::int64_t>(cell_of(y1, oy) + kRing, 0, last);
+      for (std::int64_t j = j0; j <= j1; ++j)
+        std::fill_n(use.begin() + j * cells + i0, i1 - i0 + 1, std::uint8_t{1});
+    }
+  }
+  TerrainPart part;
+  std::vector<std::uint32_t> vertex_of(std::size_t{n} * n, kNoGrid);
+  for (std::uint32_t c = 0; c < use.size(); ++c)
+    if (use[c])
+      for (std::uint32_t t : {2 * c, 2 * c + 1})
+        for (std::uint32_t v : grid_triangle(t, n)) vertex_of[v] = 0;
+  for (std::size_t g = 0; g < vertex_of.size(); ++g) {
+    if (vertex_of[g] == kNoGrid) continue;
+    vertex_of[g] = static_cast<std::uint32_t>(part.grid_vertex.size());
+    part.grid_vertex.push_back(static_cast<std::uint32_t>(g));
+    const auto i = static_cast<std::uint32_t>(g % n), j = static_cast<std::uint32_t>(g / n);
+    part.mesh.vertices.push_back({ox + i * spacing, oy + j * spacing, static_cast<double>(heights[g])});  // as grid_mesh places them
+  }
+  for (std::uint32_t c = 0; c < use.size(); ++c)
+    if (use[c])
+      for (std::uint32_t t : {2 * c, 2 * c + 1}) {
+        std::array<std::uint32_t, 3> tri = grid_triangle(t, n);
+        for (std::uint32_t& v : tri) v = vertex_of[v];
+        part.mesh.triangles.push_back(tri);
+        part.grid_triangle.push_back(t);
+      }
+  return part;
+}
+
 }  // namespace
 
-Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
+Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
                               const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures);
 namespace {
@@ -309,7 +359,7 @@ std::vector<Victim> drop_candidates(const std::vector<TrackPatch>& patches, cons
 }  // namespace
 
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
-                                   std::vector<TrackPatch> patches, double max_edge_m) {
+                                   std::vector<TrackPatch> patches, double max_edge_m, bool whole_grid) {
   const std::uint32_t n = cells + 1;
   if (cells < 1 || heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kInvalidArgument, "track tile: heights do not match the cells");
   TrackTile tile;
@@ -354,9 +404,10 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     for (std::size_t k = 0; k < all.size(); ++k)
       if (aside[k]) tile.set_aside.push_back(all[k]);
   };
-  const TriMesh grid = grid_mesh(heights, n, n, spacing, spacing, ox, oy);
   const double x1 = ox + cells * spacing, y1 = oy + cells * spacing;
   StitchOptions opt;
+  // The whole grid's box (grid_mesh's corner positions): a part of the grid stitches as the whole.
+  opt.frame_m = std::array<double, 4>{ox, oy, ox + cells * spacing, oy + cells * spacing};
   opt.max_edge_m = max_edge_m;
   if (max_edge_m < kCoarseEdge_m) {
     // Stored coarse, refined when read; the resolution as the header stores it (0.1 mm).
@@ -387,10 +438,11 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
     std::vector<Point2> failures, at_level;  // the last merge level's places that has some
+    const TerrainPart part = terrain_part(heights, cells, spacing, ox, oy, cut, whole_grid);
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       at_level.clear();
-      auto built = stitch_tile(heights, grid, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level);
+      auto built = stitch_tile(heights, part, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level);
       if (!at_level.empty()) failures.swap(at_level);
       if (built) {
         built->patches_dropped = dropped;
@@ -424,11 +476,11 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   }
 }
 
-Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& grid, std::uint32_t cells, double ox, double oy,
+Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>&, const std::vector<PatchField>&, const std::vector<Patch>& cut,
                               const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures) {
   const std::uint32_t n = cells + 1;
-  auto r = stitch(grid, cut, opt);
+  auto r = stitch(part.mesh, cut, opt);
   if (!r) return std::move(r).error();
   // Keep the new triangles only, with positions and heights rounded as stored.
   std::vector<std::uint32_t> remap(r->mesh.vertices.size(), kNoGrid);
@@ -440,13 +492,14 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
       if (remap[v] == kNoGrid) {
         remap[v] = static_cast<std::uint32_t>(tile.mesh.vertices.size());
         Vec3 p = r->mesh.vertices[v];
-        const std::uint32_t g = r->input_vertex[v];
+        const std::uint32_t pv = r->input_vertex[v];
+        const std::uint32_t g = pv == kNoGrid ? kNoGrid : part.grid_vertex[pv];
         if (g == kNoGrid) {
           p.x = ox + static_cast<double>(q(p.x - ox, kGrid)) * kGrid;
           p.y = oy + static_cast<double>(q(p.y - oy, kGrid)) * kGrid;
         } else {
-          p.x = grid.vertices[g].x;
-          p.y = grid.vertices[g].y;
+          p.x = part.mesh.vertices[pv].x;
+          p.y = part.mesh.vertices[pv].y;
         }
         p.z = static_cast<double>(q(p.z, kZ)) * kZ;
         tile.mesh.vertices.push_back(p);
@@ -457,7 +510,8 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TriMesh& gri
     tile.mesh.triangles.push_back(tri);
     tile.is_patch.push_back(r->is_patch[t]);
   }
-  tile.replaced = r->cut_triangles;
+  tile.replaced.clear();
+  for (std::uint32_t t : r->cut_triangles) tile.replaced.push_back(part.grid_triangle[t]);  // still sorted: the part keeps the grid's order
   // A grid vertex the stored mesh shares with the untouched grid keeps the grid's own height, so
   // that rounding cannot open a step at the edge of the cut cells.
   std::vector<std::uint8_t> cut_tri(std::size_t{2} * cells * cells, 0);

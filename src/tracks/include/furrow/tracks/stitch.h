@@ -17,6 +17,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -54,6 +55,12 @@ struct StitchOptions {
   double output_grid_m = 0;
   double output_origin_x = 0, output_origin_y = 0;
   double merge_distance_m = 0;
+  // The box (x0, y0, x1, y1) [m] whose extent sets the lattice the points snap to (its step and
+  // origin) and the default merge distance; none: the terrain mesh's bounding box. Given the box
+  // of a larger mesh, a stitch of the part of it that the patches lie on (with the triangles
+  // around them, in the larger mesh's order) makes the points and triangles the whole mesh's
+  // stitch makes. It must hold every terrain vertex.
+  std::optional<std::array<double, 4>> frame_m = std::nullopt;
 };
 
 struct StitchStats {

@@ -162,9 +162,11 @@ TileMesh graded_tile_mesh(const TrackTile& tile, std::span<const float> heights,
 // Patches left out or dropped go to set_aside: `patches` is the tile's whole set (a stored
 // tile's all_patches and whatever is added), and the tile is a function of that set.
 // Fails when a patch is bad or dropping does not help: such a tile is not stored. max_edge_m is
-// the patch meshes' resolution (see kCoarseEdge_m).
+// the patch meshes' resolution (see kCoarseEdge_m). The stitch works on the cells around the
+// patches only; whole_grid stitches the whole tile's grid instead, which makes the same tile,
+// byte for byte, in more time and memory (the reference the part is tested against).
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
-                                   double origin_y, std::vector<TrackPatch> patches, double max_edge_m);
+                                   double origin_y, std::vector<TrackPatch> patches, double max_edge_m, bool whole_grid = false);
 
 // The tile's whole patch set: patches and set_aside, in the canonical order.
 std::vector<TrackPatch> all_patches(const TrackTile& tile);
