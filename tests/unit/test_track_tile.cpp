@@ -87,6 +87,44 @@ TEST_F(TrackTileTest, ReadsBackBitForBitAndChecks) {
   EXPECT_EQ(encode_track_tile(*again), blob_);
 }
 
+// The check before a write (and db verify's) looks at the stitched triangles and the cells beside
+// the replaced ones only. A tile whose stitched part does not fit its cells is refused as the
+// whole tile's check refuses it: a replaced triangle far from the ruts (a hole), one replaced
+// triangle left out of the list (the grid's triangle under the stitched ones), a new vertex moved
+// 3 m off (over untouched cells), one moved 0.6 m (inside the cells: triangles turn over). Built at
+// 0.5 m, so no refined mesh is checked beside it.
+TEST_F(TrackTileTest, AStitchedPartThatDoesNotFitItsCellsIsRefusedAsByTheWholeTilesCheck) {
+  auto built = build_track_tile(heights_, 64, 1.0, 1000, 2000, trail(1020, 2030, 120), 0.5);
+  ASSERT_TRUE(built) << built.error().message;
+  ASSERT_EQ(built->refine_m, 0.0);
+  const auto grid = grid_mesh(heights_, 65, 65, 1.0, 1.0, 1000, 2000);
+  const std::vector<Segment2> border = border_edges(grid);
+  auto whole_ok = [&](const TrackTile& t) { return check_height_field(full_tile_mesh(t, heights_), border).ok; };
+  ASSERT_TRUE(check_track_tile(encode_track_tile(*built), heights_));
+  ASSERT_TRUE(whole_ok(*built));
+  std::size_t new_vertex = built->mesh.vertices.size();
+  for (std::size_t v = 0; v < built->mesh.vertices.size() && new_vertex == built->mesh.vertices.size(); ++v) {
+    const Vec3& p = built->mesh.vertices[v];
+    if (p.x != std::round(p.x) && p.y != std::round(p.y) && p.x > 1040) new_vertex = v;
+  }
+  ASSERT_LT(new_vertex, built->mesh.vertices.size());
+  auto refused = [&](const char* what, const auto& tamper) {
+    TrackTile t = *built;
+    tamper(t);
+    EXPECT_FALSE(whole_ok(t)) << what;
+    EXPECT_FALSE(check_track_tile(encode_track_tile(t), heights_)) << what;
+  };
+  ASSERT_GT(built->replaced.front(), 0u);
+  refused("a replaced triangle far away", [](TrackTile& t) {
+    std::vector<std::uint32_t> with{0u};
+    with.insert(with.end(), t.replaced.begin(), t.replaced.end());
+    t.replaced = std::move(with);
+  });
+  refused("a replaced triangle left out", [](TrackTile& t) { t.replaced.erase(t.replaced.begin() + 3); });
+  refused("a new vertex 3 m off", [&](TrackTile& t) { t.mesh.vertices[new_vertex].y += 3.0; });
+  refused("a new vertex 0.6 m off", [&](TrackTile& t) { t.mesh.vertices[new_vertex].y += 0.6; });
+}
+
 TEST_F(TrackTileTest, HeightsSeeTheRut) {
   double z = 0;
   // On the trail's centre line, well inside the tile: about 6 cm below the terrain.

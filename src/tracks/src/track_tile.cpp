@@ -552,6 +552,68 @@ std::vector<Vec3> local_floats(std::vector<Vec3> vs, double ox, double oy) {
   return vs;
 }
 
+// The part of a tile's stored mesh (tile_mesh, not refined) that its check needs: the stitched
+// triangles and the grid's untouched triangles in the cells beside the replaced ones, with the
+// border of those cells (counter-clockwise around them; as computed and, relative to the tile's
+// corner, as 32-bit floats). The rest of the tile is the plain grid, a valid height field whose
+// edges meet the part's border: the tile is one where the part is one over those cells (the
+// check's degree argument holds for any region; a stitched triangle reaching out of the cells
+// would cover the outside once, and fails it). None where nothing is replaced or the replaced
+// ids are out of range (the whole mesh is checked then).
+struct CheckedPart {
+  TriMesh mesh;
+  std::vector<Segment2> border, local_border;
+};
+std::optional<CheckedPart> part_to_check(const TrackTile& t, const TileMesh& whole) {
+  const std::uint32_t cells = t.cells;
+  const std::size_t grid_triangles = std::size_t{2} * cells * cells;
+  if (t.replaced.empty()) return std::nullopt;
+  std::vector<std::uint8_t> cut(grid_triangles, 0), near(std::size_t{cells} * cells, 0);
+  for (std::uint32_t r : t.replaced) {
+    if (r >= grid_triangles) return std::nullopt;
+    cut[r] = 1;
+    const std::uint32_t i = r / 2 % cells, j = r / 2 / cells;
+    for (std::uint32_t y = j > 0 ? j - 1 : 0; y <= std::min(j + 1, cells - 1); ++y)
+      for (std::uint32_t x = i > 0 ? i - 1 : 0; x <= std::min(i + 1, cells - 1); ++x) near[std::size_t{y} * cells + x] = 1;
+  }
+  CheckedPart part;
+  std::vector<std::uint32_t> id(whole.mesh.vertices.size(), kNoGrid);
+  auto add = [&](const std::array<std::uint32_t, 3>& tri) {
+    std::array<std::uint32_t, 3> out{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (id[tri[k]] == kNoGrid) {
+        id[tri[k]] = static_cast<std::uint32_t>(part.mesh.vertices.size());
+        part.mesh.vertices.push_back(whole.mesh.vertices[tri[k]]);
+      }
+      out[k] = id[tri[k]];
+    }
+    part.mesh.triangles.push_back(out);
+  };
+  // tile_mesh's triangles: the grid's untouched ones in the grid's order, then the stored ones.
+  std::size_t k = 0;
+  for (std::uint32_t g = 0; g < grid_triangles && k < whole.mesh.triangles.size(); ++g) {
+    if (cut[g]) continue;
+    if (near[g / 2]) add(whole.mesh.triangles[k]);
+    ++k;
+  }
+  for (; k < whole.mesh.triangles.size(); ++k) add(whole.mesh.triangles[k]);
+  // The cells' border, each side with its cell on the left (as grid_border's points).
+  auto side = [&](std::uint32_t i0, std::uint32_t j0, std::uint32_t i1, std::uint32_t j1) {
+    part.border.push_back({{t.origin_x + i0 * t.spacing_m, t.origin_y + j0 * t.spacing_m}, {t.origin_x + i1 * t.spacing_m, t.origin_y + j1 * t.spacing_m}});
+    part.local_border.push_back({{float_rounded(i0 * t.spacing_m), float_rounded(j0 * t.spacing_m)}, {float_rounded(i1 * t.spacing_m), float_rounded(j1 * t.spacing_m)}});
+  };
+  auto marked = [&](std::uint32_t i, std::uint32_t j) { return near[std::size_t{j} * cells + i] != 0; };
+  for (std::uint32_t j = 0; j < cells; ++j)
+    for (std::uint32_t i = 0; i < cells; ++i) {
+      if (!marked(i, j)) continue;
+      if (j == 0 || !marked(i, j - 1)) side(i, j, i + 1, j);                  // south, eastward
+      if (i + 1 == cells || !marked(i + 1, j)) side(i + 1, j, i + 1, j + 1);  // east, northward
+      if (j + 1 == cells || !marked(i, j + 1)) side(i + 1, j + 1, i, j + 1);  // north, westward
+      if (i == 0 || !marked(i - 1, j)) side(i, j + 1, i, j);                  // west, southward
+    }
+  return part;
+}
+
 // check_track_tile on a tile already decoded from `blob`. The tile's mesh must be a height field
 // as computed (doubles) and float-safe: still one with its positions relative to the tile's
 // south-west corner as 32-bit floats, which is what db mesh writes and a renderer uploads. The
@@ -565,10 +627,10 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
   std::vector<Segment2> local_border = mesh::grid_border(n, n, t->spacing_m, t->spacing_m);
   for (Segment2& s : local_border)
     for (Point2* p : {&s.a, &s.b}) *p = {float_rounded(p->x), float_rounded(p->y)};
-  auto check = [&](const TriMesh& mesh, const char* what) -> Status {
+  auto check = [&](const TriMesh& mesh, const char* what, std::span<const Segment2> world_edge, std::span<const Segment2> local_edge) -> Status {
     // As computed and as floats, one topology: the edges are hashed once.
     const std::vector<Vec3> as_floats = local_floats(mesh.vertices, t->origin_x, t->origin_y);
-    const std::array<mesh::HeightFieldPositions, 2> versions{{{mesh.vertices, border}, {as_floats, local_border}}};
+    const std::array<mesh::HeightFieldPositions, 2> versions{{{mesh.vertices, world_edge}, {as_floats, local_edge}}};
     std::size_t failed = 0;
     MeshReport rep = check_height_field(mesh.triangles, versions, &failed);
     if (!rep.ok && failed == 1) {
@@ -604,9 +666,16 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
     }
     return make_error(ErrorCode::kCorrupt, std::string("tracks tile: ") + what + " fails the check: " + rep.message);
   };
-  if (auto st = check(tile_mesh(*t, heights, false).mesh, "stitched mesh"); !st) return st;
+  {
+    const TileMesh stored = tile_mesh(*t, heights, false);
+    const std::optional<CheckedPart> part = part_to_check(*t, stored);
+    const Status st = part ? check(part->mesh, "stitched mesh", part->border, part->local_border)
+                           : check(stored.mesh, "stitched mesh", border, local_border);
+    if (!st) return st;
+  }
+  // (Refinement may split the untouched grid's triangles beside the stitched ones: checked whole.)
   if (refined && t->refine_m > 0)
-    if (auto st = check(tile_mesh(*t, heights, true).mesh, "the mesh refined to its resolution"); !st) return st;
+    if (auto st = check(tile_mesh(*t, heights, true).mesh, "the mesh refined to its resolution", border, local_border); !st) return st;
   const auto again = encode_track_tile(*t);
   if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
     return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
