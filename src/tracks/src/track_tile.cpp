@@ -40,18 +40,48 @@ std::array<std::uint32_t, 3> grid_triangle(std::uint32_t t, std::uint32_t n) {
   return t % 2 == 0 ? std::array<std::uint32_t, 3>{a, b, c} : std::array<std::uint32_t, 3>{a, c, d};
 }
 
+// Some of a tile's grid cells as a mesh of their own.
+struct TerrainPart {
+  TriMesh mesh;
+  std::vector<std::uint32_t> grid_vertex, grid_triangle;  // per part vertex and triangle: its id in the grid
+  std::vector<std::uint32_t> vertex_of;                   // per grid vertex: its id in the part, or kNoGrid
+};
+// The grid's triangles in the marked cells, but those `skip` marks, and the cells' vertices, at
+// grid_mesh's positions and in its order.
+TerrainPart grid_cells(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy, const std::vector<std::uint8_t>& marked,
+                       const std::vector<std::uint8_t>* skip = nullptr) {
+  const std::uint32_t n = cells + 1;
+  TerrainPart part;
+  part.vertex_of.assign(std::size_t{n} * n, kNoGrid);
+  for (std::uint32_t c = 0; c < marked.size(); ++c)
+    if (marked[c])
+      for (std::uint32_t t : {2 * c, 2 * c + 1})
+        for (std::uint32_t v : grid_triangle(t, n)) part.vertex_of[v] = 0;
+  for (std::size_t g = 0; g < part.vertex_of.size(); ++g) {
+    if (part.vertex_of[g] == kNoGrid) continue;
+    part.vertex_of[g] = static_cast<std::uint32_t>(part.grid_vertex.size());
+    part.grid_vertex.push_back(static_cast<std::uint32_t>(g));
+    const auto i = static_cast<std::uint32_t>(g % n), j = static_cast<std::uint32_t>(g / n);
+    part.mesh.vertices.push_back({ox + i * spacing, oy + j * spacing, static_cast<double>(heights[g])});
+  }
+  for (std::uint32_t c = 0; c < marked.size(); ++c)
+    if (marked[c])
+      for (std::uint32_t t : {2 * c, 2 * c + 1}) {
+        if (skip && (*skip)[t]) continue;
+        std::array<std::uint32_t, 3> tri = grid_triangle(t, n);
+        for (std::uint32_t& v : tri) v = part.vertex_of[v];
+        part.mesh.triangles.push_back(tri);
+        part.grid_triangle.push_back(t);
+      }
+  return part;
+}
 // The part of a tile's grid that a stitch needs: the cells that the patches' bounding boxes
 // reach and two cells around them (the triangles a sliver flip or a seam may look at beside the
 // cut ones), or every cell (whole). In the grid's order, vertices and triangles alike, so that
 // with the whole grid's box as the stitch's frame it stitches as the whole grid does. A truck's
 // trail across a 256-cell tile is a band of a few cells: the stitch's arrays shrink with it.
-struct TerrainPart {
-  TriMesh mesh;
-  std::vector<std::uint32_t> grid_vertex, grid_triangle;  // per part vertex and triangle: its id in the grid
-};
 TerrainPart terrain_part(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy, const std::vector<Patch>& cut,
                          bool whole) {
-  const std::uint32_t n = cells + 1;
   std::vector<std::uint8_t> use(std::size_t{cells} * cells, whole ? 1 : 0);
   if (!whole) {
     constexpr std::int64_t kRing = 2;
@@ -66,28 +96,7 @@ TerrainPart terrain_part(std::span<const float> heights, std::uint32_t cells, do
         std::fill_n(use.begin() + j * cells + i0, i1 - i0 + 1, std::uint8_t{1});
     }
   }
-  TerrainPart part;
-  std::vector<std::uint32_t> vertex_of(std::size_t{n} * n, kNoGrid);
-  for (std::uint32_t c = 0; c < use.size(); ++c)
-    if (use[c])
-      for (std::uint32_t t : {2 * c, 2 * c + 1})
-        for (std::uint32_t v : grid_triangle(t, n)) vertex_of[v] = 0;
-  for (std::size_t g = 0; g < vertex_of.size(); ++g) {
-    if (vertex_of[g] == kNoGrid) continue;
-    vertex_of[g] = static_cast<std::uint32_t>(part.grid_vertex.size());
-    part.grid_vertex.push_back(static_cast<std::uint32_t>(g));
-    const auto i = static_cast<std::uint32_t>(g % n), j = static_cast<std::uint32_t>(g / n);
-    part.mesh.vertices.push_back({ox + i * spacing, oy + j * spacing, static_cast<double>(heights[g])});  // as grid_mesh places them
-  }
-  for (std::uint32_t c = 0; c < use.size(); ++c)
-    if (use[c])
-      for (std::uint32_t t : {2 * c, 2 * c + 1}) {
-        std::array<std::uint32_t, 3> tri = grid_triangle(t, n);
-        for (std::uint32_t& v : tri) v = vertex_of[v];
-        part.mesh.triangles.push_back(tri);
-        part.grid_triangle.push_back(t);
-      }
-  return part;
+  return grid_cells(heights, cells, spacing, ox, oy, use);
 }
 
 }  // namespace
@@ -552,22 +561,22 @@ std::vector<Vec3> local_floats(std::vector<Vec3> vs, double ox, double oy) {
   return vs;
 }
 
-// The part of a tile's stored mesh (tile_mesh, not refined) that its check needs: the stitched
-// triangles and the grid's untouched triangles in the cells beside the replaced ones, with the
-// border of those cells (counter-clockwise around them; as computed and, relative to the tile's
-// corner, as 32-bit floats). The rest of the tile is the plain grid, a valid height field whose
-// edges meet the part's border: the tile is one where the part is one over those cells (the
-// check's degree argument holds for any region; a stitched triangle reaching out of the cells
-// would cover the outside once, and fails it). None where nothing is replaced or the replaced
-// ids are out of range (the whole mesh is checked then).
+// The part of a tile's stored mesh (tile_mesh's, not refined) that its check needs, made without
+// the rest: the stitched triangles and the grid's untouched triangles in the cells beside the
+// replaced ones, with the border of those cells (counter-clockwise around them; as computed and,
+// relative to the tile's corner, as 32-bit floats). The rest of the tile is the plain grid, a
+// valid height field whose edges meet the part's border: the tile is one where the part is one
+// over those cells (the check's degree argument holds for any region; a stitched triangle
+// reaching out of the cells would cover the outside once, and fails it). None where nothing is
+// replaced or the replaced ids are out of range (the whole mesh is checked then).
 struct CheckedPart {
   TriMesh mesh;
   std::vector<Segment2> border, local_border;
 };
-std::optional<CheckedPart> part_to_check(const TrackTile& t, const TileMesh& whole) {
-  const std::uint32_t cells = t.cells;
+std::optional<CheckedPart> part_to_check(const TrackTile& t, std::span<const float> heights) {
+  const std::uint32_t cells = t.cells, n = cells + 1;
   const std::size_t grid_triangles = std::size_t{2} * cells * cells;
-  if (t.replaced.empty()) return std::nullopt;
+  if (t.replaced.empty() || heights.size() != std::size_t{n} * n) return std::nullopt;
   std::vector<std::uint8_t> cut(grid_triangles, 0), near(std::size_t{cells} * cells, 0);
   for (std::uint32_t r : t.replaced) {
     if (r >= grid_triangles) return std::nullopt;
@@ -577,26 +586,25 @@ std::optional<CheckedPart> part_to_check(const TrackTile& t, const TileMesh& who
       for (std::uint32_t x = i > 0 ? i - 1 : 0; x <= std::min(i + 1, cells - 1); ++x) near[std::size_t{y} * cells + x] = 1;
   }
   CheckedPart part;
-  std::vector<std::uint32_t> id(whole.mesh.vertices.size(), kNoGrid);
-  auto add = [&](const std::array<std::uint32_t, 3>& tri) {
-    std::array<std::uint32_t, 3> out{};
-    for (std::size_t k = 0; k < 3; ++k) {
-      if (id[tri[k]] == kNoGrid) {
-        id[tri[k]] = static_cast<std::uint32_t>(part.mesh.vertices.size());
-        part.mesh.vertices.push_back(whole.mesh.vertices[tri[k]]);
-      }
-      out[k] = id[tri[k]];
+  TerrainPart grid = grid_cells(heights, cells, t.spacing_m, t.origin_x, t.origin_y, near, &cut);
+  part.mesh = std::move(grid.mesh);
+  const std::vector<std::uint32_t>& id = grid.vertex_of;
+  // The stored vertices: a grid vertex where one lies on the grid (with the stored height, as
+  // tile_mesh does), a vertex of their own elsewhere (and where a grid point lies off the cells,
+  // which a valid tile never has: the check then fails on it).
+  std::vector<std::uint32_t> stored(t.mesh.vertices.size());
+  for (std::size_t v = 0; v < t.mesh.vertices.size(); ++v) {
+    const Vec3& p = t.mesh.vertices[v];
+    std::uint32_t i = 0, j = 0;
+    if (grid_point(t, p.x, p.y, i, j) && id[std::size_t{j} * n + i] != kNoGrid) {
+      stored[v] = id[std::size_t{j} * n + i];
+      part.mesh.vertices[stored[v]].z = p.z;
+    } else {
+      stored[v] = static_cast<std::uint32_t>(part.mesh.vertices.size());
+      part.mesh.vertices.push_back(p);
     }
-    part.mesh.triangles.push_back(out);
-  };
-  // tile_mesh's triangles: the grid's untouched ones in the grid's order, then the stored ones.
-  std::size_t k = 0;
-  for (std::uint32_t g = 0; g < grid_triangles && k < whole.mesh.triangles.size(); ++g) {
-    if (cut[g]) continue;
-    if (near[g / 2]) add(whole.mesh.triangles[k]);
-    ++k;
   }
-  for (; k < whole.mesh.triangles.size(); ++k) add(whole.mesh.triangles[k]);
+  for (const auto& tri : t.mesh.triangles) part.mesh.triangles.push_back({stored[tri[0]], stored[tri[1]], stored[tri[2]]});
   // The cells' border, each side with its cell on the left (as grid_border's points).
   auto side = [&](std::uint32_t i0, std::uint32_t j0, std::uint32_t i1, std::uint32_t j1) {
     part.border.push_back({{t.origin_x + i0 * t.spacing_m, t.origin_y + j0 * t.spacing_m}, {t.origin_x + i1 * t.spacing_m, t.origin_y + j1 * t.spacing_m}});
@@ -666,12 +674,10 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
     }
     return make_error(ErrorCode::kCorrupt, std::string("tracks tile: ") + what + " fails the check: " + rep.message);
   };
-  {
-    const TileMesh stored = tile_mesh(*t, heights, false);
-    const std::optional<CheckedPart> part = part_to_check(*t, stored);
-    const Status st = part ? check(part->mesh, "stitched mesh", part->border, part->local_border)
-                           : check(stored.mesh, "stitched mesh", border, local_border);
-    if (!st) return st;
+  if (const std::optional<CheckedPart> part = part_to_check(*t, heights)) {
+    if (auto st = check(part->mesh, "stitched mesh", part->border, part->local_border); !st) return st;
+  } else if (auto st = check(tile_mesh(*t, heights, false).mesh, "stitched mesh", border, local_border); !st) {
+    return st;
   }
   // (Refinement may split the untouched grid's triangles beside the stitched ones: checked whole.)
   if (refined && t->refine_m > 0)
