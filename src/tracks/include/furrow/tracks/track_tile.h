@@ -155,7 +155,7 @@ TileMesh graded_tile_mesh(const TrackTile& tile, std::span<const float> heights,
 
 // Stitches the patches into the tile (heights: (cells + 1)^2 samples, row-major from the south)
 // and keeps only what differs from the plain grid; positions are rounded to what the blob
-// stores and the whole tile mesh is checked (check_height_field) after rounding. Near copies
+// stores and the tile is checked (check_track_tile's check) after rounding. Near copies
 // (near_copies) are left out first. Where the check fails even with coarser merges, at every
 // place it failed the patch there that adds least to the surface the others make is dropped and
 // the tile stitched again (patches_dropped counts them, drop_excess_m says what they held).
@@ -240,7 +240,9 @@ TriMesh full_tile_mesh(const TrackTile& tile, std::span<const float> heights);
 // Checks a stored tile against its terrain: the stored mesh with the untouched grid is a valid
 // height field with the tile's border (check_height_field), so is the refined mesh of a v2 tile,
 // both also with positions relative to the tile's south-west corner as 32-bit floats (float-safe:
-// what db mesh exports and a renderer uploads), and re-encoding gives the same bytes.
+// what db mesh exports and a renderer uploads), and re-encoding gives the same bytes. The stored
+// mesh is checked with the grid cells beside the triangles it replaces, against those cells'
+// border: the rest is the plain grid, so the tile is valid where that part is.
 Status check_track_tile(std::span<const std::uint8_t> blob, std::span<const float> heights);
 
 // Height of the tracked surface at (x, y) inside the tile: from the stored mesh where it covers
