@@ -125,6 +125,33 @@ TEST_F(TrackTileTest, AStitchedPartThatDoesNotFitItsCellsIsRefusedAsByTheWholeTi
   refused("a new vertex 0.6 m off", [&](TrackTile& t) { t.mesh.vertices[new_vertex].y += 0.6; });
 }
 
+// encodes_as: the blob's version, layer header and raw payload are the tile's encoding, without
+// compressing it again; a blob of the same payload compressed otherwise is the same tile.
+TEST_F(TrackTileTest, EncodesAsComparesTheEncodingNotTheCompressedBytes) {
+  EXPECT_TRUE(encodes_as(tile_, blob_));
+  TrackTile moved = tile_;
+  moved.mesh.vertices.back().z += 1e-3;
+  EXPECT_FALSE(encodes_as(moved, blob_));
+  TrackTile shifted = tile_;
+  shifted.origin_x += 1.0;  // the layer header
+  EXPECT_FALSE(encodes_as(shifted, blob_));
+  TrackTile older = tile_;
+  older.version = 3;
+  EXPECT_FALSE(encodes_as(older, blob_));
+  // The same payload at zstd's level 1: another frame, the same tile.
+  auto e = tdb::read_envelope(blob_, {tdb::Layer::kTracks, "tracks", tile_.version, std::size_t{1} << 30});
+  ASSERT_TRUE(e);
+  auto raw = tdb::unpack_payload(*e, "tracks");
+  ASSERT_TRUE(raw);
+  tdb::SealOptions fast;
+  fast.zstd_level = 1;
+  auto other = tdb::seal_envelope(tdb::Layer::kTracks, e->version, e->layer_header, *raw, fast);
+  ASSERT_TRUE(other);
+  ASSERT_FALSE(*other == blob_);
+  EXPECT_TRUE(encodes_as(tile_, *other));
+  EXPECT_TRUE(check_track_tile(*other, heights_));
+}
+
 TEST_F(TrackTileTest, HeightsSeeTheRut) {
   double z = 0;
   // On the trail's centre line, well inside the tile: about 6 cm below the terrain.
@@ -409,10 +436,12 @@ TEST(DropLoop, TheLapTileStitchesAndCopiesOfDroppedPatchesComeBack) {
 // an untouched triangle, and a 0.02 m tile refined when read.
 TEST(StitchTile, ThePartOfTheGridAroundThePatchesStitchesAsTheWholeGrid) {
   auto same = [](const std::vector<float>& h, std::uint32_t cells, double ox, double oy, const std::vector<TrackPatch>& ps, double res) {
-    auto part = build_track_tile(h, cells, 1.0, ox, oy, ps, res);
+    std::vector<std::uint8_t> blob;
+    auto part = build_track_tile(h, cells, 1.0, ox, oy, ps, res, false, &blob);
     auto whole = build_track_tile(h, cells, 1.0, ox, oy, ps, res, true);
     ASSERT_TRUE(part) << part.error().message;
     ASSERT_TRUE(whole) << whole.error().message;
+    EXPECT_TRUE(blob == encode_track_tile(*part));  // the encoding the build checked
     EXPECT_GT(part->replaced.size(), 0u);
     EXPECT_EQ(part->replaced, whole->replaced);
     EXPECT_EQ(part->patches_dropped, whole->patches_dropped);

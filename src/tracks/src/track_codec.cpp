@@ -104,7 +104,8 @@ TrackPatch quantise(const TrackPatch& p, double, double) {
 
 namespace {
 
-std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
+// A tile's raw payload as its blob stores it (before compression).
+std::vector<std::uint8_t> payload_of(const TrackTile& t, tdb::Layer layer) {
   std::vector<std::uint8_t> pay;
   const std::uint32_t n = t.cells + 1;
   std::int64_t px = 0, py = 0;  // corners are deltas from the previous patch's, through both lists
@@ -166,14 +167,25 @@ std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
     pay.push_back(k < t.is_patch.size() ? t.is_patch[k] : 0);
     last = tri[0];
   }
+  return pay;
+}
+
+// The envelope's layer header of a v3 or later tile.
+std::array<std::uint8_t, kLayerHeaderBytes> layer_header_of(const TrackTile& t) {
+  std::array<std::uint8_t, kLayerHeaderBytes> h{};
+  tdb::le::put_u16(h.data(), static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535)));
+  tdb::le::put_u32(h.data() + 2, t.cells);
+  tdb::le::put_f64(h.data() + 6, t.spacing_m);
+  tdb::le::put_f64(h.data() + 14, t.origin_x);
+  tdb::le::put_f64(h.data() + 22, t.origin_y);
+  return h;
+}
+
+std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
+  const std::vector<std::uint8_t> pay = payload_of(t, layer);
   const auto refine = static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535));
   if (t.version >= 3) {
-    std::uint8_t h[kLayerHeaderBytes];
-    tdb::le::put_u16(h, refine);
-    tdb::le::put_u32(h + 2, t.cells);
-    tdb::le::put_f64(h + 6, t.spacing_m);
-    tdb::le::put_f64(h + 14, t.origin_x);
-    tdb::le::put_f64(h + 22, t.origin_y);
+    const auto h = layer_header_of(t);
     auto blob = tdb::seal_envelope(layer, layer == tdb::Layer::kTracks ? t.version : kPatchSetVersion, h, pay);
     return blob ? std::move(*blob) : std::vector<std::uint8_t>{};  // fails only beyond 4 GiB
   }
@@ -239,6 +251,24 @@ Result<std::vector<std::uint8_t>> remove_stitched(std::span<const std::uint8_t> 
 }
 
 std::vector<std::uint8_t> encode_track_tile(const TrackTile& t) { return encode_as(t, tdb::Layer::kTracks); }
+
+bool encodes_as(const TrackTile& t, std::span<const std::uint8_t> blob) {
+  if (t.version < 3 || !tdb::is_envelope(blob)) {
+    const auto again = encode_track_tile(t);
+    return std::equal(again.begin(), again.end(), blob.begin(), blob.end());
+  }
+  // What encode_track_tile's envelope holds, without compressing it again: its version, layer
+  // header and raw payload (the compressed frame is zstd's function of these, and its checksum
+  // was checked when the blob was read).
+  auto e = tdb::read_envelope(blob, {tdb::Layer::kTracks, "tracks", kTrackTileVersion, kMaxPayload});
+  if (!e || e->version != t.version) return false;
+  const auto h = layer_header_of(t);
+  if (!std::equal(h.begin(), h.end(), e->layer_header.begin(), e->layer_header.end())) return false;
+  auto raw = tdb::unpack_payload(*e, "tracks");
+  if (!raw) return false;
+  const std::vector<std::uint8_t> pay = payload_of(t, tdb::Layer::kTracks);
+  return *raw == pay;
+}
 
 std::vector<std::uint8_t> encode_patch_set(const TrackTile& t) {
   TrackTile set;

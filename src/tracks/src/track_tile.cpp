@@ -103,7 +103,7 @@ TerrainPart terrain_part(std::span<const float> heights, std::uint32_t cells, do
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
-                              const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures);
+                              const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures, std::vector<std::uint8_t>* blob_out);
 namespace {
 // Patches build_track_tile may drop from one tile where near-degenerate overlaps defeat rounding:
 // 16, and one more for every 16 patches the tile stitches.
@@ -257,9 +257,8 @@ Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::
   }
   std::vector<TrackPatch> both;
   std::set_union(sa.begin(), sa.end(), sb.begin(), sb.end(), std::back_inserter(both), patch_less);
-  auto built = build_track_tile(heights, b->cells, b->spacing_m, b->origin_x, b->origin_y, std::move(both), max_edge_m);
+  auto built = build_track_tile(heights, b->cells, b->spacing_m, b->origin_x, b->origin_y, std::move(both), max_edge_m, false, &out.blob);
   if (!built) return make_error(built.error().code, "merging two tracks tiles: " + built.error().message);
-  out.blob = encode_track_tile(*built);
   out.merged = true;
   out.patches_dropped = built->patches_dropped;
   out.patches_near_copies = built->patches_near_copies;
@@ -368,7 +367,7 @@ std::vector<Victim> drop_candidates(const std::vector<TrackPatch>& patches, cons
 }  // namespace
 
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy,
-                                   std::vector<TrackPatch> patches, double max_edge_m, bool whole_grid) {
+                                   std::vector<TrackPatch> patches, double max_edge_m, bool whole_grid, std::vector<std::uint8_t>* blob) {
   const std::uint32_t n = cells + 1;
   if (cells < 1 || heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kInvalidArgument, "track tile: heights do not match the cells");
   TrackTile tile;
@@ -451,7 +450,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       at_level.clear();
-      auto built = stitch_tile(heights, part, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level);
+      auto built = stitch_tile(heights, part, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level, blob);
       if (!at_level.empty()) failures.swap(at_level);
       if (built) {
         built->patches_dropped = dropped;
@@ -487,7 +486,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
 
 Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, std::uint32_t cells, double ox, double oy,
                               const std::vector<TrackPatch>&, const std::vector<PatchField>&, const std::vector<Patch>& cut,
-                              const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures) {
+                              const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures, std::vector<std::uint8_t>* blob_out) {
   const std::uint32_t n = cells + 1;
   auto r = stitch(part.mesh, cut, opt);
   if (!r) return std::move(r).error();
@@ -532,7 +531,7 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart&
   for (std::size_t v = 0; v < tile.mesh.vertices.size(); ++v)
     if (grid_of[v] != kNoGrid && shared[grid_of[v]]) tile.mesh.vertices[v].z = static_cast<double>(heights[grid_of[v]]);
   // The stored form must be a valid tile.
-  const auto blob = encode_track_tile(tile);
+  std::vector<std::uint8_t> blob = encode_track_tile(tile);
   auto back = decode_track_tile(blob);
   if (!back) return std::move(back).error();
   // Refinement is exact (so the refined mesh valid) when the tile's grid positions are dyadic, as
@@ -546,6 +545,7 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart&
   const double replaced_area = static_cast<double>(back->replaced.size()) * 0.5 * back->spacing_m * back->spacing_m;
   if (const MeshReport cg = cgal_check(back->mesh, replaced_area); !cg.ok)
     return make_error(ErrorCode::kCorrupt, "tracks tile: the stitched mesh fails CGAL's check: " + cg.message);
+  if (blob_out) *blob_out = std::move(blob);
   return std::move(*back);
 }
 
@@ -682,9 +682,7 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
   // (Refinement may split the untouched grid's triangles beside the stitched ones: checked whole.)
   if (refined && t->refine_m > 0)
     if (auto st = check(tile_mesh(*t, heights, true).mesh, "the mesh refined to its resolution", border, local_border); !st) return st;
-  const auto again = encode_track_tile(*t);
-  if (!std::equal(again.begin(), again.end(), blob.begin(), blob.end()))
-    return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
+  if (!encodes_as(*t, blob)) return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
   return Status::Ok();
 }
 

@@ -350,14 +350,14 @@ Status TrailWriter::prepare(std::span<const tdb::TileId> ids, std::vector<TileBu
 void TrailWriter::build(TileBuild& b, const BuildParams& params) {
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    auto tile = tracks::build_track_tile(b.heights, params.cells, params.spacing_m, b.origin_x, b.origin_y, b.patches, params.resolution_m);
+    auto tile = tracks::build_track_tile(b.heights, params.cells, params.spacing_m, b.origin_x, b.origin_y, b.patches, params.resolution_m, false,
+                                         &b.blob);
     if (!tile) {
       b.failed = std::move(tile).error();
     } else {
       b.near_copies = tile->patches_near_copies;
       b.dropped = tile->patches_dropped;
       b.excess_m = tile->drop_excess_m;
-      b.blob = tracks::encode_track_tile(*tile);
       b.built_bytes = sizeof(*tile) + tile->patches.capacity() * sizeof(tracks::TrackPatch) + tile->mesh.vertices.capacity() * sizeof(mesh::Vec3) +
                       tile->mesh.triangles.capacity() * sizeof(tile->mesh.triangles[0]) + tile->is_patch.capacity() +
                       tile->replaced.capacity() * sizeof(std::uint32_t);

@@ -164,9 +164,11 @@ TileMesh graded_tile_mesh(const TrackTile& tile, std::span<const float> heights,
 // Fails when a patch is bad or dropping does not help: such a tile is not stored. max_edge_m is
 // the patch meshes' resolution (see kCoarseEdge_m). The stitch works on the cells around the
 // patches only; whole_grid stitches the whole tile's grid instead, which makes the same tile,
-// byte for byte, in more time and memory (the reference the part is tested against).
+// byte for byte, in more time and memory (the reference the part is tested against). blob, where
+// given, gets the tile's encoding, which the build made to check it (encode_track_tile's bytes).
 Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t cells, double spacing_m, double origin_x,
-                                   double origin_y, std::vector<TrackPatch> patches, double max_edge_m, bool whole_grid = false);
+                                   double origin_y, std::vector<TrackPatch> patches, double max_edge_m, bool whole_grid = false,
+                                   std::vector<std::uint8_t>* blob = nullptr);
 
 // The tile's whole patch set: patches and set_aside, in the canonical order.
 std::vector<TrackPatch> all_patches(const TrackTile& tile);
@@ -217,6 +219,10 @@ Result<TrackMerge> merge_track_tiles(std::span<const std::uint8_t> stored, std::
                                      std::span<const float> heights, double max_edge_m);
 
 std::vector<std::uint8_t> encode_track_tile(const TrackTile& tile);
+// Whether encode_track_tile(tile) is `blob`: for an envelope (v3 and later), its version, layer
+// header and raw payload are compared (what the compressed frame is a function of, its checksum
+// checked), without compressing again; older tiles are encoded and compared byte for byte.
+bool encodes_as(const TrackTile& tile, std::span<const std::uint8_t> blob);
 
 // The track_patches layer (format v1): a tile's patches that a host sharing a server published
 // at a heartbeat and no tracks tile holds yet (TrailWriter::commit_open). Stitching a tile is
