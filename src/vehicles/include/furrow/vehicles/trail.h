@@ -59,9 +59,9 @@ struct TrailOptions {
   // not done yet. The commits fall on the same steps however fast the machine is, and every tile,
   // relief and hash is what the drive writes at once. A shared world (or a file with published
   // patches) always writes at once: its writes publish, leave and merge with other hosts' under
-  // the lock. Two by default: on this project's 2-core machine a 100 km drive took 32-35 s at once
-  // and 22 s with two builders, for 6-25 MB more memory (two stitches at once; RSS minus the
-  // pager's cache 71-91 MB against 58-72). A fixed number, not the machine's cores: when the
+  // the lock. Two by default: on this project's 2-core machine a 100 km drive took 30-32 s at once
+  // and 21 s with two builders, for 6-25 MB more memory (two stitches at once; RSS minus the
+  // pager's cache 71-90 MB against 64-72). A fixed number, not the machine's cores: when the
   // commits fall depends on it (more writes waiting than builders commit the oldest), and a
   // drive commits on the same steps on every machine, its memory as measured here.
   std::size_t build_threads = 2;
