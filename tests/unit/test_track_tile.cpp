@@ -126,7 +126,8 @@ TEST_F(TrackTileTest, AStitchedPartThatDoesNotFitItsCellsIsRefusedAsByTheWholeTi
 }
 
 // encodes_as: the blob's version, layer header and raw payload are the tile's encoding, without
-// compressing it again; a blob of the same payload compressed otherwise is the same tile.
+// compressing it again; a blob of the same payload compressed otherwise is the same tile, which
+// check_track_tile still refuses (not the canonical bytes).
 TEST_F(TrackTileTest, EncodesAsComparesTheEncodingNotTheCompressedBytes) {
   EXPECT_TRUE(encodes_as(tile_, blob_));
   TrackTile moved = tile_;
@@ -149,7 +150,8 @@ TEST_F(TrackTileTest, EncodesAsComparesTheEncodingNotTheCompressedBytes) {
   ASSERT_TRUE(other);
   ASSERT_FALSE(*other == blob_);
   EXPECT_TRUE(encodes_as(tile_, *other));
-  EXPECT_TRUE(check_track_tile(*other, heights_));
+  // db verify still wants the canonical bytes (what this build writes of the tile).
+  EXPECT_FALSE(check_track_tile(*other, heights_));
 }
 
 TEST_F(TrackTileTest, HeightsSeeTheRut) {
@@ -432,8 +434,8 @@ TEST(DropLoop, TheLapTileStitchesAndCopiesOfDroppedPatchesComeBack) {
 
 // The stitch works on the cells around the patches only (build_track_tile's part of the grid),
 // and makes the tile the whole grid's stitch makes, byte for byte: a trail leaving across the
-// tile's border, two crossing it, the lap tile that drops patches and whose repair flipped into
-// an untouched triangle, and a 0.02 m tile refined when read.
+// tile's border, two crossing it, the lap tile that drops patches, a 0.02 m tile refined when
+// read, and a patch that only its box brings to the tile.
 TEST(StitchTile, ThePartOfTheGridAroundThePatchesStitchesAsTheWholeGrid) {
   auto same = [](const std::vector<float>& h, std::uint32_t cells, double ox, double oy, const std::vector<TrackPatch>& ps, double res) {
     std::vector<std::uint8_t> blob;
@@ -460,6 +462,18 @@ TEST(StitchTile, ThePartOfTheGridAroundThePatchesStitchesAsTheWholeGrid) {
   ASSERT_TRUE(lap) << lap.error().message;
   ASSERT_EQ(lap->set.spacing_m, 1.0);
   same(lap->heights, lap->set.cells, lap->set.origin_x, lap->set.origin_y, lap->set.patches, 0.1);
+  // A patch whose box reaches the tile while its quad lies beside the corner (the trail writer
+  // gives it to every tile its box reaches): nothing to stitch, the tile keeps it and no mesh.
+  TrackPatch beside;
+  beside.quad.corners = {Point2{999.0, 1999.6}, Point2{999.6, 1999.0}, Point2{1000.1, 1999.1}, Point2{999.1, 2000.1}};
+  beside.depth_m = 0.05;
+  auto part = build_track_tile(h, 64, 1.0, 1000, 2000, {beside}, 0.1);
+  auto whole = build_track_tile(h, 64, 1.0, 1000, 2000, {beside}, 0.1, true);
+  ASSERT_TRUE(part) << part.error().message;
+  ASSERT_TRUE(whole) << whole.error().message;
+  EXPECT_TRUE(part->mesh.triangles.empty());
+  EXPECT_EQ(all_patches(*part).size(), 1u);
+  EXPECT_TRUE(encode_track_tile(*part) == encode_track_tile(*whole));
 }
 
 }  // namespace

@@ -76,8 +76,8 @@ TerrainPart grid_cells(std::span<const float> heights, std::uint32_t cells, doub
   return part;
 }
 // The part of a tile's grid that a stitch needs: the cells that the patches' bounding boxes
-// reach and two cells around them (the triangles a sliver flip or a seam may look at beside the
-// cut ones), or every cell (whole). In the grid's order, vertices and triangles alike, so that
+// reach and two cells around them (a margin: the stitch reads the cut triangles and those across
+// their edges), or every cell (whole). In the grid's order, vertices and triangles alike, so that
 // with the whole grid's box as the stitch's frame it stitches as the whole grid does. A truck's
 // trail across a 256-cell tile is a band of a few cells: the stitch's arrays shrink with it.
 TerrainPart terrain_part(std::span<const float> heights, std::uint32_t cells, double spacing, double ox, double oy, const std::vector<Patch>& cut,
@@ -112,8 +112,11 @@ std::size_t max_dropped_patches(std::size_t patches) { return 16 + patches / 16;
 constexpr std::uint32_t kMaxDropRounds = 16;
 // A dropped patch that changes the surface by no more than this is covered by another pass.
 constexpr double kDropCovered_m = 2e-3;
+// canonical: the blob must be byte for byte what encode_track_tile makes of the tile (db verify);
+// otherwise its version, layer header and payload (a blob encode_track_tile just made, whose
+// compression is its own).
 Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights,
-                     std::vector<Point2>* failures = nullptr, bool refined = false);
+                     std::vector<Point2>* failures = nullptr, bool refined = false, bool canonical = true);
 }  // namespace
 
 namespace {
@@ -446,7 +449,9 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     // turns over (patches laid again within micrometres of each other), merge more coarsely: at
     // 16 steps (0.24 mm), then 64 (1 mm). Deterministic: the same patches always take the same path.
     std::vector<Point2> failures, at_level;  // the last merge level's places that has some
-    const TerrainPart part = terrain_part(heights, cells, spacing, ox, oy, cut, whole_grid);
+    // (No patch left on the tile once clipped, one whose box only reached it: the whole grid,
+    // which the stitch leaves as it is.)
+    const TerrainPart part = terrain_part(heights, cells, spacing, ox, oy, cut, whole_grid || cut.empty());
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       at_level.clear();
@@ -539,7 +544,8 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart&
   // refined mesh checked too before storing.
   auto dyadic = [](double v) { return std::ldexp(v, 16) == std::round(std::ldexp(v, 16)); };
   const bool exact = dyadic(back->spacing_m) && dyadic(back->origin_x) && dyadic(back->origin_y);
-  if (auto st = check_decoded(&*back, blob, heights, failures, !exact); !st) return std::move(st).error();
+  // The blob is encode_track_tile's own: its version, header and payload say it all.
+  if (auto st = check_decoded(&*back, blob, heights, failures, !exact, false); !st) return std::move(st).error();
   // And CGAL's check of the stitched part as stored: a valid oriented 2-manifold, no degenerate
   // face, no self-intersection, every face up, covering exactly the grid triangles it replaces.
   const double replaced_area = static_cast<double>(back->replaced.size()) * 0.5 * back->spacing_m * back->spacing_m;
@@ -628,14 +634,15 @@ std::optional<CheckedPart> part_to_check(const TrackTile& t, std::span<const flo
 // stitcher rounds so (StitchOptions::output_grid_m) and refinement splits so (tile_mesh); this
 // proves it.
 Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std::span<const float> heights, std::vector<Point2>* failures,
-                     bool refined) {
+                     bool refined, bool canonical) {
   const std::uint32_t n = t->cells + 1;
   if (heights.size() != std::size_t{n} * n) return make_error(ErrorCode::kCorrupt, "tracks tile: its size does not match the height tile");
   const auto border = mesh::grid_border(n, n, t->spacing_m, t->spacing_m, t->origin_x, t->origin_y);
   std::vector<Segment2> local_border = mesh::grid_border(n, n, t->spacing_m, t->spacing_m);
   for (Segment2& s : local_border)
     for (Point2* p : {&s.a, &s.b}) *p = {float_rounded(p->x), float_rounded(p->y)};
-  auto check = [&](const TriMesh& mesh, const char* what, std::span<const Segment2> world_edge, std::span<const Segment2> local_edge) -> Status {
+  auto check = [&](const TriMesh& mesh, const char* what, std::span<const Segment2> world_edge, std::span<const Segment2> local_edge,
+                   std::vector<Point2>* places) -> Status {
     // As computed and as floats, one topology: the edges are hashed once.
     const std::vector<Vec3> as_floats = local_floats(mesh.vertices, t->origin_x, t->origin_y);
     const std::array<mesh::HeightFieldPositions, 2> versions{{{mesh.vertices, world_edge}, {as_floats, local_edge}}};
@@ -646,10 +653,10 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
       rep.message = "as 32-bit floats in the tile's frame (what exports and renderers write): " + rep.message;
     }
     if (rep.ok) return Status::Ok();
-    if (failures) {
+    if (places) {
       // Where it failed: the check's first place, and every triangle turned over or flat in
       // either version (what near-degenerate overlaps leave; the check stops at the first).
-      if (rep.has_where) failures->push_back({rep.where_x, rep.where_y});
+      if (rep.has_where) places->push_back({rep.where_x, rep.where_y});
       for (const auto& tri : mesh.triangles) {
         for (const std::vector<Vec3>* vs : {&mesh.vertices, &as_floats}) {
           const Vec3 &a = (*vs)[tri[0]], &b = (*vs)[tri[1]], &c = (*vs)[tri[2]];
@@ -667,7 +674,7 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
             if (d < nearest) nearest = d, at = k;
           }
           const double dx = vs == &as_floats ? t->origin_x : 0, dy = vs == &as_floats ? t->origin_y : 0;
-          for (std::size_t k = 0; k < 3; ++k) failures->push_back({corner[(at + k) % 3]->x + dx, corner[(at + k) % 3]->y + dy});
+          for (std::size_t k = 0; k < 3; ++k) places->push_back({corner[(at + k) % 3]->x + dx, corner[(at + k) % 3]->y + dy});
           break;
         }
       }
@@ -675,14 +682,27 @@ Status check_decoded(const TrackTile* t, std::span<const std::uint8_t> blob, std
     return make_error(ErrorCode::kCorrupt, std::string("tracks tile: ") + what + " fails the check: " + rep.message);
   };
   if (const std::optional<CheckedPart> part = part_to_check(*t, heights)) {
-    if (auto st = check(part->mesh, "stitched mesh", part->border, part->local_border); !st) return st;
-  } else if (auto st = check(tile_mesh(*t, heights, false).mesh, "stitched mesh", border, local_border); !st) {
+    if (auto st = check(part->mesh, "stitched mesh", part->border, part->local_border, nullptr); !st) {
+      // Where it failed, for the build's drop loop: as the whole tile's check finds it (the
+      // part's numbering may find another first place), so that a tile drops what it always did.
+      if (failures)
+        if (auto whole = check(tile_mesh(*t, heights, false).mesh, "stitched mesh", border, local_border, failures); !whole) return whole;
+      return st;
+    }
+  } else if (auto st = check(tile_mesh(*t, heights, false).mesh, "stitched mesh", border, local_border, failures); !st) {
     return st;
   }
   // (Refinement may split the untouched grid's triangles beside the stitched ones: checked whole.)
   if (refined && t->refine_m > 0)
-    if (auto st = check(tile_mesh(*t, heights, true).mesh, "the mesh refined to its resolution", border, local_border); !st) return st;
-  if (!encodes_as(*t, blob)) return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
+    if (auto st = check(tile_mesh(*t, heights, true).mesh, "the mesh refined to its resolution", border, local_border, failures); !st) return st;
+  bool same = false;
+  if (canonical) {
+    const auto again = encode_track_tile(*t);
+    same = std::equal(again.begin(), again.end(), blob.begin(), blob.end());
+  } else {
+    same = encodes_as(*t, blob);
+  }
+  if (!same) return make_error(ErrorCode::kCorrupt, "tracks tile: does not re-encode to the same bytes");
   return Status::Ok();
 }
 
