@@ -189,9 +189,11 @@ double DepositLayer::cell_thickness_m(tdb::TileId id, std::uint32_t i, std::uint
   if (p != pending_.end()) {
     const std::uint64_t key = std::uint64_t{j} * cells_x + i;
     const double rho = resident ? density : p->second.density_kg_m3;
-    for (const Cells& held : p->second.held)  // not resident: every apply's held mass
-      if (auto c = held.find(key); c != held.end()) h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / rho;
-    if (auto c = p->second.cells.find(key); c != p->second.cells.end()) h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / rho;
+    auto add = [&](const Cells& cells) {
+      if (auto c = cells.find(key); c != cells.end()) h += c->second / (meta_.spacing_x_m * meta_.spacing_y_m) * 1e-3 / rho;
+    };
+    for (const Cells& held : p->second.held) add(held);  // not resident: every apply's held mass
+    add(p->second.cells);
   }
   return h;
 }

@@ -202,8 +202,13 @@ void Stitcher::build_grid() {
     hx = std::max(hx, p.x);
     hy = std::max(hy, p.y);
   }
-  const double cells = std::max<double>(1.0, static_cast<double>(terrain_.triangles.size()) / 2.0);
-  cell_ = std::max<i64>(1, static_cast<i64>(std::sqrt(static_cast<double>(std::max<i64>(hx, 1)) * static_cast<double>(std::max<i64>(hy, 1)) / cells) * 2));
+  // Buckets about twice the side of a pair of the mesh's triangles (a grid's cell), from their
+  // mean area: a mesh that covers only part of its box (a band of a tile's cells) gets buckets as
+  // fine as one that covers all of it.
+  double area2 = 0;  // twice the triangles' area, in lattice steps
+  for (const auto& tri : terrain_.triangles) area2 += static_cast<double>(exact::orient(tv_[tri[0]], tv_[tri[1]], tv_[tri[2]]));
+  const double pair_area = std::max(1.0, area2 / std::max<double>(1.0, static_cast<double>(terrain_.triangles.size())));
+  cell_ = std::max<i64>(1, static_cast<i64>(std::sqrt(pair_area) * 2));
   gx_ = hx / cell_ + 1;
   gy_ = hy / cell_ + 1;
   grid_.assign(static_cast<std::size_t>(gx_ * gy_), {});

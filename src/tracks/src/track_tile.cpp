@@ -101,7 +101,7 @@ TerrainPart terrain_part(std::span<const float> heights, std::uint32_t cells, do
 
 }  // namespace
 
-Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, std::uint32_t cells, double ox, double oy,
+Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, double ox, double oy,
                               const std::vector<TrackPatch>& patches, const std::vector<PatchField>& fields, const std::vector<Patch>& cut,
                               const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures, std::vector<std::uint8_t>* blob_out);
 namespace {
@@ -455,7 +455,7 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
     for (double merge : {0.0, 16 * kGrid, 64 * kGrid}) {
       opt.merge_distance_m = merge;
       at_level.clear();
-      auto built = stitch_tile(heights, part, cells, ox, oy, tile.patches, fields, cut, opt, tile, &at_level, blob);
+      auto built = stitch_tile(heights, part, ox, oy, tile.patches, fields, cut, opt, tile, &at_level, blob);
       if (!at_level.empty()) failures.swap(at_level);
       if (built) {
         built->patches_dropped = dropped;
@@ -489,15 +489,14 @@ Result<TrackTile> build_track_tile(std::span<const float> heights, std::uint32_t
   }
 }
 
-Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, std::uint32_t cells, double ox, double oy,
+Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart& part, double ox, double oy,
                               const std::vector<TrackPatch>&, const std::vector<PatchField>&, const std::vector<Patch>& cut,
                               const StitchOptions& opt, TrackTile tile, std::vector<Point2>* failures, std::vector<std::uint8_t>* blob_out) {
-  const std::uint32_t n = cells + 1;
   auto r = stitch(part.mesh, cut, opt);
   if (!r) return std::move(r).error();
   // Keep the new triangles only, with positions and heights rounded as stored.
   std::vector<std::uint32_t> remap(r->mesh.vertices.size(), kNoGrid);
-  std::vector<std::uint32_t> grid_of;
+  std::vector<std::uint32_t> part_of;  // per stored vertex: the part's (grid) vertex, or kNoGrid
   for (std::size_t t = 0; t < r->first_untouched; ++t) {
     std::array<std::uint32_t, 3> tri{};
     for (std::size_t k = 0; k < 3; ++k) {
@@ -506,8 +505,7 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart&
         remap[v] = static_cast<std::uint32_t>(tile.mesh.vertices.size());
         Vec3 p = r->mesh.vertices[v];
         const std::uint32_t pv = r->input_vertex[v];
-        const std::uint32_t g = pv == kNoGrid ? kNoGrid : part.grid_vertex[pv];
-        if (g == kNoGrid) {
+        if (pv == kNoGrid) {
           p.x = ox + static_cast<double>(q(p.x - ox, kGrid)) * kGrid;
           p.y = oy + static_cast<double>(q(p.y - oy, kGrid)) * kGrid;
         } else {
@@ -516,7 +514,7 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart&
         }
         p.z = static_cast<double>(q(p.z, kZ)) * kZ;
         tile.mesh.vertices.push_back(p);
-        grid_of.push_back(g);
+        part_of.push_back(pv);
       }
       tri[k] = remap[v];
     }
@@ -526,15 +524,16 @@ Result<TrackTile> stitch_tile(std::span<const float> heights, const TerrainPart&
   tile.replaced.clear();
   for (std::uint32_t t : r->cut_triangles) tile.replaced.push_back(part.grid_triangle[t]);  // still sorted: the part keeps the grid's order
   // A grid vertex the stored mesh shares with the untouched grid keeps the grid's own height, so
-  // that rounding cannot open a step at the edge of the cut cells.
-  std::vector<std::uint8_t> cut_tri(std::size_t{2} * cells * cells, 0);
-  for (std::uint32_t t : tile.replaced) cut_tri[t] = 1;
-  std::vector<std::uint8_t> shared(std::size_t{n} * n, 0);
-  for (std::uint32_t t = 0; t < cut_tri.size(); ++t)
+  // that rounding cannot open a step at the edge of the cut cells. (The untouched triangles
+  // around a cut one are in the part: it reaches two cells beyond the patches.)
+  std::vector<std::uint8_t> cut_tri(part.mesh.triangles.size(), 0);
+  for (std::uint32_t t : r->cut_triangles) cut_tri[t] = 1;
+  std::vector<std::uint8_t> shared(part.mesh.vertices.size(), 0);
+  for (std::size_t t = 0; t < cut_tri.size(); ++t)
     if (!cut_tri[t])
-      for (std::uint32_t v : grid_triangle(t, n)) shared[v] = 1;
+      for (std::uint32_t v : part.mesh.triangles[t]) shared[v] = 1;
   for (std::size_t v = 0; v < tile.mesh.vertices.size(); ++v)
-    if (grid_of[v] != kNoGrid && shared[grid_of[v]]) tile.mesh.vertices[v].z = static_cast<double>(heights[grid_of[v]]);
+    if (part_of[v] != kNoGrid && shared[part_of[v]]) tile.mesh.vertices[v].z = static_cast<double>(heights[part.grid_vertex[part_of[v]]]);
   // The stored form must be a valid tile.
   std::vector<std::uint8_t> blob = encode_track_tile(tile);
   auto back = decode_track_tile(blob);
