@@ -160,6 +160,7 @@ struct Pager::Impl {
     std::shared_ptr<const LayerContent> content = {};
     double cpu_s = 0;  // of busy_s, on the CPU (the rest: preempted or waiting for the disk)
     std::uint64_t ticket = 0;  // its request's (Entry::ticket)
+    bool after_idle = false;   // the worker found no work when it came for this one
   };
   std::deque<Loaded> loaded;
   unsigned loading = 0;
@@ -316,8 +317,10 @@ struct Pager::Impl {
     std::vector<std::uint8_t> blob, scratch;
     for (;;) {
       Request req;
+      bool after_idle = false;
       {
         std::unique_lock lock(mu);
+        after_idle = queue.empty();
         // Idle: a few tile buffers allocated with their pages faulted in ahead of need, so that a
         // load decodes into memory that is there (a fresh tile's 64 page faults cost more than
         // its decode on this project's VMs).
@@ -337,6 +340,7 @@ struct Pager::Impl {
       const double cpu0 = thread_cpu_s();
       Loaded out{req.key, make_error(ErrorCode::kIo, ""), 0, 0, false};
       out.ticket = req.ticket;
+      out.after_idle = after_idle;
       const TileId id = req.key.id;
       if (!db) db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);  // retry a failed open
       if (!db) {
@@ -643,7 +647,13 @@ struct Pager::Impl {
     stats.bytes_read += l.blob_bytes;
     stats.worker_busy_s += l.busy_s;
     stats.worker_cpu_s += l.cpu_s;
-    if (height && l.tile) stats.bytes_decoded += l.tile->q.size() * sizeof(std::int32_t);
+    const std::uint64_t decoded = height && l.tile ? l.tile->q.size() * sizeof(std::int32_t) : 0;
+    stats.bytes_decoded += decoded;
+    if (l.after_idle) {
+      ++stats.loads_after_idle;
+      stats.after_idle_busy_s += l.busy_s;
+      stats.after_idle_bytes_decoded += decoded;
+    }
     if (!l.overlays.empty()) ++stats.overlay_tiles_applied;
     if (l.ticket != e.ticket) {  // the answer to a request that is not the one the tile waits for
       ++stats.stale_loads;

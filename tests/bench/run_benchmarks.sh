@@ -263,7 +263,8 @@ py "$out/stream.json" "$raw/fly.jsonl" <<'EOF'
 import json, statistics, sys
 out, log = sys.argv[1:]
 keys = ["max_main_thread_stall_ms", "first_frame_ms", "cpu_update_ms_p99", "pagein_ratio_vs_limit",
-        "pagein_steady_ratio_vs_limit", "pagein_ratio_vs_warm_limit", "loads_without_ready_buffer"]
+        "pagein_steady_ratio_vs_limit", "pagein_ratio_vs_warm_limit", "loads_without_ready_buffer",
+        "pagein_loads_after_idle", "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit"]
 runs = [json.loads(line) for line in open(log) if line.strip()]
 groups = {}
 for r in runs:
@@ -409,11 +410,13 @@ print(f"  furrow / GDAL: {i['ratios']['time_furrow_over_gdal']:.2f}x the time, {
       f"; imported world verifies: {'ok' if i['furrow']['verify_ok'] else 'FAILED'}")
 print()
 fl = json.load(open(f"{out}/stream.json"))
-print("Streaming (fly --no-render --pacing, straight, 900 frames; medians)   worst frame   page-in vs limit: flight  steady  warm")
+print("Streaming (fly --no-render --pacing, straight, 900 frames; medians)   worst frame   page-in vs limit: flight  steady  warm"
+      "   first of a burst  following")
 for c in fl["configurations"]:
     f = lambda v, spec: format(v, spec) if v is not None else "-"
     print(f"  {c['speed_m_s']:>5} m/s, {c['cache_mb']:>4} MiB ({c['runs']} runs)                       {f(c['max_main_thread_stall_ms'], '.2f'):>8} ms"
-          f"   {f(c['pagein_ratio_vs_limit'], '.2f'):>14}x {f(c['pagein_steady_ratio_vs_limit'], '.2f'):>6}x {f(c['pagein_ratio_vs_warm_limit'], '.2f'):>5}x")
+          f"   {f(c['pagein_ratio_vs_limit'], '.2f'):>14}x {f(c['pagein_steady_ratio_vs_limit'], '.2f'):>6}x {f(c['pagein_ratio_vs_warm_limit'], '.2f'):>5}x"
+          f"   {f(c['pagein_after_idle_ratio_vs_limit'], '.2f'):>15}x {f(c['pagein_following_ratio_vs_limit'], '.2f'):>9}x")
 print("  goals: every frame after the first under 1 ms; page-in 0.8x the limit")
 print()
 st = json.load(open(f"{out}/stitch.json"))

@@ -1051,9 +1051,12 @@ TEST_F(Cli, FlyNoRenderJsonHasThePagerFigures) {
   for (const char* k : {"frames", "budget_bytes", "peak_resident_bytes", "peak_rss_bytes", "ancestor_fallback_frames",
                         "max_main_thread_stall_ms", "tiles_loaded", "load_latency_ms_p50", "load_latency_ms_p99",
                         "pagein_ratio_vs_limit", "fps", "cpu_update_ms_p50", "cpu_update_ms_max", "render_ms_p50",
-                        "triangles_p50", "frames_written", "brute_force"})
+                        "triangles_p50", "frames_written", "brute_force", "pagein_loads_after_idle",
+                        "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit"})
     EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_EQ(j["frames"].get<int>(), 40);
+  EXPECT_GE(j["pagein_loads_after_idle"].get<int>(), 1);  // the worker waited before the first load at least
+  EXPECT_LE(j["pagein_loads_after_idle"].get<int>(), j["tiles_loaded"].get<int>());
   EXPECT_EQ(j["budget_bytes"].get<std::uint64_t>(), 2u << 20);
   EXPECT_LE(j["peak_resident_bytes"].get<std::uint64_t>(), 2u << 20);
   EXPECT_GT(j["tiles_loaded"].get<int>(), 0);

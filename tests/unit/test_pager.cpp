@@ -150,6 +150,39 @@ TEST_F(PagerTest, ReadyBuffersOnOpenTakeTheFirstBurst) {
   EXPECT_EQ(st.loads_without_ready_buffer, 0u);
 }
 
+// A worker that waited for work counts its next load apart (the first of a burst), and not the
+// loads it takes straight after it: a burst asked for once the pager is idle adds exactly one.
+TEST_F(PagerTest, TheFirstLoadOfABurstIsCountedAfterIdle) {
+  PagerConfig config;
+  config.workers = 1;
+  auto pager = Pager::open(dir_ / "w.furrow", config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  // Until nothing more is asked for: each update's requests are one burst.
+  const Viewer here = viewer_at(500, 500, 30);
+  for (std::uint64_t loaded = ~0ull; loaded != p.stats().tiles_loaded;) {
+    loaded = p.stats().tiles_loaded;
+    p.update({&here, 1});
+    p.drain();
+  }
+  const PagerStats before = p.stats();
+  ASSERT_GT(before.tiles_loaded, 1u);
+  EXPECT_LT(before.loads_after_idle, before.tiles_loaded);
+  // The worker comes back for work once its last load is handed over: give it the time to find
+  // the queue empty (drain() returns as soon as that load is in; an update straight after may
+  // fill the queue first, and then the worker did not wait).
+  std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  const Viewer there = viewer_at(3500, 3500, 30);  // far away: a burst of tiles not resident yet
+  p.update({&there, 1});
+  p.drain();
+  const PagerStats& st = p.stats();
+  ASSERT_GT(st.tiles_loaded, before.tiles_loaded + 1);
+  EXPECT_EQ(st.loads_after_idle, before.loads_after_idle + 1);
+  EXPECT_GT(st.after_idle_busy_s, before.after_idle_busy_s);
+  EXPECT_LT(st.after_idle_busy_s, st.worker_busy_s);
+  EXPECT_EQ(st.after_idle_bytes_decoded - before.after_idle_bytes_decoded, kTileBytes);  // one full tile
+}
+
 // Idle workers keep at most PagerConfig::max_ready_buffers buffers ready (a drive asks for 4:
 // the 63 a flight keeps at 256 MiB were 16 MB of a drive's RSS for nothing).
 TEST_F(PagerTest, IdleWorkersKeepAtMostTheReadyBuffersAskedFor) {

@@ -1045,6 +1045,15 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"failures", st.failures},
       {"frames_written", frames_written},
   };
+  // The loads a worker began after waiting for work (the first of each burst: cold caches), and
+  // those that followed another load in a burst, each against the limit; null where there were none.
+  {
+    const auto ratio = [&](double bytes, double busy_s) { return busy_s > 0 && limit > 0 ? nlohmann::json(bytes / busy_s / limit) : nlohmann::json(nullptr); };
+    j["pagein_loads_after_idle"] = st.loads_after_idle;
+    j["pagein_after_idle_ratio_vs_limit"] = ratio(static_cast<double>(st.after_idle_bytes_decoded), st.after_idle_busy_s);
+    j["pagein_following_ratio_vs_limit"] =
+        ratio(static_cast<double>(st.bytes_decoded - st.after_idle_bytes_decoded), st.worker_busy_s - st.after_idle_busy_s);
+  }
   // After the first second of the flight: its loads, how many of them found no ready buffer, and
   // their page-in against the limit; null where the flight was shorter or loaded nothing after.
   {

@@ -207,6 +207,11 @@ struct PagerStats {
   double load_latency_ms_p99 = 0;
   double worker_busy_s = 0;                 // time workers spent reading and decoding
   double worker_cpu_s = 0;                  // of it, on the CPU (the rest: preempted, or the disk)
+  // Loads a worker began after it had waited for work (the first of each burst), apart: they run
+  // with the worker's caches cold, the loads that follow them in a burst warm.
+  std::uint64_t loads_after_idle = 0;
+  double after_idle_busy_s = 0;             // of worker_busy_s
+  std::uint64_t after_idle_bytes_decoded = 0;  // of bytes_decoded
   double buffer_warm_cpu_s = 0;             // idle workers' CPU time making tile buffers ready (outside the loads)
   std::uint64_t loads_without_ready_buffer = 0;  // height loads that had to fault in fresh memory themselves
   std::uint64_t free_buffer_bytes = 0;      // tile buffers kept for loads (ready and spare), outside resident_bytes
