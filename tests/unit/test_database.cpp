@@ -235,6 +235,38 @@ TEST(Database, CreateDoesNotReplaceAnExistingWorldUnlessAsked) {
   EXPECT_TRUE(TerrainDb::create(dir / "w.furrow", small_meta(300, 300), CreateOptions{true}));
 }
 
+// New worlds have 16 KiB pages (a height tile's blob in one leaf cell and one overflow page);
+// a world of 4 KiB pages, as they were made before, opens, verifies and reads the same.
+TEST(Database, NewWorldsHave16KiBPagesAndOlderPageSizesRead) {
+  TempDir dir;
+  { make_plane_world(dir / "w.furrow", small_meta()); }
+  const auto page_size = [](const fs::path& path) {
+    sqlite3* raw = nullptr;
+    int size = -1;
+    if (sqlite3_open(path.c_str(), &raw) == SQLITE_OK)
+      sqlite3_exec(raw, "PRAGMA page_size", [](void* out, int, char** v, char**) { *static_cast<int*>(out) = std::atoi(v[0]); return 0; }, &size, nullptr);
+    sqlite3_close(raw);
+    return size;
+  };
+  EXPECT_EQ(page_size(dir / "w.furrow"), 16384);
+  fs::copy_file(dir / "w.furrow", dir / "old.furrow");
+  {
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open((dir / "old.furrow").c_str(), &raw), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(raw, "PRAGMA journal_mode=DELETE; PRAGMA page_size=4096; VACUUM; PRAGMA journal_mode=WAL", nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(raw);
+  }
+  ASSERT_EQ(page_size(dir / "old.furrow"), 4096);
+  auto report = verify_world(dir / "old.furrow");
+  ASSERT_TRUE(report) << report.error().message;
+  EXPECT_TRUE(report->ok);
+  auto a = TerrainDb::open(dir / "w.furrow");
+  auto b = TerrainDb::open(dir / "old.furrow");
+  ASSERT_TRUE(a && b);
+  for (const auto& [x, y] : {std::pair{10.5, 20.25}, std::pair{333.0, 101.0}, std::pair{590.0, 390.0}})
+    EXPECT_EQ(*a->height_at(x, y), *b->height_at(x, y));
+}
+
 TEST(Database, RefusesWhatItCannotRead) {
   TempDir dir;
   auto missing = TerrainDb::open(dir / "nope.furrow");
