@@ -373,12 +373,11 @@ Result<std::unique_ptr<Store>> create_sqlite(const fs::path& path, const WorldMe
   store->path = path;
   FURROW_TRY(store->configure(options.durability));
   sqlite3* d = store->db.get();
-  // 16 KiB pages (set before the first table; a file keeps its page size): a height tile's blob
-  // (about 24 KB at 257^2) is one leaf cell and one overflow page instead of a chain of six or
-  // seven 4 KiB pages, each one more page-cache lookup and read. A 16385^2 world's file is 1.4 %
-  // larger; its pager reads and decodes a third faster (README, streaming). Worlds made with
-  // other page sizes read as they are.
-  FURROW_TRY(exec(d, "PRAGMA page_size=16384", "setting the page size of " + path.string()));
+  // format::kNewWorldPageSize, set before the first table: each page of a tile's blob is one more
+  // page-cache lookup and read. A 16385^2 world's file is 1.4 % larger; its pager pages in 14-41 %
+  // faster (README, streaming). The WAL holds up to 1000 pages between checkpoints, now 16 MB.
+  const std::string page_size = "PRAGMA page_size=" + std::to_string(format::kNewWorldPageSize);
+  FURROW_TRY(exec(d, page_size.c_str(), "setting the page size of " + path.string()));
   FURROW_TRY(exec(d, "PRAGMA journal_mode=WAL", "enabling WAL on " + path.string()));
   const std::string ids = "PRAGMA application_id=" + std::to_string(format::kApplicationId) +
                           "; PRAGMA user_version=" + std::to_string(format::kVersion);

@@ -171,7 +171,7 @@ std::vector<std::vector<std::uint8_t>> furrow::fuzz::seeds() {
   out.push_back(make_world(17, 17, true, true));   // one tile, one level
   out.push_back(make_world(33, 33, true, true));   // four tiles and a parent
   out.push_back(make_world(20, 37, true, false));  // edge tiles, three levels, incomplete
-  out.push_back(make_world(33, 33, false, true));  // as written: WAL mode, 4096-byte pages
+  out.push_back(make_world(33, 33, false, true));  // as written: WAL mode, 16 KiB pages
 
   // Truncations and byte flips of the compact two-level world.
   const std::vector<std::uint8_t> base = out[1];

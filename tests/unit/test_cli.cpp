@@ -1055,8 +1055,7 @@ TEST_F(Cli, FlyNoRenderJsonHasThePagerFigures) {
                         "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit"})
     EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_EQ(j["frames"].get<int>(), 40);
-  EXPECT_GE(j["pagein_loads_after_idle"].get<int>(), 1);  // the worker waited before the first load at least
-  EXPECT_LE(j["pagein_loads_after_idle"].get<int>(), j["tiles_loaded"].get<int>());
+  EXPECT_GE(j["pagein_loads_after_idle"].get<int>(), 1);  // a worker waited before the first load at least
   EXPECT_EQ(j["budget_bytes"].get<std::uint64_t>(), 2u << 20);
   EXPECT_LE(j["peak_resident_bytes"].get<std::uint64_t>(), 2u << 20);
   EXPECT_GT(j["tiles_loaded"].get<int>(), 0);

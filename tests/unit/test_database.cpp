@@ -248,7 +248,7 @@ TEST(Database, NewWorldsHave16KiBPagesAndOlderPageSizesRead) {
     sqlite3_close(raw);
     return size;
   };
-  EXPECT_EQ(page_size(dir / "w.furrow"), 16384);
+  EXPECT_EQ(page_size(dir / "w.furrow"), format::kNewWorldPageSize);
   fs::copy_file(dir / "w.furrow", dir / "old.furrow");
   {
     sqlite3* raw = nullptr;
@@ -328,8 +328,9 @@ TEST(Database, TruncatedFilesFailCleanly) {
   TempDir dir;
   { make_plane_world(dir / "w.furrow", small_meta()); }
   const auto full = fs::file_size(dir / "w.furrow");
-  for (const std::uintmax_t keep : {std::uintmax_t{0}, std::uintmax_t{50}, std::uintmax_t{100}, std::uintmax_t{4096},
-                                    full / 3, full / 2, full - 4096}) {
+  constexpr auto page = static_cast<std::uintmax_t>(format::kNewWorldPageSize);  // whole pages cut, and parts of pages
+  for (const std::uintmax_t keep : {std::uintmax_t{0}, std::uintmax_t{50}, std::uintmax_t{100}, std::uintmax_t{4096}, page,
+                                    full / 3, full / 2, full - page, full - 4096}) {
     const fs::path p = dir / ("cut" + std::to_string(keep) + ".furrow");
     fs::copy_file(dir / "w.furrow", p);
     fs::resize_file(p, keep);

@@ -207,8 +207,9 @@ struct PagerStats {
   double load_latency_ms_p99 = 0;
   double worker_busy_s = 0;                 // time workers spent reading and decoding
   double worker_cpu_s = 0;                  // of it, on the CPU (the rest: preempted, or the disk)
-  // Loads a worker began after it had waited for work (the first of each burst), apart: they run
-  // with the worker's caches cold, the loads that follow them in a burst warm.
+  // Loads a worker began after it had found no work (the first of each burst, one for each idle
+  // worker), apart: they run with the worker's caches cold, those that follow them in a burst
+  // warm. Counted as worker_busy_s is: every answered load (stale, failed and reloads too).
   std::uint64_t loads_after_idle = 0;
   double after_idle_busy_s = 0;             // of worker_busy_s
   std::uint64_t after_idle_bytes_decoded = 0;  // of bytes_decoded

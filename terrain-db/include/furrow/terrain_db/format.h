@@ -14,6 +14,11 @@ inline constexpr std::uint32_t kOldestReadable = 1;
 // SQLite application_id, so a furrow reader refuses any other SQLite file: 'FRRW'.
 inline constexpr std::int32_t kApplicationId = 0x46525257;
 
+// SQLite's page size for new worlds (a file keeps its own: worlds of any page size read). 16 KiB:
+// a 257^2 height tile's blob, about 24 KB, is one leaf cell and one overflow page, where 4 KiB
+// pages (worlds made before) take a leaf cell and five or six overflow pages.
+inline constexpr int kNewWorldPageSize = 16384;
+
 // Features and the version that introduced them.
 inline constexpr std::uint32_t kFeatureHeightLayer = 1;      // layer 0: quantised heights
 inline constexpr std::uint32_t kFeatureTileKinds = 1;        // terrain / ocean / coast per tile
