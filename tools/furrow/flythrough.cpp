@@ -1045,10 +1045,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"failures", st.failures},
       {"frames_written", frames_written},
   };
+  // Bytes decoded in `seconds` of workers' time against the limit; null where there was no time.
+  const auto ratio = [&](double bytes, double seconds) { return seconds > 0 && limit > 0 ? nlohmann::json(bytes / seconds / limit) : nlohmann::json(nullptr); };
   // The loads a worker began after waiting for work (the first of each burst: cold caches), and
   // those that followed another load in a burst, each against the limit; null where there were none.
   {
-    const auto ratio = [&](double bytes, double busy_s) { return busy_s > 0 && limit > 0 ? nlohmann::json(bytes / busy_s / limit) : nlohmann::json(nullptr); };
     j["pagein_loads_after_idle"] = st.loads_after_idle;
     j["pagein_after_idle_ratio_vs_limit"] = ratio(static_cast<double>(st.after_idle_bytes_decoded), st.after_idle_busy_s);
     j["pagein_following_ratio_vs_limit"] =
@@ -1062,10 +1063,8 @@ Result<json> run_flythrough(const FlyOptions& o) {
     j["pagein_steady_loads"] = steady0 ? nlohmann::json(st.tiles_loaded - steady0->tiles_loaded) : nlohmann::json(nullptr);
     j["pagein_steady_loads_without_ready_buffer"] =
         steady0 ? nlohmann::json(st.loads_without_ready_buffer - steady0->loads_without_ready_buffer) : nlohmann::json(nullptr);
-    j["pagein_steady_ratio_vs_limit"] = any && limit > 0 ? nlohmann::json(bytes / (st.worker_busy_s - steady0->worker_busy_s) / limit) : nlohmann::json(nullptr);
-    j["pagein_steady_cpu_ratio_vs_limit"] = any && limit > 0 && st.worker_cpu_s > steady0->worker_cpu_s
-                                                ? nlohmann::json(bytes / (st.worker_cpu_s - steady0->worker_cpu_s) / limit)
-                                                : nlohmann::json(nullptr);
+    j["pagein_steady_ratio_vs_limit"] = any ? ratio(bytes, st.worker_busy_s - steady0->worker_busy_s) : nlohmann::json(nullptr);
+    j["pagein_steady_cpu_ratio_vs_limit"] = any ? ratio(bytes, st.worker_cpu_s - steady0->worker_cpu_s) : nlohmann::json(nullptr);
   }
   if (dusty) j["dust"] = dust_json;
   j["track_meshes"] = track_meshes != nullptr;

@@ -170,10 +170,13 @@ std::vector<std::uint8_t> payload_of(const TrackTile& t, tdb::Layer layer) {
   return pay;
 }
 
+// The refinement resolution as every version's header stores it: in 0.1 mm.
+std::uint16_t stored_refine(const TrackTile& t) { return static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535)); }
+
 // The envelope's layer header of a v3 or later tile.
 std::array<std::uint8_t, kLayerHeaderBytes> layer_header_of(const TrackTile& t) {
   std::array<std::uint8_t, kLayerHeaderBytes> h{};
-  tdb::le::put_u16(h.data(), static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535)));
+  tdb::le::put_u16(h.data(), stored_refine(t));
   tdb::le::put_u32(h.data() + 2, t.cells);
   tdb::le::put_f64(h.data() + 6, t.spacing_m);
   tdb::le::put_f64(h.data() + 14, t.origin_x);
@@ -183,7 +186,6 @@ std::array<std::uint8_t, kLayerHeaderBytes> layer_header_of(const TrackTile& t) 
 
 std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
   const std::vector<std::uint8_t> pay = payload_of(t, layer);
-  const auto refine = static_cast<std::uint16_t>(std::clamp<std::int64_t>(q(t.refine_m, 1e-4), 0, 65535));
   if (t.version >= 3) {
     const auto h = layer_header_of(t);
     auto blob = tdb::seal_envelope(layer, layer == tdb::Layer::kTracks ? t.version : kPatchSetVersion, h, pay);
@@ -201,7 +203,7 @@ std::vector<std::uint8_t> encode_as(const TrackTile& t, tdb::Layer layer) {
   out.reserve(kHeaderBytes + z.size());
   for (char c : kMagic) out.push_back(static_cast<std::uint8_t>(c));
   put_raw<std::uint16_t>(out, t.version);
-  put_raw<std::uint16_t>(out, refine);
+  put_raw<std::uint16_t>(out, stored_refine(t));
   put_raw<std::uint32_t>(out, t.cells);
   put_raw<double>(out, t.spacing_m);
   put_raw<double>(out, t.origin_x);
