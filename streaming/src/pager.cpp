@@ -180,6 +180,7 @@ struct Pager::Impl {
   struct Written { std::vector<std::pair<Key, std::uint64_t>> tiles; Status status; };
   std::deque<Written> written;
   bool writer_busy = false;
+  std::uint64_t writes_committed = 0;  // the writer's transactions so far, committed or not
   std::condition_variable write_cv;
 
   std::vector<std::thread> workers;
@@ -312,12 +313,22 @@ struct Pager::Impl {
     if (free_buffers.size() < ready_buffers()) free_buffers.push_back(std::move(q));
   }
 
+  // A worker's loads share read batches (TerrainDb::begin_read_batch: no locking per statement),
+  // each ended when the worker finds the queue empty, after this many loads, and before a load
+  // that follows a write-back of this pager's (a tile written, evicted and asked for again must
+  // be read as written, not from the snapshot before).
+  static constexpr unsigned kLoadsPerReadBatch = 32;
+
   void worker_loop() {
     auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);
     std::vector<std::uint8_t> blob, scratch;
+    bool batch = false;               // a read batch is open on db
+    unsigned batch_loads = 0;         // loads in it
+    std::uint64_t batch_writes = 0;   // writes_committed when it began
     for (;;) {
       Request req;
       bool after_idle = false;
+      std::uint64_t writes_now = 0;
       {
         std::unique_lock lock(mu);
         after_idle = queue.empty();
@@ -335,14 +346,25 @@ struct Pager::Impl {
         req = queue.back();
         queue.pop_back();
         ++loading;
+        writes_now = writes_committed;
       }
       const auto t0 = Clock::now();
       const double cpu0 = thread_cpu_s();
+      if (batch && (batch_loads >= kLoadsPerReadBatch || batch_writes != writes_now)) {
+        db->end_read_batch();
+        batch = false;
+      }
+      if (!batch && db && db->begin_read_batch()) {  // without one, each read is its own transaction
+        batch = true;
+        batch_loads = 0;
+        batch_writes = writes_now;
+      }
+      batch_loads += batch ? 1 : 0;
       Loaded out{req.key, make_error(ErrorCode::kIo, ""), 0, 0, false};
       out.ticket = req.ticket;
       out.after_idle = after_idle;
       const TileId id = req.key.id;
-      if (!db) db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);  // retry a failed open
+      if (!db) db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);  // retry a failed open (no batch was open)
       if (!db) {
         out.tile = db.error();
         out.transient = true;  // the connection failed, not the tile: ask again later
@@ -360,6 +382,17 @@ struct Pager::Impl {
             out.tile = std::move(st).error();
             out.overlays.clear();
           }
+        }
+      }
+      if (batch) {  // the batch ends when the worker would wait: a snapshot is never held idle
+        bool idle_next = false;
+        {
+          std::lock_guard lock(mu);
+          idle_next = queue.empty() || stopping;
+        }
+        if (idle_next) {
+          db->end_read_batch();
+          batch = false;
         }
       }
       out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -435,6 +468,7 @@ struct Pager::Impl {
       for (auto& j : jobs) result.tiles.emplace_back(j.key, j.generation);
       {
         std::lock_guard lock(mu);
+        ++writes_committed;  // before the main thread hears of it: no load after it reads an older snapshot
         written.push_back(std::move(result));
         writer_busy = false;
       }

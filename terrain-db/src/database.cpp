@@ -194,6 +194,9 @@ Status TerrainDb::read_blob_into(Layer layer, TileId id, std::vector<std::uint8_
   return impl_->store->read_blob_into(layer, id, out);
 }
 
+Status TerrainDb::begin_read_batch() { return impl_->store->begin_read_batch(); }
+void TerrainDb::end_read_batch() { impl_->store->end_read_batch(); }
+
 Result<std::vector<std::uint8_t>> TerrainDb::read_blob(Layer layer, TileId id) {
   std::vector<std::uint8_t> out;
   FURROW_TRY(read_blob_into(layer, id, out));

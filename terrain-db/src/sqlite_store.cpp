@@ -83,7 +83,8 @@ class SqliteStore final : public Store {
  public:
   DbHandle db;
   fs::path path;
-  Stmt read_blob, tile_info_stmt, upsert, remove, set_meta;
+  Stmt read_blob, tile_info_stmt, upsert, remove, set_meta, begin_batch, end_batch;
+  bool in_batch = false;  // begin_read_batch's transaction is open
 
   Status prepare_all() {
     auto a = prepare(db.get(), "SELECT blob FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4");
@@ -104,7 +105,38 @@ class SqliteStore final : public Store {
     auto d = prepare(db.get(), "INSERT OR REPLACE INTO meta(key, value) VALUES(?1, ?2)");
     if (!d) return std::move(d).error();
     set_meta = std::move(*d);
+    auto bb = prepare(db.get(), "BEGIN");
+    if (!bb) return std::move(bb).error();
+    begin_batch = std::move(*bb);
+    auto eb = prepare(db.get(), "COMMIT");
+    if (!eb) return std::move(eb).error();
+    end_batch = std::move(*eb);
     return Status::Ok();
+  }
+
+  // A deferred transaction: SQLite takes its snapshot at the first read in it.
+  Status begin_read_batch() override {
+    if (in_batch && sqlite3_get_autocommit(db.get()) == 0) return Status::Ok();
+    in_batch = false;
+    sqlite3_stmt* s = begin_batch.get();
+    const int rc = sqlite3_step(s);
+    sqlite3_reset(s);
+    if (rc != SQLITE_DONE) return sqlite_error(db.get(), rc, "starting a read batch");
+    in_batch = true;
+    return Status::Ok();
+  }
+
+  // Ends a read batch; nothing was written in it, so a COMMIT that fails (it cannot, short of a
+  // lost file) is rolled back. SQLite rolls a transaction back itself on some errors (a full
+  // disk, no memory): then there is nothing left to end.
+  void end_read_batch() override {
+    if (!in_batch) return;
+    in_batch = false;
+    if (sqlite3_get_autocommit(db.get()) != 0) return;
+    sqlite3_stmt* s = end_batch.get();
+    const int rc = sqlite3_step(s);
+    sqlite3_reset(s);
+    if (rc != SQLITE_DONE) sqlite3_exec(db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
   }
 
   // Steps a keyed single-row query: Ok with the row ready, kNotFound, or SQLite's error. The
@@ -136,6 +168,7 @@ class SqliteStore final : public Store {
   }
 
   Status put_meta(const std::string& key, const MetaValue& value) override {
+    end_read_batch();  // a write in a read transaction would fail on a snapshot grown stale
     sqlite3_stmt* s = set_meta.get();
     sqlite3_reset(s);
     sqlite3_bind_text(s, 1, key.c_str(), static_cast<int>(key.size()), SQLITE_TRANSIENT);
@@ -214,6 +247,7 @@ class SqliteStore final : public Store {
 
   Status write_tiles(std::span<const TileWrite> tiles) override {
     sqlite3* d = db.get();
+    end_read_batch();
     FURROW_TRY(exec(d, "BEGIN IMMEDIATE", "starting a write transaction"));
     auto body = [&]() -> Status {
       sqlite3_stmt* s = upsert.get();

@@ -34,6 +34,10 @@ class Store {
   virtual Result<std::optional<std::string>> meta_value(const std::string& key) = 0;
 
   virtual Status read_blob_into(Layer layer, TileId id, std::vector<std::uint8_t>& out) = 0;
+  // Reads in one transaction until end_read_batch (TerrainDb::begin_read_batch); a server's
+  // reads are single statements there already.
+  virtual Status begin_read_batch() { return Status::Ok(); }
+  virtual void end_read_batch() {}
   virtual Result<TileInfo> tile_info(Layer layer, TileId id) = 0;
   // One transaction; a write with a merge and a stored tile is merged under the tile's lock.
   virtual Status write_tiles(std::span<const TileWrite> tiles) = 0;

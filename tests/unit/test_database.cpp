@@ -467,6 +467,62 @@ TEST(Database, ReadersSeeWholeTransactionsWhileOneWriterWrites) {
   EXPECT_GT(reads.load(), 0u);
 }
 
+// A read batch sees one snapshot: another handle's commit is seen after the batch ends, not in
+// it; a write on the batch's own handle ends it first (and is seen); nested begins and a stray
+// end are harmless; a handle that never batches sees each commit at once.
+TEST(Database, AReadBatchSeesOneSnapshotUntilItEnds) {
+  TempDir dir;
+  const WorldMeta m = small_meta(600, 400);
+  { make_plane_world(dir / "w.furrow", m); }
+  auto reader = TerrainDb::open(dir / "w.furrow");
+  auto writer = TerrainDb::open(dir / "w.furrow", OpenMode::kReadWrite);
+  ASSERT_TRUE(reader && writer);
+  const TileId id{0, 1, 0};
+  const LevelGrid g = writer->grid(0);
+  auto constant = [&](std::int32_t v) {
+    std::vector<std::int32_t> q(std::size_t{g.tile_width(id.x)} * g.tile_height(id.y), v);
+    auto tw = make_height_write(writer->meta(), id, q, g.tile_width(id.x), g.tile_height(id.y));
+    EXPECT_TRUE(tw);
+    return std::vector<TileWrite>{std::move(*tw)};
+  };
+  const std::int32_t original = reader->read_height(id)->q[0];
+
+  ASSERT_TRUE(reader->begin_read_batch());
+  ASSERT_TRUE(reader->begin_read_batch());  // nested: the same batch
+  EXPECT_EQ(reader->read_height(id)->q[0], original);
+  ASSERT_TRUE(writer->write_tiles(constant(111)));
+  EXPECT_EQ(reader->read_height(id)->q[0], original) << "a batch reads the snapshot it began with";
+  EXPECT_EQ(reader->read_height({0, 0, 0})->q[0], plane_q(m, 0, 0));  // and the rest of the world too
+  reader->end_read_batch();
+  EXPECT_EQ(reader->read_height(id)->q[0], 111) << "after the batch, the commit";
+  reader->end_read_batch();  // no batch: nothing
+
+  // Without a batch each read sees the last commit.
+  ASSERT_TRUE(writer->write_tiles(constant(222)));
+  EXPECT_EQ(reader->read_height(id)->q[0], 222);
+
+  // A write on the batch's own handle ends the batch first, and its reads then see it.
+  ASSERT_TRUE(writer->begin_read_batch());
+  EXPECT_EQ(writer->read_height(id)->q[0], 222);
+  auto third = TerrainDb::open(dir / "w.furrow", OpenMode::kReadWrite);
+  ASSERT_TRUE(third);
+  {
+    std::vector<std::int32_t> q(std::size_t{g.tile_width(id.x)} * g.tile_height(id.y), 333);
+    auto tw = make_height_write(third->meta(), id, q, g.tile_width(id.x), g.tile_height(id.y));
+    ASSERT_TRUE(third->write_tiles(std::vector<TileWrite>{std::move(*tw)}));
+  }
+  ASSERT_TRUE(writer->write_tiles(constant(444))) << "a write after another handle's commit, in a batch";
+  EXPECT_EQ(writer->read_height(id)->q[0], 444);
+  ASSERT_TRUE(writer->begin_read_batch());
+  EXPECT_EQ(writer->read_height(id)->q[0], 444);
+  ASSERT_TRUE(writer->set_meta_value("note", "in a batch")) << "a metadata change ends the batch too";
+  EXPECT_EQ(*writer->meta_value("note"), std::optional<std::string>("in a batch"));
+  writer->end_read_batch();
+  EXPECT_EQ(reader->read_height(id)->q[0], 444);
+  EXPECT_EQ(*reader->meta_value("note"), std::optional<std::string>("in a batch"));
+  EXPECT_TRUE(reader->check_structure());  // (the pyramid above the tile no longer matches it: not verify)
+}
+
 // A write transaction in a child process killed with SIGKILL at random moments: the database
 // opens, verifies, and holds every batch the child reported committed.
 TEST(Database, SurvivesSigkillDuringWrites) {

@@ -363,6 +363,65 @@ TEST_F(PagerTest, DirtyTilesAreWrittenBackBeforeEvictionAndSurviveReopen) {
   for (std::size_t k = 0; k < a->q.size(); k += 97) ASSERT_EQ(a->q[k], b->q[k] - 25);
 }
 
+// A worker reads its loads in batches of one snapshot (TerrainDb::begin_read_batch). A tile
+// edited, written back, evicted and asked for again while the worker is in a burst must load as
+// written, not from the snapshot of the burst's start: the worker ends its batch at every
+// write-back of the pager's. Cycles of: 4 x 4 tiles at home, one of them edited and touched
+// last; a jump to 4 x 4 others (their loads push the home tiles out, the edited one written
+// first); home again the moment it is gone, while the worker is still loading.
+TEST_F(PagerTest, ATileWrittenBackAndLoadedAgainInOneBurstLoadsAsWritten) {
+  const fs::path path = copy_world("reload.furrow");
+  PagerConfig config;
+  config.workers = 1;
+  config.budget_bytes = 26 * kTileBytes;  // one block and its ancestors (22 tiles), not two
+  config.writeback_interval_s = 1000;     // only eviction writes
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  const TileId id{0, 1, 1};
+  RegionRequest home;
+  home.x1_m = home.y1_m = 2000;  // level-0 tiles 0..3 a side (512 m each)
+  std::vector<RegionRequest> away(3);  // 4..7 a side, then the two other corners' blocks
+  away[0].x0_m = away[0].y0_m = away[1].x0_m = away[2].y0_m = 2100;
+  away[0].x1_m = away[0].y1_m = away[1].x1_m = away[2].y1_m = 4000;
+  away[1].y1_m = away[2].x1_m = 2000;
+  int reloaded_in_burst = 0;
+  for (int cycle = 1; cycle <= 12; ++cycle) {
+    p.update({}, {}, {&home, 1});
+    p.drain();
+    p.update({}, {}, {&home, 1});
+    const ResidentTile* r = p.find(id);
+    ASSERT_NE(r, nullptr) << "cycle " << cycle;
+    tdb::HeightTile edited = r->tile;
+    for (auto& q : edited.q) q -= 7;
+    edited.min_q -= 7;
+    edited.max_q -= 7;
+    ASSERT_TRUE(p.edit(id, edited));
+    for (std::uint32_t y = 0; y < 4; ++y)  // the others more recently used: the edited tile goes first
+      for (std::uint32_t x = 0; x < 4; ++x)
+        if (TileId{0, x, y} != id) (void)p.find(TileId{0, x, y});
+    // Away; on to the next block whenever one is in and the edited tile still is (its write
+    // came after the block's last load).
+    std::size_t block = 0;
+    for (int f = 0; f < 20000 && p.state(id) != TileState::kUnloaded; ++f) {
+      p.update({}, {}, {&away[block], 1});
+      if (p.stats().queue_depth + p.stats().loading == 0 && f > 0) block = (block + 1) % away.size();
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
+    ASSERT_EQ(p.state(id), TileState::kUnloaded) << "cycle " << cycle << ": the edited tile was never evicted";
+    if (p.stats().queue_depth + p.stats().loading > 0) ++reloaded_in_burst;
+    p.update({}, {}, {&home, 1});
+    p.drain();
+    p.update({}, {}, {&home, 1});
+    r = p.find(id);
+    ASSERT_NE(r, nullptr) << "cycle " << cycle;
+    ASSERT_EQ(r->tile.q, edited.q) << "cycle " << cycle << ": the tile loaded again without its last edit";
+    ASSERT_EQ(r->tile.min_q, edited.min_q);
+  }
+  EXPECT_GT(reloaded_in_burst, 0) << "no jump home came while loads were still queued: the test proves nothing";
+  ASSERT_TRUE(p.flush());
+}
+
 TEST_F(PagerTest, FlushWritesEveryDirtyTile) {
   const fs::path path = copy_world("flush.furrow");
   auto pager = Pager::open(path);

@@ -54,27 +54,33 @@ double percentile(std::vector<double> v, double p) {
 }
 
 // Single-thread read + decode rate on the same tiles [decoded bytes/s]: the limit a pager
-// worker could reach. Each tile decodes into memory of its own, as a pager's must (64 buffers in
-// turn, their pages already there: 17 MB, more than the caches hold). Three passes: the first
-// (`first`) is the limit the pager has always been compared with, a fresh connection reading
-// each tile once as the pager's worker does; the best (`best`) is with the code, the
-// connection's pages and the branch predictors warm from the passes before, which a worker that
-// loads a tile now and then between other work never has (SQLite's read takes half the time).
+// worker could reach. Each tile decodes into memory of its own, as a pager's must: buffers in
+// turn, their pages already there, at least `buffer_bytes` of them (64 MiB by default, twice
+// the 32 MB L3 that this project's VMs share; 17 MB of them, the limit before, stayed in it:
+// the same rate as 8 buffers, 2.6-2.7 GB/s where 64 MiB gives 2.2-2.4), at least 64 buffers.
+// Each pass reads in one read batch (TerrainDb::begin_read_batch) unless `batch` is false (each
+// read its own transaction: the limit before, a fresh connection reading as the pager's worker
+// did). `passes` passes: the first (`first`) is the limit the pager is compared with, a fresh
+// connection reading each tile once; the best (`best`) is with the code, the connection's pages
+// and the branch predictors warm from the passes before, which a worker that loads a tile now
+// and then between other work never has (SQLite's read takes half the time).
 struct Limit {
   double first = 0, best = 0;
 };
-Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids) {
+Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids, std::size_t buffer_bytes, bool batch,
+                        int passes) {
   auto db = tdb::TerrainDb::open(db_path);
   if (!db || ids.empty()) return {};
   std::vector<std::uint8_t> blob, scratch;
-  std::vector<std::vector<std::int32_t>> outs(64);
   const std::size_t full = std::size_t{db->meta().tile_size + 1} * (db->meta().tile_size + 1);
+  std::vector<std::vector<std::int32_t>> outs(std::max<std::size_t>(64, (buffer_bytes + full * 4 - 1) / (full * 4)));
   for (auto& o : outs) o.assign(full, 0);
   Limit limit;
-  for (int pass = 0; pass < 3; ++pass) {
+  for (int pass = 0; pass < passes; ++pass) {
     std::uint64_t bytes = 0;
     std::size_t turn = 0;
     const auto t0 = Clock::now();
+    if (batch) (void)db->begin_read_batch();  // without one, each read is its own transaction
     for (const auto& id : ids) {
       if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
       auto hdr = tdb::read_height_header(blob);
@@ -83,6 +89,7 @@ Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileI
       out.resize(std::size_t{hdr->width} * hdr->height);
       if (tdb::decode_height_tile_into(blob, out, scratch)) bytes += out.size() * 4;
     }
+    db->end_read_batch();
     const double s = std::chrono::duration<double>(Clock::now() - t0).count();
     const double rate = s > 0 ? static_cast<double>(bytes) / s : 0;
     if (pass == 0) limit.first = rate;
@@ -90,6 +97,7 @@ Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileI
   }
   return limit;
 }
+constexpr std::size_t kLimitBufferBytes = std::size_t{64} << 20;
 
 // Clipmap levels: as many as asked, but none whose whole window lies far outside the world.
 std::uint32_t useful_levels(const tdb::WorldMeta& m, std::uint32_t asked, std::uint32_t n) {
@@ -980,7 +988,10 @@ Result<json> run_flythrough(const FlyOptions& o) {
     const std::size_t n = std::min<std::size_t>(loaded_tiles.size(), 400);
     for (std::size_t i = 0; i < n; ++i) sample.push_back(loaded_tiles[i * loaded_tiles.size() / n]);
   }
-  const Limit limits = read_decode_limit(o.db, sample);
+  const std::uint64_t peak_rss = peak_rss_bytes();  // the flight's, before the limit's buffers
+  const Limit limits = read_decode_limit(o.db, sample, kLimitBufferBytes, true, 3);
+  // The limit before (17 MB of buffers, each read its own transaction), for figures taken with it.
+  const Limit cached = read_decode_limit(o.db, sample, 0, false, 1);
   const double limit = limits.first;
   const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
 
@@ -996,7 +1007,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"clipmap_n", ccfg.n},
       {"budget_bytes", config.budget_bytes},
       {"peak_resident_bytes", st.peak_resident_bytes},
-      {"peak_rss_bytes", peak_rss_bytes()},
+      {"peak_rss_bytes", peak_rss},
       {"ancestor_fallback_frames", fallback_frames},
       {"ancestor_fallbacks", st.ancestor_fallbacks},
       {"cropped_frames", cropped_frames},
@@ -1037,6 +1048,10 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
       {"limit_warm_bytes_per_s", limits.best},
       {"pagein_ratio_vs_warm_limit", limits.best > 0 ? pager_rate / limits.best : 0},
+      // The limit as it was until read batches: 17 MB of buffers, which the L3 held, and each read
+      // its own transaction (the figures of earlier notes and the README rows that say so).
+      {"limit_cached_bytes_per_s", cached.first},
+      {"pagein_ratio_vs_cached_limit", cached.first > 0 ? pager_rate / cached.first : 0},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
       {"pagein_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_cpu_s / limit : 0},
       {"loads_without_ready_buffer", st.loads_without_ready_buffer},
