@@ -264,7 +264,9 @@ import json, statistics, sys
 out, log = sys.argv[1:]
 keys = ["max_main_thread_stall_ms", "first_frame_ms", "cpu_update_ms_p99", "pagein_ratio_vs_limit",
         "pagein_steady_ratio_vs_limit", "pagein_ratio_vs_warm_limit", "loads_without_ready_buffer",
-        "pagein_loads_after_idle", "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit"]
+        "pagein_loads_after_idle", "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit",
+        "pagein_bytes_per_s_per_worker", "limit_bytes_per_s", "pagein_ratio_vs_cached_limit",
+        "limit_in_bursts_bytes_per_s", "pagein_ratio_vs_limit_in_bursts"]
 runs = [json.loads(line) for line in open(log) if line.strip()]
 groups = {}
 for r in runs:
@@ -411,13 +413,18 @@ print(f"  furrow / GDAL: {i['ratios']['time_furrow_over_gdal']:.2f}x the time, {
 print()
 fl = json.load(open(f"{out}/stream.json"))
 print("Streaming (fly --no-render --pacing, straight, 900 frames; medians)   worst frame   page-in vs limit: flight  steady  warm"
-      "   first of a burst  following")
+      "   first of a burst  following   worker GB/s  limit GB/s  vs the cached limit  vs the limit in bursts")
 for c in fl["configurations"]:
     f = lambda v, spec: format(v, spec) if v is not None else "-"
     print(f"  {c['speed_m_s']:>5} m/s, {c['cache_mb']:>4} MiB ({c['runs']} runs)                       {f(c['max_main_thread_stall_ms'], '.2f'):>8} ms"
           f"   {f(c['pagein_ratio_vs_limit'], '.2f'):>14}x {f(c['pagein_steady_ratio_vs_limit'], '.2f'):>6}x {f(c['pagein_ratio_vs_warm_limit'], '.2f'):>5}x"
-          f"   {f(c['pagein_after_idle_ratio_vs_limit'], '.2f'):>15}x {f(c['pagein_following_ratio_vs_limit'], '.2f'):>9}x")
-print("  goals: every frame after the first under 1 ms; page-in 0.8x the limit")
+          f"   {f(c['pagein_after_idle_ratio_vs_limit'], '.2f'):>15}x {f(c['pagein_following_ratio_vs_limit'], '.2f'):>9}x"
+          f"   {f(c['pagein_bytes_per_s_per_worker'] and c['pagein_bytes_per_s_per_worker'] / 1e9, '.2f'):>11}"
+          f" {f(c['limit_bytes_per_s'] and c['limit_bytes_per_s'] / 1e9, '.2f'):>11} {f(c['pagein_ratio_vs_cached_limit'], '.2f'):>19}x"
+          f" {f(c['pagein_ratio_vs_limit_in_bursts'], '.2f'):>22}x")
+print("  goals: every frame after the first under 1 ms; page-in 0.8x the limit (a fresh connection's pass in one read batch,")
+print("  decoding into 64 MiB of buffers; the cached limit: 17 MB of buffers, which the L3 holds, and a transaction a read;")
+print("  the limit in bursts: the same reads in the flight's mean burst, its mean gap apart, caches as cold as a worker's)")
 print()
 st = json.load(open(f"{out}/stitch.json"))
 print(f"Stitching {st['quads']} quads into a {st['tile_cells']}^2-cell tile ({st['terrain_triangles']} triangles), medians")

@@ -1052,10 +1052,19 @@ TEST_F(Cli, FlyNoRenderJsonHasThePagerFigures) {
                         "max_main_thread_stall_ms", "tiles_loaded", "load_latency_ms_p50", "load_latency_ms_p99",
                         "pagein_ratio_vs_limit", "fps", "cpu_update_ms_p50", "cpu_update_ms_max", "render_ms_p50",
                         "triangles_p50", "frames_written", "brute_force", "pagein_loads_after_idle",
-                        "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit"})
+                        "pagein_after_idle_ratio_vs_limit", "pagein_following_ratio_vs_limit", "limit_cached_bytes_per_s",
+                        "pagein_ratio_vs_cached_limit", "limit_in_bursts_bytes_per_s", "pagein_ratio_vs_limit_in_bursts",
+                        "limit_burst_tiles", "limit_burst_gap_ms"})
     EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_EQ(j["frames"].get<int>(), 40);
   EXPECT_GE(j["pagein_loads_after_idle"].get<int>(), 1);  // a worker waited before the first load at least
+  // The limit read in the flight's bursts, as far apart as they were (at most 0.25 s).
+  EXPECT_GE(j["limit_burst_tiles"].get<int>(), 1);
+  EXPECT_GT(j["limit_burst_gap_ms"].get<double>(), 0);
+  EXPECT_LE(j["limit_burst_gap_ms"].get<double>(), 250);
+  EXPECT_GT(j["limit_in_bursts_bytes_per_s"].get<double>(), 0);
+  EXPECT_GT(j["limit_bytes_per_s"].get<double>(), 0);
+  EXPECT_GT(j["limit_cached_bytes_per_s"].get<double>(), 0);
   EXPECT_EQ(j["budget_bytes"].get<std::uint64_t>(), 2u << 20);
   EXPECT_LE(j["peak_resident_bytes"].get<std::uint64_t>(), 2u << 20);
   EXPECT_GT(j["tiles_loaded"].get<int>(), 0);

@@ -55,34 +55,50 @@ double percentile(std::vector<double> v, double p) {
 
 // Single-thread read + decode rate on the same tiles [decoded bytes/s]: the limit a pager
 // worker could reach. Each tile decodes into memory of its own, as a pager's must: buffers in
-// turn, their pages already there, at least `buffer_bytes` of them (64 MiB by default, twice
-// the 32 MB L3 that this project's VMs share; 17 MB of them, the limit before, stayed in it:
-// the same rate as 8 buffers, 2.6-2.7 GB/s where 64 MiB gives 2.2-2.4), at least 64 buffers.
-// Each pass reads in one read batch (TerrainDb::begin_read_batch) unless `batch` is false (each
-// read its own transaction: the limit before, a fresh connection reading as the pager's worker
-// did). `passes` passes: the first (`first`) is the limit the pager is compared with, a fresh
-// connection reading each tile once; the best (`best`) is with the code, the connection's pages
-// and the branch predictors warm from the passes before, which a worker that loads a tile now
-// and then between other work never has (SQLite's read takes half the time).
+// turn, their pages already there, at least LimitPasses::buffer_bytes of them (64 MiB, twice the
+// 32 MB L3 that this project's VMs share: 17 MB of them, the limit before, stayed in it and gave
+// the rate of 8 buffers, 2.6-2.7 GB/s where 64 MiB gives 2.2-2.4), at least 64 buffers. The
+// first pass (`first`) is the limit the pager is compared with, a fresh connection reading each
+// tile once; the best (`best`) is with the code, the connection's pages and the branch predictors
+// warm from the passes before, which a worker that loads a tile now and then between other work
+// never has (SQLite's read takes half the time).
 struct Limit {
   double first = 0, best = 0;
 };
-Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids, std::size_t buffer_bytes, bool batch,
-                        int passes) {
+struct LimitPasses {
+  std::size_t buffer_bytes = std::size_t{64} << 20;
+  bool batch = true;  // each pass (each burst) in one read batch; false: each read its own transaction
+  int passes = 3;
+  // > 0: one pass, in bursts of this many tiles (a read batch each), gap_s apart, as a paced
+  // flight asks for its tiles; at most max_bursts of them. The sleeps are not timed.
+  std::size_t burst_tiles = 0;
+  double gap_s = 0;
+  std::size_t max_bursts = 24;
+};
+Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileId>& ids, const LimitPasses& how) {
   auto db = tdb::TerrainDb::open(db_path);
   if (!db || ids.empty()) return {};
   std::vector<std::uint8_t> blob, scratch;
   const std::size_t full = std::size_t{db->meta().tile_size + 1} * (db->meta().tile_size + 1);
-  std::vector<std::vector<std::int32_t>> outs(std::max<std::size_t>(64, (buffer_bytes + full * 4 - 1) / (full * 4)));
+  std::vector<std::vector<std::int32_t>> outs(std::max<std::size_t>(64, (how.buffer_bytes + full * 4 - 1) / (full * 4)));
   for (auto& o : outs) o.assign(full, 0);
+  const std::size_t count = how.burst_tiles > 0 ? std::min(ids.size(), how.burst_tiles * how.max_bursts) : ids.size();
   Limit limit;
-  for (int pass = 0; pass < passes; ++pass) {
+  for (int pass = 0; pass < (how.burst_tiles > 0 ? 1 : how.passes); ++pass) {
     std::uint64_t bytes = 0;
     std::size_t turn = 0;
+    double slept_s = 0;
     const auto t0 = Clock::now();
-    if (batch) (void)db->begin_read_batch();  // without one, each read is its own transaction
-    for (const auto& id : ids) {
-      if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
+    if (how.batch) (void)db->begin_read_batch();  // without one, each read is its own transaction
+    for (std::size_t k = 0; k < count; ++k) {
+      if (how.burst_tiles > 0 && k > 0 && k % how.burst_tiles == 0) {
+        db->end_read_batch();
+        const auto s0 = Clock::now();
+        std::this_thread::sleep_for(std::chrono::duration<double>(how.gap_s));
+        slept_s += std::chrono::duration<double>(Clock::now() - s0).count();
+        if (how.batch) (void)db->begin_read_batch();
+      }
+      if (!db->read_blob_into(tdb::Layer::kHeight, ids[k], blob)) continue;
       auto hdr = tdb::read_height_header(blob);
       if (!hdr) continue;
       std::vector<std::int32_t>& out = outs[turn++ % outs.size()];
@@ -90,14 +106,13 @@ Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileI
       if (tdb::decode_height_tile_into(blob, out, scratch)) bytes += out.size() * 4;
     }
     db->end_read_batch();
-    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double s = std::chrono::duration<double>(Clock::now() - t0).count() - slept_s;
     const double rate = s > 0 ? static_cast<double>(bytes) / s : 0;
     if (pass == 0) limit.first = rate;
     limit.best = std::max(limit.best, rate);
   }
   return limit;
 }
-constexpr std::size_t kLimitBufferBytes = std::size_t{64} << 20;
 
 // Clipmap levels: as many as asked, but none whose whole window lies far outside the world.
 std::uint32_t useful_levels(const tdb::WorldMeta& m, std::uint32_t asked, std::uint32_t n) {
@@ -989,9 +1004,20 @@ Result<json> run_flythrough(const FlyOptions& o) {
     for (std::size_t i = 0; i < n; ++i) sample.push_back(loaded_tiles[i * loaded_tiles.size() / n]);
   }
   const std::uint64_t peak_rss = peak_rss_bytes();  // the flight's, before the limit's buffers
-  const Limit limits = read_decode_limit(o.db, sample, kLimitBufferBytes, true, 3);
-  // The limit before (17 MB of buffers, each read its own transaction), for figures taken with it.
-  const Limit cached = read_decode_limit(o.db, sample, 0, false, 1);
+  const Limit limits = read_decode_limit(o.db, sample, {});
+  // The limit as it was before read batches (17 MB of buffers, each read its own transaction),
+  // for the figures taken with it.
+  const Limit cached = read_decode_limit(o.db, sample, {.buffer_bytes = 0, .batch = false, .passes = 1});
+  // And read as the flight asked: in bursts of its mean burst (its loads over the loads that
+  // found the worker idle), as far apart as its bursts were on average (at most 0.25 s, 24
+  // bursts; its sleeps, about as long as the flight, at most 6 s): what the same reads and
+  // decodes give with the caches as cold as a worker finds them.
+  LimitPasses bursty;
+  if (st.loads_after_idle > 0) {
+    bursty.burst_tiles = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(static_cast<double>(st.tiles_loaded) / static_cast<double>(st.loads_after_idle))));
+    bursty.gap_s = std::min(0.25, loop_s / static_cast<double>(st.loads_after_idle));
+  }
+  const Limit in_bursts = bursty.burst_tiles > 0 ? read_decode_limit(o.db, sample, bursty) : Limit{};
   const double limit = limits.first;
   const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
 
@@ -1052,6 +1078,10 @@ Result<json> run_flythrough(const FlyOptions& o) {
       // its own transaction (the figures of earlier notes and the README rows that say so).
       {"limit_cached_bytes_per_s", cached.first},
       {"pagein_ratio_vs_cached_limit", cached.first > 0 ? pager_rate / cached.first : 0},
+      {"limit_in_bursts_bytes_per_s", in_bursts.first},
+      {"pagein_ratio_vs_limit_in_bursts", in_bursts.first > 0 ? pager_rate / in_bursts.first : 0},
+      {"limit_burst_tiles", bursty.burst_tiles},
+      {"limit_burst_gap_ms", bursty.gap_s * 1e3},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
       {"pagein_cpu_ratio_vs_limit", limit > 0 && st.worker_cpu_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_cpu_s / limit : 0},
       {"loads_without_ready_buffer", st.loads_without_ready_buffer},
