@@ -180,7 +180,7 @@ struct Pager::Impl {
   struct Written { std::vector<std::pair<Key, std::uint64_t>> tiles; Status status; };
   std::deque<Written> written;
   bool writer_busy = false;
-  std::uint64_t writes_committed = 0;  // the writer's transactions so far, committed or not
+  std::uint64_t write_backs = 0;  // the writer's batches so far, whether they committed or failed
   std::condition_variable write_cv;
 
   std::vector<std::thread> workers;
@@ -314,24 +314,38 @@ struct Pager::Impl {
   }
 
   // A worker's loads share read batches (TerrainDb::begin_read_batch: no locking per statement),
-  // each ended when the worker finds the queue empty, after this many loads, and before a load
-  // that follows a write-back of this pager's (a tile written, evicted and asked for again must
-  // be read as written, not from the snapshot before).
+  // each ended before the worker waits for work, after this many loads, and before a load that
+  // follows a write-back of this pager's (a tile written, evicted and asked for again must be
+  // read as written, not from the snapshot before).
   static constexpr unsigned kLoadsPerReadBatch = 32;
 
   void worker_loop() {
     auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadOnly);
     std::vector<std::uint8_t> blob, scratch;
-    bool batch = false;               // a read batch is open on db
-    unsigned batch_loads = 0;         // loads in it
-    std::uint64_t batch_writes = 0;   // writes_committed when it began
+    bool batch = false;                // a read batch is open on db
+    unsigned batch_loads = 0;          // loads in it
+    std::uint64_t batch_write_backs = 0;  // write_backs when it began
+    double end_busy_s = 0, end_cpu_s = 0;  // ending it, counted in the next load's time
     for (;;) {
       Request req;
       bool after_idle = false;
-      std::uint64_t writes_now = 0;
+      std::uint64_t write_backs_now = 0;
       {
         std::unique_lock lock(mu);
         after_idle = queue.empty();
+        // About to wait: the read batch ends first. A snapshot is never held while nothing loads
+        // (the WAL could not be checkpointed past it, and the next loads would miss what other
+        // handles, a drive's trail writer say, committed meanwhile).
+        if (batch && (after_idle || stopping)) {
+          lock.unlock();
+          const auto e0 = Clock::now();
+          const double c0 = thread_cpu_s();
+          db->end_read_batch();
+          batch = false;
+          end_busy_s += std::chrono::duration<double>(Clock::now() - e0).count();
+          end_cpu_s += thread_cpu_s() - c0;
+          lock.lock();
+        }
         // Idle: a few tile buffers allocated with their pages faulted in ahead of need, so that a
         // load decodes into memory that is there (a fresh tile's 64 page faults cost more than
         // its decode on this project's VMs).
@@ -346,20 +360,20 @@ struct Pager::Impl {
         req = queue.back();
         queue.pop_back();
         ++loading;
-        writes_now = writes_committed;
+        write_backs_now = write_backs;
       }
       const auto t0 = Clock::now();
       const double cpu0 = thread_cpu_s();
-      if (batch && (batch_loads >= kLoadsPerReadBatch || batch_writes != writes_now)) {
+      if (batch && (batch_loads >= kLoadsPerReadBatch || batch_write_backs != write_backs_now)) {
         db->end_read_batch();
         batch = false;
       }
       if (!batch && db && db->begin_read_batch()) {  // without one, each read is its own transaction
         batch = true;
         batch_loads = 0;
-        batch_writes = writes_now;
+        batch_write_backs = write_backs_now;
       }
-      batch_loads += batch ? 1 : 0;
+      if (batch) ++batch_loads;
       Loaded out{req.key, make_error(ErrorCode::kIo, ""), 0, 0, false};
       out.ticket = req.ticket;
       out.after_idle = after_idle;
@@ -384,19 +398,9 @@ struct Pager::Impl {
           }
         }
       }
-      if (batch) {  // the batch ends when the worker would wait: a snapshot is never held idle
-        bool idle_next = false;
-        {
-          std::lock_guard lock(mu);
-          idle_next = queue.empty() || stopping;
-        }
-        if (idle_next) {
-          db->end_read_batch();
-          batch = false;
-        }
-      }
-      out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count();
-      out.cpu_s = thread_cpu_s() - cpu0;
+      out.busy_s = std::chrono::duration<double>(Clock::now() - t0).count() + end_busy_s;
+      out.cpu_s = thread_cpu_s() - cpu0 + end_cpu_s;
+      end_busy_s = end_cpu_s = 0;
       {
         std::lock_guard lock(mu);
         --loading;
@@ -468,7 +472,7 @@ struct Pager::Impl {
       for (auto& j : jobs) result.tiles.emplace_back(j.key, j.generation);
       {
         std::lock_guard lock(mu);
-        ++writes_committed;  // before the main thread hears of it: no load after it reads an older snapshot
+        ++write_backs;  // before the main thread hears of it: no load after it reads an older snapshot
         written.push_back(std::move(result));
         writer_busy = false;
       }

@@ -114,10 +114,16 @@ class SqliteStore final : public Store {
     return Status::Ok();
   }
 
-  // A deferred transaction: SQLite takes its snapshot at the first read in it.
+  // A deferred transaction: SQLite takes its snapshot at the first read in it. A transaction
+  // left open outside a batch (a COMMIT and then its ROLLBACK failed) is rolled back first, or
+  // every read after would stay in its snapshot.
   Status begin_read_batch() override {
     if (in_batch && sqlite3_get_autocommit(db.get()) == 0) return Status::Ok();
     in_batch = false;
+    if (sqlite3_get_autocommit(db.get()) == 0) {
+      sqlite3_exec(db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
+      if (sqlite3_get_autocommit(db.get()) == 0) return make_error(ErrorCode::kIo, "a transaction on the world is stuck open");
+    }
     sqlite3_stmt* s = begin_batch.get();
     const int rc = sqlite3_step(s);
     sqlite3_reset(s);

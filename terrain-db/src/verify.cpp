@@ -157,7 +157,12 @@ Result<VerifyReport> verify_world(const std::filesystem::path& path, const Verif
     std::vector<std::string> local, tile_errors;
     for (std::size_t k; (k = next.fetch_add(1)) < ids.size();) {
       tile_errors.clear();
-      if (check_tile(*reader, ids[k], tile_errors)) {
+      // A tile and its children from one snapshot: a writer's commit between the reads is not
+      // a tile that "differs from its children" (and the reads make no locking syscalls).
+      (void)reader->begin_read_batch();
+      const bool present = check_tile(*reader, ids[k], tile_errors);
+      reader->end_read_batch();
+      if (present) {
         checked.fetch_add(1);
       } else {
         missing.fetch_add(1);

@@ -468,8 +468,9 @@ TEST(Database, ReadersSeeWholeTransactionsWhileOneWriterWrites) {
 }
 
 // A read batch sees one snapshot: another handle's commit is seen after the batch ends, not in
-// it; a write on the batch's own handle ends it first (and is seen); nested begins and a stray
-// end are harmless; a handle that never batches sees each commit at once.
+// it; a write or metadata change on the batch's own handle ends it first (and commits at once,
+// even when the batch's snapshot had grown stale); a begin in a batch and a stray end are
+// harmless; a handle that never batches sees each commit at once.
 TEST(Database, AReadBatchSeesOneSnapshotUntilItEnds) {
   TempDir dir;
   const WorldMeta m = small_meta(600, 400);
@@ -515,11 +516,17 @@ TEST(Database, AReadBatchSeesOneSnapshotUntilItEnds) {
   EXPECT_EQ(writer->read_height(id)->q[0], 444);
   ASSERT_TRUE(writer->begin_read_batch());
   EXPECT_EQ(writer->read_height(id)->q[0], 444);
+  {  // another commit: the batch's snapshot is stale, and a write in it would fail (SQLITE_BUSY_SNAPSHOT)
+    std::vector<std::int32_t> q(std::size_t{g.tile_width(id.x)} * g.tile_height(id.y), 555);
+    auto tw = make_height_write(third->meta(), id, q, g.tile_width(id.x), g.tile_height(id.y));
+    ASSERT_TRUE(tw);
+    ASSERT_TRUE(third->write_tiles(std::vector<TileWrite>{std::move(*tw)}));
+  }
   ASSERT_TRUE(writer->set_meta_value("note", "in a batch")) << "a metadata change ends the batch too";
-  EXPECT_EQ(*writer->meta_value("note"), std::optional<std::string>("in a batch"));
-  writer->end_read_batch();
-  EXPECT_EQ(reader->read_height(id)->q[0], 444);
-  EXPECT_EQ(*reader->meta_value("note"), std::optional<std::string>("in a batch"));
+  EXPECT_EQ(*reader->meta_value("note"), std::optional<std::string>("in a batch")) << "committed at once";
+  EXPECT_EQ(writer->read_height(id)->q[0], 555) << "the batch ended: the last commit";
+  writer->end_read_batch();  // no batch: nothing
+  EXPECT_EQ(reader->read_height(id)->q[0], 555);
   EXPECT_TRUE(reader->check_structure());  // (the pyramid above the tile no longer matches it: not verify)
 }
 

@@ -422,6 +422,46 @@ TEST_F(PagerTest, ATileWrittenBackAndLoadedAgainInOneBurstLoadsAsWritten) {
   ASSERT_TRUE(p.flush());
 }
 
+// A worker's read batch ends before it waits for work: a tile that another handle commits while
+// the pager is idle loads as committed (a drive's trail writer commits relief so beside the
+// pager of a renderer), not from the snapshot of the loads before.
+TEST_F(PagerTest, ATileCommittedElsewhereWhileThePagerIdlesLoadsAsCommitted) {
+  const fs::path path = copy_world("idle.furrow");
+  PagerConfig config;
+  config.workers = 1;
+  auto pager = Pager::open(path, config);
+  ASSERT_TRUE(pager);
+  Pager& p = **pager;
+  RegionRequest first;  // level-0 tiles 0..1 a side
+  first.x1_m = first.y1_m = 900;
+  p.update({}, {}, {&first, 1});
+  p.drain();
+  p.update({}, {}, {&first, 1});
+  ASSERT_NE(p.find(TileId{0, 1, 1}), nullptr);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // the worker is back waiting
+  const TileId id{0, 6, 6};
+  ASSERT_EQ(p.find(id), nullptr);
+  {
+    auto db = tdb::TerrainDb::open(path, tdb::OpenMode::kReadWrite);
+    ASSERT_TRUE(db);
+    const tdb::LevelGrid g = db->grid(0);
+    std::vector<std::int32_t> q(std::size_t{g.tile_width(id.x)} * g.tile_height(id.y), 4242);
+    auto tw = tdb::make_height_write(db->meta(), id, q, g.tile_width(id.x), g.tile_height(id.y));
+    ASSERT_TRUE(tw);
+    ASSERT_TRUE(db->write_tiles(std::vector<tdb::TileWrite>{std::move(*tw)}));
+  }
+  RegionRequest second;  // the tile just written
+  second.x0_m = second.y0_m = 3100;
+  second.x1_m = second.y1_m = 3300;
+  p.update({}, {}, {&second, 1});
+  p.drain();
+  p.update({}, {}, {&second, 1});
+  const ResidentTile* r = p.find(id);
+  ASSERT_NE(r, nullptr);
+  EXPECT_EQ(r->tile.q.front(), 4242);
+  EXPECT_EQ(r->tile.q.back(), 4242);
+}
+
 TEST_F(PagerTest, FlushWritesEveryDirtyTile) {
   const fs::path path = copy_world("flush.furrow");
   auto pager = Pager::open(path);

@@ -70,7 +70,8 @@ struct LimitPasses {
   bool batch = true;  // each pass (each burst) in one read batch; false: each read its own transaction
   int passes = 3;
   // > 0: one pass, in bursts of this many tiles (a read batch each), gap_s apart, as a paced
-  // flight asks for its tiles; at most max_bursts of them. The sleeps are not timed.
+  // flight asks for its tiles; at most max_bursts of them, taken over the whole sample. The
+  // sleeps are not timed.
   std::size_t burst_tiles = 0;
   double gap_s = 0;
   std::size_t max_bursts = 24;
@@ -98,7 +99,9 @@ Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileI
         slept_s += std::chrono::duration<double>(Clock::now() - s0).count();
         if (how.batch) (void)db->begin_read_batch();
       }
-      if (!db->read_blob_into(tdb::Layer::kHeight, ids[k], blob)) continue;
+      // In bursts, a subset spread over the whole sample (the same mix of levels as the others).
+      const tdb::TileId& id = count < ids.size() ? ids[k * ids.size() / count] : ids[k];
+      if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
       auto hdr = tdb::read_height_header(blob);
       if (!hdr) continue;
       std::vector<std::int32_t>& out = outs[turn++ % outs.size()];
@@ -1009,9 +1012,11 @@ Result<json> run_flythrough(const FlyOptions& o) {
   // for the figures taken with it.
   const Limit cached = read_decode_limit(o.db, sample, {.buffer_bytes = 0, .batch = false, .passes = 1});
   // And read as the flight asked: in bursts of its mean burst (its loads over the loads that
-  // found the worker idle), as far apart as its bursts were on average (at most 0.25 s, 24
-  // bursts; its sleeps, about as long as the flight, at most 6 s): what the same reads and
-  // decodes give with the caches as cold as a worker finds them.
+  // found a worker idle: with several workers, each one's first load of a burst counts, and the
+  // burst comes out smaller), as far apart as its bursts were on average (at most 0.25 s, 24
+  // bursts; its sleeps, about as long as the flight, at most 6 s): the same reads and decodes
+  // after the same pauses. (The thread sleeps on a quiet process; a worker's frame thread works
+  // between bursts.)
   LimitPasses bursty;
   if (st.loads_after_idle > 0) {
     bursty.burst_tiles = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(static_cast<double>(st.tiles_loaded) / static_cast<double>(st.loads_after_idle))));

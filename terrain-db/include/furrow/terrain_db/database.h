@@ -126,11 +126,12 @@ class TerrainDb {
   // Reads from here to end_read_batch() share one read transaction: they see one snapshot of the
   // world (what other handles commit meanwhile is seen after the batch), and on a file skip the
   // locking that SQLite does for each statement outside a transaction (two fcntl calls and an
-  // fstat: a pager worker reads a burst of tiles 8-12 % faster). A write or metadata change on
-  // this handle ends the batch first. The WAL cannot be checkpointed past an open batch, and
-  // nothing newer is read in it: keep batches short (a pager ends its workers' at every idle
-  // moment, every 32 loads and every write-back of its own). Nested begins are one batch; an end
-  // without a batch does nothing. No effect on a server.
+  // fstat: a pager worker pages in 5-35 % faster on this project's VMs). A write or metadata
+  // change on this handle ends the batch first. The WAL cannot be checkpointed past an open
+  // batch, and nothing newer is read in it: keep batches short (a pager ends its workers' before
+  // they wait, every 32 loads and at every write-back of its own). Begins are not counted: a
+  // begin in a batch is the same batch, and one end ends it; an end without a batch does
+  // nothing. No effect on a server.
   Status begin_read_batch();
   void end_read_batch();
   Result<TileInfo> tile_info(Layer layer, TileId id);
