@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <system_error>
+#include <utility>
 
 #include "furrow/terrain_db/format.h"
 #include "store.h"
@@ -87,30 +88,22 @@ class SqliteStore final : public Store {
   bool in_batch = false;  // begin_read_batch's transaction is open
 
   Status prepare_all() {
-    auto a = prepare(db.get(), "SELECT blob FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4");
-    if (!a) return std::move(a).error();
-    read_blob = std::move(*a);
-    auto b = prepare(db.get(),
-                     "SELECT kind, min_m, max_m, length(blob) FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4");
-    if (!b) return std::move(b).error();
-    tile_info_stmt = std::move(*b);
-    auto c = prepare(db.get(),
-                     "INSERT OR REPLACE INTO tiles(layer, level, x, y, kind, min_m, max_m, blob) "
-                     "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)");
-    if (!c) return std::move(c).error();
-    upsert = std::move(*c);
-    auto r = prepare(db.get(), "DELETE FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4");
-    if (!r) return std::move(r).error();
-    remove = std::move(*r);
-    auto d = prepare(db.get(), "INSERT OR REPLACE INTO meta(key, value) VALUES(?1, ?2)");
-    if (!d) return std::move(d).error();
-    set_meta = std::move(*d);
-    auto bb = prepare(db.get(), "BEGIN");
-    if (!bb) return std::move(bb).error();
-    begin_batch = std::move(*bb);
-    auto eb = prepare(db.get(), "COMMIT");
-    if (!eb) return std::move(eb).error();
-    end_batch = std::move(*eb);
+    const std::pair<Stmt*, const char*> statements[] = {
+        {&read_blob, "SELECT blob FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4"},
+        {&tile_info_stmt, "SELECT kind, min_m, max_m, length(blob) FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4"},
+        {&upsert,
+         "INSERT OR REPLACE INTO tiles(layer, level, x, y, kind, min_m, max_m, blob) "
+         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"},
+        {&remove, "DELETE FROM tiles WHERE layer=?1 AND level=?2 AND x=?3 AND y=?4"},
+        {&set_meta, "INSERT OR REPLACE INTO meta(key, value) VALUES(?1, ?2)"},
+        {&begin_batch, "BEGIN"},
+        {&end_batch, "COMMIT"},
+    };
+    for (const auto& [stmt, sql] : statements) {
+      auto prepared = prepare(db.get(), sql);
+      if (!prepared) return std::move(prepared).error();
+      *stmt = std::move(*prepared);
+    }
     return Status::Ok();
   }
 

@@ -100,7 +100,7 @@ Limit read_decode_limit(const std::string& db_path, const std::vector<tdb::TileI
         if (how.batch) (void)db->begin_read_batch();
       }
       // In bursts, a subset spread over the whole sample (the same mix of levels as the others).
-      const tdb::TileId& id = count < ids.size() ? ids[k * ids.size() / count] : ids[k];
+      const tdb::TileId& id = ids[k * ids.size() / count];
       if (!db->read_blob_into(tdb::Layer::kHeight, id, blob)) continue;
       auto hdr = tdb::read_height_header(blob);
       if (!hdr) continue;
@@ -1025,6 +1025,7 @@ Result<json> run_flythrough(const FlyOptions& o) {
   const Limit in_bursts = bursty.burst_tiles > 0 ? read_decode_limit(o.db, sample, bursty) : Limit{};
   const double limit = limits.first;
   const double pager_rate = st.worker_busy_s > 0 ? static_cast<double>(st.bytes_decoded) / st.worker_busy_s : 0;
+  const auto pager_vs = [&](double rate) { return rate > 0 ? pager_rate / rate : 0; };  // the worker's page-in against a limit
 
   json j = {
       {"frames", o.frames},
@@ -1076,15 +1077,15 @@ Result<json> run_flythrough(const FlyOptions& o) {
       {"worker_busy_s", st.worker_busy_s},
       {"worker_cpu_s", st.worker_cpu_s},
       {"limit_bytes_per_s", limit},
-      {"pagein_ratio_vs_limit", limit > 0 ? pager_rate / limit : 0},
+      {"pagein_ratio_vs_limit", pager_vs(limit)},
       {"limit_warm_bytes_per_s", limits.best},
-      {"pagein_ratio_vs_warm_limit", limits.best > 0 ? pager_rate / limits.best : 0},
+      {"pagein_ratio_vs_warm_limit", pager_vs(limits.best)},
       // The limit as it was until read batches: 17 MB of buffers, which the L3 held, and each read
       // its own transaction (the figures of earlier notes and the README rows that say so).
       {"limit_cached_bytes_per_s", cached.first},
-      {"pagein_ratio_vs_cached_limit", cached.first > 0 ? pager_rate / cached.first : 0},
+      {"pagein_ratio_vs_cached_limit", pager_vs(cached.first)},
       {"limit_in_bursts_bytes_per_s", in_bursts.first},
-      {"pagein_ratio_vs_limit_in_bursts", in_bursts.first > 0 ? pager_rate / in_bursts.first : 0},
+      {"pagein_ratio_vs_limit_in_bursts", pager_vs(in_bursts.first)},
       {"limit_burst_tiles", bursty.burst_tiles},
       {"limit_burst_gap_ms", bursty.gap_s * 1e3},
       // The same on the workers' CPU time: what is left when preemption and the disk are not counted.
